@@ -1,0 +1,58 @@
+"""Reading TOML data files into typed Structs, with errors that say where.
+
+Built-in data (the office map, the catalog) ships inside the package as
+``opportune.deploy``; a name such as ``office`` resolves there, a path
+resolves relative to the file that names it.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import TypeVar
+
+import msgspec
+from opportune.components.errors import InputError
+from opportune.schemas.common import Error
+
+T = TypeVar("T")
+
+
+def read_toml(path: Path, error: type[InputError] = InputError) -> dict:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(Error(code="file_not_found", detail="no such file", where=str(path))) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(Error(code="unreadable_file", detail=str(exc), where=str(path))) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(Error(code="malformed_toml", detail=str(exc), where=str(path))) from None
+
+
+def convert(data: object, kind: type[T], where: str, error: type[InputError] = InputError) -> T:
+    """Convert decoded TOML to a Struct; a mismatch names its path in the file."""
+    try:
+        return msgspec.convert(data, kind, strict=True)
+    except msgspec.ValidationError as exc:
+        detail, _, path = str(exc).partition(" - at `")
+        place = f"{where}, {path.rstrip('`').replace('$.', '', 1)}" if path else where
+        raise error(Error(code="invalid_field", detail=detail, where=place)) from None
+
+
+def builtin(relative: str) -> Path:
+    """Path of a data file shipped in ``opportune.deploy`` (``maps/office.toml``)."""
+    return Path(str(resources.files("opportune.deploy").joinpath(relative)))
+
+
+def resolve(reference: str, folder: str, relative_to: Path | None) -> Path:
+    """A data file named by a pool or deployment file: a path (ends in
+    ``.toml``, relative to the naming file) or a built-in name."""
+    if reference.endswith(".toml"):
+        path = Path(reference)
+        if not path.is_absolute() and relative_to is not None:
+            path = relative_to.parent / path
+        return path
+    return builtin(f"{folder}/{reference}.toml")

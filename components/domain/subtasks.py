@@ -1,0 +1,105 @@
+"""Structural checks of a set of subtasks against a map.
+
+These are input errors (the pool cannot even be stated): unknown
+locations, duplicate ids, a dependency on a missing subtask, a dependency
+cycle, a cool-down without a dependency, a reversed window.  The scheduler's
+numeric checks (a window too small for its subtask) come later, in
+:mod:`opportune.components.scheduler.checks`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Sequence
+
+from opportune.schemas.common import Error
+from opportune.schemas.map import Map
+from opportune.schemas.task import Subtask
+
+
+def check_subtasks(
+    subtasks: Sequence[Subtask], building: Map, where: str = "subtasks", outside: Collection[str] = ()
+) -> list[Error]:
+    """Every structural fault of ``subtasks``; ``outside`` names subtasks that
+    are not in the list but may be depended on (done, or running)."""
+    errors: list[Error] = []
+    known = {loc.name for loc in building.locations}
+    ids: dict[str, int] = {}
+    for k, s in enumerate(subtasks):
+        place = f"{where}[{k}] ({s.id})"
+        if s.id in ids:
+            errors.append(
+                Error(code="duplicate_subtask", detail=f"subtask id {s.id!r} is used twice", where=place)
+            )
+        ids[s.id] = k
+        for field, loc in (("start_location", s.start_location), ("end_location", s.end_location)):
+            if loc not in known:
+                errors.append(
+                    Error(
+                        code="unknown_location",
+                        detail=f"unknown location {loc!r} in map {building.name}",
+                        where=f"{place}.{field}",
+                    )
+                )
+        if s.latest_end_s <= s.earliest_start_s:
+            errors.append(
+                Error(
+                    code="reversed_window",
+                    detail=f"latest end {s.latest_end_s} s is not after earliest start {s.earliest_start_s} s",
+                    where=f"{place}.latest_end_s",
+                )
+            )
+        if s.cooldown_s is not None and s.depends_on is None:
+            errors.append(
+                Error(
+                    code="cooldown_without_dependency",
+                    detail="a cool-down is measured from the subtask depended on, but depends_on is empty",
+                    where=f"{place}.cooldown_s",
+                )
+            )
+    for k, s in enumerate(subtasks):
+        if s.depends_on is not None and s.depends_on not in ids and s.depends_on not in outside:
+            errors.append(
+                Error(
+                    code="unknown_dependency",
+                    detail=f"depends on {s.depends_on!r}, which is not in the pool",
+                    where=f"{where}[{k}] ({s.id}).depends_on",
+                )
+            )
+        if s.depends_on == s.id:
+            errors.append(
+                Error(
+                    code="dependency_cycle",
+                    detail="a subtask cannot depend on itself",
+                    where=f"{where}[{k}] ({s.id}).depends_on",
+                )
+            )
+    errors.extend(_cycles(subtasks, ids, where))
+    return errors
+
+
+def _cycles(subtasks: Sequence[Subtask], ids: dict[str, int], where: str) -> list[Error]:
+    """Each subtask depends on at most one other, so a cycle is found by
+    walking the chain of ``depends_on`` from every subtask."""
+    parent = {s.id: s.depends_on for s in subtasks}
+    reported: set[str] = set()
+    errors: list[Error] = []
+    for s in subtasks:
+        seen: list[str] = []
+        node: str | None = s.id
+        while node is not None and node in parent and node not in seen:
+            seen.append(node)
+            node = parent[node]
+        if node is not None and node in seen:
+            cycle = seen[seen.index(node) :]
+            key = min(cycle)
+            if key not in reported and len(cycle) > 1:
+                reported.add(key)
+                chain = " -> ".join([*cycle, cycle[0]])
+                errors.append(
+                    Error(
+                        code="dependency_cycle",
+                        detail=f"dependency cycle {chain}",
+                        where=f"{where}[{ids[cycle[0]]}] ({cycle[0]}).depends_on",
+                    )
+                )
+    return errors

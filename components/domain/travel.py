@@ -1,0 +1,103 @@
+"""Travel times ``d(a, b)``: shortest paths over the building's edges.
+
+Blocking a path changes ``d``; :meth:`TravelMap.with_blocked` returns a new
+map with those edges removed and every shortest time recomputed.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Iterable
+
+from opportune.components.errors import MapError
+from opportune.schemas.common import Error
+from opportune.schemas.map import Map
+
+UNREACHABLE = None
+
+
+class TravelMap:
+    """All-pairs shortest travel times of a :class:`Map`, in seconds."""
+
+    def __init__(self, building: Map, blocked: Iterable[tuple[str, str]] = ()) -> None:
+        self.map = building
+        self.names: list[str] = [loc.name for loc in building.locations]
+        self.index: dict[str, int] = {}
+        errors: list[Error] = []
+        for i, name in enumerate(self.names):
+            if name in self.index:
+                errors.append(
+                    Error(
+                        code="duplicate_location",
+                        detail=f"location {name!r} is defined twice",
+                        where=f"map {building.name}",
+                    )
+                )
+            self.index[name] = i
+        self.blocked = frozenset(frozenset(p) for p in blocked)
+        adjacency: list[list[tuple[int, int]]] = [[] for _ in self.names]
+        for k, edge in enumerate(building.edges):
+            for end in (edge.a, edge.b):
+                if end not in self.index:
+                    errors.append(
+                        Error(
+                            code="unknown_location",
+                            detail=f"edge {edge.a} - {edge.b} names unknown location {end!r}",
+                            where=f"map {building.name}, edge {k + 1}",
+                        )
+                    )
+            if edge.a == edge.b:
+                errors.append(
+                    Error(
+                        code="self_edge",
+                        detail=f"edge from {edge.a!r} to itself",
+                        where=f"map {building.name}, edge {k + 1}",
+                    )
+                )
+            if errors or frozenset((edge.a, edge.b)) in self.blocked:
+                continue
+            a, b = self.index[edge.a], self.index[edge.b]
+            adjacency[a].append((b, edge.travel_s))
+            adjacency[b].append((a, edge.travel_s))
+        for path in self.blocked:
+            for end in path:
+                if end not in self.index:
+                    errors.append(
+                        Error(
+                            code="unknown_location",
+                            detail=f"blocked path names unknown location {end!r}",
+                            where="blocked paths",
+                        )
+                    )
+        if errors:
+            raise MapError(errors)
+        self._d = [_dijkstra(adjacency, s) for s in range(len(self.names))]
+
+    def d(self, a: str, b: str) -> int | None:
+        """Shortest travel time from ``a`` to ``b`` in seconds, ``None`` if unreachable."""
+        return self._d[self.index[a]][self.index[b]]
+
+    def knows(self, name: str) -> bool:
+        return name in self.index
+
+    def with_blocked(self, blocked: Iterable[tuple[str, str]]) -> TravelMap:
+        return TravelMap(self.map, set(self.blocked_pairs()) | {tuple(p) for p in blocked})  # type: ignore[arg-type]
+
+    def blocked_pairs(self) -> list[tuple[str, str]]:
+        return [tuple(sorted(p)) for p in self.blocked]  # type: ignore[misc]
+
+
+def _dijkstra(adjacency: list[list[tuple[int, int]]], source: int) -> list[int | None]:
+    dist: list[int | None] = [None] * len(adjacency)
+    dist[source] = 0
+    heap = [(0, source)]
+    while heap:
+        du, u = heapq.heappop(heap)
+        if du != dist[u]:
+            continue
+        for v, w in adjacency[u]:
+            dv = dist[v]
+            if dv is None or du + w < dv:
+                dist[v] = du + w
+                heapq.heappush(heap, (du + w, v))
+    return dist

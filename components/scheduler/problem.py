@@ -1,0 +1,123 @@
+"""A pool discretized into the scheduler's integer time units.
+
+Times are counted in units of ``time_unit_s`` from *now* (unit 0 is the
+moment of solving).  Rounding is conservative, so that every schedule valid
+in units is valid in seconds: earliest starts round up, latest ends down,
+operation and travel times up, cool-downs down.
+
+The robot is a chain's origin: it sets off from ``origin`` (its location, or
+the end location of the subtask it is running) at ``origin_time`` (0, or the
+expected end of that running subtask).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from opportune.components.domain.travel import TravelMap
+from opportune.schemas.map import Map
+from opportune.schemas.solve import SolveOptions
+from opportune.schemas.state import RobotState
+from opportune.schemas.task import Subtask
+
+
+def ceil_div(a: int, b: int) -> int:
+    return -(-a // b)
+
+
+@dataclass(frozen=True)
+class Problem:
+    subtasks: tuple[Subtask, ...]
+    locations: tuple[str, ...]  # index -> location name
+    dist: tuple[tuple[int | None, ...], ...]  # travel in units; None: unreachable
+    start_loc: tuple[int, ...]  # l^s per subtask (location index)
+    end_loc: tuple[int, ...]  # l^e
+    wmin: tuple[int, ...]  # earliest start, units from now (>= 0)
+    wmax: tuple[int, ...]  # latest end, units from now (may be < 0: window passed)
+    operation: tuple[int, ...]  # o >= 1
+    priority: tuple[int, ...]
+    cooldown: tuple[int | None, ...]
+    depends: tuple[int | None, ...]  # index of the subtask depended on, in this problem
+    fixed_dep_end: tuple[int | None, ...]  # end (units) of a depended-on subtask already done or running
+    origin: int
+    origin_time: int
+    gap: int  # units from an end to the next start (0: "not before")
+    time_unit_s: int
+    now_s: int
+
+    @property
+    def n(self) -> int:
+        return len(self.subtasks)
+
+    def inner(self, i: int) -> int | None:
+        """d(l^s_i, l^e_i): the travel inside subtask i."""
+        return self.dist[self.start_loc[i]][self.end_loc[i]]
+
+    def travel_in(self, prev: int | None, j: int) -> int | None:
+        """Travel from the end of ``prev`` (None: the robot's origin) to the start of j."""
+        src = self.origin if prev is None else self.end_loc[prev]
+        return self.dist[src][self.start_loc[j]]
+
+    def min_duration(self, j: int) -> int:
+        return self.operation[j] + (self.inner(j) or 0)
+
+    def to_seconds(self, t_units: int) -> int:
+        return self.now_s + t_units * self.time_unit_s
+
+
+def build_problem(
+    subtasks: Sequence[Subtask],
+    building: Map,
+    state: RobotState,
+    now_s: int,
+    options: SolveOptions,
+    completed: Mapping[str, int] | None = None,
+) -> Problem:
+    """Discretize ``subtasks``.  The running subtask (``state.running``) is
+    left out: it is fixed first, and the chain starts where it will end.
+    ``completed`` maps subtasks already done to their end time (seconds), so
+    the cool-down of a dependent still binds."""
+    u = options.time_unit_s
+    travel = TravelMap(building, [(p.a, p.b) for p in state.blocked_paths])
+    done_end = dict(completed or {})
+    origin_name = state.location
+    origin_time = 0
+    running_id = None
+    if state.running is not None:
+        running_id = state.running.subtask_id
+        origin_name = state.running.end_location
+        origin_time = max(0, ceil_div(state.running.expected_end_s - now_s, u))
+        done_end[running_id] = max(now_s, state.running.expected_end_s)
+    todo = [s for s in subtasks if s.id != running_id and s.id not in (completed or {})]
+
+    names = sorted({origin_name, *(s.start_location for s in todo), *(s.end_location for s in todo)})
+    index = {name: k for k, name in enumerate(names)}
+
+    def units(a: str, b: str) -> int | None:
+        d = travel.d(a, b)
+        return None if d is None else ceil_div(d, u)
+
+    dist = tuple(tuple(units(a, b) for b in names) for a in names)
+    position = {s.id: k for k, s in enumerate(todo)}
+    return Problem(
+        subtasks=tuple(todo),
+        locations=tuple(names),
+        dist=dist,
+        start_loc=tuple(index[s.start_location] for s in todo),
+        end_loc=tuple(index[s.end_location] for s in todo),
+        wmin=tuple(max(0, ceil_div(s.earliest_start_s - now_s, u)) for s in todo),
+        wmax=tuple((s.latest_end_s - now_s) // u for s in todo),
+        operation=tuple(max(1, ceil_div(s.operation_s, u)) for s in todo),
+        priority=tuple(s.priority for s in todo),
+        cooldown=tuple(None if s.cooldown_s is None else s.cooldown_s // u for s in todo),
+        depends=tuple(position.get(s.depends_on) if s.depends_on else None for s in todo),
+        fixed_dep_end=tuple(
+            (done_end[s.depends_on] - now_s) // u if s.depends_on in done_end else None for s in todo
+        ),
+        origin=index[origin_name],
+        origin_time=origin_time,
+        gap=ceil_div(options.transition_s, u),
+        time_unit_s=u,
+        now_s=now_s,
+    )

@@ -1,0 +1,245 @@
+"""Run HiGHS on the model and turn its outcome into a typed reply.
+
+``plan`` is the scheduler: (subtasks, building, state, now, options) ->
+:class:`~opportune.schemas.solve.SolveReply`.  It never raises on a
+solvable-or-not question: bad input, failed checks and solver errors are
+outcomes with their errors listed.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping, Sequence
+
+from opportune.components.domain.subtasks import check_subtasks
+from opportune.components.errors import InputError
+from opportune.schemas.common import Error
+from opportune.schemas.map import Map
+from opportune.schemas.schedule import ScheduledSubtask
+from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.state import RobotState
+from opportune.schemas.task import Subtask
+
+from . import heuristic
+from .checks import precheck
+from .model import ORIGIN, Built, build
+from .problem import Problem, build_problem
+from .timing import cost, earliest_times
+
+log = logging.getLogger("opportune.scheduler")
+logging.getLogger("pyomo.contrib.appsi").setLevel(logging.ERROR)
+logging.getLogger("pyomo.contrib.appsi.solvers.highs").setLevel(logging.ERROR)
+
+# With an integer objective, a gap under one unit proves the incumbent optimal.
+_ABS_GAP = 1.0 - 1e-6
+
+
+def solve_request(request: SolveRequest) -> SolveReply:
+    reply = plan(
+        request.subtasks, request.map, request.state, request.now_s, request.options, request.completed
+    )
+    return _with_id(reply, request.request_id)
+
+
+def plan(
+    subtasks: Sequence[Subtask],
+    building: Map,
+    state: RobotState,
+    now_s: int,
+    options: SolveOptions = SolveOptions(),
+    completed: Mapping[str, int] | None = None,
+) -> SolveReply:
+    t0 = time.perf_counter()
+    base = {"time_unit_s": options.time_unit_s, "now_s": now_s}
+    outside = {*(completed or {}), *([state.running.subtask_id] if state.running else [])}
+    errors = check_subtasks(subtasks, building, outside=outside) if subtasks else []
+    errors += _check_state(state, building, subtasks, completed or {})
+    if errors:
+        return SolveReply(
+            solution_type="check_failed", detail="the pool is not well formed", errors=errors, **base
+        )
+    try:
+        problem = build_problem(subtasks, building, state, now_s, options, completed)
+    except InputError as exc:
+        return SolveReply(
+            solution_type="check_failed", detail="the map is not well formed", errors=exc.errors, **base
+        )
+    errors = precheck(problem)
+    if errors:
+        return SolveReply(
+            solution_type="check_failed",
+            detail=f"{len(errors)} check(s) failed before solving",
+            errors=errors,
+            **base,
+        )
+    if problem.n == 0:
+        return SolveReply(
+            solution_type="optimal", detail="nothing to schedule", objective=0, bound=0.0, gap=0.0, **base
+        )
+    return solve_problem(problem, options, t0)
+
+
+def solve_problem(p: Problem, options: SolveOptions, t0: float | None = None) -> SolveReply:
+    from pyomo.contrib.appsi.solvers.highs import Highs
+
+    t0 = time.perf_counter() if t0 is None else t0
+    base = {"time_unit_s": p.time_unit_s, "now_s": p.now_s}
+    try:
+        built = build(p, options.model)
+        start = heuristic.initial_order(p) if options.warm_start else None
+        if start is not None:
+            _set_start(built, p, *start)
+        opt = Highs()
+        opt.config.load_solution = False
+        opt.config.stream_solver = False
+        remaining = options.time_limit_s - (time.perf_counter() - t0)
+        opt.config.time_limit = max(0.05, remaining)
+        opt.config.mip_gap = options.gap
+        opt.config.warmstart = start is not None
+        opt.highs_options = {
+            "mip_abs_gap": _ABS_GAP,
+            "threads": options.threads,
+            "random_seed": 0,
+            "output_flag": False,
+        }
+        build_time = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        results = opt.solve(built.model)
+        solve_time = time.perf_counter() - t1
+    except Exception as exc:  # a solver failure is an outcome, never a crash
+        log.exception("solver failed")
+        return SolveReply(
+            solution_type="solver_error",
+            detail=f"{type(exc).__name__}: {exc}",
+            errors=[Error(code="solver_error", detail=str(exc))],
+            **base,
+        )
+
+    from pyomo.contrib.appsi.base import TerminationCondition as TC
+
+    tc = results.termination_condition
+    has_solution = results.best_feasible_objective is not None
+    bound = results.best_objective_bound
+    timing = {"solve_time_s": solve_time, "build_time_s": build_time}
+    if tc == TC.infeasible:
+        return SolveReply(
+            solution_type="infeasible",
+            detail="proven infeasible: no order meets every window, dependency and cool-down",
+            **timing,
+            **base,
+        )
+    if tc == TC.maxTimeLimit and not has_solution:
+        return SolveReply(
+            solution_type="time_limit_no_solution",
+            detail=f"no schedule found in {options.time_limit_s} s",
+            bound=_finite(bound),
+            **timing,
+            **base,
+        )
+    if tc not in (TC.optimal, TC.maxTimeLimit) or not has_solution:
+        return SolveReply(
+            solution_type="solver_error",
+            detail=f"HiGHS ended with {tc.name}",
+            errors=[Error(code="solver_status", detail=tc.name)],
+            **timing,
+            **base,
+        )
+
+    results.solution_loader.load_vars()
+    order = _read_chain(built, p)
+    times = earliest_times(p, order) if order is not None else None
+    if order is None or times is None:
+        return SolveReply(
+            solution_type="solver_error",
+            detail="the solver's chain is not a single valid order",
+            errors=[Error(code="bad_chain", detail="could not read one chain from the origin")],
+            **timing,
+            **base,
+        )
+    starts, ends = times
+    objective = cost(p, order, ends)
+    lb = _finite(bound)
+    gap = max(0.0, (objective - lb) / max(1, abs(objective))) if lb is not None else None
+    proven = lb is not None and objective - lb < _ABS_GAP + 1e-9
+    if tc == TC.optimal:
+        kind = "optimal" if proven else "gap_reached"
+    else:
+        kind = "optimal" if proven else "time_limit_feasible"
+    entries = [
+        ScheduledSubtask(
+            subtask_id=p.subtasks[k].id,
+            task_id=p.subtasks[k].task_id,
+            start_s=p.to_seconds(s),
+            end_s=p.to_seconds(e),
+            start_location=p.subtasks[k].start_location,
+            end_location=p.subtasks[k].end_location,
+            priority=p.priority[k],
+        )
+        for k, s, e in zip(order, starts, ends, strict=True)
+    ]
+    return SolveReply(
+        solution_type=kind, objective=objective, bound=lb, gap=gap, entries=entries, **timing, **base
+    )
+
+
+def _read_chain(built: Built, p: Problem) -> list[int] | None:
+    succ: dict[int, int] = {}
+    for a in built.arcs:
+        v = built.model.prev[a].value
+        if v is not None and v > 0.5:
+            if a[0] in succ:
+                return None
+            succ[a[0]] = a[1]
+    order: list[int] = []
+    k = succ.get(ORIGIN)
+    while k is not None and len(order) <= p.n:
+        order.append(k)
+        k = succ.get(k)
+    return order if len(order) == p.n and len(set(order)) == p.n else None
+
+
+def _set_start(built: Built, p: Problem, order: list[int], starts: list[int], ends: list[int]) -> None:
+    m = built.model
+    chain = {(a, b) for a, b in zip([ORIGIN, *order[:-1]], order, strict=True)}
+    for a in built.arcs:
+        m.prev[a].set_value(1 if a in chain else 0)
+    for k, s, e in zip(order, starts, ends, strict=True):
+        m.s[k].set_value(s)
+        m.e[k].set_value(e)
+
+
+def _finite(x: float | None) -> float | None:
+    if x is None or x != x or abs(x) == float("inf"):
+        return None
+    return float(x)
+
+
+def _check_state(
+    state: RobotState, building: Map, subtasks: Sequence[Subtask], completed: Mapping[str, int]
+) -> list[Error]:
+    known = {loc.name for loc in building.locations}
+    errors = []
+    if state.location not in known:
+        errors.append(
+            Error(
+                code="unknown_location",
+                detail=f"the robot is at unknown location {state.location!r}",
+                where="state.location",
+            )
+        )
+    if state.running is not None and state.running.end_location not in known:
+        errors.append(
+            Error(
+                code="unknown_location",
+                detail=f"the running subtask ends at unknown location {state.running.end_location!r}",
+                where="state.running.end_location",
+            )
+        )
+    return errors
+
+
+def _with_id(reply: SolveReply, request_id: str) -> SolveReply:
+    import msgspec
+
+    return msgspec.structs.replace(reply, request_id=request_id)

@@ -1,0 +1,31 @@
+"""Field types shared by every schema, and the error record of every reply."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import msgspec
+
+# A name of a thing in the robot's world: a location, a person, an object, a
+# task type.  Bounded so that a hostile payload cannot make us hold megabytes.
+Name = Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.:\-]+$")]
+# Free text shown to people (reasons, descriptions).
+Text = Annotated[str, msgspec.Meta(max_length=2000)]
+# Mission time or a duration, in whole seconds.  Ten years is far beyond any
+# mission; the bound stops absurd numbers before they reach the solver.
+Seconds = Annotated[int, msgspec.Meta(ge=0, le=315_360_000)]
+PositiveSeconds = Annotated[int, msgspec.Meta(ge=1, le=315_360_000)]
+Priority = Annotated[int, msgspec.Meta(ge=1, le=1000)]
+
+
+class Error(msgspec.Struct, frozen=True, kw_only=True):
+    """What went wrong and where: the error record of every rejected input.
+
+    ``code`` is a stable, machine-readable identifier (see the table in
+    ``docs/errors.md``); ``detail`` is a sentence for a person; ``where``
+    locates the fault in the input (a file and line, a JSON path, a subtask id).
+    """
+
+    code: Name
+    detail: Text
+    where: Text = ""

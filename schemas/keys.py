@@ -1,0 +1,86 @@
+"""The one place that builds Opportune's key expressions.
+
+Everything of a robot lives under ``opportune/<robot>/``, on three branches
+so that a wildcard on one never sees the others::
+
+    opportune/<robot>/data/...   what layers publish (states up, tasks down)
+    opportune/<robot>/srv/...    queryables (the user layer, the scheduler)
+    opportune/<robot>/alive/...  liveliness tokens, one per peer
+
+The layout is documented in docs/architecture.md; layers that attach to a
+running deployment subscribe to these keys and nothing else.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+ROOT = "opportune"
+_CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+def _chunk(value: str, what: str) -> str:
+    if not _CHUNK.match(value):
+        raise ValueError(f"{what} {value!r} is not a valid key chunk (letters, digits, _ . -)")
+    return value
+
+
+@dataclass(frozen=True)
+class Keys:
+    """Key expressions of one robot's namespace."""
+
+    robot: str
+
+    def __post_init__(self) -> None:
+        _chunk(self.robot, "robot name")
+
+    @property
+    def base(self) -> str:
+        return f"{ROOT}/{self.robot}"
+
+    # -- data: published samples ------------------------------------------
+    def data(self) -> str:
+        return f"{self.base}/data/**"
+
+    def status(self, task_id: str = "*") -> str:
+        return f"{self.base}/data/status/{task_id if task_id == '*' else _chunk(task_id, 'task id')}"
+
+    def pool(self) -> str:
+        return f"{self.base}/data/pool"
+
+    def schedule(self) -> str:
+        return f"{self.base}/data/schedule"
+
+    def state(self) -> str:
+        """Generalized robot state, published by the subtask layer upward."""
+        return f"{self.base}/data/state"
+
+    def events(self) -> str:
+        return f"{self.base}/data/events"
+
+    def decisions(self) -> str:
+        return f"{self.base}/data/decisions"
+
+    def world(self) -> str:
+        """Scripted world changes (a scenario's events) for the simulated robot."""
+        return f"{self.base}/data/world"
+
+    def subtask_command(self) -> str:
+        """Commands down to the subtask layer (start, interrupt)."""
+        return f"{self.base}/data/command"
+
+    # -- services: queryables -----------------------------------------------
+    def user_service(self) -> str:
+        return f"{self.base}/srv/user"
+
+    def solve_service(self) -> str:
+        return f"{self.base}/srv/solve"
+
+    # -- liveliness -----------------------------------------------------------
+    def alive(self, peer: str = "*") -> str:
+        return f"{self.base}/alive/{peer if peer == '*' else _chunk(peer, 'peer name')}"
+
+
+def all_robots_data() -> str:
+    return f"{ROOT}/*/data/**"

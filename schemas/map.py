@@ -1,0 +1,29 @@
+"""A building as the robot knows it: named locations and travel edges."""
+
+from __future__ import annotations
+
+import msgspec
+
+from .common import Name, PositiveSeconds, Text
+
+
+class Location(msgspec.Struct, frozen=True, kw_only=True):
+    name: Name
+    kind: Name = "room"  # office, kitchen, lab, elevator, corridor, ...
+    floor: int = 0
+    description: Text = ""
+
+
+class Edge(msgspec.Struct, frozen=True, kw_only=True):
+    """A path both ways between two locations, with its travel time."""
+
+    a: Name
+    b: Name
+    travel_s: PositiveSeconds
+
+
+class Map(msgspec.Struct, frozen=True, kw_only=True):
+    name: Name
+    locations: list[Location]
+    edges: list[Edge]
+    people: dict[Name, Name] = {}  # person -> their usual location (office)

@@ -1,0 +1,28 @@
+"""A schedule: the chain of subtasks the robot will execute, with times."""
+
+from __future__ import annotations
+
+import msgspec
+
+from .common import Name, Priority, Seconds
+
+
+class ScheduledSubtask(msgspec.Struct, frozen=True, kw_only=True):
+    """One link of the chain.  ``start_s`` is when the robot sets off towards
+    the subtask (its travel from the previous end location is inside it);
+    ``end_s`` is when the subtask is complete."""
+
+    subtask_id: Name
+    task_id: Name
+    start_s: Seconds
+    end_s: Seconds
+    start_location: Name
+    end_location: Name
+    priority: Priority
+
+
+class Schedule(msgspec.Struct, frozen=True, kw_only=True):
+    robot: Name = "robot"
+    computed_at_s: Seconds = 0
+    entries: list[ScheduledSubtask] = []
+    objective: int = 0

@@ -1,0 +1,20 @@
+"""Task statuses as users see them."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import msgspec
+
+from .common import Name, Seconds, Text
+
+TaskState = Literal["accepted", "scheduled", "running", "done", "cancelled", "rejected"]
+
+
+class TaskStatus(msgspec.Struct, frozen=True, kw_only=True):
+    task_id: Name
+    state: TaskState
+    t_s: Seconds
+    expected_start_s: Seconds | None = None
+    expected_end_s: Seconds | None = None
+    reason: Text = ""

@@ -1,0 +1,67 @@
+"""Tasks as users ask for them, and the subtasks the robot executes.
+
+A :class:`Subtask` carries every attribute of the slides' table: type, owner,
+start and end location, earliest start ``w_min``, latest end ``w_max``, target
+person, object, priority ``p``, operation time ``o``, cool-down ``c``, the
+subtask it depends on, and the opportunities and failures that concern it.
+"""
+
+from __future__ import annotations
+
+import msgspec
+
+from .common import Name, PositiveSeconds, Priority, Seconds, Text
+
+
+class TaskRequest(msgspec.Struct, frozen=True, kw_only=True):
+    """What a person or a program asks for: a catalog type and its parameters.
+
+    ``params`` are the catalog type's own parameters (a person, a room, an
+    object); the catalog says which each type needs.  ``priority`` falls back
+    to the type's default when omitted.
+    """
+
+    type: Name
+    owner: Name
+    earliest_start_s: Seconds = 0
+    latest_end_s: Seconds
+    priority: Priority | None = None
+    params: dict[Name, Name] = {}
+    note: Text = ""
+
+
+class Subtask(msgspec.Struct, frozen=True, kw_only=True):
+    """One step the robot executes, with every attribute the MIP needs.
+
+    ``start_location``/``end_location`` are ``l^s``/``l^e``; the subtask's own
+    travel ``d(l^s, l^e)`` happens inside it (an escort walks from one to the
+    other).  ``depends_on`` names a subtask that must end before this one
+    starts; ``cooldown_s`` bounds the time from that subtask's end to this
+    one's end (the coffee reaches Alice within 6 minutes of being made).
+    """
+
+    id: Name
+    task_id: Name
+    type: Name
+    owner: Name
+    start_location: Name
+    end_location: Name
+    earliest_start_s: Seconds
+    latest_end_s: Seconds
+    priority: Priority
+    operation_s: PositiveSeconds
+    person: Name | None = None
+    object: Name | None = None
+    cooldown_s: PositiveSeconds | None = None
+    depends_on: Name | None = None
+    opportunities: list[Name] = []
+    failures: list[Name] = []
+
+
+class Task(msgspec.Struct, frozen=True, kw_only=True):
+    """An accepted request and its decomposition into subtasks."""
+
+    id: Name
+    request: TaskRequest
+    subtasks: list[Subtask]
+    accepted_at_s: Seconds = 0
