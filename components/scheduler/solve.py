@@ -47,9 +47,10 @@ def plan(
     building: Map,
     state: RobotState,
     now_s: int,
-    options: SolveOptions = SolveOptions(),
+    options: SolveOptions | None = None,
     completed: Mapping[str, int] | None = None,
 ) -> SolveReply:
+    options = options or SolveOptions()
     t0 = time.perf_counter()
     base = {"time_unit_s": options.time_unit_s, "now_s": now_s}
     outside = {*(completed or {}), *([state.running.subtask_id] if state.running else [])}

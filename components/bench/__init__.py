@@ -1,0 +1,1 @@
+"""Benchmarks: random pools from the catalog, and the runs that measure the scheduler."""

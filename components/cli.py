@@ -1,0 +1,168 @@
+"""The ``opportune`` command.
+
+Exit codes: 0 a schedule (or the checks passed), 1 no schedule found,
+2 bad input (the error says what and where; nothing else happened).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import msgspec
+
+from opportune.components.domain.pool import Pool, load_pool
+from opportune.components.errors import InputError
+from opportune.schemas.common import Error
+from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply
+
+EXIT_OK, EXIT_NONE, EXIT_INPUT = 0, 1, 2
+
+LABELS = {
+    "optimal": "proven optimal",
+    "gap_reached": "suboptimal (minimum gap reached)",
+    "time_limit_feasible": "suboptimal (time limit, with a solution)",
+    "infeasible": "not found (proven infeasible)",
+    "time_limit_no_solution": "not found (time limit, no solution)",
+    "check_failed": "check failed",
+    "solver_error": "solver error",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "run"):
+        parser.print_help()
+        return EXIT_INPUT
+    try:
+        return int(args.run(args))
+    except InputError as exc:
+        _print_errors(exc.errors)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        return 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="opportune", description="Opportune: a task executive for mobile service robots.")
+    sub = p.add_subparsers(title="commands", metavar="COMMAND")
+
+    s = sub.add_parser("solve", help="schedule the tasks of a pool file")
+    s.add_argument("pool", type=Path, help="a pool file (see docs/pool-format.md)")
+    s.add_argument("--time-limit", type=float, metavar="S", help="solver time limit in seconds (default: the pool's, else 10)")
+    s.add_argument("--gap", type=float, metavar="G", help="relative gap tolerance, e.g. 0.044 (default 0: prove optimality)")
+    s.add_argument("--model", choices=["opportune", "paper"], help="the MIP formulation (default opportune)")
+    s.add_argument("--time-unit", type=int, metavar="S", help="the scheduler's time step in seconds (default 60)")
+    s.add_argument("--json", action="store_true", help="print the solve reply as JSON")
+    s.set_defaults(run=_solve)
+
+    c = sub.add_parser("check", help="run the checks before solving, alone")
+    c.add_argument("pool", type=Path)
+    c.add_argument("--json", action="store_true", help="print the errors as JSON")
+    c.set_defaults(run=_check)
+
+    j = sub.add_parser("schema", help="write the JSON Schema of every wire type")
+    j.add_argument("--out", type=Path, default=Path("schemas/json"), help="folder to write to (default schemas/json)")
+    j.set_defaults(run=_schema)
+    return p
+
+
+def _options(pool: Pool, args: argparse.Namespace) -> SolveOptions:
+    changes = {
+        "time_limit_s": args.time_limit,
+        "gap": args.gap,
+        "model": args.model,
+        "time_unit_s": args.time_unit,
+    }
+    changes = {k: v for k, v in changes.items() if v is not None}
+    try:
+        return msgspec.convert({**msgspec.to_builtins(pool.options), **changes}, SolveOptions)
+    except msgspec.ValidationError as exc:
+        raise InputError(Error(code="invalid_option", detail=str(exc), where="command line")) from None
+
+
+def _solve(args: argparse.Namespace) -> int:
+    from opportune.components.scheduler import plan
+
+    pool = load_pool(args.pool)
+    options = _options(pool, args)
+    reply = plan(pool.subtasks, pool.map, pool.state, pool.now_s, options)
+    if args.json:
+        print(msgspec.json.encode(reply).decode())
+    else:
+        _print_reply(pool, reply)
+    if reply.solution_type == "check_failed":
+        if not args.json:
+            _print_errors(reply.errors)
+        return EXIT_INPUT
+    return EXIT_OK if reply.entries or FAMILY[reply.solution_type] == "optimal" else EXIT_NONE
+
+
+def _check(args: argparse.Namespace) -> int:
+    from opportune.components.scheduler.checks import precheck
+    from opportune.components.scheduler.problem import build_problem
+
+    pool = load_pool(args.pool)
+    errors = precheck(build_problem(pool.subtasks, pool.map, pool.state, pool.now_s, pool.options))
+    if args.json:
+        print(msgspec.json.encode({"ok": not errors, "errors": errors}).decode())
+    elif errors:
+        _print_errors(errors)
+    else:
+        print(f"ok: {len(pool.subtasks)} subtasks of {len(pool.tasks)} tasks pass the checks")
+    return EXIT_INPUT if errors else EXIT_OK
+
+
+def _schema(args: argparse.Namespace) -> int:
+    from opportune.schemas.registry import TYPES, json_schema
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name in TYPES:
+        path = args.out / f"{name}.json"
+        path.write_text(json.dumps(json_schema(name), indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    print(f"wrote {len(TYPES)} schemas to {args.out}")
+    return EXIT_OK
+
+
+def clock(t_s: int, now_s: int = 0) -> str:
+    """Mission time as h:mm:ss (or m:ss under an hour)."""
+    t = int(t_s)
+    h, rest = divmod(t, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+
+def _print_reply(pool: Pool, reply: SolveReply) -> None:
+    n_tasks = len({s.task_id for s in pool.subtasks})
+    print(f"{pool.source}: {n_tasks} tasks, {len(pool.subtasks)} subtasks; robot at {pool.state.location}, t={clock(pool.now_s)}")
+    if reply.entries:
+        rows = [("#", "subtask", "task", "start", "end", "location", "prio")]
+        for k, e in enumerate(reply.entries, 1):
+            where = e.start_location if e.start_location == e.end_location else f"{e.start_location} -> {e.end_location}"
+            rows.append((str(k), e.subtask_id, e.task_id, clock(e.start_s), clock(e.end_s), where, str(e.priority)))
+        widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
+        right = {0, 3, 4, 6}
+        for r in rows:
+            print("  " + "  ".join(v.rjust(w) if c in right else v.ljust(w) for c, (v, w) in enumerate(zip(r, widths, strict=True))))
+    line = f"solution: {LABELS[reply.solution_type]}"
+    if reply.objective is not None:
+        line += f"; objective {reply.objective} (sum of priority x end, in units of {reply.time_unit_s} s)"
+    if reply.gap is not None and reply.solution_type != "optimal":
+        line += f"; gap {100 * reply.gap:.2f} %"
+    line += f"; solve {reply.solve_time_s:.3f} s, build {reply.build_time_s:.3f} s"
+    print(line)
+    if reply.detail:
+        print(f"  {reply.detail}")
+
+
+def _print_errors(errors: list[Error]) -> None:
+    for e in errors:
+        place = f"{e.where}: " if e.where else ""
+        print(f"error: {place}{e.detail} [{e.code}]", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
