@@ -13,6 +13,7 @@ The steps are separate and small:
 No Zenoh, no clock, no environment: time is an argument.
 """
 
+from . import solve
 from .solve import plan, solve_request
 
-__all__ = ["plan", "solve_request"]
+__all__ = ["plan", "solve", "solve_request"]

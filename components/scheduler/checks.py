@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from opportune.schemas.common import Error
 
-from .problem import Problem
+from .problem import Problem, ceil_div
 
 
 def precheck(p: Problem) -> list[Error]:
@@ -33,13 +33,15 @@ def precheck(p: Problem) -> list[Error]:
                 )
             )
             continue
-        need = p.wmin[i] + p.operation[i] + inner
+        # the slides' check is on the window itself, wherever now is
+        wmin = ceil_div(s.earliest_start_s - p.now_s, u)
+        need = wmin + p.operation[i] + inner
         if need > p.wmax[i]:
             errors.append(
                 Error(
                     code="window_too_small",
                     detail=(
-                        f"earliest start {p.wmin[i]} + operation {p.operation[i]} + travel {inner} = {need} "
+                        f"earliest start {wmin} + operation {p.operation[i]} + travel {inner} = {need} "
                         f"> latest end {p.wmax[i]} (units of {u} s from now)"
                     ),
                     where=where,

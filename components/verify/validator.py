@@ -168,15 +168,25 @@ def validate(
                 f"starts at {starts[sid]} s, before {dep} ends at {e_i} s + transition {transition_s} s",
             )
         if sub.cooldown_s is not None and e_j - e_i > sub.cooldown_s:
-            bad("cooldown", sid, f"ends {e_j - e_i} s after {dep} ends ({e_i} s), cool-down {sub.cooldown_s} s")
+            bad(
+                "cooldown",
+                sid,
+                f"ends {e_j - e_i} s after {dep} ends ({e_i} s), cool-down {sub.cooldown_s} s",
+            )
 
     if objective is not None and time_unit_s is not None:
-        total = sum((pool[x.subtask_id].priority if x.subtask_id in pool else x.priority) * (x.end_s - now_s)
-                    for x in entries)
+        total = sum(
+            (pool[x.subtask_id].priority if x.subtask_id in pool else x.priority) * (x.end_s - now_s)
+            for x in entries
+        )
         if total % time_unit_s != 0:
             bad("objective", "", f"sum p*(e - now) = {total} s is not a multiple of the unit {time_unit_s} s")
         elif total // time_unit_s != objective:
-            bad("objective", "", f"objective {objective} != sum p*(e - now) / {time_unit_s} = {total // time_unit_s}")
+            bad(
+                "objective",
+                "",
+                f"objective {objective} != sum p*(e - now) / {time_unit_s} = {total // time_unit_s}",
+            )
     return out
 
 
@@ -206,7 +216,9 @@ def validate_reply(
     )
 
 
-def _check_fields(entry: ScheduledSubtask, sub: Subtask, k: int, bad: Callable[[str, str, str], None]) -> None:
+def _check_fields(
+    entry: ScheduledSubtask, sub: Subtask, k: int, bad: Callable[[str, str, str], None]
+) -> None:
     """The entry must restate the subtask it schedules, field for field."""
     for name, got, want in (
         ("task_id", entry.task_id, sub.task_id),
@@ -229,6 +241,14 @@ def _check_window(
     if inner is None:
         return  # already reported as unreachable
     if s > hi - op - inner:
-        bad("latest_start", sub.id, f"starts at {s} s, after latest end {hi} - operation {op} - travel {inner} s")
+        bad(
+            "latest_start",
+            sub.id,
+            f"starts at {s} s, after latest end {hi} - operation {op} - travel {inner} s",
+        )
     if e < lo + op + inner:
-        bad("earliest_end", sub.id, f"ends at {e} s, before earliest start {lo} + operation {op} + travel {inner} s")
+        bad(
+            "earliest_end",
+            sub.id,
+            f"ends at {e} s, before earliest start {lo} + operation {op} + travel {inner} s",
+        )

@@ -1,0 +1,54 @@
+"""Shared test helpers: every test that solves also validates."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import pytest
+
+from opportune.components.domain.building import find_map
+from opportune.components.domain.pool import Pool, load_pool
+from opportune.components.scheduler import plan
+from opportune.schemas.map import Map
+from opportune.schemas.solve import SolveOptions, SolveReply
+from opportune.schemas.state import RobotState
+from opportune.schemas.task import Subtask
+
+ROOT = Path(__file__).resolve().parent.parent
+POOLS = ROOT / "deploy" / "pools"
+
+
+def solve_valid(
+    subtasks: Sequence[Subtask],
+    building: Map,
+    state: RobotState,
+    now_s: int = 0,
+    options: SolveOptions | None = None,
+    completed: Mapping[str, int] | None = None,
+) -> SolveReply:
+    """Solve, and fail the test if the independent validator finds any fault."""
+    from opportune.components.verify.validator import validate_reply
+
+    options = options or SolveOptions()
+    reply = plan(subtasks, building, state, now_s, options, completed)
+    if reply.entries:
+        violations = validate_reply(
+            subtasks, building, state, now_s, reply, transition_s=options.transition_s, completed=completed
+        )
+        assert violations == [], f"the validator rejects the solver's schedule: {violations}"
+    return reply
+
+
+def solve_pool(pool: Pool, options: SolveOptions | None = None) -> SolveReply:
+    return solve_valid(pool.subtasks, pool.map, pool.state, pool.now_s, options or pool.options)
+
+
+@pytest.fixture(scope="session")
+def office() -> Map:
+    return find_map("office")
+
+
+@pytest.fixture(scope="session")
+def coffee() -> Pool:
+    return load_pool(POOLS / "coffee.toml")

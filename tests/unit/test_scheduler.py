@@ -1,0 +1,247 @@
+"""The MIP against every constraint of the model and every solution type.
+
+Each test states a small situation whose right answer can be worked out by
+hand on the office map; every schedule is also checked by the validator.
+"""
+
+from __future__ import annotations
+
+import msgspec
+import pytest
+
+from opportune.components.bench.generate import PoolGenerator
+from opportune.components.domain.pool import load_pool
+from opportune.components.scheduler import plan, solve
+from opportune.schemas.solve import SolveOptions
+from opportune.schemas.state import Path, RobotState, RunningSubtask
+from opportune.schemas.task import Subtask
+from tests.conftest import POOLS, solve_pool, solve_valid
+
+MIN = 60
+HOME = RobotState(location="Home")
+
+
+def sub(sid: str, at: str, w: tuple[int, int], op: int = 1, prio: int = 1, **kw) -> Subtask:
+    """A subtask with times in minutes."""
+    end = kw.pop("end", at)
+    for key in ("cooldown_s",):
+        if key in kw and kw[key] is not None:
+            kw[key] = kw[key] * MIN
+    return Subtask(
+        id=sid, task_id=kw.pop("task", sid.split(".")[0]), type="Test", owner="tester",
+        start_location=at, end_location=end, earliest_start_s=w[0] * MIN, latest_end_s=w[1] * MIN,
+        priority=prio, operation_s=op * MIN, **kw,
+    )  # fmt: skip
+
+
+def times(reply) -> dict[str, tuple[int, int]]:
+    return {e.subtask_id: (e.start_s // MIN, e.end_s // MIN) for e in reply.entries}
+
+
+def order(reply) -> list[str]:
+    return [e.subtask_id for e in reply.entries]
+
+
+# -- constraints --------------------------------------------------------------
+
+
+def test_earliest_start_makes_the_robot_wait(office):
+    r = solve_valid([sub("a", "Home", (10, 30), op=2)], office, HOME)
+    assert r.solution_type == "optimal"
+    assert times(r) == {"a": (10, 12)}
+
+
+def test_travel_from_the_origin_happens_inside_the_first_subtask(office):
+    # Home -> Corridor1 -> Elevator1 -> Elevator2 -> Corridor2 -> Lab: 1+1+2+1+2 = 7 min
+    r = solve_valid([sub("a", "Lab", (0, 60), op=3)], office, HOME)
+    assert times(r) == {"a": (0, 10)}
+
+
+def test_travel_between_start_and_end_location_is_inside_the_subtask(office):
+    # an escort from the Lobby to Office101: Lobby -> Corridor1 -> Office101 = 4 min inside it
+    r = solve_valid([sub("a", "Lobby", (0, 60), op=1, end="Office101")], office, HOME)
+    # Home -> Lobby 3 min, then 1 min operation and 4 min walking
+    assert times(r) == {"a": (0, 8)}
+
+
+def test_the_robot_starts_where_it_is(office):
+    r = solve_valid([sub("a", "Lab", (0, 60), op=3)], office, RobotState(location="Lab"))
+    assert times(r) == {"a": (0, 3)}
+
+
+def test_latest_end_forces_an_order_priority_would_not_choose(office):
+    # b is worth far more and close by, but a's deadline only holds if a goes first
+    a = sub("a", "Kitchen", (0, 3), op=1, prio=1)
+    b = sub("b", "Home", (0, 60), op=1, prio=10)
+    r = solve_valid([a, b], office, HOME)
+    assert order(r) == ["a", "b"]
+    assert times(r) == {"a": (0, 3), "b": (3, 6)}
+
+
+def test_priority_decides_when_windows_allow_either_order(office):
+    a = sub("a", "Office101", (0, 60), op=2, prio=1)
+    b = sub("b", "Office102", (0, 60), op=2, prio=9)
+    r = solve_valid([a, b], office, HOME)
+    assert order(r) == ["b", "a"]
+
+
+def test_a_dependency_orders_the_subtasks(office):
+    # drop is worth more and could go first, but it depends on the pick-up
+    pick = sub("t.pick", "MailRoom", (0, 60), op=1, prio=1)
+    drop = sub("t.drop", "Home", (0, 60), op=1, prio=50, depends_on="t.pick")
+    r = solve_valid([drop, pick], office, HOME)
+    assert order(r) == ["t.pick", "t.drop"]
+    t = times(r)
+    assert t["t.pick"][1] <= t["t.drop"][0]
+
+
+def test_a_cooldown_delays_the_make_step(office):
+    # the hand-over cannot start before minute 20 and must end within 6 min of
+    # the coffee being made, so the coffee is made late, not as early as it could be
+    make = sub("c.make", "CoffeeMaker", (0, 60), op=5, prio=1)
+    hand = sub("c.give", "Office101", (20, 60), op=1, prio=1, depends_on="c.make", cooldown_s=6)
+    r = solve_valid([make, hand], office, HOME)
+    t = times(r)
+    assert t["c.give"][0] == 20
+    assert t["c.give"][1] - t["c.make"][1] <= 6
+    assert t["c.make"][1] > 8  # a forward pass would end it at 3 + 5 = 8
+
+
+def test_a_cooldown_too_short_for_the_trip_is_infeasible(office):
+    # CoffeeMaker -> Office103 is 6 min, + 1 min hand-over > 5 min cool-down
+    make = sub("c.make", "CoffeeMaker", (0, 60), op=5)
+    hand = sub("c.give", "Office103", (0, 60), op=1, depends_on="c.make", cooldown_s=5)
+    r = solve_valid([make, hand], office, HOME)
+    assert r.solution_type == "infeasible"
+
+
+def test_a_running_subtask_is_fixed_first(office):
+    running = RunningSubtask(subtask_id="busy", started_at_s=0, expected_end_s=5 * MIN, end_location="Office101")
+    state = RobotState(location="Corridor1", running=running)
+    r = solve_valid([sub("a", "Office101", (0, 60), op=2)], office, state)
+    assert times(r) == {"a": (5, 7)}
+
+
+def test_the_cooldown_of_a_completed_dependency_still_binds(office):
+    hand = sub("c.give", "Office101", (0, 60), op=1, depends_on="c.make", cooldown_s=4)
+    robot = RobotState(location="CoffeeMaker")
+    # made at minute 0; the trip takes 4 min + 1 min hand-over: 5 > 4
+    assert plan([hand], office, robot, 0, completed={"c.make": 0}).solution_type == "infeasible"
+    relaxed = msgspec.structs.replace(hand, cooldown_s=6 * MIN)
+    r = solve_valid([relaxed], office, robot, 0, completed={"c.make": 0})
+    assert times(r) == {"c.give": (0, 5)}
+
+
+def test_a_blocked_path_changes_travel_times(office):
+    lab = [sub("a", "Lab", (0, 60), op=1)]
+    assert times(solve_valid(lab, office, HOME)) == {"a": (0, 8)}
+    blocked = RobotState(location="Home", blocked_paths=[Path(a="Elevator2", b="Elevator1")])
+    # by the stairs: Home -> Corridor1 1, stairs 6, Corridor2 -> Lab 2
+    assert times(solve_valid(lab, office, blocked)) == {"a": (0, 10)}
+
+
+def test_a_transition_time_separates_consecutive_subtasks(office):
+    a = sub("a", "Home", (0, 60), op=2, prio=2)
+    b = sub("b", "Home", (0, 60), op=2, prio=1)
+    assert times(solve_valid([a, b], office, HOME)) == {"a": (0, 2), "b": (2, 4)}
+    opts = SolveOptions(transition_s=60)
+    assert times(solve_valid([a, b], office, HOME, options=opts)) == {"a": (0, 2), "b": (3, 5)}
+
+
+def test_times_are_counted_from_now(office):
+    r = solve_valid([sub("a", "Home", (0, 600), op=2)], office, HOME, now_s=7200)
+    assert times(r) == {"a": (120, 122)}
+    assert r.objective == 2  # ends two units after now
+
+
+def test_the_time_unit_is_a_setting(office):
+    # 90 s of operation is two minutes at a 60 s step, and exactly 90 s at a 30 s step
+    s = Subtask(
+        id="a", task_id="a", type="Test", owner="o", start_location="Home", end_location="Home",
+        earliest_start_s=0, latest_end_s=600, priority=1, operation_s=90,
+    )  # fmt: skip
+    assert solve_valid([s], office, HOME).entries[0].end_s == 120
+    assert solve_valid([s], office, HOME, options=SolveOptions(time_unit_s=30)).entries[0].end_s == 90
+
+
+@pytest.mark.parametrize("name", ["coffee", "coffee_vip", "morning", "direct", "blocked"])
+def test_both_formulations_find_the_same_optimum(name):
+    pool = load_pool(POOLS / f"{name}.toml")
+    mine = solve_pool(pool, SolveOptions(model="opportune", time_limit_s=60))
+    paper = solve_pool(pool, SolveOptions(model="paper", time_limit_s=60))
+    assert mine.solution_type == paper.solution_type == "optimal"
+    assert mine.objective == paper.objective
+
+
+def test_the_slides_hot_coffee(coffee):
+    r = solve_pool(coffee)
+    assert r.solution_type == "optimal"
+    # make: 3 min to the CoffeeMaker + 5 min; deliver: 4 min to Office101 + 1 min
+    assert times(r) == {"coffee.make": (0, 8), "coffee.deliver": (8, 13)}
+    assert r.objective == 10 * 8 + 10 * 13
+
+
+# -- solution types -----------------------------------------------------------
+
+
+def test_proven_infeasible():
+    r = solve_pool(load_pool(POOLS / "infeasible.toml"))
+    assert r.solution_type == "infeasible"
+    assert r.entries == []
+
+
+def test_check_failed_names_the_subtask_and_the_numbers(office):
+    r = plan([sub("tight", "Lab", (0, 60), op=3), sub("small", "Home", (10, 12), op=5)], office, HOME, 0)
+    assert r.solution_type == "check_failed"
+    assert [(e.code, e.where) for e in r.errors] == [("window_too_small", "subtask small")]
+    assert "10 + operation 5 + travel 0 = 15 > latest end 12" in r.errors[0].detail
+
+
+def test_check_failed_on_a_cooldown_shorter_than_the_subtask(office):
+    make = sub("c.make", "CoffeeMaker", (0, 60), op=5)
+    walk = sub("c.walk", "Lobby", (0, 60), op=2, end="Office101", depends_on="c.make", cooldown_s=3)
+    r = plan([make, walk], office, HOME, 0)
+    assert r.solution_type == "check_failed"
+    assert r.errors[0].code == "cooldown_too_short" and r.errors[0].where == "subtask c.walk"
+
+
+def test_check_failed_on_a_window_already_passed(office):
+    r = plan([sub("late", "Home", (0, 10), op=2)], office, HOME, now_s=9 * MIN)
+    assert r.solution_type == "check_failed"
+    assert r.errors[0].code == "window_passed"
+
+
+def test_time_limit_with_a_solution():
+    pool = PoolGenerator().pool(15, 0, "wide")
+    r = solve_valid(pool.subtasks, pool.map, pool.state, 0, SolveOptions(time_limit_s=0.3))
+    assert r.solution_type == "time_limit_feasible"
+    assert r.entries and r.gap is not None and r.gap > 0
+
+
+def test_time_limit_without_a_solution():
+    pool = PoolGenerator().pool(50, 0, "wide")
+    r = plan(pool.subtasks, pool.map, pool.state, 0, SolveOptions(time_limit_s=0.2, warm_start=False))
+    assert r.solution_type == "time_limit_no_solution"
+    assert r.entries == []
+
+
+def test_minimum_gap_reached():
+    pool = PoolGenerator().pool(15, 0, "wide")
+    r = solve_valid(pool.subtasks, pool.map, pool.state, 0, SolveOptions(gap=0.99, time_limit_s=30))
+    assert r.solution_type == "gap_reached"
+    assert r.gap is not None and 0 < r.gap <= 0.99
+
+
+def test_a_solver_failure_is_an_outcome_not_a_crash(office, monkeypatch):
+    def broken(*_args, **_kw):
+        raise RuntimeError("HiGHS exploded")
+
+    monkeypatch.setattr(solve, "build", broken)
+    r = plan([sub("a", "Home", (0, 60))], office, HOME, 0)
+    assert r.solution_type == "solver_error"
+    assert "HiGHS exploded" in r.detail
+
+
+def test_an_empty_pool_is_trivially_optimal(office):
+    r = plan([], office, HOME, 0)
+    assert r.solution_type == "optimal" and r.objective == 0 and r.entries == []
