@@ -47,15 +47,29 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="opportune", description="Opportune: a task executive for mobile service robots.")
+    p = argparse.ArgumentParser(
+        prog="opportune", description="Opportune: a task executive for mobile service robots."
+    )
     sub = p.add_subparsers(title="commands", metavar="COMMAND")
 
     s = sub.add_parser("solve", help="schedule the tasks of a pool file")
     s.add_argument("pool", type=Path, help="a pool file (see docs/pool-format.md)")
-    s.add_argument("--time-limit", type=float, metavar="S", help="solver time limit in seconds (default: the pool's, else 10)")
-    s.add_argument("--gap", type=float, metavar="G", help="relative gap tolerance, e.g. 0.044 (default 0: prove optimality)")
+    s.add_argument(
+        "--time-limit",
+        type=float,
+        metavar="S",
+        help="solver time limit in seconds (default: the pool's, else 10)",
+    )
+    s.add_argument(
+        "--gap",
+        type=float,
+        metavar="G",
+        help="relative gap tolerance, e.g. 0.044 (default 0: prove optimality)",
+    )
     s.add_argument("--model", choices=["opportune", "paper"], help="the MIP formulation (default opportune)")
-    s.add_argument("--time-unit", type=int, metavar="S", help="the scheduler's time step in seconds (default 60)")
+    s.add_argument(
+        "--time-unit", type=int, metavar="S", help="the scheduler's time step in seconds (default 60)"
+    )
     s.add_argument("--json", action="store_true", help="print the solve reply as JSON")
     s.set_defaults(run=_solve)
 
@@ -65,7 +79,9 @@ def _parser() -> argparse.ArgumentParser:
     c.set_defaults(run=_check)
 
     j = sub.add_parser("schema", help="write the JSON Schema of every wire type")
-    j.add_argument("--out", type=Path, default=Path("schemas/json"), help="folder to write to (default schemas/json)")
+    j.add_argument(
+        "--out", type=Path, default=Path("schemas/json"), help="folder to write to (default schemas/json)"
+    )
     j.set_defaults(run=_schema)
     return p
 
@@ -137,16 +153,30 @@ def clock(t_s: int, now_s: int = 0) -> str:
 
 def _print_reply(pool: Pool, reply: SolveReply) -> None:
     n_tasks = len({s.task_id for s in pool.subtasks})
-    print(f"{pool.source}: {n_tasks} tasks, {len(pool.subtasks)} subtasks; robot at {pool.state.location}, t={clock(pool.now_s)}")
+    print(
+        f"{pool.source}: {n_tasks} tasks, {len(pool.subtasks)} subtasks; robot at {pool.state.location}, t={clock(pool.now_s)}"
+    )
     if reply.entries:
         rows = [("#", "subtask", "task", "start", "end", "location", "prio")]
         for k, e in enumerate(reply.entries, 1):
-            where = e.start_location if e.start_location == e.end_location else f"{e.start_location} -> {e.end_location}"
-            rows.append((str(k), e.subtask_id, e.task_id, clock(e.start_s), clock(e.end_s), where, str(e.priority)))
+            where = (
+                e.start_location
+                if e.start_location == e.end_location
+                else f"{e.start_location} -> {e.end_location}"
+            )
+            rows.append(
+                (str(k), e.subtask_id, e.task_id, clock(e.start_s), clock(e.end_s), where, str(e.priority))
+            )
         widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
         right = {0, 3, 4, 6}
         for r in rows:
-            print("  " + "  ".join(v.rjust(w) if c in right else v.ljust(w) for c, (v, w) in enumerate(zip(r, widths, strict=True))))
+            print(
+                "  "
+                + "  ".join(
+                    v.rjust(w) if c in right else v.ljust(w)
+                    for c, (v, w) in enumerate(zip(r, widths, strict=True))
+                )
+            )
     line = f"solution: {LABELS[reply.solution_type]}"
     if reply.objective is not None:
         line += f"; objective {reply.objective} (sum of priority x end, in units of {reply.time_unit_s} s)"

@@ -56,7 +56,14 @@ class PoolGenerator:
         ]
         self.people = sorted(self.map.people)
 
-    def pool(self, size: int, seed: int, kind: PoolClass = "office", feasible: bool = True) -> GeneratedPool:
+    def pool(
+        self,
+        size: int,
+        seed: int,
+        kind: PoolClass = "office",
+        feasible: bool = True,
+        horizon_min: int = HORIZON_MIN,
+    ) -> GeneratedPool:
         rng = random.Random(f"{kind}-{size}-{seed}")
         requests: list[tuple[str, TaskRequest]] = []
         left = size
@@ -69,18 +76,45 @@ class PoolGenerator:
             left -= _TYPES[t]
         # decompose with a placeholder window, then plant and redraw windows
         decomposed = [
-            (tid, self.catalog.decompose(TaskRequest(type=r.type, owner=r.owner, latest_end_s=1, priority=r.priority, params=r.params), tid, self.map))
+            (
+                tid,
+                self.catalog.decompose(
+                    TaskRequest(
+                        type=r.type, owner=r.owner, latest_end_s=1, priority=r.priority, params=r.params
+                    ),
+                    tid,
+                    self.map,
+                ),
+            )
             for tid, r in requests
         ]
-        windows = self._plant(decomposed, rng, kind) if feasible else self._blind(decomposed, rng, kind)
+        windows = (
+            self._plant(decomposed, rng, kind, horizon_min)
+            if feasible
+            else self._blind(decomposed, rng, kind, horizon_min)
+        )
         subtasks: list[Subtask] = []
         final: list[tuple[str, TaskRequest]] = []
         for (tid, r), (w0, w1) in zip(requests, windows, strict=True):
-            req = TaskRequest(type=r.type, owner=r.owner, earliest_start_s=w0, latest_end_s=w1, priority=r.priority, params=r.params)
+            req = TaskRequest(
+                type=r.type,
+                owner=r.owner,
+                earliest_start_s=w0,
+                latest_end_s=w1,
+                priority=r.priority,
+                params=r.params,
+            )
             final.append((tid, req))
             subtasks.extend(self.catalog.decompose(req, tid, self.map))
         state = RobotState(location="Home", t_s=0)
-        return GeneratedPool(name=f"{kind}-{size}-{seed}", map=self.map, state=state, now_s=0, subtasks=subtasks, requests=final)
+        return GeneratedPool(
+            name=f"{kind}-{size}-{seed}",
+            map=self.map,
+            state=state,
+            now_s=0,
+            subtasks=subtasks,
+            requests=final,
+        )
 
     def _request(self, t: str, rng: random.Random) -> TaskRequest:
         owner = rng.choice(self.people)
@@ -90,31 +124,44 @@ class PoolGenerator:
         elif t == "DeliverMessage":
             params = {"person": rng.choice(self.people)}
         elif t == "AttendVIP":
-            params = {"person": "VIP", "at": rng.choice(["Lobby", "Reception", "MeetingRoom1", "MeetingRoom2"])}
+            params = {
+                "person": "VIP",
+                "at": rng.choice(["Lobby", "Reception", "MeetingRoom1", "MeetingRoom2"]),
+            }
         elif t == "Escort":
             a, b = rng.sample(self.rooms, 2)
             params = {"person": rng.choice(self.people), "from": a, "to": b}
         elif t == "Transport":
             a, b = rng.sample(self.rooms, 2)
-            params = {"object": rng.choice(["Parcel", "Mail", "Laptop", "Book", "Toolbox"]), "from": a, "to": b}
+            params = {
+                "object": rng.choice(["Parcel", "Mail", "Laptop", "Book", "Toolbox"]),
+                "from": a,
+                "to": b,
+            }
         else:
             params = {"person": rng.choice(self.drink_people)}
         return TaskRequest(type=t, owner=owner, latest_end_s=1, priority=prio, params=params)
 
-    def _plant(self, tasks: list[tuple[str, list[Subtask]]], rng: random.Random, kind: str) -> list[tuple[int, int]]:
+    def _plant(
+        self, tasks: list[tuple[str, list[Subtask]]], rng: random.Random, kind: str, horizon_min: int
+    ) -> list[tuple[int, int]]:
         """Execute a random order and draw each window around its task's times."""
         queue = [list(subs) for _, subs in tasks]
         n = sum(len(q) for q in queue)
-        mean_idle = max(0.0, (HORIZON_MIN * 60 * 0.5 - n * 360) / max(1, n))
+        mean_idle = max(0.0, (horizon_min * 60 * 0.5 - n * 360) / max(1, n))
         t, here = 0, "Home"
         span: list[list[int]] = [[-1, -1] for _ in tasks]
         while any(queue):
             k = rng.choice([i for i, q in enumerate(queue) if q])
             # a drink is delivered right after it is made: keep the cool-down
-            for sub in (queue[k][:2] if queue[k][0].type == "MakeHotDrink" else queue[k][:1]):
+            for sub in queue[k][:2] if queue[k][0].type == "MakeHotDrink" else queue[k][:1]:
                 t += int(rng.expovariate(1 / mean_idle)) // 60 * 60 if mean_idle > 0 else 0
                 start = t
-                t += (self.travel.d(here, sub.start_location) or 0) + (self.travel.d(sub.start_location, sub.end_location) or 0) + sub.operation_s
+                t += (
+                    (self.travel.d(here, sub.start_location) or 0)
+                    + (self.travel.d(sub.start_location, sub.end_location) or 0)
+                    + sub.operation_s
+                )
                 here = sub.end_location
                 if span[k][0] < 0:
                     span[k][0] = start
@@ -128,11 +175,13 @@ class PoolGenerator:
             out.append((earliest, max(earliest + length, s1)))
         return out
 
-    def _blind(self, tasks: list[tuple[str, list[Subtask]]], rng: random.Random, kind: str) -> list[tuple[int, int]]:
+    def _blind(
+        self, tasks: list[tuple[str, list[Subtask]]], rng: random.Random, kind: str, horizon_min: int
+    ) -> list[tuple[int, int]]:
         lo, hi = WINDOWS_MIN[kind]
         out = []
         for _ in tasks:
-            length = rng.randint(lo, hi) * 60
-            earliest = rng.randint(0, max(0, HORIZON_MIN - length // 60)) * 60
+            length = min(rng.randint(lo, hi), horizon_min) * 60
+            earliest = rng.randint(0, max(0, horizon_min - length // 60)) * 60
             out.append((earliest, earliest + length))
         return out

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Literal
 
 import msgspec
+
 from opportune.components.errors import CatalogError
 from opportune.schemas.common import Error, Name, PositiveSeconds, Priority
 from opportune.schemas.map import Map

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TypeVar
 
 import msgspec
+
 from opportune.components.errors import InputError
 from opportune.schemas.common import Error
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import msgspec
+
 from opportune.components.errors import InputError, PoolError
 from opportune.schemas.common import Error, Name, Priority, Seconds, Text
 from opportune.schemas.map import Map

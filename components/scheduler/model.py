@@ -145,9 +145,6 @@ def build(p: Problem, formulation: str) -> Built:
             m.c.add(m.s[j] >= m.e[i] + p.gap)  # Depends(j, i) => e_i < s_j
             if p.cooldown[j] is not None:
                 m.c.add(m.e[j] - m.e[i] <= p.cooldown[j])  # Depends(j, i) => c_j >= e_j - e_i
-        fixed = p.fixed_dep_end[j]
-        if fixed is not None and p.cooldown[j] is not None:
-            m.c.add(m.e[j] <= fixed + p.cooldown[j])
 
     m.obj = pyo.Objective(expr=sum(p.priority[j] * m.e[j] for j in n), sense=pyo.minimize)
     return Built(model=m, arcs=arcs)

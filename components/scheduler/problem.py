@@ -7,7 +7,12 @@ operation and travel times up, cool-downs down.
 
 The robot is a chain's origin: it sets off from ``origin`` (its location, or
 the end location of the subtask it is running) at ``origin_time`` (0, or the
-expected end of that running subtask).
+expected end of that running subtask plus the transition).
+
+A subtask that depends on one already done (or running) has no dependency
+left in the problem: its window is narrowed instead, exactly: it starts no
+sooner than that end plus the transition, and, with a cool-down, it ends no
+later than that end plus the cool-down.
 """
 
 from __future__ import annotations
@@ -39,7 +44,6 @@ class Problem:
     priority: tuple[int, ...]
     cooldown: tuple[int | None, ...]
     depends: tuple[int | None, ...]  # index of the subtask depended on, in this problem
-    fixed_dep_end: tuple[int | None, ...]  # end (units) of a depended-on subtask already done or running
     origin: int
     origin_time: int
     gap: int  # units from an end to the next start (0: "not before")
@@ -100,24 +104,32 @@ def build_problem(
 
     dist = tuple(tuple(units(a, b) for b in names) for a in names)
     position = {s.id: k for k, s in enumerate(todo)}
+    gap = ceil_div(options.transition_s, u)
+    if running_id is not None:
+        origin_time += gap
+    wmin = [max(0, ceil_div(s.earliest_start_s - now_s, u)) for s in todo]
+    wmax = [(s.latest_end_s - now_s) // u for s in todo]
+    for k, s in enumerate(todo):
+        done = done_end.get(s.depends_on) if s.depends_on else None
+        if done is not None:
+            wmin[k] = max(wmin[k], ceil_div(done - now_s, u) + gap)
+            if s.cooldown_s is not None:
+                wmax[k] = min(wmax[k], (done + s.cooldown_s - now_s) // u)
     return Problem(
         subtasks=tuple(todo),
         locations=tuple(names),
         dist=dist,
         start_loc=tuple(index[s.start_location] for s in todo),
         end_loc=tuple(index[s.end_location] for s in todo),
-        wmin=tuple(max(0, ceil_div(s.earliest_start_s - now_s, u)) for s in todo),
-        wmax=tuple((s.latest_end_s - now_s) // u for s in todo),
+        wmin=tuple(wmin),
+        wmax=tuple(wmax),
         operation=tuple(max(1, ceil_div(s.operation_s, u)) for s in todo),
         priority=tuple(s.priority for s in todo),
         cooldown=tuple(None if s.cooldown_s is None else s.cooldown_s // u for s in todo),
         depends=tuple(position.get(s.depends_on) if s.depends_on else None for s in todo),
-        fixed_dep_end=tuple(
-            (done_end[s.depends_on] - now_s) // u if s.depends_on in done_end else None for s in todo
-        ),
         origin=index[origin_name],
         origin_time=origin_time,
-        gap=ceil_div(options.transition_s, u),
+        gap=gap,
         time_unit_s=u,
         now_s=now_s,
     )

@@ -51,15 +51,14 @@ def earliest_times(p: Problem, order: Sequence[int]) -> tuple[list[int], list[in
             c = p.cooldown[k]
             if c is not None:
                 edges.append((2 * r + 1, 2 * pos[i] + 1, -c))
-        fixed = p.fixed_dep_end[k]
-        if fixed is not None and p.cooldown[k] is not None:
-            hi[2 * r + 1] = min(hi[2 * r + 1], fixed + p.cooldown[k])  # type: ignore[operator]
         prev = k
     x = lo[:]
     if any(a > b for a, b in zip(x, hi, strict=True)):
         return None
-    changed = True
-    while changed:  # values only rise and are capped, so this ends
+    # Without a positive cycle a longest path has at most 2m edges, so 2m + 1
+    # rounds reach the fixpoint; still rising then means the cool-downs and
+    # the chain contradict each other.
+    for _ in range(2 * m + 1):
         changed = False
         for u, v, w in edges:
             if x[u] + w > x[v]:
@@ -67,7 +66,9 @@ def earliest_times(p: Problem, order: Sequence[int]) -> tuple[list[int], list[in
                 if x[v] > hi[v]:
                     return None
                 changed = True
-    return [x[2 * r] for r in range(m)], [x[2 * r + 1] for r in range(m)]
+        if not changed:
+            return [x[2 * r] for r in range(m)], [x[2 * r + 1] for r in range(m)]
+    return None
 
 
 def cost(p: Problem, order: Sequence[int], ends: Sequence[int]) -> int:

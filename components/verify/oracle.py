@@ -52,9 +52,6 @@ def least_times(p: Problem, order: Sequence[int]) -> tuple[tuple[int, ...], tupl
         s_hi[r] = p.wmax[k] - o - inner
         e_lo[r] = p.wmin[k] + o + inner
         e_hi[r] = p.wmax[k]
-        c, fixed = p.cooldown[k], p.fixed_dep_end[k]
-        if c is not None and fixed is not None:
-            e_hi[r] = min(e_hi[r], fixed + c)  # the drink made before now must still be hot
         i = p.depends[k]
         if i is not None:
             if i not in pos or pos[i] > r:
@@ -141,8 +138,7 @@ def oracle(problem: Problem, max_subtasks: int = 9) -> OracleResult:
             if i is not None:
                 s = max(s, fwd_end[i] + p.gap)
             e = s + p.operation[k] + travel + inner
-            c, fixed = p.cooldown[k], p.fixed_dep_end[k]
-            if e > p.wmax[k] or (c is not None and fixed is not None and e > fixed + c):
+            if e > p.wmax[k]:
                 continue
             cost = prefix_cost + p.priority[k] * e
             order.append(k)

@@ -45,13 +45,22 @@ def test_a_map_with_an_unknown_location_is_refused():
 
 
 def test_the_catalog_holds_the_cobot_tasks_and_a_vip():
-    assert {"GoTo", "DeliverMessage", "Escort", "Transport", "DeliverDrink", "AttendVIP"} <= set(find_catalog().types)
+    assert {"GoTo", "DeliverMessage", "Escort", "Transport", "DeliverDrink", "AttendVIP"} <= set(
+        find_catalog().types
+    )
 
 
 def test_the_hot_drink_decomposes_as_on_the_slides(office):
-    req = TaskRequest(type="DeliverDrink", owner="Alice", latest_end_s=900, priority=10, params={"person": "Alice"})
+    req = TaskRequest(
+        type="DeliverDrink", owner="Alice", latest_end_s=900, priority=10, params={"person": "Alice"}
+    )
     make, deliver = find_catalog().decompose(req, "c", office)
-    assert (make.type, make.start_location, make.operation_s, make.object) == ("MakeHotDrink", "CoffeeMaker", 300, "HotCoffee")
+    assert (make.type, make.start_location, make.operation_s, make.object) == (
+        "MakeHotDrink",
+        "CoffeeMaker",
+        300,
+        "HotCoffee",
+    )
     assert (deliver.depends_on, deliver.cooldown_s, deliver.start_location) == ("c.make", 360, "Office101")
     assert (make.earliest_start_s, make.latest_end_s, deliver.latest_end_s) == (0, 900, 900)
     assert "vip" in make.opportunities and "object:HotCoffee" in deliver.failures
@@ -59,14 +68,21 @@ def test_the_hot_drink_decomposes_as_on_the_slides(office):
 
 
 def test_transport_is_pick_up_then_drop(office):
-    req = TaskRequest(type="Transport", owner="Dave", latest_end_s=900, params={"object": "Mail", "from": "MailRoom", "to": "Lab"})
+    req = TaskRequest(
+        type="Transport",
+        owner="Dave",
+        latest_end_s=900,
+        params={"object": "Mail", "from": "MailRoom", "to": "Lab"},
+    )
     pick, drop = find_catalog().decompose(req, "m", office)
     assert (pick.type, drop.type, drop.depends_on) == ("PickUp", "DropOff", "m.pick")
     assert pick.priority == 3  # the catalog's default
 
 
 def test_escort_walks_from_one_room_to_another(office):
-    req = TaskRequest(type="Escort", owner="Heidi", latest_end_s=900, params={"person": "Bob", "from": "Lobby", "to": "Lab"})
+    req = TaskRequest(
+        type="Escort", owner="Heidi", latest_end_s=900, params={"person": "Bob", "from": "Lobby", "to": "Lab"}
+    )
     meet, walk = find_catalog().decompose(req, "e", office)
     assert (walk.start_location, walk.end_location) == ("Lobby", "Lab")
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import msgspec
 import pytest
+
 from opportune.components.domain.building import find_map
 from opportune.components.domain.pool import Pool, load_pool
 from opportune.components.scheduler.problem import Problem, build_problem

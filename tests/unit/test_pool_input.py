@@ -109,7 +109,9 @@ def test_unknown_location_in_params(tmp_path):
 
 
 def test_missing_and_unknown_params(tmp_path):
-    errs = errors_of(write(tmp_path, HEADER + task(type="Escort", params='{ person = "Bob", colour = "red" }')))
+    errs = errors_of(
+        write(tmp_path, HEADER + task(type="Escort", params='{ person = "Bob", colour = "red" }'))
+    )
     assert ("unknown_parameter", f"{tmp_path / 'pool.toml'}, tasks[0].params.colour") in errs
     assert any(code == "missing_parameter" for code, _ in errs)
 
@@ -147,7 +149,12 @@ def test_dependency_on_a_missing_subtask(tmp_path):
 
 
 def test_dependency_cycle(tmp_path):
-    text = HEADER + sub("a", extra='depends_on = "b"') + sub("b", extra='depends_on = "c"') + sub("c", extra='depends_on = "a"')
+    text = (
+        HEADER
+        + sub("a", extra='depends_on = "b"')
+        + sub("b", extra='depends_on = "c"')
+        + sub("c", extra='depends_on = "a"')
+    )
     errs = errors_of(write(tmp_path, text))
     assert [code for code, _ in errs] == ["dependency_cycle"]
 

@@ -116,7 +116,9 @@ def test_a_cooldown_too_short_for_the_trip_is_infeasible(office):
 
 
 def test_a_running_subtask_is_fixed_first(office):
-    running = RunningSubtask(subtask_id="busy", started_at_s=0, expected_end_s=5 * MIN, end_location="Office101")
+    running = RunningSubtask(
+        subtask_id="busy", started_at_s=0, expected_end_s=5 * MIN, end_location="Office101"
+    )
     state = RobotState(location="Corridor1", running=running)
     r = solve_valid([sub("a", "Office101", (0, 60), op=2)], office, state)
     assert times(r) == {"a": (5, 7)}
@@ -245,3 +247,16 @@ def test_a_solver_failure_is_an_outcome_not_a_crash(office, monkeypatch):
 def test_an_empty_pool_is_trivially_optimal(office):
     r = plan([], office, HOME, 0)
     assert r.solution_type == "optimal" and r.objective == 0 and r.entries == []
+
+
+def test_a_transition_follows_the_running_subtask_and_a_fixed_dependency(office):
+    running = RunningSubtask(
+        subtask_id="c.make", started_at_s=0, expected_end_s=8 * MIN, end_location="CoffeeMaker"
+    )
+    state = RobotState(location="CoffeeMaker", running=running)
+    hand = sub("c.give", "Office101", (0, 60), op=1, depends_on="c.make", cooldown_s=7)
+    r = solve_valid([hand], office, state, 0, SolveOptions(transition_s=60))
+    # free at 8 + 1 transition, 4 min to Office101 and 1 min hand-over: 9..14, 6 min after the make
+    assert times(r) == {"c.give": (9, 14)}
+    tight = msgspec.structs.replace(hand, cooldown_s=5 * MIN)
+    assert plan([tight], office, state, 0, SolveOptions(transition_s=60)).solution_type == "infeasible"

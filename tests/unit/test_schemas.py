@@ -32,7 +32,13 @@ def test_tagged_unions_round_trip():
     cmd = InterruptSubtask(subtask_id="a.b", t_s=5, reason="VIP")
     assert decode(encode(cmd), SubtaskCommand) == cmd
     assert json.loads(encode(cmd))["type"] == "interrupt"
-    assert isinstance(decode(b'{"type":"start","subtask":' + encode(_subtask()) + b',"t_s":0,"expected_end_s":60}', SubtaskCommand), StartSubtask)
+    assert isinstance(
+        decode(
+            b'{"type":"start","subtask":' + encode(_subtask()) + b',"t_s":0,"expected_end_s":60}',
+            SubtaskCommand,
+        ),
+        StartSubtask,
+    )
 
 
 def _subtask():
@@ -46,12 +52,28 @@ def _subtask():
     ("payload", "code", "where"),
     [
         (b"{not json", "malformed_json", ""),
-        (b'{"type":"submit","request":{"type":"GoTo","owner":"A","latest_end_s":"x"}}', "invalid_field", "$.request.latest_end_s"),
-        (b'{"type":"submit","request":{"type":"GoTo","owner":"A","latest_end_s":-1}}', "invalid_field", "$.request.latest_end_s"),
+        (
+            b'{"type":"submit","request":{"type":"GoTo","owner":"A","latest_end_s":"x"}}',
+            "invalid_field",
+            "$.request.latest_end_s",
+        ),
+        (
+            b'{"type":"submit","request":{"type":"GoTo","owner":"A","latest_end_s":-1}}',
+            "invalid_field",
+            "$.request.latest_end_s",
+        ),
         (b'{"type":"launch"}', "invalid_field", "$.type"),
         (b'{"type":"submit","request":{"type":"GoTo","owner":"A"}}', "invalid_field", "$.request"),
-        (b'{"type":"submit","request":{"type":"' + b"x" * 100 + b'","owner":"A","latest_end_s":5}}', "invalid_field", "$.request.type"),
-        (b'{"type":"submit","request":{"type":"GoTo","owner":"A","latest_end_s":5,"priority":99999999999999999999}}', "invalid_field", "$.request.priority"),
+        (
+            b'{"type":"submit","request":{"type":"' + b"x" * 100 + b'","owner":"A","latest_end_s":5}}',
+            "invalid_field",
+            "$.request.type",
+        ),
+        (
+            b'{"type":"submit","request":{"type":"GoTo","owner":"A","latest_end_s":5,"priority":99999999999999999999}}',
+            "invalid_field",
+            "$.request.priority",
+        ),
     ],
 )
 def test_bad_payloads_say_what_and_where(payload, code, where):
@@ -67,9 +89,20 @@ def test_keys_live_under_the_robot_namespace_on_separate_branches():
     assert k.status("t7") == "opportune/cobot1/data/status/t7"
     assert k.solve_service() == "opportune/cobot1/srv/solve"
     assert k.alive("scheduler") == "opportune/cobot1/alive/scheduler"
-    data_keys = [k.state(), k.status("x"), k.pool(), k.schedule(), k.events(), k.decisions(), k.subtask_command()]
+    data_keys = [
+        k.state(),
+        k.status("x"),
+        k.pool(),
+        k.schedule(),
+        k.events(),
+        k.decisions(),
+        k.subtask_command(),
+    ]
     assert all(key.startswith("opportune/cobot1/data/") for key in data_keys)
-    assert not any(key.startswith("opportune/cobot1/data/") for key in (k.user_service(), k.solve_service(), k.alive("x")))
+    assert not any(
+        key.startswith("opportune/cobot1/data/")
+        for key in (k.user_service(), k.solve_service(), k.alive("x"))
+    )
     with pytest.raises(ValueError):
         Keys("bad/robot")
     with pytest.raises(ValueError):
