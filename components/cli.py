@@ -7,6 +7,7 @@ Exit codes: 0 a schedule (or the checks passed), 1 no schedule found,
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from pathlib import Path
@@ -83,7 +84,18 @@ def _parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=Path("schemas/json"), help="folder to write to (default schemas/json)"
     )
     j.set_defaults(run=_schema)
+
+    # Each layer's commands register themselves here, so this file does not
+    # grow with every layer: a module with ``register(subparsers)``.
+    for module in _COMMAND_MODULES:
+        importlib.import_module(module).register(sub)
     return p
+
+
+_COMMAND_MODULES: list[str] = [
+    # "opportune.components.bench.commands",  # opportune bench ...
+    # "opportune.components.launcher.commands",  # opportune up / demo / submit / cancel / status
+]
 
 
 def _options(pool: Pool, args: argparse.Namespace) -> SolveOptions:
