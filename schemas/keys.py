@@ -77,9 +77,20 @@ class Keys:
     def solve_service(self) -> str:
         return f"{self.base}/srv/solve"
 
+    def task_service(self) -> str:
+        """The task layer: the user layer hands tasks down, clients ask for a snapshot."""
+        return f"{self.base}/srv/tasks"
+
     # -- liveliness -----------------------------------------------------------
     def alive(self, peer: str = "*") -> str:
         return f"{self.base}/alive/{peer if peer == '*' else _chunk(peer, 'peer name')}"
+
+    def peer_of(self, alive_key: str) -> str:
+        """The peer name of a liveliness key of this robot (the last chunk)."""
+        prefix = f"{self.base}/alive/"
+        if not alive_key.startswith(prefix):
+            raise ValueError(f"{alive_key!r} is not a liveliness key of robot {self.robot!r}")
+        return alive_key[len(prefix) :]
 
 
 def all_robots_data() -> str:

@@ -14,12 +14,14 @@ from .commands import SubtaskCommand
 from .common import Error
 from .events import Event
 from .map import Map
-from .requests import UserReply, UserRequest
+from .pool import TaskPool
+from .requests import TaskLayerReply, TaskLayerRequest, UserReply, UserRequest
 from .schedule import Schedule
 from .solve import SolveReply, SolveRequest
 from .state import RobotState
 from .status import TaskStatus
 from .task import Subtask, Task, TaskRequest
+from .world import WorldChange
 
 TYPES: dict[str, Any] = {
     "opportune.Map": Map,
@@ -36,6 +38,10 @@ TYPES: dict[str, Any] = {
     "opportune.UserRequest": UserRequest,
     "opportune.UserReply": UserReply,
     "opportune.Error": Error,
+    "opportune.TaskPool": TaskPool,
+    "opportune.TaskLayerRequest": TaskLayerRequest,
+    "opportune.TaskLayerReply": TaskLayerReply,
+    "opportune.WorldChange": WorldChange,
 }
 
 

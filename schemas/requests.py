@@ -5,7 +5,8 @@ from __future__ import annotations
 import msgspec
 
 from .common import Error, Name, Text
-from .task import TaskRequest
+from .pool import Snapshot
+from .task import Task, TaskRequest
 
 
 class Submit(msgspec.Struct, frozen=True, kw_only=True, tag="submit"):
@@ -29,3 +30,20 @@ class Rejected(msgspec.Struct, frozen=True, kw_only=True, tag="rejected"):
 
 
 UserReply = Accepted | Rejected
+
+
+# -- the task layer's service (srv/tasks): the user layer hands tasks down ----
+# A task is accepted only once the task layer holds it, so an accepted task
+# never lives only in the user layer's memory.
+
+
+class AddTask(msgspec.Struct, frozen=True, kw_only=True, tag="add"):
+    task: Task
+
+
+class GetSnapshot(msgspec.Struct, frozen=True, kw_only=True, tag="snapshot"):
+    pass
+
+
+TaskLayerRequest = AddTask | Cancel | GetSnapshot
+TaskLayerReply = Accepted | Rejected | Snapshot

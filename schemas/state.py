@@ -12,9 +12,11 @@ as they are.  The parameter vocabulary, shared by the catalog and the monitor:
 
 from __future__ import annotations
 
+from typing import Literal
+
 import msgspec
 
-from .common import Name, Seconds
+from .common import Name, Seconds, Text
 
 
 class Path(msgspec.Struct, frozen=True, kw_only=True):
@@ -32,6 +34,16 @@ class RunningSubtask(msgspec.Struct, frozen=True, kw_only=True):
     progress: float = 0.0  # 0..1, of the expected duration
 
 
+class FinishedSubtask(msgspec.Struct, frozen=True, kw_only=True):
+    """The last subtask the robot stopped, and how: the task layer learns of
+    completion from this, not by guessing from ``running`` going empty."""
+
+    subtask_id: Name
+    outcome: Literal["done", "interrupted", "failed"]
+    t_s: Seconds
+    detail: Text = ""
+
+
 class RobotState(msgspec.Struct, frozen=True, kw_only=True):
     robot: Name = "robot"
     t_s: Seconds = 0
@@ -41,3 +53,4 @@ class RobotState(msgspec.Struct, frozen=True, kw_only=True):
     blocked_paths: list[Path] = []
     vip_present: bool = False
     running: RunningSubtask | None = None
+    finished: FinishedSubtask | None = None

@@ -1,0 +1,300 @@
+"""The CLI subcommands of running deployments: up, demo, submit, cancel, status.
+
+Exit codes: 0 success (a clean stop, a task accepted); 1 a peer failed, the
+demo did not finish, or a request was rejected; 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from opportune.components.errors import InputError
+from opportune.components.runtime.clock import format_mission as hms
+from opportune.schemas.codec import DecodeError, decode, encode
+from opportune.schemas.common import Error
+from opportune.schemas.requests import Accepted, Rejected
+from opportune.schemas.task import TaskRequest
+
+EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    up = sub.add_parser("up", help="launch every peer of a deployment file, until Ctrl-C")
+    up.add_argument("deployment", help="a deployment file (deploy/*.toml) or a built-in name (demo, office)")
+    _launch_options(up)
+    up.set_defaults(run=_up)
+
+    demo = sub.add_parser("demo", help="run the simulated demo deployment to the end, with a timeline")
+    demo.add_argument("--deployment", default="demo", help="the deployment (default: the built-in demo)")
+    demo.add_argument("--logs", action="store_true", help="also stream every peer's log")
+    demo.add_argument("--limit", type=float, default=180.0, metavar="S", help="give up after S real seconds")
+    _launch_options(demo)
+    demo.set_defaults(run=_demo)
+
+    s = sub.add_parser("submit", help="submit a task to a running deployment")
+    s.add_argument("type", nargs="?", help="the catalog task type (DeliverDrink, GoTo, ...)")
+    s.add_argument("--owner", help="who asks")
+    s.add_argument("--param", action="append", default=[], metavar="K=V", help="a task parameter (repeat)")
+    s.add_argument("--window", metavar="START:END", help="earliest start and latest end, mission seconds")
+    s.add_argument("--priority", type=int)
+    s.add_argument("--file", type=Path, help="a TaskRequest as JSON instead of the options above")
+    _client_options(s)
+    s.set_defaults(run=_submit)
+
+    c = sub.add_parser("cancel", help="cancel a task of a running deployment")
+    c.add_argument("task", help="the task id (as submit printed it)")
+    c.add_argument("--reason", default="cancelled from the command line")
+    _client_options(c)
+    c.set_defaults(run=_cancel)
+
+    st = sub.add_parser("status", help="the pool, the schedule and the robot of a running deployment")
+    _client_options(st)
+    st.set_defaults(run=_status)
+
+
+def _launch_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--speed", type=float, help="mission seconds per real second (default: the file's)")
+    p.add_argument(
+        "--port", type=int, help="the launcher's loopback port (default: the file's; 0 a free one)"
+    )
+    p.add_argument("--robot", help="the robot namespace (default: the file's)")
+
+
+def _client_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--deployment", default="office", help="where --robot and --connect default from")
+    p.add_argument("--robot", help="the robot namespace (default: the deployment's)")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7460")
+    p.add_argument("--timeout", type=float, default=10.0, metavar="S")
+    p.add_argument("--json", action="store_true", help="print the reply as JSON")
+
+
+def _stop_event() -> threading.Event:
+    stop = threading.Event()
+
+    def handler(signum: int, _frame: Any) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    return stop
+
+
+# -- up ----------------------------------------------------------------------
+def _up(args: argparse.Namespace) -> int:
+    from .deployment import find_deployment
+    from .launch import Launch, LaunchError
+
+    deployment = find_deployment(args.deployment)
+    stop = _stop_event()
+    launch = Launch(deployment, speed=args.speed, port=args.port, robot=args.robot)
+    try:
+        launch.start()
+    except LaunchError as exc:
+        print(f"error: launch failed: {exc}", file=sys.stderr)
+        launch.close()
+        return EXIT_FAILED
+    for p in launch.peers:
+        print(
+            f"started {p.name} ({p.spec.kind}, pid {p.process.pid}), ready in {p.ready_after_s:.2f} s",
+            flush=True,
+        )
+    print(
+        f"deployment {deployment.source} up: robot {launch.robot}, clock x{launch.speed:g}; "
+        f"connect with --robot {launch.robot} --connect {launch.endpoint}; Ctrl-C stops it",
+        flush=True,
+    )
+    failure = launch.wait(stop)
+    if failure:
+        print(f"error: {failure}", file=sys.stderr)
+    codes = launch.close()
+    return _stopped(codes, failure)
+
+
+def _stopped(codes: dict[str, int], failure: str | None) -> int:
+    bad = {name: code for name, code in codes.items() if code != 0}
+    if bad:
+        print("stopped, but " + ", ".join(f"{n} exited {c}" for n, c in bad.items()), file=sys.stderr)
+    else:
+        print(f"stopped {len(codes)} peers cleanly")
+    return EXIT_FAILED if bad or failure else EXIT_OK
+
+
+# -- demo ----------------------------------------------------------------------
+def _demo(args: argparse.Namespace) -> int:
+    from opportune.components.world.scenario import find_scenario
+
+    from .demo import run_demo, summary
+    from .deployment import find_deployment
+    from .launch import Launch, LaunchError
+
+    deployment = find_deployment(args.deployment)
+    worlds = [p for p in deployment.file.peers if p.kind == "world"]
+    if not worlds:
+        raise InputError(
+            Error(
+                code="no_world", detail="the demo needs a world peer with a scenario", where=deployment.source
+            )
+        )
+    scenario = find_scenario(str(worlds[0].config["scenario"]))
+    stop = _stop_event()
+    wall0 = time.monotonic()
+    launch = Launch(
+        deployment, speed=args.speed, port=args.port, robot=args.robot, echo=print if args.logs else None
+    )
+    print(f"opportune demo: {deployment.file.description}")
+    print(f"scenario {scenario.source}: {scenario.requests} requests, {len(scenario.events)} events")
+    try:
+        launch.start()
+    except LaunchError as exc:
+        print(f"error: launch failed: {exc}", file=sys.stderr)
+        launch.close()
+        return EXIT_FAILED
+    names = ", ".join(f"{p.name} ({p.ready_after_s:.2f} s)" for p in launch.peers)
+    print(f"started {len(launch.peers)} peers, each its own process: {names}")
+    print(f"mission clock x{launch.speed:g}; times below are mission times (h:mm:ss / m:ss)\n")
+    print(f"{'mission':>8}  {'what':<9} detail")
+    watch, failure = run_demo(launch, scenario.requests, scenario.last_s, stop, limit_s=args.limit)
+    mission_end = launch.clock.now() if launch.clock else 0.0
+    codes = launch.close()
+    summary(watch)
+    print(
+        f"{watch.schedules} schedules; mission time {hms(mission_end)} in {time.monotonic() - wall0:.1f} s of wall time"
+    )
+    if failure:
+        print(f"error: {failure}", file=sys.stderr)
+    elif stop.is_set():
+        print("interrupted", file=sys.stderr)
+    return _stopped(codes, failure or ("interrupted" if stop.is_set() else None))
+
+
+# -- clients -------------------------------------------------------------------
+def _client(args: argparse.Namespace):  # noqa: ANN202
+    from .client import Client
+    from .deployment import find_deployment
+
+    robot, connect = args.robot, args.connect
+    if robot is None or not connect:
+        d = find_deployment(args.deployment)
+        robot = robot or d.robot
+        connect = connect or [f"tcp/127.0.0.1:{d.file.port}"]
+    return Client(robot, connect, timeout_s=args.timeout)
+
+
+def _request(args: argparse.Namespace) -> TaskRequest:
+    if args.file is not None:
+        try:
+            return decode(args.file.read_bytes(), TaskRequest)
+        except OSError as exc:
+            raise InputError(Error(code="unreadable_file", detail=str(exc), where=str(args.file))) from None
+        except DecodeError as exc:
+            raise InputError(
+                Error(code=exc.error.code, detail=exc.error.detail, where=f"{args.file} {exc.error.where}")
+            ) from None
+    errors = []
+    if not args.type:
+        errors.append(Error(code="missing_type", detail="give a task type or --file", where="command line"))
+    if not args.owner:
+        errors.append(Error(code="missing_owner", detail="--owner is required", where="command line"))
+    params = {}
+    for item in args.param:
+        key, eq, value = item.partition("=")
+        if not eq:
+            errors.append(Error(code="bad_param", detail=f"--param {item!r} is not K=V", where="--param"))
+        params[key] = value
+    start, end = 0, None
+    if args.window:
+        a, colon, b = args.window.partition(":")
+        try:
+            start, end = int(a or 0), int(b)
+        except ValueError:
+            errors.append(
+                Error(
+                    code="bad_window",
+                    detail=f"--window {args.window!r} is not START:END in seconds",
+                    where="--window",
+                )
+            )
+    else:
+        errors.append(
+            Error(code="missing_window", detail="--window START:END is required", where="command line")
+        )
+    if errors:
+        raise InputError(errors)
+    data = {
+        "type": args.type,
+        "owner": args.owner,
+        "earliest_start_s": start,
+        "latest_end_s": end,
+        "params": params,
+    }
+    if args.priority is not None:
+        data["priority"] = args.priority
+    try:
+        return msgspec.convert(data, TaskRequest)
+    except msgspec.ValidationError as exc:
+        raise InputError(Error(code="invalid_field", detail=str(exc), where="command line")) from None
+
+
+def _print_reply(reply: Any, args: argparse.Namespace, what: str) -> int:
+    if args.json:
+        print(encode(reply).decode())
+    elif isinstance(reply, Accepted):
+        print(f"{what}: {reply.task_id}")
+    elif isinstance(reply, Rejected):
+        for e in reply.errors:
+            place = f"{e.where}: " if e.where else ""
+            print(f"rejected: {place}{e.detail} [{e.code}]", file=sys.stderr)
+    return EXIT_OK if isinstance(reply, Accepted) else EXIT_FAILED
+
+
+def _submit(args: argparse.Namespace) -> int:
+    request = _request(args)
+    with _client(args) as client:
+        return _print_reply(client.submit(request), args, "accepted")
+
+
+def _cancel(args: argparse.Namespace) -> int:
+    with _client(args) as client:
+        return _print_reply(client.cancel(args.task, args.reason), args, "cancelled")
+
+
+def _status(args: argparse.Namespace) -> int:
+    with _client(args) as client:
+        snap = client.snapshot()
+    if isinstance(snap, Rejected):
+        return _print_reply(snap, args, "status")
+    if args.json:
+        print(encode(snap).decode())
+        return EXIT_OK
+    pool, sched, state = snap.pool, snap.schedule, snap.state
+    print(f"robot {pool.robot} at mission time {hms(pool.t_s)}")
+    if state is not None:
+        running = (
+            f", running {state.running.subtask_id} ({100 * state.running.progress:.0f} %)"
+            if state.running
+            else ", idle"
+        )
+        held = f", holding {', '.join(state.held_objects)}" if state.held_objects else ""
+        print(f"  at {state.location}{running}{held}")
+    print(f"pool: {len(pool.tasks)} tasks")
+    for p in pool.tasks:
+        r = p.task.request
+        eta = (
+            f" expected {hms(p.expected_start_s or 0)}-{hms(p.expected_end_s)}"
+            if p.expected_end_s is not None
+            else ""
+        )
+        why = f" ({p.reason})" if p.reason else ""
+        print(f"  {p.task.id:<22} {p.state:<9} {r.type} for {r.owner}{eta}{why}")
+    print(f"schedule (computed at {hms(sched.computed_at_s)}):")
+    for e in sched.entries:
+        print(f"  {hms(e.start_s):>7}-{hms(e.end_s):<7} {e.subtask_id}")
+    return EXIT_OK

@@ -1,0 +1,210 @@
+"""``opportune demo``: a whole simulated deployment, watched from the launcher.
+
+The observer subscribes to the namespace's data keys from the launcher's own
+session and prints a timeline in mission time: requests and their statuses,
+each new schedule, subtask starts and ends, world changes.  It ends when the
+scenario has played and every task is over, then prints a summary and the
+time from each request's submission to its first "scheduled" status.
+"""
+
+from __future__ import annotations
+
+import queue
+import statistics
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import zenoh
+
+from opportune.components.runtime.clock import format_mission as hms
+from opportune.schemas.codec import DecodeError, decode
+from opportune.schemas.commands import StartSubtask, SubtaskCommand
+from opportune.schemas.pool import TaskPool
+from opportune.schemas.schedule import Schedule
+from opportune.schemas.state import RobotState
+from opportune.schemas.status import TaskStatus
+from opportune.schemas.world import WorldChange
+
+from .launch import Launch
+
+TERMINAL = {"done", "cancelled", "rejected"}
+
+
+@dataclass
+class Watch:
+    """What the observer has seen so far."""
+
+    statuses: dict[str, TaskStatus] = field(default_factory=dict)
+    first_seen: dict[str, float] = field(default_factory=dict)  # task -> wall time of its first status
+    scheduled_at: dict[str, float] = field(default_factory=dict)  # task -> wall time of its first "scheduled"
+    pool: TaskPool | None = None
+    schedule: Schedule | None = None
+    finished: str | None = None  # the last finished subtask id reported
+    described: set[str] = field(default_factory=set)  # tasks whose type and owner were printed
+    schedules: int = 0
+
+    def over(self) -> bool:
+        return bool(self.statuses) and all(s.state in TERMINAL for s in self.statuses.values())
+
+    def latencies_s(self) -> list[float]:
+        return [self.scheduled_at[t] - self.first_seen[t] for t in self.scheduled_at if t in self.first_seen]
+
+    def describe(self, task_id: str) -> str:
+        """Type, owner and window, once per task (from the pool, when it has arrived)."""
+        if task_id in self.described or self.pool is None:
+            return ""
+        for p in self.pool.tasks:
+            if p.task.id == task_id:
+                self.described.add(task_id)
+                r = p.task.request
+                return f" ({r.type} for {r.owner}, window {hms(r.earliest_start_s)}-{hms(r.latest_end_s)})"
+        return ""
+
+
+class Observer:
+    KEYS = ("status", "pool", "schedule", "command", "state", "world")
+
+    def __init__(self, launch: Launch, out: Callable[[str], None] = print) -> None:
+        assert launch.session is not None
+        self.launch = launch
+        self.out = out
+        self.watch = Watch()
+        self.inbox: queue.Queue[tuple[str, float, zenoh.Sample]] = queue.Queue()
+        k = launch.keys
+        keys = {
+            "status": k.status(),
+            "pool": k.pool(),
+            "schedule": k.schedule(),
+            "command": k.subtask_command(),
+            "state": k.state(),
+            "world": k.world(),
+        }
+        # Callbacks only stamp and queue the sample (no work in Zenoh callbacks).
+        self.subscribers = [
+            launch.session.declare_subscriber(key, self._enqueue(kind)) for kind, key in keys.items()
+        ]
+
+    def _enqueue(self, kind: str) -> Callable[[zenoh.Sample], None]:
+        def callback(sample: zenoh.Sample) -> None:
+            self.inbox.put((kind, time.time(), sample))
+
+        return callback
+
+    def drain(self, timeout_s: float = 0.05) -> None:
+        try:
+            kind, wall, sample = self.inbox.get(timeout=timeout_s)
+        except queue.Empty:
+            return
+        while True:
+            try:
+                self._one(kind, wall, sample.payload.to_bytes())
+            except DecodeError as exc:
+                self.out(f"  (a bad {kind} message: {exc})")
+            try:
+                kind, wall, sample = self.inbox.get_nowait()
+            except queue.Empty:
+                return
+
+    def _line(self, t_s: float, what: str, text: str) -> None:
+        self.out(f"{hms(t_s):>8}  {what:<9} {text}")
+
+    def _one(self, kind: str, wall: float, payload: bytes) -> None:
+        w = self.watch
+        if kind == "status":
+            s = decode(payload, TaskStatus)
+            before = w.statuses.get(s.task_id)
+            w.statuses[s.task_id] = s
+            w.first_seen.setdefault(s.task_id, wall)
+            if s.state == "scheduled" and s.task_id not in w.scheduled_at:
+                w.scheduled_at[s.task_id] = wall
+            if before is not None and before.state == s.state:
+                return  # a new ETA only: the schedule line shows it
+            text = f"{s.task_id}: {s.state}"
+            if s.state != "rejected":
+                text += w.describe(s.task_id)
+            if s.state in ("scheduled", "running") and s.expected_end_s is not None:
+                text += f", expected {hms(s.expected_start_s or 0)}-{hms(s.expected_end_s)}"
+            if s.reason:
+                text += f": {s.reason}"
+            self._line(s.t_s, "task", text)
+        elif kind == "pool":
+            w.pool = decode(payload, TaskPool)
+        elif kind == "schedule":
+            sched = decode(payload, Schedule)
+            old = [e.subtask_id for e in w.schedule.entries] if w.schedule else []
+            new = [e.subtask_id for e in sched.entries]
+            w.schedule = sched
+            # Same order (times moved), or the old order minus what started: no line.
+            if new == old[len(old) - len(new) :] if new else not old:
+                return
+            w.schedules += 1
+            chain = ", ".join(f"{e.subtask_id} {hms(e.start_s)}-{hms(e.end_s)}" for e in sched.entries)
+            # stamped when seen: a schedule's own time is when it was computed
+            self._line(self.launch.clock.now() if self.launch.clock else 0, "schedule", chain or "(empty)")
+        elif kind == "command":
+            cmd = decode(payload, SubtaskCommand)
+            if isinstance(cmd, StartSubtask):
+                sub = cmd.subtask
+                where = (
+                    sub.start_location
+                    if sub.start_location == sub.end_location
+                    else f"{sub.start_location} -> {sub.end_location}"
+                )
+                self._line(cmd.t_s, "start", f"{sub.id} ({sub.type} at {where})")
+            else:
+                self._line(cmd.t_s, "interrupt", f"{cmd.subtask_id}: {cmd.reason}")
+        elif kind == "state":
+            state = decode(payload, RobotState)
+            f = state.finished
+            if f is not None and f.subtask_id != w.finished:
+                w.finished = f.subtask_id
+                detail = f": {f.detail}" if f.detail else ""
+                self._line(f.t_s, "end", f"{f.subtask_id} {f.outcome} at {state.location}{detail}")
+        elif kind == "world":
+            change = decode(payload, WorldChange)
+            fields = {k: getattr(change, k) for k in change.__struct_fields__ if k != "t_s"}
+            text = ", ".join(f"{k}={v}" for k, v in fields.items())
+            self._line(change.t_s, "world", f"{type(change).__name__}: {text}")
+
+
+def run_demo(launch: Launch, scenario_requests: int, scenario_end_s: int, stop: threading.Event,
+             limit_s: float = 300.0, out: Callable[[str], None] = print) -> tuple[Watch, str | None]:  # fmt: skip
+    """Watch until the scenario is over and every task ended; (what was seen, a failure or None)."""
+    observer = Observer(launch, out)
+    assert launch.clock is not None
+    clock = launch.clock
+    deadline = time.monotonic() + limit_s
+
+    def over() -> bool:
+        observer.drain()
+        w = observer.watch
+        return clock.now() > scenario_end_s and len(w.statuses) >= scenario_requests and w.over()
+
+    failure = launch.wait(stop, until=lambda: over() or time.monotonic() > deadline)
+    if failure is None and not stop.is_set() and time.monotonic() > deadline:
+        failure = f"the demo did not end within {limit_s:.0f} s"
+    observer.drain(0.0)
+    return observer.watch, failure
+
+
+def summary(watch: Watch, out: Callable[[str], None] = print) -> None:
+    out("")
+    out("summary:")
+    for task_id, s in sorted(watch.statuses.items(), key=lambda kv: _number(kv[0])):
+        line = f"  {task_id:<20} {s.state:<9} at {hms(s.t_s):>6}"
+        if s.reason:
+            line += f"  ({s.reason})"
+        out(line)
+    lat = sorted(watch.latencies_s())
+    if lat:
+        out(
+            f"submission to 'scheduled': median {1000 * statistics.median(lat):.0f} ms, "
+            f"max {1000 * max(lat):.0f} ms over {len(lat)} requests (wall time)"
+        )
+
+
+def _number(task_id: str) -> int:
+    head = task_id.split("-", 1)[0].lstrip("t")
+    return int(head) if head.isdigit() else 0

@@ -1,0 +1,150 @@
+"""Deployment files: which peers run, for which robot, at which clock speed.
+
+::
+
+    description = "..."
+    robot = "demo"          # the key namespace opportune/<robot>/
+    speed = 60              # mission seconds per real second
+    port = 0                # the launcher's loopback port (peers connect to it); 0 picks a free one
+    zenoh = "peer"          # deploy/zenoh/<name>.json5, or a path
+
+    [[peers]]
+    name = "scheduler"      # its liveliness token: alive/<name>
+    kind = "scheduler"      # scheduler, task, subtask, user, world
+    config = { workers = 1 }   # the kind's own settings (see each peer's Config)
+
+Each peer's config is checked before anything starts: a typo stops the launch
+with the file and the field.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import msgspec
+
+from opportune.components.domain.files import convert, read_toml, resolve
+from opportune.components.errors import InputError
+from opportune.components.runtime.config import PeerConfig, convert_config
+from opportune.schemas.common import Error, Name, Text
+
+Kind = Literal["scheduler", "task", "subtask", "user", "world"]
+
+MODULES: dict[str, str] = {
+    "scheduler": "opportune.components.scheduler.peer",
+    "task": "opportune.components.task.peer",
+    "subtask": "opportune.components.subtask.peer",
+    "user": "opportune.components.user.peer",
+    "world": "opportune.components.world.peer",
+}
+
+
+class DeploymentError(InputError):
+    pass
+
+
+class PeerSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    name: Name
+    kind: Kind
+    config: dict[str, Any] = {}
+
+
+class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    description: Text = ""
+    robot: Name = "robot"
+    speed: Annotated[float, msgspec.Meta(gt=0, le=100_000)] = 60.0
+    port: Annotated[int, msgspec.Meta(ge=0, le=65535)] = 0
+    zenoh: str = "peer"
+    ready_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=600)] = 60.0
+    peers: list[PeerSpec] = []
+
+
+class Deployment(msgspec.Struct, frozen=True, kw_only=True):
+    source: str
+    file: DeploymentFile
+
+    @property
+    def robot(self) -> str:
+        return self.file.robot
+
+
+CONFIG_TYPES: dict[str, str] = {
+    "scheduler": "SchedulerConfig",
+    "task": "TaskConfig",
+    "subtask": "SubtaskConfig",
+    "user": "UserConfig",
+    "world": "WorldConfig",
+}
+
+
+def config_type(kind: str) -> type[PeerConfig]:
+    """The peer's config Struct, from the peer's own module."""
+    import importlib
+
+    return getattr(importlib.import_module(MODULES[kind]), CONFIG_TYPES[kind])
+
+
+def load_deployment(path: Path) -> Deployment:
+    where = str(path)
+    spec = convert(read_toml(path, DeploymentError), DeploymentFile, where, DeploymentError)
+    errors: list[Error] = []
+    seen: set[str] = set()
+    for k, p in enumerate(spec.peers):
+        if p.name in seen:
+            errors.append(
+                Error(
+                    code="duplicate_peer",
+                    detail=f"peer name {p.name!r} used twice",
+                    where=f"{where}, peers[{k}]",
+                )
+            )
+        seen.add(p.name)
+    if not spec.peers:
+        errors.append(Error(code="no_peers", detail="a deployment lists at least one peer", where=where))
+    if errors:
+        raise DeploymentError(errors)
+    # A world's scenario path is relative to the deployment file.
+    peers = []
+    for p in spec.peers:
+        cfg = dict(p.config)
+        if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
+            cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
+        peers.append(PeerSpec(name=p.name, kind=p.kind, config=cfg))
+    spec = msgspec.structs.replace(spec, peers=peers)
+    deployment = Deployment(source=where, file=spec)
+    for k, p in enumerate(spec.peers):
+        peer_config(deployment, p, hub=0, speed=spec.speed, where=f"{where}, peers[{k}].config")  # checks it
+    return deployment
+
+
+def find_deployment(reference: str) -> Deployment:
+    """A path, or a built-in name (``demo`` is deploy/demo.toml of the installed package)."""
+    if reference.endswith(".toml") or "/" in reference:
+        return load_deployment(Path(reference))
+    from opportune.components.domain.files import builtin
+
+    return load_deployment(builtin(f"{reference}.toml"))
+
+
+def peer_config(
+    deployment: Deployment,
+    peer: PeerSpec,
+    *,
+    hub: int,
+    speed: float,
+    robot: str | None = None,
+    where: str = "",
+) -> PeerConfig:
+    """The full config of one peer: the file's settings plus what the launcher decides."""
+    data = {
+        **peer.config,
+        "robot": robot or deployment.robot,
+        "name": peer.name,
+        "zenoh": deployment.file.zenoh,
+        "listen": ["tcp/127.0.0.1:0"],
+        "connect": [f"tcp/127.0.0.1:{hub}"] if hub else [],
+        "speed": speed,
+        "watch_parent": True,
+    }
+    return convert_config(data, config_type(peer.kind), where or f"{deployment.source}, peer {peer.name}")

@@ -1,0 +1,210 @@
+"""The peer main loop: Zenoh callbacks feed one queue, one thread does the work.
+
+ZENOH.md: a callback must do no blocking work and no Zenoh calls, a session
+must be closed for the process to exit, and a liveliness token declared last
+is the readiness signal.  So a peer here:
+
+1. opens its session in a ``with`` block, with SIGINT and SIGTERM turned into
+   a stop flag that the loop checks (the session then closes normally);
+2. declares its subscribers and queryables, whose callbacks only ``put`` the
+   sample or query on the queue (:meth:`Runtime.enqueue`);
+3. declares its liveliness token ``alive/<name>`` last, and says "ready";
+4. learns the mission epoch (from its config, or one line on stdin from the
+   launcher once every peer is ready), then runs the loop: handle each queued
+   item on the main thread, call ``tick`` at a steady rate.
+
+An exception while handling one item is logged with its traceback and counted;
+the peer goes on (a query gets an error reply from the peer's own handler).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, Protocol, TypeVar
+
+import msgspec
+import zenoh
+
+from opportune.components.errors import InputError
+from opportune.schemas.keys import Keys
+
+from .clock import MissionClock, format_mission
+from .config import PeerConfig, parse_config
+from .session import open_session
+
+C = TypeVar("C", bound=PeerConfig)
+log = logging.getLogger("opportune.peer")
+
+
+class Handler(Protocol):
+    def handle(self, kind: str, item: Any) -> None: ...
+
+    def tick(self) -> None: ...
+
+
+class Runtime:
+    """What a peer's Zenoh module gets: its session, keys, clock and queue."""
+
+    def __init__(self, config: PeerConfig, session: zenoh.Session, stop: threading.Event) -> None:
+        self.config = config
+        self.session = session
+        self.keys = Keys(config.robot)
+        self.stop = stop
+        self.queue: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.clock: MissionClock | None = None
+        self.errors = 0  # items whose handling raised
+
+    def enqueue(self, kind: str) -> Callable[[Any], None]:
+        """A Zenoh callback that only hands its argument to the main loop."""
+
+        def callback(item: Any) -> None:
+            self.queue.put((kind, item))
+
+        return callback
+
+    def now_s(self) -> int:
+        if self.clock is None:
+            return 0
+        return self.clock.now_s()
+
+    def put(self, key: str, value: msgspec.Struct, schema: str) -> None:
+        """Publish ``value`` as JSON, its schema named in the encoding."""
+        self.session.put(
+            key,
+            msgspec.json.encode(value),
+            encoding=zenoh.Encoding("application/json").with_schema(schema),
+        )
+
+
+def setup_logging(config: PeerConfig, clock_of: Callable[[], MissionClock | None]) -> None:
+    """Log lines carry mission time; the launcher prefixes them with the peer's name."""
+
+    class MissionTime(logging.Filter):
+        def filter(self, record: logging.LogRecord) -> bool:
+            clock = clock_of()
+            record.mission = format_mission(clock.now()) if clock else "-:--"
+            return True
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.addFilter(MissionTime())
+    handler.setFormatter(logging.Formatter("%(mission)s %(levelname)s %(message)s"))
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(config.log_level)
+
+
+def _stop_on_signals(stop: threading.Event) -> None:
+    # Only set a flag: the loop polls it, so the handler never touches a lock
+    # the interrupted main thread might hold.
+    def handler(signum: int, _frame: Any) -> None:
+        log.info("got %s, stopping", signal.Signals(signum).name)
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def _epoch_from_stdin(rt: Runtime) -> float | None:
+    """Wait for the launcher's epoch line (a float); None if told to stop first."""
+    box: queue.Queue[str] = queue.Queue()
+
+    def read() -> None:  # a daemon thread: a blocked readline must not keep us alive
+        box.put(sys.stdin.readline())
+
+    threading.Thread(target=read, name="epoch", daemon=True).start()
+    while not rt.stop.is_set():
+        try:
+            line = box.get(timeout=0.05)
+        except queue.Empty:
+            continue
+        if not line:
+            log.error("stdin closed before the mission epoch arrived; stopping")
+            return None
+        try:
+            return float(line)
+        except ValueError:
+            log.error("expected the mission epoch (a wall time) on stdin, got %r; stopping", line.strip())
+            return None
+    return None
+
+
+def serve(
+    argv: list[str] | None,
+    kind: type[C],
+    prog: str,
+    build: Callable[[Runtime, C], Handler],
+    tick_s: float = 0.05,
+) -> int:
+    """Run one peer: parse its config, open its session, declare, loop until stopped."""
+    try:
+        config = parse_config(argv, kind, prog)
+    except InputError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    _stop_on_signals(stop)
+    holder: list[Runtime] = []
+    setup_logging(config, lambda: holder[0].clock if holder else None)
+    parent = os.getppid()
+    try:
+        with open_session(
+            config.zenoh, listen=config.listen, connect=config.connect, overrides=config.zenoh_overrides
+        ) as session:
+            rt = Runtime(config, session, stop)
+            holder.append(rt)
+            try:
+                peer = build(rt, config)
+            except InputError as exc:
+                log.error("cannot start: %s", exc)
+                return 2
+            token = session.liveliness().declare_token(rt.keys.alive(config.name))  # last: readiness
+            log.info("ready as %s", rt.keys.alive(config.name))
+            epoch = config.epoch if config.epoch is not None else _epoch_from_stdin(rt)
+            if epoch is None:
+                token.undeclare()
+                return 0 if stop.is_set() else 1
+            rt.clock = MissionClock(epoch, config.speed)
+            _loop(rt, peer, tick_s, parent if config.watch_parent else None)
+            token.undeclare()
+            close = getattr(peer, "close", None)
+            if close is not None:
+                close()  # before the session closes: workers may still reply
+            log.info("stopped (%d errors handled)", rt.errors)
+    except InputError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _loop(rt: Runtime, peer: Handler, tick_s: float, parent: int | None) -> None:
+    next_tick = time.monotonic()
+    while not rt.stop.is_set():
+        timeout = max(0.0, next_tick - time.monotonic())
+        try:
+            kind, item = rt.queue.get(timeout=min(timeout, 0.05))
+        except queue.Empty:
+            pass
+        else:
+            _guarded(rt, peer.handle, kind, item)
+            del item  # a query is answered when its last reference goes
+        if time.monotonic() >= next_tick:
+            _guarded(rt, lambda *_: peer.tick(), "tick", None)
+            next_tick = time.monotonic() + tick_s
+            if parent is not None and os.getppid() != parent:
+                log.error("the launcher (pid %d) is gone; stopping", parent)
+                rt.stop.set()
+
+
+def _guarded(rt: Runtime, fn: Callable[[str, Any], None], kind: str, item: Any) -> None:
+    try:
+        fn(kind, item)
+    except Exception:
+        rt.errors += 1
+        log.exception("error handling %s (error %d)", kind, rt.errors)

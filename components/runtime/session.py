@@ -1,0 +1,71 @@
+"""Opening a Zenoh session from a JSON5 file in ``deploy/zenoh/`` with overrides.
+
+ZENOH.md's pitfalls shape this: sessions are always closed (a ``with`` block),
+multicast scouting is off in the shipped files (peers meet on loopback through
+the endpoints the launcher gives them, and gossip), and nothing forks after
+``zenoh.open``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from opportune.components.domain.files import builtin
+from opportune.components.errors import InputError
+from opportune.schemas.common import Error
+
+
+def config_path(reference: str) -> Path:
+    """``peer`` names ``deploy/zenoh/peer.json5`` of the installed package; a path is a path."""
+    if reference.endswith(".json5") or "/" in reference:
+        return Path(reference)
+    return builtin(f"zenoh/{reference}.json5")
+
+
+def zenoh_config(
+    reference: str = "peer",
+    *,
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    overrides: Mapping[str, Any] | None = None,
+) -> zenoh.Config:
+    path = config_path(reference)
+    if not path.is_file():
+        raise InputError(Error(code="file_not_found", detail="no such Zenoh config file", where=str(path)))
+    try:
+        conf = zenoh.Config.from_file(str(path))
+    except Exception as exc:  # zenoh raises ZError with the parser's message
+        raise InputError(Error(code="invalid_zenoh_config", detail=str(exc), where=str(path))) from None
+    settings: dict[str, Any] = dict(overrides or {})
+    if listen:
+        settings["listen/endpoints"] = list(listen)
+    if connect:
+        settings["connect/endpoints"] = list(connect)
+    for key, value in settings.items():
+        try:
+            conf.insert_json5(key, json.dumps(value))
+        except Exception as exc:
+            raise InputError(
+                Error(code="invalid_zenoh_config", detail=f"{key} = {value!r}: {exc}", where=str(path))
+            ) from None
+    return conf
+
+
+def open_session(
+    reference: str = "peer",
+    *,
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    overrides: Mapping[str, Any] | None = None,
+) -> zenoh.Session:
+    """Open a session; use it in a ``with`` block so it is always closed."""
+    return zenoh.open(zenoh_config(reference, listen=listen, connect=connect, overrides=overrides))
+
+
+def loopback(port: int) -> str:
+    return f"tcp/127.0.0.1:{port}"

@@ -1,0 +1,114 @@
+"""The user layer's pure core: validate a request, name the task, and turn the
+task layer's pool into the statuses users see.
+
+A submission is checked against the catalog (type, parameters, people) and
+the map (locations) with :meth:`Catalog.decompose` and :func:`check_subtasks`,
+and its window must not be over already.  Every fault comes back as an
+:class:`Error` that says what and where; nothing is half-accepted.
+
+Statuses are published when they change: ``accepted`` once the task layer
+holds the task, ``scheduled`` with the expected start and end (again whenever
+those move), ``running``, ``done``, ``cancelled`` with why.
+"""
+
+from __future__ import annotations
+
+import re
+
+import msgspec
+
+from opportune.components.domain.catalog import Catalog
+from opportune.components.domain.subtasks import check_subtasks
+from opportune.components.errors import InputError
+from opportune.schemas.common import Error
+from opportune.schemas.map import Map
+from opportune.schemas.pool import TaskPool
+from opportune.schemas.status import TaskStatus
+from opportune.schemas.task import Task, TaskRequest
+
+_NUMBERED = re.compile(r"^t(\d+)-")
+
+
+class UserLayer:
+    def __init__(self, catalog: Catalog, building: Map) -> None:
+        self.catalog = catalog
+        self.map = building
+        self.count = 0
+        self.published: dict[str, TaskStatus] = {}
+
+    def new_task(self, request: TaskRequest, now: int) -> tuple[str, Task | list[Error]]:
+        """A new task id, and the task to hand down or every fault of the request.
+
+        A rejected request has an id too, so that its status (rejected, and why)
+        can be published like any other."""
+        self.count += 1
+        task_id = f"t{self.count}-{request.type}"
+        try:
+            subtasks = self.catalog.decompose(request, task_id, self.map, where="request")
+        except InputError as exc:
+            return task_id, exc.errors
+        errors = check_subtasks(subtasks, self.map, where="request.subtasks")
+        if request.latest_end_s <= now:
+            errors.append(
+                Error(
+                    code="window_over",
+                    detail=f"latest end {request.latest_end_s} s is not after now ({now} s mission time)",
+                    where="request.latest_end_s",
+                )
+            )
+        if errors:
+            return task_id, errors
+        return task_id, Task(id=task_id, request=request, subtasks=subtasks, accepted_at_s=now)
+
+    def accepted(self, task_id: str, now: int) -> list[TaskStatus]:
+        """The task layer confirmed the task: its first status (unless the pool told us first)."""
+        if task_id in self.published:
+            return []
+        return self._changed([TaskStatus(task_id=task_id, state="accepted", t_s=now)])
+
+    def rejected(self, task_id: str, errors: list[Error], now: int) -> list[TaskStatus]:
+        reason = "; ".join(f"{e.where}: {e.detail}" if e.where else e.detail for e in errors)
+        return self._changed([TaskStatus(task_id=task_id, state="rejected", t_s=now, reason=reason)])
+
+    def on_pool(self, pool: TaskPool) -> list[TaskStatus]:
+        """Statuses that changed in the task layer's pool."""
+        statuses = []
+        for p in pool.tasks:
+            m = _NUMBERED.match(p.task.id)
+            if m:  # after a restart, new ids continue after the pool's
+                self.count = max(self.count, int(m.group(1)))
+            statuses.append(
+                TaskStatus(
+                    task_id=p.task.id,
+                    state=p.state,
+                    t_s=p.since_s,
+                    expected_start_s=p.expected_start_s if p.state in ("scheduled", "running") else None,
+                    expected_end_s=p.expected_end_s if p.state != "accepted" else None,
+                    reason=p.reason,
+                )
+            )
+        return self._changed(statuses)
+
+    def _changed(self, statuses: list[TaskStatus]) -> list[TaskStatus]:
+        out = []
+        for s in statuses:
+            before = self.published.get(s.task_id)
+            if before is not None and _same(before, s):
+                continue
+            if s.state in ("running", "done") and (before is None or before.state == "accepted"):
+                # The task layer scheduled and started it in one step (the pool
+                # only shows the latest state): users still see it scheduled first.
+                scheduled = msgspec.structs.replace(s, state="scheduled", reason="")
+                out.append(scheduled)
+            self.published[s.task_id] = s
+            out.append(s)
+        return out
+
+
+def _same(a: TaskStatus, b: TaskStatus) -> bool:
+    return (a.state, a.expected_start_s, a.expected_end_s, a.reason) == (
+        b.state,
+        b.expected_start_s,
+        b.expected_end_s,
+        b.reason,
+    )

@@ -1,0 +1,162 @@
+"""The user layer as a Zenoh peer.
+
+- queryable ``srv/user``: :class:`Submit` / :class:`Cancel` (JSON), answered
+  :class:`Accepted` ``{task_id}`` or :class:`Rejected` ``{errors}``.  A valid
+  submission is handed to the task layer (a query to ``srv/tasks``) and
+  accepted only once the task layer confirms it holds the task;
+- subscriber ``data/pool``: the task layer's pool, turned into statuses;
+- publishes ``data/status/<task>``: each task's :class:`TaskStatus` as it changes.
+
+The query to the task layer runs on the main loop: it is a loopback round
+trip of a millisecond, and doing it in order keeps the statuses in order.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from typing import Annotated, Any
+
+import msgspec
+import zenoh
+
+from opportune.components.domain.building import find_map
+from opportune.components.domain.catalog import find_catalog
+from opportune.components.runtime.config import PeerConfig
+from opportune.components.runtime.peer import Runtime, serve
+from opportune.schemas.codec import DecodeError, decode, encode
+from opportune.schemas.common import Error
+from opportune.schemas.pool import TaskPool
+from opportune.schemas.requests import (
+    Accepted,
+    AddTask,
+    Cancel,
+    Rejected,
+    Submit,
+    TaskLayerReply,
+    TaskLayerRequest,
+    UserReply,
+    UserRequest,
+)
+from opportune.schemas.status import TaskStatus
+
+from .core import UserLayer
+
+log = logging.getLogger("opportune.user")
+JSON = "application/json"
+
+
+class UserConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
+    map: str = "office"
+    catalog: str = "default"
+    task_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 3.0
+
+
+class UserPeer:
+    def __init__(self, rt: Runtime, config: UserConfig) -> None:
+        self.rt = rt
+        self.config = config
+        self.core = UserLayer(find_catalog(config.catalog), find_map(config.map))
+        s = rt.session
+        self.entities = [
+            s.declare_queryable(rt.keys.user_service(), rt.enqueue("request")),
+            s.declare_subscriber(rt.keys.pool(), rt.enqueue("pool")),
+        ]
+
+    def handle(self, kind: str, item: Any) -> None:
+        now = self.rt.now_s()
+        if kind == "pool":
+            try:
+                pool = decode(item.payload.to_bytes(), TaskPool)
+            except DecodeError as exc:
+                log.error("ignored a bad pool: %s", exc)
+                return
+            self._publish(self.core.on_pool(pool))
+            return
+        query: zenoh.Query = item
+        try:
+            reply = self._answer(query, now)
+        except Exception as exc:  # answered, not swallowed: the caller learns of it
+            log.exception("request failed")
+            reply = Rejected(errors=[Error(code="internal_error", detail=str(exc), where="user layer")])
+        query.reply(self.rt.keys.user_service(), encode(reply), encoding=JSON)
+
+    def _answer(self, query: zenoh.Query, now: int) -> UserReply:
+        payload = query.payload
+        try:
+            request = decode(payload.to_bytes() if payload is not None else b"", UserRequest)
+        except DecodeError as exc:
+            log.warning("rejected a malformed request: %s", exc)
+            return Rejected(errors=[exc.error])
+        match request:
+            case Submit(request=req):
+                task_id, task = self.core.new_task(req, now)
+                if isinstance(task, list):
+                    log.info("rejected %s for %s: %s", req.type, req.owner, "; ".join(e.detail for e in task))
+                    self._publish(self.core.rejected(task_id, task, now))
+                    return Rejected(errors=task)
+                answer = self._ask_task_layer(AddTask(task=task))
+                if isinstance(answer, Accepted):
+                    log.info("accepted %s (%s for %s)", task.id, req.type, req.owner)
+                    self._publish(self.core.accepted(task.id, now))
+                    return answer
+                log.warning("the task layer refused %s: %s", task.id, answer)
+                refused = answer if isinstance(answer, Rejected) else _unexpected(answer)
+                self._publish(self.core.rejected(task_id, refused.errors, now))
+                return refused
+            case Cancel():
+                answer = self._ask_task_layer(request)
+                log.info("cancel %s: %s", request.task_id, type(answer).__name__)
+                return answer if isinstance(answer, Accepted | Rejected) else _unexpected(answer)
+        return _unexpected(request)
+
+    def _ask_task_layer(self, request: TaskLayerRequest) -> TaskLayerReply:
+        key = self.rt.keys.task_service()
+        for reply in self.rt.session.get(
+            key, payload=encode(request), encoding=JSON, timeout=self.config.task_timeout_s
+        ):
+            if reply.ok is not None:
+                try:
+                    return decode(reply.ok.payload.to_bytes(), TaskLayerReply)
+                except DecodeError as exc:
+                    return Rejected(errors=[Error(code="bad_task_layer_reply", detail=str(exc), where=key)])
+            try:
+                return Rejected(errors=[decode(reply.err.payload.to_bytes(), Error)])
+            except DecodeError:
+                return Rejected(
+                    errors=[Error(code="task_layer_error", detail=reply.err.payload.to_string(), where=key)]
+                )
+        return Rejected(
+            errors=[
+                Error(
+                    code="task_layer_unavailable",
+                    detail=f"no answer from the task layer within {self.config.task_timeout_s} s; nothing was accepted",
+                    where=key,
+                )
+            ]
+        )
+
+    def _publish(self, statuses: list[TaskStatus]) -> None:
+        for status in statuses:
+            log.info(
+                "status %s: %s%s",
+                status.task_id,
+                status.state,
+                f" ({status.reason})" if status.reason else "",
+            )
+            self.rt.put(self.rt.keys.status(status.task_id), status, "opportune.TaskStatus")
+
+    def tick(self) -> None:
+        pass
+
+
+def _unexpected(answer: object) -> Rejected:
+    return Rejected(errors=[Error(code="unexpected_reply", detail=f"unexpected {type(answer).__name__}")])
+
+
+def main(argv: list[str] | None = None) -> int:
+    return serve(argv, UserConfig, "user", UserPeer)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,107 @@
+"""The world as a Zenoh peer: plays a scenario on the mission clock.
+
+Submissions and cancellations go to the user layer's ``srv/user`` like any
+client's; world changes are published on ``data/world`` for the simulated
+robot.  An event is played when its mission time comes (late by at most one
+tick); every answer is logged.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from typing import Any
+
+from opportune.components.runtime.config import PeerConfig
+from opportune.components.runtime.peer import Runtime, serve
+from opportune.schemas.codec import DecodeError, decode, encode
+from opportune.schemas.requests import Accepted, Cancel, Rejected, Submit, UserReply, UserRequest
+
+from .core import ScenarioPlayer
+from .scenario import Cancellation, Change, Submission, find_scenario
+
+log = logging.getLogger("opportune.world")
+JSON = "application/json"
+
+
+class WorldConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
+    scenario: str  # a built-in name (deploy/scenarios/<name>.toml) or a path
+    user_timeout_s: float = 5.0
+
+
+class WorldPeer:
+    def __init__(self, rt: Runtime, config: WorldConfig) -> None:
+        self.rt = rt
+        self.config = config
+        scenario = find_scenario(config.scenario)
+        self.player = ScenarioPlayer(scenario)
+        log.info(
+            "scenario %s: %d events, %d requests", scenario.source, len(scenario.events), scenario.requests
+        )
+        self.done_logged = False
+
+    def handle(self, kind: str, item: Any) -> None:
+        pass  # the world listens to nothing
+
+    def tick(self) -> None:
+        if self.rt.clock is None:
+            return
+        now = self.rt.clock.now()
+        for event in self.player.due(now):
+            late = now - event.at_s
+            if late > 30:
+                log.warning("event at %d s played %.0f s late", event.at_s, late)
+            match event:
+                case Submission(name=name, request=request):
+                    reply = self._ask(Submit(request=request))
+                    if isinstance(reply, Accepted):
+                        self.player.task_ids[name] = reply.task_id
+                        log.info("submitted %s: accepted as %s", name, reply.task_id)
+                    else:
+                        log.info("submitted %s: rejected: %s", name, _errors(reply))
+                case Cancellation(name=name, reason=reason):
+                    task_id = self.player.task_ids.get(name)
+                    if task_id is None:
+                        log.warning("cancel %s: it was never accepted", name)
+                        continue
+                    reply = self._ask(Cancel(task_id=task_id, reason=reason))
+                    log.info("cancel %s (%s): %s", name, task_id, type(reply).__name__)
+                case Change(change=change):
+                    log.info("world change: %s", change)
+                    self.rt.put(self.rt.keys.world(), change, "opportune.WorldChange")
+        if self.player.finished and not self.done_logged:
+            self.done_logged = True
+            log.info("scenario played to the end")
+
+    def _ask(self, request: UserRequest) -> UserReply:
+        key = self.rt.keys.user_service()
+        for reply in self.rt.session.get(
+            key, payload=encode(request), encoding=JSON, timeout=self.config.user_timeout_s
+        ):
+            if reply.ok is not None:
+                try:
+                    return decode(reply.ok.payload.to_bytes(), UserReply)
+                except DecodeError as exc:
+                    return _rejected("bad_user_reply", str(exc), key)
+            return _rejected("user_error", reply.err.payload.to_string(), key)
+        return _rejected("user_unavailable", f"no answer within {self.config.user_timeout_s} s", key)
+
+
+def _rejected(code: str, detail: str, where: str) -> Rejected:
+    from opportune.schemas.common import Error
+
+    return Rejected(errors=[Error(code=code, detail=detail, where=where)])
+
+
+def _errors(reply: UserReply) -> str:
+    if isinstance(reply, Rejected):
+        return "; ".join(f"{e.where}: {e.detail} [{e.code}]" for e in reply.errors)
+    return str(reply)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return serve(argv, WorldConfig, "world", WorldPeer)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

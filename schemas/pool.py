@@ -1,0 +1,42 @@
+"""The task layer's pool as it reports it upward, and its snapshot service.
+
+The pool is the task layer's generalized state for the user layer: every task
+it holds, what became of it, when it is expected to start and end, and the
+subtasks the robot has executed (with their real times).
+"""
+
+from __future__ import annotations
+
+import msgspec
+
+from .common import Name, Seconds, Text
+from .schedule import Schedule, ScheduledSubtask
+from .state import RobotState
+from .status import TaskState
+from .task import Task
+
+
+class PooledTask(msgspec.Struct, frozen=True, kw_only=True):
+    task: Task
+    state: TaskState
+    since_s: Seconds = 0  # when it entered ``state``
+    expected_start_s: Seconds | None = None
+    expected_end_s: Seconds | None = None
+    reason: Text = ""  # why it was cancelled
+
+
+class TaskPool(msgspec.Struct, frozen=True, kw_only=True):
+    robot: Name = "robot"
+    t_s: Seconds = 0
+    tasks: list[PooledTask] = []
+    # Subtasks executed so far, in order, with the times they really started
+    # (the robot set off) and ended.
+    executed: list[ScheduledSubtask] = []
+
+
+class Snapshot(msgspec.Struct, frozen=True, kw_only=True, tag="snapshot"):
+    """What ``opportune status`` shows: the pool, the schedule and the robot."""
+
+    pool: TaskPool
+    schedule: Schedule
+    state: RobotState | None = None

@@ -1,0 +1,49 @@
+"""World changes: what a scenario (or a real world model) tells the robot.
+
+The simulated robot applies each change to the state it reports upward, so
+the task layer sees the world only through the robot's generalized state.
+"""
+
+from __future__ import annotations
+
+import msgspec
+
+from .common import Name, Seconds, Text
+
+
+class BlockPath(msgspec.Struct, frozen=True, kw_only=True, tag="block"):
+    a: Name
+    b: Name
+    t_s: Seconds = 0
+
+
+class UnblockPath(msgspec.Struct, frozen=True, kw_only=True, tag="unblock"):
+    a: Name
+    b: Name
+    t_s: Seconds = 0
+
+
+class VipArrives(msgspec.Struct, frozen=True, kw_only=True, tag="vip"):
+    person: Name
+    at: Name
+    t_s: Seconds = 0
+
+
+class VipLeaves(msgspec.Struct, frozen=True, kw_only=True, tag="vip_gone"):
+    person: Name
+    t_s: Seconds = 0
+
+
+class ObjectLost(msgspec.Struct, frozen=True, kw_only=True, tag="lost"):
+    object: Name
+    t_s: Seconds = 0
+    detail: Text = ""
+
+
+class PersonSeen(msgspec.Struct, frozen=True, kw_only=True, tag="seen"):
+    person: Name
+    location: Name
+    t_s: Seconds = 0
+
+
+WorldChange = BlockPath | UnblockPath | VipArrives | VipLeaves | ObjectLost | PersonSeen
