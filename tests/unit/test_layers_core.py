@@ -1,0 +1,244 @@
+"""The layers' pure cores driven together without Zenoh: the user layer
+validates, the task layer solves (with the real scheduler, called directly)
+and dispatches, the simulated robot executes; the executed trace must pass the
+independent validator."""
+
+from __future__ import annotations
+
+import pytest
+
+from opportune.components.domain.catalog import find_catalog
+from opportune.components.scheduler import solve_request
+from opportune.components.subtask.robot import SimRobot
+from opportune.components.task.core import TaskLayer
+from opportune.components.user.core import UserLayer
+from opportune.components.verify.validator import validate
+from opportune.schemas.commands import InterruptSubtask, StartSubtask
+from opportune.schemas.pool import PooledTask
+from opportune.schemas.requests import Accepted, Rejected
+from opportune.schemas.solve import SolveOptions
+from opportune.schemas.state import RobotState
+from opportune.schemas.task import Task, TaskRequest
+from opportune.schemas.world import BlockPath
+
+OPTIONS = SolveOptions(time_limit_s=5.0)
+COFFEE = TaskRequest(
+    type="DeliverDrink", owner="Alice", latest_end_s=900, priority=10, params={"person": "Alice"}
+)
+NOTE = TaskRequest(
+    type="DeliverMessage", owner="Carol", latest_end_s=2400, priority=2, params={"person": "Bob"}
+)
+
+
+class World:
+    """The three cores wired as the peers wire them, one mission second a step."""
+
+    def __init__(self, office) -> None:
+        self.map = office
+        self.user = UserLayer(find_catalog(), office)
+        self.task = TaskLayer(office, "r", OPTIONS)
+        self.robot = SimRobot(office, "r", "Home")
+        self.now = 0
+        self.commands: list = []
+        self.statuses: list = []
+        self.task.on_state(self.robot.state(0), 0)
+
+    def submit(self, request: TaskRequest) -> Accepted | Rejected:
+        task_id, task = self.user.new_task(request, self.now)
+        if isinstance(task, list):
+            return Rejected(errors=task)
+        answer = self.task.add(task, self.now)
+        if isinstance(answer, Accepted):
+            self.statuses += self.user.accepted(task_id, self.now)
+        return answer
+
+    def run(self, until_s: int) -> None:
+        while self.now < until_s:
+            out = self.task.step(self.now)
+            if out.solve is not None:  # the scheduler answers "at once" in mission time
+                self.task.on_solve_reply(solve_request(out.solve), self.now)
+                out2 = self.task.step(self.now)
+                out.commands += out2.commands
+                out.pool_changed |= out2.pool_changed
+            for cmd in out.commands:
+                self.commands.append(cmd)
+                if isinstance(cmd, StartSubtask):
+                    assert self.robot.start(cmd, self.now) == []
+                else:
+                    self.robot.interrupt(cmd, self.now)
+            if out.pool_changed:
+                self.statuses += self.user.on_pool(self.task.pool(self.now))
+            self.now += 1
+            self.robot.advance(self.now)
+            self.task.on_state(self.robot.state(self.now), self.now)
+
+    def pooled(self, task_id: str) -> PooledTask:
+        return next(p for p in self.task.pool(self.now).tasks if p.task.id == task_id)
+
+    def all_subtasks(self):
+        return [s for h in self.task.tasks.values() for s in h.task.subtasks]
+
+
+@pytest.fixture
+def world(office) -> World:
+    return World(office)
+
+
+def test_the_hot_coffee_is_made_delivered_and_valid(world, office):
+    assert isinstance(world.submit(COFFEE), Accepted)
+    world.run(1000)
+    coffee = world.pooled("t1-DeliverDrink")
+    assert coffee.state == "done" and coffee.expected_end_s <= 900
+    executed = world.task.executed
+    assert [e.subtask_id for e in executed] == ["t1-DeliverDrink.make", "t1-DeliverDrink.deliver"]
+    start = RobotState(location="Home")
+    assert validate(world.all_subtasks(), office, start, 0, executed) == []
+    states = [s.state for s in world.statuses if s.task_id == "t1-DeliverDrink"]
+    assert list(dict.fromkeys(states)) == ["accepted", "scheduled", "running", "done"]
+    assert world.robot.held == []  # the coffee was handed over
+
+
+def test_tasks_arriving_later_are_all_done_in_a_valid_order(world, office):
+    world.submit(COFFEE)
+    world.run(120)
+    world.submit(NOTE)
+    world.submit(TaskRequest(type="Transport", owner="Dave", latest_end_s=3600, params={"object": "Mail", "from": "MailRoom", "to": "Office201"}))  # fmt: skip
+    world.run(3700)
+    assert {p.state for p in world.task.pool(world.now).tasks} == {"done"}
+    assert len(world.task.executed) == 5
+    assert validate(world.all_subtasks(), office, RobotState(location="Home"), 0, world.task.executed) == []
+
+
+def test_a_rejected_request_says_why_and_reaches_no_layer(world):
+    reply = world.submit(
+        TaskRequest(type="DeliverDrink", owner="Zed", latest_end_s=900, params={"person": "Zed"})
+    )
+    assert isinstance(reply, Rejected)
+    assert reply.errors[0].code == "unknown_person"
+    assert world.task.tasks == {}
+
+
+@pytest.mark.parametrize(
+    ("request_", "code"),
+    [
+        (TaskRequest(type="Teleport", owner="A", latest_end_s=60), "unknown_task_type"),
+        (TaskRequest(type="GoTo", owner="A", latest_end_s=600, params={"room": "Mars"}), "unknown_location"),
+        (TaskRequest(type="GoTo", owner="A", latest_end_s=600), "missing_parameter"),
+    ],
+)
+def test_user_layer_rejections_name_the_fault(office, request_, code):
+    _, errors = UserLayer(find_catalog(), office).new_task(request_, 0)
+    assert isinstance(errors, list) and errors[0].code == code and errors[0].where.startswith("request")
+
+
+def test_a_window_already_over_is_rejected(office):
+    _, errors = UserLayer(find_catalog(), office).new_task(TaskRequest(type="GoTo", owner="A", latest_end_s=60, params={"room": "Lab"}), 100)  # fmt: skip
+    assert isinstance(errors, list) and errors[0].code == "window_over"
+
+
+def test_cancelling_the_running_task_interrupts_the_robot(world):
+    world.submit(COFFEE)
+    world.submit(NOTE)
+    world.run(60)
+    running = world.task.running
+    assert running is not None and running.subtask.task_id == "t1-DeliverDrink"
+    assert isinstance(world.task.cancel("t1-DeliverDrink", "Alice left", world.now), Accepted)
+    world.run(61)
+    assert isinstance(world.commands[-1], InterruptSubtask)
+    assert world.robot.finished.outcome == "interrupted"
+    assert all(e.task_id != "t1-DeliverDrink" for e in world.task.schedule.entries)
+    assert world.pooled("t1-DeliverDrink").reason == "Alice left"
+    world.run(2000)
+    assert world.pooled("t2-DeliverMessage").state == "done"
+
+
+def test_cancel_of_an_unknown_or_finished_task_is_rejected(world):
+    assert world.task.cancel("nope", "", 0).errors[0].code == "unknown_task"
+    world.submit(COFFEE)
+    world.run(1000)
+    assert world.task.cancel("t1-DeliverDrink", "", world.now).errors[0].code == "task_over"
+
+
+def test_a_duplicate_task_id_is_refused(world, office):
+    task = Task(id="x", request=COFFEE, subtasks=find_catalog().decompose(COFFEE, "x", office))
+    assert isinstance(world.task.add(task, 0), Accepted)
+    assert world.task.add(task, 0).errors[0].code == "duplicate_task"
+
+
+def test_one_solve_in_flight_and_one_more_after_changes(world, office):
+    t = world.task
+    _, coffee = world.user.new_task(COFFEE, 0)
+    t.add(coffee, 0)
+    first = t.step(0).solve
+    assert first is not None
+    _, note = world.user.new_task(NOTE, 0)
+    t.add(note, 0)
+    assert t.step(0).solve is None  # coalesced: the first is still in flight
+    t.on_solve_reply(solve_request(first), 0)
+    second = t.step(0)
+    assert second.solve is not None and {s.task_id for s in second.solve.subtasks} == {coffee.id, note.id}
+    assert t.step(0).solve is None  # nothing changed since
+
+
+def test_a_stale_reply_is_ignored(world):
+    world.submit(COFFEE)
+    out = world.task.step(0)
+    reply = solve_request(out.solve)
+    import msgspec
+
+    world.task.on_solve_reply(msgspec.structs.replace(reply, request_id="old"), 0)
+    assert world.task.in_flight == out.solve.request_id and world.task.schedule.entries == []
+
+
+def test_an_infeasible_newcomer_is_cancelled_with_a_reason(world):
+    world.submit(COFFEE)
+    world.run(5)
+    # a second coffee for the same window cannot also be hot in time
+    world.submit(
+        TaskRequest(type="DeliverDrink", owner="Bob", latest_end_s=900, priority=10, params={"person": "Bob"})
+    )
+    world.run(1000)
+    bob = world.pooled("t2-DeliverDrink")
+    assert bob.state == "cancelled" and bob.reason
+    assert world.pooled("t1-DeliverDrink").state == "done"
+
+
+def test_the_robot_routes_around_a_blocked_path(office):
+    robot = SimRobot(office, "r", "Home")
+    task = Task(id="g", request=TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}),
+                subtasks=find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}), "g", office))  # fmt: skip
+    robot.apply(BlockPath(a="Elevator1", b="Elevator2"), 0)
+    robot.start(StartSubtask(subtask=task.subtasks[0], t_s=0, expected_end_s=1000), 0)
+    for t in range(0, 2000, 10):
+        robot.advance(t)
+    # Home -> Corridor1 (60) -> stairs (360) -> Lab (120), then a 60 s visit
+    assert robot.finished.outcome == "done" and robot.finished.t_s == 600 and robot.location == "Lab"
+
+
+def test_the_robot_fails_when_no_path_is_left(office):
+    robot = SimRobot(office, "r", "Home")
+    sub = find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}), "g", office)[0]  # fmt: skip
+    robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=1000), 0)
+    robot.apply(BlockPath(a="Elevator1", b="Elevator2"), 1)
+    robot.apply(BlockPath(a="Corridor1", b="Corridor2"), 1)
+    robot.advance(100)
+    assert robot.finished.outcome == "failed" and "no open path" in robot.finished.detail
+    assert robot.location == "Corridor1" and robot.job is None
+
+
+def test_an_interrupted_robot_reports_where_it_is(office):
+    robot = SimRobot(office, "r", "Home")
+    sub = find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}), "g", office)[0]  # fmt: skip
+    robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=1000), 0)
+    assert robot.interrupt(InterruptSubtask(subtask_id=sub.id, t_s=130, reason="VIP"), 130)
+    state = robot.state(130)
+    assert state.location == "Elevator1" and state.running is None  # Home -> Corridor1 -> Elevator1 at 120
+    assert state.finished.outcome == "interrupted" and state.finished.detail == "VIP"
+
+
+def test_the_running_subtask_reports_progress(office):
+    robot = SimRobot(office, "r", "Home")
+    sub = find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Home"}), "g", office)[0]  # fmt: skip
+    robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=60), 0)
+    assert robot.state(30).running.progress == 0.5
+    assert robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=60), 31) != []  # busy
