@@ -148,7 +148,7 @@ class PoolGenerator:
         """Execute a random order and draw each window around its task's times."""
         queue = [list(subs) for _, subs in tasks]
         n = sum(len(q) for q in queue)
-        mean_idle = max(0.0, (horizon_min * 60 * 0.5 - n * 360) / max(1, n))
+        mean_idle = max(0.0, (horizon_min * 60 * 0.8 - n * 360) / max(1, n))
         t, here = 0, "Home"
         span: list[list[int]] = [[-1, -1] for _ in tasks]
         while any(queue):

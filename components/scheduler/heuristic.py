@@ -1,26 +1,68 @@
-"""A quick starting schedule: cheapest insertion in deadline order.
+"""A quick starting schedule: cheapest insertion, then local search.
 
-Subtasks are taken by latest end (then earliest start) and each is inserted
-where it adds the least cost, every candidate order timed exactly.  The
-result seeds the MIP as a start; it is never reported as optimal.
+Several construction orders are tried (by latest end, latest start, earliest
+start); each inserts the subtasks one by one where they add the least cost,
+every candidate order timed exactly.  The best is improved by moving one
+subtask at a time to its best place until no move helps or the time budget
+is spent.  The result seeds the MIP as a start; it is never reported as
+optimal by itself.
 """
 
 from __future__ import annotations
 
+import time
+from dataclasses import replace
+
 from .problem import Problem
 from .timing import cost, earliest_times
 
+Start = tuple[list[int], list[int], list[int]]  # order, starts, ends
 
-def initial_order(p: Problem) -> tuple[list[int], list[int], list[int]] | None:
+
+def initial_order(p: Problem, budget_s: float = 0.25) -> Start | None:
+    deadline = time.perf_counter() + budget_s
+    rules = [
+        lambda k: (p.wmax[k], p.wmin[k], k),
+        lambda k: (p.wmax[k] - p.min_duration(k), k),
+        lambda k: (p.wmin[k], p.wmax[k], k),
+    ]
+    best: tuple[int, list[int]] | None = None
+    for rule in rules:
+        order = _insert_all(p, sorted(range(p.n), key=rule))
+        if order is not None:
+            c = _cost_of(p, order)
+            if c is not None and (best is None or c < best[0]):
+                best = (c, order)
+        if time.perf_counter() > deadline:
+            break
+    if best is None:
+        return None
+    order = _improve(p, best[1], deadline)
+    times = earliest_times(p, order)
+    return None if times is None else (order, times[0], times[1])
+
+
+def _cost_of(p: Problem, order: list[int]) -> int | None:
+    times = earliest_times(p, order)
+    return None if times is None else cost(p, order, times[1])
+
+
+def _positions(p: Problem, order: list[int], k: int) -> range:
+    """Where k may go: after what it depends on, before what depends on it."""
+    i = p.depends[k]
+    first = order.index(i) + 1 if i is not None and i in order else 0
+    dependents = [r for r, j in enumerate(order) if p.depends[j] == k]
+    last = min(dependents) if dependents else len(order)
+    return range(first, last + 1)
+
+
+def _insert_all(p: Problem, sequence: list[int]) -> list[int] | None:
     order: list[int] = []
-    for k in sorted(range(p.n), key=lambda k: (p.wmax[k], p.wmin[k], k)):
+    for k in sequence:
         best: tuple[int, list[int]] | None = None
-        first = _after_dependency(p, order, k)
-        dependents = [r for r, j in enumerate(order) if p.depends[j] == k]
-        last = min(dependents) if dependents else len(order)
-        for pos in range(first, last + 1):
+        for pos in _positions(p, order, k):
             cand = order[:pos] + [k] + order[pos:]
-            times = earliest_times_partial(p, cand)
+            times = _partial_times(p, cand)
             if times is not None:
                 c = cost(p, cand, times[1])
                 if best is None or c < best[0]:
@@ -28,22 +70,36 @@ def initial_order(p: Problem) -> tuple[list[int], list[int], list[int]] | None:
         if best is None:
             return None
         order = best[1]
-    times = earliest_times(p, order)
-    return None if times is None else (order, times[0], times[1])
+    return order
 
 
-def _after_dependency(p: Problem, order: list[int], k: int) -> int:
-    i = p.depends[k]
-    return order.index(i) + 1 if i is not None and i in order else 0
+def _improve(p: Problem, order: list[int], deadline: float) -> list[int]:
+    current = _cost_of(p, order)
+    assert current is not None
+    improved = True
+    while improved and time.perf_counter() < deadline:
+        improved = False
+        for k in list(order):
+            rest = [j for j in order if j != k]
+            for pos in _positions(p, rest, k):
+                cand = rest[:pos] + [k] + rest[pos:]
+                if cand == order:
+                    continue
+                c = _cost_of(p, cand)
+                if c is not None and c < current:
+                    order, current, improved = cand, c, True
+                    break
+            if time.perf_counter() > deadline:
+                break
+    return order
 
 
-def earliest_times_partial(p: Problem, order: list[int]) -> tuple[list[int], list[int]] | None:
+def _partial_times(p: Problem, order: list[int]) -> tuple[list[int], list[int]] | None:
     """Time a partial order: a dependency not yet inserted is ignored."""
-    missing = [k for k in order if p.depends[k] is not None and p.depends[k] not in order]
+    inside = set(order)
+    missing = [k for k in order if p.depends[k] is not None and p.depends[k] not in inside]
     if not missing:
         return earliest_times(p, order)
-    from dataclasses import replace
-
     deps = list(p.depends)
     for k in missing:
         deps[k] = None

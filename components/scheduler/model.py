@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import pyomo.environ as pyo
 
+from .preprocess import Facts, derive
 from .problem import Problem
 
 ORIGIN = -1
@@ -36,34 +37,26 @@ class Built:
     arcs: list[tuple[int, int]]
 
 
-def _ancestors(p: Problem) -> list[set[int]]:
-    """Subtasks each one transitively depends on (they must come before it)."""
-    out: list[set[int]] = []
-    for j in range(p.n):
-        seen: set[int] = set()
-        k = p.depends[j]
-        while k is not None and k not in seen:
-            seen.add(k)
-            k = p.depends[k]
-        out.append(seen)
-    return out
-
-
-def arcs_opportune(p: Problem) -> list[tuple[int, int]]:
-    anc = _ancestors(p)
-    ee = [max(p.wmin[i], p.origin_time) + p.min_duration(i) for i in range(p.n)]
+def arcs_opportune(p: Problem, f: Facts) -> list[tuple[int, int]]:
+    """Arcs a schedule may use, given the forced orders and the bounds."""
     arcs: list[tuple[int, int]] = []
+    has_forced_pred = [False] * p.n
+    for i in range(p.n):
+        for j in f.before[i]:
+            has_forced_pred[j] = True
     for j in range(p.n):
-        if p.travel_in(None, j) is not None and p.depends[j] is None:
+        if p.travel_in(None, j) is not None and not has_forced_pred[j]:
             arcs.append((ORIGIN, j))
         for i in range(p.n):
-            if i == j or j in anc[i]:
+            if i == j or f.forced(j, i):
                 continue
             t = p.travel_in(i, j)
             if t is None:
                 continue
-            # i right before j: j cannot end before i's earliest end + gap + travel + duration
-            if ee[i] + p.gap + t + p.min_duration(j) > p.wmax[j]:
+            # right before j: nothing may be forced in between
+            if any(f.forced(k, j) for k in f.before[i]):
+                continue
+            if f.ee[i] + p.gap > f.ls[j] or f.ee[i] + p.gap + t + p.min_duration(j) > f.le[j]:
                 continue
             arcs.append((i, j))
     return arcs
@@ -75,76 +68,107 @@ def arcs_paper(p: Problem) -> list[tuple[int, int]]:
     return arcs
 
 
-def build(p: Problem, formulation: str) -> Built:
-    tight = formulation == "opportune"
-    arcs = arcs_opportune(p) if tight else arcs_paper(p)
-    n = range(p.n)
-    m = pyo.ConcreteModel(name=f"opportune-{formulation}")
-    horizon = max([*p.wmax, p.origin_time]) + p.gap + 1
+def build(p: Problem, formulation: str, facts: Facts | None = None) -> Built:
+    if formulation == "paper":
+        return _build_paper(p)
+    return _build_opportune(p, facts or derive(p))
 
-    def inner(i: int) -> int:
-        return p.inner(i) or 0
 
-    def s_bounds(_m: pyo.ConcreteModel, i: int) -> tuple[int, int]:
-        lo = max(p.wmin[i], p.origin_time) if tight else p.wmin[i]
-        return lo, p.wmax[i] - p.operation[i] - inner(i)
-
-    def e_bounds(_m: pyo.ConcreteModel, i: int) -> tuple[int, int]:
-        lo = p.wmin[i] + p.operation[i] + inner(i)
-        if tight:
-            lo = max(lo, max(p.wmin[i], p.origin_time) + p.min_duration(i))
-        return lo, p.wmax[i]
-
-    m.s = pyo.Var(n, domain=pyo.Integers, bounds=s_bounds)
-    m.e = pyo.Var(n, domain=pyo.Integers, bounds=e_bounds)
-    m.prev = pyo.Var(arcs, domain=pyo.Binary)
-    m.c = pyo.ConstraintList()
-
-    into: dict[int, list[tuple[int, int]]] = {j: [] for j in n}
-    out_of: dict[int, list[tuple[int, int]]] = {i: [] for i in [ORIGIN, *n]}
+def _chain(m: pyo.ConcreteModel, p: Problem, arcs: list[tuple[int, int]]) -> dict[int, list[tuple[int, int]]]:
+    """One chain from the origin; returns the arcs into each subtask."""
+    into: dict[int, list[tuple[int, int]]] = {j: [] for j in range(p.n)}
+    out_of: dict[int, list[tuple[int, int]]] = {i: [] for i in [ORIGIN, *range(p.n)]}
     for a in arcs:
         out_of[a[0]].append(a)
         into[a[1]].append(a)
-
-    # the chain: one predecessor each, at most one successor, the origin leads
-    for j in n:
+    for j in range(p.n):
         m.c.add(sum(m.prev[a] for a in into[j]) == 1)
-    for i in n:
+    for i in range(p.n):
         if out_of[i]:
             m.c.add(sum(m.prev[a] for a in out_of[i]) <= 1)
     if p.n:
         m.c.add(sum(m.prev[a] for a in out_of[ORIGIN]) == 1)
+    return into
 
-    for i, j in arcs:
-        travel = p.travel_in(None if i == ORIGIN else i, j)
-        assert travel is not None
-        if i == ORIGIN:
-            # the robot sets off from its origin when it is free
-            if not tight:
-                m.c.add(m.s[j] >= p.origin_time - horizon * (1 - m.prev[i, j]))
-                m.c.add(m.e[j] >= m.s[j] + p.operation[j] + travel + inner(j) - horizon * (1 - m.prev[i, j]))
-            continue
-        # Previous(i, j) => s_j >= e_i + gap
-        big_m = (p.wmax[i] + p.gap - max(p.wmin[j], p.origin_time)) if tight else horizon
-        if big_m > 0:
-            m.c.add(m.s[j] >= m.e[i] + p.gap - big_m * (1 - m.prev[i, j]))
-        if not tight:
-            # Previous(i, j) => e_j >= s_j + o_j + d(l^e_i, l^s_j) + d(l^s_j, l^e_j)
-            m.c.add(m.e[j] >= m.s[j] + p.operation[j] + travel + inner(j) - horizon * (1 - m.prev[i, j]))
-    if tight:
-        # exactly one predecessor, so the travel into j is a sum over its arcs
-        for j in n:
-            travel_in = sum(
-                (p.travel_in(None if a[0] == ORIGIN else a[0], j) or 0) * m.prev[a] for a in into[j]
-            )
-            m.c.add(m.e[j] >= m.s[j] + p.operation[j] + inner(j) + travel_in)
 
-    for j in n:
+def _cooldowns(m: pyo.ConcreteModel, p: Problem) -> None:
+    for j in range(p.n):
         i = p.depends[j]
         if i is not None:
             m.c.add(m.s[j] >= m.e[i] + p.gap)  # Depends(j, i) => e_i < s_j
             if p.cooldown[j] is not None:
                 m.c.add(m.e[j] - m.e[i] <= p.cooldown[j])  # Depends(j, i) => c_j >= e_j - e_i
 
+
+def _build_opportune(p: Problem, f: Facts) -> Built:
+    arcs = arcs_opportune(p, f)
+    n = range(p.n)
+    g = p.gap
+    m = pyo.ConcreteModel(name="opportune")
+    m.s = pyo.Var(n, domain=pyo.Integers, bounds=lambda _m, i: (f.es[i], f.ls[i]))
+    m.e = pyo.Var(n, domain=pyo.Integers, bounds=lambda _m, i: (f.ee[i], f.le[i]))
+    m.prev = pyo.Var(arcs, domain=pyo.Binary)
+    free = [(i, j) for i in n for j in n if i < j and not f.forced(i, j) and not f.forced(j, i)]
+    m.order = pyo.Var(free, domain=pyo.Binary)  # 1: i somewhere before j
+    m.c = pyo.ConstraintList()
+    into = _chain(m, p, arcs)
+    # exactly one predecessor, so the travel into j is a sum over its arcs: no big-M
+    for j in n:
+        travel = sum((p.travel_in(None if a[0] == ORIGIN else a[0], j) or 0) * m.prev[a] for a in into[j])
+        m.c.add(m.e[j] >= m.s[j] + p.operation[j] + (p.inner(j) or 0) + travel)
+    # forced orders: no variable at all
+    for i in n:
+        for j in f.before[i]:
+            if f.le[i] + g > f.es[j]:  # otherwise the bounds already say it
+                m.c.add(m.s[j] >= m.e[i] + g)
+    # free orders: one binary per pair, each big-M sized from the bounds
+    arcset = set(arcs)
+    for i, j in free:
+        y = m.order[i, j]
+        m_ij = f.le[i] + g - f.es[j]
+        if m_ij > 0:
+            m.c.add(m.s[j] >= m.e[i] + g - m_ij * (1 - y))
+        m_ji = f.le[j] + g - f.es[i]
+        if m_ji > 0:
+            m.c.add(m.s[i] >= m.e[j] + g - m_ji * y)
+        if (i, j) in arcset:
+            m.c.add(m.prev[i, j] <= y)
+        if (j, i) in arcset:
+            m.c.add(m.prev[j, i] <= 1 - y)
+    _cooldowns(m, p)
+    m.obj = pyo.Objective(expr=sum(p.priority[j] * m.e[j] for j in n), sense=pyo.minimize)
+    return Built(model=m, arcs=arcs)
+
+
+def _build_paper(p: Problem) -> Built:
+    """The slides' constraints as printed, with one global big-M."""
+    arcs = arcs_paper(p)
+    n = range(p.n)
+    m = pyo.ConcreteModel(name="paper")
+    horizon = max([*p.wmax, p.origin_time]) + p.gap + 1
+
+    def inner(i: int) -> int:
+        return p.inner(i) or 0
+
+    m.s = pyo.Var(
+        n, domain=pyo.Integers, bounds=lambda _m, i: (p.wmin[i], p.wmax[i] - p.operation[i] - inner(i))
+    )
+    m.e = pyo.Var(
+        n, domain=pyo.Integers, bounds=lambda _m, i: (p.wmin[i] + p.operation[i] + inner(i), p.wmax[i])
+    )
+    m.prev = pyo.Var(arcs, domain=pyo.Binary)
+    m.c = pyo.ConstraintList()
+    _chain(m, p, arcs)
+    for i, j in arcs:
+        travel = p.travel_in(None if i == ORIGIN else i, j)
+        assert travel is not None
+        off = horizon * (1 - m.prev[i, j])
+        if i == ORIGIN:
+            m.c.add(m.s[j] >= p.origin_time - off)  # the robot sets off when it is free
+        else:
+            m.c.add(m.s[j] >= m.e[i] + p.gap - off)  # Previous(i, j) => e_i < s_j
+        # Previous(i, j) => e_j >= s_j + o_j + d(l^e_i, l^s_j) + d(l^s_j, l^e_j)
+        m.c.add(m.e[j] >= m.s[j] + p.operation[j] + travel + inner(j) - off)
+    _cooldowns(m, p)
     m.obj = pyo.Objective(expr=sum(p.priority[j] * m.e[j] for j in n), sense=pyo.minimize)
     return Built(model=m, arcs=arcs)

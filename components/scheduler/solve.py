@@ -24,6 +24,7 @@ from opportune.schemas.task import Subtask
 from . import heuristic
 from .checks import precheck
 from .model import ORIGIN, Built, build
+from .preprocess import derive
 from .problem import Problem, build_problem
 from .timing import cost, earliest_times
 
@@ -86,9 +87,14 @@ def solve_problem(p: Problem, options: SolveOptions, t0: float | None = None) ->
 
     t0 = time.perf_counter() if t0 is None else t0
     base = {"time_unit_s": p.time_unit_s, "now_s": p.now_s}
+    facts = derive(p) if options.model == "opportune" else None
+    if facts is not None and facts.infeasible:
+        return SolveReply(
+            solution_type="infeasible", detail=f"proven infeasible before solving: {facts.infeasible}", **base
+        )
     try:
-        built = build(p, options.model)
-        start = heuristic.initial_order(p) if options.warm_start else None
+        built = build(p, options.model, facts)
+        start = heuristic.initial_order(p, budget_s=min(0.25, 0.2 * options.time_limit_s)) if options.warm_start else None
         if start is not None:
             _set_start(built, p, *start)
         opt = Highs()
@@ -208,6 +214,10 @@ def _set_start(built: Built, p: Problem, order: list[int], starts: list[int], en
     for k, s, e in zip(order, starts, ends, strict=True):
         m.s[k].set_value(s)
         m.e[k].set_value(e)
+    if hasattr(m, "order"):  # the order variables of Opportune's formulation
+        pos = {k: r for r, k in enumerate(order)}
+        for i, j in m.order:
+            m.order[i, j].set_value(1 if pos[i] < pos[j] else 0)
 
 
 def _finite(x: float | None) -> float | None:

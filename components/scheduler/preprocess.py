@@ -1,0 +1,132 @@
+"""What the windows and dependencies force, before any solving.
+
+From each subtask's window we derive bounds on its start and end (``ES``,
+``LS``, ``EE``, ``LE``), counting the least travel any predecessor could
+need.  Then orders are forced: j cannot come anywhere before i when j's
+earliest end is already past i's latest start; a dependency forces its
+order too.  Forced orders are closed transitively and feed back into the
+bounds (i before j: j starts no sooner than i's earliest end), until nothing
+changes.  The formulation then leaves out every arc and every order variable
+that these facts exclude, and sizes each big-M from the bounds.
+
+This is the largest single gain over the slides' formulation: on office
+pools most orders are forced.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .problem import Problem
+
+ORIGIN = -1
+
+
+@dataclass
+class Facts:
+    es: list[int]  # earliest start (setting off)
+    ls: list[int]  # latest start
+    ee: list[int]  # earliest end
+    le: list[int]  # latest end
+    before: list[set[int]]  # before[i]: the subtasks i must precede (transitively closed)
+    infeasible: str = ""  # why, when the facts already contradict each other
+
+    def forced(self, i: int, j: int) -> bool:
+        return j in self.before[i]
+
+
+def derive(p: Problem, rounds: int = 50) -> Facts:
+    n = p.n
+    tmin = [_least_travel_in(p, j) for j in range(n)]
+    dur = [p.operation[j] + (p.inner(j) or 0) for j in range(n)]
+    es = [max(p.wmin[j], p.origin_time) for j in range(n)]
+    le = list(p.wmax)
+    ee = [es[j] + dur[j] + tmin[j] for j in range(n)]
+    ls = [le[j] - dur[j] - tmin[j] for j in range(n)]
+    before: list[set[int]] = [set() for _ in range(n)]
+    for j in range(n):
+        i = p.depends[j]
+        if i is not None:
+            before[i].add(j)
+    facts = Facts(es, ls, ee, le, before)
+    for _ in range(rounds):
+        changed = _tighten(p, facts, dur, tmin)
+        changed |= _force_orders(p, facts)
+        if facts.infeasible or not changed:
+            break
+    return facts
+
+
+def _least_travel_in(p: Problem, j: int) -> int:
+    options = [p.travel_in(None, j)] + [p.travel_in(i, j) for i in range(p.n) if i != j]
+    known = [t for t in options if t is not None]
+    return min(known) if known else 0
+
+
+def _tighten(p: Problem, f: Facts, dur: list[int], tmin: list[int]) -> bool:
+    changed = False
+    g = p.gap
+    for i in range(p.n):
+        for j in f.before[i]:
+            # i anywhere before j: j sets off after i ends
+            if f.ee[i] + g > f.es[j]:
+                f.es[j] = f.ee[i] + g
+                changed = True
+            if f.ls[j] - g < f.le[i]:
+                f.le[i] = f.ls[j] - g
+                changed = True
+    for j in range(p.n):
+        i, c = p.depends[j], p.cooldown[j]
+        if i is not None and c is not None:
+            # e_j - e_i <= c: each end bounds the other
+            if f.ee[j] - c > f.ee[i]:
+                f.ee[i] = f.ee[j] - c
+                changed = True
+            if f.le[i] + c < f.le[j]:
+                f.le[j] = f.le[i] + c
+                changed = True
+    for j in range(p.n):
+        ee = max(f.ee[j], f.es[j] + dur[j] + tmin[j])
+        ls = min(f.ls[j], f.le[j] - dur[j] - tmin[j])
+        # (an end bounds no start: the model lets a subtask end later than it must)
+        if (ee, ls) != (f.ee[j], f.ls[j]):
+            f.ee[j], f.ls[j] = ee, ls
+            changed = True
+        if f.es[j] > f.ls[j] or f.ee[j] > f.le[j]:
+            f.infeasible = (
+                f"subtask {p.subtasks[j].id} cannot fit its window once the forced orders are counted"
+            )
+            return False
+    return changed
+
+
+def _force_orders(p: Problem, f: Facts) -> bool:
+    changed = False
+    g = p.gap
+    for i in range(p.n):
+        for j in range(p.n):
+            # j before i is impossible when j cannot end before i must set off
+            if i != j and j not in f.before[i] and f.ee[j] + g > f.ls[i]:
+                if i in f.before[j]:
+                    f.infeasible = (
+                        f"{p.subtasks[i].id} and {p.subtasks[j].id} cannot both fit: each must come first"
+                    )
+                    return False
+                f.before[i].add(j)
+                changed = True
+    if changed:
+        _close(f.before)
+        for i in range(p.n):
+            if i in f.before[i]:
+                f.infeasible = f"the windows force a cycle of orders through {p.subtasks[i].id}"
+                return False
+    return changed
+
+
+def _close(before: list[set[int]]) -> None:
+    """Transitive closure (Warshall): i before k, k before j => i before j."""
+    n = len(before)
+    for k in range(n):
+        for i in range(n):
+            if k in before[i]:
+                before[i] |= before[k]
