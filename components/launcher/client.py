@@ -1,7 +1,8 @@
 """Clients of a running deployment: submit, cancel, status.
 
 Each opens a short-lived Zenoh peer session that listens on nothing and
-connects to the deployment's endpoint, asks one service and closes.
+connects to the deployment's endpoint, waits until the peer it asks is
+visible (its liveliness token), asks one service and closes.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from collections.abc import Sequence
 
 import zenoh
 
-from opportune.components.runtime.session import open_session
+from opportune.components.runtime.session import open_session, wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
@@ -43,8 +44,23 @@ class Client:
         if self.session is not None:
             self.session.close()
 
-    def _get(self, key: str, payload: bytes, kind: type) -> object:
+    def wait_for(self, peer: str) -> bool:
         assert self.session is not None
+        return wait_alive(self.session, self.keys.alive(peer), self.timeout_s)
+
+    def _get(self, key: str, payload: bytes, kind: type, peer: str) -> object:
+        assert self.session is not None
+        if not self.wait_for(peer):
+            return Rejected(
+                errors=[
+                    Error(
+                        code="peer_not_found",
+                        detail=f"no {peer} peer is alive within {self.timeout_s:.0f} s: is the deployment running "
+                        f"(robot {self.keys.robot!r}, --connect {' '.join(self.connect)})?",
+                        where=self.keys.alive(peer),
+                    )
+                ]
+            )
         for reply in self.session.get(key, payload=payload, encoding=JSON, timeout=self.timeout_s):
             if reply.ok is not None:
                 try:
@@ -69,13 +85,15 @@ class Client:
         )
 
     def submit(self, request: TaskRequest) -> UserReply:
-        return self._get(self.keys.user_service(), encode(Submit(request=request)), UserReply)  # type: ignore[return-value]
+        return self._get(self.keys.user_service(), encode(Submit(request=request)), UserReply, "user")  # type: ignore[return-value]
 
     def cancel(self, task_id: str, reason: str = "") -> UserReply:
-        return self._get(self.keys.user_service(), encode(Cancel(task_id=task_id, reason=reason)), UserReply)  # type: ignore[return-value]
+        return self._get(
+            self.keys.user_service(), encode(Cancel(task_id=task_id, reason=reason)), UserReply, "user"
+        )  # type: ignore[return-value]
 
     def snapshot(self) -> Snapshot | Rejected:
-        reply = self._get(self.keys.task_service(), encode(GetSnapshot()), TaskLayerReply)
+        reply = self._get(self.keys.task_service(), encode(GetSnapshot()), TaskLayerReply, "task")
         if isinstance(reply, Snapshot | Rejected):
             return reply
         return Rejected(errors=[Error(code="bad_reply", detail=f"unexpected {type(reply).__name__}")])

@@ -9,6 +9,7 @@ the endpoints the launcher gives them, and gossip), and nothing forks after
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -69,3 +70,19 @@ def open_session(
 
 def loopback(port: int) -> str:
     return f"tcp/127.0.0.1:{port}"
+
+
+def wait_alive(session: zenoh.Session, key: str, timeout_s: float) -> bool:
+    """Wait until a liveliness token matching ``key`` is visible from ``session``.
+
+    A peer that has just joined reaches the others once gossip has connected
+    it to them; until then their services are not routable and a query gets
+    no reply at all.  The token is declared after the services, so seeing it
+    means they can be asked."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if any(r.ok is not None for r in session.liveliness().get(key, timeout=min(0.5, timeout_s))):
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.05)

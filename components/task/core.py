@@ -175,9 +175,11 @@ class TaskLayer:
             self.out.notes.append(f"solver error, schedule kept: {reply.detail or reply.errors}")
 
     def on_solve_failed(self, error: Error) -> None:
-        """No reply (the scheduler is gone, or timed out): keep the schedule, try again on the next change."""
+        """No reply (the scheduler is gone, or timed out): keep the schedule and
+        ask again (the peer waits for a scheduler to be alive before it does)."""
         self.in_flight = None
-        self.out.notes.append(f"solve failed, schedule kept: {error.detail}")
+        self.dirty = True
+        self.out.notes.append(f"solve failed, schedule kept, asking again: {error.detail}")
 
     # -- what to do now -----------------------------------------------------
     def step(self, now: int) -> Outbox:

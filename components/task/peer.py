@@ -23,6 +23,7 @@ import zenoh
 from opportune.components.domain.building import find_map
 from opportune.components.runtime.config import PeerConfig
 from opportune.components.runtime.peer import Runtime, serve
+from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.commands import StartSubtask
 from opportune.schemas.common import Error
@@ -41,6 +42,7 @@ class TaskConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     options: SolveOptions = SolveOptions(time_limit_s=2.0, gap=0.05)
     # how long to wait for the scheduler beyond the solver's time limit
     solve_slack_s: Annotated[float, msgspec.Meta(gt=0, le=600)] = 5.0
+    scheduler_peer: str = "scheduler"  # the scheduler's peer name (its liveliness token)
 
 
 class TaskPeer:
@@ -127,7 +129,14 @@ class TaskPeer:
 
     def _ask(self, request: SolveRequest) -> SolveReply | Error:
         timeout = request.options.time_limit_s + self.config.solve_slack_s
+        alive = self.rt.keys.alive(self.config.scheduler_peer)
         try:
+            if not wait_alive(self.rt.session, alive, self.config.solve_slack_s):
+                return Error(
+                    code="solve_unavailable",
+                    detail=f"no scheduler is alive ({alive})",
+                    where=request.request_id,
+                )
             replies = self.rt.session.get(
                 self.rt.keys.solve_service(), payload=encode(request), encoding=JSON, timeout=timeout
             )

@@ -24,6 +24,7 @@ from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.runtime.config import PeerConfig
 from opportune.components.runtime.peer import Runtime, serve
+from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
 from opportune.schemas.pool import TaskPool
@@ -50,6 +51,7 @@ class UserConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     catalog: str = "default"
     task_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 3.0
+    task_peer: str = "task"  # the task layer's peer name (its liveliness token)
 
 
 class UserPeer:
@@ -112,6 +114,18 @@ class UserPeer:
 
     def _ask_task_layer(self, request: TaskLayerRequest) -> TaskLayerReply:
         key = self.rt.keys.task_service()
+        if not wait_alive(
+            self.rt.session, self.rt.keys.alive(self.config.task_peer), self.config.task_timeout_s
+        ):
+            return Rejected(
+                errors=[
+                    Error(
+                        code="task_layer_unavailable",
+                        detail=f"no task layer is alive ({self.rt.keys.alive(self.config.task_peer)}); nothing was accepted",
+                        where=key,
+                    )
+                ]
+            )
         for reply in self.rt.session.get(
             key, payload=encode(request), encoding=JSON, timeout=self.config.task_timeout_s
         ):

@@ -14,6 +14,7 @@ from typing import Any
 
 from opportune.components.runtime.config import PeerConfig
 from opportune.components.runtime.peer import Runtime, serve
+from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.requests import Accepted, Cancel, Rejected, Submit, UserReply, UserRequest
 
@@ -75,6 +76,8 @@ class WorldPeer:
 
     def _ask(self, request: UserRequest) -> UserReply:
         key = self.rt.keys.user_service()
+        if not wait_alive(self.rt.session, self.rt.keys.alive("user"), self.config.user_timeout_s):
+            return _rejected("user_unavailable", "no user peer is alive", self.rt.keys.alive("user"))
         for reply in self.rt.session.get(
             key, payload=encode(request), encoding=JSON, timeout=self.config.user_timeout_s
         ):

@@ -1,0 +1,102 @@
+"""The layers as real Zenoh peers: tasks in through the user layer, statuses out."""
+
+from __future__ import annotations
+
+import zenoh
+
+from opportune.components.domain.building import find_map
+from opportune.components.verify.validator import validate
+from opportune.schemas.codec import decode, encode
+from opportune.schemas.common import Error
+from opportune.schemas.pool import Snapshot
+from opportune.schemas.requests import Accepted, Rejected, UserReply
+from opportune.schemas.state import RobotState
+from opportune.schemas.task import TaskRequest
+
+COFFEE = TaskRequest(
+    type="DeliverDrink", owner="Alice", latest_end_s=900, priority=10, params={"person": "Alice"}
+)
+NOTE = TaskRequest(
+    type="DeliverMessage", owner="Carol", latest_end_s=2400, priority=2, params={"person": "Bob"}
+)
+MAIL = TaskRequest(type="Transport", owner="Dave", latest_end_s=3600, priority=3,
+                   params={"object": "Mail", "from": "MailRoom", "to": "Office201"})  # fmt: skip
+LIFE = ["accepted", "scheduled", "running", "done"]
+
+
+def test_every_task_is_scheduled_and_done_in_a_valid_order(layers):
+    ids = []
+    for request in (COFFEE, NOTE, MAIL):
+        reply = layers.submit(request)
+        assert isinstance(reply, Accepted), reply
+        ids.append(reply.task_id)
+    layers.until("every task done", lambda: all((layers.last(t) or COFFEE).state == "done" for t in ids))
+    for t in ids:
+        states = list(dict.fromkeys(s.state for s in layers.of(t)))
+        assert states == LIFE, f"{t}: {states}"
+        scheduled = next(s for s in layers.of(t) if s.state == "scheduled")
+        assert scheduled.expected_start_s is not None and scheduled.expected_end_s is not None
+    snap = layers.client.snapshot()
+    assert isinstance(snap, Snapshot)
+    executed = snap.pool.executed
+    assert len(executed) == 5 and snap.schedule.entries == []
+    subtasks = [s for p in snap.pool.tasks for s in p.task.subtasks]
+    # the executed chain, with its real times, obeys every constraint of the model
+    assert validate(subtasks, find_map("office"), RobotState(location="Home"), executed[0].start_s, executed) == []
+    coffee = next(p for p in snap.pool.tasks if p.task.id == ids[0])
+    assert coffee.expected_end_s <= coffee.task.request.latest_end_s  # the coffee arrived hot, in its window
+
+
+def test_a_rejected_request_gets_its_reason(layers):
+    reply = layers.submit(
+        TaskRequest(type="DeliverDrink", owner="Zed", latest_end_s=900, params={"person": "Zed"})
+    )
+    assert isinstance(reply, Rejected)
+    assert reply.errors[0].code == "unknown_person" and reply.errors[0].where == "request.params.to"
+    layers.until("the rejected status", lambda: any(s.state == "rejected" for s in layers.statuses))
+    assert "Zed" in layers.statuses[-1].reason
+    # a payload that is not a request at all is answered too, with the place of the fault
+    session: zenoh.Session = layers.launch.session
+    replies = list(
+        session.get(
+            layers.launch.keys.user_service(),
+            payload=b'{"type": "submit", "request": {"type": 5}}',
+            timeout=5,
+        )
+    )
+    answer = decode(replies[0].ok.payload.to_bytes(), UserReply)
+    assert isinstance(answer, Rejected) and answer.errors[0].where == "$.request.type"
+    snap = layers.client.snapshot()
+    assert snap.pool.tasks == []  # nothing half-accepted
+
+
+def test_cancelling_a_task_removes_it_from_the_schedule(layers):
+    later = TaskRequest(
+        type="GoTo", owner="Grace", earliest_start_s=3000, latest_end_s=9000, params={"room": "Lab"}
+    )
+    keep = layers.submit(later)
+    drop = layers.submit(TaskRequest(type="GoTo", owner="Erin", earliest_start_s=3000, latest_end_s=9000, params={"room": "Kitchen"}))  # fmt: skip
+    assert isinstance(keep, Accepted) and isinstance(drop, Accepted)
+    layers.until(
+        "both scheduled",
+        lambda: all((layers.last(t.task_id) or COFFEE).state == "scheduled" for t in (keep, drop)),
+    )
+    assert {e.task_id for e in layers.client.snapshot().schedule.entries} == {keep.task_id, drop.task_id}
+    assert isinstance(layers.client.cancel(drop.task_id, "Erin went home"), Accepted)
+    layers.until("the cancelled status", lambda: (layers.last(drop.task_id) or COFFEE).state == "cancelled")
+    assert layers.last(drop.task_id).reason == "Erin went home"
+    snap = layers.client.snapshot()
+    assert {e.task_id for e in snap.schedule.entries} == {keep.task_id}
+    again = layers.client.cancel(drop.task_id)
+    assert isinstance(again, Rejected) and again.errors[0].code == "task_over"
+
+
+def test_the_scheduler_answers_a_bad_payload_with_an_error(layers):
+    session: zenoh.Session = layers.launch.session
+    replies = list(session.get(layers.launch.keys.solve_service(), payload=b"{not json", timeout=5))
+    assert len(replies) == 1 and replies[0].err is not None
+    error = decode(replies[0].err.payload.to_bytes(), Error)
+    assert error.code == "malformed_json"
+    bad_field = encode({"map": {}, "subtasks": [], "state": {}, "now_s": -1})
+    error = decode(list(session.get(layers.launch.keys.solve_service(), payload=bad_field, timeout=5))[0].err.payload.to_bytes(), Error)  # fmt: skip
+    assert error.code == "invalid_field" and error.where.startswith("$.")
