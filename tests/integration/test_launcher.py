@@ -1,0 +1,146 @@
+"""``opportune up`` and ``opportune demo`` as a user runs them: real processes."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import ROOT
+
+OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
+LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
+
+
+class Up:
+    """``opportune up`` in the background, its output collected line by line."""
+
+    def __init__(self, deployment: Path, robot: str, *extra: str) -> None:
+        self.lines: list[str] = []
+        self.process = subprocess.Popen(
+            [*OPPORTUNE, "up", str(deployment), "--port", "0", "--robot", robot, *extra],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def wait_for(self, pattern: str, timeout_s: float = 30.0) -> re.Match[str]:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for line in list(self.lines):
+                if m := re.search(pattern, line):
+                    return m
+            if self.process.poll() is not None:
+                break
+            time.sleep(0.02)
+        raise AssertionError(f"no line matching {pattern!r}; output:\n" + "\n".join(self.lines))
+
+    def pids(self) -> dict[str, int]:
+        out = {}
+        for line in self.lines:
+            if m := re.match(r"started (\S+) \(\w+, pid (\d+)\)", line):
+                out[m.group(1)] = int(m.group(2))
+        return out
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
+
+
+def alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def gone(pids: list[int], timeout_s: float = 10.0) -> list[int]:
+    """The pids still running after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and any(alive(p) for p in pids):
+        time.sleep(0.05)
+    return [p for p in pids if alive(p)]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_up_starts_every_peer_and_stops_them_all_cleanly(sig):
+    up = Up(LAYERS, f"up-{sig.name}")
+    try:
+        up.wait_for(r"deployment .* up: robot up-")
+        pids = up.pids()
+        assert sorted(pids) == ["scheduler", "subtask", "task", "user"]
+        assert all(alive(p) for p in pids.values())
+        up.process.send_signal(sig)  # what Ctrl-C or a service manager does
+        assert up.process.wait(timeout=20) == 0, "\n".join(up.lines)
+        up.reader.join(timeout=5)
+        assert any("stopped 4 peers cleanly" in line for line in up.lines), "\n".join(up.lines)
+        assert gone(list(pids.values()), timeout_s=1.0) == []
+        # every peer's log was streamed with its name
+        assert any(line.strip().startswith("task |") for line in up.lines)
+    finally:
+        up.stop()
+
+
+def test_peers_stop_by_themselves_when_the_launcher_is_killed():
+    up = Up(LAYERS, "orphans")
+    try:
+        up.wait_for(r"up: robot orphans")
+        pids = list(up.pids().values())
+        up.process.kill()  # no chance to stop them: they notice their parent is gone
+        up.process.wait()
+        assert gone(pids) == [], "orphan peers left behind"
+    finally:
+        up.stop()
+
+
+def test_a_peer_that_fails_to_start_fails_the_launch(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(LAYERS.read_text().replace('start = "Home"', 'start = "Nowhere"'))
+    up = Up(bad, "bad")
+    try:
+        code = up.process.wait(timeout=60)
+        up.reader.join(timeout=5)
+        text = "\n".join(up.lines)
+        assert code == 1, text
+        assert "launch failed: peer subtask (subtask) exited with code 2" in text
+        assert "'Nowhere' is not in map office" in text
+    finally:
+        up.stop()
+
+
+def test_a_typo_in_a_deployment_is_bad_input(tmp_path):
+    bad = tmp_path / "typo.toml"
+    bad.write_text(LAYERS.read_text().replace("state_period_s", "state_periode_s"))
+    r = subprocess.run([*OPPORTUNE, "up", str(bad)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "state_periode_s" in r.stderr and str(bad) in r.stderr
+
+
+def test_the_demo_runs_every_task_to_the_end(tmp_path):
+    # from another folder, as a user of the installed command would
+    r = subprocess.run([*OPPORTUNE, "demo"], cwd=tmp_path, capture_output=True, text=True, timeout=170)
+    assert r.returncode == 0, r.stdout + r.stderr
+    out = r.stdout
+    assert re.search(r"t1-DeliverDrink\s+done", out), out
+    for state in ("scheduled", "start", "end", "world"):
+        assert f" {state}" in out
+    assert re.search(r"t\d+-DeliverDrink\s+rejected", out)  # Zed is unknown
+    assert re.search(r"t\d+-GoTo\s+cancelled .*printout", out)
+    assert re.search(r"submission to 'scheduled': median \d+ ms, max \d+ ms", out)
+    assert "stopped 5 peers cleanly" in out
+    assert os.listdir(tmp_path) == []  # it wrote nothing where it ran
