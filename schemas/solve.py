@@ -56,6 +56,9 @@ class SolveOptions(msgspec.Struct, frozen=True, kw_only=True):
     time_unit_s: Annotated[int, msgspec.Meta(ge=1, le=3600)] = 60
     transition_s: Annotated[int, msgspec.Meta(ge=0, le=3600)] = 0
     model: ModelName = "opportune"
+    # Opportune's formulation first runs an exact search over orders for up
+    # to this share of the time limit; what it cannot prove goes to the MIP.
+    search_share: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.3
     threads: Annotated[int, msgspec.Meta(ge=1, le=64)] = 1
     warm_start: bool = True
 
@@ -67,6 +70,7 @@ class SolveRequest(msgspec.Struct, frozen=True, kw_only=True):
     state: RobotState
     now_s: Seconds
     completed: dict[Name, Seconds] = {}  # subtasks already done -> their end time
+    hint: list[Name] = []  # the previous schedule's order: a start for the new one
     options: SolveOptions = SolveOptions()
 
 
@@ -81,5 +85,6 @@ class SolveReply(msgspec.Struct, frozen=True, kw_only=True):
     build_time_s: float = 0.0  # time building the model
     time_unit_s: int = 60
     now_s: Seconds = 0
+    method: Name = "mip"  # what settled it: checks, preprocess, search or mip
     entries: list[ScheduledSubtask] = []
     errors: list[Error] = []  # the failed checks, or the solver's error

@@ -19,7 +19,9 @@ from .timing import cost, earliest_times
 Start = tuple[list[int], list[int], list[int]]  # order, starts, ends
 
 
-def initial_order(p: Problem, budget_s: float = 0.25) -> Start | None:
+def initial_order(p: Problem, budget_s: float = 0.25, hint: list[int] | None = None) -> Start | None:
+    """The best start found within ``budget_s``; ``hint`` is an order to begin
+    from (the previous schedule): what it lacks is inserted into it."""
     deadline = time.perf_counter() + budget_s
     rules = [
         lambda k: (p.wmax[k], p.wmin[k], k),
@@ -27,6 +29,12 @@ def initial_order(p: Problem, budget_s: float = 0.25) -> Start | None:
         lambda k: (p.wmin[k], p.wmax[k], k),
     ]
     best: tuple[int, list[int]] | None = None
+    if hint:
+        kept = [k for k in hint if 0 <= k < p.n]
+        order = _insert_all(p, [k for k in range(p.n) if k not in set(kept)], kept)
+        c = None if order is None else _cost_of(p, order)
+        if order is not None and c is not None:
+            best = (c, order)
     for rule in rules:
         order = _insert_all(p, sorted(range(p.n), key=rule))
         if order is not None:
@@ -56,8 +64,8 @@ def _positions(p: Problem, order: list[int], k: int) -> range:
     return range(first, last + 1)
 
 
-def _insert_all(p: Problem, sequence: list[int]) -> list[int] | None:
-    order: list[int] = []
+def _insert_all(p: Problem, sequence: list[int], order: list[int] | None = None) -> list[int] | None:
+    order = list(order or [])
     for k in sequence:
         best: tuple[int, list[int]] | None = None
         for pos in _positions(p, order, k):

@@ -24,8 +24,9 @@ from opportune.schemas.task import Subtask
 from . import heuristic
 from .checks import precheck
 from .model import ORIGIN, Built, build
-from .preprocess import derive
+from .preprocess import Facts, derive
 from .problem import Problem, build_problem
+from .search import search
 from .timing import cost, earliest_times
 
 log = logging.getLogger("opportune.scheduler")
@@ -50,7 +51,9 @@ def plan(
     now_s: int,
     options: SolveOptions | None = None,
     completed: Mapping[str, int] | None = None,
+    hint: Sequence[str] = (),
 ) -> SolveReply:
+    """Schedule ``subtasks``; ``hint`` is the previous order (subtask ids), a start."""
     options = options or SolveOptions()
     t0 = time.perf_counter()
     base = {"time_unit_s": options.time_unit_s, "now_s": now_s}
@@ -79,29 +82,73 @@ def plan(
         return SolveReply(
             solution_type="optimal", detail="nothing to schedule", objective=0, bound=0.0, gap=0.0, **base
         )
-    return solve_problem(problem, options, t0)
+    return solve_problem(problem, options, t0, hint)
 
 
-def solve_problem(p: Problem, options: SolveOptions, t0: float | None = None) -> SolveReply:
-    from pyomo.contrib.appsi.solvers.highs import Highs
-
+def solve_problem(
+    p: Problem, options: SolveOptions, t0: float | None = None, hint: Sequence[str] = ()
+) -> SolveReply:
+    """Preprocess, start, search, then the MIP for what the search left open."""
     t0 = time.perf_counter() if t0 is None else t0
     base = {"time_unit_s": p.time_unit_s, "now_s": p.now_s}
     facts = derive(p) if options.model == "opportune" else None
     if facts is not None and facts.infeasible:
         return SolveReply(
-            solution_type="infeasible", detail=f"proven infeasible before solving: {facts.infeasible}", **base
+            solution_type="infeasible",
+            detail=f"proven infeasible before solving: {facts.infeasible}",
+            method="preprocess",
+            build_time_s=time.perf_counter() - t0,
+            **base,
         )
+    start = None
+    if options.warm_start:
+        index = {s.id: k for k, s in enumerate(p.subtasks)}
+        hinted = [index[h] for h in hint if h in index]
+        start = heuristic.initial_order(p, budget_s=min(0.25, 0.2 * options.time_limit_s), hint=hinted)
+    if facts is not None and options.search_share > 0:
+        budget = options.search_share * options.time_limit_s - (time.perf_counter() - t0)
+        t1 = time.perf_counter()
+        try:
+            found = search(p, facts, max(0.0, budget), start)
+        except Exception as exc:  # a bug in the search is reported, never a crash
+            log.exception("exact search failed")
+            return SolveReply(
+                solution_type="solver_error",
+                detail=f"exact search: {type(exc).__name__}: {exc}",
+                errors=[Error(code="solver_error", detail=str(exc))],
+                **base,
+            )
+        timing = {"build_time_s": t1 - t0, "solve_time_s": time.perf_counter() - t1}
+        if found.complete and found.order is None:
+            return SolveReply(
+                solution_type="infeasible",
+                detail=f"proven infeasible by exhaustive search ({found.nodes} nodes)",
+                method="search",
+                **timing,
+                **base,
+            )
+        if found.complete and found.order is not None:
+            return _reply(p, found.order, "optimal", float(found.objective or 0), "search", timing)
+        if found.order is not None:
+            start = (found.order, found.starts, found.ends)
+    return _solve_mip(p, options, facts, start, t0)
+
+
+def _solve_mip(
+    p: Problem, options: SolveOptions, facts: Facts | None, start: heuristic.Start | None, t0: float
+) -> SolveReply:
+    from pyomo.contrib.appsi.base import TerminationCondition as TC
+    from pyomo.contrib.appsi.solvers.highs import Highs
+
+    base = {"time_unit_s": p.time_unit_s, "now_s": p.now_s}
     try:
         built = build(p, options.model, facts)
-        start = heuristic.initial_order(p, budget_s=min(0.25, 0.2 * options.time_limit_s)) if options.warm_start else None
         if start is not None:
             _set_start(built, p, *start)
         opt = Highs()
         opt.config.load_solution = False
         opt.config.stream_solver = False
-        remaining = options.time_limit_s - (time.perf_counter() - t0)
-        opt.config.time_limit = max(0.05, remaining)
+        opt.config.time_limit = max(0.05, options.time_limit_s - (time.perf_counter() - t0))
         opt.config.mip_gap = options.gap
         opt.config.warmstart = start is not None
         opt.highs_options = {
@@ -123,26 +170,17 @@ def solve_problem(p: Problem, options: SolveOptions, t0: float | None = None) ->
             **base,
         )
 
-    from pyomo.contrib.appsi.base import TerminationCondition as TC
-
     tc = results.termination_condition
     has_solution = results.best_feasible_objective is not None
-    bound = results.best_objective_bound
+    bound = _finite(results.best_objective_bound)
     timing = {"solve_time_s": solve_time, "build_time_s": build_time}
     if tc == TC.infeasible:
-        return SolveReply(
-            solution_type="infeasible",
-            detail="proven infeasible: no order meets every window, dependency and cool-down",
-            **timing,
-            **base,
-        )
+        detail = "proven infeasible: no order meets every window, dependency and cool-down"
+        return SolveReply(solution_type="infeasible", detail=detail, **timing, **base)
     if tc == TC.maxTimeLimit and not has_solution:
+        detail = f"no schedule found in {options.time_limit_s} s"
         return SolveReply(
-            solution_type="time_limit_no_solution",
-            detail=f"no schedule found in {options.time_limit_s} s",
-            bound=_finite(bound),
-            **timing,
-            **base,
+            solution_type="time_limit_no_solution", detail=detail, bound=bound, **timing, **base
         )
     if tc not in (TC.optimal, TC.maxTimeLimit) or not has_solution:
         return SolveReply(
@@ -152,11 +190,9 @@ def solve_problem(p: Problem, options: SolveOptions, t0: float | None = None) ->
             **timing,
             **base,
         )
-
     results.solution_loader.load_vars()
     order = _read_chain(built, p)
-    times = earliest_times(p, order) if order is not None else None
-    if order is None or times is None:
+    if order is None or earliest_times(p, order) is None:
         return SolveReply(
             solution_type="solver_error",
             detail="the solver's chain is not a single valid order",
@@ -164,15 +200,22 @@ def solve_problem(p: Problem, options: SolveOptions, t0: float | None = None) ->
             **timing,
             **base,
         )
+    kind = "gap_reached" if tc == TC.optimal else "time_limit_feasible"
+    return _reply(p, order, kind, bound, "mip", timing)
+
+
+def _reply(
+    p: Problem, order: list[int], kind: str, bound: float | None, method: str, timing: dict[str, float]
+) -> SolveReply:
+    """The reply for an order, at its earliest times; proven optimal when the
+    objective is within one unit of the bound (the objective is an integer)."""
+    times = earliest_times(p, order)
+    assert times is not None
     starts, ends = times
     objective = cost(p, order, ends)
-    lb = _finite(bound)
-    gap = max(0.0, (objective - lb) / max(1, abs(objective))) if lb is not None else None
-    proven = lb is not None and objective - lb < _ABS_GAP + 1e-9
-    if tc == TC.optimal:
-        kind = "optimal" if proven else "gap_reached"
-    else:
-        kind = "optimal" if proven else "time_limit_feasible"
+    gap = max(0.0, (objective - bound) / max(1, abs(objective))) if bound is not None else None
+    if bound is not None and objective - bound < _ABS_GAP + 1e-9:
+        kind = "optimal"
     entries = [
         ScheduledSubtask(
             subtask_id=p.subtasks[k].id,
@@ -186,7 +229,15 @@ def solve_problem(p: Problem, options: SolveOptions, t0: float | None = None) ->
         for k, s, e in zip(order, starts, ends, strict=True)
     ]
     return SolveReply(
-        solution_type=kind, objective=objective, bound=lb, gap=gap, entries=entries, **timing, **base
+        solution_type=kind,  # type: ignore[arg-type]
+        objective=objective,
+        bound=bound,
+        gap=gap,
+        entries=entries,
+        method=method,
+        time_unit_s=p.time_unit_s,
+        now_s=p.now_s,
+        **timing,
     )
 
 

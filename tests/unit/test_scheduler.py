@@ -215,21 +215,30 @@ def test_check_failed_on_a_window_already_passed(office):
 
 def test_time_limit_with_a_solution():
     pool = PoolGenerator().pool(15, 0, "wide")
-    r = solve_valid(pool.subtasks, pool.map, pool.state, 0, SolveOptions(time_limit_s=0.3))
-    assert r.solution_type == "time_limit_feasible"
+    # the MIP alone (the exact search would prove this pool at once)
+    r = solve_valid(pool.subtasks, pool.map, pool.state, 0, SolveOptions(time_limit_s=0.3, search_share=0))
+    assert r.solution_type == "time_limit_feasible" and r.method == "mip"
     assert r.entries and r.gap is not None and r.gap > 0
 
 
 def test_time_limit_without_a_solution():
     pool = PoolGenerator().pool(50, 0, "wide")
-    r = plan(pool.subtasks, pool.map, pool.state, 0, SolveOptions(time_limit_s=0.2, warm_start=False))
+    r = plan(
+        pool.subtasks,
+        pool.map,
+        pool.state,
+        0,
+        SolveOptions(time_limit_s=0.2, warm_start=False, search_share=0),
+    )
     assert r.solution_type == "time_limit_no_solution"
     assert r.entries == []
 
 
 def test_minimum_gap_reached():
     pool = PoolGenerator().pool(15, 0, "wide")
-    r = solve_valid(pool.subtasks, pool.map, pool.state, 0, SolveOptions(gap=0.99, time_limit_s=30))
+    r = solve_valid(
+        pool.subtasks, pool.map, pool.state, 0, SolveOptions(gap=0.99, time_limit_s=30, search_share=0)
+    )
     assert r.solution_type == "gap_reached"
     assert r.gap is not None and 0 < r.gap <= 0.99
 
@@ -239,7 +248,7 @@ def test_a_solver_failure_is_an_outcome_not_a_crash(office, monkeypatch):
         raise RuntimeError("HiGHS exploded")
 
     monkeypatch.setattr(solve, "build", broken)
-    r = plan([sub("a", "Home", (0, 60))], office, HOME, 0)
+    r = plan([sub("a", "Home", (0, 60))], office, HOME, 0, SolveOptions(search_share=0))
     assert r.solution_type == "solver_error"
     assert "HiGHS exploded" in r.detail
 
@@ -260,3 +269,12 @@ def test_a_transition_follows_the_running_subtask_and_a_fixed_dependency(office)
     assert times(r) == {"c.give": (9, 14)}
     tight = msgspec.structs.replace(hand, cooldown_s=5 * MIN)
     assert plan([tight], office, state, 0, SolveOptions(transition_s=60)).solution_type == "infeasible"
+
+
+def test_a_failure_in_the_search_is_an_outcome_too(office, monkeypatch):
+    def broken(*_args, **_kw):
+        raise RecursionError("too deep")
+
+    monkeypatch.setattr(solve, "search", broken)
+    r = plan([sub("a", "Home", (0, 60))], office, HOME, 0)
+    assert r.solution_type == "solver_error" and "too deep" in r.detail

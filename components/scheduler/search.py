@@ -1,0 +1,170 @@
+"""An exact search over orders, run beside the MIP.
+
+A depth-first branch and bound that builds the chain from the robot's
+origin one subtask at a time, pruning by:
+
+- the forced orders and bounds of :mod:`.preprocess`;
+- deadlines: every subtask left must still be able to start after the
+  chain's current end;
+- a lower bound: the cost so far plus, for what is left, the larger of two
+  relaxations (each subtask alone after now; Smith's rule on the least
+  durations);
+- dominance: two chains over the same set of subtasks that end with the
+  same one, neither with a drink still cooling (a cool-down whose second
+  subtask is not placed yet), are compared by end time and cost; the
+  worse one cannot lead anywhere the better cannot.  Without an open
+  cool-down nothing placed later can move what is placed, so the future
+  of such a chain depends only on (set, last, end time).
+
+A chain that closes a cool-down is re-timed exactly
+(:func:`.timing.earliest_times`): the make step may have to be delayed.
+
+It either finishes, proving its best order optimal (or the pool
+infeasible), or stops at its budget and hands its best order to the MIP as
+a start.  Tests check it against the MIP and the oracle.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from .preprocess import Facts
+from .problem import Problem
+from .timing import cost, earliest_times
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    complete: bool  # True: the search space was exhausted (best is optimal, or none exists)
+    order: list[int] | None
+    starts: list[int]
+    ends: list[int]
+    objective: int | None
+    nodes: int
+
+
+def search(
+    p: Problem, f: Facts, budget_s: float, start: tuple[list[int], list[int], list[int]] | None = None
+) -> SearchResult:
+    """Search for ``budget_s`` at most; ``start`` (order, starts, ends) is a
+    known schedule to beat: if nothing better exists, it is the optimum."""
+    n = p.n
+    g = p.gap
+    deadline = time.perf_counter() + budget_s
+    dur = [p.min_duration(j) for j in range(n)]
+    travel = [[p.travel_in(i, j) for j in range(n)] for i in range(n)]
+    from_origin = [p.travel_in(None, j) for j in range(n)]
+    least_in = [
+        min(
+            [t for t in [from_origin[j], *(travel[i][j] for i in range(n) if i != j)] if t is not None],
+            default=0,
+        )
+        for j in range(n)
+    ]
+    need = [0] * n  # bitmask of what must already be placed before j
+    for i in range(n):
+        for j in f.before[i]:
+            need[j] |= 1 << i
+    cooled_by = [-1] * n  # j closes the cool-down of cooled_by[j]
+    opens = [0] * n  # bitmask of dependents with a cool-down on i
+    for j in range(n):
+        i = p.depends[j]
+        if i is not None and p.cooldown[j] is not None:
+            cooled_by[j] = i
+            opens[i] |= 1 << j
+    smith = sorted(range(n), key=lambda j: (dur[j] + least_in[j] + g) / p.priority[j])
+    full = (1 << n) - 1
+    best: list = [None, None, [], []]  # cost, order, starts, ends
+    if start is not None:
+        best[:] = [cost(p, start[0], start[2]), list(start[0]), list(start[1]), list(start[2])]
+    seen: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    nodes = 0
+    out_of_time = False
+
+    def lower_rest(mask: int, t: int) -> int | None:
+        alone = 0
+        for j in range(n):
+            if not mask >> j & 1:
+                e = max(f.ee[j], t + g + dur[j] + least_in[j])
+                if e > f.le[j] or max(f.es[j], t + g) > f.ls[j]:
+                    return None
+                alone += p.priority[j] * e
+        clock, chained = t, 0
+        for j in smith:
+            if not mask >> j & 1:
+                clock += g + dur[j] + least_in[j]
+                chained += p.priority[j] * clock
+        return max(alone, chained)
+
+    def visit(
+        order: list[int], starts: list[int], ends: list[int], mask: int, so_far: int, open_mask: int
+    ) -> None:
+        nonlocal nodes, out_of_time
+        nodes += 1
+        if nodes & 255 == 0 and time.perf_counter() > deadline:
+            out_of_time = True
+        if out_of_time:
+            return
+        if mask == full:
+            if best[0] is None or so_far < best[0]:
+                best[:] = [so_far, order[:], starts[:], ends[:]]
+            return
+        last = order[-1] if order else None
+        t = ends[-1] if order else p.origin_time - g
+        children = []
+        for j in range(n):
+            if mask >> j & 1 or need[j] & ~mask:
+                continue
+            tr = from_origin[j] if last is None else travel[last][j]
+            if tr is None:
+                continue
+            s = max(f.es[j], t + g)
+            e = s + p.operation[j] + tr + (p.inner(j) or 0)
+            if e > f.le[j]:
+                continue
+            new_order = [*order, j]
+            i = cooled_by[j]
+            if i >= 0 and e - ends[order.index(i)] > p.cooldown[j]:  # type: ignore[operator]
+                # the drink would be cold: re-time the chain, delaying the make
+                timed = earliest_times(p, new_order)
+                if timed is None:
+                    continue
+                new_starts, new_ends = timed
+                c = cost(p, new_order, new_ends)
+            else:
+                new_starts, new_ends = [*starts, s], [*ends, e]
+                c = so_far + p.priority[j] * e
+            new_mask = mask | 1 << j
+            new_open = (open_mask | opens[j]) & ~(1 << j)
+            rest = lower_rest(new_mask, new_ends[-1])
+            if rest is None:
+                continue
+            if best[0] is not None and c + rest >= best[0]:
+                continue
+            if not new_open:
+                key = (new_mask, j)
+                front = seen.setdefault(key, [])
+                te = new_ends[-1]
+                if any(t2 <= te and c2 <= c for t2, c2 in front):
+                    continue
+                front[:] = [(t2, c2) for t2, c2 in front if not (te <= t2 and c <= c2)]
+                front.append((te, c))
+            children.append((c + rest, new_order, new_starts, new_ends, new_mask, c, new_open))
+        children.sort(key=lambda x: x[0])
+        for bound, o, st, en, mk, c, op in children:
+            if best[0] is not None and bound >= best[0]:
+                break
+            visit(o, st, en, mk, c, op)
+
+    visit([], [], [], 0, 0, 0)
+    cost_, order, starts, ends = best
+    found = order is not None
+    return SearchResult(
+        complete=not out_of_time,
+        order=order if found else None,
+        starts=starts,
+        ends=ends,
+        objective=cost_ if found else None,
+        nodes=nodes,
+    )
