@@ -43,7 +43,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     s.add_argument("type", nargs="?", help="the catalog task type (DeliverDrink, GoTo, ...)")
     s.add_argument("--owner", help="who asks")
     s.add_argument("--param", action="append", default=[], metavar="K=V", help="a task parameter (repeat)")
-    s.add_argument("--window", metavar="START:END", help="earliest start and latest end, mission seconds")
+    s.add_argument(
+        "--window",
+        metavar="START:END",
+        help="earliest start and latest end in mission seconds; +S is relative to the deployment's now (+0:+900)",
+    )
     s.add_argument("--priority", type=int)
     s.add_argument("--file", type=Path, help="a TaskRequest as JSON instead of the options above")
     _client_options(s)
@@ -188,7 +192,7 @@ def _client(args: argparse.Namespace):  # noqa: ANN202
     return Client(robot, connect, timeout_s=args.timeout)
 
 
-def _request(args: argparse.Namespace) -> TaskRequest:
+def _request(args: argparse.Namespace, now_of: Any = None) -> TaskRequest:
     if args.file is not None:
         try:
             return decode(args.file.read_bytes(), TaskRequest)
@@ -213,7 +217,9 @@ def _request(args: argparse.Namespace) -> TaskRequest:
     if args.window:
         a, colon, b = args.window.partition(":")
         try:
-            start, end = int(a or 0), int(b)
+            now = now_of() if "+" in args.window else 0
+            start = now + int(a) if a.startswith("+") else int(a or 0)
+            end = now + int(b) if b.startswith("+") else int(b)
         except ValueError:
             errors.append(
                 Error(
@@ -256,8 +262,15 @@ def _print_reply(reply: Any, args: argparse.Namespace, what: str) -> int:
 
 
 def _submit(args: argparse.Namespace) -> int:
-    request = _request(args)
     with _client(args) as client:
+
+        def now_of() -> int:  # the deployment's mission time, for relative windows
+            snap = client.snapshot()
+            if isinstance(snap, Rejected):
+                raise InputError(snap.errors)
+            return snap.pool.t_s
+
+        request = _request(args, now_of)
         return _print_reply(client.submit(request), args, "accepted")
 
 
