@@ -11,6 +11,9 @@ One module per concern:
 - :mod:`.solve`    -- the scheduler's request and reply, with the solution types
 - :mod:`.status`   -- task statuses reported to users
 - :mod:`.commands` -- subtask commands sent down to the subtask layer
+- :mod:`.requests` -- the user layer's and the task layer's services
+- :mod:`.pool`     -- the task layer's pool as it reports it upward, and its snapshot
+- :mod:`.world`    -- world changes a scenario plays to the simulated robot
 - :mod:`.keys`     -- the one place that builds key expressions
 
 Times are integers in seconds of *mission time* (seconds since the mission's

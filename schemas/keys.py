@@ -4,7 +4,7 @@ Everything of a robot lives under ``opportune/<robot>/``, on three branches
 so that a wildcard on one never sees the others::
 
     opportune/<robot>/data/...   what layers publish (states up, tasks down)
-    opportune/<robot>/srv/...    queryables (the user layer, the scheduler)
+    opportune/<robot>/srv/...    queryables (the user layer, the task layer, the scheduler)
     opportune/<robot>/alive/...  liveliness tokens, one per peer
 
 The layout is documented in docs/architecture.md; layers that attach to a

@@ -42,7 +42,10 @@ def test_every_task_is_scheduled_and_done_in_a_valid_order(layers):
     assert len(executed) == 5 and snap.schedule.entries == []
     subtasks = [s for p in snap.pool.tasks for s in p.task.subtasks]
     # the executed chain, with its real times, obeys every constraint of the model
-    assert validate(subtasks, find_map("office"), RobotState(location="Home"), executed[0].start_s, executed) == []
+    assert (
+        validate(subtasks, find_map("office"), RobotState(location="Home"), executed[0].start_s, executed)
+        == []
+    )
     coffee = next(p for p in snap.pool.tasks if p.task.id == ids[0])
     assert coffee.expected_end_s <= coffee.task.request.latest_end_s  # the coffee arrived hot, in its window
 
@@ -100,3 +103,25 @@ def test_the_scheduler_answers_a_bad_payload_with_an_error(layers):
     bad_field = encode({"map": {}, "subtasks": [], "state": {}, "now_s": -1})
     error = decode(list(session.get(layers.launch.keys.solve_service(), payload=bad_field, timeout=5))[0].err.payload.to_bytes(), Error)  # fmt: skip
     assert error.code == "invalid_field" and error.where.startswith("$.")
+
+
+def test_the_documented_plain_zenoh_client_works(layers, tmp_path):
+    """docs/architecture.md's example, pointed at this test's deployment."""
+    import re
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    code = re.search(r"### Attaching by key expression.*?```python\n(.*?)```", doc, re.S).group(1)
+    code = code.replace("tcp/127.0.0.1:7460", layers.launch.endpoint).replace(
+        "opportune/office/", f"opportune/{layers.launch.robot}/"
+    )
+    script = tmp_path / "client.py"
+    script.write_text(code)
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0] == "{'type': 'accepted', 'task_id': 't1-DeliverDrink'}"
+    assert [line.split()[1] for line in lines[1:]] == ["accepted", "scheduled", "running", "done"]
