@@ -93,7 +93,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 _COMMAND_MODULES: list[str] = [
-    # "opportune.components.bench.commands",  # opportune bench ...
+    "opportune.components.bench.commands",  # opportune bench ...
     "opportune.components.launcher.commands",  # opportune up / demo / submit / cancel / status
 ]
 

@@ -1,0 +1,45 @@
+"""``opportune bench ...``: benchmarks, registered with the main command."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .sets import CONFIGS, SETS
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    bench = sub.add_parser("bench", help="measure the scheduler (and, later, the layers)")
+    which = bench.add_subparsers(title="benchmarks", metavar="BENCH")
+    s = which.add_parser("solve", help="the slides' experiments: every solver side by side")
+    s.add_argument("--set", dest="set_name", choices=sorted(SETS), default="C")
+    s.add_argument("--class", dest="kind", choices=["office", "wide", "both"], default="office")
+    s.add_argument("--config", choices=[*CONFIGS, "all"], default="10s")
+    s.add_argument(
+        "--solvers", default="opportune,paper,cpsat", help="comma-separated: opportune, paper, cpsat"
+    )
+    s.add_argument("--per-size", type=int, help="pools per size (default: the set's own count)")
+    s.add_argument("--out", type=Path, default=Path("bench/results"))
+    s.set_defaults(run=_solve)
+    r = which.add_parser("reschedule", help="one task added to a solved pool: time to the new optimum")
+    r.add_argument("--size", type=int, default=15)
+    r.add_argument("--pools", type=int, default=24)
+    r.add_argument("--class", dest="kind", choices=["office", "wide", "both"], default="both")
+    r.add_argument("--out", type=Path, default=Path("bench/results"))
+    r.set_defaults(run=_reschedule)
+
+
+def _solve(args: argparse.Namespace) -> int:
+    from .solve_bench import run_bench
+
+    kinds = ["office", "wide"] if args.kind == "both" else [args.kind]
+    configs = list(CONFIGS) if args.config == "all" else [args.config]
+    solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
+    return run_bench(args.set_name, kinds, configs, solvers, args.out, args.per_size)
+
+
+def _reschedule(args: argparse.Namespace) -> int:
+    from .reschedule_bench import run_reschedule
+
+    kinds = ["office", "wide"] if args.kind == "both" else [args.kind]
+    return run_reschedule(args.size, args.pools, kinds, args.out)
