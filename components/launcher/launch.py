@@ -184,20 +184,27 @@ class Launch:
                 p.ready_after_s = time.monotonic() - p.started
 
     # -- running --------------------------------------------------------------
-    def wait(self, stop: threading.Event, until: Callable[[], bool] | None = None) -> str | None:
-        """Run until ``stop`` is set or ``until()`` is true (None), or a peer dies (its failure)."""
-        while not stop.is_set() and not (until is not None and until()):
-            for p in self.peers:
-                code = p.process.poll()
-                if code is not None:
-                    return _failure(p, f"exited with code {code}")
+    def check(self) -> str | None:
+        """A peer's failure, if one has exited or dropped its liveliness token; never blocks."""
+        for p in self.peers:
+            code = p.process.poll()
+            if code is not None:
+                return _failure(p, f"exited with code {code}")
+        while True:
             try:
-                key, up = self.alive.get(timeout=0.05)
+                key, up = self.alive.get_nowait()
             except queue.Empty:
-                continue
+                return None
             if not up:
-                name = key.rsplit("/", 1)[-1]
-                return f"peer {name} is gone (its liveliness token was dropped)"
+                return f"peer {key.rsplit('/', 1)[-1]} is gone (its liveliness token was dropped)"
+
+    def wait(self, stop: threading.Event, until: Callable[[], bool] | None = None) -> str | None:
+        """Run until ``stop`` is set or ``until()`` is true (None), or a peer fails (its failure)."""
+        while not stop.is_set() and not (until is not None and until()):
+            failure = self.check()
+            if failure is not None:
+                return failure
+            stop.wait(0.05)
         return None
 
     # -- stopping -------------------------------------------------------------

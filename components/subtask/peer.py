@@ -43,7 +43,6 @@ class SubtaskPeer:
         if config.start not in {loc.name for loc in building.locations}:
             raise ValueError(f"start location {config.start!r} is not in map {building.name}")
         self.robot = SimRobot(building, config.robot, config.start, held=list(config.held_objects))
-        self.last_sent: Any = None
         self.next_periodic = 0.0
         self.subs = [
             rt.session.declare_subscriber(rt.keys.subtask_command(), rt.enqueue("command")),

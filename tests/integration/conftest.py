@@ -61,7 +61,7 @@ class Running:
         """Wait for a result (polling what the peers sent), failing with ``what``."""
         deadline = time.monotonic() + timeout_s
         while not condition():
-            failure = self.launch.wait(threading.Event(), until=lambda: True)
+            failure = self.launch.check()
             assert failure is None, failure
             assert time.monotonic() < deadline, f"timed out waiting for {what}; statuses: {self.statuses}"
             time.sleep(0.02)

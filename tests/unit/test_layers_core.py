@@ -242,3 +242,13 @@ def test_the_running_subtask_reports_progress(office):
     robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=60), 0)
     assert robot.state(30).running.progress == 0.5
     assert robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=60), 31) != []  # busy
+
+
+def test_a_failed_solve_keeps_the_schedule_and_asks_again(world):
+    from opportune.schemas.common import Error
+
+    world.submit(COFFEE)
+    first = world.task.step(0).solve
+    world.task.on_solve_failed(Error(code="solve_unavailable", detail="no scheduler"))
+    again = world.task.step(0).solve
+    assert first is not None and again is not None and again.request_id != first.request_id
