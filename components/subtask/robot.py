@@ -93,6 +93,8 @@ class SimRobot:
     def start(self, cmd: StartSubtask, now: float) -> list[str]:
         """Begin a subtask; returns problems (empty when it started)."""
         self.advance(now)
+        if self.job is not None and self.job.subtask.id == cmd.subtask.id:
+            return []  # a repeated command (the task layer thought it lost): already under way
         if self.job is not None:
             return [f"busy with {self.job.subtask.id}; interrupt it first"]
         known = {loc.name for loc in self.building.locations}

@@ -58,6 +58,12 @@ class Dispatched:
     subtask: Subtask
     started_s: int
     expected_end_s: int
+    unacknowledged: int = 0  # robot states since that show neither it running nor it finished
+
+
+# After this many robot states that do not show the dispatched subtask, the
+# command is taken as lost and sent again (the robot ignores a repeated start).
+RESEND_AFTER_STATES = 5
 
 
 @dataclass
@@ -129,7 +135,10 @@ class TaskLayer:
         elif before.blocked_paths != state.blocked_paths or before.vip_present != state.vip_present:
             self._changed("the world changed")
         done = state.finished
-        if self.running is None or done is None or done.subtask_id != self.running.subtask.id:
+        if self.running is None:
+            return
+        if done is None or done.subtask_id != self.running.subtask.id:
+            self._unacknowledged(state, now)
             return
         sub, self.running = self.running.subtask, None
         held = self.tasks.get(sub.task_id)
@@ -159,6 +168,22 @@ class TaskLayer:
             self._drop(held, f"subtask {sub.id} failed: {done.detail}", now)
         else:
             self._changed(f"{sub.id} {done.outcome}")
+
+    def _unacknowledged(self, state: RobotState, now: int) -> None:
+        assert self.running is not None
+        running = self.running
+        if state.running is not None and state.running.subtask_id == running.subtask.id:
+            running.unacknowledged = 0
+            return
+        running.unacknowledged += 1
+        if running.unacknowledged >= RESEND_AFTER_STATES:
+            running.unacknowledged = 0
+            self.out.commands.append(
+                StartSubtask(
+                    subtask=running.subtask, t_s=now, expected_end_s=max(now, running.expected_end_s)
+                )
+            )
+            self.out.notes.append(f"the robot does not show {running.subtask.id}: command sent again")
 
     # -- the scheduler ------------------------------------------------------
     def on_solve_reply(self, reply: SolveReply, now: int) -> None:

@@ -5,6 +5,7 @@ independent validator."""
 
 from __future__ import annotations
 
+import msgspec
 import pytest
 
 from opportune.components.domain.catalog import find_catalog
@@ -184,8 +185,6 @@ def test_a_stale_reply_is_ignored(world):
     world.submit(COFFEE)
     out = world.task.step(0)
     reply = solve_request(out.solve)
-    import msgspec
-
     world.task.on_solve_reply(msgspec.structs.replace(reply, request_id="old"), 0)
     assert world.task.in_flight == out.solve.request_id and world.task.schedule.entries == []
 
@@ -241,7 +240,8 @@ def test_the_running_subtask_reports_progress(office):
     sub = find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Home"}), "g", office)[0]  # fmt: skip
     robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=60), 0)
     assert robot.state(30).running.progress == 0.5
-    assert robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=60), 31) != []  # busy
+    other = msgspec.structs.replace(sub, id="g.other")
+    assert robot.start(StartSubtask(subtask=other, t_s=31, expected_end_s=90), 31) != []  # busy
 
 
 def test_a_failed_solve_keeps_the_schedule_and_asks_again(world):
@@ -252,3 +252,16 @@ def test_a_failed_solve_keeps_the_schedule_and_asks_again(world):
     world.task.on_solve_failed(Error(code="solve_unavailable", detail="no scheduler"))
     again = world.task.step(0).solve
     assert first is not None and again is not None and again.request_id != first.request_id
+
+
+def test_a_lost_start_command_is_sent_again(world):
+    world.submit(COFFEE)
+    out = world.task.step(0)
+    world.task.on_solve_reply(solve_request(out.solve), 0)
+    start = world.task.step(0).commands
+    assert isinstance(start[0], StartSubtask)  # ... and the robot never gets it
+    for t in range(1, 6):
+        world.task.on_state(world.robot.state(t), t)
+    again = world.task.step(6).commands
+    assert again and isinstance(again[0], StartSubtask) and again[0].subtask.id == start[0].subtask.id
+    assert world.robot.start(again[0], 6) == [] and world.robot.start(again[0], 7) == []  # idempotent
