@@ -45,8 +45,10 @@ def test_the_shipped_zenoh_configs_load_with_overrides():
 
 def test_the_demo_deployment_checks_every_peer_config(tmp_path):
     demo = find_deployment("demo")
-    assert [p.kind for p in demo.file.peers] == ["scheduler", "subtask", "task", "user", "world"]
-    cfg = peer_config(demo, demo.file.peers[2], hub=7000, speed=100)
+    layers = [p.kind for p in demo.file.peers if p.kind != "recorder"]  # a recorder may join
+    assert layers == ["scheduler", "subtask", "task", "user", "world"]
+    task = next(p for p in demo.file.peers if p.kind == "task")
+    cfg = peer_config(demo, task, hub=7000, speed=100)
     assert cfg.connect == ["tcp/127.0.0.1:7000"] and cfg.speed == 100 and cfg.robot == "demo"
     bad = tmp_path / "bad.toml"
     bad.write_text(
