@@ -111,7 +111,12 @@ class Launch:
         self.close()
 
     def start(self) -> None:
-        self.session = open_session(self.deployment.file.zenoh, listen=[self.endpoint])
+        try:
+            self.session = open_session(self.deployment.file.zenoh, listen=[self.endpoint])
+        except zenoh.ZError as exc:
+            raise LaunchError(
+                f"cannot listen on {self.endpoint}: {exc} (is another deployment using the port? try --port 0)"
+            ) from None
         self._liveliness = self.session.liveliness().declare_subscriber(
             self.keys.alive(), self._on_alive, history=True
         )
@@ -134,6 +139,10 @@ class Launch:
     def _spawn(self, spec: PeerSpec) -> Peer:
         config = peer_config(self.deployment, spec, hub=self.port, speed=self.speed, robot=self.robot)
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        # The launcher's session is already open: Popen execs a fresh interpreter
+        # right after its fork and closes inherited descriptors, so the child
+        # opens its own session cleanly (ZENOH.md's "never fork after open" is
+        # about a fork that goes on running Python, as multiprocessing's fork does).
         process = subprocess.Popen(
             [sys.executable, "-m", MODULES[spec.kind], "--config", msgspec.json.encode(config).decode()],
             stdin=subprocess.PIPE,
