@@ -95,6 +95,7 @@ def _parser() -> argparse.ArgumentParser:
 _COMMAND_MODULES: list[str] = [
     "opportune.components.bench.commands",  # opportune bench ...
     "opportune.components.launcher.commands",  # opportune up / demo / submit / cancel / status
+    "opportune.components.recorder.commands",  # opportune replay / inspect / plot
 ]
 
 

@@ -70,6 +70,14 @@ class Keys:
         """Commands down to the subtask layer (start, interrupt)."""
         return f"{self.base}/data/command"
 
+    def solve_requests(self) -> str:
+        """Each SolveRequest the task layer sends, published too: queries are not recorded."""
+        return f"{self.base}/data/solve/request"
+
+    def solve_replies(self) -> str:
+        """Each SolveReply the task layer gets, published for the recorder (replay --check)."""
+        return f"{self.base}/data/solve/reply"
+
     # -- services: queryables -----------------------------------------------
     def user_service(self) -> str:
         return f"{self.base}/srv/user"

@@ -172,6 +172,9 @@ def _demo(args: argparse.Namespace) -> int:
     print(
         f"{watch.schedules} schedules; mission time {hms(mission_end)} in {time.monotonic() - wall0:.1f} s of wall time"
     )
+    from opportune.components.recorder.commands import plot_after_demo
+
+    plot_after_demo(deployment, launch.robot, since=time.time() - (time.monotonic() - wall0))
     if failure:
         print(f"error: {failure}", file=sys.stderr)
     elif stop.is_set():

@@ -29,7 +29,7 @@ from opportune.components.errors import InputError
 from opportune.components.runtime.config import PeerConfig, convert_config
 from opportune.schemas.common import Error, Name, Text
 
-Kind = Literal["scheduler", "task", "subtask", "user", "world"]
+Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder"]
 
 MODULES: dict[str, str] = {
     "scheduler": "opportune.components.scheduler.peer",
@@ -37,6 +37,7 @@ MODULES: dict[str, str] = {
     "subtask": "opportune.components.subtask.peer",
     "user": "opportune.components.user.peer",
     "world": "opportune.components.world.peer",
+    "recorder": "opportune.components.recorder.peer",
 }
 
 
@@ -57,6 +58,9 @@ class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_f
     port: Annotated[int, msgspec.Meta(ge=0, le=65535)] = 0
     zenoh: str = "peer"
     ready_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=600)] = 60.0
+    # A recorder peer joins unless the file lists its own or says record = false
+    # (components/recorder; docs/recording.md).
+    record: bool = True
     peers: list[PeerSpec] = []
 
 
@@ -75,6 +79,7 @@ CONFIG_TYPES: dict[str, str] = {
     "subtask": "SubtaskConfig",
     "user": "UserConfig",
     "world": "WorldConfig",
+    "recorder": "RecorderConfig",
 }
 
 
@@ -106,8 +111,13 @@ def load_deployment(path: Path) -> Deployment:
         raise DeploymentError(errors)
     # A world's scenario path is relative to the deployment file.
     peers = []
-    for p in spec.peers:
+    listed = list(spec.peers)
+    if spec.record and not any(p.kind == "recorder" for p in listed):
+        listed.insert(0, PeerSpec(name="recorder", kind="recorder"))  # first up, last down: records it all
+    for p in listed:
         cfg = dict(p.config)
+        if p.kind == "recorder":
+            cfg.setdefault("deployment", where)
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
         peers.append(PeerSpec(name=p.name, kind=p.kind, config=cfg))

@@ -125,7 +125,12 @@ class TaskPeer:
             request = self.solves.get()
             if request is None:
                 return
-            self.rt.queue.put(("solved", self._ask(request)))
+            # Queries are not recorded: publish both sides for the recorder (replay --check).
+            self.rt.put(self.rt.keys.solve_requests(), request, "opportune.SolveRequest")
+            result = self._ask(request)
+            if isinstance(result, SolveReply):
+                self.rt.put(self.rt.keys.solve_replies(), result, "opportune.SolveReply")
+            self.rt.queue.put(("solved", result))
 
     def _ask(self, request: SolveRequest) -> SolveReply | Error:
         timeout = request.options.time_limit_s + self.config.solve_slack_s

@@ -1,0 +1,204 @@
+"""The CLI subcommands of recordings: replay (and --check), inspect, plot.
+
+Exit codes: 0 success; 1 ``--check`` found a decision that came out
+differently, or the live peers failed during ``--replace``; 2 bad input (a
+missing or damaged recording names the file and what is wrong).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    r = sub.add_parser("replay", help="publish a recording onto Zenoh at its pace, or stand in for a peer")
+    r.add_argument("recording", type=Path, help="an MCAP file written by the recorder")
+    r.add_argument("--speed", type=float, default=1.0, metavar="X", help="X times faster than recorded")
+    r.add_argument(
+        "--keys",
+        default="",
+        metavar="K,K",
+        help="key expressions to replay (data/state is relative to the robot)",
+    )
+    r.add_argument("--robot", help="publish into this robot's namespace instead of the recorded one")
+    r.add_argument(
+        "--replace", metavar="PEER", help="stand in for PEER: launch the others live, publish only its keys"
+    )
+    r.add_argument(
+        "--deployment", help="with --replace: the deployment to launch (default: the recorded one)"
+    )
+    r.add_argument("--record", type=Path, metavar="FILE", help="with --replace: record the live run to FILE")
+    r.add_argument("--logs", action="store_true", help="with --replace: stream the live peers' logs")
+    r.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="without --replace: where to publish",
+    )
+    r.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="without --replace: default tcp/127.0.0.1:7470",
+    )
+    r.add_argument(
+        "--check", action="store_true", help="re-run the scheduler offline on the recorded solve requests"
+    )
+    r.set_defaults(run=_replay)
+
+    i = sub.add_parser("inspect", help="summarize a recording: channels, counts, tasks and how they ended")
+    i.add_argument("recording", type=Path)
+    i.set_defaults(run=_inspect)
+
+    p = sub.add_parser("plot", help="draw a recording's schedule as a Gantt chart (PNG)")
+    p.add_argument("recording", type=Path)
+    p.add_argument("-o", "--out", type=Path, help="the PNG to write (default: next to the recording)")
+    p.set_defaults(run=_plot)
+
+
+def _stop_event() -> threading.Event:
+    stop = threading.Event()
+
+    def handler(signum: int, _frame: Any) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    return stop
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from .inspect import describe
+    from .reading import read_recording
+
+    describe(read_recording(args.recording))
+    return EXIT_OK
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from .plot import plot_recording
+    from .reading import read_recording
+
+    recording = read_recording(args.recording)
+    out = args.out or args.recording.with_suffix(".png")
+    plot_recording(recording, out)
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from opportune.components.errors import InputError
+    from opportune.schemas.common import Error
+
+    from .reading import read_recording
+
+    if args.speed <= 0:
+        raise InputError(Error(code="bad_speed", detail="--speed must be positive", where="--speed"))
+    recording = read_recording(args.recording)
+    if not recording.complete:
+        print(f"warning: {args.recording}: {recording.problem}", file=sys.stderr)
+    if args.check:
+        return _check(recording)
+    keys = [k.strip() for k in args.keys.split(",") if k.strip()]
+    if args.replace:
+        from .standin import stand_in
+
+        return stand_in(recording, args, keys, _stop_event())
+    return _publish(recording, args, keys, _stop_event())
+
+
+def _check(recording: Any) -> int:
+    from .check import check
+
+    def progress(k: int, n: int, d: Any) -> None:
+        verdict = "same" if not d.differences else "DIFFERENT: " + "; ".join(d.differences)
+        print(
+            f"  [{k}/{n}] {d.request_id}: {d.recorded.solution_type}, objective {d.recorded.objective}: {verdict}",
+            flush=True,
+        )
+
+    print(f"re-solving the recorded solve requests of {recording.path}")
+    decisions, problems = check(recording, progress)
+    for p in problems:
+        print(f"  note: {p}")
+    different = [d for d in decisions if d.differences]
+    if not decisions:
+        print("no recorded solve requests (data/solve/request): nothing to check", file=sys.stderr)
+        return EXIT_INPUT
+    print(f"{len(decisions)} decisions re-made, {len(different)} different")
+    return EXIT_FAILED if different else EXIT_OK
+
+
+def _publish(recording: Any, args: argparse.Namespace, keys: list[str], stop: threading.Event) -> int:
+    from opportune.components.runtime.session import open_session
+
+    from .replay import play, publisher, select
+
+    messages = select(recording, keys, robot=args.robot)
+    if not messages:
+        print("nothing to replay: no recorded message matches", file=sys.stderr)
+        return EXIT_INPUT
+    listen = args.listen or ["tcp/127.0.0.1:7470"]
+    span = (messages[-1].log_time_ns - messages[0].log_time_ns) / 1e9 / args.speed
+    with open_session("peer", listen=listen, connect=args.connect) as session:
+        print(
+            f"replaying {len(messages)} messages over {span:.1f} s (x{args.speed:g}); listening on {', '.join(listen)}",
+            flush=True,
+        )
+        report = _progress(len(messages), span)
+        sent = play(
+            messages,
+            publisher(session),
+            log0_ns=messages[0].log_time_ns,
+            wall0=time.time(),
+            speed=args.speed,
+            stop=stop.is_set,
+            progress=report,
+        )
+    print(f"published {sent} of {len(messages)} messages")
+    return EXIT_OK if sent == len(messages) else EXIT_FAILED
+
+
+def _progress(total: int, span_s: float):  # noqa: ANN202
+    """A progress line at most once a second (and at the end)."""
+    t0 = time.monotonic()
+    state = {"next": t0 + 1.0}
+
+    def report(sent: int, _m: Any) -> None:
+        now = time.monotonic()
+        if now >= state["next"] or sent == total:
+            state["next"] = now + 1.0
+            print(f"  {now - t0:6.1f} / {span_s:.1f} s, {sent}/{total} messages", flush=True)
+
+    return report
+
+
+def plot_after_demo(deployment: Any, robot: str, since: float) -> None:
+    """``opportune demo``: plot the recording the demo's recorder wrote, print both paths."""
+    from .plot import plot_recording
+    from .reading import read_recording
+
+    recorders = [p for p in deployment.file.peers if p.kind == "recorder"]
+    if not recorders:
+        return
+    folder = Path(str(recorders[0].config.get("folder", "recordings")))
+    stem = Path(deployment.source).stem
+    found = [p for p in folder.glob(f"{stem}-{robot}-*.mcap") if p.stat().st_mtime >= since - 1]
+    if not found:
+        print(f"no recording of this run in {folder}/", file=sys.stderr)
+        return
+    path = max(found, key=lambda p: p.stat().st_mtime)
+    out = path.with_suffix(".png")
+    plot_recording(read_recording(path), out)
+    print(f"recording: {path}  (opportune inspect / replay / plot it)")
+    print(f"schedule plot: {out}")

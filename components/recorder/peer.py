@@ -1,0 +1,123 @@
+"""The recorder as a Zenoh peer: every message of the namespace to MCAP.
+
+Subscribes to ``opportune/<robot>/**`` (or the configured key expressions) and
+to the liveliness tokens ``opportune/<robot>/alive/*``; writes
+``recordings/<deployment>-<robot>-<UTC time>.mcap``.  Callbacks only hand the
+sample to :class:`~.writer.ThreadedWriter`; its thread writes.  On SIGTERM or
+SIGINT the runtime stops the loop, the subscribers are undeclared, the queue is
+drained and the file finished (index and summary), before the session closes.
+
+Queries and replies (``srv/``) cannot be subscribed to, so they are not in a
+recording; the task layer publishes each solve request and reply on
+``data/solve/request`` and ``data/solve/reply`` so that the decisions are.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Annotated, Any
+
+import msgspec
+
+from opportune.components import __version__
+from opportune.components.runtime.config import PeerConfig
+from opportune.components.runtime.peer import Runtime, serve
+
+from .writer import CHUNK_BYTES, FLUSH_S, RecordingFile, ThreadedWriter
+
+log = logging.getLogger("opportune.recorder")
+
+
+class RecorderConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
+    keys: list[str] = []  # key expressions to record; default opportune/<robot>/**
+    alive: list[str] = []  # liveliness key expressions; default opportune/<robot>/alive/*
+    folder: str = "recordings"
+    file: str = ""  # an explicit path instead of <folder>/<deployment>-<robot>-<time>.mcap
+    deployment: str = ""  # the deployment file, named in the metadata and the file name
+    chunk_bytes: Annotated[int, msgspec.Meta(ge=1024, le=64 * 1024 * 1024)] = CHUNK_BYTES
+    flush_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = FLUSH_S
+
+
+def recording_path(config: RecorderConfig, now: datetime) -> Path:
+    if config.file:
+        return Path(config.file)
+    stem = Path(config.deployment).stem if config.deployment else "deployment"
+    return Path(config.folder) / f"{stem}-{config.robot}-{now:%Y%m%d-%H%M%S}.mcap"
+
+
+class RecorderPeer:
+    def __init__(self, rt: Runtime, config: RecorderConfig) -> None:
+        self.rt = rt
+        started = datetime.now(UTC)
+        keys = config.keys or [f"{rt.keys.base}/**"]
+        alive = config.alive or [rt.keys.alive()]
+        self.path = recording_path(config, started)
+        metadata = {
+            "deployment": config.deployment,
+            "robot": config.robot,
+            "opportune_version": __version__,
+            "keys": " ".join(keys),
+            "liveliness": " ".join(alive),
+            "started_utc": started.isoformat(),
+            "speed": repr(config.speed),
+        }
+        self.writer = ThreadedWriter(
+            RecordingFile(self.path, metadata, chunk_bytes=config.chunk_bytes), flush_s=config.flush_s
+        )
+        s = rt.session
+        self.entities: list[Any] = [s.declare_subscriber(k, self.writer.on_sample) for k in keys]
+        self.entities += [
+            s.liveliness().declare_subscriber(k, self.writer.on_liveliness, history=True) for k in alive
+        ]
+        self.clock_written = False
+        self.wall0 = time.monotonic()
+        log.info("recording %s to %s", ", ".join(keys + alive), self.path)
+
+    def handle(self, kind: str, item: Any) -> None:
+        pass  # callbacks go straight to the writer's queue, not through the main loop
+
+    def tick(self) -> None:
+        if not self.clock_written and self.rt.clock is not None:
+            # The mission clock of this run: replay --replace and plot map recorded
+            # wall times to mission times with it.
+            self.clock_written = True
+            self.writer.metadata(
+                "clock", {"epoch": repr(self.rt.clock.epoch), "speed": repr(self.rt.clock.speed)}
+            )
+
+    def close(self) -> None:
+        for entity in self.entities:
+            entity.undeclare()
+        self.entities = []
+
+        def last(file: RecordingFile) -> None:
+            file.metadata(
+                "recording",
+                {
+                    "received": str(self.writer.received),
+                    "written": str(file.messages),
+                    "failed": str(self.writer.failed),
+                    "stopped_utc": datetime.now(UTC).isoformat(),
+                },
+            )
+
+        self.writer.close(then=last)
+        log.info(
+            "recorded %d messages (%d failed) to %s in %.1f s",
+            self.writer.written,
+            self.writer.failed,
+            self.path,
+            time.monotonic() - self.wall0,
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    return serve(argv, RecorderConfig, "recorder", RecorderPeer)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,180 @@
+"""``opportune replay``: a recording back onto Zenoh, at its own pace.
+
+The pure part chooses what to send (:func:`select`) and when (:func:`due_wall`);
+:func:`play` waits for each message's time -- ``wall0 + (log_time - log0) /
+speed`` -- sleeping, then spinning the last 2 ms (ZENOH.md: p99 lateness
+0.16 ms at 1 kHz), and hands it to a ``publish`` function.
+
+``--replace PEER`` stands in for one peer: only the keys that peer publishes
+(docs/architecture.md, :data:`PUBLISHES`) are sent, its liveliness token is
+held, and the others run live (see :mod:`.commands`), so they cannot tell the
+recording from the peer.  The time of each message is then its recorded
+*mission* time on the live deployment's clock.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import zenoh
+
+from opportune.schemas.common import Error
+
+from .channels import is_liveliness
+from .reading import Recorded, Recording, RecordingError
+
+# What each peer publishes, after opportune/<robot>/ (docs/architecture.md, "Peers").
+PUBLISHES: dict[str, list[str]] = {
+    "subtask": ["data/state"],
+    "task": ["data/command", "data/pool", "data/schedule", "data/solve/**"],
+    "user": ["data/status/*"],
+    "world": ["data/world"],
+}
+SPIN_S = 0.002
+
+
+@dataclass(frozen=True)
+class Outgoing:
+    topic: str  # the key to publish on (retargeted)
+    schema: str | None
+    data: bytes
+    log_time_ns: int
+
+
+def namespace_of(topic: str) -> str:
+    """``opportune/<robot>/`` of a recorded key."""
+    parts = topic.split("/", 2)
+    return "/".join(parts[:2]) + "/" if len(parts) == 3 else ""
+
+
+def _patterns(recording: Recording, keys: Sequence[str]) -> list[zenoh.KeyExpr]:
+    """Key expressions; a relative one (``data/state``) is under the recorded robot's namespace."""
+    base = f"opportune/{recording.robot}/" if recording.robot else ""
+    out = []
+    for k in keys:
+        full = k if k.startswith("opportune/") or not base else base + k
+        try:
+            out.append(zenoh.KeyExpr(full))
+        except zenoh.ZError as exc:
+            raise RecordingError(
+                Error(code="bad_key_expression", detail=str(exc), where=f"--keys {k}")
+            ) from None
+    return out
+
+
+def select(
+    recording: Recording,
+    keys: Sequence[str] = (),
+    robot: str | None = None,
+    replace: str | None = None,
+) -> list[Outgoing]:
+    """The messages to publish, in log-time order: ``keys`` (key expressions) or
+    the replaced peer's keys, every namespace retargeted to ``robot``.  Liveliness
+    records are never published as messages (``--replace`` holds a token instead)."""
+    if replace is not None:
+        if replace not in PUBLISHES:
+            known = ", ".join(sorted(PUBLISHES))
+            raise RecordingError(
+                Error(
+                    code="cannot_replace",
+                    detail=f"peer {replace!r} publishes nothing a recording holds (the scheduler only answers "
+                    f"queries, which are not recorded); one of: {known}",
+                    where="--replace",
+                )
+            )
+        keys = [*keys, *PUBLISHES[replace]]
+    patterns = _patterns(recording, keys)
+    out = []
+    for m in recording.messages:
+        if is_liveliness(m.topic):
+            continue
+        if patterns and not any(p.intersects(zenoh.KeyExpr(m.topic)) for p in patterns):
+            continue
+        out.append(
+            Outgoing(topic=retarget(m.topic, robot), schema=m.schema, data=m.data, log_time_ns=m.log_time_ns)
+        )
+    return out
+
+
+def retarget(topic: str, robot: str | None) -> str:
+    if robot is None:
+        return topic
+    parts = topic.split("/", 2)
+    if len(parts) == 3 and parts[0] == "opportune":
+        return f"opportune/{robot}/{parts[2]}"
+    return topic
+
+
+def due_wall(log_time_ns: int, log0_ns: int, wall0: float, speed: float) -> float:
+    """When (``time.time()``) a message recorded at ``log_time_ns`` is due."""
+    return wall0 + (log_time_ns - log0_ns) / 1e9 / speed
+
+
+def wait_until(wall: float, stop: Callable[[], bool] = lambda: False) -> bool:
+    """Sleep until ``wall``, then spin the last few ms; False when told to stop."""
+    while True:
+        left = wall - time.time()
+        if stop():
+            return False
+        if left <= 0:
+            return True
+        if left > SPIN_S:
+            time.sleep(min(left - SPIN_S, 0.1))  # wake now and then to see a stop
+
+
+def play(
+    messages: Sequence[Outgoing],
+    publish: Callable[[Outgoing], None],
+    *,
+    log0_ns: int,
+    wall0: float,
+    speed: float = 1.0,
+    stop: Callable[[], bool] = lambda: False,
+    progress: Callable[[int, Outgoing], None] | None = None,
+) -> int:
+    """Publish each message at its time; the number published."""
+    sent = 0
+    for m in messages:
+        if not wait_until(due_wall(m.log_time_ns, log0_ns, wall0, speed), stop):
+            break
+        publish(m)
+        sent += 1
+        if progress is not None:
+            progress(sent, m)
+    return sent
+
+
+def mission_log0(recording: Recording) -> int:
+    """The log time of mission time 0 of the recorded run (``--replace`` aligns on it)."""
+    clock = recording.clock()
+    if clock is None:
+        raise RecordingError(
+            Error(
+                code="no_clock",
+                detail="the recording has no mission clock (it stopped before the deployment was ready)",
+                where=str(recording.path),
+            )
+        )
+    return int(clock[0] * 1e9)
+
+
+def publisher(session: zenoh.Session) -> Callable[[Outgoing], None]:
+    """Publish as the peers do: JSON, the schema named in the encoding."""
+    encodings: dict[str | None, zenoh.Encoding] = {}
+
+    def publish(m: Outgoing) -> None:
+        enc = encodings.get(m.schema)
+        if enc is None:
+            enc = zenoh.Encoding("application/json")
+            if m.schema:
+                enc = enc.with_schema(m.schema)
+            encodings[m.schema] = enc
+        session.put(m.topic, m.data, encoding=enc)
+
+    return publish
+
+
+def first_of(messages: Sequence[Recorded]) -> int:
+    return messages[0].log_time_ns if messages else 0

@@ -1,0 +1,147 @@
+"""``opportune replay FILE --replace PEER``: the recording stands in for one peer.
+
+The recorded deployment (or ``--deployment``) is launched without PEER; the
+launcher's own session holds PEER's liveliness token from before the first
+peer starts (so the others see it alive as they would the real one), and
+publishes what PEER published, each message at its recorded mission time on
+the live mission clock.  The live recorder records the run, so its decisions
+can be set beside the recorded ones (``opportune inspect``, ``plot``, a test).
+When the recording is played out, the live run goes on to the recording's
+last mission time, then stops.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from opportune.components.errors import InputError
+from opportune.components.launcher.deployment import Deployment, PeerSpec, find_deployment
+from opportune.components.launcher.launch import Launch, LaunchError
+from opportune.schemas.common import Error
+
+from .reading import Recording
+from .replay import mission_log0, play, publisher, select, wait_until
+
+EXIT_OK, EXIT_FAILED = 0, 1
+
+
+class StandInLaunch(Launch):
+    """A launch whose own session also holds the replaced peer's token."""
+
+    def __init__(self, deployment: Deployment, stand_in: str, **kwargs: Any) -> None:
+        super().__init__(deployment, **kwargs)
+        self.stand_in = stand_in
+        self.token: Any = None
+
+    def _spawn(self, spec: PeerSpec) -> Any:
+        # The first spawn comes right after the session opens: declare the
+        # token before any peer runs, as if the replaced peer had started first.
+        if self.token is None and self.session is not None:
+            self.token = self.session.liveliness().declare_token(self.keys.alive(self.stand_in))
+        return super()._spawn(spec)
+
+    def close(self) -> dict[str, int]:
+        codes = super().close()  # the token goes with the session
+        self.token = None
+        return codes
+
+
+def deployment_of(recording: Recording, reference: str | None) -> Deployment:
+    """``--deployment``, else the recorded file, else the built-in of the same name."""
+    if reference:
+        return find_deployment(reference)
+    recorded = recording.deployment
+    if not recorded:
+        raise InputError(
+            Error(
+                code="no_deployment",
+                detail="the recording names no deployment; give --deployment",
+                where=str(recording.path),
+            )
+        )
+    if Path(recorded).is_file():
+        return find_deployment(recorded)
+    return find_deployment(Path(recorded).stem)
+
+
+def without(deployment: Deployment, peer: str, record_to: Path | None) -> Deployment:
+    names = [p.name for p in deployment.file.peers]
+    if peer not in names:
+        raise InputError(
+            Error(
+                code="unknown_peer",
+                detail=f"the deployment has no peer {peer!r} (it has {', '.join(names)})",
+                where="--replace",
+            )
+        )
+    peers = []
+    for p in deployment.file.peers:
+        if p.name == peer:
+            continue
+        if p.kind == "recorder" and record_to is not None:
+            p = PeerSpec(name=p.name, kind=p.kind, config={**p.config, "file": str(record_to)})
+        peers.append(p)
+    return msgspec.structs.replace(deployment, file=msgspec.structs.replace(deployment.file, peers=peers))
+
+
+def stand_in(recording: Recording, args: argparse.Namespace, keys: list[str], stop: threading.Event) -> int:
+    peer: str = args.replace
+    deployment = without(deployment_of(recording, args.deployment), peer, args.record)
+    robot = args.robot or recording.robot or deployment.robot
+    messages = select(recording, keys, robot=robot, replace=peer)
+    log0 = mission_log0(recording)
+    clock = recording.clock()
+    assert clock is not None  # mission_log0 checked it
+    speed = clock[1] * args.speed
+    launch = StandInLaunch(
+        deployment, peer, speed=speed, port=0, robot=robot, echo=print if args.logs else None
+    )
+    print(
+        f"standing in for {peer} of {deployment.source} (robot {robot}, clock x{speed:g}) with {len(messages)} recorded messages",
+        flush=True,
+    )
+    try:
+        launch.start()
+    except LaunchError as exc:
+        print(f"error: launch failed: {exc}", file=sys.stderr)
+        launch.close()
+        return EXIT_FAILED
+    assert launch.clock is not None and launch.session is not None
+    print(f"started {', '.join(p.name for p in launch.peers)}; {peer} is the recording", flush=True)
+    failure: list[str] = []
+
+    def halted() -> bool:
+        if stop.is_set() or failure:
+            return True
+        for p in launch.peers:  # a live peer that died ends the replay: its run proves nothing
+            code = p.process.poll()
+            if code is not None:
+                failure.append(f"peer {p.name} exited with code {code}")
+        return bool(failure)
+
+    # recorded mission time -> the live clock: wall0 is the live epoch, speed the ratio of the clocks
+    sent = play(
+        messages,
+        publisher(launch.session),
+        log0_ns=log0,
+        wall0=launch.clock.epoch,
+        speed=args.speed,
+        stop=halted,
+    )
+    end_ns = recording.messages[-1].log_time_ns if recording.messages else log0
+    if not failure and not stop.is_set():
+        wait_until(launch.clock.epoch + (end_ns - log0) / 1e9 / args.speed, halted)
+    codes = launch.close()
+    print(f"published {sent} of {len(messages)} recorded messages as {peer}")
+    bad = {n: c for n, c in codes.items() if c != 0}
+    for f in failure:
+        print(f"error: {f}", file=sys.stderr)
+    if bad:
+        print("stopped, but " + ", ".join(f"{n} exited {c}" for n, c in bad.items()), file=sys.stderr)
+    return EXIT_FAILED if failure or bad or sent < len(messages) else EXIT_OK

@@ -1,0 +1,122 @@
+"""Pure: a recording read as a schedule's history, for the Gantt chart.
+
+- the plan: every published :class:`Schedule`, each subtask's planned interval
+  in it (a subtask keeps a list: one interval per schedule that moved it);
+- the execution: what the robot really did, from its states (``running`` with
+  its start, ``finished`` with its end and outcome);
+- the reschedules: each schedule whose order differs from the one before
+  (not merely the old order minus what started), with its cause where the
+  recording shows one just before it: a task accepted or cancelled, a world
+  change, a subtask interrupted or failed, or the monitor's decision.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import msgspec
+
+from opportune.schemas.codec import DecodeError, decode
+from opportune.schemas.schedule import Schedule
+from opportune.schemas.state import RobotState
+from opportune.schemas.status import TaskStatus
+from opportune.schemas.world import WorldChange
+
+from .reading import Recording
+
+
+@dataclass
+class Row:
+    subtask_id: str
+    task_id: str
+    plans: list[tuple[int, int]] = field(default_factory=list)  # (start, end) per schedule that moved it
+    executed: list[tuple[float, float, str]] = field(default_factory=list)  # (start, end, outcome)
+    running_since: float | None = None
+
+
+@dataclass(frozen=True)
+class Reschedule:
+    t_s: float
+    cause: str
+
+
+@dataclass
+class Timeline:
+    rows: dict[str, Row] = field(default_factory=dict)  # subtask id -> row, in first-planned order
+    reschedules: list[Reschedule] = field(default_factory=list)
+    schedules: int = 0
+    end_s: float = 0.0
+
+    def tasks(self) -> list[str]:
+        return list(dict.fromkeys(r.task_id for r in self.rows.values()))
+
+
+def _world_text(change: object) -> str:
+    fields = {k: getattr(change, k) for k in change.__struct_fields__ if k != "t_s"}  # type: ignore[attr-defined]
+    return f"{type(change).__name__} " + " ".join(str(v) for v in fields.values())
+
+
+def timeline(recording: Recording) -> Timeline:
+    tl = Timeline()
+    order: list[str] = []
+    causes: list[str] = []  # what happened since the last reschedule: its likely causes
+    for m in recording.messages:
+        t = recording.mission_s(m.log_time_ns)
+        tl.end_s = max(tl.end_s, t)
+        topic = m.topic
+        try:
+            if topic.endswith("/data/schedule"):
+                sched = decode(m.data, Schedule)
+                tl.schedules += 1
+                new = [e.subtask_id for e in sched.entries]
+                for e in sched.entries:
+                    row = tl.rows.setdefault(e.subtask_id, Row(e.subtask_id, e.task_id))
+                    if not row.plans or row.plans[-1] != (e.start_s, e.end_s):
+                        row.plans.append((e.start_s, e.end_s))
+                if new and new != order[len(order) - len(new) :]:
+                    tl.reschedules.append(Reschedule(sched.computed_at_s or t, ", ".join(causes[-3:])))
+                    causes = []
+                order = new
+            elif topic.endswith("/data/state"):
+                stopped = _state(tl, decode(m.data, RobotState))
+                if stopped:
+                    causes.append(stopped)
+            elif "/data/status/" in topic:
+                s = decode(m.data, TaskStatus)
+                if s.state == "accepted":
+                    causes.append(f"{s.task_id} added")
+                elif s.state == "cancelled":
+                    causes.append(f"{s.task_id} cancelled")
+            elif topic.endswith("/data/world"):
+                causes.append(_world_text(decode(m.data, WorldChange)))
+            elif topic.endswith("/data/decisions"):
+                d = msgspec.json.decode(m.data)
+                if isinstance(d, dict) and (d.get("cause") or d.get("reason")):
+                    causes.append(str(d.get("cause") or d.get("reason")))
+        except (DecodeError, msgspec.DecodeError):
+            continue
+    for row in tl.rows.values():  # still running when the recording ends
+        if row.running_since is not None:
+            row.executed.append((row.running_since, tl.end_s, "running"))
+    return tl
+
+
+def _state(tl: Timeline, state: RobotState) -> str:
+    """Follow the robot's execution; a cause when a subtask stopped short."""
+    r, f = state.running, state.finished
+    if r is not None:
+        row = tl.rows.get(r.subtask_id)
+        if (
+            row is not None
+            and row.running_since is None
+            and not any(abs(s - r.started_at_s) < 1e-6 for s, _, _ in row.executed)
+        ):
+            row.running_since = float(r.started_at_s)
+    if f is not None:
+        row = tl.rows.get(f.subtask_id)
+        if row is not None and row.running_since is not None:
+            row.executed.append((row.running_since, float(f.t_s), f.outcome))
+            row.running_since = None
+            if f.outcome != "done":
+                return f"{f.subtask_id} {f.outcome}"
+    return ""

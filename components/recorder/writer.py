@@ -1,0 +1,194 @@
+"""The MCAP file of a recording, and the thread that writes it.
+
+MCAP as Foxglove and the official readers want it (ZENOH.md): schema encoding
+``jsonschema`` with an object at the top, message encoding ``json``, zstd
+chunks, an index and a summary written by ``finish()`` on a clean stop.
+
+A recording cut by a crash must stay readable up to its last chunk, so chunks
+are small and the file is flushed at least every ``flush_s``: the loss on a
+kill is the last fraction of a second, and every complete chunk before it
+reads back (:mod:`.reading` falls back to a linear scan without the summary).
+
+:class:`ThreadedWriter` is what a Zenoh callback talks to: ``offer`` only puts
+a tuple on a queue (no encoding, no file I/O in a callback), a writer thread
+drains the queue in batches, so a burst never stalls the session.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+import zenoh
+from mcap.writer import CompressionType, Writer
+
+from opportune.components import __version__
+
+from .channels import Record, liveliness_record, sample_record, schema_json
+
+log = logging.getLogger("opportune.recorder")
+
+CHUNK_BYTES = 64 * 1024  # small: a crash loses at most one chunk
+FLUSH_S = 0.5
+
+
+class RecordingFile:
+    """One MCAP file: register schemas and channels as they first appear, add messages."""
+
+    def __init__(self, path: Path, metadata: dict[str, str], chunk_bytes: int = CHUNK_BYTES) -> None:
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 (closed in close())
+        self._writer = Writer(self._stream, chunk_size=chunk_bytes, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library=f"opportune {__version__}")
+        self._writer.add_metadata("opportune", metadata)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[tuple[str, str | None, str], int] = {}
+        self._sequence: dict[int, int] = {}
+        self.messages = 0
+        self.closed = False
+        self._writer.flush()  # the header and metadata are on disk at once
+
+    def _channel(self, record: Record) -> int:
+        key = (record.topic, record.schema, record.message_encoding)
+        channel = self._channels.get(key)
+        if channel is None:
+            schema_id = 0  # schema-less: a foreign publisher's payload
+            if record.schema is not None:
+                schema_id = self._schemas.get(record.schema, 0)
+                if not schema_id:
+                    data = json.dumps(schema_json(record.schema)).encode()
+                    schema_id = self._writer.register_schema(record.schema, "jsonschema", data)
+                    self._schemas[record.schema] = schema_id
+            channel = self._writer.register_channel(record.topic, record.message_encoding, schema_id)
+            self._channels[key] = channel
+            self._sequence[channel] = 0
+        return channel
+
+    def add(self, record: Record) -> None:
+        channel = self._channel(record)
+        self._sequence[channel] += 1
+        self._writer.add_message(
+            channel,
+            log_time=record.log_time_ns,
+            publish_time=record.publish_time_ns,
+            data=record.data,
+            sequence=self._sequence[channel],
+        )
+        self.messages += 1
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self._writer.add_metadata(name, data)
+
+    def flush(self) -> None:
+        self._writer.flush()
+
+    def close(self) -> None:
+        """Write the index and the summary: the file is complete."""
+        if self.closed:
+            return
+        self.closed = True
+        self._writer.finish()
+        self._stream.close()
+
+
+# What a callback hands over: (kind, key, encoding, payload, log_ns, publish_ns).
+Item = tuple[str, str, str, bytes, int, int | None]
+
+
+class ThreadedWriter:
+    """A queue in front of a :class:`RecordingFile`, drained by one thread."""
+
+    def __init__(self, file: RecordingFile, flush_s: float = FLUSH_S) -> None:
+        self.file = file
+        self.flush_s = flush_s
+        self.queue: queue.SimpleQueue[Item | None] = queue.SimpleQueue()
+        self.received = 0  # offered by callbacks
+        self.failed = 0  # records that could not be written (logged)
+        self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
+        self._thread.start()
+
+    # -- called from Zenoh callbacks: hand over only -------------------------
+    def offer(self, item: Item) -> None:
+        self.received += 1  # one callback thread per subscriber; a miscount only touches the report
+        self.queue.put(item)
+
+    def on_sample(self, sample: Any) -> None:
+        stamp = sample.timestamp
+        publish_ns = int(stamp.get_time().timestamp() * 1e9) if stamp is not None else None
+        self.offer(
+            (
+                "sample",
+                str(sample.key_expr),
+                str(sample.encoding),
+                sample.payload.to_bytes(),
+                time.time_ns(),
+                publish_ns,
+            )
+        )
+
+    def on_liveliness(self, sample: Any) -> None:
+        alive = sample.kind == zenoh.SampleKind.PUT
+        self.offer(("alive" if alive else "gone", str(sample.key_expr), "", b"", time.time_ns(), None))
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        """A metadata record, written in turn by the writer thread (the file is not shared)."""
+        self.queue.put(("meta", name, "", json.dumps(data).encode(), 0, None))
+
+    # -- the writer thread ---------------------------------------------------
+    def _drain(self) -> None:
+        last_flush = time.monotonic()
+        while True:
+            try:
+                batch = [self.queue.get(timeout=self.flush_s)]
+            except queue.Empty:
+                batch = []  # nothing arrived: only flush
+            # take what is already queued before looking at the clock
+            while batch and batch[-1] is not None and len(batch) < 4096:
+                try:
+                    batch.append(self.queue.get_nowait())
+                except queue.Empty:
+                    break
+            for item in batch:
+                if item is None:  # close(): everything before it is written
+                    self.file.flush()
+                    return
+                self._write(item)
+            if time.monotonic() - last_flush >= self.flush_s:
+                self.file.flush()
+                last_flush = time.monotonic()
+
+    def _write(self, item: Item) -> None:
+        kind, key, encoding, payload, log_ns, publish_ns = item
+        try:
+            if kind == "meta":
+                self.file.metadata(key, json.loads(payload))
+                return
+            if kind == "sample":
+                record = sample_record(key, encoding, payload, log_ns, publish_ns)
+            else:
+                record = liveliness_record(key, kind == "alive", log_ns)
+            self.file.add(record)
+        except Exception:
+            self.failed += 1
+            log.exception("could not record a message on %s (failure %d)", key, self.failed)
+
+    @property
+    def written(self) -> int:
+        return self.file.messages
+
+    def close(self, timeout_s: float = 30.0, then: Callable[[RecordingFile], None] | None = None) -> None:
+        """Write what is queued, then finish the file (``then`` adds last metadata first)."""
+        self.queue.put(None)
+        self._thread.join(timeout=timeout_s)
+        if self._thread.is_alive():
+            log.error("the writer did not drain its queue within %.0f s; closing what is written", timeout_s)
+        if then is not None:
+            then(self.file)
+        self.file.close()
