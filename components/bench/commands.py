@@ -27,6 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--class", dest="kind", choices=["office", "wide", "both"], default="both")
     r.add_argument("--out", type=Path, default=Path("bench/results"))
     r.set_defaults(run=_reschedule)
+    from opportune.components.recorder.bench import register_bench  # the recorder's own benchmark
+
+    register_bench(which)
 
 
 def _solve(args: argparse.Namespace) -> int:

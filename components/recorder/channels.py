@@ -11,6 +11,7 @@ the token's own key.  No Zenoh, no clock, no file here.
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -57,6 +58,7 @@ class Record:
     data: bytes
 
 
+@functools.lru_cache(maxsize=4096)  # a few keys carry nearly every message
 def schema_for(key: str, encoding: str) -> str | None:
     """The schema name of a sample on ``key`` sent with ``encoding``."""
     _, _, named = encoding.partition(";")
@@ -70,6 +72,7 @@ def schema_for(key: str, encoding: str) -> str | None:
     return None
 
 
+@functools.lru_cache(maxsize=256)
 def message_encoding(encoding: str) -> str:
     """MCAP's message encoding: ``json`` for JSON payloads, the Zenoh encoding otherwise."""
     base = encoding.partition(";")[0]
