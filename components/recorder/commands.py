@@ -140,7 +140,7 @@ def _check(recording: Any) -> int:
 
 
 def _publish(recording: Any, args: argparse.Namespace, keys: list[str], stop: threading.Event) -> int:
-    from opportune.components.runtime.session import open_session
+    from opportune.components.runtime.session import open_session, wait_alive
 
     from .replay import play, publisher, select
 
@@ -155,6 +155,9 @@ def _publish(recording: Any, args: argparse.Namespace, keys: list[str], stop: th
             f"replaying {len(messages)} messages over {span:.1f} s (x{args.speed:g}); listening on {', '.join(listen)}",
             flush=True,
         )
+        if args.wait_alive and not wait_alive(session, args.wait_alive, 30.0):
+            print(f"no liveliness token {args.wait_alive} within 30 s; nothing replayed", file=sys.stderr)
+            return EXIT_FAILED
         report = _progress(len(messages), span)
         sent = play(
             messages,

@@ -25,6 +25,8 @@ from mcap.stream_reader import StreamReader
 from opportune.components.errors import InputError
 from opportune.schemas.common import Error
 
+MAGIC = b"\x89MCAP0\r\n"
+
 
 class RecordingError(InputError):
     """A recording that cannot be read: missing, not MCAP, damaged."""
@@ -89,15 +91,21 @@ def read_recording(path: Path) -> Recording:
         raise _error(path, "file_not_found", "no such recording")
     try:
         with open(path, "rb") as f:
+            magic = f.read(len(MAGIC))
+    except OSError as exc:
+        raise _error(path, "unreadable_file", str(exc)) from None
+    if magic != MAGIC:
+        raise _error(path, "not_mcap", f"not an MCAP file (it starts with {magic[:8]!r}, not the MCAP magic)")
+    try:
+        with open(path, "rb") as f:
             return _indexed(path, f)
     except _NoSummary:
         pass
     except OSError as exc:
         raise _error(path, "unreadable_file", str(exc)) from None
-    except (McapError, struct.error, ValueError) as exc:  # what the reader raises on bytes that are not MCAP
-        raise _error(
-            path, "not_mcap", f"not an MCAP file ({type(exc).__name__}: {exc or 'too short'})"
-        ) from None
+    except (McapError, struct.error, ValueError) as exc:  # the reader, on bytes it cannot parse
+        detail = f"an MCAP file damaged near its start ({type(exc).__name__}: {exc or 'too short'})"
+        raise _error(path, "damaged_recording", detail) from None
     with open(path, "rb") as f:
         return _linear(path, f)
 

@@ -1,0 +1,204 @@
+"""The recorder's cores without Zenoh: channels, the MCAP file (read back by the
+official reader, every message checked against its channel's JSON Schema), a
+cut file, replay selection and pacing, the decision check, inspect and plot
+on the committed recording."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import threading
+import time
+from pathlib import Path
+
+import jsonschema
+import msgspec
+import pytest
+from mcap.reader import make_reader
+
+from opportune.components.cli import main
+from opportune.components.recorder.channels import (
+    LIVELINESS,
+    liveliness_record,
+    message_encoding,
+    sample_record,
+    schema_for,
+)
+from opportune.components.recorder.check import check, compare
+from opportune.components.recorder.reading import RecordingError, read_recording
+from opportune.components.recorder.replay import Outgoing, play, retarget, select
+from opportune.components.recorder.timeline import timeline
+from opportune.components.recorder.writer import RecordingFile, ThreadedWriter
+from opportune.schemas.codec import encode
+from opportune.schemas.solve import SolveReply
+from opportune.schemas.status import TaskStatus
+from tests.conftest import ROOT
+
+DEMO = ROOT / "recordings" / "demo.mcap"
+
+
+def test_schema_from_the_encoding_else_from_the_key_space():
+    assert (
+        schema_for("opportune/r/data/state", "application/json;opportune.RobotState")
+        == "opportune.RobotState"
+    )
+    assert schema_for("opportune/r/data/status/t1-GoTo", "application/json") == "opportune.TaskStatus"
+    assert schema_for("opportune/r/data/solve/reply", "zenoh/bytes") == "opportune.SolveReply"
+    assert schema_for("opportune/r/alive/task", "") == LIVELINESS
+    assert (
+        schema_for("opportune/r/data/dashboard/x", "application/json") is None
+    )  # a foreign layer: schema-less
+    assert message_encoding("application/json;opportune.Schedule") == "json"
+    assert message_encoding("zenoh/bytes") == "json"  # a plain client's json.dumps
+    assert message_encoding("image/png") == "image/png"
+
+
+def _status(t: int, state: str = "accepted") -> bytes:
+    return encode(TaskStatus(task_id="t1-GoTo", state=state, t_s=t))  # type: ignore[arg-type]
+
+
+def _write(path: Path, n: int = 50, close: bool = True) -> RecordingFile:
+    f = RecordingFile(path, {"deployment": "test.toml", "robot": "r", "opportune_version": "0.1.0"})
+    for k in range(n):
+        key = "opportune/r/data/status/t1-GoTo"
+        f.add(sample_record(key, "application/json;opportune.TaskStatus", _status(k), 1_000 + k, None))
+    f.add(liveliness_record("opportune/r/alive/task", True, 2_000))
+    if close:
+        f.close()
+    return f
+
+
+def test_the_official_reader_opens_it_and_every_message_fits_its_schema(tmp_path):
+    path = tmp_path / "r.mcap"
+    _write(path)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count == 51
+        assert {c.message_encoding for c in summary.channels.values()} == {"json"}
+        for schema in summary.schemas.values():
+            assert schema.encoding == "jsonschema"
+            assert json.loads(schema.data)["type"] == "object"  # Foxglove wants an object at the top
+        assert {m.name for m in reader.iter_metadata()} == {"opportune"}
+        for schema, channel, message in reader.iter_messages():
+            assert schema is not None, channel.topic
+            jsonschema.validate(json.loads(message.data), json.loads(schema.data))
+            assert message.publish_time == message.log_time  # no Zenoh timestamp: the log time
+
+
+def test_a_recording_cut_by_a_crash_reads_up_to_its_last_chunk(tmp_path):
+    path = tmp_path / "cut.mcap"
+    f = _write(path, n=200, close=False)
+    f.flush()  # what the writer thread does every half second
+    size = path.stat().st_size
+    f.add(
+        sample_record("opportune/r/data/state", "", b"{}", 9_000, None)
+    )  # in memory only: lost by the "crash"
+    cut = tmp_path / "copy.mcap"
+    shutil.copyfile(path, cut)  # the file as a SIGKILL would leave it
+    assert cut.stat().st_size == size
+    rec = read_recording(cut)
+    assert not rec.complete and "cut" in rec.problem
+    assert len(rec.messages) == 201
+    assert rec.metadata["opportune"]["robot"] == "r"
+
+
+def test_the_threaded_writer_loses_nothing_from_many_callback_threads(tmp_path):
+    w = ThreadedWriter(RecordingFile(tmp_path / "t.mcap", {}), flush_s=0.05)
+    payload = _status(1)
+
+    def burst(k: int) -> None:
+        for i in range(2_000):
+            w.offer(("sample", f"opportune/r/data/status/t{k}", "application/json", payload, i, None))
+
+    threads = [threading.Thread(target=burst, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    w.close()
+    assert w.written == 8_000 and w.failed == 0
+    assert len(read_recording(tmp_path / "t.mcap").messages) == 8_000
+
+
+@pytest.mark.parametrize(
+    ("content", "code"),
+    [(None, "file_not_found"), (b"hello", "not_mcap"), (b"\x89MCAP0\r\n" + b"\0" * 3, "damaged_recording")],
+)
+def test_a_bad_recording_names_the_file_and_what_is_wrong(tmp_path, content, code, capsys):
+    path = tmp_path / "bad.mcap"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(RecordingError) as err:
+        read_recording(path)
+    assert err.value.errors[0].code == code and err.value.errors[0].where == str(path)
+    assert main(["inspect", str(path)]) == 2
+    assert str(path) in capsys.readouterr().err
+
+
+def test_replay_selects_keys_retargets_and_stands_in_for_a_peer():
+    rec = read_recording(DEMO)
+    states = select(rec, ["data/state"])
+    assert states and all(m.topic == "opportune/demo/data/state" for m in states)
+    assert select(rec, replace="subtask") == states
+    task = {m.topic.split("/", 2)[2] for m in select(rec, replace="task")}
+    assert task == {"data/command", "data/pool", "data/schedule", "data/solve/request", "data/solve/reply"}
+    moved = select(rec, ["data/world"], robot="r2")
+    assert moved and all(m.topic == "opportune/r2/data/world" for m in moved)
+    assert all("/alive/" not in m.topic for m in select(rec))  # tokens are held, never published
+    with pytest.raises(RecordingError, match="scheduler"):
+        select(rec, replace="scheduler")
+    assert retarget("opportune/a/data/state", "b") == "opportune/b/data/state"
+
+
+def test_replay_keeps_the_recorded_pace_scaled_by_speed():
+    ms = 1_000_000
+    messages = [Outgoing(topic="k", schema=None, data=b"{}", log_time_ns=t * ms) for t in (0, 40, 80, 120)]
+    seen: list[float] = []
+    wall0 = time.time() + 0.02
+    sent = play(messages, lambda m: seen.append(time.time()), log0_ns=0, wall0=wall0, speed=2.0)
+    assert sent == 4
+    lateness = [s - (wall0 + k * 0.020) for k, s in enumerate(seen)]
+    assert all(-0.0005 <= x < 0.01 for x in lateness), lateness
+
+
+def test_check_re_makes_every_recorded_decision_of_the_committed_demo(capsys):
+    rec = read_recording(DEMO)
+    decisions, problems = check(rec)
+    assert len(decisions) >= 10 and not problems
+    assert [d for d in decisions if d.differences] == []
+    assert main(["replay", str(DEMO), "--check"]) == 0
+    assert "0 different" in capsys.readouterr().out
+
+
+def test_a_changed_decision_is_reported():
+    a = SolveReply(solution_type="optimal", objective=10)
+    b = msgspec.structs.replace(a, objective=12, solution_type="time_limit_feasible")
+    diffs = compare(a, b)
+    assert any("objective 10 -> 12" in d for d in diffs) and any("time limit" in d for d in diffs)
+
+
+def test_inspect_and_plot_the_committed_demo(tmp_path, capsys):
+    assert main(["inspect", str(DEMO)]) == 0
+    out = capsys.readouterr().out
+    assert "opportune/demo/data/state" in out and "opportune.RobotState" in out
+    assert "t1-DeliverDrink" in out and "done" in out
+    tl = timeline(read_recording(DEMO))
+    assert tl.reschedules and any("added" in r.cause for r in tl.reschedules)
+    assert all(
+        row.executed for row in tl.rows.values() if not row.subtask_id.startswith("t6-")
+    )  # t6 was cancelled
+    png = tmp_path / "demo.png"
+    assert main(["plot", str(DEMO), "-o", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_every_deployment_records_unless_told_not_to(tmp_path):
+    from opportune.components.launcher.deployment import load_deployment
+
+    d = load_deployment(ROOT / "deploy" / "demo.toml")
+    assert d.file.peers[0].kind == "recorder"  # first up, last down
+    assert d.file.peers[0].config["deployment"] == str(ROOT / "deploy" / "demo.toml")
+    off = tmp_path / "off.toml"
+    off.write_text('record = false\n[[peers]]\nname = "scheduler"\nkind = "scheduler"\n')
+    assert [p.kind for p in load_deployment(off).file.peers] == ["scheduler"]
