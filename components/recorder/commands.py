@@ -52,6 +52,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="without --replace: default tcp/127.0.0.1:7470",
     )
     r.add_argument(
+        "--wait-alive",
+        metavar="KEY",
+        help="without --replace: start once a liveliness token matching KEY is visible (a listener is ready)",
+    )
+    r.add_argument(
         "--check", action="store_true", help="re-run the scheduler offline on the recorded solve requests"
     )
     r.set_defaults(run=_replay)

@@ -1,0 +1,253 @@
+"""Recording and replay with real peers as processes on loopback.
+
+A short scenario is recorded once per module (its own robot namespace and
+ports); the file is read back with the official ``mcap`` reader and every
+message validated against its channel's JSON Schema; ``opportune replay
+--replace subtask`` stands in for the robot while the other peers run live and
+makes the same decisions; a plain replay reaches a Zenoh subscriber at its
+pace; a recorder killed mid-run leaves a readable file; and the recorder peer
+takes a burst without loss.  Readiness is always a liveliness token.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import jsonschema
+import msgspec
+import pytest
+import zenoh
+from mcap.reader import make_reader
+
+from opportune.components.launcher.deployment import Deployment, PeerSpec, load_deployment
+from opportune.components.launcher.launch import Launch, free_port
+from opportune.components.recorder.reading import read_recording
+from opportune.components.recorder.replay import select
+from opportune.components.runtime.session import open_session, wait_alive
+from opportune.schemas.codec import decode
+from opportune.schemas.commands import StartSubtask, SubtaskCommand
+from opportune.schemas.status import TaskStatus
+from tests.conftest import ROOT
+
+OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
+FIXTURE = ROOT / "tests" / "fixtures" / "recording.toml"
+TERMINAL = {"done", "cancelled", "rejected"}
+
+
+def recording_to(deployment: Deployment, path: Path, keep: set[str] | None = None) -> Deployment:
+    peers = []
+    for p in deployment.file.peers:
+        if keep is not None and p.name not in keep:
+            continue
+        if p.kind == "recorder":
+            p = PeerSpec(name=p.name, kind=p.kind, config={**p.config, "file": str(path)})
+        peers.append(p)
+    return msgspec.structs.replace(deployment, file=msgspec.structs.replace(deployment.file, peers=peers))
+
+
+def run_to_the_end(launch: Launch, tasks: int, timeout_s: float = 40.0) -> dict[str, TaskStatus]:
+    """Follow the statuses until ``tasks`` tasks have ended."""
+    assert launch.session is not None
+    last: dict[str, TaskStatus] = {}
+    lock = threading.Lock()
+
+    def on_status(sample: zenoh.Sample) -> None:
+        s = decode(sample.payload.to_bytes(), TaskStatus)
+        with lock:
+            last[s.task_id] = s
+
+    sub = launch.session.declare_subscriber(launch.keys.status(), on_status)
+
+    def over() -> bool:
+        with lock:
+            return len(last) >= tasks and all(s.state in TERMINAL for s in last.values())
+
+    deadline = time.monotonic() + timeout_s
+    failure = launch.wait(threading.Event(), until=lambda: over() or time.monotonic() > deadline)
+    sub.undeclare()
+    assert failure is None, failure
+    assert over(), f"the run did not end within {timeout_s} s: {last}"
+    return dict(last)
+
+
+def show(launch: Launch, codes: dict[str, int]) -> None:
+    for peer in launch.peers:
+        print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
+        print("\n".join(peer.output))
+
+
+def started(path: Path) -> list[str]:
+    out = []
+    for m in read_recording(path).on("data/command"):
+        cmd = decode(m.data, SubtaskCommand)
+        if isinstance(cmd, StartSubtask):
+            out.append(cmd.subtask.id)
+    return out
+
+
+def outcomes(path: Path) -> dict[str, str]:
+    last = {}
+    for m in read_recording(path).messages:
+        if "/data/status/" in m.topic:
+            s = decode(m.data, TaskStatus)
+            last[s.task_id] = s.state
+    return last
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, dict[str, TaskStatus]]]:
+    path = tmp_path_factory.mktemp("rec") / "run.mcap"
+    launch = Launch(recording_to(load_deployment(FIXTURE), path), robot="it-recorded", port=0, echo=None)
+    codes: dict[str, int] = {}
+    try:
+        launch.start()
+        final = run_to_the_end(launch, tasks=2)
+    finally:
+        codes = launch.close()
+        show(launch, codes)
+    assert codes == dict.fromkeys(codes, 0), codes
+    yield path, final
+
+
+def test_a_real_run_reads_back_with_the_official_reader_and_fits_its_schemas(recorded):
+    path, final = recorded
+    assert {s.state for s in final.values()} == {"done"}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None, "a cleanly stopped recording has its summary"
+        topics = {c.topic for c in summary.channels.values()}
+        base = "opportune/it-recorded"
+        for key in (
+            "data/state",
+            "data/schedule",
+            "data/pool",
+            "data/command",
+            "data/world",
+            "data/solve/request",
+            "data/solve/reply",
+        ):
+            assert f"{base}/{key}" in topics, key
+        assert {f"{base}/alive/{p}" for p in ("scheduler", "task", "subtask", "user", "world")} <= topics
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert meta["opportune"]["deployment"] == str(FIXTURE)
+        assert meta["opportune"]["opportune_version"]
+        assert float(meta["clock"]["speed"]) == 300
+        assert meta["recording"]["failed"] == "0"
+        n = 0
+        for schema, channel, message in reader.iter_messages(log_time_order=True):
+            assert schema is not None and schema.encoding == "jsonschema", channel.topic
+            assert channel.message_encoding == "json"
+            jsonschema.validate(json.loads(message.data), json.loads(schema.data))
+            n += 1
+        assert n == summary.statistics.message_count == int(meta["recording"]["written"])
+
+
+def test_replace_the_robot_with_its_recording_and_get_the_same_decisions(recorded, tmp_path):
+    path, _ = recorded
+    replayed = tmp_path / "replayed.mcap"
+    r = subprocess.run(
+        [*OPPORTUNE, "replay", str(path), "--replace", "subtask", "--deployment", str(FIXTURE),
+         "--robot", "it-replaced", "--record", str(replayed)],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    print(r.stdout, r.stderr)
+    assert r.returncode == 0
+    assert "subtask is the recording" in r.stdout
+    # The live task layer commanded the same subtasks, in the same order, and
+    # every task ended as it did: it could not tell the recording from the robot.
+    assert started(replayed) == started(path) and started(path)
+    assert outcomes(replayed) == outcomes(path)
+    rec = read_recording(replayed)
+    assert "opportune/it-replaced/alive/subtask" in rec.channels  # the recording held the robot's token
+
+
+def test_a_plain_replay_reaches_a_subscriber_at_its_pace(recorded):
+    path, _ = recorded
+    port = free_port()
+    got: list[tuple[str, float]] = []
+    expected = select(read_recording(path), ["data/state", "data/status/*"], robot="it-plain")
+    with open_session("peer", listen=[f"tcp/127.0.0.1:{port}"]) as session:
+        sub = session.declare_subscriber(
+            "opportune/it-plain/data/**", lambda s: got.append((str(s.key_expr), time.time()))
+        )
+        token = session.liveliness().declare_token("opportune/it-plain/alive/listener")
+        r = subprocess.run(
+            [*OPPORTUNE, "replay", str(path), "--keys", "data/state,data/status/*", "--robot", "it-plain",
+             "--speed", "4", "--connect", f"tcp/127.0.0.1:{port}", "--listen", "tcp/127.0.0.1:0",
+             "--wait-alive", "opportune/it-plain/alive/listener"],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        print(r.stdout, r.stderr)
+        token.undeclare()
+        sub.undeclare()
+    assert r.returncode == 0
+    assert [k for k, _ in got] == [m.topic for m in expected]
+    span = (expected[-1].log_time_ns - expected[0].log_time_ns) / 1e9 / 4
+    assert got[-1][1] - got[0][1] == pytest.approx(span, abs=0.25)
+
+
+def test_a_recorder_killed_mid_run_leaves_a_file_readable_to_its_last_chunk(tmp_path):
+    path = tmp_path / "killed.mcap"
+    launch = Launch(recording_to(load_deployment(FIXTURE), path), robot="it-killed", port=0, echo=None)
+    try:
+        launch.start()
+        recorder = next(p for p in launch.peers if p.name == "recorder")
+        assert launch.session is not None
+        statuses = threading.Event()
+        sub = launch.session.declare_subscriber(launch.keys.status(), lambda _s: statuses.set())
+        assert statuses.wait(20), "no status published"
+        # a little more than one flush period of traffic, measured by what the recorder flushed
+        deadline = time.monotonic() + 10
+        while path.stat().st_size < 4096 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        os.killpg(recorder.process.pid, signal.SIGKILL)
+        recorder.process.wait()
+        sub.undeclare()
+    finally:
+        codes = launch.close()
+        show(launch, codes)
+    rec = read_recording(path)
+    assert not rec.complete
+    assert rec.metadata["opportune"]["robot"] == "it-killed"
+    assert any(m.topic.endswith("/data/state") for m in rec.messages)
+    assert subprocess.run([*OPPORTUNE, "inspect", str(path)], capture_output=True, timeout=30).returncode == 0
+
+
+def test_the_recorder_peer_takes_a_burst_without_loss(tmp_path):
+    path = tmp_path / "burst.mcap"
+    deployment = recording_to(load_deployment(FIXTURE), path, keep={"recorder"})
+    n = 20_000
+    launch = Launch(deployment, robot="it-burst", port=0, echo=None)
+    try:
+        launch.start()
+        with open_session("peer", listen=["tcp/127.0.0.1:0"], connect=[launch.endpoint]) as session:
+            assert wait_alive(session, "opportune/it-burst/alive/recorder", 10)
+            pub = session.declare_publisher(
+                "opportune/it-burst/data/load",
+                encoding="application/json",
+                congestion_control=zenoh.CongestionControl.BLOCK,
+            )
+            payload = json.dumps({"pad": "x" * 190}).encode()
+            for _ in range(n):
+                pub.put(payload)
+            # the last one on a key of its own: when it is recorded, every one before it is too
+            session.put(
+                "opportune/it-burst/data/end", b"{}", congestion_control=zenoh.CongestionControl.BLOCK
+            )
+            pub.undeclare()
+    finally:
+        codes = launch.close()
+        show(launch, codes)
+    assert codes == {"recorder": 0}
+    rec = read_recording(path)
+    assert rec.complete
+    assert len(rec.on("data/load")) == n
