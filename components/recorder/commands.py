@@ -52,6 +52,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="without --replace: default tcp/127.0.0.1:7470",
     )
     r.add_argument(
+        "--linger",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="with --replace: run S real seconds past the recording's end (default 1)",
+    )
+    r.add_argument(
         "--wait-alive",
         metavar="KEY",
         help="without --replace: start once a liveliness token matching KEY is visible (a listener is ready)",

@@ -7,7 +7,7 @@ publishes what PEER published, each message at its recorded mission time on
 the live mission clock.  The live recorder records the run, so its decisions
 can be set beside the recorded ones (``opportune inspect``, ``plot``, a test).
 When the recording is played out, the live run goes on to the recording's
-last mission time, then stops.
+last mission time and ``--linger`` seconds more, then stops.
 """
 
 from __future__ import annotations
@@ -136,7 +136,9 @@ def stand_in(recording: Recording, args: argparse.Namespace, keys: list[str], st
     )
     end_ns = recording.messages[-1].log_time_ns if recording.messages else log0
     if not failure and not stop.is_set():
-        wait_until(launch.clock.epoch + (end_ns - log0) / 1e9 / args.speed, halted)
+        # to the recorded end, and a little more: what the last replayed message
+        # caused (a task done) takes the live peers a few milliseconds
+        wait_until(launch.clock.epoch + (end_ns - log0) / 1e9 / args.speed + args.linger, halted)
     codes = launch.close()
     print(f"published {sent} of {len(messages)} recorded messages as {peer}")
     bad = {n: c for n, c in codes.items() if c != 0}
