@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ import msgspec
 from opportune.components.errors import InputError
 from opportune.components.launcher.deployment import Deployment, PeerSpec, find_deployment
 from opportune.components.launcher.launch import Launch, LaunchError
+from opportune.components.runtime.clock import format_mission
 from opportune.schemas.common import Error
 
 from .reading import Recording
@@ -125,6 +127,16 @@ def stand_in(recording: Recording, args: argparse.Namespace, keys: list[str], st
                 failure.append(f"peer {p.name} exited with code {code}")
         return bool(failure)
 
+    shown = {"next": 0.0}
+
+    def progress(n: int, _m: Any) -> None:  # a line a second: where the mission is
+        if time.monotonic() >= shown["next"] or n == len(messages):
+            shown["next"] = time.monotonic() + 1.0
+            print(
+                f"  mission {format_mission(launch.clock.now())}: {n}/{len(messages)} messages as {peer}",
+                flush=True,
+            )
+
     # recorded mission time -> the live clock: wall0 is the live epoch, speed the ratio of the clocks
     sent = play(
         messages,
@@ -133,6 +145,7 @@ def stand_in(recording: Recording, args: argparse.Namespace, keys: list[str], st
         wall0=launch.clock.epoch,
         speed=args.speed,
         stop=halted,
+        progress=progress,
     )
     end_ns = recording.messages[-1].log_time_ns if recording.messages else log0
     if not failure and not stop.is_set():
