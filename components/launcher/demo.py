@@ -71,6 +71,7 @@ class Observer:
         self.launch = launch
         self.out = out
         self.watch = Watch()
+        self.seen_s = 0.0  # mission time the message being handled was received at
         self.inbox: queue.Queue[tuple[str, float, zenoh.Sample]] = queue.Queue()
         k = launch.keys
         keys = {
@@ -107,11 +108,14 @@ class Observer:
             except queue.Empty:
                 return
 
-    def _line(self, t_s: float, what: str, text: str) -> None:
-        self.out(f"{hms(t_s):>8}  {what:<9} {text}")
+    def _line(self, what: str, text: str) -> None:
+        # Every line is stamped with the mission time it was seen at, so the
+        # timeline is in order (the messages' own times are within a tick of it).
+        self.out(f"{hms(self.seen_s):>8}  {what:<9} {text}")
 
     def _one(self, kind: str, wall: float, payload: bytes) -> None:
         w = self.watch
+        self.seen_s = self.launch.clock.now(wall) if self.launch.clock else 0.0
         if kind == "status":
             s = decode(payload, TaskStatus)
             before = w.statuses.get(s.task_id)
@@ -128,7 +132,7 @@ class Observer:
                 text += f", expected {hms(s.expected_start_s or 0)}-{hms(s.expected_end_s)}"
             if s.reason:
                 text += f": {s.reason}"
-            self._line(s.t_s, "task", text)
+            self._line("task", text)
         elif kind == "pool":
             w.pool = decode(payload, TaskPool)
         elif kind == "schedule":
@@ -141,8 +145,7 @@ class Observer:
                 return
             w.schedules += 1
             chain = ", ".join(f"{e.subtask_id} {hms(e.start_s)}-{hms(e.end_s)}" for e in sched.entries)
-            # stamped when seen: a schedule's own time is when it was computed
-            self._line(self.launch.clock.now() if self.launch.clock else 0, "schedule", chain or "(empty)")
+            self._line("schedule", chain or "(empty)")
         elif kind == "command":
             cmd = decode(payload, SubtaskCommand)
             if isinstance(cmd, StartSubtask):
@@ -152,21 +155,21 @@ class Observer:
                     if sub.start_location == sub.end_location
                     else f"{sub.start_location} -> {sub.end_location}"
                 )
-                self._line(cmd.t_s, "start", f"{sub.id} ({sub.type} at {where})")
+                self._line("start", f"{sub.id} ({sub.type} at {where})")
             else:
-                self._line(cmd.t_s, "interrupt", f"{cmd.subtask_id}: {cmd.reason}")
+                self._line("interrupt", f"{cmd.subtask_id}: {cmd.reason}")
         elif kind == "state":
             state = decode(payload, RobotState)
             f = state.finished
             if f is not None and f.subtask_id != w.finished:
                 w.finished = f.subtask_id
                 detail = f": {f.detail}" if f.detail else ""
-                self._line(f.t_s, "end", f"{f.subtask_id} {f.outcome} at {state.location}{detail}")
+                self._line("end", f"{f.subtask_id} {f.outcome} at {state.location}{detail}")
         elif kind == "world":
             change = decode(payload, WorldChange)
             fields = {k: getattr(change, k) for k in change.__struct_fields__ if k != "t_s"}
             text = ", ".join(f"{k}={v}" for k, v in fields.items())
-            self._line(change.t_s, "world", f"{type(change).__name__}: {text}")
+            self._line("world", f"{type(change).__name__}: {text}")
 
 
 def run_demo(launch: Launch, scenario_requests: int, scenario_end_s: int, stop: threading.Event,

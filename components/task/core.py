@@ -142,6 +142,7 @@ class TaskLayer:
             return
         sub, self.running = self.running.subtask, None
         held = self.tasks.get(sub.task_id)
+        self._set_entries([e for e in self.schedule.entries if e.subtask_id != sub.id])
         if done.outcome == "done":
             self.completed[sub.id] = done.t_s
             self.executed.append(
@@ -261,12 +262,7 @@ class TaskLayer:
             sid = self.running.subtask.id
             self.out.commands.append(InterruptSubtask(subtask_id=sid, t_s=now, reason=reason))
             self.running = None  # the robot stops where it is; its next state says where
-        self.schedule = Schedule(
-            robot=self.robot,
-            computed_at_s=self.schedule.computed_at_s,
-            entries=[e for e in self.schedule.entries if e.task_id != held.task.id],
-            objective=self.schedule.objective,
-        )
+        self._set_entries([e for e in self.schedule.entries if e.task_id != held.task.id])
         self._changed(f"cancelled {held.task.id}: {reason}")
 
     def _pending(self) -> list[Subtask]:
@@ -324,7 +320,10 @@ class TaskLayer:
         running_id = self.running.subtask.id if self.running else None
         entries = [e for e in reply.entries if e.subtask_id in pending and e.subtask_id != running_id]
         self.schedule = Schedule(
-            robot=self.robot, computed_at_s=reply.now_s, entries=entries, objective=reply.objective or 0
+            robot=self.robot,
+            computed_at_s=reply.now_s,
+            entries=([self._running_entry()] if self.running else []) + entries,
+            objective=reply.objective or 0,
         )
         for held in self.tasks.values():
             if held.state not in ACTIVE:
@@ -346,6 +345,28 @@ class TaskLayer:
         self.out.notes.append(
             f"schedule {reply.request_id}: {reply.solution_type}, {len(entries)} entries, objective {reply.objective}"
         )
+
+    def _running_entry(self) -> ScheduledSubtask:
+        assert self.running is not None
+        sub = self.running.subtask
+        return ScheduledSubtask(
+            subtask_id=sub.id,
+            task_id=sub.task_id,
+            start_s=self.running.started_s,
+            end_s=self.running.expected_end_s,
+            start_location=sub.start_location,
+            end_location=sub.end_location,
+            priority=sub.priority,
+        )
+
+    def _set_entries(self, entries: list[ScheduledSubtask]) -> None:
+        self.schedule = Schedule(
+            robot=self.robot,
+            computed_at_s=self.schedule.computed_at_s,
+            entries=entries,
+            objective=self.schedule.objective,
+        )
+        self.out.pool_changed = True
 
     def _no_schedule(self, reply: SolveReply, now: int) -> None:
         active = [h for h in self.tasks.values() if h.state in ACTIVE]
@@ -378,16 +399,19 @@ class TaskLayer:
         if self.running is not None or self.state is None or self.state.running is not None:
             return
         nxt = next((e for e in self.schedule.entries if e.subtask_id not in self.completed), None)
+        # (the running subtask is first in the schedule; nothing runs here, so this is the next one)
         if nxt is None or nxt.start_s > now:
             return
         sub = next(s for s in self._pending() if s.id == nxt.subtask_id)
         self.running = Dispatched(subtask=sub, started_s=now, expected_end_s=max(nxt.end_s, now))
         self._started[sub.id] = now
-        self.schedule = Schedule(
-            robot=self.robot,
-            computed_at_s=self.schedule.computed_at_s,
-            entries=[e for e in self.schedule.entries if e.subtask_id != sub.id],
-            objective=self.schedule.objective,
+        # The running subtask stays first in the published schedule, with its real start.
+        self._set_entries(
+            [
+                self._running_entry() if e.subtask_id == sub.id else e
+                for e in self.schedule.entries
+                if e.subtask_id not in self.completed
+            ]
         )
         held = self.tasks[sub.task_id]
         self._set(held, "running", now)
