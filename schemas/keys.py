@@ -78,6 +78,14 @@ class Keys:
         """Each SolveReply the task layer gets, published for the recorder (replay --check)."""
         return f"{self.base}/data/solve/reply"
 
+    def user_requests(self) -> str:
+        """Each request the user layer got on srv/user, published for the recorder."""
+        return f"{self.base}/data/user/request"
+
+    def user_replies(self) -> str:
+        """The user layer's reply to each, in the same order."""
+        return f"{self.base}/data/user/reply"
+
     # -- services: queryables -----------------------------------------------
     def user_service(self) -> str:
         return f"{self.base}/srv/user"

@@ -35,6 +35,8 @@ _BY_KEY: list[tuple[re.Pattern[str], str]] = [
     (re.compile(r"^data/command$"), "opportune.SubtaskCommand"),
     (re.compile(r"^data/solve/request$"), "opportune.SolveRequest"),
     (re.compile(r"^data/solve/reply$"), "opportune.SolveReply"),
+    (re.compile(r"^data/user/request$"), "opportune.UserRequest"),
+    (re.compile(r"^data/user/reply$"), "opportune.UserReply"),
     (re.compile(r"^alive/[^/]+$"), LIVELINESS),
 ]
 

@@ -29,9 +29,13 @@ from .reading import Recorded, Recording, RecordingError
 PUBLISHES: dict[str, list[str]] = {
     "subtask": ["data/state"],
     "task": ["data/command", "data/pool", "data/schedule", "data/solve/**"],
-    "user": ["data/status/*"],
+    "user": ["data/status/*", "data/user/*"],
     "world": ["data/world"],
 }
+# What a peer asked by query, as the asked peer recorded it: a stand-in asks it
+# again, at its time (the user layer publishes each request it gets, since
+# queries are not recorded; these include any other client's requests).
+ASKS: dict[str, tuple[str, str]] = {"world": ("data/user/request", "srv/user")}
 SPIN_S = 0.002
 
 
@@ -84,7 +88,7 @@ def select(
                     where="--replace",
                 )
             )
-        keys = [*keys, *PUBLISHES[replace]]
+        keys = [*keys, *PUBLISHES[replace]] + ([ASKS[replace][0]] if replace in ASKS else [])
     patterns = _patterns(recording, keys)
     out = []
     for m in recording.messages:
@@ -133,12 +137,19 @@ def play(
     speed: float = 1.0,
     stop: Callable[[], bool] = lambda: False,
     progress: Callable[[int, Outgoing], None] | None = None,
+    hold: Callable[[Outgoing], float] | None = None,
 ) -> int:
-    """Publish each message at its time; the number published."""
+    """Publish each message at its time; the number published.
+
+    ``hold(m)`` may keep a due message back until what caused it has happened
+    live (it returns the seconds it waited); everything after it moves by as
+    much, so the recorded intervals stay as recorded."""
     sent = 0
     for m in messages:
         if not wait_until(due_wall(m.log_time_ns, log0_ns, wall0, speed), stop):
             break
+        if hold is not None:
+            wall0 += hold(m)
         publish(m)
         sent += 1
         if progress is not None:
@@ -178,3 +189,26 @@ def publisher(session: zenoh.Session) -> Callable[[Outgoing], None]:
 
 def first_of(messages: Sequence[Recorded]) -> int:
     return messages[0].log_time_ns if messages else 0
+
+
+def stand_in_publisher(
+    session: zenoh.Session, peer: str, timeout_s: float = 10.0
+) -> Callable[[Outgoing], None]:
+    """Publish as ``peer``; what it asked by query (:data:`ASKS`) is asked again, waiting for the answer."""
+    publish = publisher(session)
+    asked = ASKS.get(peer)
+    if asked is None:
+        return publish
+    recorded_key, service = asked
+
+    def send(m: Outgoing) -> None:
+        if not m.topic.endswith("/" + recorded_key):
+            publish(m)
+            return
+        key = namespace_of(m.topic) + service
+        for _reply in session.get(
+            key, payload=m.data, encoding=zenoh.Encoding("application/json"), timeout=timeout_s
+        ):
+            pass  # the answer changes nothing here: the live peers publish what follows from it
+
+    return send

@@ -13,6 +13,7 @@ last mission time and ``--linger`` seconds more, then stops.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import threading
 import time
@@ -28,7 +29,7 @@ from opportune.components.runtime.clock import format_mission
 from opportune.schemas.common import Error
 
 from .reading import Recording
-from .replay import mission_log0, play, publisher, select, wait_until
+from .replay import mission_log0, play, select, stand_in_publisher, wait_until
 
 EXIT_OK, EXIT_FAILED = 0, 1
 
@@ -52,6 +53,44 @@ class StandInLaunch(Launch):
         codes = super().close()  # the token goes with the session
         self.token = None
         return codes
+
+
+class CommandGate:
+    """A recorded robot does not react to commands, so a recorded state that
+    shows a subtask running is held until the live task layer has commanded
+    that subtask (at most ``timeout_s``): a live decision taken a few
+    milliseconds later than the recorded one then meets the recording instead
+    of racing it (at 300x, a tick of the task layer is 15 mission seconds)."""
+
+    def __init__(self, session: Any, key: str, timeout_s: float = 2.0) -> None:
+        self.commanded: set[str] = set()
+        self.changed = threading.Condition()
+        self.timeout_s = timeout_s
+        self.held_s = 0.0
+        self.subscriber = session.declare_subscriber(key, self._on_command)
+
+    def _on_command(self, sample: Any) -> None:  # a Zenoh callback: a small decode, no waiting
+        try:
+            command = json.loads(sample.payload.to_bytes())
+        except ValueError:
+            return
+        if isinstance(command, dict) and command.get("type") == "start":
+            with self.changed:
+                self.commanded.add(str(command.get("subtask", {}).get("id")))
+                self.changed.notify_all()
+
+    def hold(self, m: Any) -> float:
+        if not m.topic.endswith("/data/state"):
+            return 0.0
+        running = (json.loads(m.data).get("running") or {}).get("subtask_id")
+        if not running:
+            return 0.0
+        t0 = time.monotonic()
+        with self.changed:
+            self.changed.wait_for(lambda: running in self.commanded, timeout=self.timeout_s)
+        held = time.monotonic() - t0
+        self.held_s += held
+        return held
 
 
 def deployment_of(recording: Recording, reference: str | None) -> Deployment:
@@ -138,20 +177,25 @@ def stand_in(recording: Recording, args: argparse.Namespace, keys: list[str], st
             )
 
     # recorded mission time -> the live clock: wall0 is the live epoch, speed the ratio of the clocks
+    gate = CommandGate(launch.session, launch.keys.subtask_command()) if peer == "subtask" else None
     sent = play(
         messages,
-        publisher(launch.session),
+        stand_in_publisher(launch.session, peer),
         log0_ns=log0,
         wall0=launch.clock.epoch,
         speed=args.speed,
         stop=halted,
         progress=progress,
+        hold=gate.hold if gate is not None else None,
     )
+    if gate is not None:
+        gate.subscriber.undeclare()
     end_ns = recording.messages[-1].log_time_ns if recording.messages else log0
     if not failure and not stop.is_set():
         # to the recorded end, and a little more: what the last replayed message
         # caused (a task done) takes the live peers a few milliseconds
-        wait_until(launch.clock.epoch + (end_ns - log0) / 1e9 / args.speed + args.linger, halted)
+        held = gate.held_s if gate is not None else 0.0
+        wait_until(launch.clock.epoch + (end_ns - log0) / 1e9 / args.speed + held + args.linger, halted)
     codes = launch.close()
     print(f"published {sent} of {len(messages)} recorded messages as {peer}")
     bad = {n: c for n, c in codes.items() if c != 0}

@@ -82,6 +82,11 @@ class UserPeer:
             log.exception("request failed")
             reply = Rejected(errors=[Error(code="internal_error", detail=str(exc), where="user layer")])
         query.reply(self.rt.keys.user_service(), encode(reply), encoding=JSON)
+        # Queries are not recorded: publish both sides for the recorder (replay --replace world).
+        self.rt.session.put(
+            self.rt.keys.user_requests(), query.payload.to_bytes() if query.payload else b"{}", encoding=JSON
+        )
+        self.rt.put(self.rt.keys.user_replies(), reply, "opportune.UserReply")
 
     def _answer(self, query: zenoh.Query, now: int) -> UserReply:
         payload = query.payload

@@ -151,23 +151,25 @@ def test_a_real_run_reads_back_with_the_official_reader_and_fits_its_schemas(rec
         assert n == summary.statistics.message_count == int(meta["recording"]["written"])
 
 
-def test_replace_the_robot_with_its_recording_and_get_the_same_decisions(recorded, tmp_path):
+@pytest.mark.parametrize("peer", ["subtask", "world"])
+def test_replace_a_peer_with_its_recording_and_get_the_same_decisions(recorded, tmp_path, peer):
+    """The robot (its states) or the world (its changes, and its requests asked again)."""
     path, _ = recorded
     replayed = tmp_path / "replayed.mcap"
     r = subprocess.run(
-        [*OPPORTUNE, "replay", str(path), "--replace", "subtask", "--deployment", str(FIXTURE),
-         "--robot", "it-replaced", "--record", str(replayed)],
+        [*OPPORTUNE, "replay", str(path), "--replace", peer, "--deployment", str(FIXTURE),
+         "--robot", f"it-replaced-{peer}", "--record", str(replayed)],
         capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     print(r.stdout, r.stderr)
     assert r.returncode == 0
-    assert "subtask is the recording" in r.stdout
+    assert f"{peer} is the recording" in r.stdout
     # The live task layer commanded the same subtasks, in the same order, and
-    # every task ended as it did: it could not tell the recording from the robot.
+    # every task ended as it did: it could not tell the recording from the peer.
     assert started(replayed) == started(path) and started(path)
     assert outcomes(replayed) == outcomes(path)
     rec = read_recording(replayed)
-    assert "opportune/it-replaced/alive/subtask" in rec.channels  # the recording held the robot's token
+    assert f"opportune/it-replaced-{peer}/alive/{peer}" in rec.channels  # the recording held the peer's token
 
 
 def test_a_plain_replay_reaches_a_subscriber_at_its_pace(recorded):

@@ -162,6 +162,23 @@ def test_replay_keeps_the_recorded_pace_scaled_by_speed():
     assert all(-0.0005 <= x < 0.01 for x in lateness), lateness
 
 
+def test_a_held_message_moves_everything_after_it():
+    ms = 1_000_000
+    messages = [Outgoing(topic="k", schema=None, data=b"{}", log_time_ns=t * ms) for t in (0, 20, 40)]
+    seen: list[float] = []
+
+    def hold(m: Outgoing) -> float:  # the second waits 30 ms for its cause
+        if m.log_time_ns == 20 * ms:
+            time.sleep(0.03)
+            return 0.03
+        return 0.0
+
+    wall0 = time.time() + 0.01
+    play(messages, lambda m: seen.append(time.time()), log0_ns=0, wall0=wall0, hold=hold)
+    assert seen[2] - seen[1] == pytest.approx(0.020, abs=0.004)  # the recorded interval, kept
+    assert seen[2] - wall0 == pytest.approx(0.070, abs=0.006)
+
+
 def test_check_re_makes_every_recorded_decision_of_the_committed_demo(capsys):
     rec = read_recording(DEMO)
     decisions, problems = check(rec)
