@@ -54,7 +54,11 @@ def plot_recording(recording: Recording, out: Path) -> Timeline:
         ax.annotate(str(k), (r.t_s, 1.0), xycoords=("data", "axes fraction"), xytext=(0, 3 + 9 * (k % 2)),
                     textcoords="offset points", fontsize=7, color="0.25", ha="center", va="bottom")  # fmt: skip
         notes.append(f"{k:>2}  {format_mission(r.t_s):>6}  {r.cause or '(cause not recorded)'}")
-    ax.set_yticks(range(len(rows)), [r.subtask_id for r in rows], fontsize=8)
+    labels = [
+        r.subtask_id + (f" ({tl.outcomes[r.task_id]})" if tl.outcomes.get(r.task_id) == "cancelled" else "")
+        for r in rows
+    ]
+    ax.set_yticks(range(len(rows)), labels, fontsize=8)
     ax.set_ylim(len(rows) - 0.5, -0.5)  # the first planned on top
     ax.set_xlim(0, end * 1.02 if end else 60)
     step = _tick(end)

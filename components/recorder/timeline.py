@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import msgspec
 
 from opportune.schemas.codec import DecodeError, decode
+from opportune.schemas.pool import TaskPool
 from opportune.schemas.schedule import Schedule
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
@@ -46,6 +47,7 @@ class Timeline:
     reschedules: list[Reschedule] = field(default_factory=list)
     schedules: int = 0
     end_s: float = 0.0
+    outcomes: dict[str, str] = field(default_factory=dict)  # task id -> its last state in the pool
 
     def tasks(self) -> list[str]:
         return list(dict.fromkeys(r.task_id for r in self.rows.values()))
@@ -60,6 +62,7 @@ def timeline(recording: Recording) -> Timeline:
     tl = Timeline()
     order: list[str] = []
     causes: list[str] = []  # what happened since the last reschedule: its likely causes
+    known: dict[str, str] = {}  # task id -> its state in the last pool
     for m in recording.messages:
         t = recording.mission_s(m.log_time_ns)
         tl.end_s = max(tl.end_s, t)
@@ -74,13 +77,24 @@ def timeline(recording: Recording) -> Timeline:
                     if not row.plans or row.plans[-1] != (e.start_s, e.end_s):
                         row.plans.append((e.start_s, e.end_s))
                 if new and new != order[len(order) - len(new) :]:
-                    tl.reschedules.append(Reschedule(sched.computed_at_s or t, ", ".join(causes[-3:])))
+                    unique = list(dict.fromkeys(causes))[-3:]
+                    tl.reschedules.append(Reschedule(t, ", ".join(unique)))  # when the robot got it
                     causes = []
                 order = new
             elif topic.endswith("/data/state"):
                 stopped = _state(tl, decode(m.data, RobotState))
                 if stopped:
                     causes.append(stopped)
+            elif topic.endswith("/data/pool"):
+                # the pool comes before the user layer's status: a task is first seen here
+                for p in decode(m.data, TaskPool).tasks:
+                    before = known.get(p.task.id)
+                    if before is None:
+                        causes.append(f"{p.task.id} added")
+                    elif p.state == "cancelled" and before != "cancelled":
+                        causes.append(f"{p.task.id} cancelled")
+                    known[p.task.id] = p.state
+                    tl.outcomes[p.task.id] = p.state
             elif "/data/status/" in topic:
                 s = decode(m.data, TaskStatus)
                 if s.state == "accepted":
