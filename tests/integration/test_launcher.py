@@ -83,12 +83,12 @@ def test_up_starts_every_peer_and_stops_them_all_cleanly(sig):
     try:
         up.wait_for(r"deployment .* up: robot up-")
         pids = up.pids()
-        assert sorted(pids) == ["scheduler", "subtask", "task", "user"]
+        assert {"scheduler", "subtask", "task", "user"} <= set(pids)  # (a recorder may join)
         assert all(alive(p) for p in pids.values())
         up.process.send_signal(sig)  # what Ctrl-C or a service manager does
         assert up.process.wait(timeout=20) == 0, "\n".join(up.lines)
         up.reader.join(timeout=5)
-        assert any("stopped 4 peers cleanly" in line for line in up.lines), "\n".join(up.lines)
+        assert any(f"stopped {len(pids)} peers cleanly" in line for line in up.lines), "\n".join(up.lines)
         assert gone(list(pids.values()), timeout_s=1.0) == []
         # every peer's log was streamed with its name
         assert any(line.strip().startswith("task |") for line in up.lines)
