@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import subprocess
@@ -142,3 +143,18 @@ def test_the_demo_runs_every_task_to_the_end(tmp_path):
     assert re.search(r"t\d+-GoTo\s+cancelled .*printout", out)
     assert re.search(r"submission to 'scheduled': median \d+ ms, max \d+ ms", out)
     assert re.search(r"stopped \d+ peers cleanly", out)
+
+
+def test_a_peer_that_dies_stops_the_deployment_with_its_error():
+    up = Up(LAYERS, "dies")
+    try:
+        up.wait_for(r"up: robot dies")
+        pids = up.pids()
+        os.kill(pids["task"], signal.SIGKILL)
+        assert up.process.wait(timeout=30) == 1, "\n".join(up.lines)
+        up.reader.join(timeout=5)
+        text = "\n".join(up.lines)
+        assert re.search(r"error: peer task (\(task\) exited with code -9|is gone)", text), text
+        assert gone(list(pids.values()), timeout_s=1.0) == []
+    finally:
+        up.stop()

@@ -125,3 +125,29 @@ def test_the_documented_plain_zenoh_client_works(layers, tmp_path):
     lines = r.stdout.splitlines()
     assert lines[0] == "{'type': 'accepted', 'task_id': 't1-DeliverDrink'}"
     assert [line.split()[1] for line in lines[1:]] == ["accepted", "scheduled", "running", "done"]
+
+
+def test_the_client_commands_against_a_running_deployment(layers):
+    import subprocess
+    import sys
+
+    where = ["--robot", layers.launch.robot, "--connect", layers.launch.endpoint]
+
+    def opportune(*args: str) -> subprocess.CompletedProcess[str]:
+        cmd = [sys.executable, "-m", "opportune.components.cli", *args, *where]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+
+    r = opportune("submit", "GoTo", "--owner", "Grace", "--param", "room=Lab", "--window", "+3000:+9000")
+    assert r.returncode == 0 and r.stdout.strip() == "accepted: t1-GoTo", r.stdout + r.stderr
+    r = opportune("submit", "GoTo", "--owner", "Grace", "--param", "room=Mars", "--window", "+0:+900")
+    assert r.returncode == 1 and "request.params.room: unknown location 'Mars'" in r.stderr
+    r = opportune("status", "--json")
+    snap = decode(r.stdout, Snapshot)
+    assert [p.task.id for p in snap.pool.tasks] == ["t1-GoTo"] and snap.state is not None
+    r = opportune("status")
+    assert "t1-GoTo" in r.stdout and "GoTo for Grace" in r.stdout
+    r = opportune("cancel", "t1-GoTo", "--reason", "not needed")
+    assert r.returncode == 0 and r.stdout.strip() == "cancelled: t1-GoTo"
+    layers.until("the cancelled status", lambda: (layers.last("t1-GoTo") or COFFEE).state == "cancelled")
+    r = opportune("cancel", "t1-GoTo", "--json")
+    assert r.returncode == 1 and '"code":"task_over"' in r.stdout
