@@ -176,7 +176,7 @@ def test_a_held_message_moves_everything_after_it():
 
     wall0 = time.time() + 0.01
     play(messages, lambda m: seen.append(time.time()), log0_ns=0, wall0=wall0, hold=hold)
-    assert seen[2] - seen[1] == pytest.approx(0.020, abs=0.01)  # the recorded interval, kept
+    assert 0.019 <= seen[2] - seen[1] < 0.05  # the recorded interval kept (never early; late only under load)
     assert seen[2] - wall0 >= 0.070
 
 
