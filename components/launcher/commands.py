@@ -98,7 +98,14 @@ def _up(args: argparse.Namespace) -> int:
 
     deployment = find_deployment(args.deployment)
     stop = _stop_event()
-    launch = Launch(deployment, speed=args.speed, port=args.port, robot=args.robot)
+    # flushed line by line: the logs must not wait in a buffer when piped (| tee)
+    launch = Launch(
+        deployment,
+        speed=args.speed,
+        port=args.port,
+        robot=args.robot,
+        echo=lambda line: print(line, flush=True),
+    )
     try:
         launch.start()
     except LaunchError as exc:
