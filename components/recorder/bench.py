@@ -1,18 +1,25 @@
 """``opportune bench recorder``: the recorder's sustained rate, and its losses.
 
-Two phases in one run, each with a fresh publisher *process* (never a fork:
-ZENOH.md) that sends ``count`` messages of ``size`` bytes as fast as it can:
+Each measurement has a fresh publisher *process* (never a fork: ZENOH.md)
+sending ``size``-byte messages to one of two receivers in this process:
 
-1. a bare Zenoh subscriber whose callback only counts -- the ceiling;
-2. the recorder's own path: the callback hands each sample to
-   :class:`~.writer.ThreadedWriter`, whose thread writes the MCAP file
-   (zstd chunks, flushed every half second), exactly as the peer does.
+- ``bare``: a Zenoh subscriber whose callback only counts -- the ceiling;
+- ``recorder``: the recorder's own path, the callback handing each sample to
+  :class:`~.writer.ThreadedWriter`, whose thread writes the MCAP file (zstd
+  chunks, flushed every half second), exactly as the peer does.
 
-The publisher waits for the receiver's liveliness token (readiness, not a
-sleep) and publishes with congestion control BLOCK, so a slow receiver slows
-it instead of Zenoh dropping; the loss count is then what did not reach the
-file (sent minus written).  The rate is messages over the time from the first
-one received to the last one written.
+Two runs of both:
+
+1. **flat out, congestion BLOCK**: a slow receiver slows the publisher instead
+   of Zenoh dropping, so nothing may be lost: the rate is what the receiver
+   sustains (messages over the time from the first received to the last
+   written);
+2. **paced, congestion DROP** (what the peers publish with): the publisher
+   sends at fixed rates; the loss at each rate is sent minus written, and the
+   highest rate with no loss is the recorder's sustained rate with no loss.
+
+The publisher waits for the receiver's liveliness token (readiness, never a
+sleep) before it sends.
 """
 
 from __future__ import annotations
@@ -34,32 +41,36 @@ from opportune.components.runtime.session import open_session, wait_alive
 from .writer import RecordingFile, ThreadedWriter
 
 KEY = "opportune/bench-recorder/data/load"
+RECEIVER = "opportune/bench-recorder/alive/receiver"
 
 
-def _publish(connect: str, count: int, size: int, congestion: str) -> int:
-    """The publisher process: wait for the receiver, send, say how many were sent."""
+def _publish(connect: str, count: int, size: int, congestion: str, rate: float) -> int:
+    """The publisher process: wait for the receiver, send (paced when ``rate``), say how many."""
     payload = b'{"pad":"' + b"x" * max(0, size - 10) + b'"}'
     cc = zenoh.CongestionControl.BLOCK if congestion == "block" else zenoh.CongestionControl.DROP
     with open_session("peer", listen=["tcp/127.0.0.1:0"], connect=[connect]) as session:
-        if not wait_alive(session, "opportune/bench-recorder/alive/receiver", 20.0):
+        if not wait_alive(session, RECEIVER, 20.0):
             print("no receiver", file=sys.stderr)
             return 1
         pub = session.declare_publisher(KEY, encoding="application/json", congestion_control=cc)
-        for _ in range(count):
+        t0 = time.perf_counter()
+        for i in range(count):
+            if rate and i % 50 == 0:  # pace in small bursts: message i is due at t0 + i / rate
+                ahead = t0 + i / rate - time.perf_counter()
+                if ahead > 0:
+                    time.sleep(ahead)
             pub.put(payload)
+        took = time.perf_counter() - t0
         session.put(KEY + "/end", b"{}", congestion_control=zenoh.CongestionControl.BLOCK)
-        print(f"sent {count}", flush=True)
+        print(f"sent {count} in {took:.3f} s", flush=True)
     return 0
 
 
-def _phase(name: str, count: int, size: int, congestion: str, out: Path | None) -> dict[str, Any]:
+def measure(receiver: str, count: int, size: int, congestion: str, rate: float, out: Path) -> dict[str, Any]:
     port = free_port()
     got = {"n": 0, "first": 0.0, "last": 0.0}
     ended = threading.Event()
-    writer: ThreadedWriter | None = None
-    if name == "recorder":
-        assert out is not None
-        writer = ThreadedWriter(RecordingFile(out, {"bench": "recorder"}))
+    writer = ThreadedWriter(RecordingFile(out, {"bench": "recorder"})) if receiver == "recorder" else None
 
     def count_only(_sample: zenoh.Sample) -> None:
         if got["n"] == 0:
@@ -76,64 +87,65 @@ def _phase(name: str, count: int, size: int, congestion: str, out: Path | None) 
     with open_session("peer", listen=[f"tcp/127.0.0.1:{port}"]) as session:
         sub = session.declare_subscriber(KEY, count_only if writer is None else record)
         end = session.declare_subscriber(KEY + "/end", lambda _s: ended.set())
-        token = session.liveliness().declare_token("opportune/bench-recorder/alive/receiver")
+        token = session.liveliness().declare_token(RECEIVER)
         publisher = subprocess.Popen(
             [sys.executable, "-m", "opportune.components.recorder.bench", "--publish", f"tcp/127.0.0.1:{port}",
-             str(count), str(size), congestion],
+             str(count), str(size), congestion, str(rate)],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         )  # fmt: skip
         output, _ = publisher.communicate(timeout=300)
-        ended.wait(timeout=30)
+        ended.wait(timeout=30)  # sent after the last message: all that will arrive has
         sub.undeclare()
         end.undeclare()
         token.undeclare()
     written = got["n"]
     if writer is not None:
-        while writer.written + writer.failed < got["n"] and writer.queue.qsize():
-            time.sleep(0.001)  # the writer thread is still draining: its time counts
         deadline = time.monotonic() + 60
         while writer.written + writer.failed < got["n"] and time.monotonic() < deadline:
-            time.sleep(0.001)
+            time.sleep(0.001)  # the writer thread is still draining: its time counts
         got["last"] = time.perf_counter()
         written = writer.written
         writer.close()
+    sent = count if output.startswith("sent") else 0
     elapsed = max(1e-9, got["last"] - got["first"])
-    sent = count if "sent" in output else 0
-    return {
-        "phase": name,
-        "sent": sent,
-        "received": got["n"],
-        "written": written,
-        "lost": sent - written,
-        "seconds": elapsed,
-        "rate": written / elapsed,
-        "publisher": output.strip(),
-    }
+    return {"receiver": receiver, "sent": sent, "received": got["n"], "written": written,
+            "lost": sent - written, "seconds": elapsed, "rate": written / elapsed, "publisher": output.strip()}  # fmt: skip
 
 
-def run(count: int, size: int, congestion: str, keep: Path | None) -> int:
-    print(
-        f"opportune bench recorder: {count} messages of {size} bytes, publisher in another process, congestion {congestion}"
-    )
+def run(count: int, size: int, rates: list[float], keep: Path | None) -> int:
+    print(f"opportune bench recorder: {size}-byte messages, the publisher in another process")
+    failed = False
     with tempfile.TemporaryDirectory() as tmp:
         out = keep or Path(tmp) / "bench.mcap"
-        results = [
-            _phase("bare", count, size, congestion, None),
-            _phase("recorder", count, size, congestion, out),
-        ]
-        size_mb = out.stat().st_size / 1e6
-    for r in results:
-        label = (
-            "bare subscriber (counts only)" if r["phase"] == "bare" else "recorder (enqueue + MCAP writer)"
-        )
-        print(
-            f"  {label:<34} {r['rate']:>10,.0f} msg/s  received {r['received']}/{r['sent']}, written {r['written']}, lost {r['lost']}  ({r['seconds']:.2f} s)"
-        )
-    print(f"  the recording: {size_mb:.1f} MB (zstd)")
-    bad = [r for r in results if r["lost"] or not r["sent"]]
-    for r in bad:
-        print(f"  {r['phase']}: lost {r['lost']} ({r['publisher']})", file=sys.stderr)
-    return 1 if bad else 0
+        print(f"flat out, congestion BLOCK, {count} messages:")
+        for receiver in ("bare", "recorder"):
+            r = measure(receiver, count, size, "block", 0, out)
+            failed |= r["lost"] != 0 or not r["sent"]
+            label = (
+                "bare subscriber (counts only)" if receiver == "bare" else "recorder (enqueue + MCAP writer)"
+            )
+            print(f"  {label:<34} {r['rate']:>9,.0f} msg/s, lost {r['lost']} of {r['sent']}", flush=True)
+        print(f"  the recording: {out.stat().st_size / 1e6:.1f} MB (zstd)")
+        if rates:
+            print("paced, congestion DROP (as the peers publish), 2 s at each rate:")
+        best = 0.0
+        for rate in rates:
+            n = max(1000, int(rate * 2))
+            bare = measure("bare", n, size, "drop", rate, out)
+            rec = measure("recorder", n, size, "drop", rate, out)
+            if rec["lost"] == 0 and rec["sent"]:
+                best = max(best, rate)
+            print(
+                f"  {rate:>9,.0f} msg/s: bare subscriber lost {bare['lost']}, recorder lost {rec['lost']} (of {n})",
+                flush=True,
+            )
+        if rates:
+            print(
+                f"sustained with no loss: recorder at least {best:,.0f} msg/s"
+                if best
+                else "the recorder lost messages at every rate"
+            )
+    return 1 if failed else 0
 
 
 def register_bench(which: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -141,15 +153,21 @@ def register_bench(which: argparse._SubParsersAction) -> None:  # type: ignore[t
     r = which.add_parser(
         "recorder", help="the recorder's sustained rate with no loss, beside a bare subscriber"
     )
-    r.add_argument("--count", type=int, default=200_000)
+    r.add_argument("--count", type=int, default=200_000, help="messages of the flat-out run")
     r.add_argument("--size", type=int, default=200, help="payload bytes")
-    r.add_argument("--congestion", choices=["block", "drop"], default="block")
-    r.add_argument("--keep", type=Path, help="keep the recording at this path")
-    r.set_defaults(run=lambda a: run(a.count, a.size, a.congestion, a.keep))
+    r.add_argument(
+        "--rates",
+        default="10000,20000,40000,60000,80000",
+        help="paced rates (msg/s), comma-separated; empty: none",
+    )
+    r.add_argument("--keep", type=Path, help="keep the (last) recording at this path")
+    r.set_defaults(
+        run=lambda a: run(a.count, a.size, [float(x) for x in a.rates.split(",") if x.strip()], a.keep)
+    )
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 6 and sys.argv[1] == "--publish":
-        sys.exit(_publish(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]))
+    if len(sys.argv) == 7 and sys.argv[1] == "--publish":
+        sys.exit(_publish(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5], float(sys.argv[6])))
     print("usage: opportune bench recorder", file=sys.stderr)
     sys.exit(2)
