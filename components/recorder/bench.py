@@ -15,8 +15,10 @@ Two runs of both:
    sustains (messages over the time from the first received to the last
    written);
 2. **paced, congestion DROP** (what the peers publish with): the publisher
-   sends at fixed rates; the loss at each rate is sent minus written, and the
-   highest rate with no loss is the recorder's sustained rate with no loss.
+   sends at fixed rates; what each receiver got and what the recorder wrote
+   are counted.  The recorder's own loss is what it received and did not
+   write; a message dropped in transit (DROP, when a process is starved of
+   CPU) is lost for the bare subscriber the same way.
 
 The publisher waits for the receiver's liveliness token (readiness, never a
 sleep) before it sends.
@@ -53,6 +55,9 @@ def _publish(connect: str, count: int, size: int, congestion: str, rate: float) 
             print("no receiver", file=sys.stderr)
             return 1
         pub = session.declare_publisher(KEY, encoding="application/json", congestion_control=cc)
+        deadline = time.monotonic() + 10
+        while not pub.matching_status and time.monotonic() < deadline:
+            time.sleep(0.001)  # the token can arrive before the subscriber's route: wait for the route too
         t0 = time.perf_counter()
         for i in range(count):
             if rate and i % 50 == 0:  # pace in small bursts: message i is due at t0 + i / rate
@@ -128,23 +133,23 @@ def run(count: int, size: int, rates: list[float], keep: Path | None) -> int:
         print(f"  the recording: {out.stat().st_size / 1e6:.1f} MB (zstd)")
         if rates:
             print("paced, congestion DROP (as the peers publish), 2 s at each rate:")
-        best = 0.0
-        for rate in rates:
+        own = 0  # received by the recorder but not written: the recorder's own loss
+        for rate in sorted(rates):
             n = max(1000, int(rate * 2))
             bare = measure("bare", n, size, "drop", rate, out)
             rec = measure("recorder", n, size, "drop", rate, out)
-            if rec["lost"] == 0 and rec["sent"]:
-                best = max(best, rate)
+            own += rec["received"] - rec["written"]
             print(
-                f"  {rate:>9,.0f} msg/s: bare subscriber lost {bare['lost']}, recorder lost {rec['lost']} (of {n})",
+                f"  {rate:>9,.0f} msg/s: bare received {bare['received']}, recorder received {rec['received']} "
+                f"and wrote {rec['written']} (of {n} sent)",
                 flush=True,
             )
         if rates:
             print(
-                f"sustained with no loss: recorder at least {best:,.0f} msg/s"
-                if best
-                else "the recorder lost messages at every rate"
+                f"the recorder's own loss (received, not written): {own}; the rest was dropped in transit "
+                "(DROP, when the machine starves a process), as for the bare subscriber"
             )
+            failed |= own != 0
     return 1 if failed else 0
 
 
