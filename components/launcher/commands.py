@@ -112,19 +112,16 @@ def _up(args: argparse.Namespace) -> int:
         print(f"error: launch failed: {exc}", file=sys.stderr)
         launch.close()
         return EXIT_FAILED
+    # the launcher's own lines go through its lock, never inside a peer's log line
     for p in launch.peers:
-        print(
-            f"started {p.name} ({p.spec.kind}, pid {p.process.pid}), ready in {p.ready_after_s:.2f} s",
-            flush=True,
-        )
-    print(
+        launch.say(f"started {p.name} ({p.spec.kind}, pid {p.process.pid}), ready in {p.ready_after_s:.2f} s")
+    launch.say(
         f"deployment {deployment.source} up: robot {launch.robot}, clock x{launch.speed:g}; "
-        f"connect with --robot {launch.robot} --connect {launch.endpoint}; Ctrl-C stops it",
-        flush=True,
+        f"connect with --robot {launch.robot} --connect {launch.endpoint}; Ctrl-C stops it"
     )
     failure = launch.wait(stop)
     if failure:
-        print(f"error: {failure}", file=sys.stderr)
+        launch.say(f"error: {failure}", err=True)
     codes = launch.close()
     return _stopped(codes, failure)
 
@@ -172,7 +169,9 @@ def _demo(args: argparse.Namespace) -> int:
     print(f"started {len(launch.peers)} peers, each its own process: {names}")
     print(f"mission clock x{launch.speed:g}; times below are mission times (h:mm:ss / m:ss)\n")
     print(f"{'mission':>8}  {'what':<9} detail")
-    watch, failure = run_demo(launch, scenario.requests, scenario.last_s, stop, limit_s=args.limit)
+    watch, failure = run_demo(
+        launch, scenario.requests, scenario.last_s, stop, limit_s=args.limit, out=launch.say
+    )
     mission_end = launch.clock.now() if launch.clock else 0.0
     codes = launch.close()
     summary(watch)

@@ -248,7 +248,12 @@ class Launch:
 
     def _say(self, text: str) -> None:
         with self._print_lock:
-            print(text, file=sys.stderr)
+            print(text, file=sys.stderr, flush=True)
+
+    def say(self, text: str, err: bool = False) -> None:
+        """Print a line of the launcher's own, never in the middle of a peer's log line."""
+        with self._print_lock:
+            print(text, file=sys.stderr if err else sys.stdout, flush=True)
 
 
 def _failure(peer: Peer, what: str) -> str:

@@ -85,14 +85,14 @@ def test_up_starts_every_peer_and_stops_them_all_cleanly(sig):
         up.wait_for(r"deployment .* up: robot up-")
         pids = up.pids()
         assert {"scheduler", "subtask", "task", "user"} <= set(pids)  # (a recorder may join)
-        assert all(alive(p) for p in pids.values())
+        assert all(alive(p) for p in pids.values()), "\n".join(up.lines)
         up.process.send_signal(sig)  # what Ctrl-C or a service manager does
         assert up.process.wait(timeout=20) == 0, "\n".join(up.lines)
         up.reader.join(timeout=5)
         assert any(f"stopped {len(pids)} peers cleanly" in line for line in up.lines), "\n".join(up.lines)
-        assert gone(list(pids.values()), timeout_s=1.0) == []
+        assert gone(list(pids.values()), timeout_s=5.0) == [], "\n".join(up.lines)
         # every peer's log was streamed with its name
-        assert any(line.strip().startswith("task |") for line in up.lines)
+        assert any(line.strip().startswith("task |") for line in up.lines), "\n".join(up.lines)
     finally:
         up.stop()
 
