@@ -180,6 +180,9 @@ def serve(
     except InputError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
+    except zenoh.ZError as exc:  # the session could not open (a port in use, a bad endpoint)
+        print(f"{prog}: Zenoh: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 
