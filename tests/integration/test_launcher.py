@@ -78,7 +78,7 @@ def gone(pids: list[int], timeout_s: float = 10.0) -> list[int]:
     return [p for p in pids if alive(p)]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_up_starts_every_peer_and_stops_them_all_cleanly(sig):
     up = Up(LAYERS, f"up-{sig.name}")
     try:
