@@ -246,6 +246,10 @@ def test_the_recorder_peer_takes_a_burst_without_loss(tmp_path):
                 "opportune/it-burst/data/end", b"{}", congestion_control=zenoh.CongestionControl.BLOCK
             )
             pub.undeclare()
+            # stop only once the file shows the marker (a file being written reads up to its last flush)
+            deadline = time.monotonic() + 20
+            while not read_recording(path).on("data/end") and time.monotonic() < deadline:
+                time.sleep(0.1)
     finally:
         codes = launch.close()
         show(launch, codes)
