@@ -170,6 +170,8 @@ def _publish(recording: Any, args: argparse.Namespace, keys: list[str], stop: th
         if args.wait_alive and not wait_alive(session, args.wait_alive, 30.0):
             print(f"no liveliness token {args.wait_alive} within 30 s; nothing replayed", file=sys.stderr)
             return EXIT_FAILED
+        if args.wait_alive:
+            _wait_route(session, messages[0].topic)
         report = _progress(len(messages), span)
         sent = play(
             messages,
@@ -182,6 +184,15 @@ def _publish(recording: Any, args: argparse.Namespace, keys: list[str], stop: th
         )
     print(f"published {sent} of {len(messages)} messages")
     return EXIT_OK if sent == len(messages) else EXIT_FAILED
+
+
+def _wait_route(session: Any, key: str, timeout_s: float = 5.0) -> None:
+    """A token can be seen before the route to its peer's subscriber: wait for a match (or go on)."""
+    pub = session.declare_publisher(key)
+    deadline = time.monotonic() + timeout_s
+    while not pub.matching_status and time.monotonic() < deadline:
+        time.sleep(0.005)
+    pub.undeclare()
 
 
 def _progress(total: int, span_s: float):  # noqa: ANN202
