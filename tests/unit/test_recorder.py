@@ -221,3 +221,17 @@ def test_every_deployment_records_unless_told_not_to(tmp_path):
     off = tmp_path / "off.toml"
     off.write_text('record = false\n[[peers]]\nname = "scheduler"\nkind = "scheduler"\n')
     assert [p.kind for p in load_deployment(off).file.peers] == ["scheduler"]
+
+
+def test_every_message_of_the_committed_demo_fits_its_channels_schema():
+    with open(DEMO, "rb") as f:
+        reader = make_reader(f)
+        validators: dict[int, jsonschema.Draft202012Validator] = {}
+        n = 0
+        for schema, channel, message in reader.iter_messages():
+            assert schema is not None and schema.encoding == "jsonschema", channel.topic
+            if schema.id not in validators:
+                validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
+            validators[schema.id].validate(json.loads(message.data))
+            n += 1
+    assert n > 200
