@@ -109,14 +109,13 @@ class ThreadedWriter:
         self.file = file
         self.flush_s = flush_s
         self.queue: queue.SimpleQueue[Item | None] = queue.SimpleQueue()
-        self.received = 0  # offered by callbacks
+        self.received = 0  # taken off the queue (counted by the writer thread: no lock needed)
         self.failed = 0  # records that could not be written (logged)
         self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
         self._thread.start()
 
     # -- called from Zenoh callbacks: hand over only -------------------------
     def offer(self, item: Item) -> None:
-        self.received += 1  # one callback thread per subscriber; a miscount only touches the report
         self.queue.put(item)
 
     def on_sample(self, sample: Any) -> None:
@@ -166,6 +165,8 @@ class ThreadedWriter:
 
     def _write(self, item: Item) -> None:
         kind, key, encoding, payload, log_ns, publish_ns = item
+        if kind != "meta":
+            self.received += 1
         try:
             if kind == "meta":
                 self.file.metadata(key, json.loads(payload))
