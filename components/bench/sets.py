@@ -26,6 +26,7 @@ CONFIGS: dict[str, tuple[float, float]] = {
     "10s-4.4%": (10.0, 0.044),
     "10s": (10.0, 0.0),
     "30s": (30.0, 0.0),
+    "1s": (1.0, 0.0),  # not the slides': how good a schedule is within a second
 }
 
 # The slides' table (their solver, their machine), for reference beside ours.

@@ -17,7 +17,7 @@ origin one subtask at a time, pruning by:
   of such a chain depends only on (set, last, end time).
 
 A chain that closes a cool-down is re-timed exactly
-(:func:`.timing.earliest_times`): the make step may have to be delayed.
+(``retime``, the same fixpoint as :func:`.timing.earliest_times`): the make step may wait.
 
 It either finishes, proving its best order optimal (or the pool
 infeasible), or stops at its budget and hands its best order to the MIP as
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 from .preprocess import Facts
 from .problem import Problem
-from .timing import cost, earliest_times
+from .timing import cost
 
 
 @dataclass(frozen=True)
@@ -82,20 +82,59 @@ def search(
     nodes = 0
     out_of_time = False
 
+    op = p.operation
+    inner = [p.inner(j) or 0 for j in range(n)]
+    base = [g + dur[j] + least_in[j] for j in range(n)]  # the least a subtask adds to the chain
+    ee, le, ls, prio = f.ee, f.le, f.ls, p.priority
+
     def lower_rest(mask: int, t: int) -> int | None:
-        alone = 0
-        for j in range(n):
-            if not mask >> j & 1:
-                e = max(f.ee[j], t + g + dur[j] + least_in[j])
-                if e > f.le[j] or max(f.es[j], t + g) > f.ls[j]:
-                    return None
-                alone += p.priority[j] * e
-        clock, chained = t, 0
+        """A lower bound on the cost of what is left after a chain ending at t,
+        or None when something left can no longer fit its window."""
+        alone = chained = 0
+        clock = t
         for j in smith:
-            if not mask >> j & 1:
-                clock += g + dur[j] + least_in[j]
-                chained += p.priority[j] * clock
-        return max(alone, chained)
+            if mask >> j & 1:
+                continue
+            b = base[j]
+            e = t + b if t + b > ee[j] else ee[j]
+            if e > le[j] or t + g > ls[j]:
+                return None
+            alone += prio[j] * e
+            clock += b
+            chained += prio[j] * clock
+        return alone if alone > chained else chained
+
+    def retime(
+        order: list[int], starts: list[int], ends: list[int], a: int, need: int
+    ) -> tuple[list[int], list[int]] | None:
+        """Raise the end at position ``a`` to ``need`` and carry it forward,
+        raising further makes as their cool-downs require: from times that are
+        least but for the broken cool-down, this climbs to the least times."""
+        m = len(order)
+        raised = {a: need}
+        first = a
+        for _ in range(2 * m + 2):
+            for r in range(first, m):
+                k = order[r]
+                if r == 0:
+                    s, tr = f.es[k], from_origin[k]
+                else:
+                    s, tr = max(f.es[k], ends[r - 1] + g), travel[order[r - 1]][k]
+                e = max(s + op[k] + tr + inner[k], f.ee[k], raised.get(r, 0))  # type: ignore[operator]
+                if e > f.le[k] or s > f.ls[k]:
+                    return None
+                starts[r], ends[r] = s, e
+            first = m
+            for r in range(m):
+                i = cooled_by[order[r]]
+                if i >= 0:
+                    ai = order.index(i)
+                    if ends[r] - ends[ai] > p.cooldown[order[r]]:  # type: ignore[operator]
+                        raised[ai] = ends[r] - p.cooldown[order[r]]  # type: ignore[operator]
+                        first = min(first, ai)
+            if first == m:
+                return starts, ends
+        return None
 
     def visit(
         order: list[int], starts: list[int], ends: list[int], mask: int, so_far: int, open_mask: int
@@ -120,14 +159,19 @@ def search(
             if tr is None:
                 continue
             s = max(f.es[j], t + g)
-            e = s + p.operation[j] + tr + (p.inner(j) or 0)
+            e = s + op[j] + tr + inner[j]
+            if e < f.ee[j]:  # a later dependent's cool-down already demands a later end
+                e = f.ee[j]
             if e > f.le[j]:
                 continue
             new_order = [*order, j]
             i = cooled_by[j]
             if i >= 0 and e - ends[order.index(i)] > p.cooldown[j]:  # type: ignore[operator]
-                # the drink would be cold: re-time the chain, delaying the make
-                timed = earliest_times(p, new_order)
+                # the drink would be cold: re-time the chain, delaying the make,
+                # unless the make cannot end that late at all
+                if e - p.cooldown[j] > f.le[i]:  # type: ignore[operator]
+                    continue
+                timed = retime(new_order, [*starts, s], [*ends, e], order.index(i), e - p.cooldown[j])  # type: ignore[operator]
                 if timed is None:
                     continue
                 new_starts, new_ends = timed
@@ -152,10 +196,10 @@ def search(
                 front.append((te, c))
             children.append((c + rest, new_order, new_starts, new_ends, new_mask, c, new_open))
         children.sort(key=lambda x: x[0])
-        for bound, o, st, en, mk, c, op in children:
+        for bound, o, st, en, mk, c, still_open in children:
             if best[0] is not None and bound >= best[0]:
                 break
-            visit(o, st, en, mk, c, op)
+            visit(o, st, en, mk, c, still_open)
 
     visit([], [], [], 0, 0, 0)
     cost_, order, starts, ends = best

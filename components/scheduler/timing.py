@@ -21,53 +21,56 @@ from .problem import Problem
 
 
 def earliest_times(p: Problem, order: Sequence[int]) -> tuple[list[int], list[int]] | None:
-    """Least start and end times (units) of ``order``, or None if it is infeasible."""
+    """Least start and end times (units) of ``order``, or None if it is infeasible.
+
+    A forward pass gives the least times without the cool-downs; a cool-down
+    that is broken raises the make step's end to what it requires, and the
+    pass is redone from there.  Each round only raises times, starting below
+    the least solution, so the rounds climb to it (or past a bound: then no
+    time for this order works).
+    """
     m = len(order)
     pos = {k: r for r, k in enumerate(order)}
     if len(pos) != m:
         return None
-    lo = [0] * (2 * m)  # node 2r: start of order[r]; 2r+1: its end
-    hi = [0] * (2 * m)
-    edges: list[tuple[int, int, int]] = []
+    dur: list[int] = []
+    floor_s: list[int] = []
     prev: int | None = None
     for r, k in enumerate(order):
         travel = p.travel_in(prev, k)
         inner = p.inner(k)
-        if travel is None or inner is None:
-            return None
-        dur = p.operation[k] + inner + travel
-        lo[2 * r] = max(p.wmin[k], p.origin_time)
-        hi[2 * r] = p.wmax[k] - p.operation[k] - inner
-        lo[2 * r + 1] = p.wmin[k] + p.operation[k] + inner
-        hi[2 * r + 1] = p.wmax[k]
-        edges.append((2 * r, 2 * r + 1, dur))
-        if prev is not None:
-            edges.append((2 * r - 1, 2 * r, p.gap))
         i = p.depends[k]
-        if i is not None:
-            if i not in pos or pos[i] > r:
-                return None
-            edges.append((2 * pos[i] + 1, 2 * r, p.gap))
-            c = p.cooldown[k]
-            if c is not None:
-                edges.append((2 * r + 1, 2 * pos[i] + 1, -c))
+        if travel is None or inner is None or (i is not None and (i not in pos or pos[i] > r)):
+            return None
+        dur.append(p.operation[k] + inner + travel)
+        floor_s.append(max(p.wmin[k], p.origin_time))
         prev = k
-    x = lo[:]
-    if any(a > b for a, b in zip(x, hi, strict=True)):
-        return None
-    # Without a positive cycle a longest path has at most 2m edges, so 2m + 1
-    # rounds reach the fixpoint; still rising then means the cool-downs and
-    # the chain contradict each other.
-    for _ in range(2 * m + 1):
-        changed = False
-        for u, v, w in edges:
-            if x[u] + w > x[v]:
-                x[v] = x[u] + w
-                if x[v] > hi[v]:
-                    return None
-                changed = True
-        if not changed:
-            return [x[2 * r] for r in range(m)], [x[2 * r + 1] for r in range(m)]
+    pairs = [
+        (pos[p.depends[k]], r, p.cooldown[k])
+        for r, k in enumerate(order)
+        if p.cooldown[k] is not None and p.depends[k] is not None
+    ]  # type: ignore[index]
+    raised = [0] * m  # least ends the cool-downs demand so far
+    starts, ends = [0] * m, [0] * m
+    first = 0
+    for _ in range(2 * m + 2):
+        for r in range(first, m):
+            k = order[r]
+            s = floor_s[r] if r == 0 else max(floor_s[r], ends[r - 1] + p.gap)
+            i = p.depends[k]
+            if i is not None:
+                s = max(s, ends[pos[i]] + p.gap)
+            e = max(s + dur[r], p.wmin[k] + p.operation[k] + (p.inner(k) or 0), raised[r])
+            if e > p.wmax[k] or s > p.wmax[k] - p.operation[k] - (p.inner(k) or 0):
+                return None
+            starts[r], ends[r] = s, e
+        first = m
+        for a, b, c in pairs:
+            if ends[b] - ends[a] > c:
+                raised[a] = ends[b] - c
+                first = min(first, a)
+        if first == m:
+            return starts, ends
     return None
 
 

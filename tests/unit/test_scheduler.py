@@ -214,9 +214,9 @@ def test_check_failed_on_a_window_already_passed(office):
 
 
 def test_time_limit_with_a_solution():
-    pool = PoolGenerator().pool(15, 0, "wide")
-    # the MIP alone (the exact search would prove this pool at once)
-    r = solve_valid(pool.subtasks, pool.map, pool.state, 0, SolveOptions(time_limit_s=0.3, search_share=0))
+    # the MIP alone, on a pool it cannot prove in a second (nor in ten)
+    pool = PoolGenerator().pool(30, 0, "wide")
+    r = solve_valid(pool.subtasks, pool.map, pool.state, 0, SolveOptions(time_limit_s=1.0, search_share=0))
     assert r.solution_type == "time_limit_feasible" and r.method == "mip"
     assert r.entries and r.gap is not None and r.gap > 0
 
