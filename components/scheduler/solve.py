@@ -39,7 +39,13 @@ _ABS_GAP = 1.0 - 1e-6
 
 def solve_request(request: SolveRequest) -> SolveReply:
     reply = plan(
-        request.subtasks, request.map, request.state, request.now_s, request.options, request.completed
+        request.subtasks,
+        request.map,
+        request.state,
+        request.now_s,
+        request.options,
+        request.completed,
+        request.hint,
     )
     return _with_id(reply, request.request_id)
 

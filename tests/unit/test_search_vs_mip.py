@@ -59,3 +59,22 @@ def test_a_previous_schedule_is_a_start_and_changes_no_optimum():
         fresh = solve_valid(both, pool.map, pool.state, 0, options)
         assert hinted.solution_type == fresh.solution_type == "optimal"
         assert hinted.objective == fresh.objective
+
+
+def test_a_solve_request_passes_its_hint_on(monkeypatch):
+    from opportune.components.scheduler import heuristic, solve_request
+    from opportune.schemas.solve import SolveRequest
+
+    seen = []
+    real = heuristic.initial_order
+
+    def spy(p, budget_s=0.25, hint=None):
+        seen.append([p.subtasks[k].id for k in hint or []])
+        return real(p, budget_s, hint)
+
+    monkeypatch.setattr(heuristic, "initial_order", spy)
+    pool = GEN.pool(6, 0, "office")
+    order = [s.id for s in reversed(pool.subtasks)]
+    reply = solve_request(SolveRequest(map=pool.map, subtasks=pool.subtasks, state=pool.state, now_s=0, hint=order))
+    assert reply.solution_type == "optimal"
+    assert seen == [order]
