@@ -22,6 +22,8 @@ class Opportunity(msgspec.Struct, frozen=True, kw_only=True, tag="opportunity"):
     task_id: Name | None = None  # set for a specific event
     t_s: Seconds = 0
     detail: Text = ""
+    # the scheduled tasks that list the parameter (a domain event's many, a specific one's one)
+    tasks: list[Name] = []
 
 
 class Failure(msgspec.Struct, frozen=True, kw_only=True, tag="failure"):
@@ -30,6 +32,7 @@ class Failure(msgspec.Struct, frozen=True, kw_only=True, tag="failure"):
     task_id: Name | None = None
     t_s: Seconds = 0
     detail: Text = ""
+    tasks: list[Name] = []
 
 
 Event = Opportunity | Failure

@@ -12,6 +12,7 @@ import msgspec
 
 from .commands import SubtaskCommand
 from .common import Error
+from .decisions import Decision
 from .events import Event
 from .map import Map
 from .pool import TaskPool
@@ -30,6 +31,7 @@ TYPES: dict[str, Any] = {
     "opportune.Subtask": Subtask,
     "opportune.RobotState": RobotState,
     "opportune.Event": Event,
+    "opportune.Decision": Decision,
     "opportune.Schedule": Schedule,
     "opportune.SolveRequest": SolveRequest,
     "opportune.SolveReply": SolveReply,

@@ -1,0 +1,243 @@
+"""The monitor's pure core: every scheduled task's invariants against each state.
+
+Each subtask lists, as opportunities and failures, the state parameters it
+relies on (schemas/state.py): ``vip``, ``blocked_path``, ``timeout``,
+``person:<name>``, ``object:<name>``.  On every state the monitor reads those
+parameters off the state, diffs them against the last state, and looks up
+only the parameters that changed in an index ``parameter -> subtasks that
+list it``; so the cost of a state grows with what changed, not with the size
+of the pool times the parameters.
+
+A change becomes an :class:`Opportunity` or a :class:`Failure`:
+
+- ``vip`` appears: a domain opportunity of every task that lists it;
+- ``blocked_path`` gains a path: a domain failure of every task that lists it;
+- ``timeout``: the running subtask is past its expected end (plus a grace):
+  a domain failure of every task that lists it;
+- ``object:<o>`` no longer held: a specific failure of the one task the robot
+  held it for (its subtask listing the object waits on a done subtask);
+- ``person:<p>`` seen somewhere new: a specific opportunity of each task whose
+  pending subtask lists it (the person met on the way); no longer seen: a
+  specific failure of each task whose pending subtask lists it.
+
+No Zenoh, no clock: state in, events out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+from opportune.schemas.events import Event, Failure, Opportunity
+from opportune.schemas.state import RobotState
+from opportune.schemas.task import Subtask, Task
+
+# A running subtask is late once it is this long past its expected end; the
+# simulated robot reports whole seconds, so a second or two is only rounding.
+TIMEOUT_GRACE_S = 30
+
+Value = object  # a parameter's value: bool, a location name, a set of paths, None
+
+
+@dataclass(frozen=True)
+class Listing:
+    """A subtask that lists a parameter, and as what."""
+
+    task_id: str
+    subtask: Subtask
+    kind: str  # "opportunity" or "failure"
+
+
+def parameters(state: RobotState, watched: Iterable[str], timed_out: bool) -> dict[str, Value]:
+    """The values of the ``watched`` parameters in ``state`` (only those: a
+    person nobody's task names is not read)."""
+    held = set(state.held_objects)
+    values: dict[str, Value] = {}
+    for p in watched:
+        if p == "vip":
+            values[p] = state.vip_present
+        elif p == "blocked_path":
+            values[p] = frozenset(frozenset((b.a, b.b)) for b in state.blocked_paths)
+        elif p == "timeout":
+            values[p] = timed_out
+        elif p.startswith("object:"):
+            values[p] = p[7:] in held
+        elif p.startswith("person:"):
+            values[p] = state.people_seen.get(p[7:])
+    return values
+
+
+class Monitor:
+    """Watches the invariants of every task it is given."""
+
+    def __init__(self) -> None:
+        self.index: dict[str, list[Listing]] = {}
+        self.tasks: dict[str, Task] = {}
+        self.last: dict[str, Value] = {}
+        self.checked = 0  # states checked
+        self.looked_up = 0  # parameters looked up in the index (changed ones only)
+
+    # -- which tasks -------------------------------------------------------
+    def watch(self, task: Task) -> None:
+        self.unwatch(task.id)
+        self.tasks[task.id] = task
+        for sub in task.subtasks:
+            for kind, names in (("opportunity", sub.opportunities), ("failure", sub.failures)):
+                for p in names:
+                    self.index.setdefault(p, []).append(Listing(task.id, sub, kind))
+
+    def unwatch(self, task_id: str) -> None:
+        task = self.tasks.pop(task_id, None)
+        if task is None:
+            return
+        for sub in task.subtasks:
+            for p in {*sub.opportunities, *sub.failures}:
+                kept = [x for x in self.index.get(p, []) if x.task_id != task_id]
+                if kept:
+                    self.index[p] = kept
+                else:
+                    self.index.pop(p, None)
+                    self.last.pop(p, None)
+
+    # -- each state --------------------------------------------------------
+    def check(
+        self,
+        state: RobotState,
+        completed: Mapping[str, int],
+        running: Subtask | None = None,
+        running_expected_end_s: int | None = None,
+    ) -> list[Event]:
+        """The events of ``state``: the watched parameters that changed since
+        the last state, each turned into events for the tasks that list it."""
+        self.checked += 1
+        timed_out = (
+            running is not None
+            and running_expected_end_s is not None
+            and state.t_s > running_expected_end_s + TIMEOUT_GRACE_S
+        )
+        now = parameters(state, self.index, bool(timed_out))
+        events: list[Event] = []
+        for p, value in now.items():
+            if p not in self.last:
+                self.last[p] = value  # first sight: the baseline, not a change
+                if p == "timeout" and value:
+                    events += self._timeout(state, running)
+                continue
+            before = self.last[p]
+            if value == before:
+                continue
+            self.last[p] = value
+            self.looked_up += 1
+            events += self._events(p, before, value, state, completed, running)
+        return events
+
+    def _events(
+        self,
+        p: str,
+        before: Value,
+        value: Value,
+        state: RobotState,
+        completed: Mapping[str, int],
+        running: Subtask | None,
+    ) -> list[Event]:
+        listings = self.index.get(p, [])
+        t = state.t_s
+        if p == "vip":
+            tasks = _tasks(x for x in listings if x.kind == "opportunity")
+            if value and tasks:
+                return [Opportunity(parameter=p, t_s=t, tasks=tasks, detail="a VIP is waiting")]
+            return []
+        if p == "blocked_path":
+            assert isinstance(value, frozenset) and isinstance(before, frozenset)
+            new = sorted("-".join(sorted(x)) for x in value - before)
+            tasks = _tasks(x for x in listings if x.kind == "failure")
+            if new and tasks:
+                return [Failure(parameter=p, t_s=t, tasks=tasks, detail=f"path {', '.join(new)} blocked")]
+            return []
+        if p == "timeout":
+            return self._timeout(state, running) if value else []
+        pending = [x for x in listings if x.subtask.id not in completed]
+        if p.startswith("object:"):
+            if value:
+                return []  # an object picked up is the robot's own doing
+            # Stolen: lost while held for a task whose subtask needs it, after
+            # the subtask that got it (its dependency) was done.
+            hit = [
+                x
+                for x in pending
+                if x.kind == "failure"
+                and x.subtask.depends_on is not None
+                and x.subtask.depends_on in completed
+            ]
+            return [
+                Failure(
+                    parameter=p,
+                    scope="specific",
+                    task_id=x.task_id,
+                    t_s=t,
+                    tasks=[x.task_id],
+                    detail=f"{p[7:]} lost while held for {x.subtask.id}",
+                )  # fmt: skip
+                for x in _first_per_task(hit)
+            ]
+        if p.startswith("person:"):
+            who = p[7:]
+            if value is None:
+                hit = [x for x in pending if x.kind == "failure"]
+                return [
+                    Failure(
+                        parameter=p,
+                        scope="specific",
+                        task_id=x.task_id,
+                        t_s=t,
+                        tasks=[x.task_id],
+                        detail=f"{who} is no longer seen",
+                    )  # fmt: skip
+                    for x in _first_per_task(hit)
+                ]
+            # Seen somewhere other than where the subtask expects them, once
+            # what it waits on is done: the robot may meet them there (deliver
+            # early, on the way).
+            hit = [
+                x
+                for x in pending
+                if x.kind == "opportunity"
+                and x.subtask.start_location != value
+                and (x.subtask.depends_on is None or x.subtask.depends_on in completed)
+            ]
+            return [
+                Opportunity(
+                    parameter=p,
+                    scope="specific",
+                    task_id=x.task_id,
+                    t_s=t,
+                    tasks=[x.task_id],
+                    detail=f"{who} seen at {value}",
+                )  # fmt: skip
+                for x in _first_per_task(hit)
+            ]
+        return []
+
+    def _timeout(self, state: RobotState, running: Subtask | None) -> list[Event]:
+        tasks = _tasks(x for x in self.index.get("timeout", []) if x.kind == "failure")
+        if not tasks or running is None:
+            return []
+        return [
+            Failure(
+                parameter="timeout",
+                t_s=state.t_s,
+                tasks=tasks,
+                detail=f"{running.id} is past its expected end",
+            )  # fmt: skip
+        ]
+
+
+def _tasks(listings: Iterable[Listing]) -> list[str]:
+    return list(dict.fromkeys(x.task_id for x in listings))
+
+
+def _first_per_task(listings: list[Listing]) -> list[Listing]:
+    seen: dict[str, Listing] = {}
+    for x in listings:
+        seen.setdefault(x.task_id, x)
+    return list(seen.values())

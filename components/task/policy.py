@@ -1,0 +1,209 @@
+"""The repair policy's pure core: what to try when the scheduler finds no plan.
+
+The slides ("If the scheduler cannot find a suitable plan"):
+
+- **failures**: cancel the next task, the one with the lowest priority first,
+  then (a tie) the one with the smallest time window that overlaps another;
+  try again, and repeat until a schedule exists;
+- **opportunities**: 1) try to redo the current subtask later (interrupt it,
+  keep it in the pool); 2) else redo the whole current task (every subtask
+  again: a new coffee); 3) else cancel either the current task or the new
+  one, whichever leaves the larger gain ``g = sum of the priorities of the
+  scheduled tasks``.
+
+A :class:`Repair` is one such search.  It proposes a :class:`Trial` (a change
+of the pool to solve with), is told whether the scheduler found a plan for
+it, and proposes the next, until it settles on one (``chosen``) or has nothing
+left to try.  The task layer runs the solves; this module only decides.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from opportune.schemas.decisions import PolicyStep
+
+
+@dataclass(frozen=True)
+class TaskView:
+    """What the policy needs to know of a task in the pool."""
+
+    task_id: str
+    priority: int
+    earliest_start_s: int
+    latest_end_s: int
+    since_s: int = 0  # when it entered the pool (the newest goes last at equal rank)
+
+    @property
+    def window_s(self) -> int:
+        return self.latest_end_s - self.earliest_start_s
+
+
+@dataclass(frozen=True)
+class Trial:
+    """A change of the pool to solve with."""
+
+    step: PolicyStep
+    reason: str
+    cancel: tuple[str, ...] = ()  # tasks taken out
+    interrupt: bool = False  # stop the running subtask now; it stays in the pool, to redo later
+    redo_task: str | None = None  # every subtask of this task again (its done ones too)
+
+
+def overlaps(a: TaskView, others: Sequence[TaskView]) -> bool:
+    return any(
+        o.task_id != a.task_id and a.earliest_start_s < o.latest_end_s and o.earliest_start_s < a.latest_end_s
+        for o in others
+    )
+
+
+def failure_order(tasks: Sequence[TaskView]) -> list[TaskView]:
+    """The order tasks are cancelled in on a failure: lowest priority first; at
+    equal priority a task whose window overlaps another's, smallest window
+    first, before one that overlaps nothing; then the newest."""
+    return sorted(
+        tasks,
+        key=lambda t: (t.priority, 0 if overlaps(t, tasks) else 1, t.window_s, -t.since_s, t.task_id),
+    )
+
+
+def gain(tasks: Sequence[TaskView], cancelled: Sequence[str]) -> int:
+    """g: the sum of the priorities of the tasks left to schedule."""
+    return sum(t.priority for t in tasks if t.task_id not in cancelled)
+
+
+@dataclass
+class Repair:
+    """One search for a pool the scheduler can plan.
+
+    ``kind`` is "failure" or "opportunity"; ``current`` the task under way (its
+    subtask running, or some of its subtasks done), ``running`` whether a
+    subtask of it runs now, ``redoable`` whether it has anything to redo
+    (a done or running subtask); ``new`` the tasks the opportunity brought.
+    """
+
+    kind: str
+    tasks: list[TaskView]
+    current: str | None = None
+    running: bool = False
+    redoable: bool = False
+    new: tuple[str, ...] = ()
+    cause: str = ""
+    chosen: Trial | None = None
+    gains: dict[str, int] = field(default_factory=dict)
+    tried: list[tuple[Trial, bool]] = field(default_factory=list)
+    _queue: list[Trial] = field(default_factory=list)
+    _started: bool = False
+
+    def next(self) -> Trial | None:
+        """The next trial to solve, or None when settled or out of options."""
+        if self.chosen is not None:
+            return None
+        if not self._started:
+            self._started = True
+            self._queue = self._opportunity() if self.kind == "opportunity" else []
+            if not self._queue:
+                self._queue = self._failure([])
+        return self._queue[0] if self._queue else None
+
+    def outcome(self, trial: Trial, feasible: bool) -> None:
+        """The scheduler's answer for ``trial`` (the one :meth:`next` gave)."""
+        assert self._queue and self._queue[0] == trial, "outcome for a trial not proposed"
+        self._queue.pop(0)
+        self.tried.append((trial, feasible))
+        if trial.step in ("opportunity_cancel_current", "opportunity_cancel_new"):
+            self._gain_outcome(trial, feasible)
+            return
+        if feasible:
+            self.chosen = trial
+        elif not self._queue and trial.step != "failure_cancel_next":
+            # the opportunity's steps are spent: cancel as for a failure
+            self._queue = self._failure([])
+        elif not self._queue:
+            self._queue = self._failure(list(trial.cancel))
+
+    # -- the opportunity's steps -------------------------------------------
+    def _opportunity(self) -> list[Trial]:
+        steps: list[Trial] = []
+        cur = self.current
+        if cur is not None and self.running:
+            steps.append(
+                Trial(
+                    step="opportunity_redo_subtask",
+                    interrupt=True,
+                    reason=f"{self.cause}: the current subtask of {cur} is interrupted and redone later",
+                )
+            )
+        if cur is not None and self.redoable:
+            steps.append(
+                Trial(
+                    step="opportunity_redo_task",
+                    interrupt=self.running,
+                    redo_task=cur,
+                    reason=f"{self.cause}: {cur} is redone from its first subtask",
+                )
+            )
+        new = tuple(n for n in self.new if n != cur)
+        if cur is not None and new:
+            steps.append(
+                Trial(
+                    step="opportunity_cancel_current",
+                    cancel=(cur,),
+                    interrupt=self.running,
+                    reason=f"{self.cause}: {cur} is cancelled for {', '.join(new)}, which keeps the larger gain",
+                )
+            )
+        if new:
+            steps.append(
+                Trial(
+                    step="opportunity_cancel_new",
+                    cancel=new,
+                    reason=f"{self.cause}: {', '.join(new)} cannot be fitted in and is cancelled, "
+                    f"which keeps the larger gain (at equal gain, the task under way stays)",
+                )
+            )
+        return steps
+
+    def _gain_outcome(self, trial: Trial, feasible: bool) -> None:
+        label = "cancel " + ", ".join(trial.cancel)
+        if feasible:
+            self.gains[label] = gain(self.tasks, trial.cancel)
+        if any(t.step in ("opportunity_cancel_current", "opportunity_cancel_new") for t in self._queue):
+            return  # the other alternative still to solve
+        feasible_ones = [t for t, ok in self.tried if ok and t.step.startswith("opportunity_cancel")]
+        if not feasible_ones:
+            self._queue = self._failure([])
+            return
+        # The larger gain wins; at equal gain the task under way is kept (the
+        # work done on it is not thrown away): cancel the new one.
+        best = max(
+            feasible_ones,
+            key=lambda t: (self.gains["cancel " + ", ".join(t.cancel)], t.step == "opportunity_cancel_new"),
+        )
+        self.chosen = best
+
+    # -- the failure's step ------------------------------------------------
+    def _failure(self, cancelled: list[str]) -> list[Trial]:
+        left = [t for t in self.tasks if t.task_id not in cancelled]
+        if not left:
+            return []
+        victim = failure_order(left)[0]
+        tied = [t for t in left if t.priority == victim.priority]
+        why = f"lowest priority ({victim.priority})"
+        if len(tied) > 1:
+            why += (
+                f", the smallest window ({victim.window_s} s) overlapping another"
+                if overlaps(victim, left)
+                else ""
+            )
+        cancel = (*cancelled, victim.task_id)
+        running_cancelled = self.running and self.current in cancel
+        return [
+            Trial(
+                step="failure_cancel_next",
+                cancel=cancel,
+                interrupt=bool(running_cancelled),
+                reason=f"{self.cause}: no plan holds every task; {victim.task_id} is cancelled: {why}",
+            )
+        ]
