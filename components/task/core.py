@@ -14,18 +14,28 @@ pool dirty, and one more solve follows when the reply arrives.  A reply that
 is stale is still applied to what it knows (entries of tasks gone or subtasks
 done are dropped), so the robot never waits for a solve to act on the rest.
 
-When no schedule exists, this layer applies a minimal policy until the repair
-policy of the monitor lands: a failed check cancels the tasks it names; an
-infeasible pool cancels the newest task that was never scheduled, else the
-lowest-priority task not under way.  Each cancellation says why.
+Monitoring and repair: every state goes through the :class:`Monitor`
+(monitor.py), which turns changes of the parameters the scheduled tasks rely
+on into events; events that arrive together (before the next solve is sent)
+cause one reschedule.  Specific events repair their own task first (a stolen
+coffee is made again, a delivery moves to where its person was met).  When the
+scheduler finds no plan, the :class:`Repair` of policy.py says what to try
+next (each trial is one more solve) until a plan exists.  A failed check
+cancels the tasks it names.  Every decision is a :class:`Decision` with its
+cause, and the task's reason in the pool carries it to the user's status.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+
+import msgspec
 
 from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
 from opportune.schemas.common import Error
+from opportune.schemas.decisions import Action, Decision, PolicyStep
+from opportune.schemas.events import Event, Failure, Opportunity
 from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.requests import Accepted, Rejected
@@ -34,6 +44,10 @@ from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply, SolveReque
 from opportune.schemas.state import RobotState, RunningSubtask
 from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
+
+from .edits import min_duration_s, redone, relocated
+from .monitor import Monitor
+from .policy import Repair, TaskView, Trial
 
 ACTIVE: frozenset[TaskState] = frozenset({"accepted", "scheduled", "running"})
 EXECUTED_KEPT = 500  # the pool message keeps this many executed subtasks
@@ -71,7 +85,9 @@ class Outbox:
     solve: SolveRequest | None = None
     commands: list[SubtaskCommand] = field(default_factory=list)
     pool_changed: bool = False
-    notes: list[str] = field(default_factory=list)  # decisions, for the log
+    notes: list[str] = field(default_factory=list)  # what happened, for the log
+    events: list[Event] = field(default_factory=list)  # for data/events
+    decisions: list[Decision] = field(default_factory=list)  # for data/decisions
 
 
 class TaskLayer:
@@ -90,6 +106,13 @@ class TaskLayer:
         self.dirty = False
         self.solves = 0
         self.out = Outbox()
+        self.monitor = Monitor()
+        self.causes: list[Event] = []  # events since the last solve was sent: one reschedule for all
+        self.new: set[str] = set()  # tasks added since the last schedule was applied
+        self.asked_for: list[Event] = []  # the causes of the solve in flight
+        self.repair: Repair | None = None
+        self.trial: Trial | None = None  # the trial the solve in flight is for
+        self.trial_replies: dict[Trial, SolveReply] = {}
 
     # -- the user layer's requests -------------------------------------------
     def add(self, task: Task, now: int) -> Accepted | Rejected:
@@ -104,6 +127,8 @@ class TaskLayer:
                 ]
             )
         self.tasks[task.id] = Held(task=task, state="accepted", since_s=now)
+        self.monitor.watch(task)
+        self.new.add(task.id)
         self._changed(f"accepted {task.id} ({task.request.type} for {task.request.owner})")
         return Accepted(task_id=task.id)
 
@@ -128,6 +153,23 @@ class TaskLayer:
 
     # -- states coming up ---------------------------------------------------
     def on_state(self, state: RobotState, now: int) -> None:
+        self._on_state(state, now)
+        # After the finished subtask is counted: an object handed over on
+        # purpose is not an object lost.
+        running = self.running.subtask if self.running else None
+        expected = self.running.expected_end_s if self.running else None
+        events = self.monitor.check(state, self.completed, running, expected)
+        if events:
+            self.out.events += events
+            self.causes += events
+            for event in events:
+                self._specific(event, now)
+            self._changed(
+                "events: "
+                + "; ".join(f"{type(e).__name__.lower()} {e.parameter} ({e.detail})" for e in events)
+            )
+
+    def _on_state(self, state: RobotState, now: int) -> None:
         before = self.state
         self.state = state
         if before is None:
@@ -166,7 +208,7 @@ class TaskLayer:
                 held.expected_end_s = done.t_s
             self._changed(f"{sub.id} done at {done.t_s}")
         elif done.outcome == "failed" and held is not None and held.state in ACTIVE:
-            self._drop(held, f"subtask {sub.id} failed: {done.detail}", now)
+            self._drop(held, f"subtask {sub.id} failed: {done.detail}", now, step="cannot_be_done")
         else:
             self._changed(f"{sub.id} {done.outcome}")
 
@@ -193,10 +235,17 @@ class TaskLayer:
             return
         self.in_flight = None
         family = FAMILY[reply.solution_type]
-        if reply.entries or family in ("optimal", "suboptimal"):
+        feasible = bool(reply.entries) or family in ("optimal", "suboptimal")
+        if self.repair is not None and self.trial is not None:
+            self._repair_reply(reply, feasible, now)
+        elif feasible:
+            before = self._expected()
             self._apply(reply, now)
-        elif family in ("not_found", "check_failed"):
+            self._rescheduled(reply, now, before)
+        elif family == "check_failed":
             self._no_schedule(reply, now)
+        elif family == "not_found":
+            self._start_repair(reply, now)
         else:
             self.out.notes.append(f"solver error, schedule kept: {reply.detail or reply.errors}")
 
@@ -205,10 +254,19 @@ class TaskLayer:
         ask again (the peer waits for a scheduler to be alive before it does)."""
         self.in_flight = None
         self.dirty = True
+        self.causes = self.asked_for + self.causes  # they still want their reschedule
+        self.asked_for = []
+        if self.repair is not None:
+            self.out.notes.append(f"repair abandoned (no reply): {self.repair.cause}")
+            self.repair, self.trial = None, None
         self.out.notes.append(f"solve failed, schedule kept, asking again: {error.detail}")
 
     # -- what to do now -----------------------------------------------------
     def step(self, now: int) -> Outbox:
+        if self.repair is not None:
+            self._dispatch(now)  # the repair's solves come from its replies; nothing else is asked
+            out, self.out = self.out, Outbox()
+            return out
         if self.dirty and self.in_flight is None and self.state is not None and not self._pending():
             # nothing to schedule: no need to ask
             self.dirty = False
@@ -254,16 +312,68 @@ class TaskLayer:
         if held.state != state:
             held.state, held.since_s = state, now
             self.out.pool_changed = True
+        if state not in ACTIVE:
+            self.monitor.unwatch(held.task.id)
+            self.new.discard(held.task.id)
 
-    def _drop(self, held: Held, reason: str, now: int) -> None:
+    def _drop(
+        self,
+        held: Held,
+        reason: str,
+        now: int,
+        step: PolicyStep = "",
+        gains: dict[str, int] | None = None,
+    ) -> None:
+        # A task never scheduled is rejected (it could not be fitted in); one
+        # that was, cancelled.
+        action: Action = "reject" if held.state == "accepted" else "cancel"
         self._set(held, "cancelled", now)
-        held.reason = reason
         if self.running is not None and self.running.subtask.task_id == held.task.id:
-            sid = self.running.subtask.id
-            self.out.commands.append(InterruptSubtask(subtask_id=sid, t_s=now, reason=reason))
-            self.running = None  # the robot stops where it is; its next state says where
+            self._interrupt(reason, now, step)
+        self._decide(action, reason, now, task_id=held.task.id, step=step, gains=gains)
         self._set_entries([e for e in self.schedule.entries if e.task_id != held.task.id])
         self._changed(f"cancelled {held.task.id}: {reason}")
+
+    def _interrupt(self, reason: str, now: int, step: PolicyStep = "") -> None:
+        assert self.running is not None
+        sub = self.running.subtask
+        self.out.commands.append(InterruptSubtask(subtask_id=sub.id, t_s=now, reason=reason))
+        self.running = None  # the robot stops where it is; its next state says where
+        self._decide("interrupt", reason, now, task_id=sub.task_id, subtask_id=sub.id, step=step)
+
+    def _decide(
+        self,
+        action: Action,
+        reason: str,
+        now: int,
+        task_id: str | None = None,
+        subtask_id: str | None = None,
+        step: PolicyStep = "",
+        gains: dict[str, int] | None = None,
+        request_id: str | None = None,
+        events: list[Event] | None = None,
+    ) -> None:
+        """Publish a decision with its cause; the task's status says the same."""
+        cause = self.asked_for + self.causes if events is None else events
+        self.out.decisions.append(
+            Decision(
+                t_s=now,
+                action=action,
+                task_id=task_id,
+                subtask_id=subtask_id,
+                reason=reason,
+                step=step,
+                events=cause,
+                invariants=list(dict.fromkeys(e.parameter for e in cause)),
+                gains=gains or {},
+                request_id=request_id,
+            )
+        )
+        self.out.notes.append(f"decision: {action} {task_id or ''} {subtask_id or ''}: {reason}")
+        held = self.tasks.get(task_id) if task_id else None
+        if held is not None and held.reason != reason:
+            held.reason = reason
+            self.out.pool_changed = True
 
     def _pending(self) -> list[Subtask]:
         return [
@@ -274,12 +384,14 @@ class TaskLayer:
             if s.id not in self.completed
         ]
 
-    def _request(self, now: int) -> SolveRequest:
+    def _request(self, now: int, trial: Trial | None = None) -> SolveRequest:
         assert self.state is not None
         self.solves += 1
+        if trial is None:
+            self.asked_for, self.causes = self.causes, []
         state = self.state
         running = None
-        if self.running is not None:
+        if self.running is not None and not (trial is not None and trial.interrupt):
             # Our own view of the running subtask: the robot's state may not show
             # it yet, and the scheduler must start the chain after it.
             robot_view = state.running
@@ -294,8 +406,17 @@ class TaskLayer:
             )
         # Every subtask of the active tasks; the done ones come with their end
         # times (a dependent's cool-down counts from there).
-        subtasks = [s for h in self.tasks.values() if h.state in ACTIVE for s in h.task.subtasks]
-        completed = {s.id: self.completed[s.id] for s in subtasks if s.id in self.completed}
+        dropped = set(trial.cancel) if trial else set()
+        subtasks = [
+            s
+            for h in self.tasks.values()
+            if h.state in ACTIVE and h.task.id not in dropped
+            for s in h.task.subtasks
+        ]
+        redo = trial.redo_task if trial else None
+        completed = {
+            s.id: self.completed[s.id] for s in subtasks if s.id in self.completed and s.task_id != redo
+        }
         return SolveRequest(
             request_id=f"{self.robot}-solve-{self.solves}",
             map=self.map,
@@ -312,6 +433,8 @@ class TaskLayer:
             ),
             now_s=now,
             completed=completed,
+            # the previous order, a start for the new one (a reschedule is mostly the same chain)
+            hint=[e.subtask_id for e in self.schedule.entries],
             options=self.options,
         )
 
@@ -376,24 +499,191 @@ class TaskLayer:
             why = {e.where.removeprefix("subtask "): e.detail for e in reply.errors}
             for h in hit:
                 sid = next(s.id for s in h.task.subtasks if s.id in named)
-                self._drop(h, f"no schedule can hold it: {why[sid]}", now)
+                self._drop(h, f"no schedule can hold it: {why[sid]}", now, step="cannot_be_done")
             if not hit:
                 self.out.notes.append(f"checks failed on the state, schedule kept: {reply.errors}")
+
+    # -- monitoring and repair --------------------------------------------------
+    def _specific(self, event: Event, now: int) -> None:
+        """A specific event repairs its own task before the reschedule."""
+        held = self.tasks.get(event.task_id) if event.task_id else None
+        if event.scope != "specific" or held is None or held.state not in ACTIVE:
             return
-        fresh = [h for h in active if h.state == "accepted"]
-        if fresh:
-            victim = max(fresh, key=lambda h: h.since_s)
-            self._drop(victim, f"no feasible schedule with it ({reply.solution_type})", now)
+        if isinstance(event, Failure) and event.parameter.startswith("object:"):
+            self._redo_lost(held, event, now)
+        elif isinstance(event, Opportunity) and event.parameter.startswith("person:"):
+            self._meet(held, event, now)
+
+    def _redo_lost(self, held: Held, event: Failure, now: int) -> None:
+        """The object was lost (the coffee stolen): make it again if the window
+        still allows, else cancel the task, saying why."""
+        task = held.task
+        latest = max(s.latest_end_s for s in task.subtasks)
+        if now + min_duration_s(task, set()) > latest:
+            self._drop(held, f"{event.detail}: it cannot be done again before {latest} s", now,
+                       step="cannot_be_done")  # fmt: skip
             return
-        running_task = self.running.subtask.task_id if self.running else None
-        waiting = [h for h in active if h.task.id != running_task]
-        if waiting:
-            victim = min(waiting, key=lambda h: (h.task.subtasks[0].priority, -h.since_s))
-            self._drop(
-                victim, f"no feasible schedule: the lowest priority task goes ({reply.solution_type})", now
+        reason = f"{event.detail}: the task is done again"
+        if self.running is not None and self.running.subtask.task_id == task.id:
+            self._interrupt(reason, now, "specific_repair")
+        renewed, _ = redone(task)
+        self._swap(held, renewed)
+        self._decide("redo", reason, now, task_id=task.id, step="specific_repair", events=[event])
+
+    def _meet(self, held: Held, event: Opportunity, now: int) -> None:
+        """The person a pending subtask serves was met elsewhere: do it there."""
+        assert self.state is not None
+        where = self.state.people_seen.get(event.parameter.removeprefix("person:"))
+        known = {loc.name for loc in self.map.locations}
+        sub = next(
+            (
+                s
+                for s in held.task.subtasks
+                if s.id not in self.completed and event.parameter in s.opportunities
+            ),
+            None,
+        )
+        if where is None or where not in known or sub is None:
+            return
+        reason = f"{event.detail}: {sub.id} is done there instead of at {sub.start_location}"
+        if self.running is not None and self.running.subtask.id == sub.id:
+            self._interrupt(reason, now, "specific_repair")
+        moved, new = relocated(held.task, sub.id, where)
+        self._swap(held, moved)
+        self._decide("relocate", reason, now, task_id=held.task.id, subtask_id=new.id, step="specific_repair",
+                     events=[event])  # fmt: skip
+
+    def _swap(self, held: Held, task: Task) -> None:
+        old = {s.id for s in held.task.subtasks}
+        held.task = task
+        self.monitor.watch(task)
+        self._set_entries([e for e in self.schedule.entries if e.subtask_id not in old])
+
+    def _views(self) -> list[TaskView]:
+        return [
+            TaskView(
+                task_id=h.task.id,
+                priority=max(s.priority for s in h.task.subtasks),
+                earliest_start_s=min(s.earliest_start_s for s in h.task.subtasks),
+                latest_end_s=max(s.latest_end_s for s in h.task.subtasks),
+                since_s=h.task.accepted_at_s,
             )
-        else:
-            self.out.notes.append(f"no schedule for the running task alone ({reply.solution_type})")
+            for h in self.tasks.values()
+            if h.state in ACTIVE
+        ]
+
+    def _current(self) -> tuple[str | None, bool]:
+        """The task under way (its subtask running, or some done), and whether it
+        has a done subtask to redo (redoing a task whose first subtask runs is
+        only step 1 again)."""
+        if self.running is not None:
+            held = self.tasks[self.running.subtask.task_id]
+            return held.task.id, any(s.id in self.completed for s in held.task.subtasks)
+        for h in self.tasks.values():
+            done = [s for s in h.task.subtasks if s.id in self.completed]
+            if h.state in ACTIVE and 0 < len(done) < len(h.task.subtasks):
+                return h.task.id, True
+        return None, False
+
+    def _cause(self) -> str:
+        parts = [e.detail or e.parameter for e in self.asked_for]
+        parts += [f"{t} added" for t in sorted(self.new)]
+        return "; ".join(dict.fromkeys(parts)) or "the pool changed"
+
+    def _start_repair(self, reply: SolveReply, now: int) -> None:
+        """No plan for every task: the policy says what to try, one solve a trial."""
+        new = tuple(t for t in sorted(self.new) if t in self.tasks and self.tasks[t].state in ACTIVE)
+        kind = "opportunity" if new or any(isinstance(e, Opportunity) for e in self.asked_for) else "failure"
+        current, redoable = self._current()
+        self.repair = Repair(kind=kind, tasks=self._views(), current=current, running=self.running is not None,
+                             redoable=redoable, new=new, cause=self._cause())  # fmt: skip
+        self.trial_replies = {}
+        self.out.notes.append(f"no plan ({reply.solution_type}): repair on {kind}: {self.repair.cause}")
+        self._next_trial(now)
+
+    def _next_trial(self, now: int) -> None:
+        assert self.repair is not None
+        trial = self.repair.next()
+        if trial is None:
+            self._decide("keep", f"{self.repair.cause}: no plan found, even with tasks cancelled; schedule kept",
+                         now)  # fmt: skip
+            self.repair, self.trial = None, None
+            return
+        self.trial = trial
+        self.out.solve = self._request(now, trial)
+        self.in_flight = self.out.solve.request_id
+        self.out.notes.append(f"trial {trial.step}: {trial.reason}")
+
+    def _repair_reply(self, reply: SolveReply, feasible: bool, now: int) -> None:
+        assert self.repair is not None and self.trial is not None
+        self.trial_replies[self.trial] = reply
+        self.repair.outcome(self.trial, feasible)
+        chosen = self.repair.chosen
+        if chosen is None:
+            self._next_trial(now)
+            return
+        repair = self.repair
+        self.repair, self.trial = None, None
+        self._apply_trial(chosen, repair, self.trial_replies.pop(chosen), now)
+        self.trial_replies = {}
+
+    def _apply_trial(self, trial: Trial, repair: Repair, reply: SolveReply, now: int) -> None:
+        """Carry out the trial the scheduler found a plan for, then take its plan."""
+        gains = dict(repair.gains)
+        if gains:
+            said = ", ".join(f"{k}: g = {v}" for k, v in gains.items())
+            trial = dataclasses.replace(trial, reason=f"{trial.reason} (gains compared: {said})")
+        if trial.interrupt and self.running is not None:
+            self._interrupt(trial.reason, now, trial.step)
+        if trial.redo_task is not None and trial.redo_task in self.tasks:
+            held = self.tasks[trial.redo_task]
+            renewed, renamed = redone(held.task)
+            self._swap(held, renewed)
+            self._decide("redo", trial.reason, now, task_id=held.task.id, step=trial.step)
+            reply = msgspec.structs.replace(
+                reply,
+                entries=[
+                    msgspec.structs.replace(e, subtask_id=renamed.get(e.subtask_id, e.subtask_id))
+                    for e in reply.entries
+                ],
+            )
+        for task_id in trial.cancel:
+            held = self.tasks.get(task_id)
+            if held is not None and held.state in ACTIVE:
+                self._drop(held, trial.reason, now, step=trial.step, gains=gains)
+        before = self._expected()
+        self._apply(reply, now)
+        self._decide(
+            "reschedule", trial.reason, now, step=trial.step, gains=gains, request_id=reply.request_id
+        )
+        self._moved(before, trial.reason)
+        self.new.clear()
+        self.asked_for = []
+        self.dirty = False  # the plan just applied is for the pool as it is now
+
+    def _expected(self) -> dict[str, tuple[int | None, int | None]]:
+        return {t: (h.expected_start_s, h.expected_end_s) for t, h in self.tasks.items() if h.state in ACTIVE}
+
+    def _moved(self, before: dict[str, tuple[int | None, int | None]], reason: str) -> None:
+        """Tasks whose expected times a reschedule with a cause moved say why."""
+        moved = f"moved: {reason}"
+        for t, times in before.items():
+            held = self.tasks[t]
+            now_times = (held.expected_start_s, held.expected_end_s)
+            if held.state in ACTIVE and times[1] is not None and times != now_times and held.reason != moved:
+                held.reason = moved
+                self.out.pool_changed = True
+
+    def _rescheduled(
+        self, reply: SolveReply, now: int, before: dict[str, tuple[int | None, int | None]]
+    ) -> None:
+        """A plain reschedule (a plan with every task): say why, when events caused it."""
+        if self.asked_for:
+            reason = f"rescheduled: {self._cause()}"
+            self._decide("reschedule", reason, now, request_id=reply.request_id)
+            self._moved(before, reason)
+        self.new.clear()
+        self.asked_for = []
 
     def _dispatch(self, now: int) -> None:
         if self.running is not None or self.state is None or self.state.running is not None:

@@ -6,7 +6,9 @@
 - subscriber ``data/state``: the robot's generalized state;
 - a ``session.get`` on ``srv/solve`` per solve, on a worker thread (a solve
   takes up to the time limit; neither a callback nor the main loop may wait);
-- publishes ``data/command`` (down), ``data/pool`` and ``data/schedule`` (up).
+- publishes ``data/command`` (down), ``data/pool`` and ``data/schedule`` (up),
+  ``data/events`` (the monitor's opportunities and failures) and
+  ``data/decisions`` (each decision with its cause).
 """
 
 from __future__ import annotations
@@ -113,6 +115,11 @@ class TaskPeer:
             )
             log.info("command: %s", what)
             self.rt.put(self.rt.keys.subtask_command(), cmd, "opportune.SubtaskCommand")
+        for event in out.events:
+            log.info("event: %s %s (%s)", type(event).__name__.lower(), event.parameter, event.detail)
+            self.rt.put(self.rt.keys.events(), event, "opportune.Event")
+        for decision in out.decisions:
+            self.rt.put(self.rt.keys.decisions(), decision, "opportune.Decision")
         if out.pool_changed:
             self.rt.put(self.rt.keys.pool(), self.core.pool(now), "opportune.TaskPool")
             self.rt.put(self.rt.keys.schedule(), self.core.schedule, "opportune.Schedule")

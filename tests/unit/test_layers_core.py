@@ -56,11 +56,13 @@ class World:
     def run(self, until_s: int) -> None:
         while self.now < until_s:
             out = self.task.step(self.now)
-            if out.solve is not None:  # the scheduler answers "at once" in mission time
+            while out.solve is not None:  # the scheduler answers "at once" in mission time
                 self.task.on_solve_reply(solve_request(out.solve), self.now)
                 out2 = self.task.step(self.now)
                 out.commands += out2.commands
                 out.pool_changed |= out2.pool_changed
+                out.decisions += out2.decisions
+                out.solve = out2.solve  # a repair asks again at once, trial after trial
             for cmd in out.commands:
                 self.commands.append(cmd)
                 if isinstance(cmd, StartSubtask):
