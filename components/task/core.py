@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import msgspec
 
+from opportune.components.domain.travel import TravelMap
 from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
 from opportune.schemas.common import Error
 from opportune.schemas.decisions import Action, Decision, PolicyStep
@@ -242,9 +243,9 @@ class TaskLayer:
             before = self._expected()
             self._apply(reply, now)
             self._rescheduled(reply, now, before)
-        elif family == "check_failed":
+        elif family == "check_failed" and not self._repairable(reply):
             self._no_schedule(reply, now)
-        elif family == "not_found":
+        elif family in ("not_found", "check_failed"):
             self._start_repair(reply, now)
         else:
             self.out.notes.append(f"solver error, schedule kept: {reply.detail or reply.errors}")
@@ -398,6 +399,11 @@ class TaskLayer:
             expected = self.running.expected_end_s
             if robot_view is not None and robot_view.subtask_id == self.running.subtask.id:
                 expected = robot_view.expected_end_s
+            if now > self.running.expected_end_s:
+                # Late (a timeout): it ends no sooner than the robot can still
+                # get it done from where it is; the chain after it moves.
+                expected = max(expected, now + self._remaining_s(self.running.subtask, state.location))
+                self.running.expected_end_s = expected
             running = RunningSubtask(
                 subtask_id=self.running.subtask.id,
                 started_at_s=self.running.started_s,
@@ -437,6 +443,18 @@ class TaskLayer:
             hint=[e.subtask_id for e in self.schedule.entries],
             options=self.options,
         )
+
+    def _remaining_s(self, sub: Subtask, here: str) -> int:
+        """What a late subtask may still need from ``here``: to its start, the
+        operation, to its end (the operation counted again if it was done:
+        the robot's state does not say)."""
+        assert self.state is not None
+        travel = TravelMap(self.map, [(p.a, p.b) for p in self.state.blocked_paths])
+        if here == sub.end_location and here != sub.start_location:
+            return 0
+        to_start = travel.d(here, sub.start_location) or 0
+        inner = travel.d(sub.start_location, sub.end_location) or 0
+        return to_start + sub.operation_s + inner
 
     def _apply(self, reply: SolveReply, now: int) -> None:
         pending = {s.id for s in self._pending()}
@@ -590,6 +608,12 @@ class TaskLayer:
         parts += [f"{t} added" for t in sorted(self.new)]
         return "; ".join(dict.fromkeys(parts)) or "the pool changed"
 
+    def _repairable(self, reply: SolveReply) -> bool:
+        """A check that fails only because the robot is busy with the running
+        subtask is no proof the task cannot be done: interrupting it may make
+        room, so the repair policy decides, not the check."""
+        return self.running is not None and all(e.code == "window_passed" for e in reply.errors)
+
     def _start_repair(self, reply: SolveReply, now: int) -> None:
         """No plan for every task: the policy says what to try, one solve a trial."""
         new = tuple(t for t in sorted(self.new) if t in self.tasks and self.tasks[t].state in ACTIVE)
@@ -670,7 +694,9 @@ class TaskLayer:
         for t, times in before.items():
             held = self.tasks[t]
             now_times = (held.expected_start_s, held.expected_end_s)
-            if held.state in ACTIVE and times[1] is not None and times != now_times and held.reason != moved:
+            # a move of less than the scheduler's time unit is rounding, not a move worth a reason
+            shift = abs((now_times[1] or 0) - times[1]) if times[1] is not None else 0
+            if held.state in ACTIVE and shift >= self.options.time_unit_s and held.reason != moved:
                 held.reason = moved
                 self.out.pool_changed = True
 
@@ -693,7 +719,11 @@ class TaskLayer:
         if nxt is None or nxt.start_s > now:
             return
         sub = next(s for s in self._pending() if s.id == nxt.subtask_id)
-        self.running = Dispatched(subtask=sub, started_s=now, expected_end_s=max(nxt.end_s, now))
+        # Dispatched later than planned (the chain before it ran late), it still
+        # needs its planned duration: expect its end that much after now.
+        self.running = Dispatched(
+            subtask=sub, started_s=now, expected_end_s=max(nxt.end_s, now + nxt.end_s - min(nxt.start_s, now))
+        )
         self._started[sub.id] = now
         # The running subtask stays first in the published schedule, with its real start.
         self._set_entries(
