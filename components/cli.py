@@ -96,6 +96,7 @@ _COMMAND_MODULES: list[str] = [
     "opportune.components.bench.commands",  # opportune bench ...
     "opportune.components.launcher.commands",  # opportune up / demo / submit / cancel / status
     "opportune.components.recorder.commands",  # opportune replay / inspect / plot
+    "opportune.components.security.commands",  # opportune certs
 ]
 
 

@@ -30,14 +30,27 @@ JSON = "application/json"
 
 
 class Client:
-    def __init__(self, robot: str, connect: Sequence[str], timeout_s: float = 10.0) -> None:
+    def __init__(
+        self,
+        robot: str,
+        connect: Sequence[str],
+        timeout_s: float = 10.0,
+        *,
+        profile: str = "client",
+        credentials: str = "",
+        identity: str = "client",
+    ) -> None:
         self.keys = Keys(robot)
         self.connect = list(connect)
         self.timeout_s = timeout_s
+        # the profile, and under a security profile the folder and the identity in it (docs/security.md)
+        self.profile, self.credentials, self.identity = profile, credentials, identity
         self.session: zenoh.Session | None = None
 
     def __enter__(self) -> Client:
-        self.session = open_session("client", connect=self.connect)
+        self.session = open_session(
+            self.profile, connect=self.connect, credentials=self.credentials, identity=self.identity
+        )
         return self
 
     def __exit__(self, *exc: object) -> None:

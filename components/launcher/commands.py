@@ -70,6 +70,11 @@ def _launch_options(p: argparse.ArgumentParser) -> None:
         "--port", type=int, help="the launcher's loopback port (default: the file's; 0 a free one)"
     )
     p.add_argument("--robot", help="the robot namespace (default: the file's)")
+    p.add_argument(
+        "--credentials",
+        metavar="DIR",
+        help="a security profile's folder (opportune certs; default: the file's)",
+    )
 
 
 def _client_options(p: argparse.ArgumentParser) -> None:
@@ -78,6 +83,11 @@ def _client_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", action="append", metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7460")
     p.add_argument("--timeout", type=float, default=10.0, metavar="S")
     p.add_argument("--json", action="store_true", help="print the reply as JSON")
+    p.add_argument("--zenoh", help="the client's Zenoh profile (default: the deployment's client_zenoh)")
+    p.add_argument(
+        "--credentials", metavar="DIR", help="under a security profile: ca.pem and your own credentials"
+    )
+    p.add_argument("--identity", default="client", help="your name in --credentials (default client)")
 
 
 def _stop_event() -> threading.Event:
@@ -105,6 +115,7 @@ def _up(args: argparse.Namespace) -> int:
         port=args.port,
         robot=args.robot,
         echo=lambda line: print(line, flush=True),
+        credentials=args.credentials,
     )
     try:
         launch.start()
@@ -155,7 +166,12 @@ def _demo(args: argparse.Namespace) -> int:
     stop = _stop_event()
     wall0 = time.monotonic()
     launch = Launch(
-        deployment, speed=args.speed, port=args.port, robot=args.robot, echo=print if args.logs else None
+        deployment,
+        speed=args.speed,
+        port=args.port,
+        robot=args.robot,
+        echo=print if args.logs else None,
+        credentials=args.credentials,
     )
     print(f"opportune demo: {deployment.file.description}")
     print(f"scenario {scenario.source}: {scenario.requests} requests, {len(scenario.events)} events")
@@ -193,12 +209,22 @@ def _client(args: argparse.Namespace):  # noqa: ANN202
     from .client import Client
     from .deployment import find_deployment
 
-    robot, connect = args.robot, args.connect
-    if robot is None or not connect:
+    robot, connect, profile = args.robot, args.connect, args.zenoh
+    if robot is None or not connect or profile is None:
+        from opportune.components.runtime.session import scheme
+
         d = find_deployment(args.deployment)
         robot = robot or d.robot
-        connect = connect or [f"tcp/127.0.0.1:{d.file.port}"]
-    return Client(robot, connect, timeout_s=args.timeout)
+        connect = connect or [f"{scheme(d.file.zenoh)}/127.0.0.1:{d.file.port}"]
+        profile = profile or d.file.client_zenoh
+    return Client(
+        robot,
+        connect,
+        timeout_s=args.timeout,
+        profile=profile,
+        credentials=args.credentials or "",
+        identity=args.identity,
+    )
 
 
 def _request(args: argparse.Namespace, now_of: Any = None) -> TaskRequest:

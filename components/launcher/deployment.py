@@ -6,12 +6,18 @@
     robot = "demo"          # the key namespace opportune/<robot>/
     speed = 60              # mission seconds per real second
     port = 0                # the launcher's loopback port (peers connect to it); 0 picks a free one
-    zenoh = "peer"          # deploy/zenoh/<name>.json5, or a path
+    zenoh = "peer"          # deploy/zenoh/<name>.json5, or a path; "secure" or "password": docs/security.md
+    client_zenoh = "client" # the profile clients of this deployment use (submit, cancel, status)
+    credentials = ""        # a security profile's folder (opportune certs), relative to this file
+    restart = "no"          # "on-failure": a peer that dies (or whose token drops) is started again
+    max_restarts = 3        # ... at most this many times per peer, then the deployment fails
+    restart_backoff_s = 0.5 # ... after this long, doubled at each restart of the same peer (at most 30 s)
 
     [[peers]]
-    name = "scheduler"      # its liveliness token: alive/<name>
+    name = "scheduler"      # its liveliness token: alive/<name>; its identity under a security profile
     kind = "scheduler"      # scheduler, task, subtask, user, world
     config = { workers = 1 }   # the kind's own settings (see each peer's Config)
+    restart = "on-failure"  # optional: this peer's own policy instead of the file's
 
 Each peer's config is checked before anything starts: a typo stops the launch
 with the file and the field.
@@ -45,10 +51,14 @@ class DeploymentError(InputError):
     pass
 
 
+Restart = Literal["no", "on-failure"]
+
+
 class PeerSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     name: Name
     kind: Kind
     config: dict[str, Any] = {}
+    restart: Restart | None = None  # None: the file's policy
 
 
 class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -57,6 +67,11 @@ class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_f
     speed: Annotated[float, msgspec.Meta(gt=0, le=100_000)] = 60.0
     port: Annotated[int, msgspec.Meta(ge=0, le=65535)] = 0
     zenoh: str = "peer"
+    client_zenoh: str = "client"
+    credentials: str = ""
+    restart: Restart = "no"
+    max_restarts: Annotated[int, msgspec.Meta(ge=0, le=1000)] = 3
+    restart_backoff_s: Annotated[float, msgspec.Meta(ge=0, le=300)] = 0.5
     ready_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=600)] = 60.0
     # A recorder peer joins unless the file lists its own or says record = false
     # (components/recorder; docs/recording.md).
@@ -71,6 +86,20 @@ class Deployment(msgspec.Struct, frozen=True, kw_only=True):
     @property
     def robot(self) -> str:
         return self.file.robot
+
+    def restart_policy(self, peer: PeerSpec) -> Restart:
+        return peer.restart or self.file.restart
+
+    def credentials(self, override: str | None = None) -> str:
+        """The credentials folder: ``override`` (--credentials) as given, else the file's, relative to it."""
+        if override:
+            return str(Path(override).expanduser().resolve())
+        if not self.file.credentials:
+            return ""
+        path = Path(self.file.credentials).expanduser()
+        if not path.is_absolute():
+            path = Path(self.source).parent / path
+        return str(path.resolve())
 
 
 CONFIG_TYPES: dict[str, str] = {
@@ -145,16 +174,22 @@ def peer_config(
     speed: float,
     robot: str | None = None,
     where: str = "",
+    scheme: str = "tcp",
+    credentials: str = "",
 ) -> PeerConfig:
-    """The full config of one peer: the file's settings plus what the launcher decides."""
+    """The full config of one peer: the file's settings plus what the launcher decides.
+
+    ``scheme`` is the profile's locator scheme (tcp, tls); ``credentials`` the
+    folder of a security profile, in which the peer's name is its identity."""
     data = {
         **peer.config,
         "robot": robot or deployment.robot,
         "name": peer.name,
         "zenoh": deployment.file.zenoh,
-        "listen": ["tcp/127.0.0.1:0"],
-        "connect": [f"tcp/127.0.0.1:{hub}"] if hub else [],
+        "listen": [f"{scheme}/127.0.0.1:0"],
+        "connect": [f"{scheme}/127.0.0.1:{hub}"] if hub else [],
         "speed": speed,
         "watch_parent": True,
+        "credentials": credentials,
     }
     return convert_config(data, config_type(peer.kind), where or f"{deployment.source}, peer {peer.name}")

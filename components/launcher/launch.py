@@ -11,6 +11,13 @@ mission time 0 is when the whole deployment is up.
 
 Stopping sends SIGTERM to each peer (the last started first), waits, then
 kills stragglers; each peer also stops by itself if the launcher disappears.
+
+Restarts (``restart = "on-failure"``, :mod:`.restart`): a peer that exits
+with an error, or whose liveliness token drops while its process still runs
+(frozen: it is killed first), is started again after a back-off, at most
+``max_restarts`` times; once its token is back it gets the running mission
+clock's epoch, so mission time goes on.  Without the policy, or past the
+count, the failure ends the deployment as before.
 """
 
 from __future__ import annotations
@@ -34,9 +41,11 @@ import zenoh
 from opportune.components.errors import OpportuneError
 from opportune.components.runtime.clock import MissionClock
 from opportune.components.runtime.session import open_session
+from opportune.components.runtime.session import scheme as profile_scheme
 from opportune.schemas.keys import Keys
 
 from .deployment import MODULES, Deployment, PeerSpec, peer_config
+from .restart import Restarts
 
 STOP_GRACE_S = 5.0
 
@@ -59,6 +68,7 @@ class Peer:
     output: collections.deque[str] = field(default_factory=lambda: collections.deque(maxlen=400))
     ready_after_s: float | None = None
     reader: threading.Thread | None = None
+    ready: bool = False  # its liveliness token has been seen (and, after a restart, the epoch sent)
 
     @property
     def name(self) -> str:
@@ -77,8 +87,11 @@ class Launch:
         robot: str | None = None,
         echo: Callable[[str], None] | None = print,
         ready_timeout_s: float | None = None,
+        credentials: str | None = None,
     ) -> None:
         self.deployment = deployment
+        self.scheme = profile_scheme(deployment.file.zenoh)  # tcp, or tls under a security profile
+        self.credentials = deployment.credentials(credentials)
         self.speed = speed or deployment.file.speed
         self.robot = robot or deployment.robot
         self.keys = Keys(self.robot)
@@ -89,14 +102,16 @@ class Launch:
         self.peers: list[Peer] = []
         self.clock: MissionClock | None = None
         self.session: zenoh.Session | None = None
-        self.alive: queue.Queue[tuple[str, bool]] = queue.Queue()
+        # (key, up, wall time it arrived): the time is what restart detection is measured by
+        self.alive: queue.Queue[tuple[str, bool, float]] = queue.Queue()
+        self.restarts = Restarts(deployment)
         self.stopping = False
         self._print_lock = threading.Lock()
         self._liveliness: object = None
 
     @property
     def endpoint(self) -> str:
-        return f"tcp/127.0.0.1:{self.port}"
+        return f"{self.scheme}/127.0.0.1:{self.port}"
 
     # -- starting -------------------------------------------------------------
     def __enter__(self) -> Launch:
@@ -112,7 +127,12 @@ class Launch:
 
     def start(self) -> None:
         try:
-            self.session = open_session(self.deployment.file.zenoh, listen=[self.endpoint])
+            self.session = open_session(
+                self.deployment.file.zenoh,
+                listen=[self.endpoint],
+                credentials=self.credentials,
+                identity="launcher",  # its certificate or user under a security profile
+            )
         except zenoh.ZError as exc:
             raise LaunchError(
                 f"cannot listen on {self.endpoint}: {exc} (is another deployment using the port? try --port 0)"
@@ -126,18 +146,30 @@ class Launch:
         epoch = time.time()
         self.clock = MissionClock(epoch, self.speed)
         for p in self.peers:
-            assert p.process.stdin is not None
             try:
-                p.process.stdin.write(f"{epoch!r}\n")
-                p.process.stdin.close()
+                self._send_epoch(p)
             except OSError as exc:
                 raise LaunchError(f"peer {p.name} stopped before the clock started: {exc}") from None
 
+    def _send_epoch(self, p: Peer) -> None:
+        assert p.process.stdin is not None and self.clock is not None
+        p.process.stdin.write(f"{self.clock.epoch!r}\n")
+        p.process.stdin.close()
+        p.ready = True
+
     def _on_alive(self, sample: zenoh.Sample) -> None:  # a Zenoh callback: hand over only
-        self.alive.put((str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
+        self.alive.put((str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT, time.time()))
 
     def _spawn(self, spec: PeerSpec) -> Peer:
-        config = peer_config(self.deployment, spec, hub=self.port, speed=self.speed, robot=self.robot)
+        config = peer_config(
+            self.deployment,
+            spec,
+            hub=self.port,
+            speed=self.speed,
+            robot=self.robot,
+            scheme=self.scheme,
+            credentials=self.credentials,
+        )
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         # The launcher's session is already open: Popen execs a fresh interpreter
         # right after its fork and closes inherited descriptors, so the child
@@ -184,7 +216,7 @@ class Launch:
                     + "\n".join(_failure(p, "still starting") for p in waiting.values())
                 )
             try:
-                key, up = self.alive.get(timeout=0.05)
+                key, up, _ = self.alive.get(timeout=0.05)
             except queue.Empty:
                 continue
             name = key.rsplit("/", 1)[-1]
@@ -194,18 +226,103 @@ class Launch:
 
     # -- running --------------------------------------------------------------
     def check(self) -> str | None:
-        """A peer's failure, if one has exited or dropped its liveliness token; never blocks."""
-        for p in self.peers:
-            code = p.process.poll()
-            if code is not None:
-                return _failure(p, f"exited with code {code}")
+        """A peer's failure, if one has exited or dropped its liveliness token and
+        is not to be restarted; never blocks.  Restarts happen here, in steps."""
+        # liveliness first: a token's DELETE arrives within milliseconds of a kill, before a poll sees it
         while True:
             try:
-                key, up = self.alive.get_nowait()
+                key, up, wall = self.alive.get_nowait()
             except queue.Empty:
-                return None
-            if not up:
-                return f"peer {key.rsplit('/', 1)[-1]} is gone (its liveliness token was dropped)"
+                break
+            p = self._peer(key.rsplit("/", 1)[-1])
+            if p is None:
+                continue
+            if up and not p.ready:
+                self._back(p, wall)
+            elif not up and p.ready:
+                code = p.process.poll()
+                what = (
+                    "is gone (its liveliness token was dropped)"
+                    if code is None
+                    else f"exited with code {code}"
+                )
+                failure = self._down(p, what, code, wall)
+                if failure:
+                    return failure
+        for p in self.peers:
+            code = p.process.poll()
+            if code is not None and p.ready:
+                failure = self._down(p, f"exited with code {code}", code, time.time())
+                if failure:
+                    return failure
+        return self._restart_due()
+
+    def _peer(self, name: str) -> Peer | None:
+        return next((p for p in self.peers if p.name == name), None)
+
+    def _down(self, p: Peer, what: str, code: int | None, wall: float) -> str | None:
+        """``p`` failed (detected at ``wall``): its failure, or None when a restart is scheduled."""
+        p.ready = False
+        restart = self.restarts.failed(p.spec, what, code, wall)
+        if restart is None:
+            if code is None:  # it still runs: its output says nothing of why its token dropped
+                return f"peer {p.name} {what}{self.restarts.why_not(p.spec)}"
+            return _failure(p, what + self.restarts.why_not(p.spec))
+        if p.process.poll() is None:  # its token dropped but it runs: frozen, so stop it for good
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.process.pid, signal.SIGKILL)
+            p.process.wait()
+        self.say(
+            f"peer {p.name} (pid {p.process.pid}) {what}; restart {restart.attempt} of "
+            f"{self.restarts.max_restarts} in {restart.backoff_s:.2f} s",
+            err=True,
+        )
+        return None
+
+    def _restart_due(self) -> str | None:
+        """Start the peers whose back-off is over; fail one that did not come back in time."""
+        now = time.time()
+        for restart in self.restarts.pending():
+            p = self._peer(restart.peer)
+            assert p is not None
+            if restart.spawned_at is None and now >= restart.due_at:
+                self._close_streams(p)
+                fresh = self._spawn(p.spec)
+                self.peers[self.peers.index(p)] = fresh
+                restart.spawned_at = time.time()
+            elif restart.spawned_at is not None and restart.ready_at is None:
+                code = p.process.poll()
+                late = now - restart.spawned_at > self.ready_timeout_s
+                if code is not None or late:
+                    what = f"exited with code {code}" if code is not None else "was not ready in time"
+                    restart.ready_at = float("nan")  # this attempt is over
+                    failure = self._down(p, f"{what} after restart {restart.attempt}", code, now)
+                    if failure:
+                        return failure
+        return None
+
+    def _back(self, p: Peer, wall: float) -> None:
+        """A restarted peer's token is up: give it the running clock."""
+        restart = self.restarts.current(p.name)
+        if restart is None or self.clock is None:
+            return
+        try:
+            self._send_epoch(p)
+        except OSError:
+            return  # it died meanwhile: the next check sees its exit
+        restart.ready_at = wall
+        p.ready_after_s = time.monotonic() - p.started
+        self.say(
+            f"peer {p.name} is back (pid {p.process.pid}), ready {restart.recovery_s:.2f} s after its failure"
+        )
+
+    def _close_streams(self, p: Peer) -> None:
+        if p.reader is not None:
+            p.reader.join(timeout=1.0)
+        for stream in (p.process.stdin, p.process.stdout):
+            if stream is not None:
+                with contextlib.suppress(OSError):
+                    stream.close()
 
     def wait(self, stop: threading.Event, until: Callable[[], bool] | None = None) -> str | None:
         """Run until ``stop`` is set or ``until()`` is true (None), or a peer fails (its failure)."""

@@ -25,6 +25,9 @@ class PeerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     listen: list[str] = []  # overrides listen/endpoints
     connect: list[str] = []  # overrides connect/endpoints
     zenoh_overrides: dict[str, Any] = {}  # any other config key -> JSON value
+    # A security profile's credentials folder (``opportune certs``); the peer's
+    # ``name`` is its identity in it (runtime/session.py, docs/security.md).
+    credentials: str = ""
     speed: Annotated[float, msgspec.Meta(gt=0, le=100_000)] = 1.0
     # The mission epoch (wall time).  None: the peer reads it from stdin once it
     # is ready, so the launcher can start the clock when every peer is up.

@@ -155,7 +155,12 @@ def serve(
     parent = os.getppid()
     try:
         with open_session(
-            config.zenoh, listen=config.listen, connect=config.connect, overrides=config.zenoh_overrides
+            config.zenoh,
+            listen=config.listen,
+            connect=config.connect,
+            overrides=config.zenoh_overrides,
+            credentials=config.credentials,
+            identity=config.name,
         ) as session:
             rt = Runtime(config, session, stop)
             holder.append(rt)

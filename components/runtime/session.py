@@ -4,11 +4,19 @@ ZENOH.md's pitfalls shape this: sessions are always closed (a ``with`` block),
 multicast scouting is off in the shipped files (peers meet on loopback through
 the endpoints the launcher gives them, and gossip), and nothing forks after
 ``zenoh.open``.
+
+A security profile (``deploy/zenoh/secure.json5``, ``password.json5``) names
+each process's own credentials with placeholders, because every peer loads
+the same file but presents its own certificate or password: ``{credentials}``
+is the folder ``opportune certs`` wrote, ``{name}`` the process's identity (a
+peer's name, ``launcher``, ``client``), ``{password}`` that identity's password
+in ``{credentials}/users.txt`` (docs/security.md).
 """
 
 from __future__ import annotations
 
 import json
+import re
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -19,6 +27,8 @@ import zenoh
 from opportune.components.domain.files import builtin
 from opportune.components.errors import InputError
 from opportune.schemas.common import Error
+
+PLACEHOLDER = re.compile(r"\{(credentials|name|password)\}")
 
 
 def config_path(reference: str) -> Path:
@@ -34,12 +44,22 @@ def zenoh_config(
     listen: Sequence[str] = (),
     connect: Sequence[str] = (),
     overrides: Mapping[str, Any] | None = None,
+    credentials: str = "",
+    identity: str = "",
 ) -> zenoh.Config:
     path = config_path(reference)
     if not path.is_file():
         raise InputError(Error(code="file_not_found", detail="no such Zenoh config file", where=str(path)))
     try:
-        conf = zenoh.Config.from_file(str(path))
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(Error(code="unreadable_file", detail=str(exc), where=str(path))) from None
+    if PLACEHOLDER.search(text):
+        from opportune.components.security.profile import fill_credentials
+
+        text = fill_credentials(text, str(path), credentials, identity)
+    try:
+        conf = zenoh.Config.from_json5(text)
     except Exception as exc:  # zenoh raises ZError with the parser's message
         raise InputError(Error(code="invalid_zenoh_config", detail=str(exc), where=str(path))) from None
     settings: dict[str, Any] = dict(overrides or {})
@@ -63,9 +83,40 @@ def open_session(
     listen: Sequence[str] = (),
     connect: Sequence[str] = (),
     overrides: Mapping[str, Any] | None = None,
+    credentials: str = "",
+    identity: str = "",
 ) -> zenoh.Session:
     """Open a session; use it in a ``with`` block so it is always closed."""
-    return zenoh.open(zenoh_config(reference, listen=listen, connect=connect, overrides=overrides))
+    conf = zenoh_config(
+        reference,
+        listen=listen,
+        connect=connect,
+        overrides=overrides,
+        credentials=credentials,
+        identity=identity,
+    )
+    return zenoh.open(conf)
+
+
+def scheme(reference: str = "peer") -> str:
+    """The locator scheme a profile listens on (``tcp``, ``tls``), from its listen/endpoints.
+
+    The launcher gives every peer endpoints of that scheme on loopback, so a
+    profile that turns TLS on needs no other change to the launcher."""
+    # the placeholders filled with anything: only the endpoints are read here
+    conf = zenoh.Config.from_json5(PLACEHOLDER.sub("x", _text(reference)))
+    endpoints = json.loads(conf.get_json("listen/endpoints") or "[]")
+    if isinstance(endpoints, dict):  # the per-mode form {peer: [...], router: [...]}
+        endpoints = endpoints.get("peer", [])
+    return str(endpoints[0]).split("/", 1)[0] if endpoints else "tcp"
+
+
+def _text(reference: str) -> str:
+    path = config_path(reference)
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(Error(code="file_not_found", detail=str(exc), where=str(path))) from None
 
 
 def loopback(port: int) -> str:
