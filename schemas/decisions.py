@@ -40,5 +40,5 @@ class Decision(msgspec.Struct, frozen=True, kw_only=True):
     step: PolicyStep = ""
     events: list[Event] = []  # the events that caused it
     invariants: list[Name] = []  # the state parameters whose change caused it
-    gains: dict[Name, int] = {}  # alternative -> g, when gains were compared
+    gains: dict[Text, int] = {}  # alternative ("cancel t2-AttendVIP") -> g, when gains were compared
     request_id: Name | None = None  # the solve whose schedule it led to

@@ -109,7 +109,6 @@ class TaskLayer:
         self.out = Outbox()
         self.monitor = Monitor()
         self.causes: list[Event] = []  # events since the last solve was sent: one reschedule for all
-        self.new: set[str] = set()  # tasks added since the last schedule was applied
         self.asked_for: list[Event] = []  # the causes of the solve in flight
         self.repair: Repair | None = None
         self.trial: Trial | None = None  # the trial the solve in flight is for
@@ -129,7 +128,6 @@ class TaskLayer:
             )
         self.tasks[task.id] = Held(task=task, state="accepted", since_s=now)
         self.monitor.watch(task)
-        self.new.add(task.id)
         self._changed(f"accepted {task.id} ({task.request.type} for {task.request.owner})")
         return Accepted(task_id=task.id)
 
@@ -315,7 +313,6 @@ class TaskLayer:
             self.out.pool_changed = True
         if state not in ACTIVE:
             self.monitor.unwatch(held.task.id)
-            self.new.discard(held.task.id)
 
     def _drop(
         self,
@@ -603,9 +600,14 @@ class TaskLayer:
                 return h.task.id, True
         return None, False
 
+    def _new(self) -> list[str]:
+        """The tasks no schedule has held yet: what an opportunity brought (a
+        VIP's task), as opposed to the tasks already planned."""
+        return sorted(t for t, h in self.tasks.items() if h.state == "accepted")
+
     def _cause(self) -> str:
         parts = [e.detail or e.parameter for e in self.asked_for]
-        parts += [f"{t} added" for t in sorted(self.new)]
+        parts += [f"{t} added" for t in self._new()]
         return "; ".join(dict.fromkeys(parts)) or "the pool changed"
 
     def _repairable(self, reply: SolveReply) -> bool:
@@ -616,7 +618,7 @@ class TaskLayer:
 
     def _start_repair(self, reply: SolveReply, now: int) -> None:
         """No plan for every task: the policy says what to try, one solve a trial."""
-        new = tuple(t for t in sorted(self.new) if t in self.tasks and self.tasks[t].state in ACTIVE)
+        new = tuple(self._new())
         kind = "opportunity" if new or any(isinstance(e, Opportunity) for e in self.asked_for) else "failure"
         current, redoable = self._current()
         self.repair = Repair(kind=kind, tasks=self._views(), current=current, running=self.running is not None,
@@ -681,7 +683,6 @@ class TaskLayer:
             "reschedule", trial.reason, now, step=trial.step, gains=gains, request_id=reply.request_id
         )
         self._moved(before, trial.reason)
-        self.new.clear()
         self.asked_for = []
         self.dirty = False  # the plan just applied is for the pool as it is now
 
@@ -708,7 +709,6 @@ class TaskLayer:
             reason = f"rescheduled: {self._cause()}"
             self._decide("reschedule", reason, now, request_id=reply.request_id)
             self._moved(before, reason)
-        self.new.clear()
         self.asked_for = []
 
     def _dispatch(self, now: int) -> None:

@@ -154,7 +154,9 @@ class Repair:
                     reason=f"{self.cause}: {cur} is cancelled for {', '.join(new)}, which keeps the larger gain",
                 )
             )
-        if new:
+        # With no task under way there is nothing to weigh the new one against:
+        # the failure order (lowest priority first) decides.
+        if cur is not None and new:
             steps.append(
                 Trial(
                     step="opportunity_cancel_new",

@@ -1,0 +1,251 @@
+"""Monitoring and repair on real peers: each scenario of deploy/scenarios/
+played by a world peer, every layer its own process, the clock fast.
+
+Everything is checked from what the peers publish (statuses, decisions,
+events) and from the task layer's snapshot (the executed trace, which the
+validator must accept), never from a core's internals."""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+from dataclasses import dataclass, field
+
+import msgspec
+import pytest
+import zenoh
+
+from opportune.components.domain.building import find_map
+from opportune.components.launcher.client import Client
+from opportune.components.launcher.deployment import PeerSpec, load_deployment
+from opportune.components.launcher.launch import Launch
+from opportune.components.verify.validator import validate
+from opportune.components.world.scenario import find_scenario
+from opportune.schemas.codec import decode
+from opportune.schemas.commands import StartSubtask, SubtaskCommand
+from opportune.schemas.decisions import Decision
+from opportune.schemas.events import Event
+from opportune.schemas.pool import Snapshot
+from opportune.schemas.state import RobotState
+from opportune.schemas.status import TaskStatus
+from tests.conftest import ROOT
+
+LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
+SPEED = 300  # a mission hour in 12 s; the scenarios' margins are a minute or more
+TERMINAL = {"done", "cancelled", "rejected"}
+
+
+@dataclass
+class Run:
+    statuses: list[TaskStatus] = field(default_factory=list)
+    decisions: list[Decision] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    states: list[RobotState] = field(default_factory=list)
+    commands: list[SubtaskCommand] = field(default_factory=list)
+    snapshot: Snapshot | None = None
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def last(self, task_id: str) -> TaskStatus:
+        return [s for s in self.statuses if s.task_id == task_id][-1]
+
+    def executed(self) -> list[str]:
+        assert self.snapshot is not None
+        return [e.subtask_id for e in self.snapshot.pool.executed]
+
+    def steps(self) -> set[tuple[str, str]]:
+        return {(d.action, d.step) for d in self.decisions}
+
+
+def play(name: str, robot: str) -> Run:
+    """Launch the layers and a world peer playing ``name``; return once every
+    submitted task is over, with what was published."""
+    base = load_deployment(LAYERS)
+    world = PeerSpec(name="world", kind="world", config={"scenario": name})
+    deployment = msgspec.structs.replace(
+        base, file=msgspec.structs.replace(base.file, peers=[*base.file.peers, world])
+    )
+    expected = find_scenario(name).requests
+    run = Run()
+    launch = Launch(deployment, robot=robot, port=0, echo=None, speed=SPEED)
+    try:
+        launch.start()
+        assert launch.session is not None
+        keys = launch.keys
+
+        def keep(kind: type, into: list) -> object:
+            def callback(sample: zenoh.Sample) -> None:
+                value = decode(sample.payload.to_bytes(), kind)
+                with run.lock:
+                    into.append(value)
+
+            return callback
+
+        subs = [
+            launch.session.declare_subscriber(keys.status(), keep(TaskStatus, run.statuses)),
+            launch.session.declare_subscriber(keys.decisions(), keep(Decision, run.decisions)),
+            launch.session.declare_subscriber(keys.events(), keep(Event, run.events)),
+            launch.session.declare_subscriber(keys.state(), keep(RobotState, run.states)),
+            launch.session.declare_subscriber(keys.subtask_command(), keep(SubtaskCommand, run.commands)),
+        ]
+        deadline = time.monotonic() + 60
+        while True:
+            failure = launch.check()
+            assert failure is None, failure
+            with run.lock:
+                last = {s.task_id: s.state for s in run.statuses}
+            if len(last) >= expected and all(s in TERMINAL for s in last.values()):
+                break
+            assert time.monotonic() < deadline, f"{name} did not end: {last}"
+            time.sleep(0.05)
+        with Client(robot, [launch.endpoint]) as client:
+            run.snapshot = client.snapshot()
+        for s in subs:
+            s.undeclare()
+    finally:
+        codes = launch.close()
+        for peer in launch.peers:
+            print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
+            print("\n".join(peer.output))
+    return run
+
+
+@pytest.fixture
+def scenario(request: pytest.FixtureRequest):
+    robot = re.sub(r"[^A-Za-z0-9_-]", "-", request.node.name)[:48]
+    return lambda name: play(name, robot)
+
+
+def assert_valid_trace(run: Run) -> None:
+    """The validator accepts every executed subtask, with its real times.
+
+    The trace is cut where the robot was interrupted: it stopped wherever it
+    was (the robot's state says where), and the next segment starts there,
+    with what was done before it as completed subtasks (a dependent's
+    cool-down counts from their real ends)."""
+    assert run.snapshot is not None
+    executed = run.snapshot.pool.executed
+    subtasks = {c.subtask.id: c.subtask for c in run.commands if isinstance(c, StartSubtask)}
+    stops = [
+        (s.finished.t_s, s.location) for s in run.states if s.finished and s.finished.outcome == "interrupted"
+    ]
+    stops = sorted(set(stops))
+    cuts = [(0, "Home"), *stops]
+    completed: dict[str, int] = {}
+    for k, (t, where) in enumerate(cuts):
+        until = cuts[k + 1][0] if k + 1 < len(cuts) else None
+        segment = [e for e in executed if e.start_s >= t and (until is None or e.start_s < until)]
+        if segment:
+            ran = [subtasks[e.subtask_id] for e in segment]
+            before = [subtasks[i] for i in completed]
+            errors = validate([*before, *ran], find_map("office"), RobotState(location=where), segment[0].start_s,
+                              segment, completed=completed)  # fmt: skip
+            assert errors == [], errors
+        completed.update({e.subtask_id: e.end_s for e in segment})
+    assert len(completed) == len(executed)
+
+
+def test_1_vip_first_then_resume_b(scenario):
+    run = scenario("coffee_vip_first")
+    assert ("interrupt", "opportunity_redo_subtask") in run.steps()
+    assert run.executed() == ["t1-DeliverThermos.make", "t2-AttendVIP.greet", "t1-DeliverThermos.deliver"]
+    assert run.last("t1-DeliverThermos").state == "done" and run.last("t2-AttendVIP").state == "done"
+    assert any(
+        "interrupted and redone later" in s.reason for s in run.statuses if s.task_id == "t1-DeliverThermos"
+    )
+    assert_valid_trace(run)
+
+
+def test_2_redo_a_and_b(scenario):
+    run = scenario("coffee_redo")
+    assert ("redo", "opportunity_redo_task") in run.steps()
+    assert run.executed() == ["t1-DeliverDrink.make", "t2-AttendVIP.greet", "t1-DeliverDrink.make.redo1",
+                              "t1-DeliverDrink.deliver.redo1"]  # fmt: skip
+    assert run.last("t1-DeliverDrink").state == "done" and "redone" in run.last("t1-DeliverDrink").reason
+    assert_valid_trace(run)
+
+
+def test_3_vip_after_b(scenario):
+    run = scenario("coffee_vip_after")
+    assert {step for _, step in run.steps()} == {""}  # rescheduled, nothing repaired
+    assert run.executed() == ["t1-DeliverDrink.make", "t1-DeliverDrink.deliver", "t2-AttendVIP.greet"]
+    assert any(e.parameter == "vip" and e.scope == "domain" for e in run.events)
+    assert_valid_trace(run)
+
+
+def test_4_cancel_a_and_b(scenario):
+    run = scenario("coffee_cancel_coffee")
+    cancel = next(d for d in run.decisions if d.action == "cancel")
+    assert cancel.step == "opportunity_cancel_current" and cancel.task_id == "t1-DeliverDrink"
+    assert cancel.gains == {"cancel t1-DeliverDrink": 10, "cancel t2-AttendVIP": 5}
+    coffee = run.last("t1-DeliverDrink")
+    assert coffee.state == "cancelled" and "g = 10" in coffee.reason
+    assert run.last("t2-AttendVIP").state == "done"
+    assert_valid_trace(run)
+
+
+def test_5_cancel_the_vip(scenario):
+    run = scenario("coffee_cancel_vip")
+    reject = next(d for d in run.decisions if d.action == "reject")
+    assert reject.step == "opportunity_cancel_new" and reject.task_id == "t2-AttendVIP"
+    assert reject.gains == {"cancel t1-DeliverDrink": 10, "cancel t2-AttendVIP": 20}
+    assert run.last("t2-AttendVIP").state == "cancelled" and "larger gain" in run.last("t2-AttendVIP").reason
+    assert run.last("t1-DeliverDrink").state == "done"
+    assert_valid_trace(run)
+
+
+def test_6_a_quick_vip_fitted_in_before_the_coffee_cools(scenario):
+    run = scenario("coffee_quick_vip")
+    assert ("interrupt", "opportunity_redo_subtask") in run.steps()
+    assert run.executed() == ["t1-DeliverThermos.make", "t2-QuickVIP.greet", "t1-DeliverThermos.deliver"]
+    assert_valid_trace(run)
+
+
+def test_a_blocked_path_forces_a_new_route_and_order(scenario):
+    run = scenario("blocked_path")
+    assert any(e.parameter == "blocked_path" for e in run.events)
+    assert run.executed() == ["t1-GoTo.visit", "t3-DeliverMessage.tell", "t2-GoTo.visit"]
+    assert "Elevator1-Elevator2 blocked" in run.last("t2-GoTo").reason or any(
+        "blocked" in d.reason for d in run.decisions
+    )
+    assert_valid_trace(run)
+
+
+def test_a_timeout_cancels_the_lowest_priority_task(scenario):
+    run = scenario("timeout")
+    assert any(e.parameter == "timeout" for e in run.events)
+    cancel = next(d for d in run.decisions if d.action == "cancel")
+    assert cancel.step == "failure_cancel_next" and "timeout" in cancel.invariants
+    assert run.last("t1-GoTo").state == "cancelled" and "lowest priority" in run.last("t1-GoTo").reason
+    assert run.last("t2-DeliverMessage").state == "done"
+    assert_valid_trace(run)
+
+
+def test_a_stolen_coffee_is_made_again(scenario):
+    run = scenario("stolen_coffee")
+    lost = [e for e in run.events if e.parameter == "object:HotCoffee"]
+    assert len(lost) == 1 and lost[0].scope == "specific" and lost[0].task_id == "t1-DeliverDrink"
+    assert ("redo", "specific_repair") in run.steps()
+    assert run.executed()[-2:] == ["t1-DeliverDrink.make.redo1", "t1-DeliverDrink.deliver.redo1"]
+    assert run.last("t1-DeliverDrink").state == "done"
+    assert_valid_trace(run)
+
+
+def test_the_person_met_on_the_way_gets_the_coffee_early(scenario):
+    run = scenario("met_on_the_way")
+    assert ("relocate", "specific_repair") in run.steps()
+    assert run.snapshot is not None
+    last = run.snapshot.pool.executed[-1]
+    assert last.end_location == "Kitchen" and last.end_s < 780
+    assert "Alice seen at Kitchen" in run.last("t1-DeliverDrink").reason
+    assert_valid_trace(run)
+
+
+def test_a_user_cancels_the_running_task(scenario):
+    run = scenario("user_cancel")
+    mine = [d.action for d in run.decisions if d.task_id == "t1-DeliverDrink"]
+    assert mine[:2] == ["interrupt", "cancel"]
+    coffee = run.last("t1-DeliverDrink")
+    assert coffee.state == "cancelled" and coffee.reason == "Alice went to a meeting"
+    assert run.last("t2-DeliverMessage").state == "done"
+    assert_valid_trace(run)
