@@ -35,6 +35,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     demo = sub.add_parser("demo", help="run the simulated demo deployment to the end, with a timeline")
     demo.add_argument("--deployment", default="demo", help="the deployment (default: the built-in demo)")
     demo.add_argument("--logs", action="store_true", help="also stream every peer's log")
+    demo.add_argument(
+        "--scenario",
+        metavar="NAME",
+        help="play this scenario (deploy/scenarios/NAME.toml, or a path) instead",
+    )
     demo.add_argument("--limit", type=float, default=180.0, metavar="S", help="give up after S real seconds")
     _launch_options(demo)
     demo.set_defaults(run=_demo)
@@ -162,6 +167,19 @@ def _demo(args: argparse.Namespace) -> int:
                 code="no_world", detail="the demo needs a world peer with a scenario", where=deployment.source
             )
         )
+    if args.scenario:  # the same deployment, its world playing another scenario
+        import msgspec
+
+        peers = [
+            msgspec.structs.replace(p, config={**p.config, "scenario": args.scenario})
+            if p.kind == "world"
+            else p
+            for p in deployment.file.peers
+        ]
+        deployment = msgspec.structs.replace(
+            deployment, file=msgspec.structs.replace(deployment.file, peers=peers)
+        )
+        worlds = [p for p in peers if p.kind == "world"]
     scenario = find_scenario(str(worlds[0].config["scenario"]))
     stop = _stop_event()
     wall0 = time.monotonic()

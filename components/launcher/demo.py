@@ -21,6 +21,7 @@ import zenoh
 from opportune.components.runtime.clock import format_mission as hms
 from opportune.schemas.codec import DecodeError, decode
 from opportune.schemas.commands import StartSubtask, SubtaskCommand
+from opportune.schemas.decisions import Decision
 from opportune.schemas.pool import TaskPool
 from opportune.schemas.schedule import Schedule
 from opportune.schemas.state import RobotState
@@ -64,7 +65,7 @@ class Watch:
 
 
 class Observer:
-    KEYS = ("status", "pool", "schedule", "command", "state", "world")
+    KEYS = ("status", "pool", "schedule", "command", "state", "world", "decision")
 
     def __init__(self, launch: Launch, out: Callable[[str], None] = print) -> None:
         assert launch.session is not None
@@ -81,6 +82,7 @@ class Observer:
             "command": k.subtask_command(),
             "state": k.state(),
             "world": k.world(),
+            "decision": k.decisions(),
         }
         # Callbacks only stamp and queue the sample (no work in Zenoh callbacks).
         self.subscribers = [
@@ -165,6 +167,10 @@ class Observer:
                 w.finished = f.subtask_id
                 detail = f": {f.detail}" if f.detail else ""
                 self._line("end", f"{f.subtask_id} {f.outcome} at {state.location}{detail}")
+        elif kind == "decision":
+            d = decode(payload, Decision)
+            if d.action in ("reschedule", "redo", "relocate", "keep"):  # interrupts and cancels show already
+                self._line("decision", f"{d.action}{' ' + d.task_id if d.task_id else ''}: {d.reason}")
         elif kind == "world":
             change = decode(payload, WorldChange)
             fields = {k: getattr(change, k) for k in change.__struct_fields__ if k != "t_s"}

@@ -162,7 +162,7 @@ class Repair:
                     step="opportunity_cancel_new",
                     cancel=new,
                     reason=f"{self.cause}: {', '.join(new)} cannot be fitted in and is cancelled, "
-                    f"which keeps the larger gain (at equal gain, the task under way stays)",
+                    "which keeps the larger gain",
                 )
             )
         return steps
