@@ -30,6 +30,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     from opportune.components.recorder.bench import register_bench  # the recorder's own benchmark
 
     register_bench(which)
+    from opportune.components.fuzz.bench import register_bench as register_fuzz  # opportune bench fuzz
+
+    register_fuzz(which)
+    from opportune.components.task.bench import register_bench as register_monitor  # issue 5's own
+
+    register_monitor(which)
 
 
 def _solve(args: argparse.Namespace) -> int:

@@ -74,6 +74,7 @@ class Monitor:
         self.index: dict[str, list[Listing]] = {}
         self.tasks: dict[str, Task] = {}
         self.last: dict[str, Value] = {}
+        self.last_state: RobotState | None = None
         self.checked = 0  # states checked
         self.looked_up = 0  # parameters looked up in the index (changed ones only)
 
@@ -116,10 +117,17 @@ class Monitor:
             and state.t_s > running_expected_end_s + TIMEOUT_GRACE_S
         )
         now = parameters(state, self.index, bool(timed_out))
+        fresh = [p for p in now if p not in self.last]
+        if fresh and self.last_state is not None:
+            # A parameter watched since the last state (a task just added) is
+            # compared with what that state said, so a change that comes with
+            # the very next state is not taken for the baseline.
+            self.last.update(parameters(self.last_state, fresh, False))
+        self.last_state = state
         events: list[Event] = []
         for p, value in now.items():
             if p not in self.last:
-                self.last[p] = value  # first sight: the baseline, not a change
+                self.last[p] = value  # the very first state: the baseline, not a change
                 if p == "timeout" and value:
                     events += self._timeout(state, running)
                 continue

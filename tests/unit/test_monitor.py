@@ -116,3 +116,19 @@ def test_only_changed_parameters_are_looked_up():
     assert m.looked_up == 0  # nothing changed: nothing looked up, whatever the pool
     m.check(RobotState(location="Home", t_s=60, vip_present=True), {})
     assert m.looked_up == 1
+
+
+def test_a_change_in_the_first_state_after_a_task_is_added_is_an_event():
+    m = Monitor()
+    m.check(RobotState(location="Home", t_s=0), {})
+    m.watch(NOTE)  # added now; Bob is seen in the very next state
+    (event,) = m.check(RobotState(location="Home", t_s=1, people_seen={"Bob": "Kitchen"}), {})
+    assert isinstance(event, Opportunity) and event.task_id == "n"
+
+
+def test_the_monitor_bench_core_runs_and_looks_up_only_changes():
+    from opportune.components.task.bench import bench_monitor_core
+
+    result = bench_monitor_core(tasks=100, updates=200)
+    assert result["tasks"] == 100 and result["updates_per_s"] > 0
+    assert result["looked_up_per_update"] <= 5  # a few parameters change per update, whatever the pool
