@@ -32,12 +32,22 @@ class DecodeError(ValueError):
         super().__init__(f"{error.detail} ({error.where})" if error.where else error.detail)
 
 
+# msgspec's message quotes the bad value (an unknown tag, say); a huge one must not
+# make the error itself too long for an Error's Text (2000 characters) to decode.
+_MAX_TEXT = 500
+
+
+def _short(text: str) -> str:
+    return text if len(text) <= _MAX_TEXT else f"{text[:_MAX_TEXT]}... ({len(text)} characters)"
+
+
 def decode(data: bytes | bytearray | memoryview | str, kind: type[T]) -> T:
     """Decode JSON into ``kind``; raise :class:`DecodeError` naming the fault."""
     try:
         return _decoder(kind).decode(data)
     except msgspec.ValidationError as exc:
         detail, _, path = str(exc).partition(" - at `")
-        raise DecodeError(Error(code="invalid_field", detail=detail, where=path.rstrip("`"))) from None
+        error = Error(code="invalid_field", detail=_short(detail), where=_short(path.rstrip("`")))
+        raise DecodeError(error) from None
     except msgspec.DecodeError as exc:
-        raise DecodeError(Error(code="malformed_json", detail=str(exc))) from None
+        raise DecodeError(Error(code="malformed_json", detail=_short(str(exc)))) from None

@@ -15,6 +15,8 @@ is the readiness signal.  So a peer here:
 
 An exception while handling one item is logged with its traceback and counted;
 the peer goes on (a query gets an error reply from the peer's own handler).
+An input refused as malformed or invalid is logged and counted too
+(:meth:`Runtime.reject`); both counts are in the peer's last log line.
 """
 
 from __future__ import annotations
@@ -60,6 +62,12 @@ class Runtime:
         self.queue: queue.Queue[tuple[str, Any]] = queue.Queue()
         self.clock: MissionClock | None = None
         self.errors = 0  # items whose handling raised
+        self.rejected = 0  # inputs refused as malformed or invalid (logged; a query is also answered)
+
+    def reject(self, what: str, detail: object) -> None:
+        """An input refused: logged and counted, so bad traffic shows in the log and the stop line."""
+        self.rejected += 1
+        log.warning("rejected %s (%d so far): %s", what, self.rejected, detail)
 
     def enqueue(self, kind: str) -> Callable[[Any], None]:
         """A Zenoh callback that only hands its argument to the main loop."""
@@ -181,7 +189,7 @@ def serve(
             close = getattr(peer, "close", None)
             if close is not None:
                 close()  # before the session closes: workers may still reply
-            log.info("stopped (%d errors handled)", rt.errors)
+            log.info("stopped (%d errors handled, %d inputs rejected)", rt.errors, rt.rejected)
     except InputError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2

@@ -45,7 +45,7 @@ class SchedulerPeer:
         try:
             request = decode(payload.to_bytes() if payload is not None else b"", SolveRequest)
         except DecodeError as exc:
-            log.warning("bad solve request: %s", exc)
+            self.rt.reject("a solve request", exc)
             query.reply_err(encode(exc.error), encoding=JSON)
             return
         self.pool.submit(self._solve, query, request)

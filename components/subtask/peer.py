@@ -24,6 +24,7 @@ from opportune.schemas.common import Name
 from opportune.schemas.world import WorldChange
 
 from .robot import SimRobot
+from .world import world_errors
 
 log = logging.getLogger("opportune.subtask")
 
@@ -57,10 +58,16 @@ class SubtaskPeer:
                 self._command(decode(payload, SubtaskCommand), now)
             else:
                 change = decode(payload, WorldChange)
+                errors = world_errors(change, self.robot.building)
+                if errors:  # the robot's state stays as it was
+                    self.rt.reject(
+                        f"a {kind} on {sample.key_expr}", "; ".join(f"{e.where}: {e.detail}" for e in errors)
+                    )
+                    return
                 log.info("world: %s", change)
                 self.robot.apply(change, now)
         except DecodeError as exc:
-            log.error("ignored a bad %s on %s: %s", kind, sample.key_expr, exc)
+            self.rt.reject(f"a bad {kind} on {sample.key_expr}", exc)
             return
         self._publish(now, force=True)
 
@@ -68,7 +75,7 @@ class SubtaskPeer:
         if isinstance(cmd, StartSubtask):
             problems = self.robot.start(cmd, now)
             if problems:
-                log.error("cannot start %s: %s", cmd.subtask.id, "; ".join(problems))
+                self.rt.reject(f"start {cmd.subtask.id}", "; ".join(problems))
             else:
                 log.info("start %s (%s at %s)", cmd.subtask.id, cmd.subtask.type, cmd.subtask.start_location)
         elif isinstance(cmd, InterruptSubtask):

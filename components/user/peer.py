@@ -71,7 +71,7 @@ class UserPeer:
             try:
                 pool = decode(item.payload.to_bytes(), TaskPool)
             except DecodeError as exc:
-                log.error("ignored a bad pool: %s", exc)
+                self.rt.reject("a pool", exc)
                 return
             self._publish(self.core.on_pool(pool))
             return
@@ -93,7 +93,7 @@ class UserPeer:
         try:
             request = decode(payload.to_bytes() if payload is not None else b"", UserRequest)
         except DecodeError as exc:
-            log.warning("rejected a malformed request: %s", exc)
+            self.rt.reject("a malformed request", exc)
             return Rejected(errors=[exc.error])
         match request:
             case Submit(request=req):
@@ -157,13 +157,22 @@ class UserPeer:
 
     def _publish(self, statuses: list[TaskStatus]) -> None:
         for status in statuses:
+            # A rejected request's id is made from what it asked for (t7-<type>): an
+            # odd type can make an id no key or no TaskStatus can carry.  Its reply
+            # says why it was rejected; a status nobody could decode is not sent.
+            try:
+                key = self.rt.keys.status(status.task_id)
+                decode(encode(status), TaskStatus)
+            except (ValueError, DecodeError) as exc:
+                self.rt.reject(f"publishing the status of {status.task_id[:80]!r}", exc)
+                continue
             log.info(
                 "status %s: %s%s",
                 status.task_id,
                 status.state,
                 f" ({status.reason})" if status.reason else "",
             )
-            self.rt.put(self.rt.keys.status(status.task_id), status, "opportune.TaskStatus")
+            self.rt.put(key, status, "opportune.TaskStatus")
 
     def tick(self) -> None:
         pass

@@ -1,0 +1,187 @@
+"""A valid example of every wire type a peer listens for, and seeded ways to break it.
+
+``broken(doc, rng)`` breaks a decoded JSON document in one place: a value of
+the wrong type, a huge or negative number, a huge string, an unknown enum or
+tag value, a field removed, an unknown field added, a window reversed.  It
+works on plain JSON values with a :class:`random.Random`, so the property
+tests (through hypothesis's ``randoms()``) and ``opportune bench fuzz`` share
+it without the bench needing a test library.  ``garbage(rng)`` makes payloads
+that are not JSON at all, or JSON nested too deep.
+"""
+
+from __future__ import annotations
+
+import copy
+import random
+from typing import Any
+
+from opportune.components.domain.building import find_map
+from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
+from opportune.schemas.common import Error
+from opportune.schemas.pool import PooledTask, TaskPool
+from opportune.schemas.requests import (
+    AddTask,
+    Cancel,
+    Rejected,
+    Submit,
+    TaskLayerReply,
+    TaskLayerRequest,
+    UserReply,
+    UserRequest,
+)
+from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.state import FinishedSubtask, Path, RobotState, RunningSubtask
+from opportune.schemas.task import Subtask, Task, TaskRequest
+from opportune.schemas.world import (
+    BlockPath,
+    ObjectLost,
+    PersonSeen,
+    UnblockPath,
+    VipArrives,
+    VipLeaves,
+    WorldChange,
+)
+
+COFFEE = TaskRequest(type="DeliverDrink", owner="Alice", earliest_start_s=0, latest_end_s=900, priority=10, params={"person": "Alice"})  # fmt: skip
+MAKE = Subtask(
+    id="t1.make", task_id="t1", type="MakeHotDrink", owner="Alice", start_location="CoffeeMaker",
+    end_location="CoffeeMaker", earliest_start_s=0, latest_end_s=900, priority=10, operation_s=300,
+    object="HotCoffee", person="Alice",
+)  # fmt: skip
+DELIVER = Subtask(
+    id="t1.deliver", task_id="t1", type="HandOverDrink", owner="Alice", start_location="Office101",
+    end_location="Office101", earliest_start_s=0, latest_end_s=900, priority=10, operation_s=60,
+    object="HotCoffee", person="Alice", depends_on="t1.make", cooldown_s=360,
+    opportunities=["person:Alice"], failures=["object:HotCoffee"],
+)  # fmt: skip
+STATE = RobotState(
+    robot="r", t_s=10, location="Home", held_objects=["Mail"], people_seen={"Alice": "Office101"},
+    blocked_paths=[Path(a="Lobby", b="Reception")], vip_present=True,
+    running=RunningSubtask(subtask_id="t1.make", started_at_s=0, expected_end_s=300, end_location="CoffeeMaker", progress=0.5),
+    finished=FinishedSubtask(subtask_id="t0.visit", outcome="done", t_s=5),
+)  # fmt: skip
+TASK = Task(id="t1", request=COFFEE, subtasks=[MAKE, DELIVER])
+WORLD_CHANGES: list[Any] = [
+    BlockPath(a="Lobby", b="Reception", t_s=5),
+    UnblockPath(a="Lobby", b="Reception"),
+    VipArrives(person="Vera", at="Lobby"),
+    VipLeaves(person="Vera"),
+    ObjectLost(object="HotCoffee", detail="stolen"),
+    PersonSeen(person="Alice", location="Kitchen"),
+]
+
+# name -> (the type a peer decodes, a valid example); the names are the schema names' tails
+EXAMPLES: dict[str, tuple[Any, Any]] = {
+    "UserRequest": (UserRequest, Submit(request=COFFEE)),
+    "UserRequest.cancel": (UserRequest, Cancel(task_id="t1-DeliverDrink", reason="not needed")),
+    "TaskLayerRequest": (TaskLayerRequest, AddTask(task=TASK)),
+    "SolveRequest": (
+        SolveRequest,
+        SolveRequest(
+            map=find_map("office"),
+            subtasks=[MAKE, DELIVER],
+            state=STATE,
+            now_s=10,
+            completed={"t0.visit": 5},
+            hint=["t1.make"],
+            options=SolveOptions(time_limit_s=0.2),
+        ),
+    ),  # fmt: skip
+    "SubtaskCommand": (SubtaskCommand, StartSubtask(subtask=MAKE, t_s=10, expected_end_s=310)),
+    "SubtaskCommand.interrupt": (SubtaskCommand, InterruptSubtask(subtask_id="t1.make", t_s=20)),
+    "RobotState": (RobotState, STATE),
+    "WorldChange": (WorldChange, WORLD_CHANGES[0]),
+    "WorldChange.vip": (WorldChange, WORLD_CHANGES[2]),
+    "TaskPool": (
+        TaskPool,
+        TaskPool(
+            robot="r",
+            t_s=10,
+            tasks=[PooledTask(task=TASK, state="scheduled", expected_start_s=10, expected_end_s=700)],
+        ),
+    ),  # fmt: skip
+    "TaskLayerReply": (TaskLayerReply, Rejected(errors=[Error(code="x", detail="y", where="z")])),
+    "UserReply": (UserReply, Rejected(errors=[Error(code="x", detail="y")])),
+    "SolveReply": (SolveReply, SolveReply(solution_type="optimal", objective=3, entries=[])),
+}
+
+HUGE_NUMBERS = [10**30, -(10**30), 2**63, -1, 1e308, -0.0, 315_360_001]
+ODD_VALUES: list[Any] = [None, True, "", "x" * 100_000, "🤖" * 70, "a/b", "**", [], {}, [1, [2, [3]]], 3.5]
+UNKNOWN_WORDS = ["teleport", "exploded", "TELEPORT", "Submit", "", "start ", "null"]
+
+
+def _places(doc: Any, path: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+    """Every place in ``doc``: the root, each key of each object, each item of each list."""
+    out = [path]
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            out += _places(v, (*path, k))
+    elif isinstance(doc, list):
+        for k, v in enumerate(doc):
+            out += _places(v, (*path, k))
+    return out
+
+
+def _at(doc: Any, path: tuple[Any, ...]) -> Any:
+    for step in path:
+        doc = doc[step]
+    return doc
+
+
+def broken(doc: Any, rng: random.Random) -> Any:
+    """``doc`` with one place broken (a copy; the result may, rarely, still be valid)."""
+    doc = copy.deepcopy(doc)
+    path = rng.choice(_places(doc))
+    parent = _at(doc, path[:-1]) if path else None
+    value = _at(doc, path)
+    how = rng.choice(["type", "number", "odd", "enum", "remove", "add", "reverse"])
+
+    def put(new: Any) -> Any:
+        if not path:
+            return new
+        parent[path[-1]] = new
+        return doc
+
+    if how == "number":
+        return put(rng.choice(HUGE_NUMBERS))
+    if how == "odd":
+        return put(copy.deepcopy(rng.choice(ODD_VALUES)))
+    if how == "enum":
+        return put(rng.choice(UNKNOWN_WORDS))
+    if how == "type":  # the same content in another JSON type
+        swapped = {int: str, float: str, str: int, bool: str, list: dict, dict: list}.get(type(value), str)
+        try:
+            return put(swapped(value) if swapped is not int else len(value))
+        except (TypeError, ValueError):
+            return put(str(value))
+    if how == "remove" and isinstance(parent, dict):
+        del parent[path[-1]]
+        return doc
+    if how == "reverse":
+        target = value if isinstance(value, dict) else parent
+        if isinstance(target, dict) and {"earliest_start_s", "latest_end_s"} <= target.keys():
+            target["earliest_start_s"], target["latest_end_s"] = (
+                target["latest_end_s"] + 1,
+                target["earliest_start_s"],
+            )
+            return doc
+    holder = value if isinstance(value, dict) else parent
+    if isinstance(holder, dict):  # "add", and the fallback of the others: an unknown field
+        holder[rng.choice(["evil", "__proto__", "type2", "x" * 300])] = rng.choice(HUGE_NUMBERS)
+        return doc
+    return put(rng.choice(UNKNOWN_WORDS))
+
+
+def garbage(rng: random.Random) -> bytes:
+    """A payload that is not a message at all."""
+    kind = rng.randrange(5)
+    if kind == 0:
+        return rng.randbytes(rng.randrange(0, 300))
+    if kind == 1:
+        return b""
+    if kind == 2:
+        depth = rng.choice([100, 1000, 10_000])
+        return b"[" * depth + b"]" * depth
+    if kind == 3:
+        return b'{"type": "submit", "request": ' + b"9" * 5000 + b"}"
+    return rng.choice([b"null", b"true", b"[]", b'"submit"', b"{", b'{"type": 1}', b"NaN", b'{"a":1,"a":2}'])
