@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     from opportune.components.fuzz.bench import register_bench as register_fuzz  # opportune bench fuzz
 
     register_fuzz(which)
+    from opportune.components.launcher.restart_bench import register_bench as register_restart
+
+    register_restart(which)  # opportune bench restart
     from opportune.components.task.bench import register_bench as register_monitor  # issue 5's own
 
     register_monitor(which)
