@@ -47,7 +47,7 @@ from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
 
 from .edits import min_duration_s, redone, relocated
-from .monitor import Monitor
+from .monitor import TIMEOUT_GRACE_S, Monitor
 from .policy import Repair, TaskView, Trial
 
 ACTIVE: frozenset[TaskState] = frozenset({"accepted", "scheduled", "running"})
@@ -147,7 +147,7 @@ class TaskLayer:
                     )
                 ]
             )
-        self._drop(held, reason or "cancelled by its owner", now)
+        self._drop(held, reason or "cancelled by its owner", now, events=[])  # the owner's own cause
         return Accepted(task_id=task_id)
 
     # -- states coming up ---------------------------------------------------
@@ -321,6 +321,7 @@ class TaskLayer:
         now: int,
         step: PolicyStep = "",
         gains: dict[str, int] | None = None,
+        events: list[Event] | None = None,
     ) -> None:
         # A task never scheduled is rejected (it could not be fitted in); one
         # that was, cancelled.
@@ -328,7 +329,7 @@ class TaskLayer:
         self._set(held, "cancelled", now)
         if self.running is not None and self.running.subtask.task_id == held.task.id:
             self._interrupt(reason, now, step)
-        self._decide(action, reason, now, task_id=held.task.id, step=step, gains=gains)
+        self._decide(action, reason, now, task_id=held.task.id, step=step, gains=gains, events=events)
         self._set_entries([e for e in self.schedule.entries if e.task_id != held.task.id])
         self._changed(f"cancelled {held.task.id}: {reason}")
 
@@ -661,7 +662,7 @@ class TaskLayer:
             trial = dataclasses.replace(trial, reason=f"{trial.reason} (gains compared: {said})")
         if trial.interrupt and self.running is not None:
             self._interrupt(trial.reason, now, trial.step)
-        if trial.redo_task is not None and trial.redo_task in self.tasks:
+        if trial.redo_task is not None and self.tasks[trial.redo_task].state in ACTIVE:
             held = self.tasks[trial.redo_task]
             renewed, renamed = redone(held.task)
             self._swap(held, renewed)
@@ -684,7 +685,6 @@ class TaskLayer:
         )
         self._moved(before, trial.reason)
         self.asked_for = []
-        self.dirty = False  # the plan just applied is for the pool as it is now
 
     def _expected(self) -> dict[str, tuple[int | None, int | None]]:
         return {t: (h.expected_start_s, h.expected_end_s) for t, h in self.tasks.items() if h.state in ACTIVE}
@@ -719,11 +719,13 @@ class TaskLayer:
         if nxt is None or nxt.start_s > now:
             return
         sub = next(s for s in self._pending() if s.id == nxt.subtask_id)
-        # Dispatched later than planned (the chain before it ran late), it still
-        # needs its planned duration: expect its end that much after now.
-        self.running = Dispatched(
-            subtask=sub, started_s=now, expected_end_s=max(nxt.end_s, now + nxt.end_s - min(nxt.start_s, now))
-        )
+        # Dispatched much later than planned (the chain before it ran late), it
+        # still needs its planned duration: expect its end that much later, or
+        # it would time out for a delay that is not its own.  A few seconds'
+        # delay is within the monitor's grace and moves nothing.
+        late = now - nxt.start_s
+        expected = nxt.end_s + (late if late > TIMEOUT_GRACE_S else 0)
+        self.running = Dispatched(subtask=sub, started_s=now, expected_end_s=max(expected, now))
         self._started[sub.id] = now
         # The running subtask stays first in the published schedule, with its real start.
         self._set_entries(
