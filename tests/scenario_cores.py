@@ -47,7 +47,9 @@ def play(scenario: str, until_s: int = 4000) -> Played:
             e = events.pop(0)
             if isinstance(e, Submission):
                 tid, made = user.new_task(e.request, now)
-                assert not isinstance(made, list), made
+                if isinstance(made, list):  # rejected by the user layer (the demo's Zed)
+                    out.statuses += user.rejected(tid, made, now)
+                    continue
                 out.names[e.name] = tid
                 task.add(made, now)
                 out.statuses += user.accepted(tid, now)

@@ -397,9 +397,11 @@ class TaskLayer:
             expected = self.running.expected_end_s
             if robot_view is not None and robot_view.subtask_id == self.running.subtask.id:
                 expected = robot_view.expected_end_s
-            if now > self.running.expected_end_s:
-                # Late (a timeout): it ends no sooner than the robot can still
-                # get it done from where it is; the chain after it moves.
+            if now > self.running.expected_end_s + TIMEOUT_GRACE_S:
+                # Timed out (the monitor's grace passed): it ends no sooner than
+                # the robot can still get it done from where it is; the chain
+                # after it moves.  Within the grace a few seconds' delay moves
+                # nothing (the robot's own view of its end is used).
                 expected = max(expected, now + self._remaining_s(self.running.subtask, state.location))
                 self.running.expected_end_s = expected
             running = RunningSubtask(
@@ -675,9 +677,9 @@ class TaskLayer:
                 ],
             )
         for task_id in trial.cancel:
-            held = self.tasks.get(task_id)
-            if held is not None and held.state in ACTIVE:
-                self._drop(held, trial.reason, now, step=trial.step, gains=gains)
+            victim = self.tasks.get(task_id)
+            if victim is not None and victim.state in ACTIVE:
+                self._drop(victim, trial.reason, now, step=trial.step, gains=gains)
         before = self._expected()
         self._apply(reply, now)
         self._decide(

@@ -118,3 +118,10 @@ def test_a_user_cancels_the_running_task(scenario):
     assert [d.action for d in p.decisions if d.task_id == "t1-DeliverDrink"][:2] == ["interrupt", "cancel"]
     assert p.last("coffee").state == "cancelled" and p.last("coffee").reason == "Alice went to a meeting"
     assert p.last("message").state == "done"
+
+
+def test_the_demo_morning_keeps_every_task_it_can():
+    p = play("demo")
+    assert p.last("coffee").state == "done" and p.last("vip").state == "done"
+    assert p.last("printer").state == "cancelled" and "printout" in p.last("printer").reason
+    assert all(p.last(n).state == "done" for n in ("message", "mail", "visitor"))
