@@ -69,6 +69,7 @@ class Secured:
     launch: Launch
     credentials: Path
     states: Counter  # the launcher's own view of data/state: the positive control
+    recording: Path
 
     def output(self, peer: str) -> str:
         return "\n".join(next(p for p in self.launch.peers if p.name == peer).output)
@@ -85,6 +86,8 @@ def _deploy(profile: str, credentials: Path, robot: str, tmp: Path) -> Iterator[
     text = LAYERS.read_text().replace(
         "record = false", f'record = false\nzenoh = "{profile}"\ncredentials = "{credentials}"'
     )
+    # a recorder of our own, to a file here: its subscriber spans the whole namespace
+    text += f'\n[[peers]]\nname = "recorder"\nkind = "recorder"\nconfig = {{ file = "{tmp / "run.mcap"}", flush_s = 0.2 }}\n'
     path = tmp / f"{profile}.toml"
     path.write_text(text)
     launch = Launch(load_deployment(path), robot=robot, port=0, echo=None)
@@ -94,7 +97,7 @@ def _deploy(profile: str, credentials: Path, robot: str, tmp: Path) -> Iterator[
         states = Counter()
         sub = launch.session.declare_subscriber(launch.keys.state(), states)
         assert states.wait_more(1), "the launcher (allowed to) sees no state"
-        yield Secured(launch=launch, credentials=credentials, states=states)
+        yield Secured(launch=launch, credentials=credentials, states=states, recording=tmp / "run.mcap")
         sub.undeclare()
     finally:
         codes = launch.close()
@@ -214,6 +217,23 @@ def test_secure_outsiders_get_nothing(secure, tmp_path):
         if not connects:
             assert not got.saw_peers, f"{what}: a session was opened"
     assert "evil" not in secure.output("subtask"), "an outsider commanded the robot"
+
+
+def test_secure_the_recorder_hears_every_layer(secure):
+    """The recorder's subscriber (opportune/<robot>/**) is wider than any key a peer
+    publishes: the rules must let every publisher hear of it, or it records only tokens."""
+    from opportune.components.recorder.reading import read_recording
+
+    def recorded() -> set[str]:
+        if not secure.recording.exists():
+            return set()
+        return {m.topic.rsplit("/", 1)[-1] for m in read_recording(secure.recording).messages}
+
+    for _ in range(40):  # 200 states published meanwhile, each flush 0.2 s: plenty
+        if {"state", "recorder"} <= recorded():
+            return
+        assert secure.states.wait_more(5), "the deployment stopped publishing its state"
+    raise AssertionError(f"the recorder wrote only {recorded()}")
 
 
 def test_password_an_authorized_client_submits_and_follows_its_task(password):
