@@ -1,7 +1,7 @@
-"""``opportune bench restart``: how fast a killed peer is noticed and running again.
+"""``opportune bench restart``: how fast a killed (or frozen) peer is noticed and running again.
 
 It launches a deployment with ``restart = "on-failure"`` (no back-off, so the
-figures are the launcher's and the peer's own), kills a peer with SIGKILL
+figures are the launcher's and the peer's own), kills a peer with SIGKILL (or freezes it with SIGSTOP)
 ``--rounds`` times, and reports for each kill the time until the launcher
 noticed (a liveliness token's DELETE, or the process's exit) and until the
 new process's token was up, the mission clock handed over.
@@ -27,6 +27,12 @@ def register_bench(which: argparse._SubParsersAction) -> None:  # type: ignore[t
     )
     r.add_argument("--rounds", type=int, default=5)
     r.add_argument("--deployment", default="office", help="the deployment (default: the built-in office)")
+    r.add_argument(
+        "--signal",
+        choices=["KILL", "STOP"],
+        default="KILL",
+        help="KILL (a crash) or STOP (a frozen peer: noticed only when its token's lease runs out)",
+    )
     r.set_defaults(run=_run)
 
 
@@ -46,22 +52,22 @@ def _run(args: argparse.Namespace) -> int:
         for k in range(args.rounds):
             victim = next(p for p in launch.peers if p.name == args.peer)
             killed = time.time()
-            os.kill(victim.process.pid, signal.SIGKILL)
-            deadline = time.monotonic() + 60
+            os.kill(victim.process.pid, getattr(signal, f"SIG{args.signal}"))
+            deadline = time.monotonic() + 90
             while len(launch.restarts.history) <= k or launch.restarts.history[k].ready_at is None:
                 failure = launch.check()
                 if failure or time.monotonic() > deadline:
-                    print(f"error: {failure or 'not back within 60 s'}")
+                    print(f"error: {failure or 'not back within 90 s'}")
                     return 1
                 time.sleep(0.005)
             r = launch.restarts.history[k]
             detect.append(r.detected_at - killed)
             recover.append(r.ready_at - killed)
             print(
-                f"round {k + 1}: noticed {1000 * detect[-1]:.1f} ms after SIGKILL ({r.cause}), running again after {recover[-1]:.2f} s"
+                f"round {k + 1}: noticed {1000 * detect[-1]:.1f} ms after SIG{args.signal} ({r.cause}), running again after {recover[-1]:.2f} s"
             )
     print(
-        f"{args.peer}, {args.rounds} kills: noticed after median {1000 * statistics.median(detect):.1f} ms "
+        f"{args.peer}, {args.rounds} x SIG{args.signal}: noticed after median {1000 * statistics.median(detect):.1f} ms "
         f"(max {1000 * max(detect):.1f}), running again after median {statistics.median(recover):.2f} s "
         f"(max {max(recover):.2f})"
     )
