@@ -21,6 +21,12 @@
 
 Each peer's config is checked before anything starts: a typo stops the launch
 with the file and the field.
+
+A crashed peer is noticed within milliseconds (its liveliness token's DELETE,
+or its exit); a frozen one only when its token's lease runs out, about 10 s
+with Zenoh's default ``transport/link/tx/lease`` (a profile can shorten it).
+A restarted peer does not change ``opportune up``'s exit code; one that runs
+out of restarts fails the deployment (exit 1), as any failure without the policy.
 """
 
 from __future__ import annotations

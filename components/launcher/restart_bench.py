@@ -1,8 +1,8 @@
 """``opportune bench restart``: how fast a killed (or frozen) peer is noticed and running again.
 
 It launches a deployment with ``restart = "on-failure"`` (no back-off, so the
-figures are the launcher's and the peer's own), kills a peer with SIGKILL (or freezes it with SIGSTOP)
-``--rounds`` times, and reports for each kill the time until the launcher
+figures are the launcher's and the peer's own), kills a peer with SIGKILL (or
+freezes it with SIGSTOP) ``--rounds`` times, and reports for each the time until the launcher
 noticed (a liveliness token's DELETE, or the process's exit) and until the
 new process's token was up, the mission clock handed over.
 """
