@@ -227,20 +227,21 @@ def _client(args: argparse.Namespace):  # noqa: ANN202
     from .client import Client
     from .deployment import find_deployment
 
-    robot, connect, profile = args.robot, args.connect, args.zenoh
-    if robot is None or not connect or profile is None:
+    robot, connect, profile, credentials = args.robot, args.connect, args.zenoh, args.credentials
+    if robot is None or not connect or profile is None or credentials is None:
         from opportune.components.runtime.session import scheme
 
         d = find_deployment(args.deployment)
         robot = robot or d.robot
         connect = connect or [f"{scheme(d.file.zenoh)}/127.0.0.1:{d.file.port}"]
         profile = profile or d.file.client_zenoh
+        credentials = credentials or d.credentials()  # on the deployment's own machine, its folder
     return Client(
         robot,
         connect,
         timeout_s=args.timeout,
         profile=profile,
-        credentials=args.credentials or "",
+        credentials=credentials,
         identity=args.identity,
     )
 
