@@ -125,7 +125,16 @@ def assert_valid_trace(run: Run) -> None:
     cool-down counts from their real ends)."""
     assert run.snapshot is not None
     executed = run.snapshot.pool.executed
-    subtasks = {c.subtask.id: c.subtask for c in run.commands if isinstance(c, StartSubtask)}
+    # Every subtask the robot was told to run; the very first command may
+    # precede this test's subscriber, so the pool's subtasks fill in, and a
+    # first run redone since (``x`` became ``x.redo1``) is that one, renamed back.
+    subtasks = {s.id: s for p in run.snapshot.pool.tasks for s in p.task.subtasks}
+    subtasks |= {c.subtask.id: c.subtask for c in run.commands if isinstance(c, StartSubtask)}
+    for e in executed:
+        if e.subtask_id not in subtasks and f"{e.subtask_id}.redo1" in subtasks:
+            subtasks[e.subtask_id] = msgspec.structs.replace(
+                subtasks[f"{e.subtask_id}.redo1"], id=e.subtask_id
+            )
     stops = [
         (s.finished.t_s, s.location) for s in run.states if s.finished and s.finished.outcome == "interrupted"
     ]
