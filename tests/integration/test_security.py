@@ -152,16 +152,21 @@ class Attempt:
     states: int
 
 
-def _attempt(d: Secured, conf: zenoh.Config) -> Attempt:
-    """Try everything an intruder would, from one session, while the launcher watches the state."""
+def _attempt(d: Secured, conf: zenoh.Config, patience_s: float = 1.5) -> Attempt:
+    """Try everything an intruder would, from one session, while the launcher watches the state.
+
+    ``patience_s`` bounds each wait: an allowed session gets its answer as soon as
+    it comes (give it time on a loaded machine); a refused one waits it out."""
     keys = d.launch.keys
     with zenoh.open(conf) as s:
         states = Counter()
         sub = s.declare_subscriber(keys.state(), states)
-        saw = wait_alive(s, keys.alive("user"), 1.5)
+        saw = wait_alive(s, keys.alive("user"), patience_s)
         s.put(keys.subtask_command(), encode(EVIL))
         submit = Submit(request=GOTO)
-        answers = len([r for r in s.get(keys.user_service(), payload=encode(submit), timeout=1.5) if r.ok])
+        answers = len(
+            [r for r in s.get(keys.user_service(), payload=encode(submit), timeout=patience_s) if r.ok]
+        )
         # the control: the launcher, allowed to, receives states meanwhile
         assert d.states.wait_more(5), "the deployment stopped publishing its state"
         sub.undeclare()
@@ -194,7 +199,7 @@ def test_secure_an_authorized_client_submits_and_follows_its_task(secure):
 
 
 def test_secure_an_authorized_client_cannot_command_or_watch_the_robot(secure):
-    got = _attempt(secure, _outsider(secure, cert=secure.credentials / "client"))
+    got = _attempt(secure, _outsider(secure, cert=secure.credentials / "client"), patience_s=15)
     assert got.saw_peers and got.answers == 1  # it is a client: it may ask the user layer
     assert got.states == 0, "a client read the robot's state"
     assert "evil" not in secure.output("subtask"), "a client commanded the robot"
@@ -242,7 +247,8 @@ def test_password_an_authorized_client_submits_and_follows_its_task(password):
 
 def test_password_wrong_or_missing_passwords_get_nothing(password):
     users = dict(line.split(":", 1) for line in (password.credentials / "users.txt").read_text().splitlines())
-    right = _attempt(password, _outsider(password, usrpwd={"user": "client", "password": users["client"]}))
+    client = {"user": "client", "password": users["client"]}
+    right = _attempt(password, _outsider(password, usrpwd=client), patience_s=15)
     assert right.saw_peers and right.answers == 1 and right.states == 0  # a client: statuses only
     cases = {
         "wrong password": {"user": "client", "password": "guess"},
