@@ -30,7 +30,9 @@ def test_every_task_is_scheduled_and_done_in_a_valid_order(layers):
         reply = layers.submit(request)
         assert isinstance(reply, Accepted), reply
         ids.append(reply.task_id)
-    layers.until("every task done", lambda: all((layers.last(t) or COFFEE).state == "done" for t in ids))
+    layers.until(
+        "every task done", lambda: all(getattr(layers.last(t), "state", None) == "done" for t in ids)
+    )
     for t in ids:
         states = list(dict.fromkeys(s.state for s in layers.of(t)))
         assert states == LIFE, f"{t}: {states}"
@@ -82,11 +84,13 @@ def test_cancelling_a_task_removes_it_from_the_schedule(layers):
     assert isinstance(keep, Accepted) and isinstance(drop, Accepted)
     layers.until(
         "both scheduled",
-        lambda: all((layers.last(t.task_id) or COFFEE).state == "scheduled" for t in (keep, drop)),
+        lambda: all(getattr(layers.last(t.task_id), "state", None) == "scheduled" for t in (keep, drop)),
     )
     assert {e.task_id for e in layers.client.snapshot().schedule.entries} == {keep.task_id, drop.task_id}
     assert isinstance(layers.client.cancel(drop.task_id, "Erin went home"), Accepted)
-    layers.until("the cancelled status", lambda: (layers.last(drop.task_id) or COFFEE).state == "cancelled")
+    layers.until(
+        "the cancelled status", lambda: getattr(layers.last(drop.task_id), "state", None) == "cancelled"
+    )
     assert layers.last(drop.task_id).reason == "Erin went home"
     snap = layers.client.snapshot()
     assert {e.task_id for e in snap.schedule.entries} == {keep.task_id}
@@ -148,6 +152,8 @@ def test_the_client_commands_against_a_running_deployment(layers):
     assert "t1-GoTo" in r.stdout and "GoTo for Grace" in r.stdout
     r = opportune("cancel", "t1-GoTo", "--reason", "not needed")
     assert r.returncode == 0 and r.stdout.strip() == "cancelled: t1-GoTo"
-    layers.until("the cancelled status", lambda: (layers.last("t1-GoTo") or COFFEE).state == "cancelled")
+    layers.until(
+        "the cancelled status", lambda: getattr(layers.last("t1-GoTo"), "state", None) == "cancelled"
+    )
     r = opportune("cancel", "t1-GoTo", "--json")
     assert r.returncode == 1 and '"code":"task_over"' in r.stdout
