@@ -31,6 +31,7 @@ _BY_KEY: list[tuple[re.Pattern[str], str]] = [
     (re.compile(r"^data/schedule$"), "opportune.Schedule"),
     (re.compile(r"^data/state$"), "opportune.RobotState"),
     (re.compile(r"^data/events$"), "opportune.Event"),
+    (re.compile(r"^data/decisions$"), "opportune.Decision"),
     (re.compile(r"^data/world$"), "opportune.WorldChange"),
     (re.compile(r"^data/command$"), "opportune.SubtaskCommand"),
     (re.compile(r"^data/solve/request$"), "opportune.SolveRequest"),
