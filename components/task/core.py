@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import msgspec
 
+from opportune.components.domain.subtasks import check_subtasks
 from opportune.components.domain.travel import TravelMap
 from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
 from opportune.schemas.common import Error
@@ -126,10 +127,43 @@ class TaskLayer:
                     )
                 ]
             )
+        errors = self._check_new(task)
+        if errors:
+            # the user layer checks requests, but this service is on the wire
+            # too: a malformed task must not reach the pool and fail every solve
+            return Rejected(errors=errors)
         self.tasks[task.id] = Held(task=task, state="accepted", since_s=now)
         self.monitor.watch(task)
         self._changed(f"accepted {task.id} ({task.request.type} for {task.request.owner})")
         return Accepted(task_id=task.id)
+
+    def _check_new(self, task: Task) -> list[Error]:
+        known = {s.id for held in self.tasks.values() for s in held.task.subtasks}
+        errors = [
+            Error(
+                code="duplicate_subtask",
+                detail=f"subtask id {s.id!r} is already in the pool",
+                where=f"task.subtasks[{k}].id",
+            )
+            for k, s in enumerate(task.subtasks)
+            if s.id in known
+        ]
+        errors += [
+            Error(
+                code="mismatch",
+                detail=f"subtask {s.id!r} names task {s.task_id!r}, not {task.id!r}",
+                where=f"task.subtasks[{k}].task_id",
+            )
+            for k, s in enumerate(task.subtasks)
+            if s.task_id != task.id
+        ]
+        if not task.subtasks:
+            errors.append(
+                Error(code="empty_task", detail="a task needs at least one subtask", where="task.subtasks")
+            )
+        return errors + check_subtasks(
+            task.subtasks, self.map, where="task.subtasks", outside=set(self.completed)
+        )
 
     def cancel(self, task_id: str, reason: str, now: int) -> Accepted | Rejected:
         held = self.tasks.get(task_id)

@@ -267,3 +267,20 @@ def test_a_lost_start_command_is_sent_again(world):
     again = world.task.step(6).commands
     assert again and isinstance(again[0], StartSubtask) and again[0].subtask.id == start[0].subtask.id
     assert world.robot.start(again[0], 6) == [] and world.robot.start(again[0], 7) == []  # idempotent
+
+
+def test_the_task_layer_refuses_a_malformed_task_and_keeps_its_pool():
+    from opportune.components.domain.building import find_map
+    from opportune.components.task.core import TaskLayer
+    from opportune.schemas.requests import Rejected
+    from opportune.schemas.solve import SolveOptions
+    from opportune.schemas.task import Subtask, Task, TaskRequest
+
+    layer = TaskLayer(find_map("office"), "robot", SolveOptions())
+    bad = Subtask(id="x.a", task_id="y", type="Visit", owner="o", start_location="Atlantis", end_location="Lab",
+                  earliest_start_s=0, latest_end_s=600, priority=1, operation_s=60, depends_on="x.a")  # fmt: skip
+    task = Task(id="x", request=TaskRequest(type="GoTo", owner="o", latest_end_s=600), subtasks=[bad])
+    reply = layer.add(task, 0)
+    assert isinstance(reply, Rejected)
+    assert {e.code for e in reply.errors} >= {"mismatch", "unknown_location", "dependency_cycle"}
+    assert layer.tasks == {}
