@@ -166,13 +166,24 @@ def test_the_time_unit_is_a_setting(office):
     assert solve_valid([s], office, HOME, options=SolveOptions(time_unit_s=30)).entries[0].end_s == 90
 
 
-@pytest.mark.parametrize("name", ["coffee", "coffee_vip", "morning", "direct", "blocked"])
+@pytest.mark.parametrize("name", ["coffee", "coffee_vip", "direct", "blocked"])
 def test_both_formulations_find_the_same_optimum(name):
     pool = load_pool(POOLS / f"{name}.toml")
     mine = solve_pool(pool, SolveOptions(model="opportune", time_limit_s=60))
     paper = solve_pool(pool, SolveOptions(model="paper", time_limit_s=60))
     assert mine.solution_type == paper.solution_type == "optimal"
     assert mine.objective == paper.objective
+
+
+def test_the_morning_pool_search_and_mip_agree():
+    # the slides' formulation needs about 20 s to prove this one: the oracle
+    # tests compare it on smaller pools; here the search and the MIP meet
+    pool = load_pool(POOLS / "morning.toml")
+    searched = solve_pool(pool, SolveOptions(time_limit_s=60))
+    mip = solve_pool(pool, SolveOptions(time_limit_s=60, search_share=0))
+    assert searched.solution_type == mip.solution_type == "optimal"
+    assert (searched.method, mip.method) == ("search", "mip")
+    assert searched.objective == mip.objective == 1449
 
 
 def test_the_slides_hot_coffee(coffee):
