@@ -7,9 +7,7 @@ demo did not finish, or a request was rejected; 2 bad input.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -18,6 +16,7 @@ import msgspec
 
 from opportune.components.errors import InputError
 from opportune.components.runtime.clock import format_mission as hms
+from opportune.components.runtime.signals import stop_on_signals
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
 from opportune.schemas.requests import Accepted, Rejected
@@ -95,24 +94,13 @@ def _client_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--identity", default="client", help="your name in --credentials (default client)")
 
 
-def _stop_event() -> threading.Event:
-    stop = threading.Event()
-
-    def handler(signum: int, _frame: Any) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
-    return stop
-
-
 # -- up ----------------------------------------------------------------------
 def _up(args: argparse.Namespace) -> int:
     from .deployment import find_deployment
     from .launch import Launch, LaunchError
 
     deployment = find_deployment(args.deployment)
-    stop = _stop_event()
+    stop = stop_on_signals()
     # flushed line by line: the logs must not wait in a buffer when piped (| tee)
     launch = Launch(
         deployment,
@@ -181,7 +169,7 @@ def _demo(args: argparse.Namespace) -> int:
         )
         worlds = [p for p in peers if p.kind == "world"]
     scenario = find_scenario(str(worlds[0].config["scenario"]))
-    stop = _stop_event()
+    stop = stop_on_signals()
     wall0 = time.monotonic()
     launch = Launch(
         deployment,

@@ -8,12 +8,13 @@ missing or damaged recording names the file and what is wrong).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 import time
 from pathlib import Path
 from typing import Any
+
+from opportune.components.runtime.signals import stop_on_signals
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
 
@@ -78,17 +79,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(run=_plot)
 
 
-def _stop_event() -> threading.Event:
-    stop = threading.Event()
-
-    def handler(signum: int, _frame: Any) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
-    return stop
-
-
 def _inspect(args: argparse.Namespace) -> int:
     from .inspect import describe
     from .reading import read_recording
@@ -125,8 +115,8 @@ def _replay(args: argparse.Namespace) -> int:
     if args.replace:
         from .standin import stand_in
 
-        return stand_in(recording, args, keys, _stop_event())
-    return _publish(recording, args, keys, _stop_event())
+        return stand_in(recording, args, keys, stop_on_signals())
+    return _publish(recording, args, keys, stop_on_signals())
 
 
 def _check(recording: Any) -> int:

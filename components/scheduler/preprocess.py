@@ -37,7 +37,7 @@ class Facts:
 
 def derive(p: Problem, rounds: int = 50) -> Facts:
     n = p.n
-    tmin = [_least_travel_in(p, j) for j in range(n)]
+    tmin = [least_travel_in(p, j) for j in range(n)]
     dur = [p.operation[j] + (p.inner(j) or 0) for j in range(n)]
     es = [max(p.wmin[j], p.origin_time) for j in range(n)]
     le = list(p.wmax)
@@ -57,7 +57,7 @@ def derive(p: Problem, rounds: int = 50) -> Facts:
     return facts
 
 
-def _least_travel_in(p: Problem, j: int) -> int:
+def least_travel_in(p: Problem, j: int) -> int:
     options = [p.travel_in(None, j)] + [p.travel_in(i, j) for i in range(p.n) if i != j]
     known = [t for t in options if t is not None]
     return min(known) if known else 0

@@ -29,7 +29,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from .preprocess import Facts
+from .preprocess import Facts, least_travel_in
 from .problem import Problem
 from .timing import cost
 
@@ -55,13 +55,7 @@ def search(
     dur = [p.min_duration(j) for j in range(n)]
     travel = [[p.travel_in(i, j) for j in range(n)] for i in range(n)]
     from_origin = [p.travel_in(None, j) for j in range(n)]
-    least_in = [
-        min(
-            [t for t in [from_origin[j], *(travel[i][j] for i in range(n) if i != j)] if t is not None],
-            default=0,
-        )
-        for j in range(n)
-    ]
+    least_in = [least_travel_in(p, j) for j in range(n)]
     need = [0] * n  # bitmask of what must already be placed before j
     for i in range(n):
         for j in f.before[i]:
