@@ -95,6 +95,8 @@ def _parser() -> argparse.ArgumentParser:
 _COMMAND_MODULES: list[str] = [
     "opportune.components.bench.commands",  # opportune bench ...
     "opportune.components.launcher.commands",  # opportune up / demo / submit / cancel / status
+    "opportune.components.layer.commands",  # opportune attach
+    "opportune.components.observer.commands",  # opportune observe
     "opportune.components.recorder.commands",  # opportune replay / inspect / plot
     "opportune.components.security.commands",  # opportune certs
 ]

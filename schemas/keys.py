@@ -70,6 +70,14 @@ class Keys:
         """Commands down to the subtask layer (start, interrupt)."""
         return f"{self.base}/data/command"
 
+    def nav_goal(self) -> str:
+        """Goals down to the navigation layer, under the subtask layer (NavGoal, NavStop)."""
+        return f"{self.base}/data/nav/goal"
+
+    def nav_pose(self) -> str:
+        """Poses up from the navigation layer; the subtask layer generalizes them to a location."""
+        return f"{self.base}/data/nav/pose"
+
     def solve_requests(self) -> str:
         """Each SolveRequest the task layer sends, published too: queries are not recorded."""
         return f"{self.base}/data/solve/request"

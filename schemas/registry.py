@@ -15,6 +15,7 @@ from .common import Error
 from .decisions import Decision
 from .events import Event
 from .map import Map
+from .navigation import NavCommand, Pose
 from .pool import TaskPool
 from .requests import TaskLayerReply, TaskLayerRequest, UserReply, UserRequest
 from .schedule import Schedule
@@ -44,6 +45,8 @@ TYPES: dict[str, Any] = {
     "opportune.TaskLayerRequest": TaskLayerRequest,
     "opportune.TaskLayerReply": TaskLayerReply,
     "opportune.WorldChange": WorldChange,
+    "opportune.NavCommand": NavCommand,
+    "opportune.Pose": Pose,
 }
 
 

@@ -19,6 +19,12 @@
     config = { workers = 1 }   # the kind's own settings (see each peer's Config)
     restart = "on-failure"  # optional: this peer's own policy instead of the file's
 
+    [[peers]]                # a layer of your own, attached by the keys it serves (docs/layers.md)
+    name = "navigation"
+    kind = "layer"
+    module = "opportune.components.navigation.peer"   # run as python -m MODULE; its Config is the config type
+    keys = { above = "data/nav/goal", up = "data/nav/pose" }  # role -> key, under opportune/<robot>/
+
 Each peer's config is checked before anything starts: a typo stops the launch
 with the file and the field.
 
@@ -41,7 +47,7 @@ from opportune.components.errors import InputError
 from opportune.components.runtime.config import PeerConfig, convert_config
 from opportune.schemas.common import Error, Name, Text
 
-Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder"]
+Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder", "layer"]
 
 MODULES: dict[str, str] = {
     "scheduler": "opportune.components.scheduler.peer",
@@ -65,6 +71,13 @@ class PeerSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     kind: Kind
     config: dict[str, Any] = {}
     restart: Restart | None = None  # None: the file's policy
+    # kind = "layer": the module to run (python -m MODULE), and for any layer
+    # the key expressions it serves by role (components/layer, docs/layers.md).
+    module: str = ""
+    keys: dict[str, str] = {}
+
+    def module_name(self) -> str:
+        return self.module or MODULES[self.kind]
 
 
 class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -118,11 +131,32 @@ CONFIG_TYPES: dict[str, str] = {
 }
 
 
-def config_type(kind: str) -> type[PeerConfig]:
-    """The peer's config Struct, from the peer's own module."""
+def config_type(kind: str, module: str = "") -> type[PeerConfig]:
+    """The peer's config Struct, from the peer's own module (a layer module's ``Config``)."""
     import importlib
 
-    return getattr(importlib.import_module(MODULES[kind]), CONFIG_TYPES[kind])
+    return getattr(importlib.import_module(module or MODULES[kind]), CONFIG_TYPES.get(kind, "Config"))
+
+
+def _layer_errors(p: PeerSpec, where: str) -> list[Error]:
+    """A ``kind = "layer"`` entry names a module that runs as a layer."""
+    import importlib
+
+    if p.kind != "layer":
+        return []
+    if not p.module:
+        return [Error(code="no_module", detail="a layer names its module (python.module.path)", where=where)]
+    try:
+        module = importlib.import_module(p.module)
+    except ImportError as exc:
+        return [Error(code="unknown_module", detail=f"cannot import {p.module}: {exc}", where=where)]
+    config = getattr(module, "Config", None)
+    if not (isinstance(config, type) and issubclass(config, PeerConfig)):
+        detail = (
+            f"{p.module} has no Config (a PeerConfig subclass, e.g. a LayerConfig): is it a layer module?"
+        )
+        return [Error(code="not_a_layer", detail=detail, where=where)]
+    return []
 
 
 def load_deployment(path: Path) -> Deployment:
@@ -140,6 +174,7 @@ def load_deployment(path: Path) -> Deployment:
                 )
             )
         seen.add(p.name)
+        errors += _layer_errors(p, f"{where}, peers[{k}].module")
     if not spec.peers:
         errors.append(Error(code="no_peers", detail="a deployment lists at least one peer", where=where))
     if errors:
@@ -155,7 +190,7 @@ def load_deployment(path: Path) -> Deployment:
             cfg.setdefault("deployment", where)
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
-        peers.append(PeerSpec(name=p.name, kind=p.kind, config=cfg))
+        peers.append(msgspec.structs.replace(p, config=cfg))  # every field kept (a peer's restart too)
     spec = msgspec.structs.replace(spec, peers=peers)
     deployment = Deployment(source=where, file=spec)
     for k, p in enumerate(spec.peers):
@@ -189,6 +224,7 @@ def peer_config(
     folder of a security profile, in which the peer's name is its identity."""
     data = {
         **peer.config,
+        **({"keys": {**peer.config.get("keys", {}), **peer.keys}} if peer.keys else {}),
         "robot": robot or deployment.robot,
         "name": peer.name,
         "zenoh": deployment.file.zenoh,
@@ -198,4 +234,6 @@ def peer_config(
         "watch_parent": True,
         "credentials": credentials,
     }
-    return convert_config(data, config_type(peer.kind), where or f"{deployment.source}, peer {peer.name}")
+    return convert_config(
+        data, config_type(peer.kind, peer.module), where or f"{deployment.source}, peer {peer.name}"
+    )

@@ -44,7 +44,7 @@ from opportune.components.runtime.session import open_session
 from opportune.components.runtime.session import scheme as profile_scheme
 from opportune.schemas.keys import Keys
 
-from .deployment import MODULES, Deployment, PeerSpec, peer_config
+from .deployment import Deployment, PeerSpec, peer_config
 from .restart import Restarts
 
 STOP_GRACE_S = 5.0
@@ -88,8 +88,13 @@ class Launch:
         echo: Callable[[str], None] | None = print,
         ready_timeout_s: float | None = None,
         credentials: str | None = None,
+        join: list[str] | None = None,
+        epoch: float | None = None,
     ) -> None:
         self.deployment = deployment
+        # Attaching to a running deployment (opportune attach): connect to its
+        # endpoints, and run its mission clock (its epoch) rather than a new one.
+        self.join, self.epoch = list(join or []), epoch
         self.scheme = profile_scheme(deployment.file.zenoh)  # tcp, or tls under a security profile
         self.credentials = deployment.credentials(credentials)
         self.speed = speed or deployment.file.speed
@@ -130,6 +135,7 @@ class Launch:
             self.session = open_session(
                 self.deployment.file.zenoh,
                 listen=[self.endpoint],
+                connect=self.join,
                 credentials=self.credentials,
                 identity="launcher",  # its certificate or user under a security profile
             )
@@ -143,7 +149,7 @@ class Launch:
         for spec in self.deployment.file.peers:
             self.peers.append(self._spawn(spec))
         self._wait_ready()
-        epoch = time.time()
+        epoch = self.epoch if self.epoch is not None else time.time()
         self.clock = MissionClock(epoch, self.speed)
         for p in self.peers:
             try:
@@ -176,7 +182,7 @@ class Launch:
         # opens its own session cleanly (ZENOH.md's "never fork after open" is
         # about a fork that goes on running Python, as multiprocessing's fork does).
         process = subprocess.Popen(
-            [sys.executable, "-m", MODULES[spec.kind], "--config", msgspec.json.encode(config).decode()],
+            [sys.executable, "-m", spec.module_name(), "--config", msgspec.json.encode(config).decode()],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,

@@ -34,6 +34,8 @@ _BY_KEY: list[tuple[re.Pattern[str], str]] = [
     (re.compile(r"^data/decisions$"), "opportune.Decision"),
     (re.compile(r"^data/world$"), "opportune.WorldChange"),
     (re.compile(r"^data/command$"), "opportune.SubtaskCommand"),
+    (re.compile(r"^data/nav/goal$"), "opportune.NavCommand"),
+    (re.compile(r"^data/nav/pose$"), "opportune.Pose"),
     (re.compile(r"^data/solve/request$"), "opportune.SolveRequest"),
     (re.compile(r"^data/solve/reply$"), "opportune.SolveReply"),
     (re.compile(r"^data/user/request$"), "opportune.UserRequest"),

@@ -1,26 +1,33 @@
-"""The simulated robot as a Zenoh peer.
+"""The simulated robot as a layer peer (the subtask layer).
 
-Subscribes to ``data/command`` (StartSubtask, InterruptSubtask) and
-``data/world`` (a scenario's world changes); publishes the generalized
-:class:`RobotState` on ``data/state`` at a steady rate (``state_period_s`` of
-real time, so late joiners see it soon) and at once on every change.
+Roles (``components/layer``; a deployment file may point any elsewhere):
+
+- ``above`` ``data/command``: StartSubtask, InterruptSubtask from the task layer;
+- ``world`` ``data/world``: a scenario's world changes;
+- ``up`` ``data/state``: the generalized :class:`RobotState`, at a steady rate
+  (``state_period_s`` of real time, so late joiners see it soon) and at once
+  on every change;
+- ``below`` ``data/nav/goal``, ``below_state`` ``data/nav/pose``,
+  ``below_alive`` ``alive/navigation``: a navigation layer, when one is
+  attached, does the moving; its poses are generalized to "at location X"
+  (``robot.py``, ``generalize.py``).
 """
 
 from __future__ import annotations
 
 import logging
 import sys
-import time
-from typing import Annotated, Any
+from typing import Annotated
 
 import msgspec
+import zenoh
 
 from opportune.components.domain.building import find_map
-from opportune.components.runtime.config import PeerConfig
-from opportune.components.runtime.peer import Runtime, serve
-from opportune.schemas.codec import DecodeError, decode
+from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
 from opportune.schemas.common import Name
+from opportune.schemas.keys import Keys
+from opportune.schemas.navigation import NavGoal, Pose
 from opportune.schemas.world import WorldChange
 
 from .robot import SimRobot
@@ -29,53 +36,43 @@ from .world import world_errors
 log = logging.getLogger("opportune.subtask")
 
 
-class SubtaskConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
+class SubtaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     start: Name = "Home"  # where the robot is at mission time 0
     held_objects: list[Name] = []
     state_period_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 0.5
+    ROLES = {
+        "above": Keys.subtask_command,
+        "world": Keys.world,
+        "up": Keys.state,
+        "below": Keys.nav_goal,
+        "below_state": Keys.nav_pose,
+        "below_alive": lambda k: k.alive("navigation"),
+    }
 
 
-class SubtaskPeer:
-    def __init__(self, rt: Runtime, config: SubtaskConfig) -> None:
-        self.rt = rt
-        self.config = config
+class SubtaskPeer(Layer):
+    Config = SubtaskConfig
+
+    def __init__(self, link: Link, config: SubtaskConfig) -> None:
+        super().__init__(link, config)
         building = find_map(config.map)
         if config.start not in {loc.name for loc in building.locations}:
             raise ValueError(f"start location {config.start!r} is not in map {building.name}")
         self.robot = SimRobot(building, config.robot, config.start, held=list(config.held_objects))
-        self.next_periodic = 0.0
-        self.subs = [
-            rt.session.declare_subscriber(rt.keys.subtask_command(), rt.enqueue("command")),
-            rt.session.declare_subscriber(rt.keys.world(), rt.enqueue("world")),
-        ]
+        self.up = link.upward("up", "opportune.RobotState", config.state_period_s)
+        link.receive("above", SubtaskCommand, self.on_command)
+        link.receive("world", WorldChange, self.on_world)
+        link.receive("below_state", Pose, self.on_pose)
+        link.watch("below_alive", self.on_navigation)
 
-    def handle(self, kind: str, sample: Any) -> None:
-        now = self.rt.clock.now() if self.rt.clock else 0.0
-        payload = sample.payload.to_bytes()
-        try:
-            if kind == "command":
-                self._command(decode(payload, SubtaskCommand), now)
-            else:
-                change = decode(payload, WorldChange)
-                errors = world_errors(change, self.robot.building)
-                if errors:  # the robot's state stays as it was
-                    self.rt.reject(
-                        f"a {kind} on {sample.key_expr}", "; ".join(f"{e.where}: {e.detail}" for e in errors)
-                    )
-                    return
-                log.info("world: %s", change)
-                self.robot.apply(change, now)
-        except DecodeError as exc:
-            self.rt.reject(f"a bad {kind} on {sample.key_expr}", exc)
-            return
-        self._publish(now, force=True)
-
-    def _command(self, cmd: SubtaskCommand, now: float) -> None:
+    # -- from above -------------------------------------------------------------
+    def on_command(self, cmd: SubtaskCommand, sample: zenoh.Sample) -> None:
+        now = self.link.now()
         if isinstance(cmd, StartSubtask):
             problems = self.robot.start(cmd, now)
             if problems:
-                self.rt.reject(f"start {cmd.subtask.id}", "; ".join(problems))
+                self.link.rt.reject(f"start {cmd.subtask.id}", "; ".join(problems))
             else:
                 log.info("start %s (%s at %s)", cmd.subtask.id, cmd.subtask.type, cmd.subtask.start_location)
         elif isinstance(cmd, InterruptSubtask):
@@ -83,38 +80,55 @@ class SubtaskPeer:
                 log.info("interrupted %s at %s: %s", cmd.subtask_id, self.robot.location, cmd.reason)
             else:
                 log.warning("interrupt of %s ignored: it is not running", cmd.subtask_id)
+        self._report(now, changed=True)
 
-    def tick(self) -> None:
-        if self.rt.clock is None:
+    def on_world(self, change: WorldChange, sample: zenoh.Sample) -> None:
+        errors = world_errors(change, self.robot.building)
+        if errors:  # the robot's state stays as it was
+            detail = "; ".join(f"{e.where}: {e.detail}" for e in errors)
+            self.link.rt.reject(f"a world change on {sample.key_expr}", detail)
             return
-        now = self.rt.clock.now()
+        log.info("world: %s", change)
+        now = self.link.now()
+        self.robot.apply(change, now)
+        self._report(now, changed=True)
+
+    # -- from below -------------------------------------------------------------
+    def on_pose(self, pose: Pose, sample: zenoh.Sample) -> None:
+        now = self.link.now()
+        self._report(now, changed=self.robot.on_pose(pose, now))
+
+    def on_navigation(self, present: bool, key: str) -> None:
+        now = self.link.now()
+        log.info(
+            "navigation layer %s (%s): %s",
+            "up" if present else "gone",
+            key,
+            "moves go to it from the next location on" if present else "the robot simulates its moves again",
+        )
+        self._report(now, changed=self.robot.set_navigation(present, now))
+
+    # -- time and output --------------------------------------------------------
+    def tick(self, now: float) -> None:
         finished_before = self.robot.finished
         changed = self.robot.advance(now)
         if self.robot.finished is not finished_before and self.robot.finished is not None:
             f = self.robot.finished
             log.info("%s %s at %s", f.subtask_id, f.outcome, self.robot.location)
-        self._publish(now, force=changed)
+        self._report(now, changed)
 
-    def _publish(self, now: float, force: bool) -> None:
-        wall = time.monotonic()
-        if not force and wall < self.next_periodic:
-            return
-        self.next_periodic = wall + self.config.state_period_s
-        self.rt.put(self.rt.keys.state(), self.robot.state(now), "opportune.RobotState")
-
-
-def build(rt: Runtime, config: SubtaskConfig) -> SubtaskPeer:
-    try:
-        return SubtaskPeer(rt, config)
-    except ValueError as exc:
-        from opportune.components.errors import InputError
-        from opportune.schemas.common import Error
-
-        raise InputError(Error(code="invalid_config", detail=str(exc), where="subtask.start")) from None
+    def _report(self, now: float, changed: bool) -> None:
+        for cmd in self.robot.take_outbox():
+            if isinstance(cmd, NavGoal):
+                log.info("move %s: %s -> %s, handed to the navigation layer", cmd.goal_id, cmd.start, cmd.to)
+            else:
+                log.info("move %s: stop", cmd.goal_id)
+            self.link.publish("below", cmd, "opportune.NavCommand")
+        self.up.offer(self.robot.state(now), changed)
 
 
 def main(argv: list[str] | None = None) -> int:
-    return serve(argv, SubtaskConfig, "subtask", build)
+    return run_layer(argv, SubtaskPeer, "subtask")
 
 
 if __name__ == "__main__":

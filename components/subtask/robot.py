@@ -8,6 +8,15 @@ next hop at each node, so a path blocked meanwhile is routed around; when no
 path is left it stops and reports the subtask as failed.  An interrupt stops
 it at once, at the last location it reached.
 
+A navigation layer below it (``components/navigation``) can do the moving:
+while one is present (:meth:`SimRobot.set_navigation`, from its liveliness
+token), each move from a location to a subtask's start or end location goes
+down as a :class:`NavGoal` (in :attr:`SimRobot.outbox`) instead of being
+simulated, from the next location reached on, and the poses that come back
+are generalized to "at location X" (:meth:`SimRobot.on_pose`).  When the
+navigation layer goes away in the middle of a move, the simulation takes the
+move over from the last location a pose reported: the subtask goes on.
+
 No clock: every method takes the mission time ``now``.  ``advance(now)``
 moves the simulation on and says whether the generalized state changed.
 """
@@ -17,8 +26,11 @@ from __future__ import annotations
 import heapq
 from dataclasses import dataclass, field
 
+import msgspec
+
 from opportune.schemas.commands import InterruptSubtask, StartSubtask
 from opportune.schemas.map import Map
+from opportune.schemas.navigation import NavCommand, NavGoal, NavStop, Pose
 from opportune.schemas.state import FinishedSubtask, Path, RobotState, RunningSubtask
 from opportune.schemas.task import Subtask
 from opportune.schemas.world import (
@@ -74,6 +86,8 @@ class Job:
     phase: str = "to_start"  # to_start -> operate -> to_end
     hop: tuple[str, float] | None = None  # (next location, arrival time)
     operate_until: float = 0.0
+    nav_goal: NavGoal | None = None  # the move handed to the navigation layer, if any
+    nav_started_s: float = 0.0  # when it was handed down
 
 
 @dataclass
@@ -88,6 +102,9 @@ class SimRobot:
     job: Job | None = None
     finished: FinishedSubtask | None = None
     now: float = 0.0
+    navigation: bool = False  # a navigation layer below does the moving
+    outbox: list[NavCommand] = field(default_factory=list)  # goals and stops for it, to send
+    goals_sent: int = 0
 
     # -- commands from the task layer ---------------------------------------
     def start(self, cmd: StartSubtask, now: float) -> list[str]:
@@ -119,8 +136,10 @@ class SimRobot:
         match change:
             case BlockPath(a=a, b=b):
                 self.blocked.add(frozenset((a, b)))
+                self._reroute(now)
             case UnblockPath(a=a, b=b):
                 self.blocked.discard(frozenset((a, b)))
+                self._reroute(now)
             case VipArrives(person=p, at=at):
                 self.vip_present = True
                 self.people_seen[p] = at
@@ -141,6 +160,8 @@ class SimRobot:
         changed = False
         while self.job is not None:
             job = self.job
+            if job.nav_goal is not None:
+                break  # the navigation layer moves it: its poses say when it arrives
             if job.hop is not None:
                 node, arrival = job.hop
                 if arrival > now:
@@ -165,6 +186,9 @@ class SimRobot:
         sub = job.subtask
         goal = sub.start_location if job.phase == "to_start" else sub.end_location
         if job.phase in ("to_start", "to_end") and self.location != goal:
+            if self.navigation:
+                self._hand_down(job, goal, t)
+                return
             hop = next_hop(self.building, self.blocked, self.location, goal)
             if hop is None:
                 self._finish("failed", t, f"no open path from {self.location} to {goal}")
@@ -177,10 +201,79 @@ class SimRobot:
         if job.phase == "to_end":
             self._finish("done", t)
 
+    # -- the navigation layer below -------------------------------------------
+    def set_navigation(self, present: bool, now: float) -> bool:
+        """A navigation layer appeared or went away; True if the state changed."""
+        self.advance(now)
+        self.navigation = present
+        job = self.job
+        if present or job is None or job.nav_goal is None:
+            return False
+        # It went away during a move: simulate the rest from the last location it reported.
+        job.nav_goal = None
+        self._step(now)
+        return True
+
+    def on_pose(self, pose: Pose, now: float) -> bool:
+        """A pose from the navigation layer; True if the generalized state changed.
+
+        Only poses of the move under way count: the simulation is the
+        authority for everything else (a late pose of a stopped move)."""
+        from .generalize import location_of
+
+        self.advance(now)
+        job = self.job
+        if job is None or job.nav_goal is None or pose.goal_id != job.nav_goal.goal_id:
+            return False
+        if location_of(pose) not in {loc.name for loc in self.building.locations}:
+            return False
+        changed = location_of(pose) != self.location
+        self.location = location_of(pose)
+        if pose.status == "failed":
+            job.nav_goal = None
+            self._finish("failed", now, pose.detail or f"navigation failed on the way to {pose.goal}")
+            return True
+        if pose.status == "arrived" and self.location == job.nav_goal.to:
+            job.nav_goal = None
+            # The operation starts when the robot arrived, not when the pose was
+            # heard (a tick later); never before the move was handed down.
+            self._step(min(now, max(pose.t_s, job.started_s, job.nav_started_s)))
+            self.advance(now)
+            return True
+        return changed
+
+    def _hand_down(self, job: Job, goal: str, t: float) -> None:
+        self.goals_sent += 1
+        job.hop = None
+        job.nav_goal = NavGoal(
+            goal_id=f"g{self.goals_sent}", t_s=max(0.0, t), start=self.location, to=goal, avoid=self._avoid()
+        )
+        job.nav_started_s = t
+        self.outbox.append(job.nav_goal)
+
+    def _reroute(self, now: float) -> None:
+        """A path changed during a handed-down move: the same goal again, with the paths to avoid."""
+        job = self.job
+        if job is not None and job.nav_goal is not None:
+            job.nav_goal = msgspec.structs.replace(
+                job.nav_goal, t_s=now, start=self.location, avoid=self._avoid()
+            )
+            self.outbox.append(job.nav_goal)
+
+    def _avoid(self) -> list[Path]:
+        return [Path(a=a, b=b) for a, b in sorted(tuple(sorted(p)) for p in self.blocked)]
+
+    def take_outbox(self) -> list[NavCommand]:
+        out, self.outbox = self.outbox, []
+        return out
+
     def _finish(self, outcome: str, t: float, detail: str = "") -> None:
         job = self.job
         assert job is not None
         sub = job.subtask
+        if job.nav_goal is not None:  # interrupted while the navigation layer moves it
+            self.outbox.append(NavStop(goal_id=job.nav_goal.goal_id, t_s=max(0.0, t)))
+            job.nav_goal = None
         if outcome == "done" and sub.object:
             if sub.type in TAKES and sub.object not in self.held:
                 self.held.append(sub.object)
@@ -208,7 +301,7 @@ class SimRobot:
             location=self.location,
             held_objects=list(self.held),
             people_seen=dict(self.people_seen),
-            blocked_paths=[Path(a=a, b=b) for a, b in sorted(tuple(sorted(p)) for p in self.blocked)],
+            blocked_paths=self._avoid(),
             vip_present=self.vip_present,
             running=running,
             finished=self.finished,

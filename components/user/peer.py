@@ -1,11 +1,16 @@
-"""The user layer as a Zenoh peer.
+"""The user layer as a layer peer.
 
-- queryable ``srv/user``: :class:`Submit` / :class:`Cancel` (JSON), answered
-  :class:`Accepted` ``{task_id}`` or :class:`Rejected` ``{errors}``.  A valid
-  submission is handed to the task layer (a query to ``srv/tasks``) and
+Roles (``components/layer``; a deployment file may point any elsewhere):
+
+- ``above`` ``srv/user``: a queryable for :class:`Submit` / :class:`Cancel`
+  (JSON), answered :class:`Accepted` ``{task_id}`` or :class:`Rejected`
+  ``{errors}``.  A valid submission is handed to the task layer (a query to
+  ``below``, ``srv/tasks``, once ``below_alive``, ``alive/task``, is up) and
   accepted only once the task layer confirms it holds the task;
-- subscriber ``data/pool``: the task layer's pool, turned into statuses;
-- publishes ``data/status/<task>``: each task's :class:`TaskStatus` as it changes.
+- ``below_state`` ``data/pool``: the task layer's pool, generalized into statuses;
+- ``up`` ``data/status/*``: each task's :class:`TaskStatus` as it changes;
+- ``requests``, ``replies`` ``data/user/request``, ``data/user/reply``: each
+  request as sent and its reply, for the recorder (queries are not recorded).
 
 The query to the task layer runs on the main loop: it is a loopback round
 trip of a millisecond, and doing it in order keeps the statuses in order.
@@ -15,18 +20,18 @@ from __future__ import annotations
 
 import logging
 import sys
-from typing import Annotated, Any
+from typing import Annotated
 
 import msgspec
 import zenoh
 
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
-from opportune.components.runtime.config import PeerConfig
-from opportune.components.runtime.peer import Runtime, serve
+from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
+from opportune.schemas.keys import Keys
 from opportune.schemas.pool import TaskPool
 from opportune.schemas.requests import (
     Accepted,
@@ -47,54 +52,48 @@ log = logging.getLogger("opportune.user")
 JSON = "application/json"
 
 
-class UserConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
+class UserConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     catalog: str = "default"
     task_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 3.0
-    task_peer: str = "task"  # the task layer's peer name (its liveliness token)
+    task_peer: str = "task"  # the task layer's peer name (its token), unless keys.below_alive says
+    ROLES = {
+        "above": Keys.user_service,
+        "below": Keys.task_service,
+        "below_alive": lambda k: k.alive("task"),
+        "below_state": Keys.pool,
+        "up": Keys.status,
+        "requests": Keys.user_requests,
+        "replies": Keys.user_replies,
+    }
 
 
-class UserPeer:
-    def __init__(self, rt: Runtime, config: UserConfig) -> None:
-        self.rt = rt
-        self.config = config
+class UserPeer(Layer):
+    Config = UserConfig
+
+    def __init__(self, link: Link, config: UserConfig) -> None:
+        super().__init__(link, config)
+        self.rt = link.rt
+        if "below_alive" not in config.keys:
+            link.keys["below_alive"] = self.rt.keys.alive(config.task_peer)
         self.core = UserLayer(find_catalog(config.catalog), find_map(config.map))
-        s = rt.session
-        self.entities = [
-            s.declare_queryable(rt.keys.user_service(), rt.enqueue("request")),
-            s.declare_subscriber(rt.keys.pool(), rt.enqueue("pool")),
-        ]
+        link.answer(
+            "above", UserRequest, self._answer, refuse=lambda e: Rejected(errors=[e]), answered=self._record
+        )
+        link.receive("below_state", TaskPool, self.on_pool)
 
-    def handle(self, kind: str, item: Any) -> None:
-        now = self.rt.now_s()
-        if kind == "pool":
-            try:
-                pool = decode(item.payload.to_bytes(), TaskPool)
-            except DecodeError as exc:
-                self.rt.reject("a pool", exc)
-                return
-            self._publish(self.core.on_pool(pool))
-            return
-        query: zenoh.Query = item
-        try:
-            reply = self._answer(query, now)
-        except Exception as exc:  # answered, not swallowed: the caller learns of it
-            log.exception("request failed")
-            reply = Rejected(errors=[Error(code="internal_error", detail=str(exc), where="user layer")])
-        query.reply(self.rt.keys.user_service(), encode(reply), encoding=JSON)
+    def on_pool(self, pool: TaskPool, sample: zenoh.Sample) -> None:
+        self._publish(self.core.on_pool(pool))
+
+    def _record(self, query: zenoh.Query, reply: msgspec.Struct) -> None:
         # Queries are not recorded: publish both sides for the recorder (replay --replace world).
         self.rt.session.put(
-            self.rt.keys.user_requests(), query.payload.to_bytes() if query.payload else b"{}", encoding=JSON
+            self.link.key("requests"), query.payload.to_bytes() if query.payload else b"{}", encoding=JSON
         )
-        self.rt.put(self.rt.keys.user_replies(), reply, "opportune.UserReply")
+        self.link.publish("replies", reply, "opportune.UserReply")
 
-    def _answer(self, query: zenoh.Query, now: int) -> UserReply:
-        payload = query.payload
-        try:
-            request = decode(payload.to_bytes() if payload is not None else b"", UserRequest)
-        except DecodeError as exc:
-            self.rt.reject("a malformed request", exc)
-            return Rejected(errors=[exc.error])
+    def _answer(self, request: UserRequest, query: zenoh.Query) -> UserReply:
+        now = self.rt.now_s()
         match request:
             case Submit(request=req):
                 task_id, task = self.core.new_task(req, now)
@@ -118,15 +117,13 @@ class UserPeer:
         return _unexpected(request)
 
     def _ask_task_layer(self, request: TaskLayerRequest) -> TaskLayerReply:
-        key = self.rt.keys.task_service()
-        if not wait_alive(
-            self.rt.session, self.rt.keys.alive(self.config.task_peer), self.config.task_timeout_s
-        ):
+        key, alive = self.link.key("below"), self.link.key("below_alive")
+        if not wait_alive(self.rt.session, alive, self.config.task_timeout_s):
             return Rejected(
                 errors=[
                     Error(
                         code="task_layer_unavailable",
-                        detail=f"no task layer is alive ({self.rt.keys.alive(self.config.task_peer)}); nothing was accepted",
+                        detail=f"no task layer is alive ({alive}); nothing was accepted",
                         where=key,
                     )
                 ]
@@ -161,7 +158,8 @@ class UserPeer:
             # odd type can make an id no key or no TaskStatus can carry.  Its reply
             # says why it was rejected; a status nobody could decode is not sent.
             try:
-                key = self.rt.keys.status(status.task_id)
+                key = self.rt.keys.status(status.task_id)  # checks the id is a key chunk
+                key = self.link.key("up", status.task_id)
                 decode(encode(status), TaskStatus)
             except (ValueError, DecodeError) as exc:
                 self.rt.reject(f"publishing the status of {status.task_id[:80]!r}", exc)
@@ -174,16 +172,13 @@ class UserPeer:
             )
             self.rt.put(key, status, "opportune.TaskStatus")
 
-    def tick(self) -> None:
-        pass
-
 
 def _unexpected(answer: object) -> Rejected:
     return Rejected(errors=[Error(code="unexpected_reply", detail=f"unexpected {type(answer).__name__}")])
 
 
 def main(argv: list[str] | None = None) -> int:
-    return serve(argv, UserConfig, "user", UserPeer)
+    return run_layer(argv, UserPeer, "user")
 
 
 if __name__ == "__main__":

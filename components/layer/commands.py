@@ -1,0 +1,62 @@
+"""``opportune attach FILE``: start a file's layers next to a running deployment."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+EXIT_OK, EXIT_FAILED = 0, 1
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    a = sub.add_parser(
+        "attach", help="start the peers of a file (new layers) next to a running deployment, until Ctrl-C"
+    )
+    a.add_argument("file", help="a deployment file listing the peers to attach (deploy/navigation.toml)")
+    a.add_argument("--robot", help="the running deployment's robot namespace (default: the file's)")
+    a.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="the running deployment's endpoint (default tcp/127.0.0.1:7460, opportune up office)",
+    )
+    a.add_argument("--speed", type=float, help="the running deployment's clock speed (default: the file's)")
+    a.add_argument("--timeout", type=float, default=10.0, metavar="S", help="how long to wait for its state")
+    a.set_defaults(run=_attach)
+
+
+def _attach(args: argparse.Namespace) -> int:
+    from opportune.components.launcher.commands import _stopped
+    from opportune.components.launcher.deployment import find_deployment
+    from opportune.components.launcher.launch import Launch, LaunchError
+    from opportune.components.runtime.signals import stop_on_signals
+
+    from .attach import running_epoch
+
+    deployment = find_deployment(args.file)
+    robot = args.robot or deployment.robot
+    connect = args.connect or ["tcp/127.0.0.1:7460"]
+    speed = args.speed or deployment.file.speed
+    stop = stop_on_signals()
+    epoch = running_epoch(robot, connect, speed, args.timeout, deployment.file.client_zenoh)
+    launch = Launch(
+        deployment,
+        speed=speed,
+        port=0,
+        robot=robot,
+        echo=lambda line: print(line, flush=True),
+        join=connect,
+        epoch=epoch,
+    )
+    try:
+        launch.start()
+    except LaunchError as exc:
+        print(f"error: attach failed: {exc}", file=sys.stderr)
+        launch.close()
+        return EXIT_FAILED
+    names = ", ".join(f"{p.name} (pid {p.process.pid})" for p in launch.peers)
+    launch.say(f"attached {names} to robot {robot} at {' '.join(connect)}; Ctrl-C detaches")
+    failure = launch.wait(stop)
+    if failure:
+        launch.say(f"error: {failure}", err=True)
+    return _stopped(launch.close(), failure)

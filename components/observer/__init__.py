@@ -1,0 +1,1 @@
+"""A read-only live view of a running deployment: ``opportune observe``."""

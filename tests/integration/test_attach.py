@@ -1,0 +1,204 @@
+"""New layers attached to a running deployment by key expression, without
+restarting anything: the navigation layer under the subtask layer
+(``opportune attach``) and the read-only observer (``opportune observe``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+
+import zenoh
+
+from opportune.components.runtime.session import wait_alive
+from opportune.components.subtask.generalize import location_of
+from opportune.schemas.codec import decode
+from opportune.schemas.navigation import Pose
+from opportune.schemas.requests import Accepted
+from opportune.schemas.state import RobotState
+from opportune.schemas.task import TaskRequest
+from tests.conftest import ROOT
+
+NAVIGATION = ROOT / "deploy" / "navigation.toml"
+
+
+def goto(room: str, owner: str = "Grace") -> TaskRequest:
+    return TaskRequest(type="GoTo", owner=owner, latest_end_s=5000, params={"room": room})
+
+
+class Process:
+    """An ``opportune`` command as its own process, its output collected as it comes."""
+
+    def __init__(self, *args: str, env: dict[str, str] | None = None) -> None:
+        cmd = [sys.executable, "-m", "opportune.components.cli", *args]
+        self.process = subprocess.Popen(
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env={**os.environ, **(env or {})},
+        )
+        self.lines: list[str] = []
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    @property
+    def text(self) -> str:
+        return "\n".join(self.lines)
+
+    def stop(self, sig: int = signal.SIGTERM, timeout_s: float = 20.0) -> int:
+        if self.process.poll() is None:
+            self.process.send_signal(sig)
+        try:
+            code = self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            code = self.process.wait()
+        self.reader.join(timeout=5)
+        return code
+
+
+def collect(session: zenoh.Session, key: str, kind: type, into: list) -> zenoh.Subscriber:
+    lock = threading.Lock()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        with lock:
+            into.append(decode(sample.payload.to_bytes(), kind))
+
+    return session.declare_subscriber(key, on_sample)
+
+
+def peer_output(layers, name: str) -> str:
+    return "\n".join(next(p for p in layers.launch.peers if p.name == name).output)
+
+
+def third_party_layers(tmp_path) -> tuple[str, dict[str, str]]:
+    """docs/layers.md's example layer as a module of its own, and a file that
+    attaches it next to the navigation layer: (the file, the environment)."""
+    doc = (ROOT / "docs" / "layers.md").read_text()
+    code = re.search(r"A whole layer, a module of your own:\n\n```python\n(.*?)```", doc, re.S).group(1)
+    (tmp_path / "my_moves.py").write_text(code)
+    attach = tmp_path / "attach.toml"
+    attach.write_text(
+        NAVIGATION.read_text()
+        + '\n[[peers]]\nname = "moves"\nkind = "layer"\nmodule = "my_moves"\n'
+        + 'keys = { below_state = "data/nav/pose", up = "data/moves" }\n'
+    )
+    return str(attach), {"PYTHONPATH": str(tmp_path)}
+
+
+def test_a_navigation_layer_attached_to_a_running_robot_moves_it(layers, tmp_path):
+    launch = layers.launch
+    pids = {p.name: p.process.pid for p in launch.peers}
+    poses: list[Pose] = []
+    states: list[RobotState] = []
+    moves: list[dict] = []
+    subs = [
+        collect(launch.session, launch.keys.nav_pose(), Pose, poses),
+        collect(launch.session, launch.keys.state(), RobotState, states),
+        launch.session.declare_subscriber(
+            f"{launch.keys.base}/data/moves", lambda s: moves.append(json.loads(s.payload.to_bytes()))
+        ),
+    ]
+    file, env = third_party_layers(tmp_path)
+    attach = Process(
+        "attach", file, "--robot", launch.robot, "--connect", launch.endpoint, "--speed", str(launch.speed), env=env
+    )  # fmt: skip
+    try:
+        assert wait_alive(launch.session, launch.keys.alive("navigation"), 30), attach.text
+        layers.until(
+            "the subtask layer to see it", lambda: "navigation layer up" in peer_output(layers, "subtask")
+        )
+
+        # 1. With the navigation layer attached, the robot goes to the Lab by its moves.
+        reply = layers.submit(goto("Lab"))
+        assert isinstance(reply, Accepted), reply
+        layers.until("the GoTo done", lambda: getattr(layers.last(reply.task_id), "state", None) == "done")
+        lab = [p for p in poses if p.goal == "Lab"]
+        assert lab and lab[-1].status == "arrived" and lab[-1].from_location == "Lab", lab[-3:]
+        assert any(0 < p.fraction < 1 for p in lab), "it moved in small steps along the edges"
+        passed = [p.from_location for p in lab if p.fraction == 0.0]
+        assert passed[0] == "Home" and passed[-1] == "Lab" and {"Corridor1", "Corridor2"} <= set(passed)
+        # the task layer read the poses generalized to locations: every location
+        # the robot's state named on the way is one a pose was generalized to
+        on_the_way = {location_of(p) for p in lab}
+        moving = [s.location for s in states if s.running is not None and s.t_s >= lab[0].t_s]
+        assert moving and set(moving) <= on_the_way and moving[-1] == "Lab"
+        assert "handed to the navigation layer" in peer_output(layers, "subtask")
+        # the documented third-party layer, attached by its keys alone, counted the arrival
+        layers.until("the move counted", lambda: bool(moves) and moves[-1]["arrivals"] == 1)
+
+        # 2. Detached in the middle of a move, the simulation finishes it.
+        reply = layers.submit(goto("Office103", owner="Erin"))
+        assert isinstance(reply, Accepted), reply
+        layers.until("a move to Office103 under way", lambda: any(p.goal == "Office103" for p in poses), 30)
+        assert attach.stop() == 0, attach.text
+        assert "stopped 2 peers cleanly" in attach.text
+        layers.until(
+            "the second GoTo done", lambda: getattr(layers.last(reply.task_id), "state", None) == "done"
+        )
+        assert not any(p.goal == "Office103" and p.status == "arrived" for p in poses), (
+            "it left before arriving"
+        )
+        assert "navigation layer gone" in peer_output(layers, "subtask")
+        assert states[-1].location == "Office103"
+        # nothing of the deployment was restarted
+        assert {p.name: p.process.pid for p in launch.peers} == pids
+        assert all(p.process.poll() is None for p in launch.peers)
+    finally:
+        attach.stop()
+        for s in subs:
+            s.undeclare()
+        print("----- attach -----\n" + attach.text)
+
+
+def test_the_observer_shows_a_running_deployment(layers):
+    launch = layers.launch
+    where = ["--robot", launch.robot, "--connect", launch.endpoint]
+    observer = Process("observe", *where, "--interval", "0.1")
+    try:
+        layers.until(
+            "a first frame", lambda: any(line.startswith("--- frame") for line in observer.lines), 30
+        )
+        reply = layers.submit(goto("Kitchen"))
+        assert isinstance(reply, Accepted), reply
+        task = reply.task_id
+        layers.until("the GoTo done", lambda: getattr(layers.last(task), "state", None) == "done")
+
+        def frames() -> list[str]:
+            return [f for f in observer.text.split("--- frame ")[1:]]
+
+        layers.until(
+            "a frame with the task done", lambda: any(f"{task}" in f and " done " in f for f in frames())
+        )
+        layers.until(
+            "a frame with the robot at the Kitchen", lambda: "state: at Kitchen, idle" in frames()[-1]
+        )
+    finally:
+        code = observer.stop(signal.SIGINT)
+        print("----- observe -----\n" + observer.text)
+    assert code == 0
+    shown = frames()
+    running = [f for f in shown if f"{task}" in f and " running " in f]
+    assert running, "a frame showed the task running"
+    assert any(f"{task}.visit" in f.split("schedule:")[1] for f in running), "and the subtask in the schedule"
+    assert any("state: at Corridor1, running" in f for f in shown), "and the robot on its way"
+    last = shown[-1]
+    assert last.splitlines()[1].startswith(f"robot {launch.robot} at mission time")
+    assert "peers: scheduler, subtask, task, user" in last
+    # a late observer, once: the state comes at once; the pool waits for its next change
+    once = subprocess.run(
+        [sys.executable, "-m", "opportune.components.cli", "observe", *where, "--once", "--wait", "2"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert once.returncode == 0, once.stderr
+    assert "state: at Kitchen, idle" in once.stdout and "pool: none heard yet" in once.stdout
