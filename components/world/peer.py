@@ -1,21 +1,21 @@
-"""The world as a Zenoh peer: plays a scenario on the mission clock.
+"""The world as a layer peer: plays a scenario on the mission clock.
 
-Submissions and cancellations go to the user layer's ``srv/user`` like any
-client's; world changes are published on ``data/world`` for the simulated
-robot.  An event is played when its mission time comes (late by at most one
-tick); every answer is logged.
+Submissions and cancellations go to the user layer's ``srv/user`` (role
+``below``, once ``below_alive``, ``alive/user``, is up) like any client's;
+world changes are published on ``data/world`` (role ``world``) for the
+simulated robot.  An event is played when its mission time comes (late by at
+most one tick); every answer is logged.  It listens to nothing.
 """
 
 from __future__ import annotations
 
 import logging
 import sys
-from typing import Any
 
-from opportune.components.runtime.config import PeerConfig
-from opportune.components.runtime.peer import Runtime, serve
+from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
+from opportune.schemas.keys import Keys
 from opportune.schemas.requests import Accepted, Cancel, Rejected, Submit, UserReply, UserRequest
 
 from .core import ScenarioPlayer
@@ -25,15 +25,18 @@ log = logging.getLogger("opportune.world")
 JSON = "application/json"
 
 
-class WorldConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
+class WorldConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     scenario: str  # a built-in name (deploy/scenarios/<name>.toml) or a path
     user_timeout_s: float = 5.0
+    ROLES = {"below": Keys.user_service, "below_alive": lambda k: k.alive("user"), "world": Keys.world}
 
 
-class WorldPeer:
-    def __init__(self, rt: Runtime, config: WorldConfig) -> None:
-        self.rt = rt
-        self.config = config
+class WorldPeer(Layer):
+    Config = WorldConfig
+
+    def __init__(self, link: Link, config: WorldConfig) -> None:
+        super().__init__(link, config)
+        self.rt = link.rt
         scenario = find_scenario(config.scenario)
         self.player = ScenarioPlayer(scenario)
         log.info(
@@ -41,13 +44,7 @@ class WorldPeer:
         )
         self.done_logged = False
 
-    def handle(self, kind: str, item: Any) -> None:
-        pass  # the world listens to nothing
-
-    def tick(self) -> None:
-        if self.rt.clock is None:
-            return
-        now = self.rt.clock.now()
+    def tick(self, now: float) -> None:
         for event in self.player.due(now):
             late = now - event.at_s
             if late > 30:
@@ -69,15 +66,15 @@ class WorldPeer:
                     log.info("cancel %s (%s): %s", name, task_id, type(reply).__name__)
                 case Change(change=change):
                     log.info("world change: %s", change)
-                    self.rt.put(self.rt.keys.world(), change, "opportune.WorldChange")
+                    self.link.publish("world", change, "opportune.WorldChange")
         if self.player.finished and not self.done_logged:
             self.done_logged = True
             log.info("scenario played to the end")
 
     def _ask(self, request: UserRequest) -> UserReply:
-        key = self.rt.keys.user_service()
-        if not wait_alive(self.rt.session, self.rt.keys.alive("user"), self.config.user_timeout_s):
-            return _rejected("user_unavailable", "no user peer is alive", self.rt.keys.alive("user"))
+        key, alive = self.link.key("below"), self.link.key("below_alive")
+        if not wait_alive(self.rt.session, alive, self.config.user_timeout_s):
+            return _rejected("user_unavailable", "no user peer is alive", alive)
         for reply in self.rt.session.get(
             key, payload=encode(request), encoding=JSON, timeout=self.config.user_timeout_s
         ):
@@ -103,7 +100,7 @@ def _errors(reply: UserReply) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return serve(argv, WorldConfig, "world", WorldPeer)
+    return run_layer(argv, WorldPeer, "world")
 
 
 if __name__ == "__main__":
