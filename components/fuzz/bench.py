@@ -46,6 +46,7 @@ TARGETS: dict[str, tuple[tuple[str, ...], Any]] = {
     "subtask_command": (("SubtaskCommand", "SubtaskCommand.interrupt"), None),
     "world": (("WorldChange", "WorldChange.vip"), None),
     "state": (("RobotState",), None),
+    "nav_pose": (("Pose",), None),  # the subtask layer hears poses even with no navigation layer
     "pool": (("TaskPool",), None),
 }
 _STOPPED = re.compile(r"stopped \((\d+) errors handled, (\d+) inputs rejected\)")

@@ -18,6 +18,7 @@ from typing import Any
 from opportune.components.domain.building import find_map
 from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
 from opportune.schemas.common import Error
+from opportune.schemas.navigation import Pose
 from opportune.schemas.pool import PooledTask, TaskPool
 from opportune.schemas.requests import (
     AddTask,
@@ -90,6 +91,19 @@ EXAMPLES: dict[str, tuple[Any, Any]] = {
     "SubtaskCommand": (SubtaskCommand, StartSubtask(subtask=MAKE, t_s=10, expected_end_s=310)),
     "SubtaskCommand.interrupt": (SubtaskCommand, InterruptSubtask(subtask_id="t1.make", t_s=20)),
     "RobotState": (RobotState, STATE),
+    "Pose": (
+        Pose,
+        Pose(
+            robot="r",
+            t_s=12.5,
+            from_location="Corridor1",
+            to_location="Kitchen",
+            fraction=0.25,
+            goal_id="g1",
+            goal="CoffeeMaker",
+            status="moving",
+        ),
+    ),
     "WorldChange": (WorldChange, WORLD_CHANGES[0]),
     "WorldChange.vip": (WorldChange, WORLD_CHANGES[2]),
     "TaskPool": (
