@@ -151,7 +151,7 @@ def load_deployment(path: Path) -> Deployment:
         listed.insert(0, PeerSpec(name="recorder", kind="recorder"))  # first up, last down: records it all
     for p in listed:
         cfg = dict(p.config)
-        if p.kind == "recorder":
+        if p.kind in ("recorder", "task"):  # names the recording, the journal
             cfg.setdefault("deployment", where)
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))

@@ -43,11 +43,12 @@ from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.requests import Accepted, Rejected
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
 from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply, SolveRequest
-from opportune.schemas.state import RobotState, RunningSubtask
+from opportune.schemas.state import FinishedSubtask, RobotState, RunningSubtask
 from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
 
 from .edits import min_duration_s, redone, relocated
+from .journal import Saved, SavedRest, SavedRun
 from .monitor import TIMEOUT_GRACE_S, Monitor
 from .policy import Repair, TaskView, Trial
 
@@ -114,6 +115,12 @@ class TaskLayer:
         self.repair: Repair | None = None
         self.trial: Trial | None = None  # the trial the solve in flight is for
         self.trial_replies: dict[Trial, SolveReply] = {}
+        # The peers the task layer depends on, from their liveliness tokens: no
+        # solve is sent while the scheduler is gone (the schedule in force
+        # stays), no subtask is commanded while the subtask layer is gone.
+        self.scheduler_present = True
+        self.robot_present = True
+        self.orphan: Subtask | None = None  # the subtask that ran when the subtask layer went away
 
     # -- the user layer's requests -------------------------------------------
     def add(self, task: Task, now: int) -> Accepted | Rejected:
@@ -211,11 +218,15 @@ class TaskLayer:
             self._changed("the world changed")
         done = state.finished
         if self.running is None:
+            self._reclaim(state, now)
             return
         if done is None or done.subtask_id != self.running.subtask.id:
             self._unacknowledged(state, now)
             return
         sub, self.running = self.running.subtask, None
+        self._finished(sub, done, now)
+
+    def _finished(self, sub: Subtask, done: FinishedSubtask, now: int) -> None:
         held = self.tasks.get(sub.task_id)
         self._set_entries([e for e in self.schedule.entries if e.subtask_id != sub.id])
         if done.outcome == "done":
@@ -244,6 +255,27 @@ class TaskLayer:
             self._drop(held, f"subtask {sub.id} failed: {done.detail}", now, step="cannot_be_done")
         else:
             self._changed(f"{sub.id} {done.outcome}")
+
+    def _reclaim(self, state: RobotState, now: int) -> None:
+        """The subtask that ran when the subtask layer went away (a link cut, not
+        a crash): if the robot, back, still runs it or has just finished it,
+        that is taken as it is rather than done again."""
+        lost, self.orphan = self.orphan, None
+        if lost is None or lost.id not in {s.id for s in self._pending()}:
+            return
+        if state.running is not None and state.running.subtask_id == lost.id:
+            self.running = Dispatched(
+                subtask=lost, started_s=state.running.started_at_s, expected_end_s=state.running.expected_end_s
+            )
+            self._started[lost.id] = state.running.started_at_s
+            entries = [e for e in self.schedule.entries if e.subtask_id != lost.id]
+            self._set_entries([self._running_entry(), *entries])
+            self._set(self.tasks[lost.task_id], "running", now)
+            self._changed(f"the robot still runs {lost.id}: it goes on")
+        elif state.finished is not None and state.finished.subtask_id == lost.id:
+            self._started.setdefault(lost.id, state.finished.t_s)
+            self.out.notes.append(f"the robot finished {lost.id} while it was out of reach")
+            self._finished(lost, state.finished, now)
 
     def _unacknowledged(self, state: RobotState, now: int) -> None:
         assert self.running is not None
@@ -275,6 +307,8 @@ class TaskLayer:
             before = self._expected()
             self._apply(reply, now)
             self._rescheduled(reply, now, before)
+        elif reply.solution_type == "time_limit_no_solution":
+            self._timed_out(reply, now)
         elif family == "check_failed" and not self._repairable(reply):
             self._no_schedule(reply, now)
         elif family in ("not_found", "check_failed"):
@@ -294,6 +328,52 @@ class TaskLayer:
             self.repair, self.trial = None, None
         self.out.notes.append(f"solve failed, schedule kept, asking again: {error.detail}")
 
+    # -- the peers below: liveliness ------------------------------------------
+    def on_scheduler(self, present: bool, now: int) -> None:
+        """The scheduler's token came or went.  Gone: the schedule in force is
+        kept and followed; back: one reschedule, from where the robot is."""
+        if present == self.scheduler_present:
+            return
+        self.scheduler_present = present
+        if present:
+            self._changed("the scheduler is back: rescheduling")
+        else:
+            self._decide("keep", "the scheduler is gone: the schedule in force is kept until one is back", now,
+                         events=[])  # fmt: skip
+
+    def on_robot(self, present: bool, now: int) -> None:
+        """The subtask layer's token came or went.  Gone while a subtask ran:
+        that subtask failed (its task is not over: it is done again once the
+        robot is back, or cancelled by the repair policy if it no longer fits)."""
+        if present == self.robot_present:
+            return
+        self.robot_present = present
+        if present:
+            self._changed("the subtask layer is back")
+            return
+        if self.running is None:
+            self._decide("keep", "the subtask layer is gone: nothing is commanded until it is back", now,
+                         events=[])  # fmt: skip
+            self._changed("the subtask layer is gone")
+            return
+        sub = self.running.subtask
+        event = Failure(
+            parameter="subtask_layer",
+            scope="specific",
+            task_id=sub.task_id,
+            t_s=now,
+            detail=f"the subtask layer stopped while {sub.id} ran",
+            tasks=[sub.task_id],
+        )
+        self.out.events.append(event)
+        self.causes.append(event)
+        self.running = None  # not done: it stays pending, and the reschedule plans it again
+        self.orphan = sub  # unless the robot, back, shows it running or finished (a link cut)
+        self._set_entries([e for e in self.schedule.entries if e.subtask_id != sub.id])
+        self._decide("redo", f"{event.detail}: {sub.id} is done again once the robot is back", now,
+                     task_id=sub.task_id, subtask_id=sub.id, step="specific_repair", events=[event])  # fmt: skip
+        self._changed(event.detail)
+
     # -- what to do now -----------------------------------------------------
     def step(self, now: int) -> Outbox:
         if self.repair is not None:
@@ -306,13 +386,70 @@ class TaskLayer:
             if self.schedule.entries:
                 self.schedule = Schedule(robot=self.robot, computed_at_s=now)
                 self.out.pool_changed = True
-        if self.dirty and self.in_flight is None and self.state is not None:
+        if self.dirty and self.in_flight is None and self.state is not None and self.scheduler_present:
             self.out.solve = self._request(now)
             self.in_flight = self.out.solve.request_id
             self.dirty = False
         self._dispatch(now)
         out, self.out = self.out, Outbox()
         return out
+
+    # -- the journal (journal.py) ---------------------------------------------
+    def saved(self) -> Saved:
+        """What a restarted task layer needs to go on where this one stopped."""
+        running = None
+        if self.running is not None:
+            running = SavedRun(
+                subtask=self.running.subtask,
+                started_s=self.running.started_s,
+                expected_end_s=self.running.expected_end_s,
+            )
+        return Saved(
+            tasks=self.pool(0).tasks,
+            rest=SavedRest(
+                completed=dict(self.completed),
+                executed=list(self.executed),
+                running=running,
+                started=dict(self._started),
+                schedule=self.schedule,
+                solves=self.solves,
+                orphan=self.orphan,
+            ),
+        )
+
+    def restore(self, saved: Saved, now: int) -> None:
+        """Take back the pool a previous task layer of this mission saved.
+
+        The robot's next state says what became of the running subtask (still
+        running, finished, or unknown to a robot that restarted too: then it is
+        commanded again); one solve follows, from the saved order."""
+        for t in saved.tasks:
+            self.tasks[t.task.id] = Held(
+                task=t.task,
+                state=t.state,
+                since_s=t.since_s,
+                expected_start_s=t.expected_start_s,
+                expected_end_s=t.expected_end_s,
+                reason=t.reason,
+            )
+            if t.state in ACTIVE:
+                self.monitor.watch(t.task)
+        rest = saved.rest
+        self.completed = dict(rest.completed)
+        self.executed = list(rest.executed)
+        self._started = dict(rest.started)
+        self.solves = rest.solves
+        self.orphan = rest.orphan
+        if rest.schedule is not None:
+            self.schedule = rest.schedule
+        if rest.running is not None:
+            r = rest.running
+            self.running = Dispatched(subtask=r.subtask, started_s=r.started_s, expected_end_s=r.expected_end_s)
+        active = sum(1 for h in self.tasks.values() if h.state in ACTIVE)
+        self._changed(
+            f"restored from the journal: {len(self.tasks)} tasks ({active} active), "
+            f"{len(self.completed)} subtasks done, running {self.running.subtask.id if self.running else 'nothing'}"
+        )
 
     def snapshot(self, now: int) -> Snapshot:
         return Snapshot(pool=self.pool(now), schedule=self.schedule, state=self.state)
@@ -500,6 +637,7 @@ class TaskLayer:
             entries=([self._running_entry()] if self.running else []) + entries,
             objective=reply.objective or 0,
         )
+        self.out.pool_changed = True  # the schedule is published (and saved) with the pool
         for held in self.tasks.values():
             if held.state not in ACTIVE:
                 continue
@@ -542,6 +680,22 @@ class TaskLayer:
             objective=self.schedule.objective,
         )
         self.out.pool_changed = True
+
+    def _timed_out(self, reply: SolveReply, now: int) -> None:
+        """No schedule within the time limit is no proof there is none: the
+        schedule in force is kept (the tasks it lacks wait, saying why) rather
+        than tasks cancelled for want of time; the next change asks again."""
+        limit = self.options.time_limit_s
+        reason = f"the scheduler found no schedule within its time limit ({limit:g} s): the schedule in force is kept"
+        self._decide("keep", reason, now, request_id=reply.request_id)
+        planned = {e.task_id for e in self.schedule.entries}
+        for held in self.tasks.values():
+            if held.state in ACTIVE and held.task.id not in planned:
+                waiting = f"not scheduled yet: {reason}"
+                if held.reason != waiting:
+                    held.reason = waiting
+                    self.out.pool_changed = True
+        self.asked_for = []
 
     def _no_schedule(self, reply: SolveReply, now: int) -> None:
         active = [h for h in self.tasks.values() if h.state in ACTIVE]
@@ -748,6 +902,8 @@ class TaskLayer:
         self.asked_for = []
 
     def _dispatch(self, now: int) -> None:
+        if not self.robot_present:
+            return
         if self.running is not None or self.state is None or self.state.running is not None:
             return
         nxt = next((e for e in self.schedule.entries if e.subtask_id not in self.completed), None)
