@@ -17,6 +17,7 @@ from .problem import Problem
 from .timing import cost, earliest_times
 
 Start = tuple[list[int], list[int], list[int]]  # order, starts, ends
+_LATE_PLACES = 3  # places tried per subtask once the budget is spent
 
 
 def initial_order(p: Problem, budget_s: float = 0.25, hint: list[int] | None = None) -> Start | None:
@@ -31,12 +32,12 @@ def initial_order(p: Problem, budget_s: float = 0.25, hint: list[int] | None = N
     best: tuple[int, list[int]] | None = None
     if hint:
         kept = [k for k in hint if 0 <= k < p.n]
-        order = _insert_all(p, [k for k in range(p.n) if k not in set(kept)], kept)
+        order = _insert_all(p, [k for k in range(p.n) if k not in set(kept)], kept, deadline)
         c = None if order is None else _cost_of(p, order)
         if order is not None and c is not None:
             best = (c, order)
     for rule in rules:
-        order = _insert_all(p, sorted(range(p.n), key=rule))
+        order = _insert_all(p, sorted(range(p.n), key=rule), None, deadline)
         if order is not None:
             c = _cost_of(p, order)
             if c is not None and (best is None or c < best[0]):
@@ -64,11 +65,19 @@ def _positions(p: Problem, order: list[int], k: int) -> range:
     return range(first, last + 1)
 
 
-def _insert_all(p: Problem, sequence: list[int], order: list[int] | None = None) -> list[int] | None:
+def _insert_all(
+    p: Problem, sequence: list[int], order: list[int] | None = None, deadline: float | None = None
+) -> list[int] | None:
+    """Insert each subtask where it adds the least.  Trying every place costs
+    O(n) timings of O(n) each per subtask: past the deadline (a large pool)
+    the rest only try the last few places, so a start is ready in time."""
     order = list(order or [])
     for k in sequence:
         best: tuple[int, list[int]] | None = None
-        for pos in _positions(p, order, k):
+        places = _positions(p, order, k)
+        if deadline is not None and time.perf_counter() > deadline:
+            places = places[-_LATE_PLACES:]
+        for pos in places:
             cand = order[:pos] + [k] + order[pos:]
             times = _partial_times(p, cand)
             if times is not None:

@@ -12,6 +12,8 @@ import logging
 import time
 from collections.abc import Mapping, Sequence
 
+import msgspec
+
 from opportune.components.domain.subtasks import check_subtasks
 from opportune.components.errors import InputError
 from opportune.schemas.common import Error
@@ -137,7 +139,30 @@ def solve_problem(
             return _reply(p, found.order, "optimal", float(found.objective or 0), "search", timing)
         if found.order is not None:
             start = (found.order, found.starts, found.ends)
+    left = options.time_limit_s - (time.perf_counter() - t0)
+    setup = MIP_SETUP_S_PER_PAIR * p.n * p.n
+    if setup > left:
+        # Building the MIP and handing it to HiGHS alone would overrun the time
+        # limit (the limit is the caller's promise, a reply within it): the
+        # start is the answer, or no schedule in time.
+        timing = {"build_time_s": time.perf_counter() - t0, "solve_time_s": 0.0}
+        detail = f"no time for the MIP: about {setup:.1f} s to set up for {p.n} subtasks, {max(0.0, left):.2f} s left"
+        if start is None:
+            return SolveReply(
+                solution_type="time_limit_no_solution", detail=detail, method="heuristic", **timing, **base
+            )
+        reply = _reply(p, start[0], "time_limit_feasible", None, "heuristic", timing)
+        return msgspec.structs.replace(reply, detail=detail)
     return _solve_mip(p, options, facts, start, t0)
+
+
+# Seconds to build the Pyomo model and load it into HiGHS, per ordered pair of
+# subtasks (the model has a few constraints per pair), measured on a 2-core
+# machine (loaded): 1.5 to 2.4 s for 200 subtasks.  Used to skip a MIP that cannot start
+# solving before the time limit.  Loading into HiGHS happens inside its solve
+# call, so HiGHS's own limit is cut by the load's share.
+MIP_SETUP_S_PER_PAIR = 6e-5
+MIP_LOAD_S_PER_PAIR = 4e-5
 
 
 def _solve_mip(
@@ -154,7 +179,8 @@ def _solve_mip(
         opt = Highs()
         opt.config.load_solution = False
         opt.config.stream_solver = False
-        opt.config.time_limit = max(0.05, options.time_limit_s - (time.perf_counter() - t0))
+        load = MIP_LOAD_S_PER_PAIR * p.n * p.n
+        opt.config.time_limit = max(0.05, options.time_limit_s - (time.perf_counter() - t0) - load)
         opt.config.mip_gap = options.gap
         opt.config.warmstart = start is not None
         opt.highs_options = {
@@ -183,6 +209,10 @@ def _solve_mip(
     if tc == TC.infeasible:
         detail = "proven infeasible: no order meets every window, dependency and cool-down"
         return SolveReply(solution_type="infeasible", detail=detail, **timing, **base)
+    if tc == TC.maxTimeLimit and not has_solution and start is not None:
+        # HiGHS ran out of time before it even took the start: the start stands
+        reply = _reply(p, start[0], "time_limit_feasible", bound, "heuristic", timing)
+        return msgspec.structs.replace(reply, detail=f"the MIP found nothing better in {options.time_limit_s} s")
     if tc == TC.maxTimeLimit and not has_solution:
         detail = f"no schedule found in {options.time_limit_s} s"
         return SolveReply(
