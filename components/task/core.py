@@ -93,11 +93,21 @@ class Outbox:
     decisions: list[Decision] = field(default_factory=list)  # for data/decisions
 
 
+# Tasks not over (accepted, scheduled, running) a pool holds at most: beyond,
+# a request is rejected at once ("pool_full") rather than making every solve
+# slower for all (a solve of a few hundred subtasks no longer fits its time
+# limit; bench/README.md, the burst).
+MAX_ACTIVE_TASKS = 100
+
+
 class TaskLayer:
-    def __init__(self, building: Map, robot: str, options: SolveOptions) -> None:
+    def __init__(
+        self, building: Map, robot: str, options: SolveOptions, *, max_active: int = MAX_ACTIVE_TASKS
+    ) -> None:
         self.map = building
         self.robot = robot
         self.options = options
+        self.max_active = max_active
         self.tasks: dict[str, Held] = {}
         self.completed: dict[str, int] = {}  # subtask id -> end time
         self.executed: list[ScheduledSubtask] = []
@@ -131,6 +141,18 @@ class TaskLayer:
                         code="duplicate_task",
                         detail=f"task {task.id!r} is already in the pool",
                         where="task.id",
+                    )
+                ]
+            )
+        active = sum(1 for h in self.tasks.values() if h.state in ACTIVE)
+        if active >= self.max_active:
+            return Rejected(
+                errors=[
+                    Error(
+                        code="pool_full",
+                        detail=f"the robot already holds {active} tasks not done (at most {self.max_active}): "
+                        "try again later, or another robot",
+                        where="task",
                     )
                 ]
             )

@@ -43,7 +43,7 @@ from opportune.schemas.requests import AddTask, Cancel, GetSnapshot, Rejected, T
 from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.state import RobotState
 
-from .core import TaskLayer
+from .core import MAX_ACTIVE_TASKS, TaskLayer
 from .journal import Journal, JournalError
 
 log = logging.getLogger("opportune.task")
@@ -62,6 +62,8 @@ class TaskConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     journal: str = ""
     journal_folder: str = "journal"
     deployment: str = ""  # the deployment file, naming the journal
+    # Tasks not over the pool holds at most; more are rejected ("pool_full").
+    max_active_tasks: Annotated[int, msgspec.Meta(ge=1, le=10_000)] = MAX_ACTIVE_TASKS
     # Requests answered after one save, at most (the rest wait for the next save).
     batch: Annotated[int, msgspec.Meta(ge=1, le=10_000)] = 64
 
@@ -79,7 +81,9 @@ class TaskPeer:
     def __init__(self, rt: Runtime, config: TaskConfig) -> None:
         self.rt = rt
         self.config = config
-        self.core = TaskLayer(find_map(config.map), config.robot, config.options)
+        self.core = TaskLayer(
+            find_map(config.map), config.robot, config.options, max_active=config.max_active_tasks
+        )
         self.solves: queue.Queue[SolveRequest | None] = queue.Queue()
         self.worker = threading.Thread(target=self._solver, name="solve-client", daemon=True)
         self.worker.start()

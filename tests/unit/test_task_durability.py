@@ -193,3 +193,16 @@ def test_no_schedule_within_the_time_limit_keeps_the_schedule_in_force(office):
     assert out.solve is not None
     world.task.on_solve_reply(solve_request(out.solve), world.now)
     assert world.pooled("t2-DeliverMessage").state == "scheduled"
+
+
+def test_a_full_pool_rejects_a_request_at_once_and_says_why(office):
+    world = World(office)
+    world.task.max_active = 2
+    assert isinstance(world.submit(COFFEE), Accepted)
+    assert isinstance(world.submit(NOTE), Accepted)
+    third = world.submit(msgspec.structs.replace(NOTE, owner="Dave"))
+    assert not isinstance(third, Accepted)
+    assert third.errors[0].code == "pool_full" and "at most 2" in third.errors[0].detail
+    assert len(world.task.tasks) == 2  # nothing changed
+    world.task.cancel("t2-DeliverMessage", "", world.now)  # a place is free again
+    assert isinstance(world.submit(msgspec.structs.replace(NOTE, owner="Erin")), Accepted)
