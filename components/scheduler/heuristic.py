@@ -37,6 +37,13 @@ def initial_order(p: Problem, budget_s: float = 0.25, hint: list[int] | None = N
         if order is not None and c is not None:
             best = (c, order)
     for rule in rules:
+        # The rule's order as it is, timed once (O(n)): with loose windows it is
+        # already a schedule, and a large pool may leave no time for insertion.
+        plain = _with_dependencies_first(p, sorted(range(p.n), key=rule))
+        c = _cost_of(p, plain)
+        if c is not None and (best is None or c < best[0]):
+            best = (c, plain)
+    for rule in rules:
         order = _insert_all(p, sorted(range(p.n), key=rule), None, deadline)
         if order is not None:
             c = _cost_of(p, order)
@@ -49,6 +56,25 @@ def initial_order(p: Problem, budget_s: float = 0.25, hint: list[int] | None = N
     order = _improve(p, best[1], deadline)
     times = earliest_times(p, order)
     return None if times is None else (order, times[0], times[1])
+
+
+def _with_dependencies_first(p: Problem, order: list[int]) -> list[int]:
+    """``order`` with each subtask moved after the one it depends on, if it came before."""
+    placed: set[int] = set()
+    out: list[int] = []
+
+    def place(k: int) -> None:
+        if k in placed:
+            return
+        i = p.depends[k]
+        if i is not None:
+            place(i)
+        placed.add(k)
+        out.append(k)
+
+    for k in order:
+        place(k)
+    return out
 
 
 def _cost_of(p: Problem, order: list[int]) -> int | None:
