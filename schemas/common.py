@@ -17,6 +17,13 @@ Seconds = Annotated[int, msgspec.Meta(ge=0, le=315_360_000)]
 PositiveSeconds = Annotated[int, msgspec.Meta(ge=1, le=315_360_000)]
 Priority = Annotated[int, msgspec.Meta(ge=1, le=1000)]
 
+# Upper bounds on the lists and maps of the wire types, for the same reason:
+# far above any real robot's (the task layer holds at most a few hundred
+# tasks), far below what would exhaust memory or the solver.
+FEW = msgspec.Meta(max_length=64)  # a task's parameters, a subtask's events
+SOME = msgspec.Meta(max_length=1_000)  # subtasks of a task, objects, blocked paths
+MANY = msgspec.Meta(max_length=10_000)  # a map's places, a pool's tasks, schedule entries
+
 
 class Error(msgspec.Struct, frozen=True, kw_only=True):
     """What went wrong and where: the error record of every rejected input.

@@ -10,11 +10,11 @@ compared at the opportunity policy's last step.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import msgspec
 
-from .common import Name, Seconds, Text
+from .common import SOME, Name, Seconds, Text
 from .events import Event
 
 Action = Literal["reschedule", "interrupt", "redo", "relocate", "cancel", "reject", "keep"]
@@ -38,7 +38,7 @@ class Decision(msgspec.Struct, frozen=True, kw_only=True):
     subtask_id: Name | None = None
     reason: Text  # a sentence for the task's owner
     step: PolicyStep = ""
-    events: list[Event] = []  # the events that caused it
-    invariants: list[Name] = []  # the state parameters whose change caused it
-    gains: dict[Text, int] = {}  # alternative ("cancel t2-AttendVIP") -> g, when gains were compared
+    events: Annotated[list[Event], SOME] = []  # the events that caused it
+    invariants: Annotated[list[Name], SOME] = []  # the state parameters whose change caused it
+    gains: Annotated[dict[Text, int], SOME] = {}  # alternative ("cancel t2-AttendVIP") -> g, when gains were compared
     request_id: Name | None = None  # the solve whose schedule it led to

@@ -7,11 +7,11 @@ coffee was stolen, the receipt was found early).
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import msgspec
 
-from .common import Name, Seconds, Text
+from .common import MANY, Name, Seconds, Text
 
 Scope = Literal["domain", "specific"]
 
@@ -23,7 +23,7 @@ class Opportunity(msgspec.Struct, frozen=True, kw_only=True, tag="opportunity"):
     t_s: Seconds = 0
     detail: Text = ""
     # the scheduled tasks that list the parameter (a domain event's many, a specific one's one)
-    tasks: list[Name] = []
+    tasks: Annotated[list[Name], MANY] = []
 
 
 class Failure(msgspec.Struct, frozen=True, kw_only=True, tag="failure"):
@@ -32,7 +32,7 @@ class Failure(msgspec.Struct, frozen=True, kw_only=True, tag="failure"):
     task_id: Name | None = None
     t_s: Seconds = 0
     detail: Text = ""
-    tasks: list[Name] = []
+    tasks: Annotated[list[Name], MANY] = []
 
 
 Event = Opportunity | Failure

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import msgspec
 
-from .common import Name, PositiveSeconds, Text
+from .common import MANY, Name, PositiveSeconds, Text
 
 
 class Location(msgspec.Struct, frozen=True, kw_only=True):
@@ -24,6 +26,6 @@ class Edge(msgspec.Struct, frozen=True, kw_only=True):
 
 class Map(msgspec.Struct, frozen=True, kw_only=True):
     name: Name
-    locations: list[Location]
-    edges: list[Edge]
-    people: dict[Name, Name] = {}  # person -> their usual location (office)
+    locations: Annotated[list[Location], MANY]
+    edges: Annotated[list[Edge], MANY]
+    people: Annotated[dict[Name, Name], MANY] = {}  # person -> their usual location (office)

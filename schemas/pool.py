@@ -7,9 +7,11 @@ subtasks the robot has executed (with their real times).
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import msgspec
 
-from .common import Name, Seconds, Text
+from .common import MANY, Name, Seconds, Text
 from .schedule import Schedule, ScheduledSubtask
 from .state import RobotState
 from .status import TaskState
@@ -28,10 +30,10 @@ class PooledTask(msgspec.Struct, frozen=True, kw_only=True):
 class TaskPool(msgspec.Struct, frozen=True, kw_only=True):
     robot: Name = "robot"
     t_s: Seconds = 0
-    tasks: list[PooledTask] = []
+    tasks: Annotated[list[PooledTask], MANY] = []
     # Subtasks executed so far, in order, with the times they really started
     # (the robot set off) and ended.
-    executed: list[ScheduledSubtask] = []
+    executed: Annotated[list[ScheduledSubtask], MANY] = []
 
 
 class Snapshot(msgspec.Struct, frozen=True, kw_only=True, tag="snapshot"):

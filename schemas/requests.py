@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import msgspec
 
-from .common import Error, Name, Text
+from .common import MANY, Error, Name, Text
 from .pool import Snapshot
 from .task import Task, TaskRequest
 
@@ -26,7 +28,7 @@ class Accepted(msgspec.Struct, frozen=True, kw_only=True, tag="accepted"):
 
 
 class Rejected(msgspec.Struct, frozen=True, kw_only=True, tag="rejected"):
-    errors: list[Error]
+    errors: Annotated[list[Error], MANY]
 
 
 UserReply = Accepted | Rejected

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import msgspec
 
-from .common import Name, Priority, Seconds
+from .common import MANY, Name, Priority, Seconds
 
 
 class ScheduledSubtask(msgspec.Struct, frozen=True, kw_only=True):
@@ -24,5 +26,5 @@ class ScheduledSubtask(msgspec.Struct, frozen=True, kw_only=True):
 class Schedule(msgspec.Struct, frozen=True, kw_only=True):
     robot: Name = "robot"
     computed_at_s: Seconds = 0
-    entries: list[ScheduledSubtask] = []
+    entries: Annotated[list[ScheduledSubtask], MANY] = []
     objective: int = 0

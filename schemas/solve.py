@@ -11,7 +11,7 @@ from typing import Annotated, Literal
 
 import msgspec
 
-from .common import Error, Name, Seconds, Text
+from .common import MANY, Error, Name, Seconds, Text
 from .map import Map
 from .schedule import ScheduledSubtask
 from .state import RobotState
@@ -66,11 +66,11 @@ class SolveOptions(msgspec.Struct, frozen=True, kw_only=True):
 class SolveRequest(msgspec.Struct, frozen=True, kw_only=True):
     request_id: Name = "solve"
     map: Map
-    subtasks: list[Subtask]
+    subtasks: Annotated[list[Subtask], MANY]
     state: RobotState
     now_s: Seconds
-    completed: dict[Name, Seconds] = {}  # subtasks already done -> their end time
-    hint: list[Name] = []  # the previous schedule's order: a start for the new one
+    completed: Annotated[dict[Name, Seconds], MANY] = {}  # subtasks already done -> their end time
+    hint: Annotated[list[Name], MANY] = []  # the previous schedule's order: a start for the new one
     options: SolveOptions = SolveOptions()
 
 
@@ -86,5 +86,5 @@ class SolveReply(msgspec.Struct, frozen=True, kw_only=True):
     time_unit_s: int = 60
     now_s: Seconds = 0
     method: Name = "mip"  # what settled it: checks, preprocess, search or mip
-    entries: list[ScheduledSubtask] = []
-    errors: list[Error] = []  # the failed checks, or the solver's error
+    entries: Annotated[list[ScheduledSubtask], MANY] = []
+    errors: Annotated[list[Error], MANY] = []  # the failed checks, or the solver's error

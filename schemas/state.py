@@ -12,11 +12,11 @@ as they are.  The parameter vocabulary, shared by the catalog and the monitor:
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import msgspec
 
-from .common import Name, Seconds, Text
+from .common import SOME, Name, Seconds, Text
 
 
 class Path(msgspec.Struct, frozen=True, kw_only=True):
@@ -48,9 +48,9 @@ class RobotState(msgspec.Struct, frozen=True, kw_only=True):
     robot: Name = "robot"
     t_s: Seconds = 0
     location: Name
-    held_objects: list[Name] = []
-    people_seen: dict[Name, Name] = {}  # person -> location
-    blocked_paths: list[Path] = []
+    held_objects: Annotated[list[Name], SOME] = []
+    people_seen: Annotated[dict[Name, Name], SOME] = {}  # person -> location
+    blocked_paths: Annotated[list[Path], SOME] = []
     vip_present: bool = False
     running: RunningSubtask | None = None
     finished: FinishedSubtask | None = None

@@ -8,9 +8,11 @@ subtask it depends on, and the opportunities and failures that concern it.
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import msgspec
 
-from .common import Name, PositiveSeconds, Priority, Seconds, Text
+from .common import FEW, SOME, Name, PositiveSeconds, Priority, Seconds, Text
 
 
 class TaskRequest(msgspec.Struct, frozen=True, kw_only=True):
@@ -26,7 +28,7 @@ class TaskRequest(msgspec.Struct, frozen=True, kw_only=True):
     earliest_start_s: Seconds = 0
     latest_end_s: Seconds
     priority: Priority | None = None
-    params: dict[Name, Name] = {}
+    params: Annotated[dict[Name, Name], FEW] = {}
     note: Text = ""
 
 
@@ -54,8 +56,8 @@ class Subtask(msgspec.Struct, frozen=True, kw_only=True):
     object: Name | None = None
     cooldown_s: PositiveSeconds | None = None
     depends_on: Name | None = None
-    opportunities: list[Name] = []
-    failures: list[Name] = []
+    opportunities: Annotated[list[Name], FEW] = []
+    failures: Annotated[list[Name], FEW] = []
 
 
 class Task(msgspec.Struct, frozen=True, kw_only=True):
@@ -63,5 +65,5 @@ class Task(msgspec.Struct, frozen=True, kw_only=True):
 
     id: Name
     request: TaskRequest
-    subtasks: list[Subtask]
+    subtasks: Annotated[list[Subtask], SOME]
     accepted_at_s: Seconds = 0

@@ -98,6 +98,9 @@ class Outbox:
 # slower for all (a solve of a few hundred subtasks no longer fits its time
 # limit; bench/README.md, the burst).
 MAX_ACTIVE_TASKS = 100
+# Done and cancelled tasks the pool keeps (the newest), so that a robot that
+# runs for days does not publish and save an ever larger pool.
+FINISHED_KEPT = 500
 
 
 class TaskLayer:
@@ -398,6 +401,7 @@ class TaskLayer:
 
     # -- what to do now -----------------------------------------------------
     def step(self, now: int) -> Outbox:
+        self._forget_old()
         if self.repair is not None:
             self._dispatch(now)  # the repair's solves come from its replies; nothing else is asked
             out, self.out = self.out, Outbox()
@@ -495,6 +499,19 @@ class TaskLayer:
         )
 
     # -- inside -------------------------------------------------------------
+    def _forget_old(self) -> None:
+        """Past FINISHED_KEPT finished tasks, the oldest leave the pool (and the journal)."""
+        finished = [h for h in self.tasks.values() if h.state not in ACTIVE]
+        if len(finished) <= FINISHED_KEPT:
+            return
+        finished.sort(key=lambda h: h.since_s)
+        for held in finished[: len(finished) - FINISHED_KEPT]:
+            del self.tasks[held.task.id]
+            for sub in held.task.subtasks:
+                self.completed.pop(sub.id, None)
+                self._started.pop(sub.id, None)
+        self.out.pool_changed = True
+
     def _changed(self, note: str) -> None:
         self.dirty = True
         self.out.pool_changed = True

@@ -146,19 +146,24 @@ class Journal:
             if self._written.get(task.task.id) != body:
                 seq = self._order.setdefault(task.task.id, len(self._order))
                 changed.append((task.task.id, seq, body))
+        kept = {t.task.id for t in saved.tasks}
+        gone = [task_id for task_id in self._written if task_id not in kept]  # left the pool
         rest = msgspec.json.encode(saved.rest)
         rest_changed = rest != self._rest
-        if not changed and not rest_changed:
+        if not changed and not gone and not rest_changed:
             return 0
         with self.db:  # commits (durably: synchronous=FULL) or rolls back
             self.db.execute("BEGIN")
             self.db.executemany("INSERT OR REPLACE INTO task VALUES (?, ?, ?)", changed)
+            self.db.executemany("DELETE FROM task WHERE id = ?", [(t,) for t in gone])
             if rest_changed:
                 self.db.execute("INSERT OR REPLACE INTO rest VALUES (0, ?)", (rest,))
         for task_id, _, body in changed:
             self._written[task_id] = body
+        for task_id in gone:
+            del self._written[task_id]
         self._rest = rest
-        return len(changed) + rest_changed
+        return len(changed) + len(gone) + rest_changed
 
     def close(self) -> None:
         self.db.close()

@@ -192,3 +192,17 @@ def test_a_world_change_naming_an_unknown_place_is_rejected_and_changes_nothing(
         robot.apply(change, 0)
     if errors:
         assert robot.state(0) == before
+
+
+@pytest.mark.parametrize(
+    ("kind", "payload", "field"),
+    [
+        (RobotState, {"location": "Home", "held_objects": [f"o{k}" for k in range(5000)]}, "held_objects"),
+        (TaskRequest, {"type": "GoTo", "owner": "Ann", "latest_end_s": 9,
+                       "params": {f"p{k}": "x" for k in range(100)}}, "params"),  # fmt: skip
+    ],
+)
+def test_an_oversized_list_is_refused_with_its_field(kind, payload, field):
+    with pytest.raises(DecodeError) as caught:
+        decode(json.dumps(payload).encode(), kind)
+    assert field in caught.value.error.where and "length" in caught.value.error.detail

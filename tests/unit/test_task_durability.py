@@ -206,3 +206,22 @@ def test_a_full_pool_rejects_a_request_at_once_and_says_why(office):
     assert len(world.task.tasks) == 2  # nothing changed
     world.task.cancel("t2-DeliverMessage", "", world.now)  # a place is free again
     assert isinstance(world.submit(msgspec.structs.replace(NOTE, owner="Erin")), Accepted)
+
+
+def test_the_oldest_finished_tasks_leave_the_pool_and_the_journal(tmp_path, office, monkeypatch):
+    from opportune.components.task import core
+
+    monkeypatch.setattr(core, "FINISHED_KEPT", 1)
+    world = World(office)
+    journal = _journal(tmp_path)
+    world.submit(COFFEE)
+    world.submit(NOTE)
+    world.submit(msgspec.structs.replace(NOTE, owner="Dave"))
+    world.task.cancel("t2-DeliverMessage", "first", 1)
+    world.task.cancel("t3-DeliverMessage", "second", 2)
+    journal.save(world.task.saved())
+    world.task.step(3)
+    assert set(world.task.tasks) == {"t1-DeliverDrink", "t3-DeliverMessage"}  # the newest finished stays
+    journal.save(world.task.saved())
+    ids = [r[0] for r in sqlite3.connect(journal.path).execute("SELECT id FROM task ORDER BY seq")]
+    assert ids == ["t1-DeliverDrink", "t3-DeliverMessage"]
