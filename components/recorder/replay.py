@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import msgspec
 import zenoh
 
 from opportune.schemas.common import Error
@@ -96,10 +97,25 @@ def select(
             continue
         if patterns and not any(p.intersects(zenoh.KeyExpr(m.topic)) for p in patterns):
             continue
-        out.append(
-            Outgoing(topic=retarget(m.topic, robot), schema=m.schema, data=m.data, log_time_ns=m.log_time_ns)
-        )
+        data = retarget_payload(m.data, m.topic, robot)
+        out.append(Outgoing(topic=retarget(m.topic, robot), schema=m.schema, data=data, log_time_ns=m.log_time_ns))
     return out
+
+
+def retarget_payload(data: bytes, topic: str, robot: str | None) -> bytes:
+    """A payload that names its robot (a state, a pool, a schedule) names the new
+    one, so that what listens on the new namespace sees a consistent message."""
+    parts = topic.split("/", 2)
+    if robot is None or len(parts) < 2 or parts[0] != "opportune" or b'"robot"' not in data:
+        return data
+    try:
+        value = msgspec.json.decode(data)
+    except msgspec.DecodeError:
+        return data  # recorded as it came; replayed as it was
+    if not isinstance(value, dict) or value.get("robot") != parts[1]:
+        return data
+    value["robot"] = robot
+    return msgspec.json.encode(value)
 
 
 def retarget(topic: str, robot: str | None) -> str:

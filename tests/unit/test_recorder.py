@@ -149,6 +149,10 @@ def test_replay_selects_keys_retargets_and_stands_in_for_a_peer():
     with pytest.raises(RecordingError, match="scheduler"):
         select(rec, replace="scheduler")
     assert retarget("opportune/a/data/state", "b") == "opportune/b/data/state"
+    # a payload naming its robot names the new one; the rest is as recorded
+    moved_states = select(rec, ["data/state"], robot="r2")
+    assert all(json.loads(m.data)["robot"] == "r2" for m in moved_states)
+    assert [json.loads(m.data)["location"] for m in moved_states] == [json.loads(m.data)["location"] for m in states]
 
 
 def test_replay_keeps_the_recorded_pace_scaled_by_speed():
