@@ -126,12 +126,13 @@ class Link:
         self,
         role: str,
         kind: Any,
-        handler: Callable[[Any, zenoh.Query], msgspec.Struct],
+        handler: Callable[[Any, zenoh.Query], msgspec.Struct | None],
         *,
         refuse: Callable[[Error], msgspec.Struct] | None = None,
         answered: Callable[[zenoh.Query, msgspec.Struct], None] | None = None,
     ) -> None:
-        """A queryable on ``role``: ``handler(request, query)`` returns the reply.
+        """A queryable on ``role``: ``handler(request, query)`` returns the reply,
+        or None when the layer replies later itself (after saving what it was told).
 
         A request that does not decode gets ``reply_err`` with the :class:`Error`,
         or, with ``refuse``, the ordinary reply ``refuse(error)`` (a service whose
@@ -161,6 +162,8 @@ class Link:
                         query.reply_err(encode(error), encoding=JSON)
                         return
                     reply = refuse(error)
+            if reply is None:
+                return  # the layer keeps the query and replies itself
             query.reply(key, encode(reply), encoding=JSON)
             if answered is not None:
                 answered(query, reply)
@@ -191,6 +194,10 @@ class Link:
     def post(self, kind: str, item: Any) -> None:
         """Hand ``item`` to the main loop, from any thread."""
         self.rt.queue.put((kind, item))
+
+    def pending(self) -> bool:
+        """More items are waiting on the main loop (a layer may batch its replies)."""
+        return not self.rt.queue.empty()
 
     def dispatch(self, kind: str, item: Any) -> None:
         handler = self._handlers.get(kind)
@@ -239,14 +246,19 @@ class Layer:
 
     ``__init__`` runs before the liveliness token is declared, so a layer is
     ready (to the launcher, to the layer above) only once its inputs are up.
-    ``tick(now)`` runs on the main loop at a steady rate once the mission
-    clock has started; ``close()`` before the session closes."""
+    ``start(now)`` runs once the mission clock has started, before any input
+    is handled (to open what is named by the mission, such as a journal);
+    ``tick(now)`` then runs on the main loop at a steady rate; ``close()``
+    before the session closes."""
 
     Config: ClassVar[type[LayerConfig]] = LayerConfig
 
     def __init__(self, link: Link, config: Any) -> None:
         self.link = link
         self.config = config
+
+    def start(self, now: float) -> None:
+        pass
 
     def tick(self, now: float) -> None:
         pass
@@ -263,13 +275,24 @@ class _Host:
 
     def __init__(self, link: Link, layer: Layer) -> None:
         self.link, self.layer = link, layer
+        self.started = False
+
+    def _start(self) -> None:
+        # serve() starts the clock before its loop, so this runs before any input
+        self.started = True
+        self.layer.start(self.link.now())
 
     def handle(self, kind: str, item: Any) -> None:
+        if not self.started:
+            self._start()
         self.link.dispatch(kind, item)
 
     def tick(self) -> None:
-        if self.link.rt.clock is not None:
-            self.layer.tick(self.link.now())
+        if self.link.rt.clock is None:
+            return
+        if not self.started:
+            self._start()
+        self.layer.tick(self.link.now())
 
     def close(self) -> None:
         self.layer.close()
