@@ -88,12 +88,12 @@ def _state(view: View) -> list[str]:
         out.append("  " + "; ".join(extras))
     p = view.pose
     if p is not None:
-        where = (
-            p.from_location
-            if p.from_location == p.to_location
-            else f"{p.from_location} -> {p.to_location} ({100 * p.fraction:.0f} %)"
-        )
-        out.append(f"  navigation: {where}, {p.status}" + (f" towards {p.goal}" if p.goal else ""))
+        if p.from_location != p.to_location:
+            where = f"between {p.from_location} and {p.to_location} ({100 * p.fraction:.0f} % of the way)"
+        else:
+            where = f"at {p.from_location}"
+        goal = f", towards {p.goal}" if p.goal and p.status == "moving" else ""
+        out.append(f"  navigation: {where}, {p.status}{goal}" + (f" ({p.detail})" if p.detail else ""))
     return out
 
 

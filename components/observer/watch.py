@@ -62,8 +62,9 @@ def observe(
         (keys.state(), RobotState),
         (keys.nav_pose(), Pose),
     ]
-    drawn, last_draw, dirty = 0, 0.0, False
     started = time.monotonic()
+    # the first frame after one interval: the tokens and the first messages arrive one by one
+    drawn, last_draw, dirty = 0, started, False
     with open_session(profile, connect=list(connect), credentials=credentials, identity=identity) as session:
         entities = [
             session.declare_subscriber(key, lambda s, kind=kind: inbox.put((kind, s)))
