@@ -29,12 +29,21 @@ from opportune.schemas.state import RobotState
 
 
 def running_epoch(
-    robot: str, connect: list[str], speed: float, timeout_s: float, profile: str = "client"
+    robot: str,
+    connect: list[str],
+    speed: float,
+    timeout_s: float,
+    profile: str = "client",
+    credentials: str = "",
+    identity: str = "launcher",
 ) -> float:
-    """The mission epoch of the deployment running ``robot``, from one robot state."""
+    """The mission epoch of the deployment running ``robot``, from one robot state.
+
+    Under a security profile the session is the launcher's (``identity``): a
+    client may not read the robot's state."""
     states: queue.Queue[tuple[float, zenoh.Sample]] = queue.Queue()
     key = Keys(robot).state()
-    with open_session(profile, connect=connect) as session:
+    with open_session(profile, connect=connect, credentials=credentials, identity=identity) as session:
         sub = session.declare_subscriber(key, lambda s: states.put((time.time(), s)))
         deadline = time.monotonic() + timeout_s
         try:

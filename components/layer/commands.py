@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     a.add_argument("--speed", type=float, help="the running deployment's clock speed (default: the file's)")
     a.add_argument("--timeout", type=float, default=10.0, metavar="S", help="how long to wait for its state")
+    a.add_argument(
+        "--credentials", metavar="DIR", help="under a security profile: its folder (default: the file's)"
+    )
     a.set_defaults(run=_attach)
 
 
@@ -38,9 +41,11 @@ def _attach(args: argparse.Namespace) -> int:
     connect = args.connect or ["tcp/127.0.0.1:7460"]
     speed = args.speed or deployment.file.speed
     stop = stop_on_signals()
-    epoch = running_epoch(robot, connect, speed, args.timeout, deployment.file.client_zenoh)
+    credentials = deployment.credentials(args.credentials)
+    epoch = running_epoch(robot, connect, speed, args.timeout, deployment.file.client_zenoh, credentials)
     launch = Launch(
         deployment,
+        credentials=args.credentials,
         speed=speed,
         port=0,
         robot=robot,

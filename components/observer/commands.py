@@ -26,7 +26,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     o.add_argument("--zenoh", help="the Zenoh profile (default: the deployment's client_zenoh)")
     o.add_argument("--credentials", metavar="DIR", help="under a security profile: your credentials")
-    o.add_argument("--identity", default="client", help="your name in --credentials (default client)")
+    o.add_argument(
+        "--identity",
+        default="observer",
+        help="your name in --credentials (default observer: the role that may read the pool, schedule and state)",
+    )
     o.set_defaults(run=_observe)
 
 

@@ -60,7 +60,11 @@ ROLES: dict[str, Role] = {
             "data/decisions",
         ),
     ),
-    "subtask": Role(subscribes=("data/command", "data/world"), publishes=("data/state",)),
+    "subtask": Role(
+        subscribes=("data/command", "data/world", "data/nav/pose"), publishes=("data/state", "data/nav/goal")
+    ),
+    # the navigation layer under the subtask layer (docs/layers.md)
+    "navigation": Role(subscribes=("data/nav/goal",), publishes=("data/nav/pose",)),
     "user": Role(
         serves=("srv/user",),
         asks=("srv/tasks",),
@@ -71,6 +75,8 @@ ROLES: dict[str, Role] = {
     "recorder": Role(subscribes=("**",)),
     # the operator's own process: it watches the deployment (demo, status) and may ask for a snapshot
     "launcher": Role(subscribes=("data/**",), asks=("srv/user", "srv/tasks"), token=False),
+    # opportune observe: reads the pool, the schedule, the robot and its pose; sends nothing
+    "observer": Role(subscribes=("data/pool", "data/schedule", "data/state", "data/nav/pose"), token=False),
     # people and programs from outside: submit and cancel through the user layer, follow statuses
     "client": Role(subscribes=("data/status/*",), asks=("srv/user",), token=False),
 }

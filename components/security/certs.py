@@ -35,7 +35,9 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 # Who gets a certificate by default: every peer kind, the launcher's own
 # session, and one client identity for people and programs.
-DEFAULT_NAMES = ("launcher", "scheduler", "task", "subtask", "user", "world", "recorder", "client")
+DEFAULT_NAMES = (
+    "launcher", "scheduler", "task", "subtask", "user", "world", "recorder", "navigation", "observer", "client"
+)  # fmt: skip
 VALID_DAYS = 365
 
 

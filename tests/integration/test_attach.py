@@ -11,7 +11,9 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
+import msgspec
 import zenoh
 
 from opportune.components.runtime.session import wait_alive
@@ -202,3 +204,63 @@ def test_the_observer_shows_a_running_deployment(layers):
     )  # fmt: skip
     assert once.returncode == 0, once.stderr
     assert "state: at Kitchen, idle" in once.stdout and "pool: none heard yet" in once.stdout
+
+
+def test_under_mutual_tls_and_access_control_each_new_layer_has_its_role(tmp_path):
+    """The secure profile: the navigation layer may take goals and publish poses,
+    the observer may read the state; a client identity may not read it."""
+    from opportune.components.launcher.client import Client
+    from opportune.components.launcher.deployment import load_deployment
+    from opportune.components.launcher.launch import Launch
+    from opportune.components.security.certs import make_credentials
+
+    credentials = tmp_path / "credentials"
+    make_credentials(credentials)
+    secure = (
+        f'record = false\nzenoh = "secure"\nclient_zenoh = "secure-client"\ncredentials = "{credentials}"'
+    )
+    path = tmp_path / "secure.toml"
+    path.write_text(
+        (ROOT / "tests" / "fixtures" / "layers.toml").read_text().replace("record = false", secure)
+    )
+    nav = tmp_path / "navigation.toml"
+    nav.write_text(NAVIGATION.read_text().replace("record = false", secure))
+    launch = Launch(load_deployment(path), robot="it-secure-nav", port=0, echo=None)
+    attach = None
+    try:
+        launch.start()
+        poses: list[Pose] = []
+        sub = collect(launch.session, launch.keys.nav_pose(), Pose, poses)
+        where = ["--robot", launch.robot, "--connect", launch.endpoint]
+        attach = Process("attach", str(nav), *where, "--speed", str(launch.speed))
+        assert wait_alive(launch.session, launch.keys.alive("navigation"), 30), attach.text
+        with Client(
+            launch.robot, [launch.endpoint], 10, profile="secure-client", credentials=str(credentials)
+        ) as c:
+            now = launch.clock.now_s()
+            request = msgspec.structs.replace(goto("Lab"), earliest_start_s=now, latest_end_s=now + 5000)
+            assert isinstance(c.submit(request), Accepted)
+        deadline = time.monotonic() + 30
+        while not any(p.status == "arrived" and p.goal == "Lab" for p in poses):
+            assert time.monotonic() < deadline and launch.check() is None, f"no arrival: {poses[-3:]}"
+            time.sleep(0.05)
+        subtask = "\n".join(next(p for p in launch.peers if p.name == "subtask").output)
+        assert "handed to the navigation layer" in subtask
+
+        def observe(identity: str) -> subprocess.CompletedProcess[str]:
+            cmd = [sys.executable, "-m", "opportune.components.cli", "observe", *where, "--once", "--wait", "3",
+                   "--zenoh", "secure-client", "--credentials", str(credentials), "--identity", identity]  # fmt: skip
+            return subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+
+        seen = observe("observer")
+        assert seen.returncode == 0 and "state: at Lab" in seen.stdout, seen.stdout + seen.stderr
+        refused = observe("client")  # it sees the tokens, never the state
+        assert "state: none heard yet" in refused.stdout, refused.stdout + refused.stderr
+        sub.undeclare()
+    finally:
+        if attach is not None:
+            attach.stop()
+            print("----- attach -----\n" + attach.text)
+        codes = launch.close()
+        for peer in launch.peers:
+            print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----\n" + "\n".join(peer.output))
