@@ -28,7 +28,7 @@ from .reading import Recorded, Recording, RecordingError
 
 # What each peer publishes, after opportune/<robot>/ (docs/architecture.md, "Peers").
 PUBLISHES: dict[str, list[str]] = {
-    "subtask": ["data/state"],
+    "subtask": ["data/state", "data/nav/goal"],
     "task": ["data/command", "data/pool", "data/schedule", "data/solve/**"],
     "user": ["data/status/*", "data/user/*"],
     "world": ["data/world"],
