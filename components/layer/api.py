@@ -230,6 +230,10 @@ class Upward:
         self.next_periodic = 0.0
         self.sent = 0
 
+    def due(self) -> bool:
+        """A periodic offer would go out now (so a costly state is built only then)."""
+        return self.last is None or time.monotonic() >= self.next_periodic
+
     def offer(self, state: msgspec.Struct, changed: bool = False) -> bool:
         wall = time.monotonic()
         if not (changed or self.last is None or wall >= self.next_periodic):

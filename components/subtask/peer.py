@@ -61,6 +61,7 @@ class SubtaskPeer(Layer):
             raise ValueError(f"start location {config.start!r} is not in map {building.name}")
         self.robot = SimRobot(building, config.robot, config.start, held=list(config.held_objects))
         self.up = link.upward("up", "opportune.RobotState", config.state_period_s)
+        self.navigators: set[str] = set()  # the navigation layers' tokens seen up
         link.receive("above", SubtaskCommand, self.on_command)
         link.receive("world", WorldChange, self.on_world)
         link.receive("below_state", Pose, self.on_pose)
@@ -99,6 +100,8 @@ class SubtaskPeer(Layer):
         self._report(now, changed=self.robot.on_pose(pose, now))
 
     def on_navigation(self, present: bool, key: str) -> None:
+        # below_alive may be a wildcard: moves go down while any such token is up
+        (self.navigators.add if present else self.navigators.discard)(key)
         now = self.link.now()
         log.info(
             "navigation layer %s (%s): %s",
@@ -106,7 +109,7 @@ class SubtaskPeer(Layer):
             key,
             "moves go to it from the next location on" if present else "the robot simulates its moves again",
         )
-        self._report(now, changed=self.robot.set_navigation(present, now))
+        self._report(now, changed=self.robot.set_navigation(bool(self.navigators), now))
 
     # -- time and output --------------------------------------------------------
     def tick(self, now: float) -> None:
