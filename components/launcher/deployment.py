@@ -23,6 +23,7 @@
     name = "navigation"
     kind = "layer"
     module = "opportune.components.navigation.peer"   # run as python -m MODULE; its Config is the config type
+                                                      # (any kind may name one: its own module instead)
     keys = { above = "data/nav/goal", up = "data/nav/pose" }  # role -> key, under opportune/<robot>/
 
 Each peer's config is checked before anything starts: a typo stops the launch
@@ -132,19 +133,22 @@ CONFIG_TYPES: dict[str, str] = {
 
 
 def config_type(kind: str, module: str = "") -> type[PeerConfig]:
-    """The peer's config Struct, from the peer's own module (a layer module's ``Config``)."""
+    """The peer's config Struct: a named module's ``Config``, else the built-in module's."""
     import importlib
 
-    return getattr(importlib.import_module(module or MODULES[kind]), CONFIG_TYPES.get(kind, "Config"))
+    if module:
+        return importlib.import_module(module).Config  # type: ignore[no-any-return]
+    return getattr(importlib.import_module(MODULES[kind]), CONFIG_TYPES[kind])  # type: ignore[no-any-return]
 
 
 def _layer_errors(p: PeerSpec, where: str) -> list[Error]:
-    """A ``kind = "layer"`` entry names a module that runs as a layer."""
+    """A ``kind = "layer"`` entry names a module that runs as a layer (so may any
+    other kind: a real robot's own subtask layer, say, in place of the simulated one)."""
     import importlib
 
-    if p.kind != "layer":
-        return []
     if not p.module:
+        if p.kind != "layer":
+            return []
         return [Error(code="no_module", detail="a layer names its module (python.module.path)", where=where)]
     try:
         module = importlib.import_module(p.module)

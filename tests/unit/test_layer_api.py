@@ -69,6 +69,7 @@ def test_a_layer_entry_runs_its_module_with_its_keys(tmp_path):
         ('name = "nav"\nkind = "layer"', "no_module", "peers[0].module"),
         ('name = "nav"\nkind = "layer"\nmodule = "no.such.module"', "unknown_module", "peers[0].module"),
         ('name = "nav"\nkind = "layer"\nmodule = "opportune.schemas.keys"', "not_a_layer", "peers[0].module"),
+        ('name = "subtask"\nkind = "subtask"\nmodule = "no.such.robot"', "unknown_module", "peers[0].module"),
         (
             'name = "nav"\nkind = "layer"\nmodule = "opportune.components.navigation.peer"\nkeys = { side = "x" }',
             "invalid_config",
