@@ -23,21 +23,21 @@ scheduler finds no plan, the :class:`Repair` of policy.py says what to try
 next (each trial is one more solve) until a plan exists.  A failed check
 cancels the tasks it names.  Every decision is a :class:`Decision` with its
 cause, and the task's reason in the pool carries it to the user's status.
+
+The core is one class in four files: this one (requests, states, solves,
+dispatch), repair.py (monitoring and repair), presence.py (the peers below
+coming and going) and resume.py (to and from the journal); held.py has the
+types they share.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
-
-import msgspec
-
 from opportune.components.domain.subtasks import check_subtasks
 from opportune.components.domain.travel import TravelMap
-from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
+from opportune.schemas.commands import InterruptSubtask, StartSubtask
 from opportune.schemas.common import Error
 from opportune.schemas.decisions import Action, Decision, PolicyStep
-from opportune.schemas.events import Event, Failure, Opportunity
+from opportune.schemas.events import Event
 from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.requests import Accepted, Rejected
@@ -47,51 +47,12 @@ from opportune.schemas.state import FinishedSubtask, RobotState, RunningSubtask
 from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
 
-from .edits import min_duration_s, redone, relocated
-from .journal import Saved, SavedRest, SavedRun
+from .held import ACTIVE, EXECUTED_KEPT, RESEND_AFTER_STATES, Dispatched, Held, Outbox
 from .monitor import TIMEOUT_GRACE_S, Monitor
-from .policy import Repair, TaskView, Trial
-
-ACTIVE: frozenset[TaskState] = frozenset({"accepted", "scheduled", "running"})
-EXECUTED_KEPT = 500  # the pool message keeps this many executed subtasks
-
-
-@dataclass
-class Held:
-    """A task in the pool."""
-
-    task: Task
-    state: TaskState
-    since_s: int
-    expected_start_s: int | None = None
-    expected_end_s: int | None = None
-    reason: str = ""
-
-
-@dataclass
-class Dispatched:
-    """The subtask commanded down and not yet finished."""
-
-    subtask: Subtask
-    started_s: int
-    expected_end_s: int
-    unacknowledged: int = 0  # robot states since that show neither it running nor it finished
-
-
-# After this many robot states that do not show the dispatched subtask, the
-# command is taken as lost and sent again (the robot ignores a repeated start).
-RESEND_AFTER_STATES = 5
-
-
-@dataclass
-class Outbox:
-    solve: SolveRequest | None = None
-    commands: list[SubtaskCommand] = field(default_factory=list)
-    pool_changed: bool = False
-    notes: list[str] = field(default_factory=list)  # what happened, for the log
-    events: list[Event] = field(default_factory=list)  # for data/events
-    decisions: list[Decision] = field(default_factory=list)  # for data/decisions
-
+from .policy import Repair, Trial
+from .presence import Presence
+from .repair import Repairing
+from .resume import Resumable
 
 # Tasks not over (accepted, scheduled, running) a pool holds at most: beyond,
 # a request is rejected at once ("pool_full") rather than making every solve
@@ -103,7 +64,7 @@ MAX_ACTIVE_TASKS = 100
 FINISHED_KEPT = 500
 
 
-class TaskLayer:
+class TaskLayer(Repairing, Presence, Resumable):
     def __init__(
         self, building: Map, robot: str, options: SolveOptions, *, max_active: int = MAX_ACTIVE_TASKS
     ) -> None:
@@ -281,27 +242,6 @@ class TaskLayer:
         else:
             self._changed(f"{sub.id} {done.outcome}")
 
-    def _reclaim(self, state: RobotState, now: int) -> None:
-        """The subtask that ran when the subtask layer went away (a link cut, not
-        a crash): if the robot, back, still runs it or has just finished it,
-        that is taken as it is rather than done again."""
-        lost, self.orphan = self.orphan, None
-        if lost is None or lost.id not in {s.id for s in self._pending()}:
-            return
-        if state.running is not None and state.running.subtask_id == lost.id:
-            self.running = Dispatched(
-                subtask=lost, started_s=state.running.started_at_s, expected_end_s=state.running.expected_end_s
-            )
-            self._started[lost.id] = state.running.started_at_s
-            entries = [e for e in self.schedule.entries if e.subtask_id != lost.id]
-            self._set_entries([self._running_entry(), *entries])
-            self._set(self.tasks[lost.task_id], "running", now)
-            self._changed(f"the robot still runs {lost.id}: it goes on")
-        elif state.finished is not None and state.finished.subtask_id == lost.id:
-            self._started.setdefault(lost.id, state.finished.t_s)
-            self.out.notes.append(f"the robot finished {lost.id} while it was out of reach")
-            self._finished(lost, state.finished, now)
-
     def _unacknowledged(self, state: RobotState, now: int) -> None:
         assert self.running is not None
         running = self.running
@@ -353,52 +293,6 @@ class TaskLayer:
             self.repair, self.trial = None, None
         self.out.notes.append(f"solve failed, schedule kept, asking again: {error.detail}")
 
-    # -- the peers below: liveliness ------------------------------------------
-    def on_scheduler(self, present: bool, now: int) -> None:
-        """The scheduler's token came or went.  Gone: the schedule in force is
-        kept and followed; back: one reschedule, from where the robot is."""
-        if present == self.scheduler_present:
-            return
-        self.scheduler_present = present
-        if present:
-            self._changed("the scheduler is back: rescheduling")
-        else:
-            self._decide("keep", "the scheduler is gone: the schedule in force is kept until one is back", now,
-                         events=[])  # fmt: skip
-
-    def on_robot(self, present: bool, now: int) -> None:
-        """The subtask layer's token came or went.  Gone while a subtask ran:
-        that subtask failed (its task is not over: it is done again once the
-        robot is back, or cancelled by the repair policy if it no longer fits)."""
-        if present == self.robot_present:
-            return
-        self.robot_present = present
-        if present:
-            self._changed("the subtask layer is back")
-            return
-        if self.running is None:
-            self._decide("keep", "the subtask layer is gone: nothing is commanded until it is back", now,
-                         events=[])  # fmt: skip
-            self._changed("the subtask layer is gone")
-            return
-        sub = self.running.subtask
-        event = Failure(
-            parameter="subtask_layer",
-            scope="specific",
-            task_id=sub.task_id,
-            t_s=now,
-            detail=f"the subtask layer stopped while {sub.id} ran",
-            tasks=[sub.task_id],
-        )
-        self.out.events.append(event)
-        self.causes.append(event)
-        self.running = None  # not done: it stays pending, and the reschedule plans it again
-        self.orphan = sub  # unless the robot, back, shows it running or finished (a link cut)
-        self._set_entries([e for e in self.schedule.entries if e.subtask_id != sub.id])
-        self._decide("redo", f"{event.detail}: {sub.id} is done again once the robot is back", now,
-                     task_id=sub.task_id, subtask_id=sub.id, step="specific_repair", events=[event])  # fmt: skip
-        self._changed(event.detail)
-
     # -- what to do now -----------------------------------------------------
     def step(self, now: int) -> Outbox:
         self._forget_old()
@@ -419,63 +313,6 @@ class TaskLayer:
         self._dispatch(now)
         out, self.out = self.out, Outbox()
         return out
-
-    # -- the journal (journal.py) ---------------------------------------------
-    def saved(self) -> Saved:
-        """What a restarted task layer needs to go on where this one stopped."""
-        running = None
-        if self.running is not None:
-            running = SavedRun(
-                subtask=self.running.subtask,
-                started_s=self.running.started_s,
-                expected_end_s=self.running.expected_end_s,
-            )
-        return Saved(
-            tasks=self.pool(0).tasks,
-            rest=SavedRest(
-                completed=dict(self.completed),
-                executed=list(self.executed),
-                running=running,
-                started=dict(self._started),
-                schedule=self.schedule,
-                solves=self.solves,
-                orphan=self.orphan,
-            ),
-        )
-
-    def restore(self, saved: Saved, now: int) -> None:
-        """Take back the pool a previous task layer of this mission saved.
-
-        The robot's next state says what became of the running subtask (still
-        running, finished, or unknown to a robot that restarted too: then it is
-        commanded again); one solve follows, from the saved order."""
-        for t in saved.tasks:
-            self.tasks[t.task.id] = Held(
-                task=t.task,
-                state=t.state,
-                since_s=t.since_s,
-                expected_start_s=t.expected_start_s,
-                expected_end_s=t.expected_end_s,
-                reason=t.reason,
-            )
-            if t.state in ACTIVE:
-                self.monitor.watch(t.task)
-        rest = saved.rest
-        self.completed = dict(rest.completed)
-        self.executed = list(rest.executed)
-        self._started = dict(rest.started)
-        self.solves = rest.solves
-        self.orphan = rest.orphan
-        if rest.schedule is not None:
-            self.schedule = rest.schedule
-        if rest.running is not None:
-            r = rest.running
-            self.running = Dispatched(subtask=r.subtask, started_s=r.started_s, expected_end_s=r.expected_end_s)
-        active = sum(1 for h in self.tasks.values() if h.state in ACTIVE)
-        self._changed(
-            f"restored from the journal: {len(self.tasks)} tasks ({active} active), "
-            f"{len(self.completed)} subtasks done, running {self.running.subtask.id if self.running else 'nothing'}"
-        )
 
     def snapshot(self, now: int) -> Snapshot:
         return Snapshot(pool=self.pool(now), schedule=self.schedule, state=self.state)
@@ -747,198 +584,6 @@ class TaskLayer:
                 self._drop(h, f"no schedule can hold it: {why[sid]}", now, step="cannot_be_done")
             if not hit:
                 self.out.notes.append(f"checks failed on the state, schedule kept: {reply.errors}")
-
-    # -- monitoring and repair --------------------------------------------------
-    def _specific(self, event: Event, now: int) -> None:
-        """A specific event repairs its own task before the reschedule."""
-        held = self.tasks.get(event.task_id) if event.task_id else None
-        if event.scope != "specific" or held is None or held.state not in ACTIVE:
-            return
-        if isinstance(event, Failure) and event.parameter.startswith("object:"):
-            self._redo_lost(held, event, now)
-        elif isinstance(event, Opportunity) and event.parameter.startswith("person:"):
-            self._meet(held, event, now)
-
-    def _redo_lost(self, held: Held, event: Failure, now: int) -> None:
-        """The object was lost (the coffee stolen): make it again if the window
-        still allows, else cancel the task, saying why."""
-        task = held.task
-        latest = max(s.latest_end_s for s in task.subtasks)
-        if now + min_duration_s(task, set()) > latest:
-            self._drop(held, f"{event.detail}: it cannot be done again before {latest} s", now,
-                       step="cannot_be_done")  # fmt: skip
-            return
-        reason = f"{event.detail}: the task is done again"
-        if self.running is not None and self.running.subtask.task_id == task.id:
-            self._interrupt(reason, now, "specific_repair")
-        renewed, _ = redone(task)
-        self._swap(held, renewed)
-        self._decide("redo", reason, now, task_id=task.id, step="specific_repair", events=[event])
-
-    def _meet(self, held: Held, event: Opportunity, now: int) -> None:
-        """The person a pending subtask serves was met elsewhere: do it there."""
-        assert self.state is not None
-        where = self.state.people_seen.get(event.parameter.removeprefix("person:"))
-        known = {loc.name for loc in self.map.locations}
-        sub = next(
-            (
-                s
-                for s in held.task.subtasks
-                if s.id not in self.completed and event.parameter in s.opportunities
-            ),
-            None,
-        )
-        if where is None or where not in known or sub is None:
-            return
-        reason = f"{event.detail}: {sub.id} is done there instead of at {sub.start_location}"
-        if self.running is not None and self.running.subtask.id == sub.id:
-            self._interrupt(reason, now, "specific_repair")
-        moved, new = relocated(held.task, sub.id, where)
-        self._swap(held, moved)
-        self._decide("relocate", reason, now, task_id=held.task.id, subtask_id=new.id, step="specific_repair",
-                     events=[event])  # fmt: skip
-
-    def _swap(self, held: Held, task: Task) -> None:
-        old = {s.id for s in held.task.subtasks}
-        held.task = task
-        self.monitor.watch(task)
-        self._set_entries([e for e in self.schedule.entries if e.subtask_id not in old])
-
-    def _views(self) -> list[TaskView]:
-        return [
-            TaskView(
-                task_id=h.task.id,
-                priority=max(s.priority for s in h.task.subtasks),
-                earliest_start_s=min(s.earliest_start_s for s in h.task.subtasks),
-                latest_end_s=max(s.latest_end_s for s in h.task.subtasks),
-                since_s=h.task.accepted_at_s,
-            )
-            for h in self.tasks.values()
-            if h.state in ACTIVE
-        ]
-
-    def _current(self) -> tuple[str | None, bool]:
-        """The task under way (its subtask running, or some done), and whether it
-        has a done subtask to redo (redoing a task whose first subtask runs is
-        only step 1 again)."""
-        if self.running is not None:
-            held = self.tasks[self.running.subtask.task_id]
-            return held.task.id, any(s.id in self.completed for s in held.task.subtasks)
-        for h in self.tasks.values():
-            done = [s for s in h.task.subtasks if s.id in self.completed]
-            if h.state in ACTIVE and 0 < len(done) < len(h.task.subtasks):
-                return h.task.id, True
-        return None, False
-
-    def _new(self) -> list[str]:
-        """The tasks no schedule has held yet: what an opportunity brought (a
-        VIP's task), as opposed to the tasks already planned."""
-        return sorted(t for t, h in self.tasks.items() if h.state == "accepted")
-
-    def _cause(self) -> str:
-        parts = [e.detail or e.parameter for e in self.asked_for]
-        parts += [f"{t} added" for t in self._new()]
-        return "; ".join(dict.fromkeys(parts)) or "the pool changed"
-
-    def _repairable(self, reply: SolveReply) -> bool:
-        """A check that fails only because the robot is busy with the running
-        subtask is no proof the task cannot be done: interrupting it may make
-        room, so the repair policy decides, not the check."""
-        return self.running is not None and all(e.code == "window_passed" for e in reply.errors)
-
-    def _start_repair(self, reply: SolveReply, now: int) -> None:
-        """No plan for every task: the policy says what to try, one solve a trial."""
-        new = tuple(self._new())
-        kind = "opportunity" if new or any(isinstance(e, Opportunity) for e in self.asked_for) else "failure"
-        current, redoable = self._current()
-        self.repair = Repair(kind=kind, tasks=self._views(), current=current, running=self.running is not None,
-                             redoable=redoable, new=new, cause=self._cause())  # fmt: skip
-        self.trial_replies = {}
-        self.out.notes.append(f"no plan ({reply.solution_type}): repair on {kind}: {self.repair.cause}")
-        self._next_trial(now)
-
-    def _next_trial(self, now: int) -> None:
-        assert self.repair is not None
-        trial = self.repair.next()
-        if trial is None:
-            self._decide("keep", f"{self.repair.cause}: no plan found, even with tasks cancelled; schedule kept",
-                         now)  # fmt: skip
-            self.repair, self.trial = None, None
-            return
-        self.trial = trial
-        self.out.solve = self._request(now, trial)
-        self.in_flight = self.out.solve.request_id
-        self.out.notes.append(f"trial {trial.step}: {trial.reason}")
-
-    def _repair_reply(self, reply: SolveReply, feasible: bool, now: int) -> None:
-        assert self.repair is not None and self.trial is not None
-        self.trial_replies[self.trial] = reply
-        self.repair.outcome(self.trial, feasible)
-        chosen = self.repair.chosen
-        if chosen is None:
-            self._next_trial(now)
-            return
-        repair = self.repair
-        self.repair, self.trial = None, None
-        self._apply_trial(chosen, repair, self.trial_replies.pop(chosen), now)
-        self.trial_replies = {}
-
-    def _apply_trial(self, trial: Trial, repair: Repair, reply: SolveReply, now: int) -> None:
-        """Carry out the trial the scheduler found a plan for, then take its plan."""
-        gains = dict(repair.gains)
-        if gains:
-            said = ", ".join(f"{k}: g = {v}" for k, v in gains.items())
-            trial = dataclasses.replace(trial, reason=f"{trial.reason} (gains compared: {said})")
-        if trial.interrupt and self.running is not None:
-            self._interrupt(trial.reason, now, trial.step)
-        if trial.redo_task is not None and self.tasks[trial.redo_task].state in ACTIVE:
-            held = self.tasks[trial.redo_task]
-            renewed, renamed = redone(held.task)
-            self._swap(held, renewed)
-            self._decide("redo", trial.reason, now, task_id=held.task.id, step=trial.step)
-            reply = msgspec.structs.replace(
-                reply,
-                entries=[
-                    msgspec.structs.replace(e, subtask_id=renamed.get(e.subtask_id, e.subtask_id))
-                    for e in reply.entries
-                ],
-            )
-        for task_id in trial.cancel:
-            victim = self.tasks.get(task_id)
-            if victim is not None and victim.state in ACTIVE:
-                self._drop(victim, trial.reason, now, step=trial.step, gains=gains)
-        before = self._expected()
-        self._apply(reply, now)
-        self._decide(
-            "reschedule", trial.reason, now, step=trial.step, gains=gains, request_id=reply.request_id
-        )
-        self._moved(before, trial.reason)
-        self.asked_for = []
-
-    def _expected(self) -> dict[str, tuple[int | None, int | None]]:
-        return {t: (h.expected_start_s, h.expected_end_s) for t, h in self.tasks.items() if h.state in ACTIVE}
-
-    def _moved(self, before: dict[str, tuple[int | None, int | None]], reason: str) -> None:
-        """Tasks whose expected times a reschedule with a cause moved say why."""
-        moved = f"moved: {reason}"
-        for t, times in before.items():
-            held = self.tasks[t]
-            now_times = (held.expected_start_s, held.expected_end_s)
-            # a move of less than the scheduler's time unit is rounding, not a move worth a reason
-            shift = abs((now_times[1] or 0) - times[1]) if times[1] is not None else 0
-            if held.state in ACTIVE and shift >= self.options.time_unit_s and held.reason != moved:
-                held.reason = moved
-                self.out.pool_changed = True
-
-    def _rescheduled(
-        self, reply: SolveReply, now: int, before: dict[str, tuple[int | None, int | None]]
-    ) -> None:
-        """A plain reschedule (a plan with every task): say why, when events caused it."""
-        if self.asked_for:
-            reason = f"rescheduled: {self._cause()}"
-            self._decide("reschedule", reason, now, request_id=reply.request_id)
-            self._moved(before, reason)
-        self.asked_for = []
 
     def _dispatch(self, now: int) -> None:
         if not self.robot_present:

@@ -1,0 +1,220 @@
+"""Monitoring and repair, the half of the task layer's core that changes the pool
+when the world does (docs/architecture.md, "Monitoring and repair").
+
+- a specific event repairs its own task first: a lost object's task is done
+  again, a subtask whose person was met elsewhere moves there;
+- when the scheduler finds no plan, the slides' policy (policy.py) says what to
+  try, one solve a trial, and the chosen trial is carried out;
+- a reschedule with a cause says why on every task it moved.
+
+:class:`Repairing` is mixed into :class:`~.core.TaskLayer`: it works on the
+layer's own state (its tasks, the running subtask, the outbox) and calls its
+helpers (``_drop``, ``_decide``, ``_interrupt``, ``_apply``, ``_request``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import msgspec
+
+from opportune.schemas.events import Event, Failure, Opportunity
+from opportune.schemas.solve import SolveReply
+from opportune.schemas.task import Task
+
+from .edits import min_duration_s, redone, relocated
+from .held import ACTIVE, Held
+from .policy import Repair, TaskView, Trial
+
+
+class Repairing:
+    def _specific(self, event: Event, now: int) -> None:
+        """A specific event repairs its own task before the reschedule."""
+        held = self.tasks.get(event.task_id) if event.task_id else None
+        if event.scope != "specific" or held is None or held.state not in ACTIVE:
+            return
+        if isinstance(event, Failure) and event.parameter.startswith("object:"):
+            self._redo_lost(held, event, now)
+        elif isinstance(event, Opportunity) and event.parameter.startswith("person:"):
+            self._meet(held, event, now)
+
+    def _redo_lost(self, held: Held, event: Failure, now: int) -> None:
+        """The object was lost (the coffee stolen): make it again if the window
+        still allows, else cancel the task, saying why."""
+        task = held.task
+        latest = max(s.latest_end_s for s in task.subtasks)
+        if now + min_duration_s(task, set()) > latest:
+            self._drop(held, f"{event.detail}: it cannot be done again before {latest} s", now,
+                       step="cannot_be_done")  # fmt: skip
+            return
+        reason = f"{event.detail}: the task is done again"
+        if self.running is not None and self.running.subtask.task_id == task.id:
+            self._interrupt(reason, now, "specific_repair")
+        renewed, _ = redone(task)
+        self._swap(held, renewed)
+        self._decide("redo", reason, now, task_id=task.id, step="specific_repair", events=[event])
+
+    def _meet(self, held: Held, event: Opportunity, now: int) -> None:
+        """The person a pending subtask serves was met elsewhere: do it there."""
+        assert self.state is not None
+        where = self.state.people_seen.get(event.parameter.removeprefix("person:"))
+        known = {loc.name for loc in self.map.locations}
+        sub = next(
+            (
+                s
+                for s in held.task.subtasks
+                if s.id not in self.completed and event.parameter in s.opportunities
+            ),
+            None,
+        )
+        if where is None or where not in known or sub is None:
+            return
+        reason = f"{event.detail}: {sub.id} is done there instead of at {sub.start_location}"
+        if self.running is not None and self.running.subtask.id == sub.id:
+            self._interrupt(reason, now, "specific_repair")
+        moved, new = relocated(held.task, sub.id, where)
+        self._swap(held, moved)
+        self._decide("relocate", reason, now, task_id=held.task.id, subtask_id=new.id, step="specific_repair",
+                     events=[event])  # fmt: skip
+
+    def _swap(self, held: Held, task: Task) -> None:
+        old = {s.id for s in held.task.subtasks}
+        held.task = task
+        self.monitor.watch(task)
+        self._set_entries([e for e in self.schedule.entries if e.subtask_id not in old])
+
+    def _views(self) -> list[TaskView]:
+        return [
+            TaskView(
+                task_id=h.task.id,
+                priority=max(s.priority for s in h.task.subtasks),
+                earliest_start_s=min(s.earliest_start_s for s in h.task.subtasks),
+                latest_end_s=max(s.latest_end_s for s in h.task.subtasks),
+                since_s=h.task.accepted_at_s,
+            )
+            for h in self.tasks.values()
+            if h.state in ACTIVE
+        ]
+
+    def _current(self) -> tuple[str | None, bool]:
+        """The task under way (its subtask running, or some done), and whether it
+        has a done subtask to redo (redoing a task whose first subtask runs is
+        only step 1 again)."""
+        if self.running is not None:
+            held = self.tasks[self.running.subtask.task_id]
+            return held.task.id, any(s.id in self.completed for s in held.task.subtasks)
+        for h in self.tasks.values():
+            done = [s for s in h.task.subtasks if s.id in self.completed]
+            if h.state in ACTIVE and 0 < len(done) < len(h.task.subtasks):
+                return h.task.id, True
+        return None, False
+
+    def _new(self) -> list[str]:
+        """The tasks no schedule has held yet: what an opportunity brought (a
+        VIP's task), as opposed to the tasks already planned."""
+        return sorted(t for t, h in self.tasks.items() if h.state == "accepted")
+
+    def _cause(self) -> str:
+        parts = [e.detail or e.parameter for e in self.asked_for]
+        parts += [f"{t} added" for t in self._new()]
+        return "; ".join(dict.fromkeys(parts)) or "the pool changed"
+
+    def _repairable(self, reply: SolveReply) -> bool:
+        """A check that fails only because the robot is busy with the running
+        subtask is no proof the task cannot be done: interrupting it may make
+        room, so the repair policy decides, not the check."""
+        return self.running is not None and all(e.code == "window_passed" for e in reply.errors)
+
+    def _start_repair(self, reply: SolveReply, now: int) -> None:
+        """No plan for every task: the policy says what to try, one solve a trial."""
+        new = tuple(self._new())
+        kind = "opportunity" if new or any(isinstance(e, Opportunity) for e in self.asked_for) else "failure"
+        current, redoable = self._current()
+        self.repair = Repair(kind=kind, tasks=self._views(), current=current, running=self.running is not None,
+                             redoable=redoable, new=new, cause=self._cause())  # fmt: skip
+        self.trial_replies = {}
+        self.out.notes.append(f"no plan ({reply.solution_type}): repair on {kind}: {self.repair.cause}")
+        self._next_trial(now)
+
+    def _next_trial(self, now: int) -> None:
+        assert self.repair is not None
+        trial = self.repair.next()
+        if trial is None:
+            self._decide("keep", f"{self.repair.cause}: no plan found, even with tasks cancelled; schedule kept",
+                         now)  # fmt: skip
+            self.repair, self.trial = None, None
+            return
+        self.trial = trial
+        self.out.solve = self._request(now, trial)
+        self.in_flight = self.out.solve.request_id
+        self.out.notes.append(f"trial {trial.step}: {trial.reason}")
+
+    def _repair_reply(self, reply: SolveReply, feasible: bool, now: int) -> None:
+        assert self.repair is not None and self.trial is not None
+        self.trial_replies[self.trial] = reply
+        self.repair.outcome(self.trial, feasible)
+        chosen = self.repair.chosen
+        if chosen is None:
+            self._next_trial(now)
+            return
+        repair = self.repair
+        self.repair, self.trial = None, None
+        self._apply_trial(chosen, repair, self.trial_replies.pop(chosen), now)
+        self.trial_replies = {}
+
+    def _apply_trial(self, trial: Trial, repair: Repair, reply: SolveReply, now: int) -> None:
+        """Carry out the trial the scheduler found a plan for, then take its plan."""
+        gains = dict(repair.gains)
+        if gains:
+            said = ", ".join(f"{k}: g = {v}" for k, v in gains.items())
+            trial = dataclasses.replace(trial, reason=f"{trial.reason} (gains compared: {said})")
+        if trial.interrupt and self.running is not None:
+            self._interrupt(trial.reason, now, trial.step)
+        if trial.redo_task is not None and self.tasks[trial.redo_task].state in ACTIVE:
+            held = self.tasks[trial.redo_task]
+            renewed, renamed = redone(held.task)
+            self._swap(held, renewed)
+            self._decide("redo", trial.reason, now, task_id=held.task.id, step=trial.step)
+            reply = msgspec.structs.replace(
+                reply,
+                entries=[
+                    msgspec.structs.replace(e, subtask_id=renamed.get(e.subtask_id, e.subtask_id))
+                    for e in reply.entries
+                ],
+            )
+        for task_id in trial.cancel:
+            victim = self.tasks.get(task_id)
+            if victim is not None and victim.state in ACTIVE:
+                self._drop(victim, trial.reason, now, step=trial.step, gains=gains)
+        before = self._expected()
+        self._apply(reply, now)
+        self._decide(
+            "reschedule", trial.reason, now, step=trial.step, gains=gains, request_id=reply.request_id
+        )
+        self._moved(before, trial.reason)
+        self.asked_for = []
+
+    def _expected(self) -> dict[str, tuple[int | None, int | None]]:
+        return {t: (h.expected_start_s, h.expected_end_s) for t, h in self.tasks.items() if h.state in ACTIVE}
+
+    def _moved(self, before: dict[str, tuple[int | None, int | None]], reason: str) -> None:
+        """Tasks whose expected times a reschedule with a cause moved say why."""
+        moved = f"moved: {reason}"
+        for t, times in before.items():
+            held = self.tasks[t]
+            now_times = (held.expected_start_s, held.expected_end_s)
+            # a move of less than the scheduler's time unit is rounding, not a move worth a reason
+            shift = abs((now_times[1] or 0) - times[1]) if times[1] is not None else 0
+            if held.state in ACTIVE and shift >= self.options.time_unit_s and held.reason != moved:
+                held.reason = moved
+                self.out.pool_changed = True
+
+    def _rescheduled(
+        self, reply: SolveReply, now: int, before: dict[str, tuple[int | None, int | None]]
+    ) -> None:
+        """A plain reschedule (a plan with every task): say why, when events caused it."""
+        if self.asked_for:
+            reason = f"rescheduled: {self._cause()}"
+            self._decide("reschedule", reason, now, request_id=reply.request_id)
+            self._moved(before, reason)
+        self.asked_for = []
