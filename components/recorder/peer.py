@@ -46,7 +46,14 @@ def recording_path(config: RecorderConfig, now: datetime) -> Path:
     if config.file:
         return Path(config.file)
     stem = Path(config.deployment).stem if config.deployment else "deployment"
-    return Path(config.folder) / f"{stem}-{config.robot}-{now:%Y%m%d-%H%M%S}.mcap"
+    path = Path(config.folder) / f"{stem}-{config.robot}-{now:%Y%m%d-%H%M%S}.mcap"
+    # A recorder restarted within the same second must not write over the file
+    # its previous run left: the next free name instead.
+    k = 1
+    while path.exists():
+        path = Path(config.folder) / f"{stem}-{config.robot}-{now:%Y%m%d-%H%M%S}-{k}.mcap"
+        k += 1
+    return path
 
 
 class RecorderPeer:

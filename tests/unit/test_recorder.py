@@ -270,3 +270,17 @@ def test_the_timeline_marks_an_interrupted_subtask_as_the_cause_of_the_reschedul
     assert tl.rows["a.x"].executed == [(2.0, 50.0, "interrupted")]
     assert tl.rows["a.x"].plans == [(0, 100), (150, 250)]
     assert [(r.t_s, r.cause) for r in tl.reschedules] == [(1.0, ""), (51.0, "a.x interrupted")]
+
+
+def test_a_restarted_recorder_never_writes_over_its_previous_file(tmp_path):
+    from datetime import datetime
+
+    from opportune.components.recorder.peer import RecorderConfig, recording_path
+
+    config = RecorderConfig(robot="r", name="recorder", folder=str(tmp_path), deployment="office.toml")
+    now = datetime(2026, 12, 12, 15, 0, 0)
+    first = recording_path(config, now)
+    first.write_bytes(b"the first run's recording")
+    second = recording_path(config, now)  # the same second
+    assert second != first and second.name == "office-r-20261212-150000-1.mcap"
+    assert first.read_bytes() == b"the first run's recording"
