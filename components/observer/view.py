@@ -1,15 +1,18 @@
 """The observer's pure core: what it has heard of a deployment, as a frame of text.
 
-It holds the latest pool, schedule, robot state and pose, and the peers whose
+It holds the latest pool, schedule, robot state and pose, the last few
+decisions of the task layer (each with its reason), and the peers whose
 liveliness tokens are up; :func:`render` draws them.  No Zenoh, no clock, no
 terminal here: ``watch.py`` feeds it and prints the frames.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 from opportune.components.runtime.clock import format_mission as hms
+from opportune.schemas.decisions import Decision
 from opportune.schemas.navigation import Pose
 from opportune.schemas.pool import TaskPool
 from opportune.schemas.schedule import Schedule
@@ -24,10 +27,11 @@ class View:
     state: RobotState | None = None
     pose: Pose | None = None
     peers: set[str] = field(default_factory=set)
+    decisions: deque[Decision] = field(default_factory=lambda: deque(maxlen=3))  # the last few, newest last
     received: int = 0  # messages taken in, so a frame says whether anything arrived
     undecodable: int = 0  # messages on the watched keys that were not what the key carries
 
-    def take(self, value: TaskPool | Schedule | RobotState | Pose) -> None:
+    def take(self, value: TaskPool | Schedule | RobotState | Pose | Decision) -> None:
         self.received += 1
         if isinstance(value, TaskPool):
             self.pool = value
@@ -37,6 +41,8 @@ class View:
             self.state = value
         elif isinstance(value, Pose):
             self.pose = value
+        elif isinstance(value, Decision):
+            self.decisions.append(value)
 
     def peer(self, name: str, alive: bool) -> None:
         self.received += 1
@@ -60,6 +66,11 @@ def render(view: View) -> list[str]:
     lines += _state(view)
     lines += _pool(view.pool)
     lines += _schedule(view.schedule)
+    if view.decisions:
+        lines.append("decisions (the last ones):")
+        for d in view.decisions:
+            what = " ".join(x for x in (d.action, d.task_id or d.subtask_id) if x)
+            lines.append(f"  {hms(d.t_s):>7} {what}: {d.reason}")
     if view.undecodable:
         lines.append(f"({view.undecodable} messages ignored: they did not decode as their key's type)")
     return lines

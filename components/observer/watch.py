@@ -1,7 +1,7 @@
 """``opportune observe``: a live view of a running deployment, by key expression alone.
 
 It only subscribes (the pool, the schedule, the robot state, the navigation
-pose, the liveliness tokens): it declares no queryable, sends no query,
+pose, the task layer's decisions, the liveliness tokens): it declares no queryable, sends no query,
 publishes nothing and declares no token, so attaching or stopping it changes
 nothing for the deployment.  A frame is drawn when something new arrived, at
 most every ``interval_s``; on a terminal each frame replaces the last (ANSI
@@ -24,6 +24,7 @@ import zenoh
 
 from opportune.components.runtime.session import open_session
 from opportune.schemas.codec import DecodeError, decode
+from opportune.schemas.decisions import Decision
 from opportune.schemas.keys import Keys
 from opportune.schemas.navigation import Pose
 from opportune.schemas.pool import TaskPool
@@ -61,6 +62,7 @@ def observe(
         (keys.schedule(), Schedule),
         (keys.state(), RobotState),
         (keys.nav_pose(), Pose),
+        (keys.decisions(), Decision),
     ]
     started = time.monotonic()
     # the first frame after one interval: the tokens and the first messages arrive one by one

@@ -75,8 +75,11 @@ ROLES: dict[str, Role] = {
     "recorder": Role(subscribes=("**",)),
     # the operator's own process: it watches the deployment (demo, status) and may ask for a snapshot
     "launcher": Role(subscribes=("data/**",), asks=("srv/user", "srv/tasks"), token=False),
-    # opportune observe: reads the pool, the schedule, the robot and its pose; sends nothing
-    "observer": Role(subscribes=("data/pool", "data/schedule", "data/state", "data/nav/pose"), token=False),
+    # opportune observe: reads the pool, the schedule, the robot, its pose and the decisions; sends nothing
+    "observer": Role(
+        subscribes=("data/pool", "data/schedule", "data/state", "data/nav/pose", "data/decisions"),
+        token=False,
+    ),
     # people and programs from outside: submit and cancel through the user layer, follow statuses
     "client": Role(subscribes=("data/status/*",), asks=("srv/user",), token=False),
 }

@@ -45,3 +45,19 @@ def test_a_frame_shows_the_pool_the_schedule_the_robot_and_its_pose():
     assert frame[6] == "schedule: 1 subtasks (computed at 9:50)"
     assert frame[7].split() == ["10:00-18:00", "t1-GoTo.visit", "Lab"]
     assert len(frame) == 8
+
+
+def test_the_last_decisions_are_shown_with_their_reasons():
+    from opportune.schemas.decisions import Decision
+
+    view = View(robot="r1")
+    for k in range(5):
+        view.take(Decision(t_s=60 * k, action="reschedule", reason=f"a new task {k}"))
+    view.take(Decision(t_s=400, action="cancel", task_id="t2-GoTo", reason="no plan keeps it in its window"))
+    frame = render(view)
+    start = frame.index("decisions (the last ones):")
+    assert frame[start + 1 :] == [  # the last three, newest last
+        "     3:00 reschedule: a new task 3",
+        "     4:00 reschedule: a new task 4",
+        "     6:40 cancel t2-GoTo: no plan keeps it in its window",
+    ]
