@@ -97,6 +97,10 @@ class Keys:
         """The task layer: the user layer hands tasks down, clients ask for a snapshot."""
         return f"{self.base}/srv/tasks"
 
+    def clock_service(self) -> str:
+        """The mission clock's epoch, from the launcher that owns it (a deployment over hosts)."""
+        return f"{self.base}/srv/clock"
+
     # -- liveliness -----------------------------------------------------------
     def alive(self, peer: str = "*") -> str:
         return f"{self.base}/alive/{peer if peer == '*' else _chunk(peer, 'peer name')}"

@@ -10,6 +10,7 @@ from typing import Any
 
 import msgspec
 
+from .clock import ClockStart
 from .commands import SubtaskCommand
 from .common import Error
 from .decisions import Decision
@@ -44,6 +45,7 @@ TYPES: dict[str, Any] = {
     "opportune.TaskLayerRequest": TaskLayerRequest,
     "opportune.TaskLayerReply": TaskLayerReply,
     "opportune.WorldChange": WorldChange,
+    "opportune.ClockStart": ClockStart,
 }
 
 

@@ -1,4 +1,4 @@
-"""The CLI subcommands of running deployments: up, demo, submit, cancel, status.
+"""The CLI subcommands of running deployments: up, demo, submit, cancel, status, router.
 
 Exit codes: 0 success (a clean stop, a task accepted); 1 a peer failed, the
 demo did not finish, or a request was rejected; 2 bad input.
@@ -29,7 +29,25 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     up = sub.add_parser("up", help="launch every peer of a deployment file, until Ctrl-C")
     up.add_argument("deployment", help="a deployment file (deploy/*.toml) or a built-in name (demo, office)")
     _launch_options(up)
+    up.add_argument("--host", help="start only this host's peers (a [hosts.NAME] table; docs/multihost.md)")
+    up.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="with --host: the router to connect to, instead of the file's (repeat)",
+    )
+    up.add_argument(
+        "--epoch",
+        type=float,
+        metavar="WALL",
+        help="the mission clock's epoch (seconds since 1970) instead of the clock owner's",
+    )
     up.set_defaults(run=_up)
+
+    r = sub.add_parser("router", help="run the Zenoh router that a deployment's hosts connect to")
+    r.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="e.g. tcp/10.0.0.1:7447")
+    r.add_argument("--zenoh", default="router", help="its profile (default deploy/zenoh/router.json5)")
+    r.set_defaults(run=_router)
 
     demo = sub.add_parser("demo", help="run the simulated demo deployment to the end, with a timeline")
     demo.add_argument("--deployment", default="demo", help="the deployment (default: the built-in demo)")
@@ -109,6 +127,9 @@ def _up(args: argparse.Namespace) -> int:
         robot=args.robot,
         echo=lambda line: print(line, flush=True),
         credentials=args.credentials,
+        host=args.host,
+        connect=args.connect,
+        epoch=args.epoch,
     )
     try:
         launch.start()
@@ -119,8 +140,11 @@ def _up(args: argparse.Namespace) -> int:
     # the launcher's own lines go through its lock, never inside a peer's log line
     for p in launch.peers:
         launch.say(f"started {p.name} ({p.spec.kind}, pid {p.process.pid}), ready in {p.ready_after_s:.2f} s")
+    on = (
+        f" (host {launch.host}, connected to {', '.join(launch.connect) or 'nothing'})" if launch.host else ""
+    )
     launch.say(
-        f"deployment {deployment.source} up: robot {launch.robot}, clock x{launch.speed:g}; "
+        f"deployment {deployment.source}{on} up: robot {launch.robot}, clock x{launch.speed:g}; "
         f"connect with --robot {launch.robot} --connect {launch.endpoint}; Ctrl-C stops it"
     )
     failure = launch.wait(stop)
@@ -128,6 +152,12 @@ def _up(args: argparse.Namespace) -> int:
         launch.say(f"error: {failure}", err=True)
     codes = launch.close()
     return _stopped(codes, failure)
+
+
+def _router(args: argparse.Namespace) -> int:
+    from .router import run_router
+
+    return run_router(args.zenoh, args.listen, stop_on_signals(), out=lambda line: print(line, flush=True))
 
 
 def _stopped(codes: dict[str, int], failure: str | None) -> int:

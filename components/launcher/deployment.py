@@ -18,6 +18,13 @@
     kind = "scheduler"      # scheduler, task, subtask, user, world
     config = { workers = 1 }   # the kind's own settings (see each peer's Config)
     restart = "on-failure"  # optional: this peer's own policy instead of the file's
+    host = "base"           # optional: the host it runs on (a [hosts.<name>] table; docs/multihost.md)
+
+    [hosts.base]            # optional: the deployment spread over hosts, through a Zenoh router
+    connect = ["tcp/10.0.0.1:7447"]  # the router(s) this host's launcher connects to
+    listen = []             # more endpoints its launcher listens on (besides its loopback port)
+    zenoh = "host"          # its launcher's profile: deploy/zenoh/host.json5 (a router for its peers)
+    clock = true            # this host's launcher owns the mission clock (one host; default the first)
 
 Each peer's config is checked before anything starts: a typo stops the launch
 with the file and the field.
@@ -65,6 +72,16 @@ class PeerSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     kind: Kind
     config: dict[str, Any] = {}
     restart: Restart | None = None  # None: the file's policy
+    host: Name | None = None  # the [hosts.<name>] it runs on; None: a file without hosts
+
+
+class HostSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """One machine of a deployment spread over hosts (docs/multihost.md)."""
+
+    connect: list[str] = []  # the Zenoh router(s) its launcher connects to
+    listen: list[str] = []  # more endpoints its launcher listens on, besides its loopback port
+    zenoh: str = "host"  # its launcher's own profile: a router for the peers of the host
+    clock: bool = False  # its launcher owns the mission clock: the others take its epoch
 
 
 class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -83,6 +100,7 @@ class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_f
     # (components/recorder; docs/recording.md).
     record: bool = True
     peers: list[PeerSpec] = []
+    hosts: dict[Name, HostSpec] = {}
 
 
 class Deployment(msgspec.Struct, frozen=True, kw_only=True):
@@ -92,6 +110,16 @@ class Deployment(msgspec.Struct, frozen=True, kw_only=True):
     @property
     def robot(self) -> str:
         return self.file.robot
+
+    def peers_on(self, host: str | None) -> list[PeerSpec]:
+        """The peers one launcher starts: a host's, or (None) every peer of the file."""
+        return [p for p in self.file.peers if host is None or p.host == host]
+
+    @property
+    def clock_host(self) -> str | None:
+        """The host whose launcher owns the mission clock (None: a file without hosts)."""
+        owners = [name for name, h in self.file.hosts.items() if h.clock]
+        return owners[0] if owners else next(iter(self.file.hosts), None)
 
     def restart_policy(self, peer: PeerSpec) -> Restart:
         return peer.restart or self.file.restart
@@ -142,25 +170,61 @@ def load_deployment(path: Path) -> Deployment:
         seen.add(p.name)
     if not spec.peers:
         errors.append(Error(code="no_peers", detail="a deployment lists at least one peer", where=where))
+    errors += _host_errors(spec, where)
     if errors:
         raise DeploymentError(errors)
     # A world's scenario path is relative to the deployment file.
     peers = []
     listed = list(spec.peers)
     if spec.record and not any(p.kind == "recorder" for p in listed):
-        listed.insert(0, PeerSpec(name="recorder", kind="recorder"))  # first up, last down: records it all
+        # first up, last down: records it all; on the clock's host when there are hosts
+        clock = next((n for n, h in spec.hosts.items() if h.clock), next(iter(spec.hosts), None))
+        listed.insert(0, PeerSpec(name="recorder", kind="recorder", host=clock))
     for p in listed:
         cfg = dict(p.config)
         if p.kind == "recorder":
             cfg.setdefault("deployment", where)
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
-        peers.append(PeerSpec(name=p.name, kind=p.kind, config=cfg))
+        peers.append(msgspec.structs.replace(p, config=cfg))
     spec = msgspec.structs.replace(spec, peers=peers)
     deployment = Deployment(source=where, file=spec)
     for k, p in enumerate(spec.peers):
         peer_config(deployment, p, hub=0, speed=spec.speed, where=f"{where}, peers[{k}].config")  # checks it
     return deployment
+
+
+def _host_errors(spec: DeploymentFile, where: str) -> list[Error]:
+    """With a [hosts] table every peer names one of its hosts, and one host at most owns the clock."""
+    errors: list[Error] = []
+    for k, p in enumerate(spec.peers):
+        if p.host is not None and p.host not in spec.hosts:
+            known = ", ".join(sorted(spec.hosts)) or "none: add a [hosts.<name>] table"
+            errors.append(
+                Error(
+                    code="unknown_host",
+                    detail=f"peer {p.name!r} runs on host {p.host!r}, which is not in [hosts] ({known})",
+                    where=f"{where}, peers[{k}].host",
+                )
+            )
+        elif p.host is None and spec.hosts:
+            errors.append(
+                Error(
+                    code="missing_host",
+                    detail=f"peer {p.name!r} names no host, but the file spreads its peers over [hosts]",
+                    where=f"{where}, peers[{k}]",
+                )
+            )
+    owners = sorted(n for n, h in spec.hosts.items() if h.clock)
+    if len(owners) > 1:
+        errors.append(
+            Error(
+                code="two_clocks",
+                detail=f"hosts {', '.join(owners)} each say clock = true; one host owns the mission clock",
+                where=f"{where}, hosts",
+            )
+        )
+    return errors
 
 
 def find_deployment(reference: str) -> Deployment:

@@ -12,6 +12,17 @@ mission time 0 is when the whole deployment is up.
 Stopping sends SIGTERM to each peer (the last started first), waits, then
 kills stragglers; each peer also stops by itself if the launcher disappears.
 
+Over several hosts (``--host NAME`` with a ``[hosts]`` table; see
+docs/multihost.md) the launcher starts only that host's peers, and its own
+session is a Zenoh router (``deploy/zenoh/host.json5``) that its peers connect
+to on loopback and that connects to the deployment's router.  Its peers'
+tokens reach it over loopback, so a cut link to the other hosts drops only
+the remote tokens, which it does not watch.  One launcher owns the clock (the
+host with ``clock = true``, else the first): it waits until every peer of
+every host is visible, picks the epoch and answers it on ``srv/clock``; the
+others ask there until it comes.  ``--epoch`` gives every launcher the epoch
+instead.
+
 Restarts (``restart = "on-failure"``, :mod:`.restart`): a peer that exits
 with an error, or whose liveliness token drops while its process still runs
 (frozen: it is killed first), is started again after a back-off, at most
@@ -38,16 +49,20 @@ from dataclasses import dataclass, field
 import msgspec
 import zenoh
 
-from opportune.components.errors import OpportuneError
+from opportune.components.errors import InputError, OpportuneError
 from opportune.components.runtime.clock import MissionClock
 from opportune.components.runtime.session import open_session
 from opportune.components.runtime.session import scheme as profile_scheme
+from opportune.schemas.clock import ClockStart
+from opportune.schemas.codec import DecodeError, decode, encode
+from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
 
 from .deployment import MODULES, Deployment, PeerSpec, peer_config
 from .restart import Restarts
 
 STOP_GRACE_S = 5.0
+CLOCK_ASK_S = 0.2  # how often a launcher that does not own the clock asks for it
 
 
 class LaunchError(OpportuneError):
@@ -88,8 +103,28 @@ class Launch:
         echo: Callable[[str], None] | None = print,
         ready_timeout_s: float | None = None,
         credentials: str | None = None,
+        host: str | None = None,
+        connect: list[str] | None = None,
+        epoch: float | None = None,
     ) -> None:
         self.deployment = deployment
+        if host is not None and host not in deployment.file.hosts:
+            known = ", ".join(sorted(deployment.file.hosts)) or "none"
+            raise InputError(
+                Error(
+                    code="unknown_host",
+                    detail=f"no host {host!r} in {deployment.source} (hosts: {known})",
+                    where="--host",
+                )
+            )
+        self.host = host  # None: every peer of the file, on this machine
+        self.specs = deployment.peers_on(host)
+        if not self.specs:
+            raise InputError(
+                Error(code="no_peers", detail=f"host {host!r} runs no peer", where=deployment.source)
+            )
+        self.connect = list(connect or (deployment.file.hosts[host].connect if host else []))
+        self.epoch = epoch
         self.scheme = profile_scheme(deployment.file.zenoh)  # tcp, or tls under a security profile
         self.credentials = deployment.credentials(credentials)
         self.speed = speed or deployment.file.speed
@@ -108,6 +143,11 @@ class Launch:
         self.stopping = False
         self._print_lock = threading.Lock()
         self._liveliness: object = None
+        self._clock_service: zenoh.Queryable | None = None  # the clock's owner answers srv/clock
+
+    @property
+    def owns_clock(self) -> bool:
+        return self.epoch is None and self.host in (None, self.deployment.clock_host)
 
     @property
     def endpoint(self) -> str:
@@ -126,30 +166,106 @@ class Launch:
         self.close()
 
     def start(self) -> None:
+        profile, listen = self.deployment.file.zenoh, [self.endpoint]
+        if self.host is not None:  # a router for this host's peers, connected to the deployment's router
+            spec = self.deployment.file.hosts[self.host]
+            profile, listen = spec.zenoh, [self.endpoint, *spec.listen]
         try:
             self.session = open_session(
-                self.deployment.file.zenoh,
-                listen=[self.endpoint],
+                profile,
+                listen=listen,
+                connect=self.connect,
                 credentials=self.credentials,
                 identity="launcher",  # its certificate or user under a security profile
             )
         except zenoh.ZError as exc:
             raise LaunchError(
-                f"cannot listen on {self.endpoint}: {exc} (is another deployment using the port? try --port 0)"
+                f"cannot listen on {', '.join(listen)}: {exc} (is another deployment using the port? try --port 0)"
             ) from None
         self._liveliness = self.session.liveliness().declare_subscriber(
             self.keys.alive(), self._on_alive, history=True
         )
-        for spec in self.deployment.file.peers:
+        for spec in self.specs:
             self.peers.append(self._spawn(spec))
         self._wait_ready()
-        epoch = time.time()
-        self.clock = MissionClock(epoch, self.speed)
+        self.clock = self._start_clock()
         for p in self.peers:
             try:
                 self._send_epoch(p)
             except OSError as exc:
                 raise LaunchError(f"peer {p.name} stopped before the clock started: {exc}") from None
+
+    # -- the mission clock, over several hosts -------------------------------
+    def _start_clock(self) -> MissionClock:
+        if self.epoch is not None:
+            return MissionClock(self.epoch, self.speed)
+        if not self.owns_clock:
+            return self._ask_clock()
+        self._wait_others()
+        clock = MissionClock(time.time(), self.speed)
+        if self.host is not None:
+            assert self.session is not None
+            answer = encode(ClockStart(epoch=clock.epoch, speed=clock.speed, host=self.host))
+            key = self.keys.clock_service()
+            # The answer never changes, so the callback only replies bytes made
+            # here: no work in it, and it answers whether or not anyone calls check().
+            self._clock_service = self.session.declare_queryable(key, lambda query: query.reply(key, answer))
+        return clock
+
+    def _wait_others(self) -> None:
+        """The clock's owner waits until the peers of every other host are visible."""
+        others = {p.name for p in self.deployment.file.peers} - {p.name for p in self.specs}
+        deadline = time.monotonic() + self.ready_timeout_s
+        assert self.session is not None
+        while others:
+            for reply in self.session.liveliness().get(self.keys.alive(), timeout=1.0):
+                if reply.ok is not None:
+                    others.discard(self.keys.peer_of(str(reply.ok.key_expr)))
+            if not others:
+                return
+            self._own_alive()
+            if time.monotonic() > deadline:
+                hosts = sorted({p.host or "" for p in self.deployment.file.peers if p.name in others})
+                raise LaunchError(
+                    f"not ready after {self.ready_timeout_s:.0f} s on the other hosts: {', '.join(sorted(others))} "
+                    f"(hosts {', '.join(hosts)}: are their launchers up and connected to {', '.join(self.connect)}?)"
+                )
+            time.sleep(CLOCK_ASK_S)
+
+    def _ask_clock(self) -> MissionClock:
+        """A launcher that does not own the clock asks its owner until it answers."""
+        owner = self.deployment.clock_host
+        deadline = time.monotonic() + self.ready_timeout_s
+        assert self.session is not None
+        while True:
+            for reply in self.session.get(self.keys.clock_service(), timeout=1.0):
+                if reply.ok is None:
+                    continue
+                try:
+                    start = decode(reply.ok.payload.to_bytes(), ClockStart)
+                except DecodeError as exc:
+                    raise LaunchError(f"a bad mission clock from host {owner}: {exc}") from None
+                if start.speed != self.speed:
+                    raise LaunchError(
+                        f"this host's clock runs at x{self.speed:g}, the clock's owner {start.host} at "
+                        f"x{start.speed:g}: start every host with the same --speed"
+                    )
+                return MissionClock(start.epoch, start.speed)
+            self._own_alive()
+            if time.monotonic() > deadline:
+                raise LaunchError(
+                    f"no mission clock from host {owner} after {self.ready_timeout_s:.0f} s: is its launcher "
+                    f"up, and are both connected to the router ({', '.join(self.connect) or 'no connect'})?"
+                )
+            time.sleep(CLOCK_ASK_S)
+
+    def _own_alive(self) -> None:
+        """While waiting for the other hosts, a peer of ours that exits fails the launch."""
+        for p in self.peers:
+            code = p.process.poll()
+            if code is not None:
+                time.sleep(0.1)  # let the reader thread catch the last lines
+                raise LaunchError(_failure(p, f"exited with code {code} before the mission clock started"))
 
     def _send_epoch(self, p: Peer) -> None:
         assert p.process.stdin is not None and self.clock is not None
@@ -192,7 +308,7 @@ class Launch:
 
     def _read(self, peer: Peer) -> None:
         assert peer.process.stdout is not None
-        width = max(len(p.name) for p in self.deployment.file.peers)
+        width = max(len(p.name) for p in self.specs)
         for line in peer.process.stdout:
             line = line.rstrip("\n")
             peer.output.append(line)
@@ -227,7 +343,9 @@ class Launch:
     # -- running --------------------------------------------------------------
     def check(self) -> str | None:
         """A peer's failure, if one has exited or dropped its liveliness token and
-        is not to be restarted; never blocks.  Restarts happen here, in steps."""
+        is not to be restarted; never blocks.  Restarts happen here, in steps.
+        Only this launcher's own peers count: another host's tokens are not its
+        business (they come and go with the link)."""
         # liveliness first: a token's DELETE arrives within milliseconds of a kill, before a poll sees it
         while True:
             try:
@@ -359,6 +477,9 @@ class Launch:
                         stream.close()
         if self.session is not None:
             self._liveliness = None
+            if self._clock_service is not None:
+                self._clock_service.undeclare()
+                self._clock_service = None
             self.session.close()
             self.session = None
         return codes

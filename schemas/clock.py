@@ -1,0 +1,21 @@
+"""The mission clock, as one launcher hands it to the others.
+
+A deployment spread over hosts has one launcher per host and one mission
+clock: the clock's owner (a host of the deployment file) picks the epoch once
+every peer of every host is ready, and answers it on ``srv/clock``; the other
+launchers ask until it comes, then give it to their own peers.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import msgspec
+
+from .common import Name
+
+
+class ClockStart(msgspec.Struct, frozen=True, kw_only=True):
+    epoch: Annotated[float, msgspec.Meta(gt=0)]  # wall time (seconds since 1970) of mission time 0
+    speed: Annotated[float, msgspec.Meta(gt=0, le=100_000)]  # mission seconds per real second
+    host: Name  # the host whose launcher owns the clock

@@ -1,0 +1,293 @@
+"""One deployment over three hosts, through a Zenoh router, with a cut link.
+
+Each host is a network namespace of this machine with its own address
+(tests/integration/netns.py): the router runs in one, and each host's
+launcher (``opportune up deploy/multihost.toml --host NAME``) in its own, as
+a user runs them on separate machines.  The demo scenario plays to the end
+while the robot's link is cut and restored in the middle.  Then every
+accepted task has ended done, or cancelled with a reason; the robot's trace
+passes the validator; no launcher restarted or stopped a peer because of the
+cut; and the robot is heard again soon after its link is back.
+
+That test is skipped, with the reason, where network namespaces cannot be
+made (not root, no iproute2); the mission clock's hand-over between two
+hosts' launchers is also checked on loopback, which needs no privilege."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from opportune.components.launcher.deployment import load_deployment
+from opportune.components.launcher.launch import Launch, LaunchError, free_port
+from opportune.components.runtime.session import open_session
+from opportune.components.world.scenario import find_scenario
+from opportune.schemas.codec import decode
+from opportune.schemas.commands import StartSubtask, SubtaskCommand
+from opportune.schemas.decisions import Decision
+from opportune.schemas.events import Event
+from opportune.schemas.pool import Snapshot
+from opportune.schemas.state import RobotState
+from opportune.schemas.status import TaskStatus
+from tests.conftest import ROOT
+from tests.integration.netns import ROUTER_ADDRESS, network, why_not
+from tests.integration.test_repair import Run, assert_valid_trace
+
+REASON = why_not()
+
+OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
+DEPLOYMENT = ROOT / "deploy" / "multihost.toml"
+ROBOT, PORT = "demo", 7460  # the file's namespace and each host's loopback port
+SPEED = 120  # the file's: a mission hour in 30 s
+CUT_S = 5.0  # how long the robot's link stays down: more than the 2 s lease, so the cut is noticed
+TERMINAL = {"done", "cancelled", "rejected"}
+
+
+class Program:
+    """A process on one host, its output collected line by line."""
+
+    def __init__(self, name: str, argv: list[str], cwd: Path, stdin: bool = False) -> None:
+        self.name = name
+        self.lines: list[str] = []
+        self.process = subprocess.Popen(
+            argv,
+            cwd=cwd,
+            stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"},
+        )
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def find(self, pattern: str, since: int = 0) -> re.Match[str] | None:
+        for line in self.lines[since:]:
+            if m := re.search(pattern, line):
+                return m
+        return None
+
+    def wait_for(self, pattern: str, timeout_s: float = 60.0, since: int = 0) -> re.Match[str]:
+        m = until(f"{self.name}: {pattern}", lambda: self.find(pattern, since), timeout_s, [self])
+        assert m is not None
+        return m
+
+    def send(self, line: str) -> None:
+        assert self.process.stdin is not None
+        self.process.stdin.write(line + "\n")
+        self.process.stdin.flush()
+
+    def stop(self) -> int:
+        if self.process.poll() is None:
+            if self.process.stdin is not None:
+                self.process.stdin.close()  # the observer stops at the end of its stdin
+            self.process.send_signal(signal.SIGTERM)
+        try:
+            return self.process.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            return self.process.wait()
+
+
+def until(what: str, condition: Callable[[], object], timeout_s: float, running: list[Program]) -> object:
+    deadline = time.monotonic() + timeout_s
+    while not (result := condition()):
+        for p in running:
+            assert p.process.poll() is None, f"{p.name} exited ({p.process.returncode}) waiting for {what}"
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+    return result
+
+
+class Observed:
+    """What the observer on the base host printed, decoded."""
+
+    def __init__(self, observer: Program) -> None:
+        self.observer = observer
+
+    def samples(self, kind: str) -> list[tuple[float, bytes]]:
+        out = []
+        for line in list(self.observer.lines):
+            if line.startswith(f'{{"kind": "{kind}"'):
+                record = json.loads(line)
+                out.append((record["wall"], json.dumps(record["payload"]).encode()))
+        return out
+
+    def states(self) -> list[tuple[float, RobotState]]:
+        return [(wall, decode(raw, RobotState)) for wall, raw in self.samples("state")]
+
+    def last_statuses(self) -> dict[str, str]:
+        return {s.task_id: s.state for s in (decode(raw, TaskStatus) for _, raw in self.samples("status"))}
+
+    def run(self) -> Run:
+        run = Run()
+        run.statuses = [decode(raw, TaskStatus) for _, raw in self.samples("status")]
+        run.decisions = [decode(raw, Decision) for _, raw in self.samples("decision")]
+        run.events = [decode(raw, Event) for _, raw in self.samples("event")]
+        run.states = [state for _, state in self.states()]
+        run.commands = [decode(raw, SubtaskCommand) for _, raw in self.samples("command")]
+        snapshots = self.samples("snapshot")
+        run.snapshot = decode(snapshots[-1][1], Snapshot) if snapshots else None
+        return run
+
+
+@pytest.mark.skipif(REASON is not None, reason=f"network namespaces: {REASON}")
+def test_a_scenario_runs_across_three_hosts_while_the_robots_link_is_cut(tmp_path):
+    scenario = find_scenario("demo")
+    programs: list[Program] = []
+
+    def start(name: str, host: str, argv: list[str], stdin: bool = False) -> Program:
+        program = Program(name, [*net.run_in(host), *argv], tmp_path, stdin)
+        programs.append(program)
+        return program
+
+    with network(["base", "robot", "world"]) as net:
+        try:
+            router = start(
+                "router", "router", [*OPPORTUNE, "router", "--listen", f"tcp/{ROUTER_ADDRESS}:7447"]
+            )
+            router.wait_for("listening on")
+            up = [*OPPORTUNE, "up", str(DEPLOYMENT), "--speed", str(SPEED), "--host"]
+            base = start("base", "base", [*up, "base"])
+            observer = start("observer", "base", [sys.executable, "-m", "tests.integration.observe", ROBOT,
+                                                  f"tcp/127.0.0.1:{PORT}"], stdin=True)  # fmt: skip
+            observer.wait_for('"kind": "ready"')
+            robot = start("robot", "robot", [*up, "robot"])
+            world = start("world", "world", [*up, "world"])
+            launchers = [base, robot, world]
+            for launcher in launchers:
+                launcher.wait_for(r"deployment \S+ \(host \w+, connected to .*\) up:", timeout_s=120)
+            seen = Observed(observer)
+
+            # Cut the robot off once it is under way with the first task.
+            def under_way() -> bool:
+                states = seen.states()
+                return bool(states) and states[-1][1].t_s >= 200 and states[-1][1].running is not None
+
+            until("the robot under way", under_way, 60, programs)
+            router_mark = len(router.lines)
+            cut_at = time.time()
+            net.cut("robot")
+            down = router.wait_for(r"^(\d+\.\d+) opportune/demo/alive/subtask down", 30, since=router_mark)
+            noticed_s = float(down.group(1)) - cut_at
+            until("the cut to last", lambda: time.time() - cut_at >= CUT_S, CUT_S + 5, programs)
+            router_mark = len(router.lines)
+            restored_at = time.time()
+            net.restore("robot")
+            back = router.wait_for(r"^(\d+\.\d+) opportune/demo/alive/subtask up", 30, since=router_mark)
+            router_back_s = float(back.group(1)) - restored_at
+            heard = until(
+                "a robot state at the base after the link is back",
+                lambda: next((wall for wall, _ in seen.states() if wall > restored_at), None),
+                30,
+                programs,
+            )
+            state_back_s = float(heard) - restored_at  # type: ignore[arg-type]
+            print(f"multihost: the router noticed the cut {noticed_s:.2f} s after it; once the link was "
+                  f"back, the robot's token reached the router after {router_back_s:.2f} s and its state "
+                  f"the base after {state_back_s:.2f} s")  # fmt: skip
+
+            def over() -> bool:
+                last = seen.last_statuses()
+                return len(last) >= scenario.requests and all(s in TERMINAL for s in last.values())
+
+            until("every task of the scenario to end", over, 120, programs)
+            observer.send("snapshot")
+            observer.wait_for('"kind": "snapshot"', 30)
+            run = seen.run()
+        finally:
+            codes = {p.name: p.stop() for p in reversed(programs)}
+            for p in programs:
+                print(f"----- {p.name} (exit {codes.get(p.name)}) -----")
+                print("\n".join(p.lines[-400:]))
+
+    # Nothing restarted or stopped because of the cut, and every launcher stopped cleanly.
+    for launcher in launchers:
+        assert codes[launcher.name] == 0, f"{launcher.name} exited {codes[launcher.name]}"
+        assert launcher.find(r"restart \d+ of|is gone|error:") is None, launcher.name
+    assert run.snapshot is not None and isinstance(run.snapshot, Snapshot)
+    for pooled in run.snapshot.pool.tasks:
+        assert pooled.state in ("done", "cancelled"), (pooled.task.id, pooled.state)
+        if pooled.state == "cancelled":
+            assert pooled.reason, f"{pooled.task.id} cancelled without a reason"
+    done = [p.task.id for p in run.snapshot.pool.tasks if p.state == "done"]
+    assert done, "no task was done across the hosts"
+    starts = [c for c in run.commands if isinstance(c, StartSubtask)]
+    assert starts and any(s.location != "Home" for s in run.states), "the robot never moved"
+    print("multihost outcome:", {p.task.id: (p.state, p.reason) for p in run.snapshot.pool.tasks})
+    print("multihost decisions:", [(d.action, d.task_id, d.reason) for d in run.decisions])
+    print("multihost events:", [(type(e).__name__, e.parameter, e.detail) for e in run.events])
+    assert_valid_trace(run)
+
+
+TWO_HOSTS = """
+robot = "it-clock"
+record = false
+[hosts.base]
+connect = ["tcp/127.0.0.1:{router}"]
+clock = true
+[hosts.robot]
+connect = ["tcp/127.0.0.1:{router}"]
+[[peers]]
+name = "scheduler"
+kind = "scheduler"
+host = "base"
+[[peers]]
+name = "subtask"
+kind = "subtask"
+host = "robot"
+config = {{ start = "Home", state_period_s = 0.2 }}
+"""
+
+
+def test_the_clocks_owner_hands_its_epoch_to_the_other_host(tmp_path):
+    """Two hosts' launchers on loopback through a router: the base waits for the
+    robot's peer, starts the clock, and the robot's launcher takes the same
+    epoch; a robot started at another speed is refused, saying so."""
+    router_port = free_port()
+    path = tmp_path / "two.toml"
+    path.write_text(TWO_HOSTS.format(router=router_port))
+    deployment = load_deployment(path)
+    router = open_session("router", listen=[f"tcp/127.0.0.1:{router_port}"])
+    base = Launch(deployment, host="base", port=0, echo=None, speed=100)
+    robot = Launch(deployment, host="robot", port=0, echo=None, speed=100)
+    slow = Launch(deployment, host="robot", port=0, echo=None, speed=50, ready_timeout_s=30)
+    try:
+        starting = threading.Thread(target=robot.start)  # both wait on each other: one in a thread
+        starting.start()
+        base.start()
+        starting.join(timeout=60)
+        assert base.clock is not None and robot.clock is not None
+        assert robot.clock.epoch == base.clock.epoch and robot.clock.speed == base.clock.speed == 100
+        assert [p.name for p in base.peers] == ["scheduler"] and [p.name for p in robot.peers] == ["subtask"]
+
+        def robot_state_on_the_base_clock():  # the robot's state, published on the robot's host
+            assert base.session is not None
+            with base.session.declare_subscriber(base.keys.state()) as states:
+                sample = states.recv()
+            return decode(sample.payload.to_bytes(), RobotState).t_s, base.clock.now_s()
+
+        t_robot, t_base = robot_state_on_the_base_clock()
+        assert abs(t_robot - t_base) <= 100 * 2, (t_robot, t_base)  # one clock: within two real seconds
+        with pytest.raises(LaunchError, match=r"x50.*x100: start every host with the same --speed"):
+            slow.start()
+        assert base.check() is None and robot.check() is None  # a refused launcher disturbs nobody
+    finally:
+        for launch in (slow, robot, base):
+            launch.close()
+        router.close()
