@@ -4,6 +4,10 @@ A deployment spread over hosts has one launcher per host and one mission
 clock: the clock's owner (a host of the deployment file) picks the epoch once
 every peer of every host is ready, and answers it on ``srv/clock``; the other
 launchers ask until it comes, then give it to their own peers.
+
+Hosts' wall clocks may differ: the answer carries the owner's wall time when
+it answered, so the asker can estimate the offset between the two clocks
+from the round trip (as NTP does) and move the epoch onto its own clock.
 """
 
 from __future__ import annotations
@@ -19,3 +23,4 @@ class ClockStart(msgspec.Struct, frozen=True, kw_only=True):
     epoch: Annotated[float, msgspec.Meta(gt=0)]  # wall time (seconds since 1970) of mission time 0
     speed: Annotated[float, msgspec.Meta(gt=0, le=100_000)]  # mission seconds per real second
     host: Name  # the host whose launcher owns the clock
+    answered_at: Annotated[float, msgspec.Meta(gt=0)]  # the owner's wall time when it answered

@@ -143,6 +143,12 @@ def _up(args: argparse.Namespace) -> int:
     on = (
         f" (host {launch.host}, connected to {', '.join(launch.connect) or 'nothing'})" if launch.host else ""
     )
+    if launch.host and not launch.owns_clock and args.epoch is None:
+        launch.say(
+            f"mission clock from host {deployment.clock_host}, "
+            f"whose wall clock is {1000 * launch.clock_offset_s:+.1f} ms from ours "
+            f"(within {500 * launch.clock_round_trip_s:.1f} ms)"
+        )
     launch.say(
         f"deployment {deployment.source}{on} up: robot {launch.robot}, clock x{launch.speed:g}; "
         f"connect with --robot {launch.robot} --connect {launch.endpoint}; Ctrl-C stops it"

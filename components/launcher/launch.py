@@ -63,6 +63,7 @@ from .restart import Restarts
 
 STOP_GRACE_S = 5.0
 CLOCK_ASK_S = 0.2  # how often a launcher that does not own the clock asks for it
+CLOCK_SAMPLES = 5  # round trips to the clock's owner, to estimate the offset of its wall clock
 
 
 class LaunchError(OpportuneError):
@@ -144,6 +145,8 @@ class Launch:
         self._print_lock = threading.Lock()
         self._liveliness: object = None
         self._clock_service: zenoh.Queryable | None = None  # the clock's owner answers srv/clock
+        self.clock_offset_s = 0.0  # how far the owner's wall clock is ahead of this host's (estimated)
+        self.clock_round_trip_s = 0.0  # ... from a round trip this long (the estimate's error is below half)
 
     @property
     def owns_clock(self) -> bool:
@@ -205,11 +208,15 @@ class Launch:
         clock = MissionClock(time.time(), self.speed)
         if self.host is not None:
             assert self.session is not None
-            answer = encode(ClockStart(epoch=clock.epoch, speed=clock.speed, host=self.host))
-            key = self.keys.clock_service()
-            # The answer never changes, so the callback only replies bytes made
-            # here: no work in it, and it answers whether or not anyone calls check().
-            self._clock_service = self.session.declare_queryable(key, lambda query: query.reply(key, answer))
+            key, host = self.keys.clock_service(), self.host
+
+            def answer(query: zenoh.Query) -> None:  # a few microseconds of work: fine in a callback
+                now = time.time()
+                query.reply(
+                    key, encode(ClockStart(epoch=clock.epoch, speed=clock.speed, host=host, answered_at=now))
+                )
+
+            self._clock_service = self.session.declare_queryable(key, answer)
         return clock
 
     def _wait_others(self) -> None:
@@ -236,21 +243,7 @@ class Launch:
         """A launcher that does not own the clock asks its owner until it answers."""
         owner = self.deployment.clock_host
         deadline = time.monotonic() + self.ready_timeout_s
-        assert self.session is not None
-        while True:
-            for reply in self.session.get(self.keys.clock_service(), timeout=1.0):
-                if reply.ok is None:
-                    continue
-                try:
-                    start = decode(reply.ok.payload.to_bytes(), ClockStart)
-                except DecodeError as exc:
-                    raise LaunchError(f"a bad mission clock from host {owner}: {exc}") from None
-                if start.speed != self.speed:
-                    raise LaunchError(
-                        f"this host's clock runs at x{self.speed:g}, the clock's owner {start.host} at "
-                        f"x{start.speed:g}: start every host with the same --speed"
-                    )
-                return MissionClock(start.epoch, start.speed)
+        while (first := self._clock_sample()) is None:
             self._own_alive()
             if time.monotonic() > deadline:
                 raise LaunchError(
@@ -258,6 +251,36 @@ class Launch:
                     f"up, and are both connected to the router ({', '.join(self.connect) or 'no connect'})?"
                 )
             time.sleep(CLOCK_ASK_S)
+        start = first[0]
+        if start.speed != self.speed:
+            raise LaunchError(
+                f"this host's clock runs at x{self.speed:g}, the clock's owner {start.host} at "
+                f"x{start.speed:g}: start every host with the same --speed"
+            )
+        # As NTP does: of a few round trips, the shortest bounds the offset best
+        # (the owner answered somewhere within it, taken as its middle).
+        samples = [first, *(s for s in (self._clock_sample() for _ in range(CLOCK_SAMPLES - 1)) if s)]
+        _, round_trip_s, offset = min(samples, key=lambda sample: sample[1])
+        self.clock_offset_s = offset
+        self.clock_round_trip_s = round_trip_s
+        return MissionClock(start.epoch - offset, start.speed)
+
+    def _clock_sample(self) -> tuple[ClockStart, float, float] | None:
+        """One answer of the clock's owner: (it, the round trip, the owner's clock minus ours)."""
+        assert self.session is not None
+        asked_at = time.time()
+        for reply in self.session.get(self.keys.clock_service(), timeout=1.0):
+            if reply.ok is None:
+                continue
+            heard_at = time.time()
+            try:
+                start = decode(reply.ok.payload.to_bytes(), ClockStart)
+            except DecodeError as exc:
+                raise LaunchError(
+                    f"a bad mission clock from host {self.deployment.clock_host}: {exc}"
+                ) from None
+            return start, heard_at - asked_at, start.answered_at - (asked_at + heard_at) / 2
+        return None
 
     def _own_alive(self) -> None:
         """While waiting for the other hosts, a peer of ours that exits fails the launch."""

@@ -273,7 +273,10 @@ def test_the_clocks_owner_hands_its_epoch_to_the_other_host(tmp_path):
         base.start()
         starting.join(timeout=60)
         assert base.clock is not None and robot.clock is not None
-        assert robot.clock.epoch == base.clock.epoch and robot.clock.speed == base.clock.speed == 100
+        # one wall clock here: the robot's estimate of the base's clock offset is the round trip's noise
+        assert abs(robot.clock_offset_s) < 0.5
+        assert robot.clock.epoch == base.clock.epoch - robot.clock_offset_s
+        assert robot.clock.speed == base.clock.speed == 100
         assert [p.name for p in base.peers] == ["scheduler"] and [p.name for p in robot.peers] == ["subtask"]
 
         def robot_state_on_the_base_clock():  # the robot's state, published on the robot's host
