@@ -51,6 +51,9 @@ ROBOT, PORT = "demo", 7460  # the file's namespace and each host's loopback port
 SPEED = 120  # the file's: a mission hour in 30 s
 CUT_S = 5.0  # how long the robot's link stays down: more than the 2 s lease, so the cut is noticed
 TERMINAL = {"done", "cancelled", "rejected"}
+# The demo's tasks whose windows (to 50 and 60 mission minutes) leave room to
+# do a subtask again after a cut; the scenario's world changes are all over by then.
+ROOMY = ("t5-Escort", "t3-Transport")
 
 
 class Program:
@@ -174,15 +177,20 @@ def test_a_scenario_runs_across_three_hosts_while_the_robots_link_is_cut(tmp_pat
                 launcher.wait_for(r"deployment \S+ \(host \w+, connected to .*\) up:", timeout_s=120)
             seen = Observed(observer)
 
-            # Cut the robot off once it is under way with the first task.
-            def under_way() -> bool:
+            # Cut the robot off while it runs a subtask of a task whose window has
+            # room for it to be done again: the cut must cost no task that fits.
+            def under_way() -> str | None:
                 states = seen.states()
-                return bool(states) and states[-1][1].t_s >= 200 and states[-1][1].running is not None
+                running = states[-1][1].running if states else None
+                roomy = running is not None and running.subtask_id.split(".")[0] in ROOMY
+                return running.subtask_id if roomy else None  # type: ignore[union-attr]
 
-            until("the robot under way", under_way, 60, programs)
+            cut_during = until("the robot under way with a roomy task", under_way, 90, programs)
             router_mark = len(router.lines)
             cut_at = time.time()
             net.cut("robot")
+            print(f"multihost: the robot's link cut at mission time {seen.states()[-1][1].t_s} s, "
+                  f"while it ran {cut_during}")  # fmt: skip
             down = router.wait_for(r"^(\d+\.\d+) opportune/demo/alive/subtask down", 30, since=router_mark)
             noticed_s = float(down.group(1)) - cut_at
             until("the cut to last", lambda: time.time() - cut_at >= CUT_S, CUT_S + 5, programs)
@@ -219,14 +227,20 @@ def test_a_scenario_runs_across_three_hosts_while_the_robots_link_is_cut(tmp_pat
     # Nothing restarted or stopped because of the cut, and every launcher stopped cleanly.
     for launcher in launchers:
         assert codes[launcher.name] == 0, f"{launcher.name} exited {codes[launcher.name]}"
-        assert launcher.find(r"restart \d+ of|is gone|error:") is None, launcher.name
+        # the launcher's own lines (its peers' are prefixed "name | ")
+        assert launcher.find(r"^(peer \S+ .*(restart \d+ of|is gone)|error:)") is None, launcher.name
     assert run.snapshot is not None and isinstance(run.snapshot, Snapshot)
     for pooled in run.snapshot.pool.tasks:
         assert pooled.state in ("done", "cancelled"), (pooled.task.id, pooled.state)
         if pooled.state == "cancelled":
             assert pooled.reason, f"{pooled.task.id} cancelled without a reason"
-    done = [p.task.id for p in run.snapshot.pool.tasks if p.state == "done"]
-    assert done, "no task was done across the hosts"
+    outcome = {p.task.id: p.state for p in run.snapshot.pool.tasks}
+    accepted = {s.task_id for s in run.statuses if s.state == "accepted"}
+    assert accepted <= set(outcome), f"accepted tasks missing from the pool: {accepted - set(outcome)}"
+    cut_task = str(cut_during).split(".")[0]
+    assert outcome[cut_task] == "done", (
+        f"{cut_task}, running when the link was cut, ended {outcome[cut_task]}"
+    )
     starts = [c for c in run.commands if isinstance(c, StartSubtask)]
     assert starts and any(s.location != "Home" for s in run.states), "the robot never moved"
     print("multihost outcome:", {p.task.id: (p.state, p.reason) for p in run.snapshot.pool.tasks})
