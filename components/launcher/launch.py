@@ -201,23 +201,33 @@ class Launch:
     # -- the mission clock, over several hosts -------------------------------
     def _start_clock(self) -> MissionClock:
         if self.epoch is not None:
-            return MissionClock(self.epoch, self.speed)
-        if not self.owns_clock:
-            return self._ask_clock()
-        self._wait_others()
-        clock = MissionClock(time.time(), self.speed)
+            clock = MissionClock(self.epoch, self.speed)
+        elif not self.owns_clock:
+            clock = self._ask_clock()
+        elif self.host is not None and self._clock_sample() is not None:
+            # The mission is running already (this host's launcher was restarted):
+            # go on with its clock, which every other host's launcher answers.
+            clock = self._ask_clock()
+        else:
+            self._wait_others()
+            clock = MissionClock(time.time(), self.speed)
         if self.host is not None:
-            assert self.session is not None
-            key, host = self.keys.clock_service(), self.host
-
-            def answer(query: zenoh.Query) -> None:  # a few microseconds of work: fine in a callback
-                now = time.time()
-                query.reply(
-                    key, encode(ClockStart(epoch=clock.epoch, speed=clock.speed, host=host, answered_at=now))
-                )
-
-            self._clock_service = self.session.declare_queryable(key, answer)
+            self._answer_clock(clock)
         return clock
+
+    def _answer_clock(self, clock: MissionClock) -> None:
+        """Every host's launcher answers the clock on srv/clock once it has it, so
+        a host that starts again mid-mission (the clock's owner too) joins it."""
+        assert self.session is not None and self.host is not None
+        key, host = self.keys.clock_service(), self.host
+
+        def answer(query: zenoh.Query) -> None:  # a few microseconds of work: fine in a callback
+            now = time.time()
+            query.reply(
+                key, encode(ClockStart(epoch=clock.epoch, speed=clock.speed, host=host, answered_at=now))
+            )
+
+        self._clock_service = self.session.declare_queryable(key, answer)
 
     def _wait_others(self) -> None:
         """The clock's owner waits until the peers of every other host are visible."""
@@ -240,7 +250,8 @@ class Launch:
             time.sleep(CLOCK_ASK_S)
 
     def _ask_clock(self) -> MissionClock:
-        """A launcher that does not own the clock asks its owner until it answers."""
+        """A launcher that does not own the clock asks until the owner (or, once
+        the mission runs, any host) answers."""
         owner = self.deployment.clock_host
         deadline = time.monotonic() + self.ready_timeout_s
         while (first := self._clock_sample()) is None:

@@ -272,7 +272,8 @@ config = {{ start = "Home", state_period_s = 0.2 }}
 def test_the_clocks_owner_hands_its_epoch_to_the_other_host(tmp_path):
     """Two hosts' launchers on loopback through a router: the base waits for the
     robot's peer, starts the clock, and the robot's launcher takes the same
-    epoch; a robot started at another speed is refused, saying so."""
+    epoch; a robot started at another speed is refused, saying so; the base
+    started again mid-mission goes on with the running clock."""
     router_port = free_port()
     path = tmp_path / "two.toml"
     path.write_text(TWO_HOSTS.format(router=router_port))
@@ -281,6 +282,7 @@ def test_the_clocks_owner_hands_its_epoch_to_the_other_host(tmp_path):
     base = Launch(deployment, host="base", port=0, echo=None, speed=100)
     robot = Launch(deployment, host="robot", port=0, echo=None, speed=100)
     slow = Launch(deployment, host="robot", port=0, echo=None, speed=50, ready_timeout_s=30)
+    launches = [base, robot, slow]
     try:
         starting = threading.Thread(target=robot.start)  # both wait on each other: one in a thread
         starting.start()
@@ -304,7 +306,20 @@ def test_the_clocks_owner_hands_its_epoch_to_the_other_host(tmp_path):
         with pytest.raises(LaunchError, match=r"x50.*x100: start every host with the same --speed"):
             slow.start()
         assert base.check() is None and robot.check() is None  # a refused launcher disturbs nobody
+
+        # The base's launcher stops and starts again mid-mission: the robot's
+        # launcher minds only its own peers, and the new base takes the running
+        # clock from the robot's instead of starting a new mission.
+        epoch = base.clock.epoch
+        base.close()
+        assert robot.check() is None
+        again = Launch(deployment, host="base", port=0, echo=None, speed=100)
+        launches.append(again)
+        again.start()
+        assert again.clock is not None and abs(again.clock.epoch - epoch) < 0.5
+        assert again.clock.epoch == robot.clock.epoch - again.clock_offset_s
+        assert again.check() is None and robot.check() is None
     finally:
-        for launch in (slow, robot, base):
+        for launch in reversed(launches):
             launch.close()
         router.close()
