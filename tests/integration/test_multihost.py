@@ -30,6 +30,7 @@ import pytest
 
 from opportune.components.launcher.deployment import load_deployment
 from opportune.components.launcher.launch import Launch, LaunchError, free_port
+from opportune.components.recorder.reading import read_recording
 from opportune.components.runtime.session import open_session
 from opportune.components.world.scenario import find_scenario
 from opportune.schemas.codec import decode
@@ -243,6 +244,12 @@ def test_a_scenario_runs_across_three_hosts_while_the_robots_link_is_cut(tmp_pat
     )
     starts = [c for c in run.commands if isinstance(c, StartSubtask)]
     assert starts and any(s.location != "Home" for s in run.states), "the robot never moved"
+    # The recorder on the base recorded the robot's states from its host, up to
+    # the cut and again after it, and none while the link was down.
+    (path,) = (tmp_path / "recordings").glob("*.mcap")
+    states = [m.log_time_ns / 1e9 for m in read_recording(path).on("data/state")]
+    assert any(t < cut_at for t in states) and any(t > restored_at for t in states)
+    assert not [t for t in states if cut_at + 0.5 < t < restored_at], "states crossed a cut link"
     print("multihost outcome:", {p.task.id: (p.state, p.reason) for p in run.snapshot.pool.tasks})
     print("multihost decisions:", [(d.action, d.task_id, d.reason) for d in run.decisions])
     print("multihost events:", [(type(e).__name__, e.parameter, e.detail) for e in run.events])
@@ -281,8 +288,7 @@ def test_the_clocks_owner_hands_its_epoch_to_the_other_host(tmp_path):
     router = open_session("router", listen=[f"tcp/127.0.0.1:{router_port}"])
     base = Launch(deployment, host="base", port=0, echo=None, speed=100)
     robot = Launch(deployment, host="robot", port=0, echo=None, speed=100)
-    slow = Launch(deployment, host="robot", port=0, echo=None, speed=50, ready_timeout_s=30)
-    launches = [base, robot, slow]
+    launches = [base, robot]  # each made just before it starts: its free port is picked when made
     try:
         starting = threading.Thread(target=robot.start)  # both wait on each other: one in a thread
         starting.start()
@@ -303,6 +309,8 @@ def test_the_clocks_owner_hands_its_epoch_to_the_other_host(tmp_path):
 
         t_robot, t_base = robot_state_on_the_base_clock()
         assert abs(t_robot - t_base) <= 100 * 2, (t_robot, t_base)  # one clock: within two real seconds
+        slow = Launch(deployment, host="robot", port=0, echo=None, speed=50, ready_timeout_s=30)
+        launches.append(slow)
         with pytest.raises(LaunchError, match=r"x50.*x100: start every host with the same --speed"):
             slow.start()
         assert base.check() is None and robot.check() is None  # a refused launcher disturbs nobody
