@@ -127,6 +127,15 @@ class Launch:
         self.connect = list(connect or (deployment.file.hosts[host].connect if host else []))
         self.epoch = epoch
         self.scheme = profile_scheme(deployment.file.zenoh)  # tcp, or tls under a security profile
+        if host is not None and self.scheme != "tcp":
+            raise InputError(
+                Error(
+                    code="secure_hosts",
+                    detail=f"a deployment over hosts runs on plain TCP so far, and profile "
+                    f"{deployment.file.zenoh!r} uses {self.scheme} (docs/multihost.md)",
+                    where=f"{deployment.source}, zenoh",
+                )
+            )
         self.credentials = deployment.credentials(credentials)
         self.speed = speed or deployment.file.speed
         self.robot = robot or deployment.robot

@@ -66,6 +66,15 @@ def test_an_unknown_host_on_the_command_line_is_bad_input():
         Launch(find_deployment("multihost"), host="rbot", echo=None)
 
 
+def test_a_security_profile_over_hosts_is_refused_saying_why(tmp_path):
+    path = tmp_path / "secure.toml"
+    path.write_text(
+        'record = false\nzenoh = "secure"\n[hosts.a]\n[[peers]]\nname = "user"\nkind = "user"\nhost = "a"\n'
+    )
+    with pytest.raises(InputError, match="plain TCP so far.*'secure' uses tls"):
+        Launch(load_deployment(path), host="a", echo=None)
+
+
 def test_the_router_and_host_profiles_retry_and_notice_a_cut_soon():
     router, host = zenoh_config("router"), zenoh_config("host", connect=["tcp/10.0.0.1:7447"])
     assert router.get_json("mode") == '"router"' and host.get_json("mode") == '"router"'
