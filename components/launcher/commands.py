@@ -132,7 +132,7 @@ def _up(args: argparse.Namespace) -> int:
         epoch=args.epoch,
     )
     try:
-        launch.start()
+        launch.start(stop)
     except LaunchError as exc:
         print(f"error: launch failed: {exc}", file=sys.stderr)
         launch.close()
@@ -218,7 +218,7 @@ def _demo(args: argparse.Namespace) -> int:
     print(f"opportune demo: {deployment.file.description}")
     print(f"scenario {scenario.source}: {scenario.requests} requests, {len(scenario.events)} events")
     try:
-        launch.start()
+        launch.start(stop)
     except LaunchError as exc:
         print(f"error: launch failed: {exc}", file=sys.stderr)
         launch.close()

@@ -154,6 +154,7 @@ class Launch:
         self._print_lock = threading.Lock()
         self._liveliness: object = None
         self._clock_service: zenoh.Queryable | None = None  # the clock's owner answers srv/clock
+        self._stop: threading.Event | None = None  # set by a signal: stop waiting (start)
         self.clock_offset_s = 0.0  # how far the owner's wall clock is ahead of this host's (estimated)
         self.clock_round_trip_s = 0.0  # ... from a round trip this long (the estimate's error is below half)
 
@@ -177,7 +178,10 @@ class Launch:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def start(self) -> None:
+    def start(self, stop: threading.Event | None = None) -> None:
+        """Start the peers; returns once the mission clock runs.  ``stop`` (a
+        signal) ends the waiting, which over hosts can be long: for the others."""
+        self._stop = stop
         profile, listen = self.deployment.file.zenoh, [self.endpoint]
         if self.host is not None:  # a router for this host's peers, connected to the deployment's router
             spec = self.deployment.file.hosts[self.host]
@@ -303,7 +307,9 @@ class Launch:
         return None
 
     def _own_alive(self) -> None:
-        """While waiting for the other hosts, a peer of ours that exits fails the launch."""
+        """While waiting for the other hosts, a peer of ours that exits, or a
+        signal, ends the launch."""
+        self._interrupted()
         for p in self.peers:
             code = p.process.poll()
             if code is not None:
@@ -359,10 +365,15 @@ class Launch:
                 with self._print_lock:
                     self.echo(f"{peer.name:>{width}} | {line}")
 
+    def _interrupted(self) -> None:
+        if self._stop is not None and self._stop.is_set():
+            raise LaunchError("stopped by a signal before the mission clock started")
+
     def _wait_ready(self) -> None:
         waiting = {p.name: p for p in self.peers}
         deadline = time.monotonic() + self.ready_timeout_s
         while waiting:
+            self._interrupted()
             for p in list(waiting.values()):
                 code = p.process.poll()
                 if code is not None:

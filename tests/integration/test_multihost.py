@@ -102,10 +102,12 @@ class Program:
                 self.process.stdin.close()  # the observer stops at the end of its stdin
             self.process.send_signal(signal.SIGTERM)
         try:
-            return self.process.wait(timeout=20)
+            code = self.process.wait(timeout=20)
         except subprocess.TimeoutExpired:
             self.process.kill()
-            return self.process.wait()
+            code = self.process.wait()
+        self.reader.join(timeout=5)  # its last lines
+        return code
 
 
 def until(what: str, condition: Callable[[], object], timeout_s: float, running: list[Program]) -> object:
@@ -331,3 +333,24 @@ def test_the_clocks_owner_hands_its_epoch_to_the_other_host(tmp_path):
         for launch in reversed(launches):
             launch.close()
         router.close()
+
+
+def test_a_host_waiting_for_the_others_stops_on_a_signal(tmp_path):
+    """Waiting for the clock's owner can last: Ctrl-C ends it at once (not at
+    the file's 600 s), and the host's peers stop with the launcher."""
+    path = tmp_path / "alone.toml"
+    path.write_text(
+        TWO_HOSTS.format(router=free_port()).replace(
+            "record = false", "record = false\nready_timeout_s = 600"
+        )
+    )
+    up = Program("robot", [*OPPORTUNE, "up", str(path), "--host", "robot", "--port", "0"], tmp_path)
+    try:
+        up.wait_for(r"subtask \| .*ready as", 60)
+        up.process.send_signal(signal.SIGINT)
+        code = up.process.wait(timeout=60)
+    finally:
+        up.stop()
+        print("\n".join(up.lines))
+    assert code == 1 and up.find("stopped by a signal before the mission clock started"), code
+    assert up.find(r"subtask \| .*got SIGTERM, stopping"), "the host's peer was not stopped"
