@@ -11,6 +11,7 @@ soon a host is back after its link is restored.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -28,8 +29,16 @@ def run_router(
     stop: threading.Event,
     out: Callable[[str], None] = print,
 ) -> int:
-    """Route until ``stop`` is set; 0 on a clean stop."""
-    with open_session(profile, listen=listen) as session:
+    """Route until ``stop`` is set; 0 on a clean stop, 1 if it cannot listen."""
+    try:
+        session = open_session(profile, listen=listen)
+    except zenoh.ZError as exc:
+        print(
+            f"error: the router cannot listen on {', '.join(listen) or 'its endpoints'}: {exc}",
+            file=sys.stderr,
+        )
+        return 1
+    with session:
         where = listen or _endpoints(profile)
         out(f"router {session.zid()} listening on {', '.join(where)}; Ctrl-C stops it")
         tokens = session.liveliness().declare_subscriber(ALIVE, history=True)  # a channel, read below

@@ -354,3 +354,15 @@ def test_a_host_waiting_for_the_others_stops_on_a_signal(tmp_path):
         print("\n".join(up.lines))
     assert code == 1 and up.find("stopped by a signal before the mission clock started"), code
     assert up.find(r"subtask \| .*got SIGTERM, stopping"), "the host's peer was not stopped"
+
+
+def test_a_router_that_cannot_listen_says_so():
+    port = free_port()
+    with open_session("router", listen=[f"tcp/127.0.0.1:{port}"]):  # the port is taken
+        done = subprocess.run([*OPPORTUNE, "router", "--listen", f"tcp/127.0.0.1:{port}"],
+                              capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert done.returncode == 1, done
+    assert (
+        f"error: the router cannot listen on tcp/127.0.0.1:{port}" in done.stderr
+        and "Traceback" not in done.stderr
+    )
