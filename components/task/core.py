@@ -95,6 +95,7 @@ class TaskLayer(Repairing, Presence, Resumable):
         self.scheduler_present = True
         self.robot_present = True
         self.orphan: Subtask | None = None  # the subtask that ran when the subtask layer went away
+        self.state_stale = False  # the subtask layer is back and has not said where the robot is yet
 
     # -- the user layer's requests -------------------------------------------
     def add(self, task: Task, now: int) -> Accepted | Rejected:
@@ -198,6 +199,7 @@ class TaskLayer(Repairing, Presence, Resumable):
     def _on_state(self, state: RobotState, now: int) -> None:
         before = self.state
         self.state = state
+        self.state_stale = False
         if before is None:
             self._changed(f"robot {state.robot} at {state.location}")
         elif before.blocked_paths != state.blocked_paths or before.vip_present != state.vip_present:
@@ -306,7 +308,8 @@ class TaskLayer(Repairing, Presence, Resumable):
             if self.schedule.entries:
                 self.schedule = Schedule(robot=self.robot, computed_at_s=now)
                 self.out.pool_changed = True
-        if self.dirty and self.in_flight is None and self.state is not None and self.scheduler_present:
+        ready = self.state is not None and not self.state_stale and self.scheduler_present
+        if self.dirty and self.in_flight is None and ready:
             self.out.solve = self._request(now)
             self.in_flight = self.out.solve.request_id
             self.dirty = False

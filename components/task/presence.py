@@ -39,6 +39,10 @@ class Presence:
             return
         self.robot_present = present
         if present:
+            # What the task layer knows of the robot is from before it went
+            # away: the reschedule waits for its first state (where it is now,
+            # what it did meanwhile), or it would plan from a stale one.
+            self.state_stale = True
             self._changed("the subtask layer is back")
             return
         if self.running is None:

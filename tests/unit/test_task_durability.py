@@ -225,3 +225,19 @@ def test_the_oldest_finished_tasks_leave_the_pool_and_the_journal(tmp_path, offi
     journal.save(world.task.saved())
     ids = [r[0] for r in sqlite3.connect(journal.path).execute("SELECT id FROM task ORDER BY seq")]
     assert ids == ["t1-DeliverDrink", "t3-DeliverMessage"]
+
+
+def test_back_from_a_cut_the_reschedule_waits_for_the_robots_first_state(office):
+    world = World(office)
+    world.submit(COFFEE)
+    world.run(30)
+    world.task.on_robot(False, world.now)
+    _answer(world, world.task.step(world.now))
+    for _ in range(20):  # the robot goes on out of reach
+        world.now += 1
+        world.robot.advance(world.now)
+    world.task.on_robot(True, world.now)
+    assert world.task.step(world.now).solve is None  # not from the state of before the cut
+    world.task.on_state(world.robot.state(world.now), world.now)
+    out = world.task.step(world.now)
+    assert out.solve is not None and out.solve.state.location == world.robot.state(world.now).location
