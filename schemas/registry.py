@@ -10,6 +10,7 @@ from typing import Any
 
 import msgspec
 
+from .clock import ClockStart
 from .commands import SubtaskCommand
 from .common import Error
 from .decisions import Decision
@@ -47,6 +48,7 @@ TYPES: dict[str, Any] = {
     "opportune.WorldChange": WorldChange,
     "opportune.NavCommand": NavCommand,
     "opportune.Pose": Pose,
+    "opportune.ClockStart": ClockStart,
 }
 
 

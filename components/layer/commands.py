@@ -50,7 +50,7 @@ def _attach(args: argparse.Namespace) -> int:
         port=0,
         robot=robot,
         echo=lambda line: print(line, flush=True),
-        join=connect,
+        connect=connect,
         epoch=epoch,
     )
     try:
