@@ -86,6 +86,10 @@ class Keys:
         """The user layer's reply to each, in the same order."""
         return f"{self.base}/data/user/reply"
 
+    def assignments(self) -> str:
+        """A fleet layer's assignments and moves: which robot does which task, and why (docs/fleet.md)."""
+        return f"{self.base}/data/assignments"
+
     # -- services: queryables -----------------------------------------------
     def user_service(self) -> str:
         return f"{self.base}/srv/user"

@@ -14,6 +14,7 @@ from .commands import SubtaskCommand
 from .common import Error
 from .decisions import Decision
 from .events import Event
+from .fleet import Assignment
 from .map import Map
 from .pool import TaskPool
 from .requests import TaskLayerReply, TaskLayerRequest, UserReply, UserRequest
@@ -44,6 +45,7 @@ TYPES: dict[str, Any] = {
     "opportune.TaskLayerRequest": TaskLayerRequest,
     "opportune.TaskLayerReply": TaskLayerReply,
     "opportune.WorldChange": WorldChange,
+    "opportune.Assignment": Assignment,
 }
 
 

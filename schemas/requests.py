@@ -6,6 +6,7 @@ import msgspec
 
 from .common import Error, Name, Text
 from .pool import Snapshot
+from .solve import SolveRequest
 from .task import Task, TaskRequest
 
 
@@ -23,6 +24,7 @@ UserRequest = Submit | Cancel
 
 class Accepted(msgspec.Struct, frozen=True, kw_only=True, tag="accepted"):
     task_id: Name
+    robot: Name | None = None  # the robot a fleet layer gave the task to (docs/fleet.md)
 
 
 class Rejected(msgspec.Struct, frozen=True, kw_only=True, tag="rejected"):
@@ -45,5 +47,19 @@ class GetSnapshot(msgspec.Struct, frozen=True, kw_only=True, tag="snapshot"):
     pass
 
 
-TaskLayerRequest = AddTask | Cancel | GetSnapshot
-TaskLayerReply = Accepted | Rejected | Snapshot
+# A fleet layer prices a task on this robot (docs/fleet.md): the task layer
+# answers with the solve it would send now without the task and the one with
+# it, and changes nothing; the fleet has both solved and compares objectives.
+
+
+class GetQuote(msgspec.Struct, frozen=True, kw_only=True, tag="quote"):
+    task: Task
+
+
+class Quote(msgspec.Struct, frozen=True, kw_only=True, tag="quote"):
+    without: SolveRequest
+    with_task: SolveRequest
+
+
+TaskLayerRequest = AddTask | Cancel | GetSnapshot | GetQuote
+TaskLayerReply = Accepted | Rejected | Snapshot | Quote

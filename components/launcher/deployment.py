@@ -18,6 +18,12 @@
     kind = "scheduler"      # scheduler, task, subtask, user, world
     config = { workers = 1 }   # the kind's own settings (see each peer's Config)
     restart = "on-failure"  # optional: this peer's own policy instead of the file's
+    robot = "r1"            # optional: this peer's robot namespace instead of the file's (a fleet)
+
+A fleet (docs/fleet.md) lists the peers of several robots in one file, each
+with its ``robot``; a peer's name is then unique within its robot, and the
+launcher calls it ``<robot>/<name>``.  ``--robot`` renames the file's own
+namespace (the fleet's), not the robots'.
 
 Each peer's config is checked before anything starts: a typo stops the launch
 with the file and the field.
@@ -41,7 +47,7 @@ from opportune.components.errors import InputError
 from opportune.components.runtime.config import PeerConfig, convert_config
 from opportune.schemas.common import Error, Name, Text
 
-Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder"]
+Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder", "fleet"]
 
 MODULES: dict[str, str] = {
     "scheduler": "opportune.components.scheduler.peer",
@@ -50,6 +56,7 @@ MODULES: dict[str, str] = {
     "user": "opportune.components.user.peer",
     "world": "opportune.components.world.peer",
     "recorder": "opportune.components.recorder.peer",
+    "fleet": "opportune.components.fleet.peer",
 }
 
 
@@ -65,6 +72,12 @@ class PeerSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     kind: Kind
     config: dict[str, Any] = {}
     restart: Restart | None = None  # None: the file's policy
+    robot: Name | None = None  # None: the file's robot; else this peer belongs to that robot (a fleet)
+
+    @property
+    def label(self) -> str:
+        """How the launcher names the peer: ``<robot>/<name>`` when it has its own robot."""
+        return f"{self.robot}/{self.name}" if self.robot else self.name
 
 
 class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -115,6 +128,7 @@ CONFIG_TYPES: dict[str, str] = {
     "user": "UserConfig",
     "world": "WorldConfig",
     "recorder": "RecorderConfig",
+    "fleet": "FleetConfig",
 }
 
 
@@ -131,15 +145,15 @@ def load_deployment(path: Path) -> Deployment:
     errors: list[Error] = []
     seen: set[str] = set()
     for k, p in enumerate(spec.peers):
-        if p.name in seen:
+        if p.label in seen:
             errors.append(
                 Error(
                     code="duplicate_peer",
-                    detail=f"peer name {p.name!r} used twice",
+                    detail=f"peer name {p.label!r} used twice",
                     where=f"{where}, peers[{k}]",
                 )
             )
-        seen.add(p.name)
+        seen.add(p.label)
     if not spec.peers:
         errors.append(Error(code="no_peers", detail="a deployment lists at least one peer", where=where))
     if errors:
@@ -155,7 +169,7 @@ def load_deployment(path: Path) -> Deployment:
             cfg.setdefault("deployment", where)
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
-        peers.append(PeerSpec(name=p.name, kind=p.kind, config=cfg))
+        peers.append(msgspec.structs.replace(p, config=cfg))
     spec = msgspec.structs.replace(spec, peers=peers)
     deployment = Deployment(source=where, file=spec)
     for k, p in enumerate(spec.peers):
@@ -189,7 +203,7 @@ def peer_config(
     folder of a security profile, in which the peer's name is its identity."""
     data = {
         **peer.config,
-        "robot": robot or deployment.robot,
+        "robot": peer.robot or robot or deployment.robot,
         "name": peer.name,
         "zenoh": deployment.file.zenoh,
         "listen": [f"{scheme}/127.0.0.1:0"],

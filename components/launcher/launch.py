@@ -72,7 +72,7 @@ class Peer:
 
     @property
     def name(self) -> str:
-        return self.spec.name
+        return self.spec.label  # <robot>/<name> for a peer of another robot (a fleet)
 
 
 class Launch:
@@ -137,9 +137,12 @@ class Launch:
             raise LaunchError(
                 f"cannot listen on {self.endpoint}: {exc} (is another deployment using the port? try --port 0)"
             ) from None
-        self._liveliness = self.session.liveliness().declare_subscriber(
-            self.keys.alive(), self._on_alive, history=True
-        )
+        # one subscriber per namespace: a fleet's peers live in several (_label sorts them)
+        robots = dict.fromkeys([self.robot, *(p.robot for p in self.deployment.file.peers if p.robot)])
+        self._liveliness = [
+            self.session.liveliness().declare_subscriber(Keys(r).alive(), self._on_alive, history=True)
+            for r in robots
+        ]
         for spec in self.deployment.file.peers:
             self.peers.append(self._spawn(spec))
         self._wait_ready()
@@ -192,7 +195,7 @@ class Launch:
 
     def _read(self, peer: Peer) -> None:
         assert peer.process.stdout is not None
-        width = max(len(p.name) for p in self.deployment.file.peers)
+        width = max(len(p.label) for p in self.deployment.file.peers)
         for line in peer.process.stdout:
             line = line.rstrip("\n")
             peer.output.append(line)
@@ -219,7 +222,7 @@ class Launch:
                 key, up, _ = self.alive.get(timeout=0.05)
             except queue.Empty:
                 continue
-            name = key.rsplit("/", 1)[-1]
+            name = self._label(key)
             if up and name in waiting:
                 p = waiting.pop(name)
                 p.ready_after_s = time.monotonic() - p.started
@@ -234,7 +237,7 @@ class Launch:
                 key, up, wall = self.alive.get_nowait()
             except queue.Empty:
                 break
-            p = self._peer(key.rsplit("/", 1)[-1])
+            p = self._peer(self._label(key))
             if p is None:
                 continue
             if up and not p.ready:
@@ -256,6 +259,13 @@ class Launch:
                 if failure:
                     return failure
         return self._restart_due()
+
+    def _label(self, alive_key: str) -> str:
+        """The peer a liveliness key names: ``<name>`` in the deployment's own
+        namespace, ``<robot>/<name>`` in another (none of ours if unknown)."""
+        parts = alive_key.split("/")  # opportune/<robot>/alive/<name>
+        robot, name = parts[1], parts[-1]
+        return name if robot == self.robot else f"{robot}/{name}"
 
     def _peer(self, name: str) -> Peer | None:
         return next((p for p in self.peers if p.name == name), None)

@@ -57,12 +57,12 @@ class Restarts:
         """A restart of ``spec`` to schedule, or None if the policy says the deployment fails."""
         if self.deployment.restart_policy(spec) != "on-failure" or code == 0:
             return None
-        n = self.count(spec.name)
+        n = self.count(spec.label)
         if n >= self.max_restarts:
             return None
         backoff = min(MAX_BACKOFF_S, self.deployment.file.restart_backoff_s * 2**n)
         restart = Restart(
-            peer=spec.name, attempt=n + 1, cause=cause, exit_code=code, detected_at=wall, backoff_s=backoff
+            peer=spec.label, attempt=n + 1, cause=cause, exit_code=code, detected_at=wall, backoff_s=backoff
         )
         self.history.append(restart)
         return restart
@@ -71,7 +71,7 @@ class Restarts:
         """Why a failure was not restarted, to add to the failure's message ("" if obvious)."""
         if self.deployment.restart_policy(spec) != "on-failure":
             return ""
-        n = self.count(spec.name)
+        n = self.count(spec.label)
         if n >= self.max_restarts:
             return f" (restarted {n} times already: max_restarts = {self.max_restarts})"
         return ""

@@ -68,6 +68,13 @@ ROLES: dict[str, Role] = {
         publishes=("data/status/*", "data/user/**"),
     ),
     "world": Role(publishes=("data/world",), asks=("srv/user",)),
+    # a fleet layer (docs/fleet.md): the user layer of its own namespace, a client of its robots'
+    "fleet": Role(
+        serves=("srv/user", "srv/tasks"),
+        asks=("srv/user", "srv/tasks", "srv/solve"),
+        subscribes=("data/status/*",),
+        publishes=("data/status/*", "data/assignments"),
+    ),
     "recorder": Role(subscribes=("**",)),
     # the operator's own process: it watches the deployment (demo, status) and may ask for a snapshot
     "launcher": Role(subscribes=("data/**",), asks=("srv/user", "srv/tasks"), token=False),

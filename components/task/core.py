@@ -40,7 +40,7 @@ from opportune.schemas.decisions import Action, Decision, PolicyStep
 from opportune.schemas.events import Event, Failure, Opportunity
 from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
-from opportune.schemas.requests import Accepted, Rejected
+from opportune.schemas.requests import Accepted, Quote, Rejected
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
 from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.state import RobotState, RunningSubtask
@@ -779,3 +779,34 @@ class TaskLayer:
         self.out.notes.append(f"dispatch {sub.id} at {now}")
         if self.in_flight is not None:
             self.dirty = True  # the reply under way assumed the robot idle
+
+    # -- a fleet's price of a task (docs/fleet.md) ----------------------------------
+    def quote(self, task: Task, now: int) -> Quote | Rejected:
+        """The solve this layer would send now without ``task`` and the one with
+        it, so that a fleet can price the task on this robot (the difference of
+        the two objectives).  Nothing changes: the pool, the causes of the next
+        reschedule, the solve count and the running subtask's expected end are
+        as they were."""
+        if self.state is None:
+            return Rejected(errors=[Error(code="no_state", detail="no robot state yet", where="task")])
+        errors = self._check_new(task)
+        if task.id in self.tasks:
+            errors.insert(0, Error(code="duplicate_task", detail=f"task {task.id!r} is in the pool",
+                                   where="task.id"))  # fmt: skip
+        if errors:
+            return Rejected(errors=errors)
+        solves = self.solves
+        running_end = self.running.expected_end_s if self.running else None
+        as_now = Trial(step="", reason="a quote")  # a trial: the events stay for the real reschedule
+        try:
+            without = self._request(now, as_now)
+            self.tasks[task.id] = Held(task=task, state="accepted", since_s=now)
+            with_task = self._request(now, as_now)
+        finally:
+            self.tasks.pop(task.id, None)
+            self.solves = solves
+            if self.running is not None and running_end is not None:
+                self.running.expected_end_s = running_end
+        rid = f"{self.robot}-quote-{task.id}"
+        return Quote(without=msgspec.structs.replace(without, request_id=f"{rid}-without"),
+                     with_task=msgspec.structs.replace(with_task, request_id=f"{rid}-with"))  # fmt: skip

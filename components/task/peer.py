@@ -29,7 +29,7 @@ from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.commands import StartSubtask
 from opportune.schemas.common import Error
-from opportune.schemas.requests import AddTask, Cancel, GetSnapshot, TaskLayerRequest
+from opportune.schemas.requests import AddTask, Cancel, GetQuote, GetSnapshot, TaskLayerRequest
 from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.state import RobotState
 
@@ -96,6 +96,8 @@ class TaskPeer:
                 reply = self.core.cancel(task_id, reason, now)
             case GetSnapshot():
                 reply = self.core.snapshot(now)
+            case GetQuote(task=task):  # a fleet prices a task here (docs/fleet.md); nothing changes
+                reply = self.core.quote(task, now)
         # Publish the pool before answering, so the user layer sees the change
         # no later than the answer.
         self._flush(now)

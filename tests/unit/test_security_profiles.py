@@ -46,7 +46,7 @@ def test_the_roles_say_who_may_do_the_three_guarded_things():
     def holders(what: str, key: str) -> set[str]:
         return {name for name, role in ROLES.items() if key in getattr(role, what)}
 
-    assert holders("serves", "srv/user") == {"user"}
+    assert holders("serves", "srv/user") == {"user", "fleet"}  # a fleet is the user layer of its namespace
     assert holders("publishes", "data/command") == {"task"}
     assert holders("serves", "srv/solve") == {"scheduler"}
     assert ROLES["client"].asks == ("srv/user",) and ROLES["client"].subscribes == ("data/status/*",)

@@ -1,0 +1,287 @@
+"""The fleet layer's pure core: price a task on each robot, choose one, follow it.
+
+No Zenoh, no clock: the peer (peer.py) asks the robots and calls in here.
+
+- :meth:`Fleet.new_task`  check a request with the catalog and the map, name it
+  (``f<n>-<type>``) and decompose it: the task each robot is asked to price;
+- :func:`price`          one robot's quote from its two solves (with the task
+  and without): the added cost, or why it cannot take the task;
+- :func:`rank`           the order to offer the task to the robots: the lowest
+  added cost first (``cost``), or a seeded shuffle (``random``, the baseline);
+- :meth:`Fleet.assigned` / :meth:`Fleet.unassigned`  record the outcome, as an
+  :class:`Assignment` to publish;
+- :meth:`Fleet.on_status`  a robot's status of one of our tasks, turned into
+  the fleet's own status; a task its robot gave up (cancelled for a reason
+  other than its owner's cancel) while its window is still open comes back
+  as a :class:`Move` to offer to the robots that have not given it up yet.
+
+A task moves at most ``max_moves`` times and never back to a robot that gave
+it up, so a task nobody can do ends cancelled instead of going round.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import msgspec
+
+from opportune.components.domain.catalog import Catalog
+from opportune.components.domain.subtasks import check_subtasks
+from opportune.components.errors import InputError
+from opportune.schemas.common import Error
+from opportune.schemas.fleet import Assignment, AssignmentAction, Policy, RobotQuote
+from opportune.schemas.map import Map
+from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
+from opportune.schemas.schedule import Schedule
+from opportune.schemas.solve import FAMILY, SolveReply
+from opportune.schemas.status import TaskStatus
+from opportune.schemas.task import Task, TaskRequest
+
+OWNER_CANCEL = "cancelled by its owner"  # the task layer's reason for a cancel without one
+EARLY_KEPT = 1000  # statuses of tasks not yet known to be ours (they arrive before the robot's reply)
+
+
+def price(robot: str, without: SolveReply, with_task: SolveReply, took_s: float = 0.0) -> RobotQuote:
+    """The added cost of a task on ``robot``: the objective of its pool with
+    the task minus the one without; None (``detail`` says why) when either
+    solve has no plan: the robot cannot take the task as its pool stands."""
+    plans = [FAMILY[r.solution_type] in ("optimal", "suboptimal") and r.objective is not None
+             for r in (without, with_task)]  # fmt: skip
+    common = {"robot": robot, "time_unit_s": with_task.time_unit_s, "took_s": took_s}
+    if not plans[0]:
+        return RobotQuote(**common, detail=f"its own pool has no plan now ({without.solution_type})")
+    if not plans[1]:
+        why = "; ".join(e.detail for e in with_task.errors) or with_task.detail
+        return RobotQuote(**common, without=without.objective,
+                          detail=f"no plan with the task ({with_task.solution_type}{': ' + why if why else ''})")  # fmt: skip
+    assert without.objective is not None and with_task.objective is not None
+    return RobotQuote(**common, without=without.objective, with_task=with_task.objective,
+                      cost=with_task.objective - without.objective)  # fmt: skip
+
+
+def rank(
+    policy: Policy, quotes: Sequence[RobotQuote], candidates: Sequence[str], rng: random.Random
+) -> list[str]:
+    """The robots to offer the task to, in order.
+
+    ``cost``: those that quoted a cost, the lowest first (a tie goes to the
+    robot listed first); a robot that cannot take it, or did not answer, is
+    not offered it.  ``random``: every candidate in a seeded random order, no
+    quote looked at (the baseline)."""
+    if policy == "random":
+        order = list(candidates)
+        rng.shuffle(order)
+        return order
+    position = {r: k for k, r in enumerate(candidates)}
+    priced = [q for q in quotes if q.cost is not None and q.robot in position]
+    return [q.robot for q in sorted(priced, key=lambda q: (q.cost, position[q.robot]))]
+
+
+@dataclass
+class FleetTask:
+    task_id: str  # the fleet's id
+    request: TaskRequest
+    task: Task  # as the fleet decomposed it (each robot's has its own ids)
+    robot: str | None = None  # the robot doing it now
+    robot_task_id: str | None = None  # its id there
+    given_up_by: list[str] = field(default_factory=list)  # robots that cancelled it, in order
+    status: TaskStatus | None = None  # the fleet's last published status
+    owner_cancelled: bool = False
+    moving: str = ""  # why it is being moved ("" when it is not)
+    moved: str = ""  # why it last moved: the reason its statuses carry until the robot gives one
+
+
+@dataclass(frozen=True)
+class Move:
+    """A task its robot gave up, to offer to ``candidates``."""
+
+    task_id: str
+    from_robot: str
+    reason: str
+    candidates: tuple[str, ...]
+
+
+class Fleet:
+    def __init__(
+        self,
+        robots: Sequence[str],
+        catalog: Catalog,
+        building: Map,
+        policy: Policy = "cost",
+        max_moves: int = 2,
+    ) -> None:
+        self.robots = list(robots)
+        self.catalog = catalog
+        self.map = building
+        self.policy = policy
+        self.max_moves = max_moves
+        self.count = 0
+        self.tasks: dict[str, FleetTask] = {}
+        self.by_robot: dict[tuple[str, str], str] = {}  # (robot, its task id) -> the fleet's id
+        self.early: dict[tuple[str, str], list[TaskStatus]] = {}
+
+    # -- a new request ----------------------------------------------------------
+    def new_task(self, request: TaskRequest, now: int) -> tuple[str, Task | list[Error]]:
+        """The fleet's id of the request, and the task to price, or every fault
+        (the same checks as a robot's user layer: the catalog, the map, the window)."""
+        self.count += 1
+        task_id = f"f{self.count}-{request.type}"
+        try:
+            subtasks = self.catalog.decompose(request, task_id, self.map, where="request")
+        except InputError as exc:
+            return task_id, exc.errors
+        errors = check_subtasks(subtasks, self.map, where="request.subtasks")
+        if request.latest_end_s <= now:
+            errors.append(Error(code="window_over", where="request.latest_end_s",
+                                detail=f"latest end {request.latest_end_s} s is not after now ({now} s mission time)"))  # fmt: skip
+        if errors:
+            return task_id, errors
+        task = Task(id=task_id, request=request, subtasks=subtasks, accepted_at_s=now)
+        self.tasks[task_id] = FleetTask(task_id=task_id, request=request, task=task)
+        return task_id, task
+
+    def priced_task(self, task_id: str, now: int) -> Task:
+        """The task to price again for a move (from now on)."""
+        ft = self.tasks[task_id]
+        subtasks = self.catalog.decompose(ft.request, task_id, self.map, where="request")
+        return Task(id=task_id, request=ft.request, subtasks=subtasks, accepted_at_s=now)
+
+    def rejected(self, task_id: str, errors: Sequence[Error], now: int) -> list[TaskStatus]:
+        """A request the fleet refused before any robot saw it: its status."""
+        ft = self.tasks.pop(task_id, None)
+        reason = "; ".join(f"{e.where}: {e.detail}" if e.where else e.detail for e in errors)
+        status = TaskStatus(task_id=task_id, state="rejected", t_s=now, reason=reason)
+        if ft is not None:
+            ft.status = status
+        return [status]
+
+    # -- outcomes -----------------------------------------------------------
+    def assigned(self, task_id: str, robot: str, robot_task_id: str, quotes: Sequence[RobotQuote], now: int,
+                 ) -> tuple[Assignment, list[TaskStatus]]:  # fmt: skip
+        """``robot`` accepted the task: the assignment to publish, and the
+        fleet's statuses of what that robot already said of it."""
+        ft = self.tasks[task_id]
+        from_robot, why = (ft.robot, ft.moving) if ft.moving else (None, "")
+        action: AssignmentAction = "move" if ft.moving else "assign"
+        reason = f"moved from {from_robot}: {why}" if ft.moving else self._why(robot, quotes)
+        ft.robot, ft.robot_task_id, ft.moving = robot, robot_task_id, ""
+        if action == "move":
+            ft.moved = reason
+        self.by_robot[(robot, robot_task_id)] = task_id
+        statuses: list[TaskStatus] = []
+        if ft.owner_cancelled:
+            pass  # cancelled while it moved: the peer forwards the cancel, the robot's status follows
+        elif action == "move":
+            # its owner sees why it starts again, as a status of its own
+            statuses += self._publish(
+                ft, TaskStatus(task_id=task_id, state="accepted", t_s=now, reason=reason)
+            )
+        for early in self.early.pop((robot, robot_task_id), []):
+            statuses += self.on_status(robot, early, now)[0]
+        return self._assignment(ft, action, now, reason, quotes, from_robot), statuses
+
+    def unassigned(self, task_id: str, quotes: Sequence[RobotQuote], why: str, now: int,
+                   ) -> tuple[Assignment, list[TaskStatus]]:  # fmt: skip
+        """No robot took the task: a new request is rejected, a moved one dropped."""
+        ft = self.tasks[task_id]
+        if not ft.moving:
+            assignment = self._assignment(ft, "reject", now, why, quotes, None)
+            return assignment, self.rejected(
+                task_id, [Error(code="no_robot", detail=why, where="fleet")], now
+            )
+        from_robot, gave_up = ft.robot, ft.moving
+        ft.moving = ""
+        reason = f"{gave_up}; no other robot could take it: {why}"
+        status = TaskStatus(task_id=task_id, state="cancelled", t_s=now, reason=reason)
+        return self._assignment(ft, "drop", now, reason, quotes, from_robot), self._publish(ft, status)
+
+    def _assignment(self, ft: FleetTask, action: AssignmentAction, now: int, reason: str,
+                    quotes: Sequence[RobotQuote], from_robot: str | None) -> Assignment:  # fmt: skip
+        robot = ft.robot if action in ("assign", "move") else None
+        return Assignment(t_s=now, action=action, task_id=ft.task_id, policy=self.policy, request=ft.request,
+                          robot=robot, robot_task_id=ft.robot_task_id if robot else None,
+                          from_robot=from_robot, reason=reason, quotes=list(quotes))  # fmt: skip
+
+    def _why(self, robot: str, quotes: Sequence[RobotQuote]) -> str:
+        if self.policy == "random":
+            return f"{robot} drawn at random"
+        mine = next((q for q in quotes if q.robot == robot), None)
+        return f"{robot} quoted the lowest added cost ({mine.cost if mine else '?'})"
+
+    # -- statuses from the robots ----------------------------------------------
+    def on_status(self, robot: str, status: TaskStatus, now: int) -> tuple[list[TaskStatus], Move | None]:
+        """A robot's status of a task: the fleet's statuses to publish, and a
+        move to make when the robot gave the task up."""
+        task_id = self.by_robot.get((robot, status.task_id))
+        if task_id is None:  # not (yet) known as ours: keep it for when the robot's reply comes
+            if len(self.early) < EARLY_KEPT:
+                self.early.setdefault((robot, status.task_id), []).append(status)
+            return [], None
+        ft = self.tasks[task_id]
+        if ft.robot != robot or ft.robot_task_id != status.task_id:
+            return [], None  # what a robot that gave it up still says
+        mine = msgspec.structs.replace(status, task_id=task_id, reason=status.reason or ft.moved)
+        if status.state == "cancelled" and not ft.owner_cancelled and status.reason != OWNER_CANCEL:
+            move = self._move(ft, status, now)
+            if move is not None:
+                return [], move
+        return self._publish(ft, mine), None
+
+    def _move(self, ft: FleetTask, status: TaskStatus, now: int) -> Move | None:
+        assert ft.robot is not None
+        if ft.moving:
+            return None
+        ft.given_up_by.append(ft.robot)
+        left = tuple(r for r in self.robots if r not in ft.given_up_by)
+        if len(ft.given_up_by) > self.max_moves or not left or ft.request.latest_end_s <= now:
+            return None  # its window is over, or it has moved enough: the cancel stands
+        ft.moving = f"{ft.robot} cancelled it ({status.reason})"
+        return Move(task_id=ft.task_id, from_robot=ft.robot, reason=ft.moving, candidates=left)
+
+    def _publish(self, ft: FleetTask, status: TaskStatus) -> list[TaskStatus]:
+        before = ft.status
+        if before is not None and _same(before, status):
+            return []
+        ft.status = status
+        return [status]
+
+    def snapshot(self, fleet: str, now: int) -> Snapshot:
+        """The fleet's tasks as one pool (``opportune status --robot <fleet>``);
+        each robot's own pool and schedule are in its namespace."""
+        tasks = [
+            PooledTask(task=ft.task, state=ft.status.state if ft.status else "accepted",
+                       since_s=ft.status.t_s if ft.status else ft.task.accepted_at_s,
+                       expected_start_s=ft.status.expected_start_s if ft.status else None,
+                       expected_end_s=ft.status.expected_end_s if ft.status else None,
+                       reason=f"{ft.robot or 'no robot'}: {ft.status.reason if ft.status else ''}".rstrip(": "))
+            for ft in self.tasks.values()
+        ]  # fmt: skip
+        return Snapshot(pool=TaskPool(robot=fleet, t_s=now, tasks=tasks), schedule=Schedule(robot=fleet))
+
+    # -- the owner's cancel ------------------------------------------------------
+    def cancel(self, task_id: str) -> tuple[str, str] | Error | None:
+        """Where to forward the owner's cancel: (robot, its task id); None when
+        the task is being moved (the cancel is sent once it lands); an Error if
+        there is nothing to cancel."""
+        ft = self.tasks.get(task_id)
+        if ft is None:
+            return Error(code="unknown_task", detail=f"the fleet has no task {task_id!r}", where="task_id")
+        if ft.status is not None and ft.status.state in ("done", "cancelled", "rejected"):
+            return Error(
+                code="task_over", detail=f"task {task_id!r} is already {ft.status.state}", where="task_id"
+            )
+        ft.owner_cancelled = True
+        if ft.moving or ft.robot is None or ft.robot_task_id is None:
+            return None
+        return ft.robot, ft.robot_task_id
+
+
+def _same(a: TaskStatus, b: TaskStatus) -> bool:
+    return (a.state, a.expected_start_s, a.expected_end_s, a.reason) == (
+        b.state,
+        b.expected_start_s,
+        b.expected_end_s,
+        b.reason,
+    )
