@@ -1,0 +1,167 @@
+"""The fleet on real peers: three robots (each its scheduler, robot, task and
+user layers, in its own namespace) and the fleet layer over them, every one
+its own process on loopback, as `opportune up deploy/fleet.toml` runs them."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+
+import pytest
+import zenoh
+
+from opportune.components.domain.building import find_map
+from opportune.components.launcher.client import Client
+from opportune.components.launcher.deployment import load_deployment
+from opportune.components.launcher.launch import Launch
+from opportune.components.verify.validator import validate
+from opportune.schemas.codec import decode, encode
+from opportune.schemas.fleet import Assignment
+from opportune.schemas.keys import Keys
+from opportune.schemas.pool import Snapshot
+from opportune.schemas.requests import Accepted
+from opportune.schemas.state import RobotState
+from opportune.schemas.status import TaskStatus
+from opportune.schemas.task import TaskRequest
+from opportune.schemas.world import BlockPath
+from tests.conftest import ROOT
+from tests.integration.conftest import Running
+
+FLEET = ROOT / "tests" / "fixtures" / "fleet.toml"
+STARTS = {"r1": "Home", "r2": "Lab", "r3": "MailRoom"}
+
+
+class FleetRunning(Running):
+    assignments: list[Assignment]
+
+    def assignment(self, task_id: str, action: str = "assign") -> Assignment | None:
+        with self.lock:
+            return next((a for a in self.assignments if a.task_id == task_id and a.action == action), None)
+
+
+@pytest.fixture
+def fleet() -> Iterator[FleetRunning]:
+    launch = Launch(load_deployment(FLEET), port=0, echo=None)
+    try:
+        launch.start()
+        running = FleetRunning(launch=launch, client=Client("fleet", [launch.endpoint], timeout_s=30))
+        running.assignments = []
+        assert launch.session is not None
+        lock: threading.Lock = running.lock
+
+        def on_status(sample: zenoh.Sample) -> None:
+            with lock:
+                running.statuses.append(decode(sample.payload.to_bytes(), TaskStatus))
+
+        def on_assignment(sample: zenoh.Sample) -> None:
+            with lock:
+                running.assignments.append(decode(sample.payload.to_bytes(), Assignment))
+
+        keys = Keys("fleet")
+        subs = [
+            launch.session.declare_subscriber(keys.status(), on_status),
+            launch.session.declare_subscriber(keys.assignments(), on_assignment),
+        ]
+        with running.client:
+            yield running
+        for sub in subs:
+            sub.undeclare()
+    finally:
+        codes = launch.close()
+        for peer in launch.peers:
+            print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
+            print("\n".join(peer.output))
+
+
+def goto(room: str, owner: str, start: int = 0, end: int = 3600, priority: int = 1) -> TaskRequest:
+    return TaskRequest(type="GoTo", owner=owner, earliest_start_s=start, latest_end_s=end, priority=priority,
+                       params={"room": room})  # fmt: skip
+
+
+def done(fleet: FleetRunning, task_ids: list[str]) -> bool:
+    return all(getattr(fleet.last(t), "state", None) == "done" for t in task_ids)
+
+
+def robot_snapshot(fleet: FleetRunning, robot: str) -> Snapshot:
+    with Client(robot, [fleet.launch.endpoint], timeout_s=30) as client:
+        snap = client.snapshot()
+    assert isinstance(snap, Snapshot), snap
+    return snap
+
+
+def assert_valid_chain(fleet: FleetRunning, robot: str) -> Snapshot:
+    """The robot's executed chain, with its real times, obeys every constraint of the model."""
+    snap = robot_snapshot(fleet, robot)
+    executed = snap.pool.executed
+    assert executed, f"{robot} did nothing"
+    subtasks = [s for p in snap.pool.tasks for s in p.task.subtasks]
+    start = RobotState(location=STARTS[robot])
+    assert validate(subtasks, find_map("office"), start, executed[0].start_s, executed) == [], robot
+    return snap
+
+
+def test_requests_spread_over_the_robots_each_to_the_lowest_quote(fleet):
+    requests = [
+        goto("Lab", "Grace"),  # where r2 stands
+        goto("MailRoom", "Bob"),  # where r3 stands
+        TaskRequest(type="DeliverDrink", owner="Alice", latest_end_s=1200, priority=10,
+                    params={"person": "Alice"}),  # near r1's dock  # fmt: skip
+        goto("Office203", "Frank", priority=3),
+        TaskRequest(type="DeliverMessage", owner="Carol", latest_end_s=3000, priority=2, params={"person": "Bob"}),
+    ]
+    ids: dict[str, str] = {}
+    for request in requests:
+        reply = fleet.submit(request)
+        assert isinstance(reply, Accepted) and reply.robot in STARTS, reply
+        ids[reply.task_id] = reply.robot
+    fleet.until("every assignment", lambda: all(fleet.assignment(t) for t in ids))
+    for task_id, robot in ids.items():
+        a = fleet.assignment(task_id)
+        assert a is not None and a.robot == robot and a.robot_task_id
+        assert sorted(q.robot for q in a.quotes) == sorted(STARTS), a.quotes  # every robot answered
+        priced = [q for q in a.quotes if q.cost is not None]
+        assert priced and all(q.cost == q.with_task - q.without for q in priced)
+        lowest = min(q.cost for q in priced)
+        assert next(q.cost for q in priced if q.robot == robot) == lowest, a.quotes
+        # a tie goes to the robot listed first
+        assert robot == next(q.robot for q in sorted(priced, key=lambda q: q.robot) if q.cost == lowest)
+    assert len(set(ids.values())) == 3, ids  # spread over the three robots
+    fleet.until("every task done", lambda: done(fleet, list(ids)), timeout_s=90)
+    for robot in sorted(set(ids.values())):
+        snap = assert_valid_chain(fleet, robot)
+        mine = {a.robot_task_id for t, r in ids.items() if r == robot if (a := fleet.assignment(t))}
+        assert {p.task.id for p in snap.pool.tasks} == mine  # each robot holds just what it was given
+    # `opportune status --robot fleet` reads the fleet's own pool
+    snap = fleet.client.snapshot()
+    assert isinstance(snap, Snapshot) and {p.task.id for p in snap.pool.tasks} == set(ids)
+    assert {p.state for p in snap.pool.tasks} == {"done"}
+
+
+def test_a_task_whose_robot_cannot_reach_it_any_more_moves_to_another(fleet):
+    # Office102 a while from now: the robot that gets it has time to find its way blocked
+    reply = fleet.submit(goto("Office102", "Bob", start=900, end=3000, priority=4))
+    assert isinstance(reply, Accepted), reply
+    first = reply.robot
+    assert first is not None
+    # every way into Office102 is blocked, for that robot only: each robot has its own world
+    world = Keys(first).world()
+    for a, b in (("Office102", "Corridor1"), ("Office101", "Office102"), ("Office102", "Office103")):
+        fleet.launch.session.put(world, encode(BlockPath(a=a, b=b)))
+    fleet.until("the move", lambda: fleet.assignment(reply.task_id, "move") is not None, timeout_s=60)
+    move = fleet.assignment(reply.task_id, "move")
+    assert move is not None and move.from_robot == first and move.robot not in (None, first)
+    assert f"{first} cancelled it" in move.reason and "Office102" in move.reason
+    assert sorted(q.robot for q in move.quotes) == sorted(r for r in STARTS if r != first)  # not back
+    priced = [q for q in move.quotes if q.cost is not None]
+    assert next(q.cost for q in priced if q.robot == move.robot) == min(q.cost for q in priced)
+    fleet.until("the moved task done", lambda: done(fleet, [reply.task_id]), timeout_s=90)
+    states = [s.state for s in fleet.of(reply.task_id)]
+    assert "cancelled" not in states  # its owner never saw it cancelled: it moved
+    assert any(s.reason.startswith(f"moved from {first}") for s in fleet.of(reply.task_id))
+    # the robot that gave it up holds it cancelled, with why; the new one did it, validly
+    gave_up = robot_snapshot(fleet, first)
+    dropped = next(p for p in gave_up.pool.tasks if p.task.id == next(
+        a.robot_task_id for a in fleet.assignments if a.task_id == reply.task_id and a.action == "assign"))  # fmt: skip
+    assert dropped.state == "cancelled" and dropped.reason
+    snap = assert_valid_chain(fleet, move.robot)
+    assert [p.state for p in snap.pool.tasks if p.task.id == move.robot_task_id] == ["done"]
