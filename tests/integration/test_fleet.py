@@ -104,10 +104,13 @@ def test_requests_spread_over_the_robots_each_to_the_lowest_quote(fleet):
     requests = [
         goto("Lab", "Grace"),  # where r2 stands
         goto("MailRoom", "Bob"),  # where r3 stands
-        TaskRequest(type="DeliverDrink", owner="Alice", latest_end_s=1200, priority=10,
-                    params={"person": "Alice"}),  # near r1's dock  # fmt: skip
+        TaskRequest(
+            type="DeliverDrink", owner="Alice", latest_end_s=1200, priority=10, params={"person": "Alice"}
+        ),  # near r1's dock  # fmt: skip
         goto("Office203", "Frank", priority=3),
-        TaskRequest(type="DeliverMessage", owner="Carol", latest_end_s=3000, priority=2, params={"person": "Bob"}),
+        TaskRequest(
+            type="DeliverMessage", owner="Carol", latest_end_s=3000, priority=2, params={"person": "Bob"}
+        ),
     ]
     ids: dict[str, str] = {}
     for request in requests:

@@ -62,7 +62,9 @@ def test_a_quote_prices_the_task_and_changes_nothing(office):
              list(w.task.causes), w.task.running.expected_end_s)  # fmt: skip
     assert after == before
     without, with_task = quote.without, quote.with_task
-    assert {s.id for s in with_task.subtasks} - {s.id for s in without.subtasks} == {s.id for s in note.subtasks}
+    assert {s.id for s in with_task.subtasks} - {s.id for s in without.subtasks} == {
+        s.id for s in note.subtasks
+    }
     assert without.state.running is not None and without.state.running == with_task.state.running
     replies = [solve_request(r) for r in (without, with_task)]
     for request, reply in zip((without, with_task), replies, strict=True):
