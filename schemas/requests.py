@@ -22,9 +22,9 @@ class Cancel(msgspec.Struct, frozen=True, kw_only=True, tag="cancel"):
 UserRequest = Submit | Cancel
 
 
-class Accepted(msgspec.Struct, frozen=True, kw_only=True, tag="accepted"):
+class Accepted(msgspec.Struct, frozen=True, kw_only=True, tag="accepted", omit_defaults=True):
     task_id: Name
-    robot: Name | None = None  # the robot a fleet layer gave the task to (docs/fleet.md)
+    robot: Name | None = None  # the robot a fleet layer gave the task to (docs/fleet.md); left out if None
 
 
 class Rejected(msgspec.Struct, frozen=True, kw_only=True, tag="rejected"):
