@@ -39,6 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     from opportune.components.task.bench import register_bench as register_monitor  # issue 5's own
 
     register_monitor(which)
+    from opportune.components.fleet.bench import register_bench as register_fleet  # opportune bench fleet
+
+    register_fleet(which)
 
 
 def _solve(args: argparse.Namespace) -> int:

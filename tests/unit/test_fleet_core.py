@@ -235,3 +235,36 @@ def test_a_bad_request_is_refused_before_any_robot_sees_it(office, request_, cod
     task_id, errors = fleet.new_task(request_, 100)
     assert isinstance(errors, list) and errors[0].code == code
     assert fleet.rejected(task_id, errors, 100)[0].state == "rejected" and task_id not in fleet.tasks
+
+
+# -- the deployment file -----------------------------------------------------------
+def test_a_fleet_file_gives_each_peer_its_robot(tmp_path):
+    from opportune.components.launcher.deployment import DeploymentError, load_deployment, peer_config
+    from tests.conftest import ROOT
+
+    d = load_deployment(ROOT / "deploy" / "fleet.toml")
+    labels = [p.label for p in d.file.peers]
+    assert {"r1/task", "r2/task", "r3/task", "user", "recorder"} <= set(labels) and len(labels) == 14
+    fleet = next(p for p in d.file.peers if p.kind == "fleet")
+    assert peer_config(d, fleet, hub=1, speed=1).robot == "fleet"  # the file's namespace
+    r2 = next(p for p in d.file.peers if p.label == "r2/subtask")
+    config = peer_config(d, r2, hub=1, speed=1, robot="renamed")  # --robot renames the fleet's only
+    assert config.robot == "r2" and config.name == "subtask" and config.start == "Lab"
+    twice = tmp_path / "twice.toml"
+    twice.write_text(
+        'robot = "f"\nrecord = false\n'
+        '[[peers]]\nrobot = "r1"\nname = "task"\nkind = "task"\n'
+        '[[peers]]\nname = "task"\nkind = "task"\n'  # the file's own robot: another peer
+        '[[peers]]\nrobot = "r1"\nname = "task"\nkind = "task"\nrestart = "on-failure"\n'
+    )
+    with pytest.raises(DeploymentError) as err:
+        load_deployment(twice)
+    assert [e.code for e in err.value.errors] == ["duplicate_peer"] and "peers[2]" in err.value.errors[
+        0
+    ].where
+    kept = tmp_path / "kept.toml"
+    kept.write_text(
+        'record = false\n[[peers]]\nrobot = "r1"\nname = "task"\nkind = "task"\nrestart = "on-failure"\n'
+    )
+    peer = load_deployment(kept).file.peers[0]
+    assert (peer.robot, peer.restart) == ("r1", "on-failure")  # a peer's own settings survive loading
