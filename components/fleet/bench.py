@@ -17,6 +17,9 @@ robot's day, so three robots can do it all):
   mission minutes; a task not done (cancelled by every robot it reached, or
   refused) counts as ending at its window's latest end, the least it could
   have cost had it been done, so dropping tasks never makes a total smaller.
+  Most of that total is where the windows lie, the same under any policy;
+  the part an assignment can change is also given alone: the sum of
+  priority x (end - the window's opening).
 
 Results go to ``bench/results/fleet-<seed>.json`` and ``.md``.
 """
@@ -193,16 +196,13 @@ def paced(
             assignments = list(watch.assignments)
     finally:
         launch.close()
-    weighted, done, cancelled = 0.0, 0, len(refused)
-    for task_id, request in ids.items():
-        status = last[task_id]
-        if status.state == "done" and status.expected_end_s is not None:
-            done += 1
-            weighted += request.priority * (status.expected_end_s - t0) / 60
-        else:
-            cancelled += 1
-            weighted += request.priority * (request.latest_end_s - t0) / 60
-    weighted += sum(r.priority * (r.latest_end_s - t0) / 60 for r in refused)
+    weighted, waited, done = 0.0, 0.0, 0
+    ends = [(r, last[t].expected_end_s if last[t].state == "done" else None) for t, r in ids.items()]
+    for request, end in ends + [(r, None) for r in refused]:
+        done += end is not None
+        end = request.latest_end_s if end is None else end  # not done: as if at its window's end
+        weighted += request.priority * (end - t0) / 60
+        waited += request.priority * (end - request.earliest_start_s) / 60
     per_robot: dict[str, int] = {}
     for a in assignments:
         if a.action == "assign" and a.robot:
@@ -211,10 +211,24 @@ def paced(
         "policy": policy,
         "requests": len(requests),
         "done": done,
-        "cancelled_or_refused": cancelled,
+        "cancelled_or_refused": len(requests) - done,
         "moves": sum(1 for a in assignments if a.action == "move"),
+        "move_reasons": [a.reason for a in assignments if a.action in ("move", "drop")],
         "weighted_end_min": round(weighted, 1),
+        "weighted_past_window_start_min": round(waited, 1),
         "assigned_per_robot": dict(sorted(per_robot.items())),
+        "not_done": [
+            {
+                "task_id": t,
+                "type": r.type,
+                "priority": r.priority,
+                "state": last[t].state,
+                "reason": last[t].reason,
+            }
+            for t, r in ids.items()
+            if last[t].state != "done"
+        ]
+        + [{"type": r.type, "priority": r.priority, "state": "refused"} for r in refused],
     }
 
 
@@ -240,7 +254,8 @@ def _run(args: argparse.Namespace) -> int:
         record["burst"].append(b)
     for policy in ("cost", "random"):
         p = paced(deployment, policy, requests, args)
-        print(f"paced, {policy}: weighted end {p['weighted_end_min']} min, {p['done']} done, "
+        print(f"paced, {policy}: weighted end {p['weighted_end_min']} min "
+              f"({p['weighted_past_window_start_min']} past the windows' openings), {p['done']} done, "
               f"{p['cancelled_or_refused']} not done, {p['moves']} moves, per robot {p['assigned_per_robot']}")  # fmt: skip
         record["paced"].append(p)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -259,6 +274,7 @@ def _table(record: dict[str, Any]) -> str:
         ("requests assigned per second (burst)", "assigned_per_s", b),
         ("median assignment latency, s (burst)", "latency_median_s", b),
         ("priority-weighted end time, mission min (paced)", "weighted_end_min", p),
+        ("... of which past each window's opening (paced)", "weighted_past_window_start_min", p),
         ("tasks done (paced)", "done", p),
         ("tasks not done (paced)", "cancelled_or_refused", p),
         ("moves (paced)", "moves", p),
