@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import msgspec
 
-from .common import Name, Seconds, Text
+from .common import FEW, Name, Seconds, Text
 from .task import TaskRequest
 
 Policy = Literal["cost", "random"]  # the lowest added cost, or a seeded random robot (the baseline)
@@ -42,4 +42,4 @@ class Assignment(msgspec.Struct, frozen=True, kw_only=True):
     robot_task_id: Name | None = None  # the id the robot's user layer gave it
     from_robot: Name | None = None
     reason: Text = ""
-    quotes: list[RobotQuote] = []
+    quotes: Annotated[list[RobotQuote], FEW] = []  # one a robot

@@ -17,6 +17,7 @@ from .problem import Problem
 from .timing import cost, earliest_times
 
 Start = tuple[list[int], list[int], list[int]]  # order, starts, ends
+_LATE_PLACES = 3  # places tried per subtask once the budget is spent
 
 
 def initial_order(p: Problem, budget_s: float = 0.25, hint: list[int] | None = None) -> Start | None:
@@ -31,12 +32,19 @@ def initial_order(p: Problem, budget_s: float = 0.25, hint: list[int] | None = N
     best: tuple[int, list[int]] | None = None
     if hint:
         kept = [k for k in hint if 0 <= k < p.n]
-        order = _insert_all(p, [k for k in range(p.n) if k not in set(kept)], kept)
+        order = _insert_all(p, [k for k in range(p.n) if k not in set(kept)], kept, deadline)
         c = None if order is None else _cost_of(p, order)
         if order is not None and c is not None:
             best = (c, order)
     for rule in rules:
-        order = _insert_all(p, sorted(range(p.n), key=rule))
+        # The rule's order as it is, timed once (O(n)): with loose windows it is
+        # already a schedule, and a large pool may leave no time for insertion.
+        plain = _with_dependencies_first(p, sorted(range(p.n), key=rule))
+        c = _cost_of(p, plain)
+        if c is not None and (best is None or c < best[0]):
+            best = (c, plain)
+    for rule in rules:
+        order = _insert_all(p, sorted(range(p.n), key=rule), None, deadline)
         if order is not None:
             c = _cost_of(p, order)
             if c is not None and (best is None or c < best[0]):
@@ -48,6 +56,25 @@ def initial_order(p: Problem, budget_s: float = 0.25, hint: list[int] | None = N
     order = _improve(p, best[1], deadline)
     times = earliest_times(p, order)
     return None if times is None else (order, times[0], times[1])
+
+
+def _with_dependencies_first(p: Problem, order: list[int]) -> list[int]:
+    """``order`` with each subtask moved after the one it depends on, if it came before."""
+    placed: set[int] = set()
+    out: list[int] = []
+
+    def place(k: int) -> None:
+        if k in placed:
+            return
+        i = p.depends[k]
+        if i is not None:
+            place(i)
+        placed.add(k)
+        out.append(k)
+
+    for k in order:
+        place(k)
+    return out
 
 
 def _cost_of(p: Problem, order: list[int]) -> int | None:
@@ -64,11 +91,19 @@ def _positions(p: Problem, order: list[int], k: int) -> range:
     return range(first, last + 1)
 
 
-def _insert_all(p: Problem, sequence: list[int], order: list[int] | None = None) -> list[int] | None:
+def _insert_all(
+    p: Problem, sequence: list[int], order: list[int] | None = None, deadline: float | None = None
+) -> list[int] | None:
+    """Insert each subtask where it adds the least.  Trying every place costs
+    O(n) timings of O(n) each per subtask: past the deadline (a large pool)
+    the rest only try the last few places, so a start is ready in time."""
     order = list(order or [])
     for k in sequence:
         best: tuple[int, list[int]] | None = None
-        for pos in _positions(p, order, k):
+        places = _positions(p, order, k)
+        if deadline is not None and time.perf_counter() > deadline:
+            places = places[-_LATE_PLACES:]
+        for pos in places:
             cand = order[:pos] + [k] + order[pos:]
             times = _partial_times(p, cand)
             if times is not None:

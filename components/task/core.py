@@ -23,80 +23,55 @@ scheduler finds no plan, the :class:`Repair` of policy.py says what to try
 next (each trial is one more solve) until a plan exists.  A failed check
 cancels the tasks it names.  Every decision is a :class:`Decision` with its
 cause, and the task's reason in the pool carries it to the user's status.
+
+The core is one class in four files: this one (requests, states, solves,
+dispatch), repair.py (monitoring and repair), presence.py (the peers below
+coming and going) and resume.py (to and from the journal); held.py has the
+types they share.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
-
-import msgspec
-
 from opportune.components.domain.subtasks import check_subtasks
 from opportune.components.domain.travel import TravelMap
-from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
+from opportune.schemas.commands import InterruptSubtask, StartSubtask
 from opportune.schemas.common import Error
 from opportune.schemas.decisions import Action, Decision, PolicyStep
-from opportune.schemas.events import Event, Failure, Opportunity
+from opportune.schemas.events import Event
 from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.requests import Accepted, Quote, Rejected
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
 from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply, SolveRequest
-from opportune.schemas.state import RobotState, RunningSubtask
+from opportune.schemas.state import FinishedSubtask, RobotState, RunningSubtask
 from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
 
-from .edits import min_duration_s, redone, relocated
+from .held import ACTIVE, EXECUTED_KEPT, RESEND_AFTER_STATES, Dispatched, Held, Outbox
 from .monitor import TIMEOUT_GRACE_S, Monitor
-from .policy import Repair, TaskView, Trial
+from .policy import Repair, Trial
+from .presence import Presence
+from .repair import Repairing
+from .resume import Resumable
 
-ACTIVE: frozenset[TaskState] = frozenset({"accepted", "scheduled", "running"})
-EXECUTED_KEPT = 500  # the pool message keeps this many executed subtasks
-
-
-@dataclass
-class Held:
-    """A task in the pool."""
-
-    task: Task
-    state: TaskState
-    since_s: int
-    expected_start_s: int | None = None
-    expected_end_s: int | None = None
-    reason: str = ""
+# Tasks not over (accepted, scheduled, running) a pool holds at most: beyond,
+# a request is rejected at once ("pool_full") rather than making every solve
+# slower for all (a solve of a few hundred subtasks no longer fits its time
+# limit; bench/README.md, the burst).
+MAX_ACTIVE_TASKS = 100
+# Done and cancelled tasks the pool keeps (the newest), so that a robot that
+# runs for days does not publish and save an ever larger pool.
+FINISHED_KEPT = 500
 
 
-@dataclass
-class Dispatched:
-    """The subtask commanded down and not yet finished."""
-
-    subtask: Subtask
-    started_s: int
-    expected_end_s: int
-    unacknowledged: int = 0  # robot states since that show neither it running nor it finished
-
-
-# After this many robot states that do not show the dispatched subtask, the
-# command is taken as lost and sent again (the robot ignores a repeated start).
-RESEND_AFTER_STATES = 5
-
-
-@dataclass
-class Outbox:
-    solve: SolveRequest | None = None
-    commands: list[SubtaskCommand] = field(default_factory=list)
-    pool_changed: bool = False
-    notes: list[str] = field(default_factory=list)  # what happened, for the log
-    events: list[Event] = field(default_factory=list)  # for data/events
-    decisions: list[Decision] = field(default_factory=list)  # for data/decisions
-
-
-class TaskLayer:
-    def __init__(self, building: Map, robot: str, options: SolveOptions) -> None:
+class TaskLayer(Repairing, Presence, Resumable):
+    def __init__(
+        self, building: Map, robot: str, options: SolveOptions, *, max_active: int = MAX_ACTIVE_TASKS
+    ) -> None:
         self.map = building
         self.robot = robot
         self.options = options
+        self.max_active = max_active
         self.tasks: dict[str, Held] = {}
         self.completed: dict[str, int] = {}  # subtask id -> end time
         self.executed: list[ScheduledSubtask] = []
@@ -114,6 +89,12 @@ class TaskLayer:
         self.repair: Repair | None = None
         self.trial: Trial | None = None  # the trial the solve in flight is for
         self.trial_replies: dict[Trial, SolveReply] = {}
+        # The peers the task layer depends on, from their liveliness tokens: no
+        # solve is sent while the scheduler is gone (the schedule in force
+        # stays), no subtask is commanded while the subtask layer is gone.
+        self.scheduler_present = True
+        self.robot_present = True
+        self.orphan: Subtask | None = None  # the subtask that ran when the subtask layer went away
 
     # -- the user layer's requests -------------------------------------------
     def add(self, task: Task, now: int) -> Accepted | Rejected:
@@ -124,6 +105,18 @@ class TaskLayer:
                         code="duplicate_task",
                         detail=f"task {task.id!r} is already in the pool",
                         where="task.id",
+                    )
+                ]
+            )
+        active = sum(1 for h in self.tasks.values() if h.state in ACTIVE)
+        if active >= self.max_active:
+            return Rejected(
+                errors=[
+                    Error(
+                        code="pool_full",
+                        detail=f"the robot already holds {active} tasks not done (at most {self.max_active}): "
+                        "try again later, or another robot",
+                        where="task",
                     )
                 ]
             )
@@ -211,11 +204,15 @@ class TaskLayer:
             self._changed("the world changed")
         done = state.finished
         if self.running is None:
+            self._reclaim(state, now)
             return
         if done is None or done.subtask_id != self.running.subtask.id:
             self._unacknowledged(state, now)
             return
         sub, self.running = self.running.subtask, None
+        self._finished(sub, done, now)
+
+    def _finished(self, sub: Subtask, done: FinishedSubtask, now: int) -> None:
         held = self.tasks.get(sub.task_id)
         self._set_entries([e for e in self.schedule.entries if e.subtask_id != sub.id])
         if done.outcome == "done":
@@ -275,6 +272,8 @@ class TaskLayer:
             before = self._expected()
             self._apply(reply, now)
             self._rescheduled(reply, now, before)
+        elif reply.solution_type == "time_limit_no_solution":
+            self._timed_out(reply, now)
         elif family == "check_failed" and not self._repairable(reply):
             self._no_schedule(reply, now)
         elif family in ("not_found", "check_failed"):
@@ -296,6 +295,7 @@ class TaskLayer:
 
     # -- what to do now -----------------------------------------------------
     def step(self, now: int) -> Outbox:
+        self._forget_old()
         if self.repair is not None:
             self._dispatch(now)  # the repair's solves come from its replies; nothing else is asked
             out, self.out = self.out, Outbox()
@@ -306,7 +306,7 @@ class TaskLayer:
             if self.schedule.entries:
                 self.schedule = Schedule(robot=self.robot, computed_at_s=now)
                 self.out.pool_changed = True
-        if self.dirty and self.in_flight is None and self.state is not None:
+        if self.dirty and self.in_flight is None and self.state is not None and self.scheduler_present:
             self.out.solve = self._request(now)
             self.in_flight = self.out.solve.request_id
             self.dirty = False
@@ -336,6 +336,19 @@ class TaskLayer:
         )
 
     # -- inside -------------------------------------------------------------
+    def _forget_old(self) -> None:
+        """Past FINISHED_KEPT finished tasks, the oldest leave the pool (and the journal)."""
+        finished = [h for h in self.tasks.values() if h.state not in ACTIVE]
+        if len(finished) <= FINISHED_KEPT:
+            return
+        finished.sort(key=lambda h: h.since_s)
+        for held in finished[: len(finished) - FINISHED_KEPT]:
+            del self.tasks[held.task.id]
+            for sub in held.task.subtasks:
+                self.completed.pop(sub.id, None)
+                self._started.pop(sub.id, None)
+        self.out.pool_changed = True
+
     def _changed(self, note: str) -> None:
         self.dirty = True
         self.out.pool_changed = True
@@ -500,6 +513,7 @@ class TaskLayer:
             entries=([self._running_entry()] if self.running else []) + entries,
             objective=reply.objective or 0,
         )
+        self.out.pool_changed = True  # the schedule is published (and saved) with the pool
         for held in self.tasks.values():
             if held.state not in ACTIVE:
                 continue
@@ -543,6 +557,22 @@ class TaskLayer:
         )
         self.out.pool_changed = True
 
+    def _timed_out(self, reply: SolveReply, now: int) -> None:
+        """No schedule within the time limit is no proof there is none: the
+        schedule in force is kept (the tasks it lacks wait, saying why) rather
+        than tasks cancelled for want of time; the next change asks again."""
+        limit = self.options.time_limit_s
+        reason = f"the scheduler found no schedule within its time limit ({limit:g} s): the schedule in force is kept"
+        self._decide("keep", reason, now, request_id=reply.request_id)
+        planned = {e.task_id for e in self.schedule.entries}
+        for held in self.tasks.values():
+            if held.state in ACTIVE and held.task.id not in planned:
+                waiting = f"not scheduled yet: {reason}"
+                if held.reason != waiting:
+                    held.reason = waiting
+                    self.out.pool_changed = True
+        self.asked_for = []
+
     def _no_schedule(self, reply: SolveReply, now: int) -> None:
         active = [h for h in self.tasks.values() if h.state in ACTIVE]
         if reply.solution_type == "check_failed":
@@ -555,199 +585,9 @@ class TaskLayer:
             if not hit:
                 self.out.notes.append(f"checks failed on the state, schedule kept: {reply.errors}")
 
-    # -- monitoring and repair --------------------------------------------------
-    def _specific(self, event: Event, now: int) -> None:
-        """A specific event repairs its own task before the reschedule."""
-        held = self.tasks.get(event.task_id) if event.task_id else None
-        if event.scope != "specific" or held is None or held.state not in ACTIVE:
-            return
-        if isinstance(event, Failure) and event.parameter.startswith("object:"):
-            self._redo_lost(held, event, now)
-        elif isinstance(event, Opportunity) and event.parameter.startswith("person:"):
-            self._meet(held, event, now)
-
-    def _redo_lost(self, held: Held, event: Failure, now: int) -> None:
-        """The object was lost (the coffee stolen): make it again if the window
-        still allows, else cancel the task, saying why."""
-        task = held.task
-        latest = max(s.latest_end_s for s in task.subtasks)
-        if now + min_duration_s(task, set()) > latest:
-            self._drop(held, f"{event.detail}: it cannot be done again before {latest} s", now,
-                       step="cannot_be_done")  # fmt: skip
-            return
-        reason = f"{event.detail}: the task is done again"
-        if self.running is not None and self.running.subtask.task_id == task.id:
-            self._interrupt(reason, now, "specific_repair")
-        renewed, _ = redone(task)
-        self._swap(held, renewed)
-        self._decide("redo", reason, now, task_id=task.id, step="specific_repair", events=[event])
-
-    def _meet(self, held: Held, event: Opportunity, now: int) -> None:
-        """The person a pending subtask serves was met elsewhere: do it there."""
-        assert self.state is not None
-        where = self.state.people_seen.get(event.parameter.removeprefix("person:"))
-        known = {loc.name for loc in self.map.locations}
-        sub = next(
-            (
-                s
-                for s in held.task.subtasks
-                if s.id not in self.completed and event.parameter in s.opportunities
-            ),
-            None,
-        )
-        if where is None or where not in known or sub is None:
-            return
-        reason = f"{event.detail}: {sub.id} is done there instead of at {sub.start_location}"
-        if self.running is not None and self.running.subtask.id == sub.id:
-            self._interrupt(reason, now, "specific_repair")
-        moved, new = relocated(held.task, sub.id, where)
-        self._swap(held, moved)
-        self._decide("relocate", reason, now, task_id=held.task.id, subtask_id=new.id, step="specific_repair",
-                     events=[event])  # fmt: skip
-
-    def _swap(self, held: Held, task: Task) -> None:
-        old = {s.id for s in held.task.subtasks}
-        held.task = task
-        self.monitor.watch(task)
-        self._set_entries([e for e in self.schedule.entries if e.subtask_id not in old])
-
-    def _views(self) -> list[TaskView]:
-        return [
-            TaskView(
-                task_id=h.task.id,
-                priority=max(s.priority for s in h.task.subtasks),
-                earliest_start_s=min(s.earliest_start_s for s in h.task.subtasks),
-                latest_end_s=max(s.latest_end_s for s in h.task.subtasks),
-                since_s=h.task.accepted_at_s,
-            )
-            for h in self.tasks.values()
-            if h.state in ACTIVE
-        ]
-
-    def _current(self) -> tuple[str | None, bool]:
-        """The task under way (its subtask running, or some done), and whether it
-        has a done subtask to redo (redoing a task whose first subtask runs is
-        only step 1 again)."""
-        if self.running is not None:
-            held = self.tasks[self.running.subtask.task_id]
-            return held.task.id, any(s.id in self.completed for s in held.task.subtasks)
-        for h in self.tasks.values():
-            done = [s for s in h.task.subtasks if s.id in self.completed]
-            if h.state in ACTIVE and 0 < len(done) < len(h.task.subtasks):
-                return h.task.id, True
-        return None, False
-
-    def _new(self) -> list[str]:
-        """The tasks no schedule has held yet: what an opportunity brought (a
-        VIP's task), as opposed to the tasks already planned."""
-        return sorted(t for t, h in self.tasks.items() if h.state == "accepted")
-
-    def _cause(self) -> str:
-        parts = [e.detail or e.parameter for e in self.asked_for]
-        parts += [f"{t} added" for t in self._new()]
-        return "; ".join(dict.fromkeys(parts)) or "the pool changed"
-
-    def _repairable(self, reply: SolveReply) -> bool:
-        """A check that fails only because the robot is busy with the running
-        subtask is no proof the task cannot be done: interrupting it may make
-        room, so the repair policy decides, not the check."""
-        return self.running is not None and all(e.code == "window_passed" for e in reply.errors)
-
-    def _start_repair(self, reply: SolveReply, now: int) -> None:
-        """No plan for every task: the policy says what to try, one solve a trial."""
-        new = tuple(self._new())
-        kind = "opportunity" if new or any(isinstance(e, Opportunity) for e in self.asked_for) else "failure"
-        current, redoable = self._current()
-        self.repair = Repair(kind=kind, tasks=self._views(), current=current, running=self.running is not None,
-                             redoable=redoable, new=new, cause=self._cause())  # fmt: skip
-        self.trial_replies = {}
-        self.out.notes.append(f"no plan ({reply.solution_type}): repair on {kind}: {self.repair.cause}")
-        self._next_trial(now)
-
-    def _next_trial(self, now: int) -> None:
-        assert self.repair is not None
-        trial = self.repair.next()
-        if trial is None:
-            self._decide("keep", f"{self.repair.cause}: no plan found, even with tasks cancelled; schedule kept",
-                         now)  # fmt: skip
-            self.repair, self.trial = None, None
-            return
-        self.trial = trial
-        self.out.solve = self._request(now, trial)
-        self.in_flight = self.out.solve.request_id
-        self.out.notes.append(f"trial {trial.step}: {trial.reason}")
-
-    def _repair_reply(self, reply: SolveReply, feasible: bool, now: int) -> None:
-        assert self.repair is not None and self.trial is not None
-        self.trial_replies[self.trial] = reply
-        self.repair.outcome(self.trial, feasible)
-        chosen = self.repair.chosen
-        if chosen is None:
-            self._next_trial(now)
-            return
-        repair = self.repair
-        self.repair, self.trial = None, None
-        self._apply_trial(chosen, repair, self.trial_replies.pop(chosen), now)
-        self.trial_replies = {}
-
-    def _apply_trial(self, trial: Trial, repair: Repair, reply: SolveReply, now: int) -> None:
-        """Carry out the trial the scheduler found a plan for, then take its plan."""
-        gains = dict(repair.gains)
-        if gains:
-            said = ", ".join(f"{k}: g = {v}" for k, v in gains.items())
-            trial = dataclasses.replace(trial, reason=f"{trial.reason} (gains compared: {said})")
-        if trial.interrupt and self.running is not None:
-            self._interrupt(trial.reason, now, trial.step)
-        if trial.redo_task is not None and self.tasks[trial.redo_task].state in ACTIVE:
-            held = self.tasks[trial.redo_task]
-            renewed, renamed = redone(held.task)
-            self._swap(held, renewed)
-            self._decide("redo", trial.reason, now, task_id=held.task.id, step=trial.step)
-            reply = msgspec.structs.replace(
-                reply,
-                entries=[
-                    msgspec.structs.replace(e, subtask_id=renamed.get(e.subtask_id, e.subtask_id))
-                    for e in reply.entries
-                ],
-            )
-        for task_id in trial.cancel:
-            victim = self.tasks.get(task_id)
-            if victim is not None and victim.state in ACTIVE:
-                self._drop(victim, trial.reason, now, step=trial.step, gains=gains)
-        before = self._expected()
-        self._apply(reply, now)
-        self._decide(
-            "reschedule", trial.reason, now, step=trial.step, gains=gains, request_id=reply.request_id
-        )
-        self._moved(before, trial.reason)
-        self.asked_for = []
-
-    def _expected(self) -> dict[str, tuple[int | None, int | None]]:
-        return {t: (h.expected_start_s, h.expected_end_s) for t, h in self.tasks.items() if h.state in ACTIVE}
-
-    def _moved(self, before: dict[str, tuple[int | None, int | None]], reason: str) -> None:
-        """Tasks whose expected times a reschedule with a cause moved say why."""
-        moved = f"moved: {reason}"
-        for t, times in before.items():
-            held = self.tasks[t]
-            now_times = (held.expected_start_s, held.expected_end_s)
-            # a move of less than the scheduler's time unit is rounding, not a move worth a reason
-            shift = abs((now_times[1] or 0) - times[1]) if times[1] is not None else 0
-            if held.state in ACTIVE and shift >= self.options.time_unit_s and held.reason != moved:
-                held.reason = moved
-                self.out.pool_changed = True
-
-    def _rescheduled(
-        self, reply: SolveReply, now: int, before: dict[str, tuple[int | None, int | None]]
-    ) -> None:
-        """A plain reschedule (a plan with every task): say why, when events caused it."""
-        if self.asked_for:
-            reason = f"rescheduled: {self._cause()}"
-            self._decide("reschedule", reason, now, request_id=reply.request_id)
-            self._moved(before, reason)
-        self.asked_for = []
-
     def _dispatch(self, now: int) -> None:
+        if not self.robot_present:
+            return
         if self.running is not None or self.state is None or self.state.running is not None:
             return
         nxt = next((e for e in self.schedule.entries if e.subtask_id not in self.completed), None)
@@ -807,6 +647,8 @@ class TaskLayer:
             self.solves = solves
             if self.running is not None and running_end is not None:
                 self.running.expected_end_s = running_end
-        rid = f"{self.robot}-quote-{task.id}"
-        return Quote(without=msgspec.structs.replace(without, request_id=f"{rid}-without"),
-                     with_task=msgspec.structs.replace(with_task, request_id=f"{rid}-with"))  # fmt: skip
+        from msgspec.structs import replace  # here: the rest of the core needs no msgspec
+
+        rid = f"{self.robot}-quote-{task.id}"  # the scheduler's log tells quotes from solves
+        return Quote(without=replace(without, request_id=f"{rid}-without"),
+                     with_task=replace(with_task, request_id=f"{rid}-with"))  # fmt: skip
