@@ -113,11 +113,15 @@ class Fleetwatch:
 def _launched(deployment: Any, policy: str, speed: float) -> Any:
     from opportune.components.launcher.launch import Launch
 
-    peers = [
-        msgspec.structs.replace(p, config={**p.config, "policy": policy}) if p.kind == "fleet" else p
-        for p in deployment.file.peers
-        if p.kind != "recorder"  # a benchmark's traffic is not worth a file
-    ]
+    def configured(p: Any) -> Any:
+        if p.kind == "fleet":
+            return msgspec.structs.replace(p, config={**p.config, "policy": policy})
+        if p.kind == "task":  # nor its pools a journal (and `opportune up fleet` keeps its own)
+            return msgspec.structs.replace(p, config={**p.config, "journal": "none"})
+        return p
+
+    # a benchmark's traffic is not worth a recording
+    peers = [configured(p) for p in deployment.file.peers if p.kind != "recorder"]
     file = msgspec.structs.replace(deployment.file, peers=peers, record=False, port=0)
     launch = Launch(msgspec.structs.replace(deployment, file=file), speed=speed, port=0, echo=None)
     launch.start()
