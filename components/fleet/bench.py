@@ -21,7 +21,8 @@ robot's day, so three robots can do it all):
   the part an assignment can change is also given alone: the sum of
   priority x (end - the window's opening).
 
-Results go to ``bench/results/fleet-<seed>.json`` and ``.md``.
+Results go to ``bench/results/fleet-<seed>.json`` and ``.md`` (``fleet-<seed>-<size>`` for
+another ``--size``).
 """
 
 from __future__ import annotations
@@ -263,7 +264,7 @@ def _run(args: argparse.Namespace) -> int:
               f"{p['cancelled_or_refused']} not done, {p['moves']} moves, per robot {p['assigned_per_robot']}")  # fmt: skip
         record["paced"].append(p)
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"fleet-{args.seed}"
+    stem = args.out / (f"fleet-{args.seed}" if args.size == 36 else f"fleet-{args.seed}-{args.size}")
     stem.with_suffix(".json").write_text(json.dumps(record, indent=2) + "\n")
     stem.with_suffix(".md").write_text(_table(record))
     print(f"wrote {stem}.json and {stem}.md")

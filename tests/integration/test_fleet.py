@@ -4,6 +4,8 @@ its own process on loopback, as `opportune up deploy/fleet.toml` runs them."""
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
 from collections.abc import Iterator
 
@@ -168,3 +170,20 @@ def test_a_task_whose_robot_cannot_reach_it_any_more_moves_to_another(fleet):
     assert dropped.state == "cancelled" and dropped.reason
     snap = assert_valid_chain(fleet, move.robot)
     assert [p.state for p in snap.pool.tasks if p.task.id == move.robot_task_id] == ["done"]
+
+
+def test_a_robot_that_does_not_answer_is_skipped(fleet):
+    # r1's task layer frozen (SIGSTOP): its quote cannot come; the others' do
+    frozen = next(p for p in fleet.launch.peers if p.name == "r1/task")
+    os.kill(frozen.process.pid, signal.SIGSTOP)
+    try:
+        reply = fleet.submit(goto("Office101", "Alice"))  # next to r1's dock: r1 would have been cheapest
+    finally:
+        os.kill(frozen.process.pid, signal.SIGCONT)
+    assert isinstance(reply, Accepted) and reply.robot in ("r2", "r3"), reply
+    fleet.until("the assignment", lambda: fleet.assignment(reply.task_id) is not None)
+    a = fleet.assignment(reply.task_id)
+    silent = next(q for q in a.quotes if q.robot == "r1")
+    assert silent.cost is None and silent.detail.startswith("no quote") and silent.took_s >= 4.5
+    assert all(q.cost is not None for q in a.quotes if q.robot != "r1")
+    fleet.until("the task done", lambda: done(fleet, [reply.task_id]), timeout_s=60)
