@@ -10,6 +10,7 @@ from typing import Any
 
 import msgspec
 
+from .clock import ClockStart
 from .commands import SubtaskCommand
 from .common import Error
 from .decisions import Decision
@@ -46,6 +47,7 @@ TYPES: dict[str, Any] = {
     "opportune.TaskLayerReply": TaskLayerReply,
     "opportune.WorldChange": WorldChange,
     "opportune.Assignment": Assignment,
+    "opportune.ClockStart": ClockStart,
 }
 
 
