@@ -109,18 +109,9 @@ class TaskLayer(Repairing, Presence, Resumable):
                     )
                 ]
             )
-        active = sum(1 for h in self.tasks.values() if h.state in ACTIVE)
-        if active >= self.max_active:
-            return Rejected(
-                errors=[
-                    Error(
-                        code="pool_full",
-                        detail=f"the robot already holds {active} tasks not done (at most {self.max_active}): "
-                        "try again later, or another robot",
-                        where="task",
-                    )
-                ]
-            )
+        full = self._full()
+        if full is not None:
+            return Rejected(errors=[full])
         errors = self._check_new(task)
         if errors:
             # the user layer checks requests, but this service is on the wire
@@ -130,6 +121,17 @@ class TaskLayer(Repairing, Presence, Resumable):
         self.monitor.watch(task)
         self._changed(f"accepted {task.id} ({task.request.type} for {task.request.owner})")
         return Accepted(task_id=task.id)
+
+    def _full(self) -> Error | None:
+        active = sum(1 for h in self.tasks.values() if h.state in ACTIVE)
+        if active < self.max_active:
+            return None
+        return Error(
+            code="pool_full",
+            detail=f"the robot already holds {active} tasks not done (at most {self.max_active}): "
+            "try again later, or another robot",
+            where="task",
+        )
 
     def _check_new(self, task: Task) -> list[Error]:
         known = {s.id for held in self.tasks.values() for s in held.task.subtasks}
@@ -632,7 +634,8 @@ class TaskLayer(Repairing, Presence, Resumable):
         as they were."""
         if self.state is None:
             return Rejected(errors=[Error(code="no_state", detail="no robot state yet", where="task")])
-        errors = self._check_new(task)
+        full = self._full()  # a full robot prices nothing: the fleet asks another
+        errors = ([full] if full else []) + self._check_new(task)
         if task.id in self.tasks:
             errors.insert(0, Error(code="duplicate_task", detail=f"task {task.id!r} is in the pool",
                                    where="task.id"))  # fmt: skip
