@@ -15,6 +15,7 @@ from .commands import SubtaskCommand
 from .common import Error
 from .decisions import Decision
 from .events import Event
+from .fleet import Assignment
 from .map import Map
 from .navigation import NavCommand, Pose
 from .pool import TaskPool
@@ -48,6 +49,7 @@ TYPES: dict[str, Any] = {
     "opportune.WorldChange": WorldChange,
     "opportune.NavCommand": NavCommand,
     "opportune.Pose": Pose,
+    "opportune.Assignment": Assignment,
     "opportune.ClockStart": ClockStart,
 }
 

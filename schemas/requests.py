@@ -8,6 +8,7 @@ import msgspec
 
 from .common import MANY, Error, Name, Text
 from .pool import Snapshot
+from .solve import SolveRequest
 from .task import Task, TaskRequest
 
 
@@ -23,8 +24,9 @@ class Cancel(msgspec.Struct, frozen=True, kw_only=True, tag="cancel"):
 UserRequest = Submit | Cancel
 
 
-class Accepted(msgspec.Struct, frozen=True, kw_only=True, tag="accepted"):
+class Accepted(msgspec.Struct, frozen=True, kw_only=True, tag="accepted", omit_defaults=True):
     task_id: Name
+    robot: Name | None = None  # the robot a fleet layer gave the task to (docs/fleet.md); left out if None
 
 
 class Rejected(msgspec.Struct, frozen=True, kw_only=True, tag="rejected"):
@@ -47,5 +49,19 @@ class GetSnapshot(msgspec.Struct, frozen=True, kw_only=True, tag="snapshot"):
     pass
 
 
-TaskLayerRequest = AddTask | Cancel | GetSnapshot
-TaskLayerReply = Accepted | Rejected | Snapshot
+# A fleet layer prices a task on this robot (docs/fleet.md): the task layer
+# answers with the solve it would send now without the task and the one with
+# it, and changes nothing; the fleet has both solved and compares objectives.
+
+
+class GetQuote(msgspec.Struct, frozen=True, kw_only=True, tag="quote"):
+    task: Task
+
+
+class Quote(msgspec.Struct, frozen=True, kw_only=True, tag="quote"):
+    without: SolveRequest
+    with_task: SolveRequest
+
+
+TaskLayerRequest = AddTask | Cancel | GetSnapshot | GetQuote
+TaskLayerReply = Accepted | Rejected | Snapshot | Quote
