@@ -1,15 +1,20 @@
-"""The task layer as a Zenoh peer.
+"""The task layer as a layer peer.
 
-- queryable ``srv/tasks``: :class:`AddTask` / :class:`Cancel` from the user
-  layer (answered Accepted or Rejected once the pool holds the change), and
-  :class:`GetSnapshot` from clients such as ``opportune status``;
-- subscriber ``data/state``: the robot's generalized state;
-- a ``session.get`` on ``srv/solve`` per solve, on a worker thread (a solve
-  takes up to the time limit; neither a callback nor the main loop may wait);
-- publishes ``data/command`` (down), ``data/pool`` and ``data/schedule`` (up),
-  ``data/events`` (the monitor's opportunities and failures) and
-  ``data/decisions`` (each decision with its cause);
-- watches the liveliness tokens of the scheduler and the subtask layer: the
+Roles (``components/layer``; a deployment file may point any elsewhere):
+
+- ``above`` ``srv/tasks``: a queryable for :class:`AddTask` / :class:`Cancel`
+  from the user layer (answered Accepted or Rejected once the pool holds the
+  change), and :class:`GetSnapshot` from clients such as ``opportune status``;
+- ``below_state`` ``data/state``: the robot's generalized state;
+- ``solve`` ``srv/solve``: a ``session.get`` per solve, on a worker thread (a
+  solve takes up to the time limit; neither a callback nor the main loop may
+  wait), once ``solver_alive`` (``alive/scheduler``) is up;
+- ``below`` ``data/command``: commands down; ``up`` ``data/pool`` and
+  ``schedule`` ``data/schedule``: the pool and the schedule, up;
+  ``events`` ``data/events`` (the monitor's opportunities and failures),
+  ``decisions`` ``data/decisions`` (each decision with its cause),
+  ``solve_requests`` and ``solve_replies`` ``data/solve/*`` (for the recorder);
+- watches ``solver_alive`` and ``below_alive`` (``alive/subtask``): the
   schedule in force stays while the scheduler is gone; the subtask layer gone
   is a failure of the subtask it was running (core.py).
 
@@ -17,7 +22,9 @@ Durability: the pool is saved in a SQLite journal (journal.py) after every
 change and before anything is said about it: before a request is answered
 (so "accepted" means "on disk"), a command is sent or the pool is published.
 Requests that arrive together are answered together after one save (one
-fsync for a burst, not one each).
+fsync for a burst, not one each).  With ``republish_s`` the last pool and
+schedule published go out again at that period (already said, so already
+saved), for layers that attach later, such as ``opportune observe``.
 """
 
 from __future__ import annotations
@@ -33,12 +40,12 @@ import msgspec
 import zenoh
 
 from opportune.components.domain.building import find_map
-from opportune.components.runtime.config import PeerConfig
-from opportune.components.runtime.peer import Runtime, serve
+from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.commands import StartSubtask
 from opportune.schemas.common import Error
+from opportune.schemas.keys import Keys
 from opportune.schemas.requests import AddTask, Cancel, GetQuote, GetSnapshot, Rejected, TaskLayerRequest
 from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.state import RobotState
@@ -50,13 +57,13 @@ log = logging.getLogger("opportune.task")
 JSON = "application/json"
 
 
-class TaskConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
+class TaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     options: SolveOptions = SolveOptions(time_limit_s=2.0, gap=0.05)
     # how long to wait for the scheduler beyond the solver's time limit
     solve_slack_s: Annotated[float, msgspec.Meta(gt=0, le=600)] = 5.0
-    scheduler_peer: str = "scheduler"  # the scheduler's peer name (its liveliness token)
-    subtask_peer: str = "subtask"  # the subtask layer's peer name (its liveliness token)
+    scheduler_peer: str = "scheduler"  # the scheduler's peer name (its token), unless keys.solver_alive says
+    subtask_peer: str = "subtask"  # the subtask layer's peer name (its token), unless keys.below_alive says
     # The journal: a path, or "" for <journal_folder>/<deployment>-<robot>-<name>.sqlite,
     # or "none" for no journal (a restart then starts with an empty pool).
     journal: str = ""
@@ -66,6 +73,22 @@ class TaskConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     max_active_tasks: Annotated[int, msgspec.Meta(ge=1, le=10_000)] = MAX_ACTIVE_TASKS
     # Requests answered after one save, at most (the rest wait for the next save).
     batch: Annotated[int, msgspec.Meta(ge=1, le=10_000)] = 64
+    # The last pool and schedule again every this many real seconds (0: only when they change).
+    republish_s: Annotated[float, msgspec.Meta(ge=0, le=3600)] = 0.0
+    ROLES = {
+        "above": Keys.task_service,
+        "below": Keys.subtask_command,
+        "below_state": Keys.state,
+        "below_alive": lambda k: k.alive("subtask"),
+        "solve": Keys.solve_service,
+        "solver_alive": lambda k: k.alive("scheduler"),
+        "up": Keys.pool,
+        "schedule": Keys.schedule,
+        "events": Keys.events,
+        "decisions": Keys.decisions,
+        "solve_requests": Keys.solve_requests,
+        "solve_replies": Keys.solve_replies,
+    }
 
 
 def journal_path(config: TaskConfig) -> Path | None:
@@ -77,10 +100,15 @@ def journal_path(config: TaskConfig) -> Path | None:
     return Path(config.journal_folder) / f"{stem}-{config.robot}-{config.name}.sqlite"
 
 
-class TaskPeer:
-    def __init__(self, rt: Runtime, config: TaskConfig) -> None:
-        self.rt = rt
-        self.config = config
+class TaskPeer(Layer):
+    Config = TaskConfig
+
+    def __init__(self, link: Link, config: TaskConfig) -> None:
+        super().__init__(link, config)
+        self.rt = link.rt
+        for role, name in (("below_alive", config.subtask_peer), ("solver_alive", config.scheduler_peer)):
+            if role not in config.keys:
+                link.keys[role] = self.rt.keys.alive(name)
         self.core = TaskLayer(
             find_map(config.map), config.robot, config.options, max_active=config.max_active_tasks
         )
@@ -88,23 +116,22 @@ class TaskPeer:
         self.worker = threading.Thread(target=self._solver, name="solve-client", daemon=True)
         self.worker.start()
         self.journal: Journal | None = None
-        self.started = False
         self.answers: list[tuple[zenoh.Query, bytes]] = []  # replies waiting for the next save
-        s = rt.session
-        watched = {rt.keys.alive(config.scheduler_peer), rt.keys.alive(config.subtask_peer)}
-        self.entities = [
-            s.declare_queryable(rt.keys.task_service(), rt.enqueue("request")),
-            s.declare_subscriber(rt.keys.state(), rt.enqueue("state")),
-            *(s.liveliness().declare_subscriber(k, rt.enqueue("alive"), history=True) for k in watched),
-        ]
+        period = config.republish_s or float("inf")
+        self.pool_up = link.upward("up", "opportune.TaskPool", period)
+        self.schedule_up = link.upward("schedule", "opportune.Schedule", period)
+        link.answer("above", TaskLayerRequest, self.on_request)
+        link.receive("below_state", RobotState, self.on_state)
+        link.watch("below_alive", self.on_robot)
+        link.watch("solver_alive", self.on_scheduler)
+        link.on("solved", self.on_solved)
 
-    def _start(self) -> None:
+    def start(self, now: float) -> None:
         """Once the mission clock is known: open this mission's journal and take
         back what a previous task layer of the mission left in it."""
-        self.started = True
         path = journal_path(self.config)
         if path is None:
-            log.warning("no journal (journal = \"none\"): a restart starts with an empty pool")
+            log.warning('no journal (journal = "none"): a restart starts with an empty pool')
             return
         assert self.rt.clock is not None
         try:
@@ -119,45 +146,8 @@ class TaskPeer:
         log.info("journal %s%s", path, " (restored)" if saved is not None else "")
 
     # -- inputs, on the main loop -------------------------------------------
-    def handle(self, kind: str, item: Any) -> None:
-        if not self.started:
-            self._start()
+    def on_request(self, request: TaskLayerRequest, query: zenoh.Query) -> None:
         now = self.rt.now_s()
-        if kind == "request":
-            self._request(item, now)
-            if len(self.answers) < self.config.batch and not self.rt.queue.empty():
-                return  # more are queued: answer them together, after one save
-        elif kind == "state":
-            try:
-                state = decode(item.payload.to_bytes(), RobotState)
-            except DecodeError as exc:
-                self.rt.reject("a robot state", exc)
-                return
-            self.core.on_state(state, now)
-        elif kind == "alive":
-            present = item.kind == zenoh.SampleKind.PUT
-            name = str(item.key_expr).rsplit("/", 1)[-1]
-            log.info("%s %s", name, "is alive" if present else "is gone")
-            if name == self.config.scheduler_peer:
-                self.core.on_scheduler(present, now)
-            if name == self.config.subtask_peer:
-                self.core.on_robot(present, now)
-        elif kind == "solved":
-            if isinstance(item, SolveReply):
-                self.core.on_solve_reply(item, now)
-            else:
-                log.error("solve failed: %s", item.detail)
-                self.core.on_solve_failed(item)
-        self._flush(now)
-
-    def _request(self, query: zenoh.Query, now: int) -> None:
-        payload = query.payload
-        try:
-            request = decode(payload.to_bytes() if payload is not None else b"", TaskLayerRequest)
-        except DecodeError as exc:
-            self.rt.reject("a task-layer request", exc)
-            query.reply_err(encode(exc.error), encoding=JSON)
-            return
         match request:
             case AddTask(task=task):
                 reply: Any = self.core.add(task, now)
@@ -172,10 +162,37 @@ class TaskPeer:
         # Answered at the next flush: after the journal has the change and the
         # pool is published, so the user layer sees it no later than the answer.
         self.answers.append((query, encode(reply)))
+        if len(self.answers) < self.config.batch and self.link.pending():
+            return  # more are queued: answer them together, after one save
+        self._flush(now)
 
-    def tick(self) -> None:
-        if not self.started:
-            self._start()
+    def on_state(self, state: RobotState, sample: zenoh.Sample) -> None:
+        now = self.rt.now_s()
+        self.core.on_state(state, now)
+        self._flush(now)
+
+    def on_robot(self, present: bool, key: str) -> None:
+        now = self.rt.now_s()
+        log.info("%s %s", key.rsplit("/", 1)[-1], "is alive" if present else "is gone")
+        self.core.on_robot(present, now)
+        self._flush(now)
+
+    def on_scheduler(self, present: bool, key: str) -> None:
+        now = self.rt.now_s()
+        log.info("%s %s", key.rsplit("/", 1)[-1], "is alive" if present else "is gone")
+        self.core.on_scheduler(present, now)
+        self._flush(now)
+
+    def on_solved(self, result: SolveReply | Error) -> None:
+        now = self.rt.now_s()
+        if isinstance(result, SolveReply):
+            self.core.on_solve_reply(result, now)
+        else:
+            log.error("solve failed: %s", result.detail)
+            self.core.on_solve_failed(result)
+        self._flush(now)
+
+    def tick(self, now: float) -> None:
         self._flush(self.rt.now_s())
 
     # -- outputs ------------------------------------------------------------
@@ -191,20 +208,24 @@ class TaskPeer:
                 f"start {cmd.subtask.id}" if isinstance(cmd, StartSubtask) else f"interrupt {cmd.subtask_id}"
             )
             log.info("command: %s", what)
-            self.rt.put(self.rt.keys.subtask_command(), cmd, "opportune.SubtaskCommand")
+            self.link.publish("below", cmd, "opportune.SubtaskCommand")
         for event in out.events:
             log.info("event: %s %s (%s)", type(event).__name__.lower(), event.parameter, event.detail)
-            self.rt.put(self.rt.keys.events(), event, "opportune.Event")
+            self.link.publish("events", event, "opportune.Event")
         for decision in out.decisions:
-            self.rt.put(self.rt.keys.decisions(), decision, "opportune.Decision")
+            self.link.publish("decisions", decision, "opportune.Decision")
         if out.pool_changed:
-            self.rt.put(self.rt.keys.pool(), self.core.pool(now), "opportune.TaskPool")
-            self.rt.put(self.rt.keys.schedule(), self.core.schedule, "opportune.Schedule")
+            self.pool_up.offer(self.core.pool(now), changed=True)
+            self.schedule_up.offer(self.core.schedule, changed=True)
+        else:  # the last ones again, when republish_s says (they were said, so saved)
+            for up in (self.pool_up, self.schedule_up):
+                if up.last is not None and up.due():
+                    up.offer(up.last)
         if out.solve is not None:
             self.solves.put(out.solve)
         answers, self.answers = self.answers, []
         for query, body in answers:
-            query.reply(self.rt.keys.task_service(), body, encoding=JSON)
+            query.reply(self.link.key("above"), body, encoding=JSON)
 
     # -- the solve client, on its own thread --------------------------------
     def _solver(self) -> None:
@@ -213,15 +234,15 @@ class TaskPeer:
             if request is None:
                 return
             # Queries are not recorded: publish both sides for the recorder (replay --check).
-            self.rt.put(self.rt.keys.solve_requests(), request, "opportune.SolveRequest")
+            self.link.publish("solve_requests", request, "opportune.SolveRequest")
             result = self._ask(request)
             if isinstance(result, SolveReply):
-                self.rt.put(self.rt.keys.solve_replies(), result, "opportune.SolveReply")
-            self.rt.queue.put(("solved", result))
+                self.link.publish("solve_replies", result, "opportune.SolveReply")
+            self.link.post("solved", result)
 
     def _ask(self, request: SolveRequest) -> SolveReply | Error:
         timeout = request.options.time_limit_s + self.config.solve_slack_s
-        alive = self.rt.keys.alive(self.config.scheduler_peer)
+        alive, key = self.link.key("solver_alive"), self.link.key("solve")
         try:
             if not wait_alive(self.rt.session, alive, self.config.solve_slack_s):
                 return Error(
@@ -229,9 +250,7 @@ class TaskPeer:
                     detail=f"no scheduler is alive ({alive})",
                     where=request.request_id,
                 )
-            replies = self.rt.session.get(
-                self.rt.keys.solve_service(), payload=encode(request), encoding=JSON, timeout=timeout
-            )
+            replies = self.rt.session.get(key, payload=encode(request), encoding=JSON, timeout=timeout)
             for reply in replies:
                 if reply.ok is not None:
                     return decode(reply.ok.payload.to_bytes(), SolveReply)
@@ -245,7 +264,7 @@ class TaskPeer:
             return Error(code="solve_unavailable", detail=str(exc), where=request.request_id)
         return Error(
             code="solve_unavailable",
-            detail=f"no reply from {self.rt.keys.solve_service()} within {timeout:.1f} s",
+            detail=f"no reply from {key} within {timeout:.1f} s",
             where=request.request_id,
         )
 
@@ -257,7 +276,7 @@ class TaskPeer:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return serve(argv, TaskConfig, "task", TaskPeer)
+    return run_layer(argv, TaskPeer, "task")
 
 
 if __name__ == "__main__":

@@ -208,7 +208,8 @@ def test_the_observer_shows_a_running_deployment(layers):
 
 def test_under_mutual_tls_and_access_control_each_new_layer_has_its_role(tmp_path):
     """The secure profile: the navigation layer may take goals and publish poses,
-    the observer may read the state; a client identity may not read it."""
+    the observer may read the state; a client identity may not read it.  The task
+    layer republishes its pool, so an observer that comes later sees it at once."""
     from opportune.components.launcher.client import Client
     from opportune.components.launcher.deployment import load_deployment
     from opportune.components.launcher.launch import Launch
@@ -220,9 +221,11 @@ def test_under_mutual_tls_and_access_control_each_new_layer_has_its_role(tmp_pat
         f'record = false\nzenoh = "secure"\nclient_zenoh = "secure-client"\ncredentials = "{credentials}"'
     )
     path = tmp_path / "secure.toml"
-    path.write_text(
-        (ROOT / "tests" / "fixtures" / "layers.toml").read_text().replace("record = false", secure)
-    )
+    text = (ROOT / "tests" / "fixtures" / "layers.toml").read_text().replace("record = false", secure)
+    # the pool and the schedule again every half second, for observers that come later
+    text = text.replace("config = { options = {", "config = { republish_s = 0.5, options = {")
+    assert "republish_s" in text
+    path.write_text(text)
     nav = tmp_path / "navigation.toml"
     nav.write_text(NAVIGATION.read_text().replace("record = false", secure))
     launch = Launch(load_deployment(path), robot="it-secure-nav", port=0, echo=None)
@@ -252,8 +255,15 @@ def test_under_mutual_tls_and_access_control_each_new_layer_has_its_role(tmp_pat
                    "--zenoh", "secure-client", "--credentials", str(credentials), "--identity", identity]  # fmt: skip
             return subprocess.run(cmd, capture_output=True, text=True, timeout=60)
 
-        seen = observe("observer")
+        deadline = time.monotonic() + 30
+        user = next(p for p in launch.peers if p.name == "user")
+        while not any("status t1-GoTo: done" in line for line in user.output):  # the pool's last change
+            assert time.monotonic() < deadline and launch.check() is None, "the GoTo never ended"
+            time.sleep(0.05)
+        seen = observe("observer")  # later than that: it hears the pool and the schedule republished
         assert seen.returncode == 0 and "state: at Lab" in seen.stdout, seen.stdout + seen.stderr
+        assert "pool: 1 tasks, 1 subtasks executed" in seen.stdout and "t1-GoTo " in seen.stdout, seen.stdout
+        assert "schedule: 0 subtasks" in seen.stdout
         refused = observe("client")  # it sees the tokens, never the state
         assert "state: none heard yet" in refused.stdout, refused.stdout + refused.stderr
         sub.undeclare()
