@@ -36,6 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     from opportune.components.launcher.restart_bench import register_bench as register_restart
 
     register_restart(which)  # opportune bench restart
+    from opportune.components.launcher.chaos_bench import register_bench as register_chaos
+
+    register_chaos(which)  # opportune bench chaos: peers killed at random, no task lost
     from opportune.components.task.bench import register_bench as register_monitor  # issue 5's own
 
     register_monitor(which)

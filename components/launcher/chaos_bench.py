@@ -1,0 +1,84 @@
+"""``opportune bench chaos``: kill every kind of peer at random moments, run after run, and check.
+
+Each run launches the chaos deployment (``deploy/chaos.toml`` by default), kills
+``--kills`` peers with SIGKILL at mission times drawn from ``--seed`` (every kind
+in turn across the runs), and checks that every accepted task ended done or
+cancelled with a reason, that none vanished from the task layer's pool, and
+that the robot never ran two subtasks at once (:mod:`.chaos`,
+:mod:`opportune.components.verify.chaos`).  It prints each run's kills (what
+the robot was doing, time to notice, time to be running again), its checks and
+every finding, then the figures per kind of peer.  Exit code 1 if any run
+failed a check.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import statistics
+from collections.abc import Callable
+from pathlib import Path
+
+from .chaos import KINDS, RunResult, chaos_deployment, plan_victims, report, run_once
+
+
+def register_bench(which: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    c = which.add_parser(
+        "chaos", help="kill each kind of peer at random moments of a busy mission; check no task is lost"
+    )
+    c.add_argument("--runs", type=int, default=3)
+    c.add_argument(
+        "--seed", type=int, help="draws the victims' order and the moments (default: a random one, printed)"
+    )
+    c.add_argument(
+        "--kills", type=int, default=2, help="peers killed per run (default 2: 3 runs kill all six kinds)"
+    )
+    c.add_argument("--deployment", default="chaos", help="the deployment (default: the built-in chaos)")
+    c.add_argument("--recordings", type=Path, help="where the recorder writes (default: the deployment's)")
+    c.add_argument(
+        "--limit", type=float, default=120.0, metavar="S", help="give a run up after S real seconds"
+    )
+    c.add_argument("--logs", action="store_true", help="print each peer's last lines for every run")
+    c.set_defaults(run=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .deployment import find_deployment
+
+    if args.runs < 1 or args.kills < 0:
+        print("error: --runs must be at least 1 and --kills at least 0")
+        return 2
+    seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1_000_000)
+    deployment = chaos_deployment(find_deployment(args.deployment), args.recordings)
+    plan = plan_victims(args.runs, args.kills, seed)
+    print(f"chaos: {args.runs} runs of {deployment.source}, seed {seed} (--seed {seed} repeats the draws)")
+    results: list[RunResult] = []
+    for number, victims in enumerate(plan, start=1):
+        result = run_once(deployment, victims, number=number, seed=seed, limit_s=args.limit)
+        report(result, logs=args.logs)
+        results.append(result)
+    figures(results)
+    bad = [r.number for r in results if not r.ok]
+    print(
+        f"seed {seed}: {len(results) - len(bad)} of {len(results)} runs passed every check"
+        + (f"; failed: runs {', '.join(map(str, bad))}" if bad else "")
+    )
+    return 1 if bad else 0
+
+
+def figures(results: list[RunResult], say: Callable[[str], None] = print) -> None:
+    """Per kind of peer: kills, median and max time to notice and to be running again."""
+    for kind in KINDS:
+        kills = [k for r in results for k in r.kills if k.peer == kind and k.at_s is not None]
+        if not kills:
+            continue
+        detect = [k.detected_after_s for k in kills if k.detected_after_s is not None]
+        back = [k.back_after_s for k in kills if k.back_after_s is not None]
+        line = f"{kind}: killed {len(kills)}x"
+        if detect:
+            line += f", noticed after median {1000 * statistics.median(detect):.1f} ms (max {1000 * max(detect):.1f})"
+        if back:
+            line += f", running again after median {statistics.median(back):.2f} s (max {max(back):.2f})"
+        if len(back) < len(kills):
+            line += f", {len(kills) - len(back)} never back"
+        say(line)

@@ -1,0 +1,134 @@
+"""The chaos test's observer: what a deployment says, seen from outside.
+
+It is a session of its own (the deployment's client profile, connected to the
+launcher's endpoint, like ``opportune status``), opened before the peers start
+so that it misses nothing, and it depends on no peer: not on the recorder
+(which is killed too), not on the launcher's session.  It keeps every user
+request and reply, task status, robot state, command and liveliness change
+with the wall time it arrived; :meth:`seen` decodes them for
+:func:`opportune.components.verify.chaos.check`.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from opportune.components.runtime.clock import MissionClock
+from opportune.components.runtime.session import open_session, wait_alive
+from opportune.components.verify.chaos import Alive, Seen
+from opportune.schemas.codec import DecodeError, decode, encode
+from opportune.schemas.commands import SubtaskCommand
+from opportune.schemas.keys import Keys
+from opportune.schemas.pool import Snapshot
+from opportune.schemas.requests import GetSnapshot, TaskLayerReply, UserReply, UserRequest
+from opportune.schemas.state import RobotState
+from opportune.schemas.status import TaskStatus
+
+JSON = "application/json"
+TYPES: dict[str, Any] = {
+    "request": UserRequest,
+    "reply": UserReply,
+    "status": TaskStatus,
+    "state": RobotState,
+    "command": SubtaskCommand,
+}
+
+
+class Observer:
+    """Use as a context manager, so its session is always closed."""
+
+    def __init__(self, robot: str, endpoint: str, *, profile: str = "client", credentials: str = "") -> None:
+        self.keys = Keys(robot)
+        self.endpoint, self.profile, self.credentials = endpoint, profile, credentials
+        self.session: zenoh.Session | None = None
+        self.lock = threading.Lock()
+        self.raw: list[tuple[float, str, Any]] = []  # (wall time, kind, payload bytes or Alive)
+        self.last_state: RobotState | None = None
+        self.undecodable: list[str] = []
+        self._entities: list[object] = []
+
+    def __enter__(self) -> Observer:
+        # opened before the launcher listens: Zenoh retries the connection in the background
+        self.session = open_session(
+            self.profile, connect=[self.endpoint], credentials=self.credentials, identity="client"
+        )
+        k = self.keys
+        s = self.session
+        self._entities = [
+            s.declare_subscriber(k.user_requests(), self._keep("request")),
+            s.declare_subscriber(k.user_replies(), self._keep("reply")),
+            s.declare_subscriber(k.status(), self._keep("status")),
+            s.declare_subscriber(k.state(), self._keep("state")),
+            s.declare_subscriber(k.subtask_command(), self._keep("command")),
+            s.liveliness().declare_subscriber(k.alive(), self._on_alive, history=True),
+        ]
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._entities = []
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+
+    # -- Zenoh callbacks: stamp and keep, nothing else -----------------------
+    def _keep(self, kind: str) -> Any:
+        def callback(sample: zenoh.Sample) -> None:
+            with self.lock:
+                self.raw.append((time.time(), kind, sample.payload.to_bytes()))
+
+        return callback
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        alive = Alive(peer=self.keys.peer_of(str(sample.key_expr)), up=sample.kind == zenoh.SampleKind.PUT)
+        with self.lock:
+            self.raw.append((time.time(), "alive", alive))
+
+    # -- reading ---------------------------------------------------------------
+    def seen(self, clock: MissionClock) -> list[Seen]:
+        """Everything so far, decoded, in the order it arrived (mission time from ``clock``)."""
+        with self.lock:
+            raw = list(self.raw)
+        out = []
+        self.undecodable = []
+        for wall, kind, payload in raw:
+            if kind == "alive":
+                out.append(Seen(t=clock.now(wall), message=payload))
+                continue
+            try:
+                out.append(Seen(t=clock.now(wall), message=decode(payload, TYPES[kind])))
+            except DecodeError as exc:
+                self.undecodable.append(f"a {kind}: {exc}")
+        return out
+
+    def robot_state(self) -> RobotState | None:
+        """The robot's latest state (what it runs now)."""
+        with self.lock:
+            payload = next((p for _, kind, p in reversed(self.raw) if kind == "state"), None)
+        if payload is None:
+            return None
+        try:
+            return decode(payload, RobotState)
+        except DecodeError:
+            return None
+
+    def snapshot(self, timeout_s: float = 5.0) -> Snapshot | None:
+        """The task layer's snapshot (``srv/tasks``), or None if it does not answer."""
+        assert self.session is not None
+        if not wait_alive(self.session, self.keys.alive("task"), timeout_s):
+            return None
+        replies = self.session.get(
+            self.keys.task_service(), payload=encode(GetSnapshot()), encoding=JSON, timeout=timeout_s
+        )
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            try:
+                answer = decode(reply.ok.payload.to_bytes(), TaskLayerReply)
+            except DecodeError:
+                return None
+            return answer if isinstance(answer, Snapshot) else None
+        return None

@@ -1,0 +1,54 @@
+"""The chaos test (issue 7): every kind of peer killed with SIGKILL at a random
+moment of a busy mission (deploy/chaos.toml playing deploy/scenarios/chaos.toml),
+across three runs; after each, every accepted task ended done or cancelled with
+a reason, none vanished from the task layer's pool, and the robot never had two
+subtasks under way (components/verify/chaos.py, from an observer's own session).
+
+The moments come from a seed, printed; ``OPPORTUNE_CHAOS_SEED=N`` repeats a
+run's draws (``opportune bench chaos --seed N`` runs the same harness longer).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+
+import pytest
+
+from opportune.components.launcher.chaos import chaos_deployment, report, run_once
+from opportune.components.launcher.deployment import load_deployment
+from tests.conftest import ROOT
+
+SEED = int(os.environ.get("OPPORTUNE_CHAOS_SEED") or random.SystemRandom().randrange(1_000_000))
+CHAOS = ROOT / "deploy" / "chaos.toml"
+
+# Three runs: every kind killed once.  The task layer's own run waits for its
+# journal (issue 7's durability): until the pool survives a SIGKILL, its tasks
+# are lost and the run reports which, so it is expected to fail, not required to.
+TASK_LAYER_JOURNAL = pytest.mark.xfail(
+    strict=False,
+    reason="a SIGKILLed task layer comes back with an empty pool until its SQLite journal lands (issue 7)",
+)
+RUNS = [
+    pytest.param(1, ("scheduler", "recorder"), id="scheduler+recorder"),
+    pytest.param(2, ("subtask", "user", "world"), id="subtask+user+world"),
+    pytest.param(3, ("task",), id="task", marks=TASK_LAYER_JOURNAL),
+]
+
+
+@pytest.mark.parametrize(("number", "victims"), RUNS)
+def test_killed_peers_lose_no_task_and_never_run_two_subtasks(number, victims, tmp_path):
+    print(f"chaos seed {SEED} (OPPORTUNE_CHAOS_SEED={SEED} repeats the draws)")
+    deployment = chaos_deployment(load_deployment(CHAOS), tmp_path)
+    result = run_once(deployment, victims, number=number, seed=SEED, limit_s=150)
+    report(result)  # pytest shows it (and the peers' last lines) when the test fails
+    assert result.failure is None, result.failure
+    for kill in result.kills:
+        assert kill.at_s is not None, f"{kill.peer} was never killed: {kill.describe()}"
+        assert kill.back_after_s is not None, f"{kill.peer} was not running again: {kill.describe()}"
+    verdict = result.verdict
+    assert verdict is not None
+    # the mission really ran: most requests accepted, some of them done
+    assert len(verdict.accepted) >= result.scenario_requests // 2, verdict.summary()
+    assert verdict.outcomes.get("done", 0) >= 1, verdict.summary()
+    assert verdict.ok, "\n".join(map(str, verdict.findings))
