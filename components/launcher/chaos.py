@@ -106,12 +106,15 @@ def kill_moments(victims: Sequence[str], scenario: Scenario, rng: random.Random)
     return sorted(kills, key=lambda k: k.planned_s)
 
 
-def chaos_deployment(deployment: Deployment, recordings: Path | None) -> Deployment:
-    """``deployment`` with every peer restarted on failure, its recorder writing to ``recordings``."""
+def chaos_deployment(deployment: Deployment, folder: Path | None) -> Deployment:
+    """``deployment`` with every peer restarted on failure; its recorder's files and
+    its task layer's journal in ``folder`` (None: where the deployment keeps them)."""
     peers = []
     for p in deployment.file.peers:
-        if p.kind == "recorder" and recordings is not None:
-            p = msgspec.structs.replace(p, config={**p.config, "folder": str(recordings)})
+        if folder is not None and p.kind == "recorder":
+            p = msgspec.structs.replace(p, config={**p.config, "folder": str(folder)})
+        if folder is not None and p.kind == "task":
+            p = msgspec.structs.replace(p, config={**p.config, "journal_folder": str(folder)})
         peers.append(msgspec.structs.replace(p, restart="on-failure"))
     file = msgspec.structs.replace(deployment.file, peers=peers, port=0)
     return msgspec.structs.replace(deployment, file=file)

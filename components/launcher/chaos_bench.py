@@ -34,7 +34,12 @@ def register_bench(which: argparse._SubParsersAction) -> None:  # type: ignore[t
         "--kills", type=int, default=2, help="peers killed per run (default 2: 3 runs kill all six kinds)"
     )
     c.add_argument("--deployment", default="chaos", help="the deployment (default: the built-in chaos)")
-    c.add_argument("--recordings", type=Path, help="where the recorder writes (default: the deployment's)")
+    c.add_argument(
+        "--out",
+        type=Path,
+        help="where the recordings and the task layer's journals go (default: the deployment's, "
+        "recordings/ and journal/)",
+    )
     c.add_argument(
         "--limit", type=float, default=120.0, metavar="S", help="give a run up after S real seconds"
     )
@@ -49,7 +54,7 @@ def _run(args: argparse.Namespace) -> int:
         print("error: --runs must be at least 1 and --kills at least 0")
         return 2
     seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1_000_000)
-    deployment = chaos_deployment(find_deployment(args.deployment), args.recordings)
+    deployment = chaos_deployment(find_deployment(args.deployment), args.out)
     plan = plan_victims(args.runs, args.kills, seed)
     print(f"chaos: {args.runs} runs of {deployment.source}, seed {seed} (--seed {seed} repeats the draws)")
     results: list[RunResult] = []

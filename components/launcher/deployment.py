@@ -155,7 +155,7 @@ def load_deployment(path: Path) -> Deployment:
             cfg.setdefault("deployment", where)
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
-        peers.append(PeerSpec(name=p.name, kind=p.kind, config=cfg))
+        peers.append(PeerSpec(name=p.name, kind=p.kind, config=cfg, restart=p.restart))  # its own policy kept
     spec = msgspec.structs.replace(spec, peers=peers)
     deployment = Deployment(source=where, file=spec)
     for k, p in enumerate(spec.peers):

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import random
 
-from opportune.components.launcher.chaos import KINDS, kill_moments, plan_victims
+from opportune.components.launcher.chaos import KINDS, chaos_deployment, kill_moments, plan_victims
+from opportune.components.launcher.deployment import find_deployment, load_deployment
 from opportune.components.verify.chaos import Alive, Seen, check
 from opportune.components.world.scenario import Scenario, Submission
 from opportune.schemas.commands import InterruptSubtask, StartSubtask
@@ -276,3 +277,24 @@ def test_kill_moments_fall_within_the_mission_in_order():
     assert sorted(k.peer for k in kills) == ["task", "user", "world"]
     again = kill_moments(["task", "user", "world"], scenario, random.Random(3))
     assert [(k.peer, k.planned_s) for k in again] == [(k.peer, k.planned_s) for k in kills]
+
+
+def test_the_chaos_deployment_restarts_every_kind_and_keeps_its_files_where_told(tmp_path):
+    d = chaos_deployment(find_deployment("chaos"), tmp_path)
+    assert sorted(p.kind for p in d.file.peers) == sorted(KINDS)
+    assert all(d.restart_policy(p) == "on-failure" for p in d.file.peers) and d.file.port == 0
+    by_kind = {p.kind: p for p in d.file.peers}
+    assert by_kind["recorder"].config["folder"] == str(tmp_path)
+    assert by_kind["task"].config["journal_folder"] == str(tmp_path)
+    world = by_kind["world"].config["scenario"]
+    assert world == "chaos"  # deploy/scenarios/chaos.toml: every window ends before the mission does
+
+
+def test_a_peers_own_restart_policy_survives_loading(tmp_path):
+    f = tmp_path / "d.toml"
+    f.write_text(
+        '[[peers]]\nname = "s"\nkind = "scheduler"\nrestart = "on-failure"\n[[peers]]\nname = "u"\nkind = "user"\n'
+    )
+    d = load_deployment(f)
+    policy = {p.name: d.restart_policy(p) for p in d.file.peers}
+    assert policy == {"recorder": "no", "s": "on-failure", "u": "no"}
