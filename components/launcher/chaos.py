@@ -80,7 +80,10 @@ class RunResult:
     ended: str = ""  # how the run ended: "quiet" (every task over, robot idle) or "time up"
     mission_s: float = 0.0
     wall_s: float = 0.0
-    submissions: int = 0  # Submit requests the user layer got (a restarted world plays its past again)
+    submissions: int = 0  # Submit requests the user layer got
+    repeated: int = (
+        0  # ... of which the same request as an earlier one (a restarted world's scenario starts over)
+    )
     scenario_requests: int = 0
     undecodable: list[str] = field(default_factory=list)
     logs: dict[str, list[str]] = field(default_factory=dict)  # each peer's last output, for a failure
@@ -140,7 +143,7 @@ def run_once(
     unknown = [v for v in victims if v not in {p.name for p in deployment.file.peers}]
     if unknown:
         raise ValueError(f"{deployment.source} has no peer named {', '.join(unknown)}")
-    rng = random.Random(seed * 1000 + number)
+    rng = random.Random(f"chaos {seed} run {number}")  # a string seed is hashed: runs draw apart
     result = RunResult(
         number=number,
         seed=seed,
@@ -174,7 +177,8 @@ def run_once(
         result.mission_s = clock.now()
         seen = observer.seen(clock)
         result.undecodable = list(observer.undecodable)
-    result.submissions = sum(isinstance(s.message, Submit) for s in seen)
+    requests = [msgspec.json.encode(s.message.request) for s in seen if isinstance(s.message, Submit)]
+    result.submissions, result.repeated = len(requests), len(requests) - len(set(requests))
     result.verdict = check(seen, final)
     return result
 
@@ -259,6 +263,7 @@ def report(result: RunResult, say: Callable[[str], None] = print, logs: bool = F
     say(
         f"  ended {result.ended or 'early'} at {result.mission_s:.0f} s mission after {result.wall_s:.1f} s; "
         f"{result.submissions} submissions seen (the scenario has {result.scenario_requests})"
+        + (f", {result.repeated} of them the same request again" if result.repeated else "")
     )
     if result.failure:
         say(f"  FAILED: {result.failure}")

@@ -19,6 +19,14 @@ class ScenarioPlayer:
             self.next += 1
         return out
 
+    def resume(self, started_s: float) -> list[Event]:
+        """A world restarted mid-mission: the events due before it started were
+        the previous world's to play (played, or lost with it), so they are not
+        played again; returns them, to say so."""
+        if self.next:
+            return []
+        return self.due(started_s)
+
     @property
     def finished(self) -> bool:
         return self.next >= len(self.events)

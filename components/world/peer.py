@@ -3,13 +3,16 @@
 Submissions and cancellations go to the user layer's ``srv/user`` like any
 client's; world changes are published on ``data/world`` for the simulated
 robot.  An event is played when its mission time comes (late by at most one
-tick); every answer is logged.
+tick); every answer is logged.  A world started after the mission began (the
+launcher restarted it) goes on from then: the earlier events were the previous
+world's, and submitting them again would make duplicate tasks.
 """
 
 from __future__ import annotations
 
 import logging
 import sys
+import time
 from typing import Any
 
 from opportune.components.runtime.config import PeerConfig
@@ -40,6 +43,8 @@ class WorldPeer:
             "scenario %s: %d events, %d requests", scenario.source, len(scenario.events), scenario.requests
         )
         self.done_logged = False
+        self.started_wall = time.time()  # before the mission began, unless this is a restart
+        self.resumed = False
 
     def handle(self, kind: str, item: Any) -> None:
         pass  # the world listens to nothing
@@ -47,6 +52,8 @@ class WorldPeer:
     def tick(self) -> None:
         if self.rt.clock is None:
             return
+        if not self.resumed:
+            self._resume()
         now = self.rt.clock.now()
         for event in self.player.due(now):
             late = now - event.at_s
@@ -73,6 +80,23 @@ class WorldPeer:
         if self.player.finished and not self.done_logged:
             self.done_logged = True
             log.info("scenario played to the end")
+
+    def _resume(self) -> None:
+        """Started after the mission began (the launcher restarted it): go on from
+        when this process started, not from the scenario's beginning, so no
+        request is submitted twice."""
+        assert self.rt.clock is not None
+        self.resumed = True
+        if self.rt.clock.epoch >= self.started_wall:
+            return  # the mission began after this process: a first start
+        started_s = self.rt.clock.now(self.started_wall)
+        skipped = self.player.resume(started_s)
+        log.warning(
+            "started at mission time %.0f s, after the mission began: %d earlier events were the previous "
+            "world's and are not played again (cancels of its submissions cannot name their tasks)",
+            started_s,
+            len(skipped),
+        )
 
     def _ask(self, request: UserRequest) -> UserReply:
         key = self.rt.keys.user_service()

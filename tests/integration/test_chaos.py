@@ -22,17 +22,13 @@ from tests.conftest import ROOT
 SEED = int(os.environ.get("OPPORTUNE_CHAOS_SEED") or random.SystemRandom().randrange(1_000_000))
 CHAOS = ROOT / "deploy" / "chaos.toml"
 
-# Three runs: every kind killed once.  The task layer's own run waits for its
-# journal (issue 7's durability): until the pool survives a SIGKILL, its tasks
-# are lost and the run reports which, so it is expected to fail, not required to.
-TASK_LAYER_JOURNAL = pytest.mark.xfail(
-    strict=False,
-    reason="a SIGKILLed task layer comes back with an empty pool until its SQLite journal lands (issue 7)",
-)
+# Three runs: every kind killed once.  The task layer alone in its run: its
+# journal must bring back the whole pool (issue 7's durability), and any task
+# it lost is named with what was last seen of it.
 RUNS = [
     pytest.param(1, ("scheduler", "recorder"), id="scheduler+recorder"),
     pytest.param(2, ("subtask", "user", "world"), id="subtask+user+world"),
-    pytest.param(3, ("task",), id="task", marks=TASK_LAYER_JOURNAL),
+    pytest.param(3, ("task",), id="task"),
 ]
 
 
@@ -52,3 +48,6 @@ def test_killed_peers_lose_no_task_and_never_run_two_subtasks(number, victims, t
     assert len(verdict.accepted) >= result.scenario_requests // 2, verdict.summary()
     assert verdict.outcomes.get("done", 0) >= 1, verdict.summary()
     assert verdict.ok, "\n".join(map(str, verdict.findings))
+    assert result.repeated == 0, (
+        f"{result.repeated} requests submitted twice (a restarted world started over?)"
+    )

@@ -9,7 +9,8 @@ import random
 from opportune.components.launcher.chaos import KINDS, chaos_deployment, kill_moments, plan_victims
 from opportune.components.launcher.deployment import find_deployment, load_deployment
 from opportune.components.verify.chaos import Alive, Seen, check
-from opportune.components.world.scenario import Scenario, Submission
+from opportune.components.world.core import ScenarioPlayer
+from opportune.components.world.scenario import Scenario, Submission, find_scenario
 from opportune.schemas.commands import InterruptSubtask, StartSubtask
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.requests import Accepted, Rejected, Submit
@@ -298,3 +299,14 @@ def test_a_peers_own_restart_policy_survives_loading(tmp_path):
     d = load_deployment(f)
     policy = {p.name: d.restart_policy(p) for p in d.file.peers}
     assert policy == {"recorder": "no", "s": "on-failure", "u": "no"}
+
+
+def test_a_restarted_world_goes_on_from_when_it_started():
+    scenario = find_scenario("chaos")
+    player = ScenarioPlayer(scenario)
+    skipped = player.resume(1000.5)  # a new world process, started at mission time 1000.5
+    assert skipped and all(e.at_s <= 1000.5 for e in skipped)
+    assert [e.at_s for e in player.due(1100)] == [e.at_s for e in scenario.events if 1000.5 < e.at_s <= 1100]
+    fresh = ScenarioPlayer(scenario)
+    assert fresh.due(60)  # a first start plays from the beginning
+    assert fresh.resume(1000) == []  # and a player under way is never moved on
