@@ -29,6 +29,7 @@ from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
 
 JSON = "application/json"
+RETRY = {"period_init_ms": 100, "period_max_ms": 200, "period_increase_factor": 1.0}
 TYPES: dict[str, Any] = {
     "request": UserRequest,
     "reply": UserReply,
@@ -52,9 +53,15 @@ class Observer:
         self._entities: list[object] = []
 
     def __enter__(self) -> Observer:
-        # opened before the launcher listens: Zenoh retries the connection in the background
+        # Opened before the launcher listens: Zenoh retries the connection in the
+        # background, here every 0.1 s (not its default 1 s, then longer), so the
+        # observer is connected well before the peers are up and misses nothing.
         self.session = open_session(
-            self.profile, connect=[self.endpoint], credentials=self.credentials, identity="client"
+            self.profile,
+            connect=[self.endpoint],
+            credentials=self.credentials,
+            identity="client",
+            overrides={"connect/retry": RETRY},
         )
         k = self.keys
         s = self.session
