@@ -15,7 +15,8 @@ Three checks, each a list of :class:`Finding`:
   status but ``rejected``, and those in the final snapshot.
 - ``vanished``: every such task (but the snapshot's own) is still in the task
   layer's pool at the end; a task that is not was lost, and the finding says
-  what was last seen of it.
+  what was last seen of it.  (A pool keeps its newest 500 finished tasks: a
+  run that checks this has fewer.)
 - ``one_at_a_time``: the robot never had two subtasks under way.  From the
   commands: a start of one subtask while another one's start was neither
   followed by its end (a state reporting it finished), its interrupt, nor the
