@@ -86,6 +86,7 @@ class RunResult:
     )
     scenario_requests: int = 0
     undecodable: list[str] = field(default_factory=list)
+    recordings: list[str] = field(default_factory=list)  # each recording file of the run, as read back
     logs: dict[str, list[str]] = field(default_factory=dict)  # each peer's last output, for a failure
 
     @property
@@ -180,7 +181,29 @@ def run_once(
     requests = [msgspec.json.encode(s.message.request) for s in seen if isinstance(s.message, Submit)]
     result.submissions, result.repeated = len(requests), len(requests) - len(set(requests))
     result.verdict = check(seen, final)
+    result.recordings = _recordings(deployment, launch.robot)
     return result
+
+
+def _recordings(deployment: Deployment, robot: str) -> list[str]:
+    """Each recording of the run read back: a recorder killed leaves a cut file, readable
+    up to its last complete chunk, and its successor starts a new one."""
+    from opportune.components.recorder.reading import RecordingError, read_recording
+
+    recorder = next((p for p in deployment.file.peers if p.kind == "recorder"), None)
+    if recorder is None or recorder.config.get("file"):
+        return []
+    folder = Path(str(recorder.config.get("folder", "recordings")))
+    lines = []
+    for path in sorted(folder.glob(f"*-{robot}-*.mcap")):
+        try:
+            rec = read_recording(path)
+        except RecordingError as exc:
+            lines.append(f"{path.name}: unreadable: {exc}")
+            continue
+        cut = "" if rec.complete else " (cut: read up to its last complete chunk)"
+        lines.append(f"{path.name}: {len(rec.messages)} messages{cut}")
+    return lines
 
 
 def _drive(
@@ -271,6 +294,8 @@ def report(result: RunResult, say: Callable[[str], None] = print, logs: bool = F
         say(f"  checks: {result.verdict.summary()}")
         for finding in result.verdict.findings:
             say(f"    {finding}")
+    for text in result.recordings:
+        say(f"  recording {text}")
     for text in result.undecodable:
         say(f"  undecodable: {text}")
     if logs or not result.ok:
