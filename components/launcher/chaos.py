@@ -94,10 +94,10 @@ class RunResult:
         return self.failure is None and self.verdict is not None and self.verdict.ok
 
 
-def plan_victims(runs: int, per_run: int, seed: int) -> list[list[str]]:
+def plan_victims(runs: int, per_run: int, seed: int, kinds: Sequence[str] = KINDS) -> list[list[str]]:
     """Which peers each run kills: every kind in turn (shuffled by the seed), so that
-    ``runs * per_run >= 6`` kills each kind at least once."""
-    kinds = list(KINDS)
+    ``runs * per_run >= len(kinds)`` kills each kind at least once."""
+    kinds = list(kinds)
     random.Random(seed).shuffle(kinds)
     order = [kinds[k % len(kinds)] for k in range(runs * per_run)]
     return [order[r * per_run : (r + 1) * per_run] for r in range(runs)]

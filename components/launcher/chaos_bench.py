@@ -33,6 +33,11 @@ def register_bench(which: argparse._SubParsersAction) -> None:  # type: ignore[t
     c.add_argument(
         "--kills", type=int, default=2, help="peers killed per run (default 2: 3 runs kill all six kinds)"
     )
+    c.add_argument(
+        "--peers",
+        default=",".join(KINDS),
+        help=f"the peers to kill, in turn (default: all, {','.join(KINDS)})",
+    )
     c.add_argument("--deployment", default="chaos", help="the deployment (default: the built-in chaos)")
     c.add_argument(
         "--out",
@@ -55,7 +60,13 @@ def _run(args: argparse.Namespace) -> int:
         return 2
     seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1_000_000)
     deployment = chaos_deployment(find_deployment(args.deployment), args.out)
-    plan = plan_victims(args.runs, args.kills, seed)
+    kinds = [k.strip() for k in args.peers.split(",") if k.strip()]
+    names = {p.name for p in deployment.file.peers}
+    unknown = [k for k in kinds if k not in names]
+    if unknown or not kinds:
+        print(f"error: --peers: {deployment.source} has no peer {', '.join(unknown) or '(none given)'}")
+        return 2
+    plan = plan_victims(args.runs, args.kills, seed, kinds)
     print(f"chaos: {args.runs} runs of {deployment.source}, seed {seed} (--seed {seed} repeats the draws)")
     results: list[RunResult] = []
     for number, victims in enumerate(plan, start=1):

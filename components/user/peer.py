@@ -9,12 +9,18 @@
 
 The query to the task layer runs on the main loop: it is a loopback round
 trip of a millisecond, and doing it in order keeps the statuses in order.
+Once the mission runs (and before its first answer) the user layer reads the
+task layer's pool from ``srv/tasks``: a user layer restarted mid-mission then
+numbers new tasks after the pool's (a reused id would be refused as a
+duplicate, and the task holding it told "rejected") and publishes every
+task's status again, those that ended while it was down included.
 """
 
 from __future__ import annotations
 
 import logging
 import sys
+import time
 from typing import Annotated, Any
 
 import msgspec
@@ -27,11 +33,12 @@ from opportune.components.runtime.peer import Runtime, serve
 from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
-from opportune.schemas.pool import TaskPool
+from opportune.schemas.pool import Snapshot, TaskPool
 from opportune.schemas.requests import (
     Accepted,
     AddTask,
     Cancel,
+    GetSnapshot,
     Rejected,
     Submit,
     TaskLayerReply,
@@ -64,6 +71,11 @@ class UserPeer:
             s.declare_queryable(rt.keys.user_service(), rt.enqueue("request")),
             s.declare_subscriber(rt.keys.pool(), rt.enqueue("pool")),
         ]
+        # A restarted user layer knows nothing of the tasks: until it has read the
+        # task layer's pool, a new id could be one in use, and the statuses of the
+        # tasks that ended while it was down would wait for the next pool.
+        self.synced = False
+        self.next_sync = 0.0
 
     def handle(self, kind: str, item: Any) -> None:
         now = self.rt.now_s()
@@ -76,6 +88,8 @@ class UserPeer:
             self._publish(self.core.on_pool(pool))
             return
         query: zenoh.Query = item
+        if not self.synced:
+            self._sync()
         try:
             reply = self._answer(query, now)
         except Exception as exc:  # answered, not swallowed: the caller learns of it
@@ -175,7 +189,20 @@ class UserPeer:
             self.rt.put(key, status, "opportune.TaskStatus")
 
     def tick(self) -> None:
-        pass
+        if not self.synced and self.rt.clock is not None and time.monotonic() >= self.next_sync:
+            self.next_sync = time.monotonic() + 1.0
+            self._sync()
+
+    def _sync(self) -> None:
+        """Read the task layer's pool (a snapshot), if it is up: ids go on after the
+        pool's, and every task's status is published as the pool has it."""
+        if not wait_alive(self.rt.session, self.rt.keys.alive(self.config.task_peer), 0.2):
+            return
+        answer = self._ask_task_layer(GetSnapshot())
+        if isinstance(answer, Snapshot):
+            self.synced = True
+            self._publish(self.core.on_pool(answer.pool))
+            log.info("read the task layer's pool: %d tasks", len(answer.pool.tasks))
 
 
 def _unexpected(answer: object) -> Rejected:

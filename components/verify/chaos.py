@@ -24,6 +24,11 @@ Three checks, each a list of :class:`Finding`:
   reporting a new running subtask right after another without reporting the
   first one finished.
 
+And one more, on what users are told: ``kept_word``: a task's statuses never
+take back a rejection (``rejected``, then scheduled, running or done: a user
+told that nothing was accepted whose task is done anyway) nor an acceptance
+(an ``Accepted`` reply or a status of a held task, then ``rejected``).
+
 Times: each message's own mission time decides what ended before what (an
 observer may receive the task layer's command a little before the robot's
 state it reacted to); a liveliness change has only the time it was seen.
@@ -41,8 +46,8 @@ from opportune.schemas.requests import Accepted, UserReply, UserRequest
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
 
-Check = Literal["ended", "vanished", "one_at_a_time"]
-CHECKS: tuple[Check, ...] = ("ended", "vanished", "one_at_a_time")
+Check = Literal["ended", "vanished", "one_at_a_time", "kept_word"]
+CHECKS: tuple[Check, ...] = ("ended", "vanished", "one_at_a_time", "kept_word")
 SUBTASK_PEER = "subtask"
 
 
@@ -109,6 +114,7 @@ def check(seen: Sequence[Seen], final: Snapshot | None, *, subtask_peer: str = S
     verdict = Verdict(accepted=accepted, checked=checked, outcomes=outcomes)
     verdict.findings += _ended(checked, statuses, held)
     verdict.findings += _vanished(tracked, statuses, held, final)
+    verdict.findings += _kept_word(seen, set(accepted))
     verdict.findings += _commands_overlap(seen, subtask_peer)
     verdict.findings += _states_overlap(seen, subtask_peer)
     return verdict
@@ -180,6 +186,29 @@ def _vanished(
             )
         )
     return findings
+
+
+def _kept_word(seen: Sequence[Seen], accepted: set[str]) -> list[Finding]:
+    findings: dict[str, Finding] = {}  # one per task: its first contradiction
+    told: dict[str, TaskStatus] = {}  # the first status that a later one contradicts
+    for s in seen:
+        m = s.message
+        if not isinstance(m, TaskStatus) or m.task_id in findings:
+            continue
+        before = told.get(m.task_id)
+        if m.state == "rejected" and (before is not None or m.task_id in accepted):
+            said = f"{before.state} at {before.t_s} s" if before is not None else "accepted by its reply"
+            findings[m.task_id] = Finding(
+                "kept_word", m.task_id, f"told {said}, then rejected at {m.t_s} s ({m.reason})"
+            )
+        elif m.state != "rejected" and before is not None and before.state == "rejected":
+            findings[m.task_id] = Finding(
+                "kept_word",
+                m.task_id,
+                f"told rejected at {before.t_s} s ({before.reason}), then {m.state} at {m.t_s} s",
+            )
+        told.setdefault(m.task_id, m)
+    return list(findings.values())
 
 
 @dataclass

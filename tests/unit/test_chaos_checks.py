@@ -108,6 +108,7 @@ FINAL = snapshot(pooled("t1-GoTo", "done"), pooled("t2-GoTo", "cancelled", "canc
 def test_a_run_that_keeps_every_promise_passes():
     verdict = check(good_run(), FINAL)
     assert verdict.ok, verdict.findings
+    assert verdict.of("kept_word") == []  # t3, rejected and nothing else, broke no word
     assert verdict.accepted == ["t1-GoTo", "t2-GoTo"]
     assert set(verdict.checked) == {"t1-GoTo", "t2-GoTo"}  # not the rejected t3
     assert verdict.outcomes == {"done": 1, "cancelled": 1}
@@ -184,6 +185,36 @@ def test_a_task_accepted_only_by_a_reply_is_tracked_too():
 def test_no_final_snapshot_fails_vanished():
     vanished = check(good_run(), None).of("vanished")
     assert len(vanished) == 1 and "no snapshot" in vanished[0].detail
+
+
+# -- kept word ----------------------------------------------------------------
+def test_a_rejected_task_that_runs_anyway_breaks_its_word():
+    # the user layer said nothing was accepted (the task layer did not answer in
+    # time), but the task layer held it and the robot did it
+    seen = [
+        *good_run(),
+        Seen(t=300, message=Rejected(errors=[])),
+        Seen(t=300, message=status("t4-GoTo", "rejected", 300, reason="no answer from the task layer")),
+        Seen(t=320, message=status("t4-GoTo", "scheduled", 320)),
+        Seen(t=400, message=status("t4-GoTo", "done", 400)),
+    ]
+    final = snapshot(*FINAL.pool.tasks, pooled("t4-GoTo", "done"))
+    verdict = check(seen, final)
+    word = verdict.of("kept_word")
+    assert [f.subject for f in word] == ["t4-GoTo"]
+    assert "told rejected at 300 s (no answer from the task layer), then scheduled at 320 s" in word[0].detail
+    assert verdict.of("ended") == [] and verdict.of("vanished") == []
+
+
+def test_an_accepted_task_told_rejected_later_breaks_its_word():
+    # a restarted user layer gave a new request an id in use: the old task is told "rejected"
+    seen = [*good_run(), Seen(t=300, message=status("t1-GoTo", "rejected", 300, reason="duplicate_task"))]
+    seen.append(Seen(t=310, message=status("t1-GoTo", "done", 200)))  # the next pool puts it right
+    word = check(seen, FINAL).of("kept_word")
+    assert [f.subject for f in word] == ["t1-GoTo"]
+    assert "told accepted at 10 s, then rejected at 300 s" in word[0].detail
+    only_reply = seq(Accepted(task_id="t7-GoTo"), status("t7-GoTo", "rejected", 5, reason="?"))
+    assert "accepted by its reply" in check(only_reply, None).of("kept_word")[0].detail
 
 
 # -- one at a time ------------------------------------------------------------
