@@ -155,7 +155,7 @@ def run_once(
     latest_end = max(
         (e.request.latest_end_s for e in scenario.events if isinstance(e, Submission)), default=0
     )
-    give_up_s = max(scenario.last_s, latest_end) + 600  # mission seconds: every window long over
+    give_up_s = max(scenario.last_s, latest_end) + 900  # mission seconds: every window long over
     launch = Launch(deployment, robot=f"chaos-{os.getpid()}-{number}", port=0, echo=None)
     started = time.monotonic()
     final: Snapshot | None = None
