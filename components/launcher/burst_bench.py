@@ -30,9 +30,7 @@ import msgspec
 
 
 def register_bench(which: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    b = which.add_parser(
-        "burst", help="many requests at once: each answered, coalesced solves, reply latency"
-    )
+    b = which.add_parser("burst", help="many requests at once: each answered, coalesced solves, reply latency")
     b.add_argument("--requests", type=int, default=1000)
     b.add_argument("--over-s", type=float, default=1.0, help="the burst's length in seconds (default 1)")
     b.add_argument("--deployment", default="office", help="the deployment (default: the built-in office)")
@@ -86,10 +84,9 @@ def _run(args: argparse.Namespace) -> int:
     answered: dict[int, tuple[float, str]] = {}
     solves: list[float] = []
     lock = threading.Lock()
-    with (
-        Launch(d, robot=f"burst-{os.getpid()}", port=0, echo=None) as launch,
-        Client(launch.robot, [launch.endpoint]) as client,
-    ):
+    with Launch(d, robot=f"burst-{os.getpid()}", port=0, echo=None) as launch, Client(
+        launch.robot, [launch.endpoint]
+    ) as client:
         session = client.session
         assert session is not None and launch.clock is not None
         if not client.wait_for("user"):
