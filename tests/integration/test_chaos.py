@@ -52,6 +52,7 @@ def test_killed_peers_lose_no_task_and_never_run_two_subtasks(number, victims, t
         assert len(result.recordings) >= 2 and not any("unreadable" in r for r in result.recordings), (
             result.recordings
         )
+    assert not result.undecodable, result.undecodable  # every peer's message fits its type
     assert result.repeated == 0, (
         f"{result.repeated} requests submitted twice (a restarted world started over?)"
     )
