@@ -43,6 +43,7 @@ TERMINAL = {"done", "cancelled", "rejected"}
 FIRST_KILL_S = 90  # mission seconds: after the first requests, so there is something to lose
 SETTLE_S = 1.5  # real seconds the end must hold (statuses catch up) before the final snapshot
 POLL_S = 0.5  # real seconds between snapshots while waiting for the end
+NEAR_S = 8.0  # mission seconds after a request's time: a kill "near" it (a tick at 120x is 6 s)
 
 
 @dataclass
@@ -103,10 +104,18 @@ def plan_victims(runs: int, per_run: int, seed: int, kinds: Sequence[str] = KIND
     return [order[r * per_run : (r + 1) * per_run] for r in range(runs)]
 
 
-def kill_moments(victims: Sequence[str], scenario: Scenario, rng: random.Random) -> list[Kill]:
-    """A mission time for each victim, in order of time."""
+def kill_moments(
+    victims: Sequence[str], scenario: Scenario, rng: random.Random, near_requests: bool = False
+) -> list[Kill]:
+    """A mission time for each victim, in order of time: anywhere in the mission, or
+    (``near_requests``) within ``NEAR_S`` after a request is due, while it is being
+    answered (the world plays it within a tick, the layers hand it down)."""
     last = max(scenario.last_s, FIRST_KILL_S + 1)
-    kills = [Kill(peer=v, planned_s=rng.uniform(FIRST_KILL_S, last)) for v in victims]
+    due = [e.at_s for e in scenario.events if isinstance(e, Submission) and e.at_s >= FIRST_KILL_S]
+    if near_requests and due:
+        kills = [Kill(peer=v, planned_s=rng.choice(due) + rng.uniform(0, NEAR_S)) for v in victims]
+    else:
+        kills = [Kill(peer=v, planned_s=rng.uniform(FIRST_KILL_S, last)) for v in victims]
     return sorted(kills, key=lambda k: k.planned_s)
 
 
@@ -138,8 +147,10 @@ def run_once(
     number: int = 1,
     seed: int = 0,
     limit_s: float = 120.0,
+    near_requests: bool = False,
 ) -> RunResult:
-    """One run: launch, kill ``victims`` at random moments, wait for the end, check."""
+    """One run: launch, kill ``victims`` at random moments (``near_requests``: just
+    after a request's time), wait for the end, check."""
     scenario = _scenario(deployment)
     unknown = [v for v in victims if v not in {p.name for p in deployment.file.peers}]
     if unknown:
@@ -149,7 +160,7 @@ def run_once(
         number=number,
         seed=seed,
         victims=list(victims),
-        kills=kill_moments(victims, scenario, rng),
+        kills=kill_moments(victims, scenario, rng, near_requests),
         scenario_requests=scenario.requests,
     )
     latest_end = max(

@@ -48,6 +48,11 @@ def register_bench(which: argparse._SubParsersAction) -> None:  # type: ignore[t
     c.add_argument(
         "--limit", type=float, default=120.0, metavar="S", help="give a run up after S real seconds"
     )
+    c.add_argument(
+        "--near-requests",
+        action="store_true",
+        help="kill just after a request is due (while it is answered), not anywhere in the mission",
+    )
     c.add_argument("--logs", action="store_true", help="print each peer's last lines for every run")
     c.set_defaults(run=_run)
 
@@ -70,7 +75,14 @@ def _run(args: argparse.Namespace) -> int:
     print(f"chaos: {args.runs} runs of {deployment.source}, seed {seed} (--seed {seed} repeats the draws)")
     results: list[RunResult] = []
     for number, victims in enumerate(plan, start=1):
-        result = run_once(deployment, victims, number=number, seed=seed, limit_s=args.limit)
+        result = run_once(
+            deployment,
+            victims,
+            number=number,
+            seed=seed,
+            limit_s=args.limit,
+            near_requests=args.near_requests,
+        )
         report(result, logs=args.logs)
         results.append(result)
     figures(results)

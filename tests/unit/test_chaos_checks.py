@@ -309,6 +309,8 @@ def test_kill_moments_fall_within_the_mission_in_order():
     assert sorted(k.peer for k in kills) == ["task", "user", "world"]
     again = kill_moments(["task", "user", "world"], scenario, random.Random(3))
     assert [(k.peer, k.planned_s) for k in again] == [(k.peer, k.planned_s) for k in kills]
+    near = kill_moments(["task"] * 20, scenario, random.Random(4), near_requests=True)
+    assert all(any(0 <= k.planned_s - at <= 8 for at in (900, 1800)) for k in near)  # not the one before 90 s
 
 
 def test_the_chaos_deployment_restarts_every_kind_and_keeps_its_files_where_told(tmp_path):
