@@ -1,11 +1,13 @@
 """The chaos test (issue 7): every kind of peer killed with SIGKILL at a random
 moment of a busy mission (deploy/chaos.toml playing deploy/scenarios/chaos.toml),
 across three runs; after each, every accepted task ended done or cancelled with
-a reason, none vanished from the task layer's pool, and the robot never had two
-subtasks under way (components/verify/chaos.py, from an observer's own session).
+a reason, none vanished from the task layer's pool, the robot never had two
+subtasks under way, and no status took back what a user was told
+(components/verify/chaos.py, from an observer's own session).
 
 The moments come from a seed, printed; ``OPPORTUNE_CHAOS_SEED=N`` repeats a
-run's draws (``opportune bench chaos --seed N`` runs the same harness longer).
+run's draws (``opportune bench chaos --seed N`` runs the same harness, with
+more runs and kills).
 """
 
 from __future__ import annotations
