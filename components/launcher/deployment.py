@@ -18,6 +18,7 @@
     kind = "scheduler"      # scheduler, task, subtask, user, world
     config = { workers = 1 }   # the kind's own settings (see each peer's Config)
     restart = "on-failure"  # optional: this peer's own policy instead of the file's
+    robot = "r1"            # optional: this peer's robot namespace instead of the file's (a fleet)
     host = "base"           # optional: the host it runs on (a [hosts.<name>] table; docs/multihost.md)
 
     [hosts.base]            # optional: the deployment spread over hosts, through a Zenoh router
@@ -25,6 +26,11 @@
     listen = []             # more endpoints its launcher listens on (besides its loopback port)
     zenoh = "host"          # its launcher's profile: deploy/zenoh/host.json5 (a router for its peers)
     clock = true            # this host's launcher owns the mission clock (one host; default the first)
+
+A fleet (docs/fleet.md) lists the peers of several robots in one file, each
+with its ``robot``; a peer's name is then unique within its robot, and the
+launcher calls it ``<robot>/<name>``.  ``--robot`` renames the file's own
+namespace (the fleet's), not the robots'.
 
 Each peer's config is checked before anything starts: a typo stops the launch
 with the file and the field.
@@ -48,7 +54,7 @@ from opportune.components.errors import InputError
 from opportune.components.runtime.config import PeerConfig, convert_config
 from opportune.schemas.common import Error, Name, Text
 
-Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder"]
+Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder", "fleet"]
 
 MODULES: dict[str, str] = {
     "scheduler": "opportune.components.scheduler.peer",
@@ -57,6 +63,7 @@ MODULES: dict[str, str] = {
     "user": "opportune.components.user.peer",
     "world": "opportune.components.world.peer",
     "recorder": "opportune.components.recorder.peer",
+    "fleet": "opportune.components.fleet.peer",
 }
 
 
@@ -72,7 +79,13 @@ class PeerSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     kind: Kind
     config: dict[str, Any] = {}
     restart: Restart | None = None  # None: the file's policy
+    robot: Name | None = None  # None: the file's robot; else this peer belongs to that robot (a fleet)
     host: Name | None = None  # the [hosts.<name>] it runs on; None: a file without hosts
+
+    @property
+    def label(self) -> str:
+        """How the launcher names the peer: ``<robot>/<name>`` when it has its own robot."""
+        return f"{self.robot}/{self.name}" if self.robot else self.name
 
 
 class HostSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -143,6 +156,7 @@ CONFIG_TYPES: dict[str, str] = {
     "user": "UserConfig",
     "world": "WorldConfig",
     "recorder": "RecorderConfig",
+    "fleet": "FleetConfig",
 }
 
 
@@ -159,15 +173,15 @@ def load_deployment(path: Path) -> Deployment:
     errors: list[Error] = []
     seen: set[str] = set()
     for k, p in enumerate(spec.peers):
-        if p.name in seen:
+        if p.label in seen:
             errors.append(
                 Error(
                     code="duplicate_peer",
-                    detail=f"peer name {p.name!r} used twice",
+                    detail=f"peer name {p.label!r} used twice",
                     where=f"{where}, peers[{k}]",
                 )
             )
-        seen.add(p.name)
+        seen.add(p.label)
     if not spec.peers:
         errors.append(Error(code="no_peers", detail="a deployment lists at least one peer", where=where))
     errors += _host_errors(spec, where)
@@ -253,7 +267,7 @@ def peer_config(
     folder of a security profile, in which the peer's name is its identity."""
     data = {
         **peer.config,
-        "robot": robot or deployment.robot,
+        "robot": peer.robot or robot or deployment.robot,
         "name": peer.name,
         "zenoh": deployment.file.zenoh,
         "listen": [f"{scheme}/127.0.0.1:0"],

@@ -39,7 +39,7 @@ from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.commands import StartSubtask
 from opportune.schemas.common import Error
-from opportune.schemas.requests import AddTask, Cancel, GetSnapshot, Rejected, TaskLayerRequest
+from opportune.schemas.requests import AddTask, Cancel, GetQuote, GetSnapshot, Rejected, TaskLayerRequest
 from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.state import RobotState
 
@@ -165,6 +165,8 @@ class TaskPeer:
                 reply = self.core.cancel(task_id, reason, now)
             case GetSnapshot():
                 reply = self.core.snapshot(now)
+            case GetQuote(task=task):  # a fleet prices a task here (docs/fleet.md); nothing changes
+                reply = self.core.quote(task, now)
         if isinstance(reply, Rejected):
             self.rt.reject("a task-layer request", "; ".join(f"{e.where}: {e.detail}" for e in reply.errors))
         # Answered at the next flush: after the journal has the change and the
