@@ -17,6 +17,7 @@ from .decisions import Decision
 from .events import Event
 from .fleet import Assignment
 from .map import Map
+from .navigation import NavCommand, Pose
 from .pool import TaskPool
 from .requests import TaskLayerReply, TaskLayerRequest, UserReply, UserRequest
 from .schedule import Schedule
@@ -46,6 +47,8 @@ TYPES: dict[str, Any] = {
     "opportune.TaskLayerRequest": TaskLayerRequest,
     "opportune.TaskLayerReply": TaskLayerReply,
     "opportune.WorldChange": WorldChange,
+    "opportune.NavCommand": NavCommand,
+    "opportune.Pose": Pose,
     "opportune.Assignment": Assignment,
     "opportune.ClockStart": ClockStart,
 }

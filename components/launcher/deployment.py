@@ -27,6 +27,13 @@
     zenoh = "host"          # its launcher's profile: deploy/zenoh/host.json5 (a router for its peers)
     clock = true            # this host's launcher owns the mission clock (one host; default the first)
 
+    [[peers]]                # a layer of your own, attached by the keys it serves (docs/layers.md)
+    name = "navigation"
+    kind = "layer"
+    module = "opportune.components.navigation.peer"   # run as python -m MODULE; its Config is the config type
+                                                      # (any kind may name one: its own module instead)
+    keys = { above = "data/nav/goal", up = "data/nav/pose" }  # role -> key, under opportune/<robot>/
+
 A fleet (docs/fleet.md) lists the peers of several robots in one file, each
 with its ``robot``; a peer's name is then unique within its robot, and the
 launcher calls it ``<robot>/<name>``.  ``--robot`` renames the file's own
@@ -54,7 +61,7 @@ from opportune.components.errors import InputError
 from opportune.components.runtime.config import PeerConfig, convert_config
 from opportune.schemas.common import Error, Name, Text
 
-Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder", "fleet"]
+Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder", "fleet", "layer"]
 
 MODULES: dict[str, str] = {
     "scheduler": "opportune.components.scheduler.peer",
@@ -81,11 +88,18 @@ class PeerSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     restart: Restart | None = None  # None: the file's policy
     robot: Name | None = None  # None: the file's robot; else this peer belongs to that robot (a fleet)
     host: Name | None = None  # the [hosts.<name>] it runs on; None: a file without hosts
+    # kind = "layer": the module to run (python -m MODULE), and for any layer
+    # the key expressions it serves by role (components/layer, docs/layers.md).
+    module: str = ""
+    keys: dict[str, str] = {}
 
     @property
     def label(self) -> str:
         """How the launcher names the peer: ``<robot>/<name>`` when it has its own robot."""
         return f"{self.robot}/{self.name}" if self.robot else self.name
+
+    def module_name(self) -> str:
+        return self.module or MODULES[self.kind]
 
 
 class HostSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -160,11 +174,35 @@ CONFIG_TYPES: dict[str, str] = {
 }
 
 
-def config_type(kind: str) -> type[PeerConfig]:
-    """The peer's config Struct, from the peer's own module."""
+def config_type(kind: str, module: str = "") -> type[PeerConfig]:
+    """The peer's config Struct: a named module's ``Config``, else the built-in module's."""
     import importlib
 
-    return getattr(importlib.import_module(MODULES[kind]), CONFIG_TYPES[kind])
+    if module:
+        return importlib.import_module(module).Config  # type: ignore[no-any-return]
+    return getattr(importlib.import_module(MODULES[kind]), CONFIG_TYPES[kind])  # type: ignore[no-any-return]
+
+
+def _layer_errors(p: PeerSpec, where: str) -> list[Error]:
+    """A ``kind = "layer"`` entry names a module that runs as a layer (so may any
+    other kind: a real robot's own subtask layer, say, in place of the simulated one)."""
+    import importlib
+
+    if not p.module:
+        if p.kind != "layer":
+            return []
+        return [Error(code="no_module", detail="a layer names its module (python.module.path)", where=where)]
+    try:
+        module = importlib.import_module(p.module)
+    except ImportError as exc:
+        return [Error(code="unknown_module", detail=f"cannot import {p.module}: {exc}", where=where)]
+    config = getattr(module, "Config", None)
+    if not (isinstance(config, type) and issubclass(config, PeerConfig)):
+        detail = (
+            f"{p.module} has no Config (a PeerConfig subclass, e.g. a LayerConfig): is it a layer module?"
+        )
+        return [Error(code="not_a_layer", detail=detail, where=where)]
+    return []
 
 
 def load_deployment(path: Path) -> Deployment:
@@ -182,6 +220,7 @@ def load_deployment(path: Path) -> Deployment:
                 )
             )
         seen.add(p.label)
+        errors += _layer_errors(p, f"{where}, peers[{k}].module")
     if not spec.peers:
         errors.append(Error(code="no_peers", detail="a deployment lists at least one peer", where=where))
     errors += _host_errors(spec, where)
@@ -200,7 +239,7 @@ def load_deployment(path: Path) -> Deployment:
             cfg.setdefault("deployment", where)
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
-        peers.append(msgspec.structs.replace(p, config=cfg))
+        peers.append(msgspec.structs.replace(p, config=cfg))  # every field kept (a peer's restart too)
     spec = msgspec.structs.replace(spec, peers=peers)
     deployment = Deployment(source=where, file=spec)
     for k, p in enumerate(spec.peers):
@@ -267,6 +306,7 @@ def peer_config(
     folder of a security profile, in which the peer's name is its identity."""
     data = {
         **peer.config,
+        **({"keys": {**peer.config.get("keys", {}), **peer.keys}} if peer.keys else {}),
         "robot": peer.robot or robot or deployment.robot,
         "name": peer.name,
         "zenoh": deployment.file.zenoh,
@@ -276,4 +316,6 @@ def peer_config(
         "watch_parent": True,
         "credentials": credentials,
     }
-    return convert_config(data, config_type(peer.kind), where or f"{deployment.source}, peer {peer.name}")
+    return convert_config(
+        data, config_type(peer.kind, peer.module), where or f"{deployment.source}, peer {peer.name}"
+    )

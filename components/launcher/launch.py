@@ -58,7 +58,7 @@ from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
 
-from .deployment import MODULES, Deployment, PeerSpec, peer_config
+from .deployment import Deployment, PeerSpec, peer_config
 from .restart import Restarts
 
 STOP_GRACE_S = 5.0
@@ -344,7 +344,7 @@ class Launch:
         # opens its own session cleanly (ZENOH.md's "never fork after open" is
         # about a fork that goes on running Python, as multiprocessing's fork does).
         process = subprocess.Popen(
-            [sys.executable, "-m", MODULES[spec.kind], "--config", msgspec.json.encode(config).decode()],
+            [sys.executable, "-m", spec.module_name(), "--config", msgspec.json.encode(config).decode()],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
