@@ -14,12 +14,19 @@ Roles (``components/layer``; a deployment file may point any elsewhere):
 
 The query to the task layer runs on the main loop: it is a loopback round
 trip of a millisecond, and doing it in order keeps the statuses in order.
+Once the mission runs (and before its first answer) the user layer reads the
+task layer's pool (a snapshot from ``below``): a user layer restarted
+mid-mission then numbers new tasks after the pool's (a reused id would be
+refused as a duplicate, and the task holding it told "rejected") and
+publishes every task's status again, those that ended while it was down
+included.
 """
 
 from __future__ import annotations
 
 import logging
 import sys
+import time
 from typing import Annotated
 
 import msgspec
@@ -32,11 +39,12 @@ from opportune.components.runtime.session import wait_alive
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
-from opportune.schemas.pool import TaskPool
+from opportune.schemas.pool import Snapshot, TaskPool
 from opportune.schemas.requests import (
     Accepted,
     AddTask,
     Cancel,
+    GetSnapshot,
     Rejected,
     Submit,
     TaskLayerReply,
@@ -81,6 +89,11 @@ class UserPeer(Layer):
             "above", UserRequest, self._answer, refuse=lambda e: Rejected(errors=[e]), answered=self._record
         )
         link.receive("below_state", TaskPool, self.on_pool)
+        # A restarted user layer knows nothing of the tasks: until it has read the
+        # task layer's pool, a new id could be one in use, and the statuses of the
+        # tasks that ended while it was down would wait for the next pool.
+        self.synced = False
+        self.next_sync = 0.0
 
     def on_pool(self, pool: TaskPool, sample: zenoh.Sample) -> None:
         self._publish(self.core.on_pool(pool))
@@ -93,6 +106,8 @@ class UserPeer(Layer):
         self.link.publish("replies", reply, "opportune.UserReply")
 
     def _answer(self, request: UserRequest, query: zenoh.Query) -> UserReply:
+        if not self.synced:
+            self._sync()
         now = self.rt.now_s()
         match request:
             case Submit(request=req):
@@ -151,6 +166,22 @@ class UserPeer(Layer):
                 )
             ]
         )
+
+    def tick(self, now: float) -> None:
+        if not self.synced and time.monotonic() >= self.next_sync:
+            self.next_sync = time.monotonic() + 1.0
+            self._sync()
+
+    def _sync(self) -> None:
+        """Read the task layer's pool (a snapshot), if it is up: ids go on after the
+        pool's, and every task's status is published as the pool has it."""
+        if not wait_alive(self.rt.session, self.link.key("below_alive"), 0.2):
+            return
+        answer = self._ask_task_layer(GetSnapshot())
+        if isinstance(answer, Snapshot):
+            self.synced = True
+            self._publish(self.core.on_pool(answer.pool))
+            log.info("read the task layer's pool: %d tasks", len(answer.pool.tasks))
 
     def _publish(self, statuses: list[TaskStatus]) -> None:
         for status in statuses:

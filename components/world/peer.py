@@ -4,13 +4,17 @@ Submissions and cancellations go to the user layer's ``srv/user`` (role
 ``below``, once ``below_alive``, ``alive/user``, is up) like any client's;
 world changes are published on ``data/world`` (role ``world``) for the
 simulated robot.  An event is played when its mission time comes (late by at
-most one tick); every answer is logged.  It listens to nothing.
+most one tick); every answer is logged.  It listens to nothing.  A world
+started after the mission began (the launcher restarted it) goes on from
+then: the earlier events were the previous world's, and submitting them again
+would make duplicate tasks.
 """
 
 from __future__ import annotations
 
 import logging
 import sys
+import time
 
 from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.runtime.session import wait_alive
@@ -43,6 +47,23 @@ class WorldPeer(Layer):
             "scenario %s: %d events, %d requests", scenario.source, len(scenario.events), scenario.requests
         )
         self.done_logged = False
+        self.started_wall = time.time()  # before the mission began, unless this is a restart
+
+    def start(self, now: float) -> None:
+        """Started after the mission began (the launcher restarted it): go on from
+        when this process started, not from the scenario's beginning, so no
+        request is submitted twice."""
+        clock = self.rt.clock
+        if clock is None or clock.epoch >= self.started_wall:
+            return  # the mission began after this process: a first start
+        started_s = clock.now(self.started_wall)
+        skipped = self.player.resume(started_s)
+        log.warning(
+            "started at mission time %.0f s, after the mission began: %d earlier events were the previous "
+            "world's and are not played again (cancels of its submissions cannot name their tasks)",
+            started_s,
+            len(skipped),
+        )
 
     def tick(self, now: float) -> None:
         for event in self.player.due(now):
