@@ -28,8 +28,7 @@ from dataclasses import dataclass, field
 import msgspec
 
 from opportune.components.domain.catalog import Catalog
-from opportune.components.domain.subtasks import check_subtasks
-from opportune.components.errors import InputError
+from opportune.components.user.core import checked_task
 from opportune.schemas.common import Error
 from opportune.schemas.fleet import Assignment, AssignmentAction, Policy, RobotQuote
 from opportune.schemas.map import Map
@@ -128,17 +127,9 @@ class Fleet:
         (the same checks as a robot's user layer: the catalog, the map, the window)."""
         self.count += 1
         task_id = f"f{self.count}-{request.type}"
-        try:
-            subtasks = self.catalog.decompose(request, task_id, self.map, where="request")
-        except InputError as exc:
-            return task_id, exc.errors
-        errors = check_subtasks(subtasks, self.map, where="request.subtasks")
-        if request.latest_end_s <= now:
-            errors.append(Error(code="window_over", where="request.latest_end_s",
-                                detail=f"latest end {request.latest_end_s} s is not after now ({now} s mission time)"))  # fmt: skip
-        if errors:
-            return task_id, errors
-        task = Task(id=task_id, request=request, subtasks=subtasks, accepted_at_s=now)
+        task = checked_task(self.catalog, self.map, request, task_id, now)
+        if isinstance(task, list):
+            return task_id, task
         self.tasks[task_id] = FleetTask(task_id=task_id, request=request, task=task)
         return task_id, task
 

@@ -29,6 +29,27 @@ from opportune.schemas.task import Task, TaskRequest
 _NUMBERED = re.compile(r"^t(\d+)-")
 
 
+def checked_task(catalog: Catalog, building: Map, request: TaskRequest, task_id: str, now: int) -> Task | list[Error]:
+    """The request as a task named ``task_id``, or every fault it has: the
+    catalog (type, parameters, people), the map (locations), a window already
+    over.  The one check of a submission, wherever it arrives (a robot's user
+    layer, the fleet's)."""
+    try:
+        subtasks = catalog.decompose(request, task_id, building, where="request")
+    except InputError as exc:
+        return exc.errors
+    errors = check_subtasks(subtasks, building, where="request.subtasks")
+    if request.latest_end_s <= now:
+        errors.append(
+            Error(
+                code="window_over",
+                detail=f"latest end {request.latest_end_s} s is not after now ({now} s mission time)",
+                where="request.latest_end_s",
+            )
+        )
+    return errors or Task(id=task_id, request=request, subtasks=subtasks, accepted_at_s=now)
+
+
 class UserLayer:
     def __init__(self, catalog: Catalog, building: Map) -> None:
         self.catalog = catalog
@@ -43,22 +64,7 @@ class UserLayer:
         can be published like any other."""
         self.count += 1
         task_id = f"t{self.count}-{request.type}"
-        try:
-            subtasks = self.catalog.decompose(request, task_id, self.map, where="request")
-        except InputError as exc:
-            return task_id, exc.errors
-        errors = check_subtasks(subtasks, self.map, where="request.subtasks")
-        if request.latest_end_s <= now:
-            errors.append(
-                Error(
-                    code="window_over",
-                    detail=f"latest end {request.latest_end_s} s is not after now ({now} s mission time)",
-                    where="request.latest_end_s",
-                )
-            )
-        if errors:
-            return task_id, errors
-        return task_id, Task(id=task_id, request=request, subtasks=subtasks, accepted_at_s=now)
+        return task_id, checked_task(self.catalog, self.map, request, task_id, now)
 
     def accepted(self, task_id: str, now: int) -> list[TaskStatus]:
         """The task layer confirmed the task: its first status (unless the pool told us first)."""
