@@ -52,3 +52,11 @@ def office() -> Map:
 @pytest.fixture(scope="session")
 def coffee() -> Pool:
     return load_pool(POOLS / "coffee.toml")
+
+
+def close_and_show(launch) -> None:
+    """Stop a test's deployment and print every peer's output (pytest shows it when the test fails)."""
+    codes = launch.close()
+    for peer in launch.peers:
+        print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
+        print("\n".join(peer.output))

@@ -24,7 +24,7 @@ from opportune.schemas.codec import decode
 from opportune.schemas.requests import UserReply
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
-from tests.conftest import ROOT
+from tests.conftest import ROOT, close_and_show
 
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 
@@ -86,7 +86,4 @@ def layers(request: pytest.FixtureRequest) -> Iterator[Running]:
             yield running
         sub.undeclare()
     finally:
-        codes = launch.close()
-        for peer in launch.peers:
-            print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
-            print("\n".join(peer.output))
+        close_and_show(launch)

@@ -26,7 +26,7 @@ from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
 from opportune.schemas.world import BlockPath
-from tests.conftest import ROOT
+from tests.conftest import ROOT, close_and_show
 from tests.integration.conftest import Running
 
 FLEET = ROOT / "tests" / "fixtures" / "fleet.toml"
@@ -69,10 +69,7 @@ def fleet() -> Iterator[FleetRunning]:
         for sub in subs:
             sub.undeclare()
     finally:
-        codes = launch.close()
-        for peer in launch.peers:
-            print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
-            print("\n".join(peer.output))
+        close_and_show(launch)
 
 
 def goto(room: str, owner: str, start: int = 0, end: int = 3600, priority: int = 1) -> TaskRequest:

@@ -29,7 +29,7 @@ from opportune.schemas.events import Event
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
-from tests.conftest import ROOT
+from tests.conftest import ROOT, close_and_show
 
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 SPEED = 300  # a mission hour in 12 s; the scenarios' margins are a minute or more
@@ -103,10 +103,7 @@ def play(name: str, robot: str) -> Run:
         for s in subs:
             s.undeclare()
     finally:
-        codes = launch.close()
-        for peer in launch.peers:
-            print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
-            print("\n".join(peer.output))
+        close_and_show(launch)
     return run
 
 

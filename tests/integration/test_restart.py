@@ -16,7 +16,7 @@ from opportune.components.launcher.launch import Launch
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted
 from opportune.schemas.task import TaskRequest
-from tests.conftest import ROOT
+from tests.conftest import ROOT, close_and_show
 
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 POLICY = 'record = false\nrestart = "on-failure"\nmax_restarts = 1\nrestart_backoff_s = 0.1'
@@ -73,7 +73,4 @@ def test_a_killed_peer_is_restarted_once_then_the_deployment_fails(tmp_path):
         failure = _until(launch, "the failure", lambda: False)
         assert failure is not None and "max_restarts = 1" in failure and "scheduler" in failure, failure
     finally:
-        codes = launch.close()
-        for peer in launch.peers:
-            print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
-            print("\n".join(peer.output))
+        close_and_show(launch)

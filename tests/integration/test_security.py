@@ -30,7 +30,7 @@ from opportune.schemas.commands import StartSubtask
 from opportune.schemas.requests import Accepted, Rejected, Submit
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Subtask, TaskRequest
-from tests.conftest import ROOT
+from tests.conftest import ROOT, close_and_show
 
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 GOTO = TaskRequest(type="GoTo", owner="Grace", latest_end_s=9000, params={"room": "Lab"})
@@ -100,10 +100,7 @@ def _deploy(profile: str, credentials: Path, robot: str, tmp: Path) -> Iterator[
         yield Secured(launch=launch, credentials=credentials, states=states, recording=tmp / "run.mcap")
         sub.undeclare()
     finally:
-        codes = launch.close()
-        for peer in launch.peers:
-            print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
-            print("\n".join(peer.output))
+        close_and_show(launch)
 
 
 @pytest.fixture(scope="module")

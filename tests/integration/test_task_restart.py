@@ -30,7 +30,7 @@ from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import TaskRequest
-from tests.conftest import ROOT
+from tests.conftest import ROOT, close_and_show
 
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 GOTO = TaskRequest(type="GoTo", owner="Grace", latest_end_s=20_000, params={"room": "Lab"})
@@ -97,10 +97,7 @@ def deployment(request: pytest.FixtureRequest, tmp_path) -> Iterator[Deployment]
             yield d
         sub.undeclare()
     finally:
-        codes = launch.close()
-        for peer in launch.peers:
-            print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
-            print("\n".join(peer.output))
+        close_and_show(launch)
 
 
 def _all_done(d: Deployment, ids: list[str]) -> bool:
