@@ -225,6 +225,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     d.add_argument("--every", type=float, default=4.0, metavar="S", help="a submission every S seconds (default 4)")
     d.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
     d.set_defaults(run=_dashboard)
+    # opportune bench cli: cli_bench.py
+    c = which.add_parser("cli", help="submit, status and cancel from the command line: latency against 1 and N robots")
+    c.add_argument("--robots", default="1,10", help="comma-separated: 1 the office robot, N a fleet of N (default 1,10)")
+    c.add_argument("--runs", type=int, default=10, help="runs of each command (default 10)")
+    c.add_argument("--label", default="after", help="names the results: cli-LABEL.json and .md (default after)")
+    c.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
+    c.set_defaults(run=_cli)
     # opportune bench mornings: mornings_bench.py
     m = which.add_parser("mornings", help="seeded random mornings in process, each run twice (issue 19's figures)")
     mornings_arguments(m)
@@ -296,6 +303,12 @@ def _policies(args: argparse.Namespace) -> int:
 
 def _dashboard(args: argparse.Namespace) -> int:
     from .dashboard_bench import run
+
+    return run(args)
+
+
+def _cli(args: argparse.Namespace) -> int:
+    from .cli_bench import run
 
     return run(args)
 
