@@ -9,35 +9,30 @@ none could be reached and 4 it refused the request.
 from __future__ import annotations
 
 import argparse
-import importlib.metadata
-import json
 import logging
 import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import msgspec
-
-from opportune.components import listing
-from opportune.components.bench import commands as bench_commands
-from opportune.components.dashboard import commands as dashboard_commands
-from opportune.components.demo import commands as demo_commands
-from opportune.components.domain.pool import Pool, load_pool
-from opportune.components.errors import InputError
+from opportune.components.errors import InputError, Unreachable
 from opportune.components.exits import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_NONE, EXIT_OK, EXIT_UNREACHABLE
-from opportune.components.foxglove import commands as foxglove_commands
-from opportune.components.launcher import commands as launcher_commands
-from opportune.components.launcher.discovery import Unreachable
-from opportune.components.listing import pool_path as find_pool
-from opportune.components.observer import commands as observer_commands
-from opportune.components.replay import commands as replay_commands
-from opportune.components.runtime.clock import format_mission, plural
 from opportune.components.runtime.datadir import DATA_ENV, data_dir
-from opportune.components.security import commands as security_commands
-from opportune.schemas.common import Error
-from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply
+
+if TYPE_CHECKING:
+    from opportune.components.domain.pool import Pool
+    from opportune.schemas.common import Error
+    from opportune.schemas.solve import SolveOptions, SolveReply
+
+# The commands people script against a running deployment: their parser is built
+# alone, from the one module that declares them, so they import nothing else
+# (no other group's arguments, no pool loader, no solver's names): a robot's own
+# software calls them, and their start-up is most of their answer's time
+# (`opportune bench cli`, bench/README.md).
+CLIENT_COMMANDS = frozenset({"submit", "cancel", "status"})
+# the options that take a value on the command line before the command's name
+_VALUED = frozenset({"--log-level", "--data-dir"})
 
 LABELS = {
     "optimal": "proven optimal",
@@ -52,8 +47,11 @@ LABELS = {
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if argv == ["--version"]:  # scripts ask it to check an install: no parser to build for it
+        print(f"opportune {version()}")
+        raise SystemExit(EXIT_OK)  # as argparse's version action ends
     _data_dir_first(argv)
-    parser = _parser()
+    parser = _parser(only_clients=_command_of(argv) in CLIENT_COMMANDS and "_ARGCOMPLETE" not in os.environ)
     _complete(parser)
     args = parser.parse_args(argv)
     if not hasattr(args, "run"):
@@ -75,6 +73,19 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `opportune inspect --json | head`: the reader has had enough
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The command's name: the first word that is neither an option nor an option's value."""
+    skip = False
+    for arg in argv:
+        if skip:
+            skip = False
+        elif arg in _VALUED:
+            skip = True
+        elif not arg.startswith("-"):
+            return arg
+    return None
 
 
 def _data_dir_first(argv: list[str]) -> None:
@@ -142,17 +153,30 @@ def common_options(p: argparse.ArgumentParser, top: bool = False) -> None:
     )
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(only_clients: bool = False) -> argparse.ArgumentParser:
+    """The whole command line; with ``only_clients``, the client commands alone (``submit``,
+    ``cancel``, ``status``: the same parsers, built without the others)."""
     p = argparse.ArgumentParser(
         prog="opportune",
         description="Opportune: a task executive for mobile service robots.",
         epilog="exit codes: 0 success, 1 it did not work out (no schedule, a peer failed, the task was "
         "cancelled), 2 bad input, 3 no deployment reached, 4 the request was refused (docs/errors.md)",
     )
-    p.add_argument("--version", action="version", version=f"opportune {version()}")
+    p.add_argument("--version", action=_Version, nargs=0, help="show program's version number and exit")
     common_options(p, top=True)
     sub = p.add_subparsers(title="commands", metavar="COMMAND")
+    if only_clients:
+        from opportune.components.launcher.clients import register as register_clients
 
+        register_clients(sub)
+    else:
+        _all_commands(sub)
+    for command in _commands(p):
+        common_options(command)
+    return p
+
+
+def _all_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     s = sub.add_parser(
         "solve",
         help="schedule the tasks of a pool file",
@@ -202,11 +226,8 @@ def _parser() -> argparse.ArgumentParser:
     # Each group of commands registers itself (``register(subparsers)``), from a
     # module that imports only argparse's needs: what a command runs is imported
     # when it runs, so ``--version`` and ``--help`` load no solver, no MCAP, no web stack.
-    for register in COMMANDS:
+    for register in _groups():
         register(sub)
-    for command in _commands(p):
-        common_options(command)
-    return p
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -233,20 +254,43 @@ def _commands(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
     return found
 
 
-COMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None]] = [
-    launcher_commands.register,  # opportune up / router / attach / submit / cancel / status / logs
-    demo_commands.register,  # opportune demo
-    observer_commands.register,  # opportune observe
-    replay_commands.register,  # opportune replay / inspect / plot
-    dashboard_commands.register,  # opportune dashboard
-    foxglove_commands.register,  # opportune foxglove
-    security_commands.register,  # opportune certs
-    listing.register,  # opportune list, opportune completion
-    bench_commands.register,  # opportune bench ... (the tools: components/bench/)
-]
+def _groups() -> list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None]]:
+    """Every group's ``register``, in the order of ``opportune --help``."""
+    from opportune.components import listing
+    from opportune.components.bench import commands as bench_commands
+    from opportune.components.dashboard import commands as dashboard_commands
+    from opportune.components.demo import commands as demo_commands
+    from opportune.components.foxglove import commands as foxglove_commands
+    from opportune.components.launcher import commands as launcher_commands
+    from opportune.components.observer import commands as observer_commands
+    from opportune.components.replay import commands as replay_commands
+    from opportune.components.security import commands as security_commands
+
+    return [
+        launcher_commands.register,  # opportune up / router / attach / submit / cancel / status / logs
+        demo_commands.register,  # opportune demo
+        observer_commands.register,  # opportune observe
+        replay_commands.register,  # opportune replay / inspect / plot
+        dashboard_commands.register,  # opportune dashboard
+        foxglove_commands.register,  # opportune foxglove
+        security_commands.register,  # opportune certs
+        listing.register,  # opportune list, opportune completion
+        bench_commands.register,  # opportune bench ... (the tools: components/bench/)
+    ]
+
+
+class _Version(argparse.Action):
+    """``--version``: the installed distribution's version, read only when asked (reading the
+    package metadata costs a client command a fifth of its start-up)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        print(f"opportune {version()}")  # on stdout, as argparse's own version action prints it
+        parser.exit()
 
 
 def version() -> str:
+    import importlib.metadata
+
     try:
         return importlib.metadata.version("opportune")
     except importlib.metadata.PackageNotFoundError:
@@ -258,6 +302,11 @@ def version() -> str:
 
 
 def _options(pool: Pool, args: argparse.Namespace) -> SolveOptions:
+    import msgspec
+
+    from opportune.schemas.common import Error
+    from opportune.schemas.solve import SolveOptions
+
     changes = {
         "time_limit_s": args.time_limit,
         "gap": args.gap,
@@ -274,6 +323,10 @@ def _options(pool: Pool, args: argparse.Namespace) -> SolveOptions:
 def _json_errors(args: argparse.Namespace, exc: InputError, shape: str) -> int:
     """With --json, bad input is answered on stdout too, in the shape the command
     prints (a solve reply, or check's ``{ok, errors}``), and on stderr for people."""
+    import msgspec
+
+    from opportune.schemas.solve import SolveReply
+
     if shape == "solve":
         detail = "the pool file is not well formed"
         print(msgspec.json.encode(SolveReply(solution_type="check_failed", detail=detail, errors=exc.errors)).decode())
@@ -304,6 +357,12 @@ def _plan_in_time(pool: Pool, options: SolveOptions) -> SolveReply:
 
 
 def _solve(args: argparse.Namespace) -> int:
+    import msgspec
+
+    from opportune.components.domain.pool import load_pool
+    from opportune.components.listing import pool_path as find_pool
+    from opportune.schemas.solve import FAMILY
+
     try:
         pool = load_pool(find_pool(args.pool))
         options = _options(pool, args)
@@ -324,6 +383,11 @@ def _solve(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
+    import msgspec
+
+    from opportune.components.domain.pool import load_pool
+    from opportune.components.listing import pool_path as find_pool
+    from opportune.components.runtime.clock import plural
     from opportune.components.scheduler.checks import precheck
     from opportune.components.scheduler.problem import build_problem
 
@@ -346,6 +410,8 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _schema(args: argparse.Namespace) -> int:
+    import json
+
     from opportune.schemas.registry import TYPES, json_schema
 
     args.out.mkdir(parents=True, exist_ok=True)
@@ -363,6 +429,8 @@ def _schema(args: argparse.Namespace) -> int:
 
 
 def _print_reply(pool: Pool, reply: SolveReply) -> None:
+    from opportune.components.runtime.clock import format_mission, plural
+
     n_tasks = len({s.task_id for s in pool.subtasks})
     print(
         f"{pool.source}: {plural(n_tasks, 'task')}, {plural(len(pool.subtasks), 'subtask')}; "

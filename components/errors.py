@@ -5,6 +5,7 @@
     |   +-- MapError        unknown location, bad edge, disconnected map
     |   +-- CatalogError    unknown task type, missing or unknown parameter
     |   +-- PoolError       a malformed pool file
+    |   +-- Unreachable     no deployment to talk to: none runs here, or none answered (exit code 3)
     +-- SolverError         the solver could not run (reported, never raised past the scheduler)
 
 An :class:`InputError` carries the :class:`~opportune.schemas.common.Error`
@@ -36,6 +37,11 @@ class CatalogError(InputError):
 
 class PoolError(InputError):
     pass
+
+
+class Unreachable(InputError):
+    """No deployment to talk to: nothing runs here, nothing accepted the connection, or nothing
+    answered (exit code 3, not 2: the input may be right and the deployment down)."""
 
 
 class SolverError(OpportuneError):

@@ -193,8 +193,11 @@ SOLVE_SERVICE = Topic("solve_service", "srv/solve", "queryable", "opportune.Solv
                       "service", ("scheduler",), ("task", "fleet"), "solve a pool: the schedule and its "
                       "solution type", "opportune.SolveReply", SolveReply)  # fmt: skip
 CLOCK_SERVICE = Topic("clock_service", "srv/clock", "queryable", "opportune.GetClock", GetClock, "service",
-                      ("launcher",), ("launcher",), "the mission clock's epoch and speed, from the launcher "
-                      "that owns it (docs/multihost.md)", "opportune.ClockStart", ClockStart)  # fmt: skip
+                      ("launcher",), ("launcher", "client", "observer", "dashboard"),
+                      "the mission clock (epoch, speed) and the building's day (time zone, the moment mission "
+                      "time 0 stands for), from every launcher of the deployment: the clock's owner for the "
+                      "other hosts (docs/multihost.md), any for a client's times of day",
+                      "opportune.ClockStart", ClockStart)  # fmt: skip
 SCHEMA_SERVICE = Topic("schema_service", "schema/*", "queryable", "opportune.GetSchema", GetSchema, "service",
                        PEERS, ("recorder", "launcher", "observer", "dashboard"),
                        "the JSON Schema of a topic a layer brings, by schema name (docs/layers.md)",

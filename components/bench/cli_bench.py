@@ -56,7 +56,10 @@ import json, sys, time
 t = {"spawned": float(sys.argv[1]), "started": time.time()}
 import opportune.components.cli as cli
 t["imported"] = time.time()
-parser = cli._parser()
+try:
+    parser = cli._parser(only_clients=True)
+except TypeError:  # a tree from before the client commands were built alone
+    parser = cli._parser()
 args = parser.parse_args(sys.argv[2:])
 t["parsed"] = time.time()
 from opportune.components.launcher import clients
@@ -84,10 +87,53 @@ STEPS = [
 ]
 
 
-def opportune_command() -> list[str]:
-    """The ``opportune`` script of this environment (as a shell runs it), else ``python -m opportune``."""
-    script = Path(sys.executable).with_name("opportune")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "opportune"]
+class Side:
+    """One install of Opportune whose command line is timed: its ``opportune`` script and its python."""
+
+    def __init__(self, label: str, python: Path) -> None:
+        self.label, self.python = label, python
+        script = python.with_name("opportune")
+        self.command = [str(script)] if script.exists() else [str(python), "-m", "opportune"]
+
+
+def installed(label: str, tree: Path, folder: Path) -> Side:
+    """``tree`` built as a wheel and installed (not editable, compiled as pip installs it) into a
+    virtual environment of its own that takes this environment's dependencies."""
+    import sysconfig
+
+    wheels, venv = folder / f"wheel-{label}", folder / f"venv-{label}"
+    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(tree)],
+                           capture_output=True, text=True, timeout=600)  # fmt: skip
+    found = list(wheels.glob("opportune-*.whl"))
+    if built.returncode != 0 or not found:
+        raise RuntimeError(f"could not build a wheel of {tree}: {built.stderr[-2000:]}")
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=300)
+    python = venv / "bin" / "python"
+    done = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps",
+                           "--no-index", "-q", str(found[0])], capture_output=True, text=True, timeout=600)  # fmt: skip
+    if done.returncode != 0:
+        raise RuntimeError(f"could not install {found[0]}: {done.stderr[-2000:]}")
+    site = subprocess.check_output([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                                   text=True).strip()  # fmt: skip
+    Path(site, "dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n", encoding="utf-8")
+    return Side(label, python)
+
+
+def sides_of(args: argparse.Namespace, folder: Path) -> list[Side]:
+    """What is timed: this environment's command (no ``--compare``), or ``--compare REF``'s tree
+    and this checkout's, both installed from wheels the same way."""
+    if not args.compare:
+        return [Side(args.label, Path(sys.executable))]
+    root = Path(subprocess.check_output(["git", "rev-parse", "--show-toplevel"], text=True,
+                                        cwd=Path(__file__).parent).strip())  # fmt: skip
+    source = folder / "src-before"
+    source.mkdir()
+    archive = subprocess.run(
+        ["git", "-C", str(root), "archive", args.compare], capture_output=True, check=True
+    )
+    subprocess.run(["tar", "-x", "-C", str(source)], input=archive.stdout, check=True)
+    print(f"bench cli: installing {args.compare} and this checkout from wheels ...", flush=True)
+    return [installed("before", source, folder), installed("after", root, folder)]
 
 
 def timed(cmd: list[str], env: dict[str, str]) -> tuple[float, int, str]:
@@ -98,21 +144,29 @@ def timed(cmd: list[str], env: dict[str, str]) -> tuple[float, int, str]:
     return time.monotonic() - started, process.returncode, out.decode() + err.decode()
 
 
-def run_many(cmd: list[str], env: dict[str, str], runs: int, check: bool = True) -> dict[str, Any]:
-    """Run ``cmd`` ``runs`` times: wall and CPU medians and 90th percentiles, every run kept."""
-    import resource
+class Runs:
+    """Every run of one command on one side: wall and CPU times, outputs."""
 
-    walls, cpus, outputs = [], [], []
-    for _ in range(runs):
+    def __init__(self) -> None:
+        self.walls: list[float] = []
+        self.cpus: list[float] = []
+        self.outputs: list[str] = []
+
+    def once(self, cmd: list[str], env: dict[str, str]) -> str:
+        import resource
+
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         wall, code, text = timed(cmd, env)  # reaped: its CPU is in RUSAGE_CHILDREN's growth
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        if check and code != 0:
+        if code != 0:
             raise RuntimeError(f"{' '.join(cmd)} exited {code}: {text[-2000:]}")
-        walls.append(wall)
-        cpus.append((after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
-        outputs.append(text)
-    return {**summary(walls, "wall"), **summary(cpus, "cpu"), "outputs": outputs}
+        self.walls.append(wall)
+        self.cpus.append((after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
+        self.outputs.append(text)
+        return text
+
+    def figures(self) -> dict[str, Any]:
+        return {**summary(self.walls, "wall"), **summary(self.cpus, "cpu")}
 
 
 def summary(values: list[float], name: str) -> dict[str, Any]:
@@ -129,7 +183,7 @@ class Up:
     """``opportune up FILE`` as its own process; ready once it prints where it is."""
 
     def __init__(self, file: Path, env: dict[str, str]) -> None:
-        self.process = subprocess.Popen([*opportune_command(), "-q", "up", str(file)], stdout=subprocess.PIPE,
+        self.process = subprocess.Popen([*Side("up", Path(sys.executable)).command, "-q", "up", str(file)], stdout=subprocess.PIPE,
                                         stderr=subprocess.STDOUT, text=True, env=env)  # fmt: skip
         self.lines: list[str] = []
         self.ready = threading.Event()
@@ -176,40 +230,44 @@ def deployment_file(robots: int, folder: Path, tag: str) -> tuple[Path, str]:
     return path, name.removesuffix(".toml")
 
 
-def measure(robots: int, runs: int, env: dict[str, str], folder: Path) -> dict[str, Any]:
+def measure(robots: int, runs: int, env: dict[str, str], folder: Path, sides: list[Side]) -> dict[str, Any]:
+    """One deployment up; each command ``runs`` times per side, the sides taking turns (a change
+    of the machine's load falls on both alike)."""
     tag = f"cb{os.getpid()}x{robots}"
     file, deployment = deployment_file(robots, folder, tag)
     load_before = os.getloadavg()[0]
     up = Up(file, env)
     started = time.monotonic()
     up.wait(600)
-    record: dict[str, Any] = {
-        "robots": robots,
-        "processes": None,
-        "up_s": round(time.monotonic() - started, 1),
-    }
+    record: dict[str, Any] = {"robots": robots, "up_s": round(time.monotonic() - started, 1)}
+    where = ["--deployment", deployment]
+    submit = ["submit", "GoTo", "--owner", "Bench", "--param", "room=Lab", "--window", "+2h:+3h", "--no-wait",
+              *where]  # fmt: skip
+    timed_runs = {side.label: {name: Runs() for name in COMMANDS} for side in sides}
     try:
-        base = [*opportune_command()]
-        where = ["--deployment", deployment]
-        submit = [*base, "submit", "GoTo", "--owner", "Bench", "--param", "room=Lab", "--window", "+2h:+3h",
-                  "--no-wait", *where]  # fmt: skip
         # one of each unmeasured: the deployment's first task (its first solve) is not the case measured
-        warm = run_many(submit, env, 1)
-        record["submit"] = run_many(submit, env, runs)
-        ids = [accepted(out) for out in record["submit"]["outputs"]]
-        record["status"] = run_many([*base, "status", *where], env, runs)
-        run_many([*base, "cancel", accepted(warm["outputs"][0]), *where], env, 1)
-        cancels = [run_many([*base, "cancel", task, *where], env, 1) for task in ids]
-        record["cancel"] = {
-            **summary([c["wall_s"][0] for c in cancels], "wall"),
-            **summary([c["cpu_s"][0] for c in cancels], "cpu"),
-            "outputs": [c["outputs"][0] for c in cancels],
-        }
-        record["probe"] = probe(submit[len(base) :], env, runs)
+        warm = Runs()
+        first = {side.label: accepted(warm.once([*side.command, *submit], env)) for side in sides}
+        for side in sides:
+            warm.once([*side.command, "status", *where], env)
+        for _ in range(runs):
+            for side in sides:
+                timed_runs[side.label]["submit"].once([*side.command, *submit], env)
+        for _ in range(runs):
+            for side in sides:
+                timed_runs[side.label]["status"].once([*side.command, "status", *where], env)
+        for side in sides:
+            warm.once([*side.command, "cancel", first[side.label], *where], env)
+        for k in range(runs):
+            for side in sides:
+                task = accepted(timed_runs[side.label]["submit"].outputs[k])
+                timed_runs[side.label]["cancel"].once([*side.command, "cancel", task, *where], env)
+        probes = {side.label: probe(side, submit, env, runs) for side in sides}
     finally:
         up.stop()
-    for name in COMMANDS:
-        record[name].pop("outputs", None)
+    for side in sides:
+        record[side.label] = {name: timed_runs[side.label][name].figures() for name in COMMANDS}
+        record[side.label]["probe"] = probes[side.label]
     record["load_before"], record["load_after"] = load_before, os.getloadavg()[0]
     return record
 
@@ -222,11 +280,11 @@ def accepted(output: str) -> str:
     return m.group(1)
 
 
-def probe(args: list[str], env: dict[str, str], runs: int) -> dict[str, Any]:
+def probe(side: Side, args: list[str], env: dict[str, str], runs: int) -> dict[str, Any]:
     """The steps of ``submit --no-wait``, medians over ``runs`` probe processes."""
     steps: dict[str, list[float]] = {name: [] for name, _, _ in STEPS}
     for _ in range(runs):
-        out = subprocess.run([sys.executable, "-c", PROBE, repr(time.time()), *args], capture_output=True,
+        out = subprocess.run([str(side.python), "-c", PROBE, repr(time.time()), *args], capture_output=True,
                              text=True, env=env, timeout=120)  # fmt: skip
         exited = time.time()
         if out.returncode != 0:
@@ -237,49 +295,64 @@ def probe(args: list[str], env: dict[str, str], runs: int) -> dict[str, Any]:
     return {name: round(statistics.median(v), 4) for name, v in steps.items()}
 
 
-def floors(env: dict[str, str], runs: int) -> dict[str, Any]:
-    return {
-        "python -c pass": run_many([sys.executable, "-c", "pass"], env, runs),
-        "python -I -S -c pass": run_many([sys.executable, "-I", "-S", "-c", "pass"], env, runs),
-        "opportune --version": run_many([*opportune_command(), "--version"], env, runs),
-    }
+def floors(side: Side, env: dict[str, str], runs: int) -> dict[str, Any]:
+    out = {}
+    for name, cmd in (("python -c pass", [str(side.python), "-c", "pass"]),
+                      ("python -I -S -c pass", [str(side.python), "-I", "-S", "-c", "pass"]),
+                      ("opportune --version", [*side.command, "--version"])):  # fmt: skip
+        r = Runs()
+        for _ in range(runs):
+            r.once(cmd, env)
+        out[name] = r.figures()
+    return out
 
 
 def markdown(result: dict[str, Any]) -> str:
+    sides = result["sides"]
     lines = [
-        f"# `opportune bench cli` ({result['label']})",
+        f"# `opportune bench cli` ({', '.join(sides)})",
         "",
-        f"{result['runs']} runs of each command, one after another, each its own process; wall time from "
-        f"the spawn to the exit, CPU time of the process (user + system). {result['cpus']} cores; load "
-        "(1-minute average) given per deployment. Medians, 90th percentile in brackets.",
+        f"{result['runs']} runs of each command, one after another, each its own process"
+        + (", the two installs taking turns" if len(sides) > 1 else "")
+        + "; wall time from the spawn to the exit, CPU time of the process (user + system). "
+        f"{result['cpus']} cores; load (1-minute average) given per deployment; "
+        f"PYTHONDONTWRITEBYTECODE {'set' if result['dont_write_bytecode'] else 'unset'}. "
+        "Medians, 90th percentile in brackets.",
         "",
-        "| floor | wall (s) | CPU (s) |",
-        "|---|---|---|",
+        "| floor | " + " | ".join(f"{s}: wall (s) | {s}: CPU (s)" for s in sides) + " |",
+        "|---|" + "---|---|" * len(sides),
     ]
-    for name, f in result["floors"].items():
-        lines.append(
-            f"| `{name}` | {f['wall_median_s']:.3f} [{f['wall_p90_s']:.3f}] | {f['cpu_median_s']:.3f} |"
-        )
+    for name in result["floors"][sides[0]]:
+        cells = []
+        for side in sides:
+            f = result["floors"][side][name]
+            cells.append(f"{f['wall_median_s']:.3f} [{f['wall_p90_s']:.3f}] | {f['cpu_median_s']:.3f}")
+        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
     lines += [
         "",
-        "| deployment | command | wall (s) | CPU (s) | load before, after |",
-        "|---|---|---|---|---|",
+        "| deployment | command | "
+        + " | ".join(f"{s}: wall (s) | {s}: CPU (s)" for s in sides)
+        + " | load before, after |",
+        "|---|---|" + "---|---|" * len(sides) + "---|",
     ]
     for d in result["deployments"]:
         what = "one robot (office)" if d["robots"] == 1 else f"fleet of {d['robots']}"
         for name in COMMANDS:
-            c = d[name]
+            cells = []
+            for side in sides:
+                c = d[side][name]
+                cells.append(f"{c['wall_median_s']:.3f} [{c['wall_p90_s']:.3f}] | {c['cpu_median_s']:.3f}")
             lines.append(
-                f"| {what} | `{name}` | {c['wall_median_s']:.3f} [{c['wall_p90_s']:.3f}] | {c['cpu_median_s']:.3f} "
-                f"| {d['load_before']:.1f}, {d['load_after']:.1f} |"
+                f"| {what} | `{name}` | "
+                + " | ".join(cells)
+                + f" | {d['load_before']:.1f}, {d['load_after']:.1f} |"
             )
     lines += ["", "Where `submit --no-wait` goes (a probe process, the same steps timed; medians, s):", ""]
-    lines += ["| step | " + " | ".join(f"{d['robots']} robot(s)" for d in result["deployments"]) + " |"]
-    lines += ["|---|" + "---|" * len(result["deployments"])]
+    heads = [f"{s}, {d['robots']} robot(s)" for d in result["deployments"] for s in sides]
+    lines += ["| step | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
     for name, _, _ in STEPS:
-        lines.append(
-            f"| {name} | " + " | ".join(f"{d['probe'][name]:.3f}" for d in result["deployments"]) + " |"
-        )
+        cells = [f"{d[s]['probe'][name]:.3f}" for d in result["deployments"] for s in sides]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -297,29 +370,28 @@ def run(args: argparse.Namespace) -> int:
         }
         for name in ("OPPORTUNE_CONNECT", "OPPORTUNE_ROBOT"):
             env.pop(name, None)
+        sides = sides_of(args, folder)
         print(f"bench cli: load {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores; floors ...", flush=True)
         result: dict[str, Any] = {
-            "label": args.label,
+            "sides": [s.label for s in sides],
+            "compare": args.compare,
             "runs": args.runs,
             "cpus": os.cpu_count(),
             "python": sys.version.split()[0],
-            "floors": floors(env, args.runs),
+            "dont_write_bytecode": bool(env.get("PYTHONDONTWRITEBYTECODE")),
+            "floors": {s.label: floors(s, env, args.runs) for s in sides},
             "deployments": [],
         }
-        for f in result["floors"].values():
-            f.pop("outputs", None)
         for n in robots:
             print(f"bench cli: {n} robot(s): starting the deployment ...", flush=True)
-            d = measure(n, args.runs, env, folder)
+            d = measure(n, args.runs, env, folder, sides)
             result["deployments"].append(d)
-            print(
-                f"bench cli: {n} robot(s): "
-                + ", ".join(f"{c} {d[c]['wall_median_s']:.3f} s" for c in COMMANDS)
-                + f" (medians; load {d['load_before']:.1f} -> {d['load_after']:.1f})",
-                flush=True,
-            )
+            for s in sides:
+                said = ", ".join(f"{c} {d[s.label][c]['wall_median_s']:.3f} s" for c in COMMANDS)
+                print(f"bench cli: {n} robot(s), {s.label}: {said} (medians; load {d['load_before']:.1f} -> "
+                      f"{d['load_after']:.1f})", flush=True)  # fmt: skip
         shutil.rmtree(folder / "runtime", ignore_errors=True)
-    stem = out / f"cli-{args.label}"
+    stem = out / f"cli-{'-'.join(result['sides'])}"
     stem.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     stem.with_suffix(".md").write_text(markdown(result), encoding="utf-8")
     print(markdown(result))

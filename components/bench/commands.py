@@ -229,7 +229,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     c = which.add_parser("cli", help="submit, status and cancel from the command line: latency against 1 and N robots")
     c.add_argument("--robots", default="1,10", help="comma-separated: 1 the office robot, N a fleet of N (default 1,10)")
     c.add_argument("--runs", type=int, default=10, help="runs of each command (default 10)")
-    c.add_argument("--label", default="after", help="names the results: cli-LABEL.json and .md (default after)")
+    c.add_argument("--label", default="this", help="names the results: cli-LABEL.json and .md (default this)")
+    c.add_argument(
+        "--compare",
+        metavar="REF",
+        help="also time the git REF's command line (e.g. main): both installed from wheels, taking turns; "
+        "results cli-before-after.json and .md",
+    )
     c.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
     c.set_defaults(run=_cli)
     # opportune bench mornings: mornings_bench.py

@@ -19,6 +19,7 @@ import msgspec
 
 from opportune.components.domain.layout import Layout
 from opportune.components.replay.timeline import ScheduleChanges, pool_causes, stopped_cause, world_text
+from opportune.components.runtime.timeofday import MissionDay
 from opportune.schemas.common import MANY, SOME, Name, Seconds, Text
 from opportune.schemas.decisions import Decision
 from opportune.schemas.events import Event
@@ -50,6 +51,7 @@ class TaskRow(msgspec.Struct, frozen=True, kw_only=True):
     since_s: Seconds = 0
     robot: Name | None = None  # the robot doing it (a fleet's choice)
     robot_task_id: Name | None = None  # its id on that robot, when it differs
+    at: Times | None = None  # the same times as times of day (None: the building's day is not known)
 
 
 class Plan(msgspec.Struct, frozen=True, kw_only=True):
@@ -114,6 +116,24 @@ class Clock(msgspec.Struct, frozen=True, kw_only=True):
     epoch: float  # wall time (s since 1970) of mission time 0
     speed: float  # mission seconds per real second
     day_start_s: float  # the building's time of day at mission time 0, in seconds since midnight
+    timezone: str = ""  # the building's time zone (IANA), as the deployment tells it (srv/clock)
+    origin: float = 0.0  # the POSIX time mission time 0 stands for; 0: not known
+
+    @property
+    def day(self) -> MissionDay | None:
+        """The building's day, when the deployment told it."""
+        return MissionDay(origin=self.origin, timezone=self.timezone, speed=self.speed) if self.timezone else None
+
+
+class Times(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
+    """A task's times as times of day in the building's zone (ISO 8601, with the offset), beside
+    the mission seconds: what an HTTP client reads without knowing the deployment's clock."""
+
+    earliest_start: str | None = None
+    latest_end: str | None = None
+    expected_start: str | None = None
+    expected_end: str | None = None
+    since: str | None = None
 
 
 class View(msgspec.Struct, frozen=True, kw_only=True):
@@ -136,6 +156,24 @@ class Update(msgspec.Struct, frozen=True, kw_only=True):
     tasks: Annotated[list[TaskRow], MANY] = []  # rows that changed
     reschedules: Annotated[list[Reschedule], MANY] = []  # new ones
     feed: Annotated[list[FeedItem], MANY] = []  # new items
+
+
+def timed(row: TaskRow, day: MissionDay | None) -> TaskRow:
+    """The row with its times said as times of day too (as it leaves the board)."""
+    if day is None:
+        return row
+
+    def iso(mission_s: int | None) -> str | None:
+        return None if mission_s is None else day.at(mission_s).isoformat()
+
+    at = Times(
+        earliest_start=iso(row.earliest_start_s),
+        latest_end=iso(row.latest_end_s) if row.latest_end_s else None,
+        expected_start=iso(row.expected_start_s),
+        expected_end=iso(row.expected_end_s),
+        since=iso(row.since_s),
+    )
+    return msgspec.structs.replace(row, at=at)
 
 
 def row_of(p: PooledTask, robot: str | None) -> TaskRow:
@@ -432,7 +470,7 @@ class Board:
             fleet=self.fleet,
             clock=self.clock,
             robots=[r.view() for r in self.robots.values()],
-            tasks=list(self.tasks.values()),
+            tasks=[timed(row, self.clock.day) for row in self.tasks.values()],
             reschedules=list(self.reschedules),
             feed=list(self.feed),
         )
@@ -444,7 +482,7 @@ class Board:
         out = Update(
             robots=[self.robots[n].view() for n in sorted(self._dirty_robots) if n in self.robots],
             live=[self.robots[n].live() for n in sorted(self._moved - self._dirty_robots) if n in self.robots],
-            tasks=[self.tasks[t] for t in sorted(self._dirty_tasks)],
+            tasks=[timed(self.tasks[t], self.clock.day) for t in sorted(self._dirty_tasks)],
             reschedules=self._new_reschedules,
             feed=self._new_feed,
         )

@@ -40,7 +40,7 @@ def _dashboard(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    from opportune.components.launcher.attach import running_epoch
+    from opportune.components.launcher.attach import running_clock
     from opportune.components.launcher.deployment import find_deployment
     from opportune.components.launcher.discovery import resolve
     from opportune.components.layer import run_layer
@@ -64,12 +64,13 @@ def _dashboard(args: argparse.Namespace) -> int:
     keys = {role: f"{ROOT}/*/{topic.pattern}" for role, topic in ROBOT_ROLES.items()} if robots else {}
     if robots:
         keys["alive"] = f"{ROOT}/*/alive/*"
+    told = None
     if running is not None and running.epoch and speed == running.speed:
-        epoch = running.epoch
-    else:  # no state file (another host's deployment): the clock read off the robot's state
-        epoch = running_epoch(robots[0] if robots else robot, target.connect, speed, args.timeout, profile,
-                              credentials, "dashboard")  # fmt: skip
-    day = running.day if running is not None else d.day(epoch, speed)
+        epoch, told = running.epoch, running.day
+    else:  # no state file (another host's deployment): its launcher tells the clock (else the robot's state)
+        epoch, told = running_clock(robot, target.connect, speed, args.timeout, profile, credentials, "dashboard",
+                                    state_of=robots[0] if robots else robot)  # fmt: skip
+    day = told or d.day(epoch, speed)
     config = {
         "robot": robot,
         "name": "dashboard",
@@ -83,7 +84,10 @@ def _dashboard(args: argparse.Namespace) -> int:
         "http_host": host.strip("[]") or "127.0.0.1",
         "http_port": int(port),
         "token": args.token,
-        "day_start": args.day_start or day.at(0).strftime("%H:%M:%S"),
+        "day_start": args.day_start,
+        # the building's day, as the deployment tells it: mission time 0 as an ISO 8601 time in its zone
+        "timezone": day.timezone,
+        "mission_start": day.at(0).isoformat(),
         "log_level": "WARNING",
     }
     for p in d.file.peers:  # the map and catalog the user layer checks requests against

@@ -24,7 +24,6 @@ from __future__ import annotations
 import logging
 import sys
 import threading
-from datetime import datetime
 from typing import TYPE_CHECKING, Annotated, Any
 
 import msgspec
@@ -35,6 +34,7 @@ from opportune.components.domain.catalog import find_catalog
 from opportune.components.domain.layout import Layout, layout
 from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.layer.keys import Use, asks, subscribes, watches
+from opportune.components.runtime.timeofday import TimeError, mission_day
 from opportune.schemas import topics
 from opportune.schemas.codec import encode
 from opportune.schemas.common import Error, Name
@@ -79,7 +79,9 @@ class DashboardConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     http_host: str = "127.0.0.1"  # loopback unless told otherwise (docs/dashboard.md)
     http_port: Annotated[int, msgspec.Meta(ge=0, le=65535)] = 8470
     token: str = ""  # required of every HTTP request when set; needed to listen beyond loopback
-    day_start: str = ""  # the building's time of day at mission time 0, HH:MM[:SS]; "" the epoch's local time
+    # the building's time of day at mission time 0, HH:MM[:SS], in place of the deployment's
+    # (its timezone and mission_start, which every peer's config carries); "" the deployment's
+    day_start: str = ""
     ask_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=120)] = 10.0
     # a deployment that starts it as a peer has its own session: say where the page is
     announce: bool = True
@@ -93,19 +95,16 @@ class DashboardConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
         return own
 
 
-def day_start_s(text: str, epoch: float) -> float:
-    """Seconds since midnight at mission time 0."""
-    if not text:
-        t = datetime.fromtimestamp(epoch)
-        return t.hour * 3600 + t.minute * 60 + t.second + t.microsecond / 1e6
-    parts = text.split(":")
+def page_clock(epoch: float, speed: float, timezone: str, start: str) -> Clock:
+    """The page's clock: the building's day from its ``timezone`` and what mission time 0 stands
+    for (``start``: HH:MM[:SS] or ISO 8601; "" the epoch), as runtime/timeofday.py reads them."""
     try:
-        h, m, s = (int(parts[0]), int(parts[1]), int(parts[2]) if len(parts) > 2 else 0)
-    except (ValueError, IndexError):
-        raise ValueError(f"day_start {text!r} is not HH:MM or HH:MM:SS") from None
-    if not (0 <= h < 24 and 0 <= m < 60 and 0 <= s < 60):
-        raise ValueError(f"day_start {text!r} is not a time of day")
-    return float(h * 3600 + m * 60 + s)
+        day = mission_day(epoch, speed, timezone, start)
+    except TimeError as exc:
+        raise ValueError(f"the dashboard's day: {exc}") from None
+    at = day.at(0)
+    since_midnight = at.hour * 3600 + at.minute * 60 + at.second + at.microsecond / 1e6
+    return Clock(epoch=epoch, speed=speed, day_start_s=since_midnight, timezone=day.timezone, origin=day.origin)
 
 
 def is_loopback(host: str) -> bool:
@@ -202,9 +201,8 @@ class Dashboard(Layer):
     def start(self, now: float) -> None:
         clock = self.link.rt.clock
         assert clock is not None
-        self.board.clock = Clock(
-            epoch=clock.epoch, speed=clock.speed, day_start_s=day_start_s(self.config.day_start, clock.epoch)
-        )
+        c = self.config
+        self.board.clock = page_clock(clock.epoch, clock.speed, c.timezone, c.day_start or c.mission_start)
         # the snapshots are asked when the tokens of those holding the pools are seen (_on_alive):
         # the watch reports those already up, and each one that comes back after a restart
 

@@ -6,11 +6,12 @@ attached peers connect to this command's own session, which connects to the
 running deployment's endpoint, so gossip joins them all; each peer is ready
 once its liveliness token is up, as under ``opportune up``.
 
-They must run on the running deployment's mission clock: its epoch is read
-off the robot's state (``data/state`` carries the mission time ``t_s``,
-published every half second), given the clock's speed (``--speed``, which
-must be the deployment's; default the file's).  The estimate is at most one
-mission second late, the resolution of ``t_s``.
+They must run on the running deployment's mission clock: its state file
+gives it, else its launcher tells it (``srv/clock``, the epoch moved onto
+this machine's wall clock), else it is read off the robot's state
+(``data/state`` carries the mission time ``t_s``, published every half
+second) given the clock's speed (``--speed``, which must be the deployment's;
+default the file's): at most one mission second late, the resolution of ``t_s``.
 """
 
 from __future__ import annotations
@@ -26,11 +27,34 @@ import zenoh
 from opportune.components.errors import InputError
 from opportune.components.exits import EXIT_FAILED
 from opportune.components.runtime.session import open_session
+from opportune.components.runtime.timeofday import MissionDay
 from opportune.schemas import topics
 from opportune.schemas.codec import DecodeError, decode
 from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
 from opportune.schemas.state import RobotState
+
+
+def running_clock(
+    robot: str,
+    connect: list[str],
+    speed: float,
+    timeout_s: float,
+    profile: str = "client",
+    credentials: str = "",
+    identity: str = "launcher",
+    state_of: str | None = None,
+) -> tuple[float, MissionDay | None]:
+    """The mission epoch of the deployment running ``robot`` and its building's day: as its
+    launcher tells them (srv/clock), else the epoch off one state of robot ``state_of`` (default
+    ``robot``; a fleet's namespace has none of its own) and no day."""
+    from .client import Client, Told
+
+    with Client(robot, connect, timeout_s, profile=profile, credentials=credentials, identity=identity) as client:
+        told = client.clock()
+    if isinstance(told, Told) and told.clock.speed == speed:
+        return told.clock.epoch, told.day
+    return running_epoch(state_of or robot, connect, speed, timeout_s, profile, credentials, identity), None
 
 
 def running_epoch(
@@ -135,7 +159,7 @@ def _attach(args: argparse.Namespace) -> int:
     if running is not None and running.epoch and speed == running.speed:
         epoch = running.epoch
     else:
-        epoch = running_epoch(robot, connect, speed, args.timeout, deployment.file.client_zenoh, credentials)
+        epoch, _ = running_clock(robot, connect, speed, args.timeout, deployment.file.client_zenoh, credentials)
     launch = Launch(
         deployment,
         credentials=args.credentials,
@@ -145,6 +169,7 @@ def _attach(args: argparse.Namespace) -> int:
         echo=lambda line: print(line, flush=True),
         connect=connect,
         epoch=epoch,
+        answers_clock=False,  # the running deployment's launcher tells its clock and day
     )
     try:
         launch.start()

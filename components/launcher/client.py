@@ -1,7 +1,8 @@
 """Clients of a running deployment: submit, cancel, status.
 
-Each opens a short-lived Zenoh peer session that listens on nothing and
-connects to the deployment's endpoint, asks one service through the one way
+Each opens a short-lived Zenoh session in client mode (``deploy/zenoh/client.json5``:
+one link to the deployment's endpoint, whose peer routes the questions on, no
+peer mesh to join first, no scouting), asks one service through the one way
 to ask (:class:`~opportune.components.runtime.wire.Asker`, which waits until
 something serves the key, within the timeout) and closes.  A failure to reach
 the deployment comes back as a :class:`Rejected` whose error says so
@@ -11,14 +12,19 @@ reply), so a caller can tell it from a refusal.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import zenoh
 
+from opportune.components.runtime.clock import MissionClock
 from opportune.components.runtime.session import open_session, wait_alive
+from opportune.components.runtime.timeofday import MissionDay, TimeError, zone
 from opportune.components.runtime.wire import Asker
 from opportune.schemas import topics
+from opportune.schemas.clock import ClockStart, GetClock
 from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
@@ -27,6 +33,33 @@ from opportune.schemas.task import TaskRequest
 
 # The error codes that say the deployment was not reached (not that it refused).
 UNREACHED = frozenset({"unavailable", "no_answer"})
+# How long a client waits for srv/clock: a launcher answers it in milliseconds; peers
+# started by hand have none, and the client then says mission times alone.
+CLOCK_WAIT_S = 1.0
+
+
+@dataclass(frozen=True)
+class Told:
+    """What a launcher told of its deployment's clock (srv/clock), on this machine's clock."""
+
+    clock: MissionClock  # its epoch moved onto this machine's wall clock (the offset estimated)
+    day: MissionDay | None  # the building's day; None from a launcher that does not say it
+    host: str  # the host whose launcher answered
+    offset_s: float  # how far that launcher's wall clock is ahead of this machine's
+
+
+def told_of(start: ClockStart, asked_at: float, heard_at: float) -> Told:
+    """A clock answer asked at ``asked_at`` and heard at ``heard_at`` (this machine's wall times):
+    the answer was made within the round trip, taken as its middle (as NTP does)."""
+    offset = start.answered_at - (asked_at + heard_at) / 2
+    day = None
+    if start.timezone and start.origin:
+        try:
+            zone(start.timezone)
+            day = MissionDay(origin=start.origin, timezone=start.timezone, speed=start.speed, stated=start.stated)
+        except TimeError:  # a zone this machine's tz database lacks: mission times only
+            day = None
+    return Told(clock=MissionClock(start.epoch - offset, start.speed), day=day, host=start.host, offset_s=offset)
 
 
 class Client:
@@ -49,9 +82,9 @@ class Client:
         self._askers: dict[str, Asker[Any]] = {}
 
     def __enter__(self) -> Client:
-        self.session = open_session(
-            self.profile, connect=self.connect, credentials=self.credentials, identity=self.identity
-        )
+        # a client opens once it is connected: it waits for the deployment as long as for an answer
+        self.session = open_session(self.profile, connect=self.connect, credentials=self.credentials,
+                                    identity=self.identity, overrides=connect_within(self.timeout_s))  # fmt: skip
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -65,12 +98,12 @@ class Client:
         assert self.session is not None, "use the client in a with block"
         return wait_alive(self.session, self.keys.alive(peer), self.timeout_s)
 
-    def _ask(self, topic: topics.Topic, request: Any) -> Any:
+    def _ask(self, topic: topics.Topic, request: Any, timeout_s: float | None = None) -> Any:
         assert self.session is not None, "use the client in a with block"
         asker = self._askers.get(topic.name)
         if asker is None:
             asker = self._askers[topic.name] = Asker(self.session, self.keys.of(topic), topic)
-        answer = asker.ask(request, self.timeout_s)
+        answer = asker.ask(request, self.timeout_s if timeout_s is None else timeout_s)
         if isinstance(answer, Error):
             if answer.code in UNREACHED:
                 answer = Error(
@@ -88,12 +121,33 @@ class Client:
     def cancel(self, task_id: str, reason: str = "") -> UserReply:
         return self._ask(topics.USER_SERVICE, Cancel(task_id=task_id, reason=reason))
 
+    def clock(self, timeout_s: float = CLOCK_WAIT_S) -> Told | Rejected:
+        """The deployment's clock and day, as its launcher tells them (``srv/clock``)."""
+        asked_at = time.time()
+        reply = self._ask(topics.CLOCK_SERVICE, GetClock(), min(timeout_s, self.timeout_s))
+        heard_at = time.time()
+        if isinstance(reply, ClockStart):
+            return told_of(reply, asked_at, heard_at)
+        if isinstance(reply, Rejected):
+            return reply
+        return Rejected(errors=[Error(code="bad_reply", detail=f"unexpected {type(reply).__name__}",
+                                      where=self.keys.of(topics.CLOCK_SERVICE))])  # fmt: skip
+
     def snapshot(self) -> Snapshot | Rejected:
         reply = self._ask(topics.TASK_SERVICE, GetSnapshot())
         if isinstance(reply, Snapshot | Rejected):
             return reply
         return Rejected(errors=[Error(code="bad_reply", detail=f"unexpected {type(reply).__name__}",
                                       where=self.keys.of(topics.TASK_SERVICE))])  # fmt: skip
+
+
+def connect_within(timeout_s: float) -> dict[str, Any]:
+    """A client session's connect settings: it keeps trying the endpoint for ``timeout_s``
+    (every 0.1 s at first, then up to every second), then gives up (deploy/zenoh/client.json5)."""
+    return {
+        "connect/timeout_ms": max(1, round(timeout_s * 1000)),
+        "connect/retry": {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2},
+    }
 
 
 def unreached(reply: object) -> bool:

@@ -3,7 +3,8 @@
 Each finds the deployment as :mod:`.discovery` says (no ``--connect`` needed
 on the machine that runs it), asks through :class:`~.client.Client` and says
 times both ways, the building's time of day and mission time, when the
-deployment's day is known (its state file says it).
+deployment's day is known: its state file says it, else its launcher does
+over the wire (``srv/clock``, for a client on another machine).
 
 ``submit`` is honest: it waits for the task's first decision (scheduled,
 with the expected start and end; or cancelled or rejected, and why) and
@@ -27,6 +28,7 @@ from opportune.components.errors import InputError
 from opportune.components.exits import EXIT_FAILED, EXIT_OK, refusal_code
 from opportune.components.runtime.clock import MissionClock, plural
 from opportune.components.runtime.timeofday import (
+    MissionDay,
     TimeError,
     annotate,
     read_deadline,
@@ -253,10 +255,46 @@ def _needs_now(text: str) -> bool:
     return not re.fullmatch(r"\d+:\d+", text.strip())
 
 
-def mission_now(target: Target, client: Any) -> float:
-    """The deployment's mission time now: from its clock (the state file), else one snapshot."""
-    if target.running is not None and target.running.epoch:
-        return MissionClock(target.running.epoch, target.running.speed).now()
+class Known:
+    """What a client knows of the deployment's clock and day: from its state file, else from its
+    launcher over the wire (``srv/clock``, asked once, when first needed), else nothing (peers
+    started by hand: mission times only)."""
+
+    def __init__(self, target: Target, client: Any) -> None:
+        self.target, self.client = target, client
+        self._told: Any = None
+        self._asked = False
+
+    def _ask(self) -> Any:
+        if not self._asked:
+            self._asked = True
+            from .client import Told
+
+            told = self.client.clock()
+            self._told = told if isinstance(told, Told) else None
+        return self._told
+
+    @property
+    def day(self) -> MissionDay | None:
+        if self.target.running is not None:
+            return self.target.day
+        told = self._ask()
+        return told.day if told is not None else None
+
+    def clock(self) -> MissionClock | None:
+        running = self.target.running
+        if running is not None and running.epoch:
+            return MissionClock(running.epoch, running.speed)
+        told = self._ask()
+        return told.clock if told is not None else None
+
+
+def mission_now(target: Target, client: Any, known: Known | None = None) -> float:
+    """The deployment's mission time now: from its clock (the state file, else its launcher's
+    answer on srv/clock), else one snapshot."""
+    clock = (known or Known(target, client)).clock()
+    if clock is not None:
+        return clock.now()
     snap = client.snapshot()
     if isinstance(snap, Rejected):
         raise InputError(snap.errors)
@@ -265,9 +303,10 @@ def mission_now(target: Target, client: Any) -> float:
 
 def _submit(args: argparse.Namespace) -> int:
     target = target_of(args)
-    day = target.day
     with client_of(target, args) as client:
-        request = request_of(args, lambda: mission_now(target, client), day)
+        known = Known(target, client)
+        day = known.day
+        request = request_of(args, lambda: mission_now(target, client, known), day)
         statuses: queue.Queue[bytes] = queue.Queue()
         # subscribed before asking: the first decision may follow the answer within milliseconds
         sub = (
@@ -378,6 +417,7 @@ def _status(args: argparse.Namespace) -> int:
     target = target_of(args)
     with client_of(target, args) as client:
         snap = client.snapshot()
+        day = Known(target, client).day if not isinstance(snap, Rejected) and not args.json else None
     if isinstance(snap, Rejected):
         if args.json:
             print(encode(snap).decode())
@@ -386,7 +426,7 @@ def _status(args: argparse.Namespace) -> int:
     if args.json:
         print(encode(snap).decode())
         return EXIT_OK
-    for line in status_lines(snap, target.day):
+    for line in status_lines(snap, day):
         print(line)
     return EXIT_OK
 

@@ -9,6 +9,14 @@ theirs as NTP does (of a few round trips, the shortest bounds the offset
 best).  Every host's launcher answers once it has the clock, so a host that
 starts again mid-mission (the owner too) joins the running mission.
 ``--epoch`` gives every launcher the epoch instead.
+
+Every launcher, on one machine too, answers ``srv/clock`` in each namespace of
+its deployment (a fleet's robots' too) with the clock and the building's day:
+its time zone and the moment mission time 0 stands for.  The owner works the
+day out from the deployment file; the other hosts take the owner's, so every
+host says the same times of day whatever its machine's zone.  A client that
+has no state file of the deployment asks it there (``opportune status
+--connect ...`` on another machine, a dashboard, ``observe``).
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from collections.abc import Callable, Sequence
 import zenoh
 
 from opportune.components.runtime.clock import MissionClock
+from opportune.components.runtime.timeofday import MissionDay, TimeError, zone
 from opportune.components.runtime.wire import Answerer, Asker
 from opportune.schemas import topics
 from opportune.schemas.clock import ClockStart, GetClock
@@ -30,6 +39,7 @@ from .deployment import Deployment
 from .failures import LaunchError
 from .supervisor import label_of
 
+LOCAL = "local"  # the host a launcher of a deployment on one machine answers as
 CLOCK_ASK_S = 0.2  # how often a launcher that does not own the clock asks for it
 CLOCK_SAMPLES = 5  # round trips to the clock's owner, to estimate the offset of its wall clock
 
@@ -69,7 +79,8 @@ class ClockService:
         self.still_starting = still_starting  # raises a LaunchError if a peer of ours exited, or on a signal
         self.offset_s = 0.0  # how far the owner's wall clock is ahead of this host's (estimated)
         self.round_trip_s = 0.0  # ... from a round trip this long (the estimate's error is below half)
-        self._service: zenoh.Queryable | None = None  # every host's launcher answers srv/clock
+        self.told: ClockStart | None = None  # the owner's answer (another host's launcher), its day with it
+        self._services: list[zenoh.Queryable] = []  # srv/clock, in each namespace of the deployment
         self._asker: Asker[ClockStart] | None = None
 
     @property
@@ -89,14 +100,23 @@ class ClockService:
         else:
             self._wait_others()
             clock = MissionClock(time.time(), self.speed)
-        if self.host is not None:
-            self._answer(clock)
         return clock
 
+    def day(self, clock: MissionClock) -> MissionDay:
+        """The building's day: the owner's, as it answered (another host), else from the file."""
+        told = self.told
+        if told is not None and told.timezone and told.origin:
+            try:
+                zone(told.timezone)
+                return MissionDay(origin=told.origin, timezone=told.timezone, speed=clock.speed, stated=told.stated)
+            except TimeError:  # a zone this machine does not know: its own file's day, said in its log
+                pass
+        return self.deployment.day(clock.epoch, clock.speed)
+
     def close(self) -> None:
-        if self._service is not None:
-            self._service.undeclare()
-            self._service = None
+        for service in self._services:
+            service.undeclare()
+        self._services = []
         if self._asker is not None:
             self._asker.close()
             self._asker = None
@@ -105,23 +125,13 @@ class ClockService:
         """The deployment's own namespace, and each robot's its peers name (a fleet's)."""
         return list(dict.fromkeys([self.robot, *(p.robot for p in self.deployment.file.peers if p.robot)]))
 
-    # -- the owner -----------------------------------------------------------------
-    def _answer(self, clock: MissionClock) -> None:
-        answerer, host = Answerer(self.keys.of(topics.CLOCK_SERVICE), topics.CLOCK_SERVICE), self.host
-        assert host is not None
-
-        def answer(query: zenoh.Query) -> None:  # a few microseconds of work: fine in a callback
-            if query.payload is not None:  # an empty query asks as well as a GetClock
-                try:
-                    answerer.request(query)
-                except DecodeError as exc:
-                    answerer.reply_error(query, exc.error)
-                    return
-            answerer.reply(
-                query, ClockStart(epoch=clock.epoch, speed=clock.speed, host=host, answered_at=time.time())
-            )
-
-        self._service = self.session.declare_queryable(answerer.key, answer)
+    # -- every launcher, once the clock runs ------------------------------------------
+    def answer(self, clock: MissionClock, day: MissionDay) -> None:
+        """Answer ``srv/clock`` in every namespace of the deployment with the clock and the day."""
+        host = self.host or LOCAL
+        for robot in self.namespaces():
+            answerer = Answerer(Keys(robot).of(topics.CLOCK_SERVICE), topics.CLOCK_SERVICE)
+            self._services.append(self.session.declare_queryable(answerer.key, _answering(answerer, clock, day, host)))
 
     def _wait_others(self) -> None:
         """The owner waits until the peers of every other host are visible (in every
@@ -158,6 +168,7 @@ class ClockService:
                 )
             time.sleep(CLOCK_ASK_S)
         start = first[0]
+        self.told = start
         if start.speed != self.speed:
             raise LaunchError(
                 f"this host's clock runs at x{self.speed:g}, the clock's owner {start.host} at "
@@ -182,3 +193,18 @@ class ClockService:
                 raise LaunchError(f"a bad mission clock from host {self.deployment.clock_host}: {start.detail}")
             return None
         return start, heard_at - asked_at, start.answered_at - (asked_at + heard_at) / 2
+
+
+def _answering(answerer: Answerer, clock: MissionClock, day: MissionDay, host: str) -> Callable[[zenoh.Query], None]:
+    def answer(query: zenoh.Query) -> None:  # a few microseconds of work: fine in a callback
+        if query.payload is not None:  # an empty query asks as well as a GetClock
+            try:
+                answerer.request(query)
+            except DecodeError as exc:
+                answerer.reply_error(query, exc.error)
+                return
+        told = ClockStart(epoch=clock.epoch, speed=clock.speed, host=host, answered_at=time.time(),
+                          timezone=day.timezone, origin=day.origin, stated=day.stated)  # fmt: skip
+        answerer.reply(query, told)
+
+    return answer

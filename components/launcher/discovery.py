@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import msgspec
 
-from opportune.components.errors import InputError
+from opportune.components.errors import InputError, Unreachable
 from opportune.components.runtime.datadir import runtime_dir
 from opportune.components.runtime.timeofday import MissionDay
 from opportune.schemas.common import Error
@@ -40,10 +40,6 @@ if TYPE_CHECKING:
 
 CONNECT_ENV = "OPPORTUNE_CONNECT"
 ROBOT_ENV = "OPPORTUNE_ROBOT"
-
-
-class Unreachable(InputError):
-    """No deployment to talk to: nothing runs here, or nothing answered (exit code 3)."""
 
 
 class Running(msgspec.Struct, kw_only=True):

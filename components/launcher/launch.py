@@ -80,8 +80,12 @@ class Launch:
         data: Path | None = None,
         log_level: str | None = None,
         stand_ins: tuple[str, ...] = (),
+        answers_clock: bool = True,
     ) -> None:
         self.deployment = deployment
+        # answers srv/clock once the clock runs (schemas/clock.py); not a launcher that only adds
+        # layers to a running deployment (attach), whose file does not say the building's day
+        self.answers_clock = answers_clock
         # peers of the deployment's namespace that the launcher's own session stands in
         # for (replay --replace): their liveliness tokens, declared before any peer starts
         self.stand_ins = stand_ins
@@ -203,7 +207,9 @@ class Launch:
         self.supervisor.wait_ready(self._interrupted)
         self.clock = clock.start()
         self.supervisor.epoch = self.clock.epoch
-        self.day = self.deployment.day(self.clock.epoch, self.clock.speed)
+        self.day = clock.day(self.clock)
+        if self.answers_clock:
+            clock.answer(self.clock, self.day)
         for p in self.peers:
             try:
                 self.group.send_epoch(p, self.clock.epoch)

@@ -48,21 +48,24 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def _observe(args: argparse.Namespace) -> int:
     from opportune.components.exits import EXIT_UNREACHABLE
-    from opportune.components.launcher.clients import client_of, target_of
+    from opportune.components.launcher.clients import Known, client_of, target_of
     from opportune.components.runtime.signals import stop_on_signals
     from opportune.schemas.pool import Snapshot
 
     from .watch import observe
 
     target = target_of(args)
-    first = None
-    if not args.no_snapshot:  # what there is now, so an idle deployment shows its pool at once
+    first, day = None, target.day
+    if not args.no_snapshot or day is None:
         with client_of(target, args) as client:
-            snap = client.snapshot()
-        if isinstance(snap, Snapshot):
-            first = snap
-        else:
-            log.info("no snapshot (%s): starting from what is published", snap)
+            if not args.no_snapshot:  # what there is now, so an idle deployment shows its pool at once
+                snap = client.snapshot()
+                if isinstance(snap, Snapshot):
+                    first = snap
+                else:
+                    log.info("no snapshot (%s): starting from what is published", snap)
+            if day is None:  # no state file: the deployment's launcher tells its day (srv/clock)
+                day = Known(target, client).day
     code = observe(
         target.robot,
         target.connect,
@@ -75,7 +78,7 @@ def _observe(args: argparse.Namespace) -> int:
         profile=target.profile,
         credentials=target.credentials or "",
         identity=args.identity,
-        day=target.day,
+        day=day,
         first=first,
         json_lines=args.json,
     )

@@ -25,7 +25,7 @@ from typing import Any
 import zenoh
 
 from opportune.components.domain.files import builtin
-from opportune.components.errors import InputError
+from opportune.components.errors import InputError, Unreachable
 from opportune.schemas.common import Error
 
 PLACEHOLDER = re.compile(r"\{(credentials|name|password)\}")
@@ -95,7 +95,23 @@ def open_session(
         identity=identity,
         access_control=access_control,
     )
-    return zenoh.open(conf)
+    try:
+        return zenoh.open(conf)
+    except zenoh.ZError as exc:
+        if json.loads(conf.get_json("mode") or '"peer"') != "client" or "Unable to connect" not in str(exc):
+            raise
+        # A client opens only once it is connected (a peer comes up alone and goes on trying):
+        # within the profile's connect/timeout_ms nothing accepted the link.
+        waited = json.loads(conf.get_json("connect/timeout_ms") or "0")
+        within = f" within {int(waited) / 1000:g} s" if isinstance(waited, int) and waited > 0 else ""
+        raise Unreachable(
+            Error(
+                code="unavailable",
+                detail=f"could not connect to {', '.join(connect) or 'the profile endpoints'}{within}: "
+                "is the deployment running there?",
+                where=str(config_path(reference)),
+            )
+        ) from None
 
 
 def scheme(reference: str = "peer") -> str:

@@ -195,7 +195,8 @@ def test_the_observer_shows_a_running_deployment(layers):
     assert any(f"{task}.visit" in f.split("schedule:")[1] for f in running), "and the subtask in the schedule"
     assert any("state: at Corridor1, running" in f for f in shown), "and the robot on its way"
     last = shown[-1]
-    assert last.splitlines()[1].startswith(f"robot {launch.robot} at mission ")
+    # no state file (--connect): the launcher told the building's day on srv/clock, so times of day
+    assert re.match(rf"robot {launch.robot} at \d\d:\d\d \(mission [\d:]+\)", last.splitlines()[1]), last
     assert "peers: scheduler, subtask, task, user" in last
     # a late observer, once: it starts from a snapshot, so the idle robot's pool shows at once
     once = subprocess.run(

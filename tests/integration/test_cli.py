@@ -201,6 +201,33 @@ def test_no_wait_rejected_and_unreachable_each_have_their_exit_code(up, env, tmp
     assert logs.returncode == 0 and "accepted t" in logs.stdout
 
 
+def test_a_client_with_no_state_file_says_the_deployments_times_of_day(up, env, tmp_path):
+    """A client on another machine: no state file, another time zone of its own. The launcher
+    tells the clock and the building's day on srv/clock, so it says Tokyo's times all the same."""
+    endpoint = up.wait_for(r"up: robot it-cli-tokyo at (tcp/127\.0\.0\.1:\d+)").group(1)
+    elsewhere = {**env, "OPPORTUNE_RUNTIME_DIR": str(tmp_path / "elsewhere"), "TZ": "America/Lima"}
+    where = ["--robot", "it-cli-tokyo", "--connect", endpoint]
+    status = run(elsewhere, "status", *where)
+    assert status.returncode == 0, status.stderr
+    assert re.match(r"robot it-cli-tokyo at 10:\d\d \(mission \d+:\d\d\); mission 0:00 is 10:00:00 Asia/Tokyo",
+                    status.stdout), status.stdout  # fmt: skip
+    # a window said in times of day, read in Tokyo's (the launcher's), and the decision said so
+    r = run(elsewhere, "submit", "GoTo", "--owner", "Ann", "--param", "room=Lab", "--window", "10:20-11:00", *where)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert re.match(r"accepted: t\d+-GoTo \(GoTo for Ann, window 10:20-11:00 \(mission 20:00-1:00:00\)\)", r.stdout)
+    assert re.search(r"scheduled: t\d+-GoTo, expected 10:\d\d-1[01]:\d\d", r.stdout), r.stdout
+    # a window from now, which needs the mission time now: the clock's, not a snapshot's
+    r = run(elsewhere, "submit", "GoTo", "--owner", "Ann", "--param", "room=Kitchen", "--by", "+40m", "--no-wait", *where)
+    assert r.returncode == 0 and re.match(r"accepted: .*window 10:\d\d-1[01]:\d\d", r.stdout), r.stdout
+    observed = run(elsewhere, "observe", "--once", "--json", *where)
+    assert observed.returncode == 0, observed.stderr
+    when = datetime.fromisoformat(json.loads(observed.stdout.splitlines()[0])["time_of_day"])
+    assert when.utcoffset() == datetime.now(ZoneInfo(ZONE)).utcoffset() and when.hour in (10, 11)
+    # and nothing to reach: said at once, exit code 3 (not a traceback, not the whole --timeout)
+    gone = run(elsewhere, "status", "--robot", "it-cli-tokyo", "--connect", "tcp/127.0.0.1:1", "--timeout", "1")
+    assert gone.returncode == 3 and "could not connect to tcp/127.0.0.1:1" in gone.stderr, gone.stderr
+
+
 def test_two_deployments_at_once_a_client_asks_which(tokyo, env):
     a = Up(tokyo, "it-cli-two-a", env)
     b = Up(LAYERS, "it-cli-two-b", env)

@@ -51,7 +51,8 @@ def test_the_grants_say_who_may_do_the_three_guarded_things():
     assert holders("serves", "srv/user") == {"user", "fleet"}  # a fleet is the user layer of its namespace
     assert holders("publishes", "data/command") == {"task"}
     assert holders("serves", "srv/solve") == {"scheduler"}
-    assert grants["client"].asks == ["opportune/*/srv/user"]
+    # the user layer's service, and the launcher's clock (read-only: to say times of day)
+    assert grants["client"].asks == ["opportune/*/srv/user", "opportune/*/srv/clock"]
     assert grants["client"].subscribes == ["opportune/*/data/status/*"]
     assert "opportune/*/data/state" not in grants["client"].subscribes  # a client never reads the robot
 
