@@ -27,6 +27,7 @@ from opportune.components.domain.catalog import find_catalog
 from opportune.components.scheduler import solve_request
 from opportune.components.subtask.robot import SimRobot
 from opportune.components.task.core import TaskLayer
+from opportune.components.task.held import Repairing
 from opportune.components.task.monitor import TIMEOUT_GRACE_S
 from opportune.components.task.policy import Repair
 from opportune.components.user.core import Faults, UserLayer
@@ -109,7 +110,7 @@ def play(
     office = find_map("office")
     user = UserLayer(find_catalog(), office)
     task = TaskLayer(office, "bench", options, policy=policy)
-    robot = SimRobot(office, task.robot, start)
+    robot = SimRobot(office, task.pool.robot, start)
     events = list(scenario.events)
     out = Played(scenario=scenario.source, task=task)
     ends = [e.request.latest_end_s for e in events if isinstance(e, Submission)]
@@ -140,7 +141,7 @@ def play(
             cpu = time.process_time()
             reply = solver(request)
             cpu = time.process_time() - cpu
-            out.solves.append(Solve(now, request, reply, cpu, trial=task.trial is not None))
+            out.solves.append(Solve(now, request, reply, cpu, trial=isinstance(task.pool.phase, Repairing)))
             task.on_solve_reply(reply, now)
             step = task.step(now)
             commands += step.commands
@@ -162,18 +163,18 @@ def play(
                 robot.interrupt(cmd, now)
             noticed()
         if changed:
-            out.statuses += user.on_pool(task.pool(now))
-            entries = list(task.schedule.entries)
+            out.statuses += user.on_pool(task.task_pool(now))
+            entries = list(task.pool.kept.schedule.entries)
             if not out.schedules or entries != out.schedules[-1][1]:
                 out.schedules.append((now, entries))
-        if (not events and all(h.state in TERMINAL for h in task.tasks.values())) or now >= horizon:
+        if (not events and all(h.state in TERMINAL for h in task.pool.kept.tasks.values())) or now >= horizon:
             break
         nxt = _next_moment(now, busy or bool(step.decisions), events, robot, task)
         robot.advance(nxt)
         noticed()
         task.on_state(robot.state(nxt), nxt)
         now = nxt
-    out.statuses += user.on_pool(task.pool(now))
+    out.statuses += user.on_pool(task.task_pool(now))
     out.end_s = now
     return out
 
@@ -195,7 +196,7 @@ def _world(e: object, now: int, user: UserLayer, task: TaskLayer, robot: SimRobo
     elif isinstance(e, Cancellation):
         cancelled = out.names.get(e.name)
         if cancelled is not None:
-            held = task.tasks.get(cancelled)
+            held = task.pool.kept.tasks.get(cancelled)
             if held is not None and held.state not in TERMINAL:
                 out.owner_cancelled.add(cancelled)
             task.cancel(cancelled, e.reason, now)
@@ -222,10 +223,11 @@ def _next_moment(now: int, busy: bool, events: list, robot: SimRobot, task: Task
             times.append(job.hop[1])
         if job.phase == "operate":
             times.append(job.operate_until)
-    if task.running is not None:
-        times.append(task.running.expected_end_s + TIMEOUT_GRACE_S + 1)
+    kept = task.pool.kept
+    if kept.running is not None:
+        times.append(kept.running.expected_end_s + TIMEOUT_GRACE_S + 1)
     elif job is None:
-        times += [e.start_s for e in task.schedule.entries[:1]]
+        times += [e.start_s for e in kept.schedule.entries[:1]]
     nxt = min((math.ceil(t) for t in times), default=now + 60)
     return max(now + 1, nxt)
 

@@ -24,12 +24,17 @@ next (each trial is one more solve) until a plan exists.  A failed check
 cancels the tasks it names.  Every decision is a :class:`Decision` with its
 cause, and the task's reason in the pool carries it to the user's status.
 
-The core's state is two values (held.py): :class:`Kept`, what the journal
-saves and a restart decodes (:meth:`TaskLayer.saved`, :meth:`TaskLayer.restore`),
-and :class:`Working`, what a restart forgets.  :class:`Pool` (pool.py) owns
-them with the changes every part shares; this class is the flow (requests,
-states, solves, dispatch, quotes), repair.py (monitoring and repair) and
-presence.py (the peers below coming and going) are functions of the pool.
+The core's state (held.py) is :class:`Kept`, what the journal saves and a
+restart decodes (:meth:`TaskLayer.saved`, :meth:`TaskLayer.restore`), what it
+has seen of the peers below (:class:`Seen`), and its phase: :class:`Idle`,
+:class:`Solving` (a reschedule in flight) or :class:`Repairing` (a repair's
+trial in flight), each with only the state of that phase.  :class:`Pool`
+(pool.py) owns them with the changes every part shares, and is the one
+attribute of this class (``layer.pool.kept.tasks`` reads the pool).  This
+class is the flow (requests, states, solves, dispatch, quotes) and the
+transitions that leave Idle and Solving; repair.py (monitoring and repair, the
+transitions that leave Repairing) and presence.py (the peers below coming and
+going) are functions of the pool.
 """
 
 from __future__ import annotations
@@ -42,15 +47,15 @@ from opportune.schemas.common import Error
 from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.requests import Accepted, Quote, Rejected
-from opportune.schemas.schedule import Schedule, ScheduledSubtask
+from opportune.schemas.schedule import Schedule
 from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Task
 
 from . import presence, repair
-from .held import ACTIVE, RESEND_AFTER_STATES, Dispatched, Held, Kept, Outbox, Working
+from .held import ACTIVE, RESEND_AFTER_STATES, Dispatched, Held, Idle, Kept, Outbox, Phase, Repairing, Solving
 from .monitor import TIMEOUT_GRACE_S
-from .policy import Repair, Trial
+from .policy import Repair
 from .pool import Pool
 from .repair import POLICIES
 
@@ -76,67 +81,11 @@ class TaskLayer:
     ) -> None:
         # the repair policy: the slides' (the reference), "weighed", or a class (the bench's baselines)
         chosen = POLICIES[policy] if isinstance(policy, str) else policy
-        self.pooled = Pool(building, robot, options, max_active, chosen)
-
-    # -- the state, read ------------------------------------------------------
-    @property
-    def kept(self) -> Kept:
-        """What the journal saves (read it; the core changes it)."""
-        return self.pooled.kept
-
-    @property
-    def work(self) -> Working:
-        """What a restart forgets (read it; the core changes it)."""
-        return self.pooled.work
-
-    @property
-    def robot(self) -> str:
-        return self.pooled.robot
-
-    @property
-    def tasks(self) -> dict[str, Held]:
-        return self.pooled.kept.tasks
-
-    @property
-    def schedule(self) -> Schedule:
-        return self.pooled.kept.schedule
-
-    @property
-    def executed(self) -> list[ScheduledSubtask]:
-        return self.pooled.kept.executed
-
-    @property
-    def running(self) -> Dispatched | None:
-        return self.pooled.kept.running
-
-    @property
-    def solves(self) -> int:
-        return self.pooled.kept.solves
-
-    @property
-    def state(self) -> RobotState | None:
-        return self.pooled.work.state
-
-    @property
-    def in_flight(self) -> str | None:
-        return self.pooled.work.in_flight
-
-    @property
-    def trial(self) -> Trial | None:
-        """The repair's trial the solve in flight is for (None: a plain reschedule)."""
-        return self.pooled.work.trial
-
-    @property
-    def scheduler_present(self) -> bool:
-        return self.pooled.work.scheduler_present
-
-    @property
-    def robot_present(self) -> bool:
-        return self.pooled.work.robot_present
+        self.pool = Pool(building, robot, options, max_active, chosen)
 
     # -- the user layer's requests -------------------------------------------
     def add(self, task: Task, now: int) -> Accepted | Rejected:
-        p = self.pooled
+        p = self.pool
         if task.id in p.kept.tasks:
             return Rejected(
                 errors=[
@@ -156,12 +105,12 @@ class TaskLayer:
             # too: a malformed task must not reach the pool and fail every solve
             return Rejected(errors=errors)
         p.kept.tasks[task.id] = Held(task=task, state="accepted", since_s=now)
-        p.work.monitor.watch(task)
+        p.monitor.watch(task)
         p.changed(f"accepted {task.id} ({task.request.type} for {task.request.owner})")
         return Accepted(task_id=task.id)
 
     def _full(self) -> Error | None:
-        p = self.pooled
+        p = self.pool
         active = sum(1 for h in p.kept.tasks.values() if h.state in ACTIVE)
         if active < p.max_active:
             return None
@@ -173,7 +122,7 @@ class TaskLayer:
         )
 
     def _check_new(self, task: Task) -> list[Error]:
-        p = self.pooled
+        p = self.pool
         known = {s.id for held in p.kept.tasks.values() for s in held.task.subtasks}
         errors = [
             Error(
@@ -202,7 +151,7 @@ class TaskLayer:
         )
 
     def cancel(self, task_id: str, reason: str, now: int) -> Accepted | Rejected:
-        held = self.pooled.kept.tasks.get(task_id)
+        held = self.pool.kept.tasks.get(task_id)
         if held is None:
             return Rejected(
                 errors=[
@@ -217,28 +166,28 @@ class TaskLayer:
                     )
                 ]
             )
-        self.pooled.drop(held, reason or "cancelled by its owner", now, events=[])  # the owner's own cause
+        self.pool.drop(held, reason or "cancelled by its owner", now, events=[])  # the owner's own cause
         return Accepted(task_id=task_id)
 
     # -- the peers below coming and going (presence.py) -----------------------
     def on_scheduler(self, present: bool, now: int) -> None:
-        presence.on_scheduler(self.pooled, present, now)
+        presence.on_scheduler(self.pool, present, now)
 
     def on_robot(self, present: bool, now: int) -> None:
-        presence.on_robot(self.pooled, present, now)
+        presence.on_robot(self.pool, present, now)
 
     # -- states coming up ---------------------------------------------------
     def on_state(self, state: RobotState, now: int) -> None:
-        p = self.pooled
+        p = self.pool
         self._on_state(state, now)
         # After the finished subtask is counted: an object handed over on
         # purpose is not an object lost.
         running = p.kept.running.subtask if p.kept.running else None
         expected = p.kept.running.expected_end_s if p.kept.running else None
-        events = p.work.monitor.check(state, p.kept.completed, running, expected)
+        events = p.monitor.check(state, p.kept.completed, running, expected)
         if events:
-            p.work.out.events += events
-            p.work.causes += events
+            p.out.events += events
+            p.phase.waiting.causes += events
             for event in events:
                 repair.specific(p, event, now)
             p.changed(
@@ -247,12 +196,12 @@ class TaskLayer:
             )
 
     def _on_state(self, state: RobotState, now: int) -> None:
-        p, work = self.pooled, self.pooled.work
-        before = work.state
-        work.state = state
-        work.state_stale = False
-        if state.running is None or state.running.subtask_id != work.stopping:
-            work.stopping = None
+        p, seen = self.pool, self.pool.seen
+        before = seen.state
+        seen.state = state
+        seen.state_stale = False
+        if state.running is None or state.running.subtask_id != seen.stopping:
+            seen.stopping = None
         if before is None:
             p.changed(f"robot {state.robot} at {state.location}")
         elif before.blocked_paths != state.blocked_paths or before.vip_present != state.vip_present:
@@ -272,64 +221,75 @@ class TaskLayer:
         p.finished(running.subtask, done, now)
 
     def _unacknowledged(self, running: Dispatched, state: RobotState, now: int) -> None:
-        work = self.pooled.work
+        p, seen = self.pool, self.pool.seen
         if state.running is not None and state.running.subtask_id == running.subtask.id:
-            work.unacknowledged = 0
+            seen.unacknowledged = 0
             return
-        work.unacknowledged += 1
-        if work.unacknowledged >= RESEND_AFTER_STATES:
-            work.unacknowledged = 0
-            work.out.commands.append(
+        seen.unacknowledged += 1
+        if seen.unacknowledged >= RESEND_AFTER_STATES:
+            seen.unacknowledged = 0
+            p.out.commands.append(
                 StartSubtask(
                     subtask=running.subtask, t_s=now, expected_end_s=max(now, running.expected_end_s)
                 )
             )
-            work.out.notes.append(f"the robot does not show {running.subtask.id}: command sent again")
+            p.out.notes.append(f"the robot does not show {running.subtask.id}: command sent again")
 
-    # -- the scheduler ------------------------------------------------------
+    # -- the scheduler: leaving Solving and Repairing ---------------------------
     def on_solve_reply(self, reply: SolveReply, now: int) -> None:
-        p, work = self.pooled, self.pooled.work
-        if reply.request_id != work.in_flight:
-            work.out.notes.append(f"ignored a reply to {reply.request_id} (waiting for {work.in_flight})")
+        p = self.pool
+        phase = p.phase
+        asked = None if isinstance(phase, Idle) else phase.request_id
+        if reply.request_id != asked:
+            p.out.notes.append(f"ignored a reply to {reply.request_id} (waiting for {asked})")
             return
-        work.in_flight = None
         family = FAMILY[reply.solution_type]
         feasible = bool(reply.entries) or family in ("optimal", "suboptimal")
-        if work.repair is not None and work.trial is not None:
-            repair.on_reply(p, reply, feasible, now)
-        elif feasible and repair.makes_late(p, reply):
-            repair.check_lateness(p, reply, now)  # would it be cancelled under hard windows?
-        elif feasible:
+        if isinstance(phase, Repairing):
+            p.phase = repair.on_reply(p, phase, reply, feasible, now)
+        else:
+            assert isinstance(phase, Solving)
+            p.phase = self._solved(phase, reply, feasible, now)
+
+    def _solved(self, solving: Solving, reply: SolveReply, feasible: bool, now: int) -> Phase:
+        """The reschedule's reply: its plan taken (idle), or a repair started."""
+        p = self.pool
+        family = FAMILY[reply.solution_type]
+        if feasible and repair.makes_late(p, reply):
+            return repair.check_lateness(p, solving, reply, now)  # would it be cancelled under hard windows?
+        if feasible:
             before = p.expected()
             p.apply(reply, now)
-            repair.rescheduled(p, reply, now, before)
+            repair.rescheduled(p, solving.causes, reply, now, before)
         elif reply.solution_type == "time_limit_no_solution":
             self._timed_out(reply, now)
         elif family == "check_failed" and not repair.repairable(p, reply):
             self._no_schedule(reply, now)
         elif family in ("not_found", "check_failed"):
-            repair.start(p, reply, now)
+            return repair.start(p, solving, reply, now)
         else:
-            work.out.notes.append(f"solver error, schedule kept: {reply.detail or reply.errors}")
+            p.out.notes.append(f"solver error, schedule kept: {reply.detail or reply.errors}")
+        return Idle(solving.waiting)
 
     def on_solve_failed(self, error: Error) -> None:
         """No reply (the scheduler is gone, or timed out): keep the schedule and
         ask again (the peer waits for a scheduler to be alive before it does)."""
-        work = self.pooled.work
-        work.in_flight = None
-        work.dirty = True
-        work.causes = work.asked_for + work.causes  # they still want their reschedule
-        work.asked_for = []
-        if work.repair is not None:
-            work.out.notes.append(f"repair abandoned (no reply): {work.repair.cause}")
-            repair.end(self.pooled)
-        work.out.notes.append(f"solve failed, schedule kept, asking again: {error.detail}")
+        p = self.pool
+        phase = p.phase
+        waiting = phase.waiting
+        if not isinstance(phase, Idle):
+            waiting.causes = phase.causes + waiting.causes  # they still want their reschedule
+        waiting.due = True
+        if isinstance(phase, Repairing):
+            p.out.notes.append(f"repair abandoned (no reply): {phase.search.cause}")
+        p.phase = Idle(waiting)
+        p.out.notes.append(f"solve failed, schedule kept, asking again: {error.detail}")
 
     def _timed_out(self, reply: SolveReply, now: int) -> None:
         """No schedule within the time limit is no proof there is none: the
         schedule in force is kept (the tasks it lacks wait, saying why) rather
         than tasks cancelled for want of time; the next change asks again."""
-        p = self.pooled
+        p = self.pool
         limit = p.options.time_limit_s
         reason = f"the scheduler found no schedule within its time limit ({limit:g} s): the schedule in force is kept"
         p.decide("keep", reason, now, request_id=reply.request_id)
@@ -339,48 +299,49 @@ class TaskLayer:
                 waiting = f"not scheduled yet: {reason}"
                 if held.reason != waiting:
                     held.reason = waiting
-                    p.work.out.pool_changed = True
-        p.work.asked_for = []
+                    p.out.pool_changed = True
 
     def _no_schedule(self, reply: SolveReply, now: int) -> None:
-        p = self.pooled
+        p = self.pool
         active = [h for h in p.kept.tasks.values() if h.state in ACTIVE]
         if reply.solution_type == "check_failed":
-            named = {e.where.removeprefix("subtask ") for e in reply.errors}
+            named = {e.where.removeprefix("subtask "): e.detail for e in reply.errors}
             hit = [h for h in active if any(s.id in named for s in h.task.subtasks)]
-            why = {e.where.removeprefix("subtask "): e.detail for e in reply.errors}
             for h in hit:
                 sid = next(s.id for s in h.task.subtasks if s.id in named)
-                p.drop(h, f"no schedule can hold it: {why[sid]}", now, step="cannot_be_done")
+                p.drop(h, f"no schedule can hold it: {named[sid]}", now, step="cannot_be_done")
             if not hit:
-                p.work.out.notes.append(f"checks failed on the state, schedule kept: {reply.errors}")
+                p.out.notes.append(f"checks failed on the state, schedule kept: {reply.errors}")
 
-    # -- what to do now -----------------------------------------------------
+    # -- what to do now: leaving Idle -------------------------------------------
     def step(self, now: int) -> Outbox:
-        p, work = self.pooled, self.pooled.work
+        p = self.pool
         self._forget_old()
-        if work.repair is not None:
-            self._dispatch(now)  # the repair's solves come from its replies; nothing else is asked
-            out, work.out = work.out, Outbox()
-            return out
-        if work.dirty and work.in_flight is None and work.state is not None and not p.pending():
-            # nothing to schedule: no need to ask
-            work.dirty = False
-            if p.kept.schedule.entries:
-                p.kept.schedule = Schedule(robot=p.robot, computed_at_s=now)
-                work.out.pool_changed = True
-        ready = work.state is not None and not work.state_stale and work.scheduler_present
-        if work.dirty and work.in_flight is None and ready:
-            work.out.solve = p.request(now)
-            work.in_flight = work.out.solve.request_id
-            work.dirty = False
+        phase = p.phase
+        if isinstance(phase, Idle):
+            if phase.waiting.due and p.seen.state is not None and not p.pending():
+                # nothing to schedule: no need to ask
+                phase.waiting.due = False
+                if p.kept.schedule.entries:
+                    p.kept.schedule = Schedule(robot=p.robot, computed_at_s=now)
+                    p.out.pool_changed = True
+            seen = p.seen
+            ready = seen.state is not None and not seen.state_stale and seen.scheduler_present
+            if phase.waiting.due and ready:
+                p.phase = self._ask(phase, now)
+        # (repairing: its solves come from its replies; nothing else is asked)
         self._dispatch(now)
-        out, work.out = work.out, Outbox()
-        return out
+        return p.flush()
+
+    def _ask(self, idle: Idle, now: int) -> Solving:
+        """Idle with something due: a reschedule of the pool as it is, for the events waiting."""
+        p = self.pool
+        request = p.out.solve = p.request(now)
+        return Solving(request_id=request.request_id, causes=idle.waiting.causes)
 
     def _forget_old(self) -> None:
         """Past FINISHED_KEPT finished tasks, the oldest leave the pool (and the journal)."""
-        kept = self.pooled.kept
+        kept = self.pool.kept
         finished = [h for h in kept.tasks.values() if h.state not in ACTIVE]
         if len(finished) <= FINISHED_KEPT:
             return
@@ -390,15 +351,15 @@ class TaskLayer:
             for sub in held.task.subtasks:
                 kept.completed.pop(sub.id, None)
                 kept.started.pop(sub.id, None)
-        self.pooled.work.out.pool_changed = True
+        self.pool.out.pool_changed = True
 
     def _dispatch(self, now: int) -> None:
-        p, kept, work = self.pooled, self.pooled.kept, self.pooled.work
-        if not work.robot_present:
+        p, kept, seen = self.pool, self.pool.kept, self.pool.seen
+        if not seen.robot_present:
             return
-        if kept.running is not None or work.state is None:
+        if kept.running is not None or seen.state is None:
             return
-        if work.state.running is not None and work.state.running.subtask_id != work.stopping:
+        if seen.state.running is not None and seen.state.running.subtask_id != seen.stopping:
             return
         nxt = next((e for e in kept.schedule.entries if e.subtask_id not in kept.completed), None)
         # (the running subtask is first in the schedule; nothing runs here, so this is the next one)
@@ -412,7 +373,7 @@ class TaskLayer:
         late = now - nxt.start_s
         expected = nxt.end_s + (late if late > TIMEOUT_GRACE_S else 0)
         running = kept.running = Dispatched(subtask=sub, started_s=now, expected_end_s=max(expected, now))
-        work.unacknowledged = 0
+        seen.unacknowledged = 0
         kept.started[sub.id] = now
         # The running subtask stays first in the published schedule, with its real start.
         p.set_entries(
@@ -423,24 +384,25 @@ class TaskLayer:
             ]
         )
         p.set_state(kept.tasks[sub.task_id], "running", now)
-        work.out.commands.append(StartSubtask(subtask=sub, t_s=now, expected_end_s=running.expected_end_s))
-        work.out.notes.append(f"dispatch {sub.id} at {now}")
-        if work.in_flight is not None:
-            work.dirty = True  # the reply under way assumed the robot idle
+        p.out.commands.append(StartSubtask(subtask=sub, t_s=now, expected_end_s=running.expected_end_s))
+        p.out.notes.append(f"dispatch {sub.id} at {now}")
+        if not isinstance(p.phase, Idle):
+            p.phase.waiting.due = True  # the reply under way assumed the robot idle
 
     # -- what it holds, up ------------------------------------------------------
     def snapshot(self, now: int) -> Snapshot:
-        return Snapshot(pool=self.pool(now), schedule=self.schedule, state=self.state)
+        return Snapshot(pool=self.task_pool(now), schedule=self.pool.kept.schedule, state=self.pool.seen.state)
 
-    def pool(self, now: int) -> TaskPool:
-        kept = self.pooled.kept
+    def task_pool(self, now: int) -> TaskPool:
+        """The pool as published up (``data/pool``)."""
+        kept = self.pool.kept
         tasks = [PooledTask(**msgspec.structs.asdict(h)) for h in kept.tasks.values()]  # the same fields
-        return TaskPool(robot=self.robot, t_s=now, tasks=tasks, executed=list(kept.executed))
+        return TaskPool(robot=self.pool.robot, t_s=now, tasks=tasks, executed=list(kept.executed))
 
     # -- the journal (journal.py): resuming is decoding -------------------------
     def saved(self) -> Kept:
         """What a restarted task layer needs to go on where this one stopped (a copy)."""
-        return self.pooled.kept.copy()
+        return self.pool.kept.copy()
 
     def restore(self, saved: Kept, now: int) -> None:
         """Take back the pool a previous task layer of this mission saved.
@@ -448,11 +410,11 @@ class TaskLayer:
         The robot's next state says what became of the running subtask (still
         running, finished, or unknown to a robot that restarted too: then it is
         commanded again); one solve follows, from the saved order."""
-        p = self.pooled
+        p = self.pool
         kept = p.kept = saved.copy()
         for held in kept.tasks.values():
             if held.state in ACTIVE:
-                p.work.monitor.watch(held.task)
+                p.monitor.watch(held.task)
         active = sum(1 for h in kept.tasks.values() if h.state in ACTIVE)
         p.changed(
             f"restored from the journal: {len(kept.tasks)} tasks ({active} active), "
@@ -466,8 +428,8 @@ class TaskLayer:
         the two objectives).  It computes, changing nothing: the pool, the
         causes of the next reschedule, the solve count and the running
         subtask's expected end are as they were."""
-        p = self.pooled
-        if p.work.state is None:
+        p = self.pool
+        if p.seen.state is None:
             return Rejected(errors=[Error(code="no_state", detail="no robot state yet", where="task")])
         full = self._full()  # a full robot prices nothing: the fleet asks another
         errors = ([full] if full else []) + self._check_new(task)

@@ -1,16 +1,35 @@
-"""What the task layer holds, as two values: what a restart keeps and what it forgets.
+"""What the task layer holds: what a restart keeps, what it forgets, and the phase it is in.
 
 - :class:`Kept`, the durable state: the pool (every task as a :class:`Held`),
   the subtasks done and executed, the one running, the schedule in force, the
   solve count.  The journal saves this value (a row per task, a row of the
   rest) and a restarted task layer decodes it back: resuming is decoding.
-- :class:`Working`, what a restart forgets: the robot's last state, the solve
-  in flight, the events waiting for their reschedule, the repair under way,
-  the peers' presence, the monitor's last values, and the :class:`Outbox` each
-  step fills for the peer to send.
+- :class:`Seen`, what the task layer has seen of the peers below it: the
+  robot's last state, the subtask it has just interrupted, whether the robot
+  shows the dispatched one, whether the scheduler and the subtask layer are
+  there.  A restart forgets it (the next states and tokens say it again).
+- The phase, one of three values (a restart forgets it too; the journal's
+  schedule is solved again):
 
-:class:`~.pool.Pool` owns one of each; the core (core.py), the repair
-(repair.py) and presence (presence.py) work on it.
+  - :class:`Idle`: no solve in flight;
+  - :class:`Solving`: a plain reschedule in flight, and the events it was
+    asked for;
+  - :class:`Repairing`: the scheduler found no plan and the repair policy's
+    search is under way: the search, the trial in flight, the replies of the
+    trials so far, the plan with a task late it weighs (a soft window), the
+    events it repairs.
+
+  Each holds :class:`Waiting`, what changed since the last solve was asked
+  for: whether one more is due, and the events waiting for it.  A phase is
+  left only by the transitions of core.py (an idle core asks for a solve; a
+  reschedule's reply is taken, or starts a repair) and repair.py (a trial's
+  reply leads to the next trial or settles the repair); each returns the phase
+  that follows and says what it did in the :class:`Outbox` that ``step``
+  returns.
+
+:class:`~.pool.Pool` owns the kept value, what it has seen, the monitor, the
+phase and the outbox; the core (core.py), the repair (repair.py) and presence
+(presence.py) work on it.
 """
 
 from __future__ import annotations
@@ -29,7 +48,6 @@ from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
 
-from .monitor import Monitor
 from .policy import Repair, Trial
 
 ACTIVE: frozenset[TaskState] = frozenset({"accepted", "scheduled", "running"})
@@ -101,8 +119,8 @@ class Outbox:
 
 
 @dataclass
-class Working:
-    """What the task layer knows that a restart forgets."""
+class Seen:
+    """What the task layer has seen of the robot and the scheduler (a restart forgets it)."""
 
     state: RobotState | None = None  # the robot's last generalized state
     # The subtask this layer has just interrupted, until a state no longer
@@ -112,21 +130,49 @@ class Working:
     # would be a state behind from its first subtask on).
     stopping: str | None = None
     unacknowledged: int = 0  # robot states since the dispatch that show neither it running nor it finished
-    in_flight: str | None = None  # request id of the solve under way
-    dirty: bool = False  # something changed since the solve in force was asked for
-    causes: list[Event] = field(default_factory=list)  # events since the last solve was sent
-    asked_for: list[Event] = field(default_factory=list)  # the causes of the solve in flight
-    # the repair under way (repair.py): its search, the trial the solve in flight is for,
-    # the replies of its trials so far
-    repair: Repair | None = None
-    trial: Trial | None = None
-    trial_replies: dict[Trial, SolveReply] = field(default_factory=dict)
-    # A plan that makes a task late (a soft window), while the repair weighs it against
-    # what hard windows would cancel; its trials are solved with every window hard.
-    soft_plan: SolveReply | None = None
     # The peers the task layer depends on, from their liveliness tokens (presence.py).
     scheduler_present: bool = True
     robot_present: bool = True
     state_stale: bool = False  # the subtask layer is back and has not said where the robot is yet
-    monitor: Monitor = field(default_factory=Monitor)
-    out: Outbox = field(default_factory=Outbox)
+
+
+@dataclass
+class Waiting:
+    """What changed since the last solve was asked for."""
+
+    due: bool = False  # something a new solve should know: one follows
+    causes: list[Event] = field(default_factory=list)  # events waiting for their reschedule
+
+
+@dataclass
+class Idle:
+    """No solve in flight: one is asked for when something is due."""
+
+    waiting: Waiting = field(default_factory=Waiting)
+
+
+@dataclass
+class Solving:
+    """A plain reschedule in flight."""
+
+    request_id: str
+    causes: list[Event]  # the events it was asked for (its decisions name them)
+    waiting: Waiting = field(default_factory=Waiting)
+
+
+@dataclass
+class Repairing:
+    """No plan held every task: the repair policy's search, one solve a trial."""
+
+    search: Repair
+    trial: Trial  # the trial the solve in flight is for
+    request_id: str
+    causes: list[Event]  # the events the repair is for
+    replies: dict[Trial, SolveReply] = field(default_factory=dict)  # each trial solved so far
+    # A plan that makes a task late (a soft window), while the repair weighs it against
+    # what hard windows would cancel; then every trial is solved with every window hard.
+    soft_plan: SolveReply | None = None
+    waiting: Waiting = field(default_factory=Waiting)
+
+
+Phase = Idle | Solving | Repairing

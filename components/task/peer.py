@@ -221,8 +221,8 @@ class TaskPeer(Layer):
         for decision in out.decisions:
             self.link.publish("decisions", decision)
         if out.pool_changed:
-            self.pool_up.offer(self.core.pool(now), changed=True)
-            self.schedule_up.offer(self.core.schedule, changed=True)
+            self.pool_up.offer(self.core.task_pool(now), changed=True)
+            self.schedule_up.offer(self.core.pool.kept.schedule, changed=True)
         else:  # the last ones again, when republish_s says (they were said, so saved)
             for up in (self.pool_up, self.schedule_up):
                 if up.last is not None and up.due():

@@ -1,7 +1,8 @@
 """The task layer's pool and the changes every part of its core makes to it.
 
-:class:`Pool` owns the core's state (:class:`~.held.Kept`, what the journal
-saves, and :class:`~.held.Working`, what a restart forgets) and the layer's
+:class:`Pool` owns the core's state (held.py: :class:`~.held.Kept`, what the
+journal saves; :class:`~.held.Seen`, what it has seen of the peers below; the
+monitor; the phase, idle, solving or repairing; the outbox) and the layer's
 settings, and has the few changes the requests, the states, the repair
 (repair.py) and presence (presence.py) share: a task's state set, a task
 dropped, the running subtask interrupted, a decision published, a solve
@@ -22,9 +23,9 @@ from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
 
 from .edits import relocated
-from .held import ACTIVE, EXECUTED_KEPT, Held, Kept, Working
+from .held import ACTIVE, EXECUTED_KEPT, Held, Idle, Kept, Outbox, Phase, Seen
 from .lateness import hardened, late_by_task
-from .monitor import TIMEOUT_GRACE_S
+from .monitor import TIMEOUT_GRACE_S, Monitor
 from .policy import Repair, Trial
 
 Times = dict[str, tuple[int | None, int | None]]  # task id -> (expected start, expected end)
@@ -40,7 +41,10 @@ class Pool:
         self.max_active = max_active
         self.policy = policy  # the repair policy (repair.py)
         self.kept = Kept(schedule=Schedule(robot=robot))
-        self.work = Working()
+        self.seen = Seen()
+        self.monitor = Monitor()
+        self.phase: Phase = Idle()
+        self.out = Outbox()
 
     # -- what is there ----------------------------------------------------------
     def pending(self) -> list[Subtask]:
@@ -57,25 +61,37 @@ class Pool:
     def expected(self) -> Times:
         return {t: (h.expected_start_s, h.expected_end_s) for t, h in self.kept.tasks.items() if h.state in ACTIVE}
 
+    def causes(self) -> list[Event]:
+        """The events a decision taken now is caused by: those of the solve in
+        flight (none when idle), then those waiting for the next one."""
+        phase = self.phase
+        asked = [] if isinstance(phase, Idle) else phase.causes
+        return asked + phase.waiting.causes
+
+    def flush(self) -> Outbox:
+        """What the core said since the last step, for the peer to send."""
+        out, self.out = self.out, Outbox()
+        return out
+
     # -- changes ----------------------------------------------------------------
     def changed(self, note: str) -> None:
         """Something a new solve should know: one follows (the pool is published too)."""
-        self.work.dirty = True
-        self.work.out.pool_changed = True
-        self.work.out.notes.append(note)
+        self.phase.waiting.due = True
+        self.out.pool_changed = True
+        self.out.notes.append(note)
 
     def set_state(self, held: Held, state: TaskState, now: int) -> None:
         if held.state != state:
             held.state, held.since_s = state, now
-            self.work.out.pool_changed = True
+            self.out.pool_changed = True
         if state not in ACTIVE:
-            self.work.monitor.unwatch(held.task.id)
+            self.monitor.unwatch(held.task.id)
 
     def swap(self, held: Held, task: Task) -> None:
         """``held`` is now ``task`` (redone, or a subtask moved): its old entries leave the plan."""
         old = {s.id for s in held.task.subtasks}
         held.task = task
-        self.work.monitor.watch(task)
+        self.monitor.watch(task)
         self.set_entries([e for e in self.kept.schedule.entries if e.subtask_id not in old])
 
     def drop(
@@ -103,9 +119,9 @@ class Pool:
     def interrupt(self, reason: str, now: int, step: PolicyStep = "") -> None:
         assert self.kept.running is not None
         sub = self.kept.running.subtask
-        self.work.out.commands.append(InterruptSubtask(subtask_id=sub.id, t_s=now, reason=reason))
+        self.out.commands.append(InterruptSubtask(subtask_id=sub.id, t_s=now, reason=reason))
         self.kept.running = None  # the robot stops where it is; its next state says where
-        self.work.stopping = sub.id
+        self.seen.stopping = sub.id
         self.decide("interrupt", reason, now, task_id=sub.task_id, subtask_id=sub.id, step=step)
 
     def decide(
@@ -122,9 +138,9 @@ class Pool:
         tried: list[str] | None = None,
     ) -> None:
         """Publish a decision with its cause; the task's status says the same."""
-        work = self.work
-        cause = work.asked_for + work.causes if events is None else events
-        work.out.decisions.append(
+        out = self.out
+        cause = self.causes() if events is None else events
+        out.decisions.append(
             Decision(
                 t_s=now,
                 action=action,
@@ -140,11 +156,11 @@ class Pool:
             )
         )
         what = " ".join(x for x in (action, task_id, subtask_id) if x)  # no stray space for a missing id
-        work.out.notes.append(f"decision: {what}: {reason}")
+        out.notes.append(f"decision: {what}: {reason}")
         held = self.kept.tasks.get(task_id) if task_id else None
         if held is not None and held.reason != reason:
             held.reason = reason
-            work.out.pool_changed = True
+            out.pool_changed = True
 
     def finished(self, sub: Subtask, done: FinishedSubtask, now: int) -> None:
         """The robot ended ``sub`` (done, failed or interrupted)."""
@@ -200,11 +216,11 @@ class Pool:
         schedule = self.kept.schedule
         self.kept.schedule = Schedule(robot=self.robot, computed_at_s=schedule.computed_at_s, entries=entries,
                                       objective=schedule.objective)  # fmt: skip
-        self.work.out.pool_changed = True
+        self.out.pool_changed = True
 
     def apply(self, reply: SolveReply, now: int) -> None:
         """Take the plan of ``reply`` (what it holds of the pending subtasks)."""
-        kept, out = self.kept, self.work.out
+        kept, out = self.kept, self.out
         pending = {s.id for s in self.pending()}
         running = kept.running
         running_id = running.subtask.id if running else None
@@ -251,7 +267,7 @@ class Pool:
             shift = abs((now_times[1] or 0) - times[1]) if times[1] is not None else 0
             if held.state in ACTIVE and shift >= self.options.time_unit_s and held.reason != moved:
                 held.reason = moved
-                self.work.out.pool_changed = True
+                self.out.pool_changed = True
 
     # -- a solve ----------------------------------------------------------------
     def request(
@@ -266,17 +282,15 @@ class Pool:
         """The solve of the pool as it is now (``trial``: changed as the repair tries).
 
         A request ``sent`` counts one more solve and, timing out the running
-        subtask, expects its end later; a reschedule (no ``trial``) also takes
-        the causes waiting for it.  Not ``sent`` (a quote), nothing changes:
-        ``tasks`` is the pool to solve instead of this one."""
-        kept, work = self.kept, self.work
-        state = work.state
+        subtask, expects its end later (the events it is for go with the
+        phase it leads to: core.py, repair.py).  Not ``sent`` (a quote),
+        nothing changes: ``tasks`` is the pool to solve instead of this one."""
+        kept = self.kept
+        state = self.seen.state
         assert state is not None
         number = kept.solves + 1
         if sent:
             kept.solves = number
-            if trial is None:
-                work.asked_for, work.causes = work.causes, []
         held = kept.tasks if tasks is None else tasks
         running = None
         if kept.running is not None and not (trial is not None and trial.interrupt):
@@ -343,8 +357,8 @@ class Pool:
         """What a late subtask may still need from ``here``: to its start, the
         operation, to its end (the operation counted again if it was done:
         the robot's state does not say)."""
-        assert self.work.state is not None
-        travel = TravelMap(self.map, [(p.a, p.b) for p in self.work.state.blocked_paths])
+        assert self.seen.state is not None
+        travel = TravelMap(self.map, [(p.a, p.b) for p in self.seen.state.blocked_paths])
         if here == sub.end_location and here != sub.start_location:
             return 0
         to_start = travel.d(here, sub.start_location) or 0

@@ -22,10 +22,10 @@ from .pool import Pool
 def on_scheduler(pool: Pool, present: bool, now: int) -> None:
     """The scheduler's token came or went.  Gone: the schedule in force is
     kept and followed; back: one reschedule, from where the robot is."""
-    work = pool.work
-    if present == work.scheduler_present:
+    seen = pool.seen
+    if present == seen.scheduler_present:
         return
-    work.scheduler_present = present
+    seen.scheduler_present = present
     if present:
         pool.changed("the scheduler is back: rescheduling")
     else:
@@ -37,15 +37,15 @@ def on_robot(pool: Pool, present: bool, now: int) -> None:
     """The subtask layer's token came or went.  Gone while a subtask ran:
     that subtask failed (its task is not over: it is done again once the
     robot is back, or cancelled by the repair policy if it no longer fits)."""
-    kept, work = pool.kept, pool.work
-    if present == work.robot_present:
+    kept, seen = pool.kept, pool.seen
+    if present == seen.robot_present:
         return
-    work.robot_present = present
+    seen.robot_present = present
     if present:
         # What the task layer knows of the robot is from before it went
         # away: the reschedule waits for its first state (where it is now,
         # what it did meanwhile), or it would plan from a stale one.
-        work.state_stale = True
+        seen.state_stale = True
         pool.changed("the subtask layer is back")
         return
     if kept.running is None:
@@ -62,8 +62,8 @@ def on_robot(pool: Pool, present: bool, now: int) -> None:
         detail=f"the subtask layer stopped while {sub.id} ran",
         tasks=[sub.task_id],
     )
-    work.out.events.append(event)
-    work.causes.append(event)
+    pool.out.events.append(event)
+    pool.phase.waiting.causes.append(event)  # it wants its reschedule
     kept.running = None  # not done: it stays pending, and the reschedule plans it again
     kept.orphan = sub  # unless the robot, back, shows it running or finished (a link cut)
     pool.set_entries([e for e in kept.schedule.entries if e.subtask_id != sub.id])
@@ -84,7 +84,7 @@ def reclaim(pool: Pool, state: RobotState, now: int) -> None:
         kept.running = Dispatched(
             subtask=lost, started_s=state.running.started_at_s, expected_end_s=state.running.expected_end_s
         )
-        pool.work.unacknowledged = 0
+        pool.seen.unacknowledged = 0
         kept.started[lost.id] = state.running.started_at_s
         entries = [e for e in kept.schedule.entries if e.subtask_id != lost.id]
         pool.set_entries([pool.running_entry(), *entries])
@@ -92,5 +92,5 @@ def reclaim(pool: Pool, state: RobotState, now: int) -> None:
         pool.changed(f"the robot still runs {lost.id}: it goes on")
     elif state.finished is not None and state.finished.subtask_id == lost.id:
         kept.started.setdefault(lost.id, state.finished.t_s)
-        pool.work.out.notes.append(f"the robot finished {lost.id} while it was out of reach")
+        pool.out.notes.append(f"the robot finished {lost.id} while it was out of reach")
         pool.finished(lost, state.finished, now)

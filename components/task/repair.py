@@ -7,8 +7,11 @@ when the world does (docs/architecture.md, "Monitoring and repair").
   try, one solve a trial, and the chosen trial is carried out;
 - a reschedule with a cause says why on every task it moved.
 
-Functions of the task layer's :class:`~.pool.Pool`: the search under way is
-in its working state (``repair``, ``trial``, ``trial_replies``, ``soft_plan``).
+Functions of the task layer's :class:`~.pool.Pool`.  A repair under way is
+one value, the :class:`~.held.Repairing` phase (its search, the trial in
+flight, the replies so far, the plan with a task late it weighs); a trial's
+reply leads to the next trial or settles the repair, and each transition
+returns the phase that follows (the next trial's, or idle).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from opportune.schemas.events import Event, Failure, Opportunity
 from opportune.schemas.solve import SolveReply
 
 from .edits import min_duration_s, redone, relocated
-from .held import ACTIVE, Held
+from .held import ACTIVE, Held, Idle, Phase, Repairing, Solving, Waiting
 from .lateness import late_by_task, late_loss, minutes_late, newly_late
 from .monitor import parse
 from .policy import Repair, RepairKind, TaskView, Trial
@@ -67,8 +70,8 @@ def _redo_lost(pool: Pool, held: Held, event: Failure, now: int) -> None:
 
 def _meet(pool: Pool, held: Held, event: Opportunity, person: str, now: int) -> None:
     """The person a pending subtask serves was met elsewhere: do it there."""
-    assert pool.work.state is not None
-    where = pool.work.state.people_seen.get(person)
+    assert pool.seen.state is not None
+    where = pool.seen.state.people_seen.get(person)
     known = {loc.name for loc in pool.map.locations}
     sub = next(
         (
@@ -123,8 +126,8 @@ def _new(pool: Pool) -> list[str]:
     return sorted(t for t, h in pool.kept.tasks.items() if h.state == "accepted")
 
 
-def _cause(pool: Pool) -> str:
-    parts = [e.detail or e.parameter for e in pool.work.asked_for]
+def _cause(pool: Pool, causes: list[Event]) -> str:
+    parts = [e.detail or e.parameter for e in causes]
     parts += [f"{t} added" for t in _new(pool)]
     return "; ".join(dict.fromkeys(parts)) or "the pool changed"
 
@@ -136,26 +139,28 @@ def repairable(pool: Pool, reply: SolveReply) -> bool:
     return pool.kept.running is not None and all(e.code == "window_passed" for e in reply.errors)
 
 
-def start(pool: Pool, reply: SolveReply, now: int) -> None:
+# -- leaving Solving: a reschedule with no plan, or a plan with a task late ----------
+
+
+def start(pool: Pool, solving: Solving, reply: SolveReply, now: int) -> Phase:
     """No plan for every task: the policy says what to try, one solve a trial."""
-    pool.work.repair = _search(pool, now)
+    search = _search(pool, solving.causes, now)
     if reply.method == "preprocess" and reply.detail:
         # the scheduler named the subtask that cannot fit and why, in seconds and mission
         # times: each decision of the repair (and each cancelled task's reason) says it
         why = reply.detail.removeprefix("proven infeasible before solving: ")
-        pool.work.repair.cause = f"{pool.work.repair.cause} ({why})"
-    pool.work.out.notes.append(f"no plan ({reply.solution_type}): repair on {pool.work.repair.kind}: {pool.work.repair.cause}")
-    _next_trial(pool, now)
+        search.cause = f"{search.cause} ({why})"
+    pool.out.notes.append(f"no plan ({reply.solution_type}): repair on {search.kind}: {search.cause}")
+    return _next_trial(pool, search, solving.causes, solving.waiting, now)
 
 
-def _search(pool: Pool, now: int) -> Repair:
-    """A new search of the repair policy, on the pool as it is now."""
+def _search(pool: Pool, causes: list[Event], now: int) -> Repair:
+    """A new search of the repair policy, on the pool as it is now (``causes``: the events it repairs)."""
     new = tuple(_new(pool))
-    opportunity = new or any(isinstance(e, Opportunity) for e in pool.work.asked_for)
+    opportunity = new or any(isinstance(e, Opportunity) for e in causes)
     kind: RepairKind = "opportunity" if opportunity else "failure"
     current, redoable = _current(pool)
-    tasks, running, cause = _views(pool), pool.kept.running is not None, _cause(pool)
-    pool.work.trial_replies = {}
+    tasks, running, cause = _views(pool), pool.kept.running is not None, _cause(pool, causes)
     if issubclass(pool.policy, WeighedRepair):
         return pool.policy(kind=kind, tasks=tasks, current=current, running=running, redoable=redoable, new=new,
                            cause=cause, situation=_situation(pool, current, now))  # fmt: skip
@@ -174,23 +179,22 @@ def makes_late(pool: Pool, reply: SolveReply) -> bool:
     return bool(newly_late(late_by_task(reply.entries), before))
 
 
-def check_lateness(pool: Pool, reply: SolveReply, now: int) -> None:
+def check_lateness(pool: Pool, solving: Solving, reply: SolveReply, now: int) -> Repairing:
     """The plan makes a task late: first, is there a plan with every window hard?
     If not, the policy's search runs with hard windows, and what it would
     cancel is weighed against the lateness."""
-    pool.work.soft_plan = reply
-    pool.work.repair = _search(pool, now)
-    pool.work.trial = AS_HARD
-    pool.work.out.solve = pool.request(now, AS_HARD, hard=True)
-    pool.work.in_flight = pool.work.out.solve.request_id
+    search = _search(pool, solving.causes, now)
+    request = pool.out.solve = pool.request(now, AS_HARD, hard=True)
     late = ", ".join(f"{t} {minutes_late(s)} min" for t, s in late_by_task(reply.entries).items())
-    pool.work.out.notes.append(f"the plan makes {late} late: what would hard windows do?")
+    pool.out.notes.append(f"the plan makes {late} late: what would hard windows do?")
+    return Repairing(search=search, trial=AS_HARD, request_id=request.request_id, causes=solving.causes,
+                     soft_plan=reply, waiting=solving.waiting)  # fmt: skip
 
 
-def _take_late(pool: Pool, repair: Repair, chosen: Trial | None, now: int) -> None:
-    """Every task kept, some late: what hard windows would do loses more (or has no plan)."""
-    reply = pool.work.soft_plan
-    assert reply is not None
+def _take_late(pool: Pool, repair: Repair, reply: SolveReply, waiting: Waiting, chosen: Trial | None,
+               now: int) -> Idle:  # fmt: skip
+    """Every task kept, some late (``reply``'s plan): what hard windows would do
+    (``chosen``) loses more, or has no plan (None)."""
     late = late_by_task(reply.entries)
     held = {t: h.task for t, h in pool.kept.tasks.items()}
     loss = late_loss(late, held)
@@ -200,7 +204,6 @@ def _take_late(pool: Pool, repair: Repair, chosen: Trial | None, now: int) -> No
     else:
         weighed = f"{lateness}: loses {loss:g}; {chosen.label()}: loses {repair.loss(repair.solved or chosen):g}"
     tried = repair.tried_lines()
-    end(pool)
     before = pool.expected()
     pool.apply(reply, now)
     cause = repair.cause
@@ -211,33 +214,39 @@ def _take_late(pool: Pool, repair: Repair, chosen: Trial | None, now: int) -> No
         pool.decide("reschedule", f"{cause}: {task_id} is done {minutes_late(late_s)} min late rather than "
                     f"cancelled (weighed: {weighed})", now, task_id=task_id, step="done_late",
                     request_id=reply.request_id)  # fmt: skip
-    pool.work.asked_for = []
+    return Idle(waiting)
 
 
-def end(pool: Pool) -> None:
-    pool.work.repair, pool.work.trial, pool.work.trial_replies, pool.work.soft_plan = None, None, {}, None
+# -- Repairing: one solve a trial ---------------------------------------------------
 
 
-def _next_trial(pool: Pool, now: int) -> None:
-    assert pool.work.repair is not None
-    trial = pool.work.repair.next()
-    if trial is None and pool.work.soft_plan is not None:
-        _take_late(pool, pool.work.repair, None, now)
-        return
+def _next_trial(
+    pool: Pool,
+    search: Repair,
+    causes: list[Event],
+    waiting: Waiting,
+    now: int,
+    soft_plan: SolveReply | None = None,
+    replies: dict[Trial, SolveReply] | None = None,
+) -> Phase:
+    """The search's next trial asked for (repairing on), or the search out of options (idle)."""
+    trial = search.next()
+    if trial is None and soft_plan is not None:
+        return _take_late(pool, search, soft_plan, waiting, None, now)
     if trial is None:
-        pool.decide("keep", f"{pool.work.repair.cause}: no plan found, even with tasks cancelled; schedule kept",
-                    now, tried=pool.work.repair.tried_lines())  # fmt: skip
-        end(pool)
-        return
-    pool.work.trial = trial
-    pool.work.out.solve = pool.request(now, trial, hard=pool.work.soft_plan is not None)
-    pool.work.in_flight = pool.work.out.solve.request_id
-    pool.work.out.notes.append(f"trial {trial.step}: {trial.reason}")
+        pool.decide("keep", f"{search.cause}: no plan found, even with tasks cancelled; schedule kept",
+                    now, tried=search.tried_lines())  # fmt: skip
+        return Idle(waiting)
+    request = pool.out.solve = pool.request(now, trial, hard=soft_plan is not None)
+    pool.out.notes.append(f"trial {trial.step}: {trial.reason}")
+    return Repairing(search=search, trial=trial, request_id=request.request_id, causes=causes,
+                     replies=replies if replies is not None else {}, soft_plan=soft_plan,
+                     waiting=waiting)  # fmt: skip
 
 
 def _situation(pool: Pool, current: str | None, now: int) -> Situation:
     """The work under way, for a policy that weighs what it loses."""
-    assert pool.work.state is not None
+    assert pool.seen.state is not None
     spent = now - pool.kept.running.started_s if pool.kept.running is not None else 0
     done_s, whole = 0, 0
     if current is not None:
@@ -254,7 +263,7 @@ def _situation(pool: Pool, current: str | None, now: int) -> Situation:
         if h.state not in ACTIVE:
             continue
         for s in h.task.subtasks:
-            where = pool.work.state.people_seen.get(s.person or "")
+            where = pool.seen.state.people_seen.get(s.person or "")
             if (where in known and s.id not in pool.kept.completed and f"person:{s.person}" in s.opportunities
                     and s.start_location == s.end_location != where
                     and not (pool.kept.running and s.id == pool.kept.running.subtask.id)
@@ -263,45 +272,39 @@ def _situation(pool: Pool, current: str | None, now: int) -> Situation:
     return Situation(spent_s=spent, done_s=done_s, whole_s=max(1, whole), relocations=tuple(moves))
 
 
-def on_reply(pool: Pool, reply: SolveReply, feasible: bool, now: int) -> None:
-    assert pool.work.repair is not None and pool.work.trial is not None
-    if pool.work.trial == AS_HARD:
+def on_reply(pool: Pool, repairing: Repairing, reply: SolveReply, feasible: bool, now: int) -> Phase:
+    """The reply to the trial in flight: the next trial, or the repair settled (idle)."""
+    r = repairing
+    if r.trial == AS_HARD:
         if feasible:  # nothing would be cancelled: the lateness is the scheduler's trade
-            plan = pool.work.soft_plan
+            plan = r.soft_plan
             assert plan is not None
-            end(pool)
             before = pool.expected()
             pool.apply(plan, now)
-            rescheduled(pool, plan, now, before)
-        else:
-            _next_trial(pool, now)
-        return
-    pool.work.trial_replies[pool.work.trial] = reply
+            rescheduled(pool, r.causes, plan, now, before)
+            return Idle(r.waiting)
+        return _next_trial(pool, r.search, r.causes, r.waiting, now, r.soft_plan, r.replies)
+    r.replies[r.trial] = reply
     planned = frozenset(e.task_id for e in reply.entries)
-    if pool.kept.running is not None and not pool.work.trial.interrupt:
+    if pool.kept.running is not None and not r.trial.interrupt:
         planned |= {pool.kept.running.subtask.task_id}
     held = {t: h.task for t, h in pool.kept.tasks.items()}
     late = late_loss(late_by_task(reply.entries), held) if feasible else 0.0
-    pool.work.repair.outcome(pool.work.trial, feasible, planned, late)
-    chosen = pool.work.repair.chosen
+    repair = r.search
+    repair.outcome(r.trial, feasible, planned, late)
+    chosen = repair.chosen
     if chosen is None:
-        _next_trial(pool, now)
-        return
-    repair = pool.work.repair
+        return _next_trial(pool, repair, r.causes, r.waiting, now, r.soft_plan, r.replies)
     solved = repair.solved or chosen  # the trial whose plan carries the choice out
-    soft = pool.work.soft_plan
+    soft = r.soft_plan
     if soft is not None:
         lost = late_loss(late_by_task(soft.entries), held)
         if lost < repair.loss(solved):
-            _take_late(pool, repair, chosen, now)
-            return
+            return _take_late(pool, repair, soft, r.waiting, chosen, now)
         lateness = ", ".join(f"{t} done {minutes_late(s)} min late" for t, s in late_by_task(soft.entries).items())
         chosen = dataclasses.replace(chosen, reason=f"{chosen.reason} (rather than {lateness}, which loses {lost:g})")
-    replies = pool.work.trial_replies
-    end(pool)
-    _apply_trial(pool, chosen, repair, replies[solved], now)
-
-
+    _apply_trial(pool, chosen, repair, r.replies[solved], now)
+    return Idle(r.waiting)
 def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: SolveReply, now: int) -> None:
     """Carry out the trial the scheduler found a plan for, then take its plan."""
     gains = repair.gains_said()
@@ -343,13 +346,11 @@ def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: SolveReply, no
         tried=tried,
     )
     pool.moved(before, trial.reason)
-    pool.work.asked_for = []
 
 
-def rescheduled(pool: Pool, reply: SolveReply, now: int, before: Times) -> None:
+def rescheduled(pool: Pool, causes: list[Event], reply: SolveReply, now: int, before: Times) -> None:
     """A plain reschedule (a plan with every task): say why, when events caused it."""
-    if pool.work.asked_for:
-        reason = f"rescheduled: {_cause(pool)}"
+    if causes:
+        reason = f"rescheduled: {_cause(pool, causes)}"
         pool.decide("reschedule", reason, now, request_id=reply.request_id)
         pool.moved(before, reason)
-    pool.work.asked_for = []

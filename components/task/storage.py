@@ -93,9 +93,9 @@ class Storage:
         peers' presence as ``before`` last knew it (those are facts, not changes
         to keep): the core the failed save leaves."""
         fresh.restore(self.on_disk if self.on_disk is not None else fresh.saved(), now)
-        fresh.on_scheduler(before.scheduler_present, now)
-        fresh.on_robot(before.robot_present, now)
-        fresh.work.out.notes.clear()  # "restored ..." at every failed save would flood the log
+        fresh.on_scheduler(before.pool.seen.scheduler_present, now)
+        fresh.on_robot(before.pool.seen.robot_present, now)
+        fresh.pool.out.notes.clear()  # "restored ..." at every failed save would flood the log
         return fresh
 
     def refused(self, count: int) -> None:

@@ -29,7 +29,7 @@ def test_a_goto_too_far_for_its_window_is_cancelled_saying_the_travel_and_the_ti
         out = task.step(now + k)
         if out.solve is not None:
             task.on_solve_reply(solve_request(out.solve), now + k)
-    held = task.tasks[made.id]
+    held = task.pool.kept.tasks[made.id]
     assert held.state == "cancelled"
     reason = held.reason
     assert "cannot end by its latest end, mission 11:39" in reason, reason

@@ -61,10 +61,10 @@ def test_the_weighed_policy_does_the_parcel_late_rather_than_cancel_it():
     assert "done 6 min late: loses 0.3" in reason and "cancel t1-DeliverParcel: loses 3.56" in reason
     assert not any(d.action in ("cancel", "reject") for d in p.decisions)
     assert p.last("parcel").state == "done" and p.last("vip").state == "done"
-    executed = p.task.executed
+    executed = p.task.pool.kept.executed
     assert [e.subtask_id for e in executed] == [f"{PARCEL}.pick", f"{VIP}.greet", f"{PARCEL}.drop"]
     assert executed[-1].late_s == 360 and executed[-1].end_s == 1080 + 360
-    subtasks = [s for h in p.task.tasks.values() for s in h.task.subtasks]
+    subtasks = [s for h in p.task.pool.kept.tasks.values() for s in h.task.subtasks]
     assert validate(subtasks, OFFICE, RobotState(location="Home"), 0, executed) == []
     every_plan_valid(p)
 
@@ -81,7 +81,7 @@ def test_the_slides_policy_takes_the_late_plan_as_the_scheduler_found_it():
     p = parcel_late("slides")
     assert not any(d.step == "done_late" for d in p.decisions)  # nothing weighed
     assert hard_solves(p) == 0
-    assert p.last("parcel").state == "done" and p.task.executed[-1].late_s == 360
+    assert p.last("parcel").state == "done" and p.task.pool.kept.executed[-1].late_s == 360
     assert any(s.expected_late_s == 360 for s in p.statuses if s.task_id == PARCEL)
     every_plan_valid(p)
 
@@ -104,7 +104,7 @@ def test_lateness_cheaper_than_turning_the_goto_away_is_taken():
     p = _parcel_and_goto(600)  # 2 of 10 minutes allowed: 0.6, against the GoTo's 1
     late = next(d for d in p.decisions if d.step == "done_late" and d.task_id == PARCEL)
     assert "done 2 min late: loses 0.6; cancel t2-GoTo: loses 1" in late.reason
-    assert p.last("goto").state == "done" and p.task.executed[-1].late_s == 120
+    assert p.last("goto").state == "done" and p.task.pool.kept.executed[-1].late_s == 120
     every_plan_valid(p)
 
 
@@ -113,7 +113,7 @@ def test_lateness_dearer_than_a_cancellation_cancels_and_says_what_it_weighed():
     reject = next(d for d in p.decisions if d.action == "reject")
     assert reject.task_id == "t2-GoTo" and reject.step == "opportunity_cancel_new"
     assert "rather than t1-DeliverParcel done 2 min late, which loses 3" in reject.reason
-    assert p.last("parcel").state == "done" and all(e.late_s == 0 for e in p.task.executed)
+    assert p.last("parcel").state == "done" and all(e.late_s == 0 for e in p.task.pool.kept.executed)
     assert hard_solves(p) >= 2  # the plan with every window hard, then the search's trials
     every_plan_valid(p)
 
@@ -136,7 +136,7 @@ def _entry(task: str, late: int) -> ScheduledSubtask:
 
 def test_lateness_is_weighed_as_a_share_of_what_may_be_late_in_the_task_s_priority():
     p = play(find_scenario("parcel_late"), OPTIONS, horizon_s=10)
-    parcel = p.task.tasks[PARCEL].task
+    parcel = p.task.pool.kept.tasks[PARCEL].task
     assert allowance_s(parcel) == 3600  # the catalog's max_late_s
     assert late_by_task([_entry("a", 0), _entry("b", 60), _entry("b", 360)]) == {"b": 360}
     assert late_loss({PARCEL: 360}, {PARCEL: parcel}) == 0.3  # 3 x 360 / 3600
@@ -154,7 +154,7 @@ def test_only_new_or_much_greater_lateness_is_weighed_again():
 
 def test_the_cli_status_says_how_late():
     p = play(find_scenario("parcel_late"), OPTIONS, policy="weighed", horizon_s=200)
-    pool = p.task.pool(200)
+    pool = p.task.task_pool(200)
     assert any(t.expected_late_s == 360 for t in pool.tasks)
     lines = status_lines(Snapshot(pool=pool, schedule=Schedule(robot="bench")), None)
     assert any(PARCEL in line and "expected 6 min late" in line for line in lines)
@@ -162,5 +162,5 @@ def test_the_cli_status_says_how_late():
 
 def test_the_dashboard_s_task_row_says_how_late():
     p = play(find_scenario("parcel_late"), OPTIONS, policy="weighed", horizon_s=200)
-    parcel = next(t for t in p.task.pool(200).tasks if t.task.id == PARCEL)
+    parcel = next(t for t in p.task.task_pool(200).tasks if t.task.id == PARCEL)
     assert row_of(parcel, None).expected_late_s == 360

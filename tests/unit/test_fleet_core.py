@@ -56,13 +56,13 @@ def test_a_quote_prices_the_task_and_changes_nothing(office):
     w = World(office)
     w.submit(COFFEE)
     w.run(120)  # the coffee is being made: a running subtask, a schedule, solves done
-    assert w.task.running is not None and w.task.schedule.entries
-    before = copy.deepcopy((w.task.kept, w.task.work))  # the core's whole state
+    assert w.task.pool.kept.running is not None and w.task.pool.kept.schedule.entries
+    before = copy.deepcopy(vars(w.task.pool))  # the core's whole state
     fleet = Fleet(["r"], find_catalog(), office)
     _, note = fleet.new_task(NOTE, w.now)
     quote = w.task.quote(note, w.now)
     assert isinstance(quote, Quote)
-    assert (w.task.kept, w.task.work) == before
+    assert vars(w.task.pool) == before
     without, with_task = quote.without, quote.with_task
     assert {s.id for s in with_task.subtasks} - {s.id for s in without.subtasks} == {
         s.id for s in note.subtasks
@@ -82,17 +82,17 @@ def test_a_quote_changes_nothing_even_when_the_running_subtask_is_late(office):
     w = World(office)
     w.submit(COFFEE)
     w.run(120)
-    running = w.task.running
+    running = w.task.pool.kept.running
     assert running is not None
     late = running.expected_end_s + TIMEOUT_GRACE_S + 120
     # the robot still at it, well past its expected end: a timeout waits for its reschedule
     w.task.on_state(msgspec.structs.replace(w.robot.state(w.now), t_s=late), late)
-    assert [e.parameter for e in w.task.work.causes] == ["timeout"]
-    before = copy.deepcopy((w.task.kept, w.task.work))
+    assert [e.parameter for e in w.task.pool.phase.waiting.causes] == ["timeout"]
+    before = copy.deepcopy(vars(w.task.pool))
     _, note = Fleet(["r"], find_catalog(), office).new_task(NOTE, late)
     quote = w.task.quote(note, late)
     assert isinstance(quote, Quote)
-    assert (w.task.kept, w.task.work) == before
+    assert vars(w.task.pool) == before
     # both solves see the running subtask as a sent one would: ending later than planned
     assert quote.without.state.running == quote.with_task.state.running
     assert quote.without.state.running.expected_end_s > running.expected_end_s
@@ -105,7 +105,7 @@ def test_a_quote_of_a_task_the_pool_cannot_take_is_rejected(office):
     w.task.add(coffee, 0)
     again = w.task.quote(coffee, 0)  # the same ids again
     assert isinstance(again, Rejected) and again.errors[0].code == "duplicate_task"
-    assert len(w.task.tasks) == 1  # the pool's own copy stays
+    assert len(w.task.pool.kept.tasks) == 1  # the pool's own copy stays
     fresh = TaskLayer(office, "r", OPTIONS)  # no robot state yet: nothing to price against
     assert isinstance(fresh.quote(coffee, 0), Rejected)
 
@@ -163,9 +163,9 @@ def test_each_request_goes_to_the_cheapest_robot_and_every_chain_is_valid(office
     assert len(set(placed.values())) == 3
     for name, w in robots.items():
         w.run(3700)
-        assert {p.state for p in w.task.pool(w.now).tasks} == {"done"}, name
+        assert {p.state for p in w.task.task_pool(w.now).tasks} == {"done"}, name
         start = RobotState(location=STARTS[name])
-        assert validate(w.all_subtasks(), office, start, 0, w.task.executed) == [], name
+        assert validate(w.all_subtasks(), office, start, 0, w.task.pool.kept.executed) == [], name
 
 
 # -- following a task -------------------------------------------------------------

@@ -12,6 +12,7 @@ from opportune.components.domain.catalog import find_catalog
 from opportune.components.scheduler import solve_request
 from opportune.components.subtask.robot import SimRobot
 from opportune.components.task.core import TaskLayer
+from opportune.components.task.held import Solving
 from opportune.components.user.core import Faults, UserLayer
 from opportune.components.verify.validator import validate
 from opportune.schemas.commands import InterruptSubtask, StartSubtask
@@ -70,16 +71,16 @@ class World:
                 else:
                     self.robot.interrupt(cmd, self.now)
             if out.pool_changed:
-                self.statuses += self.user.on_pool(self.task.pool(self.now))
+                self.statuses += self.user.on_pool(self.task.task_pool(self.now))
             self.now += 1
             self.robot.advance(self.now)
             self.task.on_state(self.robot.state(self.now), self.now)
 
     def pooled(self, task_id: str) -> PooledTask:
-        return next(p for p in self.task.pool(self.now).tasks if p.task.id == task_id)
+        return next(p for p in self.task.task_pool(self.now).tasks if p.task.id == task_id)
 
     def all_subtasks(self):
-        return [s for h in self.task.tasks.values() for s in h.task.subtasks]
+        return [s for h in self.task.pool.kept.tasks.values() for s in h.task.subtasks]
 
 
 @pytest.fixture
@@ -92,7 +93,7 @@ def test_the_hot_coffee_is_made_delivered_and_valid(world, office):
     world.run(1000)
     coffee = world.pooled("t1-DeliverDrink")
     assert coffee.state == "done" and coffee.expected_end_s <= 900
-    executed = world.task.executed
+    executed = world.task.pool.kept.executed
     assert [e.subtask_id for e in executed] == ["t1-DeliverDrink.make", "t1-DeliverDrink.deliver"]
     start = RobotState(location="Home")
     assert validate(world.all_subtasks(), office, start, 0, executed) == []
@@ -107,9 +108,9 @@ def test_tasks_arriving_later_are_all_done_in_a_valid_order(world, office):
     world.submit(NOTE)
     world.submit(TaskRequest(type="Transport", owner="Dave", latest_end_s=3600, params={"object": "Mail", "from": "MailRoom", "to": "Office201"}))  # fmt: skip
     world.run(3700)
-    assert {p.state for p in world.task.pool(world.now).tasks} == {"done"}
-    assert len(world.task.executed) == 5
-    assert validate(world.all_subtasks(), office, RobotState(location="Home"), 0, world.task.executed) == []
+    assert {p.state for p in world.task.task_pool(world.now).tasks} == {"done"}
+    assert len(world.task.pool.kept.executed) == 5
+    assert validate(world.all_subtasks(), office, RobotState(location="Home"), 0, world.task.pool.kept.executed) == []
 
 
 def test_a_rejected_request_says_why_and_reaches_no_layer(world):
@@ -118,7 +119,7 @@ def test_a_rejected_request_says_why_and_reaches_no_layer(world):
     )
     assert isinstance(reply, Rejected)
     assert reply.errors[0].code == "unknown_person"
-    assert world.task.tasks == {}
+    assert world.task.pool.kept.tasks == {}
 
 
 @pytest.mark.parametrize(
@@ -143,7 +144,7 @@ def test_cancelling_the_running_task_interrupts_the_robot(world):
     world.submit(COFFEE)
     world.submit(NOTE)
     world.run(60)
-    running = world.task.running
+    running = world.task.pool.kept.running
     assert running is not None and running.subtask.task_id == "t1-DeliverDrink"
     assert isinstance(world.task.cancel("t1-DeliverDrink", "Alice left", world.now), Accepted)
     world.run(61)
@@ -153,7 +154,7 @@ def test_cancelling_the_running_task_interrupts_the_robot(world):
     assert all(isinstance(c, StartSubtask) and c.subtask.task_id != "t1-DeliverDrink"
                for c in world.commands[stop + 1 :])  # fmt: skip
     assert world.robot.finished.outcome == "interrupted"
-    assert all(e.task_id != "t1-DeliverDrink" for e in world.task.schedule.entries)
+    assert all(e.task_id != "t1-DeliverDrink" for e in world.task.pool.kept.schedule.entries)
     assert world.pooled("t1-DeliverDrink").reason == "Alice left"
     world.run(2000)
     assert world.pooled("t2-DeliverMessage").state == "done"
@@ -192,7 +193,7 @@ def test_a_stale_reply_is_ignored(world):
     out = world.task.step(0)
     reply = solve_request(out.solve)
     world.task.on_solve_reply(msgspec.structs.replace(reply, request_id="old"), 0)
-    assert world.task.in_flight == out.solve.request_id and world.task.schedule.entries == []
+    assert isinstance(world.task.pool.phase, Solving) and world.task.pool.phase.request_id == out.solve.request_id and world.task.pool.kept.schedule.entries == []
 
 
 def test_an_infeasible_newcomer_is_cancelled_with_a_reason(world):
@@ -287,4 +288,4 @@ def test_the_task_layer_refuses_a_malformed_task_and_keeps_its_pool():
     reply = layer.add(task, 0)
     assert isinstance(reply, Rejected)
     assert {e.code for e in reply.errors} >= {"mismatch", "unknown_location", "dependency_cycle"}
-    assert layer.tasks == {}
+    assert layer.pool.kept.tasks == {}

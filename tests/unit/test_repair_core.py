@@ -106,8 +106,8 @@ def test_a_repair_cancels_a_minimal_set_each_task_with_its_own_reason():
     decisions += out.decisions
     cancelled = {d.task_id: d for d in decisions if d.action in ("cancel", "reject")}
     assert set(cancelled) == {"lab", "o203"}
-    assert {t for t, h in layer.tasks.items() if h.state in ("scheduled", "running")} == {"coffee", "kitchen", "home"}
-    lab, o203 = layer.tasks["lab"].reason, layer.tasks["o203"].reason
+    assert {t for t, h in layer.pool.kept.tasks.items() if h.state in ("scheduled", "running")} == {"coffee", "kitchen", "home"}
+    lab, o203 = layer.pool.kept.tasks["lab"].reason, layer.pool.kept.tasks["o203"].reason
     assert "lab is cancelled: lowest priority (7); putting it back left no plan" in lab
     assert "o203 is cancelled: lowest priority (6); putting it back left no plan" in o203
     (resched,) = [d for d in decisions if d.action == "reschedule"]

@@ -18,10 +18,10 @@ def steps(p: Played) -> list[tuple[str, str]]:
 
 def valid_trace(p: Played) -> None:
     assert p.task is not None
-    executed = p.task.executed
+    executed = p.task.pool.kept.executed
     if not executed:
         return
-    subtasks = {s.id: s for h in p.task.tasks.values() for s in h.task.subtasks}
+    subtasks = {s.id: s for h in p.task.pool.kept.tasks.values() for s in h.task.subtasks}
     done = {e.subtask_id for e in executed}
     # a redone task keeps its first run in the trace: check each run against the subtask it was
     ran = [s for s in subtasks.values() if s.id in done]
@@ -33,7 +33,7 @@ def test_1_vip_first_then_resume_b():
     p = play("coffee_vip_first")
     assert ("interrupt", "opportunity_redo_subtask") in steps(p)
     assert p.last("coffee").state == "done" and p.last("vip").state == "done"
-    order = [e.subtask_id for e in p.task.executed]
+    order = [e.subtask_id for e in p.task.pool.kept.executed]
     assert order == ["t1-DeliverThermos.make", "t2-AttendVIP.greet", "t1-DeliverThermos.deliver"]
     valid_trace(p)
 
@@ -41,7 +41,7 @@ def test_1_vip_first_then_resume_b():
 def test_2_redo_a_and_b():
     p = play("coffee_redo")
     assert ("redo", "opportunity_redo_task") in steps(p)
-    order = [e.subtask_id for e in p.task.executed]
+    order = [e.subtask_id for e in p.task.pool.kept.executed]
     assert order == ["t1-DeliverDrink.make", "t2-AttendVIP.greet", "t1-DeliverDrink.make.redo1",
                      "t1-DeliverDrink.deliver.redo1"]  # fmt: skip
     assert p.last("coffee").state == "done" and "redone" in p.last("coffee").reason
@@ -50,7 +50,7 @@ def test_2_redo_a_and_b():
 def test_3_vip_after_b():
     p = play("coffee_vip_after")
     assert all(step == "" for _, step in steps(p))  # a plain reschedule, no repair
-    assert [e.subtask_id for e in p.task.executed][-1] == "t2-AttendVIP.greet"
+    assert [e.subtask_id for e in p.task.pool.kept.executed][-1] == "t2-AttendVIP.greet"
 
 
 def test_4_cancel_a_and_b():
@@ -73,7 +73,7 @@ def test_5_cancel_the_vip():
 def test_6_a_quick_vip_fitted_in_before_the_coffee_cools():
     p = play("coffee_quick_vip")
     assert ("interrupt", "opportunity_redo_subtask") in steps(p)
-    order = [e.subtask_id for e in p.task.executed]
+    order = [e.subtask_id for e in p.task.pool.kept.executed]
     assert order == ["t1-DeliverThermos.make", "t2-QuickVIP.greet", "t1-DeliverThermos.deliver"]
     valid_trace(p)
 
@@ -100,7 +100,7 @@ def test_a_stolen_coffee_is_made_again():
     (event,) = [e for e in p.events if e.parameter == "object:HotCoffee"]
     assert event.scope == "specific" and event.task_id == "t1-DeliverDrink"
     assert ("redo", "specific_repair") in steps(p)
-    assert [e.subtask_id for e in p.task.executed][-2:] == ["t1-DeliverDrink.make.redo1",
+    assert [e.subtask_id for e in p.task.pool.kept.executed][-2:] == ["t1-DeliverDrink.make.redo1",
                                                             "t1-DeliverDrink.deliver.redo1"]  # fmt: skip
     assert p.last("coffee").state == "done"
 
@@ -108,7 +108,7 @@ def test_a_stolen_coffee_is_made_again():
 def test_the_target_person_met_on_the_way_gets_the_coffee_early():
     p = play("met_on_the_way")
     assert ("relocate", "specific_repair") in steps(p)
-    last = p.task.executed[-1]
+    last = p.task.pool.kept.executed[-1]
     assert last.end_location == "Kitchen" and last.end_s < 780  # before it would have reached Office101
 
 

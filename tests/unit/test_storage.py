@@ -32,7 +32,7 @@ def _uncap(journal: Journal) -> None:
 
 
 def _ids(core: TaskLayer, now: int) -> list[tuple[str, str]]:
-    return [(p.task.id, p.state) for p in core.pool(now).tasks]
+    return [(p.task.id, p.state) for p in core.task_pool(now).tasks]
 
 
 def test_a_failed_save_leaves_the_core_and_the_file_as_before(tmp_path, office):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from opportune.components.task import core
 from opportune.components.task.core import TaskLayer
-from opportune.components.task.held import Kept, Working
+from opportune.components.task.held import Idle, Kept, Repairing, Seen, Solving
 from opportune.components.task.pool import Pool
 
 from .test_layers_core import COFFEE, NOTE, World
@@ -39,12 +39,22 @@ def test_no_class_of_the_task_layer_derives_from_another_of_its_modules_but_the_
     assert found == [("weighed.py", "WeighedRepair", "Repair")]
 
 
-def test_the_pool_holds_its_settings_and_the_two_state_values_only(office):
-    """Whatever the core does, its state is the durable value and the working one."""
+def test_the_pool_holds_its_settings_and_the_state_values_only(office):
+    """Whatever the core does, its state is the durable value, what it has seen below,
+    the monitor, its phase and the outbox; the layer holds the pool alone."""
     world = World(office)
     world.submit(COFFEE)
     world.submit(NOTE)
     world.run(600)
-    assert isinstance(world.task.kept, Kept) and isinstance(world.task.work, Working)
-    assert set(vars(world.task)) == {"pooled"}
-    assert set(vars(world.task.pooled)) == {"map", "robot", "options", "max_active", "policy", "kept", "work"}
+    pool = world.task.pool
+    assert isinstance(pool.kept, Kept) and isinstance(pool.seen, Seen)
+    assert isinstance(pool.phase, Idle | Solving | Repairing)
+    assert set(vars(world.task)) == {"pool"}
+    assert set(vars(pool)) == {"map", "robot", "options", "max_active", "policy", "kept", "seen", "monitor",
+                               "phase", "out"}  # fmt: skip
+
+
+def test_the_task_layer_has_no_property_forwarding_to_its_pool():
+    """What the core holds is read where it lives (``layer.pool.kept.tasks``), not through
+    properties of the layer that only pass it on."""
+    assert [name for name, value in vars(TaskLayer).items() if isinstance(value, property)] == []

@@ -13,7 +13,7 @@ import pytest
 
 from opportune.components.scheduler import solve_request
 from opportune.components.task.core import TaskLayer
-from opportune.components.task.held import Kept
+from opportune.components.task.held import Idle, Kept
 from opportune.components.task.journal import Journal, JournalError
 from opportune.components.verify.validator import validate
 from opportune.schemas.commands import StartSubtask
@@ -54,19 +54,19 @@ def test_a_restarted_task_layer_has_every_task_in_its_last_state(tmp_path, offic
     journal.save(world.task.saved())
     world.run(200)  # the coffee is under way
     journal.save(world.task.saved())
-    assert world.task.running is not None
+    assert world.task.pool.kept.running is not None
 
     fresh = _restarted(world, journal)
-    assert fresh.pool(world.now) == world.task.pool(world.now)
-    assert fresh.schedule == world.task.schedule
-    assert fresh.kept.completed == world.task.kept.completed
-    assert fresh.running == world.task.running
-    assert fresh.solves == world.task.solves
+    assert fresh.task_pool(world.now) == world.task.task_pool(world.now)
+    assert fresh.pool.kept.schedule == world.task.pool.kept.schedule
+    assert fresh.pool.kept.completed == world.task.pool.kept.completed
+    assert fresh.pool.kept.running == world.task.pool.kept.running
+    assert fresh.pool.kept.solves == world.task.pool.kept.solves
     # and it goes on: the robot finishes the running subtask, then every task is done
     world.task = fresh
     world.run(3000)
-    assert {p.state for p in fresh.pool(world.now).tasks} == {"done"}
-    assert validate(world.all_subtasks(), office, RobotState(location="Home"), 0, fresh.executed) == []
+    assert {p.state for p in fresh.task_pool(world.now).tasks} == {"done"}
+    assert validate(world.all_subtasks(), office, RobotState(location="Home"), 0, fresh.pool.kept.executed) == []
 
 
 def test_the_journal_saves_the_cores_state_and_a_restart_decodes_the_same_value(tmp_path, office):
@@ -75,16 +75,16 @@ def test_the_journal_saves_the_cores_state_and_a_restart_decodes_the_same_value(
     world.submit(COFFEE)
     world.submit(NOTE)
     world.run(500)  # a subtask running, one done, a schedule, solves counted
-    assert world.task.running is not None and world.task.kept.completed
+    assert world.task.pool.kept.running is not None and world.task.pool.kept.completed
     journal.save(world.task.saved())
     loaded = Journal(journal.path, journal.epoch).load()
-    assert loaded == world.task.kept  # resuming is decoding: the very value the core holds
+    assert loaded == world.task.pool.kept  # resuming is decoding: the very value the core holds
     fresh = _restarted(world, journal)
-    assert fresh.kept == world.task.kept
+    assert fresh.pool.kept == world.task.pool.kept
     # the saved value is a copy: what the core does next does not change what is on disk
     saved = world.task.saved()
     world.run(3000)
-    assert saved == loaded and saved != world.task.kept
+    assert saved == loaded and saved != world.task.pool.kept
 
 
 def test_a_rest_row_in_the_layout_before_the_state_value_still_decodes(office):
@@ -93,7 +93,7 @@ def test_a_rest_row_in_the_layout_before_the_state_value_still_decodes(office):
     world = World(office)
     world.submit(COFFEE)
     world.run(200)
-    kept = world.task.kept
+    kept = world.task.pool.kept
     assert kept.running is not None
     old = msgspec.json.encode({
         "completed": kept.completed, "executed": kept.executed,
@@ -157,7 +157,7 @@ def test_the_schedule_in_force_is_followed_while_the_scheduler_is_gone(office):
     world.task.on_scheduler(False, world.now)
     world.submit(NOTE)  # accepted, waits for a scheduler
     world.run(1000)
-    pool = {p.task.id: p.state for p in world.task.pool(world.now).tasks}
+    pool = {p.task.id: p.state for p in world.task.task_pool(world.now).tasks}
     assert pool == {"t1-DeliverDrink": "done", "t2-DeliverMessage": "accepted"}
 
 
@@ -165,7 +165,7 @@ def test_the_subtask_layer_gone_fails_the_running_subtask_which_is_done_again(of
     world = World(office)
     world.submit(COFFEE)
     world.run(30)
-    running = world.task.running
+    running = world.task.pool.kept.running
     assert running is not None
     world.task.on_robot(False, world.now)
     out = world.task.step(world.now)
@@ -183,7 +183,7 @@ def test_the_subtask_layer_gone_fails_the_running_subtask_which_is_done_again(of
     world.run(world.now + 1200)
     coffee = world.pooled("t1-DeliverDrink")
     assert coffee.state == "done"
-    executed = [e.subtask_id for e in world.task.executed]
+    executed = [e.subtask_id for e in world.task.pool.kept.executed]
     assert executed.count(running.subtask.id) == 1  # done once, after the robot was back
 
 
@@ -191,7 +191,7 @@ def test_a_robot_out_of_reach_that_still_runs_its_subtask_is_taken_as_it_is(offi
     world = World(office)
     world.submit(COFFEE)
     world.run(30)
-    running = world.task.running
+    running = world.task.pool.kept.running
     assert running is not None
     world.task.on_robot(False, world.now)  # a link cut: the robot goes on by itself
     _answer(world, world.task.step(world.now))
@@ -200,17 +200,17 @@ def test_a_robot_out_of_reach_that_still_runs_its_subtask_is_taken_as_it_is(offi
         world.robot.advance(world.now)
     world.task.on_robot(True, world.now)
     world.task.on_state(world.robot.state(world.now), world.now)
-    assert world.task.running is not None and world.task.running.subtask.id == running.subtask.id
+    assert world.task.pool.kept.running is not None and world.task.pool.kept.running.subtask.id == running.subtask.id
     world.run(world.now + 1200)
     assert world.pooled("t1-DeliverDrink").state == "done"
-    assert [e.subtask_id for e in world.task.executed].count(running.subtask.id) == 1
+    assert [e.subtask_id for e in world.task.pool.kept.executed].count(running.subtask.id) == 1
 
 
 def test_no_schedule_within_the_time_limit_keeps_the_schedule_in_force(office):
     world = World(office)
     world.submit(COFFEE)
     world.run(5)
-    before = world.task.schedule
+    before = world.task.pool.kept.schedule
     world.submit(NOTE)
     out = world.task.step(world.now)
     assert out.solve is not None
@@ -218,9 +218,9 @@ def test_no_schedule_within_the_time_limit_keeps_the_schedule_in_force(office):
                            now_s=world.now)  # fmt: skip
     world.task.on_solve_reply(timed_out, world.now)
     out = world.task.step(world.now)
-    assert world.task.work.repair is None  # nothing cancelled for want of time
+    assert isinstance(world.task.pool.phase, Idle)  # no repair: nothing cancelled for want of time
     assert [d.action for d in out.decisions] == ["keep"]
-    assert world.task.schedule.entries == before.entries
+    assert world.task.pool.kept.schedule.entries == before.entries
     note = world.pooled("t2-DeliverMessage")
     assert note.state == "accepted" and "time limit" in note.reason
     # the next change asks again, and then it is scheduled
@@ -240,7 +240,7 @@ def test_a_full_pool_rejects_a_request_at_once_and_says_why(office):
     third = world.submit(msgspec.structs.replace(NOTE, owner="Dave"))
     assert not isinstance(third, Accepted)
     assert third.errors[0].code == "pool_full" and "at most 2" in third.errors[0].detail
-    assert len(world.task.tasks) == 2  # nothing changed
+    assert len(world.task.pool.kept.tasks) == 2  # nothing changed
     world.task.cancel("t2-DeliverMessage", "", world.now)  # a place is free again
     assert isinstance(world.submit(msgspec.structs.replace(NOTE, owner="Erin")), Accepted)
 
@@ -258,7 +258,7 @@ def test_the_oldest_finished_tasks_leave_the_pool_and_the_journal(tmp_path, offi
     world.task.cancel("t3-DeliverMessage", "second", 2)
     journal.save(world.task.saved())
     world.task.step(3)
-    assert set(world.task.tasks) == {"t1-DeliverDrink", "t3-DeliverMessage"}  # the newest finished stays
+    assert set(world.task.pool.kept.tasks) == {"t1-DeliverDrink", "t3-DeliverMessage"}  # the newest finished stays
     journal.save(world.task.saved())
     ids = [r[0] for r in sqlite3.connect(journal.path).execute("SELECT id FROM task ORDER BY seq")]
     assert ids == ["t1-DeliverDrink", "t3-DeliverMessage"]
