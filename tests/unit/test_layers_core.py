@@ -193,7 +193,9 @@ def test_a_stale_reply_is_ignored(world):
     out = world.task.step(0)
     reply = solve_request(out.solve)
     world.task.on_solve_reply(msgspec.structs.replace(reply, request_id="old"), 0)
-    assert isinstance(world.task.pool.phase, Solving) and world.task.pool.phase.request_id == out.solve.request_id and world.task.pool.kept.schedule.entries == []
+    phase = world.task.pool.phase
+    assert isinstance(phase, Solving) and phase.request_id == out.solve.request_id
+    assert world.task.pool.kept.schedule.entries == []
 
 
 def test_an_infeasible_newcomer_is_cancelled_with_a_reason(world):
