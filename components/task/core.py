@@ -56,7 +56,7 @@ from . import presence, repair
 from .held import ACTIVE, RESEND_AFTER_STATES, Dispatched, Held, Idle, Kept, Outbox, Phase, Repairing, Solving
 from .monitor import TIMEOUT_GRACE_S
 from .policy import Repair
-from .pool import Pool
+from .pool import NOT_SCHEDULED, Pool
 from .repair import POLICIES
 
 # Tasks not over (accepted, scheduled, running) a pool holds at most: beyond,
@@ -296,7 +296,7 @@ class TaskLayer:
         planned = {e.task_id for e in p.kept.schedule.entries}
         for held in p.kept.tasks.values():
             if held.state in ACTIVE and held.task.id not in planned:
-                waiting = f"not scheduled yet: {reason}"
+                waiting = f"{NOT_SCHEDULED}{reason}"
                 if held.reason != waiting:
                     held.reason = waiting
                     p.out.pool_changed = True

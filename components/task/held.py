@@ -168,6 +168,7 @@ class Repairing:
     trial: Trial  # the trial the solve in flight is for
     request_id: str
     causes: list[Event]  # the events the repair is for
+    moved_by: str  # the cause in a few words: what a task the repair only moves is told
     replies: dict[Trial, SolveReply] = field(default_factory=dict)  # each trial solved so far
     # A plan that makes a task late (a soft window), while the repair weighs it against
     # what hard windows would cancel; then every trial is solved with every window hard.

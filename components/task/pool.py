@@ -24,11 +24,13 @@ from opportune.schemas.task import Subtask, Task
 
 from .edits import relocated
 from .held import ACTIVE, EXECUTED_KEPT, Held, Idle, Kept, Outbox, Phase, Seen
-from .lateness import hardened, late_by_task
+from .lateness import hardened, late_by_task, minutes_late
 from .monitor import TIMEOUT_GRACE_S, Monitor
 from .policy import Repair, Trial
 
 Times = dict[str, tuple[int | None, int | None]]  # task id -> (expected start, expected end)
+# The reason of a task the schedule in force lacks while the scheduler finds none (core.py).
+NOT_SCHEDULED = "not scheduled yet: "
 
 
 class Pool:
@@ -189,6 +191,7 @@ class Pool:
             ):
                 self.set_state(held, "done", done.t_s)
                 held.expected_end_s = done.t_s
+                held.reason = _ended(held, kept.executed)  # what happened to it, and how it ended
             self.changed(f"{sub.id} done at {done.t_s}")
         elif done.outcome == "failed" and held is not None and held.state in ACTIVE:
             self.drop(held, f"subtask {sub.id} failed: {done.detail}", now, step="cannot_be_done")
@@ -253,20 +256,31 @@ class Pool:
                 out.pool_changed = True
             if held.state == "accepted":
                 self.set_state(held, "scheduled", now)
+                if held.reason.startswith(NOT_SCHEDULED):  # it is now
+                    held.reason = ""
         out.notes.append(
             f"schedule {reply.request_id}: {reply.solution_type}, {len(entries)} entries, objective {reply.objective}"
         )
 
-    def moved(self, before: Times, reason: str) -> None:
-        """Tasks whose expected times a reschedule with a cause moved say why."""
-        moved = f"moved: {reason}"
-        for t, times in before.items():
+    def moved(self, before: Times, cause: str, now: int) -> None:
+        """Each task whose expected times this reschedule moved is told so, in a
+        few words: "moved by the repair of: <cause>".  A task the same repair
+        decided about (cancelled, interrupted, redone, relocated, done late)
+        keeps that decision's reason, its own; a task it did not move keeps
+        what it had; a task over is never touched (it keeps how it ended)."""
+        note = f"moved by the repair of: {cause}"
+        own = {d.task_id for d in self.out.decisions if d.task_id is not None and d.t_s == now}
+        # a task a specific event of this reschedule concerns was told what became of it then
+        own |= {e.task_id for e in self.causes() if e.scope == "specific" and e.task_id is not None}
+        for t, (start, end) in before.items():
             held = self.kept.tasks[t]
-            now_times = (held.expected_start_s, held.expected_end_s)
-            # a move of less than the scheduler's time unit is rounding, not a move worth a reason
-            shift = abs((now_times[1] or 0) - times[1]) if times[1] is not None else 0
-            if held.state in ACTIVE and shift >= self.options.time_unit_s and held.reason != moved:
-                held.reason = moved
+            if held.state not in ACTIVE or t in own or held.reason == note:
+                continue
+            # a move of less than the scheduler's time unit is rounding, not a move worth a note
+            shifts = [abs(a - b) for a, b in ((held.expected_start_s, start), (held.expected_end_s, end))
+                      if a is not None and b is not None]  # fmt: skip
+            if max(shifts, default=0) >= self.options.time_unit_s:
+                held.reason = note
                 self.out.pool_changed = True
 
     # -- a solve ----------------------------------------------------------------
@@ -365,3 +379,13 @@ class Pool:
         inner = travel.d(sub.start_location, sub.end_location) or 0
         return to_start + sub.operation_s + inner
 
+
+
+def _ended(held: Held, executed: list[ScheduledSubtask]) -> str:
+    """A done task's reason: what it was last told (its own), and how late it ended
+    past a soft window's end (its status no longer says "expected ... late")."""
+    late = max((e.late_s for e in executed if e.task_id == held.task.id), default=0)
+    if not late:
+        return held.reason
+    ended = f"done {minutes_late(late)} min late"
+    return f"{held.reason}; {ended}" if held.reason else ended

@@ -5,7 +5,9 @@ when the world does (docs/architecture.md, "Monitoring and repair").
   again, a subtask whose person was met elsewhere moves there;
 - when the scheduler finds no plan, the slides' policy (policy.py) says what to
   try, one solve a trial, and the chosen trial is carried out;
-- a reschedule with a cause says why on every task it moved.
+- a task a reschedule with a cause moved is told so, briefly ("moved by the
+  repair of: ..."); a task the repair decided about keeps that decision's
+  reason, one it did not move keeps its own.
 
 Functions of the task layer's :class:`~.pool.Pool`.  A repair under way is
 one value, the :class:`~.held.Repairing` phase (its search, the trial in
@@ -145,13 +147,14 @@ def repairable(pool: Pool, reply: SolveReply) -> bool:
 def start(pool: Pool, solving: Solving, reply: SolveReply, now: int) -> Phase:
     """No plan for every task: the policy says what to try, one solve a trial."""
     search = _search(pool, solving.causes, now)
+    moved_by = search.cause  # what a task the repair only moves is told (not the whole story)
     if reply.method == "preprocess" and reply.detail:
         # the scheduler named the subtask that cannot fit and why, in seconds and mission
         # times: each decision of the repair (and each cancelled task's reason) says it
         why = reply.detail.removeprefix("proven infeasible before solving: ")
         search.cause = f"{search.cause} ({why})"
     pool.out.notes.append(f"no plan ({reply.solution_type}): repair on {search.kind}: {search.cause}")
-    return _next_trial(pool, search, solving.causes, solving.waiting, now)
+    return _next_trial(pool, search, solving.causes, solving.waiting, moved_by, now)
 
 
 def _search(pool: Pool, causes: list[Event], now: int) -> Repair:
@@ -188,11 +191,11 @@ def check_lateness(pool: Pool, solving: Solving, reply: SolveReply, now: int) ->
     late = ", ".join(f"{t} {minutes_late(s)} min" for t, s in late_by_task(reply.entries).items())
     pool.out.notes.append(f"the plan makes {late} late: what would hard windows do?")
     return Repairing(search=search, trial=AS_HARD, request_id=request.request_id, causes=solving.causes,
-                     soft_plan=reply, waiting=solving.waiting)  # fmt: skip
+                     moved_by=search.cause, soft_plan=reply, waiting=solving.waiting)  # fmt: skip
 
 
-def _take_late(pool: Pool, repair: Repair, reply: SolveReply, waiting: Waiting, chosen: Trial | None,
-               now: int) -> Idle:  # fmt: skip
+def _take_late(pool: Pool, repair: Repair, reply: SolveReply, waiting: Waiting, moved_by: str,
+               chosen: Trial | None, now: int) -> Idle:  # fmt: skip
     """Every task kept, some late (``reply``'s plan): what hard windows would do
     (``chosen``) loses more, or has no plan (None)."""
     late = late_by_task(reply.entries)
@@ -209,11 +212,11 @@ def _take_late(pool: Pool, repair: Repair, reply: SolveReply, waiting: Waiting, 
     cause = repair.cause
     pool.decide("reschedule", f"{cause}: every task kept, {lateness} (weighed: {weighed})", now,
                 step="done_late", request_id=reply.request_id, tried=tried)  # fmt: skip
-    pool.moved(before, f"{cause}: every task kept, {lateness}")
     for task_id, late_s in late.items():
         pool.decide("reschedule", f"{cause}: {task_id} is done {minutes_late(late_s)} min late rather than "
                     f"cancelled (weighed: {weighed})", now, task_id=task_id, step="done_late",
                     request_id=reply.request_id)  # fmt: skip
+    pool.moved(before, moved_by, now)
     return Idle(waiting)
 
 
@@ -225,6 +228,7 @@ def _next_trial(
     search: Repair,
     causes: list[Event],
     waiting: Waiting,
+    moved_by: str,
     now: int,
     soft_plan: SolveReply | None = None,
     replies: dict[Trial, SolveReply] | None = None,
@@ -232,14 +236,14 @@ def _next_trial(
     """The search's next trial asked for (repairing on), or the search out of options (idle)."""
     trial = search.next()
     if trial is None and soft_plan is not None:
-        return _take_late(pool, search, soft_plan, waiting, None, now)
+        return _take_late(pool, search, soft_plan, waiting, moved_by, None, now)
     if trial is None:
         pool.decide("keep", f"{search.cause}: no plan found, even with tasks cancelled; schedule kept",
                     now, tried=search.tried_lines())  # fmt: skip
         return Idle(waiting)
     request = pool.out.solve = pool.request(now, trial, hard=soft_plan is not None)
     pool.out.notes.append(f"trial {trial.step}: {trial.reason}")
-    return Repairing(search=search, trial=trial, request_id=request.request_id, causes=causes,
+    return Repairing(search=search, trial=trial, request_id=request.request_id, causes=causes, moved_by=moved_by,
                      replies=replies if replies is not None else {}, soft_plan=soft_plan,
                      waiting=waiting)  # fmt: skip
 
@@ -283,7 +287,7 @@ def on_reply(pool: Pool, repairing: Repairing, reply: SolveReply, feasible: bool
             pool.apply(plan, now)
             rescheduled(pool, r.causes, plan, now, before)
             return Idle(r.waiting)
-        return _next_trial(pool, r.search, r.causes, r.waiting, now, r.soft_plan, r.replies)
+        return _next_trial(pool, r.search, r.causes, r.waiting, r.moved_by, now, r.soft_plan, r.replies)
     r.replies[r.trial] = reply
     planned = frozenset(e.task_id for e in reply.entries)
     if pool.kept.running is not None and not r.trial.interrupt:
@@ -294,18 +298,18 @@ def on_reply(pool: Pool, repairing: Repairing, reply: SolveReply, feasible: bool
     repair.outcome(r.trial, feasible, planned, late)
     chosen = repair.chosen
     if chosen is None:
-        return _next_trial(pool, repair, r.causes, r.waiting, now, r.soft_plan, r.replies)
+        return _next_trial(pool, repair, r.causes, r.waiting, r.moved_by, now, r.soft_plan, r.replies)
     solved = repair.solved or chosen  # the trial whose plan carries the choice out
     soft = r.soft_plan
     if soft is not None:
         lost = late_loss(late_by_task(soft.entries), held)
         if lost < repair.loss(solved):
-            return _take_late(pool, repair, soft, r.waiting, chosen, now)
+            return _take_late(pool, repair, soft, r.waiting, r.moved_by, chosen, now)
         lateness = ", ".join(f"{t} done {minutes_late(s)} min late" for t, s in late_by_task(soft.entries).items())
         chosen = dataclasses.replace(chosen, reason=f"{chosen.reason} (rather than {lateness}, which loses {lost:g})")
-    _apply_trial(pool, chosen, repair, r.replies[solved], now)
+    _apply_trial(pool, chosen, repair, r.replies[solved], r.moved_by, now)
     return Idle(r.waiting)
-def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: SolveReply, now: int) -> None:
+def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: SolveReply, moved_by: str, now: int) -> None:
     """Carry out the trial the scheduler found a plan for, then take its plan."""
     gains = repair.gains_said()
     tried = repair.tried_lines()
@@ -345,12 +349,12 @@ def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: SolveReply, no
         "reschedule", trial.reason, now, step=trial.step, gains=gains, request_id=reply.request_id,
         tried=tried,
     )
-    pool.moved(before, trial.reason)
+    pool.moved(before, moved_by, now)
 
 
 def rescheduled(pool: Pool, causes: list[Event], reply: SolveReply, now: int, before: Times) -> None:
     """A plain reschedule (a plan with every task): say why, when events caused it."""
     if causes:
-        reason = f"rescheduled: {_cause(pool, causes)}"
-        pool.decide("reschedule", reason, now, request_id=reply.request_id)
-        pool.moved(before, reason)
+        cause = _cause(pool, causes)
+        pool.decide("reschedule", f"rescheduled: {cause}", now, request_id=reply.request_id)
+        pool.moved(before, cause, now)

@@ -60,9 +60,10 @@ class Run:
         return {(d.action, d.step) for d in self.decisions}
 
 
-def play(name: str, robot: str, policy: str = "slides") -> Run:
+def play(name: str, robot: str, policy: str = "slides", speed: float = SPEED) -> Run:
     """Launch the layers (the task layer with repair ``policy``) and a world peer
-    playing ``name``; return once every submitted task is over, with what was published."""
+    playing ``name`` at ``speed``; return once every submitted task is over, with what
+    was published."""
     base = load_deployment(LAYERS)
     world = PeerSpec(name="world", kind="world", config={"scenario": name})
     peers = [
@@ -72,7 +73,7 @@ def play(name: str, robot: str, policy: str = "slides") -> Run:
     deployment = msgspec.structs.replace(base, file=msgspec.structs.replace(base.file, peers=[*peers, world]))
     expected = find_scenario(name).requests
     run = Run()
-    launch = Launch(deployment, robot=robot, port=0, echo=None, speed=SPEED)
+    launch = Launch(deployment, robot=robot, port=0, echo=None, speed=speed)
     try:
         launch.start()
         assert launch.session is not None
