@@ -9,6 +9,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TypeVar
 
+import msgspec.inspect as mi
 import pytest
 
 from opportune.components.domain.building import find_map
@@ -108,3 +109,23 @@ def close_and_show(launch) -> None:
     for peer in launch.peers:
         print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----")
         print("\n".join(peer.output))
+
+
+def structs_in(info: mi.Type, seen: set[type] | None = None) -> list[mi.StructType]:
+    """Every Struct type inside ``info`` (msgspec.inspect), nested ones too, each once."""
+    seen = set() if seen is None else seen
+    if isinstance(info, mi.Metadata):
+        return structs_in(info.type, seen)
+    out: list[mi.StructType] = []
+    if isinstance(info, mi.StructType):
+        if info.cls in seen:
+            return []
+        seen.add(info.cls)
+        out.append(info)
+        for f in info.fields:
+            out += structs_in(f.type, seen)
+    for attr in ("types", "item_type", "value_type", "key_type"):
+        inner = getattr(info, attr, None)
+        for t in inner if isinstance(inner, tuple) else [inner] if inner is not None else []:
+            out += structs_in(t, seen)
+    return out

@@ -16,47 +16,23 @@ import sys
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
 
 from opportune.components.replay.reading import RecordingError, read_recording
 from tests.conftest import ROOT
+from tests.damaged import chunks, damaged_demo
 
 DEMO = ROOT / "recordings" / "demo.mcap"
 OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
-CHUNK_HEADER = 1 + 8 + 8 + 8 + 8 + 4 + 4 + len("zstd") + 8  # opcode, length, times, sizes, crc, compression, data length
-
-
-def _chunks(path: Path) -> list[tuple[int, int]]:
-    """(start, length) of each chunk, from the summary."""
-    with path.open("rb") as f:
-        summary = make_reader(f).get_summary()
-    assert summary is not None
-    return sorted((c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes)
-
-
-def _damaged(tmp_path: Path, at: float = 1 / 3, name: str = "damaged.mcap") -> tuple[Path, int]:
-    """A copy of the demo with 8 bytes overwritten in the chunk data at or after ``at`` of the way in."""
-    copy = tmp_path / name
-    shutil.copyfile(DEMO, copy)
-    data = bytearray(copy.read_bytes())
-    target = int(len(data) * at)
-    start, length = next((s, n) for s, n in _chunks(copy) if s + n - 8 > max(target, s + CHUNK_HEADER))
-    offset = max(target, start + CHUNK_HEADER)
-    data[offset : offset + 8] = b"\xde\xad\xbe\xef" * 2
-    copy.write_bytes(bytes(data))
-    return copy, offset
-
-
 def _opportune(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run([*OPPORTUNE, *args], cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
 def test_a_damaged_chunk_is_skipped_and_counted_and_the_rest_read(tmp_path):
     whole = read_recording(DEMO)
-    path, _ = _damaged(tmp_path)
+    path, _ = damaged_demo(tmp_path)
     rec = read_recording(path)
     assert rec.complete and rec.damaged_chunks == 1
-    assert "1 damaged part(s) skipped" in rec.problem and f"{len(_chunks(DEMO))} chunks seen" in rec.problem
+    assert "1 damaged part(s) skipped" in rec.problem and f"{len(chunks(DEMO))} chunks seen" in rec.problem
     assert 0 < len(rec.messages) < len(whole.messages)
     assert {m.topic for m in rec.messages} <= set(whole.channels)
     assert rec.metadata == whole.metadata  # outside the chunks: all of it
@@ -65,7 +41,7 @@ def test_a_damaged_chunk_is_skipped_and_counted_and_the_rest_read(tmp_path):
 
 @pytest.mark.parametrize("command", [["inspect"], ["plot", "-o", "demo.png"], ["replay", "--check"]])
 def test_the_commands_read_a_damaged_recording_and_say_what_they_skipped(tmp_path, command):
-    path, offset = _damaged(tmp_path)
+    path, offset = damaged_demo(tmp_path)
     r = _opportune(command[0], str(path), *command[1:], cwd=tmp_path)
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
@@ -75,9 +51,9 @@ def test_the_commands_read_a_damaged_recording_and_say_what_they_skipped(tmp_pat
 
 def test_damage_in_a_recording_without_summary_is_skipped_too(tmp_path):
     """A cut file that is damaged as well: the walk finds the next chunk by itself."""
-    path, offset = _damaged(tmp_path, at=0.2)
+    path, offset = damaged_demo(tmp_path, at=0.2)
     data = path.read_bytes()
-    last_start, last_length = _chunks(path)[-1]
+    last_start, last_length = chunks(path)[-1]
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: last_start + last_length])  # no summary, no footer
     rec = read_recording(cut)
@@ -88,10 +64,10 @@ def test_damage_in_a_recording_without_summary_is_skipped_too(tmp_path):
 def test_a_damaged_chunk_length_does_not_stop_the_walk(tmp_path):
     """Without a summary to say where the next chunk starts, the walk looks for it."""
     data = bytearray(DEMO.read_bytes())
-    chunks = _chunks(DEMO)
-    start, _ = chunks[len(chunks) // 3]
+    found = chunks(DEMO)
+    start, _ = found[len(found) // 3]
     data[start + 1 : start + 9] = (2**40).to_bytes(8, "little")  # a record length past the end of the file
-    last_start, last_length = chunks[-1]
+    last_start, last_length = found[-1]
     cut = tmp_path / "length.mcap"
     cut.write_bytes(bytes(data[: last_start + last_length]))
     rec = read_recording(cut)

@@ -27,7 +27,7 @@ from opportune.schemas.solve import SolveReply
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
-from tests.unit.test_layers_core import COFFEE, NOTE, OPTIONS, World
+from tests.unit.cores import COFFEE, NOTE, OPTIONS, World
 
 STARTS = {"r1": "Home", "r2": "Lab", "r3": "MailRoom"}
 

@@ -19,44 +19,17 @@ import random
 
 import pytest
 
-from opportune.components.bench.generate import PoolGenerator
 from opportune.components.scheduler import heuristic, neighbourhood
 from opportune.components.scheduler.model import entry_rooms
 from opportune.components.scheduler.preprocess import derive
-from opportune.components.scheduler.problem import build_problem
 from opportune.components.scheduler.repair import repair, violation
 from opportune.components.scheduler.search import search
 from opportune.components.scheduler.timing import cost, earliest_times
 from opportune.components.verify.oracle import oracle
 from opportune.components.verify.validator import validate
-from opportune.schemas.schedule import ScheduledSubtask
 from opportune.schemas.solve import SolveOptions
 from tests.conftest import solve_valid
-
-GEN = PoolGenerator()
-SMALL = [(size, seed, kind) for kind in ("office", "wide") for size in (4, 5, 6, 7) for seed in range(4)]
-
-
-def problem_of(size, seed, kind):
-    pool = GEN.pool(size, seed, kind)
-    return pool, build_problem(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions())
-
-
-def entries_of(p, order):
-    times = earliest_times(p, order)
-    assert times is not None
-    return [
-        ScheduledSubtask(
-            subtask_id=p.subtasks[k].id,
-            task_id=p.subtasks[k].task_id,
-            start_s=p.to_seconds(s),
-            end_s=p.to_seconds(e),
-            start_location=p.subtasks[k].start_location,
-            end_location=p.subtasks[k].end_location,
-            priority=p.priority[k],
-        )
-        for k, s, e in zip(order, *times, strict=True)
-    ]
+from tests.unit.scheduler.orders import GEN, SMALL, entries_of, problem_of
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -31,7 +31,7 @@ _WRITER = textwrap.dedent(
     import msgspec
     from opportune.components.domain.building import find_map
     from opportune.components.task.journal import Journal
-    from tests.unit.test_layers_core import NOTE, World
+    from tests.unit.cores import NOTE, World
 
     world = World(find_map("office"))
     journal = Journal(__import__("pathlib").Path(sys.argv[1]), float(sys.argv[2]))

@@ -15,76 +15,12 @@ from opportune.components.task.core import TaskLayer
 from opportune.components.user.core import Faults, UserLayer
 from opportune.components.verify.validator import validate
 from opportune.schemas.commands import InterruptSubtask, StartSubtask
-from opportune.schemas.pool import PooledTask
 from opportune.schemas.requests import Accepted, Rejected
 from opportune.schemas.solve import SolveOptions
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Task, TaskRequest
 from opportune.schemas.world import BlockPath
-
-OPTIONS = SolveOptions(time_limit_s=5.0)
-COFFEE = TaskRequest(
-    type="DeliverDrink", owner="Alice", latest_end_s=900, priority=10, params={"person": "Alice"}
-)
-NOTE = TaskRequest(
-    type="DeliverMessage", owner="Carol", latest_end_s=2400, priority=2, params={"person": "Bob"}
-)
-
-
-class World:
-    """The three cores wired as the peers wire them, one mission second a step."""
-
-    def __init__(self, office) -> None:
-        self.map = office
-        self.user = UserLayer(find_catalog(), office)
-        self.task = TaskLayer(office, "r", OPTIONS)
-        self.robot = SimRobot(office, "r", "Home")
-        self.now = 0
-        self.commands: list = []
-        self.statuses: list = []
-        self.task.on_state(self.robot.state(0), 0)
-
-    def submit(self, request: TaskRequest) -> Accepted | Rejected:
-        task_id, task = self.user.new_task(request, self.now)
-        if isinstance(task, Faults):
-            return Rejected(errors=list(task))
-        answer = self.task.add(task, self.now)
-        if isinstance(answer, Accepted):
-            self.statuses += self.user.accepted(task_id, self.now)
-        return answer
-
-    def run(self, until_s: int) -> None:
-        while self.now < until_s:
-            out = self.task.step(self.now)
-            while out.solve is not None:  # the scheduler answers "at once" in mission time
-                self.task.on_solve_reply(solve_request(out.solve), self.now)
-                out2 = self.task.step(self.now)
-                out.commands += out2.commands
-                out.pool_changed |= out2.pool_changed
-                out.decisions += out2.decisions
-                out.solve = out2.solve  # a repair asks again at once, trial after trial
-            for cmd in out.commands:
-                self.commands.append(cmd)
-                if isinstance(cmd, StartSubtask):
-                    assert self.robot.start(cmd, self.now) == []
-                else:
-                    self.robot.interrupt(cmd, self.now)
-            if out.pool_changed:
-                self.statuses += self.user.on_pool(self.task.pool(self.now))
-            self.now += 1
-            self.robot.advance(self.now)
-            self.task.on_state(self.robot.state(self.now), self.now)
-
-    def pooled(self, task_id: str) -> PooledTask:
-        return next(p for p in self.task.pool(self.now).tasks if p.task.id == task_id)
-
-    def all_subtasks(self):
-        return [s for h in self.task.tasks.values() for s in h.task.subtasks]
-
-
-@pytest.fixture
-def world(office) -> World:
-    return World(office)
+from tests.unit.cores import COFFEE, NOTE
 
 
 def test_the_hot_coffee_is_made_delivered_and_valid(world, office):
@@ -275,9 +211,7 @@ def test_a_lost_start_command_is_sent_again(world):
 
 def test_the_task_layer_refuses_a_malformed_task_and_keeps_its_pool():
     from opportune.components.domain.building import find_map
-    from opportune.components.task.core import TaskLayer
     from opportune.schemas.requests import Rejected
-    from opportune.schemas.solve import SolveOptions
     from opportune.schemas.task import Subtask, Task, TaskRequest
 
     layer = TaskLayer(find_map("office"), "robot", SolveOptions())

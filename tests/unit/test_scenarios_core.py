@@ -9,7 +9,7 @@ import pytest
 from opportune.components.domain.building import find_map
 from opportune.components.verify.validator import validate
 from opportune.schemas.state import RobotState
-from tests.scenario_cores import Played, orders, play
+from tests.unit.cores import Played, orders, play
 
 
 def steps(p: Played) -> list[tuple[str, str]]:

@@ -153,7 +153,9 @@ def test_a_hot_drinks_cool_down_stays_hard_under_a_soft_window(office):
 
 
 def test_the_validator_rejects_a_schedule_past_the_hard_end_or_misreporting_lateness(office):
-    capped = sub("b.v", "Home", (0, 12), op=10, late_cost_per_min=1, latest_end_hard_s=15 * MIN)
+    capped = Subtask(id="b.v", task_id="b", type="Visit", owner="Alice", start_location="Home", end_location="Home",
+                     earliest_start_s=0, latest_end_s=12 * MIN, priority=1, operation_s=10 * MIN,
+                     late_cost_per_min=1, latest_end_hard_s=15 * MIN)  # fmt: skip
 
     def entry(end_min, late_min):
         return ScheduledSubtask(

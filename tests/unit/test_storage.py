@@ -15,8 +15,7 @@ from opportune.components.task.core import TaskLayer
 from opportune.components.task.journal import Journal
 from opportune.components.task.storage import STORAGE_UNAVAILABLE, Storage
 from opportune.schemas.requests import Accepted
-
-from .test_layers_core import NOTE, OPTIONS, World
+from tests.unit.cores import NOTE, OPTIONS, World
 
 EPOCH = 1_800_000_000.75
 

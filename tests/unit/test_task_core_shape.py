@@ -9,8 +9,7 @@ from opportune.components.task import core
 from opportune.components.task.core import TaskLayer
 from opportune.components.task.held import Kept, Working
 from opportune.components.task.pool import Pool
-
-from .test_layers_core import COFFEE, NOTE, World
+from tests.unit.cores import COFFEE, NOTE, World
 
 TASK = Path(core.__file__).parent
 

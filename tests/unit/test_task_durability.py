@@ -21,10 +21,9 @@ from opportune.schemas.events import Failure
 from opportune.schemas.requests import Accepted
 from opportune.schemas.solve import SolveReply
 from opportune.schemas.state import RobotState
+from tests.unit.cores import COFFEE, NOTE, OPTIONS, World
 
-from .test_layers_core import COFFEE, NOTE, OPTIONS, World
-
-EPOCH = 1_800_000_000.25
+EPOCH = 1_800_000_000.5
 
 
 def _journal(tmp_path, epoch=EPOCH) -> Journal:

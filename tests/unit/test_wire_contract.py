@@ -18,7 +18,7 @@ from opportune.schemas import topics
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import ERROR_CODES
 from opportune.schemas.registry import TYPES
-from tests.conftest import ROOT
+from tests.conftest import ROOT, structs_in
 
 
 def _struct_places(value: Any, info: mi.Type, path: str) -> list[str]:
@@ -125,32 +125,13 @@ def test_decoding_any_bytes_gives_a_value_or_an_error_with_a_place(payload):
 def test_every_config_type_is_strict_nested_ones_too():
     for kind in [*CONFIG_TYPES, "layer"]:
         config = NavigationConfig if kind == "layer" else config_type(kind)
-        for struct in _structs_in(mi.type_info(config)):
+        for struct in structs_in(mi.type_info(config)):
             assert struct.forbid_unknown_fields, f"{config.__name__}: {struct.cls.__name__}"
-
-
-def _structs_in(info: mi.Type, seen: set[type] | None = None) -> list[mi.StructType]:
-    seen = set() if seen is None else seen
-    if isinstance(info, mi.Metadata):
-        return _structs_in(info.type, seen)
-    out: list[mi.StructType] = []
-    if isinstance(info, mi.StructType):
-        if info.cls in seen:
-            return []
-        seen.add(info.cls)
-        out.append(info)
-        for f in info.fields:
-            out += _structs_in(f.type, seen)
-    for attr in ("types", "item_type", "value_type", "key_type"):
-        inner = getattr(info, attr, None)
-        for t in inner if isinstance(inner, tuple) else [inner] if inner is not None else []:
-            out += _structs_in(t, seen)
-    return out
 
 
 def test_every_wire_type_is_strict_nested_ones_too():
     for name, kind in TYPES.items():
-        for struct in _structs_in(mi.type_info(kind)):
+        for struct in structs_in(mi.type_info(kind)):
             assert struct.forbid_unknown_fields, f"{name}: {struct.cls.__name__}"
 
 
