@@ -5,14 +5,13 @@ restarting anything: the navigation layer under the subtask layer
 from __future__ import annotations
 
 import json
-import os
-import re
 import signal
 import subprocess
 import sys
 import threading
 
 import msgspec
+import pytest
 import zenoh
 
 from opportune.components.runtime.session import wait_alive
@@ -24,49 +23,16 @@ from opportune.schemas.requests import Accepted
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, until
+from tests.integration.layers import third_party_layers
+from tests.integration.programs import Program
+
+pytestmark = pytest.mark.slow  # every test here starts processes
 
 NAVIGATION = ROOT / "deploy" / "navigation.toml"
 
 
 def goto(room: str, owner: str = "Grace") -> TaskRequest:
     return TaskRequest(type="GoTo", owner=owner, latest_end_s=5000, params={"room": room})
-
-
-class Process:
-    """An ``opportune`` command as its own process, its output collected as it comes."""
-
-    def __init__(self, *args: str, env: dict[str, str] | None = None) -> None:
-        cmd = [sys.executable, "-m", "opportune.components.cli", *args]
-        self.process = subprocess.Popen(
-            cmd,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            env={**os.environ, **(env or {})},
-        )
-        self.lines: list[str] = []
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    @property
-    def text(self) -> str:
-        return "\n".join(self.lines)
-
-    def stop(self, sig: int = signal.SIGTERM, timeout_s: float = 20.0) -> int:
-        if self.process.poll() is None:
-            self.process.send_signal(sig)
-        try:
-            code = self.process.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            code = self.process.wait()
-        self.reader.join(timeout=5)
-        return code
 
 
 def collect(session: zenoh.Session, key: str, kind: type, into: list) -> zenoh.Subscriber:
@@ -83,21 +49,6 @@ def peer_output(layers, name: str) -> str:
     return "\n".join(next(p for p in layers.launch.peers if p.name == name).output)
 
 
-def third_party_layers(tmp_path) -> tuple[str, dict[str, str]]:
-    """docs/layers.md's example layer as a module of its own, and a file that
-    attaches it next to the navigation layer: (the file, the environment)."""
-    doc = (ROOT / "docs" / "layers.md").read_text()
-    code = re.search(r"A whole layer, a module of your own:\n\n```python\n(.*?)```", doc, re.S).group(1)
-    (tmp_path / "my_moves.py").write_text(code)
-    attach = tmp_path / "attach.toml"
-    attach.write_text(
-        NAVIGATION.read_text()
-        + '\n[[peers]]\nname = "moves"\nkind = "layer"\nmodule = "my_moves"\n'
-        + 'keys = { below_state = "data/nav/pose", up = "data/moves" }\n'
-    )
-    return str(attach), {"PYTHONPATH": str(tmp_path)}
-
-
 def test_a_navigation_layer_attached_to_a_running_robot_moves_it(layers, tmp_path):
     launch = layers.launch
     pids = {p.name: p.process.pid for p in launch.peers}
@@ -112,9 +63,8 @@ def test_a_navigation_layer_attached_to_a_running_robot_moves_it(layers, tmp_pat
         ),
     ]
     file, env = third_party_layers(tmp_path)
-    attach = Process(
-        "attach", file, "--robot", launch.robot, "--connect", launch.endpoint, "--speed", str(launch.speed), env=env
-    )  # fmt: skip
+    attach = Program.opportune("attach", file, "--robot", launch.robot, "--connect", launch.endpoint,
+                               "--speed", str(launch.speed), env=env)  # fmt: skip
     try:
         assert wait_alive(launch.session, launch.keys.alive("navigation"), 30), attach.text
         layers.until(
@@ -143,7 +93,7 @@ def test_a_navigation_layer_attached_to_a_running_robot_moves_it(layers, tmp_pat
         reply = layers.submit(goto("Office103", owner="Erin"))
         assert isinstance(reply, Accepted), reply
         layers.until("a move to Office103 under way", lambda: any(p.goal == "Office103" for p in poses), 30)
-        assert attach.stop() == 0, attach.text
+        assert attach.stop(signal.SIGTERM, 20) == 0, attach.text
         assert "stopped 2 peers cleanly" in attach.text
         layers.until(
             "the second GoTo done", lambda: getattr(layers.last(reply.task_id), "state", None) == "done"
@@ -157,16 +107,15 @@ def test_a_navigation_layer_attached_to_a_running_robot_moves_it(layers, tmp_pat
         assert {p.name: p.process.pid for p in launch.peers} == pids
         assert all(p.process.poll() is None for p in launch.peers)
     finally:
-        attach.stop()
+        attach.stop(signal.SIGTERM, 20)
         for s in subs:
             s.undeclare()
-        print("----- attach -----\n" + attach.text)
 
 
 def test_the_observer_shows_a_running_deployment(layers):
     launch = layers.launch
     where = ["--robot", launch.robot, "--connect", launch.endpoint]
-    observer = Process("observe", *where, "--interval", "0.1")
+    observer = Program.opportune("observe", *where, "--interval", "0.1")
     try:
         layers.until(
             "a first frame", lambda: any(line.startswith("--- frame") for line in observer.lines), 30
@@ -187,7 +136,6 @@ def test_the_observer_shows_a_running_deployment(layers):
         )
     finally:
         code = observer.stop(signal.SIGINT)
-        print("----- observe -----\n" + observer.text)
     assert code == 0
     shown = frames()
     running = [f for f in shown if f"{task}" in f and " running " in f]
@@ -242,7 +190,7 @@ def test_under_mutual_tls_and_access_control_each_new_layer_has_its_role(tmp_pat
         poses: list[Pose] = []
         sub = collect(launch.session, launch.keys.of(topics.NAV_POSE), Pose, poses)
         where = ["--robot", launch.robot, "--connect", launch.endpoint]
-        attach = Process("attach", str(nav), *where, "--speed", str(launch.speed))
+        attach = Program.opportune("attach", str(nav), *where, "--speed", str(launch.speed))
         assert wait_alive(launch.session, launch.keys.alive("navigation"), 30), attach.text
         with Client(
             launch.robot, [launch.endpoint], 10, profile="secure-client", credentials=str(credentials)
@@ -273,8 +221,7 @@ def test_under_mutual_tls_and_access_control_each_new_layer_has_its_role(tmp_pat
         sub.undeclare()
     finally:
         if attach is not None:
-            attach.stop()
-            print("----- attach -----\n" + attach.text)
+            attach.stop(signal.SIGTERM, 20)
         codes = launch.close()
         for peer in launch.peers:
             print(f"----- {peer.name} (exit {codes.get(peer.name)}) -----\n" + "\n".join(peer.output))

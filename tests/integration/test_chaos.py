@@ -21,6 +21,8 @@ from opportune.components.bench.chaos.run import chaos_deployment, report, run_o
 from opportune.components.launcher.deployment import load_deployment
 from tests.conftest import ROOT
 
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 SEED = int(os.environ.get("OPPORTUNE_CHAOS_SEED") or random.SystemRandom().randrange(1_000_000))
 CHAOS = ROOT / "deploy" / "chaos.toml"
 

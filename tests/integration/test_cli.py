@@ -11,10 +11,7 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import subprocess
-import sys
-import threading
 from collections.abc import Iterator
 from datetime import datetime
 from pathlib import Path
@@ -22,54 +19,13 @@ from zoneinfo import ZoneInfo
 
 import pytest
 
-from tests.conftest import ROOT, until
+from tests.conftest import ROOT
+from tests.integration.programs import OPPORTUNE, Program, up
 
-OPPORTUNE = [sys.executable, "-m", "opportune"]
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 ZONE = "Asia/Tokyo"  # not the machine's: times of day are the deployment's, not the client's
-
-
-class Up:
-    """``opportune up`` in the background, its output collected line by line."""
-
-    def __init__(self, deployment: Path, robot: str, env: dict[str, str]) -> None:
-        self.lines: list[str] = []
-        self.process = subprocess.Popen(
-            [*OPPORTUNE, "up", str(deployment), "--robot", robot],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            env=env,
-        )
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    def wait_for(self, pattern: str, timeout_s: float = 60.0) -> re.Match[str]:
-        return until(f"a line matching {pattern!r}", lambda: self.find(pattern), timeout_s, failed=self.exited,
-                     seen=lambda: "output:\n" + "\n".join(self.lines))  # fmt: skip
-
-    def find(self, pattern: str) -> re.Match[str] | None:
-        return next((m for line in list(self.lines) if (m := re.search(pattern, line))), None)
-
-    def exited(self) -> str:
-        code = self.process.poll()
-        return "" if code is None else f"it exited ({code}); output:\n" + "\n".join(self.lines)
-
-    def stop(self) -> int:
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-            try:
-                self.process.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-        self.reader.join(timeout=5)
-        print("----- opportune up -----\n" + "\n".join(self.lines))
-        return self.process.wait()
 
 
 def run(env: dict[str, str], *args: str, timeout: float = 90) -> subprocess.CompletedProcess[str]:
@@ -103,8 +59,8 @@ def tokyo(tmp_path: Path) -> Path:
 
 
 @pytest.fixture
-def up(tokyo: Path, env: dict[str, str]) -> Iterator[Up]:
-    deployment = Up(tokyo, "it-cli-tokyo", env)
+def tokyo_up(tokyo: Path, env: dict[str, str]) -> Iterator[Program]:
+    deployment = up(tokyo, "it-cli-tokyo", env=env)
     try:
         deployment.wait_for(r"deployment .* up: robot it-cli-tokyo at tcp/127\.0\.0\.1:(\d+)")
         yield deployment
@@ -112,10 +68,10 @@ def up(tokyo: Path, env: dict[str, str]) -> Iterator[Up]:
         assert deployment.stop() == 0
 
 
-def test_a_client_finds_the_deployment_on_its_free_port_with_no_connect(up, env):
-    port = int(up.wait_for(r"up: robot it-cli-tokyo at tcp/127\.0\.0\.1:(\d+)").group(1))
+def test_a_client_finds_the_deployment_on_its_free_port_with_no_connect(tokyo_up, env):
+    port = int(tokyo_up.wait_for(r"up: robot it-cli-tokyo at tcp/127\.0\.0\.1:(\d+)").group(1))
     assert port != 7460
-    up.wait_for(rf"times of day: mission 0:00 is 10:00:00 {ZONE}")
+    tokyo_up.wait_for(rf"times of day: mission 0:00 is 10:00:00 {ZONE}")
     status = run(env, "status")
     assert status.returncode == 0, status.stderr
     assert re.match(
@@ -137,7 +93,7 @@ def _states(env: dict[str, str]) -> list[dict[str, str]]:
     return [json.loads(p.read_text()) for p in Path(env["OPPORTUNE_RUNTIME_DIR"]).glob("*.json")]
 
 
-def test_submit_waits_for_the_first_decision_scheduled_at_times_of_day(up, env):
+def test_submit_waits_for_the_first_decision_scheduled_at_times_of_day(tokyo_up, env):
     r = run(env, "submit", "GoTo", "--owner", "Ann", "--param", "room=Lab", "--window", "10:20-11:00")
     assert r.returncode == 0, r.stdout + r.stderr
     accepted, decided = r.stdout.splitlines()[:2]
@@ -160,7 +116,7 @@ def test_submit_waits_for_the_first_decision_scheduled_at_times_of_day(up, env):
     assert f"{m.group(1)} " in text and "scheduled" in text
 
 
-def test_submit_says_a_cancellation_and_its_reason_in_seconds(up, env):
+def test_submit_says_a_cancellation_and_its_reason_in_seconds(tokyo_up, env):
     # A window of 30 s for a visit of 60 s: the user layer's check of the task's chain refuses it at
     # once, and says why in seconds (the scheduler's own checks say the same, never in solver units).
     r = run(env, "submit", "GoTo", "--owner", "Ann", "--param", "room=Lab", "--window", "+0:+30")
@@ -184,7 +140,7 @@ def test_submit_says_a_cancellation_and_its_reason_in_seconds(up, env):
     assert pooled[task]["state"] == "cancelled" and pooled[task]["reason"] == said
 
 
-def test_no_wait_rejected_and_unreachable_each_have_their_exit_code(up, env, tmp_path):
+def test_no_wait_rejected_and_unreachable_each_have_their_exit_code(tokyo_up, env, tmp_path):
     quick = run(env, "submit", "GoTo", "--owner", "Ann", "--param", "room=Lab", "--by", "+1h", "--no-wait")
     assert (
         quick.returncode == 0
@@ -202,8 +158,8 @@ def test_no_wait_rejected_and_unreachable_each_have_their_exit_code(up, env, tmp
 
 
 def test_two_deployments_at_once_a_client_asks_which(tokyo, env):
-    a = Up(tokyo, "it-cli-two-a", env)
-    b = Up(LAYERS, "it-cli-two-b", env)
+    a = up(tokyo, "it-cli-two-a", env=env)
+    b = up(LAYERS, "it-cli-two-b", env=env)
     try:
         a.wait_for(r"up: robot it-cli-two-a")
         b.wait_for(r"up: robot it-cli-two-b")
@@ -215,7 +171,7 @@ def test_two_deployments_at_once_a_client_asks_which(tokyo, env):
         assert by_name.returncode == 0 and by_name.stdout.startswith("robot it-cli-two-b at")
         by_robot = run({**env, "OPPORTUNE_ROBOT": "it-cli-two-a"}, "status")
         assert by_robot.returncode == 0 and by_robot.stdout.startswith("robot it-cli-two-a at 10:")
-        again = Up(tokyo, "it-cli-two-a", env)  # the same deployment and robot twice: refused
+        again = up(tokyo, "it-cli-two-a", env=env)  # the same deployment and robot twice: refused
         assert again.process.wait(timeout=60) == 2
         again.reader.join(timeout=5)
         assert "is already up" in "\n".join(again.lines)

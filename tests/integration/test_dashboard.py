@@ -24,10 +24,7 @@ import os
 import re
 import shlex
 import shutil
-import signal
 import subprocess
-import sys
-import threading
 import urllib.error
 import urllib.request
 from collections.abc import Callable, Iterator
@@ -44,9 +41,11 @@ from opportune.schemas.keys import Keys
 from opportune.schemas.requests import Accepted
 from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, until
+from tests.integration.programs import OPPORTUNE, Program
+
+pytestmark = pytest.mark.slow  # every test here starts processes
 
 CHROMIUM = "/usr/bin/chromium"
-OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
 ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -65,56 +64,11 @@ def _browser_or_skip():  # noqa: ANN202
     return sync_playwright
 
 
-class Process:
-    """A command of ours as its own process: its lines kept, a line waited for."""
-
-    def __init__(self, name: str, args: list[str], cwd: Path) -> None:
-        self.name = name
-        env = {**os.environ, "PYTHONUNBUFFERED": "1", "OPPORTUNE_DATA_DIR": str(cwd)}
-        self.process = subprocess.Popen([*OPPORTUNE, *args], cwd=cwd, stdout=subprocess.PIPE,
-                                        stderr=subprocess.STDOUT, text=True, env=env)  # fmt: skip
-        self.lines: list[str] = []
-        self.said = threading.Condition()
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            with self.said:
-                self.lines.append(line.rstrip())
-                self.said.notify_all()
-        with self.said:
-            self.said.notify_all()
-
-    def wait_for(self, pattern: str, timeout_s: float = 90.0) -> re.Match[str]:
-        def said() -> re.Match[str] | None:
-            return next((m for line in list(self.lines) if (m := re.search(pattern, line))), None)
-
-        def exited() -> str:
-            code = self.process.poll()
-            return "" if code is None else f"{self.name} exited ({code}):\n" + "\n".join(self.lines)
-
-        return until(f"{self.name} to say {pattern!r}", said, timeout_s, failed=exited,
-                     seen=lambda: "\n".join(self.lines))  # fmt: skip
-
-    def stop(self) -> int:
-        """Ctrl-C, as a person stops it; its output printed (pytest shows it when a test fails)."""
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-        try:
-            code = self.process.wait(timeout=40)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            code = self.process.wait()
-        print(f"----- {self.name} (exit {code}) -----\n" + "\n".join(self.lines))
-        return code
-
-
 @dataclass
 class Board:
     """``opportune dashboard`` running, its URL from its first line."""
 
-    process: Process
+    process: Program
     url: str
 
     def api(self, method: str, path: str, body: object = None) -> tuple[int, object]:
@@ -153,16 +107,16 @@ def _copy(name: str, folder: Path, swaps: dict[str, str]) -> Path:
 
 
 def _up(file: Path, folder: Path, *up_args: str) -> Iterator[Up]:
-    up = Process("opportune up", ["up", str(file), *up_args], folder)
+    up = Program.opportune("up", str(file), *up_args, cwd=folder)
     board = None
     try:
-        m = up.wait_for(r"up: robot (\S+) at (\S+), clock")
-        dash = Process("opportune dashboard", ["dashboard", "--deployment", str(file), "--http", "127.0.0.1:0"], folder)
+        m = up.wait_for(r"up: robot (\S+) at (\S+), clock", 90)
+        dash = Program.opportune("dashboard", "--deployment", str(file), "--http", "127.0.0.1:0", cwd=folder)
         board = Board(dash, dash.wait_for(r"dashboard: (http://\S+)", 60).group(1))
         yield Up(file=file, robot=m.group(1), endpoint=m.group(2), board=board)
     finally:
-        codes = [board.process.stop()] if board is not None else []
-        codes.append(up.stop())
+        codes = [board.process.stop(timeout_s=40)] if board is not None else []
+        codes.append(up.stop(timeout_s=40))
         assert codes == [0] * len(codes), f"exit codes {codes} (dashboard, up)"
 
 
@@ -206,6 +160,7 @@ def _row_state(page, task_id: str, states: str, timeout_ms: int = 30_000) -> Non
     page.wait_for_selector(sel, timeout=timeout_ms)
 
 
+@pytest.mark.browser
 def test_the_office_page_submits_shows_and_cancels_tasks(office: Up, tmp_path: Path) -> None:
     sync_playwright = _browser_or_skip()
     with sync_playwright() as p:
@@ -246,10 +201,11 @@ def test_the_office_page_submits_shows_and_cancels_tasks(office: Up, tmp_path: P
     assert states[first] == "done" and states[second] == "cancelled"
 
 
+@pytest.mark.browser
 def test_with_a_token_the_page_opened_with_it_works_and_nothing_without_it(office: Up, tmp_path: Path) -> None:
     sync_playwright = _browser_or_skip()
-    guarded = Process("opportune dashboard --token", ["dashboard", "--deployment", str(office.file), "--http",
-                                                      "127.0.0.1:0", "--token", "s3cret"], tmp_path)  # fmt: skip
+    guarded = Program.opportune("dashboard", "--deployment", str(office.file), "--http", "127.0.0.1:0",
+                                "--token", "s3cret", name="opportune dashboard --token", cwd=tmp_path)  # fmt: skip
     try:
         url = guarded.wait_for(r"dashboard: (http://\S+)", 60).group(1)
         board = Board(guarded, url)
@@ -263,7 +219,7 @@ def test_with_a_token_the_page_opened_with_it_works_and_nothing_without_it(offic
             finally:
                 browser.close()
     finally:
-        assert guarded.stop() == 0
+        assert guarded.stop(timeout_s=40) == 0
 
 
 def _readme_curls() -> list[str]:
@@ -332,6 +288,7 @@ def test_the_http_api_and_zenoh_share_one_pool_and_one_way_of_refusing(office: U
     assert code == 200 and robots[0]["name"] == office.robot and "task" in robots[0]["peers"]  # type: ignore[index]
 
 
+@pytest.mark.browser
 def test_the_fleet_page_shows_three_robots_and_the_assignments(fleet: Up) -> None:
     sync_playwright = _browser_or_skip()
     with sync_playwright() as p:

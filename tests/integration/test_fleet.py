@@ -28,6 +28,8 @@ from opportune.schemas.world import BlockPath
 from tests.conftest import ROOT, close_and_show
 from tests.integration.conftest import Running
 
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 FLEET = ROOT / "tests" / "fixtures" / "fleet.toml"
 STARTS = {"r1": "Home", "r2": "Lab", "r3": "MailRoom"}
 

@@ -18,6 +18,7 @@ Skipped, with the reason, where network namespaces cannot be made."""
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import time
 
@@ -31,9 +32,11 @@ from opportune.schemas.fleet import Assignment
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
-from tests.conftest import ROOT
+from tests.conftest import ROOT, until
 from tests.integration.netns import ROUTER_ADDRESS, network, why_not
-from tests.integration.test_multihost import OPPORTUNE, Program, until
+from tests.integration.programs import OPPORTUNE, Program, exited_of
+
+pytestmark = pytest.mark.slow  # every test here starts processes
 
 REASON = why_not()
 FILE = ROOT / "tests" / "fixtures" / "fleet-hosts.toml"
@@ -74,7 +77,7 @@ class Heard:
 def submit(driver: Program, heard: Heard, room: str, start: int, end: int, priority: int) -> dict:
     count = len(heard.replies())
     driver.send(f"submit {room} {start} {end} {priority}")
-    until(f"the reply to a GoTo {room}", lambda: len(heard.replies()) > count, 60, [driver])
+    until(f"the reply to a GoTo {room}", lambda: len(heard.replies()) > count, 60, failed=exited_of([driver]))
     return heard.replies()[count]
 
 
@@ -88,7 +91,7 @@ def test_ten_robots_over_three_hosts_keep_their_tasks_through_a_cut_link(tmp_pat
     programs: list[Program] = []
 
     def start(name: str, host: str, argv: list[str], stdin: bool = False) -> Program:
-        program = Program(name, [*net.run_in(host), *argv], tmp_path, stdin)
+        program = Program(name, [*net.run_in(host), *argv], cwd=tmp_path, env={"PYTHONPATH": str(ROOT)}, stdin=stdin)
         programs.append(program)
         return program
 
@@ -121,7 +124,7 @@ def test_ten_robots_over_three_hosts_keep_their_tasks_through_a_cut_link(tmp_pat
             # the fleet's host hears the same drops through its own launcher
             time.sleep(1.0)
             during = [submit(driver, heard, starts[robot], 0, 2400, 3) for robot in cut_off]
-            until("the cut to last", lambda: time.time() - cut_at >= CUT_S, CUT_S + 10, programs)
+            until("the cut to last", lambda: time.time() - cut_at >= CUT_S, CUT_S + 10, failed=exited_of(programs))
             mark = len(router.lines)
             restored_at = time.time()
             net.restore("c")
@@ -137,15 +140,13 @@ def test_ten_robots_over_three_hosts_keep_their_tasks_through_a_cut_link(tmp_pat
                 last = heard.last()
                 return all(last.get(t) in TERMINAL for t in accepted)
 
-            until("every accepted task to end", over, 120, programs)
+            until("every accepted task to end", over, 120, failed=exited_of(programs))
             for robot in [*cut_off, FLEET]:
                 driver.send(f"snapshot {robot}")
-            until("the snapshots", lambda: len(heard.records("snapshot")) >= len(cut_off) + 1, 60, programs)
+            until("the snapshots", lambda: len(heard.records("snapshot")) >= len(cut_off) + 1, 60,
+                  failed=exited_of(programs))
         finally:
-            codes = {p.name: p.stop() for p in reversed(programs)}
-            for p in programs:
-                print(f"----- {p.name} (exit {codes.get(p.name)}) -----")
-                print("\n".join(p.lines[-300:]))
+            codes = {p.name: p.stop(signal.SIGTERM, 20, shown=300) for p in reversed(programs)}
 
     # The requests made during the cut went to reachable robots, without asking c's.
     assignments = heard.assignments()

@@ -27,6 +27,8 @@ from opportune.schemas.requests import Accepted
 from opportune.schemas.task import TaskRequest
 from tests.conftest import until
 
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 websockets = pytest.importorskip("websockets.sync.client", reason="pip install 'opportune[dashboard]'")
 pytest.importorskip("foxglove", reason="foxglove-sdk: pip install 'opportune[dashboard]'")
 

@@ -42,6 +42,8 @@ from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, until
 
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 NOTE = TaskRequest(type="DeliverMessage", owner="Carol", latest_end_s=40_000, priority=2, params={"person": "Bob"})
 TMPFS = "2m"

@@ -6,6 +6,10 @@ import re
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 
 def test_a_burst_of_broken_inputs_crashes_nothing_and_every_query_is_answered(tmp_path):
     cmd = [

@@ -29,6 +29,8 @@ import pytest
 
 from tests.conftest import until
 
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 
 def _free_port() -> int:
     with socket.socket() as s:

@@ -6,60 +6,15 @@ import os
 import re
 import signal
 import subprocess
-import sys
-import threading
-from pathlib import Path
 
 import pytest
 
 from tests.conftest import ROOT, until
+from tests.integration.programs import OPPORTUNE, up
 
-OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
-
-
-class Up:
-    """``opportune up`` in the background, its output collected line by line."""
-
-    def __init__(self, deployment: Path, robot: str, *extra: str) -> None:
-        self.lines: list[str] = []
-        self.process = subprocess.Popen(
-            [*OPPORTUNE, "up", str(deployment), "--port", "0", "--robot", robot, *extra],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    def wait_for(self, pattern: str, timeout_s: float = 30.0) -> re.Match[str]:
-        return until(f"a line matching {pattern!r}", lambda: self.find(pattern), timeout_s, every_s=0.02,
-                     failed=self.exited, seen=lambda: "output:\n" + "\n".join(self.lines))  # fmt: skip
-
-    def find(self, pattern: str) -> re.Match[str] | None:
-        return next((m for line in list(self.lines) if (m := re.search(pattern, line))), None)
-
-    def exited(self) -> str:
-        # a line said just before the exit is still a line said
-        code = self.process.poll()
-        return "" if code is None else f"it exited ({code}); output:\n" + "\n".join(self.lines)
-
-    def pids(self) -> dict[str, int]:
-        out = {}
-        for line in self.lines:
-            if m := re.match(r"started (\S+) \(\w+, pid (\d+)\)", line):
-                out[m.group(1)] = int(m.group(2))
-        return out
-
-    def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.kill()
-            self.process.wait()
 
 
 def alive(pid: int) -> bool:
@@ -78,48 +33,48 @@ def gone(pids: list[int], timeout_s: float = 10.0) -> list[int]:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_up_starts_every_peer_and_stops_them_all_cleanly(sig):
-    up = Up(LAYERS, f"up-{sig.name}")
+    launched = up(LAYERS, f"up-{sig.name}")
     try:
-        up.wait_for(r"deployment .* up: robot up-")
-        pids = up.pids()
+        launched.wait_for(r"deployment .* up: robot up-")
+        pids = launched.pids()
         assert {"scheduler", "subtask", "task", "user"} <= set(pids)  # (a recorder may join)
-        assert all(alive(p) for p in pids.values()), "\n".join(up.lines)
-        up.process.send_signal(sig)  # what Ctrl-C or a service manager does
-        assert up.process.wait(timeout=20) == 0, "\n".join(up.lines)
-        up.reader.join(timeout=5)
-        assert any(f"stopped {len(pids)} peers cleanly" in line for line in up.lines), "\n".join(up.lines)
-        assert gone(list(pids.values()), timeout_s=5.0) == [], "\n".join(up.lines)
+        assert all(alive(p) for p in pids.values()), "\n".join(launched.lines)
+        launched.process.send_signal(sig)  # what Ctrl-C or a service manager does
+        assert launched.process.wait(timeout=20) == 0, "\n".join(launched.lines)
+        launched.reader.join(timeout=5)
+        assert any(f"stopped {len(pids)} peers cleanly" in line for line in launched.lines), "\n".join(launched.lines)
+        assert gone(list(pids.values()), timeout_s=5.0) == [], "\n".join(launched.lines)
         # every peer's log was streamed with its name
-        assert any(line.strip().startswith("task |") for line in up.lines), "\n".join(up.lines)
+        assert any(line.strip().startswith("task |") for line in launched.lines), "\n".join(launched.lines)
     finally:
-        up.stop()
+        launched.kill()
 
 
 def test_peers_stop_by_themselves_when_the_launcher_is_killed():
-    up = Up(LAYERS, "orphans")
+    launched = up(LAYERS, "orphans")
     try:
-        up.wait_for(r"up: robot orphans")
-        pids = list(up.pids().values())
-        up.process.kill()  # no chance to stop them: they notice their parent is gone
-        up.process.wait()
+        launched.wait_for(r"up: robot orphans")
+        pids = list(launched.pids().values())
+        launched.process.kill()  # no chance to stop them: they notice their parent is gone
+        launched.process.wait()
         assert gone(pids) == [], "orphan peers left behind"
     finally:
-        up.stop()
+        launched.kill()
 
 
 def test_a_peer_that_fails_to_start_fails_the_launch(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(LAYERS.read_text().replace('start = "Home"', 'start = "Nowhere"'))
-    up = Up(bad, "bad")
+    launched = up(bad, "bad")
     try:
-        code = up.process.wait(timeout=60)
-        up.reader.join(timeout=5)
-        text = "\n".join(up.lines)
+        code = launched.process.wait(timeout=60)
+        launched.reader.join(timeout=5)
+        text = "\n".join(launched.lines)
         assert code == 1, text
         assert "launch failed: peer subtask (subtask) exited with code 2" in text
         assert "'Nowhere' is not in map office" in text
     finally:
-        up.stop()
+        launched.kill()
 
 
 def test_a_typo_in_a_deployment_is_bad_input(tmp_path):
@@ -147,15 +102,15 @@ def test_the_demo_records_where_it_is_told_and_gives_the_scenario_time(tmp_path)
 
 
 def test_a_peer_that_dies_stops_the_deployment_with_its_error():
-    up = Up(LAYERS, "dies")
+    launched = up(LAYERS, "dies")
     try:
-        up.wait_for(r"up: robot dies")
-        pids = up.pids()
+        launched.wait_for(r"up: robot dies")
+        pids = launched.pids()
         os.kill(pids["task"], signal.SIGKILL)
-        assert up.process.wait(timeout=30) == 1, "\n".join(up.lines)
-        up.reader.join(timeout=5)
-        text = "\n".join(up.lines)
+        assert launched.process.wait(timeout=30) == 1, "\n".join(launched.lines)
+        launched.reader.join(timeout=5)
+        text = "\n".join(launched.lines)
         assert re.search(r"error: peer task (\(task\) exited with code -9|is gone)", text), text
         assert gone(list(pids.values()), timeout_s=1.0) == []
     finally:
-        up.stop()
+        launched.kill()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import zenoh
 
 from opportune.components.domain.building import find_map
@@ -13,6 +14,8 @@ from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted, Rejected, UserReply
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import TaskRequest
+
+pytestmark = pytest.mark.slow  # every test here starts processes
 
 COFFEE = TaskRequest(
     type="DeliverDrink", owner="Alice", latest_end_s=900, priority=10, params={"person": "Alice"}

@@ -16,16 +16,11 @@ hosts' launchers is also checked on loopback, which needs no privilege."""
 from __future__ import annotations
 
 import json
-import os
-import re
 import signal
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
-from pathlib import Path
-from typing import TypeVar
 
 import pytest
 
@@ -42,14 +37,15 @@ from opportune.schemas.events import Event
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
-from tests.conftest import ROOT
-from tests.conftest import until as wait_until
+from tests.conftest import ROOT, until
+from tests.integration.missions import Run, assert_valid_trace
 from tests.integration.netns import ROUTER_ADDRESS, network, why_not
-from tests.integration.test_repair import Run, assert_valid_trace
+from tests.integration.programs import OPPORTUNE, Program, exited_of
+
+pytestmark = pytest.mark.slow  # every test here starts processes
 
 REASON = why_not()
 
-OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
 DEPLOYMENT = ROOT / "deploy" / "multihost.toml"
 ROBOT, PORT = "demo", 7460  # the file's namespace and each host's loopback port
 SPEED = 120  # the file's: a mission hour in 30 s
@@ -58,72 +54,6 @@ TERMINAL = {"done", "cancelled", "rejected"}
 # The demo's tasks whose windows (to 50 and 60 mission minutes) leave room to
 # do a subtask again after a cut; the scenario's world changes are all over by then.
 ROOMY = ("t5-Escort", "t3-Transport")
-
-
-class Program:
-    """A process on one host, its output collected line by line."""
-
-    def __init__(self, name: str, argv: list[str], cwd: Path, stdin: bool = False) -> None:
-        self.name = name
-        self.lines: list[str] = []
-        self.process = subprocess.Popen(
-            argv,
-            cwd=cwd,
-            stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            # recordings and journals in the test's folder (the data folder, runtime/datadir.py)
-            env={**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1", "OPPORTUNE_DATA_DIR": str(cwd)},
-        )
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    def find(self, pattern: str, since: int = 0) -> re.Match[str] | None:
-        for line in self.lines[since:]:
-            if m := re.search(pattern, line):
-                return m
-        return None
-
-    def wait_for(self, pattern: str, timeout_s: float = 60.0, since: int = 0) -> re.Match[str]:
-        m = until(f"{self.name}: {pattern}", lambda: self.find(pattern, since), timeout_s, [self])
-        assert m is not None
-        return m
-
-    def send(self, line: str) -> None:
-        assert self.process.stdin is not None
-        self.process.stdin.write(line + "\n")
-        self.process.stdin.flush()
-
-    def stop(self) -> int:
-        if self.process.poll() is None:
-            if self.process.stdin is not None:
-                self.process.stdin.close()  # the observer stops at the end of its stdin
-            self.process.send_signal(signal.SIGTERM)
-        try:
-            code = self.process.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            code = self.process.wait()
-        self.reader.join(timeout=5)  # its last lines
-        return code
-
-
-T = TypeVar("T")
-
-
-def until(what: str, condition: Callable[[], T], timeout_s: float, running: list[Program]) -> T:
-    """Poll ``condition`` (tests/conftest.py's until), failing at once when a program of ``running`` exits."""
-
-    def exited() -> str:
-        return ", ".join(f"{p.name} exited ({p.process.returncode})" for p in running if p.process.poll() is not None)
-
-    return wait_until(what, condition, timeout_s, failed=exited)
 
 
 class Observed:
@@ -164,7 +94,7 @@ def test_a_scenario_runs_across_three_hosts_while_the_robots_link_is_cut(tmp_pat
     programs: list[Program] = []
 
     def start(name: str, host: str, argv: list[str], stdin: bool = False) -> Program:
-        program = Program(name, [*net.run_in(host), *argv], tmp_path, stdin)
+        program = Program(name, [*net.run_in(host), *argv], cwd=tmp_path, env={"PYTHONPATH": str(ROOT)}, stdin=stdin)
         programs.append(program)
         return program
 
@@ -194,7 +124,7 @@ def test_a_scenario_runs_across_three_hosts_while_the_robots_link_is_cut(tmp_pat
                 roomy = running is not None and running.subtask_id.split(".")[0] in ROOMY
                 return running.subtask_id if roomy else None  # type: ignore[union-attr]
 
-            cut_during = until("the robot under way with a roomy task", under_way, 90, programs)
+            cut_during = until("the robot under way with a roomy task", under_way, 90, failed=exited_of(programs))
             router_mark = len(router.lines)
             cut_at = time.time()
             net.cut("robot")
@@ -202,7 +132,7 @@ def test_a_scenario_runs_across_three_hosts_while_the_robots_link_is_cut(tmp_pat
                   f"while it ran {cut_during}")  # fmt: skip
             down = router.wait_for(r"^(\d+\.\d+) opportune/demo/alive/subtask down", 30, since=router_mark)
             noticed_s = float(down.group(1)) - cut_at
-            until("the cut to last", lambda: time.time() - cut_at >= CUT_S, CUT_S + 5, programs)
+            until("the cut to last", lambda: time.time() - cut_at >= CUT_S, CUT_S + 5, failed=exited_of(programs))
             router_mark = len(router.lines)
             restored_at = time.time()
             net.restore("robot")
@@ -212,7 +142,7 @@ def test_a_scenario_runs_across_three_hosts_while_the_robots_link_is_cut(tmp_pat
                 "a robot state at the base after the link is back",
                 lambda: next((wall for wall, _ in seen.states() if wall > restored_at), None),
                 30,
-                programs,
+                failed=exited_of(programs),
             )
             state_back_s = float(heard) - restored_at  # type: ignore[arg-type]
             print(f"multihost: the router noticed the cut {noticed_s:.2f} s after it; once the link was "
@@ -223,15 +153,12 @@ def test_a_scenario_runs_across_three_hosts_while_the_robots_link_is_cut(tmp_pat
                 last = seen.last_statuses()
                 return len(last) >= scenario.requests and all(s in TERMINAL for s in last.values())
 
-            until("every task of the scenario to end", over, 120, programs)
+            until("every task of the scenario to end", over, 120, failed=exited_of(programs))
             observer.send("snapshot")
             observer.wait_for('"kind": "snapshot"', 30)
             run = seen.run()
         finally:
-            codes = {p.name: p.stop() for p in reversed(programs)}
-            for p in programs:
-                print(f"----- {p.name} (exit {codes.get(p.name)}) -----")
-                print("\n".join(p.lines[-400:]))
+            codes = {p.name: p.stop(signal.SIGTERM, 20, shown=400) for p in reversed(programs)}
 
     # Nothing restarted or stopped because of the cut, and every launcher stopped cleanly.
     for launcher in launchers:
@@ -350,14 +277,14 @@ def test_a_host_waiting_for_the_others_stops_on_a_signal(tmp_path):
             "record = false", "record = false\nready_timeout_s = 600"
         )
     )
-    up = Program("robot", [*OPPORTUNE, "up", str(path), "--host", "robot", "--port", "0"], tmp_path)
+    up = Program("robot", [*OPPORTUNE, "up", str(path), "--host", "robot", "--port", "0"], cwd=tmp_path,
+                 env={"PYTHONPATH": str(ROOT)})
     try:
         up.wait_for(r"subtask \| .*ready as", 60)
         up.process.send_signal(signal.SIGINT)
         code = up.process.wait(timeout=60)
     finally:
-        up.stop()
-        print("\n".join(up.lines))
+        up.stop(signal.SIGTERM, 20)
     assert code == 1 and up.find("stopped by a signal before the mission clock started"), code
     assert up.find(r"subtask \| .*got SIGTERM, stopping"), "the host's peer was not stopped"
 

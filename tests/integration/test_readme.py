@@ -27,6 +27,8 @@ import pytest
 
 from tests.conftest import ROOT, until
 
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 HOSTS = "on the hosts of a deployment over hosts"  # lines that need a second host say so
 BACKGROUND = {"up": r"up: robot ", "observe": r"^--- frame 1 ---", "logs": r"\S", "attach": r"^attached "}
 

@@ -38,6 +38,8 @@ from opportune.schemas.commands import StartSubtask, SubtaskCommand
 from opportune.schemas.status import TaskStatus
 from tests.conftest import ROOT, until
 
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
 FIXTURE = ROOT / "tests" / "fixtures" / "recording.toml"
 TERMINAL = {"done", "cancelled", "rejected"}

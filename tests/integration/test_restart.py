@@ -10,6 +10,8 @@ import signal
 import time
 from collections.abc import Callable
 
+import pytest
+
 from opportune.components.launcher.client import Client
 from opportune.components.launcher.deployment import load_deployment
 from opportune.components.launcher.launch import Launch
@@ -17,6 +19,8 @@ from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted
 from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, close_and_show, until
+
+pytestmark = pytest.mark.slow  # every test here starts processes
 
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 POLICY = 'record = false\nrestart = "on-failure"\nmax_restarts = 1\nrestart_backoff_s = 0.1'

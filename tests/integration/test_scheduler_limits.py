@@ -14,6 +14,7 @@ from __future__ import annotations
 import threading
 
 import msgspec
+import pytest
 
 from opportune.components.bench.limits_bench import case_request
 from opportune.components.domain.building import find_map
@@ -23,6 +24,8 @@ from opportune.schemas.codec import decode
 from opportune.schemas.requests import Accepted
 from opportune.schemas.solve import SolveReply, SolveRequest
 from opportune.schemas.task import TaskRequest
+
+pytestmark = pytest.mark.slow  # every test here starts processes
 
 GOTO = TaskRequest(type="GoTo", owner="Grace", latest_end_s=3600, params={"room": "Lab"})
 

@@ -33,6 +33,8 @@ from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Subtask, TaskRequest
 from tests.conftest import ROOT, close_and_show
 
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 GOTO = TaskRequest(type="GoTo", owner="Grace", latest_end_s=9000, params={"room": "Lab"})
 EVIL = StartSubtask(

@@ -32,6 +32,8 @@ from opportune.schemas.state import RobotState
 from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, close_and_show, until
 
+pytestmark = pytest.mark.slow  # every test here starts processes
+
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 GOTO = TaskRequest(type="GoTo", owner="Grace", latest_end_s=20_000, params={"room": "Lab"})
 NOTE = TaskRequest(type="DeliverMessage", owner="Carol", latest_end_s=20_000, priority=2, params={"person": "Bob"})

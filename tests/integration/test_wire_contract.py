@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 from pathlib import Path
 
 import jsonschema
@@ -24,7 +25,10 @@ from opportune.schemas.common import Error
 from opportune.schemas.requests import Accepted, Submit
 from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, close_and_show, until
-from tests.integration.test_attach import Process, third_party_layers
+from tests.integration.layers import third_party_layers
+from tests.integration.programs import Program
+
+pytestmark = pytest.mark.slow  # every test here starts processes
 
 DEEP = b"[" * 100_000 + b"]" * 100_000
 GOOD = {"type": "GoTo", "owner": "Grace", "latest_end_s": 3600, "params": {"room": "Lab"}}
@@ -56,7 +60,7 @@ def test_every_message_of_a_recording_fits_its_channels_schema_after_bad_clients
         launch.start()
         assert launch.session is not None and launch.clock is not None
         file, env = third_party_layers(tmp_path)  # docs/layers.md's move counter, and the navigation layer
-        attach = Process("attach", file, "--robot", robot, "--connect", launch.endpoint,
+        attach = Program.opportune("attach", file, "--robot", robot, "--connect", launch.endpoint,
                          "--speed", str(launch.speed), env=env)  # fmt: skip
         assert wait_alive(launch.session, launch.keys.alive("moves"), 30), attach.text
         base = launch.keys.base
@@ -103,8 +107,7 @@ def test_every_message_of_a_recording_fits_its_channels_schema_after_bad_clients
         assert launch.check() is None
     finally:
         if attach is not None:
-            attach.stop()
-            print("----- attach -----\n" + attach.text)
+            attach.stop(signal.SIGTERM, 20)
         close_and_show(launch)
 
     (recording,) = (tmp_path / "recordings").glob("*.mcap")

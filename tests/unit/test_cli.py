@@ -1,90 +1,73 @@
-"""The ``opportune`` command as a user runs it: a real process, from another folder."""
+"""The command line's parser (components/cli.py): every subcommand's ``--help`` names and explains each of its
+arguments; the version; the common options before and after the command."""
 
 from __future__ import annotations
 
-import json
-import shutil
-import subprocess
-import sys
+import argparse
+import contextlib
+import io
 
-from tests.conftest import POOLS
+import pytest
 
-OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
-
-
-def run(*args: str, cwd) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*OPPORTUNE, *args], cwd=cwd, capture_output=True, text=True, timeout=120)
+from opportune.components.cli import _parser, main
 
 
-def test_solve_prints_the_schedule_and_exits_0(tmp_path):
-    pool = tmp_path / "coffee.toml"
-    shutil.copy(POOLS / "coffee.toml", pool)  # a copy elsewhere still finds the built-in map
-    r = run("solve", str(pool), cwd=tmp_path)
-    assert r.returncode == 0, r.stderr
-    assert "coffee.make" in r.stdout and "coffee.deliver" in r.stdout
-    assert "proven optimal" in r.stdout and "objective 210" in r.stdout
+def commands() -> list[tuple[str, argparse.ArgumentParser]]:
+    found: list[tuple[str, argparse.ArgumentParser]] = []
+
+    def walk(parser: argparse.ArgumentParser, path: str) -> None:
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, child in action.choices.items():
+                    found.append((f"{path} {name}", child))
+                    walk(child, f"{path} {name}")
+
+    walk(_parser(), "opportune")
+    return found
 
 
-def test_solve_json_is_a_solve_reply(tmp_path):
-    from opportune.components.domain.pool import load_pool
-    from opportune.components.verify.validator import validate_reply
-    from opportune.schemas.codec import decode
-    from opportune.schemas.solve import SolveReply
-
-    r = run("solve", str(POOLS / "morning.toml"), "--json", cwd=tmp_path)
-    assert r.returncode == 0, r.stderr
-    reply = decode(r.stdout, SolveReply)
-    assert reply.solution_type == "optimal" and len(reply.entries) == 10
-    pool = load_pool(POOLS / "morning.toml")
-    assert validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, reply) == []
+COMMANDS = commands()
 
 
-def test_no_schedule_exits_1(tmp_path):
-    r = run("solve", str(POOLS / "infeasible.toml"), cwd=tmp_path)
-    assert r.returncode == 1
-    assert "proven infeasible" in r.stdout
+def test_the_walk_finds_every_command():
+    names = {name for name, _ in COMMANDS}
+    for expected in ("opportune submit", "opportune observe", "opportune bench solve", "opportune list",
+                     "opportune logs", "opportune replay", "opportune completion"):  # fmt: skip
+        assert expected in names
+    assert len(COMMANDS) >= 25
 
 
-def test_bad_input_exits_2_and_names_the_place(tmp_path):
-    bad = tmp_path / "bad.toml"
-    bad.write_text(
-        'map = "office"\n[robot]\nlocation = "Home"\n[[tasks]]\ntype = "GoTo"\nowner = "A"\nlatest_end_s = 600\nparams = { room = "Atlantis" }\n'
-    )
-    r = run("solve", str(bad), cwd=tmp_path)
-    assert r.returncode == 2
-    assert f"error: {bad}, tasks[0].params.room: unknown location 'Atlantis'" in r.stderr
-    assert r.stdout == ""
+@pytest.mark.parametrize("name,parser", COMMANDS, ids=[n for n, _ in COMMANDS])
+def test_help_names_and_explains_each_argument(name, parser):
+    text = parser.format_help()
+    for action in parser._actions:
+        if isinstance(action, (argparse._HelpAction, argparse._SubParsersAction)):
+            continue
+        assert action.help and action.help != argparse.SUPPRESS, f"{name}: {action.dest} has no help"
+        shown = action.option_strings or [action.metavar or action.dest]
+        for label in shown:
+            assert str(label) in text, f"{name} --help does not name {label}"
+        if action.option_strings and action.default not in (None, False, [], argparse.SUPPRESS):
+            said = parser._get_formatter()._get_help_string(action)  # what --help prints for it
+            assert "default" in said, f"{name}: {action.option_strings[0]} does not say its default"
 
 
-def test_a_failed_check_exits_2(tmp_path):
-    bad = tmp_path / "small.toml"
-    bad.write_text(
-        'map = "office"\n[robot]\nlocation = "Home"\n[[tasks]]\nid = "far"\ntype = "GoTo"\nowner = "A"\nlatest_end_s = 30\nparams = { room = "Lab" }\n'
-    )
-    for command in ("solve", "check"):
-        r = run(command, str(bad), cwd=tmp_path)
-        assert r.returncode == 2, command
-        assert "subtask far.visit" in r.stderr and "window_too_small" in r.stderr
+def test_a_command_of_commands_alone_prints_its_own_help():
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(["bench"])
+    assert code == 2
+    assert out.getvalue().startswith("usage: opportune bench") and "reschedule" in out.getvalue()
 
 
-def test_check_passes_a_good_pool(tmp_path):
-    r = run("check", str(POOLS / "coffee.toml"), "--json", cwd=tmp_path)
-    assert r.returncode == 0
-    assert json.loads(r.stdout) == {"ok": True, "errors": []}
+def test_version():
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0 and out.getvalue().startswith("opportune 0.")
 
 
-def test_options_from_the_command_line(tmp_path):
-    r = run(
-        "solve", str(POOLS / "coffee.toml"), "--model", "paper", "--time-limit", "5", "--json", cwd=tmp_path
-    )
-    assert r.returncode == 0 and json.loads(r.stdout)["objective"] == 210
-    r = run("solve", str(POOLS / "coffee.toml"), "--gap", "7", cwd=tmp_path)
-    assert r.returncode == 2 and "command line" in r.stderr
-
-
-def test_schema_writes_every_type(tmp_path):
-    r = run("schema", "--out", str(tmp_path / "json"), cwd=tmp_path)
-    assert r.returncode == 0
-    files = sorted(p.name for p in (tmp_path / "json").iterdir())
-    assert "opportune.Schedule.json" in files and len(files) >= 12
-    assert json.loads((tmp_path / "json" / "opportune.Schedule.json").read_text())["type"] == "object"
+def test_common_options_work_before_and_after_the_command(capsys):
+    assert main(["-q", "list", "pools"]) == 0
+    assert main(["list", "pools", "--log-level", "DEBUG"]) == 0
+    assert "coffee" in capsys.readouterr().out

@@ -1,0 +1,216 @@
+"""The fleet's pure core (components/fleet/core.py): prices, ranks, assignments, moves, the owner's cancel.
+
+Three robots are three sets of layer cores (tests/unit/cores.py) with the real scheduler called directly."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from opportune.components.domain.building import find_map
+from opportune.components.domain.catalog import find_catalog
+from opportune.components.fleet.core import OWNER_CANCEL, Deferred, Fleet, Forward, price, rank
+from opportune.components.scheduler import solve_request
+from opportune.components.subtask.robot import SimRobot
+from opportune.components.task.core import TaskLayer
+from opportune.components.user.core import Faults
+from opportune.components.verify.validator import validate
+from opportune.schemas.fleet import RobotQuote
+from opportune.schemas.requests import Accepted, Quote
+from opportune.schemas.solve import SolveReply
+from opportune.schemas.state import RobotState
+from opportune.schemas.status import TaskStatus
+from opportune.schemas.task import TaskRequest
+from tests.unit.cores import COFFEE, NOTE, OPTIONS, World
+
+OFFICE = find_map("office")
+
+
+STARTS = {"r1": "Home", "r2": "Lab", "r3": "MailRoom"}
+
+
+def goto(room: str, owner: str = "Ann", end: int = 3600, priority: int = 1) -> TaskRequest:
+    return TaskRequest(type="GoTo", owner=owner, latest_end_s=end, priority=priority, params={"room": room})
+
+
+def robot_world(office, name: str) -> World:
+    w = World(office)
+    w.task = TaskLayer(office, name, OPTIONS)
+    w.robot = SimRobot(office, name, STARTS[name])
+    w.task.on_state(w.robot.state(0), 0)
+    return w
+
+
+def quote_on(world: World, name: str, task) -> RobotQuote:
+    """What the fleet peer does over Zenoh: the task layer's quote, both solved."""
+    quote = world.task.quote(task, world.now)
+    assert isinstance(quote, Quote), quote
+    return price(name, solve_request(quote.without), solve_request(quote.with_task))
+
+
+# -- price and rank ---------------------------------------------------------------
+def reply(kind: str, objective: int | None) -> SolveReply:
+    return SolveReply(solution_type=kind, objective=objective)  # type: ignore[arg-type]
+
+
+# -- following a task -------------------------------------------------------------
+def placed_on(fleet: Fleet, robot: str, request: TaskRequest = COFFEE, now: int = 0) -> str:
+    task_id, task = fleet.new_task(request, now)
+    assert not isinstance(task, Faults)
+    fleet.assigned(task_id, robot, "t1-x", [], now)
+    return task_id
+
+
+def status(state: str, reason: str = "", task_id: str = "t1-x", t: int = 10) -> TaskStatus:
+    return TaskStatus(task_id=task_id, state=state, t_s=t, reason=reason)  # type: ignore[arg-type]
+
+
+def test_the_fleet_refuses_it_too():
+    fleet = Fleet(["r1", "r2"], find_catalog(), OFFICE)
+    request = TaskRequest(type="DeliverDrink", owner="Grace", latest_end_s=3600, params={"person": "Grace"})
+    _, errors = fleet.new_task(request, 0)
+    assert isinstance(errors, Faults) and errors[0].code == "cooldown_too_short"
+
+
+def test_price_is_the_added_objective_or_why_not():
+    assert price("r1", reply("optimal", 40), reply("gap_reached", 65)).cost == 25
+    full = price("r1", reply("optimal", 40), reply("infeasible", None))
+    assert full.cost is None and "no plan with the task" in full.detail and full.without == 40
+    stuck = price("r1", reply("time_limit_no_solution", None), reply("optimal", 70))
+    assert stuck.cost is None and "own pool has no plan" in stuck.detail
+
+
+def test_rank_offers_the_lowest_cost_first_and_never_a_robot_that_cannot():
+    quotes = [RobotQuote(robot="r1", cost=9), RobotQuote(robot="r2", cost=3), RobotQuote(robot="r3", cost=3),
+              RobotQuote(robot="r4", detail="no answer")]  # fmt: skip
+    robots = ["r1", "r2", "r3", "r4"]
+    assert rank("cost", quotes, robots, random.Random(0)) == ["r2", "r3", "r1"]  # a tie: the one listed first
+    assert rank("cost", quotes, ["r3", "r2", "r1"], random.Random(0)) == ["r3", "r2", "r1"]
+    assert rank("cost", quotes, ["r1"], random.Random(0)) == ["r1"]  # only the candidates (a move's)
+
+
+def test_rank_random_is_a_seeded_draw_of_every_candidate():
+    robots = ["r1", "r2", "r3"]
+    draws = [rank("random", [], robots, random.Random(7)) for _ in range(3)]
+    assert draws[0] == draws[1] == draws[2] and sorted(draws[0]) == robots
+    rng = random.Random(7)
+    firsts = {rank("random", [], robots, rng)[0] for _ in range(60)}
+    assert firsts == set(robots)  # every robot gets drawn first, in time
+
+
+# -- a fleet of three core robots ------------------------------------------------------
+def test_each_request_goes_to_the_cheapest_robot_and_every_chain_is_valid(office):
+    robots = {name: robot_world(office, name) for name in STARTS}
+    fleet = Fleet(list(robots), find_catalog(), office)
+    placed: dict[str, str] = {}
+    for request in (goto("Lab"), goto("MailRoom", "Bob"), COFFEE, goto("Office201", "Eve"), NOTE):
+        task_id, task = fleet.new_task(request, 0)
+        assert not isinstance(task, Faults), task
+        quotes = [quote_on(w, name, task) for name, w in robots.items()]
+        order = rank("cost", quotes, list(robots), random.Random(0))
+        best = min((q for q in quotes if q.cost is not None), key=lambda q: q.cost)
+        assert order[0] == best.robot
+        answer = robots[order[0]].submit(request)
+        assert isinstance(answer, Accepted)
+        assignment, _ = fleet.assigned(task_id, order[0], answer.task_id, quotes, 0)
+        assert assignment.action == "assign" and assignment.robot == order[0]
+        placed[task_id] = order[0]
+    # the errands near each robot's start went to that robot
+    assert placed["f1-GoTo"] == "r2" and placed["f2-GoTo"] == "r3"
+    assert len(set(placed.values())) == 3
+    for name, w in robots.items():
+        w.run(3700)
+        assert {p.state for p in w.task.pool(w.now).tasks} == {"done"}, name
+        start = RobotState(location=STARTS[name])
+        assert validate(w.all_subtasks(), office, start, 0, w.task.executed) == [], name
+
+
+def test_statuses_of_a_robot_become_the_fleets_and_early_ones_wait(office):
+    fleet = Fleet(["r1", "r2"], find_catalog(), office)
+    task_id, task = fleet.new_task(COFFEE, 0)
+    assert fleet.on_status("r1", status("accepted"), 0) == ([], None)  # before the robot's reply
+    _, statuses = fleet.assigned(task_id, "r1", "t1-x", [], 0)
+    assert [(s.task_id, s.state) for s in statuses] == [(task_id, "accepted")]
+    out, move = fleet.on_status("r1", status("scheduled"), 5)
+    assert move is None and [s.state for s in out] == ["scheduled"]
+    assert fleet.on_status("r1", status("scheduled"), 6) == ([], None)  # unchanged: nothing again
+    assert fleet.on_status("r2", status("done"), 7) == ([], None)  # another robot's t1-x is not ours
+
+
+def test_a_task_its_robot_gives_up_moves_and_never_back(office):
+    fleet = Fleet(["r1", "r2", "r3"], find_catalog(), office, max_moves=2)
+    task_id = placed_on(fleet, "r1", goto("Lab"))
+    out, move = fleet.on_status("r1", status("cancelled", "no schedule can hold it: path blocked"), 100)
+    assert out == [] and move is not None  # the owner does not see a cancel: the task moves
+    assert move.candidates == ("r2", "r3") and "r1 cancelled it (no schedule" in move.reason
+    assignment, statuses = fleet.assigned(task_id, "r2", "t4-GoTo", [], 101)
+    assert assignment.action == "move" and assignment.from_robot == "r1" and assignment.robot == "r2"
+    assert statuses[0].state == "accepted" and statuses[0].reason.startswith("moved from r1")
+    assert fleet.on_status("r1", status("cancelled", "late word"), 102) == ([], None)  # r1 is out of it
+    out, _ = fleet.on_status("r2", status("scheduled", task_id="t4-GoTo"), 103)
+    assert out[0].reason.startswith("moved from r1")  # the move stays the reason until the robot gives one
+    _, move = fleet.on_status("r2", status("cancelled", "repair", task_id="t4-GoTo"), 104)
+    assert move is not None and move.candidates == ("r3",)  # neither r1 nor r2 again
+    fleet.assigned(task_id, "r3", "t9-GoTo", [], 105)
+    out, move = fleet.on_status("r3", status("cancelled", "repair", task_id="t9-GoTo"), 106)
+    assert move is None and out[0].state == "cancelled"  # nobody left: the cancel stands
+
+
+def test_no_move_after_the_owners_cancel_or_the_window(office):
+    fleet = Fleet(["r1", "r2"], find_catalog(), office)
+    mine = placed_on(fleet, "r1", goto("Lab", end=600))
+    out, move = fleet.on_status("r1", status("cancelled", OWNER_CANCEL), 10)
+    assert move is None and out[0].state == "cancelled"
+    fleet = Fleet(["r1", "r2"], find_catalog(), office)
+    late = placed_on(fleet, "r1", goto("Lab", end=600))
+    assert fleet.cancel(late) == Forward("r1", "t1-x")  # forwarded, with the caller's own reason
+    _, move = fleet.on_status("r1", status("cancelled", "from the command line"), 10)
+    assert move is None
+    fleet = Fleet(["r1", "r2"], find_catalog(), office)
+    over = placed_on(fleet, "r1", goto("Lab", end=600))
+    _, move = fleet.on_status("r1", status("cancelled", "repair"), 600)  # its window is over
+    assert move is None and fleet.cancel(over).code == "task_over"
+    assert fleet.cancel("f99-GoTo").code == "unknown_task"
+    assert mine == "f1-GoTo"
+
+
+def test_the_owners_cancel_of_a_task_being_moved_waits_for_where_it_lands(office):
+    fleet = Fleet(["r1", "r2"], find_catalog(), office)
+    task_id = placed_on(fleet, "r1", goto("Lab"))
+    _, move = fleet.on_status("r1", status("cancelled", "no schedule can hold it"), 100)
+    assert move is not None
+    assert fleet.cancel(task_id) == Deferred()  # no robot holds it now
+    fleet.assigned(task_id, "r2", "t4-GoTo", [], 101)
+    assert fleet.cancel(task_id) == Forward("r2", "t4-GoTo")  # once it has landed
+
+
+def test_a_task_nobody_takes(office):
+    fleet = Fleet(["r1", "r2"], find_catalog(), office)
+    task_id, _ = fleet.new_task(COFFEE, 0)
+    quotes = [RobotQuote(robot="r1", detail="no plan with the task (infeasible)")]
+    assignment, statuses = fleet.unassigned(task_id, quotes, "r1: no plan", 3)
+    assert assignment.action == "reject" and assignment.quotes == quotes
+    assert statuses[0].state == "rejected" and "r1: no plan" in statuses[0].reason
+    moved = placed_on(fleet, "r1")
+    _, move = fleet.on_status("r1", status("cancelled", "coffee stolen"), 50)
+    assert move is not None
+    assignment, statuses = fleet.unassigned(moved, [], "r2: no plan", 51)
+    assert assignment.action == "drop" and assignment.from_robot == "r1"
+    assert statuses[0].state == "cancelled" and "coffee stolen" in statuses[0].reason
+    assert "no other robot could take it: r2: no plan" in statuses[0].reason
+
+
+@pytest.mark.parametrize(
+    ("request_", "code"),
+    [
+        (TaskRequest(type="Teleport", owner="A", latest_end_s=60), "unknown_task_type"),
+        (TaskRequest(type="GoTo", owner="A", latest_end_s=600, params={"room": "Mars"}), "unknown_location"),
+        (goto("Lab", end=50), "window_over"),
+    ],
+)
+def test_a_bad_request_is_refused_before_any_robot_sees_it(office, request_, code):
+    fleet = Fleet(["r1"], find_catalog(), office)
+    task_id, errors = fleet.new_task(request_, 100)
+    assert isinstance(errors, Faults) and errors[0].code == code
+    assert fleet.rejected(task_id, errors, 100)[0].state == "rejected" and task_id not in fleet.tasks

@@ -1,0 +1,40 @@
+"""``opportune replay --check`` (components/replay/check.py): every recorded decision of the committed demo made
+again, a changed one reported, JSON lines for scripts."""
+
+from __future__ import annotations
+
+import json
+
+import msgspec
+
+from opportune.components.cli import main
+from opportune.components.replay.check import check, compare
+from opportune.components.replay.reading import read_recording
+from opportune.schemas.solve import SolveReply
+from tests.conftest import ROOT
+
+DEMO = ROOT / "recordings" / "demo.mcap"
+
+
+def test_replay_check_json_is_one_object_per_decision_then_a_summary(capsys):
+    assert main(["replay", str(DEMO), "--check", "--json"]) == 0
+    records = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    decisions, summary = records[:-1], records[-1]
+    assert decisions and all(r["kind"] == "decision" and r["same"] for r in decisions)
+    assert summary == {"kind": "summary", "decisions": len(decisions), "different": 0, "notes": []}
+
+
+def test_check_re_makes_every_recorded_decision_of_the_committed_demo(capsys):
+    rec = read_recording(DEMO)
+    decisions, problems = check(rec)
+    assert len(decisions) >= 10 and not problems
+    assert [d for d in decisions if d.differences] == []
+    assert main(["replay", str(DEMO), "--check"]) == 0
+    assert "0 different" in capsys.readouterr().out
+
+
+def test_a_changed_decision_is_reported():
+    a = SolveReply(solution_type="optimal", objective=10)
+    b = msgspec.structs.replace(a, objective=12, solution_type="time_limit_feasible")
+    diffs = compare(a, b)
+    assert any("objective 10 -> 12" in d for d in diffs) and any("time limit" in d for d in diffs)

@@ -1,0 +1,26 @@
+"""Zenoh configurations (components/runtime/session.py): the shipped ones load with overrides; the router and host
+profiles retry and notice a cut soon. No session is opened."""
+
+from __future__ import annotations
+
+import pytest
+
+from opportune.components.errors import InputError
+from opportune.components.runtime.session import zenoh_config
+
+
+def test_the_router_and_host_profiles_retry_and_notice_a_cut_soon():
+    router, host = zenoh_config("router"), zenoh_config("host", connect=["tcp/10.0.0.1:7447"])
+    assert router.get_json("mode") == '"router"' and host.get_json("mode") == '"router"'
+    assert host.get_json("connect/timeout_ms") == "-1"  # never give up on the router
+    assert '"period_max_ms":1000' in host.get_json("connect/retry").replace(" ", "")
+    for conf in (router, host):
+        assert conf.get_json("transport/link/tx/lease") == "2000"
+
+
+def test_the_shipped_zenoh_configs_load_with_overrides():
+    conf = zenoh_config("peer", listen=["tcp/127.0.0.1:0"], connect=["tcp/127.0.0.1:7460"])
+    assert "7460" in conf.get_json("connect/endpoints")
+    assert conf.get_json("scouting/multicast/enabled") == "false"
+    with pytest.raises(InputError):
+        zenoh_config("nope.json5")

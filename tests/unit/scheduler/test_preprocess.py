@@ -1,0 +1,34 @@
+"""Preprocessing (components/scheduler/preprocess.py, model.py's rooms): the travel the rooms force is a valid
+lower bound, the rooms that must be entered."""
+
+from __future__ import annotations
+
+import pytest
+
+from opportune.components.scheduler.model import entry_rooms
+from opportune.components.scheduler.preprocess import derive
+from opportune.components.scheduler.search import search
+from opportune.components.verify.oracle import oracle
+from tests.unit.scheduler.orders import SMALL, problem_of
+
+
+@pytest.mark.parametrize(("size", "seed", "kind"), SMALL, ids=[f"{k}-{n}-{s}" for n, s, k in SMALL])
+def test_the_travel_the_rooms_force_bounds_the_optimum_from_below(size, seed, kind):
+    _, p = problem_of(size, seed, kind)
+    exact = oracle(p)
+    root = search(p, derive(p), 0.0, None, use_entries=True, root_only=True)
+    assert root.bound is not None and exact.cost is not None
+    assert root.bound <= exact.cost
+    # and with the bound inside the search, it still proves the same optimum
+    full = search(p, derive(p), 30.0, None, use_entries=True)
+    assert full.complete and full.objective == exact.cost
+
+
+def test_rooms_that_must_be_entered_exclude_the_robots_room_and_escort_ends():
+    _, p = problem_of(20, 2, "office")
+    rooms = entry_rooms(p)
+    assert p.origin not in rooms
+    for j in range(p.n):
+        if p.start_loc[j] != p.end_loc[j]:
+            assert p.end_loc[j] not in rooms
+    assert rooms, "a pool of 20 visits rooms the robot is not in"

@@ -1,0 +1,76 @@
+"""The exact order search (components/scheduler/search.py) against the MIP, and warm starts.
+
+The search runs beside the MIP (the model of record); where it proves an optimum the two must agree."""
+
+from __future__ import annotations
+
+import msgspec
+import pytest
+
+from opportune.components.scheduler import heuristic, neighbourhood
+from opportune.components.scheduler.timing import cost, earliest_times
+from opportune.components.verify.oracle import oracle
+from opportune.schemas.solve import SolveOptions
+from tests.conftest import solve_valid
+from tests.unit.scheduler.orders import GEN, SMALL, problem_of
+
+CASES = [(size, seed, kind) for kind in ("office", "wide") for size in (8, 10, 12) for seed in range(3)]
+# the wide pools of 12 take seconds each: the slow tier's
+MARKED = [pytest.param(*c, marks=pytest.mark.slow, id=f"{c[2]}-{c[0]}-{c[1]}") if c[0] == 12 and c[2] == "wide"
+          else pytest.param(*c, id=f"{c[2]}-{c[0]}-{c[1]}") for c in CASES]  # fmt: skip
+
+
+@pytest.mark.parametrize(("size", "seed", "kind"), SMALL, ids=[f"{k}-{n}-{s}" for n, s, k in SMALL])
+def test_a_window_as_wide_as_the_pool_finds_the_exact_optimum(size, seed, kind):
+    import time
+
+    _, p = problem_of(size, seed, kind)
+    exact = oracle(p)
+    start = heuristic.initial_order(p, 1.0)
+    assert start is not None and exact.cost is not None
+    better = neighbourhood.improve(p, start[0], time.perf_counter() + 30, width=p.n)
+    times = earliest_times(p, better)
+    assert times is not None and cost(p, better, times[1]) == exact.cost
+
+
+@pytest.mark.parametrize(("size", "seed", "kind"), MARKED)
+def test_search_and_mip_agree(size, seed, kind):
+    pool = GEN.pool(size, seed, kind)
+    args = (pool.subtasks, pool.map, pool.state, pool.now_s)
+    searched = solve_valid(*args, SolveOptions(time_limit_s=60))
+    assert searched.solution_type == "optimal" and searched.method == "search"
+    mip = solve_valid(*args, SolveOptions(time_limit_s=60, search_share=0))
+    assert mip.solution_type == "optimal" and mip.method == "mip"
+    assert mip.objective == searched.objective
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_warm_starts_never_change_the_optimum(seed):
+    pool = GEN.pool(10, seed, "wide")
+    args = (pool.subtasks, pool.map, pool.state, pool.now_s)
+    cold = solve_valid(*args, SolveOptions(time_limit_s=60, search_share=0, warm_start=False))
+    warm = solve_valid(*args, SolveOptions(time_limit_s=60, search_share=0, warm_start=True))
+    assert cold.solution_type == warm.solution_type == "optimal"
+    assert cold.objective == warm.objective
+
+
+def test_a_previous_schedule_is_a_start_and_changes_no_optimum():
+    from opportune.components.scheduler import plan
+
+    pool = GEN.pool(12, 1, "office")
+    extra = GEN.pool(2, 7, "office").subtasks
+    extra = [
+        msgspec.structs.replace(
+            s, id=f"new.{s.id}", task_id="new", depends_on=f"new.{s.depends_on}" if s.depends_on else None
+        )
+        for s in extra
+    ]
+    first = solve_valid(pool.subtasks, pool.map, pool.state, 0)
+    hint = [e.subtask_id for e in first.entries]
+    both = pool.subtasks + extra
+    for share in (0.0, 0.3):
+        options = SolveOptions(time_limit_s=60, search_share=share)
+        hinted = plan(both, pool.map, pool.state, 0, options, hint=hint)
+        fresh = solve_valid(both, pool.map, pool.state, 0, options)
+        assert hinted.solution_type == fresh.solution_type == "optimal"
+        assert hinted.objective == fresh.objective

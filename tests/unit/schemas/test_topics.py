@@ -1,0 +1,28 @@
+"""The wire contract (schemas/topics.py): the built-in layers' roles agree with the table, and the key table in
+docs/architecture.md is the table's."""
+
+from __future__ import annotations
+
+from opportune.components.launcher.deployment import CONFIG_TYPES, config_type
+from opportune.components.layer.keys import WRITES
+from opportune.schemas import topics
+from tests.conftest import ROOT
+
+
+def test_the_layers_roles_agree_with_the_topic_table():
+    """Each built-in peer kind writes only what its rows say it writes, and reads what they say it reads."""
+    for kind in CONFIG_TYPES:
+        config = config_type(kind)
+        for role, use in getattr(config, "ROLES", {}).items():
+            topic = use.topic
+            if use.how == "watch":
+                continue
+            side = topic.writers if use.how in WRITES else topic.readers
+            assert kind in side, f"{kind}.{role} {use.how}s {topic.name}, but the table lists {side}"
+
+
+def test_the_key_table_in_the_architecture_doc_is_the_topic_tables():
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    begin, end = "<!-- topics: begin (made by opportune schema) -->\n", "<!-- topics: end -->"
+    assert begin in text and end in text
+    assert text.split(begin, 1)[1].split(end, 1)[0] == topics.markdown(), "run `opportune schema`"

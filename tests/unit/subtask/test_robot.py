@@ -1,0 +1,150 @@
+"""The simulated robot (components/subtask/robot.py): around a blocked path, failing when no path is left,
+stopping where it is, its progress; its moves handed to a navigation layer and taken back."""
+
+from __future__ import annotations
+
+import msgspec
+
+from opportune.components.domain.catalog import find_catalog
+from opportune.components.navigation.core import Navigator
+from opportune.components.subtask.generalize import location_of
+from opportune.components.subtask.robot import SimRobot
+from opportune.schemas.commands import InterruptSubtask, StartSubtask
+from opportune.schemas.navigation import NavGoal, NavStop, Pose
+from opportune.schemas.state import Path
+from opportune.schemas.task import Subtask, Task, TaskRequest
+from opportune.schemas.world import BlockPath
+
+# -- the subtask layer with a navigation layer below -----------------------------
+VISIT = Subtask(id="t1.visit", task_id="t1", type="Visit", owner="Grace", start_location="Lab",
+                end_location="Lab", earliest_start_s=0, latest_end_s=5000, priority=1, operation_s=30)  # fmt: skip
+
+
+def start(robot: SimRobot, now: float = 0) -> None:
+    assert robot.start(StartSubtask(subtask=VISIT, t_s=int(now), expected_end_s=450), now) == []
+
+
+def relay(robot: SimRobot, nav: Navigator, until_s: float, dt: float = 1.0) -> list[tuple[Pose, str]]:
+    """Goals down, poses up, as the two peers do; (pose, the location the state then says)."""
+    seen, t = [], robot.now
+    while t < until_s and robot.job is not None:
+        for cmd in robot.take_outbox():  # a goal is heard at once
+            for p in nav.command(cmd, t):
+                robot.on_pose(p, t)
+                seen.append((p, robot.state(t).location))
+        t += dt
+        for p in nav.advance(t):  # a pose, up to dt late
+            robot.on_pose(p, t)
+            seen.append((p, robot.state(t).location))
+        robot.advance(t)
+    return seen
+
+
+def test_the_robot_routes_around_a_blocked_path(office):
+    robot = SimRobot(office, "r", "Home")
+    task = Task(id="g", request=TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}),
+                subtasks=find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}), "g", office))  # fmt: skip
+    robot.apply(BlockPath(a="Elevator1", b="Elevator2"), 0)
+    robot.start(StartSubtask(subtask=task.subtasks[0], t_s=0, expected_end_s=1000), 0)
+    for t in range(0, 2000, 10):
+        robot.advance(t)
+    # Home -> Corridor1 (60) -> stairs (360) -> Lab (120), then a 60 s visit
+    assert robot.finished.outcome == "done" and robot.finished.t_s == 600 and robot.location == "Lab"
+
+
+def test_the_robot_fails_when_no_path_is_left(office):
+    robot = SimRobot(office, "r", "Home")
+    sub = find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}), "g", office)[0]  # fmt: skip
+    robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=1000), 0)
+    robot.apply(BlockPath(a="Elevator1", b="Elevator2"), 1)
+    robot.apply(BlockPath(a="Corridor1", b="Corridor2"), 1)
+    robot.advance(100)
+    assert robot.finished.outcome == "failed" and "no open path" in robot.finished.detail
+    assert robot.location == "Corridor1" and robot.job is None
+
+
+def test_an_interrupted_robot_reports_where_it_is(office):
+    robot = SimRobot(office, "r", "Home")
+    sub = find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}), "g", office)[0]  # fmt: skip
+    robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=1000), 0)
+    assert robot.interrupt(InterruptSubtask(subtask_id=sub.id, t_s=130, reason="VIP"), 130)
+    state = robot.state(130)
+    assert state.location == "Elevator1" and state.running is None  # Home -> Corridor1 -> Elevator1 at 120
+    assert state.finished.outcome == "interrupted" and state.finished.detail == "VIP"
+
+
+def test_the_running_subtask_reports_progress(office):
+    robot = SimRobot(office, "r", "Home")
+    sub = find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Home"}), "g", office)[0]  # fmt: skip
+    robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=60), 0)
+    assert robot.state(30).running.progress == 0.5
+    other = msgspec.structs.replace(sub, id="g.other")
+    assert robot.start(StartSubtask(subtask=other, t_s=31, expected_end_s=90), 31) != []  # busy
+
+
+def test_the_robot_hands_its_moves_down_and_reports_the_poses_as_locations(office):
+    robot = SimRobot(office, "r", "Home")
+    robot.set_navigation(True, 0)
+    start(robot)
+    (sent,) = robot.outbox
+    assert isinstance(sent, NavGoal) and (sent.start, sent.to) == ("Home", "Lab")
+    nav = Navigator(office, "r", None)
+    seen = relay(robot, nav, 2000, dt=7)  # poses heard up to 7 s after the arrival
+    assert all(state_location == location_of(p) for p, state_location in seen)
+    assert [loc for _, loc in seen if _.fraction == 0.0][-1] == "Lab"
+    assert robot.finished is not None and robot.finished.outcome == "done"
+    assert robot.finished.t_s == 420 + 30  # the travel, then the operation: from the arrival, not the hearing
+
+
+def test_a_move_under_way_is_finished_by_the_simulation_and_the_next_one_handed_down(office):
+    robot = SimRobot(office, "r", "Home")
+    start(robot)
+    robot.advance(10)  # hopping Home -> Corridor1 in the simulation
+    robot.set_navigation(True, 10)
+    assert robot.outbox == []  # not in the middle of the hop
+    robot.advance(60)  # at Corridor1: the rest of the move goes down
+    (sent,) = robot.take_outbox()
+    assert (sent.start, sent.to) == ("Corridor1", "Lab")
+
+
+def test_when_the_navigation_layer_goes_the_simulation_takes_the_move_over(office):
+    robot = SimRobot(office, "r", "Home")
+    robot.set_navigation(True, 0)
+    start(robot)
+    nav = Navigator(office, "r", None)
+    relay(robot, nav, 130)  # past Elevator1, on the way to Elevator2
+    assert robot.location == "Elevator1"
+    assert robot.set_navigation(False, 130) is True
+    robot.advance(5000)
+    assert robot.finished is not None and robot.finished.outcome == "done"
+    assert robot.location == "Lab"
+    # from Elevator1 at 130: 120 + 60 + 120 to Lab, then 30 s of work
+    assert robot.finished.t_s == 130 + 300 + 30
+
+
+def test_an_interrupt_stops_the_navigation_layer_and_a_block_reroutes_it(office):
+    robot = SimRobot(office, "r", "Home")
+    robot.set_navigation(True, 0)
+    start(robot)
+    first = robot.take_outbox()[0]
+    robot.apply(BlockPath(a="Elevator1", b="Elevator2"), 5)
+    (again,) = robot.take_outbox()
+    assert again.goal_id == first.goal_id and again.avoid == [Path(a="Elevator1", b="Elevator2")]
+    assert robot.interrupt(InterruptSubtask(subtask_id="t1.visit", t_s=6), 6)
+    (stop,) = robot.take_outbox()
+    assert isinstance(stop, NavStop) and stop.goal_id == first.goal_id
+    # a late pose of the stopped move changes nothing
+    late = Pose(robot="r", t_s=7, from_location="Corridor1", to_location="Elevator1", goal_id=first.goal_id)
+    assert robot.on_pose(late, 7) is False and robot.location == "Home"
+
+
+def test_a_failed_move_fails_the_subtask(office):
+    robot = SimRobot(office, "r", "Home")
+    robot.set_navigation(True, 0)
+    start(robot)
+    (sent,) = robot.take_outbox()
+    failed = Pose(robot="r", t_s=1, from_location="Home", to_location="Home", goal_id=sent.goal_id,
+                  status="failed", detail="no open path from Home to Lab")  # fmt: skip
+    assert robot.on_pose(failed, 1)
+    assert robot.finished is not None and robot.finished.outcome == "failed"
+    assert robot.finished.detail == "no open path from Home to Lab"
