@@ -8,7 +8,7 @@ import re
 
 import pytest
 
-from tests.integration.test_repair import assert_valid_trace, play
+from tests.integration.missions import assert_valid_trace, play
 
 # Slower than the other scenarios: which task the timeout's repair cancels depends on
 # where the robot is when the monitor reports it, and the dispatch latency (a tick of

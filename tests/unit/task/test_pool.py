@@ -1,19 +1,43 @@
-"""Each task's own reason (components/task/pool.py, issue 26): a task's status says why
-*that* task is where it is, never the whole repair's story."""
+"""The task pool (components/task/pool.py): its settings and the state values, nothing
+more; and each task's own reason (issue 26): a task's status says why *that* task is
+where it is, never the whole repair's story."""
 
 from __future__ import annotations
 
 from opportune.components.bench.play import Played, play
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.task.core import TaskLayer
-from opportune.components.task.held import Held
+from opportune.components.task.held import Held, Idle, Kept, Repairing, Seen, Solving
 from opportune.components.world.scenario import find_scenario
 from opportune.schemas.solve import SolveOptions
 from opportune.schemas.task import Task, TaskRequest
+from tests.unit.cores import COFFEE, NOTE, World
 
 OPTIONS = SolveOptions(time_limit_s=2.0, gap=0.05)
 
 
+def test_the_pool_holds_its_settings_and_the_state_values_only(office):
+    """Whatever the core does, its state is the durable value, what it has seen below,
+    the monitor, its phase and the outbox; the layer holds the pool alone."""
+    world = World(office)
+    world.submit(COFFEE)
+    world.submit(NOTE)
+    world.run(600)
+    pool = world.task.pool
+    assert isinstance(pool.kept, Kept) and isinstance(pool.seen, Seen)
+    assert isinstance(pool.phase, Idle | Solving | Repairing)
+    assert set(vars(world.task)) == {"pool"}
+    assert set(vars(pool)) == {"map", "robot", "options", "max_active", "policy", "kept", "seen", "monitor",
+                               "phase", "out"}  # fmt: skip
+
+
+def test_the_task_layer_has_no_property_forwarding_to_its_pool():
+    """What the core holds is read where it lives (``layer.pool.kept.tasks``), not through
+    properties of the layer that only pass it on."""
+    assert [name for name, value in vars(TaskLayer).items() if isinstance(value, property)] == []
+
+
+# -- each task's own reason ----------------------------------------------------------
 def played(name: str, policy: str = "slides") -> Played:
     return play(find_scenario(name), OPTIONS, policy=policy, horizon_s=8000)
 
