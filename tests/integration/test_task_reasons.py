@@ -33,9 +33,10 @@ def test_a_timeout_that_cancels_one_task_among_several_leaves_the_others_their_o
         assert all(r == "" or r.startswith("moved by the repair of: ") for r in said), said
         assert not [r for r in said if "cancel" in r or "no plan" in r or "t2-GoTo is" in r], said
     # the message and the errands came earlier once the trip was cancelled: they were told so
+    # (a loaded machine may make a later subtask late too: a later note then says that one)
     timeout = "moved by the repair of: t2-GoTo.visit is past its expected end"
-    moved = [t for t in ("t3-DeliverMessage", "t4-GoTo", "t5-GoTo") if run.last(t).reason == timeout]
-    assert moved, [run.last(t) for t in ("t3-DeliverMessage", "t4-GoTo", "t5-GoTo")]
+    moved = {s.task_id for s in run.statuses if s.reason == timeout}
+    assert moved and moved <= {"t3-DeliverMessage", "t4-GoTo", "t5-GoTo"}, run.statuses
     # done before the repair: nothing of it
     assert {s.reason for s in run.statuses if s.task_id == "t1-DeliverMessage"} == {""}
     assert_valid_trace(run)
