@@ -1,7 +1,8 @@
 """The task layer's pool and the changes every part of its core makes to it.
 
-:class:`Pool` owns the core's state (:class:`~.held.Kept`, what the journal
-saves, and :class:`~.held.Working`, what a restart forgets) and the layer's
+:class:`Pool` owns the core's state (held.py: :class:`~.held.Kept`, what the
+journal saves; :class:`~.held.Seen`, what it has seen of the peers below; the
+monitor; the phase, idle, solving or repairing; the outbox) and the layer's
 settings, and has the few changes the requests, the states, the repair
 (repair.py) and presence (presence.py) share: a task's state set, a task
 dropped, the running subtask interrupted, a decision published, a solve
@@ -22,12 +23,14 @@ from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
 
 from .edits import relocated
-from .held import ACTIVE, EXECUTED_KEPT, Held, Kept, Working
-from .lateness import hardened, late_by_task
-from .monitor import TIMEOUT_GRACE_S
+from .held import ACTIVE, EXECUTED_KEPT, Held, Idle, Kept, Outbox, Phase, Seen
+from .lateness import hardened, late_by_task, minutes_late
+from .monitor import TIMEOUT_GRACE_S, Monitor
 from .policy import Repair, Trial
 
 Times = dict[str, tuple[int | None, int | None]]  # task id -> (expected start, expected end)
+# The reason of a task the schedule in force lacks while the scheduler finds none (core.py).
+NOT_SCHEDULED = "not scheduled yet: "
 
 
 class Pool:
@@ -40,7 +43,10 @@ class Pool:
         self.max_active = max_active
         self.policy = policy  # the repair policy (repair.py)
         self.kept = Kept(schedule=Schedule(robot=robot))
-        self.work = Working()
+        self.seen = Seen()
+        self.monitor = Monitor()
+        self.phase: Phase = Idle()
+        self.out = Outbox()
 
     # -- what is there ----------------------------------------------------------
     def pending(self) -> list[Subtask]:
@@ -57,25 +63,37 @@ class Pool:
     def expected(self) -> Times:
         return {t: (h.expected_start_s, h.expected_end_s) for t, h in self.kept.tasks.items() if h.state in ACTIVE}
 
+    def causes(self) -> list[Event]:
+        """The events a decision taken now is caused by: those of the solve in
+        flight (none when idle), then those waiting for the next one."""
+        phase = self.phase
+        asked = [] if isinstance(phase, Idle) else phase.causes
+        return asked + phase.waiting.causes
+
+    def flush(self) -> Outbox:
+        """What the core said since the last step, for the peer to send."""
+        out, self.out = self.out, Outbox()
+        return out
+
     # -- changes ----------------------------------------------------------------
     def changed(self, note: str) -> None:
         """Something a new solve should know: one follows (the pool is published too)."""
-        self.work.dirty = True
-        self.work.out.pool_changed = True
-        self.work.out.notes.append(note)
+        self.phase.waiting.due = True
+        self.out.pool_changed = True
+        self.out.notes.append(note)
 
     def set_state(self, held: Held, state: TaskState, now: int) -> None:
         if held.state != state:
             held.state, held.since_s = state, now
-            self.work.out.pool_changed = True
+            self.out.pool_changed = True
         if state not in ACTIVE:
-            self.work.monitor.unwatch(held.task.id)
+            self.monitor.unwatch(held.task.id)
 
     def swap(self, held: Held, task: Task) -> None:
         """``held`` is now ``task`` (redone, or a subtask moved): its old entries leave the plan."""
         old = {s.id for s in held.task.subtasks}
         held.task = task
-        self.work.monitor.watch(task)
+        self.monitor.watch(task)
         self.set_entries([e for e in self.kept.schedule.entries if e.subtask_id not in old])
 
     def drop(
@@ -103,9 +121,9 @@ class Pool:
     def interrupt(self, reason: str, now: int, step: PolicyStep = "") -> None:
         assert self.kept.running is not None
         sub = self.kept.running.subtask
-        self.work.out.commands.append(InterruptSubtask(subtask_id=sub.id, t_s=now, reason=reason))
+        self.out.commands.append(InterruptSubtask(subtask_id=sub.id, t_s=now, reason=reason))
         self.kept.running = None  # the robot stops where it is; its next state says where
-        self.work.stopping = sub.id
+        self.seen.stopping = sub.id
         self.decide("interrupt", reason, now, task_id=sub.task_id, subtask_id=sub.id, step=step)
 
     def decide(
@@ -122,9 +140,9 @@ class Pool:
         tried: list[str] | None = None,
     ) -> None:
         """Publish a decision with its cause; the task's status says the same."""
-        work = self.work
-        cause = work.asked_for + work.causes if events is None else events
-        work.out.decisions.append(
+        out = self.out
+        cause = self.causes() if events is None else events
+        out.decisions.append(
             Decision(
                 t_s=now,
                 action=action,
@@ -140,11 +158,11 @@ class Pool:
             )
         )
         what = " ".join(x for x in (action, task_id, subtask_id) if x)  # no stray space for a missing id
-        work.out.notes.append(f"decision: {what}: {reason}")
+        out.notes.append(f"decision: {what}: {reason}")
         held = self.kept.tasks.get(task_id) if task_id else None
         if held is not None and held.reason != reason:
             held.reason = reason
-            work.out.pool_changed = True
+            out.pool_changed = True
 
     def finished(self, sub: Subtask, done: FinishedSubtask, now: int) -> None:
         """The robot ended ``sub`` (done, failed or interrupted)."""
@@ -173,6 +191,7 @@ class Pool:
             ):
                 self.set_state(held, "done", done.t_s)
                 held.expected_end_s = done.t_s
+                held.reason = _ended(held, kept.executed)  # what happened to it, and how it ended
             self.changed(f"{sub.id} done at {done.t_s}")
         elif done.outcome == "failed" and held is not None and held.state in ACTIVE:
             self.drop(held, f"subtask {sub.id} failed: {done.detail}", now, step="cannot_be_done")
@@ -200,11 +219,11 @@ class Pool:
         schedule = self.kept.schedule
         self.kept.schedule = Schedule(robot=self.robot, computed_at_s=schedule.computed_at_s, entries=entries,
                                       objective=schedule.objective)  # fmt: skip
-        self.work.out.pool_changed = True
+        self.out.pool_changed = True
 
     def apply(self, reply: SolveReply, now: int) -> None:
         """Take the plan of ``reply`` (what it holds of the pending subtasks)."""
-        kept, out = self.kept, self.work.out
+        kept, out = self.kept, self.out
         pending = {s.id for s in self.pending()}
         running = kept.running
         running_id = running.subtask.id if running else None
@@ -237,21 +256,32 @@ class Pool:
                 out.pool_changed = True
             if held.state == "accepted":
                 self.set_state(held, "scheduled", now)
+                if held.reason.startswith(NOT_SCHEDULED):  # it is now
+                    held.reason = ""
         out.notes.append(
             f"schedule {reply.request_id}: {reply.solution_type}, {len(entries)} entries, objective {reply.objective}"
         )
 
-    def moved(self, before: Times, reason: str) -> None:
-        """Tasks whose expected times a reschedule with a cause moved say why."""
-        moved = f"moved: {reason}"
-        for t, times in before.items():
+    def moved(self, before: Times, cause: str, now: int) -> None:
+        """Each task whose expected times this reschedule moved is told so, in a
+        few words: "moved by the repair of: <cause>".  A task the same repair
+        decided about (cancelled, interrupted, redone, relocated, done late)
+        keeps that decision's reason, its own; a task it did not move keeps
+        what it had; a task over is never touched (it keeps how it ended)."""
+        note = f"moved by the repair of: {cause}"
+        own = {d.task_id for d in self.out.decisions if d.task_id is not None and d.t_s == now}
+        # a task a specific event of this reschedule concerns was told what became of it then
+        own |= {e.task_id for e in self.causes() if e.scope == "specific" and e.task_id is not None}
+        for t, (start, end) in before.items():
             held = self.kept.tasks[t]
-            now_times = (held.expected_start_s, held.expected_end_s)
-            # a move of less than the scheduler's time unit is rounding, not a move worth a reason
-            shift = abs((now_times[1] or 0) - times[1]) if times[1] is not None else 0
-            if held.state in ACTIVE and shift >= self.options.time_unit_s and held.reason != moved:
-                held.reason = moved
-                self.work.out.pool_changed = True
+            if held.state not in ACTIVE or t in own or held.reason == note:
+                continue
+            # a move of less than the scheduler's time unit is rounding, not a move worth a note
+            shifts = [abs(a - b) for a, b in ((held.expected_start_s, start), (held.expected_end_s, end))
+                      if a is not None and b is not None]  # fmt: skip
+            if max(shifts, default=0) >= self.options.time_unit_s:
+                held.reason = note
+                self.out.pool_changed = True
 
     # -- a solve ----------------------------------------------------------------
     def request(
@@ -266,17 +296,15 @@ class Pool:
         """The solve of the pool as it is now (``trial``: changed as the repair tries).
 
         A request ``sent`` counts one more solve and, timing out the running
-        subtask, expects its end later; a reschedule (no ``trial``) also takes
-        the causes waiting for it.  Not ``sent`` (a quote), nothing changes:
-        ``tasks`` is the pool to solve instead of this one."""
-        kept, work = self.kept, self.work
-        state = work.state
+        subtask, expects its end later (the events it is for go with the
+        phase it leads to: core.py, repair.py).  Not ``sent`` (a quote),
+        nothing changes: ``tasks`` is the pool to solve instead of this one."""
+        kept = self.kept
+        state = self.seen.state
         assert state is not None
         number = kept.solves + 1
         if sent:
             kept.solves = number
-            if trial is None:
-                work.asked_for, work.causes = work.causes, []
         held = kept.tasks if tasks is None else tasks
         running = None
         if kept.running is not None and not (trial is not None and trial.interrupt):
@@ -343,11 +371,21 @@ class Pool:
         """What a late subtask may still need from ``here``: to its start, the
         operation, to its end (the operation counted again if it was done:
         the robot's state does not say)."""
-        assert self.work.state is not None
-        travel = TravelMap(self.map, [(p.a, p.b) for p in self.work.state.blocked_paths])
+        assert self.seen.state is not None
+        travel = TravelMap(self.map, [(p.a, p.b) for p in self.seen.state.blocked_paths])
         if here == sub.end_location and here != sub.start_location:
             return 0
         to_start = travel.d(here, sub.start_location) or 0
         inner = travel.d(sub.start_location, sub.end_location) or 0
         return to_start + sub.operation_s + inner
 
+
+
+def _ended(held: Held, executed: list[ScheduledSubtask]) -> str:
+    """A done task's reason: what it was last told (its own), and how late it ended
+    past a soft window's end (its status no longer says "expected ... late")."""
+    late = max((e.late_s for e in executed if e.task_id == held.task.id), default=0)
+    if not late:
+        return held.reason
+    ended = f"done {minutes_late(late)} min late"
+    return f"{held.reason}; {ended}" if held.reason else ended
