@@ -12,7 +12,7 @@ from typing import Annotated
 from .common import MANY, Name, Seconds, Text, Wire
 from .schedule import Schedule, ScheduledSubtask
 from .state import RobotState
-from .status import TaskState
+from .status import RejectedRequest, TaskState
 from .task import Task
 
 
@@ -37,8 +37,14 @@ class TaskPool(Wire, frozen=True, kw_only=True):
 
 
 class Snapshot(Wire, frozen=True, kw_only=True, tag="snapshot"):
-    """What ``opportune status`` shows: the pool, the schedule and the robot."""
+    """What ``opportune status`` shows: the pool, the schedule and the robot, and the requests
+    refused before the pool held them.
+
+    ``rejected`` is the user layer's history (asked on ``srv/user``, :class:`GetHistory`): a
+    task layer leaves it empty (it never sees them), a fleet's snapshot holds its own, and
+    ``opportune status`` fills it in from the robot's user layer."""
 
     pool: TaskPool
     schedule: Schedule
     state: RobotState | None = None
+    rejected: Annotated[list[RejectedRequest], MANY] = []

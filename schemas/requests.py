@@ -7,6 +7,7 @@ from typing import Annotated
 from .common import MANY, Error, Name, Text, Wire
 from .pool import Snapshot
 from .solve import SolveRequest
+from .status import RejectedRequest
 from .task import Task, TaskRequest
 
 
@@ -19,7 +20,12 @@ class Cancel(Wire, frozen=True, kw_only=True, tag="cancel"):
     reason: Text = ""
 
 
-UserRequest = Submit | Cancel
+class GetHistory(Wire, frozen=True, kw_only=True, tag="history"):
+    """What the user layer (or a fleet) keeps of the requests no pool holds: each one it
+    rejected, whole (``History``).  Changes nothing, and is not recorded."""
+
+
+UserRequest = Submit | Cancel | GetHistory
 
 
 class Accepted(Wire, frozen=True, kw_only=True, tag="accepted", omit_defaults=True):
@@ -35,7 +41,13 @@ class Rejected(Wire, frozen=True, kw_only=True, tag="rejected", omit_defaults=Tr
     task_id: Name | None = None
 
 
-UserReply = Accepted | Rejected
+class History(Wire, frozen=True, kw_only=True, tag="history"):
+    """The requests the user layer rejected, the oldest first (the most recent ones it keeps)."""
+
+    rejected: Annotated[list[RejectedRequest], MANY] = []
+
+
+UserReply = Accepted | Rejected | History
 
 
 # -- the task layer's service (srv/tasks): the user layer hands tasks down ----

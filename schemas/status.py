@@ -1,10 +1,11 @@
-"""Task statuses as users see them."""
+"""Task statuses as users see them, and the requests refused before any pool held them."""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from .common import Name, Seconds, Text, Wire
+from .common import MANY, Error, Name, Seconds, Text, Wire
+from .task import TaskRequest
 
 TaskState = Literal["accepted", "scheduled", "running", "done", "cancelled", "rejected"]
 
@@ -17,3 +18,21 @@ class TaskStatus(Wire, frozen=True, kw_only=True):
     expected_end_s: Seconds | None = None
     expected_late_s: Seconds = 0  # past its latest end (a soft window); 0: on time
     reason: Text = ""
+    # A rejected request, kept whole: what it asked for (its type, owner, window, parameters as
+    # asked) and every fault found, each with its code and place.  None and [] on other states:
+    # an accepted task's request is in the pool.
+    request: TaskRequest | None = None
+    errors: Annotated[list[Error], MANY] = []
+
+
+class RejectedRequest(Wire, frozen=True, kw_only=True):
+    """A request the user layer (or a fleet) refused: no pool holds it, so this is where it is kept.
+
+    ``task_id`` is the id its rejected status was published under (None when none could be:
+    an id no key can carry); ``errors`` every fault, each with its code and its place in the
+    request (``request.params``), or the task layer's refusal (``pool_full``)."""
+
+    task_id: Name | None = None
+    t_s: Seconds  # when it was refused, mission time
+    request: TaskRequest
+    errors: Annotated[list[Error], MANY]

@@ -40,6 +40,7 @@ from .commands import SubtaskCommand
 from .decisions import Decision
 from .events import Event
 from .fleet import Assignment
+from .logs import LogLine
 from .navigation import NavCommand, Pose
 from .pool import TaskPool
 from .records import GetSchema, Liveliness, Refused, TopicSchema
@@ -139,7 +140,8 @@ def publication(
 STATUS = _pub("status", "data/status/*", TaskStatus, "opportune.TaskStatus", "up", ("user", "fleet"),
               ("client", "fleet", *WATCHERS),
               "each task's status as it changes: accepted, scheduled (expected start and end), running, "
-              "done, cancelled (why), rejected (why)")  # fmt: skip
+              "done, cancelled (why), rejected (why, with the request as asked and each fault's code and "
+              "place)")  # fmt: skip
 POOL = _pub("pool", "data/pool", TaskPool, "opportune.TaskPool", "up", ("task",), ("user", *WATCHERS),
             "every task, its state and expected times, the subtasks executed with their real times")  # fmt: skip
 SCHEDULE = _pub("schedule", "data/schedule", Schedule, "opportune.Schedule", "up", ("task",), WATCHERS,
@@ -156,6 +158,9 @@ DECISIONS = _pub("decisions", "data/decisions", Decision, "opportune.Decision", 
 ASSIGNMENTS = _pub("assignments", "data/assignments", Assignment, "opportune.Assignment", "up", ("fleet",),
                    WATCHERS, "a fleet layer's assignments and moves: which robot does which task, why, and "
                    "every robot's quote (docs/fleet.md)")  # fmt: skip
+LOG = _pub("log", "data/log", LogLine, "opportune.LogLine", "up", PEERS, WATCHERS,
+          "each peer's log lines (INFO and above), at most a few a second each (the rest counted as "
+          "dropped): the dashboard shows them, the recorder writes them as foxglove.Log")  # fmt: skip
 COMMAND = _pub("command", "data/command", SubtaskCommand, "opportune.SubtaskCommand", "down", ("task",),
                ("subtask", *RECORDERS), "start or interrupt a subtask")  # fmt: skip
 WORLD = _pub("world", "data/world", WorldChange, "opportune.WorldChange", "down", ("world",),
@@ -183,7 +188,8 @@ REFUSED = _pub("refused", "data/refused", Refused, "opportune.Refused", "record"
 
 USER_SERVICE = Topic("user_service", "srv/user", "queryable", "opportune.UserRequest", UserRequest, "service",
                      ("user", "fleet"), ("client", "world", "fleet", "launcher", "dashboard"),
-                     "submit or cancel a task: accepted {task_id}, or rejected {task_id, errors}",
+                     "submit or cancel a task: accepted {task_id}, or rejected {task_id, errors}; history: "
+                     "the requests it rejected, whole (no pool holds them)",
                      "opportune.UserReply", UserReply)  # fmt: skip
 TASK_SERVICE = Topic("task_service", "srv/tasks", "queryable", "opportune.TaskLayerRequest", TaskLayerRequest,
                      "service", ("task", "fleet"), ("user", "fleet", "launcher", "dashboard"),
@@ -206,7 +212,7 @@ ALIVE = Topic("alive", "alive/*", "liveliness", "opportune.Liveliness", Liveline
               "one token per peer, declared last: the peer is ready")  # fmt: skip
 
 TOPICS: tuple[Topic, ...] = (
-    STATUS, POOL, SCHEDULE, STATE, EVENTS, DECISIONS, ASSIGNMENTS, COMMAND, WORLD, NAV_GOAL, NAV_POSE,
+    STATUS, POOL, SCHEDULE, STATE, EVENTS, DECISIONS, ASSIGNMENTS, LOG, COMMAND, WORLD, NAV_GOAL, NAV_POSE,
     SOLVE_REQUEST, SOLVE_REPLY, USER_REQUEST, USER_REPLY, REFUSED,
     USER_SERVICE, TASK_SERVICE, SOLVE_SERVICE, CLOCK_SERVICE, SCHEMA_SERVICE, ALIVE,
 )  # fmt: skip

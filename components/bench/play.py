@@ -186,7 +186,7 @@ def _world(e: object, now: int, user: UserLayer, task: TaskLayer, robot: SimRobo
         kind = user.catalog.types.get(e.request.type)
         out.priority[tid] = e.request.priority or (kind.priority if kind else 1)
         if isinstance(made, Faults):  # refused by the user layer, with the reason
-            out.statuses += user.rejected(tid, made, now)
+            out.statuses += user.rejected(tid, made, now, e.request)
             out.rejected[tid] = "; ".join(x.detail for x in made)
             return
         if e.name is not None:  # a named submission: a later cancellation names it

@@ -20,18 +20,21 @@ import msgspec
 from opportune.components.domain.layout import Layout
 from opportune.components.replay.timeline import ScheduleChanges, pool_causes, stopped_cause, world_text
 from opportune.components.runtime.timeofday import MissionDay
-from opportune.schemas.common import MANY, SOME, Name, Seconds, Text
+from opportune.schemas.common import FEW, MANY, SOME, Error, Name, Seconds, Text
 from opportune.schemas.decisions import Decision
 from opportune.schemas.events import Event
 from opportune.schemas.fleet import Assignment
+from opportune.schemas.logs import LogLine
 from opportune.schemas.navigation import Pose
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
 from opportune.schemas.state import Path, RobotState, RunningSubtask
-from opportune.schemas.status import TaskState, TaskStatus
+from opportune.schemas.status import RejectedRequest, TaskState, TaskStatus
+from opportune.schemas.task import TaskRequest
 from opportune.schemas.world import WorldChange
 
 FEED = 300  # the feed keeps the last items only: a page opened late gets these
+LOGS = 500  # and the peers' last log lines
 
 
 class TaskRow(msgspec.Struct, frozen=True, kw_only=True):
@@ -52,6 +55,8 @@ class TaskRow(msgspec.Struct, frozen=True, kw_only=True):
     robot: Name | None = None  # the robot doing it (a fleet's choice)
     robot_task_id: Name | None = None  # its id on that robot, when it differs
     at: Times | None = None  # the same times as times of day (None: the building's day is not known)
+    params: Annotated[dict[Name, Name], FEW] = {}  # the parameters as asked
+    errors: Annotated[list[Error], MANY] = []  # a rejected request's faults: each code, place and why
 
 
 class Plan(msgspec.Struct, frozen=True, kw_only=True):
@@ -110,6 +115,29 @@ class FeedItem(msgspec.Struct, frozen=True, kw_only=True):
     task_id: Name | None = None
 
 
+LogLevelName = Literal["DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL"]
+LEVEL_RANK: dict[str, int] = {"DEBUG": 10, "INFO": 20, "WARNING": 30, "ERROR": 40, "CRITICAL": 50}
+
+
+class LogItem(msgspec.Struct, frozen=True, kw_only=True):
+    """A peer's log line (data/log), numbered in the order heard."""
+
+    n: int
+    t_s: Seconds
+    robot: Name  # the namespace it came from
+    peer: Name
+    level: LogLevelName
+    message: Text
+    logger: str = ""
+    dropped: int = 0  # lines that peer's rate limit left out before this one
+
+
+def logs_matching(items: list[LogItem], peer: str = "", level: str = "DEBUG") -> list[LogItem]:
+    """The lines of one peer (``peer``, or ``robot/peer``; "" every one), at ``level`` or above."""
+    least = LEVEL_RANK.get(level.upper(), 10)
+    return [i for i in items if LEVEL_RANK[i.level] >= least and (not peer or peer in (i.peer, f"{i.robot}/{i.peer}"))]
+
+
 class Clock(msgspec.Struct, frozen=True, kw_only=True):
     """How the page turns mission seconds into the building's time of day."""
 
@@ -146,6 +174,7 @@ class View(msgspec.Struct, frozen=True, kw_only=True):
     tasks: Annotated[list[TaskRow], MANY] = []
     reschedules: Annotated[list[Reschedule], MANY] = []
     feed: Annotated[list[FeedItem], MANY] = []
+    logs: Annotated[list[LogItem], MANY] = []  # the peers' last log lines
 
 
 class Update(msgspec.Struct, frozen=True, kw_only=True):
@@ -156,6 +185,7 @@ class Update(msgspec.Struct, frozen=True, kw_only=True):
     tasks: Annotated[list[TaskRow], MANY] = []  # rows that changed
     reschedules: Annotated[list[Reschedule], MANY] = []  # new ones
     feed: Annotated[list[FeedItem], MANY] = []  # new items
+    logs: Annotated[list[LogItem], MANY] = []  # new log lines
 
 
 def timed(row: TaskRow, day: MissionDay | None) -> TaskRow:
@@ -193,6 +223,25 @@ def row_of(p: PooledTask, robot: str | None) -> TaskRow:
         reason=p.reason,
         since_s=p.since_s,
         robot=robot,
+        params=dict(r.params),
+    )
+
+
+def row_of_rejected(task_id: str, request: TaskRequest, errors: list[Error], t_s: int) -> TaskRow:
+    """A request refused before any pool held it, as asked: its type, owner, window and
+    parameters, and each fault with its code and place."""
+    return TaskRow(
+        id=task_id,
+        type=request.type,
+        owner=request.owner,
+        state="rejected",
+        priority=request.priority,
+        earliest_start_s=request.earliest_start_s,
+        latest_end_s=request.latest_end_s,
+        reason="; ".join(f"{e.where}: {e.detail}" if e.where else e.detail for e in errors),
+        since_s=t_s,
+        params=dict(request.params),
+        errors=list(errors),
     )
 
 
@@ -251,6 +300,9 @@ class Board:
         self._dirty_tasks: set[str] = set()
         self._new_reschedules: list[Reschedule] = []
         self._new_feed: list[FeedItem] = []
+        self.logs: deque[LogItem] = deque(maxlen=LOGS)
+        self._log_lines = 0
+        self._new_logs: list[LogItem] = []
         self._by_robot_id: dict[tuple[str, str], str] = {}  # (robot, its task id) -> the fleet's id
 
     # -- what it hears -------------------------------------------------------
@@ -375,6 +427,13 @@ class Board:
         if name != self.top:
             return
         row = self.tasks.get(status.task_id)
+        if status.state == "rejected" and status.request is not None:  # refused: no pool will tell more
+            old = row
+            row = row_of_rejected(status.task_id, status.request, list(status.errors), status.t_s)
+            if old is not None:  # a fleet's: the robots it asked
+                row = msgspec.structs.replace(row, robot=old.robot, robot_task_id=old.robot_task_id)
+            self._set_task(row)
+            return
         if row is None:  # heard before its pool or its assignment: what the status says
             row = TaskRow(id=status.task_id, type="?", owner="?", state=status.state)
         self._set_task(
@@ -388,6 +447,14 @@ class Board:
                 reason=status.reason,
             )
         )
+
+    def take_log(self, name: str, line: LogLine) -> None:
+        """A peer's log line, from any namespace watched (a fleet's robots and its own)."""
+        self._log_lines += 1
+        item = LogItem(n=self._log_lines, t_s=line.t_s, robot=name, peer=line.peer,
+                       level=line.level, message=line.message, logger=line.logger, dropped=line.dropped)  # fmt: skip
+        self.logs.append(item)
+        self._new_logs.append(item)
 
     def take_assignment(self, a: Assignment) -> None:
         r = a.request
@@ -435,8 +502,22 @@ class Board:
             if was and not present:
                 self._add_feed(FeedItem(n=0, t_s=t_s, robot=name, kind="peer", title=f"{name}/{peer} went away"))
 
+    def take_history(self, name: str, rejected: list[RejectedRequest]) -> None:
+        """The requests the top namespace's user layer (or fleet) refused, whole: a page opened
+        late shows them as they were asked (no pool holds them, so no snapshot has them)."""
+        if name != self.top:
+            return
+        for kept in rejected:
+            if kept.task_id is None:
+                continue  # no id a row could be known by (its status was never published either)
+            old = self.tasks.get(kept.task_id)
+            if old is None or old.state == "rejected":
+                self._set_task(row_of_rejected(kept.task_id, kept.request, list(kept.errors), kept.t_s))
+
     def take_snapshot(self, name: str, snap: Snapshot) -> None:
         """A robot's (or the fleet's) answer on srv/tasks: the state at once, for a page opened late."""
+        if snap.rejected:
+            self.take_history(name, list(snap.rejected))
         if name == self.top and self.fleet:
             for p in snap.pool.tasks:
                 robot, _, _ = p.reason.partition(":")
@@ -473,11 +554,13 @@ class Board:
             tasks=[timed(row, self.clock.day) for row in self.tasks.values()],
             reschedules=list(self.reschedules),
             feed=list(self.feed),
+            logs=list(self.logs),
         )
 
     def update(self) -> Update | None:
         """What changed since the last call (None: nothing), and forget it."""
-        if not (self._dirty_robots or self._moved or self._dirty_tasks or self._new_reschedules or self._new_feed):
+        if not (self._dirty_robots or self._moved or self._dirty_tasks or self._new_reschedules or self._new_feed
+                or self._new_logs):  # fmt: skip
             return None
         out = Update(
             robots=[self.robots[n].view() for n in sorted(self._dirty_robots) if n in self.robots],
@@ -485,9 +568,10 @@ class Board:
             tasks=[timed(self.tasks[t], self.clock.day) for t in sorted(self._dirty_tasks)],
             reschedules=self._new_reschedules,
             feed=self._new_feed,
+            logs=self._new_logs,
         )
         self._dirty_robots, self._moved, self._dirty_tasks = set(), set(), set()
-        self._new_reschedules, self._new_feed = [], []
+        self._new_reschedules, self._new_feed, self._new_logs = [], [], []
         return out
 
     def task(self, task_id: str) -> TaskRow | None:

@@ -89,6 +89,7 @@ def _dashboard(args: argparse.Namespace) -> int:
         "timezone": day.timezone,
         "mission_start": day.at(0).isoformat(),
         "log_level": "WARNING",
+        "wire_log": "off",  # a client of the deployment: its lines stay in its own console
     }
     for p in d.file.peers:  # the map and catalog the user layer checks requests against
         if p.kind in ("user", "fleet") and (p.robot is None or p.robot == robot):

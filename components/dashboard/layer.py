@@ -40,7 +40,7 @@ from opportune.schemas.codec import encode
 from opportune.schemas.common import Error, Name
 from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
-from opportune.schemas.requests import Accepted, Cancel, GetSnapshot, Rejected, Submit
+from opportune.schemas.requests import Accepted, Cancel, GetHistory, GetSnapshot, History, Rejected, Submit
 from opportune.schemas.task import TaskRequest
 
 from .board import Board, Clock, View
@@ -61,6 +61,7 @@ ROBOT_ROLES: dict[str, topics.Topic] = {
     "events": topics.EVENTS,
     "decisions": topics.DECISIONS,
     "world": topics.WORLD,
+    "logs": topics.LOG,  # each peer's log lines
 }
 
 
@@ -165,6 +166,8 @@ class Dashboard(Layer):
                     b.take_decision(robot, value)
                 elif role == "world":
                     b.take_world(robot, value)
+                elif role == "logs":
+                    b.take_log(robot, value)
                 elif role == "status":
                     b.take_status(robot, value)
                 elif role == "assignments":
@@ -182,6 +185,8 @@ class Dashboard(Layer):
         holder = "user" if robot == self.config.robot and self.board.fleet else "task"  # a fleet's pool: its layer
         if present and peer == holder and robot in self.snapshot_roles:
             self._ask_snapshot(robot)  # (back) up: what it holds, at once
+        if present and peer == "user" and robot == self.config.robot:
+            self._ask_history()  # the requests it refused, whole: no pool, hence no snapshot, holds them
 
     def _ask_snapshot(self, robot: str) -> None:
         """Ask ``robot``'s snapshot; the board takes it on the main loop when it comes."""
@@ -196,6 +201,18 @@ class Dashboard(Layer):
             log.warning("no snapshot from %s: %s", robot, what)
 
         self.link.ask(self.snapshot_roles[robot], GetSnapshot(), self.config.ask_timeout_s, then)
+
+    def _ask_history(self) -> None:
+        """Ask the user layer (or the fleet) for the requests it refused; the board takes them."""
+
+        def then(reply: Any) -> None:
+            if isinstance(reply, History):
+                with self.lock:
+                    self.board.take_history(self.config.robot, list(reply.rejected))
+                return
+            log.warning("no history of refused requests from %s: %s", self.link.key("user"), reply)
+
+        self.link.ask("user", GetHistory(), self.config.ask_timeout_s, then)
 
     # -- the layer's life -----------------------------------------------------------
     def start(self, now: float) -> None:

@@ -34,7 +34,7 @@ from opportune.schemas.requests import Rejected, UserReply
 from opportune.schemas.schedule import Schedule
 from opportune.schemas.task import TaskRequest
 
-from .board import RobotLive, TaskRow, View
+from .board import LogItem, RobotLive, TaskRow, View, logs_matching
 from .form import Form
 
 STATIC = Path(__file__).parent / "static"
@@ -240,6 +240,11 @@ def make_app(desk: Desk, hub: Hub, token: str = "") -> Litestar:
         reply = await asked(desk, lambda done: desk.cancel(task_id, reason, done))
         return _reply(reply, 200)
 
+    @get("/api/logs", summary="The peers' last log lines (data/log), oldest first; ?peer=task (or r1/task) and "
+         "?level=WARNING keep one peer's, at that level or above")
+    async def logs(peer: FromQuery[str] = "", level: FromQuery[str] = "DEBUG") -> list[LogItem]:
+        return logs_matching(desk.view().logs, peer, level)
+
     @get("/api/schedule", summary="Each robot's schedule: the chain still to run, the running subtask first")
     async def schedule() -> list[Schedule]:
         return [r.schedule for r in desk.view().robots if r.schedule is not None]
@@ -271,7 +276,7 @@ def make_app(desk: Desk, hub: Hub, token: str = "") -> Litestar:
     def started() -> None:
         hub.loop = asyncio.get_running_loop()
 
-    api = [view, robots, tasks, task, submit, cancel, schedule, building, catalog, live]
+    api = [view, robots, tasks, task, submit, cancel, logs, schedule, building, catalog, live]
     return Litestar(
         route_handlers=[page, *api, create_static_files_router("/static", directories=[STATIC])],
         guards=[guard],

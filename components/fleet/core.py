@@ -32,7 +32,8 @@ from dataclasses import dataclass, field
 import msgspec
 
 from opportune.components.domain.catalog import Catalog
-from opportune.components.user.core import Faults, checked_task
+from opportune.components.user.core import Faults, checked_task, reason_of
+from opportune.components.user.history import Rejections
 from opportune.schemas.common import Error
 from opportune.schemas.fleet import Assignment, AssignmentAction, Policy, RobotQuote
 from opportune.schemas.map import Map
@@ -138,6 +139,7 @@ class Fleet:
         self.tasks: dict[str, FleetTask] = {}
         self.by_robot: dict[tuple[str, str], str] = {}  # (robot, its task id) -> the fleet's id
         self.early: dict[tuple[str, str], list[TaskStatus]] = {}
+        self.history = Rejections()  # the requests the fleet refused, whole: no robot's pool holds them
 
     # -- a new request ----------------------------------------------------------
     def new_task(self, request: TaskRequest, now: int) -> tuple[str, Task | Faults]:
@@ -157,11 +159,13 @@ class Fleet:
         subtasks = self.catalog.decompose(ft.request, task_id, self.map, where="request")
         return Task(id=task_id, request=ft.request, subtasks=subtasks, accepted_at_s=now)
 
-    def rejected(self, task_id: str, errors: Sequence[Error], now: int) -> list[TaskStatus]:
-        """A request the fleet refused before any robot saw it: its status."""
+    def rejected(self, task_id: str, errors: Sequence[Error], now: int, request: TaskRequest) -> list[TaskStatus]:
+        """A request the fleet refused (before any robot saw it, or none would take it): its
+        status, with the request whole and every fault, and kept in the fleet's history."""
         ft = self.tasks.pop(task_id, None)
-        reason = "; ".join(f"{e.where}: {e.detail}" if e.where else e.detail for e in errors)
-        status = TaskStatus(task_id=task_id, state="rejected", t_s=now, reason=reason)
+        self.history.keep(task_id, request, errors, now)
+        status = TaskStatus(task_id=task_id, state="rejected", t_s=now, reason=reason_of(list(errors)),
+                            request=request, errors=list(errors))  # fmt: skip
         if ft is not None:
             ft.status = status
         return [status]
@@ -198,7 +202,7 @@ class Fleet:
         if not ft.moving:
             assignment = self._assignment(ft, "reject", now, why, quotes, None)
             return assignment, self.rejected(
-                task_id, [Error(code="no_robot", detail=why, where="fleet")], now
+                task_id, [Error(code="no_robot", detail=why, where="fleet")], now, ft.request
             )
         from_robot, gave_up = ft.robot, ft.moving
         ft.moving = ""
@@ -268,7 +272,8 @@ class Fleet:
                        reason=f"{ft.robot or 'no robot'}: {ft.status.reason if ft.status else ''}".rstrip(": "))
             for ft in self.tasks.values()
         ]  # fmt: skip
-        return Snapshot(pool=TaskPool(robot=fleet, t_s=now, tasks=tasks), schedule=Schedule(robot=fleet))
+        return Snapshot(pool=TaskPool(robot=fleet, t_s=now, tasks=tasks), schedule=Schedule(robot=fleet),
+                        rejected=self.history.history().rejected)  # fmt: skip
 
     # -- the owner's cancel ------------------------------------------------------
     def cancel(self, task_id: str) -> Forward | Deferred | Error:

@@ -58,6 +58,7 @@ from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import (
     Accepted,
     Cancel,
+    GetHistory,
     GetQuote,
     GetSnapshot,
     Quote,
@@ -223,12 +224,14 @@ class FleetPeer(Layer):
         now = self.rt.now_s()
         if isinstance(request, Cancel):
             return self._cancel(request, query)
+        if isinstance(request, GetHistory):  # the requests it refused, whole
+            return self.core.history.history()
         assert isinstance(request, Submit)
         task_id, task = self.core.new_task(request.request, now)
         if isinstance(task, Faults):
             log.info("rejected %s for %s: %s", request.request.type, request.request.owner,
                      "; ".join(e.detail for e in task))  # fmt: skip
-            self._publish(self.core.rejected(task_id, task, now))
+            self._publish(self.core.rejected(task_id, task, now, request.request))
             return Rejected(errors=list(task), task_id=task_id)
         self.jobs.put(Job(task_id=task_id, task=task, candidates=tuple(self.config.robots), query=query))
         return None  # answered when the task is placed

@@ -28,7 +28,7 @@ from opportune.schemas.clock import ClockStart, GetClock
 from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
-from opportune.schemas.requests import Cancel, GetSnapshot, Rejected, Submit, UserReply
+from opportune.schemas.requests import Cancel, GetHistory, GetSnapshot, History, Rejected, Submit, UserReply
 from opportune.schemas.task import TaskRequest
 
 # The error codes that say the deployment was not reached (not that it refused).
@@ -132,6 +132,14 @@ class Client:
             return reply
         return Rejected(errors=[Error(code="bad_reply", detail=f"unexpected {type(reply).__name__}",
                                       where=self.keys.of(topics.CLOCK_SERVICE))])  # fmt: skip
+
+    def history(self) -> History | Rejected:
+        """The requests the user layer (or the fleet) refused, whole (``srv/user``)."""
+        reply = self._ask(topics.USER_SERVICE, GetHistory())
+        if isinstance(reply, History | Rejected):
+            return reply
+        return Rejected(errors=[Error(code="bad_reply", detail=f"unexpected {type(reply).__name__}",
+                                      where=self.keys.of(topics.USER_SERVICE))])  # fmt: skip
 
     def snapshot(self) -> Snapshot | Rejected:
         reply = self._ask(topics.TASK_SERVICE, GetSnapshot())

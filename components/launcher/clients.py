@@ -41,7 +41,7 @@ from opportune.schemas import topics
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
 from opportune.schemas.pool import Snapshot
-from opportune.schemas.requests import Accepted, Rejected
+from opportune.schemas.requests import Accepted, History, Rejected
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
 
@@ -417,6 +417,10 @@ def _status(args: argparse.Namespace) -> int:
     target = target_of(args)
     with client_of(target, args) as client:
         snap = client.snapshot()
+        if isinstance(snap, Snapshot) and not snap.rejected:  # a robot's: its user layer keeps the refused
+            history = client.history()
+            if isinstance(history, History):
+                snap = msgspec.structs.replace(snap, rejected=history.rejected)
         day = Known(target, client).day if not isinstance(snap, Rejected) and not args.json else None
     if isinstance(snap, Rejected):
         if args.json:
@@ -429,6 +433,15 @@ def _status(args: argparse.Namespace) -> int:
     for line in status_lines(snap, day):
         print(line)
     return EXIT_OK
+
+
+def said_request(r: TaskRequest, day: Any) -> str:
+    """A request as asked, in a line: ``Transport for Ann, window 10:01-10:30 (...), priority 4, object=Box``."""
+    text = f"{r.type} for {r.owner}, window {say_span(r.earliest_start_s, r.latest_end_s, day)}"
+    if r.priority is not None:
+        text += f", priority {r.priority}"
+    params = ", ".join(f"{k}={v}" for k, v in r.params.items())
+    return f"{text}, {params}" if params else f"{text}, no parameters"
 
 
 def status_lines(snap: Snapshot, day: Any) -> list[str]:
@@ -456,6 +469,14 @@ def status_lines(snap: Snapshot, day: Any) -> list[str]:
             eta += f", expected {minutes_late(p.expected_late_s)} min late"
         why = f" ({annotate(p.reason, day)})" if p.reason else ""
         lines.append(f"  {p.task.id:<22} {p.state:<9} {r.type} for {r.owner}{eta}{why}")
+    if snap.rejected:
+        lines.append(f"rejected: {plural(len(snap.rejected), 'request')} (refused before the pool held them)")
+    for kept in snap.rejected:
+        asked = said_request(kept.request, day)
+        lines.append(f"  {kept.task_id or '(no id)':<22} rejected  {asked} at {say_time(kept.t_s, day)}")
+        for fault in kept.errors:
+            place = f"{fault.where}: " if fault.where else ""
+            lines.append(f"      {place}{annotate(fault.detail, day)} [{fault.code}]")
     lines.append(f"schedule (computed at {say_time(sched.computed_at_s, day)}):")
     for e in sched.entries:
         lines.append(f"  {say_span(e.start_s, e.end_s, day):<34} {e.subtask_id}")

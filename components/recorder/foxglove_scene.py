@@ -1,7 +1,8 @@
 """Pure: wire samples as Foxglove messages, for recordings and the live stream.
 
-- decisions, events, task statuses and peers coming and going as ``foxglove.Log``
-  on ``foxglove/log`` (the Log panel);
+- decisions, events, task statuses, peers coming and going and each peer's own log
+  lines (``data/log``) as ``foxglove.Log`` on ``foxglove/log`` (the Log panel, named
+  ``<robot>/<peer>``: filter by it there);
 - the building (``foxglove/map``) and each robot (``foxglove/scene``) as ``foxglove.SceneUpdate``,
   in the frame ``building`` (the 3D panel): each location a sphere with its
   name, the paths as lines (blocked ones red), each robot a cube where its
@@ -19,6 +20,7 @@ from opportune.components.domain.layout import Layout
 from opportune.schemas.codec import DecodeError, decode
 from opportune.schemas.decisions import Decision
 from opportune.schemas.events import Event
+from opportune.schemas.logs import LogLevel, LogLine
 from opportune.schemas.navigation import Pose as NavPose
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
@@ -50,6 +52,7 @@ FLOOR_M = 4.0
 PLACE = Color(0.35, 0.4, 0.45)
 PATH = Color(0.6, 0.64, 0.68)
 BLOCKED = Color(0.75, 0.22, 0.17)
+PEER_LEVELS: dict[LogLevel, int] = {"DEBUG": 1, "INFO": INFO, "WARNING": WARNING, "ERROR": ERROR, "CRITICAL": 5}
 ROBOTS = [Color(0.48, 0.25, 0.71), Color(0.83, 0.33, 0.0), Color(0.09, 0.63, 0.52)]
 
 
@@ -82,6 +85,10 @@ class FoxgloveView:
                 e: Event = decode(record.data, Event)
                 kind = type(e).__name__.lower()
                 return [self._log(ns, WARNING, f"{kind} {e.parameter} ({e.scope}) for {e.task_id or ', '.join(e.tasks)}: {e.detail}", f"{robot}/monitor")]  # fmt: skip
+            if topic.endswith("/data/log"):  # a peer's own line, as its log has it
+                line = decode(record.data, LogLine)
+                return [self._log(ns, PEER_LEVELS[line.level], line.message, f"{robot}/{line.peer}", line.file,
+                                  line.line)]  # fmt: skip
             if "/data/status/" in topic:
                 s = decode(record.data, TaskStatus)
                 level = ERROR if s.state in ("cancelled", "rejected") else INFO
@@ -107,8 +114,8 @@ class FoxgloveView:
         return []
 
     # -- Log -------------------------------------------------------------------
-    def _log(self, ns: int, level: int, message: str, name: str) -> Record:
-        log = Log(timestamp=time_of(ns), level=level, message=message, name=name)
+    def _log(self, ns: int, level: int, message: str, name: str, file: str = "", line: int = 0) -> Record:
+        log = Log(timestamp=time_of(ns), level=level, message=message, name=name, file=file, line=line)
         return Record(topic=LOG_TOPIC, schema="foxglove.Log", message_encoding="json",
                       log_time_ns=ns, publish_time_ns=ns, data=msgspec.json.encode(log))  # fmt: skip
 

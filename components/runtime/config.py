@@ -43,6 +43,10 @@ class PeerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     # Stop when the process that started us goes away (no orphan peers).
     watch_parent: bool = False
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
+    # The lowest level of the lines also published on data/log (runtime/wirelog.py), and how
+    # many a second at most (a burst of four times that at once); "off": none.
+    wire_log: Literal["DEBUG", "INFO", "WARNING", "ERROR", "off"] = "INFO"
+    wire_log_rate: Annotated[float, msgspec.Meta(gt=0, le=1000)] = 5.0
 
 
 def parse_config(argv: list[str] | None, kind: type[C], prog: str) -> C:

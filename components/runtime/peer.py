@@ -17,6 +17,8 @@ An exception while handling one item is logged with its traceback and counted;
 the peer goes on (a query gets an error reply from the peer's own handler).
 An input refused as malformed or invalid is logged and counted too
 (:meth:`Runtime.reject`); both counts are in the peer's last log line.
+Its log lines also go on ``data/log`` (:mod:`.wirelog`: kept by a handler,
+published by the loop at each tick, a few a second at most).
 """
 
 from __future__ import annotations
@@ -33,12 +35,15 @@ from typing import Any, Protocol, TypeVar
 import zenoh
 
 from opportune.components.errors import InputError
+from opportune.schemas import topics
 from opportune.schemas.keys import Keys
 
 from .clock import MissionClock, format_mission
 from .config import PeerConfig, parse_config
 from .session import open_session
 from .signals import stop_on_signals
+from .wire import Outlet
+from .wirelog import WireLog
 
 C = TypeVar("C", bound=PeerConfig)
 log = logging.getLogger("opportune.peer")
@@ -60,6 +65,8 @@ class Runtime:
         self.stop = stop
         self.queue: queue.Queue[tuple[str, Any]] = queue.Queue()
         self.clock: MissionClock | None = None
+        self.wire_log: WireLog | None = None  # its log lines on data/log, published by the loop
+        self.log_outlet: Outlet | None = None
         self.errors = 0  # items whose handling raised
         self.rejected = 0  # inputs refused as malformed or invalid (logged; a query is also answered)
 
@@ -152,6 +159,7 @@ def serve(
         ) as session:
             rt = Runtime(config, session, stop)
             holder.append(rt)
+            rt.wire_log = _wire_log(rt)
             try:
                 peer = build(rt, config)
             except InputError as exc:
@@ -166,6 +174,9 @@ def serve(
             rt.clock = MissionClock(epoch, config.speed)
             _loop(rt, peer, tick_s, parent if config.watch_parent else None)
             token.undeclare()
+            _publish_log(rt)  # what it said while stopping
+            if rt.wire_log is not None:
+                logging.getLogger().removeHandler(rt.wire_log)
             close = getattr(peer, "close", None)
             if close is not None:
                 close()  # before the session closes: workers may still reply
@@ -192,10 +203,31 @@ def _loop(rt: Runtime, peer: Handler, tick_s: float, parent: int | None) -> None
             del item  # a query is answered when its last reference goes
         if time.monotonic() >= next_tick:
             _guarded(rt, lambda *_: peer.tick(), "tick", None)
+            _publish_log(rt)
             next_tick = time.monotonic() + tick_s
             if parent is not None and os.getppid() != parent:
                 log.error("the launcher (pid %d) is gone; stopping", parent)
                 rt.stop.set()
+
+
+def _wire_log(rt: Runtime) -> WireLog | None:
+    """The handler that keeps the peer's log lines for data/log (none with ``wire_log = "off"``)."""
+    config = rt.config
+    if config.wire_log == "off":
+        return None
+    handler = WireLog(config.name, rt.now_s, level=logging.getLevelName(config.wire_log),
+                      rate=config.wire_log_rate, burst=max(1, round(4 * config.wire_log_rate)))  # fmt: skip
+    rt.log_outlet = Outlet(rt.session, rt.keys.of(topics.LOG), topics.LOG)
+    logging.getLogger().addHandler(handler)
+    return handler
+
+
+def _publish_log(rt: Runtime) -> None:
+    if rt.wire_log is not None and rt.log_outlet is not None:
+        try:
+            rt.wire_log.publish(rt.log_outlet.put)
+        except Exception as exc:  # the session closing under it: the console has every line anyway
+            print(f"data/log: {exc}", file=sys.stderr)
 
 
 def _guarded(rt: Runtime, fn: Callable[[str, Any], None], kind: str, item: Any) -> None:

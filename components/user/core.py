@@ -10,7 +10,9 @@ the whole chain of the task's subtasks).  Every fault comes back as an
 
 Statuses are published when they change: ``accepted`` once the task layer
 holds the task, ``scheduled`` with the expected start and end (again whenever
-those move), ``running``, ``done``, ``cancelled`` with why.
+those move), ``running``, ``done``, ``cancelled`` with why; ``rejected`` with
+the request whole and every fault, the request kept in the history too (no
+pool holds it: :mod:`.history`).
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ from opportune.schemas.map import Map
 from opportune.schemas.pool import TaskPool
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Subtask, Task, TaskRequest
+
+from .history import Rejections
 
 _NUMBERED = re.compile(r"^t(\d+)-")
 
@@ -129,12 +133,18 @@ def chain_errors(subtasks: list[Subtask], building: Map, now: int) -> list[Error
     return errors
 
 
+def reason_of(errors: list[Error]) -> str:
+    """A refusal said in a line: each fault's place and what is wrong there."""
+    return "; ".join(f"{e.where}: {e.detail}" if e.where else e.detail for e in errors)
+
+
 class UserLayer:
     def __init__(self, catalog: Catalog, building: Map) -> None:
         self.catalog = catalog
         self.map = building
         self.count = 0
         self.published: dict[str, TaskStatus] = {}
+        self.history = Rejections()  # the requests refused, whole: no pool holds them
 
     def new_task(self, request: TaskRequest, now: int) -> tuple[str, Task | Faults]:
         """A new task id, and the task to hand down or every fault of the request.
@@ -151,9 +161,13 @@ class UserLayer:
             return []
         return self._changed([TaskStatus(task_id=task_id, state="accepted", t_s=now)])
 
-    def rejected(self, task_id: str, errors: list[Error], now: int) -> list[TaskStatus]:
-        reason = "; ".join(f"{e.where}: {e.detail}" if e.where else e.detail for e in errors)
-        return self._changed([TaskStatus(task_id=task_id, state="rejected", t_s=now, reason=reason)])
+    def rejected(self, task_id: str, errors: list[Error], now: int, request: TaskRequest) -> list[TaskStatus]:
+        """A request refused (by the checks here, or by the task layer): its status, with the
+        request whole and every fault, and kept in the history (:mod:`.history`)."""
+        self.history.keep(task_id, request, errors, now)
+        status = TaskStatus(task_id=task_id, state="rejected", t_s=now, reason=reason_of(errors),
+                            request=request, errors=list(errors))  # fmt: skip
+        return self._changed([status])
 
     def on_pool(self, pool: TaskPool) -> list[TaskStatus]:
         """Statuses that changed in the task layer's pool."""

@@ -4,7 +4,8 @@ Roles (``components/layer``; a deployment file may point any elsewhere):
 
 - ``above`` ``srv/user``: a queryable for :class:`Submit` / :class:`Cancel`,
   answered :class:`Accepted` ``{task_id}`` or :class:`Rejected`
-  ``{task_id, errors}``.  A valid submission is handed to the task layer (a
+  ``{task_id, errors}``, and :class:`GetHistory`, answered :class:`History`:
+  the requests it refused, whole (no pool holds them).  A valid submission is handed to the task layer (a
   query to ``below``, ``srv/tasks``) and accepted only once the task layer
   confirms it holds the task;
 - ``below_state`` ``data/pool``: the task layer's pool, generalized into statuses;
@@ -53,6 +54,7 @@ from opportune.schemas.requests import (
     Accepted,
     AddTask,
     Cancel,
+    GetHistory,
     GetSnapshot,
     Rejected,
     Submit,
@@ -126,6 +128,9 @@ class UserPeer(Layer):
 
     # -- requests, on the main loop ---------------------------------------------------
     def _answer(self, request: UserRequest, query: zenoh.Query) -> None:
+        if isinstance(request, GetHistory):  # what is kept here, at once; it changes nothing, so unrecorded
+            self.link.reply("above", query, self.core.history.history())
+            return None
         if not self.synced:
             self.held.append((request, query))
             self._sync()
@@ -143,7 +148,7 @@ class UserPeer(Layer):
         task_id, task = self.core.new_task(req, now)
         if isinstance(task, Faults):
             log.info("rejected %s for %s: %s", req.type, req.owner, "; ".join(e.detail for e in task))
-            said = self._publish(self.core.rejected(task_id, task, now))
+            said = self._publish(self.core.rejected(task_id, task, now, req))
             self._reply(query, submit, Rejected(errors=list(task), task_id=task_id if said else None))
             return
         self._hand_down(submit, task, query, 1)
@@ -167,7 +172,7 @@ class UserPeer(Layer):
             return
         errors = answer.errors if isinstance(answer, Rejected) else [_why(answer)]
         log.warning("the task layer refused %s: %s", task.id, "; ".join(e.detail for e in errors))
-        said = self._publish(self.core.rejected(task.id, errors, now))
+        said = self._publish(self.core.rejected(task.id, errors, now, submit.request))
         self._reply(query, submit, Rejected(errors=errors, task_id=task.id if said else None))
 
     def _cancelled(self, cancel: Cancel, query: zenoh.Query, answer: Any) -> None:

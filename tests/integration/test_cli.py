@@ -157,10 +157,10 @@ def test_no_wait_rejected_and_unreachable_each_have_their_exit_code(tokyo_up, en
     assert logs.returncode == 0 and "accepted t" in logs.stdout
 
 
-def test_a_client_with_no_state_file_says_the_deployments_times_of_day(up, env, tmp_path):
+def test_a_client_with_no_state_file_says_the_deployments_times_of_day(tokyo_up, env, tmp_path):
     """A client on another machine: no state file, another time zone of its own. The launcher
     tells the clock and the building's day on srv/clock, so it says Tokyo's times all the same."""
-    endpoint = up.wait_for(r"up: robot it-cli-tokyo at (tcp/127\.0\.0\.1:\d+)").group(1)
+    endpoint = tokyo_up.wait_for(r"up: robot it-cli-tokyo at (tcp/127\.0\.0\.1:\d+)").group(1)
     elsewhere = {**env, "OPPORTUNE_RUNTIME_DIR": str(tmp_path / "elsewhere"), "TZ": "America/Lima"}
     where = ["--robot", "it-cli-tokyo", "--connect", endpoint]
     status = run(elsewhere, "status", *where)

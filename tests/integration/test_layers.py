@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 import zenoh
 
@@ -135,7 +137,7 @@ def test_the_documented_plain_zenoh_client_works(layers, tmp_path):
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0] == "{'type': 'accepted', 'task_id': 't1-DeliverDrink'}"
-    assert [line.split()[1] for line in lines[1:]] == ["accepted", "scheduled", "running", "done"]
+    assert [line.split()[1] for line in lines[1:]] == ["accepted", "scheduled", "running", "done"], r.stdout
 
 
 def test_the_client_commands_against_a_running_deployment(layers):
@@ -149,9 +151,11 @@ def test_the_client_commands_against_a_running_deployment(layers):
         return subprocess.run(cmd, capture_output=True, text=True, timeout=60)
 
     r = opportune(
-        "submit", "GoTo", "--owner", "Grace", "--param", "room=Lab", "--window", "+3000:+9000", "--no-wait"
+        "submit", "GoTo", "--owner", "Grace", "--param", "room=Lab", "--window", "+9000:+15000", "--no-wait"
     )
-    assert r.returncode == 0 and r.stdout.startswith("accepted: t1-GoTo (GoTo for Grace, window mission "), (
+    # no state file (--connect): the launcher tells its day on srv/clock, so the window is in times of day
+    assert r.returncode == 0 and re.match(r"accepted: t1-GoTo \(GoTo for Grace, window \d\d:\d\d-\d\d:\d\d \(mission ",
+                                          r.stdout), (  # fmt: skip
         r.stdout + r.stderr
     )
     r = opportune("submit", "GoTo", "--owner", "Grace", "--param", "room=Mars", "--window", "+0:+900")

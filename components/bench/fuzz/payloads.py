@@ -22,6 +22,7 @@ from opportune.schemas.common import Error
 from opportune.schemas.decisions import Decision
 from opportune.schemas.events import Failure, Opportunity
 from opportune.schemas.fleet import Assignment, RobotQuote
+from opportune.schemas.logs import LogLine
 from opportune.schemas.navigation import NavGoal, NavStop, Pose
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.records import GetSchema, Liveliness, Refused, TopicSchema
@@ -29,8 +30,10 @@ from opportune.schemas.requests import (
     Accepted,
     AddTask,
     Cancel,
+    GetHistory,
     GetQuote,
     GetSnapshot,
+    History,
     Quote,
     Rejected,
     Submit,
@@ -42,7 +45,7 @@ from opportune.schemas.requests import (
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
 from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.state import FinishedSubtask, Path, RobotState, RunningSubtask
-from opportune.schemas.status import TaskStatus
+from opportune.schemas.status import RejectedRequest, TaskStatus
 from opportune.schemas.task import Subtask, Task, TaskRequest
 from opportune.schemas.world import (
     BlockPath,
@@ -134,13 +137,17 @@ EXAMPLES: dict[str, tuple[Any, Any]] = {
 _ENTRY = ScheduledSubtask(subtask_id="t1.make", task_id="t1", start_s=10, end_s=310, start_location="CoffeeMaker",
                           end_location="CoffeeMaker", priority=10)  # fmt: skip
 _FAILURE = Failure(parameter="blocked_path", t_s=5, detail="Lobby-Reception", tasks=["t1"])
+_FAULT = Error(code="missing_parameter", detail="GoTo needs parameter 'room'", where="request.params")
+_REFUSED = RejectedRequest(task_id="t2-GoTo", t_s=12, request=COFFEE, errors=[_FAULT])
 BY_SCHEMA: dict[str, list[Any]] = {
     "opportune.Map": [find_map("office")],
     "opportune.TaskRequest": [COFFEE],
     "opportune.Task": [TASK],
     "opportune.Subtask": [MAKE, DELIVER],
     "opportune.Error": [Error(code="unknown_location", detail="no Kitchen2", where="$.params.room")],
-    "opportune.TaskStatus": [TaskStatus(task_id="t1", state="scheduled", t_s=10, expected_start_s=10, expected_end_s=700)],
+    "opportune.TaskStatus": [TaskStatus(task_id="t1", state="scheduled", t_s=10, expected_start_s=10, expected_end_s=700),
+                             TaskStatus(task_id="t2-GoTo", state="rejected", t_s=12, reason="request.params: x",
+                                        request=COFFEE, errors=[_FAULT])],  # fmt: skip
     "opportune.TaskPool": [EXAMPLES["TaskPool"][1]],
     "opportune.Schedule": [Schedule(robot="r", computed_at_s=10, entries=[_ENTRY], objective=3100)],
     "opportune.RobotState": [STATE],
@@ -156,20 +163,25 @@ BY_SCHEMA: dict[str, list[Any]] = {
     "opportune.Pose": [EXAMPLES["Pose"][1]],
     "opportune.SolveRequest": [EXAMPLES["SolveRequest"][1]],
     "opportune.SolveReply": [SolveReply(solution_type="optimal", objective=3, entries=[_ENTRY])],
-    "opportune.UserRequest": [EXAMPLES["UserRequest"][1], EXAMPLES["UserRequest.cancel"][1]],
-    "opportune.UserReply": [Accepted(task_id="t1-GoTo"), EXAMPLES["UserReply"][1]],
+    "opportune.UserRequest": [EXAMPLES["UserRequest"][1], EXAMPLES["UserRequest.cancel"][1], GetHistory()],
+    "opportune.UserReply": [Accepted(task_id="t1-GoTo"), EXAMPLES["UserReply"][1], History(rejected=[_REFUSED])],
     "opportune.Refused": [Refused(key="opportune/r/srv/user", peer="user", error=Error(code="malformed_json", detail="x"),
                                   size_bytes=10)],  # fmt: skip
     "opportune.TaskLayerRequest": [AddTask(task=TASK), Cancel(task_id="t1"), GetSnapshot(), GetQuote(task=TASK)],
     "opportune.TaskLayerReply": [Accepted(task_id="t1"), EXAMPLES["TaskLayerReply"][1],
-                                 Snapshot(pool=EXAMPLES["TaskPool"][1], schedule=Schedule(), state=STATE),
+                                 Snapshot(pool=EXAMPLES["TaskPool"][1], schedule=Schedule(), state=STATE,
+                                          rejected=[_REFUSED]),
                                  Quote(without=EXAMPLES["SolveRequest"][1], with_task=EXAMPLES["SolveRequest"][1])],  # fmt: skip
     "opportune.GetClock": [GetClock()],
-    "opportune.ClockStart": [ClockStart(epoch=1.5e9, speed=60, host="base", answered_at=1.5e9)],
+    "opportune.ClockStart": [ClockStart(epoch=1.5e9, speed=60, host="base", answered_at=1.5e9),
+                             ClockStart(epoch=1.5e9, speed=60, host="local", answered_at=1.5e9,
+                                        timezone="Europe/Madrid", origin=1.5e9 - 600, stated=True)],  # fmt: skip
     "opportune.GetSchema": [GetSchema()],
     "opportune.TopicSchema": [TopicSchema(schema="example.Moves", key="opportune/r/data/moves", kind="publication",
                                           json_schema='{"type": "object"}')],  # fmt: skip
     "opportune.Liveliness": [Liveliness(peer="task", alive=True)],
+    "opportune.LogLine": [LogLine(peer="task", level="WARNING", message="the scheduler is gone", t_s=30,
+                                  wall=1.5e9, logger="opportune.task", file="peer.py", line=88, dropped=2)],  # fmt: skip
 }
 
 HUGE_NUMBERS = [10**30, -(10**30), 2**63, -1, 1e308, -0.0, 315_360_001]

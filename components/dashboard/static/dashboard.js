@@ -10,6 +10,7 @@ const S = {
   tasks: new Map(),       // id -> TaskRow
   reschedules: new Map(), // n -> Reschedule
   feed: new Map(),        // n -> FeedItem
+  logs: new Map(),        // n -> LogItem (the peers' log lines)
   layout: null, form: null,
 };
 const COLOURS = ["#7b3fb5", "#d35400", "#16a085", "#2c3e50", "#c0392b", "#2980b9"];
@@ -73,6 +74,7 @@ function snapshot(v) {
   S.tasks = new Map(v.tasks.map((t) => [t.id, t]));
   S.reschedules = new Map(v.reschedules.map((r) => [r.n, r]));
   S.feed = new Map(v.feed.map((f) => [f.n, f]));
+  S.logs = new Map((v.logs || []).map((l) => [l.n, l]));
   document.getElementById("top").textContent = (v.fleet ? "fleet " : "robot ") + v.top;
   document.body.classList.toggle("fleet", v.fleet);
 }
@@ -82,6 +84,8 @@ function update(u) {
   for (const t of u.tasks) S.tasks.set(t.id, t);
   for (const r of u.reschedules) S.reschedules.set(r.n, r);
   for (const f of u.feed) S.feed.set(f.n, f);
+  for (const l of (u.logs || [])) S.logs.set(l.n, l);
+  while (S.logs.size > 500) S.logs.delete(S.logs.keys().next().value); // as many as the board keeps
 }
 let pending = false;
 function schedule() {
@@ -90,7 +94,7 @@ function schedule() {
   requestAnimationFrame(() => { pending = false; render(); });
 }
 function render() {
-  renderHeader(); renderMap(); renderGantt(); renderTasks(); renderFeed();
+  renderHeader(); renderMap(); renderGantt(); renderTasks(); renderFeed(); renderLogs();
 }
 
 // -- header ---------------------------------------------------------------------
@@ -264,16 +268,27 @@ function renderTasks() {
   const rows = [...S.tasks.values()].sort((a, b) => (OPEN.has(b.state) - OPEN.has(a.state)) || a.id.localeCompare(b.id, undefined, { numeric: true }));
   body.replaceChildren(...rows.map((t) => {
     const tr = el("tr", { "data-task": t.id, "data-state": t.state });
+    // each cell with its column's name, which a phone's narrow table shows beside the value
     const cells = [
-      [t.id], [t.type], [t.owner], [t.robot || "", "robot-col"], null, [t.priority ?? "", "num"],
-      [`${tod(t.earliest_start_s)}–${tod(t.latest_end_s)}`, "num"],
-      [tod(t.expected_start_s), "num"],
-      [tod(t.expected_end_s) + (t.expected_late_s ? ` (${Math.max(1, Math.round(t.expected_late_s / 60))} min late)` : ""), "num"],
-      [t.reason, "reason"],
+      ["task", t.id], ["type", t.type, "", paramsText(t)], ["owner", t.owner], ["robot", t.robot || "", "robot-col"],
+      ["state", null], ["priority", t.priority ?? "", "num"],
+      ["window", `${tod(t.earliest_start_s)}–${tod(t.latest_end_s)}`, "num"],
+      ["expected start", tod(t.expected_start_s), "num"],
+      ["expected end", tod(t.expected_end_s) + (t.expected_late_s ? ` (${Math.max(1, Math.round(t.expected_late_s / 60))} min late)` : ""), "num"],
+      ["reason", (t.errors || []).length ? "" : t.reason, "reason"],
     ];
-    for (const c of cells) {
-      if (c === null) { const td = el("td"); td.append(el("span", { class: "state " + t.state }, t.state)); tr.append(td); continue; }
-      tr.append(el("td", c[1] ? { class: c[1] } : {}, String(c[0])));
+    for (const [name, value, cls, more] of cells) {
+      const td = el("td", { class: cls || undefined, "data-col": name });
+      if (name === "state") td.append(el("span", { class: "state " + t.state }, t.state));
+      else td.append(document.createTextNode(String(value)));
+      if (more) td.append(el("span", { class: "params" }, more));
+      if (name === "reason") for (const e of (t.errors || [])) {
+        // a refusal whole: what was wrong, where in the request, and its code
+        const line = el("span", { class: "fault", "data-code": e.code });
+        line.append(el("code", {}, e.code), document.createTextNode(` ${e.where ? e.where + ": " : ""}${e.detail}`));
+        td.append(line);
+      }
+      tr.append(td);
     }
     const td = el("td");
     if (OPEN.has(t.state)) {
@@ -284,6 +299,10 @@ function renderTasks() {
     tr.append(td);
     return tr;
   }));
+}
+function paramsText(t) {
+  const params = Object.entries(t.params || {});
+  return params.length ? params.map(([k, v]) => `${k}=${v}`).join(", ") : (t.state === "rejected" ? "no parameters" : "");
 }
 async function cancel(id, button) {
   button.disabled = true;
@@ -307,6 +326,28 @@ function renderFeed() {
     if (f.causes.length) li.append(el("span", { class: "causes" }, "because: " + f.causes.join("; ")));
     const gains = Object.entries(f.gains);
     if (gains.length) li.append(el("span", { class: "gains" }, "gains compared: " + gains.map(([k, g]) => `${k} → g = ${g}`).join(" · ")));
+    return li;
+  }));
+}
+
+// -- the peers' log lines, filtered by peer and level ----------------------------------
+const RANK = { DEBUG: 10, INFO: 20, WARNING: 30, ERROR: 40, CRITICAL: 50 };
+function peerOf(l) { return S.fleet ? l.robot + "/" + l.peer : l.peer; }
+function renderLogs() {
+  const pick = document.getElementById("log-peer"), chosen = pick.value;
+  const peers = [...new Set([...S.logs.values()].map(peerOf))].sort();
+  if ([...pick.options].slice(1).map((o) => o.value).join("|") !== peers.join("|")) {
+    pick.replaceChildren(el("option", { value: "" }, "every peer"), ...peers.map((p) => el("option", { value: p }, p)));
+    pick.value = peers.includes(chosen) ? chosen : "";
+  }
+  const least = RANK[document.getElementById("log-level").value] || 0;
+  const lines = [...S.logs.values()].filter((l) => RANK[l.level] >= least && (!pick.value || peerOf(l) === pick.value))
+    .sort((a, b) => b.n - a.n).slice(0, 200);
+  document.getElementById("logs").replaceChildren(...lines.map((l) => {
+    const li = el("li", { "data-peer": peerOf(l), "data-level": l.level });
+    li.append(el("span", { class: "when" }, tod(l.t_s, true)), el("span", { class: "level " + l.level }, l.level),
+              el("span", { class: "who" }, peerOf(l)), el("span", { class: "line" }, l.message));
+    if (l.dropped) li.append(el("span", { class: "why" }, `(${l.dropped} line${l.dropped === 1 ? "" : "s"} left out before it)`));
     return li;
   }));
 }
@@ -375,5 +416,6 @@ async function start() {
   setInterval(() => { renderHeader(); }, 1000);
   setInterval(schedule, 5000); // the now line and running bars move on between updates
   window.addEventListener("resize", schedule);
+  for (const id of ["log-peer", "log-level"]) document.getElementById(id).onchange = renderLogs;
 }
 start();

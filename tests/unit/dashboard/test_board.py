@@ -254,3 +254,19 @@ def test_with_no_day_told_rows_have_mission_times_only():
     board = Board("r1", [], Clock(epoch=TIMES_EPOCH, speed=60.0, day_start_s=0.0))
     board.take_pool("r1", TaskPool(robot="r1", t_s=0, tasks=[PooledTask(task=_timed_task("t1-GoTo"), state="accepted")]))
     assert board.view().tasks[0].at is None
+
+
+def test_a_rejected_status_makes_a_row_of_the_request_as_asked_not_question_marks() -> None:
+    from opportune.schemas.common import Error
+
+    board = Board("r1", [], CLOCK)
+    asked = TaskRequest(type="DeliverMessage", owner="Bob", earliest_start_s=120, latest_end_s=900, priority=3)
+    fault = Error(code="missing_parameter", detail="DeliverMessage needs parameter 'person'", where="request.params")
+    board.take_status("r1", TaskStatus(task_id="t4-DeliverMessage", state="rejected", t_s=100,
+                                       reason="request.params: DeliverMessage needs parameter 'person'",
+                                       request=asked, errors=[fault]))  # fmt: skip
+    (row,) = board.view().tasks
+    assert (row.type, row.owner, row.priority, row.earliest_start_s, row.latest_end_s) == (
+        "DeliverMessage", "Bob", 3, 120, 900)
+    assert (row.state, row.since_s, row.params, row.errors) == ("rejected", 100, {}, [fault])
+    assert row.reason == "request.params: DeliverMessage needs parameter 'person'"

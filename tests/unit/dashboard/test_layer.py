@@ -20,9 +20,19 @@ from opportune.components.layer.testing import FakeSample, MockLayer  # noqa: E4
 from opportune.schemas.codec import decode  # noqa: E402
 from opportune.schemas.common import Error  # noqa: E402
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool  # noqa: E402
-from opportune.schemas.requests import Accepted, Cancel, GetSnapshot, Rejected, Submit, UserReply  # noqa: E402
+from opportune.schemas.requests import (  # noqa: E402
+    Accepted,
+    Cancel,
+    GetHistory,
+    GetSnapshot,
+    History,
+    Rejected,
+    Submit,
+    UserReply,
+)
 from opportune.schemas.schedule import Schedule  # noqa: E402
 from opportune.schemas.state import RobotState  # noqa: E402
+from opportune.schemas.status import RejectedRequest  # noqa: E402
 from opportune.schemas.task import Subtask, Task, TaskRequest  # noqa: E402
 
 pytest.importorskip("litestar", reason="pip install 'opportune[dashboard]'")
@@ -58,17 +68,26 @@ def _snapshot(robot: str, task_id: str) -> Snapshot:
 
 
 def test_a_task_layer_seen_is_asked_for_its_snapshot_which_the_board_takes(board: MockLayer) -> None:
-    _token(board, "opportune/r7/alive/user")  # not the pool's holder: nothing asked
+    _token(board, "opportune/r7/alive/user")  # not the pool's holder: no snapshot, but its refused requests
     board.run()
-    assert board.session.asked == []
+    (history,) = board.session.asked
+    assert history.key == "opportune/r7/srv/user" and decode(history.payload, GetHistory) == GetHistory()
+    refused = TaskRequest(type="Transport", owner="Bob", earliest_start_s=60, latest_end_s=900, params={"object": "Box"})
+    fault = Error(code="missing_parameter", detail="Transport needs parameter 'from'", where="request.params")
+    board.answer(history, History(rejected=[RejectedRequest(task_id="t2-Transport", t_s=20, request=refused,
+                                                            errors=[fault])]))  # fmt: skip
+    board.run()
+    row = board.layer.view().tasks[0]  # type: ignore[attr-defined]
+    assert (row.id, row.type, row.owner, row.state, row.earliest_start_s, row.latest_end_s, row.params, row.errors) == (
+        "t2-Transport", "Transport", "Bob", "rejected", 60, 900, {"object": "Box"}, [fault])
     _token(board, "opportune/r7/alive/task")
     board.run()
-    (asked,) = board.session.asked
+    asked = board.session.asked[-1]
     assert asked.key == "opportune/r7/srv/tasks" and decode(asked.payload, GetSnapshot) == GetSnapshot()
     board.answer(asked, _snapshot("r7", "t1-GoTo"))
     board.run()
     view = board.layer.view()  # type: ignore[attr-defined]
-    assert [(t.id, t.state) for t in view.tasks] == [("t1-GoTo", "scheduled")]
+    assert [(t.id, t.state) for t in view.tasks] == [("t2-Transport", "rejected"), ("t1-GoTo", "scheduled")]
     assert view.robots[0].live.location == "Lab" and view.robots[0].live.peers == ["task", "user"]
 
 
@@ -139,7 +158,8 @@ def test_a_fleet_dashboard_asks_each_robot_on_a_role_of_its_own() -> None:
         _token(fleet, "opportune/r2/alive/task")
         _token(fleet, "opportune/fleet/alive/user")  # the fleet layer: its own snapshot
         fleet.run()
-        assert [a.key for a in fleet.session.asked] == ["opportune/r2/srv/tasks", "opportune/fleet/srv/tasks"]
+        assert [a.key for a in fleet.session.asked] == [
+            "opportune/r2/srv/tasks", "opportune/fleet/srv/tasks", "opportune/fleet/srv/user"]  # and its refused
         fleet.answer(fleet.session.asked[0], _snapshot("r2", "t4-GoTo"))
         fleet.run()
         view = fleet.layer.view()  # type: ignore[attr-defined]

@@ -262,3 +262,19 @@ def test_the_live_socket_sends_the_snapshot_then_each_update(desk: Desk) -> None
         got = msgspec.json.decode(ws.receive_text())
         assert got["kind"] == "update" and got["update"]["live"][0]["location"] == "Lab"
         assert hub.sent == 1
+
+
+def test_the_peers_log_lines_are_read_by_peer_and_level(client: TestClient, desk: Desk) -> None:
+    from opportune.schemas.logs import LogLine
+
+    board = desk.board  # type: ignore[attr-defined]
+    for peer, level, text in [("task", "INFO", "accepted t1-GoTo"), ("subtask", "WARNING", "path blocked"),
+                              ("task", "ERROR", "the scheduler is gone"), ("user", "DEBUG", "tick")]:  # fmt: skip
+        board.take_log("r7", LogLine(peer=peer, level=level, message=text, t_s=200))
+    every = client.get("/api/logs").json()
+    assert [(i["n"], i["peer"], i["level"]) for i in every] == [
+        (1, "task", "INFO"), (2, "subtask", "WARNING"), (3, "task", "ERROR"), (4, "user", "DEBUG")]
+    assert [i["message"] for i in client.get("/api/logs?peer=task").json()] == ["accepted t1-GoTo", "the scheduler is gone"]
+    assert [i["peer"] for i in client.get("/api/logs?level=warning").json()] == ["subtask", "task"]
+    assert [i["n"] for i in client.get("/api/logs?peer=r7/task&level=ERROR").json()] == [3]
+    assert [i["n"] for i in client.get("/api/view").json()["logs"]] == [1, 2, 3, 4]  # what the page gets too

@@ -213,4 +213,10 @@ def test_a_bad_request_is_refused_before_any_robot_sees_it(office, request_, cod
     fleet = Fleet(["r1"], find_catalog(), office)
     task_id, errors = fleet.new_task(request_, 100)
     assert isinstance(errors, Faults) and errors[0].code == code
-    assert fleet.rejected(task_id, errors, 100)[0].state == "rejected" and task_id not in fleet.tasks
+    status = fleet.rejected(task_id, errors, 100, request_)[0]
+    assert status.state == "rejected" and task_id not in fleet.tasks
+    # kept whole: the request as asked, the code and the place of each fault, in the status and the
+    # fleet's history (its snapshot's rejected requests)
+    assert status.request == request_ and [e.code for e in status.errors] == [code]
+    kept = fleet.snapshot("fleet", 120).rejected
+    assert [(k.task_id, k.request, k.errors, k.t_s) for k in kept] == [(task_id, request_, list(errors), 100)]

@@ -106,3 +106,43 @@ def test_a_task_that_never_reached_the_task_layer_is_handed_down_again_then_reje
         (reply,) = user.replies(query)
         assert adds == 3 and isinstance(reply, Rejected) and reply.errors[0].code == "no_answer"
         assert [s.state for s in user.published("up")] == ["rejected"]
+
+
+def test_a_rejected_request_is_kept_whole_in_its_status_and_told_on_srv_user():
+    """Two requests missing a parameter and one the task layer refuses: each status carries the
+    request as asked and every fault with its code and place, and GetHistory tells all three,
+    at once (before the pool is read too), without recording the question."""
+    from opportune.schemas.common import Error
+    from opportune.schemas.requests import GetHistory, History
+
+    with MockLayer(UserPeer, {"robot": "r", "name": "user"}, now_s=10) as user:
+        user.layer.synced = True  # type: ignore[attr-defined]
+        carry = TaskRequest(type="Transport", owner="Ann", earliest_start_s=60, latest_end_s=1800, priority=4,
+                            params={"object": "Parcel"})  # fmt: skip
+        note = TaskRequest(type="DeliverMessage", owner="Bob", latest_end_s=900, params={})
+        for request in (carry, note):
+            user.query("above", Submit(request=request))
+            user.run()
+        full = user.query("above", Submit(request=GOTO))
+        user.run()
+        (add,) = user.session.asked
+        user.answer(add, Rejected(errors=[Error(code="pool_full", detail="100 tasks", where="pool")]))
+        user.run()
+        statuses = user.published("up")
+        assert [(s.task_id, s.state) for s in statuses] == [
+            ("t1-Transport", "rejected"), ("t2-DeliverMessage", "rejected"), ("t3-GoTo", "rejected")]
+        assert [s.request for s in statuses] == [carry, note, GOTO]  # the request as asked, whole
+        transport = statuses[0].errors
+        assert {e.code for e in transport} == {"missing_parameter"} and all(e.where for e in transport)
+        assert [e.code for e in statuses[1].errors] == ["missing_parameter"]
+        assert [(e.code, e.where) for e in statuses[2].errors] == [("pool_full", "pool")]
+        assert user.replies(full) == [Rejected(errors=statuses[2].errors, task_id="t3-GoTo")]
+        recorded = len(user.published("requests"))
+        user.layer.synced = False  # type: ignore[attr-defined]  (a history is answered while unsynced too)
+        asked = user.query("above", GetHistory())
+        user.run()
+        (history,) = user.replies(asked)
+        assert isinstance(history, History)
+        assert [(r.task_id, r.request, r.errors, r.t_s) for r in history.rejected] == [
+            (s.task_id, s.request, s.errors, 10) for s in statuses]
+        assert len(user.published("requests")) == recorded  # a question that changes nothing is not recorded
