@@ -4,8 +4,9 @@ It subscribes to the namespace as the recorder does (every key, every
 liveliness token), and logs each sample twice over the server: on its own
 wire channel (the key, its JSON Schema) and, where one fits, on Foxglove's
 well-known channels (``foxglove/log``, ``foxglove/scene``), by the same code
-that writes them into recordings.  Foxglove connects to ``ws://HOST:PORT``.
-It only subscribes: the deployment does not notice it.
+that writes them into recordings.  Foxglove connects to ``ws://HOST:PORT``,
+with either name of the protocol (``foxglove.sdk.v1``, ``foxglove.websocket.v1``:
+:mod:`.front`).  It only subscribes: the deployment does not notice it.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from opportune.components.recorder.channels import Channels, Record, liveliness_
 from opportune.components.recorder.foxglove_scene import LOG_TOPIC, MAP_TOPIC, SCENE_TOPIC, FoxgloveView
 from opportune.components.runtime.session import open_session
 
+from .front import Front
+
 FOXGLOVE_CHANNELS = {LOG_TOPIC: "foxglove.Log", SCENE_TOPIC: "foxglove.SceneUpdate", MAP_TOPIC: "foxglove.SceneUpdate"}
 
 
@@ -36,7 +39,15 @@ class Stream:
 
         self.known = channels  # the recorder's schemas: the wire's, and Foxglove's
         self.foxglove = foxglove
-        self.server = foxglove.start_server(name=name, host=host, port=server_port)
+        # the SDK's server on a loopback port of its own; people connect to the front, which
+        # speaks both names of the protocol (front.py)
+        self.server = foxglove.start_server(name=name, host="127.0.0.1", port=0)
+        self.front = Front(host, server_port, int(self.server.port))
+        try:
+            self.front.start()
+        except BaseException:
+            self.server.stop()
+            raise
         self.channels: dict[str, Any] = {}
         self.sent = 0
         self.counts: dict[str, int] = {}  # topic -> messages logged, said when it stops
@@ -58,7 +69,8 @@ class Stream:
 
     @property
     def port(self) -> int:
-        return int(self.server.port)
+        """Where Foxglove connects: the front's port."""
+        return self.front.port
 
     def log(self, record: Record) -> None:
         self._channel(record.topic, record.schema).log(record.data, log_time=record.log_time_ns)
@@ -66,6 +78,7 @@ class Stream:
         self.counts[record.topic] = self.counts.get(record.topic, 0) + 1
 
     def stop(self) -> None:
+        self.front.stop()
         self.server.stop()
 
 

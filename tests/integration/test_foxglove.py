@@ -2,7 +2,10 @@
 client speaking Foxglove's protocol (the subprotocol ``foxglove.sdk.v1`` that
 foxglove-sdk 0.30 accepts, the ws-protocol v1 messages): the channels are
 advertised, with the wire's schemas and Foxglove's well-known ones, and their
-messages arrive as the robot works.
+messages arrive as the robot works.  Then Foxglove's own client library
+(``@foxglove/ws-protocol`` from the npm registry, run by Node: ``foxglove_client/``)
+under each name of the protocol, ``foxglove.websocket.v1`` (its own, Lichtblick's)
+and ``foxglove.sdk.v1``: the robot in the scene and a peer's log line arrive.
 
 A client must be ready to subscribe again: foxglove-sdk sends a channel's
 advertisement before it enters the channel in that client's table, so a
@@ -16,10 +19,12 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import struct
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -113,3 +118,98 @@ def test_foxglove_sees_the_channels_and_their_messages(layers):
         code = proc.wait(timeout=20)
         print("\n".join(lines))
     assert code == 0
+
+
+FOXGLOVE_CLIENT = Path(__file__).parent / "foxglove_client"
+
+
+def foxglove_client() -> Path:
+    """Foxglove's own client library (@foxglove/ws-protocol, from the npm registry), installed once in
+    this test's folder (node_modules/, not committed; .ci/run installs it beforehand); skipped,
+    saying why, where Node or npm is missing."""
+    node, npm = shutil.which("node"), shutil.which("npm")
+    if node is None or npm is None:
+        pytest.skip("Node and npm are needed for Foxglove's own client library (apt-get install nodejs npm)")
+    if not (FOXGLOVE_CLIENT / "node_modules" / "@foxglove" / "ws-protocol").is_dir():
+        done = subprocess.run([npm, "install", "--no-package-lock", "--ignore-scripts", "--no-audit", "--no-fund"],
+                              cwd=FOXGLOVE_CLIENT, capture_output=True, text=True, timeout=600)  # fmt: skip
+        if done.returncode != 0:
+            pytest.skip(f"npm could not install @foxglove/ws-protocol: {done.stderr[-800:]}")
+    return Path(node)
+
+
+@pytest.mark.parametrize("subprotocol", ["foxglove.websocket.v1", "foxglove.sdk.v1"])
+def test_foxglove_own_client_library_subscribes_to_the_scene_and_the_log_under_each_subprotocol(layers, subprotocol):
+    """What Lichtblick and earlier Foxglove versions speak (foxglove.websocket.v1, the library's own)
+    and what foxglove-sdk speaks (foxglove.sdk.v1): the bridge takes both, and the library gets the
+    robot in the scene and a peer's own log line (one with its file: data/log's, not a status's)."""
+    node = foxglove_client()
+    robot, endpoint = layers.launch.robot, layers.launch.endpoint
+    cmd = [sys.executable, "-m", "opportune.components.cli", "foxglove", "--deployment", "tests/fixtures/layers.toml",
+           "--robot", robot, "--connect", endpoint, "--listen", "127.0.0.1:0"]  # fmt: skip
+    bridge = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    url: list[str] = []
+    ready = threading.Event()
+
+    def read() -> None:
+        assert bridge.stdout is not None
+        for line in bridge.stdout:
+            lines.append(line.rstrip())
+            if m := re.match(r"foxglove: (ws://\S+)", line):
+                url.append(m.group(1))
+                ready.set()
+        ready.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    try:
+        assert ready.wait(30) and url, "\n".join(lines)
+        client = subprocess.Popen([str(node), "client.mjs", url[0], subprotocol, "foxglove/log", "foxglove/scene",
+                                   "foxglove/log"], cwd=FOXGLOVE_CLIENT, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True)  # fmt: skip
+        out: list[str] = []
+        threading.Thread(target=lambda: out.extend(line.rstrip() for line in client.stdout or []), daemon=True).start()
+        until("the library subscribed", lambda: any('"subscribed"' in line for line in out), 60,
+              failed=lambda: client.poll() is not None and f"it exited: {client.stderr.read() if client.stderr else ''}",
+              seen=lambda: out)  # fmt: skip
+        # then the robot at work: its peers log, its state moves the robot in the scene
+        reply = layers.submit(TaskRequest(type="GoTo", owner="Grace", latest_end_s=3000, params={"room": "Kitchen"}))
+        assert isinstance(reply, Accepted)
+        err = client.stderr.read() if client.stderr else ""
+        client.wait(timeout=90)
+        print("\n".join(out[-40:]), err[-3000:])
+        assert client.returncode == 0, err
+        said = [json.loads(line) for line in out if not line.startswith('{"subscribed"')]
+        assert said[0] == {"open": True, "subprotocol": subprotocol}  # the bridge agreed to what was offered
+        messages = [s for s in said if "topic" in s]
+        assert {s["subprotocol"] for s in messages} == {subprotocol}
+        scene = [e for s in messages if s["topic"] == "foxglove/scene" for e in s["message"]["entities"]]
+        assert any(e["id"] == f"robot/{robot}" and e["cubes"] for e in scene)
+        peer_lines = [s["message"] for s in messages if s["topic"] == "foxglove/log" and s["message"].get("file")]
+        assert peer_lines, "no peer's own log line"
+        line = peer_lines[0]
+        assert line["name"].split("/")[0] == robot and line["name"].split("/")[1] in {"task", "user", "subtask", "scheduler"}
+        assert line["level"] in (1, 2, 3, 4, 5) and set(line["timestamp"]) == {"sec", "nsec"} and line["message"]
+    finally:
+        bridge.terminate()
+        code = bridge.wait(timeout=20)
+        print("\n".join(lines))
+    assert code == 0
+
+
+def test_a_client_that_offers_neither_subprotocol_is_refused_in_the_handshake(layers):
+    from websockets.exceptions import InvalidStatus
+
+    robot, endpoint = layers.launch.robot, layers.launch.endpoint
+    cmd = [sys.executable, "-m", "opportune.components.cli", "foxglove", "--deployment", "tests/fixtures/layers.toml",
+           "--robot", robot, "--connect", endpoint, "--listen", "127.0.0.1:0"]  # fmt: skip
+    bridge = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert bridge.stdout is not None
+        url = next(m.group(1) for line in bridge.stdout if (m := re.match(r"foxglove: (ws://\S+)", line)))
+        with pytest.raises(InvalidStatus) as refused:
+            websockets.connect(url, subprotocols=["foxglove.websocket.v2"], open_timeout=10)
+        assert refused.value.response.status_code == 400
+    finally:
+        bridge.terminate()
+        assert bridge.wait(timeout=20) == 0
