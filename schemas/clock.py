@@ -30,7 +30,7 @@ from .common import Name, Wire
 Zone = Annotated[str, msgspec.Meta(max_length=64, pattern=r"^[A-Za-z0-9_+\-/]*$")]
 
 
-class ClockStart(Wire, frozen=True, kw_only=True):
+class ClockStart(Wire, frozen=True, kw_only=True, omit_defaults=True):
     epoch: Annotated[float, msgspec.Meta(gt=0)]  # wall time (seconds since 1970) of mission time 0
     speed: Annotated[float, msgspec.Meta(gt=0, le=100_000)]  # mission seconds per real second
     host: Name  # the host whose launcher answered (the owner's, or any that has the clock)

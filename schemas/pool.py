@@ -36,7 +36,7 @@ class TaskPool(Wire, frozen=True, kw_only=True):
     executed: Annotated[list[ScheduledSubtask], MANY] = []
 
 
-class Snapshot(Wire, frozen=True, kw_only=True, tag="snapshot"):
+class Snapshot(Wire, frozen=True, kw_only=True, omit_defaults=True, tag="snapshot"):
     """What ``opportune status`` shows: the pool, the schedule and the robot, and the requests
     refused before the pool held them.
 

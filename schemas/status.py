@@ -10,7 +10,11 @@ from .task import TaskRequest
 TaskState = Literal["accepted", "scheduled", "running", "done", "cancelled", "rejected"]
 
 
-class TaskStatus(Wire, frozen=True, kw_only=True):
+class TaskStatus(Wire, frozen=True, kw_only=True, omit_defaults=True):
+    """A task's status as it changes.  Fields at their default are left out of the JSON (so a
+    status an older client reads carries no field it does not know, but a rejected one's
+    request and errors)."""
+
     task_id: Name
     state: TaskState
     t_s: Seconds

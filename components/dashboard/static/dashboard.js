@@ -109,13 +109,20 @@ function renderHeader() {
 function renderMap() {
   const L = S.layout, svg = document.getElementById("map");
   if (!L) return;
-  const W = 300 * L.width, H = 300;
+  // on a narrow screen (a phone) the floors one above the other, so the map keeps its size
+  const stacked = (svg.clientWidth || 800) < 560 && L.floors.length > 1;
+  const W = stacked ? 300 : 300 * L.width, H = stacked ? 300 * L.floors.length : 300;
   svg.setAttribute("viewBox", `0 0 ${W} ${H}`);
+  svg.dataset.stacked = String(stacked);
   svg.replaceChildren();
-  const at = new Map(L.places.map((p) => [p.name, [p.x * 300, p.y * H]]));
+  const floorOf = (p) => L.floors.indexOf(p.floor);
+  const at = new Map(L.places.map((p) => [p.name, stacked
+    ? [(p.x - floorOf(p) * 1.25) * 300, p.y * 300 + floorOf(p) * 300]
+    : [p.x * 300, p.y * H]]));
   L.floors.forEach((f, k) => {
-    svg.append(el("svg:rect", { class: "floor", x: k * 375 + 2, y: 2, width: 296, height: H - 4, rx: 6 }));
-    svg.append(el("svg:text", { class: "floor-label", x: k * 375 + 8, y: 14 }, "floor " + f));
+    const [fx, fy] = stacked ? [0, k * 300] : [k * 375, 0];
+    svg.append(el("svg:rect", { class: "floor", x: fx + 2, y: fy + 2, width: 296, height: 296, rx: 6 }));
+    svg.append(el("svg:text", { class: "floor-label", x: fx + 8, y: fy + 14 }, "floor " + f));
   });
   const blocked = new Set();
   for (const r of S.robots.values()) for (const p of r.live.blocked) { blocked.add(p.a + "|" + p.b); blocked.add(p.b + "|" + p.a); }
@@ -175,7 +182,9 @@ function robotLine(r) {
 }
 
 // -- the Gantt ------------------------------------------------------------------
-const LABEL = 190, ROW = 22, TOP = 26;
+const ROW = 22, TOP = 26;
+// the row labels' width: narrower on a phone, so the bars keep most of the chart
+function labelWidth(width) { return width < 560 ? 96 : 190; }
 function ganttRows() {
   // one row per task of each robot (grouped under the robot in a fleet), open tasks and the last done ones
   const rows = [];
@@ -189,7 +198,8 @@ function ganttRows() {
 function renderGantt() {
   const svg = document.getElementById("gantt");
   const rows = ganttRows();
-  const width = Math.max(420, svg.clientWidth || 800);
+  const width = Math.max(280, svg.clientWidth || 800);
+  const LABEL = labelWidth(width), chars = width < 560 ? 14 : 30;
   const body = TOP + ROW * Math.max(rows.length, 1);
   const height = body + 28; // a band below the rows for the reschedules' numbers
   svg.setAttribute("viewBox", `0 0 ${width} ${height}`);
@@ -223,7 +233,7 @@ function renderGantt() {
     const { robot, task } = row;
     if (k % 2) svg.append(el("svg:rect", { class: "band", x: 0, y, width, height: ROW }));
     const label = `${task.id} · ${task.owner}`;
-    svg.append(el("svg:text", { class: "row-label" + (OPEN.has(task.state) ? "" : " over"), x: 4, y: y + 15 }, label.length > 30 ? label.slice(0, 29) + "…" : label));
+    svg.append(el("svg:text", { class: "row-label" + (OPEN.has(task.state) ? "" : " over"), x: 4, y: y + 15 }, label.length > chars ? label.slice(0, chars - 1) + "…" : label));
     const win = el("svg:rect", { class: "window", x: x(task.earliest_start_s), y: y + 2, width: Math.max(1, x(task.latest_end_s) - x(task.earliest_start_s)), height: ROW - 4, "data-task": task.id });
     win.append(el("svg:title", {}, `${task.id} window ${tod(task.earliest_start_s)}–${tod(task.latest_end_s)} (${task.state})`));
     svg.append(win);
@@ -278,7 +288,8 @@ function renderTasks() {
       ["reason", (t.errors || []).length ? "" : t.reason, "reason"],
     ];
     for (const [name, value, cls, more] of cells) {
-      const td = el("td", { class: cls || undefined, "data-col": name });
+      const blank = value === "" && !more && !(name === "reason" && (t.errors || []).length);
+      const td = el("td", { class: [cls, blank ? "blank" : ""].filter(Boolean).join(" ") || undefined, "data-col": name });
       if (name === "state") td.append(el("span", { class: "state " + t.state }, t.state));
       else td.append(document.createTextNode(String(value)));
       if (more) td.append(el("span", { class: "params" }, more));
