@@ -151,6 +151,10 @@ ErrorCode = Literal[
     "missing_identity",
     "unknown_identity",
     "credentials_exist",
+    # a ROS 2 robot (components/ros2, docs/ros2.md)
+    "missing_pose",
+    "poses_too_close",
+    "missing_extra",
 ]
 ERROR_CODES: frozenset[str] = frozenset(get_args(ErrorCode))
 

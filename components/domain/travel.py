@@ -80,6 +80,29 @@ class TravelMap:
     def knows(self, name: str) -> bool:
         return name in self.index
 
+    def path(self, start: str, to: str) -> list[str] | None:
+        """A shortest open path from ``start`` to ``to`` (both included), None if none.
+
+        Read off the shortest times: at each location the neighbour on a
+        shortest way on, ties broken by name, so the same map gives the same
+        path (the navigation layers drive it edge by edge)."""
+        if self.d(start, to) is None:
+            return None
+        path = [start]
+        while path[-1] != to:
+            u = path[-1]
+            total = self.d(u, to)
+            assert total is not None
+            steps = sorted(
+                v
+                for e in self.map.edges
+                if u in (e.a, e.b) and frozenset((e.a, e.b)) not in self.blocked
+                for v in [e.b if e.a == u else e.a]
+                if (rest := self.d(v, to)) is not None and e.travel_s + rest == total
+            )
+            path.append(steps[0])
+        return path
+
     def with_blocked(self, blocked: Iterable[tuple[str, str]]) -> TravelMap:
         return TravelMap(self.map, set(self.blocked_pairs()) | {(a, b) for a, b in blocked})
 

@@ -90,11 +90,11 @@ class Navigator:
             if min(options)[1] == "back":
                 self.here, self.next = self.next, self.here
                 self.along_s = self.edge_s - self.along_s
-            self.route = _path(self.building, travel, self.next, to)[1:]
+            self.route = _path(travel, self.next, to)[1:]
             return True
         if travel.d(self.here, to) is None:
             return False
-        path = _path(self.building, travel, self.here, to)
+        path = _path(travel, self.here, to)
         self.route = path[1:]
         self._next_edge()
         return True
@@ -150,20 +150,7 @@ def _edge_s(building: Map, a: str, b: str) -> int:
     return min(e.travel_s for e in building.edges if {e.a, e.b} == {a, b})
 
 
-def _path(building: Map, travel: TravelMap, start: str, to: str) -> list[str]:
-    """A shortest open path, read off the shortest times: at each location the
-    neighbour on a shortest way on (ties broken by name, so it is repeatable)."""
-    path = [start]
-    while path[-1] != to:
-        u = path[-1]
-        total = travel.d(u, to)
-        assert total is not None
-        steps = sorted(
-            v
-            for e in building.edges
-            if u in (e.a, e.b) and frozenset((e.a, e.b)) not in travel.blocked
-            for v in [e.b if e.a == u else e.a]
-            if (rest := travel.d(v, to)) is not None and e.travel_s + rest == total
-        )
-        path.append(steps[0])
+def _path(travel: TravelMap, start: str, to: str) -> list[str]:
+    path = travel.path(start, to)
+    assert path is not None  # the caller checked that ``to`` is reachable
     return path
