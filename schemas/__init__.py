@@ -14,6 +14,9 @@ One module per concern:
 - :mod:`.requests` -- the user layer's and the task layer's services
 - :mod:`.pool`     -- the task layer's pool as it reports it upward, and its snapshot
 - :mod:`.world`    -- world changes a scenario plays to the simulated robot
+- :mod:`.navigation` -- goals down to the navigation layer, its poses up
+- :mod:`.operations` -- operations handed to the layer below (a ROS 2 robot's services)
+- :mod:`.ros2`     -- what the ROS 2 bridge sent a robot and heard from it (recorded)
 - :mod:`.keys`     -- the one place that builds key expressions
 
 Times are integers in seconds of *mission time* (seconds since the mission's

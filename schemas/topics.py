@@ -41,9 +41,11 @@ from .decisions import Decision
 from .events import Event
 from .fleet import Assignment
 from .navigation import NavCommand, Pose
+from .operations import OperationCommand, OperationResult
 from .pool import TaskPool
 from .records import GetSchema, Liveliness, Refused, TopicSchema
 from .requests import TaskLayerReply, TaskLayerRequest, UserReply, UserRequest
+from .ros2 import Ros2Heard, Ros2Pose, Ros2Sent
 from .schedule import Schedule
 from .solve import SolveReply, SolveRequest
 from .state import RobotState
@@ -142,9 +144,9 @@ STATUS = _pub("status", "data/status/*", TaskStatus, "opportune.TaskStatus", "up
               "done, cancelled (why), rejected (why)")  # fmt: skip
 POOL = _pub("pool", "data/pool", TaskPool, "opportune.TaskPool", "up", ("task",), ("user", *WATCHERS),
             "every task, its state and expected times, the subtasks executed with their real times")  # fmt: skip
-SCHEDULE = _pub("schedule", "data/schedule", Schedule, "opportune.Schedule", "up", ("task",), WATCHERS,
+SCHEDULE = _pub("schedule", "data/schedule", Schedule, "opportune.Schedule", "up", ("task",), ("navigation", *WATCHERS),
                 "the chain still to run, the running subtask first (with its real start)")  # fmt: skip
-STATE = _pub("state", "data/state", RobotState, "opportune.RobotState", "up", ("subtask",), ("task", *WATCHERS),
+STATE = _pub("state", "data/state", RobotState, "opportune.RobotState", "up", ("subtask",), ("task", "navigation", *WATCHERS),
              "the generalized robot state: location, held objects, people seen, blocked paths, VIP, the "
              "running subtask with progress, how the last one finished; every 0.5 s and on every change")  # fmt: skip
 EVENTS = _pub("events", "data/events", Event, "opportune.Event", "up", ("task",), WATCHERS,
@@ -167,6 +169,21 @@ NAV_GOAL = _pub("nav_goal", "data/nav/goal", NavCommand, "opportune.NavCommand",
 NAV_POSE = _pub("nav_pose", "data/nav/pose", Pose, "opportune.Pose", "up", ("navigation",), ("subtask", *WATCHERS),
                 "the navigation layer's pose: a fraction of the way along an edge, the goal's status; "
                 "generalized by the subtask layer to a location")  # fmt: skip
+OP_GOAL = _pub("op_goal", "data/op/goal", OperationCommand, "opportune.OperationCommand", "down", ("subtask",),
+               ("navigation", *RECORDERS), "an operation the layer below does (a ROS 2 robot's service), or stop "
+               "it: for the subtask types a deployment names in operations_below")  # fmt: skip
+OP_RESULT = _pub("op_result", "data/op/result", OperationResult, "opportune.OperationResult", "up",
+                 ("navigation",), ("subtask", *WATCHERS), "how an operation handed down ended: done, or failed "
+                 "and why (the service's answer, or none)")  # fmt: skip
+ROS2_SENT = _pub("ros2_sent", "data/ros2/sent", Ros2Sent, "opportune.Ros2Sent", "record", ("navigation",),
+                 RECORDERS, "what the ROS 2 bridge sent the robot: each Nav2 goal (a location's pose), cancel_goal, "
+                 "operation service call (docs/ros2.md)")  # fmt: skip
+ROS2_HEARD = _pub("ros2_heard", "data/ros2/heard", Ros2Heard, "opportune.Ros2Heard", "record", ("navigation",),
+                  RECORDERS, "what the ROS 2 bridge heard: each Nav2 goal status change (ours or not), cancel "
+                  "reply, service answer")  # fmt: skip
+ROS2_POSE = _pub("ros2_pose", "data/ros2/pose", Ros2Pose, "opportune.Ros2Pose", "record", ("navigation",),
+                 RECORDERS, "the robot's pose as ROS said it (x, y, yaw in the pose table's frame), and where "
+                 "on the map the bridge placed it")  # fmt: skip
 SOLVE_REQUEST = _pub("solve_request", "data/solve/request", SolveRequest, "opportune.SolveRequest", "record",
                      ("task",), RECORDERS, "each solve the task layer asks for, published because queries are "
                      "not recorded (replay --check)")  # fmt: skip
@@ -204,7 +221,7 @@ ALIVE = Topic("alive", "alive/*", "liveliness", "opportune.Liveliness", Liveline
 
 TOPICS: tuple[Topic, ...] = (
     STATUS, POOL, SCHEDULE, STATE, EVENTS, DECISIONS, ASSIGNMENTS, COMMAND, WORLD, NAV_GOAL, NAV_POSE,
-    SOLVE_REQUEST, SOLVE_REPLY, USER_REQUEST, USER_REPLY, REFUSED,
+    OP_GOAL, OP_RESULT, ROS2_SENT, ROS2_HEARD, ROS2_POSE, SOLVE_REQUEST, SOLVE_REPLY, USER_REQUEST, USER_REPLY, REFUSED,
     USER_SERVICE, TASK_SERVICE, SOLVE_SERVICE, CLOCK_SERVICE, SCHEMA_SERVICE, ALIVE,
 )  # fmt: skip
 BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}

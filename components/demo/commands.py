@@ -62,12 +62,14 @@ def _demo(args: argparse.Namespace) -> int:
 
     from .run import limit_for, recording_to, run_demo, summary
 
-    deployment = find_deployment(args.deployment)
+    # a file with a [demo] table (a real robot's: deploy/ros2.toml) runs with it applied
+    deployment = find_deployment(args.deployment, demo=True)
     worlds = [p for p in deployment.file.peers if p.kind == "world"]
     if not worlds:
         raise InputError(
             Error(
-                code="no_world", detail="the demo needs a world peer with a scenario", where=deployment.source
+                code="no_world", detail="the demo needs a world peer with a scenario (in the file, or in its "
+                "[demo] table)", where=deployment.source
             )
         )
     if args.scenario:  # the same deployment, its world playing another scenario

@@ -15,6 +15,10 @@
     timezone = "Europe/Madrid"  # the building's time zone (IANA); default the machine's
     mission_start = "09:00" # the time of day mission time 0 stands for (or ISO 8601); default: when
                             # the mission clock starts, so at speed 1 times of day are the real clock's
+    takeover = false        # may the simulation stand in for a navigation layer (move the robot when
+                            # none is up, take a move over when it goes mid-move)?  Default: yes, unless
+                            # the file runs a navigation layer of its own (a peer named "navigation",
+                            # such as a real robot's ROS 2 bridge): then a move without it fails
 
     [[peers]]
     name = "scheduler"      # its liveliness token: alive/<name>; its identity under a security profile
@@ -36,6 +40,11 @@
     module = "opportune.components.navigation.peer"   # run as python -m MODULE; its Config is the config type
                                                       # (any kind may name one: its own module instead)
     keys = { above = "data/nav/goal", up = "data/nav/pose" }  # role -> key, under opportune/<robot>/
+
+    [demo]                   # optional: what `opportune demo --deployment THIS` adds to the file
+    speed = 60               # its clock speed instead of the file's
+    peers = [ { name = "world", kind = "world", config = { scenario = "demo" } } ]   # more peers
+    config = { navigation = { publish_clock = true } }   # settings laid over peers' configs, by name
 
 A fleet (docs/fleet.md) lists the peers of several robots in one file, each
 with its ``robot``; a peer's name is then unique within its robot, and the
@@ -126,6 +135,15 @@ class RobotTemplate(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     peers: list[PeerSpec] = []  # every robot's peers, as [[peers]] entries without a robot
 
 
+class DemoSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """``[demo]``: how ``opportune demo --deployment FILE`` runs a file that is not a demo by itself
+    (a real robot's, whose demo adds a simulated robot and the demo's scenario)."""
+
+    speed: Annotated[float, msgspec.Meta(gt=0, le=100_000)] | None = None
+    peers: list[PeerSpec] = []
+    config: dict[Name, dict[str, Any]] = {}  # peer name -> settings over its config
+
+
 class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     description: Text = ""
     robot: Name = "robot"
@@ -150,6 +168,34 @@ class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_f
     # Files (paths relative to this one, or built-in names) whose peers may be attached
     # later (opportune attach): under a secure profile their rules are in the deployment's.
     attachable: list[str] = []
+    # The simulation standing in for a navigation layer (SubtaskConfig.takeover); None: yes,
+    # unless the file runs a navigation layer of its own (a peer named "navigation").
+    takeover: bool | None = None
+    demo: DemoSpec | None = None
+
+
+def takeover_of(spec: DeploymentFile) -> bool:
+    """Whether the file's subtask layers may simulate the moves of a navigation layer."""
+    if spec.takeover is not None:
+        return spec.takeover
+    return not any(p.name == "navigation" for p in spec.peers)
+
+
+def with_demo(spec: DeploymentFile, where: str) -> DeploymentFile:
+    """The file as ``opportune demo`` runs it: its ``[demo]`` peers, settings and speed added."""
+    demo = spec.demo
+    if demo is None:
+        return spec
+    names = {p.name for p in spec.peers}
+    unknown = sorted(set(demo.config) - names - {p.name for p in demo.peers})
+    if unknown:
+        raise DeploymentError(Error(code="unknown_peer", detail=f"[demo] config names no peer of the file: "
+                                    f"{', '.join(unknown)}", where=f"{where}, demo.config"))  # fmt: skip
+    peers = [msgspec.structs.replace(p, config={**p.config, **demo.config.get(p.name, {})})
+             for p in [*spec.peers, *demo.peers]]  # fmt: skip
+    # the takeover is the file's own, as `opportune up` runs it: the demo's simulated robot adds no simulation
+    return msgspec.structs.replace(spec, peers=peers, speed=demo.speed or spec.speed, demo=None,
+                                   takeover=takeover_of(spec))  # fmt: skip
 
 
 class Deployment(msgspec.Struct, frozen=True, kw_only=True):
@@ -248,9 +294,10 @@ def _layer_errors(p: PeerSpec, where: str) -> list[Error]:
     return []
 
 
-def load_deployment(path: Path, robots: int | None = None) -> Deployment:
+def load_deployment(path: Path, robots: int | None = None, demo: bool = False) -> Deployment:
     """Read and check a deployment file; ``robots`` replaces its ``[robots]``
-    template's names by that many (``<prefix>1`` ..), as ``bench fleet --robots`` does."""
+    template's names by that many (``<prefix>1`` ..), as ``bench fleet --robots`` does;
+    ``demo``: the file as ``opportune demo`` runs it (its ``[demo]`` table applied)."""
     from .robots import expand, with_count
 
     where = str(path)
@@ -258,6 +305,8 @@ def load_deployment(path: Path, robots: int | None = None) -> Deployment:
     if robots is not None:
         data = with_count(data, robots, where)
     spec = convert(data, DeploymentFile, where, DeploymentError)
+    if demo:
+        spec = with_demo(spec, where)
     # A peer that names the file's own robot is one of the file's peers, named as
     # they are (and renamed with them by --robot): not a peer of another robot.
     own = [msgspec.structs.replace(p, robot=None) if p.robot == spec.robot else p for p in spec.peers]
@@ -286,8 +335,11 @@ def load_deployment(path: Path, robots: int | None = None) -> Deployment:
         # first up, last down: records it all; on the clock's host when there are hosts
         clock = next((n for n, h in spec.hosts.items() if h.clock), next(iter(spec.hosts), None))
         placed.insert(0, (PeerSpec(name="recorder", kind="recorder", host=clock), f"{where}, record"))
+    takeover = takeover_of(spec)
     for p, _ in placed:
         cfg = dict(p.config)
+        if p.kind == "subtask" and not p.module:
+            cfg.setdefault("takeover", takeover)
         if p.kind in ("recorder", "task"):  # names the recording, the journal
             cfg.setdefault("deployment", _named(path))
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
@@ -418,14 +470,15 @@ def attachable(deployment: Deployment) -> list[Deployment]:
     return found
 
 
-def find_deployment(reference: str, robots: int | None = None) -> Deployment:
+def find_deployment(reference: str, robots: int | None = None, demo: bool = False) -> Deployment:
     """A path, or a built-in name (``demo`` is deploy/demo.toml of the installed package);
-    ``robots``: that many robots of its ``[robots]`` template (load_deployment)."""
+    ``robots``: that many robots of its ``[robots]`` template; ``demo``: with its ``[demo]``
+    table applied (load_deployment)."""
     if reference.endswith(".toml") or "/" in reference:
-        return load_deployment(Path(reference), robots)
+        return load_deployment(Path(reference), robots, demo)
     from opportune.components.domain.files import builtin_named
 
-    return msgspec.structs.replace(load_deployment(builtin_named("", reference), robots), builtin=True)
+    return msgspec.structs.replace(load_deployment(builtin_named("", reference), robots, demo), builtin=True)
 
 
 def peer_config(

@@ -96,6 +96,7 @@ class Move:
     target: str = ""  # its location
     sent_s: float = 0.0
     resends: int = 0
+    arriving_s: float | None = None  # Nav2 said the target was reached, the poses do not show it yet
 
 
 @dataclass
@@ -106,6 +107,7 @@ class Bridge:
     lost_after_s: float = 60.0  # mission seconds of a move without a pose: the robot is lost
     accept_after_s: float = 60.0  # mission seconds for Nav2 to show a goal it was sent, before a resend
     resends: int = 1  # goals sent again before the move fails for want of an answer
+    confirm_after_s: float = 30.0  # mission seconds for the poses to show a location Nav2 says it reached
     status_topic: str = "/navigate_to_pose/_action/status"
     goal_topic: str = "/goal_pose"
     book: GoalBook = field(default_factory=GoalBook)
@@ -116,6 +118,7 @@ class Bridge:
     pose: RobotPose | None = None
     place: Place | None = None
     sends: int = 0
+    ros_s: float = 0.0  # the last ROS time given
 
     # -- from the layer above ----------------------------------------------------------
     def command(self, cmd: NavCommand, now: float, ros_s: float) -> list[Out]:
@@ -205,23 +208,34 @@ class Bridge:
         return self._fail(now, why)
 
     def _reached(self, move: Move, now: float, ros_s: float) -> list[Out]:
+        """Nav2 says the goal's pose is reached: so it is once a pose within ``arrive_m``
+        shows it (the last pose heard may be older than the status), else the move fails."""
         target = move.target
-        if self.pose is not None:
+        if self.pose is not None and self.table.distance(target, self.pose.x, self.pose.y) > self.table.arrive_m:
+            if move.arriving_s is None:
+                move.arriving_s = now
+            if now - move.arriving_s <= self.confirm_after_s:
+                return []  # a pose to come says it; tick() gives up
             gap = self.table.distance(target, self.pose.x, self.pose.y)
-            if gap > self.table.arrive_m:
-                return self._fail(now, f"Nav2 says it reached {target}, but the robot's pose is {gap:.1f} m "
-                                       f"from {target}'s (more than arrive_m, {self.table.arrive_m:g} m)")  # fmt: skip
+            return self._fail(now, f"Nav2 says it reached {target}, but the robot's pose is {gap:.1f} m from "
+                                   f"{target}'s (more than arrive_m, {self.table.arrive_m:g} m)")  # fmt: skip
+        move.arriving_s = None
         move.progress.reach(target)
         if move.progress.reached:
             self.move = None
             return self._say(now, "arrived", Place(target, target))
         return self._send(now, ros_s) + self._say(now, "moving", Place(target, target))
 
-    def on_pose(self, x: float, y: float, yaw: float, now: float) -> list[Out]:
-        """A pose of the robot (x, y in metres, yaw in radians, in the table's frame)."""
+    def on_pose(self, x: float, y: float, yaw: float, now: float, ros_s: float | None = None) -> list[Out]:
+        """A pose of the robot (x, y in metres, yaw in radians, in the table's frame);
+        ``ros_s`` the ROS time now (for a goal it leads to), else the last one given."""
         if not all(math.isfinite(v) for v in (x, y, yaw)):
             return []  # a driver's NaN says nothing of where the robot is
         self.pose = RobotPose(x, y, yaw, now)
+        if self.move is not None and self.move.arriving_s is not None:
+            reached = self._reached(self.move, now, self.ros_s if ros_s is None else ros_s)
+            if reached:
+                return reached
         if self.move is not None:
             before = self.place
             place = self._placed(self.move.progress)
@@ -242,6 +256,8 @@ class Bridge:
             out = self._cancel(move, "the robot is lost")
             return out + self._fail(now, f"no pose from the robot for {now - heard:.0f} s of mission time "
                                          f"(lost_after_s is {self.lost_after_s:g}): the robot is lost")  # fmt: skip
+        if move.arriving_s is not None and now - move.arriving_s > self.confirm_after_s:
+            return self._reached(move, now, ros_s)
         waiting = self.book.uuid_of(move.send) is None
         if waiting and now - move.sent_s > self.accept_after_s:
             if move.resends < self.resends:
@@ -253,11 +269,22 @@ class Bridge:
                                    "is Nav2's bt_navigator up on this ROS domain?")  # fmt: skip
         return []
 
+    def rejected(self, uuid: str, now: float) -> list[Out]:
+        """Nav2 refused the goal ``uuid`` (through the action: it never ran)."""
+        move = self.move
+        if move is None or self.book.uuid_of(move.send) != uuid:
+            return []
+        return self._fail(now, f"Nav2 rejected the goal to {move.target}")
+
     def nav2_gone(self, now: float, why: str) -> list[Out]:
         """The ROS side says Nav2 went away (its status topic has no publisher left)."""
         if self.move is None:
             return []
         return self._fail(now, why)
+
+    def pose_now(self, now: float) -> Pose | None:
+        """The last pose again (for the layer's period), None before any is known."""
+        return self._pose(now, self.place) if self.place is not None else None
 
     # -- steps ------------------------------------------------------------------------
     def _route(self, goal: NavGoal) -> list[str] | None:
@@ -291,6 +318,7 @@ class Bridge:
         return route[-1] if self.route == "direct" else route[min(leg + 1, len(route) - 1)]
 
     def _send(self, now: float, ros_s: float, resend: bool = False) -> list[Out]:
+        self.ros_s = ros_s
         move = self.move
         assert move is not None
         self.sends += 1

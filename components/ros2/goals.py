@@ -118,6 +118,13 @@ class GoalBook:
         else:
             self.ours[uuid] = entry
 
+    def known_as(self, send: int, uuid: str) -> None:
+        """The UUID of send ``send`` is known (the action's goal: chosen by the sender)."""
+        entry = next((s for s in self.awaiting if s.send == send), None)
+        if entry is not None:
+            self.awaiting.remove(entry)
+            self.ours[uuid] = entry
+
     def uuid_of(self, send: int) -> str | None:
         return next((u for u, s in self.ours.items() if s.send == send), None)
 

@@ -10,7 +10,16 @@ Roles (``components/layer``; a deployment file may point any elsewhere):
 - ``below`` ``data/nav/goal``, ``below_state`` ``data/nav/pose``,
   ``below_alive`` ``alive/navigation``: a navigation layer, when one is
   attached, does the moving; its poses are generalized to "at location X"
-  (``robot.py``, ``generalize.py``).
+  (``robot.py``, ``generalize.py``);
+- ``below_op`` ``data/op/goal``, ``below_op_result`` ``data/op/result``: the
+  operations of the subtask types named in ``operations_below``, done by the
+  layer below (a ROS 2 robot's services, components/ros2).
+
+``takeover`` says whether the simulation may stand in for the navigation
+layer: move the robot while none is up, and take a move over when it goes
+mid-move.  A deployment sets it (the deployment file's ``takeover``): on for
+a simulated robot, off for a real one, where a move with no navigation layer,
+or one whose layer went away, fails instead.
 """
 
 from __future__ import annotations
@@ -28,7 +37,8 @@ from opportune.components.layer.keys import publishes, subscribes, watches
 from opportune.schemas import topics
 from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
 from opportune.schemas.common import Name
-from opportune.schemas.navigation import NavGoal, Pose
+from opportune.schemas.navigation import NavCommand, NavGoal, NavStop, Pose
+from opportune.schemas.operations import OperationResult, StartOperation
 from opportune.schemas.world import WorldChange
 
 from .robot import SimRobot
@@ -42,6 +52,11 @@ class SubtaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     start: Name = "Home"  # where the robot is at mission time 0
     held_objects: list[Name] = []
     state_period_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 0.5
+    # The simulation may move the robot when no navigation layer is up and take a
+    # move over when one goes mid-move; a real robot's deployment says false.
+    takeover: bool = True
+    # Subtask types whose operation the layer below does (a ROS 2 service each), not timed here.
+    operations_below: list[Name] = []
     ROLES = {
         "above": subscribes(topics.COMMAND),
         "world": subscribes(topics.WORLD),
@@ -49,6 +64,8 @@ class SubtaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
         "below": publishes(topics.NAV_GOAL),
         "below_state": subscribes(topics.NAV_POSE),
         "below_alive": watches("navigation"),
+        "below_op": publishes(topics.OP_GOAL),
+        "below_op_result": subscribes(topics.OP_RESULT),
     }
 
 
@@ -60,13 +77,15 @@ class SubtaskPeer(Layer):
         building = find_map(config.map)
         if config.start not in {loc.name for loc in building.locations}:
             raise ValueError(f"start location {config.start!r} is not in map {building.name}")
-        self.robot = SimRobot(building, config.robot, config.start, held=list(config.held_objects))
+        self.robot = SimRobot(building, config.robot, config.start, held=list(config.held_objects),
+                              takeover=config.takeover, operations_below=frozenset(config.operations_below))  # fmt: skip
         self.up = link.upward("up", config.state_period_s)
         self.navigators: set[str] = set()  # the navigation layers' tokens seen up
         link.receive("above", self.on_command)
         link.receive("world", self.on_world)
         link.receive("below_state", self.on_pose)
         link.watch("below_alive", self.on_navigation)
+        link.receive("below_op_result", self.on_operation)
 
     # -- from above -------------------------------------------------------------
     def on_command(self, cmd: SubtaskCommand, sample: zenoh.Sample) -> None:
@@ -100,16 +119,17 @@ class SubtaskPeer(Layer):
         now = self.link.now()
         self._report(now, changed=self.robot.on_pose(pose, now))
 
+    def on_operation(self, result: OperationResult, sample: zenoh.Sample) -> None:
+        now = self.link.now()
+        self._report(now, changed=self.robot.on_operation(result, now))
+
     def on_navigation(self, present: bool, key: str) -> None:
         # below_alive may be a wildcard: moves go down while any such token is up
         (self.navigators.add if present else self.navigators.discard)(key)
         now = self.link.now()
-        log.info(
-            "navigation layer %s (%s): %s",
-            "up" if present else "gone",
-            key,
-            "moves go to it from the next location on" if present else "the robot simulates its moves again",
-        )
+        gone = "the robot simulates its moves again" if self.robot.takeover else "moves fail until one is back"
+        log.info("navigation layer %s (%s): %s", "up" if present else "gone", key,
+                 "moves go to it from the next location on" if present else gone)  # fmt: skip
         self._report(now, changed=self.robot.set_navigation(bool(self.navigators), now))
 
     # -- time and output --------------------------------------------------------
@@ -125,9 +145,13 @@ class SubtaskPeer(Layer):
         for cmd in self.robot.take_outbox():
             if isinstance(cmd, NavGoal):
                 log.info("move %s: %s -> %s, handed to the navigation layer", cmd.goal_id, cmd.start, cmd.to)
-            else:
+            elif isinstance(cmd, NavStop):
                 log.info("move %s: stop", cmd.goal_id)
-            self.link.publish("below", cmd)
+            elif isinstance(cmd, StartOperation):
+                log.info("operation %s: %s of %s, handed to the layer below", cmd.op_id, cmd.operation, cmd.subtask_id)
+            else:
+                log.info("operation %s: stop", cmd.op_id)
+            self.link.publish("below" if isinstance(cmd, NavCommand) else "below_op", cmd)
         self.up.offer(self.robot.state(now), changed)
 
 

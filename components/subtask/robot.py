@@ -15,7 +15,19 @@ down as a :class:`NavGoal` (in :attr:`SimRobot.outbox`) instead of being
 simulated, from the next location reached on, and the poses that come back
 are generalized to "at location X" (:meth:`SimRobot.on_pose`).  When the
 navigation layer goes away in the middle of a move, the simulation takes the
-move over from the last location a pose reported: the subtask goes on.
+move over from the last location a pose reported and the subtask goes on,
+if the deployment lets it (``takeover``, the default for a simulated robot).
+For a real robot it must not (it would report moves that never happened):
+with ``takeover`` off the subtask fails, saying why, and a move with no
+navigation layer up fails at once instead of being simulated.
+
+The layer below may do operations too (``operations_below``: subtask types,
+a ROS 2 robot's services, components/ros2): such a subtask's operation goes
+down as a :class:`StartOperation` once the robot is at its start location,
+and the subtask waits for its :class:`OperationResult` (a failure fails the
+subtask with the reason) instead of timing ``operation_s``.  The layer below
+going away meanwhile fails it too, or, with ``takeover``, the rest of the
+operation is timed here.
 
 No clock: every method takes the mission time ``now``.  ``advance(now)``
 moves the simulation on and says whether the generalized state changed.
@@ -31,6 +43,7 @@ import msgspec
 from opportune.schemas.commands import InterruptSubtask, StartSubtask
 from opportune.schemas.map import Map
 from opportune.schemas.navigation import NavCommand, NavGoal, NavStop, Pose
+from opportune.schemas.operations import OperationCommand, OperationResult, StartOperation, StopOperation
 from opportune.schemas.state import FinishedSubtask, Path, RobotState, RunningSubtask
 from opportune.schemas.task import Subtask
 from opportune.schemas.world import (
@@ -83,11 +96,12 @@ class Job:
     subtask: Subtask
     started_s: float
     expected_end_s: int
-    phase: str = "to_start"  # to_start -> operate -> to_end
+    phase: str = "to_start"  # to_start -> operate (or operate_below) -> to_end
     hop: tuple[str, float] | None = None  # (next location, arrival time)
     operate_until: float = 0.0
     nav_goal: NavGoal | None = None  # the move handed to the navigation layer, if any
     nav_started_s: float = 0.0  # when it was handed down
+    op: StartOperation | None = None  # the operation handed to the layer below, if any
 
 
 @dataclass
@@ -103,8 +117,13 @@ class SimRobot:
     finished: FinishedSubtask | None = None
     now: float = 0.0
     navigation: bool = False  # a navigation layer below does the moving
-    outbox: list[NavCommand] = field(default_factory=list)  # goals and stops for it, to send
+    outbox: list[NavCommand | OperationCommand] = field(default_factory=list)  # for the layer below, to send
     goals_sent: int = 0
+    # The simulation may move the robot when no navigation layer is up, and take a move
+    # over when the layer goes mid-move (a simulated robot); off for a real robot.
+    takeover: bool = True
+    operations_below: frozenset[str] = frozenset()  # subtask types whose operation the layer below does
+    ops_sent: int = 0
 
     # -- commands from the task layer ---------------------------------------
     def start(self, cmd: StartSubtask, now: float) -> list[str]:
@@ -160,8 +179,8 @@ class SimRobot:
         changed = False
         while self.job is not None:
             job = self.job
-            if job.nav_goal is not None:
-                break  # the navigation layer moves it: its poses say when it arrives
+            if job.nav_goal is not None or job.op is not None:
+                break  # the layer below moves it, or operates: its poses or its result say when it is done
             if job.hop is not None:
                 node, arrival = job.hop
                 if arrival > now:
@@ -189,6 +208,10 @@ class SimRobot:
             if self.navigation:
                 self._hand_down(job, goal, t)
                 return
+            if not self.takeover:
+                self._finish("failed", t, f"no navigation layer is up to move the robot to {goal} (this "
+                                          "deployment does not let the simulation move a real robot: takeover = false)")  # fmt: skip
+                return
             hop = next_hop(self.building, self.blocked, self.location, goal)
             if hop is None:
                 self._finish("failed", t, f"no open path from {self.location} to {goal}")
@@ -196,6 +219,14 @@ class SimRobot:
                 job.hop = (hop[0], t + hop[1])
             return
         if job.phase == "to_start":
+            if sub.type in self.operations_below and sub.operation_s > 0:
+                if self.navigation:
+                    self._operate_below(job, t)
+                    return
+                if not self.takeover:
+                    self._finish("failed", t, f"no layer below is up to do the {sub.type} operation "
+                                              "(takeover = false)")  # fmt: skip
+                    return
             job.phase, job.operate_until = "operate", t + sub.operation_s
             return
         if job.phase == "to_end":
@@ -207,12 +238,51 @@ class SimRobot:
         self.advance(now)
         self.navigation = present
         job = self.job
-        if present or job is None or job.nav_goal is None:
+        if present or job is None or (job.nav_goal is None and job.op is None):
             return False
+        if job.op is not None:
+            op, job.op = job.op, None
+            if not self.takeover:
+                self._finish("failed", now, f"the layer below went away during the {op.operation} operation "
+                                            "(takeover = false: the simulation does not stand in for it)")  # fmt: skip
+                return True
+            # the rest of the operation is timed here
+            job.phase = "operate"
+            job.operate_until = max(now, op.t_s + job.subtask.operation_s)
+            return True
+        goal, job.nav_goal = job.nav_goal, None
+        if not self.takeover:
+            assert goal is not None
+            self._finish("failed", now, f"the navigation layer went away during the move to {goal.to}, last "
+                                        f"reported at {self.location} (takeover = false: the simulation does not "
+                                        "take a real robot's move over)")  # fmt: skip
+            return True
         # It went away during a move: simulate the rest from the last location it reported.
-        job.nav_goal = None
         self._step(now)
         return True
+
+    def on_operation(self, result: OperationResult, now: float) -> bool:
+        """The layer below says how an operation ended; True if the state changed."""
+        self.advance(now)
+        job = self.job
+        if job is None or job.op is None or result.op_id != job.op.op_id:
+            return False  # a stopped operation's late result, or another's
+        op, job.op = job.op, None
+        if result.outcome == "failed":
+            self._finish("failed", now, f"{op.operation} failed: {result.detail or 'the layer below said so'}")
+            return True
+        job.phase = "to_end"
+        self._step(min(now, max(result.t_s, op.t_s)))
+        self.advance(now)
+        return True
+
+    def _operate_below(self, job: Job, t: float) -> None:
+        self.ops_sent += 1
+        sub = job.subtask
+        job.phase = "operate_below"
+        job.op = StartOperation(op_id=f"o{self.ops_sent}", t_s=max(0.0, t), subtask_id=sub.id, operation=sub.type,
+                                location=self.location, object=sub.object, person=sub.person)  # fmt: skip
+        self.outbox.append(job.op)
 
     def on_pose(self, pose: Pose, now: float) -> bool:
         """A pose from the navigation layer; True if the generalized state changed.
@@ -263,7 +333,7 @@ class SimRobot:
     def _avoid(self) -> list[Path]:
         return [Path(a=a, b=b) for a, b in sorted(tuple(sorted(p)) for p in self.blocked)]
 
-    def take_outbox(self) -> list[NavCommand]:
+    def take_outbox(self) -> list[NavCommand | OperationCommand]:
         out, self.outbox = self.outbox, []
         return out
 
@@ -274,6 +344,9 @@ class SimRobot:
         if job.nav_goal is not None:  # interrupted while the navigation layer moves it
             self.outbox.append(NavStop(goal_id=job.nav_goal.goal_id, t_s=max(0.0, t)))
             job.nav_goal = None
+        if job.op is not None:  # interrupted while the layer below operates
+            self.outbox.append(StopOperation(op_id=job.op.op_id, t_s=max(0.0, t)))
+            job.op = None
         if outcome == "done" and sub.object:
             if sub.type in TAKES and sub.object not in self.held:
                 self.held.append(sub.object)

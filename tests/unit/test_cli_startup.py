@@ -15,7 +15,7 @@ import pytest
 
 # what a command may need, none of which printing the version or the help should load
 HEAVY = ("pyomo", "highspy", "mcap", "jsonschema", "cryptography", "litestar", "uvicorn", "matplotlib",
-         "playwright", "foxglove", "ortools", "rich", "numpy")  # fmt: skip
+         "playwright", "foxglove", "ortools", "rich", "numpy", "rclpy", "geometry_msgs", "action_msgs")  # fmt: skip
 
 PROBE = """
 import contextlib, io, json, sys

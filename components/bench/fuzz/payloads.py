@@ -23,6 +23,7 @@ from opportune.schemas.decisions import Decision
 from opportune.schemas.events import Failure, Opportunity
 from opportune.schemas.fleet import Assignment, RobotQuote
 from opportune.schemas.navigation import NavGoal, NavStop, Pose
+from opportune.schemas.operations import OperationResult, StartOperation, StopOperation
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.records import GetSchema, Liveliness, Refused, TopicSchema
 from opportune.schemas.requests import (
@@ -38,6 +39,15 @@ from opportune.schemas.requests import (
     TaskLayerRequest,
     UserReply,
     UserRequest,
+)
+from opportune.schemas.ros2 import (
+    Ros2Call,
+    Ros2CallReply,
+    Ros2Cancel,
+    Ros2CancelReply,
+    Ros2Goal,
+    Ros2GoalStatus,
+    Ros2Pose,
 )
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
 from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
@@ -170,6 +180,20 @@ BY_SCHEMA: dict[str, list[Any]] = {
     "opportune.TopicSchema": [TopicSchema(schema="example.Moves", key="opportune/r/data/moves", kind="publication",
                                           json_schema='{"type": "object"}')],  # fmt: skip
     "opportune.Liveliness": [Liveliness(peer="task", alive=True)],
+    "opportune.OperationCommand": [StartOperation(op_id="o1", t_s=3.0, subtask_id="t1.pick", operation="PickUp",
+                                                  location="MailRoom", object="Mail"),
+                                   StopOperation(op_id="o1", t_s=4.0)],  # fmt: skip
+    "opportune.OperationResult": [OperationResult(op_id="o1", t_s=5.0, outcome="failed", detail="gripper jammed")],
+    "opportune.Ros2Sent": [Ros2Goal(t_s=1.0, goal_id="g1", send=1, location="Corridor1", x=0.0, y=0.0, yaw=0.0,
+                                    frame="map", to="/goal_pose", ros_s=1.7e9),
+                           Ros2Cancel(t_s=2.0, goal_id="g1", send=1, uuid="0" * 32, to="/navigate_to_pose/_action/cancel_goal"),
+                           Ros2Call(t_s=3.0, op_id="o1", operation="PickUp", to="/pick_up")],  # fmt: skip
+    "opportune.Ros2Heard": [Ros2GoalStatus(t_s=1.5, uuid="a" * 32, status="EXECUTING", code=2, send=1, goal_id="g1"),
+                            Ros2CancelReply(t_s=2.1, uuid="a" * 32, return_code=0, meaning="ERROR_NONE",
+                                            canceling=["a" * 32]),
+                            Ros2CallReply(t_s=3.5, op_id="o1", to="/pick_up", success=True, message="picked")],  # fmt: skip
+    "opportune.Ros2Pose": [Ros2Pose(t_s=1.2, x=-15.0, y=0.0, yaw=0.0, frame="map", source="/amcl_pose",
+                                    from_location="Home", to_location="Corridor1", fraction=0.5)],  # fmt: skip
 }
 
 HUGE_NUMBERS = [10**30, -(10**30), 2**63, -1, 1e308, -0.0, 315_360_001]

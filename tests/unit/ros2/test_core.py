@@ -178,15 +178,30 @@ def test_a_goal_nav2_never_shows_is_sent_again_then_fails(table):
 
 
 def test_nav2_saying_reached_far_from_the_location_is_no_arrival(table):
-    bridge, nav2 = Bridge(table, "r"), Nav2()
+    bridge, nav2 = Bridge(table, "r", confirm_after_s=10.0), Nav2()
     bridge.on_pose(-30.0, 0.0, 0.0, 0.0)
     bridge.command(goal("Corridor1"), 0.0, 0.0)
     uuid = nav2.take(0.5)
     bridge.on_statuses(nav2.array(), 1.0, 1.0)
     bridge.on_pose(-10.0, 0.0, 0.0, 5.0)  # 10 m short
     nav2.set(uuid, SUCCEEDED)
-    failed = ups(bridge.on_statuses(nav2.array(), 6.0, 6.0))[-1]
-    assert failed.status == "failed" and "10.0 m from Corridor1" in failed.detail
+    assert ups(bridge.on_statuses(nav2.array(), 6.0, 6.0)) == []  # the last pose may be older than the status
+    assert ups(bridge.on_pose(-9.0, 0.0, 0.0, 7.0))[-1].status == "moving" and bridge.tick(15.0, 15.0) == []
+    failed = ups(bridge.tick(17.0, 17.0))[-1]  # no pose showed it within confirm_after_s
+    assert failed.status == "failed" and "9.0 m from Corridor1" in failed.detail
+
+
+def test_a_pose_after_the_status_confirms_the_arrival(table):
+    bridge, nav2 = Bridge(table, "r"), Nav2()
+    bridge.on_pose(-30.0, 0.0, 0.0, 0.0)
+    bridge.command(goal("Corridor1"), 0.0, 0.0)
+    uuid = nav2.take(0.5)
+    bridge.on_statuses(nav2.array(), 1.0, 1.0)
+    bridge.on_pose(-2.0, 0.0, 0.0, 5.0)
+    nav2.set(uuid, SUCCEEDED)
+    bridge.on_statuses(nav2.array(), 6.0, 6.0)
+    arrived = ups(bridge.on_pose(-0.1, 0.0, 0.0, 6.5))[-1]
+    assert (arrived.status, arrived.from_location) == ("arrived", "Corridor1")
 
 
 def test_from_the_middle_of_an_edge_it_sets_off_towards_the_nearer_way(table):
