@@ -48,8 +48,9 @@ def test_the_ros2_deployment_is_checked_as_any_other(tmp_path):
     assert {"rosbot", "world"} <= {p.name for p in demo.file.peers} and demo.file.speed == 60
     assert next(p for p in demo.file.peers if p.name == "navigation").config["publish_clock"] is True
     # a sped-up clock without /clock is refused, with the place
-    text = find_deployment("ros2").source
-    body = open(text).read().replace("speed = 1 ", "speed = 30 ")
+    from pathlib import Path
+
+    body = Path(find_deployment("ros2").source).read_text().replace("speed = 1 ", "speed = 30 ")
     (tmp_path / "fast.toml").write_text(body)
     with pytest.raises(InputError) as err:
         load_deployment(tmp_path / "fast.toml")
