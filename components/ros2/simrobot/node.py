@@ -20,7 +20,6 @@ wall-clock timer, as a real robot's drivers publish at their own rates.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 import threading
@@ -33,12 +32,13 @@ from action_msgs.msg import GoalInfo, GoalStatus, GoalStatusArray
 from action_msgs.srv import CancelGoal
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
 from std_srvs.srv import Trigger
 from unique_identifier_msgs.msg import UUID
 
@@ -75,11 +75,12 @@ class SimRobotNode:
         node.create_service(Trigger, "~/lose_localization", self._on_lose)
         node.create_service(Trigger, "~/regain_localization", self._on_regain)
         for service, behaviour in operations.items():
-            node.create_service(Trigger, service, self._operation(service, behaviour))
+            node.create_service(Trigger, service, self._operation(service, behaviour),
+                                callback_group=ReentrantCallbackGroup())  # fmt: skip
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         node.create_timer(TICK_S, self._tick, clock=steady)
         node.create_timer(config.pose_period_s, self._publish_pose, clock=steady)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = MultiThreadedExecutor(num_threads=2 + len(operations), context=self.context)
         self.executor.add_node(node)
         self.thread = threading.Thread(target=self._spin, name="simrobot-executor", daemon=True)
         self.thread.start()
@@ -88,8 +89,13 @@ class SimRobotNode:
         return float(self.node.get_clock().now().nanoseconds) * 1e-9
 
     def _spin(self) -> None:
-        with contextlib.suppress(ExternalShutdownException):
+        try:
             self.executor.spin()
+        except ExternalShutdownException:
+            pass
+        except Exception:  # the context went while a thread of the executor waited: stopping anyway
+            if self.context.ok():
+                raise
 
     # -- Nav2's interfaces ------------------------------------------------------------
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -105,7 +111,12 @@ class SimRobotNode:
         with self.lock:
             hit = self.motion.cancel(asked, self.ros_s())
         log.info("cancel_goal %s: %s", asked[:8], ", ".join(u[:8] for u in hit) or "nothing to cancel")
-        response.return_code = CancelGoal.Response.ERROR_NONE if hit else CancelGoal.Response.ERROR_UNKNOWN_GOAL_ID
+        if hit:
+            response.return_code = CancelGoal.Response.ERROR_NONE
+        elif asked in self.motion.goals:  # it ended already
+            response.return_code = CancelGoal.Response.ERROR_GOAL_TERMINATED
+        else:
+            response.return_code = CancelGoal.Response.ERROR_UNKNOWN_GOAL_ID
         response.goals_canceling = [GoalInfo(goal_id=UUID(uuid=list(bytes.fromhex(u)))) for u in hit]
         self._publish_status()
         return response
@@ -130,20 +141,12 @@ class SimRobotNode:
         return response
 
     def _operation(self, service: str, behaviour: Any) -> Any:
-        async def serve(request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        def serve(request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+            # on a thread of the executor's own (a reentrant group): the robot goes on meanwhile
             log.info("operation %s: %.0f s, then %s", service, behaviour.duration_s,
                      "success" if behaviour.succeed else "failure")  # fmt: skip
             if behaviour.duration_s > 0:
-                done: Future[bool] = Future()
-
-                def finish() -> None:
-                    if not done.done():
-                        done.set_result(True)
-
-                timer = self.node.create_timer(behaviour.duration_s, finish)
-                await done
-                timer.cancel()
-                self.node.destroy_timer(timer)
+                self.node.get_clock().sleep_for(Duration(seconds=behaviour.duration_s), context=self.context)
             response.success, response.message = behaviour.succeed, behaviour.message
             return response
 

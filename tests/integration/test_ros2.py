@@ -1,0 +1,356 @@
+"""A ROS 2 robot under Opportune, for real: the bridge and the simulated ROS 2 robot are
+rclpy nodes in processes of their own that meet over Fast DDS on this host only
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, a ``ROS_DOMAIN_ID`` of each test's own),
+under a deployment of real Zenoh peers.  Skipped, saying so, without the ros2 extra."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+
+import pytest
+
+from opportune.components.demo.run import recording_to
+from opportune.components.launcher.client import Client
+from opportune.components.launcher.launch import Launch
+from opportune.components.ros2.config import ros2_missing
+from opportune.components.runtime.collect import Collector
+from opportune.schemas import topics
+from opportune.schemas.decisions import Decision
+from opportune.schemas.requests import Accepted
+from opportune.schemas.ros2 import Ros2Call, Ros2Cancel, Ros2CancelReply, Ros2Goal, Ros2GoalStatus
+from opportune.schemas.state import RobotState
+from opportune.schemas.status import TaskStatus
+from opportune.schemas.task import TaskRequest
+from tests.conftest import ROOT, close_and_show, until
+
+from .ros2_support import beyond_loopback, dds_environment, ros_domain, sim_deployment
+
+pytestmark = [
+    pytest.mark.ros2,
+    pytest.mark.slow,
+    pytest.mark.skipif(ros2_missing() is not None, reason=f"needs the ros2 extra: {ros2_missing()}"),
+]
+WATCHED = (topics.STATUS, topics.STATE, topics.DECISIONS, topics.ROS2_SENT, topics.ROS2_HEARD, topics.NAV_POSE)
+
+
+@pytest.fixture
+def domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
+    """A DDS domain of this test's own, on this host only, in this process and every one it starts."""
+    with ros_domain() as domain_id:
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        yield domain_id
+
+
+class Robot:
+    """A running ros2-sim deployment, its client and what it said."""
+
+    def __init__(self, launch: Launch, heard: Collector) -> None:
+        self.launch, self.heard = launch, heard
+        self.client = Client(launch.robot, [launch.endpoint])
+        self.killed: set[str] = set()  # peers a test killed: their exit is no failure of the test
+
+    def failure(self) -> str | None:
+        reason = self.launch.check()
+        if reason and any(reason.startswith(f"peer {name} ") for name in self.killed):
+            return None
+        return reason
+
+    def kill(self, name: str) -> None:
+        peer = self.peer(name)
+        self.killed.add(name)
+        os.killpg(peer.process.pid, signal.SIGKILL)
+        peer.process.wait()
+
+    def submit(self, room: str, latest_end_s: int = 3000, priority: int = 5, **params: str) -> str:
+        now = self.launch.clock.now_s() if self.launch.clock else 0
+        kind = params.pop("type", "GoTo")
+        request = TaskRequest(type=kind, owner="Grace", earliest_start_s=now, latest_end_s=now + latest_end_s,
+                              priority=priority, params=params or {"room": room})  # fmt: skip
+        reply = self.client.submit(request)
+        assert isinstance(reply, Accepted), reply
+        return reply.task_id
+
+    def status(self, task_id: str) -> TaskStatus | None:
+        seen = [s for s in self.heard.messages(topics.STATUS) if s.task_id == task_id]
+        return seen[-1] if seen else None
+
+    def until(self, what: str, condition, timeout_s: float = 90.0):  # noqa: ANN001, ANN201
+        return until(what, condition, timeout_s, every_s=0.05, failed=self.failure,
+                     seen=lambda: f"statuses: {self.heard.messages(topics.STATUS)[-4:]}")  # fmt: skip
+
+    def ended(self, task_id: str, timeout_s: float = 90.0) -> TaskStatus:
+        return self.until(f"{task_id} over", lambda: (s := self.status(task_id)) and s.state in ("done", "cancelled") and s,
+                          timeout_s)  # fmt: skip
+
+    def sent(self, kind: type) -> list:
+        return [m for m in self.heard.messages(topics.ROS2_SENT) if isinstance(m, kind)]
+
+    def heard_of(self, kind: type) -> list:
+        return [m for m in self.heard.messages(topics.ROS2_HEARD) if isinstance(m, kind)]
+
+    def peer(self, name: str):  # noqa: ANN201
+        return next(p for p in self.launch.peers if p.name == name)
+
+
+@pytest.fixture
+def ros2(domain: int, request: pytest.FixtureRequest, tmp_path) -> Iterator:  # noqa: ANN001
+    """Start the ros2-sim deployment with a test's settings: ``ros2(rosbot={...}, navigation={...})``."""
+    started: list[Launch] = []
+
+    def start(**configs: dict) -> Robot:
+        robot = re.sub(r"[^A-Za-z0-9_-]", "-", request.node.name)[:40]
+        deployment = recording_to(sim_deployment(**configs), str(tmp_path / "run.mcap"))
+        launch = Launch(deployment, robot=robot, port=0, echo=None)
+        started.append(launch)
+        launch.start()
+        assert launch.session is not None
+        heard = Collector(launch.session, launch.keys, WATCHED, keep=True)
+        robot = Robot(launch, heard)
+        robots.append(robot)
+        robot.client.__enter__()
+        return robot
+
+    robots: list[Robot] = []
+    yield start
+    for robot in robots:
+        robot.client.__exit__(None, None, None)
+        robot.heard.close()
+    for launch in started:
+        close_and_show(launch)
+
+
+def test_a_goal_nav2_aborts_fails_the_subtask_with_nav2s_outcome_and_the_repair_runs(ros2):
+    robot = ros2(rosbot={"abort_at": ["Kitchen"], "abort_after_s": 5.0})
+    kitchen = robot.submit("Kitchen", priority=8)
+    office = robot.submit("Office101", priority=2)
+    cancelled = robot.ended(kitchen)
+    assert cancelled.state == "cancelled"
+    assert "Nav2 aborted the goal to Kitchen" in cancelled.reason and "ABORTED" in cancelled.reason, cancelled
+    # the failure went up as the subtask's, and the task layer repaired around it
+    finished = [s.finished for s in robot.heard.messages(topics.STATE) if s.finished is not None]
+    assert any(f.outcome == "failed" and "Nav2 aborted" in f.detail for f in finished)
+    decisions: list[Decision] = robot.heard.messages(topics.DECISIONS)
+    assert any(d.task_id == kitchen and d.action == "cancel" and "Nav2 aborted" in d.reason for d in decisions)
+    assert robot.ended(office).state == "done"  # the rest of the plan goes on
+    aborted = [h for h in robot.heard_of(Ros2GoalStatus) if h.status == "ABORTED" and h.send is not None]
+    assert aborted, "Nav2's ABORTED was heard, on the recording's channel"
+
+
+def test_a_lost_localization_fails_the_subtask_and_stops_the_robot(ros2):
+    # lost 20 s of ROS time into its first goal (an edge of 300 s at 0.1 m/s), noticed 0.5 s of wall time later
+    robot = ros2(rosbot={"lose_pose_at_goal": 1, "lose_after_s": 20.0, "speed_mps": 0.1}, navigation={"lost_after_s": 0.5})
+    task = robot.submit("Lab")
+    cancelled = robot.ended(task)
+    assert cancelled.state == "cancelled" and "the robot is lost" in cancelled.reason, cancelled
+    assert "no pose from the robot" in cancelled.reason
+    # the robot's Nav2 goal was cancelled, and the robot said it was
+    (cancel,) = robot.sent(Ros2Cancel)
+    robot.until("the cancel's reply", lambda: any(r.uuid == cancel.uuid for r in robot.heard_of(Ros2CancelReply)))
+    reply = next(r for r in robot.heard_of(Ros2CancelReply) if r.uuid == cancel.uuid)
+    assert reply.meaning == "ERROR_NONE" and cancel.uuid in reply.canceling
+
+
+def test_a_cancelled_task_reaches_the_robot_as_cancel_goal(ros2):
+    robot = ros2()
+    task = robot.submit("Lab")
+    robot.until("the robot under way", lambda: any(isinstance(m, Ros2Goal) and m.send >= 2 for m in
+                                                   robot.heard.messages(topics.ROS2_SENT)))  # fmt: skip
+    robot.client.cancel(task, "changed my mind")
+    assert robot.ended(task).state == "cancelled"
+    robot.until("cancel_goal sent", lambda: robot.sent(Ros2Cancel))
+    (cancel,) = robot.sent(Ros2Cancel)
+    assert cancel.why == "stopped by the layer above"
+    robot.until("Nav2's CANCELED", lambda: any(h.uuid == cancel.uuid and h.status == "CANCELED"
+                                               for h in robot.heard_of(Ros2GoalStatus)))  # fmt: skip
+    reply = next(r for r in robot.heard_of(Ros2CancelReply) if r.uuid == cancel.uuid)
+    assert reply.meaning == "ERROR_NONE" and reply.canceling == [cancel.uuid]
+    assert "cancel_goal " + cancel.uuid[:8] in "\n".join(robot.peer("rosbot").output)  # the robot's own log
+
+
+def test_the_robot_killed_mid_move_reports_no_move_done(ros2):
+    robot = ros2(navigation={"lost_after_s": 2.0})
+    task = robot.submit("Lab")
+    robot.until("the robot on its second edge", lambda: any(isinstance(m, Ros2Goal) and m.send >= 2 for m in
+                                                            robot.heard.messages(topics.ROS2_SENT)))  # fmt: skip
+    robot.kill("rosbot")
+    cancelled = robot.ended(task)
+    assert cancelled.state == "cancelled", cancelled
+    assert "Nav2 went away" in cancelled.reason or "the robot is lost" in cancelled.reason, cancelled
+    states: list[RobotState] = robot.heard.messages(topics.STATE)
+    assert not any(s.finished and s.finished.outcome == "done" for s in states), "no move was reported done"
+    assert states[-1].location != "Lab"
+
+
+def test_the_bridge_killed_mid_move_fails_the_subtask_instead_of_simulating_it(ros2):
+    robot = ros2()
+    task = robot.submit("Lab")
+    robot.until("the robot under way", lambda: robot.sent(Ros2Goal))
+    robot.kill("navigation")
+    cancelled = robot.ended(task)
+    assert cancelled.state == "cancelled" and "the navigation layer went away" in cancelled.reason, cancelled
+    assert "takeover = false" in cancelled.reason
+    states: list[RobotState] = robot.heard.messages(topics.STATE)
+    assert not any(s.finished and s.finished.outcome == "done" for s in states)
+    # nor does a later move get simulated: it fails at once, saying why
+    later = robot.submit("Kitchen")
+    assert "no navigation layer is up" in robot.ended(later).reason
+
+
+def test_operations_go_to_the_robots_trigger_services_and_their_failure_fails_the_subtask(ros2):
+    robot = ros2(
+        subtask={"operations_below": ["PickUp", "DropOff"]},
+        navigation={"operations": {"PickUp": "/test_ops/pick_up", "DropOff": "/test_ops/drop_off"}},
+        rosbot={"operations": {"/test_ops/pick_up": {"duration_s": 30.0, "message": "picked"},
+                               "/test_ops/drop_off": {"succeed": False, "message": "gripper jammed"}}},
+    )  # fmt: skip
+    task = robot.submit("", type="Transport", object="Mail", **{"from": "MailRoom", "to": "Kitchen"})
+    cancelled = robot.ended(task)
+    assert cancelled.state == "cancelled" and "DropOff failed" in cancelled.reason
+    assert "/test_ops/drop_off said: gripper jammed" in cancelled.reason, cancelled
+    finished = {s.finished.subtask_id: s.finished.outcome for s in robot.heard.messages(topics.STATE) if s.finished}
+    assert finished == {f"{task}.pick": "done", f"{task}.drop": "failed"}, finished
+    calls = [m.to for m in robot.sent(Ros2Call)]
+    assert calls == ["/test_ops/pick_up", "/test_ops/drop_off"]
+
+
+def test_the_processes_join_no_multicast_group_beyond_loopback(domain, tmp_path):
+    """The deployment runs in a network namespace of its own, with an interface besides
+    loopback (a veth pair whose both ends are in it: nothing leaves the namespace): its ROS 2 processes join no group there.  The same check on a node
+    started without LOCALHOST finds Fast DDS's discovery group (so it can fail)."""
+    from tests.integration.netns import why_not
+
+    reason = why_not()
+    if reason:
+        pytest.skip(f"the multicast check runs the processes in a network namespace: {reason}")
+    tag = f"oros{os.getpid() % 10000}"
+    made: list[str] = []
+
+    def namespace(name: str) -> str:
+        ns = f"{tag}-{name}"
+        for cmd in (["netns", "add", ns], ["-n", ns, "link", "set", "lo", "up"],
+                    ["-n", ns, "link", "add", "eth0", "type", "veth", "peer", "name", "eth1"],
+                    ["-n", ns, "link", "set", "eth1", "up"],
+                    ["-n", ns, "link", "set", "eth0", "multicast", "on", "up"],
+                    ["-n", ns, "addr", "add", "198.18.0.2/24", "dev", "eth0"]):  # fmt: skip
+            subprocess.run(["ip", *cmd], check=True, capture_output=True, timeout=20)
+            if cmd[0] == "netns":
+                made.append(ns)
+        return ns
+
+    env = {**dds_environment(domain), "OPPORTUNE_DATA_DIR": str(tmp_path)}
+    up = control = None
+    try:
+        ns = namespace("up")
+        up = subprocess.Popen(["ip", "netns", "exec", ns, sys.executable, "-m", "opportune.components.cli", "up",
+                               str(ROOT / "tests" / "fixtures" / "ros2-sim.toml"), "--robot", "igmp"],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)  # fmt: skip
+        lines: list[str] = []
+        assert up.stdout is not None
+        for line in up.stdout:
+            lines.append(line)
+            if "Ctrl-C stops it" in line or line.startswith("error"):
+                break
+        assert "Ctrl-C stops it" in lines[-1], "".join(lines)
+        peers = [int(m.group(1)) for m in re.finditer(r"^started \S+ \(\w+, pid (\d+)\)", "".join(lines), re.M)]
+        assert len(peers) >= 6
+        for pid in peers:  # every peer runs in the namespace, the ROS ones among them
+            assert os.readlink(f"/proc/{pid}/ns/net") == os.readlink(f"/proc/{up.pid}/ns/net")
+        assert beyond_loopback(up.pid) == [], "a ROS 2 process joined a multicast group beyond loopback"
+        # the check can fail: a node without LOCALHOST joins DDS's discovery group on eth0
+        other = namespace("control")
+        probe = ("import rclpy, time; rclpy.init(); n = rclpy.create_node('probe'); print('up', flush=True); "
+                 "time.sleep(60)")  # fmt: skip
+        control = subprocess.Popen(["ip", "netns", "exec", other, sys.executable, "-c", probe], stdout=subprocess.PIPE,
+                                   text=True, env={**env, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})  # fmt: skip
+        assert control.stdout is not None and control.stdout.readline().strip() == "up"
+        assert ("eth0", "239.255.0.1") in beyond_loopback(control.pid)
+    finally:
+        for process in (control, up):
+            if process is not None and process.poll() is None:
+                process.send_signal(signal.SIGINT if process is up else signal.SIGKILL)
+                try:
+                    process.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+        for ns in made:
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=20)
+
+
+def test_the_demo_morning_on_the_ros2_robot_ends_as_on_the_built_in_simulation(domain, tmp_path):
+    """`opportune demo --deployment ros2` (the simulated ROS 2 robot, the bridge's /clock) and
+    `opportune demo` (the built-in simulation): every task done, cancelled or rejected alike."""
+    env = {**os.environ, "OPPORTUNE_DATA_DIR": str(tmp_path)}
+    runs = {}
+    for name, extra in (("ros2", ["--deployment", "ros2"]), ("sim", [])):
+        done = subprocess.run([sys.executable, "-m", "opportune.components.cli", "demo", *extra, "--robot",
+                               f"demo-{name}-{domain}", "--recording", str(tmp_path / f"{name}.mcap")],
+                              capture_output=True, text=True, timeout=600, env=env)  # fmt: skip
+        assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+        summary = done.stdout.split("\nsummary:\n", 1)[1]
+        runs[name] = dict(re.findall(r"^  (t\d+-\w+)\s+(\w+)\s+at", summary, re.M))
+    assert runs["ros2"] == runs["sim"] and len(runs["sim"]) >= 6, runs
+    assert {"done", "cancelled", "rejected"} <= set(runs["sim"].values())
+    # the recording holds what the ROS 2 robot did, on channels of their own, with schemas
+    from mcap.reader import make_reader
+
+    with open(tmp_path / "ros2.mcap", "rb") as f:
+        counts: dict[str, int] = {}
+        schemas: dict[str, str] = {}
+        ros_times: list[tuple[float, float]] = []
+        for schema, channel, message in make_reader(f).iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            schemas[channel.topic] = schema.name if schema else ""
+            if channel.topic.endswith("data/ros2/pose"):
+                pose = json.loads(message.data)
+                ros_times.append((pose["t_s"], pose["ros_s"]))
+    base = f"opportune/demo-ros2-{domain}/data/ros2"
+    assert counts[f"{base}/sent"] > 10 and counts[f"{base}/heard"] > 10 and counts[f"{base}/pose"] > 50, counts
+    assert schemas[f"{base}/sent"] == "opportune.Ros2Sent" and schemas[f"{base}/pose"] == "opportune.Ros2Pose"
+    # ROS time followed the mission clock (/clock): as many ROS seconds went by as mission seconds
+    (t0, r0), (t1, r1) = ros_times[0], ros_times[-1]
+    assert t1 - t0 > 600 and abs((r1 - r0) - (t1 - t0)) < 30, (ros_times[0], ros_times[-1])
+
+
+def test_the_plan_is_drawn_for_rviz_as_a_marker_array(ros2, domain):
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    robot = ros2()
+    task = robot.submit("Lab")
+    robot.until("the robot under way", lambda: robot.sent(Ros2Goal))
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("plan_viewer", context=context)
+        got: list[MarkerArray] = []
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(MarkerArray, "/opportune/plan", got.append, qos)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+
+        def drawn() -> bool:
+            executor.spin_once(timeout_sec=0.1)
+            return any(any(m.ns == "route" for m in a.markers) for a in got)
+
+        robot.until("a plan with a route", drawn, timeout_s=30)
+        markers = next(a for a in reversed(got) if any(m.ns == "route" for m in a.markers)).markers
+        spheres = [m for m in markers if m.ns == "locations" and m.type == Marker.SPHERE]
+        labels = {m.text for m in markers if m.ns == "labels"}
+        assert len(spheres) == 20 and {"Home", "Lab", "Corridor2"} <= labels
+        assert all(m.header.frame_id == "map" for m in markers[1:])
+        running = [m for m in markers if m.ns == "running" and m.type == Marker.TEXT_VIEW_FACING]
+        assert running and task in running[0].text
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
