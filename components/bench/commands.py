@@ -204,6 +204,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     f.add_argument("--deployment", default="fleet", help="the fleet deployment to run")
     f.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
     f.set_defaults(run=_fleet)
+    # opportune bench ros2: ros2_bench.py
+    r2 = which.add_parser("ros2", help="the ROS 2 bridge (the ros2 extra): goal-to-first-pose latency, per-move "
+                          "overhead against the built-in simulation, the bridge's memory")  # fmt: skip
+    r2.add_argument("--moves", type=int, default=12, help="GoTo tasks sent in turn (default 12)")
+    r2.add_argument("--speed", type=float, default=60.0, help="the mission clock's speed (default 60)")
+    r2.add_argument("--domain", type=int, default=77, help="the ROS_DOMAIN_ID, unless the environment sets one")
+    r2.add_argument("--timeout", type=float, default=120.0, metavar="S", help="wall seconds a task may take")
+    r2.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)")
+    r2.set_defaults(run=_ros2)
     # opportune bench policies: policies_bench.py
     b = which.add_parser("policies", help="repair policies side by side on seeded random missions (in process)")
     b.add_argument("--missions", type=int, default=200, help="random missions each policy plays")
@@ -278,6 +287,12 @@ def _limits(args: argparse.Namespace) -> int:
 
 def _monitor(args: argparse.Namespace) -> int:
     from .monitor_bench import run
+
+    return run(args)
+
+
+def _ros2(args: argparse.Namespace) -> int:
+    from .ros2_bench import run
 
     return run(args)
 

@@ -97,6 +97,7 @@ class Move:
     sent_s: float = 0.0
     resends: int = 0
     arriving_s: float | None = None  # Nav2 said the target was reached, the poses do not show it yet
+    under_way: bool = False  # a pose has shown the robot off its start
 
 
 @dataclass
@@ -241,6 +242,8 @@ class Bridge:
             place = self._placed(self.move.progress)
             changed = before is None or (before.from_location, before.to_location) != (
                 place.from_location, place.to_location)  # fmt: skip
+            if not self.move.under_way and place.fraction > 0:
+                self.move.under_way = changed = True  # the robot set off: the layer above hears it at once
             self.place = place
             return [Up(self._pose(now, place), changed)]
         self.place = place_of(self.table, x, y)

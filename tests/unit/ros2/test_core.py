@@ -78,8 +78,9 @@ def test_a_goal_is_driven_location_by_location_and_each_location_nav2_reached_is
         nav2.take(t)
         out = bridge.on_statuses(nav2.array(), t, t)
         out += drive(bridge, nav2, table, location, t + 10)
-        half = ups(out)[0]
-        assert half.status == "moving" and 0.4 < half.fraction < 0.6 and half.to_location == location
+        half = [o for o in out if isinstance(o, Up)][0]
+        assert half.pose.status == "moving" and 0.4 < half.pose.fraction < 0.6 and half.pose.to_location == location
+        assert half.changed  # set off on a new edge: it goes up at once
         last = ups(out)[-1]
         passed.append((last.from_location, last.status))
         if location != "Lab":
