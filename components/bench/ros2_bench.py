@@ -31,6 +31,7 @@ import os
 import statistics
 import time
 from dataclasses import dataclass, field
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -225,7 +226,7 @@ def _result(ros2: Run, sim: Run, args: argparse.Namespace, load: tuple[float, fl
     }
 
 
-def _stats(values: list[float]) -> dict[str, float | None]:
+def _stats(values: Sequence[float]) -> dict[str, float | None]:
     if not values:
         return {"n": 0, "median": None, "mean": None, "max": None}
     return {"n": len(values), "median": round(statistics.median(values), 2),
