@@ -354,3 +354,35 @@ def test_the_plan_is_drawn_for_rviz_as_a_marker_array(ros2, domain):
     finally:
         rclpy.shutdown(context=context)
 
+
+
+def test_up_ros2_drives_a_robot_it_did_not_start(domain):
+    """The built-in ros2 deployment, as `opportune up ros2` runs it, and a Nav2 robot started on
+    its own (the simulated one, alone: ROS 2 only, on wall time): Opportune's task is done on it."""
+    from opportune.components.launcher.deployment import find_deployment
+
+    robot = subprocess.Popen([sys.executable, "-m", "opportune.components.ros2.simrobot", "--wall-time",
+                              "--speed-mps", "15"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)  # fmt: skip
+    launch = Launch(find_deployment("ros2"), robot=f"up-ros2-{domain}", port=0, echo=None)
+    try:
+        assert robot.stdout is not None and "robot up" in robot.stdout.readline()
+        launch.start()
+        assert launch.session is not None and launch.clock is not None and launch.speed == 1
+        assert not any(p.name in ("rosbot", "world") for p in launch.peers)  # it starts no robot
+        with Collector(launch.session, launch.keys, WATCHED, keep=True) as heard, \
+                Client(launch.robot, [launch.endpoint]) as client:  # fmt: skip
+            now = launch.clock.now_s()
+            reply = client.submit(TaskRequest(type="GoTo", owner="Ann", earliest_start_s=now, latest_end_s=now + 3000,
+                                              params={"room": "Kitchen"}))  # fmt: skip
+            assert isinstance(reply, Accepted), reply
+            done = until("the GoTo done", lambda: any(s.task_id == reply.task_id and s.state == "done"
+                                                      for s in heard.messages(topics.STATUS)), 120,
+                         failed=launch.check)  # fmt: skip
+            assert done
+            goals = [m.location for m in heard.messages(topics.ROS2_SENT) if isinstance(m, Ros2Goal)]
+            assert goals == ["Corridor1", "Kitchen"]
+    finally:
+        close_and_show(launch)
+        robot.send_signal(signal.SIGTERM)
+        print(robot.communicate(timeout=30)[0])
+        assert robot.returncode == 0
