@@ -291,6 +291,11 @@ def _layer_errors(p: PeerSpec, where: str) -> list[Error]:
             f"{p.module} has no Config (a PeerConfig subclass, e.g. a LayerConfig): is it a layer module?"
         )
         return [Error(code="not_a_layer", detail=detail, where=where)]
+    # A module that needs what an extra brings says what is missing (components/ros2: rclpy)
+    unavailable = getattr(module, "unavailable", None)
+    why = unavailable() if callable(unavailable) else None
+    if why:
+        return [Error(code="missing_extra", detail=str(why), where=where)]
     return []
 
 

@@ -44,7 +44,7 @@ from opportune.schemas.ros2 import (
 from opportune.schemas.schedule import Schedule
 from opportune.schemas.state import RobotState
 
-from .config import Config, Ros2BridgeConfig
+from .config import Config, Ros2BridgeConfig, ros2_missing
 from .core import Bridge, CancelGoal, Out, SendGoal, Up
 from .goals import STATUS_NAMES, GoalSeen, Heard
 from .markers import plan_markers
@@ -268,7 +268,9 @@ def main(argv: list[str] | None = None) -> int:
     return run_layer(argv, Ros2Bridge, "ros2")
 
 
-__all__ = ["Config", "Ros2Bridge", "main"]
+unavailable = ros2_missing  # the launcher asks it before starting anything: the ros2 extra is needed
+
+__all__ = ["Config", "Ros2Bridge", "main", "unavailable"]
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -37,9 +37,10 @@ def test_the_ros2_deployment_is_checked_as_any_other(tmp_path):
     from opportune.components.errors import InputError
     from opportune.components.launcher.deployment import find_deployment, load_deployment
 
-    if ros2_missing() is not None:  # without the extra, the bridge's config says what is missing
-        with pytest.raises(InputError, match=r"pip install 'opportune\[ros2\]'"):
+    if ros2_missing() is not None:  # without the extra, the launch stops before anything starts, saying why
+        with pytest.raises(InputError, match=r"pip install 'opportune\[ros2\]'") as err:
             find_deployment("ros2")
+        assert {e.code for e in err.value.errors} == {"missing_extra"}
         return
     plain = find_deployment("ros2")
     assert {p.name for p in plain.file.peers} >= {"navigation", "subtask"} and plain.file.speed == 1

@@ -67,6 +67,7 @@ class SimRobotConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
 
 
 Config = SimRobotConfig
+unavailable = ros2_missing  # the launcher asks it before starting anything: the ros2 extra is needed
 
 
 class SimRobot:
