@@ -21,7 +21,7 @@ def parcel_late(policy: str) -> Played:
 
 def test_the_cli_status_says_how_late():
     p = play(find_scenario("parcel_late"), OPTIONS, policy="weighed", horizon_s=200)
-    pool = p.task.pool(200)
+    pool = p.task.task_pool(200)
     assert any(t.expected_late_s == 360 for t in pool.tasks)
     lines = status_lines(Snapshot(pool=pool, schedule=Schedule(robot="bench")), None)
     assert any(PARCEL in line and "expected 6 min late" in line for line in lines)

@@ -83,19 +83,19 @@ def test_a_restarted_task_layer_has_every_task_in_its_last_state(tmp_path, offic
     journal.save(world.task.saved())
     world.run(200)  # the coffee is under way
     journal.save(world.task.saved())
-    assert world.task.running is not None
+    assert world.task.pool.kept.running is not None
 
     fresh = _restarted(world, journal)
-    assert fresh.pool(world.now) == world.task.pool(world.now)
-    assert fresh.schedule == world.task.schedule
-    assert fresh.kept.completed == world.task.kept.completed
-    assert fresh.running == world.task.running
-    assert fresh.solves == world.task.solves
+    assert fresh.task_pool(world.now) == world.task.task_pool(world.now)
+    assert fresh.pool.kept.schedule == world.task.pool.kept.schedule
+    assert fresh.pool.kept.completed == world.task.pool.kept.completed
+    assert fresh.pool.kept.running == world.task.pool.kept.running
+    assert fresh.pool.kept.solves == world.task.pool.kept.solves
     # and it goes on: the robot finishes the running subtask, then every task is done
     world.task = fresh
     world.run(3000)
-    assert {p.state for p in fresh.pool(world.now).tasks} == {"done"}
-    assert validate(world.all_subtasks(), office, RobotState(location="Home"), 0, fresh.executed) == []
+    assert {p.state for p in fresh.task_pool(world.now).tasks} == {"done"}
+    assert validate(world.all_subtasks(), office, RobotState(location="Home"), 0, fresh.pool.kept.executed) == []
 
 
 def test_the_journal_saves_the_cores_state_and_a_restart_decodes_the_same_value(tmp_path, office):
@@ -104,16 +104,16 @@ def test_the_journal_saves_the_cores_state_and_a_restart_decodes_the_same_value(
     world.submit(COFFEE)
     world.submit(NOTE)
     world.run(500)  # a subtask running, one done, a schedule, solves counted
-    assert world.task.running is not None and world.task.kept.completed
+    assert world.task.pool.kept.running is not None and world.task.pool.kept.completed
     journal.save(world.task.saved())
     loaded = Journal(journal.path, journal.epoch).load()
-    assert loaded == world.task.kept  # resuming is decoding: the very value the core holds
+    assert loaded == world.task.pool.kept  # resuming is decoding: the very value the core holds
     fresh = _restarted(world, journal)
-    assert fresh.kept == world.task.kept
+    assert fresh.pool.kept == world.task.pool.kept
     # the saved value is a copy: what the core does next does not change what is on disk
     saved = world.task.saved()
     world.run(3000)
-    assert saved == loaded and saved != world.task.kept
+    assert saved == loaded and saved != world.task.pool.kept
 
 
 def test_a_rest_row_in_the_layout_before_the_state_value_still_decodes(office):
@@ -122,7 +122,7 @@ def test_a_rest_row_in_the_layout_before_the_state_value_still_decodes(office):
     world = World(office)
     world.submit(COFFEE)
     world.run(200)
-    kept = world.task.kept
+    kept = world.task.pool.kept
     assert kept.running is not None
     old = msgspec.json.encode({
         "completed": kept.completed, "executed": kept.executed,

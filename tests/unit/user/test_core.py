@@ -93,7 +93,7 @@ def test_a_rejected_request_says_why_and_reaches_no_layer(world):
     )
     assert isinstance(reply, Rejected)
     assert reply.errors[0].code == "unknown_person"
-    assert world.task.tasks == {}
+    assert world.task.pool.kept.tasks == {}
 
 
 @pytest.mark.parametrize(
