@@ -332,6 +332,7 @@ def load_deployment(path: Path, robots: int | None = None, demo: bool = False) -
     data_files: dict[tuple[str, str], list[Error]] = {}  # each map or catalog checked once
     for p, place in placed:
         errors += _data_file_errors(p, path, f"{place}.config", data_files)
+        errors += _pose_table_errors(p, path, f"{place}.config")
     if errors:
         raise DeploymentError(errors)
     # A world's scenario path is relative to the deployment file.
@@ -349,7 +350,7 @@ def load_deployment(path: Path, robots: int | None = None, demo: bool = False) -
             cfg.setdefault("deployment", _named(path))
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
-        for key in _DATA_FILES:  # a map or catalog path is relative to the deployment file, as a scenario's
+        for key in (*_DATA_FILES, "poses"):  # a data file's path is relative to the deployment file, as a scenario's
             if isinstance(cfg.get(key), str) and is_path(cfg[key]):
                 cfg[key] = str(resolve(cfg[key], "", path))
         peers.append(msgspec.structs.replace(p, config=cfg))  # every field kept (a peer's restart too)
@@ -387,6 +388,26 @@ def _data_file_errors(
             Error(code=e.code, detail=e.detail, where=f"{where}.{key}: {e.where}") for e in seen[key, reference]
         ]
     return errors
+
+
+def _pose_table_errors(peer: PeerSpec, path: Path, where: str) -> list[Error]:
+    """A pose table a peer's config names (a ROS 2 robot's, components/ros2) must load and fit
+    its map: every location a pose, none too close (``peers[1].config.poses: ...``)."""
+    reference = peer.config.get("poses")
+    if not isinstance(reference, str):
+        return []
+    from opportune.components.domain.building import find_map
+    from opportune.components.ros2.poses import find_poses
+
+    try:
+        building = find_map(str(peer.config.get("map", "office")), path)
+    except InputError:
+        return []  # the map's own error is said already
+    try:
+        find_poses(reference, building, path)
+    except InputError as exc:
+        return [Error(code=e.code, detail=e.detail, where=f"{where}.poses: {e.where}") for e in exc.errors]
+    return []
 
 
 def _profile_errors(spec: DeploymentFile, where: str) -> list[Error]:

@@ -58,3 +58,23 @@ def test_the_ros2_deployment_is_checked_as_any_other(tmp_path):
     with pytest.raises(InputError) as err:
         load_deployment(tmp_path / "fast.toml")
     assert "publish_clock" in str(err.value) and "peers[1].config" in str(err.value)
+
+
+def test_a_broken_pose_table_stops_the_launch_with_its_place(tmp_path):
+    from pathlib import Path
+
+    from opportune.components.domain.files import builtin
+    from opportune.components.errors import InputError
+    from opportune.components.launcher.deployment import find_deployment, load_deployment
+
+    if ros2_missing() is not None:
+        pytest.skip(f"the deployment names the ros2 extra's modules: {ros2_missing()}")
+    table = builtin("poses/office.toml").read_text().replace("Kitchen      = { x = 0.0,     y = -30.0 }\n", "")
+    (tmp_path / "poses.toml").write_text(table)
+    body = Path(find_deployment("ros2").source).read_text().replace('poses = "office"', 'poses = "poses.toml"')
+    (tmp_path / "robot.toml").write_text(body)
+    with pytest.raises(InputError) as err:
+        load_deployment(tmp_path / "robot.toml")
+    (e,) = err.value.errors
+    assert e.code == "missing_pose" and "Kitchen" in e.detail
+    assert e.where.startswith(f"{tmp_path / 'robot.toml'}, peers[1].config.poses: {tmp_path / 'poses.toml'}")
