@@ -262,13 +262,18 @@ class RosSide:
         return str(self.node.resolve_topic_name(name))
 
     def close(self) -> None:
-        try:
-            self.executor.shutdown(timeout_sec=2.0)
-            self.node.destroy_node()
-        finally:
-            if self.context.ok():
-                rclpy.shutdown(context=self.context)
-        self.thread.join(timeout=2.0)
+        stop_node(self.executor, self.node, self.context, self.thread)
+
+
+def stop_node(executor: Any, node: Any, context: Any, thread: threading.Thread) -> None:
+    """An executor's node stopped and its context shut down, its spinning thread joined."""
+    try:
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+    finally:
+        if context.ok():
+            rclpy.shutdown(context=context)
+    thread.join(timeout=2.0)
 
 
 def _navigate_to_pose() -> Any:

@@ -37,19 +37,14 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 from unique_identifier_msgs.msg import UUID
 
-from ..node import to_time, uuid_hex, yaw_of
+from ..node import LATCHED, SENSOR, stop_node, to_time, uuid_hex, yaw_of
 from .motion import Motion
 
 log = logging.getLogger("opportune.simrobot")
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                     history=HistoryPolicy.KEEP_LAST)  # fmt: skip
-SENSOR = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
-                    history=HistoryPolicy.KEEP_LAST)  # fmt: skip
 TICK_S = 0.02  # wall seconds between two looks at ROS time
 
 
@@ -188,13 +183,7 @@ class SimRobotNode:
             self.odom_pub.publish(odom)
 
     def close(self) -> None:
-        try:
-            self.executor.shutdown(timeout_sec=2.0)
-            self.node.destroy_node()
-        finally:
-            if self.context.ok():
-                rclpy.shutdown(context=self.context)
-        self.thread.join(timeout=2.0)
+        stop_node(self.executor, self.node, self.context, self.thread)
 
 
 def _set_pose(pose: Any, x: float, y: float, yaw: float) -> None:

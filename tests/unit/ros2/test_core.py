@@ -55,6 +55,15 @@ def sends(out) -> list[SendGoal]:
     return [o for o in out if isinstance(o, SendGoal)]
 
 
+def under_way(table, to: str, **settings) -> tuple[Bridge, Nav2, str]:  # noqa: ANN001, ANN003
+    """A bridge sent to ``to``, its first goal taken by Nav2: (the bridge, Nav2, the goal's UUID)."""
+    bridge, nav2 = Bridge(table, "r", **settings), Nav2()
+    bridge.command(goal(to), 0.0, 0.0)
+    uuid = nav2.take(0.5)
+    bridge.on_statuses(nav2.array(), 1.0, 1.0)
+    return bridge, nav2, uuid
+
+
 def drive(bridge: Bridge, nav2: Nav2, table, location: str, now: float) -> list:
     """The robot drives to ``location`` (a pose half-way and one there), and Nav2 says it succeeded."""
     here = bridge.pose or table.of("Home")
@@ -93,10 +102,7 @@ def test_a_goal_is_driven_location_by_location_and_each_location_nav2_reached_is
 
 
 def test_nav2_aborting_fails_the_move_with_nav2s_outcome(table):
-    bridge, nav2 = Bridge(table, "r"), Nav2()
-    bridge.command(goal("Kitchen"), 0.0, 0.0)
-    uuid = nav2.take(0.5)
-    bridge.on_statuses(nav2.array(), 1.0, 1.0)
+    bridge, nav2, uuid = under_way(table, "Kitchen")
     nav2.set(uuid, ABORTED)
     failed = ups(bridge.on_statuses(nav2.array(), 2.0, 2.0))[-1]
     assert failed.status == "failed" and failed.goal_id == "g1"
@@ -123,10 +129,7 @@ def test_a_goal_opportune_replaced_is_no_failure_but_one_someone_else_sent_is(ta
 
 
 def test_a_stop_cancels_nav2s_goal_and_the_cancellation_is_no_failure(table):
-    bridge, nav2 = Bridge(table, "r"), Nav2()
-    bridge.command(goal("Lab"), 0.0, 0.0)
-    uuid = nav2.take(0.5)
-    bridge.on_statuses(nav2.array(), 1.0, 1.0)
+    bridge, nav2, uuid = under_way(table, "Lab")
     out = bridge.command(NavStop(goal_id="g1", t_s=2), 2.0, 2.0)
     (cancel,) = [o for o in out if isinstance(o, CancelGoal)]
     assert cancel.uuid == uuid and ups(out)[-1].status == "stopped"
@@ -144,10 +147,7 @@ def test_a_stop_before_nav2_showed_the_goal_cancels_it_when_it_shows(table):
 
 
 def test_a_cancellation_opportune_did_not_ask_for_fails_the_move(table):
-    bridge, nav2 = Bridge(table, "r"), Nav2()
-    bridge.command(goal("Lab"), 0.0, 0.0)
-    uuid = nav2.take(0.5)
-    bridge.on_statuses(nav2.array(), 1.0, 1.0)
+    bridge, nav2, uuid = under_way(table, "Lab")
     nav2.set(uuid, CANCELED)
     failed = ups(bridge.on_statuses(nav2.array(), 2.0, 2.0))[-1]
     assert failed.status == "failed" and "Opportune did not ask for" in failed.detail
