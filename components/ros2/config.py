@@ -45,6 +45,8 @@ class Ros2BridgeConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     pose_source: Literal["auto", "amcl_pose", "odom"] = "auto"  # auto: amcl_pose when it speaks, else odom
     amcl_topic: RosName = "amcl_pose"
     odom_topic: RosName = "odom"
+    # wall seconds the bridge waits, before it says it is ready, for DDS to match Nav2's interfaces
+    wait_for_nav2_s: Annotated[float, msgspec.Meta(ge=0, le=600)] = 10.0
     # -- moves --------------------------------------------------------------------
     route: Literal["waypoints", "direct"] = "waypoints"
     lost_after_s: Seconds = 10.0  # wall seconds of a move without a pose: the robot is lost

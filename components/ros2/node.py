@@ -29,6 +29,7 @@ import logging
 import math
 import os
 import threading
+import time
 import uuid as uuids
 from collections.abc import Callable
 from typing import Any
@@ -205,6 +206,27 @@ class RosSide:
         handle = future.result()
         if handle is None or not handle.accepted:
             self.post("ros:rejected", uuid)
+
+    def wait_for_nav2(self, timeout_s: float) -> list[str]:
+        """Wait (at most ``timeout_s``) until DDS has matched Nav2's interfaces; what is still missing.
+
+        A goal published before its subscriber is matched is lost (the topic is volatile),
+        so the bridge says it is ready once the robot is seen, or the wait is over."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            missing = []
+            if self.action is not None:
+                if not self.action.server_is_ready():
+                    missing.append(f"the {self.resolve(self.config.action)} action server")
+            elif self.goal_listeners() == 0:
+                missing.append(f"a subscriber to {self.resolve(self.config.goal_topic)}")
+            if self.status_publishers() == 0:
+                missing.append(f"a publisher of {self.resolve(self.config.status_topic)}")
+            if not self.cancel_client.service_is_ready():
+                missing.append(f"the {self.resolve(self.config.cancel_service)} service")
+            if not missing or time.monotonic() >= deadline:
+                return missing
+            time.sleep(0.05)
 
     def goal_listeners(self) -> int:
         return int(self.goal_pub.get_subscription_count())

@@ -89,6 +89,14 @@ class Ros2Bridge(Layer):
                  self.ros.resolve(config.status_topic), _pose_sources(config, self.ros),
                  "mission clock on /clock" if config.publish_clock else "ROS time is wall time",
                  len(config.operations))  # fmt: skip
+        missing = self.ros.wait_for_nav2(config.wait_for_nav2_s)
+        if missing:
+            log.warning("Nav2 not seen on ROS domain %d after %.0f s (no %s): ready all the same; a goal sent "
+                        "before it is there is sent again, then fails", domain, config.wait_for_nav2_s,
+                        ", ".join(missing))  # fmt: skip
+        else:
+            log.info("Nav2 seen: %s, %s, %s", self.ros.resolve(config.goal_topic), self.ros.resolve(config.status_topic),
+                     self.ros.resolve(config.cancel_service))  # fmt: skip
         for kind, handler in (("ros:statuses", self.on_statuses), ("ros:pose", self.on_ros_pose),
                               ("ros:cancel_reply", self.on_cancel_reply), ("ros:call_reply", self.on_call_reply),
                               ("ros:rejected", self.on_rejected), ("ros:warning", self.on_warning),
