@@ -7,7 +7,8 @@ was accepted, and a status code).  A goal sent as a ``PoseStamped`` on
 ``/goal_pose`` is turned into such a goal by Nav2's bt_navigator, under a UUID
 the sender never learns: so a goal that appears on the status topic after
 Opportune sent one, and was accepted no earlier than the send (less
-``slack_s`` for the clocks of two computers), is taken as Opportune's; the
+``slack_s`` for the clocks of two computers, or a ``/clock`` that reaches the
+robot late), is taken as Opportune's; the
 UUIDs appear in the order of the sends, and so they are handed out.  Through
 the ``NavigateToPose`` action itself (where ``nav2_msgs`` imports) the UUID is
 known at once (:meth:`GoalBook.sent` with ``uuid``).
@@ -44,7 +45,9 @@ STATUS_NAMES = {
 }
 ACTIVE = frozenset({ACCEPTED, EXECUTING, CANCELING})
 TERMINAL = frozenset({SUCCEEDED, CANCELED, ABORTED})
-ZERO_UUID = "0" * 32  # CancelGoal with this UUID (and a zero stamp) cancels every goal
+ZERO_UUID = "0" * 32
+# action_msgs/srv/CancelGoal's return codes
+CANCEL_MEANING = {0: "ERROR_NONE", 1: "ERROR_REJECTED", 2: "ERROR_UNKNOWN_GOAL_ID", 3: "ERROR_GOAL_TERMINATED"}  # CancelGoal with this UUID (and a zero stamp) cancels every goal
 
 
 def status_name(code: int) -> str:
@@ -99,7 +102,7 @@ class _Send:
 class GoalBook:
     """Opportune's goals among every goal on Nav2's status topic."""
 
-    slack_s: float = 2.0  # how much earlier than our send a goal's stamp may be and still be ours
+    slack_s: float = 2.0  # how much earlier (ROS seconds) than our send a goal's stamp may be and still be ours
     awaiting: list[_Send] = field(default_factory=list)  # sends whose UUID has not shown, oldest first
     ours: dict[str, _Send] = field(default_factory=dict)  # uuid -> its send
     last: dict[str, int] = field(default_factory=dict)  # uuid -> the last status heard

@@ -64,7 +64,9 @@ SENSOR = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, durabili
                     history=HistoryPolicy.KEEP_LAST)  # fmt: skip
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                       history=HistoryPolicy.KEEP_LAST)  # fmt: skip
-CANCEL_MEANING = {0: "ERROR_NONE", 1: "ERROR_REJECTED", 2: "ERROR_UNKNOWN_GOAL_ID", 3: "ERROR_GOAL_TERMINATED"}
+# rcl's own log files (~/.ros/log) are not written: the process's log is its stderr, which the
+# launcher keeps beside the recording; and rclpy's signal handlers stay off (the peer's own stop them)
+ROS_ARGS = ["--ros-args", "--disable-external-lib-logs"]
 
 
 def dds_environment(domain_id: int | None, discovery_range: str | None) -> tuple[int, str]:
@@ -111,7 +113,8 @@ class RosSide:
         self.post = post
         self.ros_time = ros_time
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=ROS_ARGS, context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(name, namespace=namespace or "/", context=self.context)
         self.config = config
         node = self.node

@@ -46,7 +46,7 @@ from opportune.schemas.state import RobotState
 
 from .config import Config, Ros2BridgeConfig, ros2_missing
 from .core import Bridge, CancelGoal, Out, SendGoal, Up
-from .goals import STATUS_NAMES, GoalSeen, Heard
+from .goals import CANCEL_MEANING, STATUS_NAMES, GoalSeen, Heard
 from .markers import plan_markers
 from .operations import Operations
 from .poses import find_poses
@@ -70,6 +70,9 @@ class Ros2Bridge(Layer):
                            accept_after_s=config.accept_after_s * speed, resends=config.resends,
                            confirm_after_s=config.confirm_after_s * speed,
                            status_topic=config.status_topic, goal_topic=config.goal_topic)  # fmt: skip
+        # ROS time runs at the mission clock's speed when the bridge publishes it: two computers' clocks
+        # (or /clock reaching the robot late) may differ by two wall seconds, so many ROS seconds
+        self.core.book.slack_s = 2.0 * (speed if config.publish_clock else 1.0)
         self.ops = Operations(config.operations, config.operation_timeout_s)
         self.up = link.upward("up", config.pose_period_s)
         self.schedule: Schedule | None = None
@@ -169,8 +172,7 @@ class Ros2Bridge(Layer):
 
     def on_cancel_reply(self, item: tuple[str, int | None, list[str]]) -> None:
         uuid, code, canceling = item
-        meaning = "NO_ANSWER" if code is None else {0: "ERROR_NONE", 1: "ERROR_REJECTED", 2: "ERROR_UNKNOWN_GOAL_ID",
-                                                     3: "ERROR_GOAL_TERMINATED"}.get(code, "OTHER")  # fmt: skip
+        meaning = "NO_ANSWER" if code is None else CANCEL_MEANING.get(code, "OTHER")
         if code not in (0, 3):
             log.warning("cancel_goal of %s: %s (the robot may still be moving to the old goal)", uuid[:8], meaning)
         self.link.publish("heard", Ros2CancelReply(t_s=self.link.now(), uuid=uuid, return_code=code or 0,

@@ -310,6 +310,7 @@ def test_the_demo_morning_on_the_ros2_robot_ends_as_on_the_built_in_simulation(d
             if channel.topic.endswith("data/ros2/pose"):
                 pose = json.loads(message.data)
                 ros_times.append((pose["t_s"], pose["ros_s"]))
+    assert all(r > 0 for _, r in ros_times), "every pose is stamped with the mission's ROS time"
     base = f"opportune/demo-ros2-{domain}/data/ros2"
     assert counts[f"{base}/sent"] > 10 and counts[f"{base}/heard"] > 10 and counts[f"{base}/pose"] > 50, counts
     assert schemas[f"{base}/sent"] == "opportune.Ros2Sent" and schemas[f"{base}/pose"] == "opportune.Ros2Pose"

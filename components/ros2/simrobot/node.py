@@ -41,7 +41,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 from unique_identifier_msgs.msg import UUID
 
-from ..node import LATCHED, SENSOR, stop_node, to_time, uuid_hex, yaw_of
+from ..node import LATCHED, ROS_ARGS, SENSOR, stop_node, to_time, uuid_hex, yaw_of
 from .motion import Motion
 
 log = logging.getLogger("opportune.simrobot")
@@ -57,7 +57,8 @@ class SimRobotNode:
         self.config = config
         self.lock = threading.Lock()  # the motion is touched from the executor's thread only; kept safe anyway
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=ROS_ARGS, context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(config.node_name, namespace=namespace or "/", context=self.context,
                                       parameter_overrides=[Parameter("use_sim_time", value=config.use_sim_time)])  # fmt: skip
         node = self.node
@@ -170,8 +171,11 @@ class SimRobotNode:
             pose = self.motion.pose()
         if pose is None:
             return  # lost: says nothing, as a robot whose localization failed
+        now = self.ros_s()
+        if now == 0.0:
+            return  # on use_sim_time with no /clock yet: no time to stamp a pose with
         x, y, yaw = pose
-        stamp = to_time(self.ros_s())
+        stamp = to_time(now)
         msg = PoseWithCovarianceStamped()
         msg.header.frame_id, msg.header.stamp = self.config.frame, stamp
         _set_pose(msg.pose.pose, x, y, yaw)
