@@ -387,3 +387,15 @@ def test_up_ros2_drives_a_robot_it_did_not_start(domain):
         robot.send_signal(signal.SIGTERM)
         print(robot.communicate(timeout=30)[0])
         assert robot.returncode == 0
+
+
+def test_with_route_direct_nav2_gets_the_destination_and_the_poses_pass_the_locations(ros2):
+    robot = ros2(navigation={"route": "direct"})
+    task = robot.submit("Office102")
+    assert robot.ended(task).state == "done"
+    goals = [m.location for m in robot.sent(Ros2Goal)]
+    assert goals == ["Office102"]  # one Nav2 goal: Nav2 plans the way
+    poses = [p for p in robot.heard.messages(topics.NAV_POSE) if p.goal == "Office102"]
+    passed = [p.from_location for p in poses]
+    assert passed[0] == "Home" and "Corridor1" in passed and poses[-1].status == "arrived"
+    assert poses[-1].from_location == "Office102"
