@@ -160,6 +160,8 @@ class RosSide:
         except ExternalShutdownException:
             pass
         except Exception:  # a callback that raised: said, and the bridge goes on without ROS
+            if not self.context.ok():
+                return  # stopping: the context went while the executor waited
             log.exception("the ROS 2 executor stopped")
             self.post("ros:failed", "the ROS 2 executor stopped (see the log)")
 
@@ -291,14 +293,15 @@ class RosSide:
 
 
 def stop_node(executor: Any, node: Any, context: Any, thread: threading.Thread) -> None:
-    """An executor's node stopped and its context shut down, its spinning thread joined."""
+    """An executor's node stopped and its context shut down, its spinning thread joined first
+    (a context shut down under a thread still waiting makes rcl raise in it)."""
     try:
-        executor.shutdown(timeout_sec=2.0)
+        executor.shutdown(timeout_sec=5.0)
+        thread.join(timeout=5.0)
         node.destroy_node()
     finally:
         if context.ok():
             rclpy.shutdown(context=context)
-    thread.join(timeout=2.0)
 
 
 def _navigate_to_pose() -> Any:

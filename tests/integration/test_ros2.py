@@ -169,6 +169,7 @@ def test_a_cancelled_task_reaches_the_robot_as_cancel_goal(ros2):
     assert cancel.why == "stopped by the layer above"
     robot.until("Nav2's CANCELED", lambda: any(h.uuid == cancel.uuid and h.status == "CANCELED"
                                                for h in robot.heard_of(Ros2GoalStatus)))  # fmt: skip
+    robot.until("the cancel's reply", lambda: any(r.uuid == cancel.uuid for r in robot.heard_of(Ros2CancelReply)))
     reply = next(r for r in robot.heard_of(Ros2CancelReply) if r.uuid == cancel.uuid)
     assert reply.meaning == "ERROR_NONE" and reply.canceling == [cancel.uuid]
     assert "cancel_goal " + cancel.uuid[:8] in "\n".join(robot.peer("rosbot").output)  # the robot's own log
