@@ -37,16 +37,28 @@ from opportune.components.runtime.clock import format_mission, plural
 from opportune.components.runtime.datadir import DATA_ENV, data_dir
 from opportune.components.security import commands as security_commands
 from opportune.schemas.common import Error
-from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply
+from opportune.schemas.solve import (
+    CheckFailed,
+    GapReached,
+    Infeasible,
+    NoSolutionInTime,
+    Optimal,
+    Scheduled,
+    SolveOptions,
+    SolveReply,
+    SolverError,
+    Suboptimal,
+    TimeLimitFeasible,
+)
 
-LABELS = {
-    "optimal": "proven optimal",
-    "gap_reached": "suboptimal (minimum gap reached)",
-    "time_limit_feasible": "suboptimal (time limit, with a solution)",
-    "infeasible": "not found (proven infeasible)",
-    "time_limit_no_solution": "not found (time limit, no solution)",
-    "check_failed": "check failed",
-    "solver_error": "solver error",
+LABELS: dict[type[SolveReply], str] = {
+    Optimal: "proven optimal",
+    GapReached: "suboptimal (minimum gap reached)",
+    TimeLimitFeasible: "suboptimal (time limit, with a solution)",
+    Infeasible: "not found (proven infeasible)",
+    NoSolutionInTime: "not found (time limit, no solution)",
+    CheckFailed: "check failed",
+    SolverError: "solver error",
 }
 
 
@@ -276,7 +288,7 @@ def _json_errors(args: argparse.Namespace, exc: InputError, shape: str) -> int:
     prints (a solve reply, or check's ``{ok, errors}``), and on stderr for people."""
     if shape == "solve":
         detail = "the pool file is not well formed"
-        print(msgspec.json.encode(SolveReply(solution_type="check_failed", detail=detail, errors=exc.errors)).decode())
+        print(msgspec.json.encode(CheckFailed(detail=detail, errors=exc.errors)).decode())
     else:
         print(msgspec.json.encode({"ok": False, "errors": exc.errors}).decode())
     _print_errors(exc.errors)
@@ -316,11 +328,11 @@ def _solve(args: argparse.Namespace) -> int:
         print(msgspec.json.encode(reply).decode())
     else:
         _print_reply(pool, reply)
-    if reply.solution_type == "check_failed":
+    if isinstance(reply, CheckFailed):
         if not args.json:
             _print_errors(reply.errors)
         return EXIT_INPUT
-    return EXIT_OK if reply.entries or FAMILY[reply.solution_type] == "optimal" else EXIT_NONE
+    return EXIT_OK if isinstance(reply, Scheduled) else EXIT_NONE
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -368,7 +380,7 @@ def _print_reply(pool: Pool, reply: SolveReply) -> None:
         f"{pool.source}: {plural(n_tasks, 'task')}, {plural(len(pool.subtasks), 'subtask')}; "
         f"robot at {pool.state.location}, t={format_mission(pool.now_s)}"
     )
-    if reply.entries:
+    if isinstance(reply, Scheduled) and reply.entries:
         rows = [("#", "subtask", "task", "start", "end", "location", "prio")]
         for k, e in enumerate(reply.entries, 1):
             where = (
@@ -389,10 +401,10 @@ def _print_reply(pool: Pool, reply: SolveReply) -> None:
                     for c, (v, w) in enumerate(zip(r, widths, strict=True))
                 )
             )
-    line = f"solution: {LABELS[reply.solution_type]}"
-    if reply.objective is not None:
+    line = f"solution: {LABELS[type(reply)]}"
+    if isinstance(reply, Scheduled):
         line += f"; objective {reply.objective} (sum of priority x end, in units of {reply.time_unit_s} s)"
-    if reply.gap is not None and reply.solution_type != "optimal":
+    if isinstance(reply, Suboptimal) and reply.gap is not None:
         line += f"; gap {100 * reply.gap:.2f} %"
     line += f"; solve {reply.solve_time_s:.3f} s, build {reply.build_time_s:.3f} s"
     print(line)

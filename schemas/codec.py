@@ -9,6 +9,7 @@ thousand deep, too big for memory), :func:`decode` returns the value or raises
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import cache
 from types import UnionType
 from typing import Any, TypeVar, overload
@@ -58,6 +59,16 @@ def validation_place(exc: msgspec.ValidationError) -> tuple[str, str]:
 
 Payload = bytes | bytearray | memoryview | str
 
+# Earlier forms of a type still read, for one version (a deprecation): type -> reader.
+_LEGACY: dict[Any, Callable[[Payload], Any]] = {}
+
+
+def legacy(kind: Any, reader: Callable[[Payload], Any]) -> None:
+    """Read an earlier form of ``kind`` too: ``reader`` is tried when a payload is not a
+    ``kind`` (and raises :class:`DecodeError` when it is not the earlier form either, the
+    error then reported being ``kind``'s own)."""
+    _LEGACY[kind] = reader
+
 
 @overload
 def decode(data: Payload, kind: type[T]) -> T: ...
@@ -83,4 +94,10 @@ def decode(data: Payload, kind: Any) -> Any:
         error = Error(code="malformed_json", detail=f"too large to decode ({len(data)} bytes)", where="$")
     except Exception as exc:  # anything else msgspec might raise: still an answer, never an escape
         error = Error(code="malformed_json", detail=_short(f"{type(exc).__name__}: {exc}"), where="$")
+    earlier = _LEGACY.get(kind)
+    if earlier is not None and error.code == "invalid_field":
+        try:
+            return earlier(data)
+        except DecodeError:
+            pass
     raise DecodeError(error) from None

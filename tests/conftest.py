@@ -16,7 +16,7 @@ from opportune.components.domain.building import find_map
 from opportune.components.domain.pool import Pool, load_pool
 from opportune.components.scheduler import plan
 from opportune.schemas.map import Map
-from opportune.schemas.solve import SolveOptions, SolveReply
+from opportune.schemas.solve import Scheduled, SolveOptions, SolveReply
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
@@ -81,7 +81,7 @@ def solve_valid(
 
     options = options or SolveOptions()
     reply = plan(subtasks, building, state, now_s, options, completed)
-    if reply.entries:
+    if isinstance(reply, Scheduled) and reply.entries:
         violations = validate_reply(
             subtasks, building, state, now_s, reply, transition_s=options.transition_s, completed=completed
         )

@@ -30,7 +30,7 @@ from opportune.components.scheduler.solve import Grid
 from opportune.components.scheduler.timing import cost, earliest_times
 from opportune.components.task.policy import Repair, TaskView, Trial, failure_order
 from opportune.schemas.schedule import ScheduledSubtask
-from opportune.schemas.solve import SolveReply, SolveRequest
+from opportune.schemas.solve import Optimal, SolveReply, SolveRequest, TimeLimitFeasible
 
 
 class CancelLowest(Repair):
@@ -77,20 +77,20 @@ def greedy_solve(request: SolveRequest) -> SolveReply:
                       request.completed)  # fmt: skip
     errors = precheck(p)
     if errors:
-        return _for(request, grid.reply("check_failed", detail="checks failed", errors=errors, method="greedy"))
+        return _for(request, grid.check_failed("checks failed", errors))
     index = {s.id: k for k, s in enumerate(p.subtasks)}
     order = [index[h] for h in request.hint if h in index]
     if order and earliest_times(p, order) is None:
-        return _for(request, grid.reply("infeasible", detail="the order in force no longer holds", method="greedy"))
+        return _for(request, grid.infeasible("the order in force no longer holds", "greedy"))
     for k in range(p.n):
         if k in order:
             continue
         best = _cheapest(p, order, k)
         if best is None:
-            return _for(request, grid.reply("infeasible", detail=f"no place for {p.subtasks[k].id}", method="greedy"))
+            return _for(request, grid.infeasible(f"no place for {p.subtasks[k].id}", "greedy"))
         order = best
     if not order:
-        return _for(request, grid.reply("optimal", detail="nothing to schedule", objective=0, method="greedy"))
+        return _for(request, grid.scheduled(Optimal, 0, detail="nothing to schedule", method="greedy"))
     return _reply(p, order, time.perf_counter() - t0, request.request_id)
 
 
@@ -120,6 +120,6 @@ def _reply(p: Problem, order: list[int], took_s: float, request_id: str) -> Solv
                          end_location=p.subtasks[k].end_location, priority=p.priority[k])  # fmt: skip
         for k, s, e in zip(order, starts, ends, strict=True)
     ]
-    return SolveReply(solution_type="time_limit_feasible", detail="greedy insertion (no optimality claimed)",
-                      objective=cost(p, order, ends), entries=entries, method="greedy", solve_time_s=took_s,
-                      time_unit_s=p.time_unit_s, now_s=p.now_s, request_id=request_id)  # fmt: skip
+    return TimeLimitFeasible(detail="greedy insertion (no optimality claimed)", objective=cost(p, order, ends),
+                             entries=entries, method="greedy", solve_time_s=took_s, time_unit_s=p.time_unit_s,
+                             now_s=p.now_s, request_id=request_id)  # fmt: skip

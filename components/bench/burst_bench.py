@@ -177,7 +177,7 @@ def _limits() -> list[dict]:
     from opportune.components.bench.generate import PoolGenerator
     from opportune.components.scheduler import plan
     from opportune.components.verify.validator import validate
-    from opportune.schemas.solve import SolveOptions
+    from opportune.schemas.solve import SolveOptions, entries_of
 
     options = SolveOptions(time_limit_s=2.0, gap=0.05)
     rows = []
@@ -186,7 +186,7 @@ def _limits() -> list[dict]:
         t = time.perf_counter()
         reply = plan(pool.subtasks, pool.map, pool.state, 0, options)
         wall = time.perf_counter() - t
-        valid = not reply.entries or validate(pool.subtasks, pool.map, pool.state, 0, reply.entries) == []
+        valid = not entries_of(reply) or validate(pool.subtasks, pool.map, pool.state, 0, entries_of(reply)) == []
         rows.append({"subtasks": n, "limit_s": 2.0, "reply_s": round(wall, 2), "solution": reply.solution_type,
                      "method": reply.method, "valid": valid})  # fmt: skip
         print(f"  {n:4d} subtasks: reply after {wall:.2f} s (limit 2 s): {reply.solution_type} by {reply.method}"

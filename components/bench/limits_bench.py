@@ -32,7 +32,14 @@ import msgspec
 
 from opportune.schemas import topics
 from opportune.schemas.map import Edge, Location, Map
-from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.solve import (
+    CheckFailed,
+    SolveOptions,
+    SolveReply,
+    SolveRequest,
+    SolverError,
+    entries_of,
+)
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
@@ -210,8 +217,8 @@ def _ask(session: Any, keys: Any, request: SolveRequest, wait_s: float, out: dic
             except DecodeError as exc:
                 out["what"] = f"undecodable: {exc}"
                 return
-            codes = ",".join(sorted({e.code for e in r.errors}))
-            out["what"] = f"{r.solution_type}{' ' + codes if codes else ''}, {len(r.entries)} entries: {r.detail[:140]}"
+            codes = ",".join(sorted({e.code for e in r.errors})) if isinstance(r, CheckFailed | SolverError) else ""
+            out["what"] = f"{r.solution_type}{' ' + codes if codes else ''}, {len(entries_of(r))} entries: {r.detail[:140]}"
         else:
             out["what"] = f"error reply: {reply.err.payload.to_string()[:140]}"
         return

@@ -35,7 +35,7 @@ from opportune.schemas.commands import InterruptSubtask, StartSubtask
 from opportune.schemas.decisions import Decision
 from opportune.schemas.events import Event
 from opportune.schemas.schedule import ScheduledSubtask
-from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.solve import NoSolutionInTime, Scheduled, SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.status import TaskStatus
 
 Solver = Callable[[SolveRequest], SolveReply]
@@ -332,13 +332,13 @@ def _broken(solves: list[Solve]) -> int:
     broken = 0
     last_ok: SolveRequest | None = None
     for s in solves:
-        ok = bool(s.reply.entries) or FAMILY[s.reply.solution_type] in ("optimal", "suboptimal")
+        ok = isinstance(s.reply, Scheduled)
         if s.trial:
             continue
         if ok:
             last_ok = s.request
             continue
-        if last_ok is not None and s.reply.solution_type != "time_limit_no_solution":
+        if last_ok is not None and not isinstance(s.reply, NoSolutionInTime):
             same_tasks = {x.id for x in s.request.subtasks} <= {x.id for x in last_ok.subtasks}
             same_world = s.request.state.blocked_paths == last_ok.state.blocked_paths
             if same_tasks and same_world:

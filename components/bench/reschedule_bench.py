@@ -16,7 +16,7 @@ from pathlib import Path
 
 from opportune.components.scheduler import plan
 from opportune.components.verify.validator import validate_reply
-from opportune.schemas.solve import SolveOptions
+from opportune.schemas.solve import Optimal, SolveOptions, entries_of
 
 from .generate import PoolGenerator
 
@@ -32,16 +32,16 @@ def run_reschedule(size: int, pools: int, kinds: list[str], out: Path) -> int:
             last = full.subtasks[-1].task_id
             base = [s for s in full.subtasks if s.task_id != last]
             first = plan(base, full.map, full.state, 0, SolveOptions())
-            hint = [e.subtask_id for e in first.entries]
+            hint = [e.subtask_id for e in entries_of(first)]
             t0 = time.perf_counter()
             again = plan(full.subtasks, full.map, full.state, 0, SolveOptions(), hint=hint)
             dt = time.perf_counter() - t0
-            bad = validate_reply(full.subtasks, full.map, full.state, 0, again) if again.entries else []
+            bad = validate_reply(full.subtasks, full.map, full.state, 0, again) if entries_of(again) else []
             if bad:
                 print(f"{full.name}: the validator rejects the new schedule: {bad[:2]}", file=sys.stderr)
                 return 1
             times.append(dt)
-            proven += again.solution_type == "optimal"
+            proven += isinstance(again, Optimal)
             records.append(
                 {
                     "class": kind,

@@ -28,7 +28,7 @@ from opportune.components.scheduler.problem import build_problem
 from opportune.components.scheduler.timing import earliest_times
 from opportune.components.verify.validator import validate, validate_reply
 from opportune.schemas.schedule import ScheduledSubtask
-from opportune.schemas.solve import ModelName, SolveOptions
+from opportune.schemas.solve import ModelName, NoSolutionInTime, Scheduled, SolveOptions, entries_of
 
 from . import cpsat
 from .generate import GeneratedPool, PoolGenerator
@@ -68,26 +68,27 @@ def solve_opportune(pool: GeneratedPool, limit: float, gap: float, model: ModelN
     reply = plan(pool.subtasks, pool.map, pool.state, pool.now_s, options)
     elapsed = time.perf_counter() - t0
     violations = []
-    if reply.entries:
+    entries = entries_of(reply)
+    if entries:
         violations = [
             f"{v.code} {v.subtask_id}: {v.detail}"
             for v in validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, reply)
         ]
-    q = statistics.mean((e.end_s - pool.now_s) / 60 for e in reply.entries) if reply.entries else None
+    q = statistics.mean((e.end_s - pool.now_s) / 60 for e in entries) if entries else None
     run = Run(
         pool.name,
         len(pool.subtasks),
         model,
         "",
         reply.solution_type,
-        reply.objective,
-        reply.bound,
+        reply.objective if isinstance(reply, Scheduled) else None,
+        reply.bound if isinstance(reply, Scheduled | NoSolutionInTime) else None,
         elapsed,
         q,
         reply.method,
         violations,
     )
-    return run, [e.subtask_id for e in reply.entries]
+    return run, [e.subtask_id for e in entries]
 
 
 def solve_with_cpsat(pool: GeneratedPool, limit: float, gap: float) -> tuple[Run, list[str]]:

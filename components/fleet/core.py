@@ -38,7 +38,7 @@ from opportune.schemas.fleet import Assignment, AssignmentAction, Policy, RobotQ
 from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.schedule import Schedule
-from opportune.schemas.solve import FAMILY, SolveReply
+from opportune.schemas.solve import CheckFailed, Scheduled, SolveReply, SolverError
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Task, TaskRequest
 
@@ -50,17 +50,15 @@ def price(robot: str, without: SolveReply, with_task: SolveReply, took_s: float 
     """The added cost of a task on ``robot``: the objective of its pool with
     the task minus the one without; None (``detail`` says why) when either
     solve has no plan: the robot cannot take the task as its pool stands."""
-    plans = [FAMILY[r.solution_type] in ("optimal", "suboptimal") and r.objective is not None
-             for r in (without, with_task)]  # fmt: skip
     unit = with_task.time_unit_s
-    if not plans[0]:
+    if not isinstance(without, Scheduled):
         return RobotQuote(robot=robot, time_unit_s=unit, took_s=took_s,
                           detail=f"its own pool has no plan now ({without.solution_type})")  # fmt: skip
-    if not plans[1]:
-        why = "; ".join(e.detail for e in with_task.errors) or with_task.detail
+    if not isinstance(with_task, Scheduled):
+        errors = with_task.errors if isinstance(with_task, CheckFailed | SolverError) else []
+        why = "; ".join(e.detail for e in errors) or with_task.detail
         return RobotQuote(robot=robot, time_unit_s=unit, took_s=took_s, without=without.objective,
                           detail=f"no plan with the task ({with_task.solution_type}{': ' + why if why else ''})")  # fmt: skip
-    assert without.objective is not None and with_task.objective is not None
     return RobotQuote(robot=robot, time_unit_s=unit, took_s=took_s, without=without.objective,
                       with_task=with_task.objective, cost=with_task.objective - without.objective)  # fmt: skip
 

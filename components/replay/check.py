@@ -15,7 +15,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from opportune.schemas.codec import decode
-from opportune.schemas.solve import SolveReply, SolveRequest
+from opportune.schemas.solve import (
+    NoSolutionInTime,
+    Scheduled,
+    SolveReply,
+    SolveRequest,
+    TimeLimitFeasible,
+    entries_of,
+)
 
 from .reading import Recording
 
@@ -47,17 +54,22 @@ def pairs(recording: Recording) -> tuple[list[tuple[SolveRequest, SolveReply | N
     return out, problems
 
 
+def objective_of(reply: SolveReply) -> int | None:
+    """The objective of a reply with a schedule; None without one."""
+    return reply.objective if isinstance(reply, Scheduled) else None
+
+
 def compare(recorded: SolveReply, now: SolveReply) -> list[str]:
     diffs = []
-    if recorded.solution_type != now.solution_type:
+    if type(recorded) is not type(now):
         diffs.append(f"solution type {recorded.solution_type} -> {now.solution_type}")
-    if recorded.objective != now.objective:
-        diffs.append(f"objective {recorded.objective} -> {now.objective}")
-    old = [e.subtask_id for e in recorded.entries]
-    new = [e.subtask_id for e in now.entries]
+    if objective_of(recorded) != objective_of(now):
+        diffs.append(f"objective {objective_of(recorded)} -> {objective_of(now)}")
+    old = [e.subtask_id for e in entries_of(recorded)]
+    new = [e.subtask_id for e in entries_of(now)]
     if old != new:
         diffs.append(f"order {', '.join(old) or '(none)'} -> {', '.join(new) or '(none)'}")
-    if diffs and "time_limit" in recorded.solution_type + now.solution_type:
+    if diffs and any(isinstance(r, TimeLimitFeasible | NoSolutionInTime) for r in (recorded, now)):
         diffs.append("(a time limit was hit: the result depends on the machine's speed)")
     return diffs
 

@@ -192,7 +192,7 @@ def _replay(args: argparse.Namespace) -> int:
 def _check(recording: Any, json_lines: bool = False) -> int:
     import json
 
-    from .check import check
+    from .check import check, objective_of
 
     def progress(k: int, n: int, d: Any) -> None:
         if json_lines:
@@ -200,9 +200,9 @@ def _check(recording: Any, json_lines: bool = False) -> int:
                 "kind": "decision",
                 "request_id": d.request_id,
                 "solution_type": d.recorded.solution_type,
-                "objective": d.recorded.objective,
+                "objective": objective_of(d.recorded),
                 "now_solution_type": d.now.solution_type,
-                "now_objective": d.now.objective,
+                "now_objective": objective_of(d.now),
                 "same": not d.differences,
                 "differences": d.differences,
             }
@@ -210,7 +210,7 @@ def _check(recording: Any, json_lines: bool = False) -> int:
             return
         verdict = "same" if not d.differences else "DIFFERENT: " + "; ".join(d.differences)
         print(
-            f"  [{k}/{n}] {d.request_id}: {d.recorded.solution_type}, objective {d.recorded.objective}: {verdict}",
+            f"  [{k}/{n}] {d.request_id}: {d.recorded.solution_type}, objective {objective_of(d.recorded)}: {verdict}",
             flush=True,
         )
 

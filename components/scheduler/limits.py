@@ -37,7 +37,7 @@ from typing import Annotated
 import msgspec
 
 from opportune.schemas.common import Error
-from opportune.schemas.solve import SolveReply, SolveRequest
+from opportune.schemas.solve import CheckFailed, SolveRequest
 
 # seconds per unit of L (L + E) log2 L: both all-pairs computations of the map's travel times
 TRAVEL_S_PER_UNIT = 45e-9
@@ -147,11 +147,10 @@ def refusals(request: SolveRequest, limits: SolveLimits) -> list[Error]:
     return errors
 
 
-def refused(request: SolveRequest, errors: list[Error]) -> SolveReply:
+def refused(request: SolveRequest, errors: list[Error]) -> CheckFailed:
     """The reply to a request not taken on: nothing was built or solved."""
-    return SolveReply(
+    return CheckFailed(
         request_id=request.request_id,
-        solution_type="check_failed",
         detail="too large for this scheduler: " + "; ".join(e.detail for e in errors),
         errors=errors,
         method="limits",

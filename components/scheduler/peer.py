@@ -35,7 +35,7 @@ from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.layer.keys import answers
 from opportune.schemas import topics
 from opportune.schemas.common import Error
-from opportune.schemas.solve import SolveReply, SolveRequest
+from opportune.schemas.solve import SolveReply, SolveRequest, entries_of
 
 from . import worker
 from .limits import SolveLimits, refusals, refused
@@ -89,7 +89,7 @@ class SchedulerPeer(Layer):
             request.request_id,
             len(request.subtasks),
             reply.solution_type,
-            len(reply.entries),
+            len(entries_of(reply)),
             reply.solve_time_s + reply.build_time_s,
             time.monotonic() - arrived,
         )

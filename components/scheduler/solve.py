@@ -20,7 +20,18 @@ from opportune.components.errors import InputError
 from opportune.schemas.common import Error
 from opportune.schemas.map import Map
 from opportune.schemas.schedule import ScheduledSubtask
-from opportune.schemas.solve import SolutionType, SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.solve import (
+    CheckFailed,
+    GapReached,
+    Infeasible,
+    NoSolutionInTime,
+    Optimal,
+    SolveOptions,
+    SolveReply,
+    SolveRequest,
+    SolverError,
+    TimeLimitFeasible,
+)
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
@@ -58,38 +69,43 @@ class Timing:
 
 @dataclass(frozen=True)
 class Grid:
-    """What every reply says of its times: the unit, and the instant unit 0 stands for."""
+    """What every reply says of its times: the unit, and the instant unit 0 stands for.
+    One constructor per outcome: the reply's type is its outcome."""
 
     time_unit_s: int
     now_s: int
 
-    def reply(
+    def check_failed(self, detail: str, errors: Sequence[Error]) -> CheckFailed:
+        return CheckFailed(detail=detail, errors=list(errors), time_unit_s=self.time_unit_s, now_s=self.now_s)
+
+    def infeasible(self, detail: str, method: str = "mip", timing: Timing = Timing()) -> Infeasible:
+        return Infeasible(detail=detail, method=method, build_time_s=timing.build_s, solve_time_s=timing.solve_s,
+                          time_unit_s=self.time_unit_s, now_s=self.now_s)  # fmt: skip
+
+    def no_schedule(self, detail: str, method: str = "mip", timing: Timing = Timing(),
+                    bound: float | None = None) -> NoSolutionInTime:  # fmt: skip
+        return NoSolutionInTime(detail=detail, method=method, bound=bound, build_time_s=timing.build_s,
+                                solve_time_s=timing.solve_s, time_unit_s=self.time_unit_s, now_s=self.now_s)  # fmt: skip
+
+    def solver_error(self, detail: str, errors: Sequence[Error], timing: Timing = Timing()) -> SolverError:
+        return SolverError(detail=detail, errors=list(errors), build_time_s=timing.build_s,
+                           solve_time_s=timing.solve_s, time_unit_s=self.time_unit_s, now_s=self.now_s)  # fmt: skip
+
+    def scheduled(
         self,
-        solution_type: SolutionType,
+        kind: type[Optimal] | type[GapReached] | type[TimeLimitFeasible],
+        objective: int,
+        entries: Sequence[ScheduledSubtask] = (),
         *,
-        detail: str = "",
-        method: str = "mip",
-        errors: Sequence[Error] = (),
-        timing: Timing = Timing(),
-        objective: int | None = None,
         bound: float | None = None,
         gap: float | None = None,
-        entries: Sequence[ScheduledSubtask] = (),
-    ) -> SolveReply:
-        return SolveReply(
-            solution_type=solution_type,
-            detail=detail,
-            method=method,
-            errors=list(errors),
-            objective=objective,
-            bound=bound,
-            gap=gap,
-            entries=list(entries),
-            build_time_s=timing.build_s,
-            solve_time_s=timing.solve_s,
-            time_unit_s=self.time_unit_s,
-            now_s=self.now_s,
-        )
+        method: str = "mip",
+        timing: Timing = Timing(),
+        detail: str = "",
+    ) -> Optimal | GapReached | TimeLimitFeasible:
+        return kind(objective=objective, entries=list(entries), bound=bound, gap=gap, method=method, detail=detail,
+                    build_time_s=timing.build_s, solve_time_s=timing.solve_s, time_unit_s=self.time_unit_s,
+                    now_s=self.now_s)  # fmt: skip
 
 
 def _grid(p: Problem) -> Grid:
@@ -128,16 +144,16 @@ def plan(
     errors = check_subtasks(subtasks, building, outside=outside) if subtasks else []
     errors += _check_state(state, building, subtasks, completed or {})
     if errors:
-        return grid.reply("check_failed", detail="the pool is not well formed", errors=errors)
+        return grid.check_failed("the pool is not well formed", errors)
     try:
         problem = build_problem(subtasks, building, state, now_s, options, completed)
     except InputError as exc:
-        return grid.reply("check_failed", detail="the map is not well formed", errors=exc.errors)
+        return grid.check_failed("the map is not well formed", exc.errors)
     errors = precheck(problem)
     if errors:
-        return grid.reply("check_failed", detail=f"{len(errors)} check(s) failed before solving", errors=errors)
+        return grid.check_failed(f"{len(errors)} check(s) failed before solving", errors)
     if problem.n == 0:
-        return grid.reply("optimal", detail="nothing to schedule", objective=0, bound=0.0, gap=0.0)
+        return grid.scheduled(Optimal, 0, bound=0.0, gap=0.0, detail="nothing to schedule")
     return solve_problem(problem, options, t0, hint, progress)
 
 
@@ -162,8 +178,8 @@ def solve_problem(
     grid = _grid(p)
     facts = derive(p) if options.model == "opportune" else None
     if facts is not None and facts.infeasible:
-        return grid.reply("infeasible", detail=f"proven infeasible before solving: {facts.infeasible}",
-                          method="preprocess", timing=Timing.since(t0))  # fmt: skip
+        return grid.infeasible(f"proven infeasible before solving: {facts.infeasible}", "preprocess",
+                               Timing.since(t0))  # fmt: skip
     best = _Best(p, progress, t0)
     searched_first = False
     if options.warm_start:
@@ -201,17 +217,17 @@ def solve_problem(
                 searched = search(p, facts, max(0.0, budget), best.start())
             except Exception as exc:  # a bug in the search is reported, never a crash
                 log.exception("exact search failed")
-                return grid.reply("solver_error", detail=f"exact search: {type(exc).__name__}: {exc}",
-                                  errors=[Error(code="solver_error", detail=str(exc)[:500])])  # fmt: skip
+                return grid.solver_error(f"exact search: {type(exc).__name__}: {exc}",
+                                         [Error(code="solver_error", detail=str(exc)[:500])])  # fmt: skip
             timing = Timing.since(t0, t1)
             if searched.complete and searched.order is None and best.order is None:
-                return grid.reply("infeasible", detail=f"proven infeasible by exhaustive search ({searched.nodes} nodes)",
-                                  method="search", timing=timing)  # fmt: skip
+                return grid.infeasible(f"proven infeasible by exhaustive search ({searched.nodes} nodes)", "search",
+                                       timing)  # fmt: skip
             if searched.complete:
                 # nothing better than the best exists: it is optimal (the search's own, or the start)
                 best.offer(searched.order, "search")
                 assert best.order is not None
-                return _reply(p, best.order, "optimal", float(best.objective or 0), "search", timing)
+                return _reply(p, best.order, Optimal, float(best.objective or 0), "search", timing)
             best.offer(searched.order, "search")
             if not large or best.order is None:
                 break
@@ -237,8 +253,8 @@ def solve_problem(
             else f"the MIP is skipped for {p.n} subtasks: it cannot improve on the searches in {options.time_limit_s} s"
         )
         if best.order is None:
-            return grid.reply("time_limit_no_solution", detail=detail, method="heuristic", timing=timing)
-        reply = _reply(p, best.order, "time_limit_feasible", None, best.method, timing)
+            return grid.no_schedule(detail, "heuristic", timing)
+        reply = _reply(p, best.order, TimeLimitFeasible, None, best.method, timing)
         return msgspec.structs.replace(reply, detail=detail)
     return _solve_mip(p, options, facts, best, t0, deadline)
 
@@ -295,7 +311,7 @@ class _Best:
         if self.objective is None or c < self.objective:
             self.order, self.objective, self.method = list(order), c, method
             if self.progress is not None:
-                self.progress(_reply(self.p, self.order, "time_limit_feasible", None, method, Timing.since(self.t0)))
+                self.progress(_reply(self.p, self.order, TimeLimitFeasible, None, method, Timing.since(self.t0)))
 
     def start(self) -> heuristic.Start | None:
         if self.order is None:
@@ -329,22 +345,20 @@ def _solve_mip(
         )
     except Exception as exc:  # a solver failure is an outcome, never a crash
         log.exception("solver failed")
-        return grid.reply("solver_error", detail=f"{type(exc).__name__}: {exc}",
-                          errors=[Error(code="solver_error", detail=str(exc)[:500])])  # fmt: skip
+        return grid.solver_error(f"{type(exc).__name__}: {exc}", [Error(code="solver_error", detail=str(exc)[:500])])
     timing = Timing(build_s=time.perf_counter() - t0 - outcome.solve_time_s, solve_s=outcome.solve_time_s)
     if outcome.status == "infeasible" and best.order is None:
         detail = "proven infeasible: no order meets every window, dependency and cool-down"
-        return grid.reply("infeasible", detail=detail, timing=timing)
+        return grid.infeasible(detail, timing=timing)
     if outcome.status.startswith("error") and best.order is None:
-        return grid.reply("solver_error", detail=outcome.status, timing=timing,
-                          errors=[Error(code="solver_status", detail=outcome.status)])  # fmt: skip
+        return grid.solver_error(outcome.status, [Error(code="solver_status", detail=outcome.status)], timing)
     best.offer(outcome.order, "mip")
     if best.order is None:
         detail = f"no schedule found in {options.time_limit_s} s"
-        return grid.reply("time_limit_no_solution", detail=detail, bound=outcome.bound, timing=timing)
-    kind: SolutionType = "gap_reached" if outcome.status == "optimal" else "time_limit_feasible"
+        return grid.no_schedule(detail, timing=timing, bound=outcome.bound)
+    kind = GapReached if outcome.status == "optimal" else TimeLimitFeasible
     reply = _reply(p, best.order, kind, outcome.bound, best.method, timing)
-    if reply.solution_type == "optimal":  # the MIP's bound settled it, whoever found the schedule
+    if isinstance(reply, Optimal):  # the MIP's bound settled it, whoever found the schedule
         return msgspec.structs.replace(reply, method="mip")
     if best.method != "mip":
         reply = msgspec.structs.replace(reply, detail=f"the MIP found nothing better in {options.time_limit_s} s")
@@ -352,8 +366,13 @@ def _solve_mip(
 
 
 def _reply(
-    p: Problem, order: list[int], kind: SolutionType, bound: float | None, method: str, timing: Timing
-) -> SolveReply:
+    p: Problem,
+    order: list[int],
+    kind: type[Optimal] | type[GapReached] | type[TimeLimitFeasible],
+    bound: float | None,
+    method: str,
+    timing: Timing,
+) -> Optimal | GapReached | TimeLimitFeasible:
     """The reply for an order, at its earliest times; proven optimal when the
     objective is within one unit of the bound (the objective is an integer)."""
     times = earliest_times(p, order)
@@ -362,7 +381,7 @@ def _reply(
     objective = cost(p, order, ends)
     gap = max(0.0, (objective - bound) / max(1, abs(objective))) if bound is not None else None
     if bound is not None and objective - bound < ABS_GAP + 1e-9:
-        kind = "optimal"
+        kind = Optimal
     entries = [
         ScheduledSubtask(
             subtask_id=p.subtasks[k].id,
@@ -377,8 +396,7 @@ def _reply(
         )
         for k, s, e in zip(order, starts, ends, strict=True)
     ]
-    return _grid(p).reply(kind, objective=objective, bound=bound, gap=gap, entries=entries, method=method,
-                          timing=timing)  # fmt: skip
+    return _grid(p).scheduled(kind, objective, entries, bound=bound, gap=gap, method=method, timing=timing)
 
 
 def _check_state(

@@ -39,7 +39,7 @@ import msgspec
 
 from opportune.schemas.common import Error
 from opportune.schemas.map import Location, Map
-from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.solve import NoSolutionInTime, SolveOptions, SolveReply, SolveRequest, SolverError
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
@@ -238,8 +238,7 @@ def _stopped(request: SolveRequest, best: SolveReply | None, limit: float, ran_s
         return msgspec.structs.replace(
             best, detail=f"{why}: the best schedule found by then ({best.method})", solve_time_s=ran_s
         )
-    return SolveReply(
-        solution_type="time_limit_no_solution",
+    return NoSolutionInTime(
         detail=f"{why}, before any schedule was found",
         method="deadline",
         solve_time_s=ran_s,
@@ -249,8 +248,7 @@ def _stopped(request: SolveRequest, best: SolveReply | None, limit: float, ran_s
 
 def _out_of_memory(request: SolveRequest, memory_mb: int) -> SolveReply:
     detail = f"the solve needed more than this scheduler's {memory_mb} MB and was stopped"
-    return SolveReply(
-        solution_type="solver_error",
+    return SolverError(
         detail=detail,
         errors=[Error(code="out_of_memory", detail=detail, where="request")],
         method="deadline",
@@ -259,8 +257,7 @@ def _out_of_memory(request: SolveRequest, memory_mb: int) -> SolveReply:
 
 
 def _crashed(request: SolveRequest, what: str) -> SolveReply:
-    return SolveReply(
-        solution_type="solver_error",
+    return SolverError(
         detail=f"the solver failed: {what}"[:2000],
         errors=[Error(code="solver_crashed", detail=what[:2000], where="request")],
         method="deadline",

@@ -43,7 +43,14 @@ from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.requests import Accepted, Quote, Rejected
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
-from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply
+from opportune.schemas.solve import (
+    CheckFailed,
+    NoSolutionInTime,
+    NotFound,
+    Scheduled,
+    SolveOptions,
+    SolveReply,
+)
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Task
 
@@ -293,24 +300,24 @@ class TaskLayer:
             work.out.notes.append(f"ignored a reply to {reply.request_id} (waiting for {work.in_flight})")
             return
         work.in_flight = None
-        family = FAMILY[reply.solution_type]
-        feasible = bool(reply.entries) or family in ("optimal", "suboptimal")
         if work.repair is not None and work.trial is not None:
-            repair.on_reply(p, reply, feasible, now)
-        elif feasible and repair.makes_late(p, reply):
-            repair.check_lateness(p, reply, now)  # would it be cancelled under hard windows?
-        elif feasible:
-            before = p.expected()
-            p.apply(reply, now)
-            repair.rescheduled(p, reply, now, before)
-        elif reply.solution_type == "time_limit_no_solution":
-            self._timed_out(reply, now)
-        elif family == "check_failed" and not repair.repairable(p, reply):
-            self._no_schedule(reply, now)
-        elif family in ("not_found", "check_failed"):
-            repair.start(p, reply, now)
-        else:
-            work.out.notes.append(f"solver error, schedule kept: {reply.detail or reply.errors}")
+            repair.on_reply(p, reply, now)
+            return
+        match reply:
+            case Scheduled() if repair.makes_late(p, reply):
+                repair.check_lateness(p, reply, now)  # would it be cancelled under hard windows?
+            case Scheduled():
+                before = p.expected()
+                p.apply(reply, now)
+                repair.rescheduled(p, reply, now, before)
+            case NoSolutionInTime():
+                self._timed_out(reply, now)
+            case CheckFailed() if not repair.repairable(p, reply):
+                self._no_schedule(reply, now)
+            case NotFound() | CheckFailed():
+                repair.start(p, reply, now)
+            case _:
+                work.out.notes.append(f"solver error, schedule kept: {reply.detail or reply.errors}")
 
     def on_solve_failed(self, error: Error) -> None:
         """No reply (the scheduler is gone, or timed out): keep the schedule and
@@ -325,7 +332,7 @@ class TaskLayer:
             repair.end(self.pooled)
         work.out.notes.append(f"solve failed, schedule kept, asking again: {error.detail}")
 
-    def _timed_out(self, reply: SolveReply, now: int) -> None:
+    def _timed_out(self, reply: NoSolutionInTime, now: int) -> None:
         """No schedule within the time limit is no proof there is none: the
         schedule in force is kept (the tasks it lacks wait, saying why) rather
         than tasks cancelled for want of time; the next change asks again."""
@@ -342,18 +349,17 @@ class TaskLayer:
                     p.work.out.pool_changed = True
         p.work.asked_for = []
 
-    def _no_schedule(self, reply: SolveReply, now: int) -> None:
+    def _no_schedule(self, reply: CheckFailed, now: int) -> None:
         p = self.pooled
         active = [h for h in p.kept.tasks.values() if h.state in ACTIVE]
-        if reply.solution_type == "check_failed":
-            named = {e.where.removeprefix("subtask ") for e in reply.errors}
-            hit = [h for h in active if any(s.id in named for s in h.task.subtasks)]
-            why = {e.where.removeprefix("subtask "): e.detail for e in reply.errors}
-            for h in hit:
-                sid = next(s.id for s in h.task.subtasks if s.id in named)
-                p.drop(h, f"no schedule can hold it: {why[sid]}", now, step="cannot_be_done")
-            if not hit:
-                p.work.out.notes.append(f"checks failed on the state, schedule kept: {reply.errors}")
+        named = {e.where.removeprefix("subtask ") for e in reply.errors}
+        hit = [h for h in active if any(s.id in named for s in h.task.subtasks)]
+        why = {e.where.removeprefix("subtask "): e.detail for e in reply.errors}
+        for h in hit:
+            sid = next(s.id for s in h.task.subtasks if s.id in named)
+            p.drop(h, f"no schedule can hold it: {why[sid]}", now, step="cannot_be_done")
+        if not hit:
+            p.work.out.notes.append(f"checks failed on the state, schedule kept: {reply.errors}")
 
     # -- what to do now -----------------------------------------------------
     def step(self, now: int) -> Outbox:

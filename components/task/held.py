@@ -24,7 +24,7 @@ from opportune.schemas.commands import SubtaskCommand
 from opportune.schemas.decisions import Decision
 from opportune.schemas.events import Event
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
-from opportune.schemas.solve import SolveReply, SolveRequest
+from opportune.schemas.solve import Scheduled, SolveReply, SolveRequest
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
@@ -123,7 +123,7 @@ class Working:
     trial_replies: dict[Trial, SolveReply] = field(default_factory=dict)
     # A plan that makes a task late (a soft window), while the repair weighs it against
     # what hard windows would cancel; its trials are solved with every window hard.
-    soft_plan: SolveReply | None = None
+    soft_plan: Scheduled | None = None
     # The peers the task layer depends on, from their liveliness tokens (presence.py).
     scheduler_present: bool = True
     robot_present: bool = True

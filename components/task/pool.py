@@ -16,7 +16,7 @@ from opportune.schemas.decisions import Action, Decision, PolicyStep
 from opportune.schemas.events import Event
 from opportune.schemas.map import Map
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
-from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.solve import Scheduled, SolveOptions, SolveRequest
 from opportune.schemas.state import FinishedSubtask, RobotState, RunningSubtask
 from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
@@ -202,7 +202,7 @@ class Pool:
                                       objective=schedule.objective)  # fmt: skip
         self.work.out.pool_changed = True
 
-    def apply(self, reply: SolveReply, now: int) -> None:
+    def apply(self, reply: Scheduled, now: int) -> None:
         """Take the plan of ``reply`` (what it holds of the pending subtasks)."""
         kept, out = self.kept, self.work.out
         pending = {s.id for s in self.pending()}
@@ -213,7 +213,7 @@ class Pool:
             robot=self.robot,
             computed_at_s=reply.now_s,
             entries=([self.running_entry()] if running else []) + entries,
-            objective=reply.objective or 0,
+            objective=reply.objective,
         )
         out.pool_changed = True  # the schedule is published (and saved) with the pool
         for held in kept.tasks.values():

@@ -18,7 +18,7 @@ import dataclasses
 import msgspec
 
 from opportune.schemas.events import Event, Failure, Opportunity
-from opportune.schemas.solve import SolveReply
+from opportune.schemas.solve import CheckFailed, NotFound, Scheduled, SolveReply, entries_of
 
 from .edits import min_duration_s, redone, relocated
 from .held import ACTIVE, Held
@@ -129,14 +129,14 @@ def _cause(pool: Pool) -> str:
     return "; ".join(dict.fromkeys(parts)) or "the pool changed"
 
 
-def repairable(pool: Pool, reply: SolveReply) -> bool:
+def repairable(pool: Pool, reply: CheckFailed) -> bool:
     """A check that fails only because the robot is busy with the running
     subtask is no proof the task cannot be done: interrupting it may make
     room, so the repair policy decides, not the check."""
     return pool.kept.running is not None and all(e.code == "window_passed" for e in reply.errors)
 
 
-def start(pool: Pool, reply: SolveReply, now: int) -> None:
+def start(pool: Pool, reply: NotFound | CheckFailed, now: int) -> None:
     """No plan for every task: the policy says what to try, one solve a trial."""
     pool.work.repair = _search(pool, now)
     if reply.method == "preprocess" and reply.detail:
@@ -166,7 +166,7 @@ def _search(pool: Pool, now: int) -> Repair:
 # -- soft windows: done late, or what hard windows would do (lateness.py) --------
 
 
-def makes_late(pool: Pool, reply: SolveReply) -> bool:
+def makes_late(pool: Pool, reply: Scheduled) -> bool:
     """A plan that makes a task late (or much later), for a policy that weighs lateness."""
     if not pool.policy.weighs_lateness:
         return False  # the slides' policy takes the scheduler's plan as it is
@@ -174,7 +174,7 @@ def makes_late(pool: Pool, reply: SolveReply) -> bool:
     return bool(newly_late(late_by_task(reply.entries), before))
 
 
-def check_lateness(pool: Pool, reply: SolveReply, now: int) -> None:
+def check_lateness(pool: Pool, reply: Scheduled, now: int) -> None:
     """The plan makes a task late: first, is there a plan with every window hard?
     If not, the policy's search runs with hard windows, and what it would
     cancel is weighed against the lateness."""
@@ -263,8 +263,9 @@ def _situation(pool: Pool, current: str | None, now: int) -> Situation:
     return Situation(spent_s=spent, done_s=done_s, whole_s=max(1, whole), relocations=tuple(moves))
 
 
-def on_reply(pool: Pool, reply: SolveReply, feasible: bool, now: int) -> None:
+def on_reply(pool: Pool, reply: SolveReply, now: int) -> None:
     assert pool.work.repair is not None and pool.work.trial is not None
+    feasible = isinstance(reply, Scheduled)
     if pool.work.trial == AS_HARD:
         if feasible:  # nothing would be cancelled: the lateness is the scheduler's trade
             plan = pool.work.soft_plan
@@ -277,11 +278,12 @@ def on_reply(pool: Pool, reply: SolveReply, feasible: bool, now: int) -> None:
             _next_trial(pool, now)
         return
     pool.work.trial_replies[pool.work.trial] = reply
-    planned = frozenset(e.task_id for e in reply.entries)
+    entries = entries_of(reply)
+    planned = frozenset(e.task_id for e in entries)
     if pool.kept.running is not None and not pool.work.trial.interrupt:
         planned |= {pool.kept.running.subtask.task_id}
     held = {t: h.task for t, h in pool.kept.tasks.items()}
-    late = late_loss(late_by_task(reply.entries), held) if feasible else 0.0
+    late = late_loss(late_by_task(entries), held) if feasible else 0.0
     pool.work.repair.outcome(pool.work.trial, feasible, planned, late)
     chosen = pool.work.repair.chosen
     if chosen is None:
@@ -297,12 +299,13 @@ def on_reply(pool: Pool, reply: SolveReply, feasible: bool, now: int) -> None:
             return
         lateness = ", ".join(f"{t} done {minutes_late(s)} min late" for t, s in late_by_task(soft.entries).items())
         chosen = dataclasses.replace(chosen, reason=f"{chosen.reason} (rather than {lateness}, which loses {lost:g})")
-    replies = pool.work.trial_replies
+    carried = pool.work.trial_replies[solved]
+    assert isinstance(carried, Scheduled), f"the trial chosen to carry out has no plan: {carried.solution_type}"
     end(pool)
-    _apply_trial(pool, chosen, repair, replies[solved], now)
+    _apply_trial(pool, chosen, repair, carried, now)
 
 
-def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: SolveReply, now: int) -> None:
+def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: Scheduled, now: int) -> None:
     """Carry out the trial the scheduler found a plan for, then take its plan."""
     gains = repair.gains_said()
     tried = repair.tried_lines()
@@ -346,7 +349,7 @@ def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: SolveReply, no
     pool.work.asked_for = []
 
 
-def rescheduled(pool: Pool, reply: SolveReply, now: int, before: Times) -> None:
+def rescheduled(pool: Pool, reply: Scheduled, now: int, before: Times) -> None:
     """A plain reschedule (a plan with every task): say why, when events caused it."""
     if pool.work.asked_for:
         reason = f"rescheduled: {_cause(pool)}"

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 from opportune.schemas.map import Map
 from opportune.schemas.schedule import ScheduledSubtask
-from opportune.schemas.solve import SolveReply
+from opportune.schemas.solve import Scheduled, SolveReply, entries_of
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
@@ -229,13 +229,13 @@ def validate_reply(
 ) -> list[Violation]:
     """:func:`validate` on a reply's entries; its objective is checked when it
     states one for a non-empty schedule (an empty one has nothing to check)."""
-    objective = reply.objective if reply.objective is not None and reply.entries else None
+    objective = reply.objective if isinstance(reply, Scheduled) and reply.entries else None
     return validate(
         subtasks,
         building,
         state,
         now_s,
-        reply.entries,
+        entries_of(reply),
         transition_s=transition_s,
         completed=completed,
         objective=objective,

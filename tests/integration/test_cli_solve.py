@@ -9,6 +9,7 @@ import sys
 
 import pytest
 
+from opportune.schemas.solve import Optimal
 from tests.conftest import POOLS
 
 pytestmark = pytest.mark.slow  # every test here starts processes
@@ -38,7 +39,7 @@ def test_solve_json_is_a_solve_reply(tmp_path):
     r = run("solve", str(POOLS / "morning.toml"), "--json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     reply = decode(r.stdout, SolveReply)
-    assert reply.solution_type == "optimal" and len(reply.entries) == 10
+    assert isinstance(reply, Optimal) and len(reply.entries) == 10
     pool = load_pool(POOLS / "morning.toml")
     assert validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, reply) == []
 

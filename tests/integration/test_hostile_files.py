@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from opportune.schemas.solve import CheckFailed
+
 pytestmark = pytest.mark.slow  # every test here starts processes
 
 OPPORTUNE = [sys.executable, "-m", "opportune.components.cli"]
@@ -115,7 +117,7 @@ def test_json_consumers_get_the_error_as_json_for_a_malformed_pool(tmp_path):
     r = run("solve", str(pool), "--json", cwd=tmp_path)
     assert r.returncode == 2
     reply = decode(r.stdout, SolveReply)
-    assert reply.solution_type == "check_failed" and reply.errors[0].code == "invalid_field"
+    assert isinstance(reply, CheckFailed) and reply.errors[0].code == "invalid_field"
     assert str(pool) in reply.errors[0].where
     assert "error:" in r.stderr  # people still read it on stderr
     r = run("check", str(pool), "--json", cwd=tmp_path)

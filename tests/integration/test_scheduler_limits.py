@@ -22,7 +22,7 @@ from opportune.components.verify.validator import validate_reply
 from opportune.schemas import topics
 from opportune.schemas.codec import decode
 from opportune.schemas.requests import Accepted
-from opportune.schemas.solve import SolveReply, SolveRequest
+from opportune.schemas.solve import CheckFailed, SolveReply, SolveRequest, TimeLimitFeasible
 from opportune.schemas.task import TaskRequest
 
 pytestmark = pytest.mark.slow  # every test here starts processes
@@ -41,7 +41,7 @@ def test_a_map_too_large_for_the_scheduler_is_refused_naming_sizes_and_limits(la
     out: list = []
     _ask(layers, case_request("city", 0), out)
     (reply,) = out
-    assert isinstance(reply, SolveReply) and reply.solution_type == "check_failed"
+    assert isinstance(reply, SolveReply) and isinstance(reply, CheckFailed)
     assert [e.code for e in reply.errors] == ["too_large"] and reply.errors[0].where == "map.locations"
     assert "10000 locations" in reply.detail and "(2000)" in reply.detail
 
@@ -62,5 +62,5 @@ def test_an_overrunning_solve_is_stopped_and_the_deployments_own_task_is_schedul
     (solved,) = out
     assert isinstance(solved, SolveReply), solved
     assert solved.request_id == "outsider" and "stopped at its deadline" in solved.detail
-    assert solved.solution_type == "time_limit_feasible" and len(solved.entries) == 400
+    assert isinstance(solved, TimeLimitFeasible) and len(solved.entries) == 400
     assert validate_reply(big.subtasks, find_map("office"), big.state, big.now_s, solved) == []

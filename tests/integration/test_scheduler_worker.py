@@ -14,7 +14,16 @@ from opportune.components.domain.building import find_map
 from opportune.components.scheduler.worker import context, solve_before
 from opportune.components.verify.validator import validate_reply
 from opportune.schemas.map import Map
-from opportune.schemas.solve import SolveOptions, SolveRequest
+from opportune.schemas.solve import (
+    Infeasible,
+    NoSolutionInTime,
+    Optimal,
+    SolveOptions,
+    SolveRequest,
+    SolverError,
+    TimeLimitFeasible,
+    entries_of,
+)
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
@@ -35,7 +44,7 @@ def test_an_overrunning_solve_is_stopped_at_its_deadline_with_the_best_schedule_
     # or so in, on a loaded machine).
     r = request(OFFICE, visits(OFFICE, 400), 30)
     reply = solve_before(r, time.monotonic() + 6, context("fork"), 3072)
-    assert reply.solution_type == "time_limit_feasible" and reply.method == "heuristic"
+    assert isinstance(reply, TimeLimitFeasible) and reply.method == "heuristic"
     assert "stopped" in reply.detail and reply.request_id == "big"
     assert len(reply.entries) == 400
     assert validate_reply(r.subtasks, r.map, r.state, r.now_s, reply) == []
@@ -44,14 +53,14 @@ def test_an_overrunning_solve_is_stopped_at_its_deadline_with_the_best_schedule_
 def test_a_solve_with_no_schedule_by_its_deadline_says_so():
     tight = visits(OFFICE, 1000, latest=(3_600, 86_400))  # far more visits than a day holds
     reply = solve_before(request(OFFICE, tight, 1), time.monotonic() + 1.5, context("fork"), 3072)
-    assert reply.solution_type in ("time_limit_no_solution", "infeasible")
-    assert not reply.entries
+    assert isinstance(reply, NoSolutionInTime | Infeasible)
+    assert not entries_of(reply)
 
 
 def test_a_solve_that_outgrows_its_memory_fails_alone():
     r = request(grid(50), visits(grid(50), 20), 30)  # 2500 locations: two travel matrices of 6.25 M entries
     reply = solve_before(r, time.monotonic() + 30.5, context("fork"), 160)
-    assert reply.solution_type == "solver_error" and reply.errors[0].code == "out_of_memory"
+    assert isinstance(reply, SolverError) and reply.errors[0].code == "out_of_memory"
     assert "160 MB" in reply.detail
 
 
@@ -64,6 +73,6 @@ def test_an_ordinary_solve_in_a_worker_is_the_solvers_own_reply(kind):
     r = SolveRequest(request_id="coffee", map=pool.map, subtasks=pool.subtasks, state=pool.state,
                      now_s=pool.now_s, options=pool.options)  # fmt: skip
     reply = solve_before(r, time.monotonic() + pool.options.time_limit_s + 1, context(kind), 3072)
-    assert reply.solution_type == "optimal" and reply.objective == 210 and reply.request_id == "coffee"
+    assert isinstance(reply, Optimal) and reply.objective == 210 and reply.request_id == "coffee"
     assert validate_reply(r.subtasks, r.map, r.state, r.now_s, reply) == []
     assert math.isfinite(reply.solve_time_s)

@@ -40,7 +40,7 @@ from opportune.schemas.requests import (
     UserRequest,
 )
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
-from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.solve import Optimal, SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.state import FinishedSubtask, Path, RobotState, RunningSubtask
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Subtask, Task, TaskRequest
@@ -127,7 +127,7 @@ EXAMPLES: dict[str, tuple[Any, Any]] = {
     ),  # fmt: skip
     "TaskLayerReply": (TaskLayerReply, Rejected(errors=[Error(code="pool_full", detail="y", where="z")])),
     "UserReply": (UserReply, Rejected(errors=[Error(code="window_over", detail="y")], task_id="t3-GoTo")),
-    "SolveReply": (SolveReply, SolveReply(solution_type="optimal", objective=3, entries=[])),
+    "SolveReply": (SolveReply, Optimal(objective=3, entries=[])),
 }
 
 # Every schema of the registry (schemas/registry.py), each variant of a union: a valid value.
@@ -155,7 +155,7 @@ BY_SCHEMA: dict[str, list[Any]] = {
                              NavStop(goal_id="g1", t_s=2.0)],  # fmt: skip
     "opportune.Pose": [EXAMPLES["Pose"][1]],
     "opportune.SolveRequest": [EXAMPLES["SolveRequest"][1]],
-    "opportune.SolveReply": [SolveReply(solution_type="optimal", objective=3, entries=[_ENTRY])],
+    "opportune.SolveReply": [Optimal(objective=3, entries=[_ENTRY])],
     "opportune.UserRequest": [EXAMPLES["UserRequest"][1], EXAMPLES["UserRequest.cancel"][1]],
     "opportune.UserReply": [Accepted(task_id="t1-GoTo"), EXAMPLES["UserReply"][1]],
     "opportune.Refused": [Refused(key="opportune/r/srv/user", peer="user", error=Error(code="malformed_json", detail="x"),

@@ -18,7 +18,7 @@ from opportune.components.user.core import Faults
 from opportune.components.verify.validator import validate
 from opportune.schemas.fleet import RobotQuote
 from opportune.schemas.requests import Accepted, Quote
-from opportune.schemas.solve import SolveReply
+from opportune.schemas.solve import GapReached, Infeasible, NoSolutionInTime, Optimal
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
@@ -50,10 +50,6 @@ def quote_on(world: World, name: str, task) -> RobotQuote:
 
 
 # -- price and rank ---------------------------------------------------------------
-def reply(kind: str, objective: int | None) -> SolveReply:
-    return SolveReply(solution_type=kind, objective=objective)  # type: ignore[arg-type]
-
-
 # -- following a task -------------------------------------------------------------
 def placed_on(fleet: Fleet, robot: str, request: TaskRequest = COFFEE, now: int = 0) -> str:
     task_id, task = fleet.new_task(request, now)
@@ -74,10 +70,10 @@ def test_the_fleet_refuses_it_too():
 
 
 def test_price_is_the_added_objective_or_why_not():
-    assert price("r1", reply("optimal", 40), reply("gap_reached", 65)).cost == 25
-    full = price("r1", reply("optimal", 40), reply("infeasible", None))
+    assert price("r1", Optimal(objective=40), GapReached(objective=65)).cost == 25
+    full = price("r1", Optimal(objective=40), Infeasible())
     assert full.cost is None and "no plan with the task" in full.detail and full.without == 40
-    stuck = price("r1", reply("time_limit_no_solution", None), reply("optimal", 70))
+    stuck = price("r1", NoSolutionInTime(), Optimal(objective=70))
     assert stuck.cost is None and "own pool has no plan" in stuck.detail
 
 

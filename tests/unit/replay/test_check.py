@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import json
 
-import msgspec
-
 from opportune.components.cli import main
 from opportune.components.replay.check import check, compare
 from opportune.components.replay.reading import read_recording
-from opportune.schemas.solve import SolveReply
+from opportune.schemas.solve import Optimal, TimeLimitFeasible
 from tests.conftest import ROOT
 
 DEMO = ROOT / "recordings" / "demo.mcap"
@@ -34,7 +32,7 @@ def test_check_re_makes_every_recorded_decision_of_the_committed_demo(capsys):
 
 
 def test_a_changed_decision_is_reported():
-    a = SolveReply(solution_type="optimal", objective=10)
-    b = msgspec.structs.replace(a, objective=12, solution_type="time_limit_feasible")
+    a = Optimal(objective=10)
+    b = TimeLimitFeasible(objective=12)
     diffs = compare(a, b)
     assert any("objective 10 -> 12" in d for d in diffs) and any("time limit" in d for d in diffs)

@@ -9,7 +9,7 @@ from opportune.components.bench.limits_bench import grid, visits
 from opportune.components.domain.building import find_map
 from opportune.components.scheduler.limits import OFFLINE, SolveLimits, estimate, refusals, refused
 from opportune.schemas.map import Map
-from opportune.schemas.solve import SolveOptions, SolveRequest
+from opportune.schemas.solve import CheckFailed, SolveOptions, SolveRequest, entries_of
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
@@ -34,7 +34,7 @@ def test_a_map_of_ten_thousand_locations_is_refused_naming_its_size_and_the_cap(
     assert setup.where == "request" and "10000 locations" in setup.detail and "time limit of 5 s" in setup.detail
     assert "MB" in memory.detail and "3072 MB" in memory.detail
     reply = refused(big, errors)
-    assert reply.solution_type == "check_failed" and reply.request_id == "big" and not reply.entries
+    assert isinstance(reply, CheckFailed) and reply.request_id == "big" and not entries_of(reply)
 
 
 def test_a_long_time_limit_or_a_large_pool_is_refused_with_the_deployments_caps():

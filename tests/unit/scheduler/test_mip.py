@@ -10,7 +10,7 @@ import pytest
 from opportune.components.bench.generate import PoolGenerator
 from opportune.components.scheduler.problem import build_problem
 from opportune.components.verify.oracle import oracle
-from opportune.schemas.solve import SolveOptions
+from opportune.schemas.solve import Infeasible, Optimal, SolveOptions
 from tests.conftest import solve_valid
 
 CASES = [
@@ -31,7 +31,7 @@ def test_the_mip_reaches_the_exact_optimum(size, seed, kind):
         reply = solve_valid(
             pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions(model=model, time_limit_s=60)
         )
-        assert reply.solution_type == "optimal", model
+        assert isinstance(reply, Optimal), model
         assert reply.objective == exact.cost, model
 
 
@@ -53,8 +53,8 @@ def test_blind_windows_agree_on_feasibility_too():
         exact = oracle(problem)
         reply = solve_valid(pool.subtasks, pool.map, pool.state, pool.now_s, options)
         if exact.cost is None:
-            assert reply.solution_type == "infeasible", seed
+            assert isinstance(reply, Infeasible), seed
         else:
-            assert reply.solution_type == "optimal" and reply.objective == exact.cost, seed
+            assert isinstance(reply, Optimal) and reply.objective == exact.cost, seed
         outcomes.append(exact.cost is None)
     assert any(outcomes) and not all(outcomes), "the draw should mix feasible and infeasible pools"

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from opportune.components.domain.pool import load_pool
-from opportune.schemas.solve import SolveOptions
+from opportune.schemas.solve import Optimal, SolveOptions
 from tests.conftest import POOLS, solve_pool
 
 
@@ -15,7 +15,7 @@ def test_both_formulations_find_the_same_optimum(name):
     pool = load_pool(POOLS / f"{name}.toml")
     mine = solve_pool(pool, SolveOptions(model="opportune", time_limit_s=60))
     paper = solve_pool(pool, SolveOptions(model="paper", time_limit_s=60))
-    assert mine.solution_type == paper.solution_type == "optimal"
+    assert isinstance(mine, Optimal) and isinstance(paper, Optimal)
     assert mine.objective == paper.objective
 
 

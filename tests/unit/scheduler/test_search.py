@@ -10,7 +10,7 @@ import pytest
 from opportune.components.scheduler import heuristic, neighbourhood
 from opportune.components.scheduler.timing import cost, earliest_times
 from opportune.components.verify.oracle import oracle
-from opportune.schemas.solve import SolveOptions
+from opportune.schemas.solve import Optimal, SolveOptions
 from tests.conftest import solve_valid
 from tests.unit.scheduler.orders import GEN, SMALL, problem_of
 
@@ -38,9 +38,9 @@ def test_search_and_mip_agree(size, seed, kind):
     pool = GEN.pool(size, seed, kind)
     args = (pool.subtasks, pool.map, pool.state, pool.now_s)
     searched = solve_valid(*args, SolveOptions(time_limit_s=60))
-    assert searched.solution_type == "optimal" and searched.method == "search"
+    assert isinstance(searched, Optimal) and searched.method == "search"
     mip = solve_valid(*args, SolveOptions(time_limit_s=60, search_share=0))
-    assert mip.solution_type == "optimal" and mip.method == "mip"
+    assert isinstance(mip, Optimal) and mip.method == "mip"
     assert mip.objective == searched.objective
 
 
@@ -50,7 +50,7 @@ def test_warm_starts_never_change_the_optimum(seed):
     args = (pool.subtasks, pool.map, pool.state, pool.now_s)
     cold = solve_valid(*args, SolveOptions(time_limit_s=60, search_share=0, warm_start=False))
     warm = solve_valid(*args, SolveOptions(time_limit_s=60, search_share=0, warm_start=True))
-    assert cold.solution_type == warm.solution_type == "optimal"
+    assert isinstance(cold, Optimal) and isinstance(warm, Optimal)
     assert cold.objective == warm.objective
 
 
@@ -72,5 +72,5 @@ def test_a_previous_schedule_is_a_start_and_changes_no_optimum():
         options = SolveOptions(time_limit_s=60, search_share=share)
         hinted = plan(both, pool.map, pool.state, 0, options, hint=hint)
         fresh = solve_valid(both, pool.map, pool.state, 0, options)
-        assert hinted.solution_type == fresh.solution_type == "optimal"
+        assert isinstance(hinted, Optimal) and isinstance(fresh, Optimal)
         assert hinted.objective == fresh.objective

@@ -14,7 +14,7 @@ from opportune.components.domain.catalog import find_catalog
 from opportune.components.scheduler import plan
 from opportune.components.scheduler.problem import build_problem
 from opportune.components.verify.oracle import oracle
-from opportune.schemas.solve import SolveOptions
+from opportune.schemas.solve import Infeasible, Optimal, SolveOptions
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask, TaskRequest
 from tests.conftest import solve_valid
@@ -86,7 +86,7 @@ def test_the_mip_and_the_search_reach_the_oracle_with_soft_windows(size, seed, k
         SolveOptions(time_limit_s=60, model="paper"),  # the slides' formulation
     ):
         reply = solve_valid(subtasks, pool.map, pool.state, pool.now_s, options)
-        assert reply.solution_type == "optimal", options
+        assert isinstance(reply, Optimal), options
         assert reply.objective == exact.cost, options
 
 
@@ -105,19 +105,19 @@ def test_a_soft_window_is_passed_when_that_costs_less_and_the_reply_says_by_how_
     urgent = sub("a.v", "Home", (0, 12), op=10, priority=5)
     patient = sub("b.v", "Home", (0, 12), op=10, priority=1, late_cost_per_min=1)
     reply = solve_valid([urgent, patient], office, HOME, 0)
-    assert reply.solution_type == "optimal"
+    assert isinstance(reply, Optimal)
     ends = {e.subtask_id: (e.end_s // MIN, e.late_s // MIN) for e in reply.entries}
     assert ends == {"a.v": (10, 0), "b.v": (20, 8)}
     assert reply.objective == 5 * 10 + 1 * 20 + 1 * 1 * 8
     # hard, the same pool has no schedule at all
     hard = msgspec.structs.replace(patient, late_cost_per_min=None)
-    assert plan([urgent, hard], office, HOME, 0).solution_type == "infeasible"
+    assert isinstance(plan([urgent, hard], office, HOME, 0), Infeasible)
 
 
 def test_a_soft_window_is_never_passed_beyond_its_hard_end(office):
     urgent = sub("a.v", "Home", (0, 12), op=10, priority=5)
     capped = sub("b.v", "Home", (0, 12), op=10, late_cost_per_min=1, latest_end_hard_s=18 * MIN)
-    assert plan([urgent, capped], office, HOME, 0).solution_type == "infeasible"
+    assert isinstance(plan([urgent, capped], office, HOME, 0), Infeasible)
 
 
 def test_lateness_is_weighed_by_priority_and_cost(office):

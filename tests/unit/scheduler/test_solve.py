@@ -20,7 +20,20 @@ from opportune.components.scheduler import solve as solve_module
 from opportune.components.user.core import checked_task
 from opportune.components.verify.validator import validate
 from opportune.schemas.codec import decode, encode
-from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.solve import (
+    CheckFailed,
+    GapReached,
+    Infeasible,
+    NoSolutionInTime,
+    Optimal,
+    Scheduled,
+    SolveOptions,
+    SolveReply,
+    SolveRequest,
+    SolverError,
+    TimeLimitFeasible,
+    entries_of,
+)
 from opportune.schemas.state import Path, RobotState, RunningSubtask
 from opportune.schemas.task import Subtask, Task, TaskRequest
 from tests.conftest import POOLS, solve_pool, solve_valid
@@ -72,7 +85,7 @@ def drink(person: str, start: int = 0, end: int = 3600, priority: int = 9) -> Ta
 
 
 def feasible(reply: SolveReply) -> bool:
-    return FAMILY[reply.solution_type] in ("optimal", "suboptimal")
+    return isinstance(reply, Scheduled)
 
 
 def running(sub: Subtask, started: int, end: int) -> RunningSubtask:
@@ -134,7 +147,7 @@ def pool():
 def test_the_scheduler_answers_any_solve_request_with_a_typed_reply(request):
     reply = solve_request(request)
     assert isinstance(reply, SolveReply)
-    if reply.solution_type == "check_failed":
+    if isinstance(reply, CheckFailed):
         assert reply.errors and all(e.code for e in reply.errors)
     decode(encode(reply), SolveReply)  # and the reply itself is valid on the wire
 
@@ -199,7 +212,7 @@ def test_starting_a_subtask_never_turns_a_feasible_pool_infeasible(tasks, t0, un
     now = head.start_s + int(into * (head.end_s - head.start_s - 1))
     state = msgspec.structs.replace(idle, running=running(sub, head.start_s, head.end_s))
     again = solve_valid(subtasks, OFFICE, state, now, options)
-    assert feasible(again), (again.solution_type, again.detail, again.errors)
+    assert feasible(again), again
 
 
 @pytest.mark.slow
@@ -207,13 +220,13 @@ def test_starting_a_subtask_never_turns_a_feasible_pool_infeasible(tasks, t0, un
 def test_a_large_pool_gets_a_schedule(size, kind):
     pool = GEN.pool(size, 3, kind)
     reply = solve_valid(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions(time_limit_s=4))
-    assert reply.solution_type == "time_limit_feasible" and len(reply.entries) == size
+    assert isinstance(reply, TimeLimitFeasible) and len(reply.entries) == size
     assert reply.method in ("heuristic", "neighbourhood", "search")
 
 
 def test_earliest_start_makes_the_robot_wait(office):
     r = solve_valid([sub("a", "Home", (10, 30), op=2)], office, HOME)
-    assert r.solution_type == "optimal"
+    assert isinstance(r, Optimal)
     assert times(r) == {"a": (10, 12)}
 
 
@@ -278,7 +291,7 @@ def test_a_cooldown_too_short_for_the_trip_is_infeasible(office):
     make = sub("c.make", "CoffeeMaker", (0, 60), op=5)
     hand = sub("c.give", "Office103", (0, 60), op=1, depends_on="c.make", cooldown_s=5)
     r = solve_valid([make, hand], office, HOME)
-    assert r.solution_type == "infeasible"
+    assert isinstance(r, Infeasible)
 
 
 def test_a_running_subtask_is_fixed_first(office):
@@ -294,7 +307,7 @@ def test_the_cooldown_of_a_completed_dependency_still_binds(office):
     hand = sub("c.give", "Office101", (0, 60), op=1, depends_on="c.make", cooldown_s=4)
     robot = RobotState(location="CoffeeMaker")
     # made at minute 0; the trip takes 4 min + 1 min hand-over: 5 > 4
-    assert plan([hand], office, robot, 0, completed={"c.make": 0}).solution_type == "infeasible"
+    assert isinstance(plan([hand], office, robot, 0, completed={"c.make": 0}), Infeasible)
     relaxed = msgspec.structs.replace(hand, cooldown_s=6 * MIN)
     r = solve_valid([relaxed], office, robot, 0, completed={"c.make": 0})
     assert times(r) == {"c.give": (0, 5)}
@@ -339,14 +352,14 @@ def test_the_morning_pool_search_and_mip_agree():
     pool = load_pool(POOLS / "morning.toml")
     searched = solve_pool(pool, SolveOptions(time_limit_s=60))
     mip = solve_pool(pool, SolveOptions(time_limit_s=60, search_share=0))
-    assert searched.solution_type == mip.solution_type == "optimal"
+    assert isinstance(searched, Optimal) and isinstance(mip, Optimal)
     assert (searched.method, mip.method) == ("search", "mip")
     assert searched.objective == mip.objective == 1449
 
 
 def test_the_slides_hot_coffee(coffee):
     r = solve_pool(coffee)
-    assert r.solution_type == "optimal"
+    assert isinstance(r, Optimal)
     # make: 3 min to the CoffeeMaker + 5 min; deliver: 4 min to Office101 + 1 min
     assert times(r) == {"coffee.make": (0, 8), "coffee.deliver": (8, 13)}
     assert r.objective == 10 * 8 + 10 * 13
@@ -354,13 +367,13 @@ def test_the_slides_hot_coffee(coffee):
 
 def test_proven_infeasible():
     r = solve_pool(load_pool(POOLS / "infeasible.toml"))
-    assert r.solution_type == "infeasible"
-    assert r.entries == []
+    assert isinstance(r, Infeasible)
+    assert entries_of(r) == []
 
 
 def test_check_failed_names_the_subtask_and_the_numbers(office):
     r = plan([sub("tight", "Lab", (0, 60), op=3), sub("small", "Home", (10, 12), op=5)], office, HOME, 0)
-    assert r.solution_type == "check_failed"
+    assert isinstance(r, CheckFailed)
     assert [(e.code, e.where) for e in r.errors] == [("window_too_small", "subtask small")]
     # said in seconds and mission times (people read it as a cancellation's reason), never in units
     assert r.errors[0].detail == (
@@ -373,13 +386,13 @@ def test_check_failed_on_a_cooldown_shorter_than_the_subtask(office):
     make = sub("c.make", "CoffeeMaker", (0, 60), op=5)
     walk = sub("c.walk", "Lobby", (0, 60), op=2, end="Office101", depends_on="c.make", cooldown_s=3)
     r = plan([make, walk], office, HOME, 0)
-    assert r.solution_type == "check_failed"
+    assert isinstance(r, CheckFailed)
     assert r.errors[0].code == "cooldown_too_short" and r.errors[0].where == "subtask c.walk"
 
 
 def test_check_failed_on_a_window_already_passed(office):
     r = plan([sub("late", "Home", (0, 10), op=2)], office, HOME, now_s=9 * MIN)
-    assert r.solution_type == "check_failed"
+    assert isinstance(r, CheckFailed)
     assert r.errors[0].code == "window_passed"
 
 
@@ -389,7 +402,7 @@ def test_time_limit_with_a_solution():
     pool = PoolGenerator().pool(30, 0, "wide")
     r = solve_valid(pool.subtasks, pool.map, pool.state, 0, SolveOptions(time_limit_s=3.0, search_share=0))
     # the reply is the better of the MIP's incumbent and the start it was given
-    assert r.solution_type == "time_limit_feasible" and r.method in ("mip", "heuristic")
+    assert isinstance(r, TimeLimitFeasible) and r.method in ("mip", "heuristic")
     assert r.entries and r.gap is not None and r.gap > 0
 
 
@@ -402,8 +415,8 @@ def test_time_limit_without_a_solution():
         0,
         SolveOptions(time_limit_s=0.2, warm_start=False, search_share=0),
     )
-    assert r.solution_type == "time_limit_no_solution"
-    assert r.entries == []
+    assert isinstance(r, NoSolutionInTime)
+    assert entries_of(r) == []
 
 
 def test_minimum_gap_reached():
@@ -411,7 +424,7 @@ def test_minimum_gap_reached():
     r = solve_valid(
         pool.subtasks, pool.map, pool.state, 0, SolveOptions(gap=0.99, time_limit_s=30, search_share=0)
     )
-    assert r.solution_type == "gap_reached"
+    assert isinstance(r, GapReached)
     assert r.gap is not None and 0 < r.gap <= 0.99
 
 
@@ -421,13 +434,13 @@ def test_a_solver_failure_is_an_outcome_not_a_crash(office, monkeypatch):
 
     monkeypatch.setattr(mip, "build", broken)
     r = plan([sub("a", "Home", (0, 60))], office, HOME, 0, SolveOptions(search_share=0))
-    assert r.solution_type == "solver_error"
+    assert isinstance(r, SolverError)
     assert "HiGHS exploded" in r.detail
 
 
 def test_an_empty_pool_is_trivially_optimal(office):
     r = plan([], office, HOME, 0)
-    assert r.solution_type == "optimal" and r.objective == 0 and r.entries == []
+    assert isinstance(r, Optimal) and r.objective == 0 and entries_of(r) == []
 
 
 def test_a_transition_follows_the_running_subtask_and_a_fixed_dependency(office):
@@ -440,7 +453,7 @@ def test_a_transition_follows_the_running_subtask_and_a_fixed_dependency(office)
     # free at 8 + 1 transition, 4 min to Office101 and 1 min hand-over: 9..14, 6 min after the make
     assert times(r) == {"c.give": (9, 14)}
     tight = msgspec.structs.replace(hand, cooldown_s=5 * MIN)
-    assert plan([tight], office, state, 0, SolveOptions(transition_s=60)).solution_type == "infeasible"
+    assert isinstance(plan([tight], office, state, 0, SolveOptions(transition_s=60)), Infeasible)
 
 
 def test_a_failure_in_the_search_is_an_outcome_too(office, monkeypatch):
@@ -449,7 +462,7 @@ def test_a_failure_in_the_search_is_an_outcome_too(office, monkeypatch):
 
     monkeypatch.setattr(solve, "search", broken)
     r = plan([sub("a", "Home", (0, 60))], office, HOME, 0)
-    assert r.solution_type == "solver_error" and "too deep" in r.detail
+    assert isinstance(r, SolverError) and "too deep" in r.detail
 
 
 def test_a_solve_request_passes_its_hint_on(monkeypatch):
@@ -467,7 +480,7 @@ def test_a_solve_request_passes_its_hint_on(monkeypatch):
     pool = GEN.pool(6, 0, "office")
     order = [s.id for s in reversed(pool.subtasks)]
     reply = solve_request(SolveRequest(map=pool.map, subtasks=pool.subtasks, state=pool.state, now_s=0, hint=order))
-    assert reply.solution_type == "optimal"
+    assert isinstance(reply, Optimal)
     assert seen == [order]
 
 
@@ -475,7 +488,7 @@ def test_a_mip_that_cannot_be_set_up_in_time_leaves_the_start_as_the_answer(pool
     monkeypatch.setattr(solve_module, "MIP_SETUP_S_PER_PAIR", 1000.0)  # as if the pool were huge
     options = SolveOptions(time_limit_s=1.0, search_share=0.0)  # no search: the MIP would be next
     reply = plan(pool.subtasks, pool.map, pool.state, 0, options)
-    assert reply.solution_type == "time_limit_feasible" and reply.method == "heuristic"
+    assert isinstance(reply, TimeLimitFeasible) and reply.method == "heuristic"
     assert "no time for the MIP" in reply.detail
     assert validate(pool.subtasks, pool.map, pool.state, 0, reply.entries) == []
 
@@ -484,12 +497,12 @@ def test_without_a_start_there_is_no_late_answer_but_no_schedule_in_time(pool, m
     monkeypatch.setattr(solve_module, "MIP_SETUP_S_PER_PAIR", 1000.0)
     options = SolveOptions(time_limit_s=1.0, search_share=0.0, warm_start=False)
     reply = plan(pool.subtasks, pool.map, pool.state, 0, options)
-    assert reply.solution_type == "time_limit_no_solution" and reply.entries == []
+    assert isinstance(reply, NoSolutionInTime) and entries_of(reply) == []
     assert "no time for the MIP" in reply.detail
 
 
 def test_an_ordinary_pool_still_goes_to_the_mip(pool):
     options = SolveOptions(time_limit_s=5.0, search_share=0.0)
     reply = plan(pool.subtasks, pool.map, pool.state, 0, options)
-    assert reply.method == "mip" and reply.solution_type in ("optimal", "gap_reached")
+    assert reply.method == "mip" and isinstance(reply, Optimal | GapReached)
     assert validate(pool.subtasks, pool.map, pool.state, 0, reply.entries) == []

@@ -24,17 +24,12 @@ from opportune.components.verify.validator import validate, validate_reply
 from opportune.schemas.commands import InterruptSubtask, StartSubtask
 from opportune.schemas.events import Failure
 from opportune.schemas.requests import Accepted, Quote, Rejected
-from opportune.schemas.solve import SolveOptions, SolveReply
+from opportune.schemas.solve import NoSolutionInTime, SolveOptions
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Task, TaskRequest
 from tests.unit.cores import COFFEE, NOTE, OPTIONS, World
 
-
 # -- price and rank ---------------------------------------------------------------
-def reply(kind: str, objective: int | None) -> SolveReply:
-    return SolveReply(solution_type=kind, objective=objective)  # type: ignore[arg-type]
-
-
 TASK = Path(core.__file__).parent
 
 
@@ -334,8 +329,7 @@ def test_no_schedule_within_the_time_limit_keeps_the_schedule_in_force(office):
     world.submit(NOTE)
     out = world.task.step(world.now)
     assert out.solve is not None
-    timed_out = SolveReply(request_id=out.solve.request_id, solution_type="time_limit_no_solution",
-                           now_s=world.now)  # fmt: skip
+    timed_out = NoSolutionInTime(request_id=out.solve.request_id, now_s=world.now)
     world.task.on_solve_reply(timed_out, world.now)
     out = world.task.step(world.now)
     assert world.task.work.repair is None  # nothing cancelled for want of time

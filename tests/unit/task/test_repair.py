@@ -29,7 +29,7 @@ from opportune.components.task.core import TaskLayer
 from opportune.components.user.core import Faults, UserLayer
 from opportune.components.verify.validator import validate
 from opportune.components.world.scenario import Submission, load_scenario
-from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply
+from opportune.schemas.solve import Scheduled, SolveOptions, SolveReply
 from opportune.schemas.state import Path, RobotState
 from opportune.schemas.task import Task, TaskRequest
 from tests.conftest import ROOT
@@ -39,7 +39,7 @@ FIXTURES = ROOT / "tests" / "fixtures"
 
 
 def feasible(reply: SolveReply) -> bool:
-    return FAMILY[reply.solution_type] in ("optimal", "suboptimal")
+    return isinstance(reply, Scheduled)
 
 
 OFFICE = find_map("office")

@@ -10,7 +10,7 @@ from opportune.components.task.policy import TaskView
 from opportune.components.task.weighed import Situation, WeighedRepair
 from opportune.components.verify.validator import validate, validate_reply
 from opportune.components.world.scenario import Scenario, Submission, find_scenario
-from opportune.schemas.solve import SolveOptions
+from opportune.schemas.solve import SolveOptions, entries_of
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import TaskRequest
 
@@ -30,7 +30,7 @@ def parcel_late(policy: str) -> Played:
 def every_plan_valid(p: Played) -> None:
     """Every schedule the scheduler returned, the hard-window trials' too, passes the validator."""
     for s in p.solves:
-        if s.reply.entries:
+        if entries_of(s.reply):
             r = s.request
             errors = validate_reply(r.subtasks, OFFICE, r.state, r.now_s, s.reply, completed=r.completed)
             assert errors == [], (s.reply.request_id, errors)

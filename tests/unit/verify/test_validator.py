@@ -10,7 +10,7 @@ from opportune.components.domain.building import find_map
 from opportune.components.domain.pool import Pool, load_pool
 from opportune.components.verify.validator import Violation, validate, validate_reply
 from opportune.schemas.schedule import ScheduledSubtask
-from opportune.schemas.solve import SolveReply
+from opportune.schemas.solve import Optimal
 from opportune.schemas.state import Path as Blocked
 from opportune.schemas.state import RobotState, RunningSubtask
 from opportune.schemas.task import Subtask
@@ -260,11 +260,11 @@ def test_every_violation_is_listed(pool: Pool) -> None:
 
 
 def test_validate_reply(pool: Pool) -> None:
-    reply = SolveReply(solution_type="optimal", objective=210, time_unit_s=60, entries=optimal(pool))
+    reply = Optimal(objective=210, time_unit_s=60, entries=optimal(pool))
     assert validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, reply) == []
     wrong = msgspec.structs.replace(reply, objective=200)
     assert codes(validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, wrong)) == {"objective"}
     unstated = msgspec.structs.replace(reply, objective=None)
     assert validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, unstated) == []
-    empty = SolveReply(solution_type="optimal", objective=0, entries=[])
+    empty = Optimal(objective=0, entries=[])
     assert codes(validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, empty)) == {"missing"}
