@@ -83,13 +83,13 @@ class World:
                 else:
                     self.robot.interrupt(cmd, self.now)
             if out.pool_changed:
-                self.statuses += self.user.on_pool(self.task.pool(self.now))
+                self.statuses += self.user.on_pool(self.task.task_pool(self.now))
             self.now += 1
             self.robot.advance(self.now)
             self.task.on_state(self.robot.state(self.now), self.now)
 
     def pooled(self, task_id: str) -> PooledTask:
-        return next(p for p in self.task.pool(self.now).tasks if p.task.id == task_id)
+        return next(p for p in self.task.task_pool(self.now).tasks if p.task.id == task_id)
 
     def all_subtasks(self) -> list[Subtask]:
-        return [s for h in self.task.tasks.values() for s in h.task.subtasks]
+        return [s for h in self.task.pool.kept.tasks.values() for s in h.task.subtasks]

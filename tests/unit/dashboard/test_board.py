@@ -212,5 +212,5 @@ def test_a_snapshot_shows_a_late_page_the_state_at_once() -> None:
 
 def test_the_dashboard_s_task_row_says_how_late():
     p = play(find_scenario("parcel_late"), OPTIONS, policy="weighed", horizon_s=200)
-    parcel = next(t for t in p.task.pool(200).tasks if t.task.id == PARCEL)
+    parcel = next(t for t in p.task.task_pool(200).tasks if t.task.id == PARCEL)
     assert row_of(parcel, None).expected_late_s == 360

@@ -117,9 +117,9 @@ def test_each_request_goes_to_the_cheapest_robot_and_every_chain_is_valid(office
     assert len(set(placed.values())) == 3
     for name, w in robots.items():
         w.run(3700)
-        assert {p.state for p in w.task.pool(w.now).tasks} == {"done"}, name
+        assert {p.state for p in w.task.task_pool(w.now).tasks} == {"done"}, name
         start = RobotState(location=STARTS[name])
-        assert validate(w.all_subtasks(), office, start, 0, w.task.executed) == [], name
+        assert validate(w.all_subtasks(), office, start, 0, w.task.pool.kept.executed) == [], name
 
 
 def test_statuses_of_a_robot_become_the_fleets_and_early_ones_wait(office):

@@ -66,10 +66,10 @@ def steps(p: Played) -> list[tuple[str, str]]:
 
 def valid_trace(p: Played) -> None:
     assert p.task is not None
-    executed = p.task.executed
+    executed = p.task.pool.kept.executed
     if not executed:
         return
-    subtasks = {s.id: s for h in p.task.tasks.values() for s in h.task.subtasks}
+    subtasks = {s.id: s for h in p.task.pool.kept.tasks.values() for s in h.task.subtasks}
     done = {e.subtask_id for e in executed}
     # a redone task keeps its first run in the trace: check each run against the subtask it was
     ran = [s for s in subtasks.values() if s.id in done]
@@ -103,7 +103,7 @@ def test_a_goto_too_far_for_its_window_is_cancelled_saying_the_travel_and_the_ti
         out = task.step(now + k)
         if out.solve is not None:
             task.on_solve_reply(solve_request(out.solve), now + k)
-    held = task.tasks[made.id]
+    held = task.pool.kept.tasks[made.id]
     assert held.state == "cancelled"
     reason = held.reason
     assert "cannot end by its latest end, mission 11:39" in reason, reason
@@ -218,8 +218,8 @@ def test_a_repair_cancels_a_minimal_set_each_task_with_its_own_reason():
     decisions += out.decisions
     cancelled = {d.task_id: d for d in decisions if d.action in ("cancel", "reject")}
     assert set(cancelled) == {"lab", "o203"}
-    assert {t for t, h in layer.tasks.items() if h.state in ("scheduled", "running")} == {"coffee", "kitchen", "home"}
-    lab, o203 = layer.tasks["lab"].reason, layer.tasks["o203"].reason
+    assert {t for t, h in layer.pool.kept.tasks.items() if h.state in ("scheduled", "running")} == {"coffee", "kitchen", "home"}
+    lab, o203 = layer.pool.kept.tasks["lab"].reason, layer.pool.kept.tasks["o203"].reason
     assert "lab is cancelled: lowest priority (7); putting it back left no plan" in lab
     assert "o203 is cancelled: lowest priority (6); putting it back left no plan" in o203
     (resched,) = [d for d in decisions if d.action == "reschedule"]
@@ -240,7 +240,7 @@ def test_1_vip_first_then_resume_b():
     p = play("coffee_vip_first")
     assert ("interrupt", "opportunity_redo_subtask") in steps(p)
     assert p.last("coffee").state == "done" and p.last("vip").state == "done"
-    order = [e.subtask_id for e in p.task.executed]
+    order = [e.subtask_id for e in p.task.pool.kept.executed]
     assert order == ["t1-DeliverThermos.make", "t2-AttendVIP.greet", "t1-DeliverThermos.deliver"]
     assert any("interrupted and redone later" in s.reason for s in p.statuses if s.task_id == "t1-DeliverThermos")
     valid_trace(p)
@@ -249,7 +249,7 @@ def test_1_vip_first_then_resume_b():
 def test_2_redo_a_and_b():
     p = play("coffee_redo")
     assert ("redo", "opportunity_redo_task") in steps(p)
-    order = [e.subtask_id for e in p.task.executed]
+    order = [e.subtask_id for e in p.task.pool.kept.executed]
     assert order == ["t1-DeliverDrink.make", "t2-AttendVIP.greet", "t1-DeliverDrink.make.redo1",
                      "t1-DeliverDrink.deliver.redo1"]  # fmt: skip
     assert p.last("coffee").state == "done" and "redone" in p.last("coffee").reason
@@ -258,7 +258,7 @@ def test_2_redo_a_and_b():
 def test_3_vip_after_b():
     p = play("coffee_vip_after")
     assert all(step == "" for _, step in steps(p))  # a plain reschedule, no repair
-    order = [e.subtask_id for e in p.task.executed]
+    order = [e.subtask_id for e in p.task.pool.kept.executed]
     assert order == ["t1-DeliverDrink.make", "t1-DeliverDrink.deliver", "t2-AttendVIP.greet"]
     assert any(e.parameter == "vip" and e.scope == "domain" for e in p.events)
     valid_trace(p)
@@ -286,7 +286,7 @@ def test_5_cancel_the_vip():
 def test_6_a_quick_vip_fitted_in_before_the_coffee_cools():
     p = play("coffee_quick_vip")
     assert ("interrupt", "opportunity_redo_subtask") in steps(p)
-    order = [e.subtask_id for e in p.task.executed]
+    order = [e.subtask_id for e in p.task.pool.kept.executed]
     assert order == ["t1-DeliverThermos.make", "t2-QuickVIP.greet", "t1-DeliverThermos.deliver"]
     valid_trace(p)
 
@@ -296,7 +296,7 @@ def test_a_blocked_path_forces_a_new_order():
     assert any(e.parameter == "blocked_path" for e in p.events)
     assert orders(p)[0][1:] == ["t2-GoTo.visit", "t3-DeliverMessage.tell"]
     assert orders(p)[-1][-2:] == ["t3-DeliverMessage.tell", "t2-GoTo.visit"]
-    assert [e.subtask_id for e in p.task.executed] == ["t1-GoTo.visit", "t3-DeliverMessage.tell", "t2-GoTo.visit"]
+    assert [e.subtask_id for e in p.task.pool.kept.executed] == ["t1-GoTo.visit", "t3-DeliverMessage.tell", "t2-GoTo.visit"]
     assert "Elevator1-Elevator2 blocked" in p.last("lab").reason or any("blocked" in d.reason for d in p.decisions)
     assert all(p.last(n).state == "done" for n in ("kitchen", "lab", "message"))
 
@@ -315,7 +315,7 @@ def test_a_stolen_coffee_is_made_again():
     (event,) = [e for e in p.events if e.parameter == "object:HotCoffee"]
     assert event.scope == "specific" and event.task_id == "t1-DeliverDrink"
     assert ("redo", "specific_repair") in steps(p)
-    assert [e.subtask_id for e in p.task.executed][-2:] == ["t1-DeliverDrink.make.redo1",
+    assert [e.subtask_id for e in p.task.pool.kept.executed][-2:] == ["t1-DeliverDrink.make.redo1",
                                                             "t1-DeliverDrink.deliver.redo1"]  # fmt: skip
     assert p.last("coffee").state == "done"
 
@@ -323,7 +323,7 @@ def test_a_stolen_coffee_is_made_again():
 def test_the_target_person_met_on_the_way_gets_the_coffee_early():
     p = play("met_on_the_way")
     assert ("relocate", "specific_repair") in steps(p)
-    last = p.task.executed[-1]
+    last = p.task.pool.kept.executed[-1]
     assert last.end_location == "Kitchen" and last.end_s < 780  # before it would have reached Office101
     assert "Alice seen at Kitchen" in p.last("coffee").reason
 

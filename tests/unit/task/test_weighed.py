@@ -99,10 +99,10 @@ def test_the_weighed_policy_does_the_parcel_late_rather_than_cancel_it():
     assert "done 6 min late: loses 0.3" in reason and "cancel t1-DeliverParcel: loses 3.56" in reason
     assert not any(d.action in ("cancel", "reject") for d in p.decisions)
     assert p.last("parcel").state == "done" and p.last("vip").state == "done"
-    executed = p.task.executed
+    executed = p.task.pool.kept.executed
     assert [e.subtask_id for e in executed] == [f"{PARCEL}.pick", f"{VIP}.greet", f"{PARCEL}.drop"]
     assert executed[-1].late_s == 360 and executed[-1].end_s == 1080 + 360
-    subtasks = [s for h in p.task.tasks.values() for s in h.task.subtasks]
+    subtasks = [s for h in p.task.pool.kept.tasks.values() for s in h.task.subtasks]
     assert validate(subtasks, OFFICE, RobotState(location="Home"), 0, executed) == []
     every_plan_valid(p)
 
@@ -119,7 +119,7 @@ def test_the_slides_policy_takes_the_late_plan_as_the_scheduler_found_it():
     p = parcel_late("slides")
     assert not any(d.step == "done_late" for d in p.decisions)  # nothing weighed
     assert hard_solves(p) == 0
-    assert p.last("parcel").state == "done" and p.task.executed[-1].late_s == 360
+    assert p.last("parcel").state == "done" and p.task.pool.kept.executed[-1].late_s == 360
     assert any(s.expected_late_s == 360 for s in p.statuses if s.task_id == PARCEL)
     every_plan_valid(p)
 
@@ -128,7 +128,7 @@ def test_lateness_cheaper_than_turning_the_goto_away_is_taken():
     p = _parcel_and_goto(600)  # 2 of 10 minutes allowed: 0.6, against the GoTo's 1
     late = next(d for d in p.decisions if d.step == "done_late" and d.task_id == PARCEL)
     assert "done 2 min late: loses 0.6; cancel t2-GoTo: loses 1" in late.reason
-    assert p.last("goto").state == "done" and p.task.executed[-1].late_s == 120
+    assert p.last("goto").state == "done" and p.task.pool.kept.executed[-1].late_s == 120
     every_plan_valid(p)
 
 
@@ -137,7 +137,7 @@ def test_lateness_dearer_than_a_cancellation_cancels_and_says_what_it_weighed():
     reject = next(d for d in p.decisions if d.action == "reject")
     assert reject.task_id == "t2-GoTo" and reject.step == "opportunity_cancel_new"
     assert "rather than t1-DeliverParcel done 2 min late, which loses 3" in reject.reason
-    assert p.last("parcel").state == "done" and all(e.late_s == 0 for e in p.task.executed)
+    assert p.last("parcel").state == "done" and all(e.late_s == 0 for e in p.task.pool.kept.executed)
     assert hard_solves(p) >= 2  # the plan with every window hard, then the search's trials
     every_plan_valid(p)
 
