@@ -310,6 +310,7 @@ def test_the_demo_morning_on_the_ros2_robot_ends_as_on_the_built_in_simulation(d
             if channel.topic.endswith("data/ros2/pose"):
                 pose = json.loads(message.data)
                 ros_times.append((pose["t_s"], pose["ros_s"]))
+    assert all(r > 0 for _, r in ros_times), "every pose is stamped with the mission's ROS time"
     base = f"opportune/demo-ros2-{domain}/data/ros2"
     assert counts[f"{base}/sent"] > 10 and counts[f"{base}/heard"] > 10 and counts[f"{base}/pose"] > 50, counts
     assert schemas[f"{base}/sent"] == "opportune.Ros2Sent" and schemas[f"{base}/pose"] == "opportune.Ros2Pose"
@@ -386,3 +387,15 @@ def test_up_ros2_drives_a_robot_it_did_not_start(domain):
         robot.send_signal(signal.SIGTERM)
         print(robot.communicate(timeout=30)[0])
         assert robot.returncode == 0
+
+
+def test_with_route_direct_nav2_gets_the_destination_and_the_poses_pass_the_locations(ros2):
+    robot = ros2(navigation={"route": "direct"})
+    task = robot.submit("Office102")
+    assert robot.ended(task).state == "done"
+    goals = [m.location for m in robot.sent(Ros2Goal)]
+    assert goals == ["Office102"]  # one Nav2 goal: Nav2 plans the way
+    poses = [p for p in robot.heard.messages(topics.NAV_POSE) if p.goal == "Office102"]
+    passed = [p.from_location for p in poses]
+    assert passed[0] == "Home" and "Corridor1" in passed and poses[-1].status == "arrived"
+    assert poses[-1].from_location == "Office102"
