@@ -43,7 +43,7 @@ from opportune.schemas.commands import SubtaskCommand
 from opportune.schemas.decisions import Decision
 from opportune.schemas.events import Event
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
-from opportune.schemas.solve import SolveReply, SolveRequest
+from opportune.schemas.solve import Scheduled, SolveReply, SolveRequest
 from opportune.schemas.state import RobotState
 from opportune.schemas.status import TaskState
 from opportune.schemas.task import Subtask, Task
@@ -172,7 +172,7 @@ class Repairing:
     replies: dict[Trial, SolveReply] = field(default_factory=dict)  # each trial solved so far
     # A plan that makes a task late (a soft window), while the repair weighs it against
     # what hard windows would cancel; then every trial is solved with every window hard.
-    soft_plan: SolveReply | None = None
+    soft_plan: Scheduled | None = None
     waiting: Waiting = field(default_factory=Waiting)
 
 

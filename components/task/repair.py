@@ -23,7 +23,7 @@ import dataclasses
 import msgspec
 
 from opportune.schemas.events import Event, Failure, Opportunity
-from opportune.schemas.solve import SolveReply
+from opportune.schemas.solve import CheckFailed, NotFound, Scheduled, SolveReply, entries_of
 
 from .edits import min_duration_s, redone, relocated
 from .held import ACTIVE, Held, Idle, Phase, Repairing, Solving, Waiting
@@ -134,7 +134,7 @@ def _cause(pool: Pool, causes: list[Event]) -> str:
     return "; ".join(dict.fromkeys(parts)) or "the pool changed"
 
 
-def repairable(pool: Pool, reply: SolveReply) -> bool:
+def repairable(pool: Pool, reply: CheckFailed) -> bool:
     """A check that fails only because the robot is busy with the running
     subtask is no proof the task cannot be done: interrupting it may make
     room, so the repair policy decides, not the check."""
@@ -144,7 +144,7 @@ def repairable(pool: Pool, reply: SolveReply) -> bool:
 # -- leaving Solving: a reschedule with no plan, or a plan with a task late ----------
 
 
-def start(pool: Pool, solving: Solving, reply: SolveReply, now: int) -> Phase:
+def start(pool: Pool, solving: Solving, reply: NotFound | CheckFailed, now: int) -> Phase:
     """No plan for every task: the policy says what to try, one solve a trial."""
     search = _search(pool, solving.causes, now)
     moved_by = search.cause  # what a task the repair only moves is told (not the whole story)
@@ -174,7 +174,7 @@ def _search(pool: Pool, causes: list[Event], now: int) -> Repair:
 # -- soft windows: done late, or what hard windows would do (lateness.py) --------
 
 
-def makes_late(pool: Pool, reply: SolveReply) -> bool:
+def makes_late(pool: Pool, reply: Scheduled) -> bool:
     """A plan that makes a task late (or much later), for a policy that weighs lateness."""
     if not pool.policy.weighs_lateness:
         return False  # the slides' policy takes the scheduler's plan as it is
@@ -182,7 +182,7 @@ def makes_late(pool: Pool, reply: SolveReply) -> bool:
     return bool(newly_late(late_by_task(reply.entries), before))
 
 
-def check_lateness(pool: Pool, solving: Solving, reply: SolveReply, now: int) -> Repairing:
+def check_lateness(pool: Pool, solving: Solving, reply: Scheduled, now: int) -> Repairing:
     """The plan makes a task late: first, is there a plan with every window hard?
     If not, the policy's search runs with hard windows, and what it would
     cancel is weighed against the lateness."""
@@ -194,7 +194,7 @@ def check_lateness(pool: Pool, solving: Solving, reply: SolveReply, now: int) ->
                      moved_by=search.cause, soft_plan=reply, waiting=solving.waiting)  # fmt: skip
 
 
-def _take_late(pool: Pool, repair: Repair, reply: SolveReply, waiting: Waiting, moved_by: str,
+def _take_late(pool: Pool, repair: Repair, reply: Scheduled, waiting: Waiting, moved_by: str,
                chosen: Trial | None, now: int) -> Idle:  # fmt: skip
     """Every task kept, some late (``reply``'s plan): what hard windows would do
     (``chosen``) loses more, or has no plan (None)."""
@@ -230,7 +230,7 @@ def _next_trial(
     waiting: Waiting,
     moved_by: str,
     now: int,
-    soft_plan: SolveReply | None = None,
+    soft_plan: Scheduled | None = None,
     replies: dict[Trial, SolveReply] | None = None,
 ) -> Phase:
     """The search's next trial asked for (repairing on), or the search out of options (idle)."""
@@ -289,11 +289,12 @@ def on_reply(pool: Pool, repairing: Repairing, reply: SolveReply, feasible: bool
             return Idle(r.waiting)
         return _next_trial(pool, r.search, r.causes, r.waiting, r.moved_by, now, r.soft_plan, r.replies)
     r.replies[r.trial] = reply
-    planned = frozenset(e.task_id for e in reply.entries)
+    entries = entries_of(reply)
+    planned = frozenset(e.task_id for e in entries)
     if pool.kept.running is not None and not r.trial.interrupt:
         planned |= {pool.kept.running.subtask.task_id}
     held = {t: h.task for t, h in pool.kept.tasks.items()}
-    late = late_loss(late_by_task(reply.entries), held) if feasible else 0.0
+    late = late_loss(late_by_task(entries), held) if feasible else 0.0
     repair = r.search
     repair.outcome(r.trial, feasible, planned, late)
     chosen = repair.chosen
@@ -307,9 +308,11 @@ def on_reply(pool: Pool, repairing: Repairing, reply: SolveReply, feasible: bool
             return _take_late(pool, repair, soft, r.waiting, r.moved_by, chosen, now)
         lateness = ", ".join(f"{t} done {minutes_late(s)} min late" for t, s in late_by_task(soft.entries).items())
         chosen = dataclasses.replace(chosen, reason=f"{chosen.reason} (rather than {lateness}, which loses {lost:g})")
-    _apply_trial(pool, chosen, repair, r.replies[solved], r.moved_by, now)
+    carried = r.replies[solved]
+    assert isinstance(carried, Scheduled), f"the trial chosen to carry out has no plan: {carried.solution_type}"
+    _apply_trial(pool, chosen, repair, carried, r.moved_by, now)
     return Idle(r.waiting)
-def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: SolveReply, moved_by: str, now: int) -> None:
+def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: Scheduled, moved_by: str, now: int) -> None:
     """Carry out the trial the scheduler found a plan for, then take its plan."""
     gains = repair.gains_said()
     tried = repair.tried_lines()
@@ -352,7 +355,7 @@ def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: SolveReply, mo
     pool.moved(before, moved_by, now)
 
 
-def rescheduled(pool: Pool, causes: list[Event], reply: SolveReply, now: int, before: Times) -> None:
+def rescheduled(pool: Pool, causes: list[Event], reply: Scheduled, now: int, before: Times) -> None:
     """A plain reschedule (a plan with every task): say why, when events caused it."""
     if causes:
         cause = _cause(pool, causes)
