@@ -48,7 +48,15 @@ from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.requests import Accepted, Quote, Rejected
 from opportune.schemas.schedule import Schedule
-from opportune.schemas.solve import FAMILY, SolveOptions, SolveReply
+from opportune.schemas.solve import (
+    CheckFailed,
+    NoSolutionInTime,
+    NotFound,
+    Scheduled,
+    SolveOptions,
+    SolveReply,
+    SolverError,
+)
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Task
 
@@ -243,32 +251,30 @@ class TaskLayer:
         if reply.request_id != asked:
             p.out.notes.append(f"ignored a reply to {reply.request_id} (waiting for {asked})")
             return
-        family = FAMILY[reply.solution_type]
-        feasible = bool(reply.entries) or family in ("optimal", "suboptimal")
         if isinstance(phase, Repairing):
-            p.phase = repair.on_reply(p, phase, reply, feasible, now)
+            p.phase = repair.on_reply(p, phase, reply, isinstance(reply, Scheduled), now)
         else:
             assert isinstance(phase, Solving)
-            p.phase = self._solved(phase, reply, feasible, now)
+            p.phase = self._solved(phase, reply, now)
 
-    def _solved(self, solving: Solving, reply: SolveReply, feasible: bool, now: int) -> Phase:
+    def _solved(self, solving: Solving, reply: SolveReply, now: int) -> Phase:
         """The reschedule's reply: its plan taken (idle), or a repair started."""
         p = self.pool
-        family = FAMILY[reply.solution_type]
-        if feasible and repair.makes_late(p, reply):
-            return repair.check_lateness(p, solving, reply, now)  # would it be cancelled under hard windows?
-        if feasible:
-            before = p.expected()
-            p.apply(reply, now)
-            repair.rescheduled(p, solving.causes, reply, now, before)
-        elif reply.solution_type == "time_limit_no_solution":
-            self._timed_out(reply, now)
-        elif family == "check_failed" and not repair.repairable(p, reply):
-            self._no_schedule(reply, now)
-        elif family in ("not_found", "check_failed"):
-            return repair.start(p, solving, reply, now)
-        else:
-            p.out.notes.append(f"solver error, schedule kept: {reply.detail or reply.errors}")
+        match reply:
+            case Scheduled() if repair.makes_late(p, reply):
+                return repair.check_lateness(p, solving, reply, now)  # would it be cancelled under hard windows?
+            case Scheduled():
+                before = p.expected()
+                p.apply(reply, now)
+                repair.rescheduled(p, solving.causes, reply, now, before)
+            case NoSolutionInTime():
+                self._timed_out(reply, now)
+            case CheckFailed() if not repair.repairable(p, reply):
+                self._no_schedule(reply, now)
+            case NotFound() | CheckFailed():
+                return repair.start(p, solving, reply, now)
+            case SolverError():
+                p.out.notes.append(f"solver error, schedule kept: {reply.detail or reply.errors}")
         return Idle(solving.waiting)
 
     def on_solve_failed(self, error: Error) -> None:
@@ -285,7 +291,7 @@ class TaskLayer:
         p.phase = Idle(waiting)
         p.out.notes.append(f"solve failed, schedule kept, asking again: {error.detail}")
 
-    def _timed_out(self, reply: SolveReply, now: int) -> None:
+    def _timed_out(self, reply: NoSolutionInTime, now: int) -> None:
         """No schedule within the time limit is no proof there is none: the
         schedule in force is kept (the tasks it lacks wait, saying why) rather
         than tasks cancelled for want of time; the next change asks again."""
@@ -301,17 +307,16 @@ class TaskLayer:
                     held.reason = waiting
                     p.out.pool_changed = True
 
-    def _no_schedule(self, reply: SolveReply, now: int) -> None:
+    def _no_schedule(self, reply: CheckFailed, now: int) -> None:
         p = self.pool
         active = [h for h in p.kept.tasks.values() if h.state in ACTIVE]
-        if reply.solution_type == "check_failed":
-            named = {e.where.removeprefix("subtask "): e.detail for e in reply.errors}
-            hit = [h for h in active if any(s.id in named for s in h.task.subtasks)]
-            for h in hit:
-                sid = next(s.id for s in h.task.subtasks if s.id in named)
-                p.drop(h, f"no schedule can hold it: {named[sid]}", now, step="cannot_be_done")
-            if not hit:
-                p.out.notes.append(f"checks failed on the state, schedule kept: {reply.errors}")
+        named = {e.where.removeprefix("subtask "): e.detail for e in reply.errors}
+        hit = [h for h in active if any(s.id in named for s in h.task.subtasks)]
+        for h in hit:
+            sid = next(s.id for s in h.task.subtasks if s.id in named)
+            p.drop(h, f"no schedule can hold it: {named[sid]}", now, step="cannot_be_done")
+        if not hit:
+            p.out.notes.append(f"checks failed on the state, schedule kept: {reply.errors}")
 
     # -- what to do now: leaving Idle -------------------------------------------
     def step(self, now: int) -> Outbox:

@@ -24,6 +24,7 @@ from opportune.schemas.events import Failure, Opportunity
 from opportune.schemas.fleet import Assignment, RobotQuote
 from opportune.schemas.logs import LogLine
 from opportune.schemas.navigation import NavGoal, NavStop, Pose
+from opportune.schemas.operations import OperationResult, StartOperation, StopOperation
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
 from opportune.schemas.records import GetSchema, Liveliness, Refused, TopicSchema
 from opportune.schemas.requests import (
@@ -42,8 +43,17 @@ from opportune.schemas.requests import (
     UserReply,
     UserRequest,
 )
+from opportune.schemas.ros2 import (
+    Ros2Call,
+    Ros2CallReply,
+    Ros2Cancel,
+    Ros2CancelReply,
+    Ros2Goal,
+    Ros2GoalStatus,
+    Ros2Pose,
+)
 from opportune.schemas.schedule import Schedule, ScheduledSubtask
-from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
+from opportune.schemas.solve import Optimal, SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.state import FinishedSubtask, Path, RobotState, RunningSubtask
 from opportune.schemas.status import RejectedRequest, TaskStatus
 from opportune.schemas.task import Subtask, Task, TaskRequest
@@ -130,7 +140,7 @@ EXAMPLES: dict[str, tuple[Any, Any]] = {
     ),  # fmt: skip
     "TaskLayerReply": (TaskLayerReply, Rejected(errors=[Error(code="pool_full", detail="y", where="z")])),
     "UserReply": (UserReply, Rejected(errors=[Error(code="window_over", detail="y")], task_id="t3-GoTo")),
-    "SolveReply": (SolveReply, SolveReply(solution_type="optimal", objective=3, entries=[])),
+    "SolveReply": (SolveReply, Optimal(objective=3, entries=[])),
 }
 
 # Every schema of the registry (schemas/registry.py), each variant of a union: a valid value.
@@ -162,7 +172,7 @@ BY_SCHEMA: dict[str, list[Any]] = {
                              NavStop(goal_id="g1", t_s=2.0)],  # fmt: skip
     "opportune.Pose": [EXAMPLES["Pose"][1]],
     "opportune.SolveRequest": [EXAMPLES["SolveRequest"][1]],
-    "opportune.SolveReply": [SolveReply(solution_type="optimal", objective=3, entries=[_ENTRY])],
+    "opportune.SolveReply": [Optimal(objective=3, entries=[_ENTRY])],
     "opportune.UserRequest": [EXAMPLES["UserRequest"][1], EXAMPLES["UserRequest.cancel"][1], GetHistory()],
     "opportune.UserReply": [Accepted(task_id="t1-GoTo"), EXAMPLES["UserReply"][1], History(rejected=[_REFUSED])],
     "opportune.Refused": [Refused(key="opportune/r/srv/user", peer="user", error=Error(code="malformed_json", detail="x"),
@@ -182,6 +192,20 @@ BY_SCHEMA: dict[str, list[Any]] = {
     "opportune.Liveliness": [Liveliness(peer="task", alive=True)],
     "opportune.LogLine": [LogLine(peer="task", level="WARNING", message="the scheduler is gone", t_s=30,
                                   wall=1.5e9, logger="opportune.task", file="peer.py", line=88, dropped=2)],  # fmt: skip
+    "opportune.OperationCommand": [StartOperation(op_id="o1", t_s=3.0, subtask_id="t1.pick", operation="PickUp",
+                                                  location="MailRoom", object="Mail"),
+                                   StopOperation(op_id="o1", t_s=4.0)],  # fmt: skip
+    "opportune.OperationResult": [OperationResult(op_id="o1", t_s=5.0, outcome="failed", detail="gripper jammed")],
+    "opportune.Ros2Sent": [Ros2Goal(t_s=1.0, goal_id="g1", send=1, location="Corridor1", x=0.0, y=0.0, yaw=0.0,
+                                    frame="map", to="/goal_pose", ros_s=1.7e9),
+                           Ros2Cancel(t_s=2.0, goal_id="g1", send=1, uuid="0" * 32, to="/navigate_to_pose/_action/cancel_goal"),
+                           Ros2Call(t_s=3.0, op_id="o1", operation="PickUp", to="/pick_up")],  # fmt: skip
+    "opportune.Ros2Heard": [Ros2GoalStatus(t_s=1.5, uuid="a" * 32, status="EXECUTING", code=2, send=1, goal_id="g1"),
+                            Ros2CancelReply(t_s=2.1, uuid="a" * 32, return_code=0, meaning="ERROR_NONE",
+                                            canceling=["a" * 32]),
+                            Ros2CallReply(t_s=3.5, op_id="o1", to="/pick_up", success=True, message="picked")],  # fmt: skip
+    "opportune.Ros2Pose": [Ros2Pose(t_s=1.2, x=-15.0, y=0.0, yaw=0.0, frame="map", source="/amcl_pose",
+                                    from_location="Home", to_location="Corridor1", fraction=0.5)],  # fmt: skip
 }
 
 HUGE_NUMBERS = [10**30, -(10**30), 2**63, -1, 1e308, -0.0, 315_360_001]
