@@ -62,9 +62,8 @@ def solve_cpsat(p: Problem, time_limit_s: float, gap: float = 0.0) -> CpsatResul
             lit = m.new_bool_var(f"x{i}_{j}")
             lits[(i, j)] = lit
             arcs.append((node(i), node(j), lit))
-            start_after = p.origin_time if i is None else None
-            if start_after is not None:
-                m.add(s[j] >= start_after).only_enforce_if(lit)
+            if i is None:  # first after the robot's position: not before the robot is free
+                m.add(s[j] >= p.origin_time).only_enforce_if(lit)
             else:
                 m.add(s[j] >= e[i] + p.gap).only_enforce_if(lit)
             m.add(e[j] >= s[j] + p.operation[j] + t + (p.inner(j) or 0)).only_enforce_if(lit)
