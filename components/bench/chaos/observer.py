@@ -35,7 +35,7 @@ WATCHED = (topics.USER_REQUEST, topics.USER_REPLY, topics.STATUS, topics.STATE, 
 class Observer:
     """Use as a context manager, so its session is always closed."""
 
-    def __init__(self, robot: str, endpoint: str, *, profile: str = "client", credentials: str = "") -> None:
+    def __init__(self, robot: str, endpoint: str, *, profile: str = "peer", credentials: str = "") -> None:
         self.keys = Keys(robot)
         self.endpoint, self.profile, self.credentials = endpoint, profile, credentials
         self.session: zenoh.Session | None = None
@@ -43,8 +43,8 @@ class Observer:
         self.undecodable: list[str] = []
 
     def __enter__(self) -> Observer:
-        # Opened before the launcher listens: Zenoh retries the connection in the
-        # background, here every 0.1 s (not its default 1 s, then longer), so the
+        # Opened before the launcher listens, so as a peer (a Zenoh client would open only
+        # once connected, and fail): Zenoh retries the connection in the background, here every 0.1 s (not its default 1 s, then longer), so the
         # observer is connected well before the peers are up and misses nothing.
         self.session = open_session(
             self.profile,

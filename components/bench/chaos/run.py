@@ -125,7 +125,9 @@ def run_once(
     launch = Launch(deployment, robot=f"chaos-{os.getpid()}-{number}", port=0, echo=None)
     started = time.monotonic()
     final: Snapshot | None = None
-    with Observer(launch.robot, launch.endpoint, profile=deployment.file.client_zenoh) as observer:
+    # the deployment's peer profile, not its client one: the observer opens before the launcher
+    # listens, and a Zenoh client opens only once connected (a peer comes up and keeps trying)
+    with Observer(launch.robot, launch.endpoint, profile=deployment.file.zenoh) as observer:
         try:
             launch.start()
             assert launch.clock is not None
