@@ -6,4 +6,4 @@
 - :mod:`.cli`       -- the ``opportune`` command
 """
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
