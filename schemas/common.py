@@ -87,6 +87,8 @@ ErrorCode = Literal[
     # the layers' requests
     "window_over",
     "pool_full",
+    "quota_full",
+    "reused_request_id",
     "storage_unavailable",
     "unknown_task",
     "task_over",

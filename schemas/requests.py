@@ -11,8 +11,16 @@ from .status import RejectedRequest
 from .task import Task, TaskRequest
 
 
-class Submit(Wire, frozen=True, kw_only=True, tag="submit"):
+class Submit(Wire, frozen=True, kw_only=True, tag="submit", omit_defaults=True):
+    """A task asked for.  ``request_id`` makes a retry safe: a submit with an id already
+    answered gets that first answer again and creates nothing (the id is the client's to make
+    unique, a UUID; the same id with another request is refused, ``reused_request_id``).
+    ``client`` is who submits (a certificate's common name, the dashboard's caller), for the
+    per-client quota.  Both are left out when None, so an older peer reads a submit without them."""
+
     request: TaskRequest
+    request_id: Name | None = None
+    client: Name | None = None
 
 
 class Cancel(Wire, frozen=True, kw_only=True, tag="cancel"):

@@ -72,10 +72,17 @@ class Subtask(Wire, frozen=True, kw_only=True):
     latest_end_hard_s: Seconds | None = None
 
 
-class Task(Wire, frozen=True, kw_only=True):
-    """An accepted request and its decomposition into subtasks."""
+class Task(Wire, frozen=True, kw_only=True, omit_defaults=True):
+    """An accepted request and its decomposition into subtasks.
+
+    ``request_id`` is the submit's id (the hand-off's, :class:`~.requests.Submit`): the task
+    layer's journal keeps it, so a retry of the same id finds this task even after a
+    restart.  ``client`` is who submitted it (the quotas count it).  Both are left out when
+    None (an older peer reads the task as before; a 0.2.0 journal's rows have neither)."""
 
     id: Name
     request: TaskRequest
     subtasks: Annotated[list[Subtask], SOME]
     accepted_at_s: Seconds = 0
+    request_id: Name | None = None
+    client: Name | None = None

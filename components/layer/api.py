@@ -75,7 +75,7 @@ import zenoh
 from opportune.components.errors import InputError
 from opportune.components.runtime.config import PeerConfig
 from opportune.components.runtime.peer import Runtime, serve
-from opportune.components.runtime.wire import Answerer, Asker, Outlet, fill, size_of
+from opportune.components.runtime.wire import Answerer, Asker, Outlet, fill, size_of, versioned_error
 from opportune.schemas.codec import DecodeError, decode
 from opportune.schemas.common import Error
 from opportune.schemas.records import Refused, TopicSchema
@@ -157,6 +157,7 @@ class Link:
             try:
                 value = decode(sample.payload.to_bytes(), kind)
             except DecodeError as exc:
+                exc = versioned_error(exc, getattr(sample, "attachment", None), "the publishing peer")
                 self.refused(str(sample.key_expr), exc.error, size_of(sample.payload), str(sample.encoding))
                 return
             handler(value, sample)

@@ -29,6 +29,7 @@ import msgspec
 from opportune.components.runtime.config import PeerConfig, decode_config
 from opportune.components.runtime.peer import Runtime
 from opportune.schemas.codec import decode, encode
+from opportune.schemas.version import ATTACHMENT
 
 from .api import Layer, _Host, build_layer
 
@@ -45,8 +46,10 @@ class _Payload:
 
 
 class FakeSample:
-    def __init__(self, key: str, data: bytes, encoding: str = "application/json") -> None:
+    def __init__(self, key: str, data: bytes, encoding: str = "application/json",
+                 attachment: bytes | None = ATTACHMENT) -> None:  # fmt: skip
         self.key_expr, self.payload, self.encoding = key, _Payload(data), encoding
+        self.attachment = _Payload(attachment) if attachment is not None else None  # the sender's version
         self.kind = None
         self.timestamp = None
 
@@ -54,19 +57,20 @@ class FakeSample:
 class FakeQuery:
     """A query as a queryable gets it; its replies are kept on it and in the session's log."""
 
-    def __init__(self, session: FakeSession, key: str, data: bytes | None) -> None:
+    def __init__(self, session: FakeSession, key: str, data: bytes | None, attachment: bytes | None = ATTACHMENT) -> None:
         self.session, self.key_expr = session, key
         self.payload = _Payload(data) if data is not None else None
+        self.attachment = _Payload(attachment) if attachment is not None else None  # the asker's version
         self.encoding = "application/json"
         self.replies: list[tuple[str, bytes]] = []  # ("ok" or "err", payload)
 
-    def reply(self, key: Any, payload: bytes, encoding: Any = None) -> None:
+    def reply(self, key: Any, payload: bytes, encoding: Any = None, attachment: Any = None) -> None:
         if self.session.before_reply is not None:
             self.session.before_reply()
         self.replies.append(("ok", payload))
         self.session.log.append(("reply", str(key), payload))
 
-    def reply_err(self, payload: bytes, encoding: Any = None) -> None:
+    def reply_err(self, payload: bytes, encoding: Any = None, attachment: Any = None) -> None:
         self.replies.append(("err", payload))
         self.session.log.append(("reply_err", self.key_expr, payload))
 
@@ -80,7 +84,7 @@ class _Entity:
 
 
 class _Publisher(_Entity):
-    def put(self, payload: bytes) -> None:
+    def put(self, payload: bytes, attachment: Any = None) -> None:
         self.session.log.append(("put", self.key, payload))
 
 
@@ -108,7 +112,8 @@ class _Querier(_Entity):
     def declare_matching_listener(self, callback: Callable[[Any], None]) -> _Entity:
         return _Entity(self.session, self.key, callback)
 
-    def get(self, handler: Any, *, payload: bytes, encoding: Any = None, cancellation_token: Any = None) -> None:
+    def get(self, handler: Any, *, payload: bytes, encoding: Any = None, attachment: Any = None,
+            cancellation_token: Any = None) -> None:  # fmt: skip
         self.session.log.append(("ask", self.key, payload))
         self.session.asked.append(_Asked(self.key, payload, handler.callback, handler.drop))
 

@@ -34,12 +34,14 @@ from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
+import msgspec
 import zenoh
 
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
 from opportune.schemas.keys import chunk
 from opportune.schemas.topics import Topic
+from opportune.schemas.version import ATTACHMENT, between, version_of
 
 log = logging.getLogger("opportune.wire")
 JSON = "application/json"
@@ -93,7 +95,7 @@ class Outlet:
 
     def put(self, value: Any, *chunks: str) -> None:
         key = fill(self.key, chunks) if chunks else self.key
-        self._publisher(key).put(encode(value))
+        self._publisher(key).put(encode(value), attachment=ATTACHMENT)  # the wire says its version
         self.sent += 1
 
     def close(self) -> None:
@@ -247,6 +249,7 @@ class Asker(Generic[R]):
                     zenoh.handlers.Callback(ask.on_reply, ask.on_end),
                     payload=payload,
                     encoding=self.encoding,
+                    attachment=ATTACHMENT,
                     cancellation_token=ask.cancel,
                 )
             except Exception as exc:  # a closed session while stopping, mostly
@@ -262,14 +265,18 @@ class Asker(Generic[R]):
 
     # -- what an answer becomes ---------------------------------------------------------
     def read(self, reply: zenoh.Reply) -> R | Error:
+        sample = reply.ok if reply.ok is not None else reply.err
+        theirs = version_of(getattr(sample, "attachment", None))
         if reply.ok is not None:
             try:
-                return decode(reply.ok.payload.to_bytes(), self.reply_type)
+                answer = decode(reply.ok.payload.to_bytes(), self.reply_type)
             except DecodeError as exc:
-                return Error(code="bad_reply", detail=f"the reply does not decode: {exc}", where=self.key)
+                return Error(code="bad_reply", where=self.key,
+                             detail=f"the reply does not decode: {exc}{between(theirs, 'the answering peer')}")  # fmt: skip
+            return _versioned(answer, theirs)
         body = reply.err.payload.to_bytes() if reply.err is not None else b""
         try:
-            return decode(body, Error)
+            return _versioned(decode(body, Error), theirs)
         except DecodeError:
             text = body[:300].decode("utf-8", "replace")
             return Error(code="error_reply", detail=f"an error reply that is not an Error: {text!r}", where=self.key)
@@ -298,15 +305,47 @@ class Answerer:
         self.error_encoding = encoding("opportune.Error")
 
     def request(self, query: zenoh.Query) -> Any:
-        """The query's request decoded as the topic's type; :class:`DecodeError` if it is not one."""
+        """The query's request decoded as the topic's type; :class:`DecodeError` if it is not one
+        (naming both versions when the asker is of another release)."""
         payload = query.payload
-        return decode(payload.to_bytes() if payload is not None else b"", self.topic.message)
+        try:
+            return decode(payload.to_bytes() if payload is not None else b"", self.topic.message)
+        except DecodeError as exc:
+            raise versioned_error(exc, getattr(query, "attachment", None), "the asking peer") from None
 
     def reply(self, query: zenoh.Query, value: Any) -> None:
-        query.reply(self.key if "*" not in self.key else query.key_expr, encode(value), encoding=self.reply_encoding)
+        query.reply(self.key if "*" not in self.key else query.key_expr, encode(value),
+                    encoding=self.reply_encoding, attachment=ATTACHMENT)  # fmt: skip
 
     def reply_error(self, query: zenoh.Query, error: Error) -> None:
-        query.reply_err(encode(error), encoding=self.error_encoding)
+        query.reply_err(encode(error), encoding=self.error_encoding, attachment=ATTACHMENT)
+
+
+def versioned_error(exc: DecodeError, attached: Any, who: str) -> DecodeError:
+    """``exc``, its detail naming both versions when the sender is of another release."""
+    said = between(version_of(attached), who)
+    if not said or exc.error.code != "invalid_field":
+        return exc
+    return DecodeError(msgspec.structs.replace(exc.error, detail=(exc.error.detail + said)[:2000]))
+
+
+# The codes an older or newer peer answers when it cannot read what this one sent
+_UNREAD = frozenset({"invalid_field", "malformed_json"})
+
+
+def _versioned(answer: Any, theirs: str) -> Any:
+    """An answer from a peer of another release that refused what it was sent: its errors
+    name both versions (an ``Error``, or a ``Rejected`` whose errors say a field it does not know)."""
+    said = between(theirs, "the answering peer")
+    if not said:
+        return answer
+    if isinstance(answer, Error):
+        return msgspec.structs.replace(answer, detail=(answer.detail + said)[:2000]) if answer.code in _UNREAD else answer
+    errors = getattr(answer, "errors", None)
+    if isinstance(errors, list) and any(isinstance(e, Error) and e.code in _UNREAD for e in errors):
+        fixed = [msgspec.structs.replace(e, detail=(e.detail + said)[:2000]) if e.code in _UNREAD else e for e in errors]
+        return msgspec.structs.replace(answer, errors=fixed)
+    return answer
 
 
 def size_of(payload: zenoh.ZBytes | None) -> int:
