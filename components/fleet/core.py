@@ -28,12 +28,14 @@ from __future__ import annotations
 import random
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import msgspec
 
 from opportune.components.domain.catalog import Catalog
 from opportune.components.user.core import Faults, checked_task, reason_of
 from opportune.components.user.history import Rejections
+from opportune.components.user.once import Once
 from opportune.schemas.common import Error
 from opportune.schemas.fleet import Assignment, AssignmentAction, Policy, RobotQuote
 from opportune.schemas.map import Map
@@ -94,6 +96,7 @@ class FleetTask:
     owner_cancelled: bool = False
     moving: str = ""  # why it is being moved ("" when it is not)
     moved: str = ""  # why it last moved: the reason its statuses carry until the robot gives one
+    client: str | None = None  # who submitted it: each robot's per-client quota counts it
 
 
 @dataclass(frozen=True)
@@ -138,9 +141,38 @@ class Fleet:
         self.by_robot: dict[tuple[str, str], str] = {}  # (robot, its task id) -> the fleet's id
         self.early: dict[tuple[str, str], list[TaskStatus]] = {}
         self.history = Rejections()  # the requests the fleet refused, whole: no robot's pool holds them
+        self.once: Once[Any] = Once()  # each client's request id: its first answer (user/once.py)
+        # Each hand-off to a robot's user layer has a request id of its own (hand_off_id),
+        # the same on every retry to that robot: hand-off id -> the fleet's task id
+        self.handed: dict[str, str] = {}
+
+    def hand_off_id(self, fleet: str, task_id: str) -> str:
+        """The request id of ``task_id``'s hand-off to the robot it is offered to now: the same
+        for every retry there (the robot answers a retry as it did the first), another for a
+        move (the next robot)."""
+        ft = self.tasks[task_id]
+        hand_off = f"{fleet}.{task_id}.{len(ft.given_up_by)}"
+        self.handed[hand_off] = task_id
+        return hand_off
+
+    def strays(self, robot: str, pooled: Sequence[PooledTask]) -> list[tuple[str, str]]:
+        """Tasks in ``robot``'s pool made by a hand-off of ours that the fleet placed elsewhere
+        (the robot did not answer in time, so the task went on to the next robot) or refused:
+        ``(its task id there, why)``, to cancel there, so that no task is held twice."""
+        out: list[tuple[str, str]] = []
+        for p in pooled:
+            task_id = self.handed.get(p.task.request_id or "")
+            if task_id is None or (robot, p.task.id) in self.by_robot or p.state not in ("accepted", "scheduled", "running"):
+                continue
+            ft = self.tasks.get(task_id)
+            if ft is None:
+                out.append((p.task.id, f"the fleet refused {task_id} after {robot} did not answer its hand-off"))
+            elif not ft.moving and ft.robot is not None:
+                out.append((p.task.id, f"the fleet placed {task_id} on {ft.robot} after {robot} did not answer its hand-off"))
+        return out
 
     # -- a new request ----------------------------------------------------------
-    def new_task(self, request: TaskRequest, now: int) -> tuple[str, Task | Faults]:
+    def new_task(self, request: TaskRequest, now: int, client: str | None = None) -> tuple[str, Task | Faults]:
         """The fleet's id of the request, and the task to price, or every fault
         (the same checks as a robot's user layer: the catalog, the map, the window)."""
         self.count += 1
@@ -148,7 +180,7 @@ class Fleet:
         task = checked_task(self.catalog, self.map, request, task_id, now)
         if isinstance(task, Faults):
             return task_id, task
-        self.tasks[task_id] = FleetTask(task_id=task_id, request=request, task=task)
+        self.tasks[task_id] = FleetTask(task_id=task_id, request=request, task=task, client=client)
         return task_id, task
 
     def priced_task(self, task_id: str, now: int) -> Task:

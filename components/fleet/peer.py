@@ -50,6 +50,7 @@ from opportune.components.domain.catalog import find_catalog
 from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.layer.keys import Use, answers, asks, publishes, subscribes, watches
 from opportune.components.user.core import Faults
+from opportune.components.user.once import Again, Waits
 from opportune.schemas import topics
 from opportune.schemas.common import Error, Name
 from opportune.schemas.fleet import Assignment, Policy, RobotQuote
@@ -98,6 +99,9 @@ class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # one robot's whole quote: its task layer's answer and both solves
     quote_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=600)] = 15.0
     submit_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 5.0
+    # How often a hand-off to one robot is sent when it gets no answer (the same request id each
+    # time: the robot answers a retry as it did the first) before the next robot is offered it.
+    submit_attempts: Annotated[int, msgspec.Meta(ge=1, le=10)] = 3
     # the solver options of the quotes; None: each robot's own (its task layer's)
     quote_options: SolveOptions | None = None
     # ... or only their gap: an added cost is the difference of two objectives, and
@@ -131,6 +135,8 @@ class Job:
     candidates: tuple[str, ...]
     query: zenoh.Query | None = None  # a new request's caller, answered when it is placed
     move: Move | None = None
+    submit: Submit | None = None  # the client's submit (its request id: every retry that waits is answered too)
+    hand_off: str | None = None  # the request id of the hand-off to the robots (Fleet.hand_off_id)
 
 
 @dataclass
@@ -171,6 +177,8 @@ class FleetPeer(Layer):
             link.receive(f"{robot}.status", functools.partial(self._robot_status, robot))
             link.watch(f"{robot}.alive", functools.partial(self._alive, robot))
         link.on("placed", self._placed)
+        link.on("unsure", self._unsure)
+        self.unsure: set[str] = set()  # robots that did not answer a hand-off: their pools are read when reachable
 
     # -- the main loop ------------------------------------------------------------
     def _robot_status(self, robot: str, status: TaskStatus, sample: zenoh.Sample) -> None:
@@ -183,7 +191,8 @@ class FleetPeer(Layer):
         if move is not None:
             log.info("%s: %s; offered to %s", move.task_id, move.reason, ", ".join(move.candidates))
             self.jobs.put(Job(task_id=move.task_id, task=self.core.priced_task(move.task_id, now),
-                              candidates=move.candidates, move=move))  # fmt: skip
+                              candidates=move.candidates, move=move,
+                              hand_off=self.core.hand_off_id(self.rt.config.robot, move.task_id)))  # fmt: skip
 
     def _alive(self, robot: str, up: bool, key: str) -> None:
         """A token of one of the robot's layers came or went: is the robot reachable?"""
@@ -196,15 +205,28 @@ class FleetPeer(Layer):
             return
         self.reachable = self.reachable | {robot} if reachable else self.reachable - {robot}
         log.info("%s is %s", robot, "reachable" if reachable else f"not reachable ({peer} gone)")
-        if reachable and any(r == robot for r, _ in self.core.by_robot):
+        if reachable and (robot in self.unsure or any(r == robot for r, _ in self.core.by_robot)):
             # back: what became of our tasks there meanwhile is in its pool
             self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
                           functools.partial(self._caught_up, robot))  # fmt: skip
+
+    def _unsure(self, robot: str) -> None:
+        """A robot did not answer a hand-off, which went on to the next robot: read its pool
+        (now, and again once it is reachable), to cancel there what it took meanwhile."""
+        self.unsure.add(robot)
+        self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
+                      functools.partial(self._caught_up, robot))  # fmt: skip
 
     def _caught_up(self, robot: str, answer: Any) -> None:
         if not isinstance(answer, Snapshot):
             log.warning("%s is back, but its pool did not come: %s", robot, answer)
             return
+        self.unsure.discard(robot)
+        for robot_task_id, why in self.core.strays(robot, answer.pool.tasks):
+            # held twice otherwise: the robot took a hand-off it did not answer in time
+            log.warning("%s holds %s, which it did not answer for: cancelling it there (%s)", robot, robot_task_id, why)
+            self.cancels.submit(self.link.ask_now, f"{robot}.user",
+                                Cancel(task_id=robot_task_id, reason=why), self.config.submit_timeout_s)  # fmt: skip
         ours = [p for p in answer.pool.tasks if (robot, p.task.id) in self.core.by_robot]
         log.info("%s is back: %d of our tasks there, their states from its pool (%s)", robot, len(ours),
                  ", ".join(f"{p.task.id} {p.state}" for p in ours))  # fmt: skip
@@ -227,13 +249,23 @@ class FleetPeer(Layer):
         if isinstance(request, GetHistory):  # the requests it refused, whole
             return self.core.history.history()
         assert isinstance(request, Submit)
-        task_id, task = self.core.new_task(request.request, now)
+        match self.core.once.arrive(request.request_id, request.request, query):
+            case Again(answer=answer):  # a retry of a request id: its first answer, nothing made
+                return answer
+            case Waits():
+                return None  # answered with the first, when it is placed
+        task_id, task = self.core.new_task(request.request, now, request.client)
         if isinstance(task, Faults):
             log.info("rejected %s for %s: %s", request.request.type, request.request.owner,
                      "; ".join(e.detail for e in task))  # fmt: skip
             self._publish(self.core.rejected(task_id, task, now, request.request))
-            return Rejected(errors=list(task), task_id=task_id)
-        self.jobs.put(Job(task_id=task_id, task=task, candidates=tuple(self.config.robots), query=query))
+            rejected = Rejected(errors=list(task), task_id=task_id)
+            for waiting in self.core.once.answered(request.request_id, rejected, query):
+                if waiting is not query:
+                    self.link.reply("above", waiting, rejected)
+            return rejected
+        self.jobs.put(Job(task_id=task_id, task=task, candidates=tuple(self.config.robots), query=query,
+                          submit=request, hand_off=self.core.hand_off_id(self.rt.config.robot, task_id)))  # fmt: skip
         return None  # answered when the task is placed
 
     def _cancel(self, request: Cancel, query: zenoh.Query) -> UserReply | None:
@@ -274,7 +306,9 @@ class FleetPeer(Layer):
                     errors=[Error(code="no_robot", detail=said, where="fleet")], task_id=job.task_id
                 )
             )
-            self.link.reply("above", job.query, reply)
+            rid = job.submit.request_id if job.submit is not None else None
+            for waiting in self.core.once.answered(rid, reply, job.query):  # and every retry that waited
+                self.link.reply("above", waiting, reply)
             job.query = None  # a query is final once its last reference goes: the caller waits for that
         ft = self.core.tasks.get(job.task_id)
         if robot is not None and ft is not None and ft.owner_cancelled:  # cancelled while it moved
@@ -319,9 +353,10 @@ class FleetPeer(Layer):
         order = rank(self.config.policy, quotes, candidates, self.rng)
         quotes = sorted(quotes + away, key=lambda q: job.candidates.index(q.robot))
         refused = [f"{q.robot}: {q.detail}" for q in quotes if q.cost is None]
+        ft_client = job.submit.client if job.submit is not None else None
+        submit = Submit(request=job.task.request, request_id=job.hand_off, client=ft_client)
         for robot in order:
-            answer = self.link.ask_now(f"{robot}.user", Submit(request=job.task.request),
-                                       self.config.submit_timeout_s)  # fmt: skip
+            answer = self._hand_off(robot, submit)
             if isinstance(answer, Accepted):
                 slowest = max(quotes, key=lambda q: q.took_s, default=None)
                 log.info("%s placed in %.3f s: quotes %.3f s (slowest %s, %.3f s), %s's submit %.3f s",
@@ -333,6 +368,21 @@ class FleetPeer(Layer):
             )
             refused.append(f"{robot} refused it: {detail}")
         return job, None, "; ".join(refused) or "no robot to offer it to", quotes
+
+    def _hand_off(self, robot: str, submit: Submit) -> Any:
+        """The submit to ``robot``'s user layer, sent again (the same request id) while it gets
+        no answer, at most ``submit_attempts`` times.  Still none: the robot may hold the task
+        (its answer was lost), so its pool is read once it answers (``_unsure``), to cancel
+        there what the next robot then holds."""
+        answer: Any = None
+        for attempt in range(1, self.config.submit_attempts + 1):
+            answer = self.link.ask_now(f"{robot}.user", submit, self.config.submit_timeout_s)
+            if not (isinstance(answer, Error) and answer.code == "no_answer"):
+                return answer
+            log.warning("%s did not answer the hand-off %s (attempt %d of %d)", robot, submit.request_id,
+                        attempt, self.config.submit_attempts)  # fmt: skip
+        self.link.post("unsure", robot)
+        return answer
 
     def _quotes(self, task: Task, robots: tuple[str, ...]) -> list[RobotQuote]:
         """Every robot's price at once, each within ``quote_timeout_s`` of now.

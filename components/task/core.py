@@ -65,6 +65,7 @@ from .held import ACTIVE, RESEND_AFTER_STATES, Dispatched, Held, Idle, Kept, Out
 from .monitor import TIMEOUT_GRACE_S
 from .policy import Repair
 from .pool import NOT_SCHEDULED, Pool
+from .quotas import NO_QUOTAS, Quotas, quota_error
 from .repair import POLICIES
 
 # Tasks not over (accepted, scheduled, running) a pool holds at most: beyond,
@@ -86,14 +87,21 @@ class TaskLayer:
         *,
         max_active: int = MAX_ACTIVE_TASKS,
         policy: str | type[Repair] = "slides",
+        quotas: Quotas = NO_QUOTAS,
     ) -> None:
         # the repair policy: the slides' (the reference), "weighed", or a class (the bench's baselines)
         chosen = POLICIES[policy] if isinstance(policy, str) else policy
-        self.pool = Pool(building, robot, options, max_active, chosen)
+        self.pool = Pool(building, robot, options, max_active, chosen, quotas)
 
     # -- the user layer's requests -------------------------------------------
     def add(self, task: Task, now: int) -> Accepted | Rejected:
+        """Hold ``task``, or say why not.  A hand-off retried (the same task again, or a task
+        of a request id the pool holds already) is answered as the first was: the task it
+        made, never a second one, also after a restart (the journal keeps the request id)."""
         p = self.pool
+        first = self._first_answer(task)
+        if first is not None:
+            return first
         if task.id in p.kept.tasks:
             return Rejected(
                 errors=[
@@ -104,7 +112,7 @@ class TaskLayer:
                     )
                 ]
             )
-        full = self._full()
+        full = self._full() or quota_error(p.quotas, task, p.kept.tasks.values())
         if full is not None:
             return Rejected(errors=[full])
         errors = self._check_new(task)
@@ -116,6 +124,18 @@ class TaskLayer:
         p.monitor.watch(task)
         p.changed(f"accepted {task.id} ({task.request.type} for {task.request.owner})")
         return Accepted(task_id=task.id)
+
+    def _first_answer(self, task: Task) -> Accepted | None:
+        """The answer a hand-off already got, if ``task`` repeats one the pool holds."""
+        held = self.pool.kept.tasks.get(task.id)
+        if held is not None and held.task == task:
+            return Accepted(task_id=task.id)  # the same hand-off again (its answer was lost)
+        if task.request_id is None:
+            return None
+        for held in self.pool.kept.tasks.values():
+            if held.task.request_id == task.request_id:
+                return Accepted(task_id=held.task.id)
+        return None
 
     def _full(self) -> Error | None:
         p = self.pool

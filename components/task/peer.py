@@ -52,6 +52,7 @@ from opportune.schemas.state import RobotState
 
 from .core import MAX_ACTIVE_TASKS, TaskLayer
 from .journal import Journal, JournalError
+from .quotas import Quotas
 from .storage import Storage
 
 log = logging.getLogger("opportune.task")
@@ -69,6 +70,10 @@ class TaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     deployment: str = ""  # the deployment file, naming the journal
     # Tasks not over the pool holds at most; more are rejected ("pool_full").
     max_active_tasks: Annotated[int, msgspec.Meta(ge=1, le=10_000)] = MAX_ACTIVE_TASKS
+    # Tasks not done one owner, or one client (a certificate's common name under the secure
+    # profile), may hold; beyond, a request is rejected ("quota_full", naming whose). 0: no quota.
+    quota_per_owner: Annotated[int, msgspec.Meta(ge=0, le=10_000)] = 0
+    quota_per_client: Annotated[int, msgspec.Meta(ge=0, le=10_000)] = 0
     # Requests answered after one save, at most (the rest wait for the next save).
     batch: Annotated[int, msgspec.Meta(ge=1, le=10_000)] = 64
     # The last pool and schedule again every this many real seconds (0: only when they change).
@@ -143,7 +148,8 @@ class TaskPeer(Layer):
 
     def _new_core(self) -> TaskLayer:
         c = self.config
-        return TaskLayer(self.map, c.robot, c.options, max_active=c.max_active_tasks, policy=c.policy)
+        quotas = Quotas(per_owner=c.quota_per_owner, per_client=c.quota_per_client)
+        return TaskLayer(self.map, c.robot, c.options, max_active=c.max_active_tasks, policy=c.policy, quotas=quotas)
 
     # -- inputs, on the main loop -------------------------------------------
     def on_request(self, request: TaskLayerRequest, query: zenoh.Query) -> None:

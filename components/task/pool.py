@@ -27,6 +27,7 @@ from .held import ACTIVE, EXECUTED_KEPT, Held, Idle, Kept, Outbox, Phase, Seen
 from .lateness import hardened, late_by_task, minutes_late
 from .monitor import TIMEOUT_GRACE_S, Monitor
 from .policy import Repair, Trial
+from .quotas import NO_QUOTAS, Quotas
 
 Times = dict[str, tuple[int | None, int | None]]  # task id -> (expected start, expected end)
 # The reason of a task the schedule in force lacks while the scheduler finds none (core.py).
@@ -35,12 +36,14 @@ NOT_SCHEDULED = "not scheduled yet: "
 
 class Pool:
     def __init__(
-        self, building: Map, robot: str, options: SolveOptions, max_active: int, policy: type[Repair]
+        self, building: Map, robot: str, options: SolveOptions, max_active: int, policy: type[Repair],
+        quotas: Quotas = NO_QUOTAS,
     ) -> None:
         self.map = building
         self.robot = robot
         self.options = options
         self.max_active = max_active
+        self.quotas = quotas  # per owner, per client (quotas.py)
         self.policy = policy  # the repair policy (repair.py)
         self.kept = Kept(schedule=Schedule(robot=robot))
         self.seen = Seen()

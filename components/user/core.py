@@ -18,6 +18,7 @@ pool holds it: :mod:`.history`).
 from __future__ import annotations
 
 import re
+from typing import Any
 
 import msgspec
 
@@ -34,6 +35,7 @@ from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Subtask, Task, TaskRequest
 
 from .history import Rejections
+from .once import Once
 
 _NUMBERED = re.compile(r"^t(\d+)-")
 
@@ -145,15 +147,22 @@ class UserLayer:
         self.count = 0
         self.published: dict[str, TaskStatus] = {}
         self.history = Rejections()  # the requests refused, whole: no pool holds them
+        self.once: Once[Any] = Once()  # each request id's first answer (once.py)
 
-    def new_task(self, request: TaskRequest, now: int) -> tuple[str, Task | Faults]:
+    def new_task(self, request: TaskRequest, now: int, request_id: str | None = None,
+                 client: str | None = None) -> tuple[str, Task | Faults]:  # fmt: skip
         """A new task id, and the task to hand down or every fault of the request.
 
         A rejected request has an id too, so that its status (rejected, and why)
-        can be published like any other."""
+        can be published like any other.  The task carries the submit's request id and
+        client: the task layer's journal keeps them (a retry after a restart finds the task,
+        the quotas count it)."""
         self.count += 1
         task_id = f"t{self.count}-{request.type}"
-        return task_id, checked_task(self.catalog, self.map, request, task_id, now)
+        task = checked_task(self.catalog, self.map, request, task_id, now)
+        if isinstance(task, Task) and (request_id is not None or client is not None):
+            task = msgspec.structs.replace(task, request_id=request_id, client=client)
+        return task_id, task
 
     def accepted(self, task_id: str, now: int) -> list[TaskStatus]:
         """The task layer confirmed the task: its first status (unless the pool told us first)."""
@@ -176,6 +185,8 @@ class UserLayer:
             m = _NUMBERED.match(p.task.id)
             if m:  # after a restart, new ids continue after the pool's
                 self.count = max(self.count, int(m.group(1)))
+            if p.task.request_id is not None:  # after a restart, a retry of its id gets its answer
+                self.once.held(p.task.request_id, p.task.request, p.task.id)
             open_ = p.state in ("scheduled", "running")
             late = p.expected_late_s if open_ else 0
             reason = p.reason

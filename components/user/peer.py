@@ -65,6 +65,7 @@ from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Task
 
 from .core import Faults, UserLayer
+from .once import Again, New, Waits
 
 log = logging.getLogger("opportune.user")
 
@@ -123,7 +124,12 @@ class UserPeer(Layer):
         self.link.publish("replies", reply)
 
     def _reply(self, query: zenoh.Query, request: UserRequest, reply: UserReply) -> None:
-        self.link.reply("above", query, reply)
+        if isinstance(request, Submit) and isinstance(reply, Accepted | Rejected):
+            # every retry of its request id that waited gets the same answer (once.py)
+            for waiting in self.core.once.answered(request.request_id, reply, query):
+                self.link.reply("above", waiting, reply)
+        else:
+            self.link.reply("above", query, reply)
         self._record(request, reply)
 
     # -- requests, on the main loop ---------------------------------------------------
@@ -137,7 +143,15 @@ class UserPeer(Layer):
             return None
         match request:
             case Submit():
-                self._submit(request, query)
+                match self.core.once.arrive(request.request_id, request.request, query):
+                    case Again(answer=answer):  # a retry: the first answer, nothing made
+                        log.info("submit %s again: answered as before (%s)", request.request_id, type(answer).__name__)
+                        self.link.reply("above", query, answer)
+                        self._record(request, answer)
+                    case Waits():
+                        log.info("submit %s again while the first is handed down: answered with it", request.request_id)
+                    case New():
+                        self._submit(request, query)
             case Cancel():
                 self.link.ask("below", request, self.config.task_timeout_s,
                               lambda answer: self._cancelled(request, query, answer))  # fmt: skip
@@ -145,7 +159,7 @@ class UserPeer(Layer):
 
     def _submit(self, submit: Submit, query: zenoh.Query) -> None:
         req, now = submit.request, self.link.rt.now_s()
-        task_id, task = self.core.new_task(req, now)
+        task_id, task = self.core.new_task(req, now, submit.request_id, submit.client)
         if isinstance(task, Faults):
             log.info("rejected %s for %s: %s", req.type, req.owner, "; ".join(e.detail for e in task))
             said = self._publish(self.core.rejected(task_id, task, now, req))

@@ -156,7 +156,11 @@ def test_cancelling_the_running_task_interrupts_the_robot(world):
 def test_a_duplicate_task_id_is_refused(world, office):
     task = Task(id="x", request=COFFEE, subtasks=find_catalog().decompose(COFFEE, "x", office))
     assert isinstance(world.task.add(task, 0), Accepted)
-    assert world.task.add(task, 0).errors[0].code == "duplicate_task"
+    other = Task(id="x", request=NOTE, subtasks=find_catalog().decompose(NOTE, "x", office))
+    assert world.task.add(other, 0).errors[0].code == "duplicate_task"
+    # the same task again is the same hand-off retried (its answer was lost): its first answer
+    assert world.task.add(task, 0) == Accepted(task_id="x")
+    assert list(world.task.pool.kept.tasks) == ["x"]
 
 
 def test_one_solve_in_flight_and_one_more_after_changes(world, office):

@@ -27,7 +27,7 @@ def test_the_pool_holds_its_settings_and_the_state_values_only(office):
     assert isinstance(pool.kept, Kept) and isinstance(pool.seen, Seen)
     assert isinstance(pool.phase, Idle | Solving | Repairing)
     assert set(vars(world.task)) == {"pool"}
-    assert set(vars(pool)) == {"map", "robot", "options", "max_active", "policy", "kept", "seen", "monitor",
+    assert set(vars(pool)) == {"map", "robot", "options", "max_active", "policy", "quotas", "kept", "seen", "monitor",
                                "phase", "out"}  # fmt: skip
 
 
