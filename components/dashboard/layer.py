@@ -35,6 +35,7 @@ from opportune.components.domain.layout import Layout, layout
 from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.layer.keys import Use, asks, subscribes, watches
 from opportune.components.runtime.timeofday import TimeError, mission_day
+from opportune.components.runtime.wire import SUBMIT_FIELDS, older_peer_refused
 from opportune.schemas import topics
 from opportune.schemas.codec import encode
 from opportune.schemas.common import Error, Name
@@ -42,6 +43,7 @@ from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted, Cancel, GetHistory, GetSnapshot, History, Rejected, Submit
 from opportune.schemas.task import TaskRequest
+from opportune.schemas.version import EARLIER
 
 from .board import Board, Clock, View
 from .form import Form, form_of
@@ -254,8 +256,9 @@ class Dashboard(Layer):
     def ask_timeout_s(self) -> float:
         return float(self.config.ask_timeout_s)
 
-    def submit(self, request: TaskRequest, done: Answered) -> None:
-        self._ask_user(Submit(request=request), done)
+    def submit(self, request: TaskRequest, done: Answered, request_id: str | None = None) -> None:
+        # the dashboard is the client the quotas count: its identity (its certificate's name)
+        self._ask_user(Submit(request=request, request_id=request_id, client=self.config.name), done)
 
     def cancel(self, task_id: str, reason: str, done: Answered) -> None:
         with self.lock:
@@ -270,6 +273,11 @@ class Dashboard(Layer):
         """Ask the user layer (from a web thread); ``done(reply)`` runs on the main loop."""
 
         def then(reply: Any) -> None:
+            if isinstance(request, Submit) and older_peer_refused(reply, SUBMIT_FIELDS):
+                # a user layer of 0.2.0 or earlier: the submit again without what it does not know
+                log.warning("the user layer is of Opportune %s: submitted without a request id", EARLIER)
+                self.link.ask("user", Submit(request=request.request), self.config.ask_timeout_s, then)
+                return
             if isinstance(reply, Accepted | Rejected):
                 done(reply)
             elif isinstance(reply, Error):  # unavailable, no_answer, ...: said as the wire's refusal

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import hmac
+import re
 from collections.abc import AsyncGenerator, Callable
 from pathlib import Path
 from typing import Any, Protocol
@@ -49,6 +50,8 @@ STATUS = {
     "task_over": 409,
     "unauthorized": 401,
     "pool_full": 503,  # try later, or another robot
+    "quota_full": 429,  # this owner's or client's tasks not done: try when one is done
+    "reused_request_id": 422,  # the Idempotency-Key was used for another request
     "unavailable": 503,  # nothing serves srv/user: the deployment is not reached
     "no_answer": 503,
     "bad_reply": 502,
@@ -77,8 +80,9 @@ class Desk(Protocol):
     @property
     def ask_timeout_s(self) -> float: ...
 
-    def submit(self, request: TaskRequest, done: Answered) -> None:
-        """Ask the user layer to take ``request``; ``done(reply)`` once, from any thread."""
+    def submit(self, request: TaskRequest, done: Answered, request_id: str | None = None) -> None:
+        """Ask the user layer to take ``request`` (``request_id``: the Idempotency-Key);
+        ``done(reply)`` once, from any thread."""
 
     def cancel(self, task_id: str, reason: str, done: Answered) -> None:
         """Ask the user layer to cancel ``task_id``; ``done(reply)`` once, from any thread."""
@@ -114,6 +118,10 @@ class Hub:
                 self.pages.discard(q)
                 q.get_nowait()
                 q.put_nowait(None)
+
+
+# An Idempotency-Key is the submit's request id on the wire: a Name
+IDEMPOTENCY_KEY = re.compile(r"[A-Za-z0-9_.:\-]{1,64}")
 
 
 def rejected(errors: list[Error]) -> Response[UserReply]:
@@ -219,9 +227,17 @@ def make_app(desk: Desk, hub: Hub, token: str = "") -> Litestar:
 
     @post(
         "/api/tasks",
-        summary="Submit a task (the wire's TaskRequest); ?from_now=true counts the window from the mission time now",
+        summary="Submit a task (the wire's TaskRequest); ?from_now=true counts the window from the mission time "
+        "now; an Idempotency-Key header makes a retry safe (the same key gets the first answer, no second task)",
     )
-    async def submit(data: JSONBody[TaskRequest], from_now: FromQuery[bool] = False) -> Response[UserReply]:
+    async def submit(
+        request: Request[Any, Any, Any], data: JSONBody[TaskRequest], from_now: FromQuery[bool] = False
+    ) -> Response[UserReply]:
+        key = request.headers.get("idempotency-key")
+        if key is not None and not IDEMPOTENCY_KEY.fullmatch(key):
+            return rejected([Error(code="invalid_field", where="Idempotency-Key header",
+                                   detail=f"{key[:80]!r} is not a request id: 1 to 64 letters, digits or _.:- "
+                                   "(a UUID will do)")])  # fmt: skip
         if from_now:
             import msgspec
 
@@ -229,8 +245,8 @@ def make_app(desk: Desk, hub: Hub, token: str = "") -> Litestar:
             data = msgspec.structs.replace(
                 data, earliest_start_s=data.earliest_start_s + now, latest_end_s=data.latest_end_s + now
             )
-        request = data
-        reply = await asked(desk, lambda done: desk.submit(request, done))
+        asking = data
+        reply = await asked(desk, lambda done: desk.submit(asking, done, key))
         return _reply(reply, 201)
 
     @delete("/api/tasks/{task_id:str}", summary="Cancel a task", status_code=200)

@@ -49,6 +49,7 @@ from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.layer.keys import Use, answers, asks, publishes, subscribes, watches
+from opportune.components.runtime.wire import SUBMIT_FIELDS, older_peer_refused
 from opportune.components.user.core import Faults
 from opportune.components.user.once import Again, Waits
 from opportune.schemas import topics
@@ -73,6 +74,7 @@ from opportune.schemas.requests import (
 from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Task
+from opportune.schemas.version import EARLIER
 
 from .core import Deferred, Fleet, Forward, Move, price, rank
 
@@ -377,6 +379,9 @@ class FleetPeer(Layer):
         answer: Any = None
         for attempt in range(1, self.config.submit_attempts + 1):
             answer = self.link.ask_now(f"{robot}.user", submit, self.config.submit_timeout_s)
+            if older_peer_refused(answer, SUBMIT_FIELDS):  # a 0.2.0 robot: it knows no request id
+                log.warning("%s is of Opportune %s: handed %s without a request id", robot, EARLIER, submit.request_id)
+                return self.link.ask_now(f"{robot}.user", Submit(request=submit.request), self.config.submit_timeout_s)
             if not (isinstance(answer, Error) and answer.code == "no_answer"):
                 return answer
             log.warning("%s did not answer the hand-off %s (attempt %d of %d)", robot, submit.request_id,

@@ -12,6 +12,7 @@ reply), so a caller can tell it from a refusal.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -22,7 +23,7 @@ import zenoh
 from opportune.components.runtime.clock import MissionClock
 from opportune.components.runtime.session import open_session, wait_alive
 from opportune.components.runtime.timeofday import MissionDay, TimeError, zone
-from opportune.components.runtime.wire import Asker
+from opportune.components.runtime.wire import SUBMIT_FIELDS, Asker, older_peer_refused
 from opportune.schemas import topics
 from opportune.schemas.clock import ClockStart, GetClock
 from opportune.schemas.common import Error
@@ -30,6 +31,7 @@ from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Cancel, GetHistory, GetSnapshot, History, Rejected, Submit, UserReply
 from opportune.schemas.task import TaskRequest
+from opportune.schemas.version import EARLIER
 
 # The error codes that say the deployment was not reached (not that it refused).
 UNREACHED = frozenset({"unavailable", "no_answer"})
@@ -115,8 +117,31 @@ class Client:
             return Rejected(errors=[answer])
         return answer
 
-    def submit(self, request: TaskRequest) -> UserReply:
-        return self._ask(topics.USER_SERVICE, Submit(request=request))
+    @property
+    def client_name(self) -> str | None:
+        """Who this client is to the quotas: its certificate's (or user's) name under a
+        security profile, else nobody in particular (the owner's quota alone applies)."""
+        return self.identity if self.profile.startswith(("secure", "password")) else None
+
+    def submit(self, request: TaskRequest, request_id: str | None = None, attempts: int = 1) -> UserReply:
+        """Submit ``request``.  With ``request_id``, a submit that gets no answer (a timeout, a
+        lost reply) is sent again with the same id, up to ``attempts`` times in all: the user
+        layer answers a retry as it did the first, so none makes a second task.
+
+        A user layer of 0.2.0 or earlier knows no request id and refuses the field: the
+        submit is then sent once more without it (nothing was made by the refused one), and
+        said on stderr, since a retry there would not be safe."""
+        submit = Submit(request=request, request_id=request_id, client=self.client_name)
+        reply: UserReply = self._ask(topics.USER_SERVICE, submit)
+        for _ in range(attempts - 1):
+            if not _no_answer(reply):
+                break
+            reply = self._ask(topics.USER_SERVICE, submit)
+        if request_id is not None and older_peer_refused(reply, SUBMIT_FIELDS):
+            print(f"warning: the deployment's user layer is of Opportune {EARLIER} and knows no request "
+                  f"id: submitted without one (a retry of it would not be safe)", file=sys.stderr)  # fmt: skip
+            reply = self._ask(topics.USER_SERVICE, Submit(request=request))
+        return reply
 
     def cancel(self, task_id: str, reason: str = "") -> UserReply:
         return self._ask(topics.USER_SERVICE, Cancel(task_id=task_id, reason=reason))
@@ -156,6 +181,10 @@ def connect_within(timeout_s: float) -> dict[str, Any]:
         "connect/timeout_ms": max(1, round(timeout_s * 1000)),
         "connect/retry": {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2},
     }
+
+
+def _no_answer(reply: object) -> bool:
+    return isinstance(reply, Rejected) and any(e.code == "no_answer" for e in reply.errors)
 
 
 def unreached(reply: object) -> bool:

@@ -19,6 +19,7 @@ import queue
 import re
 import sys
 import time
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -101,6 +102,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=60.0,
         metavar="S",
         help="how long to wait for the first decision, in real seconds (default 60)",
+    )
+    s.add_argument(
+        "--request-id",
+        metavar="ID",
+        help="the submit's request id (default: a new one, random): a submit sent again with the same "
+        "id gets the first one's answer and makes no second task (letters, digits, _.:- ; up to 64)",
+    )
+    s.add_argument(
+        "--attempts",
+        type=int,
+        default=3,
+        metavar="N",
+        help="how often to send the submit, with the same request id, while no answer comes within "
+        "--timeout (default 3): safe, as a retry never makes a second task",
     )
     client_options(s)
     s.set_defaults(run=_submit)
@@ -250,6 +265,16 @@ def request_of(args: argparse.Namespace, now_of: Any, day: Any) -> TaskRequest:
         raise InputError(Error(code="invalid_field", detail=str(exc), where="command line")) from None
 
 
+def request_id_of(args: argparse.Namespace) -> str:
+    """``--request-id``, checked as the wire checks it, or a new random one."""
+    if args.request_id is None:
+        return uuid.uuid4().hex
+    if not re.fullmatch(r"[A-Za-z0-9_.:\-]{1,64}", args.request_id):
+        raise InputError(Error(code="invalid_field", where="--request-id",
+                               detail=f"{args.request_id[:80]!r} is not a request id: 1 to 64 letters, digits or _.:-"))  # fmt: skip
+    return str(args.request_id)
+
+
 def _needs_now(text: str) -> bool:
     """Only mission seconds (``0:900``) need not know the mission time now."""
     return not re.fullmatch(r"\d+:\d+", text.strip())
@@ -316,7 +341,7 @@ def _submit(args: argparse.Namespace) -> int:
                 client.keys.of(topics.STATUS), lambda s: statuses.put(s.payload.to_bytes())
             )
         )
-        reply = client.submit(request)
+        reply = client.submit(request, request_id_of(args), attempts=max(1, args.attempts))
         if args.json:
             print(encode(reply).decode(), flush=True)
         if isinstance(reply, Rejected):

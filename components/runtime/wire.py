@@ -41,7 +41,7 @@ from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
 from opportune.schemas.keys import chunk
 from opportune.schemas.topics import Topic
-from opportune.schemas.version import ATTACHMENT, between, version_of
+from opportune.schemas.version import ATTACHMENT, EARLIER, between, version_of
 
 log = logging.getLogger("opportune.wire")
 JSON = "application/json"
@@ -331,6 +331,21 @@ def versioned_error(exc: DecodeError, attached: Any, who: str) -> DecodeError:
 
 # The codes an older or newer peer answers when it cannot read what this one sent
 _UNREAD = frozenset({"invalid_field", "malformed_json"})
+
+
+# The fields 0.3.0 added to a submit (a 0.2.0 user layer refuses them as unknown)
+SUBMIT_FIELDS = ("request_id", "client")
+
+
+def older_peer_refused(reply: Any, fields: tuple[str, ...]) -> bool:
+    """``reply`` is a peer of 0.2.0 or earlier refusing one of ``fields``, new to it (so what
+    was sent made nothing there, and may be sent again without them)."""
+    errors = getattr(reply, "errors", None)
+    if not isinstance(errors, list):
+        return False
+    places = tuple(f"$.{f}" for f in fields)
+    return any(isinstance(e, Error) and e.code == "invalid_field" and e.where.startswith(places)
+               and f"Opportune {EARLIER}" in e.detail for e in errors)  # fmt: skip
 
 
 def _versioned(answer: Any, theirs: str) -> Any:

@@ -104,7 +104,7 @@ def test_a_submit_from_a_web_thread_is_asked_on_srv_user_and_answered_through_do
     web.join(timeout=5)
     assert not web.is_alive(), "the web thread waited on the ask"
     (asked,) = board.session.asked
-    assert asked.key == "opportune/r7/srv/user" and decode(asked.payload, Submit) == Submit(request=REQUEST)
+    assert asked.key == "opportune/r7/srv/user" and decode(asked.payload, Submit) == Submit(request=REQUEST, client="dashboard")
     board.run(ticks=3)  # the main loop goes on meanwhile; nothing answered yet
     assert got == []
     board.answer(asked, Accepted(task_id="t2-GoTo"))

@@ -56,6 +56,7 @@ class Desk:
     timeout_s: float = 2.0
     answer: UserReply | None = field(default_factory=lambda: Accepted(task_id="t9-GoTo"))  # None: never answers
     asked: list[tuple[str, object]] = field(default_factory=list)
+    request_ids: list[str | None] = field(default_factory=list)
 
     def view(self) -> View:
         return self.board.view()
@@ -81,8 +82,9 @@ class Desk:
             reply = self.answer
             threading.Timer(0.01, lambda: done(reply)).start()  # as the main loop would, later and elsewhere
 
-    def submit(self, request: TaskRequest, done: Answered) -> None:
+    def submit(self, request: TaskRequest, done: Answered, request_id: str | None = None) -> None:
         self.asked.append(("submit", request))
+        self.request_ids.append(request_id)
         self._later(done)
 
     def cancel(self, task_id: str, reason: str, done: Answered) -> None:
@@ -172,6 +174,20 @@ def test_a_submit_is_handed_to_the_desk_and_its_answer_awaited(client: TestClien
     _, shifted = desk.asked[-1]
     assert isinstance(shifted, TaskRequest)
     assert (shifted.earliest_start_s, shifted.latest_end_s) == (desk.now, 3600 + desk.now)
+
+
+def test_an_idempotency_key_is_the_submits_request_id_and_a_bad_one_reaches_no_one(client: TestClient, desk: Desk) -> None:
+    key = "6f1c2b9e-7a43-4d0e-9a57-1b2c3d4e5f60"
+    for _ in range(2):  # a retry sends the same key: the user layer answers it as the first (user/once.py)
+        r = client.post("/api/tasks", json=GOTO, headers={"Idempotency-Key": key})
+        assert r.status_code == 201
+    client.post("/api/tasks", json=GOTO)
+    assert desk.request_ids == [key, key, None]
+    r = client.post("/api/tasks", json=GOTO, headers={"Idempotency-Key": "no spaces, please"})
+    assert r.status_code == 400
+    (error,) = r.json()["errors"]
+    assert error["code"] == "invalid_field" and error["where"] == "Idempotency-Key header"
+    assert len(desk.asked) == 3  # the refused one reached no one
 
 
 def test_a_body_that_does_not_decode_gets_the_wires_refusal_and_reaches_no_one(client: TestClient, desk: Desk) -> None:
