@@ -22,7 +22,7 @@ import math
 import os
 import re
 from dataclasses import dataclass
-from datetime import datetime, time, timedelta
+from datetime import UTC, date, datetime, time, timedelta
 from pathlib import Path
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError, available_timezones
 
@@ -155,7 +155,13 @@ def check_mission_start(text: str) -> str | None:
 
 
 _TIME_OF_DAY = re.compile(r"^(\d{1,2}):(\d{2})(?::(\d{2}))?$")
-_RELATIVE = re.compile(r"^\+(\d+)(s|m|min|h)?$")
+_RELATIVE = re.compile(r"^\+(\d+)(s|m|min|h|d)?$")
+_WEEKDAYS = ("monday", "tuesday", "wednesday", "thursday", "friday", "saturday", "sunday")
+_DAY_WORD = r"today|tomorrow|mon(?:day)?|tue(?:sday)?|wed(?:nesday)?|thu(?:rsday)?|fri(?:day)?|sat(?:urday)?|sun(?:day)?"
+_T = r"\d{1,2}:\d{2}(?::\d{2})?"
+# "tomorrow 09:00", "friday 18:30": a time of day on a named day
+_ON_DAY = re.compile(rf"^({_DAY_WORD})\s+({_T})$", re.IGNORECASE)
+_ON_DAY_SPAN = re.compile(rf"^({_DAY_WORD})\s+({_T})-({_T})$", re.IGNORECASE)
 _SECONDS = re.compile(r"^\d+$")
 
 
@@ -176,36 +182,78 @@ def read_time_of_day(text: str) -> time | datetime:
         ) from None
 
 
+def local_time(on: date, when: time, tz: ZoneInfo) -> datetime:
+    """``when`` on the day ``on`` in ``tz``, aware: across a daylight-saving change too.
+
+    A time the clocks skip (02:30 on the night they go forward) is a :class:`TimeError`
+    saying so; a time that happens twice (the night they go back) is its first."""
+    candidate = datetime.combine(on, when, tzinfo=tz)
+    back = candidate.astimezone(UTC).astimezone(tz)
+    if back.replace(tzinfo=None) != candidate.replace(tzinfo=None):
+        raise TimeError(
+            f"{when:%H:%M} does not exist on {on:%a %d %b %Y} in {tz.key}: the clocks go forward "
+            f"that night and skip it (it would be {back:%H:%M} {back:%Z}); give another time"
+        )
+    return candidate
+
+
+def _named_day(word: str, today: date, when: time, now: datetime) -> date:
+    """The date ``word`` names, said on ``today``: today, tomorrow, or the next such weekday
+    (today's, if ``when`` is still to come today)."""
+    word = word.lower()
+    if word == "today":
+        return today
+    if word == "tomorrow":
+        return today + timedelta(days=1)
+    weekday = next(k for k, name in enumerate(_WEEKDAYS) if name.startswith(word[:3]))
+    ahead = (weekday - today.weekday()) % 7
+    if ahead == 0 and when <= now.time().replace(tzinfo=None):
+        ahead = 7
+    return today + timedelta(days=ahead)
+
+
 def read_instant(text: str, now_s: float, day: MissionDay | None) -> float:
     """One end of a window, as mission seconds.
 
-    ``+900`` (or ``+15m``, ``+2h``): that long after now; ``900``: mission time
-    900 s; ``10:30``: the time of day nearest to now (within half a day either
-    way, so ``01:00`` said at 23:00 is tomorrow's); an ISO 8601 date and time.
-    Times of day need the deployment's day (``day``)."""
+    ``+900`` (or ``+15m``, ``+2h``, ``+1d``: 24 hours): that long after now; ``900``:
+    mission time 900 s; ``10:30``: the time of day nearest to now (within half a day
+    either way, so ``01:00`` said at 23:00 is tomorrow's); ``tomorrow 09:00``, ``today
+    18:00``, ``friday 09:00`` (the next Friday, today if 09:00 is still to come); an
+    ISO 8601 date and time (``2026-12-16T09:00``, ``2026-12-16 09:00``, with or without
+    an offset; without, in the deployment's zone).  Times of day need the deployment's
+    day (``day``), and are read on the building's clock, whatever daylight-saving change
+    falls between now and then."""
     text = text.strip()
     m = _RELATIVE.match(text)
     if m:
-        scale = {"s": 1, None: 1, "m": 60, "min": 60, "h": 3600}[m.group(2)]
+        scale = {"s": 1, None: 1, "m": 60, "min": 60, "h": 3600, "d": 86400}[m.group(2)]
         return now_s + int(m.group(1)) * scale
     if _SECONDS.match(text):
         return float(text)
-    when = read_time_of_day(text)
+    named = _ON_DAY.match(text)
+    when = read_time_of_day(named.group(2) if named else text)
     if day is None:
         raise TimeError(
             f"{text!r} is a time of day, but the deployment's time of day is not known "
             "(no state file, no clock answer): give mission seconds (+0:+900)"
         )
     if isinstance(when, datetime):
-        return day.mission_of(when if when.tzinfo else when.replace(tzinfo=day.tz))
+        return day.mission_of(when if when.tzinfo else _zoned(when, day.tz))
     now = day.at(now_s)
-    candidate = datetime.combine(now.date(), when, tzinfo=day.tz)
+    if named:
+        return day.mission_of(local_time(_named_day(named.group(1), now.date(), when, now), when, day.tz))
+    candidate = local_time(now.date(), when, day.tz)
     offset = day.mission_of(candidate) - now_s
     if offset > HALF_DAY_S:
-        candidate -= timedelta(days=1)
+        candidate = local_time(now.date() - timedelta(days=1), when, day.tz)
     elif offset <= -HALF_DAY_S:
-        candidate += timedelta(days=1)
+        candidate = local_time(now.date() + timedelta(days=1), when, day.tz)
     return day.mission_of(candidate)
+
+
+def _zoned(when: datetime, tz: ZoneInfo) -> datetime:
+    """An ISO date and time without an offset, in the deployment's zone (checked as a time of day is)."""
+    return local_time(when.date(), when.time(), tz)
 
 
 def split_window(text: str) -> tuple[str, str]:
@@ -214,6 +262,9 @@ def split_window(text: str) -> tuple[str, str]:
     if "/" in text:
         a, _, b = text.partition("/")
         return a, b
+    on_day = _ON_DAY_SPAN.match(text)
+    if on_day:  # "tomorrow 09:00-10:30": both ends on that day
+        return f"{on_day.group(1)} {on_day.group(2)}", f"{on_day.group(1)} {on_day.group(3)}"
     m = re.match(r"^(\+?\d+[a-z]*):(\+?\d+[a-z]*)$", text)
     if m:
         return m.group(1), m.group(2)
@@ -221,8 +272,8 @@ def split_window(text: str) -> tuple[str, str]:
     if m:
         return m.group(1), m.group(2)
     raise TimeError(
-        f"{text!r} is not a window: 10:00-10:30 (times of day), +0:+900 (seconds from now), "
-        "0:900 (mission seconds), or START/END in ISO 8601"
+        f"{text!r} is not a window: 10:00-10:30 (times of day), tomorrow 09:00-10:30 (on a named day), "
+        "+0:+900 (seconds from now), 0:900 (mission seconds), or START/END (each any of these, or ISO 8601)"
     )
 
 
@@ -230,12 +281,17 @@ def read_window(text: str, now_s: float, day: MissionDay | None) -> tuple[int, i
     """The window ``text`` as (earliest start, latest end) in whole mission seconds.
 
     A start before mission time 0 is mission time 0; an end before its start
-    (``23:00-01:00``) is on the next day."""
+    (``23:00-01:00``, ``tomorrow 23:00-01:00``) is on the day after the start's, at that
+    time on the building's clock (a night the clocks change is an hour shorter or longer)."""
     a, b = split_window(text)
     start = read_instant(a, now_s, day)
     end = read_instant(b, now_s, day)
-    if end <= start and _TIME_OF_DAY.match(b.strip()):
-        end += 24 * 3600
+    b_time = _ON_DAY.match(b.strip())
+    b_text = b_time.group(2) if b_time else b.strip()
+    if end <= start and day is not None and _TIME_OF_DAY.match(b_text):
+        when = read_time_of_day(b_text)
+        assert isinstance(when, time)
+        end = day.mission_of(local_time(day.at(start).date() + timedelta(days=1), when, day.tz))
     return max(0, round(start)), round(end)
 
 
