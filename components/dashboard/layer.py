@@ -34,7 +34,7 @@ from opportune.components.domain.catalog import find_catalog
 from opportune.components.domain.layout import Layout, layout
 from opportune.components.layer import Layer, LayerConfig, Link, run_layer
 from opportune.components.layer.keys import Use, asks, subscribes, watches
-from opportune.components.runtime.timeofday import TimeError, mission_day
+from opportune.components.runtime.timeofday import MissionDay, TimeError, mission_day
 from opportune.components.runtime.wire import SUBMIT_FIELDS, older_peer_refused
 from opportune.schemas import topics
 from opportune.schemas.codec import encode
@@ -248,6 +248,10 @@ class Dashboard(Layer):
 
     def form(self) -> Form | None:
         return self._form
+
+    def day(self) -> MissionDay | None:
+        with self.lock:
+            return self.board.clock.day
 
     def now_s(self) -> int:
         return int(self.link.now())

@@ -20,6 +20,7 @@ from collections.abc import AsyncGenerator, Callable
 from pathlib import Path
 from typing import Any, Protocol
 
+import msgspec
 from litestar import Litestar, MediaType, Request, Response, delete, get, post
 from litestar.connection import ASGIConnection
 from litestar.exceptions import HTTPException, NotAuthorizedException, ValidationException
@@ -30,6 +31,7 @@ from litestar.static_files import create_static_files_router
 
 from opportune.components import __version__
 from opportune.components.domain.layout import Layout
+from opportune.components.runtime.timeofday import MissionDay, TimeError, read_deadline, read_window, say_time
 from opportune.schemas.common import Error, ErrorCode
 from opportune.schemas.requests import Rejected, UserReply
 from opportune.schemas.schedule import Schedule
@@ -77,6 +79,9 @@ class Desk(Protocol):
 
     def now_s(self) -> int: ...
 
+    def day(self) -> MissionDay | None:
+        """The building's day (its zone, the moment mission time 0 stands for), when told."""
+
     @property
     def ask_timeout_s(self) -> float: ...
 
@@ -122,6 +127,22 @@ class Hub:
 
 # An Idempotency-Key is the submit's request id on the wire: a Name
 IDEMPOTENCY_KEY = re.compile(r"[A-Za-z0-9_.:\-]{1,64}")
+
+
+def window_of(desk: Desk, by: str | None, window: str | None) -> tuple[int, int] | Error:
+    """``?by=`` / ``?window=`` as (earliest start, latest end) in mission seconds, or why not."""
+    where = "?by" if by is not None else "?window"
+    if by is not None and window is not None:
+        return Error(code="bad_window", detail="give ?by or ?window, not both", where="?by, ?window")
+    now, day = desk.now_s(), desk.day()
+    try:
+        start, end = read_deadline(by, now, day) if by is not None else read_window(window or "", now, day)
+    except TimeError as exc:
+        return Error(code="bad_window", detail=str(exc), where=where)
+    if end <= now:
+        return Error(code="window_over", where=where,
+                     detail=f"{by or window} ends at {say_time(end, day)}, before now ({say_time(now, day)})")  # fmt: skip
+    return start, end
 
 
 def rejected(errors: list[Error]) -> Response[UserReply]:
@@ -228,23 +249,29 @@ def make_app(desk: Desk, hub: Hub, token: str = "") -> Litestar:
     @post(
         "/api/tasks",
         summary="Submit a task (the wire's TaskRequest); ?from_now=true counts the window from the mission time "
-        "now; an Idempotency-Key header makes a retry safe (the same key gets the first answer, no second task)",
+        "now; ?by=TIME or ?window=WINDOW set the window as opportune submit reads them (10:30, tomorrow "
+        "09:00, 2026-12-16T09:00, tomorrow 23:00-01:00, in the building's time zone); an Idempotency-Key "
+        "header makes a retry safe (the same key gets the first answer, no second task)",
     )
     async def submit(
-        request: Request[Any, Any, Any], data: JSONBody[TaskRequest], from_now: FromQuery[bool] = False
-    ) -> Response[UserReply]:
+        request: Request[Any, Any, Any], data: JSONBody[TaskRequest], from_now: FromQuery[bool] = False,
+        by: FromQuery[str | None] = None, window: FromQuery[str | None] = None,
+    ) -> Response[UserReply]:  # fmt: skip
         key = request.headers.get("idempotency-key")
         if key is not None and not IDEMPOTENCY_KEY.fullmatch(key):
             return rejected([Error(code="invalid_field", where="Idempotency-Key header",
                                    detail=f"{key[:80]!r} is not a request id: 1 to 64 letters, digits or _.:- "
                                    "(a UUID will do)")])  # fmt: skip
         if from_now:
-            import msgspec
-
             now = desk.now_s()
             data = msgspec.structs.replace(
                 data, earliest_start_s=data.earliest_start_s + now, latest_end_s=data.latest_end_s + now
             )
+        if by is not None or window is not None:
+            read = window_of(desk, by, window)
+            if isinstance(read, Error):
+                return rejected([read])
+            data = msgspec.structs.replace(data, earliest_start_s=read[0], latest_end_s=read[1])
         asking = data
         reply = await asked(desk, lambda done: desk.submit(asking, done, key))
         return _reply(reply, 201)

@@ -79,7 +79,8 @@ class Once(Generic[W]):
             return Again(Rejected(errors=[Error(
                 code="reused_request_id", where="request_id",
                 detail=f"request id {request_id!r} was used for another request ({first.type} for "
-                       f"{first.owner}); a retry sends the same request, a new request a new id")]))  # fmt: skip
+                       f"{first.owner}); a retry sends the same request (a window said from now, as "
+                       f"--by +2h, moves with the time it is said: give its ends as times), a new request a new id")]))  # fmt: skip
         if kept is not None:
             self.answers.move_to_end(request_id)
             return Again(kept[1])

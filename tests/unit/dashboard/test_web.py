@@ -11,6 +11,8 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from datetime import datetime
+from zoneinfo import ZoneInfo
 
 import msgspec
 import pytest
@@ -24,6 +26,7 @@ from opportune.components.dashboard.web import Answered, Hub, make_app  # noqa: 
 from opportune.components.domain.building import find_map  # noqa: E402
 from opportune.components.domain.catalog import find_catalog  # noqa: E402
 from opportune.components.domain.layout import Layout, layout  # noqa: E402
+from opportune.components.runtime.timeofday import MissionDay  # noqa: E402
 from opportune.schemas.codec import encode  # noqa: E402
 from opportune.schemas.common import Error  # noqa: E402
 from opportune.schemas.pool import PooledTask, TaskPool  # noqa: E402
@@ -57,6 +60,7 @@ class Desk:
     answer: UserReply | None = field(default_factory=lambda: Accepted(task_id="t9-GoTo"))  # None: never answers
     asked: list[tuple[str, object]] = field(default_factory=list)
     request_ids: list[str | None] = field(default_factory=list)
+    building_day: MissionDay | None = None
 
     def view(self) -> View:
         return self.board.view()
@@ -72,6 +76,9 @@ class Desk:
 
     def now_s(self) -> int:
         return self.now
+
+    def day(self) -> MissionDay | None:
+        return self.building_day
 
     @property
     def ask_timeout_s(self) -> float:
@@ -188,6 +195,31 @@ def test_an_idempotency_key_is_the_submits_request_id_and_a_bad_one_reaches_no_o
     (error,) = r.json()["errors"]
     assert error["code"] == "invalid_field" and error["where"] == "Idempotency-Key header"
     assert len(desk.asked) == 3  # the refused one reached no one
+
+
+def test_a_window_as_people_say_it_over_days_and_a_daylight_saving_night(client: TestClient, desk: Desk) -> None:
+    madrid = ZoneInfo("Europe/Madrid")
+    # mission time 0 is Sat 28 Mar 2026 09:00 in Madrid; now (mission 120 s) is 09:02; the clocks go forward tonight
+    desk.building_day = MissionDay(origin=datetime(2026, 3, 28, 9, 0, tzinfo=madrid).timestamp(), timezone="Europe/Madrid")
+    r = client.post("/api/tasks?by=tomorrow%2009:00", json={**GOTO, "latest_end_s": 0})
+    assert r.status_code == 201
+    _, request = desk.asked[-1]
+    assert isinstance(request, TaskRequest) and (request.earliest_start_s, request.latest_end_s) == (120, 23 * 3600)
+    client.post("/api/tasks", params={"window": "today 23:00-04:00"}, json=GOTO)
+    _, request = desk.asked[-1]
+    assert isinstance(request, TaskRequest) and (request.earliest_start_s, request.latest_end_s) == (14 * 3600, 18 * 3600)
+    asked = len(desk.asked)
+    for params, where, words in [({"by": "tomorrow 02:30"}, "?by", "does not exist"),
+                                 ({"window": "soon"}, "?window", "is not a window"),
+                                 ({"by": "2026-03-27T09:00"}, "?by", "before now")]:  # fmt: skip
+        r = client.post("/api/tasks", params=params, json=GOTO)
+        assert r.status_code in (400, 422)
+        (error,) = r.json()["errors"]
+        assert error["where"] == where and words in error["detail"], error
+    assert len(desk.asked) == asked  # refused here: nothing reached the user layer
+    desk.building_day = None
+    r = client.post("/api/tasks?by=10:30", json=GOTO)
+    assert "time of day is not known" in r.json()["errors"][0]["detail"]
 
 
 def test_a_body_that_does_not_decode_gets_the_wires_refusal_and_reaches_no_one(client: TestClient, desk: Desk) -> None:
