@@ -7,16 +7,27 @@ A key is built from its row, never written by hand::
     Keys("office").of(topics.STATUS, "t1-GoTo")  # opportune/office/data/status/t1-GoTo
     Keys("office").of(topics.STATUS)             # opportune/office/data/status/* (a subscriber's)
     Keys("office").alive("task")                 # opportune/office/alive/task
+
+Version 0.1 had one method a key (``Keys("office").state()``); they still
+work until 0.4, each with a DeprecationWarning naming its row
+(``Keys.of(topics.STATE)``), and each carries its row as ``topic`` so that a
+0.1 layer's ``ROLES = {"below_state": Keys.nav_pose}`` gets its type.
 """
 
 from __future__ import annotations
 
+import functools
 import re
+import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar, cast
 
+from . import topics
 from .topics import ALIVE, SCHEMA_SERVICE, Topic
 
 ROOT = "opportune"
+KeyMethod = TypeVar("KeyMethod", bound=Callable[..., str])
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
 
@@ -25,6 +36,26 @@ def chunk(value: str, what: str) -> str:
     if not _CHUNK.match(value):
         raise ValueError(f"{what} {value!r} is not a valid key chunk (letters, digits, _ . -)")
     return value
+
+
+def _warn(old: str, new: str) -> None:
+    warnings.warn(f"{old} is deprecated since 0.3.0 and goes in 0.4.0: use {new}", DeprecationWarning, stacklevel=3)
+
+
+def _was(topic: Topic) -> Callable[[KeyMethod], KeyMethod]:
+    """Version 0.1's ``Keys.<name>()`` for ``topic``'s row: warned, and carrying the row as
+    ``topic`` (so that a 0.1 layer's ``ROLES = {"up": Keys.state}`` gets the role's type)."""
+
+    def wrap(method: KeyMethod) -> KeyMethod:
+        @functools.wraps(method)
+        def old(self: Keys, *args: str) -> str:
+            _warn(f"Keys.{method.__name__}()", f"Keys.of(topics.{topic.name.upper()})")
+            return method(self, *args)
+
+        old.topic = topic  # type: ignore[attr-defined]
+        return cast(KeyMethod, old)
+
+    return wrap
 
 
 @dataclass(frozen=True)
@@ -73,6 +104,93 @@ class Keys:
         if not alive_key.startswith(prefix):
             raise ValueError(f"{alive_key!r} is not a liveliness key of robot {self.robot!r}")
         return alive_key[len(prefix) :]
+
+    # -- version 0.1's one method a key: deprecated, gone in 0.4 ---------------------
+    def data(self) -> str:
+        _warn("Keys.data()", "Keys.base + '/data/**'")
+        return f"{self.base}/data/**"
+
+    @_was(topics.STATUS)
+    def status(self, task_id: str = "*") -> str:
+        return self.of(topics.STATUS) if task_id == "*" else self.of(topics.STATUS, task_id)
+
+    @_was(topics.POOL)
+    def pool(self) -> str:
+        return self.of(topics.POOL)
+
+    @_was(topics.SCHEDULE)
+    def schedule(self) -> str:
+        return self.of(topics.SCHEDULE)
+
+    @_was(topics.STATE)
+    def state(self) -> str:
+        return self.of(topics.STATE)
+
+    @_was(topics.EVENTS)
+    def events(self) -> str:
+        return self.of(topics.EVENTS)
+
+    @_was(topics.DECISIONS)
+    def decisions(self) -> str:
+        return self.of(topics.DECISIONS)
+
+    @_was(topics.WORLD)
+    def world(self) -> str:
+        return self.of(topics.WORLD)
+
+    @_was(topics.COMMAND)
+    def subtask_command(self) -> str:
+        return self.of(topics.COMMAND)
+
+    @_was(topics.NAV_GOAL)
+    def nav_goal(self) -> str:
+        return self.of(topics.NAV_GOAL)
+
+    @_was(topics.NAV_POSE)
+    def nav_pose(self) -> str:
+        return self.of(topics.NAV_POSE)
+
+    @_was(topics.SOLVE_REQUEST)
+    def solve_requests(self) -> str:
+        return self.of(topics.SOLVE_REQUEST)
+
+    @_was(topics.SOLVE_REPLY)
+    def solve_replies(self) -> str:
+        return self.of(topics.SOLVE_REPLY)
+
+    @_was(topics.USER_REQUEST)
+    def user_requests(self) -> str:
+        return self.of(topics.USER_REQUEST)
+
+    @_was(topics.USER_REPLY)
+    def user_replies(self) -> str:
+        return self.of(topics.USER_REPLY)
+
+    @_was(topics.ASSIGNMENTS)
+    def assignments(self) -> str:
+        return self.of(topics.ASSIGNMENTS)
+
+    @_was(topics.USER_SERVICE)
+    def user_service(self) -> str:
+        return self.of(topics.USER_SERVICE)
+
+    @_was(topics.SOLVE_SERVICE)
+    def solve_service(self) -> str:
+        return self.of(topics.SOLVE_SERVICE)
+
+    @_was(topics.TASK_SERVICE)
+    def task_service(self) -> str:
+        return self.of(topics.TASK_SERVICE)
+
+    @_was(topics.CLOCK_SERVICE)
+    def clock_service(self) -> str:
+        return self.of(topics.CLOCK_SERVICE)
+
+
+def all_robots_data() -> str:
+    """Deprecated (0.1): every robot's publications."""
+    _warn("all_robots_data()", "f'{ROOT}/*/data/**'")
+    return f"{ROOT}/*/data/**"
 
 
 def split(key: str) -> tuple[str, str] | None:

@@ -43,7 +43,7 @@ def _dashboard(args: argparse.Namespace) -> int:
     from opportune.components.launcher.attach import running_clock
     from opportune.components.launcher.deployment import find_deployment
     from opportune.components.launcher.discovery import resolve
-    from opportune.components.layer import run_layer
+    from opportune.layer import run_layer
 
     host, _, port = args.http.rpartition(":")
     if not port.isdigit():

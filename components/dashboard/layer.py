@@ -32,9 +32,8 @@ import zenoh
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.domain.layout import Layout, layout
-from opportune.components.layer import Layer, LayerConfig, Link, run_layer
-from opportune.components.layer.keys import Use, asks, subscribes, watches
 from opportune.components.runtime.timeofday import TimeError, mission_day
+from opportune.layer import Layer, LayerConfig, Link, Use, asks, run_layer, subscribes, watches
 from opportune.schemas import topics
 from opportune.schemas.codec import encode
 from opportune.schemas.common import Error, Name

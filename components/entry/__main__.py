@@ -1,7 +1,7 @@
 """``python -m opportune``: the ``opportune`` command.
 
 This folder is installed as the ``opportune`` package itself (a package-dir
-mapping in pyproject.toml), holding only this file: ``components/``,
+mapping in pyproject.toml), holding this file and ``layer.py`` (``opportune.layer``, the layer API's supported surface): ``components/``,
 ``schemas/`` and ``deploy/`` are installed beside it as
 ``opportune.components``, ``opportune.schemas`` and ``opportune.deploy``.
 """

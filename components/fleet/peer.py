@@ -47,9 +47,19 @@ import zenoh
 
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
-from opportune.components.layer import Layer, LayerConfig, Link, run_layer
-from opportune.components.layer.keys import Use, answers, asks, publishes, subscribes, watches
 from opportune.components.user.core import Faults
+from opportune.layer import (
+    Layer,
+    LayerConfig,
+    Link,
+    Use,
+    answers,
+    asks,
+    publishes,
+    run_layer,
+    subscribes,
+    watches,
+)
 from opportune.schemas import topics
 from opportune.schemas.common import Error, Name
 from opportune.schemas.fleet import Assignment, Policy, RobotQuote

@@ -66,8 +66,11 @@ from __future__ import annotations
 import json
 import logging
 import time
+import warnings
+import weakref
 from collections.abc import Callable, Mapping
-from typing import Any, ClassVar, TypeVar
+from dataclasses import replace
+from typing import Any, ClassVar, TypeVar, overload
 
 import msgspec
 import zenoh
@@ -82,10 +85,14 @@ from opportune.schemas.records import Refused, TopicSchema
 from opportune.schemas.registry import TYPES, schema_of
 from opportune.schemas.topics import SCHEMA_SERVICE, Topic
 
-from .keys import WRITES, Use, key_problems, layer_keys
+from .roles import WRITES, OldRole, Use, key_problems, layer_keys, use_of
 
 log = logging.getLogger("opportune.layer")
 T = TypeVar("T")
+
+
+# each config class's ROLES as read (its mapping, its uses): a 0.1 role warns once, not at every config
+_READ_ROLES: weakref.WeakKeyDictionary[type, tuple[Mapping[str, Any], dict[str, Use]]] = weakref.WeakKeyDictionary()
 
 
 class LayerConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
@@ -94,18 +101,28 @@ class LayerConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     # role -> key expression, overriding the default (relative to opportune/<robot>/)
     keys: dict[str, str] = {}
     # The roles this layer serves, each a topic and what it does there; a subclass sets it.
-    ROLES: ClassVar[Mapping[str, Use]] = {}
+    # (A function of Keys, as in 0.1, is still read, warned: roles.use_of.)
+    ROLES: ClassVar[Mapping[str, Use | OldRole]] = {}
 
     def __post_init__(self) -> None:
-        problems = key_problems(self.keys, self.ROLES)
+        problems = key_problems(self.keys, self.uses())
         if problems:  # msgspec reports it as a validation error of the config
             raise ValueError("; ".join(problems))
+
+    @classmethod
+    def uses(cls) -> dict[str, Use]:
+        """``ROLES``, each as a :class:`Use` (read once a class, so a 0.1 role warns once)."""
+        read = _READ_ROLES.get(cls)
+        if read is None or read[0] is not cls.ROLES:
+            read = _READ_ROLES[cls] = (cls.ROLES, {role: use_of(role, given) for role, given in cls.ROLES.items()})
+        return read[1]
 
     def roles(self) -> dict[str, tuple[Use, str]]:
         """Every role this layer serves, with what it does there and its resolved key:
         what the layer declares, and what the access-control rules of a deployment allow."""
-        keys = layer_keys(self.robot, self.keys, self.ROLES)
-        return {role: (use, keys[role]) for role, use in self.ROLES.items()}
+        uses = self.uses()
+        keys = layer_keys(self.robot, self.keys, uses)
+        return {role: (use, keys[role]) for role, use in uses.items()}
 
 
 class Link:
@@ -119,6 +136,7 @@ class Link:
         self.outlets: dict[str, Outlet] = {}
         self.askers: dict[str, Asker[Any]] = {}
         self._handlers: dict[str, Callable[[Any], None]] = {"answered": lambda item: item[0](item[1])}
+        self._schemas: dict[str, str] = {}  # a 0.1 role's schema name, told by upward()
         self._bring_topics()
 
     # -- keys and time ----------------------------------------------------------
@@ -148,10 +166,22 @@ class Link:
             self.publish("refused", Refused(key=key, peer=self.rt.config.name, error=error, size_bytes=size,
                                             encoding=encoding[:200]))  # fmt: skip
 
-    def receive(self, role: str, handler: Callable[[Any, zenoh.Sample], None]) -> None:
-        """Subscribe to ``role``; ``handler(value, sample)`` gets each payload decoded as the role's type."""
+    @overload
+    def receive(self, role: str, handler: Callable[[Any, zenoh.Sample], None]) -> None: ...
+    @overload
+    def receive(self, role: str, handler: Any, old_handler: Callable[[Any, zenoh.Sample], None]) -> None: ...
+
+    def receive(self, role: str, handler: Any, old_handler: Callable[[Any, zenoh.Sample], None] | None = None) -> None:
+        """Subscribe to ``role``; ``handler(value, sample)`` gets each payload decoded as the role's type.
+
+        (0.1's ``receive(role, Type, handler)`` still works, warned: the payload decoded as ``Type``.)"""
         tag = f"receive:{role}"
-        kind = self.topic(role).message
+        if old_handler is not None:
+            _deprecated("Link.receive(role, Type, handler)", "Link.receive(role, handler): the role's topic gives the type")
+            kind, handler = handler, old_handler
+            self._learn(role, kind)
+        else:
+            kind = self.topic(role).message
 
         def on_sample(sample: zenoh.Sample) -> None:
             try:
@@ -168,6 +198,7 @@ class Link:
         self,
         role: str,
         handler: Callable[[Any, zenoh.Query], msgspec.Struct | None],
+        old_handler: Callable[[Any, zenoh.Query], msgspec.Struct | None] | None = None,
         *,
         refuse: Callable[[Error], msgspec.Struct] | None = None,
         answered: Callable[[Any, msgspec.Struct], None] | None = None,
@@ -179,8 +210,14 @@ class Link:
         with ``refuse``, the ordinary reply ``refuse(error)`` (a service whose reply
         type says "rejected" answers in it).  A handler that raises gets the caller an
         ``internal_error``, never silence.  ``answered(request, reply)`` runs after each
-        reply to a request that decoded (to publish both for a recorder)."""
+        reply to a request that decoded (to publish both for a recorder).
+
+        (0.1's ``answer(role, Type, handler)`` still works, warned: the request decoded as
+        the role's topic says, which for a role of the table is that ``Type``.)"""
         tag = f"answer:{role}"
+        if old_handler is not None:
+            _deprecated("Link.answer(role, Type, handler)", "Link.answer(role, handler): the role's topic gives the type")
+            handler = old_handler
         answerer = self._answerer(role)
 
         def on_query(query: zenoh.Query) -> None:
@@ -277,21 +314,61 @@ class Link:
 
     # -- outputs ----------------------------------------------------------------
     def publish(self, role: str, value: msgspec.Struct, *chunks: str) -> None:
-        """Publish ``value`` on ``role`` (its ``*`` filled with ``chunks``), its schema in the encoding."""
+        """Publish ``value`` on ``role`` (its ``*`` filled with ``chunks``), its schema in the encoding.
+
+        (0.1's ``publish(role, value, schema, *chunks)`` still works, warned: one chunk more
+        than the key has ``*`` is the schema name, which only a layer's own role needs.)"""
+        if len(chunks) == self.key(role).split("/").count("*") + 1:
+            _deprecated("Link.publish(role, value, schema, *chunks)",
+                        "Link.publish(role, value, *chunks): the role's topic names the schema")  # fmt: skip
+            self._learn(role, type(value), chunks[0], writes=True)
+            chunks = chunks[1:]
+        elif self.topic(role).message is None:
+            self._learn(role, type(value), writes=True)
         outlet = self.outlets.get(role)
         if outlet is None:
             outlet = self.outlets[role] = Outlet(self.rt.session, self.key(role), self.topic(role))
         outlet.put(value, *chunks)
 
-    def upward(self, role: str, period_s: float) -> Upward:
+    @overload
+    def upward(self, role: str, period_s: float) -> Upward: ...
+    @overload
+    def upward(self, role: str, schema: str, /, period_s: float) -> Upward: ...
+
+    def upward(self, role: str, *given: str | float, period_s: float | None = None) -> Upward:
+        """The generalized state going up on ``role``, at once when changed and every ``period_s``.
+
+        (0.1's ``upward(role, schema, period_s)`` still works, warned.)"""
+        if given and isinstance(given[0], str):
+            _deprecated("Link.upward(role, schema, period_s)", "Link.upward(role, period_s): the role's topic names the schema")
+            self._schemas[role] = given[0]
+            given = given[1:]
+        if given and period_s is None and isinstance(given[0], int | float):
+            period_s, given = float(given[0]), given[1:]
+        if period_s is None or given:
+            raise TypeError("Link.upward(role, period_s) takes a role and a period in seconds")
         return Upward(self, role, period_s)
+
+    def _learn(self, role: str, message: Any, schema: str = "", writes: bool = False) -> None:
+        """A 0.1 role of the layer's own: its type is known once the layer uses it, and then
+        the topic is brought (its schema answered) like any of a layer's own topics."""
+        use = self.roles.get(role)
+        if use is None or use.how != "legacy" or use.topic.message is not None:
+            return
+        name = schema or self._schemas.get(role) or f"{getattr(message, '__module__', 'layer')}.{message.__name__}"
+        self.roles[role] = replace(use, topic=replace(use.topic, message=message, schema=name))
+        if writes:  # what it publishes, it answers the schema of
+            self._bring({role: replace(self.roles[role], how="publish", old=None)})
 
     # -- the topics a layer brings ------------------------------------------------------
     def _bring_topics(self) -> None:
         """Answer ``schema/<name>`` for each role whose topic the table does not hold, so a
         recorder (of this deployment, or attached later) can record it with its JSON Schema."""
+        self._bring({role: use for role, use in self.roles.items() if use.topic.message is not None})
+
+    def _bring(self, roles: Mapping[str, Use]) -> None:
         brought: dict[str, TopicSchema] = {}
-        for role, use in self.roles.items():
+        for role, use in roles.items():
             topic = use.topic
             if topic.schema in TYPES or topic.kind == "liveliness" or use.how not in WRITES:
                 continue
@@ -325,6 +402,11 @@ class Link:
             outlet.close()
         for asker in self.askers.values():
             asker.close()
+
+
+def _deprecated(old: str, new: str) -> None:
+    warnings.warn(f"{old} is deprecated since 0.3.0 and goes in 0.4.0: use {new} (docs/layers.md)",
+                  DeprecationWarning, stacklevel=3)  # fmt: skip
 
 
 class Upward:

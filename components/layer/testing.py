@@ -179,8 +179,12 @@ class MockLayer:
     # -- inputs ----------------------------------------------------------------------
     def query(self, role: str, request: Any, raw: bytes | None = None) -> FakeQuery:
         """A query on ``role`` (its request, or ``raw`` bytes), queued for the main loop."""
-        key = self.link.key(role)
-        query = FakeQuery(self.session, key, raw if raw is not None else encode(request))
+        return self.query_key(self.link.key(role), request, raw)
+
+    def query_key(self, key: str, request: Any, raw: bytes | None = None) -> FakeQuery:
+        """A query on a queryable the layer declared on ``key`` (None: an empty query)."""
+        data = raw if raw is not None else None if request is None else encode(request)
+        query = FakeQuery(self.session, key, data)
         self.session.queryables[key].callback(query)  # type: ignore[misc]
         return query
 

@@ -25,8 +25,7 @@ import msgspec
 import zenoh
 
 from opportune.components.domain.building import find_map
-from opportune.components.layer import Layer, LayerConfig, Link, run_layer
-from opportune.components.layer.keys import publishes, subscribes
+from opportune.layer import Layer, LayerConfig, Link, publishes, run_layer, subscribes
 from opportune.schemas import topics
 from opportune.schemas.common import Name
 from opportune.schemas.navigation import NavCommand, NavGoal, Pose

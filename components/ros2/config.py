@@ -12,8 +12,7 @@ from typing import Annotated, Literal
 
 import msgspec
 
-from opportune.components.layer import LayerConfig
-from opportune.components.layer.keys import publishes, subscribes
+from opportune.layer import LayerConfig, publishes, subscribes
 from opportune.schemas import topics
 from opportune.schemas.common import Name
 

@@ -29,7 +29,7 @@ from typing import Any
 import zenoh
 
 from opportune.components.domain.building import find_map
-from opportune.components.layer import Layer, Link, run_layer
+from opportune.layer import Layer, Link, run_layer
 from opportune.schemas.navigation import NavCommand, NavGoal
 from opportune.schemas.operations import OperationCommand, OperationResult
 from opportune.schemas.ros2 import (

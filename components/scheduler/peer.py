@@ -31,8 +31,7 @@ from typing import Annotated
 import msgspec
 import zenoh
 
-from opportune.components.layer import Layer, LayerConfig, Link, run_layer
-from opportune.components.layer.keys import answers
+from opportune.layer import Layer, LayerConfig, Link, answers, run_layer
 from opportune.schemas import topics
 from opportune.schemas.common import Error
 from opportune.schemas.solve import SolveReply, SolveRequest, entries_of

@@ -172,7 +172,7 @@ def uses_of(config: Any) -> list[tuple[str, str]]:
     recorder's subscriptions."""
     roles = getattr(config, "roles", None)
     if callable(roles):
-        return [(use.how, key) for use, key in roles().values()]
+        return [(how, key) for use, key in roles().values() for how in use.hows]
     keys = getattr(config, "keys", None)
     if isinstance(keys, list):  # the recorder: what it subscribes to
         return [("subscribe", k) for k in keys]

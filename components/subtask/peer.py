@@ -32,8 +32,7 @@ import msgspec
 import zenoh
 
 from opportune.components.domain.building import find_map
-from opportune.components.layer import Layer, LayerConfig, Link, run_layer
-from opportune.components.layer.keys import publishes, subscribes, watches
+from opportune.layer import Layer, LayerConfig, Link, publishes, run_layer, subscribes, watches
 from opportune.schemas import topics
 from opportune.schemas.commands import InterruptSubtask, StartSubtask, SubtaskCommand
 from opportune.schemas.common import Name

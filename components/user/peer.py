@@ -44,8 +44,7 @@ import zenoh
 
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
-from opportune.components.layer import Layer, LayerConfig, Link, run_layer
-from opportune.components.layer.keys import answers, asks, publishes, subscribes, watches
+from opportune.layer import Layer, LayerConfig, Link, answers, asks, publishes, run_layer, subscribes, watches
 from opportune.schemas import topics
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error

@@ -21,8 +21,7 @@ from typing import Annotated, Any
 
 import msgspec
 
-from opportune.components.layer import Layer, LayerConfig, Link, run_layer
-from opportune.components.layer.keys import asks, publishes, watches
+from opportune.layer import Layer, LayerConfig, Link, asks, publishes, run_layer, watches
 from opportune.schemas import topics
 from opportune.schemas.common import Error
 from opportune.schemas.requests import Accepted, Cancel, Rejected, Submit

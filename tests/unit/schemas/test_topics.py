@@ -4,7 +4,7 @@ docs/architecture.md is the table's."""
 from __future__ import annotations
 
 from opportune.components.launcher.deployment import CONFIG_TYPES, config_type
-from opportune.components.layer.keys import WRITES
+from opportune.components.layer.roles import WRITES
 from opportune.schemas import topics
 from tests.conftest import ROOT
 

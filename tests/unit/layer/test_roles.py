@@ -1,4 +1,4 @@
-"""Keys by role (components/layer/keys.py): a file's keys under the robot's namespace unless absolute, a config
+"""Keys by role (components/layer/roles.py): a file's keys under the robot's namespace unless absolute, a config
 naming only the roles the layer serves."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from opportune.components.errors import InputError
-from opportune.components.layer.keys import key_problems, layer_keys, resolve
+from opportune.components.layer.roles import key_problems, layer_keys, resolve
 from opportune.components.navigation.peer import NavigationConfig
 from opportune.components.runtime.config import decode_config
 from opportune.components.subtask.peer import SubtaskConfig
