@@ -1,24 +1,33 @@
-"""Every error Opportune raises derives from :class:`OpportuneError`::
+"""Every error Opportune raises past a module derives from :class:`OpportuneError`::
 
-    OpportuneError
+    OpportuneError          (schemas/common.py, so that the wire types' own error is one)
     +-- InputError          bad input: a file, a request, a payload (exit code 2)
     |   +-- MapError        unknown location, bad edge, disconnected map
     |   +-- CatalogError    unknown task type, missing or unknown parameter
     |   +-- PoolError       a malformed pool file
     |   +-- Unreachable     no deployment to talk to: none runs here, or none answered (exit code 3)
-    +-- SolverError         the solver could not run (reported, never raised past the scheduler)
+    |   +-- DeploymentError a deployment file that cannot be run (launcher/deployment.py)
+    |   +-- ScenarioError   a scenario file (world/scenario.py)
+    |   +-- PoseTableError  a ROS 2 robot's table of poses (ros2/poses.py)
+    |   +-- RecordingError  a recording that cannot be read (replay/reading.py)
+    +-- DecodeError         a payload that is not the type it should be (schemas/codec.py; a ValueError too)
+    +-- TimeError           a time of day or a window that cannot be read (runtime/timeofday.py; a ValueError too)
+    +-- JournalError        a task journal that cannot be used (task/journal.py)
+    |   +-- JournalWriteError  a save that did not reach the disk
+    +-- LaunchError         a deployment that cannot start (launcher/failures.py)
 
-An :class:`InputError` carries the :class:`~opportune.schemas.common.Error`
-records that a reply sends back: what was wrong, and where.
+(A solver that cannot run is a reply, ``SolverError`` in schemas/solve.py, never
+raised.)  Exceptions private to a module (``_Damaged`` in replay/reading.py, say)
+are control flow caught where they are raised.  An :class:`InputError` carries the
+:class:`~opportune.schemas.common.Error` records that a reply sends back: what was
+wrong, and where.
 """
 
 from __future__ import annotations
 
-from opportune.schemas.common import Error
+from opportune.schemas.common import Error, OpportuneError
 
-
-class OpportuneError(Exception):
-    """Base of every Opportune error."""
+__all__ = ["CatalogError", "Error", "InputError", "MapError", "OpportuneError", "PoolError", "Unreachable"]
 
 
 class InputError(OpportuneError):
@@ -42,10 +51,6 @@ class PoolError(InputError):
 class Unreachable(InputError):
     """No deployment to talk to: nothing runs here, nothing accepted the connection, or nothing
     answered (exit code 3, not 2: the input may be right and the deployment down)."""
-
-
-class SolverError(OpportuneError):
-    pass
 
 
 def _line(e: Error) -> str:

@@ -16,7 +16,7 @@ from typing import Any, TypeVar, overload
 
 import msgspec
 
-from .common import Error
+from .common import Error, OpportuneError
 
 T = TypeVar("T")
 _encoder = msgspec.json.Encoder()
@@ -31,7 +31,7 @@ def _decoder(kind: Any) -> msgspec.json.Decoder[Any]:
     return msgspec.json.Decoder(kind)
 
 
-class DecodeError(ValueError):
+class DecodeError(OpportuneError, ValueError):
     def __init__(self, error: Error) -> None:
         self.error = error
         super().__init__(f"{error.detail} ({error.where})" if error.where else error.detail)

@@ -94,7 +94,7 @@ ErrorCode = Literal[
     "no_robot",
     "not_served",
     "internal_error",
-    # asking another peer (components/runtime/ask.py): the same four everywhere
+    # asking another peer (components/runtime/wire.py, Asker): the same four everywhere
     "unavailable",
     "no_answer",
     "bad_reply",
@@ -157,6 +157,13 @@ ErrorCode = Literal[
     "missing_extra",
 ]
 ERROR_CODES: frozenset[str] = frozenset(get_args(ErrorCode))
+
+
+class OpportuneError(Exception):
+    """Base of every error Opportune raises past a module (components/errors.py has the tree).
+
+    It lives here, the lowest layer, so that a decoding error of the wire types
+    (:class:`~opportune.schemas.codec.DecodeError`) is one too."""
 
 
 class Error(Wire, frozen=True, kw_only=True):

@@ -233,7 +233,6 @@ TOPICS: tuple[Topic, ...] = (
     OP_GOAL, OP_RESULT, ROS2_SENT, ROS2_HEARD, ROS2_POSE, SOLVE_REQUEST, SOLVE_REPLY, USER_REQUEST, USER_REPLY, REFUSED,
     USER_SERVICE, TASK_SERVICE, SOLVE_SERVICE, CLOCK_SERVICE, SCHEMA_SERVICE, ALIVE,
 )  # fmt: skip
-BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
 
 
 def key_matches(pattern: str, key: str) -> bool:

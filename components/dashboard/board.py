@@ -576,7 +576,3 @@ class Board:
 
     def task(self, task_id: str) -> TaskRow | None:
         return self.tasks.get(task_id)
-
-    def robot_of(self, task_id: str) -> str | None:
-        row = self.tasks.get(task_id)
-        return row.robot if row else None

@@ -156,8 +156,3 @@ def connect_within(timeout_s: float) -> dict[str, Any]:
         "connect/timeout_ms": max(1, round(timeout_s * 1000)),
         "connect/retry": {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2},
     }
-
-
-def unreached(reply: object) -> bool:
-    """The reply says the deployment was not reached (rather than that it refused)."""
-    return isinstance(reply, Rejected) and any(e.code in UNREACHED for e in reply.errors)

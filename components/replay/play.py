@@ -24,7 +24,7 @@ import zenoh
 from opportune.components.recorder.channels import is_liveliness
 from opportune.schemas.common import Error
 
-from .reading import Recorded, Recording, RecordingError
+from .reading import Recording, RecordingError
 
 # What each peer publishes, after opportune/<robot>/ (docs/architecture.md, "Peers").
 PUBLISHES: dict[str, list[str]] = {
@@ -211,10 +211,6 @@ def publisher(session: zenoh.Session) -> Callable[[Outgoing], None]:
         session.put(m.topic, m.data, encoding=enc)
 
     return publish
-
-
-def first_of(messages: Sequence[Recorded]) -> int:
-    return messages[0].log_time_ns if messages else 0
 
 
 def stand_in_publisher(

@@ -60,10 +60,6 @@ def recordings_dir() -> Path:
     return data_dir() / "recordings"
 
 
-def journal_dir() -> Path:
-    return data_dir() / "journal"
-
-
 def results_dir() -> Path:
     return data_dir() / "bench" / "results"
 

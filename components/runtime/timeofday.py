@@ -26,12 +26,14 @@ from datetime import datetime, time, timedelta
 from pathlib import Path
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError, available_timezones
 
+from opportune.components.errors import OpportuneError
+
 from .clock import format_mission
 
 HALF_DAY_S = 12 * 3600
 
 
-class TimeError(ValueError):
+class TimeError(OpportuneError, ValueError):
     """A time or a window that cannot be read; the message says what was expected."""
 
 

@@ -25,7 +25,6 @@ command line (no session).
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import multiprocessing.context
 import resource
@@ -269,8 +268,3 @@ def _died(request: SolveRequest, code: int | None, memory_mb: int) -> SolveReply
     signalled = code is not None and code < 0
     how = f"by signal {signal.Signals(-code).name}" if signalled and code else f"with exit code {code}"
     return _crashed(request, f"the worker process ended {how} before it answered (memory bound {memory_mb} MB)")
-
-
-def deadline_for(arrived: float, time_limit_s: float, grace_s: float) -> float:
-    """When a solve that arrived at ``arrived`` must have been answered."""
-    return arrived + time_limit_s + grace_s if math.isfinite(time_limit_s) else math.inf

@@ -47,6 +47,8 @@ from pathlib import Path
 
 import msgspec
 
+from opportune.components.errors import OpportuneError
+
 from .held import Held, Kept
 
 log = logging.getLogger("opportune.task.journal")
@@ -54,7 +56,7 @@ log = logging.getLogger("opportune.task.journal")
 FORMAT = 2  # the layout of the tables; a journal of another format is moved aside, not read
 
 
-class JournalError(Exception):
+class JournalError(OpportuneError):
     """A journal that cannot be used: not a journal, damaged, or unreadable; the message names the file."""
 
 
