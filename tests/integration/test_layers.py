@@ -137,7 +137,10 @@ def test_the_documented_plain_zenoh_client_works(layers, tmp_path):
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0] == "{'type': 'accepted', 'task_id': 't1-DeliverDrink'}"
-    assert [line.split()[1] for line in lines[1:]] == ["accepted", "scheduled", "running", "done"], r.stdout
+    # a status goes out again when a repair moves the task's expected times (the robot ran late
+    # at this speed on a loaded machine): the states, each counted once, come in this order
+    states = [line.split()[1] for line in lines[1:]]
+    assert [s for i, s in enumerate(states) if i == 0 or s != states[i - 1]] == ["accepted", "scheduled", "running", "done"], r.stdout  # fmt: skip
 
 
 def test_the_client_commands_against_a_running_deployment(layers):
