@@ -38,6 +38,18 @@ def chunk(value: str, what: str) -> str:
     return value
 
 
+def fill(pattern: str, chunks: tuple[str, ...], what: str = "a key chunk") -> str:
+    """``chunks`` in the ``*`` of ``pattern`` in order (``data/status/*`` + ``t1`` ->
+    ``data/status/t1``): a row's pattern, or a role's key as a deployment file points it."""
+    parts = pattern.split("/")
+    stars = [k for k, p in enumerate(parts) if p == "*"]
+    if len(stars) != len(chunks):
+        raise ValueError(f"{pattern} has {len(stars)} '*' to fill, got {len(chunks)}")
+    for k, value in zip(stars, chunks, strict=True):
+        parts[k] = chunk(value, what)
+    return "/".join(parts)
+
+
 def _warn(old: str, new: str) -> None:
     warnings.warn(f"{old} is deprecated since 0.3.0 and goes in 0.4.0: use {new}", DeprecationWarning, stacklevel=3)
 
@@ -75,15 +87,8 @@ class Keys:
         """The key of ``topic`` in this namespace; its ``*`` filled with ``chunks`` when given.
 
         Without chunks, the pattern as it is (what a subscriber declares)."""
-        if not chunks:
-            return f"{self.base}/{topic.pattern}"
-        parts = topic.pattern.split("/")
-        stars = [k for k, p in enumerate(parts) if p == "*"]
-        if len(stars) != len(chunks):
-            raise ValueError(f"{topic.pattern} has {len(stars)} '*' to fill, got {len(chunks)}")
-        for k, value in zip(stars, chunks, strict=True):
-            parts[k] = chunk(value, f"a chunk of {topic.name}")
-        return f"{self.base}/{'/'.join(parts)}"
+        pattern = fill(topic.pattern, chunks, f"a chunk of {topic.name}") if chunks else topic.pattern
+        return f"{self.base}/{pattern}"
 
     def alive(self, peer: str = "*") -> str:
         """A peer's liveliness token, or (``*``) every peer's."""
@@ -191,6 +196,11 @@ def all_robots_data() -> str:
     """Deprecated (0.1): every robot's publications."""
     _warn("all_robots_data()", "f'{ROOT}/*/data/**'")
     return f"{ROOT}/*/data/**"
+
+
+def every_robot(topic: Topic) -> str:
+    """``topic``'s keys in every robot's namespace (``opportune/*/alive/*``): a fleet's, a router's."""
+    return f"{ROOT}/*/{topic.pattern}"
 
 
 def split(key: str) -> tuple[str, str] | None:

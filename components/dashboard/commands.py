@@ -6,7 +6,8 @@ import argparse
 import json
 import sys
 
-from opportune.schemas.keys import ROOT
+from opportune.schemas import topics
+from opportune.schemas.keys import every_robot
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -61,9 +62,9 @@ def _dashboard(args: argparse.Namespace) -> int:
     fleets = [p for p in d.file.peers if p.kind == "fleet"] if robot == d.robot else []
     robots = [str(r) for r in fleets[0].config.get("robots", [])] if fleets else []
     # a fleet: every robot's namespace on the robot roles (the fleet's own has no pool)
-    keys = {role: f"{ROOT}/*/{topic.pattern}" for role, topic in ROBOT_ROLES.items()} if robots else {}
+    keys = {role: every_robot(topic) for role, topic in ROBOT_ROLES.items()} if robots else {}
     if robots:
-        keys["alive"] = f"{ROOT}/*/alive/*"
+        keys["alive"] = every_robot(topics.ALIVE)
     told = None
     if running is not None and running.epoch and speed == running.speed:
         epoch, told = running.epoch, running.day

@@ -29,6 +29,7 @@ from litestar.static_files import create_static_files_router
 
 from opportune.components import __version__
 from opportune.components.domain.layout import Layout
+from opportune.schemas import topics
 from opportune.schemas.common import Error, ErrorCode
 from opportune.schemas.requests import Rejected, UserReply
 from opportune.schemas.schedule import Schedule
@@ -137,7 +138,7 @@ async def asked(desk: Desk, start: Callable[[Answered], None]) -> UserReply:
         return await asyncio.wait_for(answer, desk.ask_timeout_s + GRACE_S)
     except TimeoutError:
         detail = f"the dashboard had no answer within {desk.ask_timeout_s + GRACE_S:.0f} s"
-        return Rejected(errors=[Error(code="no_answer", detail=detail, where="srv/user")])
+        return Rejected(errors=[Error(code="no_answer", detail=detail, where=topics.USER_SERVICE.pattern)])
 
 
 def _reply(reply: UserReply, accepted_status: int) -> Response[UserReply]:

@@ -102,7 +102,7 @@ def _foxglove(args: argparse.Namespace) -> int:
     from opportune.components.launcher.discovery import resolve
     from opportune.components.runtime.signals import stop_on_signals
 
-    from .live import stream
+    from .live import FLEET_ALIVE, FLEET_KEYS, stream
 
     # the deployment, found as every client finds it (its state file)
     target = resolve(deployment=args.deployment, robot=args.robot, connect=args.connect, profile=args.zenoh,
@@ -111,8 +111,8 @@ def _foxglove(args: argparse.Namespace) -> int:
     robot, connect = target.robot, target.connect
     host, _, port = args.listen.rpartition(":")
     fleet = robot == d.robot and any(p.kind == "fleet" for p in d.file.peers)
-    keys = ["opportune/**"] if fleet else []  # a fleet: every robot's namespace
-    alive = ["opportune/*/alive/*"] if fleet else []
+    keys = FLEET_KEYS if fleet else []  # a fleet: every robot's namespace
+    alive = FLEET_ALIVE if fleet else []
     return stream(
         robot, connect, stop_on_signals(), port=int(port), host=host or "127.0.0.1", map_name=args.map,
         profile=target.profile or d.file.client_zenoh, credentials=target.credentials or d.credentials(args.credentials),

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from opportune.components.replay.reading import Recording
+from opportune.schemas.keys import Keys
 
 # The robot the shipped layout's topics name (``opportune/demo/...``): a layout for another
 # robot is the same file with its namespace (``for_robot``).
@@ -30,7 +31,7 @@ LAYOUT_ROBOT = "demo"
 
 def for_robot(layout: Any, robot: str, named: str = LAYOUT_ROBOT) -> Any:
     """``layout`` with every topic of robot ``named`` moved to ``robot``'s namespace."""
-    old, new = f"opportune/{named}/", f"opportune/{robot}/"
+    old, new = f"{Keys(named).base}/", f"{Keys(robot).base}/"
     if isinstance(layout, dict):
         return {k: for_robot(v, robot, named) for k, v in layout.items()}
     if isinstance(layout, list):

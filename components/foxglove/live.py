@@ -25,6 +25,8 @@ from opportune.components.domain.layout import layout
 from opportune.components.recorder.channels import Channels, Record, liveliness_record
 from opportune.components.recorder.foxglove_scene import LOG_TOPIC, MAP_TOPIC, SCENE_TOPIC, FoxgloveView
 from opportune.components.runtime.session import open_session
+from opportune.schemas import topics
+from opportune.schemas.keys import ROOT, Keys, every_robot
 
 from .front import Front
 
@@ -82,6 +84,11 @@ class Stream:
         self.server.stop()
 
 
+# a fleet's view: every robot's namespace, and every robot's peers
+FLEET_KEYS = [f"{ROOT}/**"]
+FLEET_ALIVE = [every_robot(topics.ALIVE)]
+
+
 def stream(
     robot: str,
     connect: Sequence[str],
@@ -104,9 +111,9 @@ def stream(
     try:
         with open_session(profile, connect=list(connect), credentials=credentials, identity=identity) as session:
             subs = [session.declare_subscriber(k, lambda s: inbox.put(("sample", s, time.time_ns())))
-                    for k in (keys or [f"opportune/{robot}/**"])]  # fmt: skip
+                    for k in (keys or [f"{Keys(robot).base}/**"])]  # fmt: skip
             subs += [session.liveliness().declare_subscriber(k, lambda s: inbox.put(("alive", s, time.time_ns())), history=True)
-                     for k in (alive or [f"opportune/{robot}/alive/*"])]  # fmt: skip
+                     for k in (alive or [Keys(robot).alive()])]  # fmt: skip
             ready(out)
             while not stop.is_set():
                 try:

@@ -19,8 +19,10 @@ from collections.abc import Callable
 import zenoh
 
 from opportune.components.runtime.session import open_session, zenoh_config
+from opportune.schemas import topics
+from opportune.schemas.keys import every_robot
 
-ALIVE = "opportune/*/alive/*"
+ALIVE = every_robot(topics.ALIVE)
 
 
 def run_router(

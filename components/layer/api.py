@@ -78,9 +78,10 @@ import zenoh
 from opportune.components.errors import InputError
 from opportune.components.runtime.config import PeerConfig
 from opportune.components.runtime.peer import Runtime, serve
-from opportune.components.runtime.wire import Answerer, Asker, Outlet, fill, size_of
+from opportune.components.runtime.wire import Answerer, Asker, Outlet, size_of
 from opportune.schemas.codec import DecodeError, decode
 from opportune.schemas.common import Error
+from opportune.schemas.keys import fill
 from opportune.schemas.records import Refused, TopicSchema
 from opportune.schemas.registry import TYPES, schema_of
 from opportune.schemas.topics import SCHEMA_SERVICE, Topic

@@ -1,7 +1,7 @@
 """``opportune replay --check``: the scheduler's decisions, re-made offline.
 
 The task layer publishes every SolveRequest it sends and the SolveReply it
-gets (``data/solve/request``, ``data/solve/reply``).  Each recorded request is
+gets (``data/solve/request``, ``data/solve/reply``: the rows ``topics.SOLVE_REQUEST``, ``SOLVE_REPLY``).  Each recorded request is
 solved again with :func:`opportune.components.scheduler.solve_request` and the
 result compared with the recorded reply: solution type, objective, and the
 order of the subtasks.  Any difference is a change of behaviour -- or a solve
@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from opportune.schemas import topics
 from opportune.schemas.codec import decode
 from opportune.schemas.solve import (
     NoSolutionInTime,
@@ -39,11 +40,11 @@ def pairs(recording: Recording) -> tuple[list[tuple[SolveRequest, SolveReply | N
     """Each recorded request with its recorded reply (None if it never came); problems seen."""
     replies: dict[str, SolveReply] = {}
     problems: list[str] = []
-    for m in recording.on("data/solve/reply"):
+    for m in recording.of(topics.SOLVE_REPLY):
         reply = decode(m.data, SolveReply)
         replies[reply.request_id] = reply
     out = []
-    for m in recording.on("data/solve/request"):
+    for m in recording.of(topics.SOLVE_REQUEST):
         request = decode(m.data, SolveRequest)
         answered = replies.get(request.request_id)
         if answered is None:

@@ -6,7 +6,7 @@ speed`` -- sleeping, then spinning the last 2 ms (docs/zenoh.md: p99 lateness
 0.16 ms at 1 kHz), and hands it to a ``publish`` function.
 
 ``--replace PEER`` stands in for one peer: only the keys that peer publishes
-(docs/architecture.md, :data:`PUBLISHES`) are sent, its liveliness token is
+(the topic table's rows it writes, :data:`PUBLISHES`) are sent, its liveliness token is
 held, and the others run live (see :mod:`.commands`), so they cannot tell the
 recording from the peer.  The time of each message is then its recorded
 *mission* time on the live deployment's clock.
@@ -14,30 +14,45 @@ recording from the peer.  The time of each message is then its recorded
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import msgspec
 import zenoh
 
 from opportune.components.recorder.channels import is_liveliness
+from opportune.components.runtime.wire import Asker
+from opportune.schemas import topics
+from opportune.schemas.codec import DecodeError, decode
 from opportune.schemas.common import Error
+from opportune.schemas.keys import ROOT, Keys, split
+from opportune.schemas.topics import PEERS, Topic
 
 from .reading import Recording, RecordingError
 
-# What each peer publishes, after opportune/<robot>/ (docs/architecture.md, "Peers").
-PUBLISHES: dict[str, list[str]] = {
-    "subtask": ["data/state", "data/nav/goal"],
-    "task": ["data/command", "data/pool", "data/schedule", "data/solve/**"],
-    "user": ["data/status/*", "data/user/*"],
-    "world": ["data/world"],
-}
+
+def _publishes() -> dict[str, list[str]]:
+    """What each peer publishes, after opportune/<robot>/: the table's rows it writes.  Not
+    the log: one key carries every peer's lines, so a stand-in's would be all of them."""
+    out: dict[str, list[str]] = {}
+    for topic in topics.TOPICS:
+        if topic.kind == "publication" and topic is not topics.LOG:
+            for peer in topic.writers:
+                if peer in PEERS and peer != "layer":
+                    out.setdefault(peer, []).append(topic.pattern)
+    return out
+
+
+PUBLISHES: dict[str, list[str]] = _publishes()
 # What a peer asked by query, as the asked peer recorded it: a stand-in asks it
 # again, at its time (the user layer publishes each request it gets, since
 # queries are not recorded; these include any other client's requests).
-ASKS: dict[str, tuple[str, str]] = {"world": ("data/user/request", "srv/user")}
+ASKS: dict[str, tuple[Topic, Topic]] = {"world": (topics.USER_REQUEST, topics.USER_SERVICE)}
 SPIN_S = 0.002
+log = logging.getLogger("opportune.replay")
 
 
 @dataclass(frozen=True)
@@ -56,10 +71,10 @@ def namespace_of(topic: str) -> str:
 
 def _patterns(recording: Recording, keys: Sequence[str]) -> list[zenoh.KeyExpr]:
     """Key expressions; a relative one (``data/state``) is under the recorded robot's namespace."""
-    base = f"opportune/{recording.robot}/" if recording.robot else ""
+    base = f"{Keys(recording.robot).base}/" if recording.robot else ""
     out = []
     for k in keys:
-        full = k if k.startswith("opportune/") or not base else base + k
+        full = k if k.startswith(f"{ROOT}/") or not base else base + k
         try:
             out.append(zenoh.KeyExpr(full))
         except zenoh.ZError as exc:
@@ -89,7 +104,7 @@ def select(
                     where="--replace",
                 )
             )
-        keys = [*keys, *PUBLISHES[replace]] + ([ASKS[replace][0]] if replace in ASKS else [])
+        keys = [*keys, *PUBLISHES[replace]] + ([ASKS[replace][0].pattern] if replace in ASKS else [])
     patterns = _patterns(recording, keys)
     out = []
     for m in recording.messages:
@@ -121,10 +136,8 @@ def retarget_payload(data: bytes, topic: str, robot: str | None) -> bytes:
 def retarget(topic: str, robot: str | None) -> str:
     if robot is None:
         return topic
-    parts = topic.split("/", 2)
-    if len(parts) == 3 and parts[0] == "opportune":
-        return f"opportune/{robot}/{parts[2]}"
-    return topic
+    rest = split(topic)
+    return topic if rest is None else f"{Keys(robot).base}/{rest[1]}"
 
 
 def due_wall(log_time_ns: int, log0_ns: int, wall0: float, speed: float) -> float:
@@ -221,16 +234,25 @@ def stand_in_publisher(
     asked = ASKS.get(peer)
     if asked is None:
         return publish
-    recorded_key, service = asked
+    recorded, service = asked
+    askers: dict[str, Asker[Any]] = {}  # one a namespace the recording holds
 
     def send(m: Outgoing) -> None:
-        if not m.topic.endswith("/" + recorded_key):
+        rest = split(m.topic)
+        if rest is None or not recorded.matches(rest[1]):
             publish(m)
             return
-        key = namespace_of(m.topic) + service
-        for _reply in session.get(
-            key, payload=m.data, encoding=zenoh.Encoding("application/json"), timeout=timeout_s
-        ):
-            pass  # the answer changes nothing here: the live peers publish what follows from it
+        asker = askers.get(rest[0])
+        if asker is None:
+            asker = askers[rest[0]] = Asker(session, Keys(rest[0]).of(service), service)
+        try:
+            request = decode(m.data, service.message)
+        except DecodeError as exc:  # the recorder checked it against its schema, so only a changed type
+            log.warning("a recorded %s is no %s now, not asked again: %s", recorded.name, service.schema, exc)
+            return
+        # the answer changes nothing here: the live peers publish what follows from it
+        answer = asker.ask(request, timeout_s)
+        if isinstance(answer, Error):
+            log.warning("asking %s again: %s [%s]", asker.key, answer.detail, answer.code)
 
     return send

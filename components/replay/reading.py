@@ -30,6 +30,8 @@ from mcap.stream_reader import breakup_chunk
 
 from opportune.components.errors import InputError
 from opportune.schemas.common import Error, ErrorCode
+from opportune.schemas.keys import split
+from opportune.schemas.topics import Topic
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -85,8 +87,12 @@ class Recording:
         return max(0.0, (log_time_ns / 1e9 - epoch) * speed)
 
     def on(self, suffix: str) -> list[Recorded]:
-        """Messages whose key ends with ``/<suffix>`` (``data/state``), in order."""
+        """Messages whose key ends with ``/<suffix>`` (``data/status/t1``), in order."""
         return [m for m in self.messages if m.topic.endswith("/" + suffix)]
+
+    def of(self, topic: Topic) -> list[Recorded]:
+        """Messages on one row of the topic table (in any namespace), in order."""
+        return [m for m in self.messages if (rest := split(m.topic)) is not None and topic.matches(rest[1])]
 
 
 def _error(path: Path, code: ErrorCode, detail: str) -> RecordingError:

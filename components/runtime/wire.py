@@ -38,7 +38,7 @@ import zenoh
 
 from opportune.schemas.codec import DecodeError, decode, encode
 from opportune.schemas.common import Error
-from opportune.schemas.keys import chunk
+from opportune.schemas.keys import fill
 from opportune.schemas.topics import Topic
 
 log = logging.getLogger("opportune.wire")
@@ -52,17 +52,6 @@ _QUERIER_TIMEOUT_S = 3600.0
 def encoding(schema: str) -> zenoh.Encoding:
     """The encoding every Opportune payload carries: JSON, its schema named."""
     return zenoh.Encoding(JSON).with_schema(schema) if schema else zenoh.Encoding(JSON)
-
-
-def fill(key: str, chunks: tuple[str, ...]) -> str:
-    """Put ``chunks`` in the ``*`` of ``key`` in order (``data/status/*`` + ``t1`` -> ``data/status/t1``)."""
-    parts = key.split("/")
-    stars = [k for k, p in enumerate(parts) if p == "*"]
-    if len(stars) != len(chunks):
-        raise ValueError(f"{key} has {len(stars)} '*' to fill, got {len(chunks)} chunks")
-    for k, value in zip(stars, chunks, strict=True):
-        parts[k] = chunk(value, "a key chunk")
-    return "/".join(parts)
 
 
 class Outlet:

@@ -46,9 +46,10 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from opportune.schemas.topics import EVERYONE, TOPICS, Role
+from opportune.schemas.keys import ROOT
+from opportune.schemas.topics import EVERYONE, TOPICS, Role, key_matches
 
-ROBOTS = "opportune/*/"  # every robot's namespace: one profile serves a fleet
+ROBOTS = f"{ROOT}/*/"  # every robot's namespace: one profile serves a fleet
 ALIVE = f"{ROBOTS}alive/*"
 ANY = f"{ROBOTS}**"
 # The recorder subscribes to a whole namespace (opportune/<robot>/**), one
@@ -197,18 +198,35 @@ def deployment_grants(peers: Iterable[tuple[str, str, Iterable[tuple[str, str]]]
 # peer (default allow), and denies the ``client`` user what it must not do:
 # clients never listen, so every client link is opened by the client and
 # accepted by a peer, which knows its user name.
-CLIENT_MAY_NOT_READ = ("data/*", "data/solve/**", "data/user/**")  # everything but data/status/*
+def not_read_by(role: Role, kind: str) -> list[str]:
+    """The patterns of the table's rows of ``kind`` that ``role`` does not read (subscribe, ask)."""
+    return [topic.pattern for topic in TOPICS if topic.kind == kind and role not in topic.readers]
+
+
+# A layer's own topics (data/moves) have no row, so no reader is said of them: a client
+# may not read any one-chunk key of data/ that no row lets it read.
+OWN_TOPICS = "data/*"
+
+
+def client_reads_denied() -> list[str]:
+    """What a client may not read: every row it does not read, and any key of a layer's own."""
+    readable = [t.pattern for t in TOPICS if t.kind == "publication" and "client" in t.readers]
+    if any(key_matches(OWN_TOPICS, p) for p in readable):
+        raise ValueError(f"a row a client reads is under {OWN_TOPICS}: deny the others one by one")
+    rows = [p for p in not_read_by("client", "publication") if not key_matches(OWN_TOPICS, p)]
+    return [OWN_TOPICS, *rows]
 
 
 def client_denials(user: str = "client") -> dict[str, Any]:
+    asks, reads = not_read_by("client", "queryable"), client_reads_denied()
     deny = [
         # nothing published, served or declared alive by a client
         ("publish", "ingress", ["put", "delete", "declare_queryable", "reply", "liveliness_token"], ["**"]),
-        # it asks only the user layer
-        ("ask", "ingress", ["query"], ["srv/tasks", "srv/solve"]),
-        ("be answered", "egress", ["reply"], ["srv/tasks", "srv/solve"]),
-        # it reads statuses only
-        ("read", "egress", ["put", "delete"], list(CLIENT_MAY_NOT_READ)),
+        # it asks what the table lets a client ask (the user layer, the clock) and nothing else
+        ("ask", "ingress", ["query"], asks),
+        ("be answered", "egress", ["reply"], asks),
+        # it reads what the table lets a client read (statuses) and nothing else
+        ("read", "egress", ["put", "delete"], reads),
     ]
     rules = []
     for what, flow, messages, keys in deny:

@@ -247,7 +247,7 @@ HAND_DOWN_ATTEMPTS = 3
 def _why(answer: Any) -> Error:
     if isinstance(answer, Error):
         return answer
-    return Error(code="bad_reply", detail=f"the task layer answered {type(answer).__name__}", where="srv/tasks")
+    return Error(code="bad_reply", detail=f"the task layer answered {type(answer).__name__}", where=topics.TASK_SERVICE.pattern)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from opportune.components.replay.play import Outgoing, play, retarget, select
+from opportune.components.replay.play import PUBLISHES, Outgoing, play, retarget, select
 from opportune.components.replay.reading import RecordingError, read_recording
 from tests.conftest import ROOT
 
@@ -35,7 +35,11 @@ def test_replay_selects_keys_retargets_and_stands_in_for_a_peer():
     assert states and all(m.topic == "opportune/demo/data/state" for m in states)
     assert select(rec, replace="subtask") == states
     task = {m.topic.split("/", 2)[2] for m in select(rec, replace="task")}
-    assert task == {"data/command", "data/pool", "data/schedule", "data/solve/request", "data/solve/reply"}
+    # every row the task layer writes (a list by hand beside the table had lost events and decisions)
+    assert task == {"data/command", "data/pool", "data/schedule", "data/solve/request", "data/solve/reply",
+                    "data/events", "data/decisions"}  # fmt: skip
+    assert PUBLISHES["user"] == ["data/status/*", "data/user/request", "data/user/reply", "data/refused"]
+    assert "data/log" not in {key for keys in PUBLISHES.values() for key in keys}  # every peer's, on one key
     moved = select(rec, ["data/world"], robot="r2")
     assert moved and all(m.topic == "opportune/r2/data/world" for m in moved)
     assert all("/alive/" not in m.topic for m in select(rec))  # tokens are held, never published
