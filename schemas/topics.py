@@ -151,7 +151,7 @@ SCHEDULE = _pub("schedule", "data/schedule", Schedule, "opportune.Schedule", "up
 STATE = _pub("state", "data/state", RobotState, "opportune.RobotState", "up", ("subtask",), ("task", "navigation", *WATCHERS),
              "the generalized robot state: location, held objects, people seen, blocked paths, VIP, the "
              "running subtask with progress, how the last one finished; every 0.5 s and on every change")  # fmt: skip
-EVENTS = _pub("events", "data/events", Event, "opportune.Event", "up", ("task",), WATCHERS,
+EVENTS = _pub("events", "data/events", Event, "opportune.Event", "up", ("task", "recorder"), WATCHERS,
               "the monitor's opportunities and failures: the state parameter, domain (every task listing it) "
               "or specific (one task), a detail")  # fmt: skip
 DECISIONS = _pub("decisions", "data/decisions", Decision, "opportune.Decision", "up", ("task",), WATCHERS,

@@ -70,6 +70,7 @@ import msgspec
 
 from opportune.components.domain.files import convert, is_path, read_toml, resolve
 from opportune.components.errors import InputError
+from opportune.components.recorder.bounds import Limits
 from opportune.components.runtime.config import PeerConfig, convert_config
 from opportune.components.runtime.timeofday import MissionDay, local_zone_name, mission_day
 from opportune.schemas.common import Error, Name, Text
@@ -162,6 +163,10 @@ class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_f
     # A recorder peer joins unless the file lists its own or says record = false
     # (components/recorder; docs/recording.md).
     record: bool = True
+    # The recorder's bounds (components/recorder/bounds.py): split by size and duration,
+    # retention, the free-space floor, compression; a recorder listed with limits of its
+    # own keeps those it names.
+    recording: Limits | None = None
     peers: list[PeerSpec] = []
     robots: RobotTemplate | None = None  # expanded into peers when the file is loaded
     hosts: dict[Name, HostSpec] = {}
@@ -348,6 +353,10 @@ def load_deployment(path: Path, robots: int | None = None, demo: bool = False) -
             cfg.setdefault("takeover", takeover)
         if p.kind in ("recorder", "task"):  # names the recording, the journal
             cfg.setdefault("deployment", _named(path))
+        if p.kind == "recorder" and spec.recording is not None and not p.module:
+            own = cfg.get("limits", {})  # not a table: left for the check below to name
+            if isinstance(own, dict):
+                cfg["limits"] = {**msgspec.to_builtins(spec.recording), **own}
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
         for key in (*_DATA_FILES, "poses"):  # a data file's path is relative to the deployment file, as a scenario's

@@ -33,16 +33,21 @@ from opportune.components import __version__
 from opportune.components.runtime.config import PeerConfig
 from opportune.components.runtime.peer import Runtime, serve
 from opportune.components.runtime.timeofday import mission_day
-from opportune.components.runtime.wire import Asker
+from opportune.components.runtime.wire import Asker, Outlet
 from opportune.schemas import topics
 from opportune.schemas.codec import encode
+from opportune.schemas.events import Failure, Opportunity
 from opportune.schemas.keys import Keys
 from opportune.schemas.records import GetSchema, TopicSchema
 
+from .bounds import Limits
 from .channels import Channels
-from .writer import CHUNK_BYTES, FLUSH_S, RecordingFile, ThreadedWriter
+from .rotation import Rotation
+from .writer import CHUNK_BYTES, FLUSH_S, ThreadedWriter
 
 log = logging.getLogger("opportune.recorder")
+
+SPACE_PARAMETER = "recording_space"  # the parameter of the recorder's stop (a failure) and start again
 
 
 class RecorderConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
@@ -57,6 +62,8 @@ class RecorderConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     # how long samples wait for the schema a layer brings before they are refused (no_schema)
     hold_s: Annotated[float, msgspec.Meta(gt=0, le=600)] = 5.0
+    # split, retention, free-space floor, compression (bounds.py; a deployment's [recording] table)
+    limits: Limits = Limits()
 
 
 def recording_path(config: RecorderConfig, now: datetime) -> Path:
@@ -91,8 +98,12 @@ class RecorderPeer:
         }
         self.hold_s = config.hold_s
         self.askers: list[Asker[TopicSchema]] = []
+        self.events = Outlet(rt.session, f"{rt.keys.base}/{topics.EVENTS.pattern}", topics.EVENTS)
+        self.files = Rotation(
+            self.path, metadata, config.limits, chunk_bytes=config.chunk_bytes, say=self._say
+        )
         self.writer = ThreadedWriter(
-            RecordingFile(self.path, metadata, chunk_bytes=config.chunk_bytes),
+            self.files,
             flush_s=config.flush_s,
             foxglove=_foxglove(config.map),
             channels=Channels(config.robot),
@@ -106,6 +117,20 @@ class RecorderPeer:
         self.clock_written = False
         self.wall0 = time.monotonic()
         log.info("recording %s to %s", ", ".join(keys + alive), self.path)
+
+    def _say(self, kind: str, text: str) -> None:
+        """What the files did (from the writer thread): a stop or start of the recording
+        is said once in the log and on data/events; a split or a deletion in the log."""
+        if kind in ("split", "deleted"):
+            log.info("%s", text)
+            return
+        log.warning("%s", text)
+        t_s = self.rt.now_s()
+        event = (Failure if kind == "stop" else Opportunity)(parameter=SPACE_PARAMETER, t_s=t_s, detail=text[:4000])
+        try:
+            self.events.put(event)
+        except Exception as exc:  # a closing session: the log has said it
+            log.debug("could not publish %s: %s", kind, exc)
 
     def _ask_schema(self, robot: str, name: str) -> None:
         """Ask the layer that brings ``name`` for its schema (from the writer thread; never waits)."""
@@ -146,7 +171,7 @@ class RecorderPeer:
             entity.undeclare()
         self.entities = []
 
-        def last(file: RecordingFile) -> None:
+        def last(file: Rotation) -> None:
             file.metadata(
                 "recording",
                 {
@@ -154,6 +179,8 @@ class RecorderPeer:
                     "written": str(file.messages),
                     "refused": str(self.writer.channels.refused),
                     "failed": str(self.writer.failed),
+                    "dropped": str(file.dropped),
+                    "files": str(len(file.files)),
                     "stopped_utc": datetime.now(UTC).isoformat(),
                 },
             )
@@ -161,11 +188,14 @@ class RecorderPeer:
         self.writer.close(then=last)
         for asker in self.askers:
             asker.close()
+        self.events.close()
         log.info(
-            "recorded %d messages (%d failed) to %s in %.1f s",
+            "recorded %d messages (%d failed, %d not written for want of space) to %s in %d file(s) in %.1f s",
             self.writer.written,
             self.writer.failed,
+            self.files.dropped,
             self.path,
+            len(self.files.files),
             time.monotonic() - self.wall0,
         )
 

@@ -16,6 +16,7 @@ drains the queue in batches, so a burst never stalls the session.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import queue
@@ -23,7 +24,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import zenoh
 from mcap.writer import CompressionType, Writer
@@ -34,10 +35,14 @@ from opportune.schemas.records import TopicSchema
 
 from .channels import Channels, Record, liveliness_record
 
+if TYPE_CHECKING:
+    from .rotation import Rotation
+
 log = logging.getLogger("opportune.recorder")
 
 CHUNK_BYTES = 64 * 1024  # small: a crash loses at most one chunk
 FLUSH_S = 0.5
+COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
 
 class RecordingFile:
@@ -49,12 +54,13 @@ class RecordingFile:
         metadata: dict[str, str],
         chunk_bytes: int = CHUNK_BYTES,
         schema_json: Callable[[str], dict[str, Any]] | None = None,
+        compression: str = "zstd",
     ) -> None:
         self.path = path
         self.schema_json = schema_json or Channels("recorder").schema_json
         path.parent.mkdir(parents=True, exist_ok=True)
         self._stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 (closed in close())
-        self._writer = Writer(self._stream, chunk_size=chunk_bytes, compression=CompressionType.ZSTD)
+        self._writer = Writer(self._stream, chunk_size=chunk_bytes, compression=COMPRESSIONS[compression])
         self._writer.start(profile="", library=f"opportune {__version__}")
         self._writer.add_metadata("opportune", metadata)
         self._schemas: dict[str, int] = {}
@@ -98,13 +104,29 @@ class RecordingFile:
     def flush(self) -> None:
         self._writer.flush()
 
+    @property
+    def size(self) -> int:
+        """Bytes in the file so far (what a split by size weighs)."""
+        return self._stream.tell()
+
     def close(self) -> None:
         """Write the index and the summary: the file is complete."""
         if self.closed:
             return
         self.closed = True
-        self._writer.finish()
-        self._stream.close()
+        try:
+            self._writer.finish()
+        finally:
+            self._stream.close()
+
+    def abandon(self) -> None:
+        """Close without a summary (the disk is full: finishing would fail too); the
+        file reads up to its last complete chunk, as a recorder killed leaves it."""
+        if self.closed:
+            return
+        self.closed = True
+        with contextlib.suppress(OSError):  # the buffered tail did not fit: the file is cut there
+            self._stream.close()
 
 
 # What a callback hands over: (kind, key, encoding, payload, log_ns, publish_ns).
@@ -120,7 +142,7 @@ class ThreadedWriter:
 
     def __init__(
         self,
-        file: RecordingFile,
+        file: RecordingFile | Rotation,
         flush_s: float = FLUSH_S,
         channels: Channels | None = None,
         ask: Callable[[str, str], None] | None = None,
@@ -232,7 +254,9 @@ class ThreadedWriter:
     def written(self) -> int:
         return self.file.messages
 
-    def close(self, timeout_s: float = 30.0, then: Callable[[RecordingFile], None] | None = None) -> None:
+    def close(
+        self, timeout_s: float = 30.0, then: Callable[[Any], None] | None = None
+    ) -> None:
         """Write what is queued, then finish the file (``then`` adds last metadata first)."""
         self.queue.put(None)
         self._thread.join(timeout=timeout_s)

@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument(
         "recording",
         type=recording_path,
-        help="an MCAP file, or a deployment's name for its newest recording in the data folder (demo)",
+        help="an MCAP file (a split recording: any of its files), its folder, or a deployment's name for its newest recording in the data folder (demo)",
     )
     r.add_argument(
         "--speed", type=float, default=1.0, metavar="X", help="X times faster than recorded (default 1)"
@@ -86,7 +86,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     i.add_argument(
         "recording",
         type=recording_path,
-        help="an MCAP file, or a deployment's name for its newest recording in the data folder (demo)",
+        help="an MCAP file (a split recording: any of its files), its folder, or a deployment's name for its newest recording in the data folder (demo)",
     )
     i.add_argument(
         "--json", action="store_true", help="one JSON object per line: the recording, each channel, each task"
@@ -97,7 +97,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "recording",
         type=recording_path,
-        help="an MCAP file, or a deployment's name for its newest recording in the data folder (demo)",
+        help="an MCAP file (a split recording: any of its files), its folder, or a deployment's name for its newest recording in the data folder (demo)",
     )
     p.add_argument("-o", "--out", type=Path, help="the PNG to write (default: next to the recording)")
     p.add_argument("--title", default="", help="what the chart's title names (default: the deployment)")
@@ -126,11 +126,15 @@ def recording_path(reference: str) -> Path:
 
 def recordings() -> list[dict[str, str]]:
     """``opportune list recordings``: the data folder's recordings, newest last."""
+    from opportune.components.recorder.bounds import recordings_in
     from opportune.components.runtime.datadir import recordings_dir
 
     out = []
-    for p in sorted(recordings_dir().glob("*.mcap"), key=lambda p: p.stat().st_mtime):
-        out.append({"name": p.stem, "description": f"{p.stat().st_size // 1024} KiB, {p}"})
+    found = recordings_in(recordings_dir().glob("*.mcap"))  # a split recording is one, its files together
+    for name, files in sorted(found.items(), key=lambda kv: kv[1][-1].stat().st_mtime):
+        size = sum(p.stat().st_size for p in files) // 1024
+        several = f" in {len(files)} files" if len(files) > 1 else ""
+        out.append({"name": name, "description": f"{size} KiB{several}, {files[0]}"})
     return out
 
 
@@ -162,7 +166,7 @@ def _plot(args: argparse.Namespace) -> int:
     recording = read_recording(args.recording)
     if recording.problem:
         print(f"warning: {args.recording}: {recording.problem}", file=sys.stderr)
-    out = args.out or args.recording.with_suffix(".png")
+    out = args.out or recording.path.with_suffix(".png")  # beside its first file
     plot_recording(recording, out, title=args.title)
     print(f"wrote {out}")
     return EXIT_OK

@@ -29,6 +29,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 
 from opportune.components.errors import InputError
+from opportune.components.recorder.bounds import name_of, parts_of, recordings_in
 from opportune.schemas.common import Error, ErrorCode
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -61,6 +62,7 @@ class Recording:
     problem: str = ""  # what was not read whole: a cut, damaged chunks skipped ("" when all of it was)
     damaged_chunks: int = 0  # damaged chunks (or stretches of bytes) skipped
     encodings: dict[str, str] = field(default_factory=dict)  # topic -> message encoding
+    files: list[Path] = field(default_factory=list)  # the files read, in order (a split recording's several)
 
     @property
     def robot(self) -> str:
@@ -93,7 +95,71 @@ def _error(path: Path, code: ErrorCode, detail: str) -> RecordingError:
     return RecordingError(Error(code=code, detail=detail, where=str(path)))
 
 
+def recording_files(path: Path) -> list[Path]:
+    """The files of the recording ``path`` names: a file and the other files of its
+    recording beside it, or the one recording in a folder."""
+    if path.is_dir():
+        found = recordings_in(path.glob("*.mcap"))
+        if not found:
+            raise _error(path, "file_not_found", "no recording (.mcap file) in this folder")
+        if len(found) > 1:
+            names = ", ".join(list(found)[:5]) + (", ..." if len(found) > 5 else "")
+            raise _error(
+                path, "not_a_file",
+                f"this folder holds {len(found)} recordings ({names}): name one of its files",
+            )  # fmt: skip
+        return next(iter(found.values()))
+    name, _ = name_of(path)
+    siblings = parts_of(path.parent.glob("*.mcap"), name) if path.parent.is_dir() else []
+    if path.is_file() and path not in siblings:
+        return [path]  # not named as the recorder names files (x.mcap.bak...): that file alone
+    return siblings or [path]  # none: the missing file is named by read_file
+
+
 def read_recording(path: Path) -> Recording:
+    """A recording, from one of its files or its folder; a split one as one (its files joined)."""
+    files = recording_files(path)
+    if len(files) == 1:
+        return read_file(files[0])
+    parts: list[Recording] = []
+    unreadable: list[str] = []
+    for f in files:
+        try:
+            parts.append(read_file(f))
+        except RecordingError as exc:  # one file lost (a stop when the disk was full): the others still read
+            unreadable.append(f"{f.name}: {exc}")
+    if not parts:
+        raise _error(path, "damaged_recording", "no file of it reads: " + "; ".join(unreadable))
+    return _joined(parts, unreadable)
+
+
+def _joined(parts: list[Recording], unreadable: list[str]) -> Recording:
+    """The files of one recording as one: messages in log-time order, every channel,
+    the metadata (each file repeats ``opportune`` and ``clock``; the last says how it ended)."""
+    rec = _empty(parts[0].path)
+    rec.files = []
+    for p in parts:
+        rec.files += p.files
+        rec.messages += p.messages
+        rec.schemas.update(p.schemas)
+        rec.channels.update(p.channels)
+        rec.encodings.update(p.encodings)
+        for name, data in p.metadata.items():
+            if name in ("opportune", "clock"):
+                rec.metadata.setdefault(name, data)
+            else:
+                rec.metadata[name] = data  # "recording": the last file's, written at a clean stop
+        rec.damaged_chunks += p.damaged_chunks
+    rec.complete = all(p.complete for p in parts)
+    said = [f"{p.path.name}: {p.problem}" for p in parts if p.problem]
+    said += [f"unreadable, skipped: {u}" for u in unreadable]
+    rec.problem = "; ".join(said)
+    rec.messages.sort(key=lambda m: m.log_time_ns)
+    return rec
+
+
+def read_file(path: Path) -> Recording:
+    """One MCAP file on its own."""
     if not path.is_file():
         raise _error(path, "file_not_found", "no such recording")
     try:
@@ -316,7 +382,7 @@ def _recording(path: Path, rec: Recording, w: _Walk) -> Recording:
 
 
 def _empty(path: Path) -> Recording:
-    return Recording(path=path, messages=[], metadata={}, schemas={}, channels={})
+    return Recording(path=path, messages=[], metadata={}, schemas={}, channels={}, files=[path])
 
 
 def _message(schema: Schema | None, channel: Channel, message: Message) -> Recorded:
