@@ -39,6 +39,7 @@ def summary_record(recording: Recording) -> dict[str, object]:
     record: dict[str, object] = {
         "kind": "recording",
         "path": str(recording.path),
+        "files": len(recording.files),  # a split recording's several (components/recorder/bounds.py)
         "messages": len(recording.messages),
         "channels": len(recording.channels),
         "complete": recording.complete,
@@ -50,6 +51,7 @@ def summary_record(recording: Recording) -> dict[str, object]:
         "received": stats.get("received"),
         "written": stats.get("written"),
         "failed": stats.get("failed"),
+        "dropped": stats.get("dropped"),
     }
     if recording.messages:
         first, end = recording.messages[0].log_time_ns, recording.messages[-1].log_time_ns
@@ -85,7 +87,8 @@ def records(recording: Recording) -> list[dict[str, object]]:
 def describe(recording: Recording, out: Callable[[str], None] = print) -> None:
     meta = recording.metadata.get("opportune", {})
     day = day_from_metadata(recording.metadata.get("clock", {}))
-    out(f"{recording.path}: {len(recording.messages)} messages on {len(recording.channels)} channels")
+    several = f" (and {len(recording.files) - 1} more files: {recording.files[-1].name} the last)" if len(recording.files) > 1 else ""
+    out(f"{recording.path}{several}: {len(recording.messages)} messages on {len(recording.channels)} channels")
     if recording.problem:
         out(f"  warning: {recording.problem}")
     out(
@@ -107,7 +110,9 @@ def describe(recording: Recording, out: Callable[[str], None] = print) -> None:
     stats = recording.metadata.get("recording")
     if stats:
         out(
-            f"  the recorder received {stats.get('received')} and wrote {stats.get('written')} ({stats.get('failed')} failed)"
+            f"  the recorder received {stats.get('received')} and wrote {stats.get('written')} ({stats.get('failed')} failed"
+            + (f", {stats['dropped']} not written for want of space" if stats.get("dropped", "0") != "0" else "")
+            + ")"
         )
     counts = collections.Counter(m.topic for m in recording.messages)
     width = max((len(t) for t in recording.channels), default=10)
