@@ -35,6 +35,11 @@ from opportune.schemas.world import WorldChange
 
 FEED = 300  # the feed keeps the last items only: a page opened late gets these
 LOGS = 500  # and the peers' last log lines
+RESCHEDULES = 300  # and the last reschedules
+# the task table keeps every task not over and the newest of those over, as a pool keeps
+# its newest finished tasks (components/task/core.py): a board that runs for weeks stays flat
+FINISHED_ROWS = 500
+OVER = frozenset({"done", "cancelled", "rejected"})
 
 
 class TaskRow(msgspec.Struct, frozen=True, kw_only=True):
@@ -292,8 +297,10 @@ class Board:
         self.layout = map_layout
         self.robots: dict[str, _Robot] = {r: _Robot(r) for r in (robots or [top])}
         self.tasks: dict[str, TaskRow] = {}  # the top namespace's tasks, by the id people know
-        self.reschedules: list[Reschedule] = []
+        self.reschedules: deque[Reschedule] = deque(maxlen=RESCHEDULES)
+        self._reschedules = 0
         self.feed: deque[FeedItem] = deque(maxlen=FEED)
+        self._over: dict[str, None] = {}  # the rows of tasks over, oldest first
         self._items = 0
         self._dirty_robots: set[str] = set()  # plans changed: the whole view goes
         self._moved: set[str] = set()  # only the live part changed
@@ -320,6 +327,10 @@ class Board:
             return
         for cause in pool_causes(r.known, pool):
             r.changes.note(cause)
+        # what the robot's pool no longer holds is forgotten: its tasks' states, their first plans
+        held = {p.task.id for p in pool.tasks}
+        r.known = {t: state for t, state in r.known.items() if t in held}
+        r.first_plans = {s: plan for s, plan in r.first_plans.items() if plan.task_id in held}
         r.pool = pool
         self._dirty_robots.add(name)
         if not self.fleet:
@@ -348,8 +359,9 @@ class Board:
                 )
         cause = r.changes.schedule(schedule)
         if cause is not None and (r.schedule is not None or r.first_plans):
+            self._reschedules += 1
             note = Reschedule(
-                n=len(self.reschedules) + 1,
+                n=self._reschedules,
                 t_s=schedule.computed_at_s,
                 robot=name,
                 cause=cause or "(cause not heard)",
@@ -537,6 +549,19 @@ class Board:
         if self.tasks.get(row.id) != row:
             self.tasks[row.id] = row
             self._dirty_tasks.add(row.id)
+        self._over.pop(row.id, None)
+        if row.state in OVER:
+            self._over[row.id] = None  # the newest at the end
+            while len(self._over) > FINISHED_ROWS:
+                self._forget(next(iter(self._over)))
+
+    def _forget(self, task_id: str) -> None:
+        """The oldest row of a task over leaves the table (a page keeps what it was shown)."""
+        del self._over[task_id]
+        row = self.tasks.pop(task_id, None)
+        self._dirty_tasks.discard(task_id)
+        if row is not None and row.robot and row.robot_task_id:
+            self._by_robot_id.pop((row.robot, row.robot_task_id), None)
 
     def _add_feed(self, item: FeedItem) -> None:
         self._items += 1

@@ -71,9 +71,13 @@ class ScheduleChanges:
         self.order: list[str] = []
         self.causes: list[str] = []
 
+    KEPT = 64  # causes noted with no reschedule since are the last ones only (a robot idle for days)
+
     def note(self, cause: str) -> None:
         if cause:
             self.causes.append(cause)
+            if len(self.causes) > 2 * self.KEPT:
+                del self.causes[: -self.KEPT]
 
     def schedule(self, schedule: Schedule) -> str | None:
         """The cause when ``schedule`` is a reschedule ("" if none was noted), else None."""

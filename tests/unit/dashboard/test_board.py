@@ -270,3 +270,36 @@ def test_a_rejected_status_makes_a_row_of_the_request_as_asked_not_question_mark
         "DeliverMessage", "Bob", 3, 120, 900)
     assert (row.state, row.since_s, row.params, row.errors) == ("rejected", 100, {}, [fault])
     assert row.reason == "request.params: DeliverMessage needs parameter 'person'"
+
+
+def test_a_board_that_runs_for_weeks_stays_flat() -> None:
+    """Thousands of tasks through a robot's pool (which keeps its newest finished ones, as the
+    task layer's does), each scheduled, rescheduled and done: what the board holds stops growing."""
+    from opportune.components.dashboard.board import FINISHED_ROWS, RESCHEDULES
+
+    board = Board("r1", [], CLOCK)
+    done: list[str] = []
+    sizes = []
+    for k in range(3000):
+        task_id = f"t{k}-GoTo"
+        active = [(f"t{k}-GoTo", "scheduled"), (f"t{k + 1}-GoTo", "accepted")]
+        board.take_pool("r1", _pool("r1", k * 60, *[(t, "done") for t in done[-20:]], *active))
+        # the order changes each time: a reschedule
+        board.take_schedule("r1", Schedule(robot="r1", computed_at_s=k * 60,
+                                           entries=[_entry(f"t{k + 1}-GoTo", k * 60 + 5, k * 60 + 50),
+                                                    _entry(task_id, k * 60 + 50, k * 60 + 90)]))  # fmt: skip
+        board.take_status("r1", TaskStatus(task_id=task_id, state="done", t_s=k * 60 + 90))
+        board.take_state("r1", RobotState(robot="r1", t_s=k * 60, location="Lab"))
+        done.append(task_id)
+        board.update()
+        if k % 500 == 499:
+            r = board.robots["r1"]
+            sizes.append((len(board.tasks), len(board.reschedules), len(r.first_plans), len(r.known),
+                          len(r.changes.causes), len(board.feed)))  # fmt: skip
+    assert len(board.tasks) <= FINISHED_ROWS + 2
+    assert len(board.reschedules) == RESCHEDULES
+    assert board.reschedules[-1].n > RESCHEDULES  # numbered from the run's start all the same
+    r = board.robots["r1"]
+    assert len(r.first_plans) <= 22 and len(r.known) <= 22  # what the last pool holds
+    assert sizes[-1] == sizes[1], sizes  # flat from the second thousand on
+    assert "t2999-GoTo" in board.tasks and "t0-GoTo" not in board.tasks  # the newest kept
