@@ -108,6 +108,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="KILL (a crash) or STOP (a frozen peer: noticed only when its token's lease runs out)",
     )
     r.set_defaults(run=_restart)
+    # opportune bench soak: soak_bench.py
+    from . import soak_bench
+
+    soak_bench.register(which, results_dir())
     # opportune bench chaos: chaos_bench.py
     c = which.add_parser(
         "chaos", help="kill each kind of peer at random moments of a busy mission; check no task is lost"
