@@ -71,6 +71,8 @@ def _argv(args: argparse.Namespace) -> list[str]:
         out += ["--seed", str(args.seed)]
     if args.no_dashboard:
         out.append("--no-dashboard")
+    if args.spare:
+        out += ["--spare", args.spare]
     return out
 
 
@@ -80,7 +82,9 @@ def _soak(args: argparse.Namespace, tmpfs: Path | None) -> int:
     from .soak.run import seed_of, soak, victims_of
 
     seed = seed_of(args.seed)
-    plan = soak_plan(args.days, seed, victims_of(args.robots), args.kills_per_day, full_disk=tmpfs is not None)
+    spared = {p.strip() for p in args.spare.split(",") if p.strip()}
+    victims = [v for v in victims_of(args.robots) if v not in spared and v.split("/")[-1] not in spared]
+    plan = soak_plan(args.days, seed, victims, args.kills_per_day, full_disk=tmpfs is not None)
     print(f"soak: {args.days} days, {args.robots} robots, x{args.speed:g}, seed {seed}: "
           f"{plan.scenario.requests} requests, {len(plan.kills)} kills"
           + (f", the disk full from {plan.full_disk[0] / 3600:.1f} h to {plan.full_disk[1] / 3600:.1f} h"
@@ -91,7 +95,8 @@ def _soak(args: argparse.Namespace, tmpfs: Path | None) -> int:
                       dashboard=not args.no_dashboard, say=lambda t: print(t, flush=True))  # fmt: skip
         result.data_on = f"a tmpfs of {args.tmpfs_mib} MiB" if tmpfs is not None else "the machine's disk"
     load = f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at the end (a shared machine)"
-    command = f"opportune bench soak --days {args.days} --robots {args.robots} --speed {args.speed:g} --seed {seed}"
+    command = f"opportune bench soak --days {args.days} --robots {args.robots} --speed {args.speed:g} --seed {seed}" + (
+        f" --spare {args.spare}" if args.spare else "")
     files = write(result, args.out, command, load)
     print(f"ended {result.ended or 'early'} after {result.wall_s:.0f} s: {result.accepted} accepted, "
           f"lost {len(result.lost)}, held twice {len(result.held_twice)}, contradicted {len(result.contradicted)}"
@@ -119,5 +124,7 @@ def register(which: argparse._SubParsersAction[argparse.ArgumentParser], results
     s.add_argument("--tmpfs-mib", type=int, default=64, help="the data folder's tmpfs (default 64 MiB)")
     s.add_argument("--no-tmpfs", action="store_true", help="the data folder on the machine's disk (no full disk)")
     s.add_argument("--no-dashboard", action="store_true", help="no dashboard attached")
+    s.add_argument("--spare", default="", metavar="PEER,PEER",
+                   help="peers never killed: user (the fleet layer), recorder, task (every robot's), r1/task ...")
     s.add_argument("--out", type=Path, default=results, help="the folder for the results (JSON, markdown, PNG)")
     s.set_defaults(run=run)

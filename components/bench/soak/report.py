@@ -13,7 +13,13 @@ from typing import Any
 from .plan import DAY_S
 from .run import SoakResult
 
-LEVEL_AT_S = 4 * 3600  # the level is taken once the first morning's requests have come (08:00 + 4 h)
+# The level is taken once the first day is behind (a soak of one day: once its morning's requests
+# have come, 08:00 + 4 h): start-up and the first solves, which take wall seconds, are behind it.
+LEVEL_AT_S = 4 * 3600
+
+
+def level_at(result: SoakResult) -> int:
+    return DAY_S if result.plan.days >= 2 else LEVEL_AT_S
 FLAT = 0.10  # within 10 % of that level: flat
 
 
@@ -23,7 +29,7 @@ def peer_figures(result: SoakResult) -> dict[str, dict[str, Any]]:
     labels = sorted({label for s in result.samples for label in s.peers})
     for label in labels:
         series = [(s.mission_s, *s.peers[label]) for s in result.samples if label in s.peers]
-        after = [x for x in series if x[0] >= LEVEL_AT_S] or series[-1:]
+        after = [x for x in series if x[0] >= level_at(result)] or series[-1:]
         level = after[0]
         rss_max = max(x[1] for x in after)
         files_max = max(x[2] for x in after)
@@ -48,7 +54,7 @@ def to_json(result: SoakResult) -> dict[str, Any]:
         "days": result.plan.days, "robots": result.robots, "speed": result.speed, "seed": result.plan.seed,
         "requests": result.plan.scenario.requests, "ended": result.ended, "failure": result.failure,
         "wall_s": round(result.wall_s, 1), "mission_s": round(result.mission_s), "data_on": result.data_on,
-        "asked": result.asked, "replies": result.replies,
+        "asked": result.asked, "replies": result.replies, "refusals": result.refusals,
         "accepted": result.accepted, "outcomes": result.outcomes,
         "tasks_lost": len(result.lost), "lost": result.lost,
         "tasks_held_twice": len(result.held_twice), "held_twice": result.held_twice,
@@ -95,7 +101,7 @@ def markdown(result: SoakResult, command: str, load: str, png: str) -> str:
         f"- recordings at most {d['recordings_bytes_max'] / 2**20:.1f} MiB in at most {d['recording_files_max']} files "
         f"(last {d['recordings_bytes_last'] / 2**20:.1f} MiB); journals at most {d['journal_bytes_max'] / 2**10:.0f} KiB "
         f"(last {d['journal_bytes_last'] / 2**10:.0f} KiB)", "",
-        f"Per process, from mission {LEVEL_AT_S // 3600} h on (the level; then the highest; "
+        f"Per process, from mission {level_at(result) // 3600} h on (the level; then the highest; "
         f"flat: within {FLAT:.0%}){': grew more: ' + ', '.join(grown) if grown else ': all flat'}.", "",
         "| process | RSS level | RSS max after | RSS last | growth | open files level / max | threads level / max |",
         "|---|---|---|---|---|---|---|",
@@ -106,7 +112,7 @@ def markdown(result: SoakResult, command: str, load: str, png: str) -> str:
                      f"{growth} | {f['open_files_level']} / {f['open_files_max_after']} | "
                      f"{f['threads_level']} / {f['threads_max_after']} |")  # fmt: skip
     lines += ["", f"![RSS, open files, threads per process; recordings and journals]({png})", ""]
-    for what in ("lost", "held_twice", "contradicted", "not_ended", "two_subtasks_at_once", "robot_tasks_lost",
+    for what in ("refusals", "lost", "held_twice", "contradicted", "not_ended", "two_subtasks_at_once", "robot_tasks_lost",
                  "robot_replies_contradicted"):
         for text in d[what][:20]:
             lines.append(f"- {what}: {text}")

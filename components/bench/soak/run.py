@@ -90,6 +90,7 @@ class SoakResult:
     robot_contradicted: list[str] = field(default_factory=list)
     refused_storage: int = 0  # requests refused with storage_unavailable (the full disk)
     asked: int = 0  # requests the soak's users asked (submits and cancels)
+    refusals: list[str] = field(default_factory=list)  # the first refusals, each with why
     replies: dict[str, int] = field(default_factory=dict)  # what they were told: accepted, each refusal's code
     ended: str = ""
     failure: str | None = None
@@ -116,8 +117,8 @@ mission_start = "08:00"
 
 [recording]
 max_file_mib = 4
-max_file_minutes = 1
-keep_files = 8
+max_file_minutes = 0.5
+keep_files = 4
 keep_days = 0
 min_free_mib = 4
 
@@ -262,6 +263,8 @@ def soak(plan: SoakPlan, robots: int, speed: float, data: Path, *, sample_s: flo
         told = users.replies()
         result.asked = len(told)
         result.replies = dict(collections.Counter(_reply_kind(t.reply) for t in told))
+        result.refusals = [f"{t.name} at {t.at_s / 3600:.2f} h: " + "; ".join(f"{e.code}: {e.detail}" for e in t.reply.errors)
+                           for t in told if isinstance(t.reply, Rejected)][:30]  # fmt: skip
         replies = [Seen(t=t.at_s, message=t.reply) for t in told if isinstance(t.reply, (Accepted, Rejected))]
         _judge(result, [*fleet.seen(clock), *replies], finals.get(namespace),
                {r: o.seen(clock) for r, o in per_robot.items()}, finals)  # fmt: skip

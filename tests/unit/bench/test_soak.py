@@ -1,0 +1,73 @@
+"""The soak's pure parts (components/bench/soak/): the plan of days, who holds a fleet task,
+what /proc says of a process."""
+
+from __future__ import annotations
+
+import os
+
+from opportune.components.bench.soak.holders import Holders
+from opportune.components.bench.soak.plan import DAY_S, soak_plan
+from opportune.components.bench.soak.probe import parse_status, usage
+from opportune.components.world.scenario import Cancellation, Submission
+from opportune.schemas.fleet import Assignment
+from opportune.schemas.pool import PooledTask, TaskPool
+from opportune.schemas.task import Subtask, Task, TaskRequest
+
+
+def test_a_soak_is_mornings_one_after_another_the_same_for_a_seed() -> None:
+    plan = soak_plan(3, seed=7, victims=["user", "r1/task"], kills_per_day=2)
+    assert plan == soak_plan(3, seed=7, victims=["user", "r1/task"], kills_per_day=2)
+    days = {e.at_s // DAY_S for e in plan.scenario.events}
+    assert days == {0, 1, 2}
+    for e in plan.scenario.events:
+        if isinstance(e, Submission):  # each request's window moved with its day
+            day = e.at_s // DAY_S
+            assert e.request.latest_end_s > e.at_s and e.request.latest_end_s // DAY_S in (day, day + 1)
+            assert e.name.startswith(f"d{day + 1}-")
+    names = {e.name for e in plan.scenario.events if isinstance(e, Submission)}
+    assert len(names) == plan.scenario.requests  # unique over the days
+    cancels = [e for e in plan.scenario.events if isinstance(e, Cancellation)]
+    assert all(c.name in names for c in cancels)
+    assert len(plan.kills) == 6 and all(k.peer in ("user", "r1/task") for k in plan.kills)
+    assert [k.at_s // DAY_S for k in plan.kills] == [0, 0, 1, 1, 2, 2]
+    assert plan.full_disk is not None and plan.full_disk[0] // DAY_S == 1  # the middle day
+    assert soak_plan(1, seed=7, victims=[], full_disk=False).full_disk is None
+
+
+def _pool(robot: str, t: int, *held: tuple[str, str]) -> TaskPool:
+    def task(i: str) -> Task:
+        r = TaskRequest(type="GoTo", owner="Ann", latest_end_s=3600, params={"room": "Lab"})
+        s = Subtask(id=f"{i}.visit", task_id=i, type="Visit", owner="Ann", start_location="Lab", earliest_start_s=0,
+                    end_location="Lab", latest_end_s=3600, operation_s=60, priority=5)  # fmt: skip
+        return Task(id=i, request=r, subtasks=[s])
+
+    return TaskPool(robot=robot, t_s=t, tasks=[PooledTask(task=task(i), state=s) for i, s in held])  # type: ignore[arg-type]
+
+
+def _assign(t: int, fid: str, robot: str, rid: str, action: str = "assign") -> Assignment:
+    r = TaskRequest(type="GoTo", owner="Ann", latest_end_s=3600, params={"room": "Lab"})
+    return Assignment(t_s=t, action=action, task_id=fid, policy="cost", request=r, robot=robot, robot_task_id=rid)  # type: ignore[arg-type]
+
+
+def test_a_fleet_task_in_two_robots_pools_at_once_is_held_twice() -> None:
+    h = Holders()
+    h.assignment(_assign(10, "f1", "r1", "t1"))
+    h.pool("r1", _pool("r1", 11, ("t1", "scheduled")))
+    h.assignment(_assign(20, "f1", "r2", "t7", action="move"))
+    h.pool("r1", _pool("r1", 21, ("t1", "cancelled")))  # r1 let it go first
+    h.pool("r2", _pool("r2", 22, ("t7", "scheduled")))
+    assert h.twice == []
+    h.assignment(_assign(30, "f2", "r1", "t2"))
+    h.pool("r1", _pool("r1", 31, ("t2", "running")))
+    h.assignment(_assign(40, "f2", "r2", "t8", action="move"))
+    h.pool("r2", _pool("r2", 41, ("t7", "done"), ("t8", "scheduled")))  # r1 still runs it
+    assert h.twice == ["f2 held by r1, r2 at 41 s"]
+    h.pool("r2", _pool("r2", 42, ("t7", "done"), ("t8", "running")))
+    assert len(h.twice) == 1  # said once
+
+
+def test_what_proc_says_of_a_process() -> None:
+    assert parse_status("Name:\tpython\nVmRSS:\t  123456 kB\nThreads:\t7\n") == (123456, 7)
+    me = usage(os.getpid())
+    assert me is not None and me.rss_kib > 1000 and me.threads >= 1 and me.open_files >= 3
+    assert usage(2**22 + 12345) is None  # above pid_max: no such process
