@@ -109,9 +109,22 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     r.set_defaults(run=_restart)
     # opportune bench soak: soak_bench.py
-    from . import soak_bench
-
-    soak_bench.register(which, results_dir())
+    s = which.add_parser("soak", help="a fleet for days of random mornings at a high speed: memory, files, "
+                                      "nothing lost (kills and a full disk on the way)")  # fmt: skip
+    s.add_argument("--days", type=int, default=7, help="simulated days, a random morning each (default 7)")
+    s.add_argument("--robots", type=int, default=3, help="robots of the fleet (default 3)")
+    s.add_argument("--speed", type=float, default=1200.0, help="the mission clock's speed (default 1200: a day in 72 s)")
+    s.add_argument("--seed", type=int, help="draws the mornings, the kills (default: a random one, printed)")
+    s.add_argument("--kills-per-day", type=int, default=2, help="peers killed with SIGKILL each morning (default 2)")
+    s.add_argument("--spare", default="", metavar="PEER,PEER",
+                   help="peers never killed: user (the fleet layer), recorder, task (every robot's), r1/task ...")
+    s.add_argument("--limit", type=float, default=3600.0, metavar="S", help="give up after S real seconds")
+    s.add_argument("--sample-s", type=float, default=1.0, metavar="S", help="measure every S real seconds")
+    s.add_argument("--tmpfs-mib", type=int, default=64, help="the data folder's tmpfs (default 64 MiB)")
+    s.add_argument("--no-tmpfs", action="store_true", help="the data folder on the machine's disk (no full disk)")
+    s.add_argument("--no-dashboard", action="store_true", help="no dashboard attached")
+    s.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown, PNG)")
+    s.set_defaults(run=_soak)
     # opportune bench chaos: chaos_bench.py
     c = which.add_parser(
         "chaos", help="kill each kind of peer at random moments of a busy mission; check no task is lost"
@@ -280,6 +293,12 @@ def _fuzz(args: argparse.Namespace) -> int:
 
 def _restart(args: argparse.Namespace) -> int:
     from .restart_bench import run
+
+    return run(args)
+
+
+def _soak(args: argparse.Namespace) -> int:
+    from .soak_bench import run
 
     return run(args)
 

@@ -136,10 +136,12 @@ def plot(result: SoakResult, out: Path) -> bool:
             ys = [s.peers[label][k] / (1024 if k == 0 else 1) for s in result.samples if label in s.peers]
             ax.plot(xs, ys, label=label, linewidth=1)
     days = [s.mission_s / DAY_S for s in result.samples]
-    axes[3].plot(days, [s.recordings / 2**20 for s in result.samples], label="recordings (MiB)")
-    axes[3].plot(days, [s.journal / 2**20 for s in result.samples], label="journals (MiB)")
-    axes[3].plot(days, [s.free / 2**20 for s in result.samples], label="free on the data disk (MiB)", linestyle=":")
-    for ax, title in zip(axes, ("RSS (MiB)", "open files", "threads", "on disk"), strict=True):
+    axes[3].plot(days, [s.recordings / 2**10 for s in result.samples], label="recordings (KiB)")
+    axes[3].plot(days, [s.journal / 2**10 for s in result.samples], label="journals (KiB)")
+    free = axes[3].twinx()
+    free.plot(days, [s.free / 2**20 for s in result.samples], color="green", linestyle=":", label="free (MiB)")
+    free.set_ylabel("free on the data disk (MiB, dotted)")
+    for ax, title in zip(axes, ("RSS (MiB)", "open files", "threads", "recordings, journals (KiB)"), strict=True):
         ax.set_ylabel(title)
         ax.grid(alpha=0.3)
     if result.disk:

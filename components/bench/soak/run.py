@@ -360,7 +360,8 @@ def _kill(launch: Launch, kill: Any, now: float, result: SoakResult, namespace: 
 
 def _sample(launch: Launch, board: Dashboard | None, data: Path, wall_s: float, mission_s: float) -> Sample:
     peers: dict[str, tuple[int, int, int]] = {}
-    processes = [(p.name, p.process.pid) for p in launch.peers if p.process.poll() is None]
+    # labels without the run's namespace: r1/task, user (the fleet), recorder
+    processes = [(p.name.removeprefix(launch.robot), p.process.pid) for p in launch.peers if p.process.poll() is None]
     if board is not None and board.process.poll() is None:
         processes.append(("dashboard", board.process.pid))
     for label, pid in processes:
