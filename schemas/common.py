@@ -66,6 +66,8 @@ ErrorCode = Literal[
     "cooldown_without_dependency",
     "hard_end_without_soft_window",
     "hard_end_before_latest_end",
+    "reversed_service_window",
+    "service_before_window",
     "self_edge",
     "disconnected_map",
     "conflicting_edges",
@@ -75,6 +77,7 @@ ErrorCode = Literal[
     "window_too_small",
     "cooldown_too_short",
     "window_passed",
+    "service_window_passed",
     "unreachable",
     # the solver
     "invalid_option",

@@ -126,6 +126,7 @@ class Scheduled(_Reply, frozen=True, kw_only=True):
     entries: Annotated[list[ScheduledSubtask], MANY] = []
     bound: float | None = None  # the solver's proven lower bound, same units
     gap: float | None = None  # relative gap (objective - bound) / objective
+    first_schedule_s: float | None = None  # seconds from the request to the first schedule found (None: not told)
 
 
 class Optimal(Scheduled, frozen=True, kw_only=True, tag="optimal"):

@@ -50,6 +50,13 @@ class Subtask(Wire, frozen=True, kw_only=True):
     that cost per minute late and per unit of priority, never past
     ``latest_end_hard_s`` when that is given.  None (the default): the latest
     end is hard, as in the slides.  The cool-down is hard either way.
+
+    ``earliest_service_s`` and ``latest_service_s`` are a window on the
+    service start, the moment the robot, arrived at ``start_location``,
+    begins its operation there ("at reception, not before 10:00"; a TSPTW
+    customer's ready time and due date).  The window above bounds when the
+    robot sets off and when it is done; this one only when it serves: it may
+    arrive early and wait.  None (the default): no bound beyond the window.
     """
 
     id: Name
@@ -70,6 +77,8 @@ class Subtask(Wire, frozen=True, kw_only=True):
     failures: Annotated[list[Name], FEW] = []
     late_cost_per_min: LateCost | None = None
     latest_end_hard_s: Seconds | None = None
+    earliest_service_s: Seconds | None = None
+    latest_service_s: Seconds | None = None
 
 
 class Task(Wire, frozen=True, kw_only=True):

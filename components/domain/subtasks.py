@@ -2,7 +2,8 @@
 
 These are input errors (the pool cannot even be stated): unknown
 locations, duplicate ids, a dependency on a missing subtask, a dependency
-cycle, a cool-down without a dependency, a reversed window.  The scheduler's
+cycle, a cool-down without a dependency, a reversed window (or window on the
+service start).  The scheduler's
 numeric checks (a window too small for its subtask) come later, in
 :mod:`opportune.components.scheduler.checks`.
 """
@@ -64,6 +65,7 @@ def check_subtasks(
                     where=f"{place}.latest_end_hard_s",
                 )
             )
+        errors.extend(_service_window(s, place))
         if s.cooldown_s is not None and s.depends_on is None:
             errors.append(
                 Error(
@@ -91,6 +93,24 @@ def check_subtasks(
             )
     errors.extend(_cycles(subtasks, ids, where))
     return errors
+
+
+def _service_window(s: Subtask, place: str) -> list[Error]:
+    """The window on the service start must be a window, and reachable: the robot
+    cannot arrive before it sets off."""
+    first, last = s.earliest_service_s, s.latest_service_s
+    if last is None:
+        return []
+    if first is not None and last < first:
+        return [Error(code="reversed_service_window",
+                      detail=f"latest service start {last} s is before earliest service start {first} s",
+                      where=f"{place}.latest_service_s")]  # fmt: skip
+    if last < s.earliest_start_s:
+        return [Error(code="service_before_window",
+                      detail=f"latest service start {last} s is before the earliest start {s.earliest_start_s} s: "
+                      "the robot cannot arrive before it sets off",
+                      where=f"{place}.latest_service_s")]  # fmt: skip
+    return []
 
 
 def _cycles(subtasks: Sequence[Subtask], ids: dict[str, int], where: str) -> list[Error]:

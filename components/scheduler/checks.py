@@ -9,6 +9,9 @@
 And two that the slides leave implicit but a robot meets at once: the window
 has not already passed (it must still hold the subtask after the robot is
 free), and the subtask's own travel is possible (no blocked path cuts it).
+A window on the service start counts: the work cannot end before its ready
+time plus the work, and a latest service start must not have passed when
+the robot is free.
 """
 
 from __future__ import annotations
@@ -41,26 +44,42 @@ def precheck(p: Problem) -> list[Error]:
         work = f"operation {p.operation[i] * u} s + travel {inner * u} s"
         # the slides' check is on the window itself, wherever now is
         wmin = ceil_div(s.earliest_start_s - p.now_s, u)
+        since = "earliest start"
+        if s.earliest_service_s is not None and s.earliest_service_s > s.earliest_start_s:
+            wmin, since = ceil_div(s.earliest_service_s - p.now_s, u), "earliest service start"
         need = wmin + p.operation[i] + inner
+        ready = p.ready[i] if p.ready else 0
         if need > p.wmax[i]:
             errors.append(
                 Error(
                     code="window_too_small",
                     detail=(
-                        f"the window is too small: from its earliest start, {_at(p, wmin)}, {work} "
+                        f"the window is too small: from its {since}, {_at(p, wmin)}, {work} "
                         f"end at {_at(p, need)}, after its latest end, {_latest(p, i)}{step}"
                     ),
                     where=where,
                 )
             )
-        elif max(p.wmin[i], p.origin_time) + p.operation[i] + inner > p.wmax[i]:
-            end = max(p.wmin[i], p.origin_time) + p.operation[i] + inner
+        elif max(p.wmin[i], p.origin_time, ready) + p.operation[i] + inner > p.wmax[i]:
+            end = max(p.wmin[i], p.origin_time, ready) + p.operation[i] + inner
             errors.append(
                 Error(
                     code="window_passed",
                     detail=(
                         f"too late: the robot is free at {_at(p, p.origin_time)}, and {work} end at "
                         f"{_at(p, end)}, after its latest end, {_latest(p, i)}{step}"
+                    ),
+                    where=where,
+                )
+            )
+        by = p.serve_by[i] if p.serve_by else None
+        if by is not None and max(p.wmin[i], p.origin_time) > by:
+            errors.append(
+                Error(
+                    code="service_window_passed",
+                    detail=(
+                        f"too late: the robot cannot set off before {_at(p, max(p.wmin[i], p.origin_time))}, "
+                        f"after its latest service start, {_at(p, by)}{step}"
                     ),
                     where=where,
                 )

@@ -130,9 +130,12 @@ def dispatch(p: Problem) -> list[int] | None:
             if travel is None or inner is None:
                 continue
             s = max(p.wmin[k], p.origin_time, t + p.gap, ends[i] + p.gap if i is not None else 0)
-            e = s + p.operation[k] + travel + inner
+            e = max(s + p.operation[k] + travel + inner, p.earliest_end(k))
+            late = max(0, e - p.wmax[k])
+            if not p.arrives_in_time(k, s, travel):
+                late += s + travel - (p.serve_by[k] or 0)
             due = p.due[k] if p.late_cost and p.late_cost[k] else p.wmax[k]  # a soft window: urgent by its due time
-            keys[k] = (max(0, e - p.wmax[k]), due - p.operation[k] - inner, e)
+            keys[k] = (late, due - p.operation[k] - inner, e)
         if not keys:
             return None
         u = min(keys, key=lambda k: keys[k])
@@ -145,7 +148,8 @@ def dispatch(p: Problem) -> list[int] | None:
                 continue
             i = p.depends[u]
             s_u = max(p.wmin[u], e + p.gap, ends[i] + p.gap if i is not None else 0)
-            if s_u + p.operation[u] + tr + (p.inner(u) or 0) <= p.wmax[u]:
+            e_u = max(s_u + p.operation[u] + tr + (p.inner(u) or 0), p.earliest_end(u))
+            if e_u <= p.wmax[u] and p.arrives_in_time(u, s_u, tr):
                 pick = j
         placed.append(pick)
         done.add(pick)

@@ -132,6 +132,7 @@ def _build_opportune(p: Problem, f: Facts) -> Built:
         return m.e[j] >= m.s[j] + p.operation[j] + (p.inner(j) or 0) + d_in
 
     m.previous_travel = pyo.Constraint(n, rule=travel)
+    _serve_by(m, p, into)
     # Previous(i, j) => s_i < e_i < s_j, where preprocessing proved i before j: no variable
     forced = [(i, j) for i in n for j in f.before[i] if f.le[i] + g > f.es[j]]  # else the bounds say it
     m.forced_order = pyo.Constraint(forced, rule=lambda m, i, j: m.s[j] >= m.e[i] + g)
@@ -156,6 +157,19 @@ def _build_opportune(p: Problem, f: Facts) -> Built:
     _entry_cuts(m, p, into)
     m.obj = pyo.Objective(expr=_objective(m, p), sense=pyo.minimize)
     return Built(model=m, arcs=arcs)
+
+
+def _serve_by(m: pyo.ConcreteModel, p: Problem, into: dict[int, list[Arc]]) -> None:
+    """The latest service start: the robot has arrived by it, ``s_j + d(l^e_prev, l^s_j) <= serve_by_j``,
+    the travel in written over j's arcs (exactly one is taken).  The ready time needs no constraint: it is
+    a bound on the end (``e_j >= ready_j + o_j + d(l^s_j, l^e_j)``), in the variables' bounds."""
+    bounded = [j for j in range(p.n) if p.serve_by and p.serve_by[j] is not None]
+
+    def arrive(m: pyo.ConcreteModel, j: int) -> pyo.Expression:
+        d_in = sum((p.travel_in(None if a[0] == ORIGIN else a[0], j) or 0) * m.prev[a] for a in into[j])
+        return m.s[j] + d_in <= p.serve_by[j]
+
+    m.serve_by = pyo.Constraint(bounded, rule=arrive)
 
 
 def _objective(m: pyo.ConcreteModel, p: Problem) -> pyo.Expression:
@@ -205,11 +219,9 @@ def _build_paper(p: Problem) -> Built:
     m.s = pyo.Var(
         n, domain=pyo.Integers, bounds=lambda _m, i: (p.wmin[i], p.wmax[i] - p.operation[i] - inner(i))
     )
-    m.e = pyo.Var(
-        n, domain=pyo.Integers, bounds=lambda _m, i: (p.wmin[i] + p.operation[i] + inner(i), p.wmax[i])
-    )
+    m.e = pyo.Var(n, domain=pyo.Integers, bounds=lambda _m, i: (p.earliest_end(i), p.wmax[i]))
     m.prev = pyo.Var(arcs, domain=pyo.Binary)
-    _chain(m, p, arcs)
+    _serve_by(m, p, _chain(m, p, arcs))
 
     def off(m: pyo.ConcreteModel, i: int, j: int) -> pyo.Expression:
         return horizon * (1 - m.prev[i, j])

@@ -46,8 +46,9 @@ def _forward(
         i = p.depends[k]
         if i is not None:
             s = max(s, ends[pos[i]] + p.gap)
-        e = s + p.operation[k] + (travel if travel is not None else 10**6) + (p.inner(k) or 0)
-        if travel is None or e > p.wmax[k]:
+        e = max(s + p.operation[k] + (travel if travel is not None else 10**6) + (p.inner(k) or 0),
+                p.earliest_end(k))  # fmt: skip
+        if travel is None or e > p.wmax[k] or not p.arrives_in_time(k, s, travel):
             ok = False
         c = p.cooldown[k]
         if i is not None and c is not None and e - ends[pos[i]] > c:
@@ -56,6 +57,17 @@ def _forward(
         total += p.end_cost(k, e)
         t, prev = e, k
     return total, ok
+
+
+def _arrives_late(p: Problem, order: Sequence[int], r: int, ends: list[int]) -> bool:
+    """Whether ``order[r]`` sets off so late (after its predecessor's end) that it misses its latest service
+    start: set-offs only rise as the prefix changes, so nothing after it mends that."""
+    if not p.serve_by or p.serve_by[order[r]] is None:
+        return False
+    prev = order[r - 1] if r else None
+    s = max(p.wmin[order[r]], p.origin_time, (ends[r - 1] if r else p.origin_time - p.gap) + p.gap)
+    travel = p.travel_in(prev, order[r])
+    return travel is not None and not p.arrives_in_time(order[r], s, travel)
 
 
 def improve(
@@ -108,8 +120,8 @@ def _best_window(
     cooled = {
         k: [j for j in range(p.n) if p.depends[j] == k and p.cooldown[j] is not None] for k in window
     }
-    suffix_floor = sum(p.priority[k] * (p.wmin[k] + p.min_duration(k)) for k in order[r + w :])
-    floor = {k: p.priority[k] * (p.wmin[k] + p.min_duration(k)) for k in window}
+    suffix_floor = sum(p.priority[k] * p.earliest_end(k) for k in order[r + w :])
+    floor = {k: p.priority[k] * p.earliest_end(k) for k in window}
     found: list[tuple[list[int], int]] = []
     best = [incumbent]
     cand = list(order)
@@ -147,7 +159,7 @@ def _best_window(
             cand[r + depth] = k
             pos[k] = r + depth
             added, ok = _forward(p, cand, pos, r + depth, ends, r + depth + 1)
-            if not ok and ends[r + depth] > p.wmax[k]:
+            if not ok and (ends[r + depth] > p.wmax[k] or _arrives_late(p, cand, r + depth, ends)):
                 continue  # too late already: only rises from here
             c = partial + added
             new_floor = rest_floor - floor[k]

@@ -43,8 +43,13 @@ def derive(p: Problem, rounds: int = 50) -> Facts:
     dur = [p.operation[j] + (p.inner(j) or 0) for j in range(n)]
     es = [max(p.wmin[j], p.origin_time) for j in range(n)]
     le = list(p.wmax)
-    ee = [es[j] + dur[j] + tmin[j] for j in range(n)]
+    # a ready time delays the end, however early the robot arrives; a latest
+    # service start bounds the set-off by the least travel there
+    ee = [max(es[j] + dur[j] + tmin[j], p.earliest_end(j)) for j in range(n)]
     ls = [le[j] - dur[j] - tmin[j] for j in range(n)]
+    for j, by in enumerate(p.serve_by):
+        if by is not None:
+            ls[j] = min(ls[j], by - tmin[j])
     before: list[set[int]] = [set() for _ in range(n)]
     for j in range(n):
         i = p.depends[j]

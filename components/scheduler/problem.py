@@ -18,6 +18,14 @@ The robot is a chain's origin: it sets off from ``origin`` (its location, or
 the end location of the subtask it is running) at ``origin_time`` (0, or the
 expected end of that running subtask plus the transition).
 
+A window on the service start (``earliest_service_s``, ``latest_service_s``)
+is kept apart from the window: ``ready`` and ``serve_by`` (units, rounded
+conservatively: up and down).  The robot arrives at the start location at
+its set-off plus the travel there, waits until ``ready`` if it is early, and
+must have arrived by ``serve_by``; so a ready time is a floor on the end
+(``e >= ready + o + d(l^s, l^e)``) and a latest service start an upper bound
+on the set-off plus the travel in (``s + d(prev, l^s) <= serve_by``).
+
 A subtask that depends on one already done (or running) has no dependency
 left in the problem: its window is narrowed instead, exactly: it starts no
 sooner than that end plus the transition, and, with a cool-down, it ends no
@@ -63,6 +71,9 @@ class Problem:
     # soft windows (soft.py): wmax above is then the hard end; () when every window is hard
     due: tuple[int, ...] = ()  # the soft latest end, units from now
     late_cost: tuple[int, ...] = ()  # per unit late and unit of priority (0: a hard window)
+    # the window on the service start, units from now; () when no subtask has one
+    ready: tuple[int, ...] = ()  # the service starts no sooner (the robot waits there)
+    serve_by: tuple[int | None, ...] = ()  # the robot has arrived by then (None: no bound)
 
     @property
     def n(self) -> int:
@@ -79,6 +90,19 @@ class Problem:
 
     def min_duration(self, j: int) -> int:
         return self.operation[j] + (self.inner(j) or 0)
+
+    def earliest_end(self, k: int) -> int:
+        """The least end of k in any order: from its earliest start, or from its
+        ready time when the service may not start before."""
+        ready = self.ready[k] if self.ready else 0
+        return max(self.wmin[k], ready) + self.operation[k] + (self.inner(k) or 0)
+
+    def arrives_in_time(self, k: int, s: int, travel: int) -> bool:
+        """Whether setting off at s with ``travel`` to go reaches k's start location by its latest service start."""
+        if not self.serve_by:
+            return True
+        by = self.serve_by[k]
+        return by is None or s + travel <= by
 
     def end_cost(self, k: int, e: int) -> int:
         """What subtask k ending at e adds to the objective: ``p_k e``, plus
@@ -144,7 +168,12 @@ def build_problem(
     inner = [dist[index[s.start_location]][index[s.end_location]] or 0 for s in todo]
     longest = max((d for row in dist for d in row if d is not None), default=0)
     cooling = [ceil_div(s.cooldown_s or 0, u) for s in todo]
-    ends_by = horizon(cooling, wmin, operation, inner, longest, origin_time, gap)
+    served = any(s.earliest_service_s is not None or s.latest_service_s is not None for s in todo)
+    ready = [max(0, ceil_div(s.earliest_service_s - zero_s, u)) if s.earliest_service_s is not None else 0
+             for s in todo]  # fmt: skip
+    serve_by = [None if s.latest_service_s is None else (s.latest_service_s - zero_s) // u for s in todo]
+    ends_by = horizon(cooling, [max(a, b) for a, b in zip(wmin, ready, strict=True)], operation, inner, longest,
+                      origin_time, gap)  # fmt: skip
     due, late_cost = soften(todo, wmax, ends_by, zero_s, u)  # soft windows: wmax becomes the hard end
     for k, s in enumerate(todo):
         done = done_end.get(s.depends_on) if s.depends_on else None
@@ -171,4 +200,6 @@ def build_problem(
         now_s=zero_s,
         due=due,
         late_cost=late_cost,
+        ready=tuple(ready) if served else (),
+        serve_by=tuple(serve_by) if served else (),
     )

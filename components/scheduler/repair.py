@@ -4,7 +4,8 @@ When no construction gives a feasible order (wide windows in a large pool
 defeat the greedy rules: each choice looks fine until the last subtasks no
 longer fit), the best order so far is repaired.  Its *violation* is how far
 its forward times overshoot what the model allows, summed in units: each
-subtask's end past its latest end, and each cool-down overshot.  Moves of one
+subtask's end past its latest end, its arrival past its latest service
+start, and each cool-down overshot.  Moves of one
 subtask (the first one late, earlier; or one before it, later) are tried and
 the best that lowers the violation is kept; when none does, a seeded random
 move shakes the order.  It stops at a violation of zero (the forward times
@@ -45,8 +46,10 @@ def violation(p: Problem, order: Sequence[int]) -> tuple[int, int]:
             if pos.get(i, len(order)) > r:
                 return 10**9, r
             s = max(s, ends[pos[i]] + p.gap)
-        e = s + p.operation[k] + travel + inner
+        e = max(s + p.operation[k] + travel + inner, p.earliest_end(k))
         late = max(0, e - p.wmax[k])
+        if p.serve_by and p.serve_by[k] is not None:
+            late += max(0, s + travel - p.serve_by[k])  # arrived after its latest service start
         c = p.cooldown[k]
         if i is not None and c is not None:
             late += max(0, e - ends[pos[i]] - c)

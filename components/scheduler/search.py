@@ -180,6 +180,8 @@ def search(
         return None if more is None else alone_at_least + more
 
     es, cool = f.es, p.cooldown
+    # the latest arrival at each start location (a latest service start), or None
+    by = list(p.serve_by) if p.serve_by else [None] * n
 
     def retime(
         order: list[int], starts: list[int], ends: list[int], a: int, need: int
@@ -210,6 +212,9 @@ def search(
                 if up is not None and e < up:
                     e = up
                 if e > le[k] or s > ls[k]:
+                    return None
+                b = by[k]
+                if b is not None and s + tr > b:  # type: ignore[operator]
                     return None
                 starts[r], ends[r] = s, e
                 prev_end = e
@@ -249,8 +254,11 @@ def search(
             if tr is None:
                 continue
             s = max(f.es[j], t + g)
+            b = by[j]
+            if b is not None and s + tr > b:
+                continue  # it would arrive after its latest service start
             e = s + op[j] + tr + inner[j]
-            if e < f.ee[j]:  # a later dependent's cool-down already demands a later end
+            if e < f.ee[j]:  # a ready time, or a later dependent's cool-down, demands a later end
                 e = f.ee[j]
             if e > f.le[j]:
                 continue

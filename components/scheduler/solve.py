@@ -26,6 +26,7 @@ from opportune.schemas.solve import (
     Infeasible,
     NoSolutionInTime,
     Optimal,
+    Scheduled,
     SolveOptions,
     SolveReply,
     SolveRequest,
@@ -164,6 +165,24 @@ def solve_problem(
     hint: Sequence[str] = (),
     progress: Progress | None = None,
 ) -> SolveReply:
+    """:func:`_solve_problem`, its reply saying when its first schedule was found."""
+    t0 = time.perf_counter() if t0 is None else t0
+    first: list[float] = []
+    reply = _solve_problem(p, options, t0, hint, progress, first)
+    if isinstance(reply, Scheduled) and reply.first_schedule_s is None:
+        found = first[0] if first else reply.build_time_s + reply.solve_time_s
+        reply = msgspec.structs.replace(reply, first_schedule_s=round(found, 4))
+    return reply
+
+
+def _solve_problem(
+    p: Problem,
+    options: SolveOptions,
+    t0: float,
+    hint: Sequence[str],
+    progress: Progress | None,
+    first: list[float],
+) -> SolveReply:
     """Preprocess, start, improve, search, then the MIP for what is left open.
 
     Budgets adapt to the pool and to what each step achieves (docs/model.md,
@@ -173,14 +192,13 @@ def solve_problem(
     pools where the MIP cannot pay off); each step starts from the best
     schedule so far, and the reply is the best of all of them.
     """
-    t0 = time.perf_counter() if t0 is None else t0
     deadline = t0 + options.time_limit_s
     grid = _grid(p)
     facts = derive(p) if options.model == "opportune" else None
     if facts is not None and facts.infeasible:
         return grid.infeasible(f"proven infeasible before solving: {facts.infeasible}", "preprocess",
                                Timing.since(t0))  # fmt: skip
-    best = _Best(p, progress, t0)
+    best = _Best(p, progress, t0, first)
     searched_first = False
     if options.warm_start:
         index = {s.id: k for k, s in enumerate(p.subtasks)}
@@ -294,9 +312,11 @@ class _Best:
     """The best schedule so far: every step offers its own, the best is kept
     (and told to ``progress``, so a solve stopped at its deadline still has it)."""
 
-    def __init__(self, p: Problem, progress: Progress | None = None, t0: float = 0.0) -> None:
+    def __init__(self, p: Problem, progress: Progress | None = None, t0: float = 0.0,
+                 first: list[float] | None = None) -> None:  # fmt: skip
         self.p = p
         self.progress, self.t0 = progress, t0
+        self.first = first if first is not None else []  # when the first schedule was found (s from t0)
         self.order: list[int] | None = None
         self.objective: int | None = None
         self.method = "heuristic"
@@ -309,9 +329,12 @@ class _Best:
             return
         c = cost(self.p, order, times[1])
         if self.objective is None or c < self.objective:
+            if not self.first:
+                self.first.append(time.perf_counter() - self.t0)
             self.order, self.objective, self.method = list(order), c, method
             if self.progress is not None:
-                self.progress(_reply(self.p, self.order, TimeLimitFeasible, None, method, Timing.since(self.t0)))
+                told = _reply(self.p, self.order, TimeLimitFeasible, None, method, Timing.since(self.t0))
+                self.progress(msgspec.structs.replace(told, first_schedule_s=round(self.first[0], 4)))
 
     def start(self) -> heuristic.Start | None:
         if self.order is None:

@@ -35,6 +35,7 @@ def earliest_times(p: Problem, order: Sequence[int]) -> tuple[list[int], list[in
         return None
     dur: list[int] = []
     floor_s: list[int] = []
+    floor_e: list[int] = []  # the least end: from the earliest start, or the ready time
     prev: int | None = None
     for r, k in enumerate(order):
         travel = p.travel_in(prev, k)
@@ -44,6 +45,7 @@ def earliest_times(p: Problem, order: Sequence[int]) -> tuple[list[int], list[in
             return None
         dur.append(p.operation[k] + inner + travel)
         floor_s.append(max(p.wmin[k], p.origin_time))
+        floor_e.append(p.earliest_end(k))
         prev = k
     pairs: list[tuple[int, int, int]] = []  # (the depended on's rank, the dependant's, its cool-down)
     for r, k in enumerate(order):
@@ -60,9 +62,11 @@ def earliest_times(p: Problem, order: Sequence[int]) -> tuple[list[int], list[in
             i = p.depends[k]
             if i is not None:
                 s = max(s, ends[pos[i]] + p.gap)
-            e = max(s + dur[r], p.wmin[k] + p.operation[k] + (p.inner(k) or 0), raised[r])
+            e = max(s + dur[r], floor_e[r], raised[r])
             if e > p.wmax[k] or s > p.wmax[k] - p.operation[k] - (p.inner(k) or 0):
                 return None
+            if not p.arrives_in_time(k, s, dur[r] - p.operation[k] - (p.inner(k) or 0)):
+                return None  # set-offs only rise: it will never arrive in time
             starts[r], ends[r] = s, e
         first = m
         for a, b, c in pairs:

@@ -50,7 +50,9 @@ def least_times(p: Problem, order: Sequence[int]) -> tuple[tuple[int, ...], tupl
         dur[r] = o + travel + inner
         s_lo[r] = max(p.wmin[k], p.origin_time)
         s_hi[r] = p.wmax[k] - o - inner
-        e_lo[r] = p.wmin[k] + o + inner
+        if p.serve_by and p.serve_by[k] is not None:  # arrived by the latest service start
+            s_hi[r] = min(s_hi[r], p.serve_by[k] - travel)  # type: ignore[operator]
+        e_lo[r] = max(p.wmin[k], _ready(p, k)) + o + inner  # the service waits for its ready time
         e_hi[r] = p.wmax[k]
         i = p.depends[k]
         if i is not None:
@@ -81,6 +83,15 @@ def least_times(p: Problem, order: Sequence[int]) -> tuple[tuple[int, ...], tupl
         if not raised:
             return tuple(s), tuple(e)
     return None
+
+
+def _ready(p: Problem, k: int) -> int:
+    return p.ready[k] if p.ready else 0
+
+
+def _arrives_late(p: Problem, k: int, s: int, travel: int) -> bool:
+    by = p.serve_by[k] if p.serve_by else None
+    return by is not None and s + travel > by
 
 
 def order_cost(p: Problem, order: Sequence[int], ends: Sequence[int]) -> int:
@@ -116,7 +127,7 @@ def oracle(problem: Problem, max_subtasks: int = 9) -> OracleResult:
             inner = p.inner(k)
             if inner is None:
                 return None
-            e = max(p.wmin[k], p.origin_time, last_end + p.gap) + p.operation[k] + inner
+            e = max(p.wmin[k], p.origin_time, last_end + p.gap, _ready(p, k)) + p.operation[k] + inner
             if e > p.wmax[k]:
                 return None
             total += _end_cost(p, k, e)
@@ -143,8 +154,8 @@ def oracle(problem: Problem, max_subtasks: int = 9) -> OracleResult:
                 s = max(s, fwd_end[prev] + p.gap)
             if i is not None:
                 s = max(s, fwd_end[i] + p.gap)
-            e = s + p.operation[k] + travel + inner
-            if e > p.wmax[k]:
+            e = max(s + travel, _ready(p, k)) + p.operation[k] + inner
+            if e > p.wmax[k] or _arrives_late(p, k, s, travel):
                 continue
             cost = prefix_cost + _end_cost(p, k, e)
             order.append(k)

@@ -15,6 +15,10 @@ The rules (one robot, one chain, in list order, from the robot's origin):
 - a dependency ends (plus transition) before the dependent starts, and the
   dependent ends within its cool-down of that end
 - the pool, minus the running and completed subtasks, appears exactly once
+- a window on the service start: the robot arrives at ``s_j + d(le_prev, ls_j)``
+  no later than ``latest_service_s``, and serves no sooner than
+  ``earliest_service_s`` (it waits): ``e_j >= max(arrival, earliest_service_s)
+  + o_j + d(ls_j, le_j)``
 - a soft window (``late_cost_per_min``) may be passed, up to
   ``latest_end_hard_s`` when given; each entry's ``late_s`` must say by how
   much; the cool-down stays hard
@@ -158,6 +162,8 @@ def validate(
             )
         if sub is not None:
             _check_window(sub, s, e, inner, bad)
+            if travel is not None and inner is not None:
+                _check_service(sub, s, e, travel, inner, bad)
             late = max(0, e - sub.latest_end_s) if sub.late_cost_per_min is not None else 0
             if entry.late_s != late:  # (a hard window ending late is a window_end already)
                 bad("late", sid, f"says it ends {entry.late_s} s late, but it ends at {e} s, latest end {sub.latest_end_s} s")
@@ -256,6 +262,25 @@ def _check_fields(
     ):
         if got != want:
             bad("mismatch", sub.id, f"entry {k} has {name} {got!r}, the subtask has {want!r}")
+
+
+def _check_service(
+    sub: Subtask, s: int, e: int, travel: int, inner: int, bad: Callable[[str, str, str], None]
+) -> None:
+    """The window on the service start: the robot arrives at ``s + travel``, serves from then or from the
+    ready time if later, and must have arrived by the latest service start."""
+    arrival = s + travel
+    if sub.latest_service_s is not None and arrival > sub.latest_service_s:
+        bad("service_late", sub.id,
+            f"arrives at {arrival} s (sets off {s} s + travel {travel} s), after its latest service start "
+            f"{sub.latest_service_s} s")  # fmt: skip
+    if sub.earliest_service_s is not None:
+        serve = max(arrival, sub.earliest_service_s)
+        if e < serve + sub.operation_s + inner:
+            bad("service_early", sub.id,
+                f"ends at {e} s, but its service starts at {serve} s at the earliest (earliest service start "
+                f"{sub.earliest_service_s} s) + operation {sub.operation_s} + travel {inner} = "
+                f"{serve + sub.operation_s + inner} s")  # fmt: skip
 
 
 def _check_window(

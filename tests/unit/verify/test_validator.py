@@ -268,3 +268,24 @@ def test_validate_reply(pool: Pool) -> None:
     assert validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, unstated) == []
     empty = Optimal(objective=0, entries=[])
     assert codes(validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, empty)) == {"missing"}
+
+
+def test_a_robot_that_arrives_early_waits_for_the_service_start(pool: Pool) -> None:
+    # make: Home -> CoffeeMaker 180 s, then 300 s of work; a ready time of 300 s ends it at 600 s at the earliest
+    ready = with_field(pool, MAKE, earliest_service_s=300)
+    s = by_id(pool)
+    waited = [entry(s[MAKE], 0, 600), entry(s[DELIVER], 600, 900)]
+    assert check(pool, waited, subtasks=ready) == []
+    served_early = check(pool, optimal(pool), subtasks=ready)
+    assert codes(served_early) == {"service_early"}
+    assert "600 s" in served_early[0].detail
+    # the ready time counts only when it is later than the arrival: 100 s is before the robot arrives
+    assert check(pool, optimal(pool), subtasks=with_field(pool, MAKE, earliest_service_s=100)) == []
+
+
+def test_a_robot_that_arrives_after_the_latest_service_start_is_late(pool: Pool) -> None:
+    # deliver: sets off at 480 s, arrives at Office101 at 720 s (240 s of travel)
+    assert check(pool, optimal(pool), subtasks=with_field(pool, DELIVER, latest_service_s=720)) == []
+    late = check(pool, optimal(pool), subtasks=with_field(pool, DELIVER, latest_service_s=719))
+    assert codes(late) == {"service_late"}
+    assert "arrives at 720 s" in late[0].detail
