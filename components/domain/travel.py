@@ -71,7 +71,10 @@ class TravelMap:
                     )
         if errors:
             raise MapError(errors)
-        self._d = [_dijkstra(adjacency, s) for s in range(len(self.names))]
+        if dense(len(self.names), sum(len(a) for a in adjacency) // 2):
+            self._d = _floyd_warshall(adjacency)
+        else:
+            self._d = [_dijkstra(adjacency, s) for s in range(len(self.names))]
 
     def d(self, a: str, b: str) -> int | None:
         """Shortest travel time from ``a`` to ``b`` in seconds, ``None`` if unreachable."""
@@ -108,6 +111,31 @@ class TravelMap:
 
     def blocked_pairs(self) -> list[tuple[str, str]]:
         return [tuple(sorted(p)) for p in self.blocked]  # type: ignore[misc]
+
+
+def dense(locations: int, edges: int) -> bool:
+    """Whether the map is dense enough that Floyd-Warshall in numpy (``L^3``
+    additions, about a nanosecond each) beats Dijkstra in Python from every
+    location (about ``L * 2E`` relaxations of half a microsecond): a map of
+    customers all joined to each other (a TSPTW instance: 201 locations, 20100
+    edges, 3.2 s by Dijkstra) rather than a building's corridors."""
+    return locations * locations <= 400 * edges
+
+
+def _floyd_warshall(adjacency: list[list[tuple[int, int]]]) -> list[list[int | None]]:
+    import numpy as np  # highspy's own dependency, so always there
+
+    n = len(adjacency)
+    d = np.full((n, n), np.inf)
+    np.fill_diagonal(d, 0.0)
+    for u, out in enumerate(adjacency):
+        for v, w in out:
+            if w < d[u, v]:  # parallel edges: the fastest one counts
+                d[u, v] = w
+    for k in range(n):
+        np.minimum(d, d[:, k, None] + d[None, k, :], out=d)
+    # whole seconds far below 2**53: the sums of floats are exact
+    return [[None if x == np.inf else int(x) for x in row] for row in d.tolist()]
 
 
 def _dijkstra(adjacency: list[list[tuple[int, int]]], source: int) -> list[int | None]:

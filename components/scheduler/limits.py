@@ -36,11 +36,14 @@ from typing import Annotated
 
 import msgspec
 
+from opportune.components.domain.travel import dense
 from opportune.schemas.common import Error
 from opportune.schemas.solve import CheckFailed, SolveRequest
 
 # seconds per unit of L (L + E) log2 L: both all-pairs computations of the map's travel times
 TRAVEL_S_PER_UNIT = 45e-9
+# seconds per L^3 of a dense map's Floyd-Warshall (numpy), both computations
+FLOYD_S_PER_UNIT = 4e-9
 # seconds per ordered pair of subtasks: the preprocessing's bounds and forced orders
 PREPROCESS_S_PER_PAIR = 1.1e-6
 # bytes per entry of a travel matrix (a list of Python ints: a pointer and the int), two matrices
@@ -90,6 +93,8 @@ def estimate(request: SolveRequest) -> Estimate:
     n = len(request.subtasks)
     locations, edges = len(request.map.locations), len(request.map.edges)
     travel_units = locations * (locations + edges) * math.log2(max(2, locations))
+    if dense(locations, edges):  # Floyd-Warshall in numpy: L^3 additions of about a nanosecond
+        travel_units = min(travel_units, locations**3 * FLOYD_S_PER_UNIT / TRAVEL_S_PER_UNIT)
     memory = BASE_MB + (TRAVEL_BYTES_PER_PAIR * locations**2 + SUBTASK_BYTES_PER_PAIR * n**2) / 1e6
     return Estimate(
         subtasks=n,

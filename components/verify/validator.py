@@ -70,10 +70,8 @@ def travel_times(building: Map, blocked: Iterable[tuple[str, str]] = ()) -> Dist
             dik = dist[i][k]
             if dik == inf:
                 continue
-            di = dist[i]
-            for j in range(n):
-                if dik + dk[j] < di[j]:
-                    di[j] = dik + dk[j]
+            # a row at a time (a TSPTW map of 200 customers joined to each other takes 8 M steps)
+            dist[i] = [x if x <= dik + y else dik + y for x, y in zip(dist[i], dk, strict=True)]
 
     def d(a: str, b: str) -> int | None:
         if a not in index or b not in index:

@@ -48,3 +48,27 @@ def test_office_map_loads_and_travel_is_shortest() -> None:
     assert travel_times(office, [("Elevator2", "Elevator1")])("Home", "Office203") == 600
     assert travel_times(office, [("Kitchen", "Corridor1")])("Home", "CoffeeMaker") is None
     assert d("Home", "Nowhere") is None
+
+
+def test_a_dense_map_gets_the_same_travel_times_as_dijkstra_gives():
+    import random
+
+    from opportune.components.domain.travel import _dijkstra, dense
+
+    rng = random.Random(3)
+    names = [f"C{k}" for k in range(30)]
+    edges = [Edge(a=a, b=b, travel_s=rng.randint(1, 500)) for i, a in enumerate(names) for b in names[i + 1 :]
+             if rng.random() < 0.8]  # fmt: skip
+    edges.append(Edge(a="C0", b="C1", travel_s=1))  # a parallel edge: the fastest counts
+    building = Map(name="dense", locations=[Location(name=x, kind="office", floor=1) for x in names], edges=edges)
+    assert dense(len(names), len(edges))
+    travel = TravelMap(building, [("C2", "C3")])
+    adjacency: list[list[tuple[int, int]]] = [[] for _ in names]
+    for e in edges:
+        if {e.a, e.b} != {"C2", "C3"}:
+            a, b = names.index(e.a), names.index(e.b)
+            adjacency[a].append((b, e.travel_s))
+            adjacency[b].append((a, e.travel_s))
+    for i, a in enumerate(names):
+        assert [travel.d(a, b) for b in names] == _dijkstra(adjacency, i)
+    assert travel.d("C0", "C1") == 1
