@@ -55,11 +55,15 @@ def initial_order(
     hint: list[int] | None = None,
     repair_s: float | None = None,
     mend: bool = True,
+    quick: bool = False,
 ) -> Start | None:
     """The best start found within ``budget_s``; ``hint`` is an order to begin
     from (the previous schedule): what it lacks is inserted into it.  When no
     construction is feasible, the repair search goes on for up to
-    ``repair_s`` in all (default: ``budget_s``), unless ``mend`` is false."""
+    ``repair_s`` in all (default: ``budget_s``), unless ``mend`` is false.
+    ``quick``: only the constructions that time each order once (the hint,
+    the three rules, the dispatcher), no insertion, no repair, no improvement:
+    what the exact search can start from at once."""
     t0 = time.perf_counter()
     deadline = t0 + budget_s
     hard = t0 + max(budget_s, repair_s if repair_s is not None else budget_s)
@@ -90,6 +94,11 @@ def initial_order(
         if c is not None and (best is None or c < best[0]):
             best = (c, urgent)
         closest.append(urgent)
+    if quick:
+        if best is None:
+            return None
+        times = earliest_times(p, best[1])
+        return None if times is None else (best[1], times[0], times[1])
     for rule in rules:
         if work.spent:
             break
@@ -109,6 +118,18 @@ def initial_order(
     order = _improve(p, best[1], Work(IMPROVE_WORK, max(deadline, time.perf_counter() + 0.1 * budget_s)))
     times = earliest_times(p, order)
     return None if times is None else (order, times[0], times[1])
+
+
+def closest_orders(p: Problem) -> list[list[int]]:
+    """The constructions' orders whether or not they fit: where a repair starts."""
+    rules = [
+        lambda k: (p.wmax[k], p.wmin[k], k),
+        lambda k: (p.wmax[k] - p.min_duration(k), k),
+        lambda k: (p.wmin[k], p.wmax[k], k),
+    ]
+    orders = [_with_dependencies_first(p, sorted(range(p.n), key=rule)) for rule in rules]
+    urgent = dispatch(p)
+    return orders if urgent is None else [*orders, urgent]
 
 
 def dispatch(p: Problem) -> list[int] | None:

@@ -71,7 +71,12 @@ def _arrives_late(p: Problem, order: Sequence[int], r: int, ends: list[int]) -> 
 
 
 def improve(
-    p: Problem, order: list[int], deadline: float, width: int | None = None, widen: bool = True
+    p: Problem,
+    order: list[int],
+    deadline: float,
+    width: int | None = None,
+    widen: bool = True,
+    enough: int | None = None,
 ) -> list[int]:
     """``order`` improved window by window until no window helps or the deadline.
 
@@ -79,6 +84,8 @@ def improve(
     a wider window and shifted starts (a window one wider has about ``width``
     times as many orders), up to three steps wider; any improvement goes back
     to the first width.  Without, it stops at the first local optimum.
+    It stops at once when its best costs no more than ``enough`` (a lower
+    bound: the best is then optimal, and searching on proves nothing more).
     """
     n = len(order)
     if n < 3:
@@ -95,8 +102,8 @@ def improve(
         step = max(1, w // 2)
         shift = (w - w0) * step // 4
         for r in range(shift % step, n - 1, step):
-            if time.perf_counter() > deadline:
-                break
+            if time.perf_counter() > deadline or (enough is not None and best_cost <= enough):
+                return best
             found = _best_window(p, best, r, min(w, n - r), best_cost, deadline)
             if found is not None:
                 best, best_cost = found

@@ -36,7 +36,7 @@ from opportune.schemas.solve import (
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
-from . import heuristic, neighbourhood
+from . import feasible, heuristic, neighbourhood
 from .checks import precheck
 from .mip import ABS_GAP, run_mip
 from .preprocess import Facts, derive
@@ -183,14 +183,17 @@ def _solve_problem(
     progress: Progress | None,
     first: list[float],
 ) -> SolveReply:
-    """Preprocess, start, improve, search, then the MIP for what is left open.
+    """Preprocess, a quick start, the exact search, a full start, a feasibility
+    search while there is no schedule, then improvement and the MIP.
 
     Budgets adapt to the pool and to what each step achieves (docs/model.md,
-    "How Opportune solves it fast"): the start may spend the whole limit to
-    find a schedule at all; the neighbourhood search stops at a local
-    optimum; the exact search gets what the MIP cannot use (everything, on
-    pools where the MIP cannot pay off); each step starts from the best
-    schedule so far, and the reply is the best of all of them.
+    "How Opportune solves it fast").  Three rules hold throughout: a schedule
+    found at any point is kept and returned (the reply is the best of all
+    steps); "no schedule" is said as a proof only by the exact search or the
+    MIP; and every step stops once a proof is in hand (the exact search's
+    end, or the best schedule reaching the root's lower bound).  The exact
+    search has its turn before any heuristic spends its share, so a pool it
+    proves at once is proven at once.
     """
     deadline = t0 + options.time_limit_s
     grid = _grid(p)
@@ -199,82 +202,132 @@ def _solve_problem(
         return grid.infeasible(f"proven infeasible before solving: {facts.infeasible}", "preprocess",
                                Timing.since(t0))  # fmt: skip
     best = _Best(p, progress, t0, first)
-    searched_first = False
-    if options.warm_start:
-        index = {s.id: k for k, s in enumerate(p.subtasks)}
-        hinted = [index[h] for h in hint if h in index]
-        limit = options.time_limit_s
-        # On a small pool the exact search settles feasibility at once (a pool
-        # with no schedule is proven so, in milliseconds): the repair is not
-        # tried before it, only after it if the search ran out of time with
-        # nothing. Repairing first cost every infeasible pool the repair's whole
-        # budget (0.2 s at a 2 s limit): each "does it fit?" trial of a repair
-        # policy that does not fit.
-        searched_first = p.n < LNS_FROM and options.search_share > 0 and facts is not None
-        repair_s = 0.9 * (deadline - time.perf_counter()) if p.n >= LNS_FROM else min(1.0, 0.1 * limit)
-        found = heuristic.initial_order(p, budget_s=min(1.0, 0.1 * limit), hint=hinted,
-                                        repair_s=max(0.0, repair_s), mend=not searched_first)  # fmt: skip
-        best.offer(found[0] if found else None, "heuristic")
-    if facts is None:  # the paper's formulation: the MIP alone, as the slides solve it
-        return _solve_mip(p, options, facts, best, t0, deadline)
-    mip_pays = _mip_can_pay_off(p) or options.search_share == 0  # 0: the MIP alone, asked for
-    if options.search_share > 0:
-        large = p.n >= LNS_FROM
-        # rounds of the exact search, each from the best schedule so far: on a
-        # large pool a short one first (an easy proof comes at once), then the
-        # neighbourhood search to its first local optimum, then a long one; the
-        # exact search keeps the MIP's share only where the MIP can pay off
-        first_share = FIRST_SEARCH_SHARE if large else 1.0
-        for round_share in (first_share, LONG_SEARCH_SHARE if p.n >= 2 * LNS_FROM else 1.0):
-            left = deadline - time.perf_counter()
-            budget = left * round_share * (max(options.search_share, SEARCH_SHARE) if mip_pays else 1.0)
-            if searched_first and best.order is None:
-                budget = min(budget, NO_START_SEARCH_SHARE * left)  # the repair's turn comes after it
-            t1 = time.perf_counter()
-            try:
-                searched = search(p, facts, max(0.0, budget), best.start())
-            except Exception as exc:  # a bug in the search is reported, never a crash
-                log.exception("exact search failed")
-                return grid.solver_error(f"exact search: {type(exc).__name__}: {exc}",
-                                         [Error(code="solver_error", detail=str(exc)[:500])])  # fmt: skip
-            timing = Timing.since(t0, t1)
-            if searched.complete and searched.order is None and best.order is None:
-                return grid.infeasible(f"proven infeasible by exhaustive search ({searched.nodes} nodes)", "search",
-                                       timing)  # fmt: skip
-            if searched.complete:
-                # nothing better than the best exists: it is optimal (the search's own, or the start)
-                best.offer(searched.order, "search")
-                assert best.order is not None
-                return _reply(p, best.order, Optimal, float(best.objective or 0), "search", timing)
-            best.offer(searched.order, "search")
-            if not large or best.order is None:
-                break
-            if round_share == first_share:
-                lns_end = time.perf_counter() + LNS_SHARE * (deadline - time.perf_counter())
-                best.offer(neighbourhood.improve(p, best.order, lns_end, widen=False), "neighbourhood")
-        if large and best.order is not None and time.perf_counter() < deadline - 0.05:
-            best.offer(neighbourhood.improve(p, best.order, deadline - 0.02), "neighbourhood")
-        if best.order is None and options.warm_start and time.perf_counter() < deadline - 0.05:
-            left = 0.9 * (deadline - time.perf_counter())  # no schedule yet: repair for what is left
-            found = heuristic.initial_order(p, budget_s=min(0.2, left), repair_s=left)
+    index = {s.id: k for k, s in enumerate(p.subtasks)}
+    hinted = [index[h] for h in hint if h in index]
+    limit = options.time_limit_s
+    if facts is None or options.search_share == 0:
+        # the paper's formulation, or the MIP alone (asked for): a start, then the MIP
+        if options.warm_start:
+            repair_s = 0.9 * (deadline - time.perf_counter()) if p.n >= LNS_FROM else min(1.0, 0.1 * limit)
+            found = heuristic.initial_order(p, budget_s=min(1.0, 0.1 * limit), hint=hinted, repair_s=max(0.0, repair_s))
             best.offer(found[0] if found else None, "heuristic")
-    if not mip_pays or deadline - time.perf_counter() < MIP_SETUP_S_PER_PAIR * p.n * p.n:
-        # Building the MIP and handing it to HiGHS alone would overrun the time
-        # limit (the limit is the caller's promise, a reply within it), or the
-        # pool is too large for it to improve on the rest: the best so far is the answer.
-        timing = Timing.since(t0)
-        left = max(0.0, deadline - time.perf_counter())
-        setup = MIP_SETUP_S_PER_PAIR * p.n * p.n
-        detail = (
-            f"no time for the MIP: about {setup:.1f} s to set up for {p.n} subtasks, {left:.2f} s left"
-            if mip_pays
-            else f"the MIP is skipped for {p.n} subtasks: it cannot improve on the searches in {options.time_limit_s} s"
-        )
-        if best.order is None:
-            return grid.no_schedule(detail, "heuristic", timing)
-        reply = _reply(p, best.order, TimeLimitFeasible, None, best.method, timing)
-        return msgspec.structs.replace(reply, detail=detail)
-    return _solve_mip(p, options, facts, best, t0, deadline)
+        if facts is None:
+            return _solve_mip(p, options, facts, best, t0, deadline)
+        return _mip_or_best(p, options, facts, best, t0, deadline)
+    try:
+        floor = _root_bound(p, facts)  # no schedule costs less: one that costs this much is optimal
+    except Exception as exc:  # a bug in the search is reported, never a crash
+        log.exception("exact search failed")
+        return grid.solver_error(f"exact search: {type(exc).__name__}: {exc}",
+                                 [Error(code="solver_error", detail=str(exc)[:500])])  # fmt: skip
+
+    def proven() -> SolveReply | None:
+        if best.order is None or best.objective is None or best.objective - floor >= ABS_GAP + 1e-9:
+            return None
+        return _reply(p, best.order, Optimal, float(floor), best.method, Timing.since(t0))
+
+    def exact(budget: float) -> SolveReply | None:
+        """A round of the exact search from the best so far; the reply when it settles the pool."""
+        t1 = time.perf_counter()
+        try:
+            searched = search(p, facts, max(0.0, budget), best.start())
+        except Exception as exc:  # a bug in the search is reported, never a crash
+            log.exception("exact search failed")
+            return grid.solver_error(f"exact search: {type(exc).__name__}: {exc}",
+                                     [Error(code="solver_error", detail=str(exc)[:500])])  # fmt: skip
+        timing = Timing.since(t0, t1)
+        if searched.complete and searched.order is None and best.order is None:
+            return grid.infeasible(f"proven infeasible by exhaustive search ({searched.nodes} nodes)", "search",
+                                   timing)  # fmt: skip
+        best.offer(searched.order, "search")
+        if searched.complete:  # nothing better than the best exists: it is optimal
+            assert best.order is not None
+            return _reply(p, best.order, Optimal, float(best.objective or 0), "search", timing)
+        return proven()
+
+    def left() -> float:
+        return max(0.0, deadline - time.perf_counter())
+
+    mip_pays = _mip_can_pay_off(p)
+    large = p.n >= LNS_FROM
+    share = max(options.search_share, SEARCH_SHARE) if mip_pays else 1.0  # the MIP's share is kept for it
+    # 1. a quick start: the constructions that time each order once (milliseconds)
+    if options.warm_start:
+        found = heuristic.initial_order(p, budget_s=min(1.0, 0.1 * limit), hint=hinted, quick=True)
+        best.offer(found[0] if found else None, "heuristic")
+        if (done := proven()) is not None:
+            return done
+    # 2. the exact search, before any heuristic's share: on a large pool a short
+    # round (an easy proof comes at once), on a small one all of its share; with
+    # no schedule yet at most half, the feasibility search's turn comes next
+    probe = (FIRST_SEARCH_SHARE if large else 1.0) * share
+    if best.order is None:
+        probe = min(probe, NO_START_SEARCH_SHARE)
+    if (done := exact(probe * left())) is not None:
+        return done
+    # 3. the full start: cheapest insertion and moves of one subtask, from the best so far
+    if options.warm_start and (large or best.order is None) and left() > 0.05:
+        found = heuristic.initial_order(p, budget_s=min(1.0, 0.1 * limit, 0.5 * left()), hint=best.order or hinted,
+                                        mend=False)  # fmt: skip
+        best.offer(found[0] if found else None, "heuristic")
+        if (done := proven()) is not None:
+            return done
+    # 4. no schedule yet: the feasibility search and the exact search in turn,
+    # each for a doubling slice, so that neither starves the other: the first
+    # finds schedules of large pools with wide windows, the second proves "none"
+    if best.order is None and left() > 0.05:
+        mender = feasible.Mender(p, heuristic.closest_orders(p))
+        slice_s = max(0.05, FEASIBLE_SLICE * left())
+        while best.order is None and left() > 0.02:
+            best.offer(mender.run(time.perf_counter() + min(slice_s, left())), "feasibility")
+            if best.order is not None or left() < 0.02:
+                break
+            if (done := exact(min(slice_s, left()))) is not None:
+                return done
+            slice_s *= 2
+        if (done := proven()) is not None:
+            return done
+    # 5. improve: on a large pool the neighbourhood search to its first local
+    # optimum, a long round of the exact search, the neighbourhood search again;
+    # on a small one the exact search again with what is left of its share
+    if best.order is not None and large:
+        lns_end = time.perf_counter() + LNS_SHARE * left()
+        best.offer(neighbourhood.improve(p, best.order, lns_end, widen=False, enough=int(floor)), "neighbourhood")
+        if (done := proven()) is not None:
+            return done
+        if (done := exact(left() * (LONG_SEARCH_SHARE if p.n >= 2 * LNS_FROM else 1.0) * share)) is not None:
+            return done
+        if left() > 0.05:
+            best.offer(neighbourhood.improve(p, best.order, deadline - 0.02, enough=int(floor)), "neighbourhood")
+            if (done := proven()) is not None:
+                return done
+    elif best.order is not None and not mip_pays and left() > 0.05 and (done := exact(left())) is not None:
+        return done
+    return _mip_or_best(p, options, facts, best, t0, deadline, floor)
+
+
+def _mip_or_best(
+    p: Problem, options: SolveOptions, facts: Facts, best: _Best, t0: float, deadline: float, floor: int = 0
+) -> SolveReply:
+    """The MIP for what is left open where it can pay off and be set up in time; else the best so far."""
+    mip_pays = _mip_can_pay_off(p) or options.search_share == 0  # 0: the MIP alone, asked for
+    if mip_pays and deadline - time.perf_counter() >= MIP_SETUP_S_PER_PAIR * p.n * p.n:
+        return _solve_mip(p, options, facts, best, t0, deadline)
+    # Building the MIP and handing it to HiGHS alone would overrun the time
+    # limit (the limit is the caller's promise, a reply within it), or the
+    # pool is too large for it to improve on the rest: the best so far is the answer.
+    timing = Timing.since(t0)
+    left = max(0.0, deadline - time.perf_counter())
+    setup = MIP_SETUP_S_PER_PAIR * p.n * p.n
+    detail = (
+        f"no time for the MIP: about {setup:.1f} s to set up for {p.n} subtasks, {left:.2f} s left"
+        if mip_pays
+        else f"the MIP is skipped for {p.n} subtasks: it cannot improve on the searches in {options.time_limit_s} s"
+    )
+    if best.order is None:
+        return _grid(p).no_schedule(detail, "heuristic", timing)
+    reply = _reply(p, best.order, TimeLimitFeasible, float(floor) if floor else None, best.method, timing)
+    return msgspec.structs.replace(reply, detail=detail)
 
 
 # Seconds to build the Pyomo model and load it into HiGHS, per ordered pair of
@@ -302,6 +355,10 @@ FIRST_SEARCH_SHARE = 0.1
 NO_START_SEARCH_SHARE = 0.5
 LNS_SHARE = 0.3
 LONG_SEARCH_SHARE = 0.6
+# With no schedule after the first round of the exact search: the first slice
+# of the feasibility search (then of the exact search), as a share of what is
+# left; each next pair of slices is twice as long.
+FEASIBLE_SLICE = 0.1
 
 
 def _mip_can_pay_off(p: Problem) -> bool:

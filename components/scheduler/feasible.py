@@ -1,0 +1,299 @@
+"""A feasibility search: window violation first, the objective second.
+
+When no construction fits (wide windows in a large pool, a dense one, a
+TSPTW instance), an order that breaks the windows is mended, as the
+published heuristics for the travelling salesman problem with time windows
+do (the variable neighbourhood search of da Silva and Urrutia, LKH-3's
+penalties): an order is scored by its *violation*, the units by which its
+forward times overshoot the model (each end past its latest end, each
+arrival past its latest service start, each cool-down overshot: the
+precedences of chains are kept by every move), and then by its cost; the
+scores compare lexicographically, so the objective only decides between
+orders that break the windows equally.
+
+Moves shift one subtask, or two consecutive ones (a make and its delivery,
+a pick-up and its drop), to another place.  Around the first violated
+place: it earlier, or one before it later ("make room").  The best move that
+lowers the score is taken; when none does, the order is shaken by a few
+random shifts, more the longer it stays stuck, and the search goes on from
+the best order so far unless the shaken one is as good.
+
+Each move is timed from its first changed place only, and stops as soon as
+its times meet those of the current order again (past the changed places and
+past every dependant whose dependency moved): the rest is then the same, its
+violation and cost already known.  So a move costs what it changes, not the
+pool's size, and a pool of 200 subtasks is mended in well under a second.
+
+The search can be resumed (:meth:`Mender.run` with a later deadline goes on
+where it stopped), which lets the scheduler give it slices in turn with the
+exact search.  An order it returns is a schedule: its violation is zero, or
+only cool-downs are overshot and delaying the make steps mends them
+(:func:`.timing.earliest_times` decides).
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Sequence
+
+from .problem import Problem
+from .timing import earliest_times
+
+_FAR = 10**7  # travel where there is no path: an order using it is as late as can be
+_ROOM = 12  # how many places before the first violation are tried for "make room"
+
+
+class Mender:
+    """A resumable feasibility search over orders of ``p``, from the least violating of ``orders``."""
+
+    def __init__(self, p: Problem, orders: Sequence[list[int]], seed: int = 0) -> None:
+        self.p = p
+        n = p.n
+        self.n = n
+        self.rng = random.Random(seed)
+        self.gap = p.gap
+        self.lo = [max(p.wmin[k], p.origin_time) for k in range(n)]
+        self.work = [p.operation[k] + (p.inner(k) or 0) for k in range(n)]
+        self.floor = [p.earliest_end(k) for k in range(n)]
+        self.hi = list(p.wmax)
+        self.by = [(p.serve_by[k] if p.serve_by and p.serve_by[k] is not None else _FAR * 4) for k in range(n)]
+        self.dep = list(p.depends)
+        self.cool = list(p.cooldown)
+        self.prio = list(p.priority)
+        self.soft = bool(p.late_cost)
+        self.travel = [[_far(p.travel_in(i, j)) for j in range(n)] for i in range(n)]
+        self.from_origin = [_far(p.travel_in(None, j)) for j in range(n)]
+        self.dependents: list[list[int]] = [[] for _ in range(n)]
+        for j in range(n):
+            d = self.dep[j]
+            if d is not None:
+                self.dependents[d].append(j)
+        self.pos = [0] * n
+        self.ends = [0] * n
+        self.viol = [0] * n
+        self.costs = [0] * n
+        self.suffix_v = [0] * (n + 1)  # sums over the places from r on
+        self.suffix_c = [0] * (n + 1)
+        self.order: list[int] = []
+        self.score = (0, 0)
+        self.stuck = 0
+        starts = [list(o) for o in orders if len(o) == n and len(set(o)) == n] or [list(range(n))]
+        scored = []
+        for o in starts:
+            self._adopt(o)
+            scored.append((self.score, o))
+        scored.sort(key=lambda x: x[0])
+        self._adopt(scored[0][1])
+        self.best = (self.score, list(self.order))
+
+    # -- timing ---------------------------------------------------------------
+
+    def _adopt(self, order: list[int]) -> None:
+        """Make ``order`` the current one, timed in full."""
+        self.order = order
+        for r, k in enumerate(order):
+            self.pos[k] = r
+        n = self.n
+        ends, viol, costs = self.ends, self.viol, self.costs
+        self._pass(order, 0, ends, viol, costs)
+        sv = sc = 0
+        for r in range(n - 1, -1, -1):
+            sv += viol[r]
+            sc += costs[r]
+            self.suffix_v[r], self.suffix_c[r] = sv, sc
+        self.suffix_v[n] = self.suffix_c[n] = 0
+        self.score = (self.suffix_v[0], self.suffix_c[0])
+
+    def _pass(self, order: list[int], first: int, ends: list[int], viol: list[int], costs: list[int]) -> None:
+        """Forward times of ``order`` from place ``first`` (ends before it as given), in full."""
+        t = ends[first - 1] if first else self.p.origin_time - self.gap
+        prev = order[first - 1] if first else -1
+        pos = self.pos
+        for r in range(first, self.n):
+            k = order[r]
+            e, v = self._one(k, prev, t, ends, pos)
+            ends[r], viol[r] = e, v
+            costs[r] = self.p.end_cost(k, e) if self.soft else self.prio[k] * e
+            t, prev = e, k
+
+    def _one(self, k: int, prev: int, t: int, ends: list[int], pos: list[int]) -> tuple[int, int]:
+        """The end and violation of k after a chain ending at t (at ``prev``; -1: the origin)."""
+        s = t + self.gap
+        if s < self.lo[k]:
+            s = self.lo[k]
+        d = self.dep[k]
+        de = 0
+        if d is not None:
+            de = ends[pos[d]]
+            if de + self.gap > s:
+                s = de + self.gap
+        a = s + (self.from_origin[k] if prev < 0 else self.travel[prev][k])
+        e = a + self.work[k]
+        if e < self.floor[k]:
+            e = self.floor[k]
+        v = 0
+        if e > self.hi[k]:
+            v += e - self.hi[k]
+        if a > self.by[k]:
+            v += a - self.by[k]
+        c = self.cool[k]
+        if d is not None and c is not None and e - de > c:
+            v += e - de - c
+        return e, v
+
+    def _try(self, cand: list[int], first: int, last: int, limit: tuple[int, int]) -> tuple[int, int] | None:
+        """The score of ``cand``, which differs from the current order only at places
+        ``first..last``; None when it cannot beat ``limit`` (it stops once it is sure)."""
+        pos = self.pos
+        for r in range(first, last + 1):
+            pos[cand[r]] = r
+        ends = self.ends[:]  # the current order's, so the prefix and the dependencies before ``first`` hold
+        cur = self.ends
+        n = self.n
+        reach = last  # past here, and at equal times, the rest is the current order's
+        for r in range(first, last + 1):
+            for j in self.dependents[cand[r]]:
+                if pos[j] > reach:
+                    reach = pos[j]
+        v_sum = self.viol_prefix(first)
+        c_sum = self.cost_prefix(first)
+        t = ends[first - 1] if first else self.p.origin_time - self.gap
+        prev = cand[first - 1] if first else -1
+        result: tuple[int, int] | None = None
+        r = first
+        while r < n:
+            if r > reach and r > last + 1 and t == cur[r - 1]:
+                v_sum += self.suffix_v[r]
+                c_sum += self.suffix_c[r]
+                break
+            k = cand[r]
+            e, v = self._one(k, prev, t, ends, pos)
+            if r > last and e != cur[r]:
+                for j in self.dependents[k]:
+                    if pos[j] > reach:
+                        reach = pos[j]
+            ends[r] = e
+            v_sum += v
+            if v_sum > limit[0]:
+                break  # worse already: violations only add up
+            c_sum += self.p.end_cost(k, e) if self.soft else self.prio[k] * e
+            t, prev = e, k
+            r += 1
+        if v_sum <= limit[0] and (v_sum, c_sum) < limit:
+            result = (v_sum, c_sum)
+        for r in range(first, last + 1):  # back to the current order's places
+            pos[self.order[r]] = r
+        return result
+
+    def viol_prefix(self, r: int) -> int:
+        return self.suffix_v[0] - self.suffix_v[r]
+
+    def cost_prefix(self, r: int) -> int:
+        return self.suffix_c[0] - self.suffix_c[r]
+
+    # -- moves ----------------------------------------------------------------
+
+    def _span(self, order: list[int], a: int, b: int) -> tuple[int, int]:
+        """Where the block ``order[a..b]`` may go (as its first place, in the order
+        without it): after what it depends on, before what depends on it."""
+        block = order[a : b + 1]
+        inside = set(block)
+        lo, hi = 0, self.n - len(block)
+        for k in block:
+            d = self.dep[k]
+            if d is not None and d not in inside:
+                q = self.pos[d]
+                lo = max(lo, q + 1 if q < a else q - len(block) + 1)
+            for j in self.dependents[k]:
+                if j not in inside:
+                    q = self.pos[j]
+                    hi = min(hi, q if q < a else q - len(block))
+        return lo, hi
+
+    def _moved(self, order: list[int], a: int, b: int, q: int) -> tuple[list[int], int, int]:
+        """``order`` with the block at ``a..b`` moved to start at ``q`` (in the order
+        without it), and the first and last changed places."""
+        block = order[a : b + 1]
+        rest = order[:a] + order[b + 1 :]
+        cand = rest[:q] + block + rest[q:]
+        return cand, min(a, q), max(b, q + len(block) - 1)
+
+    def _first_violation(self) -> int:
+        for r in range(self.n):
+            if self.viol[r]:
+                return r
+        return self.n
+
+    def _step(self, deadline: float) -> bool:
+        """Take the best move around the first violation that lowers the score; False if none does."""
+        order = self.order
+        r = self._first_violation()
+        if r >= self.n:
+            return False
+        found: tuple[tuple[int, int], list[int]] | None = None
+        limit = self.score
+        moves: list[tuple[int, int, int]] = []  # (block start, block end, its new place)
+        for length in (1, 2):  # it, or it with its neighbour, earlier
+            for a in (r, r - 1) if length == 2 else (r,):
+                b = a + length - 1
+                if a < 0 or b >= self.n:
+                    continue
+                lo, hi = self._span(order, a, b)
+                moves += [(a, b, q) for q in range(lo, min(a, hi + 1))]
+        room = sorted(range(max(0, r - 3 * _ROOM), r), key=lambda q: -self.hi[order[q]])[:_ROOM]
+        for a in sorted({*range(max(0, r - 4), r), *room}):  # one before it, later: make room
+            lo, hi = self._span(order, a, a)
+            moves += [(a, a, q) for q in range(max(lo, r), min(hi, r + 2) + 1)]
+        for count, (a, b, q) in enumerate(moves):
+            if count & 31 == 31 and time.perf_counter() > deadline:
+                break
+            cand, first, last = self._moved(order, a, b, q)
+            if first == last and cand[first] == order[first]:
+                continue
+            score = self._try(cand, first, last, limit)
+            if score is not None:
+                found, limit = (score, cand), score
+        if found is None:
+            return False
+        self._adopt(found[1])
+        return True
+
+    def _shake(self) -> None:
+        self.stuck += 1
+        order = list(self.best[1]) if self.best[0] < self.score else list(self.order)
+        self._adopt(order)
+        r = self._first_violation()
+        for _ in range(1 + min(self.stuck, 6)):
+            a = self.rng.randrange(self.n) if self.rng.random() < 0.5 or r >= self.n else self.rng.randrange(r + 1)
+            lo, hi = self._span(self.order, a, a)
+            if hi < lo:
+                continue
+            cand, _, _ = self._moved(self.order, a, a, self.rng.randint(lo, hi))
+            self._adopt(cand)
+
+    def run(self, deadline: float) -> list[int] | None:
+        """Search until a schedule or the deadline; resumable."""
+        while True:
+            if self.score[0] == 0 or (self._cool_only() and earliest_times(self.p, self.order) is not None):
+                return list(self.order)
+            if time.perf_counter() >= deadline:
+                return None
+            if self._step(deadline):
+                if self.score < self.best[0]:
+                    self.best = (self.score, list(self.order))
+                    self.stuck = 0
+                continue
+            self._shake()
+
+    def _cool_only(self) -> bool:
+        """Whether only cool-downs are overshot (delaying a make may mend them)."""
+        p = self.p
+        for r, k in enumerate(self.order):
+            if self.viol[r] and (self.ends[r] > self.hi[k] or self.dep[k] is None or p.cooldown[k] is None):
+                return False
+        return True
+
+
+def _far(t: int | None) -> int:
+    return _FAR if t is None else t
