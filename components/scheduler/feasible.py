@@ -12,11 +12,12 @@ scores compare lexicographically, so the objective only decides between
 orders that break the windows equally.
 
 Moves shift one subtask, or two consecutive ones (a make and its delivery,
-a pick-up and its drop), to another place.  Around the first violated
-place: it earlier, or one before it later ("make room").  The best move that
-lowers the score is taken; when none does, the order is shaken by a few
-random shifts, more the longer it stays stuck, and the search goes on from
-the best order so far unless the shaken one is as good.
+a pick-up and its drop), to another place.  Around a violated place (the
+first, else the next few): it earlier, or one before it later ("make
+room").  The best move that lowers the score is taken; when none does, the
+best order so far is shaken by a few short random shifts near its
+violations, more the longer the search stays stuck, and the descent goes on
+from there.
 
 Each move is timed from its first changed place only, and stops as soon as
 its times meet those of the current order again (past the changed places and
@@ -41,7 +42,9 @@ from .problem import Problem
 from .timing import earliest_times
 
 _FAR = 10**7  # travel where there is no path: an order using it is as late as can be
-_ROOM = 12  # how many places before the first violation are tried for "make room"
+_ROOM = 12  # how many places before a violation are tried for "make room"
+_TRIED = 4  # violations tried in turn before the order is shaken
+_NEAR = 6  # how far a shake moves a subtask, and from how far before a violation
 
 
 class Mender:
@@ -70,7 +73,8 @@ class Mender:
             if d is not None:
                 self.dependents[d].append(j)
         self.pos = [0] * n
-        self.ends = [0] * n
+        self.ends = [0] * n  # by place
+        self.end_of = [0] * n  # by subtask
         self.viol = [0] * n
         self.costs = [0] * n
         self.suffix_v = [0] * (n + 1)  # sums over the places from r on
@@ -95,8 +99,14 @@ class Mender:
         for r, k in enumerate(order):
             self.pos[k] = r
         n = self.n
-        ends, viol, costs = self.ends, self.viol, self.costs
-        self._pass(order, 0, ends, viol, costs)
+        ends, viol, costs, end_of = self.ends, self.viol, self.costs, self.end_of
+        t = self.p.origin_time - self.gap
+        prev = -1
+        for r, k in enumerate(order):
+            e, v = self._one(k, prev, t, end_of)
+            ends[r], viol[r], end_of[k] = e, v, e
+            costs[r] = self.p.end_cost(k, e) if self.soft else self.prio[k] * e
+            t, prev = e, k
         sv = sc = 0
         for r in range(n - 1, -1, -1):
             sv += viol[r]
@@ -105,27 +115,16 @@ class Mender:
         self.suffix_v[n] = self.suffix_c[n] = 0
         self.score = (self.suffix_v[0], self.suffix_c[0])
 
-    def _pass(self, order: list[int], first: int, ends: list[int], viol: list[int], costs: list[int]) -> None:
-        """Forward times of ``order`` from place ``first`` (ends before it as given), in full."""
-        t = ends[first - 1] if first else self.p.origin_time - self.gap
-        prev = order[first - 1] if first else -1
-        pos = self.pos
-        for r in range(first, self.n):
-            k = order[r]
-            e, v = self._one(k, prev, t, ends, pos)
-            ends[r], viol[r] = e, v
-            costs[r] = self.p.end_cost(k, e) if self.soft else self.prio[k] * e
-            t, prev = e, k
-
-    def _one(self, k: int, prev: int, t: int, ends: list[int], pos: list[int]) -> tuple[int, int]:
-        """The end and violation of k after a chain ending at t (at ``prev``; -1: the origin)."""
+    def _one(self, k: int, prev: int, t: int, end_of: list[int]) -> tuple[int, int]:
+        """The end and violation of k after a chain ending at t (at ``prev``; -1: the origin);
+        ``end_of``: the ends of the subtasks placed before it."""
         s = t + self.gap
         if s < self.lo[k]:
             s = self.lo[k]
         d = self.dep[k]
         de = 0
         if d is not None:
-            de = ends[pos[d]]
+            de = end_of[d]
             if de + self.gap > s:
                 s = de + self.gap
         a = s + (self.from_origin[k] if prev < 0 else self.travel[prev][k])
@@ -145,22 +144,22 @@ class Mender:
     def _try(self, cand: list[int], first: int, last: int, limit: tuple[int, int]) -> tuple[int, int] | None:
         """The score of ``cand``, which differs from the current order only at places
         ``first..last``; None when it cannot beat ``limit`` (it stops once it is sure)."""
-        pos = self.pos
-        for r in range(first, last + 1):
-            pos[cand[r]] = r
-        ends = self.ends[:]  # the current order's, so the prefix and the dependencies before ``first`` hold
-        cur = self.ends
+        pos, cur, dependents = self.pos, self.ends, self.dependents
+        end_of = self.end_of[:]  # by subtask: the current order's, so what comes before ``first`` holds
         n = self.n
-        reach = last  # past here, and at equal times, the rest is the current order's
+        # past ``reach``, at equal times, the rest is the current order's: the
+        # changed places, and every dependant of a subtask whose end changed
+        reach = last
         for r in range(first, last + 1):
-            for j in self.dependents[cand[r]]:
+            for j in dependents[cand[r]]:
                 if pos[j] > reach:
                     reach = pos[j]
-        v_sum = self.viol_prefix(first)
-        c_sum = self.cost_prefix(first)
-        t = ends[first - 1] if first else self.p.origin_time - self.gap
+        v_sum = self.suffix_v[0] - self.suffix_v[first]
+        c_sum = self.suffix_c[0] - self.suffix_c[first]
+        bound = limit[0]
+        t = cur[first - 1] if first else self.p.origin_time - self.gap
         prev = cand[first - 1] if first else -1
-        result: tuple[int, int] | None = None
+        one, soft, prio, end_cost = self._one, self.soft, self.prio, self.p.end_cost
         r = first
         while r < n:
             if r > reach and r > last + 1 and t == cur[r - 1]:
@@ -168,23 +167,21 @@ class Mender:
                 c_sum += self.suffix_c[r]
                 break
             k = cand[r]
-            e, v = self._one(k, prev, t, ends, pos)
+            e, v = one(k, prev, t, end_of)
+            end_of[k] = e
             if r > last and e != cur[r]:
-                for j in self.dependents[k]:
+                for j in dependents[k]:
                     if pos[j] > reach:
                         reach = pos[j]
-            ends[r] = e
             v_sum += v
-            if v_sum > limit[0]:
-                break  # worse already: violations only add up
-            c_sum += self.p.end_cost(k, e) if self.soft else self.prio[k] * e
+            if v_sum > bound:
+                return None  # worse already: violations only add up
+            c_sum += end_cost(k, e) if soft else prio[k] * e
             t, prev = e, k
             r += 1
-        if v_sum <= limit[0] and (v_sum, c_sum) < limit:
-            result = (v_sum, c_sum)
-        for r in range(first, last + 1):  # back to the current order's places
-            pos[self.order[r]] = r
-        return result
+        if (v_sum, c_sum) < limit:
+            return (v_sum, c_sum)
+        return None
 
     def viol_prefix(self, r: int) -> int:
         return self.suffix_v[0] - self.suffix_v[r]
@@ -225,12 +222,29 @@ class Mender:
                 return r
         return self.n
 
+    def _violations(self, most: int) -> list[int]:
+        """The first ``most`` violated places, each the first of its run of late ones."""
+        out: list[int] = []
+        for r in range(self.n):
+            if self.viol[r] and (r == 0 or not self.viol[r - 1]):
+                out.append(r)
+                if len(out) == most:
+                    break
+        return out
+
     def _step(self, deadline: float) -> bool:
-        """Take the best move around the first violation that lowers the score; False if none does."""
+        """Take the best move around a violation that lowers the score, trying the
+        first few violations in turn; False if none does."""
+        for r in self._violations(_TRIED):
+            if time.perf_counter() > deadline:
+                return False
+            if self._step_at(r, deadline):
+                return True
+        return False
+
+    def _step_at(self, r: int, deadline: float) -> bool:
+        """Take the best move around the violation at place r that lowers the score; False if none does."""
         order = self.order
-        r = self._first_violation()
-        if r >= self.n:
-            return False
         found: tuple[tuple[int, int], list[int]] | None = None
         limit = self.score
         moves: list[tuple[int, int, int]] = []  # (block start, block end, its new place)
@@ -260,16 +274,20 @@ class Mender:
         return True
 
     def _shake(self) -> None:
+        """From the best order, a few short random shifts near its violations (more
+        the longer the search is stuck): far or long shifts make every later
+        subtask late, and the descent would spend its time undoing them."""
         self.stuck += 1
-        order = list(self.best[1]) if self.best[0] < self.score else list(self.order)
-        self._adopt(order)
-        r = self._first_violation()
-        for _ in range(1 + min(self.stuck, 6)):
-            a = self.rng.randrange(self.n) if self.rng.random() < 0.5 or r >= self.n else self.rng.randrange(r + 1)
+        self._adopt(list(self.best[1]))
+        for _ in range(1 + min(self.stuck, 4)):
+            late = self._violations(_TRIED) or [self.rng.randrange(self.n)]
+            r = self.rng.choice(late)
+            a = min(self.n - 1, max(0, r + self.rng.randint(-_NEAR, 1)))
             lo, hi = self._span(self.order, a, a)
-            if hi < lo:
+            q = min(hi, max(lo, a + self.rng.randint(-_NEAR, _NEAR)))
+            if hi < lo or q == a:
                 continue
-            cand, _, _ = self._moved(self.order, a, a, self.rng.randint(lo, hi))
+            cand, _, _ = self._moved(self.order, a, a, q)
             self._adopt(cand)
 
     def run(self, deadline: float) -> list[int] | None:

@@ -1,11 +1,11 @@
-"""A starting schedule: constructions, a repair search, then local search.
+"""A starting schedule: constructions, a feasibility search, then local search.
 
 Several constructions are tried: the subtasks sorted by latest end, latest
 start and earliest start, each timed as it stands; a dispatcher that always
 takes the most urgent subtask the robot can still reach in time; and
 cheapest insertion under the same three orders, every candidate order timed
 exactly.  When none of them is feasible (wide windows in a large pool), the
-order that breaks the windows least is repaired (:mod:`.repair`) until it
+order that breaks the windows least is mended (:mod:`.feasible`) until it
 breaks none, for as long as the caller allows: "no schedule" is the worst
 answer a scheduler can give, since the task layer then cancels tasks that
 fit.  The best feasible order is then improved by moving one subtask at a
@@ -19,8 +19,8 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
+from .feasible import Mender
 from .problem import Problem
-from .repair import repair_any
 from .timing import cost, earliest_times
 
 Start = tuple[list[int], list[int], list[int]]  # order, starts, ends
@@ -110,7 +110,7 @@ def initial_order(
     if best is None:
         if not mend:
             return None
-        mended = repair_any(p, closest, hard)
+        mended = Mender(p, closest).run(hard)
         c = None if mended is None else _cost_of(p, mended)
         if mended is None or c is None:
             return None

@@ -257,27 +257,17 @@ def _solve_problem(
         best.offer(found[0] if found else None, "heuristic")
         if (done := proven()) is not None:
             return done
-    # 2. the exact search, before any heuristic's share: on a large pool a short
-    # round (an easy proof comes at once), on a small one all of its share; with
-    # no schedule yet at most half, the feasibility search's turn comes next
-    probe = (FIRST_SEARCH_SHARE if large else 1.0) * share
-    if best.order is None:
-        probe = min(probe, NO_START_SEARCH_SHARE)
-    if (done := exact(probe * left())) is not None:
+    probe = (FIRST_SEARCH_SHARE if large else 1.0) * share  # the exact search's first round
+    # 2. no schedule yet: on a small pool the exact search first (it settles most
+    # such pools at once, proving "none" in milliseconds), then the feasibility
+    # search and the exact search in turn, each for a doubling slice, so that
+    # neither starves the other: the first finds schedules where windows are
+    # wide or the pool is large, the second proves "none"
+    if best.order is None and not large and (done := exact(min(probe, NO_START_SEARCH_SHARE) * left())) is not None:
         return done
-    # 3. the full start: cheapest insertion and moves of one subtask, from the best so far
-    if options.warm_start and (large or best.order is None) and left() > 0.05:
-        found = heuristic.initial_order(p, budget_s=min(1.0, 0.1 * limit, 0.5 * left()), hint=best.order or hinted,
-                                        mend=False)  # fmt: skip
-        best.offer(found[0] if found else None, "heuristic")
-        if (done := proven()) is not None:
-            return done
-    # 4. no schedule yet: the feasibility search and the exact search in turn,
-    # each for a doubling slice, so that neither starves the other: the first
-    # finds schedules of large pools with wide windows, the second proves "none"
-    if best.order is None and left() > 0.05:
+    if best.order is None and left() > 0.02:
         mender = feasible.Mender(p, heuristic.closest_orders(p))
-        slice_s = max(0.05, FEASIBLE_SLICE * left())
+        slice_s = max(0.02, FEASIBLE_SLICE * left())
         while best.order is None and left() > 0.02:
             best.offer(mender.run(time.perf_counter() + min(slice_s, left())), "feasibility")
             if best.order is not None or left() < 0.02:
@@ -285,6 +275,17 @@ def _solve_problem(
             if (done := exact(min(slice_s, left()))) is not None:
                 return done
             slice_s *= 2
+        if (done := proven()) is not None:
+            return done
+    # 3. the exact search, before any improving heuristic's share: on a large
+    # pool a short round (an easy proof comes at once), on a small one its share
+    if best.order is not None and left() > 0.02 and (done := exact(probe * left())) is not None:
+        return done
+    # 4. the full start: cheapest insertion and moves of one subtask, from the best so far
+    if options.warm_start and large and left() > 0.05:
+        found = heuristic.initial_order(p, budget_s=min(1.0, 0.1 * limit, 0.5 * left()), hint=best.order or hinted,
+                                        mend=False)  # fmt: skip
+        best.offer(found[0] if found else None, "heuristic")
         if (done := proven()) is not None:
             return done
     # 5. improve: on a large pool the neighbourhood search to its first local
@@ -301,8 +302,6 @@ def _solve_problem(
             best.offer(neighbourhood.improve(p, best.order, deadline - 0.02, enough=int(floor)), "neighbourhood")
             if (done := proven()) is not None:
                 return done
-    elif best.order is not None and not mip_pays and left() > 0.05 and (done := exact(left())) is not None:
-        return done
     return _mip_or_best(p, options, facts, best, t0, deadline, floor)
 
 
@@ -355,10 +354,10 @@ FIRST_SEARCH_SHARE = 0.1
 NO_START_SEARCH_SHARE = 0.5
 LNS_SHARE = 0.3
 LONG_SEARCH_SHARE = 0.6
-# With no schedule after the first round of the exact search: the first slice
-# of the feasibility search (then of the exact search), as a share of what is
-# left; each next pair of slices is twice as long.
-FEASIBLE_SLICE = 0.1
+# With no schedule from the quick start: the first slice of the feasibility
+# search (then of the exact search), as a share of what is left; each next
+# pair of slices is twice as long.
+FEASIBLE_SLICE = 0.05
 
 
 def _mip_can_pay_off(p: Problem) -> bool:

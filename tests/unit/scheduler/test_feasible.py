@@ -1,0 +1,59 @@
+"""The feasibility search (components/scheduler/feasible.py): an order that breaks windows mended, window
+violation first and the objective second; what it returns is a schedule the independent validator accepts."""
+
+from __future__ import annotations
+
+import random
+import time
+
+import pytest
+
+from opportune.components.scheduler import heuristic
+from opportune.components.scheduler.feasible import Mender
+from opportune.components.scheduler.timing import earliest_times
+from opportune.components.verify.oracle import oracle
+from opportune.components.verify.validator import validate
+from tests.unit.scheduler.orders import entries_of, problem_of
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_shuffled_order_of_a_wide_pool_is_mended(seed):
+    pool, p = problem_of(30, seed, "wide")
+    rng = random.Random(seed)
+    shuffled = heuristic._with_dependencies_first(p, rng.sample(range(p.n), p.n))
+    mender = Mender(p, [shuffled])
+    assert mender.score[0] > 0, "a shuffled order of a wide pool of 30 breaks windows"
+    mended = mender.run(time.perf_counter() + 30)
+    assert mended is not None and sorted(mended) == list(range(p.n))
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
+
+
+@pytest.mark.parametrize(("size", "seed"), [(100, 0), (200, 0)])
+def test_a_dense_office_pool_that_no_construction_fits_is_mended(size, seed):
+    # the generator plants a schedule, so one exists; none of the constructions finds it
+    pool, p = problem_of(size, seed, "office")
+    assert heuristic.initial_order(p, 1.0, mend=False) is None
+    mended = Mender(p, heuristic.closest_orders(p)).run(time.perf_counter() + 60)
+    assert mended is not None
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_it_finds_a_schedule_wherever_the_oracle_does(seed):
+    _, p = problem_of(7, seed, "office")
+    exact = oracle(p)
+    worst = list(reversed(heuristic._with_dependencies_first(p, list(range(p.n)))))
+    mended = Mender(p, [heuristic._with_dependencies_first(p, worst)], seed=seed).run(time.perf_counter() + 20)
+    assert (mended is not None) == (exact.cost is not None)
+    if mended is not None:
+        assert earliest_times(p, mended) is not None
+
+
+def test_it_resumes_where_it_stopped():
+    _, p = problem_of(30, 1, "wide")
+    shuffled = heuristic._with_dependencies_first(p, random.Random(1).sample(range(p.n), p.n))
+    mender = Mender(p, [shuffled])
+    before = mender.score
+    assert mender.run(time.perf_counter() - 1) is None  # no time: nothing done, nothing lost
+    assert mender.score == before
+    assert mender.run(time.perf_counter() + 30) is not None
