@@ -1,11 +1,11 @@
-"""A starting schedule: constructions, a repair search, then local search.
+"""A starting schedule: constructions, a feasibility search, then local search.
 
 Several constructions are tried: the subtasks sorted by latest end, latest
 start and earliest start, each timed as it stands; a dispatcher that always
 takes the most urgent subtask the robot can still reach in time; and
 cheapest insertion under the same three orders, every candidate order timed
 exactly.  When none of them is feasible (wide windows in a large pool), the
-order that breaks the windows least is repaired (:mod:`.repair`) until it
+order that breaks the windows least is mended (:mod:`.feasible`) until it
 breaks none, for as long as the caller allows: "no schedule" is the worst
 answer a scheduler can give, since the task layer then cancels tasks that
 fit.  The best feasible order is then improved by moving one subtask at a
@@ -19,8 +19,8 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
+from .feasible import Mender
 from .problem import Problem
-from .repair import repair_any
 from .timing import cost, earliest_times
 
 Start = tuple[list[int], list[int], list[int]]  # order, starts, ends
@@ -55,11 +55,15 @@ def initial_order(
     hint: list[int] | None = None,
     repair_s: float | None = None,
     mend: bool = True,
+    quick: bool = False,
 ) -> Start | None:
     """The best start found within ``budget_s``; ``hint`` is an order to begin
     from (the previous schedule): what it lacks is inserted into it.  When no
     construction is feasible, the repair search goes on for up to
-    ``repair_s`` in all (default: ``budget_s``), unless ``mend`` is false."""
+    ``repair_s`` in all (default: ``budget_s``), unless ``mend`` is false.
+    ``quick``: only the constructions that time each order once (the hint,
+    the three rules, the dispatcher), no insertion, no repair, no improvement:
+    what the exact search can start from at once."""
     t0 = time.perf_counter()
     deadline = t0 + budget_s
     hard = t0 + max(budget_s, repair_s if repair_s is not None else budget_s)
@@ -90,6 +94,11 @@ def initial_order(
         if c is not None and (best is None or c < best[0]):
             best = (c, urgent)
         closest.append(urgent)
+    if quick:
+        if best is None:
+            return None
+        times = earliest_times(p, best[1])
+        return None if times is None else (best[1], times[0], times[1])
     for rule in rules:
         if work.spent:
             break
@@ -101,7 +110,7 @@ def initial_order(
     if best is None:
         if not mend:
             return None
-        mended = repair_any(p, closest, hard)
+        mended = Mender(p, closest).run(hard)
         c = None if mended is None else _cost_of(p, mended)
         if mended is None or c is None:
             return None
@@ -109,6 +118,18 @@ def initial_order(
     order = _improve(p, best[1], Work(IMPROVE_WORK, max(deadline, time.perf_counter() + 0.1 * budget_s)))
     times = earliest_times(p, order)
     return None if times is None else (order, times[0], times[1])
+
+
+def closest_orders(p: Problem) -> list[list[int]]:
+    """The constructions' orders whether or not they fit: where a repair starts."""
+    rules = [
+        lambda k: (p.wmax[k], p.wmin[k], k),
+        lambda k: (p.wmax[k] - p.min_duration(k), k),
+        lambda k: (p.wmin[k], p.wmax[k], k),
+    ]
+    orders = [_with_dependencies_first(p, sorted(range(p.n), key=rule)) for rule in rules]
+    urgent = dispatch(p)
+    return orders if urgent is None else [*orders, urgent]
 
 
 def dispatch(p: Problem) -> list[int] | None:
@@ -130,9 +151,12 @@ def dispatch(p: Problem) -> list[int] | None:
             if travel is None or inner is None:
                 continue
             s = max(p.wmin[k], p.origin_time, t + p.gap, ends[i] + p.gap if i is not None else 0)
-            e = s + p.operation[k] + travel + inner
+            e = max(s + p.operation[k] + travel + inner, p.earliest_end(k))
+            late = max(0, e - p.wmax[k])
+            if not p.arrives_in_time(k, s, travel):
+                late += s + travel - (p.serve_by[k] or 0)
             due = p.due[k] if p.late_cost and p.late_cost[k] else p.wmax[k]  # a soft window: urgent by its due time
-            keys[k] = (max(0, e - p.wmax[k]), due - p.operation[k] - inner, e)
+            keys[k] = (late, due - p.operation[k] - inner, e)
         if not keys:
             return None
         u = min(keys, key=lambda k: keys[k])
@@ -145,7 +169,8 @@ def dispatch(p: Problem) -> list[int] | None:
                 continue
             i = p.depends[u]
             s_u = max(p.wmin[u], e + p.gap, ends[i] + p.gap if i is not None else 0)
-            if s_u + p.operation[u] + tr + (p.inner(u) or 0) <= p.wmax[u]:
+            e_u = max(s_u + p.operation[u] + tr + (p.inner(u) or 0), p.earliest_end(u))
+            if e_u <= p.wmax[u] and p.arrives_in_time(u, s_u, tr):
                 pick = j
         placed.append(pick)
         done.add(pick)
