@@ -15,22 +15,28 @@ from opportune.components.runtime.datadir import results_dir
 
 from .chaos.plan import KINDS
 from .limits_bench import CASES
-from .sets import CONFIGS, SETS
+from .sets import CONFIGS, DEFAULT_CLASSES, GENERATED, ROUTE_CLASSES, SETS
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    bench = sub.add_parser("bench", help="the tools: benchmarks, the chaos test, the fuzzers (components/bench/)")
+    bench = sub.add_parser(
+        "bench", help="the tools: benchmarks, the chaos test, the fuzzers (components/bench/)"
+    )
     which = bench.add_subparsers(title="benchmarks", metavar="BENCH")
     s = which.add_parser("solve", help="the slides' experiments: every solver side by side")
     s.add_argument(
-        "--set", dest="set_name", choices=sorted(SETS), default="C", help="the slides' pool set: A, B or C"
+        "--set",
+        dest="set_name",
+        choices=sorted([*SETS, "families"]),
+        default="C",
+        help="the slides' pool sets (A, B, C), large and wide (the first generator), routes (the second),"
+        " tsptw (the public instances in bench/tsptw/), families (the last three in one run)",
     )
     s.add_argument(
         "--class",
         dest="kind",
-        choices=["office", "wide", "both"],
-        default="office",
-        help="pools on the office map, with wide windows, or both",
+        help="office, wide or both (the first generator's sets); day, chains or both (routes);"
+        " dumas, gendreau, ohlmann, silva, comma-separated, or all (tsptw)",
     )
     s.add_argument(
         "--config",
@@ -39,10 +45,21 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     s.add_argument("--sizes", help="comma-separated: only these pool sizes of the set")
     s.add_argument(
-        "--solvers", default="opportune,paper,cpsat", help="comma-separated: opportune, paper, cpsat"
+        "--solvers",
+        help="comma-separated: opportune, paper, cpsat (default: all three; opportune,cpsat for routes, tsptw, families)",
     )
-    s.add_argument("--per-size", type=int, help="pools per size (default: the set's own count)")
-    s.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)")
+    s.add_argument(
+        "--per-size", type=int, help="pools per size (default: the set's own count; tsptw: every instance)"
+    )
+    s.add_argument(
+        "--priorities",
+        choices=["ones", "random"],
+        default="ones",
+        help="tsptw: every priority 1 (total completion time) or drawn 1-10",
+    )
+    s.add_argument(
+        "--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)"
+    )
     s.set_defaults(run=_solve)
     r = which.add_parser("reschedule", help="one task added to a solved pool: time to the new optimum")
     r.add_argument("--size", type=int, default=15, help="tasks in each solved pool")
@@ -54,7 +71,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default="both",
         help="pools on the office map, with wide windows, or both",
     )
-    r.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)")
+    r.add_argument(
+        "--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)"
+    )
     r.set_defaults(run=_reschedule)
     # opportune bench recorder: recorder_bench.py
     r = which.add_parser(
@@ -90,7 +109,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         action="store_true",
         help="broken files to the loaders instead (pool, deployment, map, recording, journal): files.py",
     )
-    f.add_argument("--kinds", default="", help="with --files: comma-separated kinds of file (default: all five)")
+    f.add_argument(
+        "--kinds", default="", help="with --files: comma-separated kinds of file (default: all five)"
+    )
     f.set_defaults(run=_fuzz)
     # opportune bench restart: restart_bench.py
     r = which.add_parser(
@@ -145,7 +166,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     c.add_argument("--logs", action="store_true", help="print each peer's last lines for every run")
     c.set_defaults(run=_chaos)
     # opportune bench burst: burst_bench.py
-    b = which.add_parser("burst", help="many requests at once: each answered, coalesced solves, reply latency")
+    b = which.add_parser(
+        "burst", help="many requests at once: each answered, coalesced solves, reply latency"
+    )
     b.add_argument("--requests", type=int, default=1000, help="requests in the burst")
     b.add_argument("--over-s", type=float, default=1.0, help="the burst's length in seconds (default 1)")
     b.add_argument("--deployment", default="office", help="the deployment (default: the built-in office)")
@@ -154,11 +177,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     b.add_argument("--out", type=Path, default=results_dir(), help="where to write burst.json")
     b.set_defaults(run=_burst)
     # opportune bench limits: limits_bench.py
-    b = which.add_parser("limits", help="oversized solve requests: reply time against the limit, the next task's wait")
-    b.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, in order (default {','.join(CASES)})")
+    b = which.add_parser(
+        "limits", help="oversized solve requests: reply time against the limit, the next task's wait"
+    )
+    b.add_argument(
+        "--cases", default=",".join(CASES), help=f"comma-separated, in order (default {','.join(CASES)})"
+    )
     b.add_argument("--overrun", type=int, default=400, help="visits in the overrun case (default 400)")
     b.add_argument("--wait-s", type=float, default=60.0, help="how long to wait for each reply (default 60)")
-    b.add_argument("--deployment", default="office", help="the deployment to launch (default: the built-in office)")
+    b.add_argument(
+        "--deployment", default="office", help="the deployment to launch (default: the built-in office)"
+    )
     b.add_argument("--connect", metavar="ENDPOINT", help="measure a running deployment there instead")
     b.add_argument("--robot", help="its robot namespace (with --connect)")
     b.add_argument("--out", type=Path, default=Path("bench/results"), help="where to write limits.json")
@@ -209,12 +238,18 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                           "overhead against the built-in simulation, the bridge's memory")  # fmt: skip
     r2.add_argument("--moves", type=int, default=12, help="GoTo tasks sent in turn (default 12)")
     r2.add_argument("--speed", type=float, default=60.0, help="the mission clock's speed (default 60)")
-    r2.add_argument("--domain", type=int, default=77, help="the ROS_DOMAIN_ID, unless the environment sets one")
+    r2.add_argument(
+        "--domain", type=int, default=77, help="the ROS_DOMAIN_ID, unless the environment sets one"
+    )
     r2.add_argument("--timeout", type=float, default=120.0, metavar="S", help="wall seconds a task may take")
-    r2.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)")
+    r2.add_argument(
+        "--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)"
+    )
     r2.set_defaults(run=_ros2)
     # opportune bench policies: policies_bench.py
-    b = which.add_parser("policies", help="repair policies side by side on seeded random missions (in process)")
+    b = which.add_parser(
+        "policies", help="repair policies side by side on seeded random missions (in process)"
+    )
     b.add_argument("--missions", type=int, default=200, help="random missions each policy plays")
     b.add_argument("--seed", type=int, default=1, help="the first mission's seed")
     b.add_argument(
@@ -226,17 +261,30 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     b.set_defaults(run=_policies)
     # opportune bench dashboard: dashboard_bench.py
     d = which.add_parser(
-        "dashboard", help="the dashboard in Chromium: submission to scheduled, the page's download, memory and CPU"
+        "dashboard",
+        help="the dashboard in Chromium: submission to scheduled, the page's download, memory and CPU",
     )
-    d.add_argument("--submissions", type=int, default=20, help="tasks submitted through the form (default 20)")
-    d.add_argument("--idle", type=float, default=20.0, metavar="S", help="fleet phase with nothing asked (default 20)")
-    d.add_argument("--busy", type=float, default=40.0, metavar="S", help="fleet phase with submissions (default 40)")
-    d.add_argument("--every", type=float, default=4.0, metavar="S", help="a submission every S seconds (default 4)")
+    d.add_argument(
+        "--submissions", type=int, default=20, help="tasks submitted through the form (default 20)"
+    )
+    d.add_argument(
+        "--idle", type=float, default=20.0, metavar="S", help="fleet phase with nothing asked (default 20)"
+    )
+    d.add_argument(
+        "--busy", type=float, default=40.0, metavar="S", help="fleet phase with submissions (default 40)"
+    )
+    d.add_argument(
+        "--every", type=float, default=4.0, metavar="S", help="a submission every S seconds (default 4)"
+    )
     d.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
     d.set_defaults(run=_dashboard)
     # opportune bench cli: cli_bench.py
-    c = which.add_parser("cli", help="submit, status and cancel from the command line: latency against 1 and N robots")
-    c.add_argument("--robots", default="1,10", help="comma-separated: 1 the office robot, N a fleet of N (default 1,10)")
+    c = which.add_parser(
+        "cli", help="submit, status and cancel from the command line: latency against 1 and N robots"
+    )
+    c.add_argument(
+        "--robots", default="1,10", help="comma-separated: 1 the office robot, N a fleet of N (default 1,10)"
+    )
     c.add_argument("--runs", type=int, default=10, help="runs of each command (default 10)")
     c.add_argument("--label", default="this", help="names the results: cli-LABEL.json and .md (default this)")
     c.add_argument(
@@ -248,7 +296,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     c.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
     c.set_defaults(run=_cli)
     # opportune bench mornings: mornings_bench.py
-    m = which.add_parser("mornings", help="seeded random mornings in process, each run twice (issue 19's figures)")
+    m = which.add_parser(
+        "mornings", help="seeded random mornings in process, each run twice (issue 19's figures)"
+    )
     mornings_arguments(m)
     m.set_defaults(run=_mornings)
 
@@ -343,14 +393,57 @@ def _mornings(args: argparse.Namespace) -> int:
 def _solve(args: argparse.Namespace) -> int:
     from .solve_bench import run_bench
 
-    kinds = ["office", "wide"] if args.kind == "both" else [args.kind]
+    kinds = _classes(args.set_name, args.kind)
     configs = list(CONFIGS) if args.config == "all" else [c.strip() for c in args.config.split(",")]
     unknown = [c for c in configs if c not in CONFIGS]
     if unknown:
-        raise SystemExit(f"opportune bench solve: unknown --config {unknown}; choose from {', '.join(CONFIGS)}")
-    solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
+        raise SystemExit(
+            f"opportune bench solve: unknown --config {unknown}; choose from {', '.join(CONFIGS)}"
+        )
+    new_sets = ("routes", "tsptw", "families")
+    default = "opportune,cpsat" if args.set_name in new_sets else "opportune,paper,cpsat"
+    solvers = [s.strip() for s in (args.solvers or default).split(",") if s.strip()]
     sizes = [int(x) for x in args.sizes.split(",")] if args.sizes else None
-    return run_bench(args.set_name, kinds, configs, solvers, args.out, args.per_size, sizes=sizes)
+    if args.priorities != "ones" and args.set_name not in ("tsptw", "families"):
+        raise SystemExit("opportune bench solve: --priorities is for --set tsptw (and families)")
+    return run_bench(
+        args.set_name,
+        kinds,
+        configs,
+        solvers,
+        args.out,
+        args.per_size,
+        sizes=sizes,
+        priorities=args.priorities,
+    )
+
+
+def _classes(set_name: str, kind: str | None) -> list[str]:
+    """The classes of ``--class`` for the set, or a clear exit naming the choices."""
+    if set_name == "families":
+        if kind:
+            raise SystemExit("opportune bench solve: --set families runs its own classes; leave out --class")
+        return ["all"]
+    if set_name == "tsptw":
+        from .tsptw import FAMILIES as TSPTW
+
+        asked = [k.strip() for k in (kind or "all").split(",")]
+        bad = [k for k in asked if k not in (*TSPTW, "all")]
+        if bad:
+            raise SystemExit(
+                f"opportune bench solve: --class {bad} is no TSPTW family; choose from {', '.join(TSPTW)} or all"
+            )
+        return asked
+    choices = ROUTE_CLASSES if set_name == "routes" else GENERATED
+    if kind is None:
+        return list(DEFAULT_CLASSES.get(set_name, ["office"]))
+    if kind == "both":
+        return list(choices)
+    if kind not in choices:
+        raise SystemExit(
+            f"opportune bench solve: --set {set_name} has classes {', '.join(choices)} or both, not {kind!r}"
+        )
+    return [kind]
 
 
 def _reschedule(args: argparse.Namespace) -> int:

@@ -23,6 +23,7 @@ from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import Catalog, find_catalog
 from opportune.components.domain.travel import TravelMap
 from opportune.schemas.map import Map
+from opportune.schemas.schedule import ScheduledSubtask
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask, TaskRequest
 
@@ -41,6 +42,9 @@ class GeneratedPool:
     now_s: int
     subtasks: list[Subtask]
     requests: list[tuple[str, TaskRequest]]
+    # a schedule known to be feasible, when the pool's maker has one to show
+    # (the other generator's planted route, a public set's best tour)
+    known: tuple[ScheduledSubtask, ...] = ()
 
 
 class PoolGenerator:

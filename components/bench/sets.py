@@ -7,6 +7,15 @@
 - ``large``: 12 planted pools per size 20, 30 and 50
 - ``wide``: 12 planted pools per size 20, 30, 50, 100 and 200 (run with
   ``--class wide``: the frontier, where few orders are forced)
+- ``routes``: the second generator's pools (routes.py: a route walked first,
+  windows per subtask around it), 12 per size 20, 30, 50, 100 and 200, of
+  class ``day`` or ``chains``
+- ``tsptw``: the public TSPTW instances kept in bench/tsptw/ (tsptw.py), every
+  one of the sizes asked, of the families asked (``--class``: dumas,
+  gendreau, ohlmann, silva; default all)
+- ``families``: the three families in one run: the first generator's wide
+  pools (sizes 20, 30, 50), the second's of both classes (sizes 20, 30, 50,
+  100, 200) and the TSPTW instances; 3 pools per size unless ``--per-size``
 
 Configurations, as in the slides: 10 s with a 4.4 % gap tolerance, 10 s, 30 s.
 """
@@ -22,7 +31,21 @@ SETS: dict[str, tuple[list[int], int, bool]] = {
     "C": (list(range(8, 16)), 12, True),
     "large": ([20, 30, 50], 12, True),
     "wide": ([20, 30, 50, 100, 200], 12, True),
+    "routes": ([20, 30, 50, 100, 200], 12, True),
+    "tsptw": ([20, 40, 60, 80, 100, 150, 200], 0, True),  # 0: every instance kept of each size
 }
+# the classes of each set's pools, and the classes run when none is asked for
+GENERATED = ("office", "wide")
+ROUTE_CLASSES = ("day", "chains")
+DEFAULT_CLASSES: dict[str, list[str]] = {"routes": ["day", "chains"], "tsptw": ["all"]}
+# set "families": (set, class, sizes) of each part, 3 pools per size unless asked
+FAMILIES: list[tuple[str, str, list[int]]] = [
+    ("wide", "wide", [20, 30, 50]),
+    ("routes", "day", [20, 30, 50, 100, 200]),
+    ("routes", "chains", [20, 30, 50, 100, 200]),
+    ("tsptw", "all", [20, 40, 60, 80, 100, 150, 200]),
+]
+FAMILIES_PER_SIZE = 3
 
 CONFIGS: dict[str, tuple[float, float]] = {
     # name: (time limit s, relative gap)

@@ -30,9 +30,10 @@ from opportune.components.verify.validator import validate, validate_reply
 from opportune.schemas.schedule import ScheduledSubtask
 from opportune.schemas.solve import ModelName, NoSolutionInTime, Scheduled, SolveOptions, entries_of
 
-from . import cpsat
+from . import cpsat, tsptw
 from .generate import GeneratedPool, PoolGenerator
-from .sets import CONFIGS, SLIDES, cases
+from .routes import RouteGenerator
+from .sets import CONFIGS, FAMILIES, FAMILIES_PER_SIZE, SLIDES, Case, cases
 
 ROWS = [
     ("time_limit_no_solution", "Time out: no solut."),
@@ -58,6 +59,63 @@ class Run:
     quality_min: float | None  # q = sum e_i / n, in minutes from now
     method: str = ""
     violations: list[str] = field(default_factory=list)
+    known_objective: int | None = None  # the pool's known schedule (planted, a best tour), same units
+
+
+@dataclass(frozen=True)
+class Item:
+    """One pool of a run: its name, its size, and how to make it (on demand:
+    a TSPTW instance of 200 customers is a map of 40 000 travel times)."""
+
+    name: str
+    size: int
+    make: Callable[[], GeneratedPool]
+
+
+def groups(
+    set_name: str, kinds: list[str], per_size: int | None, sizes: list[int] | None, priorities: str = "ones"
+) -> list[tuple[str, str, list[Item]]]:
+    """(set, class, pools) of each table of a run."""
+    if set_name == "families":
+        out = []
+        for part, kind, part_sizes in FAMILIES:
+            chosen = [n for n in part_sizes if not sizes or n in sizes]
+            if chosen:
+                out.extend(groups(part, [kind], per_size or FAMILIES_PER_SIZE, chosen, priorities))
+        return out
+    if set_name == "tsptw":
+        items = []
+        taken: dict[int, int] = {}
+        for inst in tsptw.instances(None if "all" in kinds else kinds, sizes):
+            if per_size and taken.get(inst.customers, 0) >= per_size:
+                continue
+            taken[inst.customers] = taken.get(inst.customers, 0) + 1
+            name = f"{inst.family}-{inst.name}" + ("" if priorities == "ones" else "-p0")
+            items.append(Item(name, inst.customers, lambda inst=inst: tsptw.convert(inst, priorities).pool))
+        return [(set_name, "+".join(kinds) + ("" if priorities == "ones" else ", random priorities"), items)]
+    routes, gen = RouteGenerator(), PoolGenerator()
+
+    def make(c: Case) -> GeneratedPool:
+        if set_name == "routes":
+            return routes.pool(c.size, c.seed, c.kind)  # type: ignore[arg-type]
+        return gen.pool(c.size, c.seed, c.kind, feasible=c.feasible)  # type: ignore[arg-type]
+
+    return [
+        (
+            set_name,
+            kind,
+            [Item(c.name, c.size, lambda c=c: make(c)) for c in cases(set_name, kind, per_size, sizes)],
+        )
+        for kind in kinds
+    ]
+
+
+def known_objective(pool: GeneratedPool) -> int | None:
+    """The objective of the pool's known schedule, in the default unit from now."""
+    if not pool.known:
+        return None
+    unit = SolveOptions().time_unit_s
+    return sum(e.priority * (e.end_s - pool.now_s) for e in pool.known) // unit
 
 
 def solve_opportune(pool: GeneratedPool, limit: float, gap: float, model: ModelName) -> tuple[Run, list[str]]:
@@ -144,7 +202,9 @@ def solve_with_cpsat(pool: GeneratedPool, limit: float, gap: float) -> tuple[Run
 def cross_check(runs: list[Run], ignore_violations: bool = False) -> list[str]:
     """Claimed optima must agree with each other and beat every schedule found."""
     problems = []
-    label = (lambda r: f"{r.solver}@{r.config}") if len({r.config for r in runs}) > 1 else (lambda r: r.solver)
+    label = (
+        (lambda r: f"{r.solver}@{r.config}") if len({r.config for r in runs}) > 1 else (lambda r: r.solver)
+    )
     optimal = {label(r): r.objective for r in runs if r.solution_type == "optimal"}
     found = {label(r): r.objective for r in runs if r.objective is not None}
     infeasible = [label(r) for r in runs if r.solution_type == "infeasible"]
@@ -154,8 +214,12 @@ def cross_check(runs: list[Run], ignore_violations: bool = False) -> list[str]:
         for other, obj in found.items():
             if obj is not None and value is not None and obj < value:
                 problems.append(f"{solver} claims optimum {value} but {other} found {obj}")
-    if infeasible and found:
-        problems.append(f"{infeasible} claim infeasible but {sorted(found)} found schedules")
+    known = next((r.known_objective for r in runs if r.known_objective is not None), None)
+    if infeasible and (found or known is not None):
+        problems.append(f"{infeasible} claim infeasible but {sorted(found) or 'the pool'} has schedules")
+    for solver, value in optimal.items():
+        if known is not None and value is not None and known < value:
+            problems.append(f"{solver} claims optimum {value} but the pool's known schedule has {known}")
     for r in [] if ignore_violations else runs:
         if r.violations:
             problems.append(f"{r.solver}: the validator rejects its schedule: {r.violations[:3]}")
@@ -236,8 +300,8 @@ def run_bench(
     per_size: int | None = None,
     progress: Callable[[str], None] = lambda line: print(line, file=sys.stderr, flush=True),
     sizes: list[int] | None = None,
+    priorities: str = "ones",
 ) -> int:
-    gen = PoolGenerator()
     if "cpsat" in solvers and not cpsat.available():
         progress("cpsat: OR-Tools is not installed (pip install '.[bench]'); left out")
         solvers = [s for s in solvers if s != "cpsat"]
@@ -246,32 +310,37 @@ def run_bench(
     records: list[dict] = []
     mismatches: list[str] = []
     every: dict[str, list[Run]] = {}  # pool -> its runs under every configuration
-    for kind in kinds:
-        todo = cases(set_name, kind, per_size, sizes)
+    for group_set, kind, todo in groups(set_name, kinds, per_size, sizes, priorities):
         for config in configs:
             limit, gap = CONFIGS[config]
             runs: dict[str, list[Run]] = {s: [] for s in solvers}
             t_start = time.perf_counter()
             for k, case in enumerate(todo, 1):
-                pool = gen.pool(case.size, case.seed, case.kind, feasible=case.feasible)  # type: ignore[arg-type]
+                pool = case.make()
+                known = known_objective(pool)
                 per_pool: list[Run] = []
                 for solver in solvers:
                     if solver == "cpsat":
                         run, _ = solve_with_cpsat(pool, limit, gap)
                     else:
-                        run, _ = solve_opportune(pool, limit, gap, "paper" if solver == "paper" else "opportune")
+                        run, _ = solve_opportune(
+                            pool, limit, gap, "paper" if solver == "paper" else "opportune"
+                        )
                     run.config = config
+                    run.known_objective = known
                     runs[solver].append(run)
                     per_pool.append(run)
                     every.setdefault(case.name, []).append(run)
-                    records.append({"set": set_name, "class": kind, **asdict(run)})
+                    records.append({"set": group_set, "class": kind, **asdict(run)})
                 problems = cross_check(per_pool)
                 mismatches.extend(f"{case.name} [{config}]: {p}" for p in problems)
                 status = " ".join(f"{r.solver}={r.solution_type}({r.time_s:.2f}s)" for r in per_pool)
                 elapsed = time.perf_counter() - t_start
                 progress(
-                    f"[set {set_name} {kind} {config}] {k}/{len(todo)} {case.name}: {status}  ({elapsed:.0f} s so far){'  MISMATCH' if problems else ''}"
+                    f"[set {group_set} {kind} {config}] {k}/{len(todo)} {case.name}: {status}  ({elapsed:.0f} s so far){'  MISMATCH' if problems else ''}"
                 )
+            if not todo:
+                continue
             summaries = {s: summarize(rs) for s, rs in runs.items()}
             ratios = {}
             if "opportune" in runs:
@@ -283,21 +352,29 @@ def run_bench(
                         ]
                         ratios[other] = statistics.median(per)
             by_size = _by_size(runs, every)
-            title = f"Set {set_name}, {kind} pools, {config} ({len(todo)} pools)"
-            text = table(title, set_name, config, summaries, ratios) + "\n" + by_size
+            title = f"Set {group_set}, {kind} pools, {config} ({len(todo)} pools)"
+            text = table(title, group_set, config, summaries, ratios) + "\n" + by_size + _missed(runs)
             print(text, flush=True)
             report.append(text)
     for name, pool_runs in every.items():
         if len({r.config for r in pool_runs}) > 1:
-            mismatches.extend(f"{name} [across configurations]: {p}" for p in cross_check(pool_runs, ignore_violations=True))
+            mismatches.extend(
+                f"{name} [across configurations]: {p}" for p in cross_check(pool_runs, ignore_violations=True)
+            )
     worse = _worse_when_longer(every)
     report.append(worse)
     print(worse, flush=True)
-    command = " ".join(["opportune", "bench", "solve", *sys.argv[3:]]) if sys.argv[1:3] == ["bench", "solve"] else ""
+    command = (
+        " ".join(["opportune", "bench", "solve", *sys.argv[3:]])
+        if sys.argv[1:3] == ["bench", "solve"]
+        else ""
+    )
     header = f"Made by `{command}`\n\n" if command else ""
     stem = f"solve-{set_name}-{'+'.join(kinds)}-{'+'.join(configs)}".replace("%", "pct")
     if sizes:
         stem += "-n" + "+".join(map(str, sizes))
+    if priorities != "ones":
+        stem += f"-{priorities}"
     (out / f"{stem}.json").write_text(
         json.dumps({"records": records, "mismatches": mismatches}, indent=1), encoding="utf-8"
     )
@@ -331,9 +408,13 @@ def _by_size(runs: dict[str, list[Run]], every: dict[str, list[Run]]) -> str:
         for s in solvers:
             rs = [r for r in runs[s] if r.size == n]
             proven = sum(1 for r in rs if r.solution_type == "optimal")
-            to_proof = statistics.median(r.time_s if r.solution_type == "optimal" else float("inf") for r in rs)
+            to_proof = statistics.median(
+                r.time_s if r.solution_type == "optimal" else float("inf") for r in rs
+            )
             gaps = [
-                100 * (r.objective - b) / max(1, b) if r.objective is not None and b is not None else float("inf")
+                100 * (r.objective - b) / max(1, b)
+                if r.objective is not None and b is not None
+                else float("inf")
                 for r in rs
                 for b in [best.get(r.case)]
             ]
@@ -345,6 +426,21 @@ def _by_size(runs: dict[str, list[Run]], every: dict[str, list[Run]]) -> str:
             )
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _missed(runs: dict[str, list[Run]]) -> str:
+    """Pools with a known schedule where a solver returned none: the worst
+    answer a scheduler can give (it cancels tasks it could have done)."""
+    lines = []
+    for solver, rs in runs.items():
+        known = [r for r in rs if r.known_objective is not None]
+        missed = [r.case for r in known if r.objective is None]
+        if known:
+            lines.append(
+                f"- {solver}: no schedule although one is known on {len(missed)}/{len(known)} pools"
+                + (f": {', '.join(missed)}" if missed else "")
+            )
+    return ("\n" + "\n".join(lines) + "\n") if lines else ""
 
 
 def _worse_when_longer(every: dict[str, list[Run]]) -> str:
@@ -363,7 +459,9 @@ def _worse_when_longer(every: dict[str, list[Run]]) -> str:
                 if l2 > l1 and a.objective is not None:
                     compared += 1
                     if b.objective is None or b.objective > a.objective:
-                        found.append(f"- {name} {solver}: {a.objective} at {l1:g} s, {b.objective} at {l2:g} s")
+                        found.append(
+                            f"- {name} {solver}: {a.objective} at {l1:g} s, {b.objective} at {l2:g} s"
+                        )
     if not compared:
         return ""
     head = f"Longer time limit, worse schedule: {len(found)} of {compared} comparisons\n"
