@@ -223,6 +223,8 @@ def convert(inst: Instance, priorities: str = "ones", seed: int = 0) -> Conversi
     """The pool of ``inst`` (see the module's note on the mapping); priorities
     ``ones`` (total completion time) or ``random`` (1-10, seeded by the
     instance's name and ``seed``)."""
+    if priorities not in ("ones", "random"):
+        raise TsptwError(f"priorities are 'ones' or 'random', not {priorities!r}")
     d, windows = inst.travel, inst.windows
     n = len(windows)
     # customers at one point share a location (union-find over distance 0)
@@ -278,8 +280,6 @@ def convert(inst: Instance, priorities: str = "ones", seed: int = 0) -> Conversi
                 operation_s=UNIT_S,
             )
         )
-    if priorities not in ("ones", "random"):
-        raise TsptwError(f"priorities are 'ones' or 'random', not {priorities!r}")
     pool = GeneratedPool(
         name=f"{inst.family}-{inst.name}" + ("" if priorities == "ones" else f"-p{seed}"),
         map=building,
