@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import gzip
 from pathlib import Path
 
@@ -38,6 +39,13 @@ def test_every_kept_instance_loads_with_its_best_tour_and_a_tour_length_as_the_f
         length = sum(inst.travel[a][b] for a, b in zip((0, *inst.tour), (*inst.tour, 0), strict=True))
         assert length == inst.best_known, inst.name
         assert sorted(inst.tour) == list(range(1, inst.customers + 1))
+    with (tsptw.DATA / "best_known.csv").open() as f:
+        table = {(r["family"], r["instance"]): r for r in csv.DictReader(f)}
+    assert set(table) == {(i.family, i.name) for i in found}
+    for inst in found:
+        row = table[(inst.family, inst.name)]
+        assert int(row["lkh3_tour_length"]) == inst.best_known
+        assert row["best_tour_length"] in ("", row["lkh3_tour_length"])
 
 
 @pytest.mark.parametrize(
