@@ -429,17 +429,29 @@ def _by_size(runs: dict[str, list[Run]], every: dict[str, list[Run]]) -> str:
 
 
 def _missed(runs: dict[str, list[Run]]) -> str:
-    """Pools with a known schedule where a solver returned none: the worst
-    answer a scheduler can give (it cancels tasks it could have done)."""
+    """Pools with a known schedule where a solver returned none (the worst
+    answer a scheduler can give: it cancels tasks it could have done), and
+    per size the median gap of the solver's schedule to the known one
+    (negative: better than the planted route or the set's best tour)."""
     lines = []
     for solver, rs in runs.items():
         known = [r for r in rs if r.known_objective is not None]
+        if not known:
+            continue
         missed = [r.case for r in known if r.objective is None]
-        if known:
-            lines.append(
-                f"- {solver}: no schedule although one is known on {len(missed)}/{len(known)} pools"
-                + (f": {', '.join(missed)}" if missed else "")
-            )
+        gaps = []
+        for n in sorted({r.size for r in known}):
+            g = [100 * (r.objective - r.known_objective) / max(1, r.known_objective)
+                 if r.objective is not None and r.known_objective is not None else float("inf")
+                 for r in known if r.size == n]  # fmt: skip
+            m = statistics.median(g)
+            gaps.append(f"{n}: {'-' if m == float('inf') else f'{m:+.1f} %'}")
+        lines.append(
+            f"- {solver}: no schedule although one is known on {len(missed)}/{len(known)} pools"
+            + (f" ({', '.join(missed)})" if missed else "")
+            + "; median gap to the known schedule by size: "
+            + ", ".join(gaps)
+        )
     return ("\n" + "\n".join(lines) + "\n") if lines else ""
 
 
