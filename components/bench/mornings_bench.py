@@ -19,21 +19,24 @@ import time
 from dataclasses import asdict
 
 from .mornings import MORNING, morning
-from .play import BENCH_OPTIONS, Measures, measure, play
+from .mornings_suspicious import suspicious
+from .play import BENCH_OPTIONS, measure, play
 
-COLUMNS = ("done", "weighted_done", "cancelled", "cancelled_soon", "largest_repair", "broken")
+COLUMNS = ("done", "weighted_done", "cancelled", "cancelled_soon", "largest_repair", "broken", "suspicious")
 
 
-def run_mornings(seeds: list[int], repeat: int = 2) -> list[dict[str, object]]:
+def run_mornings(seeds: list[int], repeat: int = 2, policy: str = "slides") -> list[dict[str, object]]:
     rows: list[dict[str, object]] = []
     for seed in seeds:
         scenario = morning(seed, MORNING)
-        runs: list[Measures] = []
+        runs: list[dict[str, object]] = []
         for _ in range(repeat):
             t0 = time.process_time()
-            runs.append(measure(play(scenario, BENCH_OPTIONS)))
+            played = play(scenario, BENCH_OPTIONS, policy=policy)
+            found = suspicious(played)
+            runs.append({**asdict(measure(played)), "suspicious": len(found), "why": [s.line() for s in found]})
             cpu = time.process_time() - t0
-        rows.append({"seed": seed, "runs": [asdict(m) for m in runs], "cpu_s": cpu})
+        rows.append({"seed": seed, "runs": runs, "cpu_s": cpu})
     return rows
 
 
@@ -42,28 +45,29 @@ def table(rows: list[dict[str, object]], label: str) -> str:
         f"## {label}",
         "",
         "| morning | requests | refused | done | weighted share done | cancelled | within 60 s of starting "
-        "| largest repair | plans broken | runs agree |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| largest repair | plans broken | suspicious decisions | runs agree |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     totals: dict[str, list[float]] = {c: [] for c in COLUMNS}
     for row in rows:
         runs = row["runs"]
         assert isinstance(runs, list)
         first = runs[0]
-        agree = all(all(r[c] == first[c] for c in COLUMNS) for r in runs)
+        agree = all(all(r.get(c) == first.get(c) for c in COLUMNS) for r in runs)
         for c in COLUMNS:
-            totals[c] += [float(r[c]) for r in runs]
-        shown = {c: " / ".join(_fmt(r[c]) for r in runs) if not agree else _fmt(first[c]) for c in COLUMNS}
+            totals[c] += [float(r.get(c, 0)) for r in runs]
+        shown = {c: " / ".join(_fmt(r.get(c, "")) for r in runs) if not agree else _fmt(first.get(c, ""))
+                 for c in COLUMNS}  # fmt: skip
         lines.append(
             f"| {row['seed']} | {first['submitted']} | {first['refused']} | {shown['done']} | "
             f"{shown['weighted_done']} | {shown['cancelled']} | {shown['cancelled_soon']} | "
-            f"{shown['largest_repair']} | {shown['broken']} | {'yes' if agree else 'no'} |"
+            f"{shown['largest_repair']} | {shown['broken']} | {shown['suspicious']} | {'yes' if agree else 'no'} |"
         )
     lines.append(
         f"| all ({len(rows)} x {len(rows[0]['runs']) if rows else 0} runs) | | | "  # type: ignore[arg-type]
         f"{sum(totals['done']):.0f} | {statistics.mean(totals['weighted_done']):.3f} (mean) | "
         f"{sum(totals['cancelled']):.0f} | {sum(totals['cancelled_soon']):.0f} | "
-        f"{max(totals['largest_repair']):.0f} (max) | {sum(totals['broken']):.0f} | |"
+        f"{max(totals['largest_repair']):.0f} (max) | {sum(totals['broken']):.0f} | {sum(totals['suspicious']):.0f} | |"
     )
     return "\n".join(lines)
 
@@ -82,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     seeds = _seeds(args.seeds)
-    rows = run_mornings(seeds, args.repeat)
+    rows = run_mornings(seeds, args.repeat, getattr(args, "policy", "slides"))
     print(table(rows, args.label))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -134,6 +134,10 @@ class Seen:
     scheduler_present: bool = True
     robot_present: bool = True
     state_stale: bool = False  # the subtask layer is back and has not said where the robot is yet
+    # The task a repair's interruption stopped and the tasks it made room for, and when:
+    # the next repair cancels them only once every other task was tried (policy.py, ``protected``).
+    interrupted_for: tuple[str, ...] = ()
+    interrupted_at_s: int = 0
 
 
 @dataclass

@@ -100,6 +100,11 @@ def failure_order(tasks: Sequence[TaskView]) -> list[TaskView]:
     )
 
 
+def last(ranked: list[TaskView], protected: Sequence[str]) -> list[TaskView]:
+    """``ranked`` with the ``protected`` tasks moved to its end (each keeping its rank among them)."""
+    return sorted(ranked, key=lambda t: t.task_id in protected)
+
+
 def gain(tasks: Sequence[TaskView], cancelled: Sequence[str]) -> int:
     """g: the sum of the priorities of the tasks left to schedule."""
     return sum(t.priority for t in tasks if t.task_id not in cancelled)
@@ -126,6 +131,10 @@ class Repair:
     redoable: bool = False
     new: tuple[str, ...] = ()
     cause: str = ""
+    # The task the last repair interrupted and the tasks it made room for: the
+    # next repair cancels them only when every other task has been tried (an
+    # interruption followed by the cancellation of either bought nothing).
+    protected: tuple[str, ...] = ()
     chosen: Trial | None = None
     solved: Trial | None = None  # the trial whose plan carries out ``chosen`` (the same, but for its reasons)
     gains: dict[Trial, int] = field(default_factory=dict)  # an alternative solved with a plan -> g
@@ -173,6 +182,7 @@ class Repair:
         its plan has (task/lateness.py; both for the weighed policy)."""
         assert self._queue and self._queue[0] == trial, "outcome for a trial not proposed"
         self._queue.pop(0)
+        feasible = feasible and self.keeps_new(trial, planned)
         self.tried.append((trial, feasible))
         if trial.step in CANCEL_STEPS:
             self._gain_outcome(trial, feasible)
@@ -183,6 +193,14 @@ class Repair:
         elif not self._queue:
             # the opportunity's steps are spent: cancel as for a failure
             self._queue = self._failure([])
+
+    def keeps_new(self, trial: Trial, planned: frozenset[str] | None) -> bool:
+        """Whether the plan solved for ``trial`` (its reply's entries, ``planned``)
+        holds every new task an interruption is made for: an interruption whose
+        plan leaves one out throws work away for nothing, and is not taken."""
+        if not trial.interrupt or planned is None:
+            return True
+        return all(t in trial.cancel or t in planned for t in self.new)
 
     def _failure_outcome(self, trial: Trial, feasible: bool) -> None:
         if trial.restores is not None:
@@ -199,8 +217,9 @@ class Repair:
             self._queue = self._failure(list(trial.cancel))
 
     def _rank(self, tasks: Sequence[TaskView]) -> list[TaskView]:
-        """The order tasks are cancelled in on a failure (the slides' order)."""
-        return failure_order(tasks)
+        """The order tasks are cancelled in on a failure (the slides' order), the
+        protected tasks last."""
+        return last(failure_order(tasks), self.protected)
 
     # -- the opportunity's steps -------------------------------------------
     def _opportunity(self) -> list[Trial]:

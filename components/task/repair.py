@@ -36,6 +36,10 @@ from .weighed import Situation, WeighedRepair
 # The repair policies a deployment may choose (the task layer's ``policy``):
 # the slides' (the reference) and the one that weighs what it loses.
 POLICIES: dict[str, type[Repair]] = {"slides": Repair, "weighed": WeighedRepair}
+# How long after an interruption the next repair protects the tasks it concerned:
+# a repair that follows within this long is its consequence (the robot stopped
+# elsewhere or later than the trial assumed), one later has causes of its own.
+PROTECT_S = 300
 # The first solve of a plan that makes a task late: the same pool, every window hard.
 AS_HARD = Trial(step="", reason="every window hard")
 
@@ -164,11 +168,21 @@ def _search(pool: Pool, causes: list[Event], now: int) -> Repair:
     kind: RepairKind = "opportunity" if opportunity else "failure"
     current, redoable = _current(pool)
     tasks, running, cause = _views(pool), pool.kept.running is not None, _cause(pool, causes)
+    protected = _protected(pool, now)
     if issubclass(pool.policy, WeighedRepair):
         return pool.policy(kind=kind, tasks=tasks, current=current, running=running, redoable=redoable, new=new,
-                           cause=cause, situation=_situation(pool, current, now))  # fmt: skip
+                           cause=cause, protected=protected, situation=_situation(pool, current, now))  # fmt: skip
     return pool.policy(kind=kind, tasks=tasks, current=current, running=running, redoable=redoable, new=new,
-                       cause=cause)  # fmt: skip
+                       cause=cause, protected=protected)  # fmt: skip
+
+
+def _protected(pool: Pool, now: int) -> tuple[str, ...]:
+    """The tasks of the last interruption, for the repair that follows it (once)."""
+    seen = pool.seen
+    tasks, seen.interrupted_for = seen.interrupted_for, ()
+    if now - seen.interrupted_at_s > PROTECT_S:
+        return ()
+    return tuple(t for t in tasks if t in pool.kept.tasks and pool.kept.tasks[t].state in ACTIVE)
 
 
 # -- soft windows: done late, or what hard windows would do (lateness.py) --------
@@ -320,6 +334,10 @@ def _apply_trial(pool: Pool, trial: Trial, repair: Repair, reply: Scheduled, mov
         said = ", ".join(f"{k}: g = {v}" for k, v in gains.items())
         trial = dataclasses.replace(trial, reason=f"{trial.reason} (gains compared: {said})")
     if trial.interrupt and pool.kept.running is not None:
+        if trial.step in ("opportunity_redo_subtask", "opportunity_redo_task"):
+            # made room for the new tasks: the next repair keeps both sides if it can
+            pool.seen.interrupted_for = (pool.kept.running.subtask.task_id, *repair.new)
+            pool.seen.interrupted_at_s = now
         pool.interrupt(trial.reason, now, trial.step)
     if trial.relocate is not None:
         held = pool.holding(trial.relocate[0])

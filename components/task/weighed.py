@@ -44,7 +44,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
-from .policy import Repair, TaskView, Trial, failure_order, gain, overlaps
+from .policy import Repair, TaskView, Trial, failure_order, gain, last, overlaps
 
 # Where the search is: not started, keeping every task, cancelling others, the slides'
 # step 3, or cancelling as for a failure.
@@ -120,10 +120,7 @@ class WeighedRepair(Repair):
         self._queue.pop(0)
         if late:
             self._late[trial] = late  # a plan with a task late (a soft window) loses that too
-        if feasible and trial.interrupt and planned is not None:
-            # never an interruption whose plan drops a task it was made for
-            missing = [t for t in self.new if t not in trial.cancel and t not in planned]
-            feasible = not missing
+        feasible = feasible and self.keeps_new(trial, planned)  # never an interruption for nothing
         self.tried.append((trial, feasible))
         if self._phase == "failure":
             self._failure_outcome(trial, feasible)
@@ -207,7 +204,7 @@ class WeighedRepair(Repair):
 
     # -- cancel others (neither the current task nor the new ones) --------------
     def _protected(self) -> set[str]:
-        return {*self.new, *([self.current] if self.current else [])}
+        return {*self.new, *([self.current] if self.current else []), *self.protected}
 
     def _start_others(self) -> bool:
         self._others = []
@@ -289,8 +286,8 @@ class WeighedRepair(Repair):
         """The failure order, the task under way valued with the work it would lose."""
         work = self.interruption_cost(redo_task=True) if self.running else 0.0
         order = {t.task_id: k for k, t in enumerate(failure_order(tasks))}
-        return sorted(tasks, key=lambda t: (t.priority + (work if t.task_id == self.current else 0),
-                                            order[t.task_id]))  # fmt: skip
+        return last(sorted(tasks, key=lambda t: (t.priority + (work if t.task_id == self.current else 0),
+                                                 order[t.task_id])), self.protected)  # fmt: skip
 
 
 __all__ = ["Situation", "WeighedRepair", "overlaps"]
