@@ -222,6 +222,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default="all",
         help="comma-separated names, or all: the slides' policy, its baselines and the weighed one (docs/policies.md)",
     )
+    b.add_argument("--generator", default="uniform",
+                   help="the mornings: uniform (mornings.py's morning) or rush (its rush_morning)")  # fmt: skip
+    b.add_argument("--no-hindsight", action="store_true", help="skip each mission's hindsight bound")
     b.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
     b.set_defaults(run=_policies)
     # opportune bench dashboard: dashboard_bench.py

@@ -23,7 +23,10 @@ Pure: the same seed gives the same morning.
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
 from dataclasses import dataclass
+
+import msgspec
 
 from opportune.components.domain.building import find_map
 from opportune.components.world.scenario import Cancellation, Change, Event, Scenario, Submission
@@ -122,9 +125,10 @@ def morning(seed: int, spec: MorningSpec = MORNING) -> Scenario:
     return Scenario(source=f"morning {seed}", description=f"a random morning (seed {seed})", events=kept)
 
 
-def _request(rng: random.Random, at: int, rooms: list[str], k: int) -> TaskRequest:
-    kind = rng.choices([k for k, _ in KINDS], weights=[w for _, w in KINDS])[0]
-    owner = rng.choice(PEOPLE)
+def _request(rng: random.Random, at: int, rooms: list[str], k: int, kind: str | None = None,
+             owner: str | None = None) -> TaskRequest:  # fmt: skip
+    kind = kind or rng.choices([k for k, _ in KINDS], weights=[w for _, w in KINDS])[0]
+    owner = owner or rng.choice(PEOPLE)
     start = at if rng.random() < 0.75 else at + rng.randint(5, 60) * 60
     spans = [20, 30, 45, 60, 90] if kind.startswith("Deliver") and kind != "DeliverMessage" else \
         [10, 15, 20, 30, 45, 60, 90, 120]  # fmt: skip
@@ -146,6 +150,84 @@ def _request(rng: random.Random, at: int, rooms: list[str], k: int) -> TaskReque
         params = {"person": rng.choice(PEOPLE)}
     return TaskRequest(type=kind, owner=owner, earliest_start_s=start, latest_end_s=start + span,
                        priority=priority, params=params)  # fmt: skip
+
+
+# -- a second generator, from another idea: people with habits, and rush hours -------------
+# Requests do not arrive uniformly: each person asks for a few things of their own, mostly
+# at their own hours, and the whole office asks at once around the coffee break and before a
+# meeting.  Made to judge the policies on mornings the first generator never made (issue 27).
+RUSHES = ((0, 900, 3.0), (2700, 3600, 2.0), (5400, 6000, 2.5))  # (from, to, how much busier)
+
+
+def rush_morning(seed: int, spec: MorningSpec = MORNING) -> Scenario:
+    """A morning of habits and rush hours (``seed``): the same kinds of events as
+    :func:`morning`, drawn from another model."""
+    rng = random.Random(seed * 7919 + 17)
+    office = find_map("office")
+    rooms = [loc.name for loc in office.locations if loc.kind not in ("corridor", "elevator", "dock")]
+    kinds = [k for k, _ in KINDS]
+    habits = {p: (rng.sample(kinds, 2), rng.choice(rooms), rng.randrange(0, spec.length_s)) for p in PEOPLE}
+    n = rng.randint(*spec.requests)
+    events: list[Event] = []
+    count = 0
+
+    def arrival() -> int:
+        while True:  # thinning: a rush is that much busier than the rest of the morning
+            at = rng.randrange(0, spec.length_s)
+            busier = max((w for a, b, w in RUSHES if a <= at < b), default=1.0)
+            if rng.random() < busier / 3.0:
+                return at
+
+    def submit(at: int, request: TaskRequest) -> None:
+        nonlocal count
+        count += 1
+        events.append(Submission(at_s=at, name=f"r{count}", request=request))
+
+    for _ in range(min(n, rng.randint(*spec.vips))):  # VIPs come for the meeting
+        at = rng.randrange(2400, min(spec.length_s, 4200))
+        who, stay = rng.choice(VISITORS), rng.randint(10, 30) * 60
+        where = rng.choice(["Lobby", "Reception"])
+        events.append(Change(at_s=at, change=VipArrives(person=who, at=where, t_s=at)))
+        submit(at, TaskRequest(type="AttendVIP" if rng.random() < 0.5 else "QuickVIP", owner="Heidi",
+                               earliest_start_s=at, latest_end_s=at + stay, priority=10,
+                               params={"person": who, "at": where}))  # fmt: skip
+        events.append(Change(at_s=at + stay, change=VipLeaves(person=who, t_s=at + stay)))
+    while count < n:
+        owner = rng.choice(PEOPLE)
+        own, room, usual = habits[owner]
+        at = arrival() if rng.random() < 0.6 else min(spec.length_s - 1, max(0, int(rng.gauss(usual, 600))))
+        kind = rng.choice(own) if rng.random() < 0.8 else rng.choice(kinds)
+        request = _request(rng, at, rooms, count, kind=kind, owner=owner)
+        if kind in ("DeliverDrink", "DeliverThermos", "DeliverMessage"):
+            request = msgspec.structs.replace(request, params={"person": owner if rng.random() < 0.7
+                                                               else rng.choice(PEOPLE)})  # fmt: skip
+        elif kind == "GoTo":
+            request = msgspec.structs.replace(request, params={"room": room})
+        submit(at, request)
+    for _ in range(rng.randint(*spec.blocks)):
+        at = rng.randrange(0, spec.length_s)
+        a, b = rng.choice([(e.a, e.b) for e in office.edges])
+        back = at + rng.randint(5, 30) * 60
+        events += [Change(at_s=at, change=BlockPath(a=a, b=b, t_s=at)),
+                   Change(at_s=back, change=UnblockPath(a=a, b=b, t_s=back))]  # fmt: skip
+    for _ in range(rng.randint(*spec.meetings)):
+        at = rng.randrange(0, spec.length_s)
+        events.append(Change(at_s=at, change=PersonSeen(person=rng.choice(PEOPLE), location=rng.choice(rooms),
+                                                        t_s=at)))  # fmt: skip
+    submitted = [e for e in events if isinstance(e, Submission)]
+    for e in rng.sample(submitted, min(len(submitted), rng.randint(*spec.cancels))):
+        events.append(Cancellation(at_s=e.at_s + rng.randint(2, 15) * 60, name=e.name,
+                                   reason="its owner changed their mind"))  # fmt: skip
+    events.sort(key=lambda e: (e.at_s, not isinstance(e, Submission)))
+    return Scenario(source=f"rush morning {seed}", description=f"a morning of habits and rush hours (seed {seed})",
+                    events=events)  # fmt: skip
+
+
+# The mornings the policies are judged on, by name (``opportune bench policies --generator``).
+GENERATORS: dict[str, Callable[[int], Scenario]] = {
+    "uniform": lambda seed: morning(seed, MORNING),
+    "rush": lambda seed: rush_morning(seed, MORNING),
+}
 
 
 def scenario_toml(scenario: Scenario) -> str:

@@ -28,7 +28,9 @@ from opportune.components.task.policy import Repair
 from opportune.components.task.weighed import WeighedRepair
 
 from .baselines import CancelLowest, GreedyRepair, NeverInterrupt, greedy_solve
-from .mornings import MORNING, morning
+from .hindsight import Bound, bound, share
+from .mornings import GENERATORS
+from .mornings_suspicious import suspicious
 from .play import BENCH_OPTIONS, Measures, Solver, measure, play
 
 POLICIES: dict[str, tuple[type[Repair], Solver]] = {
@@ -53,25 +55,52 @@ SHOWN: tuple[tuple[str, str, str, float], ...] = (
 )
 
 
+class Results:
+    """Every policy's runs of the same missions, what each run did that bought
+    nothing, and each mission's hindsight bound (hindsight.py)."""
+
+    def __init__(self, policies: list[str]) -> None:
+        self.runs: dict[str, list[Measures]] = {name: [] for name in policies}
+        self.suspicious: dict[str, list[int]] = {name: [] for name in policies}
+        self.bounds: list[Bound] = []
+
+
 def run_policies(
-    missions: int, first_seed: int, policies: list[str], progress: Callable[[str], None] = print
-) -> dict[str, list[Measures]]:
-    results: dict[str, list[Measures]] = {name: [] for name in policies}
+    missions: int,
+    first_seed: int,
+    policies: list[str],
+    progress: Callable[[str], None] = print,
+    generator: str = "uniform",
+    hindsight: bool = True,
+) -> Results:
+    results = Results(policies)
+    make = GENERATORS[generator]
     t0 = time.process_time()
     for k in range(missions):
-        scenario = morning(first_seed + k, MORNING)
+        scenario = make(first_seed + k)
+        if hindsight:
+            results.bounds.append(bound(scenario))
         for name in policies:
             policy, solver = POLICIES[name]
-            results[name].append(measure(play(scenario, BENCH_OPTIONS, policy=policy, solver=solver)))
-        if (k + 1) % 20 == 0:
+            played = play(scenario, BENCH_OPTIONS, policy=policy, solver=solver)
+            results.runs[name].append(measure(played))
+            results.suspicious[name].append(len(suspicious(played)))
+        if (k + 1) % 10 == 0:
             progress(f"  {k + 1}/{missions} missions, {time.process_time() - t0:.0f} s CPU")
     return results
 
 
-def table(results: dict[str, list[Measures]], missions: int, first_seed: int) -> str:
+def table(res: Results, missions: int, first_seed: int, generator: str = "uniform") -> str:
+    results = res.runs
     names = list(results)
     head = "| measure (mean ± sd per mission) | " + " | ".join(names) + " |"
     lines = [head, "|---|" + "---|" * len(names)]
+    if res.bounds:
+        shares = {n: [share(m, b) for m, b in zip(results[n], res.bounds, strict=True)] for n in names}
+        hind = statistics.mean(b.weighted_done for b in res.bounds)
+        lines.append("| share of the hindsight bound (weighted share done over it) | " + " | ".join(
+            f"{statistics.mean(shares[n]):.3f} (median {statistics.median(shares[n]):.3f})" for n in names) + " |")
+        lines.append(f"| hindsight bound: weighted share done (mean) | {hind:.3f} |" + " |" * (len(names) - 1))
     for key, label, fmt, scale in SHOWN:
         cells = []
         for name in names:
@@ -90,6 +119,10 @@ def table(results: dict[str, list[Measures]], missions: int, first_seed: int) ->
         totals.append(f"{sum(m.done for m in ms)} done, {sum(m.cancelled for m in ms)} cancelled, "
                       f"{sum(m.interruptions for m in ms)} interruptions")  # fmt: skip
     lines.append("| totals | " + " | ".join(totals) + " |")
+    lines.append("| cancelled within 60 s of starting (all missions) | "
+                 + " | ".join(str(sum(m.cancelled_soon for m in results[n])) for n in names) + " |")
+    lines.append("| suspicious decisions (all missions) | "
+                 + " | ".join(str(sum(res.suspicious[n])) for n in names) + " |")
     if "slides" in results:
         ref = results["slides"]
         cells = []
@@ -99,8 +132,9 @@ def table(results: dict[str, list[Measures]], missions: int, first_seed: int) ->
             worse = sum(a.weighted_done < b.weighted_done - 1e-9 for a, b in pairs)
             cells.append(f"{better} / {len(pairs) - better - worse} / {worse}")
         lines.append("| weighted share vs slides (better / same / worse missions) | " + " | ".join(cells) + " |")
-    intro = (f"{missions} missions (random mornings, seeds {first_seed}-{first_seed + missions - 1}), "
-             "each under every policy; solver 2 s / 5 % gap; CPU times are process CPU time")  # fmt: skip
+    intro = (f"{missions} missions ({generator} mornings, seeds {first_seed}-{first_seed + missions - 1}), "
+             "each under every policy; solver 2 s / 5 % gap (the hindsight bound 10 s / 1 %); "
+             "CPU times are process CPU time")  # fmt: skip
     return intro + "\n\n" + "\n".join(lines)
 
 
@@ -111,13 +145,21 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         print(f"unknown policies: {', '.join(unknown)} (known: {', '.join(POLICIES)})")
         return 2
-    results = run_policies(args.missions, args.seed, policies)
-    text = table(results, args.missions, args.seed)
+    generator = getattr(args, "generator", "uniform")
+    if generator not in GENERATORS:
+        print(f"unknown generator: {generator} (known: {', '.join(GENERATORS)})")
+        return 2
+    hindsight = not getattr(args, "no_hindsight", False)
+    results = run_policies(args.missions, args.seed, policies, generator=generator, hindsight=hindsight)
+    text = table(results, args.missions, args.seed, generator)
     print(text)
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"policies-{args.missions}"
-    stem.with_suffix(".md").write_text(f"# opportune bench policies --missions {args.missions}\n\n{text}\n")
-    data = {name: [asdict(m) for m in ms] for name, ms in results.items()}
-    stem.with_suffix(".json").write_text(json.dumps({"seed": args.seed, "missions": data}, indent=0))
+    stem = args.out / f"policies-{generator}-{args.missions}"
+    stem.with_suffix(".md").write_text(
+        f"# opportune bench policies --missions {args.missions} --generator {generator}\n\n{text}\n")
+    data = {name: [asdict(m) for m in ms] for name, ms in results.runs.items()}
+    stem.with_suffix(".json").write_text(json.dumps(
+        {"seed": args.seed, "generator": generator, "missions": data, "suspicious": results.suspicious,
+         "hindsight": [asdict(b) for b in results.bounds]}, indent=0))  # fmt: skip
     print(f"wrote {stem}.md and {stem}.json")
     return 0

@@ -1,0 +1,53 @@
+"""The hindsight bound (components/bench/hindsight.py): every request known from the
+start, none started before its arrival; on a tiny morning whose bound is known."""
+
+from __future__ import annotations
+
+from opportune.components.bench.hindsight import bound, foreknown, share
+from opportune.components.bench.mornings import morning
+from opportune.components.bench.play import measure, play
+from opportune.components.world.scenario import Cancellation, Scenario, Submission
+from opportune.schemas.solve import SolveOptions
+from opportune.schemas.task import TaskRequest
+
+# Home -> Reception 240 s, Home -> Office103 300 s, Reception -> Office103 420 s; a visit 60 s.
+# A (priority 1) arrives at 0, to be done by 6:40 at the Reception; B (priority 3) arrives at
+# 1:40, at Office103 by 8:40.  Both cannot be done: A then B ends at 5:00 + 8:00 past B's end,
+# B then A at 7:40 at the earliest, past A's.  The best is B alone: 3 of 4, a bound of 0.75.
+TWO_GOTOS = Scenario(source="two gotos", description="", events=[
+    Submission(at_s=0, name="a", request=TaskRequest(type="GoTo", owner="Alice", earliest_start_s=0,
+                                                     latest_end_s=400, priority=1, params={"room": "Reception"})),
+    Submission(at_s=100, name="b", request=TaskRequest(type="GoTo", owner="Bob", earliest_start_s=100,
+                                                       latest_end_s=520, priority=3, params={"room": "Office103"})),
+])  # fmt: skip
+FAST = SolveOptions(time_limit_s=2.0, gap=0.01)
+
+
+def test_the_bound_of_a_tiny_morning_is_the_best_choice_known_in_advance():
+    b = bound(TWO_GOTOS, FAST)
+    assert b.weighted_done == 0.75 and b.done == 1
+    played = play(foreknown(TWO_GOTOS), FAST, policy=b.policy)
+    final = played.final()
+    assert final[played.names["b"]].state == "done" and final[played.names["a"]].state != "done"
+    (run,) = [r for r in played.runs if r.task_id == played.names["b"]]
+    assert run.start_s >= 100  # not before its arrival, though known from the start
+
+
+def test_every_request_is_known_at_0_never_starting_before_it_arrived():
+    m = morning(5)
+    known = foreknown(m)
+    cancelled = {e.name for e in m.events if isinstance(e, Cancellation)}
+    arrivals = {e.name: e for e in m.events if isinstance(e, Submission)}
+    subs = [e for e in known.events if isinstance(e, Submission)]
+    assert subs and all(e.at_s == 0 for e in subs)
+    assert {e.name for e in subs} == set(arrivals) - cancelled
+    assert all(e.request.earliest_start_s >= arrivals[e.name].at_s for e in subs)
+    assert not any(isinstance(e, Cancellation) for e in known.events)
+    others = [e for e in m.events if not isinstance(e, Submission | Cancellation)]
+    assert [e for e in known.events if not isinstance(e, Submission)] == others  # the world at its own times
+
+
+def test_a_policys_share_of_the_bound():
+    b = bound(TWO_GOTOS, FAST)
+    m = measure(play(TWO_GOTOS, FAST, policy="slides"))
+    assert share(m, b) == m.weighted_done / 0.75
