@@ -262,6 +262,7 @@ def mornings_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--repeat", type=int, default=2, help="runs of each morning (default 2)")
     ap.add_argument("--label", default="this tree", help="the table's title")
     ap.add_argument("--policy", default="slides", help="the repair policy the mornings are played under")
+    ap.add_argument("--no-hindsight", action="store_true", help="skip each morning's hindsight bound")
     ap.add_argument("--out", type=Path, help="also write the rows as JSON here")
 
 

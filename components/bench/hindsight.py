@@ -7,9 +7,9 @@ arrival (its earliest start is at least the time it arrived), the requests
 their owners cancel never made, the same robot, map and catalog; played
 through the same cores as every policy (play.py), solved with a generous
 limit (:data:`HINDSIGHT_OPTIONS`: 10 s, 1 % gap, against the deployments' 2 s
-and 5 %).  Known from the start, the requests are one pool: the failure
-search (lowest priority out first, each put back in turn) chooses which of
-them fit, and the scheduler orders them over the whole morning.
+and 5 %).  Which requests to take is searched (:func:`bound`): the scheduler
+plans a set over the whole morning, and a request stays in if the set with it
+gets more done.
 
 What it does not know in advance: the world's changes (a blocked corridor,
 a stolen coffee, a person met) happen when they happen, since the scheduler
@@ -18,34 +18,36 @@ them as every policy does.  So the bound is a schedule the scheduler found
 and the robot ran, not a proof of the optimum: a policy can beat it on a
 morning (a share above 1), which says the bound is loose there.
 
-The bound is the better of the hindsight runs under each policy given
-(:func:`bound`); :func:`share` is a run's weighted share done over it.
+:func:`share` is a run's weighted share done over the bound's.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import msgspec
 
+from opportune.components.domain.catalog import Catalog, find_catalog
 from opportune.components.world.scenario import Cancellation, Event, Scenario, Submission
 from opportune.schemas.solve import SolveOptions
 
-from .play import Measures, measure, play
+from .play import Measures, Played, play
 
 HINDSIGHT_OPTIONS = SolveOptions(time_limit_s=10.0, gap=0.01)
-HINDSIGHT_POLICIES = ("weighed", "slides")
+HINDSIGHT_POLICY = "weighed"  # meets the world's changes in the hindsight runs
 
 
-def foreknown(scenario: Scenario) -> Scenario:
-    """``scenario`` with every request known at 0 (none starting before its arrival)."""
+def foreknown(scenario: Scenario, only: frozenset[str] | None = None) -> Scenario:
+    """``scenario`` with every request known at 0 (none starting before its
+    arrival); ``only``: the requests (by name) asked for, the others never made."""
     unwanted = {e.name for e in scenario.events if isinstance(e, Cancellation)}
     events: list[Event] = []
     for e in scenario.events:
         if isinstance(e, Cancellation):
             continue
         if isinstance(e, Submission):
-            if e.name is not None and e.name in unwanted:
+            if e.name in unwanted or (only is not None and e.name not in only):
                 continue  # its owner changes their mind: known, it is never asked for
             request = msgspec.structs.replace(e.request, earliest_start_s=max(e.request.earliest_start_s, e.at_s))
             events.append(msgspec.structs.replace(e, at_s=0, request=request))
@@ -59,23 +61,63 @@ def foreknown(scenario: Scenario) -> Scenario:
 class Bound:
     weighted_done: float  # the best priority-weighted share done with hindsight
     done: int
-    policy: str  # the policy whose hindsight run gave it
-    cpu_s: float
+    chosen: tuple[str, ...]  # the requests (by name) its run was asked for
+    plays: int  # the hindsight runs it took
+    cpu_s: float  # their solves' process CPU time
+
+
+def done_names(p: Played) -> frozenset[str]:
+    """The requests (by name) a run got done: a set known to be possible."""
+    final = p.final()
+    return frozenset(name for name, tid in p.names.items() if final[tid].state == "done")
 
 
 def bound(scenario: Scenario, options: SolveOptions = HINDSIGHT_OPTIONS,
-          policies: tuple[str, ...] = HINDSIGHT_POLICIES) -> Bound:  # fmt: skip
-    """The hindsight bound of ``scenario``: the best of its foreknown runs."""
-    known = foreknown(scenario)
-    best: Bound | None = None
-    for name in policies:
-        played = play(known, options, policy=name)
-        m = measure(played)
-        cpu = sum(s.cpu_s for s in played.solves)
-        if best is None or m.weighted_done > best.weighted_done:
-            best = Bound(m.weighted_done, m.done, name, cpu)
-    assert best is not None, "no policy to play the hindsight run with"
-    return best
+          done_online: Sequence[frozenset[str]] = ()) -> Bound:  # fmt: skip
+    """The hindsight bound of ``scenario``.
+
+    Known from the start, which requests to take is the question: the run
+    asked for all of them (its failure search chooses, the lowest priority
+    out first), and each set of requests a policy got done online (``done_online``:
+    possible, as it was done) are the starting points; from the best, every
+    other request is tried in, the highest priority first, and stays if the
+    morning's weighted share done grows.  Each try is a whole run of the
+    foreknown morning through the cores (the weighed policy meets the world's
+    changes), so every figure is a schedule the robot ran."""
+    plays, cpu = 0, 0.0
+    catalog = find_catalog()
+    # the share is of every request of the morning (as a policy's is), whichever were asked for
+    total = sum(e.request.priority or _priority(catalog, e.request.type) for e in foreknown(scenario).events
+                if isinstance(e, Submission))  # fmt: skip
+
+    def run(only: frozenset[str] | None) -> tuple[float, int, frozenset[str]]:
+        nonlocal plays, cpu
+        played = play(foreknown(scenario, only), options, policy=HINDSIGHT_POLICY)
+        plays += 1
+        cpu += sum(s.cpu_s for s in played.solves)
+        final = played.final()
+        done = [t for t in played.priority if final[t].state == "done"]
+        return sum(played.priority[t] for t in done) / total if total else 1.0, len(done), done_names(played)
+
+    best = run(None)
+    best_only = best[2]
+    for start in {s for s in done_online if s}:
+        tried = run(start)
+        if tried[0] > best[0]:
+            best, best_only = tried, start
+    asked = [e for e in foreknown(scenario).events if isinstance(e, Submission) and e.name not in best_only]
+    asked.sort(key=lambda e: -(e.request.priority or _priority(catalog, e.request.type)))
+    for e in asked:
+        only = best_only | {e.name}
+        tried = run(only)
+        if tried[0] > best[0] + 1e-9:
+            best, best_only = tried, only
+    return Bound(best[0], best[1], tuple(sorted(best_only)), plays, cpu)
+
+
+def _priority(catalog: Catalog, kind: str) -> int:
+    known = catalog.types.get(kind)
+    return known.priority if known is not None else 1
 
 
 def share(m: Measures, b: Bound) -> float:

@@ -18,6 +18,7 @@ import sys
 import time
 from dataclasses import asdict
 
+from .hindsight import bound, done_names, share
 from .mornings import MORNING, morning
 from .mornings_suspicious import suspicious
 from .play import BENCH_OPTIONS, measure, play
@@ -25,18 +26,25 @@ from .play import BENCH_OPTIONS, measure, play
 COLUMNS = ("done", "weighted_done", "cancelled", "cancelled_soon", "largest_repair", "broken", "suspicious")
 
 
-def run_mornings(seeds: list[int], repeat: int = 2, policy: str = "slides") -> list[dict[str, object]]:
+def run_mornings(seeds: list[int], repeat: int = 2, policy: str = "slides",
+                 hindsight: bool = True) -> list[dict[str, object]]:  # fmt: skip
     rows: list[dict[str, object]] = []
     for seed in seeds:
         scenario = morning(seed, MORNING)
         runs: list[dict[str, object]] = []
+        played_runs = []
         for _ in range(repeat):
             t0 = time.process_time()
             played = play(scenario, BENCH_OPTIONS, policy=policy)
             found = suspicious(played)
-            runs.append({**asdict(measure(played)), "suspicious": len(found), "why": [s.line() for s in found]})
+            played_runs.append((played, measure(played)))
+            runs.append({**asdict(played_runs[-1][1]), "suspicious": len(found), "why": [s.line() for s in found]})
             cpu = time.process_time() - t0
-        rows.append({"seed": seed, "runs": runs, "cpu_s": cpu})
+        limit = bound(scenario, done_online=[done_names(p) for p, _ in played_runs]) if hindsight else None
+        for r, (_, m) in zip(runs, played_runs, strict=True):
+            r["hindsight_share"] = share(m, limit) if limit else None
+        rows.append({"seed": seed, "runs": runs, "cpu_s": cpu,
+                     "hindsight": asdict(limit) if limit else None})  # fmt: skip
     return rows
 
 
@@ -45,8 +53,8 @@ def table(rows: list[dict[str, object]], label: str) -> str:
         f"## {label}",
         "",
         "| morning | requests | refused | done | weighted share done | cancelled | within 60 s of starting "
-        "| largest repair | plans broken | suspicious decisions | runs agree |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| largest repair | plans broken | suspicious decisions | hindsight bound | share of it | runs agree |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     totals: dict[str, list[float]] = {c: [] for c in COLUMNS}
     for row in rows:
@@ -61,18 +69,38 @@ def table(rows: list[dict[str, object]], label: str) -> str:
         lines.append(
             f"| {row['seed']} | {first['submitted']} | {first['refused']} | {shown['done']} | "
             f"{shown['weighted_done']} | {shown['cancelled']} | {shown['cancelled_soon']} | "
-            f"{shown['largest_repair']} | {shown['broken']} | {shown['suspicious']} | {'yes' if agree else 'no'} |"
+            f"{shown['largest_repair']} | {shown['broken']} | {shown['suspicious']} | {_bound(row)} | "
+            f"{' / '.join(_fmt(r.get('hindsight_share')) for r in runs)} | {'yes' if agree else 'no'} |"
         )
     lines.append(
         f"| all ({len(rows)} x {len(rows[0]['runs']) if rows else 0} runs) | | | "  # type: ignore[arg-type]
         f"{sum(totals['done']):.0f} | {statistics.mean(totals['weighted_done']):.3f} (mean) | "
         f"{sum(totals['cancelled']):.0f} | {sum(totals['cancelled_soon']):.0f} | "
-        f"{max(totals['largest_repair']):.0f} (max) | {sum(totals['broken']):.0f} | {sum(totals['suspicious']):.0f} | |"
+        f"{max(totals['largest_repair']):.0f} (max) | {sum(totals['broken']):.0f} | {sum(totals['suspicious']):.0f} | "
+        f"{_mean([_bound_of(row) for row in rows])} (mean) | "
+        f"{_mean([r.get('hindsight_share') for row in rows for r in row['runs']])} (mean) | |"  # type: ignore[union-attr]
     )
     return "\n".join(lines)
 
 
+def _bound_of(row: dict[str, object]) -> float | None:
+    b = row.get("hindsight")
+    return b["weighted_done"] if isinstance(b, dict) else None
+
+
+def _bound(row: dict[str, object]) -> str:
+    b = _bound_of(row)
+    return "" if b is None else f"{b:.3f}"
+
+
+def _mean(xs: list[object]) -> str:
+    vals = [float(x) for x in xs if isinstance(x, int | float)]
+    return f"{statistics.mean(vals):.3f}" if vals else ""
+
+
 def _fmt(x: object) -> str:
+    if x is None:
+        return ""
     return f"{x:.3f}" if isinstance(x, float) else str(x)
 
 
@@ -86,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     seeds = _seeds(args.seeds)
-    rows = run_mornings(seeds, args.repeat, getattr(args, "policy", "slides"))
+    rows = run_mornings(seeds, args.repeat, getattr(args, "policy", "slides"), not getattr(args, "no_hindsight", False))
     print(table(rows, args.label))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

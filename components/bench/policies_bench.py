@@ -28,7 +28,7 @@ from opportune.components.task.policy import Repair
 from opportune.components.task.weighed import WeighedRepair
 
 from .baselines import CancelLowest, GreedyRepair, NeverInterrupt, greedy_solve
-from .hindsight import Bound, bound, share
+from .hindsight import Bound, bound, done_names, share
 from .mornings import GENERATORS
 from .mornings_suspicious import suspicious
 from .play import BENCH_OPTIONS, Measures, Solver, measure, play
@@ -78,13 +78,15 @@ def run_policies(
     t0 = time.process_time()
     for k in range(missions):
         scenario = make(first_seed + k)
-        if hindsight:
-            results.bounds.append(bound(scenario))
+        done: list[frozenset[str]] = []
         for name in policies:
             policy, solver = POLICIES[name]
             played = play(scenario, BENCH_OPTIONS, policy=policy, solver=solver)
             results.runs[name].append(measure(played))
             results.suspicious[name].append(len(suspicious(played)))
+            done.append(done_names(played))
+        if hindsight:
+            results.bounds.append(bound(scenario, done_online=done))
         if (k + 1) % 10 == 0:
             progress(f"  {k + 1}/{missions} missions, {time.process_time() - t0:.0f} s CPU")
     return results

@@ -173,6 +173,9 @@ class WeighedRepair(Repair):
             # policy makes (it would cancel more than turning the new ones away)
             self.losses[trial] = float("inf")
             feasible = False
+        if feasible and trial.step == "opportunity_cancel_new":
+            # turning more new tasks away loses more: the rest of them need no solve
+            self._queue = [t for t in self._queue if t.step != "opportunity_cancel_new"]
         if feasible:
             loss = self._loss(trial) + (self.swap_margin if self._phase == "others" else 0.0)
             self.losses[trial] = loss
@@ -261,9 +264,16 @@ class WeighedRepair(Repair):
         if cur is not None and new:
             steps.append(Trial(step="opportunity_cancel_current", cancel=(cur,), interrupt=self.running,
                                reason=f"{self.cause}: {cur} is cancelled for {', '.join(new)}"))  # fmt: skip
-        if new:
-            steps.append(Trial(step="opportunity_cancel_new", cancel=new,
-                               reason=f"{self.cause}: {', '.join(new)} cannot be fitted in and is cancelled"))  # fmt: skip
+        # Several new tasks at once (requests of one second, a morning known in advance):
+        # turned away one at a time, the lowest priority first, until a plan holds the rest,
+        # rather than all of them for want of room for one.
+        views = [t for t in self.tasks if t.task_id in new]
+        order = [t.task_id for t in failure_order(views)] if len(views) == len(new) else list(new)
+        for k in range(1, len(order) + 1):
+            out = tuple(order[:k])
+            steps.append(Trial(step="opportunity_cancel_new", cancel=out,
+                               reason=f"{self.cause}: {', '.join(out)} cannot be fitted in and "
+                                      f"{'is' if k == 1 else 'are'} cancelled"))  # fmt: skip
         return steps
 
     # -- choosing ----------------------------------------------------------------

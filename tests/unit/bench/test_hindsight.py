@@ -3,7 +3,7 @@ start, none started before its arrival; on a tiny morning whose bound is known."
 
 from __future__ import annotations
 
-from opportune.components.bench.hindsight import bound, foreknown, share
+from opportune.components.bench.hindsight import HINDSIGHT_POLICY, bound, done_names, foreknown, share
 from opportune.components.bench.mornings import morning
 from opportune.components.bench.play import measure, play
 from opportune.components.world.scenario import Cancellation, Scenario, Submission
@@ -25,8 +25,8 @@ FAST = SolveOptions(time_limit_s=2.0, gap=0.01)
 
 def test_the_bound_of_a_tiny_morning_is_the_best_choice_known_in_advance():
     b = bound(TWO_GOTOS, FAST)
-    assert b.weighted_done == 0.75 and b.done == 1
-    played = play(foreknown(TWO_GOTOS), FAST, policy=b.policy)
+    assert b.weighted_done == 0.75 and b.done == 1 and b.chosen == ("b",)
+    played = play(foreknown(TWO_GOTOS), FAST, policy=HINDSIGHT_POLICY)
     final = played.final()
     assert final[played.names["b"]].state == "done" and final[played.names["a"]].state != "done"
     (run,) = [r for r in played.runs if r.task_id == played.names["b"]]
@@ -51,3 +51,13 @@ def test_a_policys_share_of_the_bound():
     b = bound(TWO_GOTOS, FAST)
     m = measure(play(TWO_GOTOS, FAST, policy="slides"))
     assert share(m, b) == m.weighted_done / 0.75
+
+
+def test_a_set_done_online_is_a_start_and_the_share_stays_of_every_request():
+    # Started from A alone (what a policy that took A got done), B is tried in and A
+    # cannot stay: the bound is still B alone, of both requests' priorities.
+    online = play(TWO_GOTOS, FAST, policy="slides")
+    b = bound(TWO_GOTOS, FAST, done_online=[frozenset({"a"}), done_names(online)])
+    assert b.weighted_done == 0.75 and b.chosen == ("b",) and b.plays >= 3
+    only_a = bound(Scenario(source="a", description="", events=TWO_GOTOS.events[:1]), FAST)
+    assert only_a.weighted_done == 1.0
