@@ -23,9 +23,15 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict
 
+from opportune.components.domain.building import find_map
+from opportune.components.domain.catalog import find_catalog
 from opportune.components.scheduler import solve_request
+from opportune.components.task.history import History
+from opportune.components.task.lookahead import LookaheadRepair
 from opportune.components.task.policy import Repair
 from opportune.components.task.weighed import WeighedRepair
+from opportune.components.user.core import Faults, UserLayer
+from opportune.components.world.scenario import Submission
 
 from .baselines import CancelLowest, GreedyRepair, NeverInterrupt, greedy_solve
 from .hindsight import Bound, bound, done_names, share
@@ -39,7 +45,10 @@ POLICIES: dict[str, tuple[type[Repair], Solver]] = {
     "never-interrupt": (NeverInterrupt, solve_request),
     "greedy": (GreedyRepair, greedy_solve),
     "weighed": (WeighedRepair, solve_request),
+    "lookahead": (LookaheadRepair, solve_request),  # its history: earlier mornings (history_of)
 }
+# The look-ahead's history: mornings of the same generator, seeds no mission plays.
+HISTORY_SEEDS = range(1001, 1011)
 # (measure, heading, format, scale)
 SHOWN: tuple[tuple[str, str, str, float], ...] = (
     ("weighted_done", "weighted share done", "{:.3f}", 1.0),
@@ -75,12 +84,16 @@ def run_policies(
 ) -> Results:
     results = Results(policies)
     make = GENERATORS[generator]
+    known = {name: POLICIES[name] for name in policies}
+    if "lookahead" in known:
+        history = history_of(generator, HISTORY_SEEDS)
+        known["lookahead"] = (type("Lookahead", (LookaheadRepair,), {"history": history}), solve_request)
     t0 = time.process_time()
     for k in range(missions):
         scenario = make(first_seed + k)
         done: list[frozenset[str]] = []
         for name in policies:
-            policy, solver = POLICIES[name]
+            policy, solver = known[name]
             played = play(scenario, BENCH_OPTIONS, policy=policy, solver=solver)
             results.runs[name].append(measure(played))
             results.suspicious[name].append(len(suspicious(played)))
@@ -90,6 +103,19 @@ def run_policies(
         if (k + 1) % 10 == 0:
             progress(f"  {k + 1}/{missions} missions, {time.process_time() - t0:.0f} s CPU")
     return results
+
+
+def history_of(generator: str, seeds: range) -> History:
+    """The requests of earlier mornings (``seeds``), as a deployment's recordings hold them."""
+    user = UserLayer(find_catalog(), find_map("office"))
+    tasks = []
+    for seed in seeds:
+        for e in GENERATORS[generator](seed).events:
+            if isinstance(e, Submission):
+                _, made = user.new_task(e.request, e.at_s)
+                if not isinstance(made, Faults):
+                    tasks.append(made)
+    return History.of(tasks, days=len(seeds))
 
 
 def table(res: Results, missions: int, first_seed: int, generator: str = "uniform") -> str:

@@ -74,8 +74,9 @@ class TaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # The last pool and schedule again every this many real seconds (0: only when they change).
     republish_s: Annotated[float, msgspec.Meta(ge=0, le=3600)] = 0.0
     # The repair policy when no plan holds every task: the slides' ("slides", the
-    # reference) or the one that weighs what it loses ("weighed"; docs/policies.md).
-    policy: Literal["slides", "weighed"] = "slides"
+    # reference), the one that weighs what it loses ("weighed"), or that one choosing by
+    # futures sampled from the pool's own history ("lookahead"; docs/policies.md).
+    policy: Literal["slides", "weighed", "lookahead"] = "slides"
     ROLES = {
         "above": answers(topics.TASK_SERVICE),
         "below": publishes(topics.COMMAND),

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 from opportune.schemas.decisions import PolicyStep
+from opportune.schemas.schedule import ScheduledSubtask
 
 # What caused the search: a failure, or an opportunity (a new task, a VIP, a person met).
 RepairKind = Literal["failure", "opportunity"]
@@ -168,6 +169,10 @@ class Repair:
             if not self._queue:
                 self._queue = self._failure([])
         return self._queue[0] if self._queue else None
+
+    def seen_plan(self, trial: Trial, entries: list[ScheduledSubtask]) -> None:
+        """The plan solved for ``trial`` (its reply's entries), before its outcome: the
+        look-ahead policy values it against sampled futures; the others need only the outcome."""
 
     def loss(self, trial: Trial) -> float:
         """What carrying out ``trial`` throws away, in priorities: here the gain it

@@ -22,12 +22,15 @@ import dataclasses
 
 import msgspec
 
+from opportune.components.domain.travel import TravelMap
 from opportune.schemas.events import Event, Failure, Opportunity
 from opportune.schemas.solve import CheckFailed, NotFound, Scheduled, SolveReply, entries_of
 
 from .edits import min_duration_s, redone, relocated
 from .held import ACTIVE, Held, Idle, Phase, Repairing, Solving, Waiting
+from .history import History
 from .lateness import late_by_task, late_loss, minutes_late, newly_late
+from .lookahead import LookaheadRepair, Outlook, sample_futures
 from .monitor import parse
 from .policy import Repair, RepairKind, TaskView, Trial
 from .pool import Pool, Times
@@ -35,7 +38,7 @@ from .weighed import Situation, WeighedRepair
 
 # The repair policies a deployment may choose (the task layer's ``policy``):
 # the slides' (the reference) and the one that weighs what it loses.
-POLICIES: dict[str, type[Repair]] = {"slides": Repair, "weighed": WeighedRepair}
+POLICIES: dict[str, type[Repair]] = {"slides": Repair, "weighed": WeighedRepair, "lookahead": LookaheadRepair}
 # How long after an interruption the next repair protects the tasks it concerned:
 # a repair that follows within this long is its consequence (the robot stopped
 # elsewhere or later than the trial assumed), one later has causes of its own.
@@ -169,11 +172,27 @@ def _search(pool: Pool, causes: list[Event], now: int) -> Repair:
     current, redoable = _current(pool)
     tasks, running, cause = _views(pool), pool.kept.running is not None, _cause(pool, causes)
     protected = _protected(pool, now)
+    if issubclass(pool.policy, LookaheadRepair):
+        return pool.policy(kind=kind, tasks=tasks, current=current, running=running, redoable=redoable, new=new,
+                           cause=cause, protected=protected, situation=_situation(pool, current, now),
+                           outlook=_outlook(pool, pool.policy, now))  # fmt: skip
     if issubclass(pool.policy, WeighedRepair):
         return pool.policy(kind=kind, tasks=tasks, current=current, running=running, redoable=redoable, new=new,
                            cause=cause, protected=protected, situation=_situation(pool, current, now))  # fmt: skip
     return pool.policy(kind=kind, tasks=tasks, current=current, running=running, redoable=redoable, new=new,
                        cause=cause, protected=protected)  # fmt: skip
+
+
+def _outlook(pool: Pool, policy: type[LookaheadRepair], now: int) -> Outlook:
+    """The futures a look-ahead repair weighs: sampled from the history known before
+    and the tasks this pool has accepted (its journal), from where the robot is."""
+    state = pool.seen.state
+    assert state is not None
+    history = (policy.history or History()).merged((h.task for h in pool.kept.tasks.values()), now)
+    seed = now * 1009 + len(pool.kept.tasks)  # the same pool at the same time: the same futures
+    travel = TravelMap(pool.map, [(b.a, b.b) for b in state.blocked_paths])
+    here = pool.kept.running.subtask.end_location if pool.kept.running is not None else state.location
+    return Outlook(futures=sample_futures(history, now, seed), travel=travel, here=here, now=now)
 
 
 def _protected(pool: Pool, now: int) -> tuple[str, ...]:
@@ -310,6 +329,8 @@ def on_reply(pool: Pool, repairing: Repairing, reply: SolveReply, feasible: bool
     held = {t: h.task for t, h in pool.kept.tasks.items()}
     late = late_loss(late_by_task(entries), held) if feasible else 0.0
     repair = r.search
+    if feasible:
+        repair.seen_plan(r.trial, list(entries))
     repair.outcome(r.trial, feasible, planned, late)
     chosen = repair.chosen
     if chosen is None:

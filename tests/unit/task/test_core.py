@@ -242,7 +242,8 @@ def test_the_task_layer_inherits_nothing():
 
 def test_no_class_of_the_task_layer_derives_from_another_of_its_modules_but_the_policy():
     """A base from a sibling module is the repair policy (a policy to vary: the
-    weighed one), never a part of the core's state or behaviour."""
+    weighed one, and the look-ahead one that builds on it), never a part of the core's
+    state or behaviour."""
     found = []
     for path in sorted(TASK.glob("*.py")):
         tree = ast.parse(path.read_text())
@@ -256,7 +257,7 @@ def test_no_class_of_the_task_layer_derives_from_another_of_its_modules_but_the_
             if isinstance(node, ast.ClassDef):
                 found += [(path.name, node.name, base.id) for base in node.bases
                           if isinstance(base, ast.Name) and base.id in siblings]  # fmt: skip
-    assert found == [("weighed.py", "WeighedRepair", "Repair")]
+    assert found == [("lookahead.py", "LookaheadRepair", "WeighedRepair"), ("weighed.py", "WeighedRepair", "Repair")]
 
 
 def test_no_solve_is_sent_while_the_scheduler_is_gone_and_one_when_it_is_back(office):
