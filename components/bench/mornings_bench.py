@@ -72,13 +72,14 @@ def table(rows: list[dict[str, object]], label: str) -> str:
             f"{shown['largest_repair']} | {shown['broken']} | {shown['suspicious']} | {_bound(row)} | "
             f"{' / '.join(_fmt(r.get('hindsight_share')) for r in runs)} | {'yes' if agree else 'no'} |"
         )
+    shares = [r.get("hindsight_share") for row in rows for r in row["runs"]]  # type: ignore[attr-defined]
     lines.append(
         f"| all ({len(rows)} x {len(rows[0]['runs']) if rows else 0} runs) | | | "  # type: ignore[arg-type]
         f"{sum(totals['done']):.0f} | {statistics.mean(totals['weighted_done']):.3f} (mean) | "
         f"{sum(totals['cancelled']):.0f} | {sum(totals['cancelled_soon']):.0f} | "
         f"{max(totals['largest_repair']):.0f} (max) | {sum(totals['broken']):.0f} | {sum(totals['suspicious']):.0f} | "
         f"{_mean([_bound_of(row) for row in rows])} (mean) | "
-        f"{_mean([r.get('hindsight_share') for row in rows for r in row['runs']])} (mean) | |"  # type: ignore[union-attr]
+        f"{_mean(shares)} (mean) | |"
     )
     return "\n".join(lines)
 
