@@ -274,6 +274,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default="all",
         help="comma-separated names, or all: the slides' policy, its baselines and the weighed one (docs/policies.md)",
     )
+    b.add_argument("--generator", default="uniform",
+                   help="the mornings: uniform (mornings.py's morning) or rush (its rush_morning)")  # fmt: skip
+    b.add_argument("--no-hindsight", action="store_true", help="skip each mission's hindsight bound")
     b.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
     b.set_defaults(run=_policies)
     # opportune bench dashboard: dashboard_bench.py
@@ -325,6 +328,8 @@ def mornings_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--seeds", default="1-12", help="a range A-B or a comma list (default 1-12)")
     ap.add_argument("--repeat", type=int, default=2, help="runs of each morning (default 2)")
     ap.add_argument("--label", default="this tree", help="the table's title")
+    ap.add_argument("--policy", default="slides", help="the repair policy the mornings are played under")
+    ap.add_argument("--no-hindsight", action="store_true", help="skip each morning's hindsight bound")
     ap.add_argument("--out", type=Path, help="also write the rows as JSON here")
 
 
