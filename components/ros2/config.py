@@ -42,14 +42,19 @@ class Ros2BridgeConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     action: RosName = "navigate_to_pose"
     status_topic: RosName = "navigate_to_pose/_action/status"
     cancel_service: RosName = "navigate_to_pose/_action/cancel_goal"
-    pose_source: Literal["auto", "amcl_pose", "odom"] = "auto"  # auto: amcl_pose when it speaks, else odom
+    # where the position comes from; auto: amcl_pose once heard, else odom.  Odometry is listened to
+    # in every case, as the sign that a robot standing still (so AMCL silent) is there
+    pose_source: Literal["auto", "amcl_pose", "odom"] = "auto"
     amcl_topic: RosName = "amcl_pose"
     odom_topic: RosName = "odom"
     # wall seconds the bridge waits, before it says it is ready, for DDS to match Nav2's interfaces
     wait_for_nav2_s: Annotated[float, msgspec.Meta(ge=0, le=600)] = 10.0
     # -- moves --------------------------------------------------------------------
     route: Literal["waypoints", "direct"] = "waypoints"
-    lost_after_s: Seconds = 10.0  # wall seconds of a move without a pose: the robot is lost
+    # wall seconds of a move without any pose (amcl_pose nor odom), or without amcl_pose while odometry
+    # shows the robot moved more than amcl_moved_m: the robot is lost (components/ros2/sources.py)
+    lost_after_s: Seconds = 10.0
+    amcl_moved_m: Annotated[float, msgspec.Meta(gt=0, le=1000)] = 1.0
     accept_after_s: Seconds = 5.0  # wall seconds for Nav2 to show a goal sent, before a resend
     resends: Annotated[int, msgspec.Meta(ge=0, le=10)] = 1
     confirm_after_s: Seconds = 2.0  # wall seconds for a pose to show a location Nav2 says it reached

@@ -19,7 +19,9 @@ returns:
 - the robot's poses are generalized along the route (:mod:`.place`) into
   the :class:`Pose` the subtask layer reads;
 - a :class:`NavStop` cancels Nav2's goal (:class:`CancelGoal`);
-- no pose for ``lost_after_s`` of a move, or no answer to a goal within
+- no pose at all for ``lost_after_s`` of a move (odometry counts: AMCL is
+  silent while the robot stands still), or AMCL silent that long while
+  odometry shows the robot moved (:mod:`.sources`), or no answer to a goal within
   ``accept_after_s``, or Nav2 gone (:meth:`Bridge.nav2_gone`): the move
   fails, saying which, and Nav2's goal is cancelled.  A goal Nav2 reports
   reached while the robot's last pose is farther than ``arrive_m`` from
@@ -41,6 +43,7 @@ from opportune.schemas.navigation import NavCommand, NavGoal, NavStop, Pose, Pos
 from .goals import ABORTED, CANCELED, SUCCEEDED, Ended, GoalBook, GoalSeen, Heard, Started, status_name
 from .place import Place, Progress, place_of
 from .poses import MapPose, PoseTable
+from .sources import PoseSource, PoseSources, Topic
 
 Route = Literal["waypoints", "direct"]
 
@@ -105,7 +108,9 @@ class Bridge:
     table: PoseTable
     robot: str
     route: Route = "waypoints"
-    lost_after_s: float = 60.0  # mission seconds of a move without a pose: the robot is lost
+    lost_after_s: float = 60.0  # mission seconds of a move without a pose (:mod:`.sources`): the robot is lost
+    pose_source: PoseSource = "auto"  # auto: amcl_pose once heard, else odom
+    amcl_moved_m: float = 1.0  # metres odometry may show the robot moved with AMCL silent, lost_after_s on
     accept_after_s: float = 60.0  # mission seconds for Nav2 to show a goal it was sent, before a resend
     resends: int = 1  # goals sent again before the move fails for want of an answer
     confirm_after_s: float = 30.0  # mission seconds for the poses to show a location Nav2 says it reached
@@ -120,6 +125,10 @@ class Bridge:
     place: Place | None = None
     sends: int = 0
     ros_s: float = 0.0  # the last ROS time given
+    sources: PoseSources = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.sources = PoseSources(self.pose_source, self.amcl_moved_m)
 
     # -- from the layer above ----------------------------------------------------------
     def command(self, cmd: NavCommand, now: float, ros_s: float) -> list[Out]:
@@ -227,11 +236,15 @@ class Bridge:
             return self._say(now, "arrived", Place(target, target))
         return self._send(now, ros_s) + self._say(now, "moving", Place(target, target))
 
-    def on_pose(self, x: float, y: float, yaw: float, now: float, ros_s: float | None = None) -> list[Out]:
-        """A pose of the robot (x, y in metres, yaw in radians, in the table's frame);
-        ``ros_s`` the ROS time now (for a goal it leads to), else the last one given."""
+    def on_pose(self, x: float, y: float, yaw: float, now: float, ros_s: float | None = None,
+                topic: Topic = "amcl") -> list[Out]:  # fmt: skip
+        """A pose of the robot (x, y in metres, yaw in radians, in the table's frame) heard on
+        ``topic``; ``ros_s`` the ROS time now (for a goal it leads to), else the last one given.
+        Odometry once AMCL gives the position only says the robot is there (:mod:`.sources`)."""
         if not all(math.isfinite(v) for v in (x, y, yaw)):
             return []  # a driver's NaN says nothing of where the robot is
+        if not self.sources.heard(topic, x, y, now):
+            return []
         self.pose = RobotPose(x, y, yaw, now)
         if self.move is not None and self.move.arriving_s is not None:
             reached = self._reached(self.move, now, self.ros_s if ros_s is None else ros_s)
@@ -254,11 +267,9 @@ class Bridge:
         move = self.move
         if move is None:
             return []
-        heard = self.pose.at_s if self.pose is not None and self.pose.at_s >= move.started_s else move.started_s
-        if now - heard > self.lost_after_s:
-            out = self._cancel(move, "the robot is lost")
-            return out + self._fail(now, f"no pose from the robot for {now - heard:.0f} s of mission time "
-                                         f"(lost_after_s is {self.lost_after_s:g}): the robot is lost")  # fmt: skip
+        lost = self.sources.lost(now, move.started_s, self.lost_after_s)
+        if lost is not None:
+            return self._cancel(move, "the robot is lost") + self._fail(now, lost)
         if move.arriving_s is not None and now - move.arriving_s > self.confirm_after_s:
             return self._reached(move, now, ros_s)
         waiting = self.book.uuid_of(move.send) is None

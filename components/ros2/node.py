@@ -136,9 +136,9 @@ class RosSide:
         if config.pose_source in ("auto", "amcl_pose"):
             node.create_subscription(PoseWithCovarianceStamped, config.amcl_topic, self._on_amcl, LATCHED,
                                      event_callbacks=warn)  # fmt: skip
-        if config.pose_source in ("auto", "odom"):
-            node.create_subscription(Odometry, config.odom_topic, self._on_odom, SENSOR, event_callbacks=warn)
-        self.amcl_heard = False
+        # odometry always: where AMCL gives the position, odometry's steady stream still says the
+        # robot is there (AMCL is silent while it stands still; .sources)
+        node.create_subscription(Odometry, config.odom_topic, self._on_odom, SENSOR, event_callbacks=warn)
         self.markers_pub = node.create_publisher(MarkerArray, config.markers_topic, LATCHED)
         self.clock_pub = None
         if config.publish_clock:
@@ -175,16 +175,14 @@ class RosSide:
         self.post("ros:statuses", seen)
 
     def _on_amcl(self, msg: PoseWithCovarianceStamped) -> None:
-        self.amcl_heard = True
         p = msg.pose.pose
-        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), self.config.amcl_topic,
+        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), "amcl",
                                seconds_of(msg.header.stamp), msg.header.frame_id))  # fmt: skip
 
     def _on_odom(self, msg: Odometry) -> None:
-        if self.config.pose_source == "auto" and self.amcl_heard:
-            return  # localized poses win; odometry drifts
+        # every one, also once AMCL gives the position: the core (.sources) takes it as a sign of life then
         p = msg.pose.pose
-        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), self.config.odom_topic,
+        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), "odom",
                                seconds_of(msg.header.stamp), msg.header.frame_id))  # fmt: skip
 
     def _tick_clock(self) -> None:

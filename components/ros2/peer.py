@@ -50,6 +50,7 @@ from .goals import CANCEL_MEANING, STATUS_NAMES, GoalSeen, Heard
 from .markers import plan_markers
 from .operations import Operations
 from .poses import find_poses
+from .sources import Topic
 
 log = logging.getLogger("opportune.ros2")
 GONE_CHECK_S = 0.5  # wall seconds between two looks at whether Nav2's status topic still has a publisher
@@ -67,6 +68,7 @@ class Ros2Bridge(Layer):
         self.table = find_poses(config.poses, building)
         speed = config.speed
         self.core = Bridge(self.table, config.robot, route=config.route, lost_after_s=config.lost_after_s * speed,
+                           pose_source=config.pose_source, amcl_moved_m=config.amcl_moved_m,
                            accept_after_s=config.accept_after_s * speed, resends=config.resends,
                            confirm_after_s=config.confirm_after_s * speed,
                            status_topic=config.status_topic, goal_topic=config.goal_topic)  # fmt: skip
@@ -152,15 +154,19 @@ class Ros2Bridge(Layer):
         self.nav2_seen = True
         self._do(self.core.on_statuses(seen, self.link.now(), self.ros_now()))
 
-    def on_ros_pose(self, item: tuple[float, float, float, str, float, str]) -> None:
-        x, y, yaw, source, stamp_s, frame = item
+    def on_ros_pose(self, item: tuple[float, float, float, Topic, float, str]) -> None:
+        x, y, yaw, topic, stamp_s, frame = item
+        now = self.link.now()
+        if not self.core.sources.positions(topic):
+            self.core.on_pose(x, y, yaw, now, topic=topic)  # odometry while AMCL gives the position: a sign of life
+            return
+        source = self.config.amcl_topic if topic == "amcl" else self.config.odom_topic
         if frame and frame != self.table.frame and (source, frame) not in self.frames_warned:
             self.frames_warned.add((source, frame))
             log.warning("poses on %s are in frame %r, the pose table's in %r: they are taken as they are, so "
                         "the robot's places are only as right as %s is to %s", source, frame, self.table.frame,
                         frame, self.table.frame)  # fmt: skip
-        now = self.link.now()
-        self._do(self.core.on_pose(x, y, yaw, now, self.ros_now()))
+        self._do(self.core.on_pose(x, y, yaw, now, self.ros_now(), topic=topic))
         wall = time.monotonic()
         place = self.core.place
         if place is not None and wall - self.recorded_pose_at >= self.config.record_pose_period_s:

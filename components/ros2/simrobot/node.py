@@ -13,6 +13,10 @@ name (relative to its namespace)        type                                    
 each operation's service                ``std_srvs/srv/Trigger``                           serves
 =====================================  =================================================  ==========
 
+Like AMCL, it publishes ``amcl_pose`` only when the robot moved 0.25 m or
+turned 0.2 rad since the last one (a robot standing still says nothing
+there); odometry goes out on every period.
+
 Its motion follows ROS time (``/clock`` with ``use_sim_time``, so a sped-up
 mission drives it sped up); it looks at the time and publishes on a steady
 wall-clock timer, as a real robot's drivers publish at their own rates.
@@ -66,6 +70,7 @@ class SimRobotNode:
         self.status_pub = node.create_publisher(GoalStatusArray, config.status_topic, LATCHED)
         node.create_service(CancelGoal, config.cancel_service, self._on_cancel)
         self.amcl_pub = node.create_publisher(PoseWithCovarianceStamped, config.amcl_topic, LATCHED)
+        self.amcl_at: tuple[float, float, float] | None = None  # the pose AMCL last published
         self.odom_pub = node.create_publisher(Odometry, config.odom_topic, SENSOR) if config.publish_odom else None
         node.create_service(Trigger, "~/abort_goal", self._on_abort)
         node.create_service(Trigger, "~/lose_localization", self._on_lose)
@@ -176,15 +181,26 @@ class SimRobotNode:
             return  # on use_sim_time with no /clock yet: no time to stamp a pose with
         x, y, yaw = pose
         stamp = to_time(now)
-        msg = PoseWithCovarianceStamped()
-        msg.header.frame_id, msg.header.stamp = self.config.frame, stamp
-        _set_pose(msg.pose.pose, x, y, yaw)
-        self.amcl_pub.publish(msg)
+        if self._amcl_updates(x, y, yaw):
+            msg = PoseWithCovarianceStamped()
+            msg.header.frame_id, msg.header.stamp = self.config.frame, stamp
+            _set_pose(msg.pose.pose, x, y, yaw)
+            self.amcl_pub.publish(msg)
         if self.odom_pub is not None:
             odom = Odometry()
             odom.header.frame_id, odom.header.stamp, odom.child_frame_id = "odom", stamp, "base_footprint"
             _set_pose(odom.pose.pose, x, y, yaw)
             self.odom_pub.publish(odom)
+
+    def _amcl_updates(self, x: float, y: float, yaw: float) -> bool:
+        """AMCL's filter updates (and publishes) only once the robot moved or turned enough."""
+        last = self.amcl_at
+        turned = abs(math.remainder(yaw - last[2], math.tau)) if last is not None else 0.0
+        if last is not None and math.dist(last[:2], (x, y)) < self.config.amcl_update_m \
+                and turned < self.config.amcl_update_rad:  # fmt: skip
+            return False
+        self.amcl_at = (x, y, yaw)
+        return True
 
     def close(self) -> None:
         stop_node(self.executor, self.node, self.context, self.thread)

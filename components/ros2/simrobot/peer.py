@@ -52,6 +52,10 @@ class SimRobotConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     odom_topic: RosName = "odom"
     publish_odom: bool = True
     pose_period_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 0.05  # wall seconds between two poses
+    # amcl_pose as AMCL publishes it: only when its filter would update, after the robot moved this far
+    # or turned this much since the last one (AMCL's update_min_d and update_min_a); odom every period
+    amcl_update_m: Annotated[float, msgspec.Meta(ge=0, le=100)] = 0.25
+    amcl_update_rad: Annotated[float, msgspec.Meta(ge=0, le=7)] = 0.2
     # faults on demand: goals to these locations are aborted after abort_after_s (ROS seconds) of driving;
     # from goal number lose_pose_at_goal on, after lose_after_s of it, no pose is published any more
     abort_at: list[Name] = []
