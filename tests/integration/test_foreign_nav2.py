@@ -1,0 +1,159 @@
+"""`opportune up ros2` on a Nav2 robot written by someone else (tests/integration/foreign_nav2.py).
+
+The robot is a small rclpy program of its own that imports nothing of Opportune and
+speaks only Nav2's public interfaces, under a ROS namespace; the deployment is the
+built-in ``ros2`` one, pointed at that robot the way the README says (a copy of
+deploy/ros2.toml with the bridge's namespace and domain set), run as a person runs it:
+``opportune up FILE``.  Real processes, real DDS on loopback
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``), a ``ROS_DOMAIN_ID`` of the test's own.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from opportune.components.launcher.client import Client
+from opportune.components.ros2.config import ros2_missing
+from opportune.schemas.pool import Snapshot
+from opportune.schemas.task import TaskRequest
+from opportune.schemas.requests import Accepted, Rejected
+from tests.conftest import ROOT, until
+
+from .programs import Program, exited_of, up
+from .ros2_support import ros_domain
+
+pytestmark = [
+    pytest.mark.ros2,
+    pytest.mark.slow,
+    pytest.mark.skipif(ros2_missing() is not None, reason=f"needs the ros2 extra: {ros2_missing()}"),
+]
+
+ROBOT = Path(__file__).with_name("foreign_nav2.py")
+BRIDGE_LINE = 'config = { map = "office", poses = "office", namespace = "", discovery_range = "LOCALHOST" }'
+
+
+@pytest.fixture
+def domain() -> Iterator[tuple[int, int]]:
+    """Two DDS domains of the test's own: the robot's, and another for the launcher's environment
+    (so the bridge meets the robot only through the deployment file's domain_id)."""
+    with ros_domain() as robots, ros_domain() as elsewhere:
+        yield robots, elsewhere
+
+
+def pointed_at(tmp_path: Path, namespace: str, domain: int, **more: str) -> Path:
+    """deploy/ros2.toml, copied and pointed at the robot as the README says: its namespace and domain."""
+    text = (ROOT / "deploy" / "ros2.toml").read_text()
+    assert BRIDGE_LINE in text, "deploy/ros2.toml's bridge config changed: change this test (and the README)"
+    extra = "".join(f", {k} = {v}" for k, v in more.items())
+    line = (f'config = {{ map = "office", poses = "office", namespace = "{namespace}", domain_id = {domain}, '
+            f'discovery_range = "LOCALHOST"{extra} }}')  # fmt: skip
+    path = tmp_path / "my-robot.toml"
+    path.write_text(text.replace(BRIDGE_LINE, line))
+    return path
+
+
+def state_of(client: Client, task_id: str) -> str | None:
+    snap = client.snapshot()
+    assert isinstance(snap, Snapshot), snap
+    return next((t.state for t in snap.pool.tasks if t.task.id == task_id), None)
+
+
+def reason_of(client: Client, task_id: str) -> str:
+    snap = client.snapshot()
+    assert isinstance(snap, Snapshot), snap
+    return next(t.reason for t in snap.pool.tasks if t.task.id == task_id)
+
+
+def run_on_foreign_robot(tmp_path: Path, domains: tuple[int, int], *, action: bool,
+                         env: dict[str, str] | None = None, **bridge: str) -> None:  # fmt: skip
+    """GoTo the Kitchen done on the foreign robot, then a GoTo the Lab cancelled on its way, which
+    reaches the robot as cancel_goal of the goal it was driving."""
+    domain, elsewhere = domains
+    namespace = f"/foreign{domain}"
+    dds = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **(env or {})}
+    robot = Program("foreign nav2", [sys.executable, str(ROBOT), "--namespace", namespace, "--start", "-30", "0",
+                                     "--speed-mps", "15", *(["--action"] if action else [])],
+                    env=dds)  # fmt: skip
+    opportune = None
+    try:
+        robot.wait_for(r"^robot up", 60)
+        deployment = pointed_at(tmp_path, namespace, domain, **bridge)
+        name = f"foreign-{domain}"
+        # the bridge's domain comes from the file: the launcher's environment names another
+        launcher_env = {**(env or {}), "ROS_DOMAIN_ID": str(elsewhere), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        opportune = up(deployment, name, cwd=tmp_path, env=launcher_env)
+        port = opportune.wait_for(rf"up: robot {name} at tcp/127\.0\.0\.1:(\d+)", 120, running=[robot]).group(1)
+        alive = exited_of([robot, opportune])
+        seen = f"Nav2 seen: {namespace}/goal_pose" if not action else "Nav2 seen:"
+        assert opportune.find(re.escape(seen)), opportune.text  # the bridge found the robot before saying it was ready
+        with Client(name, [f"tcp/127.0.0.1:{port}"]) as client:
+            told = client.clock()
+            assert not isinstance(told, Rejected), told
+            now = told.clock.now_s()
+
+            def submit(room: str) -> str:
+                request = TaskRequest(type="GoTo", owner="Ann", earliest_start_s=now, latest_end_s=now + 3000,
+                                      params={"room": room})  # fmt: skip
+                reply = client.submit(request)
+                assert isinstance(reply, Accepted), reply
+                return reply.task_id
+
+            kitchen = submit("Kitchen")
+            until("the GoTo Kitchen done", lambda: state_of(client, kitchen) == "done", 120, failed=alive,
+                  seen=lambda: robot.text)  # fmt: skip
+            goals = [m.group(1) for line in robot.lines if (m := re.match(r"goal (\w+) to \((\S+), (\S+)\) in map", line))]
+            assert len(goals) == 2, robot.text  # Corridor1, then the Kitchen: both goals in frame map
+            assert robot.find(r"goal \w+ to \(0\.00, -30\.00\) in map"), robot.text  # the Kitchen's pose
+            assert not robot.find("cancel_goal"), robot.text
+
+            mark = len(robot.lines)
+            lab = submit("Lab")
+            robot.wait_for(r"^goal \w+ to \(30\.00, 0\.00\)", 60, since=mark)  # under way: Corridor1 passed
+            driving = [m.group(1) for line in robot.lines[mark:] if (m := re.match(r"goal (\w+) ", line))][-1]
+            cancelled = client.cancel(lab, "not today")
+            assert isinstance(cancelled, Accepted), cancelled
+            until("the GoTo Lab cancelled", lambda: state_of(client, lab) == "cancelled", 60, failed=alive)
+            hit = robot.wait_for(r"^cancel_goal (\w+): (\d+) canceling", 30, since=mark)
+            assert hit.group(1) == driving and hit.group(2) == "1", robot.text  # the goal it was driving
+            assert "not today" in reason_of(client, lab)
+    finally:
+        if opportune is not None:
+            assert opportune.stop(shown=120) == 0
+        robot.stop()
+
+
+def test_opportune_up_ros2_drives_a_nav2_robot_written_by_someone_else(domain, tmp_path):
+    run_on_foreign_robot(tmp_path, domain, action=False)
+
+
+@pytest.fixture(scope="session")
+def nav2_msgs(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """An install prefix where nav2_msgs' NavigateToPose imports: $OPPORTUNE_NAV2_MSGS, else built
+    now from tests/fixtures/nav2_msgs (there is no nav2_msgs wheel); the test skips, saying why, if neither."""
+    from .nav2_msgs_build import build, why_not
+
+    given = os.environ.get("OPPORTUNE_NAV2_MSGS", "")
+    if given:
+        why = why_not(given)
+        if why:
+            pytest.fail(f"OPPORTUNE_NAV2_MSGS={given}: {why}")
+        return given
+    prefix = tmp_path_factory.mktemp("nav2_msgs")
+    why = build(prefix / "install", prefix / "build")
+    if why:
+        pytest.skip(f"nav2_msgs (no registry wheel) could not be built here: {why}")
+    return str(prefix / "install")
+
+
+def test_through_the_navigate_to_pose_action_where_nav2_msgs_is_there(domain, tmp_path, nav2_msgs):
+    """The action path: the bridge sends each goal through NavigateToPose (goal_via = "action") to
+    the robot's action server (rclpy's: it publishes the status and serves cancel_goal itself)."""
+    from .nav2_msgs_build import environment_of
+
+    run_on_foreign_robot(tmp_path, domain, action=True, env=environment_of(nav2_msgs), goal_via='"action"')
