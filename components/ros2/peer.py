@@ -100,7 +100,8 @@ class Ros2Bridge(Layer):
                         "before it is there is sent again, then fails", domain, config.wait_for_nav2_s,
                         ", ".join(missing))  # fmt: skip
         else:
-            log.info("Nav2 seen: %s, %s, %s", self.ros.resolve(config.goal_topic), self.ros.resolve(config.status_topic),
+            goals = self.ros.resolve(config.action if self.ros.action is not None else config.goal_topic)
+            log.info("Nav2 seen: %s, %s, %s", goals, self.ros.resolve(config.status_topic),
                      self.ros.resolve(config.cancel_service))  # fmt: skip
         for kind, handler in (("ros:statuses", self.on_statuses), ("ros:pose", self.on_ros_pose),
                               ("ros:cancel_reply", self.on_cancel_reply), ("ros:call_reply", self.on_call_reply),

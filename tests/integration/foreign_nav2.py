@@ -30,6 +30,7 @@ takes and what it is asked to cancel (``goal <uuid> ...``, ``cancel_goal <uuid>
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import signal
 import sys
@@ -206,10 +207,7 @@ class Robot:
         with self.lock:
             goal = self.current
             if goal is not None and goal.status == GoalStatus.STATUS_EXECUTING:
-                if goal.frame != "map":
-                    goal.status, changed = GoalStatus.STATUS_ABORTED, True
-                elif self.args.abort_near and math.dist((goal.x, goal.y), self.args.abort_near) < 0.5 \
-                        and time.time() - goal.accepted > 1.0:  # fmt: skip
+                if goal.frame != "map" or self.aborts(goal):
                     goal.status, changed = GoalStatus.STATUS_ABORTED, True
                 else:
                     gap = math.dist((self.x, self.y), (goal.x, goal.y))
@@ -227,6 +225,11 @@ class Robot:
             self.publish_amcl(force=True)  # where it ended up, before saying so
             if self.action_server is None:
                 self.publish_status()
+
+    def aborts(self, goal: Goal) -> bool:
+        """A goal to --abort-near is aborted after a second, as Nav2 gives up on an unreachable pose."""
+        near = self.args.abort_near
+        return near is not None and math.dist((goal.x, goal.y), near) < 0.5 and time.time() - goal.accepted > 1.0
 
     def publish_odom(self) -> None:
         msg = Odometry()
@@ -270,10 +273,8 @@ def main() -> int:
     spinner.start()
     say(f"robot up in {robot.node.get_namespace()}: {'action' if args.action else 'goal_pose'}")
     stop.wait()
-    try:
+    with contextlib.suppress(ExternalShutdownException):
         robot.executor.shutdown(timeout_sec=5)
-    except ExternalShutdownException:
-        pass
     robot.node.destroy_node()
     rclpy.try_shutdown()
     say("robot down")

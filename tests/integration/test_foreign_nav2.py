@@ -21,8 +21,8 @@ import pytest
 from opportune.components.launcher.client import Client
 from opportune.components.ros2.config import ros2_missing
 from opportune.schemas.pool import Snapshot
-from opportune.schemas.task import TaskRequest
 from opportune.schemas.requests import Accepted, Rejected
+from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, until
 
 from .programs import Program, exited_of, up
@@ -90,7 +90,7 @@ def run_on_foreign_robot(tmp_path: Path, domains: tuple[int, int], *, action: bo
         opportune = up(deployment, name, cwd=tmp_path, env=launcher_env)
         port = opportune.wait_for(rf"up: robot {name} at tcp/127\.0\.0\.1:(\d+)", 120, running=[robot]).group(1)
         alive = exited_of([robot, opportune])
-        seen = f"Nav2 seen: {namespace}/goal_pose" if not action else "Nav2 seen:"
+        seen = f"Nav2 seen: {namespace}/" + ("navigate_to_pose," if action else "goal_pose,")
         assert opportune.find(re.escape(seen)), opportune.text  # the bridge found the robot before saying it was ready
         with Client(name, [f"tcp/127.0.0.1:{port}"]) as client:
             told = client.clock()
