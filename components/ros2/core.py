@@ -100,6 +100,7 @@ class Move:
     sent_s: float = 0.0
     resends: int = 0
     arriving_s: float | None = None  # Nav2 said the target was reached, the poses do not show it yet
+    aborted_s: float | None = None  # Nav2 aborted the goal; its result (the action's), which says why, is awaited
     under_way: bool = False  # a pose has shown the robot off its start
 
 
@@ -116,6 +117,11 @@ class Bridge:
     confirm_after_s: float = 30.0  # mission seconds for the poses to show a location Nav2 says it reached
     status_topic: str = "/navigate_to_pose/_action/status"
     goal_topic: str = "/goal_pose"
+    # goals go through the NavigateToPose action, whose result says why Nav2 aborted one: a failure
+    # waits this long (mission seconds) for it, to give Nav2's own outcome in the reason
+    results: bool = False
+    result_wait_s: float = 2.0
+    outcomes: dict[str, str] = field(default_factory=dict)  # uuid -> Nav2's outcome (the action's result)
     book: GoalBook = field(default_factory=GoalBook)
     move: Move | None = None
     goal: NavGoal | None = None  # the last goal given (kept after it ends, for its poses)
@@ -214,8 +220,34 @@ class Bridge:
             why = (f"Nav2 aborted {where}: another goal took over that Opportune did not send "
                    f"(goal {end.preempted_by[:8]})")  # fmt: skip
         else:
-            why = f"Nav2 aborted {where} (GoalStatus {status_name(ABORTED)})"
+            uuid = self.book.uuid_of(move.send)
+            if self.results and uuid is not None and uuid not in self.outcomes:
+                move.aborted_s = now  # the result, which says why, is on its way (outcome(), else tick())
+                return []
+            why = self._aborted(move)
         return self._fail(now, why)
+
+    def _aborted(self, move: Move) -> str:
+        where = f"the goal to {move.target} ({self.table.frame} {_xy(self.table.of(move.target))})"
+        uuid = self.book.uuid_of(move.send)
+        said = self.outcomes.get(uuid, "") if uuid is not None else ""
+        if said:
+            return f"Nav2 aborted {where} (GoalStatus {status_name(ABORTED)}; {said})"
+        if self.results:
+            return (f"Nav2 aborted {where} (GoalStatus {status_name(ABORTED)}; its result, which would say why, "
+                    f"did not come within {self.result_wait_s:g} s)")  # fmt: skip
+        return f"Nav2 aborted {where} (GoalStatus {status_name(ABORTED)})"
+
+    def outcome(self, uuid: str, said: str, now: float) -> list[Out]:
+        """The action's result of goal ``uuid``: Nav2's own outcome (``said``, e.g. its error code and
+        message), which an abort's reason gives."""
+        self.outcomes[uuid] = said
+        if len(self.outcomes) > 1000:
+            self.outcomes.pop(next(iter(self.outcomes)))
+        move = self.move
+        if move is None or move.aborted_s is None or self.book.uuid_of(move.send) != uuid:
+            return []
+        return self._fail(now, self._aborted(move))
 
     def _reached(self, move: Move, now: float, ros_s: float) -> list[Out]:
         """Nav2 says the goal's pose is reached: so it is once a pose within ``arrive_m``
@@ -272,6 +304,8 @@ class Bridge:
             return self._cancel(move, "the robot is lost") + self._fail(now, lost)
         if move.arriving_s is not None and now - move.arriving_s > self.confirm_after_s:
             return self._reached(move, now, ros_s)
+        if move.aborted_s is not None:
+            return self._fail(now, self._aborted(move)) if now - move.aborted_s > self.result_wait_s else []
         waiting = self.book.uuid_of(move.send) is None
         if waiting and now - move.sent_s > self.accept_after_s:
             if move.resends < self.resends:

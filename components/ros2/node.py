@@ -209,6 +209,19 @@ class RosSide:
         handle = future.result()
         if handle is None or not handle.accepted:
             self.post("ros:rejected", uuid)
+            return
+        handle.get_result_async().add_done_callback(lambda f: self._goal_result(f, uuid))
+
+    def _goal_result(self, future: Any, uuid: str) -> None:
+        """The action's result: Nav2's own word on how the goal ended (Kilted's NavigateToPose result
+        has error_code and error_msg; older ones are empty)."""
+        answer = future.result()
+        if answer is None:
+            return
+        result = answer.result
+        code, message = getattr(result, "error_code", None), str(getattr(result, "error_msg", "") or "")
+        said = [f"error_code {code}" if code is not None else "", message.strip()]
+        self.post("ros:outcome", (uuid, int(answer.status), ": ".join(x for x in said if x)))
 
     def wait_for_nav2(self, timeout_s: float) -> list[str]:
         """Wait (at most ``timeout_s``) until DDS has matched Nav2's interfaces; what is still missing.

@@ -54,7 +54,8 @@ from .sources import Topic
 
 log = logging.getLogger("opportune.ros2")
 GONE_CHECK_S = 0.5  # wall seconds between two looks at whether Nav2's status topic still has a publisher
-MARKERS_AT_MOST_S = 0.5  # a new plan is drawn at once, but not more often than this
+MARKERS_AT_MOST_S = 0.5
+RESULT_WAIT_S = 2.0  # wall seconds an aborted goal's failure waits for the action's result, which says why  # a new plan is drawn at once, but not more often than this
 
 
 class Ros2Bridge(Layer):
@@ -88,6 +89,8 @@ class Ros2Bridge(Layer):
         domain, reach = dds_environment(config.domain_id, config.discovery_range)
         self.ros = RosSide(name=f"opportune_{config.name}", namespace=config.namespace, domain_id=domain,
                            config=config, post=link.post, ros_time=self.ros_now)  # fmt: skip
+        # through the action, an aborted goal's result says why: the failure waits a little for it
+        self.core.results, self.core.result_wait_s = self.ros.action is not None, RESULT_WAIT_S * speed
         via = config.action if self.ros.action is not None else f"{self.ros.resolve(config.goal_topic)} (no nav2_msgs here)"
         log.info("ROS 2 domain %d, discovery %s, namespace %s: goals via %s, statuses on %s, poses from %s, "
                  "%s; %d operations as services", domain, reach, config.namespace or "/", via,
@@ -106,6 +109,7 @@ class Ros2Bridge(Layer):
         for kind, handler in (("ros:statuses", self.on_statuses), ("ros:pose", self.on_ros_pose),
                               ("ros:cancel_reply", self.on_cancel_reply), ("ros:call_reply", self.on_call_reply),
                               ("ros:rejected", self.on_rejected), ("ros:warning", self.on_warning),
+                              ("ros:outcome", self.on_outcome),
                               ("ros:failed", self.on_ros_failed)):  # fmt: skip
             link.on(kind, handler)
         link.receive("above", self.on_command)
@@ -192,6 +196,11 @@ class Ros2Bridge(Layer):
                                                  message=message[:2000]))  # fmt: skip
         for result in self.ops.answered(op_id, success, message, now):
             self._result(result)
+
+    def on_outcome(self, item: tuple[str, int, str]) -> None:
+        uuid, status, said = item
+        log.info("result of %s: %s %s", uuid[:8], STATUS_NAMES.get(status, status), said)
+        self._do(self.core.outcome(uuid, said, self.link.now()))
 
     def on_rejected(self, uuid: str) -> None:
         self._do(self.core.rejected(uuid, self.link.now()))

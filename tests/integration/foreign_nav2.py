@@ -198,7 +198,8 @@ class Robot:
                 break
             time.sleep(0.02)
         result = self.action_type.Result()
-        result.error_code = 0 if goal.status == GoalStatus.STATUS_SUCCEEDED else 9000
+        if goal.status == GoalStatus.STATUS_ABORTED:
+            result.error_code, result.error_msg = 9000, f"no way to ({goal.x:.2f}, {goal.y:.2f})"
         return result
 
     # -- driving, and the poses ------------------------------------------------------------

@@ -72,13 +72,15 @@ def reason_of(client: Client, task_id: str) -> str:
 
 def run_on_foreign_robot(tmp_path: Path, domains: tuple[int, int], *, action: bool,
                          env: dict[str, str] | None = None, **bridge: str) -> None:  # fmt: skip
-    """GoTo the Kitchen done on the foreign robot, then a GoTo the Lab cancelled on its way, which
-    reaches the robot as cancel_goal of the goal it was driving."""
+    """GoTo the Kitchen done on the foreign robot; a GoTo the Lab cancelled on its way, which
+    reaches the robot as cancel_goal of the goal it was driving; a GoTo Office101, whose goal
+    the robot aborts: the task is cancelled with Nav2's outcome in the reason."""
     domain, elsewhere = domains
     namespace = f"/foreign{domain}"
     dds = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **(env or {})}
     robot = Program("foreign nav2", [sys.executable, str(ROBOT), "--namespace", namespace, "--start", "-30", "0",
-                                     "--speed-mps", "15", *(["--action"] if action else [])],
+                                     "--speed-mps", "15", "--abort-near", "0", "60",
+                                     *(["--action"] if action else [])],
                     env=dds)  # fmt: skip
     opportune = None
     try:
@@ -122,6 +124,13 @@ def run_on_foreign_robot(tmp_path: Path, domains: tuple[int, int], *, action: bo
             hit = robot.wait_for(r"^cancel_goal (\w+): (\d+) canceling", 30, since=mark)
             assert hit.group(1) == driving and hit.group(2) == "1", robot.text  # the goal it was driving
             assert "not today" in reason_of(client, lab)
+
+            office = submit("Office101")
+            until("the GoTo Office101 cancelled", lambda: state_of(client, office) == "cancelled", 60, failed=alive)
+            why = reason_of(client, office)
+            assert "Nav2 aborted the goal to Office101" in why and "ABORTED" in why, why
+            if action:  # the action's result: Nav2's own word on why
+                assert "error_code 9000: no way to (0.00, 60.00)" in why, why
     finally:
         if opportune is not None:
             assert opportune.stop(shown=120) == 0

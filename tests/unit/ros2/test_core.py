@@ -260,3 +260,39 @@ def test_a_nan_pose_is_ignored_and_nav2_gone_fails_a_move(table):
     assert bridge.nav2_gone(0.0, "gone") == []
     bridge.command(goal("Lab"), 0.0, 0.0)
     assert ups(bridge.nav2_gone(1.0, "Nav2 is gone"))[-1].detail == "Nav2 is gone"
+
+
+def test_through_the_action_an_abort_gives_nav2s_own_outcome_from_the_goals_result(table):
+    bridge, nav2 = Bridge(table, "r", results=True, result_wait_s=2.0), Nav2()
+    bridge.command(goal("Kitchen"), 0.0, 0.0)
+    uuid = nav2.take(0.5)
+    bridge.book.known_as(1, uuid)  # through the action, the bridge chose the goal's UUID
+    bridge.on_statuses(nav2.array(), 1.0, 1.0)
+    nav2.set(uuid, ABORTED)
+    assert ups(bridge.on_statuses(nav2.array(), 2.0, 2.0)) == []  # the result, which says why, is on its way
+    failed = ups(bridge.outcome(uuid, "error_code 104: no valid path found", 2.5))[-1]
+    assert failed.status == "failed" and "Nav2 aborted the goal to Corridor1" in failed.detail
+    assert "error_code 104: no valid path found" in failed.detail and "ABORTED" in failed.detail
+
+    # no result within result_wait_s: the failure says so, without Nav2's words
+    bridge, nav2 = Bridge(table, "r", results=True, result_wait_s=2.0), Nav2()
+    bridge.command(goal("Kitchen"), 0.0, 0.0)
+    uuid = nav2.take(0.5)
+    bridge.book.known_as(1, uuid)
+    bridge.on_statuses(nav2.array(), 1.0, 1.0)
+    nav2.set(uuid, ABORTED)
+    bridge.on_statuses(nav2.array(), 2.0, 2.0)
+    assert bridge.tick(3.5, 3.5) == []
+    failed = ups(bridge.tick(4.5, 4.5))[-1]
+    assert failed.status == "failed" and "did not come within 2 s" in failed.detail
+
+    # the result before the status: the failure is at once, with it
+    bridge, nav2 = Bridge(table, "r", results=True), Nav2()
+    bridge.command(goal("Kitchen"), 0.0, 0.0)
+    uuid = nav2.take(0.5)
+    bridge.book.known_as(1, uuid)
+    bridge.on_statuses(nav2.array(), 1.0, 1.0)
+    assert bridge.outcome(uuid, "error_code 9000: controller failed", 1.5) == []
+    nav2.set(uuid, ABORTED)
+    failed = ups(bridge.on_statuses(nav2.array(), 2.0, 2.0))[-1]
+    assert failed.status == "failed" and "controller failed" in failed.detail
