@@ -32,10 +32,9 @@ import zenoh
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.domain.layout import Layout, layout
-from opportune.components.layer import Layer, LayerConfig, Link, run_layer
-from opportune.components.layer.keys import Use, asks, subscribes, watches
 from opportune.components.runtime.timeofday import MissionDay, TimeError, mission_day
 from opportune.components.runtime.wire import SUBMIT_FIELDS, older_peer_refused
+from opportune.layer import Layer, LayerConfig, Link, Use, asks, run_layer, subscribes, watches
 from opportune.schemas import topics
 from opportune.schemas.codec import encode
 from opportune.schemas.common import Error, Name

@@ -186,7 +186,3 @@ def connect_within(timeout_s: float) -> dict[str, Any]:
 def _no_answer(reply: object) -> bool:
     return isinstance(reply, Rejected) and any(e.code == "no_answer" for e in reply.errors)
 
-
-def unreached(reply: object) -> bool:
-    """The reply says the deployment was not reached (rather than that it refused)."""
-    return isinstance(reply, Rejected) and any(e.code in UNREACHED for e in reply.errors)

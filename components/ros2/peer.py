@@ -29,7 +29,7 @@ from typing import Any
 import zenoh
 
 from opportune.components.domain.building import find_map
-from opportune.components.layer import Layer, Link, run_layer
+from opportune.layer import Layer, Link, run_layer
 from opportune.schemas.navigation import NavCommand, NavGoal
 from opportune.schemas.operations import OperationCommand, OperationResult
 from opportune.schemas.ros2 import (
@@ -50,10 +50,12 @@ from .goals import CANCEL_MEANING, STATUS_NAMES, GoalSeen, Heard
 from .markers import plan_markers
 from .operations import Operations
 from .poses import find_poses
+from .sources import Topic
 
 log = logging.getLogger("opportune.ros2")
 GONE_CHECK_S = 0.5  # wall seconds between two looks at whether Nav2's status topic still has a publisher
-MARKERS_AT_MOST_S = 0.5  # a new plan is drawn at once, but not more often than this
+MARKERS_AT_MOST_S = 0.5
+RESULT_WAIT_S = 2.0  # wall seconds an aborted goal's failure waits for the action's result, which says why  # a new plan is drawn at once, but not more often than this
 
 
 class Ros2Bridge(Layer):
@@ -67,6 +69,7 @@ class Ros2Bridge(Layer):
         self.table = find_poses(config.poses, building)
         speed = config.speed
         self.core = Bridge(self.table, config.robot, route=config.route, lost_after_s=config.lost_after_s * speed,
+                           pose_source=config.pose_source, amcl_moved_m=config.amcl_moved_m,
                            accept_after_s=config.accept_after_s * speed, resends=config.resends,
                            confirm_after_s=config.confirm_after_s * speed,
                            status_topic=config.status_topic, goal_topic=config.goal_topic)  # fmt: skip
@@ -86,6 +89,8 @@ class Ros2Bridge(Layer):
         domain, reach = dds_environment(config.domain_id, config.discovery_range)
         self.ros = RosSide(name=f"opportune_{config.name}", namespace=config.namespace, domain_id=domain,
                            config=config, post=link.post, ros_time=self.ros_now)  # fmt: skip
+        # through the action, an aborted goal's result says why: the failure waits a little for it
+        self.core.results, self.core.result_wait_s = self.ros.action is not None, RESULT_WAIT_S * speed
         via = config.action if self.ros.action is not None else f"{self.ros.resolve(config.goal_topic)} (no nav2_msgs here)"
         log.info("ROS 2 domain %d, discovery %s, namespace %s: goals via %s, statuses on %s, poses from %s, "
                  "%s; %d operations as services", domain, reach, config.namespace or "/", via,
@@ -98,11 +103,13 @@ class Ros2Bridge(Layer):
                         "before it is there is sent again, then fails", domain, config.wait_for_nav2_s,
                         ", ".join(missing))  # fmt: skip
         else:
-            log.info("Nav2 seen: %s, %s, %s", self.ros.resolve(config.goal_topic), self.ros.resolve(config.status_topic),
+            goals = self.ros.resolve(config.action if self.ros.action is not None else config.goal_topic)
+            log.info("Nav2 seen: %s, %s, %s", goals, self.ros.resolve(config.status_topic),
                      self.ros.resolve(config.cancel_service))  # fmt: skip
         for kind, handler in (("ros:statuses", self.on_statuses), ("ros:pose", self.on_ros_pose),
                               ("ros:cancel_reply", self.on_cancel_reply), ("ros:call_reply", self.on_call_reply),
                               ("ros:rejected", self.on_rejected), ("ros:warning", self.on_warning),
+                              ("ros:outcome", self.on_outcome),
                               ("ros:failed", self.on_ros_failed)):  # fmt: skip
             link.on(kind, handler)
         link.receive("above", self.on_command)
@@ -152,15 +159,19 @@ class Ros2Bridge(Layer):
         self.nav2_seen = True
         self._do(self.core.on_statuses(seen, self.link.now(), self.ros_now()))
 
-    def on_ros_pose(self, item: tuple[float, float, float, str, float, str]) -> None:
-        x, y, yaw, source, stamp_s, frame = item
+    def on_ros_pose(self, item: tuple[float, float, float, Topic, float, str]) -> None:
+        x, y, yaw, topic, stamp_s, frame = item
+        now = self.link.now()
+        if not self.core.sources.positions(topic):
+            self.core.on_pose(x, y, yaw, now, topic=topic)  # odometry while AMCL gives the position: a sign of life
+            return
+        source = self.config.amcl_topic if topic == "amcl" else self.config.odom_topic
         if frame and frame != self.table.frame and (source, frame) not in self.frames_warned:
             self.frames_warned.add((source, frame))
             log.warning("poses on %s are in frame %r, the pose table's in %r: they are taken as they are, so "
                         "the robot's places are only as right as %s is to %s", source, frame, self.table.frame,
                         frame, self.table.frame)  # fmt: skip
-        now = self.link.now()
-        self._do(self.core.on_pose(x, y, yaw, now, self.ros_now()))
+        self._do(self.core.on_pose(x, y, yaw, now, self.ros_now(), topic=topic))
         wall = time.monotonic()
         place = self.core.place
         if place is not None and wall - self.recorded_pose_at >= self.config.record_pose_period_s:
@@ -185,6 +196,11 @@ class Ros2Bridge(Layer):
                                                  message=message[:2000]))  # fmt: skip
         for result in self.ops.answered(op_id, success, message, now):
             self._result(result)
+
+    def on_outcome(self, item: tuple[str, int, str]) -> None:
+        uuid, status, said = item
+        log.info("result of %s: %s %s", uuid[:8], STATUS_NAMES.get(status, status), said)
+        self._do(self.core.outcome(uuid, said, self.link.now()))
 
     def on_rejected(self, uuid: str) -> None:
         self._do(self.core.rejected(uuid, self.link.now()))

@@ -41,8 +41,7 @@ import msgspec
 import zenoh
 
 from opportune.components.domain.building import find_map
-from opportune.components.layer import Layer, LayerConfig, Link, run_layer
-from opportune.components.layer.keys import answers, asks, publishes, subscribes, watches
+from opportune.layer import Layer, LayerConfig, Link, answers, asks, publishes, run_layer, subscribes, watches
 from opportune.schemas import topics
 from opportune.schemas.commands import StartSubtask
 from opportune.schemas.common import Error
@@ -79,8 +78,9 @@ class TaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # The last pool and schedule again every this many real seconds (0: only when they change).
     republish_s: Annotated[float, msgspec.Meta(ge=0, le=3600)] = 0.0
     # The repair policy when no plan holds every task: the slides' ("slides", the
-    # reference) or the one that weighs what it loses ("weighed"; docs/policies.md).
-    policy: Literal["slides", "weighed"] = "slides"
+    # reference), the one that weighs what it loses ("weighed"), or that one choosing by
+    # futures sampled from the pool's own history ("lookahead"; docs/policies.md).
+    policy: Literal["slides", "weighed", "lookahead"] = "slides"
     ROLES = {
         "above": answers(topics.TASK_SERVICE),
         "below": publishes(topics.COMMAND),
