@@ -57,10 +57,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="submit a task to a running deployment and wait for its first decision",
         description="Submit a task; by default wait until it is scheduled (with its expected start\n"
         "and end), cancelled or rejected (and why), and say so.\n"
-        "Exit 0 scheduled, 1 cancelled or no decision in time, 3 no deployment reached, 4 rejected.",
+        "Exit 0 scheduled, 1 cancelled or no decision in time, 3 no deployment reached, 4 rejected.\n"
+        "A submit that gets no answer is sent again with the same request id (--attempts): the\n"
+        "user layer answers a retry as it did the first, so none makes a second task.",
         epilog="examples:\n"
         "  opportune submit DeliverDrink --owner Alice --param person=Alice --window +0:+900 --priority 10\n"
         "  opportune submit GoTo --owner Ann --param room=Lab --by 10:30\n"
+        "  opportune submit GoTo --owner Ann --param room=Lab --by 'tomorrow 09:00' --request-id ann-lab-1\n"
         "  opportune submit GoTo --owner Ann --param room=Lab --window 10:00-10:30 --no-wait",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -79,11 +82,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     when.add_argument(
         "--window",
         metavar="WINDOW",
-        help="earliest start and latest end: 10:00-10:30 (times of day in the deployment's zone), "
-        "+0:+900 or +0:+15m (from now), 0:900 (mission seconds), or START/END in ISO 8601",
+        help="earliest start and latest end: 10:00-10:30 (times of day in the deployment's zone; "
+        "23:00-01:00 ends the next day), tomorrow 09:00-10:30 (on a named day: today, tomorrow, "
+        "monday...), +0:+900 or +0:+15m (from now), 0:900 (mission seconds), or START/END of any "
+        "of these or ISO 8601 (2026-12-16T09:00)",
     )
     when.add_argument(
-        "--by", metavar="TIME", help="from now until TIME: 10:30, +15m, +900 or 2026-12-15T10:30"
+        "--by", metavar="TIME", help="from now until TIME: 10:30, tomorrow 09:00, friday 18:00, +15m, +2d, "
+        "+900 or 2026-12-15T10:30 (times of day on the building's clock, daylight-saving changes included)"
     )
     s.add_argument(
         "--priority",
