@@ -1,0 +1,62 @@
+"""The command line's submit (components/launcher/client.py): sent again with the same request id
+while no answer comes, and sent without it to a user layer of 0.2.0, which knows no request id."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from opportune.components.launcher.client import Client
+from opportune.components.runtime.wire import _versioned
+from opportune.schemas.common import Error
+from opportune.schemas.requests import Accepted, Rejected, Submit
+from opportune.schemas.version import EARLIER
+from tests.unit.cores import COFFEE
+
+NO_ANSWER = Rejected(errors=[Error(code="no_answer", detail="no answer within 10.0 s", where="srv/user")])
+
+
+def _client(answers: list[Any], profile: str = "client") -> tuple[Client, list[Submit]]:
+    client = Client("r", ["tcp/127.0.0.1:1"], profile=profile, identity="nurse-station")
+    sent: list[Submit] = []
+
+    def ask(topic: Any, request: Any, timeout_s: float | None = None) -> Any:
+        sent.append(request)
+        return answers.pop(0)
+
+    client._ask = ask  # type: ignore[method-assign]
+    return client, sent
+
+
+def test_a_submit_with_no_answer_is_sent_again_with_the_same_id():
+    client, sent = _client([NO_ANSWER, NO_ANSWER, Accepted(task_id="t4-DeliverDrink")])
+    assert client.submit(COFFEE, "req-9", attempts=3) == Accepted(task_id="t4-DeliverDrink")
+    assert sent == [Submit(request=COFFEE, request_id="req-9")] * 3
+    client, sent = _client([NO_ANSWER, NO_ANSWER])
+    assert client.submit(COFFEE, "req-9", attempts=2) == NO_ANSWER  # no more than asked for
+    refused = Rejected(errors=[Error(code="window_over", detail="over", where="x")])
+    client, sent = _client([refused])
+    assert client.submit(COFFEE, "req-9", attempts=3) == refused and len(sent) == 1  # an answer: not sent again
+
+
+def test_under_a_security_profile_the_client_is_its_identity():
+    client, sent = _client([Accepted(task_id="t1-DeliverDrink")], profile="secure-client")
+    client.submit(COFFEE, "req-1")
+    assert sent[0].client == "nurse-station"
+    client, sent = _client([Accepted(task_id="t1-DeliverDrink")])
+    client.submit(COFFEE, "req-1")
+    assert sent[0].client is None
+
+
+def test_a_user_layer_of_0_2_0_gets_the_submit_without_a_request_id(capsys):
+    # what a 0.2.0 user layer answers, as this release's asker reads it (no version attached)
+    old = _versioned(Rejected(errors=[Error(code="invalid_field", detail="Object contains unknown field `request_id`",
+                                            where="$.request_id")]), EARLIER)  # fmt: skip
+    client, sent = _client([old, Accepted(task_id="t2-DeliverDrink")])
+    assert client.submit(COFFEE, "req-2", attempts=3) == Accepted(task_id="t2-DeliverDrink")
+    assert sent == [Submit(request=COFFEE, request_id="req-2"), Submit(request=COFFEE)]
+    assert "0.2.0 or earlier and knows no request id" in capsys.readouterr().err
+    # the same refusal from a peer of this release is a refusal, not an old peer: not sent again
+    same = Rejected(errors=[Error(code="invalid_field", detail="Object contains unknown field `request_id`",
+                                  where="$.request_id")])  # fmt: skip
+    client, sent = _client([same])
+    assert client.submit(COFFEE, "req-2") == same and len(sent) == 1
