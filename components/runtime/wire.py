@@ -254,9 +254,8 @@ class Asker(Generic[R]):
 
     # -- what an answer becomes ---------------------------------------------------------
     def read(self, reply: zenoh.Reply) -> R | Error:
-        sample = reply.ok if reply.ok is not None else reply.err
-        theirs = version_of(getattr(sample, "attachment", None))
         if reply.ok is not None:
+            theirs = version_of(getattr(reply.ok, "attachment", None))
             try:
                 answer = decode(reply.ok.payload.to_bytes(), self.reply_type)
             except DecodeError as exc:
@@ -265,7 +264,7 @@ class Asker(Generic[R]):
             return _versioned(answer, theirs)
         body = reply.err.payload.to_bytes() if reply.err is not None else b""
         try:
-            return _versioned(decode(body, Error), theirs)
+            return decode(body, Error)  # an error reply carries no version: said as it came
         except DecodeError:
             text = body[:300].decode("utf-8", "replace")
             return Error(code="error_reply", detail=f"an error reply that is not an Error: {text!r}", where=self.key)
@@ -307,7 +306,7 @@ class Answerer:
                     encoding=self.reply_encoding, attachment=ATTACHMENT)  # fmt: skip
 
     def reply_error(self, query: zenoh.Query, error: Error) -> None:
-        query.reply_err(encode(error), encoding=self.error_encoding, attachment=ATTACHMENT)
+        query.reply_err(encode(error), encoding=self.error_encoding)  # (an error reply carries no attachment)
 
 
 def versioned_error(exc: DecodeError, attached: Any, who: str) -> DecodeError:
