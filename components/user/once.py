@@ -11,7 +11,7 @@ What is kept, and for how long: the answers of the latest ``KEEP`` ids in memory
 restart, the ids of the tasks the pool holds (the task layer's journal keeps each task's
 request id, and the user layer reads the pool before it answers anything).  A refusal that
 says "try again" (a full pool or quota, a disk that cannot save, a layer that did not answer)
-is not kept: the retry is asked anew, as the refusal said it should be, and nothing was made
+(or a fleet that found no robot) is not kept: the retry is asked anew, as the refusal said it should be, and nothing was made
 the first time.
 
 Pure: no Zenoh; the waiters are whatever the peer replies to (its queries).
@@ -30,8 +30,9 @@ from opportune.schemas.task import TaskRequest
 W = TypeVar("W")
 KEEP = 10_000  # request ids whose answers are kept in memory (the oldest go first)
 # Refusals that say "try again": a retry is asked anew (nothing was made the first time).
+# (no_robot: a fleet whose robots were out of reach or full; what a silent one took is cancelled there)
 AGAIN = frozenset({"pool_full", "quota_full", "storage_unavailable", "unavailable", "no_answer", "bad_reply",
-                   "error_reply", "internal_error"})  # fmt: skip
+                   "error_reply", "internal_error", "no_robot"})  # fmt: skip
 
 Answer = Accepted | Rejected
 
