@@ -98,7 +98,8 @@ ROBOT_ROLES: dict[str, Use] = {
     "status": subscribes(topics.STATUS),
     "alive": watches(),
 }
-NEEDED = frozenset({"scheduler", "task", "user"})  # a robot's layers a quote and a submit go to
+NEEDED = frozenset({"scheduler", "task", "user"})
+UNSURE_READ_S = 5.0  # how often the pool of a robot that did not answer a hand-off is read, until it comes  # a robot's layers a quote and a submit go to
 
 
 class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
@@ -190,7 +191,8 @@ class FleetPeer(Layer):
             link.watch(f"{robot}.alive", functools.partial(self._alive, robot))
         link.on("placed", self._placed)
         link.on("unsure", self._unsure)
-        self.unsure: set[str] = set()  # robots that did not answer a hand-off: their pools are read when reachable
+        self.unsure: set[str] = set()  # robots that did not answer a hand-off: their pools are read until one comes
+        self.next_read = 0.0  # monotonic time of the next read of their pools
 
     # -- the main loop ------------------------------------------------------------
     def _robot_status(self, robot: str, status: TaskStatus, sample: zenoh.Sample) -> None:
@@ -222,10 +224,20 @@ class FleetPeer(Layer):
             self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
                           functools.partial(self._caught_up, robot))  # fmt: skip
 
+    def tick(self, now: float) -> None:
+        # a robot that did not answer may still hold its tokens (a frozen layer): read its pool
+        # again every few seconds, until it comes, as well as when the robot is reachable again
+        if self.unsure and time.monotonic() >= self.next_read:
+            self.next_read = time.monotonic() + UNSURE_READ_S
+            for robot in sorted(self.unsure):
+                self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
+                              functools.partial(self._caught_up, robot))  # fmt: skip
+
     def _unsure(self, robot: str) -> None:
         """A robot did not answer a hand-off, which went on to the next robot: read its pool
         (now, and again once it is reachable), to cancel there what it took meanwhile."""
         self.unsure.add(robot)
+        self.next_read = time.monotonic() + UNSURE_READ_S
         self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
                       functools.partial(self._caught_up, robot))  # fmt: skip
 

@@ -65,6 +65,11 @@ def test_a_silent_robot_gets_the_hand_off_again_then_the_next_robot_and_its_copy
         # the silent robot's pool is read: it holds the task, which is cancelled there
         snapshot_ask = _next_ask(fleet, f"{silent}/srv/tasks", seen)
         assert isinstance(decode(snapshot_ask.payload, TaskLayerRequest), GetSnapshot)
+        fleet.expire(snapshot_ask)  # still silent (its tokens up: a frozen layer): read again, later
+        fleet.run()
+        assert fleet.layer.unsure == {silent}  # type: ignore[attr-defined]
+        fleet.layer.next_read = 0.0  # type: ignore[attr-defined]  (UNSURE_READ_S passed)
+        snapshot_ask = _next_ask(fleet, f"{silent}/srv/tasks", seen)
         made = Task(id="t7-DeliverDrink", request=COFFEE, subtasks=[], request_id=hand.request_id)
         made = msgspec.structs.replace(made, subtasks=fleet.layer.core.tasks["f1-DeliverDrink"].task.subtasks)  # type: ignore[attr-defined]
         pool = TaskPool(robot=silent, t_s=20, tasks=[PooledTask(task=made, state="accepted", since_s=12)])
