@@ -32,7 +32,7 @@ import zenoh
 from opportune.schemas import topics
 
 
-def _requests(n: int, now: int, seed: int) -> list[dict]:
+def _requests(n: int, now: int, seed: int, client: str | None = None) -> list[dict]:
     """Errands for the whole day, of the catalog's kinds; every tenth one asks
     for an unknown person, so rejections for a reason are part of the burst."""
     from opportune.components.domain.building import find_map
@@ -56,7 +56,7 @@ def _requests(n: int, now: int, seed: int) -> list[dict]:
             "priority": rng.randint(1, 10),
             "params": params,
         }
-        out.append({"type": "submit", "request": request})
+        out.append({"type": "submit", "request": request, **({"client": client} if client else {})})
     return out
 
 
@@ -86,7 +86,9 @@ def run(args: argparse.Namespace) -> int:
         sub = session.declare_subscriber(
             launch.keys.of(topics.SOLVE_REQUEST), lambda _s: solves.append(time.perf_counter())
         )
-        bodies = [json.dumps(b).encode() for b in _requests(args.requests, launch.clock.now_s(), args.seed)]
+        client_name = getattr(args, "client", None)
+        bodies = [json.dumps(b).encode()
+                  for b in _requests(args.requests, launch.clock.now_s(), args.seed, client_name)]  # fmt: skip
         key = launch.keys.of(topics.USER_SERVICE)
 
         def on_reply(k: int) -> Callable[[zenoh.Reply], None]:
@@ -122,6 +124,17 @@ def run(args: argparse.Namespace) -> int:
                 print(f"error: {failure}")
                 return 1
             time.sleep(0.01)
+        other: str | None = None
+        if client_name:  # as soon as the burst is answered: is another client still served?
+            from opportune.schemas.requests import Submit
+            from opportune.schemas.task import TaskRequest
+
+            now = launch.clock.now_s()
+            asked = TaskRequest(type="GoTo", owner="someone-else", earliest_start_s=now, latest_end_s=now + 86_400,
+                                params={"room": "Lab"})  # fmt: skip
+            raw = client._ask(topics.USER_SERVICE, Submit(request=asked, client=f"{client_name}-other"))
+            other = "accepted" if isinstance(raw, Accepted) else (
+                raw.errors[0].code if isinstance(raw, Rejected) and raw.errors else "error reply")
         last_answer = max((t for t, _ in answered.values()), default=start)
         solves_in_burst = sum(1 for t in solves if t <= last_answer)
         accepted = {k for k, (_, what) in answered.items() if what == "accepted"}
@@ -154,6 +167,9 @@ def run(args: argparse.Namespace) -> int:
         "solves_in_all": len(solves),
         "all_accepted_scheduled_after_s": None if settled_s is None else round(settled_s, 2),
     }
+    if other is not None:
+        result["client"] = client_name
+        result["another_client_after"] = other
     print(
         f"{len(answered)}/{args.requests} answered ({', '.join(f'{n} {w}' for w, n in reasons.most_common())}); "
         f"sent in {sent_s:.2f} s; reply latency median {result['latency_ms']['median']} ms, "
@@ -164,6 +180,8 @@ def run(args: argparse.Namespace) -> int:
         f"{'after ' + format(settled_s, '.2f') + ' s' if settled_s is not None else 'NOT within 90 s'} "
         "after the last answer"
     )
+    if other is not None:
+        print(f"every request from client {client_name!r}; then another client's request: {other}")
     if args.limits:
         result["limits"] = _limits()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -191,6 +191,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     b.add_argument("--deployment", default="office", help="the deployment (default: the built-in office)")
     b.add_argument("--seed", type=int, default=1, help="the random seed of the requests")
     b.add_argument("--limits", action="store_true", help="also time the scheduler against its time limit")
+    b.add_argument("--client", help="every request from this one client (its Submit's client): with the "
+                   "task layer's quota_per_client, the burst fills its quota, and one more request from "
+                   "another client after it says whether the others are still served")
     b.add_argument("--out", type=Path, default=results_dir(), help="where to write burst.json")
     b.set_defaults(run=_burst)
     # opportune bench limits: limits_bench.py
