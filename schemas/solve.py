@@ -119,14 +119,16 @@ class _Reply(Wire, frozen=True, kw_only=True, tag_field="solution_type"):
         return tag
 
 
-class Scheduled(_Reply, frozen=True, kw_only=True):
+class Scheduled(_Reply, frozen=True, kw_only=True, omit_defaults=True):
     """A schedule: proven optimal or suboptimal, its entries in order."""
 
     objective: int  # sum p_i * (e_i - now), in time units
     entries: Annotated[list[ScheduledSubtask], MANY] = []
     bound: float | None = None  # the solver's proven lower bound, same units
     gap: float | None = None  # relative gap (objective - bound) / objective
-    first_schedule_s: float | None = None  # seconds from the request to the first schedule found (None: not told)
+    # seconds from the request to the first schedule found (None: not told); left out when None,
+    # with every field at its default, so a 0.2.0 task layer reads the reply (it refuses a field it does not know)
+    first_schedule_s: float | None = None
 
 
 class Optimal(Scheduled, frozen=True, kw_only=True, tag="optimal"):

@@ -37,7 +37,7 @@ class TaskRequest(Wire, frozen=True, kw_only=True):
     latest_end_hard_s: Seconds | None = None
 
 
-class Subtask(Wire, frozen=True, kw_only=True):
+class Subtask(Wire, frozen=True, kw_only=True, omit_defaults=True):
     """One step the robot executes, with every attribute the MIP needs.
 
     ``start_location``/``end_location`` are ``l^s``/``l^e``; the subtask's own
@@ -57,6 +57,10 @@ class Subtask(Wire, frozen=True, kw_only=True):
     customer's ready time and due date).  The window above bounds when the
     robot sets off and when it is done; this one only when it serves: it may
     arrive early and wait.  None (the default): no bound beyond the window.
+
+    A field at its default is left out on the wire, so that a subtask with no service
+    window (or none of the later fields) reads in a 0.2.0 peer, which refuses a field it
+    does not know (tests/integration/test_versions.py).
     """
 
     id: Name
