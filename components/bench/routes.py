@@ -139,7 +139,7 @@ class RouteGenerator:
         while any(nxt[j] < len(job) for j, job in enumerate(jobs)):
             open_jobs = [j for j, job in enumerate(jobs) if nxt[j] < len(job)]
             # a chain once started is usually carried on
-            j = current if current in open_jobs and rng.random() < 0.75 else rng.choice(open_jobs)
+            j = current if current is not None and current in open_jobs and rng.random() < 0.75 else rng.choice(open_jobs)
             step = jobs[j][nxt[j]]
             if rng.random() < 0.4:  # idle before setting off: a heavy tail
                 t += min(120, int(rng.paretovariate(1.5)))

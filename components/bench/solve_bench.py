@@ -15,6 +15,7 @@ as JSON and markdown, with the command that made them.
 
 from __future__ import annotations
 
+import functools
 import json
 import statistics
 import sys
@@ -72,6 +73,10 @@ class Item:
     make: Callable[[], GeneratedPool]
 
 
+def _tsptw_pool(inst: tsptw.Instance, priorities: str) -> GeneratedPool:
+    return tsptw.convert(inst, priorities).pool
+
+
 def groups(
     set_name: str, kinds: list[str], per_size: int | None, sizes: list[int] | None, priorities: str = "ones"
 ) -> list[tuple[str, str, list[Item]]]:
@@ -91,7 +96,7 @@ def groups(
                 continue
             taken[inst.customers] = taken.get(inst.customers, 0) + 1
             name = f"{inst.family}-{inst.name}" + ("" if priorities == "ones" else "-p0")
-            items.append(Item(name, inst.customers, lambda inst=inst: tsptw.convert(inst, priorities).pool))
+            items.append(Item(name, inst.customers, functools.partial(_tsptw_pool, inst, priorities)))
         return [(set_name, "+".join(kinds) + ("" if priorities == "ones" else ", random priorities"), items)]
     routes, gen = RouteGenerator(), PoolGenerator()
 
@@ -104,7 +109,7 @@ def groups(
         (
             set_name,
             kind,
-            [Item(c.name, c.size, lambda c=c: make(c)) for c in cases(set_name, kind, per_size, sizes)],
+            [Item(c.name, c.size, functools.partial(make, c)) for c in cases(set_name, kind, per_size, sizes)],
         )
         for kind in kinds
     ]

@@ -311,7 +311,7 @@ class FleetPeer(Layer):
         self._announce(assignment)
         self._publish(statuses)
         if job.query is not None:
-            reply: UserReply = (
+            reply: Accepted | Rejected = (
                 Accepted(task_id=job.task_id, robot=robot)
                 if robot is not None
                 else Rejected(

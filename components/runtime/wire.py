@@ -307,7 +307,9 @@ class Answerer:
                     encoding=self.reply_encoding, attachment=ATTACHMENT)  # fmt: skip
 
     def reply_error(self, query: zenoh.Query, error: Error) -> None:
-        query.reply_err(encode(error), encoding=self.error_encoding, attachment=ATTACHMENT)
+        # zenoh-python's reply_err takes no attachment (a TypeError at run time): an error reply
+        # goes unversioned, which an older asker reads as before
+        query.reply_err(encode(error), encoding=self.error_encoding)
 
 
 def versioned_error(exc: DecodeError, attached: Any, who: str) -> DecodeError:

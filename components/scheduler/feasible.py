@@ -60,7 +60,7 @@ class Mender:
         self.work = [p.operation[k] + (p.inner(k) or 0) for k in range(n)]
         self.floor = [p.earliest_end(k) for k in range(n)]
         self.hi = list(p.wmax)
-        self.by = [(p.serve_by[k] if p.serve_by and p.serve_by[k] is not None else _FAR * 4) for k in range(n)]
+        self.by = [_FAR * 4 if by is None else by for by in (p.serve_by or (None,) * n)]
         self.dep = list(p.depends)
         self.cool = list(p.cooldown)
         self.prio = list(p.priority)
