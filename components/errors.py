@@ -15,6 +15,7 @@
     +-- JournalError        a task journal that cannot be used (task/journal.py)
     |   +-- JournalWriteError  a save that did not reach the disk
     +-- LaunchError         a deployment that cannot start (launcher/failures.py)
+    +-- TsptwError          a TSPTW instance or tour file that cannot be read (bench/tsptw.py; a ValueError too)
 
 (A solver that cannot run is a reply, ``SolverError`` in schemas/solve.py, never
 raised.)  Exceptions private to a module (``_Damaged`` in replay/reading.py, say)

@@ -54,6 +54,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from opportune.schemas.common import OpportuneError
 from opportune.schemas.map import Edge, Location, Map
 from opportune.schemas.schedule import ScheduledSubtask
 from opportune.schemas.state import RobotState
@@ -66,7 +67,7 @@ DATA = Path(__file__).resolve().parents[2] / "bench" / "tsptw"  # in a clone of 
 FAMILIES = ("dumas", "gendreau", "ohlmann", "silva")
 
 
-class TsptwError(ValueError):
+class TsptwError(OpportuneError, ValueError):
     """An instance or tour file that cannot be read: says which and where."""
 
 
