@@ -98,8 +98,8 @@ ROBOT_ROLES: dict[str, Use] = {
     "status": subscribes(topics.STATUS),
     "alive": watches(),
 }
-NEEDED = frozenset({"scheduler", "task", "user"})
-UNSURE_READ_S = 5.0  # how often the pool of a robot that did not answer a hand-off is read, until it comes  # a robot's layers a quote and a submit go to
+NEEDED = frozenset({"scheduler", "task", "user"})  # a robot's layers a quote and a submit go to
+UNSURE_READ_S = 5.0  # how often the pool of a robot that did not answer a hand-off is read, until it comes
 
 
 class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
