@@ -79,3 +79,38 @@ def test_bad_named_days_say_what_is_expected():
             read_deadline(text, 0, WINTER)
     with pytest.raises(TimeError, match="time of day is not known"):
         read_deadline("tomorrow 09:00", 0, None)
+
+
+def test_a_pool_over_two_days_is_scheduled_each_task_in_its_window(office):
+    """Mission time over days: a task for tomorrow morning beside one for this afternoon and one
+    for the day after, read as a person says them, scheduled by the real scheduler and checked
+    by the validator (the plan's times in mission seconds, days apart)."""
+    from opportune.components.domain.catalog import find_catalog
+    from opportune.components.scheduler import solve_request
+    from opportune.components.subtask.robot import SimRobot
+    from opportune.components.task.core import TaskLayer
+    from opportune.components.user.core import UserLayer
+    from opportune.components.verify.validator import validate_reply
+    from opportune.schemas.requests import Accepted
+    from opportune.schemas.solve import Scheduled
+    from opportune.schemas.task import TaskRequest
+    from tests.unit.cores import OPTIONS
+
+    now = 2 * H  # Mon 11:00
+    user, layer = UserLayer(find_catalog(), office), TaskLayer(office, "r", OPTIONS)
+    layer.on_state(SimRobot(office, "r", "Home").state(now), now)
+    windows = {"Lab": "tomorrow 09:00-10:00", "Office101": "today 15:00-16:00", "Kitchen": "wednesday 23:30-00:30"}
+    for room, window in windows.items():
+        start, end = read_window(window, now, WINTER)
+        request = TaskRequest(type="GoTo", owner="Ann", earliest_start_s=start, latest_end_s=end, params={"room": room})
+        _, task = user.new_task(request, now)
+        assert isinstance(layer.add(task, now), Accepted)  # type: ignore[arg-type]
+    out = layer.step(now)
+    assert out.solve is not None
+    reply = solve_request(out.solve)
+    assert isinstance(reply, Scheduled) and len(reply.entries) == 3
+    assert validate_reply(out.solve.subtasks, office, out.solve.state, now, reply) == []
+    ends = sorted(e.end_s for e in reply.entries)
+    assert 6 * H <= ends[0] <= 7 * H  # this afternoon, 15:00-16:00
+    assert 24 * H <= ends[1] <= 25 * H  # tomorrow, 09:00-10:00
+    assert 62 * H + 1800 <= ends[2] <= 63 * H + 1800  # Wednesday 23:30 to Thursday 00:30
