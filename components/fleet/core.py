@@ -33,6 +33,7 @@ from typing import Any
 import msgspec
 
 from opportune.components.domain.catalog import Catalog
+from opportune.components.task.quotas import NO_QUOTAS, Quotas, over_quota
 from opportune.components.user.core import Faults, checked_task, reason_of
 from opportune.components.user.history import Rejections
 from opportune.components.user.once import Once
@@ -130,12 +131,14 @@ class Fleet:
         building: Map,
         policy: Policy = "cost",
         max_moves: int = 2,
+        quotas: Quotas = NO_QUOTAS,
     ) -> None:
         self.robots = list(robots)
         self.catalog = catalog
         self.map = building
         self.policy = policy
         self.max_moves = max_moves
+        self.quotas = quotas  # per owner and per client, over the whole fleet (task/quotas.py)
         self.count = 0
         self.tasks: dict[str, FleetTask] = {}
         self.by_robot: dict[tuple[str, str], str] = {}  # (robot, its task id) -> the fleet's id
@@ -145,6 +148,12 @@ class Fleet:
         # Each hand-off to a robot's user layer has a request id of its own (hand_off_id),
         # the same on every retry to that robot: hand-off id -> the fleet's task id
         self.handed: dict[str, str] = {}
+
+    def _active(self) -> list[tuple[str, str | None]]:
+        """(owner, client) of each of the fleet's tasks not over."""
+        over = ("done", "cancelled", "rejected")
+        return [(ft.request.owner, ft.client) for ft in self.tasks.values()
+                if ft.status is None or ft.status.state not in over]  # fmt: skip
 
     def hand_off_id(self, fleet: str, task_id: str) -> str:
         """The request id of ``task_id``'s hand-off to the robot it is offered to now: the same
@@ -180,6 +189,9 @@ class Fleet:
         task = checked_task(self.catalog, self.map, request, task_id, now)
         if isinstance(task, Faults):
             return task_id, task
+        full = over_quota(self.quotas, request.owner, client, self._active(), "in this fleet")
+        if full is not None:
+            return task_id, Faults([full])
         self.tasks[task_id] = FleetTask(task_id=task_id, request=request, task=task, client=client)
         return task_id, task
 

@@ -48,6 +48,7 @@ import zenoh
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.runtime.wire import SUBMIT_FIELDS, older_peer_refused
+from opportune.components.task.quotas import Quotas
 from opportune.components.user.core import Faults
 from opportune.components.user.once import Again, Waits
 from opportune.layer import (
@@ -115,6 +116,10 @@ class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # How often a hand-off to one robot is sent when it gets no answer (the same request id each
     # time: the robot answers a retry as it did the first) before the next robot is offered it.
     submit_attempts: Annotated[int, msgspec.Meta(ge=1, le=10)] = 3
+    # Tasks not over one owner, or one client, may hold in the whole fleet (0: no quota); each
+    # robot's task layer may have its own, per robot.
+    quota_per_owner: Annotated[int, msgspec.Meta(ge=0, le=100_000)] = 0
+    quota_per_client: Annotated[int, msgspec.Meta(ge=0, le=100_000)] = 0
     # the solver options of the quotes; None: each robot's own (its task layer's)
     quote_options: SolveOptions | None = None
     # ... or only their gap: an added cost is the difference of two objectives, and
@@ -172,8 +177,9 @@ class FleetPeer(Layer):
         if config.robot in config.robots:
             raise ValueError(f"the fleet's own namespace {config.robot!r} is not one of its robots (robots)")
         self.rt = link.rt
+        quotas = Quotas(per_owner=config.quota_per_owner, per_client=config.quota_per_client)
         self.core = Fleet(config.robots, find_catalog(config.catalog), find_map(config.map),
-                          config.policy, config.max_moves)  # fmt: skip
+                          config.policy, config.max_moves, quotas)  # fmt: skip
         self.rng = random.Random(config.seed)  # the worker's alone
         self.jobs: queue.Queue[Job | None] = queue.Queue()
         self.present: dict[str, set[str]] = {r: set() for r in config.robots}  # the main loop's

@@ -34,18 +34,24 @@ def quota_error(quotas: Quotas, task: Task, held: Iterable[Held]) -> Error | Non
     """``quota_full`` naming whose quota ``task`` would pass, or None."""
     if not quotas.per_owner and not quotas.per_client:
         return None
-    owner, client = task.request.owner, task.client
+    active = ((h.task.request.owner, h.task.client) for h in held if h.state in ACTIVE)
+    return over_quota(quotas, task.request.owner, task.client, active, "on this robot")
+
+
+def over_quota(quotas: Quotas, owner: str, client: str | None, active: Iterable[tuple[str, str | None]],
+               place: str) -> Error | None:  # fmt: skip
+    """``quota_full`` when ``owner`` or ``client`` already holds its quota of ``active`` (the
+    (owner, client) of each task not done ``place``), or None."""
     owners = clients = 0
-    for h in held:
-        if h.state in ACTIVE:
-            owners += h.task.request.owner == owner
-            clients += client is not None and h.task.client == client
+    for held_owner, held_client in active:
+        owners += held_owner == owner
+        clients += client is not None and held_client == client
     if quotas.per_client and client is not None and clients >= quotas.per_client:
         return Error(code="quota_full", where="task.client",
-                     detail=f"client {client!r} already holds {clients} tasks not done on this robot "
+                     detail=f"client {client!r} already holds {clients} tasks not done {place} "
                      f"(its quota is {quotas.per_client}): try again when one is done")  # fmt: skip
     if quotas.per_owner and owners >= quotas.per_owner:
         return Error(code="quota_full", where="task.request.owner",
-                     detail=f"owner {owner!r} already holds {owners} tasks not done on this robot "
+                     detail=f"owner {owner!r} already holds {owners} tasks not done {place} "
                      f"(the quota is {quotas.per_owner}): try again when one is done")  # fmt: skip
     return None

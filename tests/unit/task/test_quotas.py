@@ -75,3 +75,27 @@ def test_a_request_id_the_pool_holds_is_answered_with_its_task_after_a_restart_t
     assert restarted.add(retry, 3) == Accepted(task_id="t1-DeliverMessage")
     assert list(restarted.pool.kept.tasks) == ["t1-DeliverMessage"]
     assert restarted.pool.kept.tasks["t1-DeliverMessage"].task.client == "desk"
+
+
+def test_a_fleet_counts_an_owners_and_a_clients_tasks_over_all_its_robots(office):
+    from opportune.components.fleet.core import Fleet
+    from opportune.components.user.core import Faults
+    from opportune.schemas.status import TaskStatus
+
+    fleet = Fleet(["r1", "r2"], find_catalog(), office, quotas=Quotas(per_owner=2, per_client=3))
+    request = TaskRequest(type="GoTo", owner="Ann", latest_end_s=50_000, params={"room": "Lab"})
+    placed = []
+    for robot in ("r1", "r2"):
+        task_id, task = fleet.new_task(request, 0, client="desk")
+        assert not isinstance(task, Faults)
+        fleet.assigned(task_id, robot, f"t1-{robot}", [], 0)  # one on each robot: two in the fleet
+        placed.append(task_id)
+    _, refused = fleet.new_task(request, 0, client="desk")
+    assert isinstance(refused, Faults) and refused[0].code == "quota_full"
+    assert "owner 'Ann' already holds 2 tasks not done in this fleet" in refused[0].detail
+    other = msgspec.structs.replace(request, owner="Bob")
+    assert not isinstance(fleet.new_task(other, 0, client="desk")[1], Faults)  # the client's third
+    _, refused = fleet.new_task(msgspec.structs.replace(request, owner="Cy"), 0, client="desk")
+    assert isinstance(refused, Faults) and "client 'desk' already holds 3 tasks not done in this fleet" in refused[0].detail
+    fleet.on_status("r1", TaskStatus(task_id="t1-r1", state="done", t_s=5), 5)  # one over: room again
+    assert not isinstance(fleet.new_task(request, 5, client="phone")[1], Faults)
