@@ -50,9 +50,9 @@ def env(tmp_path: Path) -> dict[str, str]:
 @pytest.fixture
 def tokyo(tmp_path: Path) -> Path:
     """The layers on a free port, in Tokyo, the mission starting at 10:00 there, a slow clock (x10)."""
-    text = LAYERS.read_text().replace(
-        "speed = 200", f'speed = 10\ntimezone = "{ZONE}"\nmission_start = "10:00"'
-    )
+    text = LAYERS.read_text().replace('mission_start = "09:00"', 'mission_start = "10:00"')
+    assert 'mission_start = "10:00"' in text, "tests/fixtures/layers.toml no longer sets mission_start"
+    text = text.replace("speed = 200", f'speed = 10\ntimezone = "{ZONE}"')
     path = tmp_path / "tokyo.toml"
     path.write_text(text)
     return path
