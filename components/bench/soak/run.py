@@ -290,7 +290,7 @@ def _follow(session: zenoh.Session, namespace: str, robots: list[str], holders: 
 
     def on_event(sample: zenoh.Sample) -> None:
         with contextlib.suppress(DecodeError):
-            event = decode(sample.payload.to_bytes(), Event)  # type: ignore[arg-type]
+            event = decode(sample.payload.to_bytes(), Event)
             if isinstance(event, (Failure, Opportunity)) and event.parameter == SPACE:
                 result.recorder_said.append(f"{type(event).__name__.lower()} at {event.t_s} s: {event.detail}")
 
