@@ -159,6 +159,7 @@ def run_once(
 def _recordings(deployment: Deployment, robot: str) -> list[str]:
     """Each recording of the run read back: a recorder killed leaves a cut file, readable
     up to its last complete chunk, and its successor starts a new one."""
+    from opportune.components.recorder.bounds import recordings_in
     from opportune.components.replay.reading import RecordingError, read_recording
 
     recorder = next((p for p in deployment.file.peers if p.kind == "recorder"), None)
@@ -166,14 +167,16 @@ def _recordings(deployment: Deployment, robot: str) -> list[str]:
         return []
     folder = Path(str(recorder.config.get("folder", "recordings")))
     lines = []
-    for path in sorted(folder.glob(f"*-{robot}-*.mcap")):
+    for files in recordings_in(folder.glob(f"*-{robot}-*.mcap")).values():  # a split one read once, whole
+        path = files[0]
         try:
             rec = read_recording(path)
         except RecordingError as exc:
             lines.append(f"{path.name}: unreadable: {exc}")
             continue
         cut = "" if rec.complete else " (cut: read up to its last complete chunk)"
-        lines.append(f"{path.name}: {len(rec.messages)} messages{cut}")
+        several = f" in {len(rec.files)} files" if len(rec.files) > 1 else ""
+        lines.append(f"{path.name}: {len(rec.messages)} messages{several}{cut}")
     return lines
 
 
