@@ -165,3 +165,32 @@ def test_a_file_that_is_no_journal_is_refused_with_its_path(tmp_path):
     path.write_bytes(b"this is not a database, it is a shopping list" * 100)
     with pytest.raises(JournalError, match="task.sqlite"):
         Journal(path, EPOCH)
+
+
+def test_the_journals_size_is_bounded_by_the_pool_not_by_the_history(tmp_path, office):
+    """Weeks of tasks through a pool that keeps its newest FINISHED_KEPT finished ones: a task
+    that leaves the pool leaves the journal, SQLite reuses the pages, the file stops growing."""
+    from opportune.components.task.core import FINISHED_KEPT
+
+    world = World(office)
+    world.submit(COFFEE)
+    base = world.task.saved()
+    (held,) = base.tasks.values()
+    journal = _journal(tmp_path)
+    sizes = []
+    done: list[str] = []
+    step = 25  # tasks finished between two saves (a save per task would take a minute of fsyncs)
+    for k in range(4 * FINISHED_KEPT // step):
+        done += [f"t{k * step + j}-DeliverDrink" for j in range(step)]
+        done = done[-FINISHED_KEPT:]  # what the pool keeps (core.py)
+        tasks = {
+            t: msgspec.structs.replace(held, task=msgspec.structs.replace(held.task, id=t), state="done")
+            for t in done
+        }
+        journal.save(msgspec.structs.replace(base, tasks=tasks))
+        if (k + 1) * step % FINISHED_KEPT == 0:
+            sizes.append(journal.path.stat().st_size)
+    rows = sqlite3.connect(journal.path).execute("SELECT COUNT(*) FROM task").fetchone()[0]
+    assert rows == FINISHED_KEPT
+    assert sizes[-1] <= sizes[1] * 1.05, sizes  # flat from the second pool's worth on
+    assert sorted(_reopen(journal.path)) == sorted(done)
