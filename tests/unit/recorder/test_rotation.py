@@ -191,3 +191,34 @@ def test_a_disk_below_the_floor_at_the_start_writes_nothing_until_there_is_room(
     rot.close()
     assert rot.files == [tmp_path / "late.mcap"]
     assert [m.json()["t_s"] for m in read_recording(tmp_path / "late.mcap").messages] == [1]
+
+
+def test_a_split_recording_reads_from_any_file_and_a_folder_of_two_is_refused_saying_so(tmp_path: Path) -> None:
+    import pytest
+
+    from opportune.components.replay.reading import RecordingError
+
+    w = World()
+    first = tmp_path / "t-r-20261223-093000.mcap"
+    rot = w.rotation(first, Limits(max_file_mib=0, max_file_minutes=1, keep_days=0))
+    for k in range(12):
+        rot.add(_record(k))
+        w.t += 20
+        rot.flush()
+    rot.close()
+    assert len(rot.files) >= 3
+    first.unlink()  # retention took the first file: the rest is still one recording
+    rest = read_recording(rot.files[-1])
+    assert rest.files == rot.files[1:] and len(rest.messages) == 12 - _official_count(first, rot)
+    other = w.rotation(tmp_path / "t-r-20261224-093000.mcap", Limits(keep_days=0))
+    other.add(_record(99))
+    other.close()
+    with pytest.raises(RecordingError) as caught:
+        read_recording(tmp_path)
+    assert "2 recordings" in str(caught.value) and "name one of its files" in str(caught.value)
+
+
+def _official_count(deleted: Path, rot: Rotation) -> int:
+    """How many messages the deleted first file held: those before the second file's first."""
+    second = read_file(rot.files[1])
+    return min(m.json()["t_s"] for m in second.messages)
