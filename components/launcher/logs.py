@@ -10,10 +10,12 @@ deployment stops; with no deployment running, the newest run's file.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections import deque
 from pathlib import Path
+from typing import Any
 
 from opportune.components.errors import InputError
 from opportune.components.exits import EXIT_OK
@@ -97,7 +99,8 @@ def _logs(args: argparse.Namespace) -> int:
         )
     follow = not args.no_follow and running is not None
     stop = stop_on_signals()
-    with path.open(encoding="utf-8", errors="replace") as f:
+    f = path.open(encoding="utf-8", errors="replace")
+    try:
         for line in deque(f, maxlen=max(0, args.lines)):
             sys.stdout.write(line)
         sys.stdout.flush()
@@ -107,10 +110,24 @@ def _logs(args: argparse.Namespace) -> int:
                 sys.stdout.write(line)
                 sys.stdout.flush()
                 continue
+            if _turned(f, path):  # the file reached its size and went to .log.1: the new one
+                f.close()
+                f = path.open(encoding="utf-8", errors="replace")
+                continue
             if not _still_running(running):
                 break
             time.sleep(0.2)
+    finally:
+        f.close()
     return EXIT_OK
+
+
+def _turned(f: Any, path: Path) -> bool:
+    """Is the file at ``path`` another one than ``f`` (a peer's log turned, processes.PeerLog)?"""
+    try:
+        return os.fstat(f.fileno()).st_ino != path.stat().st_ino
+    except OSError:
+        return False
 
 
 def _still_running(running: Running | None) -> bool:

@@ -22,7 +22,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import IO, TextIO
 
 import msgspec
 
@@ -41,7 +41,7 @@ class Peer:
     ready_after_s: float | None = None
     reader: threading.Thread | None = None
     ready: bool = False  # its liveliness token has been seen (and, after a restart, the epoch sent)
-    log: TextIO | None = None  # its log file (a launch with a data folder), appended to across restarts
+    log: PeerLog | None = None  # its log file (a launch with a data folder), appended to across restarts
 
     @property
     def name(self) -> str:
@@ -61,7 +61,7 @@ class ProcessGroup:
         self.logs = logs  # the folder of the peers' log files and the launcher's own (None: no files)
         self.width = max((len(label) for label in labels), default=0)
         self._print_lock = threading.Lock()
-        self._own_log: TextIO | None = None
+        self._own_log: PeerLog | None = None
 
     def spawn(self, spec: PeerSpec, config: msgspec.Struct) -> Peer:
         """Start one peer with its resolved config and add it to the group."""
@@ -137,7 +137,7 @@ class ProcessGroup:
             if self.logs is not None:
                 if self._own_log is None:
                     self.logs.mkdir(parents=True, exist_ok=True)
-                    self._own_log = append_to(self.logs / "launcher.log")
+                    self._own_log = PeerLog(self.logs / "launcher.log")
                 self._own_log.write(text + "\n")
 
     def close(self) -> None:
@@ -168,11 +168,11 @@ class ProcessGroup:
         peer.reader.start()
         return peer
 
-    def _open_log(self, spec: PeerSpec) -> TextIO | None:
+    def _open_log(self, spec: PeerSpec) -> PeerLog | None:
         if self.logs is None:
             return None
         self.logs.mkdir(parents=True, exist_ok=True)
-        return append_to(self.logs / f"{log_name(spec.label)}.log")
+        return PeerLog(self.logs / f"{log_name(spec.label)}.log")
 
     def _read(self, peer: Peer) -> None:
         assert peer.process.stdout is not None
@@ -189,6 +189,37 @@ class ProcessGroup:
 def append_to(path: Path) -> TextIO:
     """A log file, line-buffered so that ``opportune logs`` sees each line as it comes."""
     return open(path, "a", encoding="utf-8", buffering=1)
+
+
+LOG_MAX_BYTES = 32 * 1024 * 1024  # a peer's log file is cut here: it and the one before, 64 MiB at most
+
+
+class PeerLog:
+    """A peer's log file that stays bounded over a run of weeks: past ``max_bytes`` it
+    becomes ``<name>.log.1`` (the one before it goes) and a new ``<name>.log`` starts
+    (``opportune logs`` follows the new one)."""
+
+    def __init__(self, path: Path, max_bytes: int = LOG_MAX_BYTES) -> None:
+        self.path, self.max_bytes = path, max_bytes
+        self._file: IO[str] = append_to(path)
+        self.size = path.stat().st_size
+
+    def write(self, text: str) -> None:
+        n = len(text.encode("utf-8", errors="replace"))
+        if self.size and self.size + n > self.max_bytes:
+            self._turn()
+        self._file.write(text)
+        self.size += n
+
+    def _turn(self) -> None:
+        self._file.close()
+        with contextlib.suppress(OSError):  # a full disk: go on in the same file
+            os.replace(self.path, self.path.with_name(self.path.name + ".1"))
+        self._file = append_to(self.path)
+        self.size = self.path.stat().st_size
+
+    def close(self) -> None:
+        self._file.close()
 
 
 def log_name(label: str) -> str:
