@@ -136,9 +136,9 @@ class RosSide:
         if config.pose_source in ("auto", "amcl_pose"):
             node.create_subscription(PoseWithCovarianceStamped, config.amcl_topic, self._on_amcl, LATCHED,
                                      event_callbacks=warn)  # fmt: skip
-        if config.pose_source in ("auto", "odom"):
-            node.create_subscription(Odometry, config.odom_topic, self._on_odom, SENSOR, event_callbacks=warn)
-        self.amcl_heard = False
+        # odometry always: where AMCL gives the position, odometry's steady stream still says the
+        # robot is there (AMCL is silent while it stands still; .sources)
+        node.create_subscription(Odometry, config.odom_topic, self._on_odom, SENSOR, event_callbacks=warn)
         self.markers_pub = node.create_publisher(MarkerArray, config.markers_topic, LATCHED)
         self.clock_pub = None
         if config.publish_clock:
@@ -175,16 +175,14 @@ class RosSide:
         self.post("ros:statuses", seen)
 
     def _on_amcl(self, msg: PoseWithCovarianceStamped) -> None:
-        self.amcl_heard = True
         p = msg.pose.pose
-        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), self.config.amcl_topic,
+        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), "amcl",
                                seconds_of(msg.header.stamp), msg.header.frame_id))  # fmt: skip
 
     def _on_odom(self, msg: Odometry) -> None:
-        if self.config.pose_source == "auto" and self.amcl_heard:
-            return  # localized poses win; odometry drifts
+        # every one, also once AMCL gives the position: the core (.sources) takes it as a sign of life then
         p = msg.pose.pose
-        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), self.config.odom_topic,
+        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), "odom",
                                seconds_of(msg.header.stamp), msg.header.frame_id))  # fmt: skip
 
     def _tick_clock(self) -> None:
@@ -211,6 +209,19 @@ class RosSide:
         handle = future.result()
         if handle is None or not handle.accepted:
             self.post("ros:rejected", uuid)
+            return
+        handle.get_result_async().add_done_callback(lambda f: self._goal_result(f, uuid))
+
+    def _goal_result(self, future: Any, uuid: str) -> None:
+        """The action's result: Nav2's own word on how the goal ended (Kilted's NavigateToPose result
+        has error_code and error_msg; older ones are empty)."""
+        answer = future.result()
+        if answer is None:
+            return
+        result = answer.result
+        code, message = getattr(result, "error_code", None), str(getattr(result, "error_msg", "") or "")
+        said = [f"error_code {code}" if code is not None else "", message.strip()]
+        self.post("ros:outcome", (uuid, int(answer.status), ": ".join(x for x in said if x)))
 
     def wait_for_nav2(self, timeout_s: float) -> list[str]:
         """Wait (at most ``timeout_s``) until DDS has matched Nav2's interfaces; what is still missing.
