@@ -9,6 +9,8 @@ from __future__ import annotations
 import heapq
 from collections.abc import Iterable
 
+import numpy as np  # highspy's own dependency, so always there; imported here, not in a solve (0.1-0.8 s)
+
 from opportune.components.errors import MapError
 from opportune.schemas.common import Error
 from opportune.schemas.map import Map
@@ -54,7 +56,7 @@ class TravelMap:
                         where=f"map {building.name}, edge {k + 1}",
                     )
                 )
-            if errors or frozenset((edge.a, edge.b)) in self.blocked:
+            if errors or (self.blocked and frozenset((edge.a, edge.b)) in self.blocked):
                 continue
             a, b = self.index[edge.a], self.index[edge.b]
             adjacency[a].append((b, edge.travel_s))
@@ -75,6 +77,10 @@ class TravelMap:
             self._d = _floyd_warshall(adjacency)
         else:
             self._d = [_dijkstra(adjacency, s) for s in range(len(self.names))]
+
+    def row(self, a: str) -> list[int | None]:
+        """Shortest travel times from ``a`` to every location, by index (``self.index``)."""
+        return self._d[self.index[a]]
 
     def d(self, a: str, b: str) -> int | None:
         """Shortest travel time from ``a`` to ``b`` in seconds, ``None`` if unreachable."""
@@ -123,8 +129,6 @@ def dense(locations: int, edges: int) -> bool:
 
 
 def _floyd_warshall(adjacency: list[list[tuple[int, int]]]) -> list[list[int | None]]:
-    import numpy as np  # highspy's own dependency, so always there
-
     n = len(adjacency)
     d = np.full((n, n), np.inf)
     np.fill_diagonal(d, 0.0)

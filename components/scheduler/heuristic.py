@@ -135,47 +135,65 @@ def closest_orders(p: Problem) -> list[list[int]]:
 def dispatch(p: Problem) -> list[int] | None:
     """Build the chain forward: take the most urgent subtask (the least late,
     then the earliest latest start) unless another one fits before it without
-    making it late; of those, the one that ends first."""
+    making it late; of those, the one that ends first.  O(n^2): its data in
+    plain lists, read once (200 subtasks, 40 000 candidates)."""
+    n, g = p.n, p.gap
+    dist, sloc, eloc = p.dist, p.start_loc, p.end_loc
+    inner = [p.inner(k) for k in range(n)]
+    lo = [max(p.wmin[k], p.origin_time) for k in range(n)]
+    work = [p.operation[k] + (inner[k] or 0) for k in range(n)]
+    floor = [p.earliest_end(k) for k in range(n)]
+    by = [p.serve_by[k] if p.serve_by else None for k in range(n)]
+    urgency = [(p.due[k] if p.late_cost and p.late_cost[k] else p.wmax[k]) - work[k] for k in range(n)]
+    wmax, dep = p.wmax, p.depends
     placed: list[int] = []
-    done: set[int] = set()
-    t = p.origin_time - p.gap
-    prev: int | None = None
+    todo = [k for k in range(n) if inner[k] is not None]
+    if len(todo) < n:
+        return None
+    t = p.origin_time - g
+    here = p.origin
     ends: dict[int, int] = {}
-    while len(placed) < p.n:
+    while todo:
         keys: dict[int, tuple[int, int, int]] = {}  # k -> (lateness, latest start, end)
-        for k in range(p.n):
-            i = p.depends[k]
-            if k in done or (i is not None and i not in done):
+        for k in todo:
+            i = dep[k]
+            if i is not None and i not in ends:
                 continue
-            travel, inner = p.travel_in(prev, k), p.inner(k)
-            if travel is None or inner is None:
+            travel = dist[here][sloc[k]]
+            if travel is None:
                 continue
-            s = max(p.wmin[k], p.origin_time, t + p.gap, ends[i] + p.gap if i is not None else 0)
-            e = max(s + p.operation[k] + travel + inner, p.earliest_end(k))
-            late = max(0, e - p.wmax[k])
-            if not p.arrives_in_time(k, s, travel):
-                late += s + travel - (p.serve_by[k] or 0)
-            due = p.due[k] if p.late_cost and p.late_cost[k] else p.wmax[k]  # a soft window: urgent by its due time
-            keys[k] = (late, due - p.operation[k] - inner, e)
+            s = t + g if t + g > lo[k] else lo[k]
+            if i is not None and ends[i] + g > s:
+                s = ends[i] + g
+            e = s + work[k] + travel
+            if e < floor[k]:
+                e = floor[k]
+            late = e - wmax[k] if e > wmax[k] else 0
+            b = by[k]
+            if b is not None and s + travel > b:
+                late += s + travel - b
+            keys[k] = (late, urgency[k], e)
         if not keys:
             return None
-        u = min(keys, key=lambda k: keys[k])
+        u = min(keys, key=keys.__getitem__)
         pick = u
+        i = dep[u]
         for j, (late, _, e) in keys.items():
             if j == u or late or e >= keys[pick][2]:
                 continue
-            tr = p.travel_in(j, u)
+            tr = dist[eloc[j]][sloc[u]]
             if tr is None:
                 continue
-            i = p.depends[u]
-            s_u = max(p.wmin[u], e + p.gap, ends[i] + p.gap if i is not None else 0)
-            e_u = max(s_u + p.operation[u] + tr + (p.inner(u) or 0), p.earliest_end(u))
-            if e_u <= p.wmax[u] and p.arrives_in_time(u, s_u, tr):
+            s_u = e + g if e + g > p.wmin[u] else p.wmin[u]
+            if i is not None and ends[i] + g > s_u:
+                s_u = ends[i] + g
+            e_u = max(s_u + work[u] + tr, floor[u])
+            if e_u <= wmax[u] and (by[u] is None or s_u + tr <= by[u]):  # type: ignore[operator]
                 pick = j
         placed.append(pick)
-        done.add(pick)
+        todo.remove(pick)
         ends[pick] = keys[pick][2]
-        t, prev = keys[pick][2], pick
+        t, here = keys[pick][2], eloc[pick]
     return placed
 
 

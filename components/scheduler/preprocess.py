@@ -15,7 +15,7 @@ pools most orders are forced.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from opportune.components.runtime.clock import format_mission
 
@@ -32,6 +32,7 @@ class Facts:
     le: list[int]  # latest end
     before: list[set[int]]  # before[i]: the subtasks i must precede (transitively closed)
     infeasible: str = ""  # why, when the facts already contradict each other
+    least_in: list[int] = field(default_factory=list)  # the least travel into each subtask, from anywhere
 
     def forced(self, i: int, j: int) -> bool:
         return j in self.before[i]
@@ -39,7 +40,7 @@ class Facts:
 
 def derive(p: Problem, rounds: int = 50) -> Facts:
     n = p.n
-    tmin = [least_travel_in(p, j) for j in range(n)]
+    tmin = least_travels_in(p)
     dur = [p.operation[j] + (p.inner(j) or 0) for j in range(n)]
     es = [max(p.wmin[j], p.origin_time) for j in range(n)]
     le = list(p.wmax)
@@ -55,13 +56,29 @@ def derive(p: Problem, rounds: int = 50) -> Facts:
         i = p.depends[j]
         if i is not None:
             before[i].add(j)
-    facts = Facts(es, ls, ee, le, before)
+    facts = Facts(es, ls, ee, le, before, least_in=tmin)
     for _ in range(rounds):
         changed = _tighten(p, facts, dur, tmin)
         changed |= _force_orders(p, facts)
         if facts.infeasible or not changed:
             break
     return facts
+
+
+def least_travels_in(p: Problem) -> list[int]:
+    """:func:`least_travel_in` of every subtask, by location: the least travel
+    into a start location from the origin or any end location."""
+    sources = {p.origin, *p.end_loc}
+    own_end = {}  # a subtask does not precede itself: its own end location counts only if another ends there
+    for j in range(p.n):
+        own_end[p.end_loc[j]] = own_end.get(p.end_loc[j], 0) + 1
+    out = []
+    for j in range(p.n):
+        to = p.start_loc[j]
+        here = [a for a in sources if a != p.end_loc[j] or own_end[a] > 1 or a == p.origin]
+        known = [d for d in (p.dist[a][to] for a in here) if d is not None]
+        out.append(min(known) if known else 0)
+    return out
 
 
 def least_travel_in(p: Problem, j: int) -> int:

@@ -153,11 +153,9 @@ def build_problem(
     names = sorted({origin_name, *(s.start_location for s in todo), *(s.end_location for s in todo)})
     index = {name: k for k, name in enumerate(names)}
 
-    def units(a: str, b: str) -> int | None:
-        d = travel.d(a, b)
-        return None if d is None else ceil_div(d, u)
-
-    dist = tuple(tuple(units(a, b) for b in names) for a in names)
+    rows = [travel.row(a) for a in names]  # seconds, by the map's own index
+    at = [travel.index[b] for b in names]
+    dist = tuple(tuple(None if (d := row[k]) is None else -(-d // u) for k in at) for row in rows)
     position = {s.id: k for k, s in enumerate(todo)}
     gap = ceil_div(options.transition_s, u)
     if running_id is not None:

@@ -64,9 +64,10 @@ def search(
     g = p.gap
     deadline = time.perf_counter() + budget_s
     dur = [p.min_duration(j) for j in range(n)]
-    travel = [[p.travel_in(i, j) for j in range(n)] for i in range(n)]
-    from_origin = [p.travel_in(None, j) for j in range(n)]
-    least_in = [least_travel_in(p, j) for j in range(n)]
+    dist, starts_at = p.dist, p.start_loc
+    travel = [[row[starts_at[j]] for j in range(n)] for row in (dist[p.end_loc[i]] for i in range(n))]
+    from_origin = [dist[p.origin][starts_at[j]] for j in range(n)]
+    least_in = f.least_in if len(f.least_in) == n else [least_travel_in(p, j) for j in range(n)]
     need = [0] * n  # bitmask of what must already be placed before j
     for i in range(n):
         for j in f.before[i]:
@@ -86,6 +87,9 @@ def search(
     seen: dict[tuple[int, int], list[tuple[int, int]]] = {}  # (set, end location) -> (end, cost) front
     nodes = 0
     out_of_time = False
+    # how often the clock is read: a node costs O(n^2) (every child's bound), so
+    # on a large pool 256 nodes overran a limit by half a second
+    every = 255 if n <= 20 else 15 if n <= 60 else 0
 
     op = p.operation
     inner = [p.inner(j) or 0 for j in range(n)]
@@ -98,10 +102,10 @@ def search(
     # must be entered from another room by the first subtask done there.
     sloc, eloc = p.start_loc, p.end_loc
     entered_inside = [sloc[j] != eloc[j] for j in range(n)]
-    nearest_from = [
+    nearest_from = [  # only the forced entries ask (use_entries): L^2 log L to sort
         sorted((d, a) for a, d in ((a, p.dist[a][b]) for a in range(len(p.locations))) if d is not None and a != b)
         for b in range(len(p.locations))
-    ]
+    ] if use_entries or root_only else []
 
     def entry_cost(mask: int, last: int | None) -> int | None:
         """The least the forced entries add to the "alone" bound, or None when
@@ -235,7 +239,7 @@ def search(
     ) -> None:
         nonlocal nodes, out_of_time
         nodes += 1
-        if nodes & 255 == 0 and time.perf_counter() > deadline:
+        if nodes & every == 0 and time.perf_counter() > deadline:
             out_of_time = True
         if out_of_time:
             return
