@@ -37,9 +37,10 @@ IMPROVE_WORK = 100_000
 class Work:
     """A budget of work units with a time deadline behind it."""
 
-    def __init__(self, units: int, deadline: float) -> None:
+    def __init__(self, units: int, deadline: float, abort: float | None = None) -> None:
         self.left = units
         self.deadline = deadline
+        self.abort = abort  # past this, a construction gives up: the caller's time limit comes first
 
     def spend(self, units: int) -> None:
         self.left -= units
@@ -47,6 +48,10 @@ class Work:
     @property
     def spent(self) -> bool:
         return self.left <= 0 or time.perf_counter() > self.deadline
+
+    @property
+    def overdue(self) -> bool:
+        return self.abort is not None and time.perf_counter() > self.abort
 
 
 def initial_order(
@@ -73,7 +78,7 @@ def initial_order(
         lambda k: (p.wmin[k], p.wmax[k], k),
     ]
     best: tuple[int, list[int]] | None = None
-    work = Work(INSERT_WORK, deadline)
+    work = Work(INSERT_WORK, deadline, abort=t0 + 2 * budget_s)
     if hint:
         kept = [k for k in hint if 0 <= k < p.n]
         order = _insert_all(p, [k for k in range(p.n) if k not in set(kept)], kept, work)
@@ -241,6 +246,8 @@ def _insert_all(
         best: tuple[int, list[int]] | None = None
         places = _positions(p, order, k)
         if work is not None and work.spent:
+            if work.overdue:  # even the last few places each take too long (a pool of 200: 1.5 s)
+                return None
             places = places[-_LATE_PLACES:]
         for pos in places:
             cand = order[:pos] + [k] + order[pos:]
@@ -269,6 +276,8 @@ def _improve(p: Problem, order: list[int], work: Work) -> list[int]:
                 cand = rest[:pos] + [k] + rest[pos:]
                 if cand == order:
                     continue
+                if work.spent:  # within a subtask's places too: on a pool of 150 they took 0.4 s
+                    break
                 work.spend(len(cand))
                 c = _cost_of(p, cand)
                 if c is not None and c < current:

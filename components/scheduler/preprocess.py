@@ -68,16 +68,22 @@ def derive(p: Problem, rounds: int = 50) -> Facts:
 def least_travels_in(p: Problem) -> list[int]:
     """:func:`least_travel_in` of every subtask, by location: the least travel
     into a start location from the origin or any end location."""
-    sources = {p.origin, *p.end_loc}
-    own_end = {}  # a subtask does not precede itself: its own end location counts only if another ends there
+    ending: dict[int, int] = {}  # how many subtasks end at each location
     for j in range(p.n):
-        own_end[p.end_loc[j]] = own_end.get(p.end_loc[j], 0) + 1
+        ending[p.end_loc[j]] = ending.get(p.end_loc[j], 0) + 1
+    sources = sorted({p.origin, *ending})
+    # per start location, its two nearest sources: a subtask does not precede
+    # itself, so its own end location counts only if another subtask ends there too
+    nearest: dict[int, list[tuple[int, int]]] = {}
+    for to in set(p.start_loc):
+        pairs = sorted((d, a) for a in sources if (d := p.dist[a][to]) is not None)
+        nearest[to] = pairs[:2]
     out = []
     for j in range(p.n):
-        to = p.start_loc[j]
-        here = [a for a in sources if a != p.end_loc[j] or own_end[a] > 1 or a == p.origin]
-        known = [d for d in (p.dist[a][to] for a in here) if d is not None]
-        out.append(min(known) if known else 0)
+        own = p.end_loc[j]
+        alone = own != p.origin and ending[own] == 1
+        d = next((d for d, a in nearest[p.start_loc[j]] if not (alone and a == own)), 0)
+        out.append(d)
     return out
 
 

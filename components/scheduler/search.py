@@ -105,7 +105,7 @@ def search(
     nearest_from = [  # only the forced entries ask (use_entries): L^2 log L to sort
         sorted((d, a) for a, d in ((a, p.dist[a][b]) for a in range(len(p.locations))) if d is not None and a != b)
         for b in range(len(p.locations))
-    ] if use_entries or root_only else []
+    ] if use_entries and not root_only else []  # the root asks once: a plain minimum is enough there
 
     def entry_cost(mask: int, last: int | None) -> int | None:
         """The least the forced entries add to the "alone" bound, or None when
@@ -126,7 +126,11 @@ def search(
             room = sloc[j]
             if room == here or room in reached or extra.get(room, 1) == 0:
                 continue
-            tau = next((d for d, a in nearest_from[room] if a in sources), None)
+            if nearest_from:
+                tau = next((d for d, a in nearest_from[room] if a in sources), None)
+            else:
+                near = [d for a in sources if a != room and (d := p.dist[a][room]) is not None]
+                tau = min(near) if near else None
             if tau is None or tau <= least_in[j]:
                 extra[room] = 0  # j may enter it at no more than its bound counts already
                 continue
