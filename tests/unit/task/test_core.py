@@ -156,7 +156,11 @@ def test_cancelling_the_running_task_interrupts_the_robot(world):
 def test_a_duplicate_task_id_is_refused(world, office):
     task = Task(id="x", request=COFFEE, subtasks=find_catalog().decompose(COFFEE, "x", office))
     assert isinstance(world.task.add(task, 0), Accepted)
-    assert world.task.add(task, 0).errors[0].code == "duplicate_task"
+    other = Task(id="x", request=NOTE, subtasks=find_catalog().decompose(NOTE, "x", office))
+    assert world.task.add(other, 0).errors[0].code == "duplicate_task"
+    # the same task again is the same hand-off retried (its answer was lost): its first answer
+    assert world.task.add(task, 0) == Accepted(task_id="x")
+    assert list(world.task.pool.kept.tasks) == ["x"]
 
 
 def test_one_solve_in_flight_and_one_more_after_changes(world, office):
@@ -242,7 +246,8 @@ def test_the_task_layer_inherits_nothing():
 
 def test_no_class_of_the_task_layer_derives_from_another_of_its_modules_but_the_policy():
     """A base from a sibling module is the repair policy (a policy to vary: the
-    weighed one), never a part of the core's state or behaviour."""
+    weighed one, and the look-ahead one that builds on it), never a part of the core's
+    state or behaviour."""
     found = []
     for path in sorted(TASK.glob("*.py")):
         tree = ast.parse(path.read_text())
@@ -256,7 +261,7 @@ def test_no_class_of_the_task_layer_derives_from_another_of_its_modules_but_the_
             if isinstance(node, ast.ClassDef):
                 found += [(path.name, node.name, base.id) for base in node.bases
                           if isinstance(base, ast.Name) and base.id in siblings]  # fmt: skip
-    assert found == [("weighed.py", "WeighedRepair", "Repair")]
+    assert found == [("lookahead.py", "LookaheadRepair", "WeighedRepair"), ("weighed.py", "WeighedRepair", "Repair")]
 
 
 def test_no_solve_is_sent_while_the_scheduler_is_gone_and_one_when_it_is_back(office):
