@@ -14,8 +14,9 @@ orders that break the windows equally.
 Moves shift one subtask, or two consecutive ones (a make and its delivery,
 a pick-up and its drop), to another place.  Around a violated place (the
 first, else the next few): it earlier, or one before it later ("make
-room").  The best move that lowers the score is taken; when none does, the
-best order so far is shaken by a few short random shifts near its
+room").  The best move that lowers the score is taken; when none does,
+every shift and swap of the subtasks near a violation is tried; when none
+of those helps either, the best order so far is shaken by a few short random shifts near its
 violations, more the longer the search stays stuck, and the descent goes on
 from there.
 
@@ -45,6 +46,7 @@ _FAR = 10**7  # travel where there is no path: an order using it is as late as c
 _ROOM = 12  # how many places before a violation are tried for "make room"
 _TRIED = 4  # violations tried in turn before the order is shaken
 _NEAR = 6  # how far a shake moves a subtask, and from how far before a violation
+_WIDE = 8  # at a local optimum: shifts and swaps of subtasks this near a violation, this far
 
 
 class Mender:
@@ -273,6 +275,59 @@ class Mender:
         self._adopt(found[1])
         return True
 
+    def _step_wide(self, deadline: float) -> bool:
+        """At a local optimum of the moves around a violation: every shift of a
+        subtask near a violation by up to ``_WIDE`` places, and every swap of two
+        subtasks there (a swap mends what two shifts cannot do one at a time);
+        the best that lowers the score is taken."""
+        order, n = self.order, self.n
+        found: tuple[tuple[int, int], list[int]] | None = None
+        limit = self.score
+        count = 0
+        for r in self._violations(2):
+            near = range(max(0, r - _WIDE), min(n, r + _WIDE + 1))
+            for a in near:
+                lo, hi = self._span(order, a, a)
+                for q in range(max(lo, a - _WIDE), min(hi, a + _WIDE) + 1):
+                    if q == a:
+                        continue
+                    count += 1
+                    if count & 31 == 0 and time.perf_counter() > deadline:
+                        return self._take(found)
+                    cand, first, last = self._moved(order, a, a, q)
+                    score = self._try(cand, first, last, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+                for b in range(a + 1, min(n, a + _WIDE + 1)):
+                    cand = list(order)
+                    cand[a], cand[b] = cand[b], cand[a]
+                    if not self._precedes(cand, a, b):
+                        continue
+                    count += 1
+                    score = self._try(cand, a, b, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+        return self._take(found)
+
+    def _take(self, found: tuple[tuple[int, int], list[int]] | None) -> bool:
+        if found is None:
+            return False
+        self._adopt(found[1])
+        return True
+
+    def _precedes(self, cand: list[int], first: int, last: int) -> bool:
+        """Whether ``cand`` (the current order but at ``first..last``) keeps every dependency's order."""
+        where = {cand[r]: r for r in range(first, last + 1)}
+        for r in range(first, last + 1):
+            k = cand[r]
+            d = self.dep[k]
+            if d is not None and where.get(d, self.pos[d]) > r:
+                return False
+            for j in self.dependents[k]:
+                if where.get(j, self.pos[j]) < r:
+                    return False
+        return True
+
     def _shake(self) -> None:
         """From the best order, a few short random shifts near its violations (more
         the longer the search is stuck): far or long shifts make every later
@@ -297,7 +352,7 @@ class Mender:
                 return list(self.order)
             if time.perf_counter() >= deadline:
                 return None
-            if self._step(deadline):
+            if self._step(deadline) or self._step_wide(deadline):
                 if self.score < self.best[0]:
                     self.best = (self.score, list(self.order))
                     self.stuck = 0
