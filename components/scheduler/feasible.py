@@ -5,20 +5,20 @@ TSPTW instance), an order that breaks the windows is mended, as the
 published heuristics for the travelling salesman problem with time windows
 do (the variable neighbourhood search of da Silva and Urrutia, LKH-3's
 penalties): an order is scored by its *violation*, the units by which its
-forward times overshoot the model (each end past its latest end, each
-arrival past its latest service start, each cool-down overshot: the
-precedences of chains are kept by every move), and then by its cost; the
-scores compare lexicographically, so the objective only decides between
-orders that break the windows equally.
+forward times overshoot the model (each end past its latest end and each
+arrival past its latest service start, then, weighing less than any of
+those, each cool-down overshot; the precedences of chains are kept by every
+move), and then by its cost; the scores compare lexicographically, so the
+objective only decides between orders that break the windows equally.
 
 Moves shift one subtask, or two consecutive ones (a make and its delivery,
 a pick-up and its drop), to another place.  Around a violated place (the
 first, else the next few): it earlier, or one before it later ("make
 room").  The best move that lowers the score is taken; when none does,
 every shift and swap of the subtasks near a violation is tried; when none
-of those helps either, the best order so far is shaken by a few short random shifts near its
-violations, more the longer the search stays stuck, and the descent goes on
-from there.
+of those helps either, the best order so far is shaken by a few short
+random shifts near its violations, more the longer the search stays
+stuck, and the descent goes on from there.
 
 Each move is timed from its first changed place only, and stops as soon as
 its times meet those of the current order again (past the changed places and
@@ -44,6 +44,12 @@ from .timing import earliest_times
 
 _FAR = 10**7  # travel where there is no path: an order using it is as late as can be
 _ROOM = 12  # how many places before a violation are tried for "make room"
+# Windows and latest service starts first, cool-downs second: the forward times
+# never delay a make step for its drink, so a cool-down they overshoot may
+# still be met (earliest_times decides, once no window is broken); counted
+# alike, the search spent its time on cool-downs that needed no mending (a
+# pool's own planted route scored 26 units "late" so).
+_WINDOW = 1 << 32
 _TRIED = 4  # violations tried in turn before the order is shaken
 _NEAR = 6  # how far a shake moves a subtask, and from how far before a violation
 _WIDE = 8  # at a local optimum: shifts and swaps of subtasks this near a violation, this far
@@ -138,6 +144,7 @@ class Mender:
             v += e - self.hi[k]
         if a > self.by[k]:
             v += a - self.by[k]
+        v *= _WINDOW  # a window broken weighs more than any cool-down overshot
         c = self.cool[k]
         if d is not None and c is not None and e - de > c:
             v += e - de - c
@@ -225,14 +232,18 @@ class Mender:
         return self.n
 
     def _violations(self, most: int) -> list[int]:
-        """The first ``most`` violated places, each the first of its run of late ones."""
-        out: list[int] = []
-        for r in range(self.n):
-            if self.viol[r] and (r == 0 or not self.viol[r - 1]):
-                out.append(r)
-                if len(out) == most:
-                    break
-        return out
+        """The first ``most`` violated places, each the first of its run of late
+        ones: where a window is broken, else where a cool-down is overshot."""
+        for floor in (_WINDOW, 1):
+            out: list[int] = []
+            for r in range(self.n):
+                if self.viol[r] >= floor and (r == 0 or self.viol[r - 1] < floor):
+                    out.append(r)
+                    if len(out) == most:
+                        break
+            if out:
+                return out
+        return []
 
     def _step(self, deadline: float) -> bool:
         """Take the best move around a violation that lowers the score, trying the
