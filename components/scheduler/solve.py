@@ -266,7 +266,7 @@ def _solve_problem(
     if best.order is None and not large and (done := exact(min(probe, NO_START_SEARCH_SHARE) * left())) is not None:
         return done
     if best.order is None and left() > 0.02:
-        mender = feasible.Mender(p, heuristic.closest_orders(p))
+        mender = feasible.Mender(p, heuristic.closest_orders(p, facts))
         slice_s = max(0.02, FEASIBLE_SLICE * left())
         while best.order is None and left() > 0.02:
             best.offer(mender.run(time.perf_counter() + min(slice_s, left())), "feasibility")
