@@ -57,3 +57,13 @@ def test_it_resumes_where_it_stopped():
     assert mender.run(time.perf_counter() - 1) is None  # no time: nothing done, nothing lost
     assert mender.score == before
     assert mender.run(time.perf_counter() + 30) is not None
+
+
+def test_the_scheduler_returns_a_schedule_for_a_pool_no_construction_fits():
+    from opportune.schemas.solve import Scheduled, SolveOptions
+    from tests.conftest import solve_valid
+    from tests.unit.scheduler.orders import GEN
+
+    pool = GEN.pool(100, 0, "office")  # planted: a schedule exists; no construction finds one
+    reply = solve_valid(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions(time_limit_s=3))
+    assert isinstance(reply, Scheduled) and reply.first_schedule_s is not None
