@@ -15,7 +15,7 @@ pools most orders are forced.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from opportune.components.runtime.clock import format_mission
 
@@ -32,6 +32,7 @@ class Facts:
     le: list[int]  # latest end
     before: list[set[int]]  # before[i]: the subtasks i must precede (transitively closed)
     infeasible: str = ""  # why, when the facts already contradict each other
+    least_in: list[int] = field(default_factory=list)  # the least travel into each subtask, from anywhere
 
     def forced(self, i: int, j: int) -> bool:
         return j in self.before[i]
@@ -39,7 +40,7 @@ class Facts:
 
 def derive(p: Problem, rounds: int = 50) -> Facts:
     n = p.n
-    tmin = [least_travel_in(p, j) for j in range(n)]
+    tmin = least_travels_in(p)
     dur = [p.operation[j] + (p.inner(j) or 0) for j in range(n)]
     es = [max(p.wmin[j], p.origin_time) for j in range(n)]
     le = list(p.wmax)
@@ -55,13 +56,35 @@ def derive(p: Problem, rounds: int = 50) -> Facts:
         i = p.depends[j]
         if i is not None:
             before[i].add(j)
-    facts = Facts(es, ls, ee, le, before)
+    facts = Facts(es, ls, ee, le, before, least_in=tmin)
     for _ in range(rounds):
         changed = _tighten(p, facts, dur, tmin)
         changed |= _force_orders(p, facts)
         if facts.infeasible or not changed:
             break
     return facts
+
+
+def least_travels_in(p: Problem) -> list[int]:
+    """:func:`least_travel_in` of every subtask, by location: the least travel
+    into a start location from the origin or any end location."""
+    ending: dict[int, int] = {}  # how many subtasks end at each location
+    for j in range(p.n):
+        ending[p.end_loc[j]] = ending.get(p.end_loc[j], 0) + 1
+    sources = sorted({p.origin, *ending})
+    # per start location, its two nearest sources: a subtask does not precede
+    # itself, so its own end location counts only if another subtask ends there too
+    nearest: dict[int, list[tuple[int, int]]] = {}
+    for to in set(p.start_loc):
+        pairs = sorted((d, a) for a in sources if (d := p.dist[a][to]) is not None)
+        nearest[to] = pairs[:2]
+    out = []
+    for j in range(p.n):
+        own = p.end_loc[j]
+        alone = own != p.origin and ending[own] == 1
+        d = next((d for d, a in nearest[p.start_loc[j]] if not (alone and a == own)), 0)
+        out.append(d)
+    return out
 
 
 def least_travel_in(p: Problem, j: int) -> int:
