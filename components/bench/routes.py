@@ -135,11 +135,13 @@ class RouteGenerator:
 
         nxt = [0] * len(jobs)  # the next step of each job
         planted: list[tuple[int, int, int, int]] = []  # job, step, start, end (units)
-        t, here, current = 0, "Dock", None
+        t, here = 0, "Dock"
+        current: int | None = None
         while any(nxt[j] < len(job) for j, job in enumerate(jobs)):
             open_jobs = [j for j, job in enumerate(jobs) if nxt[j] < len(job)]
             # a chain once started is usually carried on
-            j = current if current in open_jobs and rng.random() < 0.75 else rng.choice(open_jobs)
+            carry = current is not None and current in open_jobs and rng.random() < 0.75
+            j = current if carry and current is not None else rng.choice(open_jobs)
             step = jobs[j][nxt[j]]
             if rng.random() < 0.4:  # idle before setting off: a heavy tail
                 t += min(120, int(rng.paretovariate(1.5)))

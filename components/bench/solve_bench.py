@@ -21,6 +21,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 from opportune.components.scheduler import plan
@@ -91,7 +92,7 @@ def groups(
                 continue
             taken[inst.customers] = taken.get(inst.customers, 0) + 1
             name = f"{inst.family}-{inst.name}" + ("" if priorities == "ones" else "-p0")
-            items.append(Item(name, inst.customers, lambda inst=inst: tsptw.convert(inst, priorities).pool))
+            items.append(Item(name, inst.customers, partial(_tsptw_pool, inst, priorities)))
         return [(set_name, "+".join(kinds) + ("" if priorities == "ones" else ", random priorities"), items)]
     routes, gen = RouteGenerator(), PoolGenerator()
 
@@ -104,10 +105,14 @@ def groups(
         (
             set_name,
             kind,
-            [Item(c.name, c.size, lambda c=c: make(c)) for c in cases(set_name, kind, per_size, sizes)],
+            [Item(c.name, c.size, partial(make, c)) for c in cases(set_name, kind, per_size, sizes)],
         )
         for kind in kinds
     ]
+
+
+def _tsptw_pool(inst: tsptw.Instance, priorities: str) -> GeneratedPool:
+    return tsptw.convert(inst, priorities).pool
 
 
 def known_objective(pool: GeneratedPool) -> int | None:
