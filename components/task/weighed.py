@@ -44,7 +44,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
-from .policy import Repair, TaskView, Trial, failure_order, gain, overlaps
+from .policy import Repair, TaskView, Trial, failure_order, gain, last, overlaps
 
 # Where the search is: not started, keeping every task, cancelling others, the slides'
 # step 3, or cancelling as for a failure.
@@ -120,10 +120,7 @@ class WeighedRepair(Repair):
         self._queue.pop(0)
         if late:
             self._late[trial] = late  # a plan with a task late (a soft window) loses that too
-        if feasible and trial.interrupt and planned is not None:
-            # never an interruption whose plan drops a task it was made for
-            missing = [t for t in self.new if t not in trial.cancel and t not in planned]
-            feasible = not missing
+        feasible = feasible and self.keeps_new(trial, planned)  # never an interruption for nothing
         self.tried.append((trial, feasible))
         if self._phase == "failure":
             self._failure_outcome(trial, feasible)
@@ -176,6 +173,9 @@ class WeighedRepair(Repair):
             # policy makes (it would cancel more than turning the new ones away)
             self.losses[trial] = float("inf")
             feasible = False
+        if feasible and trial.step == "opportunity_cancel_new":
+            # turning more new tasks away loses more: the rest of them need no solve
+            self._queue = [t for t in self._queue if t.step != "opportunity_cancel_new"]
         if feasible:
             loss = self._loss(trial) + (self.swap_margin if self._phase == "others" else 0.0)
             self.losses[trial] = loss
@@ -207,7 +207,7 @@ class WeighedRepair(Repair):
 
     # -- cancel others (neither the current task nor the new ones) --------------
     def _protected(self) -> set[str]:
-        return {*self.new, *([self.current] if self.current else [])}
+        return {*self.new, *([self.current] if self.current else []), *self.protected}
 
     def _start_others(self) -> bool:
         self._others = []
@@ -264,9 +264,16 @@ class WeighedRepair(Repair):
         if cur is not None and new:
             steps.append(Trial(step="opportunity_cancel_current", cancel=(cur,), interrupt=self.running,
                                reason=f"{self.cause}: {cur} is cancelled for {', '.join(new)}"))  # fmt: skip
-        if new:
-            steps.append(Trial(step="opportunity_cancel_new", cancel=new,
-                               reason=f"{self.cause}: {', '.join(new)} cannot be fitted in and is cancelled"))  # fmt: skip
+        # Several new tasks at once (requests of one second, a morning known in advance):
+        # turned away one at a time, the lowest priority first, until a plan holds the rest,
+        # rather than all of them for want of room for one.
+        views = [t for t in self.tasks if t.task_id in new]
+        order = [t.task_id for t in failure_order(views)] if len(views) == len(new) else list(new)
+        for k in range(1, len(order) + 1):
+            out = tuple(order[:k])
+            steps.append(Trial(step="opportunity_cancel_new", cancel=out,
+                               reason=f"{self.cause}: {', '.join(out)} cannot be fitted in and "
+                                      f"{'is' if k == 1 else 'are'} cancelled"))  # fmt: skip
         return steps
 
     # -- choosing ----------------------------------------------------------------
@@ -289,8 +296,8 @@ class WeighedRepair(Repair):
         """The failure order, the task under way valued with the work it would lose."""
         work = self.interruption_cost(redo_task=True) if self.running else 0.0
         order = {t.task_id: k for k, t in enumerate(failure_order(tasks))}
-        return sorted(tasks, key=lambda t: (t.priority + (work if t.task_id == self.current else 0),
-                                            order[t.task_id]))  # fmt: skip
+        return last(sorted(tasks, key=lambda t: (t.priority + (work if t.task_id == self.current else 0),
+                                                 order[t.task_id])), self.protected)  # fmt: skip
 
 
 __all__ = ["Situation", "WeighedRepair", "overlaps"]
