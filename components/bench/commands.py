@@ -58,6 +58,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="tsptw: every priority 1 (total completion time) or drawn 1-10",
     )
     s.add_argument(
+        "--mapping",
+        choices=["service", "relaxed"],
+        default="service",
+        help="tsptw: ready times as windows on the service start (exact), or relaxed into earliest starts"
+        " (for a scheduler without service windows; components/bench/tsptw.py)",
+    )
+    s.add_argument(
         "--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)"
     )
     s.set_defaults(run=_solve)
@@ -443,6 +450,7 @@ def _solve(args: argparse.Namespace) -> int:
         args.per_size,
         sizes=sizes,
         priorities=args.priorities,
+        mapping=args.mapping,
     )
 
 

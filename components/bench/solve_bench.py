@@ -73,12 +73,17 @@ class Item:
     make: Callable[[], GeneratedPool]
 
 
-def _tsptw_pool(inst: tsptw.Instance, priorities: str) -> GeneratedPool:
-    return tsptw.convert(inst, priorities).pool
+def _tsptw_pool(inst: tsptw.Instance, priorities: str, mapping: str) -> GeneratedPool:
+    return tsptw.convert(inst, priorities, mapping=mapping).pool
 
 
 def groups(
-    set_name: str, kinds: list[str], per_size: int | None, sizes: list[int] | None, priorities: str = "ones"
+    set_name: str,
+    kinds: list[str],
+    per_size: int | None,
+    sizes: list[int] | None,
+    priorities: str = "ones",
+    mapping: str = "service",
 ) -> list[tuple[str, str, list[Item]]]:
     """(set, class, pools) of each table of a run."""
     if set_name == "families":
@@ -86,7 +91,7 @@ def groups(
         for part, kind, part_sizes in FAMILIES:
             chosen = [n for n in part_sizes if not sizes or n in sizes]
             if chosen:
-                out.extend(groups(part, [kind], per_size or FAMILIES_PER_SIZE, chosen, priorities))
+                out.extend(groups(part, [kind], per_size or FAMILIES_PER_SIZE, chosen, priorities, mapping))
         return out
     if set_name == "tsptw":
         items = []
@@ -96,8 +101,9 @@ def groups(
                 continue
             taken[inst.customers] = taken.get(inst.customers, 0) + 1
             name = f"{inst.family}-{inst.name}" + ("" if priorities == "ones" else "-p0")
-            items.append(Item(name, inst.customers, functools.partial(_tsptw_pool, inst, priorities)))
-        return [(set_name, "+".join(kinds) + ("" if priorities == "ones" else ", random priorities"), items)]
+            items.append(Item(name, inst.customers, functools.partial(_tsptw_pool, inst, priorities, mapping)))
+        label = "+".join(kinds) + ("" if priorities == "ones" else ", random priorities")
+        return [(set_name, label + ("" if mapping == "service" else ", relaxed mapping"), items)]
     routes, gen = RouteGenerator(), PoolGenerator()
 
     def make(c: Case) -> GeneratedPool:
@@ -306,6 +312,7 @@ def run_bench(
     progress: Callable[[str], None] = lambda line: print(line, file=sys.stderr, flush=True),
     sizes: list[int] | None = None,
     priorities: str = "ones",
+    mapping: str = "service",
 ) -> int:
     if "cpsat" in solvers and not cpsat.available():
         progress("cpsat: OR-Tools is not installed (pip install '.[bench]'); left out")
@@ -315,7 +322,7 @@ def run_bench(
     records: list[dict] = []
     mismatches: list[str] = []
     every: dict[str, list[Run]] = {}  # pool -> its runs under every configuration
-    for group_set, kind, todo in groups(set_name, kinds, per_size, sizes, priorities):
+    for group_set, kind, todo in groups(set_name, kinds, per_size, sizes, priorities, mapping):
         for config in configs:
             limit, gap = CONFIGS[config]
             runs: dict[str, list[Run]] = {s: [] for s in solvers}
@@ -380,6 +387,8 @@ def run_bench(
         stem += "-n" + "+".join(map(str, sizes))
     if priorities != "ones":
         stem += f"-{priorities}"
+    if mapping != "service":
+        stem += f"-{mapping}"
     (out / f"{stem}.json").write_text(
         json.dumps({"records": records, "mismatches": mismatches}, indent=1), encoding="utf-8"
     )

@@ -9,39 +9,41 @@ sets' graphs.  (The sets' own best values are tour lengths, a different
 objective: they are kept for reference, and their tours as known feasible
 routes.)
 
-The mapping, until the model has a window on the service start
---------------------------------------------------------------------
-Today a subtask's earliest start bounds when the robot *sets off* (from the
-previous subtask's end location), not when it arrives; a TSPTW ready time
-bounds the arrival, and the robot may wait there.  So the conversion is a
-relaxation that keeps every feasible TSPTW route feasible, never the other
-way round:
+Two mappings
+------------
+Both: one TSPTW time unit is ``scale`` scheduler units of 60 s.  The
+operation of each subtask, which the model wants positive, is one unit,
+taken out of the travel into it: an edge of ``d`` TSPTW units travels
+``scale * d - 1`` units, so a hop costs exactly ``scale * d`` units.  The
+map's shortest paths may undercut a hop (the floored distances of these
+sets break the triangle inequality): the robot may pass through another
+customer's place, a relaxation.  Customers at one point (distance 0; several
+in Dumas' larger instances) share one location, and their hop costs the one
+unit of operation; so each deadline is loosened by ``zero_hops``, the most
+such hops a route can make, and ``scale`` is chosen above it: a schedule of
+the pool serves each customer less than one TSPTW unit past its deadline.
+A feasible route must still get back to the depot by its deadline ``b_0``,
+so customer i's deadline is ``min(b_i, b_0 - D(i, 0))``; the return itself
+is not modelled (the robot stays out).  Every feasible TSPTW route is a
+schedule of the pool under either mapping (the tests check the best tours).
 
-- Time: one TSPTW time unit is ``scale`` scheduler units of 60 s.  The
-  operation of each subtask, which the model wants positive, is one unit,
-  taken out of the travel into it: an edge of ``d`` TSPTW units travels
-  ``scale * d - 1`` units, so a hop costs exactly ``scale * d`` units.  The
-  map's shortest paths may undercut a hop (the floored distances of these
-  sets break the triangle inequality): a relaxation again.
-- Customers at one point (distance 0; several in Dumas' larger instances)
-  share one location, and their hop costs the one unit of operation; each
-  deadline is loosened by ``zero_hops``, the most such hops a route can
-  make, and ``scale`` is chosen above it, so a schedule of the pool serves
-  each customer less than one TSPTW unit past its deadline.
-- Deadline: ``latest_end = scale * min(b_i, b_0 - D(i, 0)) + zero_hops``
-  (a feasible route still has to get back to the depot by its deadline
-  ``b_0``; the return itself is not modelled: the robot stays out).
-- Ready time: ``earliest_start = scale * a_i - the longest hop into i`` from
-  any predecessor j that can precede i (``a_j + d(j, i) <= b_i``): a route
-  that waits at j and leaves just in time still starts i after that.  The
-  pool's end of i is not held back to ``a_i``: the relaxation.
+``service`` (the default): with a window on the service start (issue 28,
+item 4: ``earliest_service_s``/``latest_service_s``, the robot arrives,
+waits, serves), the ready time and the deadline are that window,
+``scale * a_i`` and ``scale * b_i + zero_hops``; the window on the subtask
+is open but for an earliest start of one unit (the robot's first hop then
+costs ``scale * d`` like every other).  Exact up to the relaxations above:
+the service start is ``scale`` times the TSPTW's arrival, so with every
+priority 1 the objective is ``scale`` times the total completion time plus
+one unit per customer.
 
-Once subtasks take a window on the service start (issue 28, item 4), the
-mapping becomes exact: the ready time goes to the service window (the robot
-arrives, waits, and serves no sooner than ``scale * a_i``), the earliest
-start to 0, the loosening of the deadline stays only for the points shared
-by several customers (``zero_hops``), and the relaxation notes above go
-but for the shortest paths.
+``relaxed`` (for a scheduler without service windows: main before issue
+28's item 4, the "before" tables): a subtask's earliest start bounds when
+the robot *sets off*, not when it arrives, so the ready time becomes
+``earliest_start = scale * a_i - the longest hop into i`` from any
+predecessor j that can precede i (``a_j + d(j, i) <= b_i``): a route that
+waits at j and leaves just in time still starts i after that; the deadline
+is the latest end.  The end of i is not held back to ``a_i``: a relaxation.
 
 Pure: reads text, builds schemas; no solver.
 """
@@ -64,6 +66,7 @@ from .generate import GeneratedPool
 UNIT_S = 60  # the scheduler's default unit: one operation, the grid the pools are drawn on
 DATA = Path(__file__).resolve().parents[2] / "bench" / "tsptw"  # in a clone of the repository
 FAMILIES = ("dumas", "gendreau", "ohlmann", "silva")
+MAPPINGS = ("service", "relaxed")
 
 
 class TsptwError(ValueError):
@@ -91,20 +94,26 @@ class Conversion:
     scale: int  # scheduler units per TSPTW time unit
     zero_hops: int  # the most hops of distance 0 a route can make
     location: tuple[str, ...]  # node -> its location's name
+    mapping: str = "service"
 
     def route(self, order: list[int] | tuple[int, ...]) -> list[ScheduledSubtask]:
         """The entries of the route visiting customers ``order`` (node numbers)
-        as early as the TSPTW allows, leaving each previous stop as late as
-        the arrival allows (so each earliest start is met)."""
+        as early as the TSPTW allows: with service windows the robot leaves
+        each stop at once and waits on arrival; relaxed, it leaves each stop
+        as late as its arrival allows (so each earliest start is met)."""
         d, windows, u = self.instance.travel, self.instance.windows, UNIT_S
         by_node = {int(s.id[1:]): s for s in self.pool.subtasks}
         entries = []
-        prev, end = 0, 0  # units
+        prev, end = 0, 0 if self.mapping == "relaxed" else 1  # units; the service mapping's earliest start
         for node in order:
             sub = by_node[node]
             hop = max(1, self.scale * d[prev][node])
-            e = max(end + hop, self.scale * windows[node][0])
-            s = max(end, e - hop)
+            if self.mapping == "service":
+                s = end
+                e = max(end + hop - 1, self.scale * windows[node][0]) + 1  # serve on arrival or at the ready time
+            else:
+                e = max(end + hop, self.scale * windows[node][0])
+                s = max(end, e - hop)
             entries.append(
                 ScheduledSubtask(subtask_id=sub.id, task_id=sub.task_id, start_s=s * u, end_s=e * u,
                                  start_location=sub.start_location, end_location=sub.end_location,
@@ -219,12 +228,14 @@ def instances(
     return sorted(out, key=lambda i: (i.customers, FAMILIES.index(i.family), i.name))
 
 
-def convert(inst: Instance, priorities: str = "ones", seed: int = 0) -> Conversion:
-    """The pool of ``inst`` (see the module's note on the mapping); priorities
-    ``ones`` (total completion time) or ``random`` (1-10, seeded by the
-    instance's name and ``seed``)."""
+def convert(inst: Instance, priorities: str = "ones", seed: int = 0, mapping: str = "service") -> Conversion:
+    """The pool of ``inst`` (see the module's note on the mappings, ``service``
+    or ``relaxed``); priorities ``ones`` (total completion time) or
+    ``random`` (1-10, seeded by the instance's name and ``seed``)."""
     if priorities not in ("ones", "random"):
         raise TsptwError(f"priorities are 'ones' or 'random', not {priorities!r}")
+    if mapping not in MAPPINGS:
+        raise TsptwError(f"the mapping is {' or '.join(MAPPINGS)}, not {mapping!r}")
     d, windows = inst.travel, inst.windows
     n = len(windows)
     # customers at one point share a location (union-find over distance 0)
@@ -263,9 +274,14 @@ def convert(inst: Instance, priorities: str = "ones", seed: int = 0) -> Conversi
     subtasks = []
     for i in range(1, n):
         a, b = windows[i]
-        preds = [j for j in range(n) if j != i and (j == 0 or windows[j][0] + d[j][i] <= b)]
-        longest_hop = max(max(1, scale * d[j][i]) for j in preds)
-        deadline = min(b, windows[0][1] - back[i])
+        deadline = scale * min(b, windows[0][1] - back[i]) + zero_hops
+        if mapping == "service":
+            window = {"earliest_start_s": UNIT_S, "latest_end_s": (deadline + 1) * UNIT_S,
+                      "earliest_service_s": scale * a * UNIT_S, "latest_service_s": deadline * UNIT_S}  # fmt: skip
+        else:
+            preds = [j for j in range(n) if j != i and (j == 0 or windows[j][0] + d[j][i] <= b)]
+            longest_hop = max(max(1, scale * d[j][i]) for j in preds)
+            window = {"earliest_start_s": max(0, scale * a - longest_hop) * UNIT_S, "latest_end_s": deadline * UNIT_S}
         subtasks.append(
             Subtask(
                 id=f"c{i}",
@@ -274,10 +290,9 @@ def convert(inst: Instance, priorities: str = "ones", seed: int = 0) -> Conversi
                 owner="tsptw",
                 start_location=location[i],
                 end_location=location[i],
-                earliest_start_s=max(0, scale * a - longest_hop) * UNIT_S,
-                latest_end_s=(scale * deadline + zero_hops) * UNIT_S,
                 priority=1 if priorities == "ones" else rng.randint(1, 10),
                 operation_s=UNIT_S,
+                **window,  # type: ignore[arg-type]
             )
         )
     pool = GeneratedPool(
@@ -288,7 +303,7 @@ def convert(inst: Instance, priorities: str = "ones", seed: int = 0) -> Conversi
         subtasks=subtasks,
         requests=[],
     )
-    conv = Conversion(pool, inst, scale, zero_hops, location)
+    conv = Conversion(pool, inst, scale, zero_hops, location, mapping)
     return Conversion(
         GeneratedPool(
             pool.name, pool.map, pool.state, pool.now_s, pool.subtasks, [], tuple(conv.route(inst.tour))
@@ -297,6 +312,7 @@ def convert(inst: Instance, priorities: str = "ones", seed: int = 0) -> Conversi
         scale,
         zero_hops,
         location,
+        mapping,
     )
 
 

@@ -48,24 +48,36 @@ def test_every_kept_instance_loads_with_its_best_tour_and_a_tour_length_as_the_f
         assert row["best_tour_length"] in ("", row["lkh3_tour_length"])
 
 
+@pytest.mark.parametrize("mapping", tsptw.MAPPINGS)
 @pytest.mark.parametrize(
     "family,name",
     [("dumas", "n20w20.001"), ("dumas", "n40w20.001"), ("gendreau", "n20w200.001"), ("dumas", "n60w20.001")],
 )
-def test_a_converted_instance_accepts_its_best_tour_in_the_independent_validator(family, name):
+def test_a_converted_instance_accepts_its_best_tour_in_the_independent_validator(family, name, mapping):
     inst = kept(family, name)
-    conv = tsptw.convert(inst)
+    conv = tsptw.convert(inst, mapping=mapping)
     pool = conv.pool
     assert [e.subtask_id for e in pool.known] == [f"c{k}" for k in inst.tour]
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, list(pool.known)) == []
-    # each end is the TSPTW's service start, scaled (plus at most the zero-distance hops before it)
+    # each end is the TSPTW's service start, scaled (plus at most the zero-distance hops before it),
+    # and, with service windows, plus the one unit of operation after it
+    op = 1 if mapping == "service" else 0
     for entry, t in zip(pool.known, service_starts(inst), strict=True):
-        assert conv.scale * t * 60 <= entry.end_s <= (conv.scale * t + conv.zero_hops) * 60
+        assert (conv.scale * t + op) * 60 <= entry.end_s <= (conv.scale * t + op + conv.zero_hops) * 60
+
+
+def test_with_service_windows_the_ready_time_and_deadline_are_the_service_window():
+    inst = kept("dumas", "n20w20.001")
+    conv = tsptw.convert(inst)
+    for sub, (a, b) in zip(conv.pool.subtasks, inst.windows[1:], strict=True):
+        assert sub.earliest_service_s == conv.scale * a * 60
+        assert sub.latest_service_s is not None and sub.latest_service_s <= conv.scale * b * 60
+        assert sub.earliest_start_s == 60  # the first hop costs scale * d like every other
 
 
 def test_the_mapping_stays_a_relaxation_with_shared_points_and_says_its_scale():
     inst = kept("dumas", "n40w20.001")  # two customers at one point
-    conv = tsptw.convert(inst)
+    conv = tsptw.convert(inst, mapping="relaxed")
     assert conv.zero_hops == 1 and conv.scale == 2
     assert len(conv.pool.map.locations) == inst.customers  # 41 nodes, one point shared
     for sub, (a, b) in zip(conv.pool.subtasks, inst.windows[1:], strict=True):
@@ -73,13 +85,14 @@ def test_the_mapping_stays_a_relaxation_with_shared_points_and_says_its_scale():
         assert sub.earliest_start_s <= conv.scale * a * 60
 
 
-def test_a_route_that_breaks_the_windows_is_refused_by_the_validator():
+@pytest.mark.parametrize("mapping,code", [("service", "service_late"), ("relaxed", "window_end")])
+def test_a_route_that_breaks_the_windows_is_refused_by_the_validator(mapping, code):
     inst = kept("dumas", "n20w20.001")
-    conv = tsptw.convert(inst)
+    conv = tsptw.convert(inst, mapping=mapping)
     pool = conv.pool
     backwards = conv.route(list(reversed(inst.tour)))
     found = validate(pool.subtasks, pool.map, pool.state, pool.now_s, backwards)
-    assert any(v.code == "window_end" for v in found)
+    assert any(v.code == code for v in found)
 
 
 @pytest.mark.parametrize(
@@ -113,6 +126,8 @@ def test_bad_files_say_what_and_where(tmp_path: Path):
     lonely.write_bytes((tsptw.DATA / "dumas" / "n20w20.001.tsptw.gz").read_bytes())
     with pytest.raises(tsptw.TsptwError, match="want one tour file"):
         tsptw.instances(["dumas"], root=tmp_path)
+    with pytest.raises(tsptw.TsptwError, match="the mapping is service or relaxed"):
+        tsptw.convert(kept("dumas", "n20w20.001"), mapping="exact")
     with pytest.raises(tsptw.TsptwError, match="unknown TSPTW family"):
         tsptw.instances(["ascheuer"])
     with pytest.raises(tsptw.TsptwError, match="no TSPTW instances here"):
