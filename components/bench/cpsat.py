@@ -3,7 +3,9 @@
 The chain is CP-SAT's circuit constraint over the origin and the subtasks
 (an arc back to the origin closes it); each arc literal enforces the same
 implications as the MIP (the next starts after the previous ends, the
-travel from the previous end location is inside the next subtask), and the
+travel from the previous end location is inside the next subtask; with a
+window on the service start, the robot has arrived by its latest service
+start and ends no sooner than its ready time plus the operation), and the
 dependencies, cool-downs, windows and objective are those of the model.
 One worker, as every solver here.  Optional: ``pip install '.[bench]'``.
 """
@@ -67,9 +69,15 @@ def solve_cpsat(p: Problem, time_limit_s: float, gap: float = 0.0) -> CpsatResul
             else:
                 m.add(s[j] >= e[i] + p.gap).only_enforce_if(lit)
             m.add(e[j] >= s[j] + p.operation[j] + t + (p.inner(j) or 0)).only_enforce_if(lit)
+            by = p.serve_by[j] if p.serve_by else None
+            if by is not None:  # a latest service start: arrived by then
+                m.add(s[j] + t <= by).only_enforce_if(lit)
     if n == 0:
         return CpsatResult("optimal", 0, 0.0, [], 0.0)
     m.add_circuit(arcs)
+    for j in range(n):  # a ready time: the robot waits there, the service starts no sooner
+        if p.ready and p.ready[j]:
+            m.add(e[j] >= p.ready[j] + p.operation[j] + (p.inner(j) or 0))
     for j in range(n):
         i = p.depends[j]
         if i is not None:
