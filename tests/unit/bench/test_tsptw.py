@@ -132,3 +132,15 @@ def test_bad_files_say_what_and_where(tmp_path: Path):
         tsptw.instances(["ascheuer"])
     with pytest.raises(tsptw.TsptwError, match="no TSPTW instances here"):
         tsptw.instances(root=tmp_path / "nowhere")
+
+
+def test_cpsat_solves_the_same_model_with_its_service_windows():
+    pytest.importorskip("ortools")
+    from opportune.components.bench.solve_bench import known_objective, solve_with_cpsat
+
+    pool = tsptw.convert(kept("dumas", "n20w20.001")).pool
+    run, _ = solve_with_cpsat(pool, 5.0, 0.0)
+    assert run.objective is not None and run.violations == []  # the validator checks its schedule
+    assert run.objective <= known_objective(pool)
+    relaxed = tsptw.convert(kept("dumas", "n20w20.001"), mapping="relaxed").pool
+    assert solve_with_cpsat(relaxed, 5.0, 0.0)[0].violations == []
