@@ -61,6 +61,7 @@ class Run:
     method: str = ""
     violations: list[str] = field(default_factory=list)
     known_objective: int | None = None  # the pool's known schedule (planted, a best tour), same units
+    first_schedule_s: float | None = None  # when the reply says its first schedule was found
 
 
 @dataclass(frozen=True)
@@ -156,6 +157,7 @@ def solve_opportune(pool: GeneratedPool, limit: float, gap: float, model: ModelN
         q,
         reply.method,
         violations,
+        first_schedule_s=getattr(reply, "first_schedule_s", None),
     )
     return run, [e.subtask_id for e in entries]
 
@@ -460,11 +462,17 @@ def _missed(runs: dict[str, list[Run]]) -> str:
                  for r in known if r.size == n]  # fmt: skip
             m = statistics.median(g)
             gaps.append(f"{n}: {'-' if m == float('inf') else f'{m:+.1f} %'}")
+        firsts = []
+        for n in sorted({r.size for r in rs}):
+            told = [r.first_schedule_s for r in rs if r.size == n and r.first_schedule_s is not None]
+            if told:
+                firsts.append(f"{n}: {statistics.median(told):.2f} s (max {max(told):.2f})")
         lines.append(
             f"- {solver}: no schedule although one is known on {len(missed)}/{len(known)} pools"
             + (f" ({', '.join(missed)})" if missed else "")
             + "; median gap to the known schedule by size: "
             + ", ".join(gaps)
+            + ("; first schedule found after, by size (of the pools with one): " + ", ".join(firsts) if firsts else "")
         )
     return ("\n" + "\n".join(lines) + "\n") if lines else ""
 
