@@ -10,6 +10,7 @@
     |   +-- ScenarioError   a scenario file (world/scenario.py)
     |   +-- PoseTableError  a ROS 2 robot's table of poses (ros2/poses.py)
     |   +-- RecordingError  a recording that cannot be read (replay/reading.py)
+    |   +-- TsptwError      a TSPTW instance or tour that cannot be read (bench/tsptw.py)
     +-- DecodeError         a payload that is not the type it should be (schemas/codec.py; a ValueError too)
     +-- TimeError           a time of day or a window that cannot be read (runtime/timeofday.py; a ValueError too)
     +-- JournalError        a task journal that cannot be used (task/journal.py)

@@ -56,6 +56,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from opportune.components.errors import InputError
+from opportune.schemas.common import Error, ErrorCode
 from opportune.schemas.map import Edge, Location, Map
 from opportune.schemas.schedule import ScheduledSubtask
 from opportune.schemas.state import RobotState
@@ -69,8 +71,12 @@ FAMILIES = ("dumas", "gendreau", "ohlmann", "silva")
 MAPPINGS = ("service", "relaxed")
 
 
-class TsptwError(ValueError):
-    """An instance or tour file that cannot be read: says which and where."""
+class TsptwError(InputError):
+    """An instance or tour file that cannot be read, or a family or mapping
+    that does not exist: the detail says which and where (file and line)."""
+
+    def __init__(self, detail: str, code: ErrorCode = "unreadable_file") -> None:
+        super().__init__(Error(code=code, detail=detail))
 
 
 @dataclass(frozen=True)
@@ -220,7 +226,7 @@ def instances(
     out = []
     for family in families or list(FAMILIES):
         if family not in FAMILIES:
-            raise TsptwError(f"unknown TSPTW family {family!r}; choose from {', '.join(FAMILIES)}")
+            raise TsptwError(f"unknown TSPTW family {family!r}; choose from {', '.join(FAMILIES)}", "invalid_field")
         for path in sorted((root / family).glob("*.tsptw.gz")):
             inst = load(path)
             if sizes is None or inst.customers in sizes:
@@ -233,9 +239,9 @@ def convert(inst: Instance, priorities: str = "ones", seed: int = 0, mapping: st
     or ``relaxed``); priorities ``ones`` (total completion time) or
     ``random`` (1-10, seeded by the instance's name and ``seed``)."""
     if priorities not in ("ones", "random"):
-        raise TsptwError(f"priorities are 'ones' or 'random', not {priorities!r}")
+        raise TsptwError(f"priorities are 'ones' or 'random', not {priorities!r}", "invalid_field")
     if mapping not in MAPPINGS:
-        raise TsptwError(f"the mapping is {' or '.join(MAPPINGS)}, not {mapping!r}")
+        raise TsptwError(f"the mapping is {' or '.join(MAPPINGS)}, not {mapping!r}", "invalid_field")
     d, windows = inst.travel, inst.windows
     n = len(windows)
     # customers at one point share a location (union-find over distance 0)
