@@ -429,7 +429,9 @@ def _solve(args: argparse.Namespace) -> int:
     from .solve_bench import run_bench
 
     kinds = _classes(args.set_name, args.kind)
-    configs = list(CONFIGS) if args.config == "all" else [c.strip() for c in args.config.split(",")]
+    # "all": every configuration but 100 s, which is asked for by name (ten times the 10 s limit)
+    every = [c for c in CONFIGS if c != "100s"]
+    configs = every if args.config == "all" else [c.strip() for c in args.config.split(",")]
     unknown = [c for c in configs if c not in CONFIGS]
     if unknown:
         raise SystemExit(

@@ -54,6 +54,7 @@ CONFIGS: dict[str, tuple[float, float]] = {
     "30s": (30.0, 0.0),
     "1s": (1.0, 0.0),  # not the slides': how good a schedule is within a second
     "2s": (2.0, 0.0),  # not the slides': a schedule for 200 subtasks within 2 s
+    "100s": (100.0, 0.0),  # not the slides': ten times the 10 s limit, the best a pool gets to compare with
 }
 
 # The slides' table (their solver, their machine), for reference beside ours.
