@@ -58,6 +58,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="tsptw: every priority 1 (total completion time) or drawn 1-10",
     )
     s.add_argument(
+        "--mapping",
+        choices=["service", "relaxed"],
+        default="service",
+        help="tsptw: ready times as windows on the service start (exact), or relaxed into earliest starts"
+        " (for a scheduler without service windows; components/bench/tsptw.py)",
+    )
+    s.add_argument(
         "--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)"
     )
     s.set_defaults(run=_solve)
@@ -425,7 +432,9 @@ def _solve(args: argparse.Namespace) -> int:
     from .solve_bench import run_bench
 
     kinds = _classes(args.set_name, args.kind)
-    configs = list(CONFIGS) if args.config == "all" else [c.strip() for c in args.config.split(",")]
+    # "all": every configuration but 100 s, which is asked for by name (ten times the 10 s limit)
+    every = [c for c in CONFIGS if c != "100s"]
+    configs = every if args.config == "all" else [c.strip() for c in args.config.split(",")]
     unknown = [c for c in configs if c not in CONFIGS]
     if unknown:
         raise SystemExit(
@@ -446,6 +455,7 @@ def _solve(args: argparse.Namespace) -> int:
         args.per_size,
         sizes=sizes,
         priorities=args.priorities,
+        mapping=args.mapping,
     )
 
 

@@ -135,7 +135,8 @@ class RouteGenerator:
 
         nxt = [0] * len(jobs)  # the next step of each job
         planted: list[tuple[int, int, int, int]] = []  # job, step, start, end (units)
-        t, here, current = 0, "Dock", None
+        t, here = 0, "Dock"
+        current: int | None = None
         while any(nxt[j] < len(job) for j, job in enumerate(jobs)):
             open_jobs = [j for j, job in enumerate(jobs) if nxt[j] < len(job)]
             # a chain once started is usually carried on
