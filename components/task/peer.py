@@ -73,10 +73,11 @@ class TaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     batch: Annotated[int, msgspec.Meta(ge=1, le=10_000)] = 64
     # The last pool and schedule again every this many real seconds (0: only when they change).
     republish_s: Annotated[float, msgspec.Meta(ge=0, le=3600)] = 0.0
-    # The repair policy when no plan holds every task: the slides' ("slides", the
-    # reference), the one that weighs what it loses ("weighed"), or that one choosing by
-    # futures sampled from the pool's own history ("lookahead"; docs/policies.md).
-    policy: Literal["slides", "weighed", "lookahead"] = "slides"
+    # The repair policy when no plan holds every task: the one that weighs what it loses
+    # ("weighed", the default since 0.3.0: the better on the bench's mornings and the
+    # second generator's, docs/policies.md), the slides' ("slides", the reference), or the
+    # weighed one choosing by futures sampled from the pool's own history ("lookahead").
+    policy: Literal["slides", "weighed", "lookahead"] = "weighed"
     ROLES = {
         "above": answers(topics.TASK_SERVICE),
         "below": publishes(topics.COMMAND),
