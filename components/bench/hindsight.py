@@ -60,10 +60,11 @@ def foreknown(scenario: Scenario, only: frozenset[str] | None = None) -> Scenari
 @dataclass(frozen=True)
 class Bound:
     weighted_done: float  # the best priority-weighted share done with hindsight
-    done: int
-    chosen: tuple[str, ...]  # the requests (by name) its run was asked for
+    done: int  # tasks done in the run that gave it (-1: a policy's own run)
+    chosen: tuple[str, ...]  # the requests (by name) its run was asked for (empty: a policy's own run)
     plays: int  # the hindsight runs it took
     cpu_s: float  # their solves' process CPU time
+    searched: float = 0.0  # the best of the hindsight runs alone
 
 
 def done_names(p: Played) -> frozenset[str]:
@@ -73,7 +74,7 @@ def done_names(p: Played) -> frozenset[str]:
 
 
 def bound(scenario: Scenario, options: SolveOptions = HINDSIGHT_OPTIONS,
-          done_online: Sequence[frozenset[str]] = ()) -> Bound:  # fmt: skip
+          done_online: Sequence[frozenset[str]] = (), achieved: Sequence[float] = ()) -> Bound:  # fmt: skip
     """The hindsight bound of ``scenario``.
 
     Known from the start, which requests to take is the question: the run
@@ -83,7 +84,12 @@ def bound(scenario: Scenario, options: SolveOptions = HINDSIGHT_OPTIONS,
     other request is tried in, the highest priority first, and stays if the
     morning's weighted share done grows.  Each try is a whole run of the
     foreknown morning through the cores (the weighed policy meets the world's
-    changes), so every figure is a schedule the robot ran."""
+    changes), so every figure is a schedule the robot ran.
+
+    What a policy achieved online (``achieved``: its weighted shares done) is a
+    schedule knowable in hindsight too: the bound is never below the best of
+    them (a foreknown replay, planned tight from the start, can lose more to
+    the world's changes than the policy did)."""
     plays, cpu = 0, 0.0
     catalog = find_catalog()
     # the share is of every request of the morning (as a policy's is), whichever were asked for
@@ -112,7 +118,10 @@ def bound(scenario: Scenario, options: SolveOptions = HINDSIGHT_OPTIONS,
         tried = run(only)
         if tried[0] > best[0] + 1e-9:
             best, best_only = tried, only
-    return Bound(best[0], best[1], tuple(sorted(best_only)), plays, cpu)
+    online = max(achieved, default=0.0)
+    if online > best[0]:
+        return Bound(online, -1, (), plays, cpu, searched=best[0])
+    return Bound(best[0], best[1], tuple(sorted(best_only)), plays, cpu, searched=best[0])
 
 
 def _priority(catalog: Catalog, kind: str) -> int:

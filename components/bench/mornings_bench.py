@@ -40,7 +40,8 @@ def run_mornings(seeds: list[int], repeat: int = 2, policy: str = "slides",
             played_runs.append((played, measure(played)))
             runs.append({**asdict(played_runs[-1][1]), "suspicious": len(found), "why": [s.line() for s in found]})
             cpu = time.process_time() - t0
-        limit = bound(scenario, done_online=[done_names(p) for p, _ in played_runs]) if hindsight else None
+        limit = bound(scenario, done_online=[done_names(p) for p, _ in played_runs],
+                      achieved=[m.weighted_done for _, m in played_runs]) if hindsight else None  # fmt: skip
         for r, (_, m) in zip(runs, played_runs, strict=True):
             r["hindsight_share"] = share(m, limit) if limit else None
         rows.append({"seed": seed, "runs": runs, "cpu_s": cpu,

@@ -99,7 +99,8 @@ def run_policies(
             results.suspicious[name].append(len(suspicious(played)))
             done.append(done_names(played))
         if hindsight:
-            results.bounds.append(bound(scenario, done_online=done))
+            achieved = [results.runs[name][-1].weighted_done for name in policies]
+            results.bounds.append(bound(scenario, done_online=done, achieved=achieved))
         if (k + 1) % 10 == 0:
             progress(f"  {k + 1}/{missions} missions, {time.process_time() - t0:.0f} s CPU")
     return results
@@ -129,6 +130,10 @@ def table(res: Results, missions: int, first_seed: int, generator: str = "unifor
         lines.append("| share of the hindsight bound (weighted share done over it) | " + " | ".join(
             f"{statistics.mean(shares[n]):.3f} (median {statistics.median(shares[n]):.3f})" for n in names) + " |")
         lines.append(f"| hindsight bound: weighted share done (mean) | {hind:.3f} |" + " |" * (len(names) - 1))
+        own = sum(b.done < 0 for b in res.bounds)
+        searched = statistics.mean(b.searched for b in res.bounds)
+        lines.append(f"| hindsight runs alone (mean); missions where a policy's own run is the bound | "
+                     f"{searched:.3f}; {own} of {len(res.bounds)} |" + " |" * (len(names) - 1))
     for key, label, fmt, scale in SHOWN:
         cells = []
         for name in names:

@@ -61,3 +61,9 @@ def test_a_set_done_online_is_a_start_and_the_share_stays_of_every_request():
     assert b.weighted_done == 0.75 and b.chosen == ("b",) and b.plays >= 3
     only_a = bound(Scenario(source="a", description="", events=TWO_GOTOS.events[:1]), FAST)
     assert only_a.weighted_done == 1.0
+
+
+def test_what_a_policy_achieved_online_is_a_floor_of_the_bound():
+    b = bound(TWO_GOTOS, FAST, achieved=[0.9])  # (as if a policy had done more: its run is knowable too)
+    assert b.weighted_done == 0.9 and b.searched == 0.75 and b.done == -1
+    assert bound(TWO_GOTOS, FAST, achieved=[0.25]).weighted_done == 0.75
