@@ -66,6 +66,8 @@ ErrorCode = Literal[
     "cooldown_without_dependency",
     "hard_end_without_soft_window",
     "hard_end_before_latest_end",
+    "reversed_service_window",
+    "service_before_window",
     "self_edge",
     "disconnected_map",
     "conflicting_edges",
@@ -75,6 +77,7 @@ ErrorCode = Literal[
     "window_too_small",
     "cooldown_too_short",
     "window_passed",
+    "service_window_passed",
     "unreachable",
     # the solver
     "invalid_option",
@@ -87,6 +90,8 @@ ErrorCode = Literal[
     # the layers' requests
     "window_over",
     "pool_full",
+    "quota_full",
+    "reused_request_id",
     "storage_unavailable",
     "unknown_task",
     "task_over",
@@ -94,7 +99,7 @@ ErrorCode = Literal[
     "no_robot",
     "not_served",
     "internal_error",
-    # asking another peer (components/runtime/ask.py): the same four everywhere
+    # asking another peer (components/runtime/wire.py, Asker): the same four everywhere
     "unavailable",
     "no_answer",
     "bad_reply",
@@ -157,6 +162,13 @@ ErrorCode = Literal[
     "missing_extra",
 ]
 ERROR_CODES: frozenset[str] = frozenset(get_args(ErrorCode))
+
+
+class OpportuneError(Exception):
+    """Base of every error Opportune raises past a module (components/errors.py has the tree).
+
+    It lives here, the lowest layer, so that a decoding error of the wire types
+    (:class:`~opportune.schemas.codec.DecodeError`) is one too."""
 
 
 class Error(Wire, frozen=True, kw_only=True):
