@@ -244,6 +244,12 @@ class RosSide:
                 return missing
             time.sleep(0.05)
 
+    def amcl_publishers(self) -> int:
+        """Publishers of amcl_pose on the graph (0 where the bridge does not listen to it)."""
+        if self.config.pose_source == "odom":
+            return 0
+        return int(self.node.count_publishers(self.node.resolve_topic_name(self.config.amcl_topic)))
+
     def goal_listeners(self) -> int:
         return int(self.goal_pub.get_subscription_count())
 

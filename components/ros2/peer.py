@@ -98,6 +98,7 @@ class Ros2Bridge(Layer):
                  "mission clock on /clock" if config.publish_clock else "ROS time is wall time",
                  len(config.operations))  # fmt: skip
         missing = self.ros.wait_for_nav2(config.wait_for_nav2_s)
+        self.core.sources.amcl_present = self.ros.amcl_publishers() > 0
         if missing:
             log.warning("Nav2 not seen on ROS domain %d after %.0f s (no %s): ready all the same; a goal sent "
                         "before it is there is sent again, then fails", domain, config.wait_for_nav2_s,
@@ -218,13 +219,9 @@ class Ros2Bridge(Layer):
         for result in self.ops.tick(now):
             self._result(result)
         wall = time.monotonic()
-        if self.core.move is not None and self.nav2_seen and wall - self.gone_check_at >= GONE_CHECK_S:
+        if wall - self.gone_check_at >= GONE_CHECK_S:
             self.gone_check_at = wall
-            if self.ros.status_publishers() == 0:
-                self.nav2_seen = False
-                topic = self.ros.resolve(self.config.status_topic)
-                self._do(self.core.nav2_gone(now, f"Nav2 went away during the move: {topic} has no publisher "
-                                                  "any more (its navigator stopped, or the robot's computer)"))  # fmt: skip
+            self._look_at_the_graph(now)
         since = wall - self.markers_at
         if (self.markers_due and since >= MARKERS_AT_MOST_S) or since >= self.config.markers_period_s:
             self.markers_due, self.markers_at = False, wall
@@ -233,6 +230,15 @@ class Ros2Bridge(Layer):
         standing = self.core.pose_now(now)
         if standing is not None:
             self.up.offer(standing)  # the period's: a layer attached later hears it soon
+
+    def _look_at_the_graph(self, now: float) -> None:
+        """Whether AMCL is there (then odometry is no position: .sources), and whether Nav2 went away mid-move."""
+        self.core.sources.amcl_present = self.ros.amcl_publishers() > 0
+        if self.core.move is not None and self.nav2_seen and self.ros.status_publishers() == 0:
+            self.nav2_seen = False
+            topic = self.ros.resolve(self.config.status_topic)
+            self._do(self.core.nav2_gone(now, f"Nav2 went away during the move: {topic} has no publisher "
+                                              "any more (its navigator stopped, or the robot's computer)"))  # fmt: skip
 
     def close(self) -> None:
         self.ros.close()

@@ -12,8 +12,11 @@ Nav2 robots publish two kinds of pose, which behave very differently:
   rate (tens of hertz) whether the robot moves or not, but drifts, and is in
   the ``odom`` frame, not ``map``.
 
-So the position comes from ``amcl_pose`` once one was heard (``auto``; else
-from ``odom``), while *any* pose, odometry included, says the robot is
+So the position comes from ``amcl_pose`` once one was heard, or as soon as
+AMCL is there (a publisher of ``amcl_pose`` on the ROS graph: its latched pose
+is on its way, and odometry's, in another frame, would put the robot somewhere
+else meanwhile); from ``odom`` only on a robot without AMCL (``auto``), or
+when chosen.  *Any* pose, odometry included, says the robot is
 still there.  The robot is lost when, during a move, it has been silent on
 both for ``lost_after_s``, or when AMCL has said nothing for ``lost_after_s``
 although odometry shows the robot moved more than ``amcl_moved_m`` since
@@ -41,6 +44,7 @@ class PoseSources:
     amcl_s: float | None = None  # the last amcl_pose
     odom_xy: tuple[float, float] | None = None  # the last odometry position (odom frame)
     odom_at_amcl: tuple[float, float] | None = None  # the odometry position when AMCL last spoke
+    amcl_present: bool = False  # the ROS graph has a publisher of amcl_pose (the ROS side looks)
 
     def heard(self, topic: Topic, x: float, y: float, now: float) -> bool:
         """A pose from ``topic``: True when it is the robot's position, False when it only
@@ -62,7 +66,7 @@ class PoseSources:
         """A pose from ``topic`` now would be the robot's position."""
         if topic == "amcl":
             return self.choice != "odom"
-        return self.choice == "odom" or (self.choice == "auto" and self.amcl_s is None)
+        return self.choice == "odom" or (self.choice == "auto" and self.amcl_s is None and not self.amcl_present)
 
     def by_amcl(self) -> bool:
         """The position comes from AMCL (heard, and chosen)."""

@@ -131,6 +131,8 @@ def run_on_foreign_robot(tmp_path: Path, domains: tuple[int, int], *, action: bo
             assert "Nav2 aborted the goal to Office101" in why and "ABORTED" in why, why
             if action:  # the action's result: Nav2's own word on why
                 assert "error_code 9000: no way to (0.00, 60.00)" in why, why
+        # AMCL is on the graph: odometry (frame odom, its origin where the robot started) never placed the robot
+        assert not opportune.find("in frame .odom."), opportune.text
     finally:
         if opportune is not None:
             assert opportune.stop(shown=120) == 0

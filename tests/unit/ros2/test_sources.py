@@ -104,3 +104,14 @@ def test_the_choices():
     assert not auto.heard("odom", 0.0, 0.0, 3.0) and auto.by_amcl()
     assert auto.lost(3.0, 0.0, 10.0) is None
     assert "no pose" in (auto.lost(14.0, 0.0, 10.0) or "")  # 11 s since the last odometry
+
+
+def test_with_amcl_on_the_graph_odometry_in_its_own_frame_never_places_the_robot(table):
+    """AMCL is there (a publisher of amcl_pose) but its latched pose has not come yet: odometry,
+    whose origin is where the robot started, would put a robot at Home at (0, 0), Corridor1."""
+    bridge = Bridge(table, "r")
+    bridge.sources.amcl_present = True
+    assert bridge.on_pose(0.0, 0.0, 0.0, 0.0, topic="odom") == [] and bridge.pose is None
+    home = table.of("Home")
+    out = bridge.on_pose(home.x, home.y, 0.0, 0.5, topic="amcl")
+    assert [o.pose.from_location for o in out if isinstance(o, Up)] == ["Home"]
