@@ -269,13 +269,14 @@ class Bridge:
         return self._send(now, ros_s) + self._say(now, "moving", Place(target, target))
 
     def on_pose(self, x: float, y: float, yaw: float, now: float, ros_s: float | None = None,
-                topic: Topic = "amcl") -> list[Out]:  # fmt: skip
+                topic: Topic = "amcl", stamp_s: float | None = None) -> list[Out]:  # fmt: skip
         """A pose of the robot (x, y in metres, yaw in radians, in the table's frame) heard on
-        ``topic``; ``ros_s`` the ROS time now (for a goal it leads to), else the last one given.
+        ``topic`` (stamped ``stamp_s``, ROS time); ``ros_s`` the ROS time now (for a goal it leads
+        to), else the last one given.
         Odometry once AMCL gives the position only says the robot is there (:mod:`.sources`)."""
         if not all(math.isfinite(v) for v in (x, y, yaw)):
             return []  # a driver's NaN says nothing of where the robot is
-        if not self.sources.heard(topic, x, y, now):
+        if not self.sources.heard(topic, x, y, now, stamp_s):
             return []
         self.pose = RobotPose(x, y, yaw, now)
         if self.move is not None and self.move.arriving_s is not None:

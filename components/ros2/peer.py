@@ -164,7 +164,7 @@ class Ros2Bridge(Layer):
         x, y, yaw, topic, stamp_s, frame = item
         now = self.link.now()
         if not self.core.sources.positions(topic):
-            self.core.on_pose(x, y, yaw, now, topic=topic)  # odometry while AMCL gives the position: a sign of life
+            self.core.on_pose(x, y, yaw, now, topic=topic, stamp_s=stamp_s)  # odometry while AMCL gives the position: a sign of life
             return
         source = self.config.amcl_topic if topic == "amcl" else self.config.odom_topic
         if frame and frame != self.table.frame and (source, frame) not in self.frames_warned:
@@ -172,7 +172,7 @@ class Ros2Bridge(Layer):
             log.warning("poses on %s are in frame %r, the pose table's in %r: they are taken as they are, so "
                         "the robot's places are only as right as %s is to %s", source, frame, self.table.frame,
                         frame, self.table.frame)  # fmt: skip
-        self._do(self.core.on_pose(x, y, yaw, now, self.ros_now(), topic=topic))
+        self._do(self.core.on_pose(x, y, yaw, now, self.ros_now(), topic=topic, stamp_s=stamp_s))
         wall = time.monotonic()
         place = self.core.place
         if place is not None and wall - self.recorded_pose_at >= self.config.record_pose_period_s:

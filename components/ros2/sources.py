@@ -44,22 +44,34 @@ class PoseSources:
     amcl_s: float | None = None  # the last amcl_pose
     odom_xy: tuple[float, float] | None = None  # the last odometry position (odom frame)
     odom_at_amcl: tuple[float, float] | None = None  # the odometry position when AMCL last spoke
+    # the stamps (ROS time) of AMCL's last pose and of the odometry taken as odom_at_amcl: the odometry
+    # stamped nearest AMCL's pose is its match, whichever of the two arrives first
+    amcl_stamp: float | None = None
+    odom_stamp: float | None = None
+    match_gap: float = math.inf
     amcl_present: bool = False  # the ROS graph has a publisher of amcl_pose (the ROS side looks)
 
-    def heard(self, topic: Topic, x: float, y: float, now: float) -> bool:
-        """A pose from ``topic``: True when it is the robot's position, False when it only
-        says the robot is there (odometry, once AMCL is the position's source)."""
+    def heard(self, topic: Topic, x: float, y: float, now: float, stamp_s: float | None = None) -> bool:
+        """A pose from ``topic`` (``stamp_s``: its header's ROS time, if any): True when it is the
+        robot's position, False when it only says the robot is there (odometry, once AMCL is the
+        position's source)."""
         if topic == "amcl" and self.choice == "odom":
             return False  # not asked for (the ROS side does not subscribe to it then)
         position = self.positions(topic)
         self.heard_s = now
+        stamp = stamp_s if stamp_s is not None and stamp_s > 0 else None
         if topic == "amcl":
-            self.amcl_s = now
-            self.odom_at_amcl = self.odom_xy
+            self.amcl_s, self.amcl_stamp = now, stamp
+            self.odom_at_amcl = self.odom_xy  # the latest odometry, until one stamped nearer comes
+            odom = self.odom_stamp
+            self.match_gap = abs(odom - stamp) if stamp is not None and odom is not None else math.inf
             return position
-        self.odom_xy = (x, y)
-        if self.amcl_s is not None and self.odom_at_amcl is None:
-            self.odom_at_amcl = self.odom_xy  # odometry began after AMCL's last pose
+        self.odom_xy, self.odom_stamp = (x, y), stamp
+        if self.amcl_s is not None:
+            gap = abs(stamp - self.amcl_stamp) if stamp is not None and self.amcl_stamp is not None else None
+            if self.odom_at_amcl is None or (gap is not None and gap < self.match_gap):
+                # odometry that began after AMCL's pose, or stamped nearer to it (it came after it)
+                self.odom_at_amcl, self.match_gap = self.odom_xy, gap if gap is not None else math.inf
         return position
 
     def positions(self, topic: Topic) -> bool:

@@ -115,3 +115,28 @@ def test_with_amcl_on_the_graph_odometry_in_its_own_frame_never_places_the_robot
     home = table.of("Home")
     out = bridge.on_pose(home.x, home.y, 0.0, 0.5, topic="amcl")
     assert [o.pose.from_location for o in out if isinstance(o, Up)] == ["Home"]
+
+
+def test_the_odometry_matched_to_amcls_pose_is_the_one_stamped_nearest_whichever_came_first():
+    """A fast robot: 1.5 m between two odometry messages.  AMCL's pose of the instant odometry was
+    at 3.0 m arrives before that odometry does; matched to the odometry heard before it (1.5 m),
+    a robot that then stands still would seem to have moved 1.5 m with AMCL silent, and be lost."""
+    sources = PoseSources("auto", amcl_moved_m=1.0)
+    sources.heard("odom", 1.5, 0.0, 1.0, stamp_s=101.0)
+    sources.heard("amcl", 3.0, 0.0, 1.9, stamp_s=102.0)  # the same instant as the next odometry
+    sources.heard("odom", 3.0, 0.0, 2.0, stamp_s=102.0)
+    assert sources.odom_at_amcl == (3.0, 0.0) and sources.odom_moved() == 0.0
+    for t in range(3, 100):  # standing still, odometry streaming, AMCL silent: no loss
+        sources.heard("odom", 3.0, 0.0, float(t), stamp_s=100.0 + t)
+        assert sources.lost(float(t), 0.0, 30.0) is None
+    # and the robot killed just after AMCL spoke: silence, said as such, not as a lost localization
+    assert "no pose from the robot" in (sources.lost(140.0, 0.0, 30.0) or "")
+
+
+def test_without_stamps_the_latest_odometry_is_amcls_match():
+    sources = PoseSources("auto")
+    sources.heard("odom", 1.0, 0.0, 1.0)
+    sources.heard("amcl", 5.0, 5.0, 2.0)
+    assert sources.odom_at_amcl == (1.0, 0.0)
+    sources.heard("odom", 1.2, 0.0, 3.0)
+    assert sources.odom_at_amcl == (1.0, 0.0) and abs(sources.odom_moved() - 0.2) < 1e-9
