@@ -174,14 +174,15 @@ class SimRobotNode:
     def _publish_pose(self) -> None:
         with self.lock:
             pose = self.motion.pose()
-        if pose is None:
+            wheels = (self.motion.x, self.motion.y, self.motion.yaw)
+        if pose is None and not self.config.odom_when_lost:
             return  # lost: says nothing, as a robot whose localization failed
         now = self.ros_s()
         if now == 0.0:
             return  # on use_sim_time with no /clock yet: no time to stamp a pose with
-        x, y, yaw = pose
+        x, y, yaw = wheels
         stamp = to_time(now)
-        if self._amcl_updates(x, y, yaw):
+        if pose is not None and self._amcl_updates(x, y, yaw):
             msg = PoseWithCovarianceStamped()
             msg.header.frame_id, msg.header.stamp = self.config.frame, stamp
             _set_pose(msg.pose.pose, x, y, yaw)

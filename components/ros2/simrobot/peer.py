@@ -62,6 +62,8 @@ class SimRobotConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     abort_after_s: Annotated[float, msgspec.Meta(ge=0)] = 5.0
     lose_pose_at_goal: Annotated[int, msgspec.Meta(ge=1)] | None = None
     lose_after_s: Annotated[float, msgspec.Meta(ge=0)] = 5.0
+    # lost, its odometry goes on (only amcl_pose stops, as when AMCL's filter fails on a robot that drives)
+    odom_when_lost: bool = False
     operations: dict[RosName, SimOperation] = {}  # service name -> what it does
 
     def __post_init__(self) -> None:
