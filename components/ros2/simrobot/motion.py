@@ -136,3 +136,23 @@ class Motion:
     @property
     def moving(self) -> bool:
         return self.current is not None
+
+
+@dataclass
+class AmclGate:
+    """When AMCL would publish: its filter updates only once the robot moved ``update_m`` or
+    turned ``update_rad`` since its last pose (AMCL's update_min_d and update_min_a), so a
+    robot standing still publishes no ``amcl_pose``; the first pose always goes out."""
+
+    update_m: float = 0.25
+    update_rad: float = 0.2
+    last: tuple[float, float, float] | None = None
+
+    def due(self, x: float, y: float, yaw: float) -> bool:
+        last = self.last
+        if last is not None:
+            turned = abs(math.remainder(yaw - last[2], math.tau))
+            if math.dist(last[:2], (x, y)) < self.update_m and turned < self.update_rad:
+                return False
+        self.last = (x, y, yaw)
+        return True

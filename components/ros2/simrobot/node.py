@@ -46,7 +46,7 @@ from std_srvs.srv import Trigger
 from unique_identifier_msgs.msg import UUID
 
 from ..node import LATCHED, ROS_ARGS, SENSOR, stop_node, to_time, uuid_hex, yaw_of
-from .motion import Motion
+from .motion import AmclGate, Motion
 
 log = logging.getLogger("opportune.simrobot")
 TICK_S = 0.02  # wall seconds between two looks at ROS time
@@ -70,7 +70,7 @@ class SimRobotNode:
         self.status_pub = node.create_publisher(GoalStatusArray, config.status_topic, LATCHED)
         node.create_service(CancelGoal, config.cancel_service, self._on_cancel)
         self.amcl_pub = node.create_publisher(PoseWithCovarianceStamped, config.amcl_topic, LATCHED)
-        self.amcl_at: tuple[float, float, float] | None = None  # the pose AMCL last published
+        self.amcl = AmclGate(config.amcl_update_m, config.amcl_update_rad)  # amcl_pose only when AMCL would update
         self.odom_pub = node.create_publisher(Odometry, config.odom_topic, SENSOR) if config.publish_odom else None
         node.create_service(Trigger, "~/abort_goal", self._on_abort)
         node.create_service(Trigger, "~/lose_localization", self._on_lose)
@@ -182,7 +182,7 @@ class SimRobotNode:
             return  # on use_sim_time with no /clock yet: no time to stamp a pose with
         x, y, yaw = wheels
         stamp = to_time(now)
-        if pose is not None and self._amcl_updates(x, y, yaw):
+        if pose is not None and self.amcl.due(x, y, yaw):
             msg = PoseWithCovarianceStamped()
             msg.header.frame_id, msg.header.stamp = self.config.frame, stamp
             _set_pose(msg.pose.pose, x, y, yaw)
@@ -192,16 +192,6 @@ class SimRobotNode:
             odom.header.frame_id, odom.header.stamp, odom.child_frame_id = "odom", stamp, "base_footprint"
             _set_pose(odom.pose.pose, x, y, yaw)
             self.odom_pub.publish(odom)
-
-    def _amcl_updates(self, x: float, y: float, yaw: float) -> bool:
-        """AMCL's filter updates (and publishes) only once the robot moved or turned enough."""
-        last = self.amcl_at
-        turned = abs(math.remainder(yaw - last[2], math.tau)) if last is not None else 0.0
-        if last is not None and math.dist(last[:2], (x, y)) < self.config.amcl_update_m \
-                and turned < self.config.amcl_update_rad:  # fmt: skip
-            return False
-        self.amcl_at = (x, y, yaw)
-        return True
 
     def close(self) -> None:
         stop_node(self.executor, self.node, self.context, self.thread)

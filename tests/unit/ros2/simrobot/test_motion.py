@@ -56,3 +56,14 @@ def test_ended_goals_are_forgotten_after_a_while():
     m.advance(10.0)
     m.advance(200.0)
     assert m.statuses() == []
+
+
+def test_amcl_publishes_only_when_its_filter_would_update():
+    from opportune.components.ros2.simrobot.motion import AmclGate
+
+    gate = AmclGate(update_m=0.25, update_rad=0.2)
+    assert gate.due(0.0, 0.0, 0.0)  # the first pose
+    assert not any(gate.due(0.0, 0.0, 0.0) for _ in range(100))  # standing still: nothing
+    assert not gate.due(0.2, 0.0, 0.0) and gate.due(0.3, 0.0, 0.0)  # 0.3 m from the last one published
+    assert not gate.due(0.3, 0.0, 0.15) and gate.due(0.3, 0.0, 0.25)  # turning 0.25 rad
+    assert gate.due(0.3, 0.0, 0.25 + 6.2832) is False  # a whole turn is no turn
