@@ -122,6 +122,7 @@ class Bridge:
     results: bool = False
     result_wait_s: float = 2.0
     outcomes: dict[str, str] = field(default_factory=dict)  # uuid -> Nav2's outcome (the action's result)
+    stopped_why: dict[int, str] = field(default_factory=dict)  # send -> why, for goals stopped before Nav2 showed them
     book: GoalBook = field(default_factory=GoalBook)
     move: Move | None = None
     goal: NavGoal | None = None  # the last goal given (kept after it ends, for its poses)
@@ -203,7 +204,8 @@ class Bridge:
                 out.append(change)
             elif isinstance(change, Started):
                 if change.uuid in self.book.cancel_asked:  # stopped before Nav2 showed it: cancel it now
-                    out.append(CancelGoal(change.send, self._goal_of(change.send), change.uuid, "stopped earlier"))
+                    why = self.stopped_why.pop(change.send, "stopped") + ", before Nav2 showed the goal"
+                    out.append(CancelGoal(change.send, self._goal_of(change.send), change.uuid, why))
             elif self.move is not None and change.send == self.move.send:
                 out += self._ended(change, now, ros_s)
         return out
@@ -379,6 +381,10 @@ class Bridge:
 
     def _cancel(self, move: Move, why: str) -> list[Out]:
         uuid = self.book.cancel(move.send) if move.send else None
+        if uuid is None and move.send:
+            self.stopped_why[move.send] = why  # said when Nav2 shows the goal, and it is cancelled then
+            if len(self.stopped_why) > 100:
+                self.stopped_why.pop(next(iter(self.stopped_why)))
         return [CancelGoal(move.send, move.goal.goal_id, uuid, why)] if uuid is not None else []
 
     def _fail(self, now: float, why: str) -> list[Out]:

@@ -178,7 +178,8 @@ def test_a_cancelled_task_reaches_the_robot_as_cancel_goal(ros2):
     assert robot.ended(task).state == "cancelled"
     robot.until("cancel_goal sent", lambda: robot.sent(Ros2Cancel))
     (cancel,) = robot.sent(Ros2Cancel)
-    assert cancel.why == "stopped by the layer above"
+    # at once, or when Nav2 showed the goal if the stop came before (on /goal_pose its UUID is Nav2's)
+    assert cancel.why in ("stopped by the layer above", "stopped by the layer above, before Nav2 showed the goal")
     robot.until("Nav2's CANCELED", lambda: any(h.uuid == cancel.uuid and h.status == "CANCELED"
                                                for h in robot.heard_of(Ros2GoalStatus)))  # fmt: skip
     robot.until("the cancel's reply", lambda: any(r.uuid == cancel.uuid for r in robot.heard_of(Ros2CancelReply)))

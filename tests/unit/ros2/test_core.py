@@ -144,6 +144,7 @@ def test_a_stop_before_nav2_showed_the_goal_cancels_it_when_it_shows(table):
     uuid = nav2.take(1.5)
     (cancel,) = [o for o in bridge.on_statuses(nav2.array(), 2.0, 2.0) if isinstance(o, CancelGoal)]
     assert cancel.uuid == uuid
+    assert cancel.why == "stopped by the layer above, before Nav2 showed the goal"  # why, as when it was stopped
 
 
 def test_a_cancellation_opportune_did_not_ask_for_fails_the_move(table):
