@@ -4,7 +4,7 @@ The bridge (``components/ros2``) publishes these on channels of their own
 (``data/ros2/*``, rows of :mod:`.topics`) so that a deployment's recording
 holds what the real robot did beside what Opportune decided: every goal and
 cancel sent to Nav2 and every operation's service called
-(:data:`Ros2Sent`), every goal status and reply heard (:data:`Ros2Heard`), and
+(:data:`Ros2Sent`), every goal status, result and reply heard (:data:`Ros2Heard`), and
 the robot's poses (:class:`Ros2Pose`, at most ``record_pose_period_s`` apart).
 Poses are in metres and radians in the pose table's frame; ``ros_s`` is ROS
 time (wall time on a real robot, the mission clock's ``/clock`` in simulation).
@@ -96,7 +96,17 @@ class Ros2CallReply(Wire, frozen=True, kw_only=True, tag="call_reply"):
     message: Text = ""
 
 
-Ros2Heard = Ros2GoalStatus | Ros2CancelReply | Ros2CallReply
+class Ros2GoalResult(Wire, frozen=True, kw_only=True, tag="goal_result"):
+    """A goal's result through the NavigateToPose action: how it ended, in Nav2's own words
+    (Kilted's result: ``error_code`` and ``error_msg``; empty from an older nav2_msgs)."""
+
+    t_s: MissionTime
+    uuid: Uuid
+    status: Literal["UNKNOWN", "ACCEPTED", "EXECUTING", "CANCELING", "SUCCEEDED", "CANCELED", "ABORTED", "OTHER"]
+    said: Text = ""  # "error_code 104: no valid path found"
+
+
+Ros2Heard = Ros2GoalStatus | Ros2CancelReply | Ros2CallReply | Ros2GoalResult
 
 
 class Ros2Pose(Wire, frozen=True, kw_only=True):

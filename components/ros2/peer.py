@@ -38,6 +38,7 @@ from opportune.schemas.ros2 import (
     Ros2Cancel,
     Ros2CancelReply,
     Ros2Goal,
+    Ros2GoalResult,
     Ros2GoalStatus,
     Ros2Pose,
 )
@@ -200,7 +201,9 @@ class Ros2Bridge(Layer):
 
     def on_outcome(self, item: tuple[str, int, str]) -> None:
         uuid, status, said = item
-        log.info("result of %s: %s %s", uuid[:8], STATUS_NAMES.get(status, status), said)
+        name = STATUS_NAMES.get(status, "OTHER")
+        log.info("result of %s: %s %s", uuid[:8], name, said)
+        self.link.publish("heard", Ros2GoalResult(t_s=self.link.now(), uuid=uuid, status=name, said=said[:2000]))  # type: ignore[arg-type]
         self._do(self.core.outcome(uuid, said, self.link.now()))
 
     def on_rejected(self, uuid: str) -> None:

@@ -10,6 +10,7 @@ deploy/ros2.toml with the bridge's namespace and domain set), run as a person ru
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import sys
@@ -137,6 +138,26 @@ def run_on_foreign_robot(tmp_path: Path, domains: tuple[int, int], *, action: bo
         if opportune is not None:
             assert opportune.stop(shown=120) == 0
         robot.stop()
+    # the deployment's recording holds what the robot said: the abort, and through the action its result
+    heard = recorded(tmp_path, "data/ros2/heard")
+    assert any(m.get("status") == "ABORTED" and m.get("send") for m in heard), heard[-5:]
+    if action:
+        results = [m for m in heard if "said" in m]
+        assert any(r["status"] == "ABORTED" and r["said"] == "error_code 9000: no way to (0.00, 60.00)"
+                   for r in results), results  # fmt: skip
+        assert any(r["status"] == "SUCCEEDED" for r in results), results
+
+
+def recorded(folder: Path, key: str) -> list[dict]:
+    """Every message on ``key`` in the recordings under ``folder``, read by the official MCAP reader."""
+    from mcap.reader import make_reader
+
+    out: list[dict] = []
+    for path in sorted(folder.rglob("*.mcap")):
+        with open(path, "rb") as f:
+            out += [json.loads(m.data) for _, channel, m in make_reader(f).iter_messages() if channel.topic.endswith(key)]
+    assert out, f"nothing on {key} in {sorted(folder.rglob('*.mcap'))}"
+    return out
 
 
 def test_opportune_up_ros2_drives_a_nav2_robot_written_by_someone_else(domain, tmp_path):

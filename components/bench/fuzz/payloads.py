@@ -49,6 +49,7 @@ from opportune.schemas.ros2 import (
     Ros2Cancel,
     Ros2CancelReply,
     Ros2Goal,
+    Ros2GoalResult,
     Ros2GoalStatus,
     Ros2Pose,
 )
@@ -203,7 +204,8 @@ BY_SCHEMA: dict[str, list[Any]] = {
     "opportune.Ros2Heard": [Ros2GoalStatus(t_s=1.5, uuid="a" * 32, status="EXECUTING", code=2, send=1, goal_id="g1"),
                             Ros2CancelReply(t_s=2.1, uuid="a" * 32, return_code=0, meaning="ERROR_NONE",
                                             canceling=["a" * 32]),
-                            Ros2CallReply(t_s=3.5, op_id="o1", to="/pick_up", success=True, message="picked")],  # fmt: skip
+                            Ros2CallReply(t_s=3.5, op_id="o1", to="/pick_up", success=True, message="picked"),
+                            Ros2GoalResult(t_s=3.6, uuid="a" * 32, status="ABORTED", said="error_code 104: no path")],  # fmt: skip
     "opportune.Ros2Pose": [Ros2Pose(t_s=1.2, x=-15.0, y=0.0, yaw=0.0, frame="map", source="/amcl_pose",
                                     from_location="Home", to_location="Corridor1", fraction=0.5)],  # fmt: skip
 }
