@@ -184,8 +184,8 @@ ROS2_SENT = _pub("ros2_sent", "data/ros2/sent", Ros2Sent, "opportune.Ros2Sent", 
                  RECORDERS, "what the ROS 2 bridge sent the robot: each Nav2 goal (a location's pose), cancel_goal, "
                  "operation service call (docs/ros2.md)")  # fmt: skip
 ROS2_HEARD = _pub("ros2_heard", "data/ros2/heard", Ros2Heard, "opportune.Ros2Heard", "record", ("navigation",),
-                  RECORDERS, "what the ROS 2 bridge heard: each Nav2 goal status change (ours or not), cancel "
-                  "reply, service answer")  # fmt: skip
+                  RECORDERS, "what the ROS 2 bridge heard: each Nav2 goal status change (ours or not), goal "
+                  "result (through the action), cancel reply, service answer")  # fmt: skip
 ROS2_POSE = _pub("ros2_pose", "data/ros2/pose", Ros2Pose, "opportune.Ros2Pose", "record", ("navigation",),
                  RECORDERS, "the robot's pose as ROS said it (x, y, yaw in the pose table's frame), and where "
                  "on the map the bridge placed it")  # fmt: skip
