@@ -135,9 +135,9 @@ def run_on_foreign_robot(tmp_path: Path, domains: tuple[int, int], *, action: bo
         # AMCL is on the graph: odometry (frame odom, its origin where the robot started) never placed the robot
         assert not opportune.find("in frame .odom."), opportune.text
     finally:
-        if opportune is not None:
-            assert opportune.stop(shown=120) == 0
+        code = opportune.stop(shown=120) if opportune is not None else None
         robot.stop()
+    assert code == 0, "opportune up did not stop cleanly on Ctrl-C"
     # the deployment's recording holds what the robot said: the abort, and through the action its result
     heard = recorded(tmp_path, "data/ros2/heard")
     assert any(m.get("status") == "ABORTED" and m.get("send") for m in heard), heard[-5:]
