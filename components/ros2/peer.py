@@ -38,6 +38,7 @@ from opportune.schemas.ros2 import (
     Ros2Cancel,
     Ros2CancelReply,
     Ros2Goal,
+    Ros2GoalResult,
     Ros2GoalStatus,
     Ros2Pose,
 )
@@ -98,6 +99,7 @@ class Ros2Bridge(Layer):
                  "mission clock on /clock" if config.publish_clock else "ROS time is wall time",
                  len(config.operations))  # fmt: skip
         missing = self.ros.wait_for_nav2(config.wait_for_nav2_s)
+        self.core.sources.amcl_present = self.ros.amcl_publishers() > 0
         if missing:
             log.warning("Nav2 not seen on ROS domain %d after %.0f s (no %s): ready all the same; a goal sent "
                         "before it is there is sent again, then fails", domain, config.wait_for_nav2_s,
@@ -163,7 +165,7 @@ class Ros2Bridge(Layer):
         x, y, yaw, topic, stamp_s, frame = item
         now = self.link.now()
         if not self.core.sources.positions(topic):
-            self.core.on_pose(x, y, yaw, now, topic=topic)  # odometry while AMCL gives the position: a sign of life
+            self.core.on_pose(x, y, yaw, now, topic=topic, stamp_s=stamp_s)  # odometry while AMCL gives the position: a sign of life
             return
         source = self.config.amcl_topic if topic == "amcl" else self.config.odom_topic
         if frame and frame != self.table.frame and (source, frame) not in self.frames_warned:
@@ -171,7 +173,7 @@ class Ros2Bridge(Layer):
             log.warning("poses on %s are in frame %r, the pose table's in %r: they are taken as they are, so "
                         "the robot's places are only as right as %s is to %s", source, frame, self.table.frame,
                         frame, self.table.frame)  # fmt: skip
-        self._do(self.core.on_pose(x, y, yaw, now, self.ros_now(), topic=topic))
+        self._do(self.core.on_pose(x, y, yaw, now, self.ros_now(), topic=topic, stamp_s=stamp_s))
         wall = time.monotonic()
         place = self.core.place
         if place is not None and wall - self.recorded_pose_at >= self.config.record_pose_period_s:
@@ -199,7 +201,9 @@ class Ros2Bridge(Layer):
 
     def on_outcome(self, item: tuple[str, int, str]) -> None:
         uuid, status, said = item
-        log.info("result of %s: %s %s", uuid[:8], STATUS_NAMES.get(status, status), said)
+        name = STATUS_NAMES.get(status, "OTHER")
+        log.info("result of %s: %s %s", uuid[:8], name, said)
+        self.link.publish("heard", Ros2GoalResult(t_s=self.link.now(), uuid=uuid, status=name, said=said[:2000]))  # type: ignore[arg-type]
         self._do(self.core.outcome(uuid, said, self.link.now()))
 
     def on_rejected(self, uuid: str) -> None:
@@ -218,13 +222,9 @@ class Ros2Bridge(Layer):
         for result in self.ops.tick(now):
             self._result(result)
         wall = time.monotonic()
-        if self.core.move is not None and self.nav2_seen and wall - self.gone_check_at >= GONE_CHECK_S:
+        if wall - self.gone_check_at >= GONE_CHECK_S:
             self.gone_check_at = wall
-            if self.ros.status_publishers() == 0:
-                self.nav2_seen = False
-                topic = self.ros.resolve(self.config.status_topic)
-                self._do(self.core.nav2_gone(now, f"Nav2 went away during the move: {topic} has no publisher "
-                                                  "any more (its navigator stopped, or the robot's computer)"))  # fmt: skip
+            self._look_at_the_graph(now)
         since = wall - self.markers_at
         if (self.markers_due and since >= MARKERS_AT_MOST_S) or since >= self.config.markers_period_s:
             self.markers_due, self.markers_at = False, wall
@@ -233,6 +233,15 @@ class Ros2Bridge(Layer):
         standing = self.core.pose_now(now)
         if standing is not None:
             self.up.offer(standing)  # the period's: a layer attached later hears it soon
+
+    def _look_at_the_graph(self, now: float) -> None:
+        """Whether AMCL is there (then odometry is no position: .sources), and whether Nav2 went away mid-move."""
+        self.core.sources.amcl_present = self.ros.amcl_publishers() > 0
+        if self.core.move is not None and self.nav2_seen and self.ros.status_publishers() == 0:
+            self.nav2_seen = False
+            topic = self.ros.resolve(self.config.status_topic)
+            self._do(self.core.nav2_gone(now, f"Nav2 went away during the move: {topic} has no publisher "
+                                              "any more (its navigator stopped, or the robot's computer)"))  # fmt: skip
 
     def close(self) -> None:
         self.ros.close()

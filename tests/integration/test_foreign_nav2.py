@@ -10,6 +10,7 @@ deploy/ros2.toml with the bridge's namespace and domain set), run as a person ru
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import sys
@@ -131,10 +132,32 @@ def run_on_foreign_robot(tmp_path: Path, domains: tuple[int, int], *, action: bo
             assert "Nav2 aborted the goal to Office101" in why and "ABORTED" in why, why
             if action:  # the action's result: Nav2's own word on why
                 assert "error_code 9000: no way to (0.00, 60.00)" in why, why
+        # AMCL is on the graph: odometry (frame odom, its origin where the robot started) never placed the robot
+        assert not opportune.find("in frame .odom."), opportune.text
     finally:
-        if opportune is not None:
-            assert opportune.stop(shown=120) == 0
+        code = opportune.stop(shown=120) if opportune is not None else None
         robot.stop()
+    assert code == 0, "opportune up did not stop cleanly on Ctrl-C"
+    # the deployment's recording holds what the robot said: the abort, and through the action its result
+    heard = recorded(tmp_path, "data/ros2/heard")
+    assert any(m.get("status") == "ABORTED" and m.get("send") for m in heard), heard[-5:]
+    if action:
+        results = [m for m in heard if "said" in m]
+        assert any(r["status"] == "ABORTED" and r["said"] == "error_code 9000: no way to (0.00, 60.00)"
+                   for r in results), results  # fmt: skip
+        assert any(r["status"] == "SUCCEEDED" for r in results), results
+
+
+def recorded(folder: Path, key: str) -> list[dict]:
+    """Every message on ``key`` in the recordings under ``folder``, read by the official MCAP reader."""
+    from mcap.reader import make_reader
+
+    out: list[dict] = []
+    for path in sorted(folder.rglob("*.mcap")):
+        with open(path, "rb") as f:
+            out += [json.loads(m.data) for _, channel, m in make_reader(f).iter_messages() if channel.topic.endswith(key)]
+    assert out, f"nothing on {key} in {sorted(folder.rglob('*.mcap'))}"
+    return out
 
 
 def test_opportune_up_ros2_drives_a_nav2_robot_written_by_someone_else(domain, tmp_path):

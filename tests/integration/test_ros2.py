@@ -157,6 +157,18 @@ def test_a_lost_localization_fails_the_subtask_and_stops_the_robot(ros2):
     assert reply.meaning == "ERROR_NONE" and cancel.uuid in reply.canceling
 
 
+def test_amcl_silent_while_the_robot_drives_on_is_a_lost_localization(ros2):
+    # 20 s of ROS time into its first goal AMCL stops; odometry goes on, showing the robot driving
+    robot = ros2(rosbot={"lose_pose_at_goal": 1, "lose_after_s": 20.0, "speed_mps": 0.1, "odom_when_lost": True},
+                 navigation={"lost_after_s": 0.5})  # fmt: skip
+    task = robot.submit("Lab")
+    cancelled = robot.ended(task)
+    assert cancelled.state == "cancelled" and "the robot's localization is lost" in cancelled.reason, cancelled
+    assert "AMCL published no pose" in cancelled.reason and "odometry says the robot moved" in cancelled.reason
+    (cancel,) = robot.sent(Ros2Cancel)  # and the robot was stopped
+    assert cancel.why == "the robot is lost"
+
+
 def test_a_cancelled_task_reaches_the_robot_as_cancel_goal(ros2):
     robot = ros2()
     task = robot.submit("Lab")
@@ -166,7 +178,8 @@ def test_a_cancelled_task_reaches_the_robot_as_cancel_goal(ros2):
     assert robot.ended(task).state == "cancelled"
     robot.until("cancel_goal sent", lambda: robot.sent(Ros2Cancel))
     (cancel,) = robot.sent(Ros2Cancel)
-    assert cancel.why == "stopped by the layer above"
+    # at once, or when Nav2 showed the goal if the stop came before (on /goal_pose its UUID is Nav2's)
+    assert cancel.why in ("stopped by the layer above", "stopped by the layer above, before Nav2 showed the goal")
     robot.until("Nav2's CANCELED", lambda: any(h.uuid == cancel.uuid and h.status == "CANCELED"
                                                for h in robot.heard_of(Ros2GoalStatus)))  # fmt: skip
     robot.until("the cancel's reply", lambda: any(r.uuid == cancel.uuid for r in robot.heard_of(Ros2CancelReply)))
