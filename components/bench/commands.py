@@ -15,6 +15,7 @@ from opportune.components.runtime.datadir import results_dir
 
 from .chaos.plan import KINDS
 from .limits_bench import CASES
+from .mornings_options import mornings_arguments
 from .sets import CONFIGS, SETS
 
 
@@ -251,14 +252,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     m = which.add_parser("mornings", help="seeded random mornings in process, each run twice (issue 19's figures)")
     mornings_arguments(m)
     m.set_defaults(run=_mornings)
-
-
-def mornings_arguments(ap: argparse.ArgumentParser) -> None:
-    """``bench mornings``'s options (also those of ``python -m ...mornings_bench``, run on older trees)."""
-    ap.add_argument("--seeds", default="1-12", help="a range A-B or a comma list (default 1-12)")
-    ap.add_argument("--repeat", type=int, default=2, help="runs of each morning (default 2)")
-    ap.add_argument("--label", default="this tree", help="the table's title")
-    ap.add_argument("--out", type=Path, help="also write the rows as JSON here")
 
 
 # -- each bench's run: its module is imported only when it runs ------------------

@@ -19,6 +19,7 @@ import time
 from dataclasses import asdict
 
 from .mornings import MORNING, morning
+from .mornings_options import mornings_arguments
 from .play import BENCH_OPTIONS, Measures, measure, play
 
 COLUMNS = ("done", "weighted_done", "cancelled", "cancelled_soon", "largest_repair", "broken")
@@ -74,8 +75,6 @@ def _fmt(x: object) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="opportune bench mornings", description=__doc__)
-    from .commands import mornings_arguments
-
     mornings_arguments(ap)
     return run(ap.parse_args(argv))
 

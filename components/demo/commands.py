@@ -15,7 +15,8 @@ import time
 
 from opportune.components.errors import InputError
 from opportune.components.exits import EXIT_FAILED
-from opportune.components.launcher.commands import console, launch_options, peer_level, stopped
+from opportune.components.launcher.commands import console, launch_options, peer_level
+from opportune.components.launcher.failures import stopped
 from opportune.components.runtime.clock import format_mission as hms
 from opportune.components.runtime.datadir import data_dir, prune_old_journals
 from opportune.components.runtime.signals import stop_on_signals

@@ -141,9 +141,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _attach(args: argparse.Namespace) -> int:
     from opportune.components.runtime.signals import stop_on_signals
 
-    from .commands import stopped
     from .deployment import find_deployment
     from .discovery import ROBOT_ENV, resolve
+    from .failures import stopped
     from .launch import Launch, LaunchError
 
     deployment = find_deployment(args.file)

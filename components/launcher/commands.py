@@ -18,7 +18,7 @@ import sys
 from typing import Any
 
 from opportune.components.errors import InputError
-from opportune.components.exits import EXIT_FAILED, EXIT_OK
+from opportune.components.exits import EXIT_FAILED
 from opportune.components.runtime.datadir import data_dir, prune_old_journals
 from opportune.components.runtime.signals import stop_on_signals
 from opportune.schemas.common import Error
@@ -83,6 +83,7 @@ def launch_options(p: argparse.ArgumentParser) -> None:
 def _up(args: argparse.Namespace) -> int:
     from .deployment import find_deployment
     from .discovery import already_running
+    from .failures import stopped
     from .launch import Launch, LaunchError
 
     deployment = find_deployment(args.deployment)
@@ -174,12 +175,3 @@ def _router(args: argparse.Namespace) -> int:
     from .router import run_router
 
     return run_router(args.zenoh, args.listen, stop_on_signals(), out=lambda line: print(line, flush=True))
-
-
-def stopped(codes: dict[str, int], failure: str | None) -> int:
-    bad = {name: code for name, code in codes.items() if code != 0}
-    if bad:
-        print("stopped, but " + ", ".join(f"{n} exited {c}" for n, c in bad.items()), file=sys.stderr)
-    else:
-        print(f"stopped {len(codes)} peers cleanly")
-    return EXIT_FAILED if bad or failure else EXIT_OK

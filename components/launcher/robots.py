@@ -28,14 +28,13 @@ and a fault names the template's place (``robots.starts[3]``,
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import msgspec
 
 from opportune.schemas.common import Error
 
-if TYPE_CHECKING:
-    from .deployment import DeploymentFile, PeerSpec
+from .spec import DeploymentError, DeploymentFile, PeerSpec
 
 Placed = list[tuple["PeerSpec", str]]  # each peer, and where the file says it
 
@@ -124,8 +123,6 @@ def _with_robots(peer: PeerSpec, names: list[str]) -> PeerSpec:
 def with_count(data: dict[str, Any], count: int, where: str) -> dict[str, Any]:
     """The file's data with its template's robots replaced by ``count`` of them;
     a fleet peer's own list of robots follows."""
-    from .deployment import DeploymentError
-
     template = data.get("robots")
     if not isinstance(template, dict):
         raise DeploymentError(Error(code="invalid_field", where=f"{where}, robots",

@@ -5,7 +5,10 @@ function, under ``TYPE_CHECKING``, relative or absolute; and so do the modules
 the launcher imports by name (its table of the built-in peers, whose configs it
 checks before it starts them).  An import moved into a function is therefore
 no way around a cycle.  A package is a folder of components/; a module at the
-top of components/ (``cli.py``, ``listing.py``) is a package of its own.
+top of components/ (``cli.py``, ``listing.py``) is a package of its own.  Modules
+import each other without a cycle too (components/, schemas/ and the
+``opportune`` package itself, components/entry/), so no module needs an import
+moved into a function to load.
 """
 
 from __future__ import annotations
@@ -28,18 +31,26 @@ DYNAMIC = {"components/launcher/deployment.py"}
 Edge = tuple[str, str]
 
 
+# where each folder installs (pyproject.toml's package-dir); entry/ is `opportune` itself
+INSTALLED = {COMPONENTS / "entry": "opportune", COMPONENTS: PREFIX, ROOT / "schemas": "opportune.schemas"}
+
+
 def module_name(path: Path) -> str:
-    parts = list(path.relative_to(COMPONENTS).with_suffix("").parts)
+    folder = next(f for f in INSTALLED if path.is_relative_to(f))
+    parts = list(path.relative_to(folder).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts = parts[:-1]
-    return ".".join([PREFIX, *parts])
+    return ".".join([INSTALLED[folder], *parts])
 
 
-MODULE_FILES = {module_name(p): p for p in COMPONENTS.rglob("*.py")}
+MODULE_FILES = {module_name(p): p for p in COMPONENTS.rglob("*.py") if not p.is_relative_to(COMPONENTS / "entry")}
+EVERY_MODULE = {module_name(p): p for folder in INSTALLED for p in folder.rglob("*.py")}
 
 
 def package_of(module: str) -> str | None:
     """The folder of components/ (or top-level module) a module belongs to; None outside."""
+    if module == "opportune.layer":  # the layer API's public module (components/entry/layer.py)
+        return "layer"
     parts = module.split(".")
     if parts[:2] != PREFIX.split(".") or len(parts) < 3:
         return None
@@ -62,13 +73,13 @@ def imported(path: Path) -> Iterator[tuple[str, int]]:
                 source = node.module or ""
             for alias in node.names:
                 whole = f"{source}.{alias.name}"  # `from pkg import module` imports the module
-                yield (whole if whole in MODULE_FILES else source), node.lineno
+                yield (whole if whole in EVERY_MODULE else source), node.lineno
 
 
 def graph() -> dict[Edge, list[str]]:
     """(package, package) -> where: every import from one package of components/ into another."""
     edges: dict[Edge, list[str]] = defaultdict(list)
-    for module, path in MODULE_FILES.items():
+    for module, path in {**MODULE_FILES, "opportune.layer": COMPONENTS / "entry" / "layer.py"}.items():
         here = package_of(module)
         for target, line in imported(path):
             there = package_of(target)
@@ -126,6 +137,37 @@ def test_the_packages_of_components_import_each_other_without_a_cycle():
     assert not problems, "\n".join(problems)
 
 
+def module_graph() -> dict[Edge, list[str]]:
+    """(module, module) -> where: every import of one module of the product by another."""
+    edges: dict[Edge, list[str]] = defaultdict(list)
+    for module, path in EVERY_MODULE.items():
+        for target, line in imported(path):
+            if target in EVERY_MODULE and target != module:
+                edges[(module, target)].append(f"{path.relative_to(ROOT)}:{line}")
+    return edges
+
+
+def test_the_modules_import_each_other_without_a_cycle():
+    """Not only the packages: within one (launcher/deployment.py and robots.py, attach.py and
+    commands.py, bench's commands.py and mornings_bench.py had imports inside functions to
+    get round one), wherever the import is written."""
+    edges = module_graph()
+    problems = []
+    for group in cycles(edges):
+        inside = [f"  {a} -> {b}: {', '.join(edges[(a, b)][:3])}" for a in group for b in group if (a, b) in edges]
+        problems.append(f"a cycle between {', '.join(group)}:\n" + "\n".join(inside))
+    assert not problems, "\n".join(problems)
+
+
+def test_the_module_walk_counts_the_layer_api_and_imports_inside_functions():
+    edges = module_graph()
+    assert ("opportune.layer", f"{PREFIX}.layer.api") in edges  # the public module, components/entry/layer.py
+    assert (f"{PREFIX}.task.peer", "opportune.layer") in edges
+    assert ("opportune.schemas.keys", "opportune.schemas.topics") in edges
+    # bench/commands.py imports each bench's module only inside the function that runs it
+    assert (f"{PREFIX}.bench.commands", f"{PREFIX}.bench.mornings_bench") in edges
+
+
 def test_the_walk_sees_imports_inside_functions_and_finds_a_cycle():
     edges = graph()
     # cli.py imports the scheduler only inside the functions of `solve` and `check`
@@ -134,6 +176,7 @@ def test_the_walk_sees_imports_inside_functions_and_finds_a_cycle():
     assert not any(m and m.startswith(f"{PREFIX}.scheduler") for m in top_level)
     assert ("cli", "scheduler") in edges
     assert ("launcher", "recorder") in edges  # from the launcher's table of built-in peers
+    assert ("task", "layer") in edges  # through opportune.layer, the layer API's public module
     assert cycles({("a", "b"), ("b", "c"), ("c", "a"), ("c", "d")}) == [["a", "b", "c"]]
     assert cycles({("a", "b"), ("b", "c")}) == []
 
