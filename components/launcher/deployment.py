@@ -244,6 +244,10 @@ def load_deployment(path: Path, robots: int | None = None, demo: bool = False) -
             cfg.setdefault("takeover", takeover)
         if p.kind in ("recorder", "task"):  # names the recording, the journal
             cfg.setdefault("deployment", _named(path))
+        if p.kind == "recorder" and spec.recording is not None and not p.module:
+            own = cfg.get("limits", {})  # not a table: left for the check below to name
+            if isinstance(own, dict):
+                cfg["limits"] = {**msgspec.to_builtins(spec.recording), **own}
         if p.kind == "world" and str(cfg.get("scenario", "")).endswith(".toml"):
             cfg["scenario"] = str(resolve(cfg["scenario"], "scenarios", path))
         for key in (*_DATA_FILES, "poses"):  # a data file's path is relative to the deployment file, as a scenario's

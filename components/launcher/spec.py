@@ -9,6 +9,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 
 from opportune.components.errors import InputError
+from opportune.components.recorder.bounds import Limits
 from opportune.schemas.common import Error, Name, Text
 
 Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder", "fleet", "layer"]
@@ -99,6 +100,10 @@ class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_f
     # A recorder peer joins unless the file lists its own or says record = false
     # (components/recorder; docs/recording.md).
     record: bool = True
+    # The recorder's bounds (components/recorder/bounds.py): split by size and duration,
+    # retention, the free-space floor, compression; a recorder listed with limits of its
+    # own keeps those it names.
+    recording: Limits | None = None
     peers: list[PeerSpec] = []
     robots: RobotTemplate | None = None  # expanded into peers when the file is loaded
     hosts: dict[Name, HostSpec] = {}

@@ -46,8 +46,9 @@ def _forward(
         i = p.depends[k]
         if i is not None:
             s = max(s, ends[pos[i]] + p.gap)
-        e = s + p.operation[k] + (travel if travel is not None else 10**6) + (p.inner(k) or 0)
-        if travel is None or e > p.wmax[k]:
+        e = max(s + p.operation[k] + (travel if travel is not None else 10**6) + (p.inner(k) or 0),
+                p.earliest_end(k))  # fmt: skip
+        if travel is None or e > p.wmax[k] or not p.arrives_in_time(k, s, travel):
             ok = False
         c = p.cooldown[k]
         if i is not None and c is not None and e - ends[pos[i]] > c:
@@ -58,8 +59,24 @@ def _forward(
     return total, ok
 
 
+def _arrives_late(p: Problem, order: Sequence[int], r: int, ends: list[int]) -> bool:
+    """Whether ``order[r]`` sets off so late (after its predecessor's end) that it misses its latest service
+    start: set-offs only rise as the prefix changes, so nothing after it mends that."""
+    if not p.serve_by or p.serve_by[order[r]] is None:
+        return False
+    prev = order[r - 1] if r else None
+    s = max(p.wmin[order[r]], p.origin_time, (ends[r - 1] if r else p.origin_time - p.gap) + p.gap)
+    travel = p.travel_in(prev, order[r])
+    return travel is not None and not p.arrives_in_time(order[r], s, travel)
+
+
 def improve(
-    p: Problem, order: list[int], deadline: float, width: int | None = None, widen: bool = True
+    p: Problem,
+    order: list[int],
+    deadline: float,
+    width: int | None = None,
+    widen: bool = True,
+    enough: int | None = None,
 ) -> list[int]:
     """``order`` improved window by window until no window helps or the deadline.
 
@@ -67,6 +84,8 @@ def improve(
     a wider window and shifted starts (a window one wider has about ``width``
     times as many orders), up to three steps wider; any improvement goes back
     to the first width.  Without, it stops at the first local optimum.
+    It stops at once when its best costs no more than ``enough`` (a lower
+    bound: the best is then optimal, and searching on proves nothing more).
     """
     n = len(order)
     if n < 3:
@@ -83,8 +102,8 @@ def improve(
         step = max(1, w // 2)
         shift = (w - w0) * step // 4
         for r in range(shift % step, n - 1, step):
-            if time.perf_counter() > deadline:
-                break
+            if time.perf_counter() > deadline or (enough is not None and best_cost <= enough):
+                return best
             found = _best_window(p, best, r, min(w, n - r), best_cost, deadline)
             if found is not None:
                 best, best_cost = found
@@ -108,8 +127,8 @@ def _best_window(
     cooled = {
         k: [j for j in range(p.n) if p.depends[j] == k and p.cooldown[j] is not None] for k in window
     }
-    suffix_floor = sum(p.priority[k] * (p.wmin[k] + p.min_duration(k)) for k in order[r + w :])
-    floor = {k: p.priority[k] * (p.wmin[k] + p.min_duration(k)) for k in window}
+    suffix_floor = sum(p.priority[k] * p.earliest_end(k) for k in order[r + w :])
+    floor = {k: p.priority[k] * p.earliest_end(k) for k in window}
     found: list[tuple[list[int], int]] = []
     best = [incumbent]
     cand = list(order)
@@ -147,7 +166,7 @@ def _best_window(
             cand[r + depth] = k
             pos[k] = r + depth
             added, ok = _forward(p, cand, pos, r + depth, ends, r + depth + 1)
-            if not ok and ends[r + depth] > p.wmax[k]:
+            if not ok and (ends[r + depth] > p.wmax[k] or _arrives_late(p, cand, r + depth, ends)):
                 continue  # too late already: only rises from here
             c = partial + added
             new_floor = rest_floor - floor[k]
