@@ -24,7 +24,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, Any, Protocol
 
 import zenoh
 from mcap.writer import CompressionType, Writer
@@ -34,9 +34,6 @@ from opportune.schemas.codec import DecodeError, decode
 from opportune.schemas.records import TopicSchema
 
 from .channels import Channels, Record, liveliness_record
-
-if TYPE_CHECKING:
-    from .rotation import Rotation
 
 log = logging.getLogger("opportune.recorder")
 
@@ -133,6 +130,23 @@ class RecordingFile:
 Item = tuple[str, str, str, bytes, int, int | None]
 
 
+class Sink(Protocol):
+    """Where a :class:`ThreadedWriter` writes: one :class:`RecordingFile`, or a rotation of
+    them (rotation.py, which builds on this module: so it is named by what it does here)."""
+
+    messages: int
+
+    @property
+    def schema_json(self) -> Callable[[str], dict[str, Any]] | None: ...
+    @schema_json.setter
+    def schema_json(self, fn: Callable[[str], dict[str, Any]]) -> None: ...
+
+    def add(self, record: Record) -> None: ...
+    def metadata(self, name: str, data: dict[str, str]) -> None: ...
+    def flush(self) -> None: ...
+    def close(self) -> None: ...
+
+
 class ThreadedWriter:
     """A queue in front of a :class:`RecordingFile`, drained by one thread.
 
@@ -142,7 +156,7 @@ class ThreadedWriter:
 
     def __init__(
         self,
-        file: RecordingFile | Rotation,
+        file: Sink,
         flush_s: float = FLUSH_S,
         channels: Channels | None = None,
         ask: Callable[[str, str], None] | None = None,
