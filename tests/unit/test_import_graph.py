@@ -186,9 +186,10 @@ def test_modules_are_imported_by_name_only_where_the_launcher_loads_peers():
     found = []
     for path in MODULE_FILES.values():
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            name = node.func.attr if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) else (
-                node.func.id if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) else ""
-            )
+            if not isinstance(node, ast.Call):
+                continue
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else func.id if isinstance(func, ast.Name) else ""
             if name in ("import_module", "__import__"):
                 found.append(f"{path.relative_to(ROOT)}:{node.lineno}")
     assert found and all(place.rsplit(":", 1)[0] in DYNAMIC for place in found), found

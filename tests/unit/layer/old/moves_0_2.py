@@ -1,5 +1,7 @@
 # docs/layers.md's example layer as version 0.2 documented it (git show 7c44f9c:docs/layers.md), word for word:
-# tests/unit/layer/test_old_layers.py runs it on this version's API. Not to be brought up to date.
+# tests/unit/layer/test_old_layers.py runs it on this version's API. Not to be brought up to date, so not
+# type-checked either (its Config named twice and its set of str | None are its author's).
+# mypy: ignore-errors
 """Counts the robot's moves and publishes the count."""
 import sys
 
