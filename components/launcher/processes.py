@@ -55,7 +55,18 @@ class Peer:
 class ProcessGroup:
     """The processes of one launch's peers, and the launcher's own console lines."""
 
-    def __init__(self, labels: Sequence[str], echo: Callable[[str], None] | None, logs: Path | None) -> None:
+    def __init__(
+        self,
+        labels: Sequence[str],
+        echo: Callable[[str], None] | None,
+        logs: Path | None,
+        *,
+        popen: Callable[..., subprocess.Popen[str]] = subprocess.Popen,
+        killpg: Callable[[int, int], None] = os.killpg,
+    ) -> None:
+        # how a process is started and a process group killed: the operating system's,
+        # or a unit test's fakes (tests/unit/launcher/test_processes.py)
+        self.popen, self.killpg = popen, killpg
         self.peers: list[Peer] = []
         self.echo = echo  # where the peers' lines go, prefixed with their names (None: nowhere)
         self.logs = logs  # the folder of the peers' log files and the launcher's own (None: no files)
@@ -95,11 +106,10 @@ class ProcessGroup:
         p.process.stdin.close()
         p.ready = True
 
-    @staticmethod
-    def kill(p: Peer) -> None:
+    def kill(self, p: Peer) -> None:
         """SIGKILL ``p``'s process group (a frozen peer), and reap it."""
         with contextlib.suppress(ProcessLookupError):
-            os.killpg(p.process.pid, signal.SIGKILL)
+            self.killpg(p.process.pid, signal.SIGKILL)
         p.process.wait()
 
     def stop(self, grace_s: float = STOP_GRACE_S) -> dict[str, int]:
@@ -153,7 +163,7 @@ class ProcessGroup:
         # right after its fork and closes inherited descriptors, so the child
         # opens its own session cleanly (docs/zenoh.md's "no fork after a session is open" is
         # about a fork that goes on running Python, as multiprocessing's fork does).
-        process = subprocess.Popen(
+        process = self.popen(
             [sys.executable, "-m", spec.module_name(), "--config", msgspec.json.encode(config).decode()],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,

@@ -1,0 +1,143 @@
+"""A launch's processes (components/launcher/processes.py) on fakes: no process is started.
+
+The group is given a fake ``popen`` (a process whose output, exit and
+patience the test sets) and a fake ``killpg``, so what is checked is what it
+does with them: the command line a peer is started with, its lines read into
+its tail, its log file and the console; the epoch on its stdin; SIGTERM to
+every peer, the last started first, and SIGKILL to its process group for one
+that does not stop in time; a restart in the old one's place; the first exit
+named with its last lines."""
+
+from __future__ import annotations
+
+import io
+import json
+import signal
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, cast
+
+import msgspec
+import pytest
+
+from opportune.components.launcher.deployment import PeerSpec
+from opportune.components.launcher.failures import LaunchError
+from opportune.components.launcher.processes import ProcessGroup
+
+
+class FakeProcess:
+    pids = iter(range(4_200_000, 4_300_000))  # above any pid_max (4194304): never a real process
+
+    def __init__(self, argv: list[str], lines: str = "", stubborn: bool = False) -> None:
+        self.argv = argv
+        self.pid = next(self.pids)
+        self.stdin = io.StringIO()
+        self.stdout = io.StringIO(lines)
+        self.code: int | None = None
+        self.stubborn = stubborn  # ignores SIGTERM
+        self.signals: list[int] = []
+
+    def poll(self) -> int | None:
+        return self.code
+
+    def send_signal(self, sig: int) -> None:
+        self.signals.append(sig)
+        if not self.stubborn:
+            self.code = -sig
+
+    def wait(self, timeout: float | None = None) -> int:
+        if self.code is None:
+            raise subprocess.TimeoutExpired("peer", timeout or 0)
+        return self.code
+
+
+class World:
+    """The operating system as the group sees it: what was started and what was killed."""
+
+    def __init__(self, lines: str = "", stubborn: set[str] = frozenset()) -> None:  # type: ignore[assignment]
+        self.lines, self.stubborn = lines, stubborn
+        self.started: list[tuple[FakeProcess, dict[str, Any]]] = []
+        self.killed: list[tuple[int, int]] = []
+        self.closed_stdin: list[str] = []
+
+    def popen(self, argv: list[str], **options: Any) -> FakeProcess:
+        config = json.loads(argv[-1])
+        process = FakeProcess(argv, self.lines, stubborn=config["name"] in self.stubborn)
+        self.started.append((process, options))
+        return process
+
+    def killpg(self, pid: int, sig: int) -> None:
+        self.killed.append((pid, sig))
+        for process, _ in self.started:
+            if process.pid == pid:
+                process.code = -sig
+
+
+class Named(msgspec.Struct):
+    name: str
+
+
+def group(world: World, logs: Path | None = None, echo: list[str] | None = None) -> ProcessGroup:
+    return ProcessGroup(["task", "r1/user"], echo.append if echo is not None else None, logs,
+                        popen=cast(Callable[..., "subprocess.Popen[str]"], world.popen), killpg=world.killpg)  # fmt: skip
+
+
+def test_a_peer_is_started_as_its_module_with_its_config_and_its_lines_are_kept(tmp_path):
+    world, echoed = World(lines="hello\nready\n"), list[str]()
+    g = group(world, logs=tmp_path, echo=echoed)
+    p = g.spawn(PeerSpec(name="user", kind="user", robot="r1"), Named(name="user"))
+    assert p.reader is not None
+    p.reader.join(timeout=5)
+    (process, options) = world.started[0]
+    assert process.argv == [sys.executable, "-m", "opportune.components.user.peer", "--config", '{"name":"user"}']
+    assert options["start_new_session"] is True  # Ctrl-C reaches the launcher, which stops the peers
+    assert options["env"]["PYTHONUNBUFFERED"] == "1"
+    assert list(p.output) == ["hello", "ready"] and p.name == "r1/user"
+    assert echoed == ["r1/user | hello", "r1/user | ready"]  # padded to the widest label
+    g.close_streams(p)
+    assert (tmp_path / "r1.user.log").read_text() == "hello\nready\n"
+
+
+def test_the_epoch_goes_on_the_peers_stdin_which_is_then_closed():
+    world = World()
+    g = group(world)
+    p = g.spawn(PeerSpec(name="task", kind="task"), Named(name="task"))
+    stdin = p.process.stdin
+    assert isinstance(stdin, io.StringIO)
+    seen: list[str] = []
+    stdin.close = lambda: seen.append(stdin.getvalue())  # type: ignore[method-assign]
+    g.send_epoch(p, 1234.5)
+    assert seen == ["1234.5\n"] and p.ready
+
+
+def test_stop_terms_the_last_started_first_and_kills_the_group_of_one_that_does_not_stop(capsys):
+    world = World(stubborn={"user"})
+    g = group(world)
+    task = g.spawn(PeerSpec(name="task", kind="task"), Named(name="task"))
+    user = g.spawn(PeerSpec(name="user", kind="user"), Named(name="user"))
+    codes = g.stop(grace_s=0.0)
+    assert [sig for process, _ in world.started for sig in process.signals] == [signal.SIGTERM, signal.SIGTERM]
+    assert world.killed == [(user.process.pid, signal.SIGKILL)]  # the stubborn one, by its process group
+    assert codes == {"user": -signal.SIGKILL, "task": -signal.SIGTERM}
+    assert list(codes) == ["user", "task"]  # the last started first
+    assert "peer user did not stop within 0 s; killing it" in capsys.readouterr().err
+    assert task.process.poll() is not None
+
+
+def test_a_restart_takes_the_old_ones_place_and_the_first_exit_is_named_with_its_lines():
+    world = World(lines="boom: no map\n")
+    g = group(world)
+    first = g.spawn(PeerSpec(name="task", kind="task"), Named(name="task"))
+    g.spawn(PeerSpec(name="user", kind="user"), Named(name="user"))
+    fresh = g.replace(first, Named(name="task"))
+    assert g.peers[0] is fresh and fresh.process is not first.process and len(world.started) == 3
+    assert fresh.reader is not None
+    fresh.reader.join(timeout=5)
+    g.first_exit()  # nobody has exited: nothing to say
+    cast(FakeProcess, fresh.process).code = 2
+    with pytest.raises(LaunchError, match=r"peer task \(task\) exited with code 2 before it was ready") as err:
+        g.first_exit(when="before it was ready")
+    assert "boom: no map" in str(err.value)
+    assert g.peer("task") is fresh and g.peer("nobody") is None
