@@ -21,7 +21,7 @@ import re
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar, cast
+from typing import Any, TypeVar, cast
 
 from . import topics
 from .topics import ALIVE, SCHEMA_SERVICE, Topic
@@ -54,7 +54,7 @@ def _warn(old: str, new: str) -> None:
     warnings.warn(f"{old} is deprecated since 0.3.0 and goes in 0.4.0: use {new}", DeprecationWarning, stacklevel=3)
 
 
-def _was(topic: Topic) -> Callable[[KeyMethod], KeyMethod]:
+def _was(topic: Topic[Any, Any]) -> Callable[[KeyMethod], KeyMethod]:
     """Version 0.1's ``Keys.<name>()`` for ``topic``'s row: warned, and carrying the row as
     ``topic`` (so that a 0.1 layer's ``ROLES = {"up": Keys.state}`` gets the role's type)."""
 
@@ -83,7 +83,7 @@ class Keys:
     def base(self) -> str:
         return f"{ROOT}/{self.robot}"
 
-    def of(self, topic: Topic, *chunks: str) -> str:
+    def of(self, topic: Topic[Any, Any], *chunks: str) -> str:
         """The key of ``topic`` in this namespace; its ``*`` filled with ``chunks`` when given.
 
         Without chunks, the pattern as it is (what a subscriber declares)."""
@@ -198,7 +198,7 @@ def all_robots_data() -> str:
     return f"{ROOT}/*/data/**"
 
 
-def every_robot(topic: Topic) -> str:
+def every_robot(topic: Topic[Any, Any]) -> str:
     """``topic``'s keys in every robot's namespace (``opportune/*/alive/*``): a fleet's, a router's."""
     return f"{ROOT}/*/{topic.pattern}"
 

@@ -33,7 +33,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from functools import cache
-from typing import Any, Literal
+from typing import Any, Generic, Literal, TypeVar
 
 from .clock import ClockStart, GetClock
 from .commands import SubtaskCommand
@@ -79,9 +79,16 @@ WATCHERS: tuple[Role, ...] = ("launcher", "observer", "dashboard", "recorder")
 RECORDERS: tuple[Role, ...] = ("launcher", "recorder")
 
 
+M = TypeVar("M")  # what a topic carries (a queryable: its request)
+R = TypeVar("R")  # a queryable's reply; None for a publication or a token
+
+
 @dataclass(frozen=True)
-class Topic:
-    """One row of the wire contract."""
+class Topic(Generic[M, R]):
+    """One row of the wire contract, typed by what it carries: ``Topic[RobotState, None]``,
+    ``Topic[SolveRequest, SolveReply]``.  The type parameters are what mypy checks a
+    layer's handlers against (opportune.layer's typed roles); ``message`` and ``reply``
+    are the same types at run time (a tagged union, so held as ``Any``)."""
 
     name: str  # the row's own name, stable (``status``)
     pattern: str  # under opportune/<robot>/ (``data/status/*``)
@@ -120,7 +127,7 @@ def _regex(pattern: str) -> re.Pattern[str]:
 
 
 def _pub(name: str, pattern: str, message: Any, schema: str, direction: Direction,
-         writers: tuple[Role, ...], readers: tuple[Role, ...], doc: str) -> Topic:  # fmt: skip
+         writers: tuple[Role, ...], readers: tuple[Role, ...], doc: str) -> Topic[Any, None]:  # fmt: skip
     return Topic(name, pattern, "publication", schema, message, direction, writers, readers, doc)
 
 
@@ -134,101 +141,101 @@ def publication(
     direction: Direction = "up",
     writers: tuple[Role, ...] = ("layer",),
     readers: tuple[Role, ...] = WATCHERS,
-) -> Topic:
+) -> Topic[Any, None]:
     """A topic a layer of one's own brings (docs/layers.md): published by the layer, read by watchers."""
     return Topic(name, pattern, "publication", schema, message, direction, writers, readers, doc)
 
 
-STATUS = _pub("status", "data/status/*", TaskStatus, "opportune.TaskStatus", "up", ("user", "fleet"),
+STATUS: Topic[TaskStatus, None] = _pub("status", "data/status/*", TaskStatus, "opportune.TaskStatus", "up", ("user", "fleet"),
               ("client", "fleet", *WATCHERS),
               "each task's status as it changes: accepted, scheduled (expected start and end), running, "
               "done, cancelled (why), rejected (why, with the request as asked and each fault's code and "
               "place)")  # fmt: skip
-POOL = _pub("pool", "data/pool", TaskPool, "opportune.TaskPool", "up", ("task",), ("user", *WATCHERS),
+POOL: Topic[TaskPool, None] = _pub("pool", "data/pool", TaskPool, "opportune.TaskPool", "up", ("task",), ("user", *WATCHERS),
             "every task, its state and expected times, the subtasks executed with their real times")  # fmt: skip
-SCHEDULE = _pub("schedule", "data/schedule", Schedule, "opportune.Schedule", "up", ("task",), ("navigation", *WATCHERS),
+SCHEDULE: Topic[Schedule, None] = _pub("schedule", "data/schedule", Schedule, "opportune.Schedule", "up", ("task",), ("navigation", *WATCHERS),
                 "the chain still to run, the running subtask first (with its real start)")  # fmt: skip
-STATE = _pub("state", "data/state", RobotState, "opportune.RobotState", "up", ("subtask",), ("task", "navigation", *WATCHERS),
+STATE: Topic[RobotState, None] = _pub("state", "data/state", RobotState, "opportune.RobotState", "up", ("subtask",), ("task", "navigation", *WATCHERS),
              "the generalized robot state: location, held objects, people seen, blocked paths, VIP, the "
              "running subtask with progress, how the last one finished; every 0.5 s and on every change")  # fmt: skip
-EVENTS = _pub("events", "data/events", Event, "opportune.Event", "up", ("task", "recorder"), WATCHERS,
+EVENTS: Topic[Event, None] = _pub("events", "data/events", Event, "opportune.Event", "up", ("task", "recorder"), WATCHERS,
               "the monitor's opportunities and failures: the state parameter, domain (every task listing it) "
               "or specific (one task), a detail")  # fmt: skip
-DECISIONS = _pub("decisions", "data/decisions", Decision, "opportune.Decision", "up", ("task",), WATCHERS,
+DECISIONS: Topic[Decision, None] = _pub("decisions", "data/decisions", Decision, "opportune.Decision", "up", ("task",), WATCHERS,
                  "each reschedule, interrupt, redo, relocate, cancel, reject or keep, with its reason, the "
                  "events that caused it, the policy step, the gains compared, the solve it led to")  # fmt: skip
-ASSIGNMENTS = _pub("assignments", "data/assignments", Assignment, "opportune.Assignment", "up", ("fleet",),
+ASSIGNMENTS: Topic[Assignment, None] = _pub("assignments", "data/assignments", Assignment, "opportune.Assignment", "up", ("fleet",),
                    WATCHERS, "a fleet layer's assignments and moves: which robot does which task, why, and "
                    "every robot's quote (docs/fleet.md)")  # fmt: skip
-LOG = _pub("log", "data/log", LogLine, "opportune.LogLine", "up", PEERS, WATCHERS,
+LOG: Topic[LogLine, None] = _pub("log", "data/log", LogLine, "opportune.LogLine", "up", PEERS, WATCHERS,
           "each peer's log lines (INFO and above), at most a few a second each (the rest counted as "
           "dropped): the dashboard shows them, the recorder writes them as foxglove.Log")  # fmt: skip
-COMMAND = _pub("command", "data/command", SubtaskCommand, "opportune.SubtaskCommand", "down", ("task",),
+COMMAND: Topic[SubtaskCommand, None] = _pub("command", "data/command", SubtaskCommand, "opportune.SubtaskCommand", "down", ("task",),
                ("subtask", *RECORDERS), "start or interrupt a subtask")  # fmt: skip
-WORLD = _pub("world", "data/world", WorldChange, "opportune.WorldChange", "down", ("world",),
+WORLD: Topic[WorldChange, None] = _pub("world", "data/world", WorldChange, "opportune.WorldChange", "down", ("world",),
              ("subtask", "dashboard", *RECORDERS), "a scenario's world changes: block, unblock, vip, vip_gone, lost, "
              "seen")  # fmt: skip
-NAV_GOAL = _pub("nav_goal", "data/nav/goal", NavCommand, "opportune.NavCommand", "down", ("subtask",),
+NAV_GOAL: Topic[NavCommand, None] = _pub("nav_goal", "data/nav/goal", NavCommand, "opportune.NavCommand", "down", ("subtask",),
                 ("navigation", *RECORDERS), "a goal for the navigation layer (go from start to a location, "
                 "avoiding paths), or stop")  # fmt: skip
-NAV_POSE = _pub("nav_pose", "data/nav/pose", Pose, "opportune.Pose", "up", ("navigation",), ("subtask", *WATCHERS),
+NAV_POSE: Topic[Pose, None] = _pub("nav_pose", "data/nav/pose", Pose, "opportune.Pose", "up", ("navigation",), ("subtask", *WATCHERS),
                 "the navigation layer's pose: a fraction of the way along an edge, the goal's status; "
                 "generalized by the subtask layer to a location")  # fmt: skip
-OP_GOAL = _pub("op_goal", "data/op/goal", OperationCommand, "opportune.OperationCommand", "down", ("subtask",),
+OP_GOAL: Topic[OperationCommand, None] = _pub("op_goal", "data/op/goal", OperationCommand, "opportune.OperationCommand", "down", ("subtask",),
                ("navigation", *RECORDERS), "an operation the layer below does (a ROS 2 robot's service), or stop "
                "it: for the subtask types a deployment names in operations_below")  # fmt: skip
-OP_RESULT = _pub("op_result", "data/op/result", OperationResult, "opportune.OperationResult", "up",
+OP_RESULT: Topic[OperationResult, None] = _pub("op_result", "data/op/result", OperationResult, "opportune.OperationResult", "up",
                  ("navigation",), ("subtask", *WATCHERS), "how an operation handed down ended: done, or failed "
                  "and why (the service's answer, or none)")  # fmt: skip
-ROS2_SENT = _pub("ros2_sent", "data/ros2/sent", Ros2Sent, "opportune.Ros2Sent", "record", ("navigation",),
+ROS2_SENT: Topic[Ros2Sent, None] = _pub("ros2_sent", "data/ros2/sent", Ros2Sent, "opportune.Ros2Sent", "record", ("navigation",),
                  RECORDERS, "what the ROS 2 bridge sent the robot: each Nav2 goal (a location's pose), cancel_goal, "
                  "operation service call (docs/ros2.md)")  # fmt: skip
-ROS2_HEARD = _pub("ros2_heard", "data/ros2/heard", Ros2Heard, "opportune.Ros2Heard", "record", ("navigation",),
+ROS2_HEARD: Topic[Ros2Heard, None] = _pub("ros2_heard", "data/ros2/heard", Ros2Heard, "opportune.Ros2Heard", "record", ("navigation",),
                   RECORDERS, "what the ROS 2 bridge heard: each Nav2 goal status change (ours or not), cancel "
                   "reply, service answer")  # fmt: skip
-ROS2_POSE = _pub("ros2_pose", "data/ros2/pose", Ros2Pose, "opportune.Ros2Pose", "record", ("navigation",),
+ROS2_POSE: Topic[Ros2Pose, None] = _pub("ros2_pose", "data/ros2/pose", Ros2Pose, "opportune.Ros2Pose", "record", ("navigation",),
                  RECORDERS, "the robot's pose as ROS said it (x, y, yaw in the pose table's frame), and where "
                  "on the map the bridge placed it")  # fmt: skip
-SOLVE_REQUEST = _pub("solve_request", "data/solve/request", SolveRequest, "opportune.SolveRequest", "record",
+SOLVE_REQUEST: Topic[SolveRequest, None] = _pub("solve_request", "data/solve/request", SolveRequest, "opportune.SolveRequest", "record",
                      ("task",), RECORDERS, "each solve the task layer asks for, published because queries are "
                      "not recorded (replay --check)")  # fmt: skip
-SOLVE_REPLY = _pub("solve_reply", "data/solve/reply", SolveReply, "opportune.SolveReply", "record", ("task",),
+SOLVE_REPLY: Topic[SolveReply, None] = _pub("solve_reply", "data/solve/reply", SolveReply, "opportune.SolveReply", "record", ("task",),
                    RECORDERS, "the scheduler's reply to each, as the task layer got it")  # fmt: skip
-USER_REQUEST = _pub("user_request", "data/user/request", UserRequest, "opportune.UserRequest", "record",
+USER_REQUEST: Topic[UserRequest, None] = _pub("user_request", "data/user/request", UserRequest, "opportune.UserRequest", "record",
                     ("user",), RECORDERS, "each request the user layer took on srv/user, as it decoded it "
                     "(replay --replace world)")  # fmt: skip
-USER_REPLY = _pub("user_reply", "data/user/reply", UserReply, "opportune.UserReply", "record", ("user",),
+USER_REPLY: Topic[UserReply, None] = _pub("user_reply", "data/user/reply", UserReply, "opportune.UserReply", "record", ("user",),
                   RECORDERS, "the user layer's reply to each, in the same order")  # fmt: skip
-REFUSED = _pub("refused", "data/refused", Refused, "opportune.Refused", "record", ("user", "fleet"), RECORDERS,
+REFUSED: Topic[Refused, None] = _pub("refused", "data/refused", Refused, "opportune.Refused", "record", ("user", "fleet"), RECORDERS,
                "an input refused because it did not decode or validate: the error and the payload's size, "
                "never its bytes")  # fmt: skip
 
-USER_SERVICE = Topic("user_service", "srv/user", "queryable", "opportune.UserRequest", UserRequest, "service",
+USER_SERVICE: Topic[UserRequest, UserReply] = Topic("user_service", "srv/user", "queryable", "opportune.UserRequest", UserRequest, "service",
                      ("user", "fleet"), ("client", "world", "fleet", "launcher", "dashboard"),
                      "submit or cancel a task: accepted {task_id}, or rejected {task_id, errors}; history: "
                      "the requests it rejected, whole (no pool holds them)",
                      "opportune.UserReply", UserReply)  # fmt: skip
-TASK_SERVICE = Topic("task_service", "srv/tasks", "queryable", "opportune.TaskLayerRequest", TaskLayerRequest,
+TASK_SERVICE: Topic[TaskLayerRequest, TaskLayerReply] = Topic("task_service", "srv/tasks", "queryable", "opportune.TaskLayerRequest", TaskLayerRequest,
                      "service", ("task", "fleet"), ("user", "fleet", "launcher", "dashboard"),
                      "add, cancel, snapshot, quote: the task layer's pool (a snapshot for clients, a quote "
                      "for a fleet's price)", "opportune.TaskLayerReply", TaskLayerReply)  # fmt: skip
-SOLVE_SERVICE = Topic("solve_service", "srv/solve", "queryable", "opportune.SolveRequest", SolveRequest,
+SOLVE_SERVICE: Topic[SolveRequest, SolveReply] = Topic("solve_service", "srv/solve", "queryable", "opportune.SolveRequest", SolveRequest,
                       "service", ("scheduler",), ("task", "fleet"), "solve a pool: the schedule and its "
                       "solution type", "opportune.SolveReply", SolveReply)  # fmt: skip
-CLOCK_SERVICE = Topic("clock_service", "srv/clock", "queryable", "opportune.GetClock", GetClock, "service",
+CLOCK_SERVICE: Topic[GetClock, ClockStart] = Topic("clock_service", "srv/clock", "queryable", "opportune.GetClock", GetClock, "service",
                       ("launcher",), ("launcher", "client", "observer", "dashboard"),
                       "the mission clock (epoch, speed) and the building's day (time zone, the moment mission "
                       "time 0 stands for), from every launcher of the deployment: the clock's owner for the "
                       "other hosts (docs/multihost.md), any for a client's times of day",
                       "opportune.ClockStart", ClockStart)  # fmt: skip
-SCHEMA_SERVICE = Topic("schema_service", "schema/*", "queryable", "opportune.GetSchema", GetSchema, "service",
+SCHEMA_SERVICE: Topic[GetSchema, TopicSchema] = Topic("schema_service", "schema/*", "queryable", "opportune.GetSchema", GetSchema, "service",
                        PEERS, ("recorder", "launcher", "observer", "dashboard"),
                        "the JSON Schema of a topic a layer brings, by schema name (docs/layers.md)",
                        "opportune.TopicSchema", TopicSchema)  # fmt: skip
-ALIVE = Topic("alive", "alive/*", "liveliness", "opportune.Liveliness", Liveliness, "presence", PEERS, EVERYONE,
+ALIVE: Topic[Liveliness, None] = Topic("alive", "alive/*", "liveliness", "opportune.Liveliness", Liveliness, "presence", PEERS, EVERYONE,
               "one token per peer, declared last: the peer is ready")  # fmt: skip
 
-TOPICS: tuple[Topic, ...] = (
+TOPICS: tuple[Topic[Any, Any], ...] = (
     STATUS, POOL, SCHEDULE, STATE, EVENTS, DECISIONS, ASSIGNMENTS, LOG, COMMAND, WORLD, NAV_GOAL, NAV_POSE,
     OP_GOAL, OP_RESULT, ROS2_SENT, ROS2_HEARD, ROS2_POSE, SOLVE_REQUEST, SOLVE_REPLY, USER_REQUEST, USER_REPLY, REFUSED,
     USER_SERVICE, TASK_SERVICE, SOLVE_SERVICE, CLOCK_SERVICE, SCHEMA_SERVICE, ALIVE,
@@ -240,7 +247,7 @@ def key_matches(pattern: str, key: str) -> bool:
     return _regex(pattern).match(key) is not None
 
 
-def topic_of(rest: str) -> Topic | None:
+def topic_of(rest: str) -> Topic[Any, Any] | None:
     """The row a key belongs to, from the part after ``opportune/<robot>/``; None if none."""
     for topic in TOPICS:
         if topic.matches(rest):

@@ -70,7 +70,7 @@ import warnings
 import weakref
 from collections.abc import Callable, Mapping
 from dataclasses import replace
-from typing import Any, ClassVar, TypeVar, overload
+from typing import Any, ClassVar, Generic, TypeVar, cast, overload
 
 import msgspec
 import zenoh
@@ -90,6 +90,10 @@ from .roles import WRITES, OldRole, Use, key_problems, layer_keys, use_of
 
 log = logging.getLogger("opportune.layer")
 T = TypeVar("T")
+M = TypeVar("M")  # what a role's topic carries (a queryable: its request)
+R = TypeVar("R")  # a queryable's reply
+# A role: its name in ROLES, or (typed, so mypy checks the handler or value) its Use.
+RoleOf = str | Use[Any, Any]
 
 
 # each config class's ROLES as read (its mapping, its uses): a 0.1 role warns once, not at every config
@@ -141,15 +145,28 @@ class Link:
         self._bring_topics()
 
     # -- keys and time ----------------------------------------------------------
-    def key(self, role: str, *chunks: str) -> str:
+    def name(self, role: RoleOf) -> str:
+        """A role's name: as given, or the one role of ``ROLES`` whose use it is."""
+        if isinstance(role, str):
+            return role
+        named = [name for name, use in self.roles.items() if use is role] or [
+            name for name, use in self.roles.items() if use == role]  # fmt: skip
+        if len(named) != 1:
+            raise KeyError(f"{'no role' if not named else 'roles ' + ', '.join(named)} of this layer "
+                           f"{'is' if not named else 'are'} {role.how} {role.topic.name}: name the role")  # fmt: skip
+        return named[0]
+
+    def key(self, role: RoleOf, *chunks: str) -> str:
         """The key expression of ``role``, its ``*`` filled with ``chunks``."""
+        role = self.name(role)
         try:
             key = self.keys[role]
         except KeyError:
             raise KeyError(f"this layer serves no role {role!r} (it serves {', '.join(self.keys)})") from None
         return fill(key, chunks) if chunks else key
 
-    def topic(self, role: str) -> Topic:
+    def topic(self, role: RoleOf) -> Topic[Any, Any]:
+        role = self.name(role)
         try:
             return self.roles[role].topic
         except KeyError:
@@ -168,14 +185,17 @@ class Link:
                                             encoding=encoding[:200]))  # fmt: skip
 
     @overload
+    def receive(self, role: Use[M, Any], handler: Callable[[M, zenoh.Sample], None]) -> None: ...
+    @overload
     def receive(self, role: str, handler: Callable[[Any, zenoh.Sample], None]) -> None: ...
     @overload
     def receive(self, role: str, handler: Any, old_handler: Callable[[Any, zenoh.Sample], None]) -> None: ...
 
-    def receive(self, role: str, handler: Any, old_handler: Callable[[Any, zenoh.Sample], None] | None = None) -> None:
+    def receive(self, role: RoleOf, handler: Any, old_handler: Callable[[Any, zenoh.Sample], None] | None = None) -> None:
         """Subscribe to ``role``; ``handler(value, sample)`` gets each payload decoded as the role's type.
 
         (0.1's ``receive(role, Type, handler)`` still works, warned: the payload decoded as ``Type``.)"""
+        role = self.name(role)
         tag = f"receive:{role}"
         if old_handler is not None:
             _deprecated("Link.receive(role, Type, handler)", "Link.receive(role, handler): the role's topic gives the type")
@@ -196,14 +216,34 @@ class Link:
         self._handlers[tag] = on_sample
         self.entities.append(self.rt.session.declare_subscriber(self.key(role), self.rt.enqueue(tag)))
 
+    @overload
+    def answer(
+        self,
+        role: Use[M, R],
+        handler: Callable[[M, zenoh.Query], R | None],
+        *,
+        refuse: Callable[[Error], R] | None = None,
+        answered: Callable[[M, R], None] | None = None,
+    ) -> None: ...
+    @overload
     def answer(
         self,
         role: str,
-        handler: Callable[[Any, zenoh.Query], msgspec.Struct | None],
-        old_handler: Callable[[Any, zenoh.Query], msgspec.Struct | None] | None = None,
+        handler: Callable[[Any, zenoh.Query], Any],
+        old_handler: Callable[[Any, zenoh.Query], Any] | None = None,
         *,
-        refuse: Callable[[Error], msgspec.Struct] | None = None,
-        answered: Callable[[Any, msgspec.Struct], None] | None = None,
+        refuse: Callable[[Error], Any] | None = None,
+        answered: Callable[[Any, Any], None] | None = None,
+    ) -> None: ...
+
+    def answer(
+        self,
+        role: RoleOf,
+        handler: Callable[[Any, zenoh.Query], Any],
+        old_handler: Callable[[Any, zenoh.Query], Any] | None = None,
+        *,
+        refuse: Callable[[Error], Any] | None = None,
+        answered: Callable[[Any, Any], None] | None = None,
     ) -> None:
         """A queryable on ``role``: ``handler(request, query)`` returns the reply, or None
         when the layer replies later itself (:meth:`reply`, after saving what it was told).
@@ -216,6 +256,7 @@ class Link:
 
         (0.1's ``answer(role, Type, handler)`` still works, warned: the request decoded as
         the role's topic says, which for a role of the table is that ``Type``.)"""
+        role = self.name(role)
         tag = f"answer:{role}"
         if old_handler is not None:
             _deprecated("Link.answer(role, Type, handler)", "Link.answer(role, handler): the role's topic gives the type")
@@ -256,17 +297,23 @@ class Link:
         else:
             answerer.reply(query, reply)
 
-    def reply(self, role: str, query: zenoh.Query, value: msgspec.Struct) -> None:
+    @overload
+    def reply(self, role: Use[Any, R], query: zenoh.Query, value: R) -> None: ...
+    @overload
+    def reply(self, role: str, query: zenoh.Query, value: msgspec.Struct) -> None: ...
+
+    def reply(self, role: RoleOf, query: zenoh.Query, value: Any) -> None:
         """Reply to a query of ``role`` kept earlier (its handler returned None), from any thread."""
-        self._answerer(role).reply(query, value)
+        self._answerer(self.name(role)).reply(query, value)
 
-    def reply_error(self, role: str, query: zenoh.Query, error: Error) -> None:
-        self._answerer(role).reply_error(query, error)
+    def reply_error(self, role: RoleOf, query: zenoh.Query, error: Error) -> None:
+        self._answerer(self.name(role)).reply_error(query, error)
 
-    def watch(self, role: str, handler: Callable[[bool, str], None]) -> None:
+    def watch(self, role: RoleOf, handler: Callable[[bool, str], None]) -> None:
         """Follow the liveliness tokens on ``role``: ``handler(present, key)`` when one appears or goes.
 
         Tokens already up when the layer starts are reported too (history)."""
+        role = self.name(role)
         tag = f"watch:{role}"
 
         def on_token(sample: zenoh.Sample) -> None:
@@ -278,19 +325,30 @@ class Link:
         )
 
     # -- asking -----------------------------------------------------------------
-    def asker(self, role: str) -> Asker[Any]:
+    def asker(self, role: RoleOf) -> Asker[Any]:
+        role = self.name(role)
         asker = self.askers.get(role)
         if asker is None:
             asker = self.askers[role] = Asker(self.rt.session, self.key(role), self.topic(role))
         return asker
 
-    def ask(self, role: str, request: msgspec.Struct, timeout_s: float, then: Callable[[Any], None]) -> None:
+    @overload
+    def ask(self, role: Use[M, R], request: M, timeout_s: float, then: Callable[[R | Error], None]) -> None: ...
+    @overload
+    def ask(self, role: str, request: msgspec.Struct, timeout_s: float, then: Callable[[Any], None]) -> None: ...
+
+    def ask(self, role: RoleOf, request: Any, timeout_s: float, then: Callable[[Any], None]) -> None:
         """Ask ``role``; ``then(reply or Error)`` runs on the main loop when the answer comes.
 
         The main loop goes on meanwhile: no layer waits on another layer."""
         self.asker(role).ask_then(request, timeout_s, lambda result: self.post("answered", (then, result)))
 
-    def ask_now(self, role: str, request: msgspec.Struct, timeout_s: float) -> Any:
+    @overload
+    def ask_now(self, role: Use[M, R], request: M, timeout_s: float) -> R | Error: ...
+    @overload
+    def ask_now(self, role: str, request: msgspec.Struct, timeout_s: float) -> Any: ...
+
+    def ask_now(self, role: RoleOf, request: Any, timeout_s: float) -> Any:
         """Ask ``role`` and wait: for a layer's own worker thread, never its main loop."""
         return self.asker(role).ask(request, timeout_s)
 
@@ -315,11 +373,17 @@ class Link:
         handler(item)
 
     # -- outputs ----------------------------------------------------------------
-    def publish(self, role: str, value: msgspec.Struct, *chunks: str) -> None:
+    @overload
+    def publish(self, role: Use[M, Any], value: M, *chunks: str) -> None: ...
+    @overload
+    def publish(self, role: str, value: msgspec.Struct, *chunks: str) -> None: ...
+
+    def publish(self, role: RoleOf, value: Any, *chunks: str) -> None:
         """Publish ``value`` on ``role`` (its ``*`` filled with ``chunks``), its schema in the encoding.
 
         (0.1's ``publish(role, value, schema, *chunks)`` still works, warned: one chunk more
         than the key has ``*`` is the schema name, which only a layer's own role needs.)"""
+        role = self.name(role)
         if len(chunks) == self.key(role).split("/").count("*") + 1:
             _deprecated("Link.publish(role, value, schema, *chunks)",
                         "Link.publish(role, value, *chunks): the role's topic names the schema")  # fmt: skip
@@ -333,14 +397,17 @@ class Link:
         outlet.put(value, *chunks)
 
     @overload
-    def upward(self, role: str, period_s: float) -> Upward: ...
+    def upward(self, role: Use[M, Any], period_s: float) -> Upward[M]: ...
     @overload
-    def upward(self, role: str, schema: str, /, period_s: float) -> Upward: ...
+    def upward(self, role: str, period_s: float) -> Upward[Any]: ...
+    @overload
+    def upward(self, role: str, schema: str, /, period_s: float) -> Upward[Any]: ...
 
-    def upward(self, role: str, *given: str | float, period_s: float | None = None) -> Upward:
+    def upward(self, role: RoleOf, *given: str | float, period_s: float | None = None) -> Upward[Any]:
         """The generalized state going up on ``role``, at once when changed and every ``period_s``.
 
         (0.1's ``upward(role, schema, period_s)`` still works, warned.)"""
+        role = self.name(role)
         if given and isinstance(given[0], str):
             _deprecated("Link.upward(role, schema, period_s)", "Link.upward(role, period_s): the role's topic names the schema")
             self._schemas[role] = given[0]
@@ -411,7 +478,7 @@ def _deprecated(old: str, new: str) -> None:
                   DeprecationWarning, stacklevel=3)  # fmt: skip
 
 
-class Upward:
+class Upward(Generic[M]):
     """A layer's generalized state, going up on one role.
 
     :meth:`offer` it after every change of what the layer knows: it is
@@ -422,7 +489,7 @@ class Upward:
 
     def __init__(self, link: Link, role: str, period_s: float) -> None:
         self.link, self.role, self.period_s = link, role, period_s
-        self.last: msgspec.Struct | None = None
+        self.last: M | None = None
         self.next_periodic = 0.0
         self.sent = 0
 
@@ -430,14 +497,14 @@ class Upward:
         """A periodic offer would go out now (so a costly state is built only then)."""
         return self.last is None or time.monotonic() >= self.next_periodic
 
-    def offer(self, state: msgspec.Struct, changed: bool = False) -> bool:
+    def offer(self, state: M, changed: bool = False) -> bool:
         wall = time.monotonic()
         if not (changed or self.last is None or wall >= self.next_periodic):
             return False
         self.next_periodic = wall + self.period_s
         self.last = state
         self.sent += 1
-        self.link.publish(self.role, state)
+        self.link.publish(self.role, cast(Any, state))  # the role named, the type checked at upward()
         return True
 
 

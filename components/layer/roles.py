@@ -29,12 +29,16 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Generic, Literal, TypeVar
 
 import zenoh
 
 from opportune.schemas.keys import ROOT, Keys, split
+from opportune.schemas.records import Liveliness
 from opportune.schemas.topics import ALIVE, WATCHERS, Topic, topic_of
+
+M = TypeVar("M")  # what a role's topic carries (a queryable: its request)
+R = TypeVar("R")  # a queryable's reply
 
 # "legacy": a 0.1 role, whose use is known only when the layer uses it (any that fits its kind)
 How = Literal["publish", "subscribe", "answer", "ask", "watch", "legacy"]
@@ -47,10 +51,14 @@ OldRole = Callable[[Keys], str]
 
 
 @dataclass(frozen=True)
-class Use:
-    """What a layer does on one role: the topic, and publish, subscribe, answer, ask or watch."""
+class Use(Generic[M, R]):
+    """What a layer does on one role: the topic, and publish, subscribe, answer, ask or watch.
 
-    topic: Topic
+    Typed by its topic: a layer that keeps its roles as values (``UP = publishes(topics.STATE)``,
+    ``ROLES = {"up": UP}``) and hands them to its link (``link.publish(UP, state)``) has each
+    value and handler checked by mypy against the topic's types."""
+
+    topic: Topic[M, R]
     how: How
     peer: str = ""  # watch: whose token by default (alive/<peer>); "" for every peer's
     old: OldRole | None = None  # a 0.1 role: its key, from the robot's Keys
@@ -74,23 +82,23 @@ class Use:
         return keys.of(self.topic)
 
 
-def publishes(topic: Topic) -> Use:
+def publishes(topic: Topic[M, R]) -> Use[M, R]:
     return Use(topic, "publish")
 
 
-def subscribes(topic: Topic) -> Use:
+def subscribes(topic: Topic[M, R]) -> Use[M, R]:
     return Use(topic, "subscribe")
 
 
-def answers(topic: Topic) -> Use:
+def answers(topic: Topic[M, R]) -> Use[M, R]:
     return Use(topic, "answer")
 
 
-def asks(topic: Topic) -> Use:
+def asks(topic: Topic[M, R]) -> Use[M, R]:
     return Use(topic, "ask")
 
 
-def watches(peer: str = "") -> Use:
+def watches(peer: str = "") -> Use[Liveliness, None]:
     return Use(ALIVE, "watch", peer)
 
 
