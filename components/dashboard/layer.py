@@ -24,7 +24,8 @@ from __future__ import annotations
 import logging
 import sys
 import threading
-from typing import TYPE_CHECKING, Annotated, Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
 import msgspec
 import zenoh
@@ -38,6 +39,7 @@ from opportune.layer import Layer, LayerConfig, Link, Use, asks, run_layer, subs
 from opportune.schemas import topics
 from opportune.schemas.codec import encode
 from opportune.schemas.common import Error, Name
+from opportune.schemas.fleet import Assignment
 from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted, Cancel, GetHistory, GetSnapshot, History, Rejected, Submit
@@ -51,6 +53,7 @@ if TYPE_CHECKING:
     from .web import Answered
 
 log = logging.getLogger("opportune.dashboard")
+M = TypeVar("M")  # what one of its roles carries
 
 # role -> its topic (schemas/topics.py): what the robots publish upward; these
 # roles may be pointed at opportune/*/... for a fleet
@@ -135,10 +138,18 @@ class Dashboard(Layer):
         self.snapshot_roles = {config.robot: "tasks", **{r: f"{r}.tasks" for r in config.robots}}
         for role in ["user", *self.snapshot_roles.values()]:
             link.asker(role)  # declared now, on this thread: the web threads then only ask
-        for role in ROBOT_ROLES:
-            link.receive(role, self._on(role))
-        link.receive("status", self._on("status"))
-        link.receive("assignments", self._on("assignments"))
+        # each role's values onto the board, typed by its topic (a Use finds its role by its topic)
+        b = self.board
+        link.receive(subscribes(topics.POOL), self._taking(b.take_pool))
+        link.receive(subscribes(topics.SCHEDULE), self._taking(b.take_schedule))
+        link.receive(subscribes(topics.STATE), self._taking(b.take_state))
+        link.receive(subscribes(topics.NAV_POSE), self._taking(b.take_pose))
+        link.receive(subscribes(topics.EVENTS), self._taking(b.take_event))
+        link.receive(subscribes(topics.DECISIONS), self._taking(b.take_decision))
+        link.receive(subscribes(topics.WORLD), self._taking(b.take_world))
+        link.receive(subscribes(topics.LOG), self._taking(b.take_log))
+        link.receive(subscribes(topics.STATUS), self._taking(b.take_status))
+        link.receive(subscribes(topics.ASSIGNMENTS), self._on_assignment)
         link.watch("alive", self._on_alive)
         self.hub = Hub()
         self.web = WebServer(make_app(self, self.hub, config.token), config.http_host, config.http_port)
@@ -148,33 +159,19 @@ class Dashboard(Layer):
         log.info("serving %s for %s", self.web.url, ", ".join(self.snapshot_roles))
 
     # -- what it hears (main loop) -------------------------------------------------
-    def _on(self, role: str) -> Any:
-        def handle(value: Any, sample: zenoh.Sample) -> None:
+    def _taking(self, take: Callable[[str, M], None]) -> Callable[[M, zenoh.Sample], None]:
+        """A robot role's handler: each value onto the board, for the robot whose namespace it came in."""
+
+        def handle(value: M, sample: zenoh.Sample) -> None:
             robot = str(sample.key_expr).split("/")[1]
             with self.lock:
-                b = self.board
-                if role == "pool":
-                    b.take_pool(robot, value)
-                elif role == "schedule":
-                    b.take_schedule(robot, value)
-                elif role == "state":
-                    b.take_state(robot, value)
-                elif role == "pose":
-                    b.take_pose(robot, value)
-                elif role == "events":
-                    b.take_event(robot, value)
-                elif role == "decisions":
-                    b.take_decision(robot, value)
-                elif role == "world":
-                    b.take_world(robot, value)
-                elif role == "logs":
-                    b.take_log(robot, value)
-                elif role == "status":
-                    b.take_status(robot, value)
-                elif role == "assignments":
-                    b.take_assignment(value)
+                take(robot, value)
 
         return handle
+
+    def _on_assignment(self, assignment: Assignment, sample: zenoh.Sample) -> None:
+        with self.lock:
+            self.board.take_assignment(assignment)
 
     def _on_alive(self, present: bool, key: str) -> None:
         parts = key.split("/")
