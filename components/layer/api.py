@@ -140,7 +140,7 @@ class Link:
         self.entities: list[Any] = []  # kept so nothing is undeclared before the session closes
         self.outlets: dict[str, Outlet] = {}
         self.askers: dict[str, Asker[Any]] = {}
-        self._handlers: dict[str, Callable[[Any], None]] = {"answered": lambda item: item[0](item[1])}
+        self._handlers: dict[str, Callable[[Any], None]] = {}  # what the layer's own threads post, by kind
         self._schemas: dict[str, str] = {}  # a 0.1 role's schema name, told by upward()
         self._bring_topics()
 
@@ -196,7 +196,6 @@ class Link:
 
         (0.1's ``receive(role, Type, handler)`` still works, warned: the payload decoded as ``Type``.)"""
         role = self.name(role)
-        tag = f"receive:{role}"
         if old_handler is not None:
             _deprecated("Link.receive(role, Type, handler)", "Link.receive(role, handler): the role's topic gives the type")
             kind, handler = handler, old_handler
@@ -213,8 +212,7 @@ class Link:
                 return
             handler(value, sample)
 
-        self._handlers[tag] = on_sample
-        self.entities.append(self.rt.session.declare_subscriber(self.key(role), self.rt.enqueue(tag)))
+        self.entities.append(self.rt.session.declare_subscriber(self.key(role), self.rt.enqueue(on_sample)))
 
     @overload
     def answer(
@@ -257,7 +255,6 @@ class Link:
         (0.1's ``answer(role, Type, handler)`` still works, warned: the request decoded as
         the role's topic says, which for a role of the table is that ``Type``.)"""
         role = self.name(role)
-        tag = f"answer:{role}"
         if old_handler is not None:
             _deprecated("Link.answer(role, Type, handler)", "Link.answer(role, handler): the role's topic gives the type")
             handler = old_handler
@@ -284,8 +281,7 @@ class Link:
             if answered is not None:
                 answered(request, reply)
 
-        self._handlers[tag] = on_query
-        self.entities.append(self.rt.session.declare_queryable(answerer.key, self.rt.enqueue(tag)))
+        self.entities.append(self.rt.session.declare_queryable(answerer.key, self.rt.enqueue(on_query)))
 
     def _answerer(self, role: str) -> Answerer:
         return Answerer(self.key(role), self.topic(role))
@@ -314,14 +310,12 @@ class Link:
 
         Tokens already up when the layer starts are reported too (history)."""
         role = self.name(role)
-        tag = f"watch:{role}"
 
         def on_token(sample: zenoh.Sample) -> None:
             handler(sample.kind == zenoh.SampleKind.PUT, str(sample.key_expr))
 
-        self._handlers[tag] = on_token
         self.entities.append(
-            self.rt.session.liveliness().declare_subscriber(self.key(role), self.rt.enqueue(tag), history=True)
+            self.rt.session.liveliness().declare_subscriber(self.key(role), self.rt.enqueue(on_token), history=True)
         )
 
     # -- asking -----------------------------------------------------------------
@@ -341,7 +335,7 @@ class Link:
         """Ask ``role``; ``then(reply or Error)`` runs on the main loop when the answer comes.
 
         The main loop goes on meanwhile: no layer waits on another layer."""
-        self.asker(role).ask_then(request, timeout_s, lambda result: self.post("answered", (then, result)))
+        self.asker(role).ask_then(request, timeout_s, lambda result: self.rt.queue.put((then, result)))
 
     @overload
     def ask_now(self, role: Use[M, R], request: M, timeout_s: float) -> R | Error: ...
@@ -358,8 +352,8 @@ class Link:
         self._handlers[kind] = handler
 
     def post(self, kind: str, item: Any) -> None:
-        """Hand ``item`` to the main loop, from any thread."""
-        self.rt.queue.put((kind, item))
+        """Hand ``item`` to the main loop, from any thread: to the handler :meth:`on` gave ``kind``."""
+        self.rt.queue.put((lambda posted: self.dispatch(kind, posted), item))
 
     def pending(self) -> bool:
         """More items are waiting on the main loop (a layer may batch its replies)."""
@@ -451,7 +445,6 @@ class Link:
             )
         for name, schema in brought.items():
             answerer = Answerer(self.rt.keys.schema(name), SCHEMA_SERVICE)
-            tag = f"schema:{name}"
 
             def on_query(query: zenoh.Query, answerer: Answerer = answerer, schema: TopicSchema = schema) -> None:
                 if query.payload is not None:  # an empty query asks as well as a GetSchema
@@ -462,8 +455,7 @@ class Link:
                         return
                 answerer.reply(query, schema)
 
-            self._handlers[tag] = on_query
-            self.entities.append(self.rt.session.declare_queryable(answerer.key, self.rt.enqueue(tag)))
+            self.entities.append(self.rt.session.declare_queryable(answerer.key, self.rt.enqueue(on_query)))
             log.info("brings topic %s on %s (its schema on %s)", name, schema.key, answerer.key)
 
     def close(self) -> None:
@@ -549,10 +541,10 @@ class _Host:
         self.started = True
         self.layer.start(self.link.now())
 
-    def handle(self, kind: str, item: Any) -> None:
+    def handle(self, handler: Callable[[Any], None], item: Any) -> None:
         if not self.started:
             self._start()
-        self.link.dispatch(kind, item)
+        handler(item)
 
     def tick(self) -> None:
         if self.link.rt.clock is None:

@@ -215,12 +215,12 @@ class MockLayer:
         """Handle everything queued, then tick ``ticks`` times (each handling what the tick queued)."""
         for _ in range(ticks):
             while not self.rt.queue.empty():
-                kind, item = self.rt.queue.get_nowait()
-                self.host.handle(kind, item)
+                handler, item = self.rt.queue.get_nowait()
+                self.host.handle(handler, item)
             self.host.tick()
         while not self.rt.queue.empty():
-            kind, item = self.rt.queue.get_nowait()
-            self.host.handle(kind, item)
+            handler, item = self.rt.queue.get_nowait()
+            self.host.handle(handler, item)
 
     # -- what it said -------------------------------------------------------------------
     def published(self, role: str) -> list[Any]:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any
@@ -146,7 +147,7 @@ class RecorderPeer:
 
         asker.ask_then(GetSchema(), self.hold_s, told)
 
-    def handle(self, kind: str, item: Any) -> None:
+    def handle(self, handler: Callable[[Any], None], item: Any) -> None:
         pass  # callbacks go straight to the writer's queue, not through the main loop
 
     def tick(self) -> None:

@@ -7,7 +7,9 @@ is the readiness signal.  So a peer here:
 1. opens its session in a ``with`` block, with SIGINT and SIGTERM turned into
    a stop flag that the loop checks (the session then closes normally);
 2. declares its subscribers and queryables, whose callbacks only ``put`` the
-   sample or query on the queue (:meth:`Runtime.enqueue`);
+   sample or query on the queue with the handler that takes it
+   (:meth:`Runtime.enqueue`: the handler itself, typed by what it takes, never a
+   kind's name to look up);
 3. declares its liveliness token ``alive/<name>`` last, and says "ready";
 4. learns the mission epoch (from its config, or one line on stdin from the
    launcher once every peer is ready), then runs the loop: handle each queued
@@ -49,8 +51,15 @@ C = TypeVar("C", bound=PeerConfig)
 log = logging.getLogger("opportune.peer")
 
 
+# What the main loop runs: an input's own handler, with the input (a sample, a query, a
+# worker's result), each handed over by the callback that received it.
+Work = tuple[Callable[[Any], None], Any]
+
+
 class Handler(Protocol):
-    def handle(self, kind: str, item: Any) -> None: ...
+    def handle(self, handler: Callable[[Any], None], item: Any) -> None:
+        """Run ``handler(item)`` on the main loop (a peer may do something first: start)."""
+        ...
 
     def tick(self) -> None: ...
 
@@ -63,7 +72,7 @@ class Runtime:
         self.session = session
         self.keys = Keys(config.robot)
         self.stop = stop
-        self.queue: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.queue: queue.Queue[Work] = queue.Queue()
         self.clock: MissionClock | None = None
         self.wire_log: WireLog | None = None  # its log lines on data/log, published by the loop
         self.log_outlet: Outlet | None = None
@@ -75,11 +84,11 @@ class Runtime:
         self.rejected += 1
         log.warning("rejected %s (%d so far): %s", what, self.rejected, detail)
 
-    def enqueue(self, kind: str) -> Callable[[Any], None]:
-        """A Zenoh callback that only hands its argument to the main loop."""
+    def enqueue(self, handler: Callable[[Any], None]) -> Callable[[Any], None]:
+        """A Zenoh callback that only hands its argument to the main loop, where ``handler`` takes it."""
 
         def callback(item: Any) -> None:
-            self.queue.put((kind, item))
+            self.queue.put((handler, item))
 
         return callback
 
@@ -195,14 +204,14 @@ def _loop(rt: Runtime, peer: Handler, tick_s: float, parent: int | None) -> None
     while not rt.stop.is_set():
         timeout = max(0.0, next_tick - time.monotonic())
         try:
-            kind, item = rt.queue.get(timeout=min(timeout, 0.05))
+            handler, item = rt.queue.get(timeout=min(timeout, 0.05))
         except queue.Empty:
             pass
         else:
-            _guarded(rt, peer.handle, kind, item)
+            _guarded(rt, peer.handle, handler, item)
             del item  # a query is answered when its last reference goes
         if time.monotonic() >= next_tick:
-            _guarded(rt, lambda *_: peer.tick(), "tick", None)
+            _guarded(rt, peer.tick)
             _publish_log(rt)
             next_tick = time.monotonic() + tick_s
             if parent is not None and os.getppid() != parent:
@@ -230,9 +239,11 @@ def _publish_log(rt: Runtime) -> None:
             print(f"data/log: {exc}", file=sys.stderr)
 
 
-def _guarded(rt: Runtime, fn: Callable[[str, Any], None], kind: str, item: Any) -> None:
+def _guarded(rt: Runtime, fn: Callable[..., None], *args: Any) -> None:
+    """``fn(*args)``; what it raises is logged and counted, and the loop goes on."""
     try:
-        fn(kind, item)
+        fn(*args)
     except Exception:
         rt.errors += 1
-        log.exception("error handling %s (error %d)", kind, rt.errors)
+        what = args[0] if args else fn  # the input's handler, or tick
+        log.exception("error in %s (error %d)", getattr(what, "__qualname__", what), rt.errors)

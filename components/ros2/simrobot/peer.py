@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Callable
 from typing import Annotated, Any
 
 import msgspec
@@ -97,7 +98,7 @@ class SimRobot:
                  "%.2f m/s of %s", domain, reach, config.namespace or "/", config.start, start.x, start.y,
                  config.speed_mps, "ROS time from /clock" if config.use_sim_time else "wall time")  # fmt: skip
 
-    def handle(self, kind: str, item: Any) -> None:
+    def handle(self, handler: Callable[[Any], None], item: Any) -> None:
         pass
 
     def tick(self) -> None:
