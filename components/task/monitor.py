@@ -25,7 +25,7 @@ No Zenoh, no clock: state in, events out.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -210,32 +210,12 @@ class Monitor:
                 and x.subtask.depends_on is not None
                 and x.subtask.depends_on in completed
             ]
-            return [
-                Failure(
-                    parameter=p,
-                    scope="specific",
-                    task_id=x.task_id,
-                    t_s=t,
-                    tasks=[x.task_id],
-                    detail=f"{parameter.name} lost while held for {x.subtask.id}",
-                )  # fmt: skip
-                for x in _first_per_task(hit)
-            ]
+            return _specific(Failure, p, t, hit, lambda x: f"{parameter.name} lost while held for {x.subtask.id}")
         if parameter.kind == "person":
             who = parameter.name
             if value is None:
                 hit = [x for x in pending if x.kind == "failure"]
-                return [
-                    Failure(
-                        parameter=p,
-                        scope="specific",
-                        task_id=x.task_id,
-                        t_s=t,
-                        tasks=[x.task_id],
-                        detail=f"{who} is no longer seen",
-                    )  # fmt: skip
-                    for x in _first_per_task(hit)
-                ]
+                return _specific(Failure, p, t, hit, lambda x: f"{who} is no longer seen")
             # Seen somewhere other than where the subtask expects them, once
             # what it waits on is done: the robot may meet them there (deliver
             # early, on the way).
@@ -246,17 +226,7 @@ class Monitor:
                 and x.subtask.start_location != value
                 and (x.subtask.depends_on is None or x.subtask.depends_on in completed)
             ]
-            return [
-                Opportunity(
-                    parameter=p,
-                    scope="specific",
-                    task_id=x.task_id,
-                    t_s=t,
-                    tasks=[x.task_id],
-                    detail=f"{who} seen at {value}",
-                )  # fmt: skip
-                for x in _first_per_task(hit)
-            ]
+            return _specific(Opportunity, p, t, hit, lambda x: f"{who} seen at {value}")
         return []
 
     def _timeout(self, state: RobotState, running: Subtask | None) -> list[Event]:
@@ -275,6 +245,13 @@ class Monitor:
 
 def _tasks(listings: Iterable[Listing]) -> list[str]:
     return list(dict.fromkeys(x.task_id for x in listings))
+
+
+def _specific(event: type[Failure] | type[Opportunity], p: str, t: int, hit: list[Listing],
+              detail: Callable[[Listing], str]) -> list[Event]:  # fmt: skip
+    """One event a task listing it among ``hit`` (its first listing): specific to that task."""
+    return [event(parameter=p, scope="specific", task_id=x.task_id, t_s=t, tasks=[x.task_id], detail=detail(x))
+            for x in _first_per_task(hit)]  # fmt: skip
 
 
 def _first_per_task(listings: list[Listing]) -> list[Listing]:
