@@ -35,6 +35,11 @@ from .core import Navigator
 log = logging.getLogger("opportune.navigation")
 
 
+# its roles, typed by their topics: mypy checks the handler and what goes up against them
+GOALS = subscribes(topics.NAV_GOAL)  # above: goals from the subtask layer
+POSES = publishes(topics.NAV_POSE)  # up: where the robot is
+
+
 class NavigationConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     # Where the robot is when this layer starts; None: the first goal's ``start``
@@ -42,7 +47,7 @@ class NavigationConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     start: Name | None = None
     step_s: Annotated[float, msgspec.Meta(gt=0, le=600)] = 5.0
     pose_period_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 0.5
-    ROLES = {"above": subscribes(topics.NAV_GOAL), "up": publishes(topics.NAV_POSE)}
+    ROLES = {"above": GOALS, "up": POSES}
 
 
 Config = NavigationConfig  # what the launcher reads a ``kind = "layer"`` entry's config as
@@ -54,8 +59,8 @@ class NavigationPeer(Layer):
     def __init__(self, link: Link, config: NavigationConfig) -> None:
         super().__init__(link, config)
         self.nav = Navigator(find_map(config.map), config.robot, config.start, step_s=config.step_s)
-        self.up = link.upward("up", config.pose_period_s)
-        link.receive("above", self.on_command)
+        self.up = link.upward(POSES, config.pose_period_s)
+        link.receive(GOALS, self.on_command)
 
     def on_command(self, cmd: NavCommand, sample: zenoh.Sample) -> None:
         now = self.link.now()

@@ -32,10 +32,15 @@ from .scenario import Cancellation, Change, Submission, find_scenario
 log = logging.getLogger("opportune.world")
 
 
+# its roles, typed by their topics: mypy checks its requests and changes against them
+USER = asks(topics.USER_SERVICE)  # below: submit and cancel, as a client would
+CHANGES = publishes(topics.WORLD)  # world: the scenario's changes, for the simulated robot
+
+
 class WorldConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     scenario: str  # a built-in name (deploy/scenarios/<name>.toml) or a path
     user_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 5.0
-    ROLES = {"below": asks(topics.USER_SERVICE), "below_alive": watches("user"), "world": publishes(topics.WORLD)}
+    ROLES = {"below": USER, "below_alive": watches("user"), "world": CHANGES}
 
 
 class WorldPeer(Layer):
@@ -75,18 +80,18 @@ class WorldPeer(Layer):
                 log.warning("event at %d s played %.0f s late", event.at_s, late)
             match event:
                 case Submission(name=name, request=request):
-                    self.link.ask("below", Submit(request=request), self.config.user_timeout_s,
+                    self.link.ask(USER, Submit(request=request), self.config.user_timeout_s,
                                   functools.partial(self._submitted, name))  # fmt: skip
                 case Cancellation(name=name, reason=reason):
                     task_id = self.player.task_ids.get(name)
                     if task_id is None:
                         log.warning("cancel %s: it was never accepted", name)
                         continue
-                    self.link.ask("below", Cancel(task_id=task_id, reason=reason), self.config.user_timeout_s,
+                    self.link.ask(USER, Cancel(task_id=task_id, reason=reason), self.config.user_timeout_s,
                                   functools.partial(_cancelled, name, task_id))  # fmt: skip
                 case Change(change=change):
                     log.info("world change: %s", change)
-                    self.link.publish("world", change)
+                    self.link.publish(CHANGES, change)
         if self.player.finished and not self.done_logged:
             self.done_logged = True
             log.info("scenario played to the end")

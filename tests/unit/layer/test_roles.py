@@ -25,10 +25,10 @@ def test_a_files_keys_are_under_the_robots_namespace_unless_absolute():
 
 
 def test_a_config_names_only_roles_the_layer_serves_and_real_key_expressions():
-    assert key_problems({"up": "data/nav/pose"}, NavigationConfig.ROLES) == []
-    (unknown,) = key_problems({"sideways": "data/x"}, NavigationConfig.ROLES)
+    assert key_problems({"up": "data/nav/pose"}, NavigationConfig.uses()) == []
+    (unknown,) = key_problems({"sideways": "data/x"}, NavigationConfig.uses())
     assert unknown == "keys.sideways: unknown role; this layer serves above, up"
-    (bad,) = key_problems({"up": "data//pose"}, NavigationConfig.ROLES)
+    (bad,) = key_problems({"up": "data//pose"}, NavigationConfig.uses())
     assert bad.startswith("keys.up: 'data//pose' is not a key expression") and ".rs" not in bad
     with pytest.raises(InputError) as err:
         decode_config(b'{"robot": "r", "name": "n", "keys": {"sideways": "x"}}', NavigationConfig)
