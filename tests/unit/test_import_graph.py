@@ -128,13 +128,18 @@ def cycles(edges: dict[Edge, list[str]] | set[Edge]) -> list[list[str]]:
     return found
 
 
-def test_the_packages_of_components_import_each_other_without_a_cycle():
-    edges = graph()
+def cycle_report(edges: dict[Edge, list[str]]) -> str:
+    """Each cycle, with the imports that close it (the first three places of each)."""
     problems = []
     for group in cycles(edges):
         inside = [f"  {a} -> {b}: {', '.join(edges[(a, b)][:3])}" for a in group for b in group if (a, b) in edges]
         problems.append(f"a cycle between {', '.join(group)}:\n" + "\n".join(inside))
-    assert not problems, "\n".join(problems)
+    return "\n".join(problems)
+
+
+def test_the_packages_of_components_import_each_other_without_a_cycle():
+    edges = graph()
+    assert not cycles(edges), cycle_report(edges)
 
 
 def module_graph() -> dict[Edge, list[str]]:
@@ -152,11 +157,7 @@ def test_the_modules_import_each_other_without_a_cycle():
     commands.py, bench's commands.py and mornings_bench.py had imports inside functions to
     get round one), wherever the import is written."""
     edges = module_graph()
-    problems = []
-    for group in cycles(edges):
-        inside = [f"  {a} -> {b}: {', '.join(edges[(a, b)][:3])}" for a in group for b in group if (a, b) in edges]
-        problems.append(f"a cycle between {', '.join(group)}:\n" + "\n".join(inside))
-    assert not problems, "\n".join(problems)
+    assert not cycles(edges), cycle_report(edges)
 
 
 def test_the_module_walk_counts_the_layer_api_and_imports_inside_functions():
