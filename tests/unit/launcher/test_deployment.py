@@ -3,15 +3,18 @@ entries, hosts, records, each fault with the file and the place."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from opportune.components.errors import InputError
 from opportune.components.launcher.deployment import find_deployment, load_deployment, peer_config
 from opportune.components.navigation.peer import NavigationConfig
+from opportune.components.subtask.peer import SubtaskConfig
 from tests.conftest import ROOT
 
 
-def _write(tmp_path, peer: str) -> object:
+def _write(tmp_path: Path, peer: str) -> Path:
     path = tmp_path / "d.toml"
     path.write_text(f'robot = "r"\nrecord = false\n[[peers]]\n{peer}\n')
     return path
@@ -39,6 +42,7 @@ def test_a_fleet_file_gives_each_peer_its_robot(tmp_path):
     assert peer_config(d, fleet, hub=1, speed=1).robot == "fleet"  # the file's namespace
     r2 = next(p for p in d.file.peers if p.label == "r2/subtask")
     config = peer_config(d, r2, hub=1, speed=1, robot="renamed")  # --robot renames the fleet's only
+    assert isinstance(config, SubtaskConfig)
     assert config.robot == "r2" and config.name == "subtask" and config.start == "Lab"
     twice = tmp_path / "twice.toml"
     twice.write_text(
@@ -103,7 +107,8 @@ def test_a_layer_entry_runs_its_module_with_its_keys(tmp_path):
     # a built-in layer takes keys the same way
     path = _write(tmp_path, 'name = "subtask"\nkind = "subtask"\nkeys = { below = "data/legs/goal" }')
     (sub,) = load_deployment(path).file.peers
-    assert peer_config(load_deployment(path), sub, hub=0, speed=1).keys == {"below": "data/legs/goal"}
+    built = peer_config(load_deployment(path), sub, hub=0, speed=1)
+    assert isinstance(built, SubtaskConfig) and built.keys == {"below": "data/legs/goal"}
 
 
 @pytest.mark.parametrize(

@@ -7,6 +7,7 @@ import pytest
 
 from opportune.components.errors import InputError
 from opportune.components.launcher.deployment import load_deployment, peer_config
+from opportune.components.subtask.peer import SubtaskConfig
 from tests.conftest import ROOT
 
 PEERS = """
@@ -54,6 +55,7 @@ def test_a_count_expands_into_the_peers_a_file_would_list(tmp_path):
     fleet = d.file.peers[-1]
     assert fleet.config["robots"] == [f"q{k}" for k in range(1, 11)]  # the fleet takes the template's robots
     config = peer_config(d, next(p for p in d.file.peers if p.label == "q7/subtask"), hub=1, speed=1)
+    assert isinstance(config, SubtaskConfig)
     assert (config.robot, config.name, config.start) == ("q7", "subtask", "Home")
 
 

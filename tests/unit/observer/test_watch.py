@@ -12,9 +12,10 @@ def test_a_terminal_frame_is_cut_to_the_width_and_coloured():
     from opportune.components.observer.watch import styled
 
     lines = ["pool: 1 task, 0 subtasks executed", "  t1-GoTo  cancelled GoTo for Ann " + "x" * 200]
-    console = Console(file=io.StringIO(), width=60, force_terminal=True, color_system="standard")
+    out = io.StringIO()
+    console = Console(file=out, width=60, force_terminal=True, color_system="standard")
     console.print(styled(lines))
-    shown = console.file.getvalue()
+    shown = out.getvalue()
     plain = Text.from_ansi(shown).plain.splitlines()
     assert len(shown.splitlines()) == 2, "one screen line per frame line: cut, never wrapped"
     assert "\x1b[31m" in shown and "cancelled" in shown  # red for cancelled

@@ -84,7 +84,7 @@ def test_a_held_message_moves_everything_after_it():
 
 def test_replay_stops_when_told_while_it_waits():
     messages = [Outgoing(topic="k", schema=None, data=b"{}", log_time_ns=t * 1_000_000_000) for t in (0, 60)]
-    clock, seen = Clock(), []
+    clock, seen = Clock(), list[Outgoing]()
     sent = play(messages, seen.append, log0_ns=0, wall0=clock.at, stop=lambda: clock.at > 1030.0,
                 now=clock.now, sleep=clock.sleep)  # fmt: skip
     assert sent == 1 and clock.at < 1031.0  # woke within a tenth of a second of the stop, not at the next's time

@@ -23,7 +23,8 @@ def test_keys_live_under_the_robot_namespace_on_separate_branches():
     assert k.of(topics.SOLVE_SERVICE) == "opportune/cobot1/srv/solve"
     assert k.alive("scheduler") == "opportune/cobot1/alive/scheduler"
     assert k.schema("example.Moves") == "opportune/cobot1/schema/example.Moves"
-    branches = {"publication": "data/", "queryable": ("srv/", "schema/"), "liveliness": "alive/"}
+    branches: dict[str, tuple[str, ...]] = {"publication": ("data/",), "queryable": ("srv/", "schema/"),
+                                            "liveliness": ("alive/",)}  # fmt: skip
     for topic in topics.TOPICS:  # each kind on its own branch: a wildcard on one never sees another
         assert k.of(topic).removeprefix("opportune/cobot1/").startswith(branches[topic.kind]), topic.name
     with pytest.raises(ValueError):

@@ -11,7 +11,8 @@ from opportune.components.world.scenario import Cancellation, Change, Submission
 
 def test_the_demo_scenario_and_its_player():
     scenario = find_scenario("demo")
-    assert scenario.requests == 7 and scenario.events[0].request.type == "DeliverDrink"
+    first = scenario.events[0]
+    assert scenario.requests == 7 and isinstance(first, Submission) and first.request.type == "DeliverDrink"
     kinds = {type(e) for e in scenario.events}
     assert kinds == {Submission, Cancellation, Change}
     player = ScenarioPlayer(scenario)
