@@ -50,7 +50,7 @@ class FakeSample:
                  attachment: bytes | None = ATTACHMENT) -> None:  # fmt: skip
         self.key_expr, self.payload, self.encoding = key, _Payload(data), encoding
         self.attachment = _Payload(attachment) if attachment is not None else None  # the sender's version
-        self.kind = None
+        self.kind: Any = None  # a zenoh.SampleKind where a test sets one (a token's PUT or DELETE)
         self.timestamp = None
 
 

@@ -54,7 +54,7 @@ def board() -> Iterator[MockLayer]:
 
 def _token(mock: MockLayer, key: str, present: bool = True) -> None:
     sample = FakeSample(key, b"")
-    sample.kind = zenoh.SampleKind.PUT if present else zenoh.SampleKind.DELETE  # type: ignore[assignment]
+    sample.kind = zenoh.SampleKind.PUT if present else zenoh.SampleKind.DELETE
     for watcher in mock.session.watchers:
         watcher.callback(sample)  # type: ignore[misc]
 

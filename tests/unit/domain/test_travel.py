@@ -66,9 +66,9 @@ def test_a_dense_map_gets_the_same_travel_times_as_dijkstra_gives():
     adjacency: list[list[tuple[int, int]]] = [[] for _ in names]
     for e in edges:
         if {e.a, e.b} != {"C2", "C3"}:
-            a, b = names.index(e.a), names.index(e.b)
-            adjacency[a].append((b, e.travel_s))
-            adjacency[b].append((a, e.travel_s))
+            ia, ib = names.index(e.a), names.index(e.b)
+            adjacency[ia].append((ib, e.travel_s))
+            adjacency[ib].append((ia, e.travel_s))
     for i, a in enumerate(names):
         assert [travel.d(a, b) for b in names] == _dijkstra(adjacency, i)
     assert travel.d("C0", "C1") == 1

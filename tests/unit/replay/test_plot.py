@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import Literal
 
 import msgspec
 import pytest
@@ -65,7 +66,7 @@ def synthetic(n: int) -> Recording:
             head = entries[0]
             put(t + 1, "state", RobotState(robot="syn", t_s=int(t) + 1, location="A",
                                            running=RunningSubtask(subtask_id=head.subtask_id, started_at_s=int(t) + 1, expected_end_s=int(t) + 90, end_location="B")))  # fmt: skip
-            outcome = "interrupted" if k % 7 == 0 else "done"
+            outcome: Literal["interrupted", "done"] = "interrupted" if k % 7 == 0 else "done"
             put(t + 90, "state", RobotState(robot="syn", t_s=int(t) + 90, location="B",
                                             finished=FinishedSubtask(subtask_id=head.subtask_id, outcome=outcome, t_s=int(t) + 90)))  # fmt: skip
             if outcome == "done":

@@ -12,12 +12,12 @@ from opportune.components.runtime.collect import Collector
 from opportune.schemas import topics
 from opportune.schemas.codec import DecodeError, encode
 from opportune.schemas.keys import Keys
-from opportune.schemas.status import TaskStatus
+from opportune.schemas.status import TaskState, TaskStatus
 
 KEYS = Keys("collect-test")
 
 
-def status(task_id: str, state: str) -> TaskStatus:
+def status(task_id: str, state: TaskState) -> TaskStatus:
     return TaskStatus(task_id=task_id, state=state, t_s=1)
 
 

@@ -15,9 +15,9 @@ MADRID = ZoneInfo("Europe/Madrid")
 H = 3600
 
 
-def _day(*when: int) -> MissionDay:
-    return MissionDay(origin=datetime(*when, tzinfo=MADRID).timestamp(), timezone="Europe/Madrid", speed=60,
-                      stated=True)  # fmt: skip
+def _day(year: int, month: int, day: int, hour: int = 0, minute: int = 0) -> MissionDay:
+    origin = datetime(year, month, day, hour, minute, tzinfo=MADRID).timestamp()
+    return MissionDay(origin=origin, timezone="Europe/Madrid", speed=60, stated=True)
 
 
 WINTER = _day(2026, 3, 2, 9, 0)  # Mon 02 Mar 2026, 09:00: no change for weeks
