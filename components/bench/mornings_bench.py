@@ -20,6 +20,7 @@ from dataclasses import asdict
 
 from .hindsight import bound, done_names, share
 from .mornings import MORNING, morning
+from .mornings_options import mornings_arguments
 from .mornings_suspicious import suspicious
 from .play import BENCH_OPTIONS, measure, play
 
@@ -108,8 +109,6 @@ def _fmt(x: object) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="opportune bench mornings", description=__doc__)
-    from .commands import mornings_arguments
-
     mornings_arguments(ap)
     return run(ap.parse_args(argv))
 

@@ -50,7 +50,7 @@ class FakeSample:
                  attachment: bytes | None = ATTACHMENT) -> None:  # fmt: skip
         self.key_expr, self.payload, self.encoding = key, _Payload(data), encoding
         self.attachment = _Payload(attachment) if attachment is not None else None  # the sender's version
-        self.kind = None
+        self.kind: Any = None  # a zenoh.SampleKind where a test sets one (a token's PUT or DELETE)
         self.timestamp = None
 
 
@@ -215,12 +215,12 @@ class MockLayer:
         """Handle everything queued, then tick ``ticks`` times (each handling what the tick queued)."""
         for _ in range(ticks):
             while not self.rt.queue.empty():
-                kind, item = self.rt.queue.get_nowait()
-                self.host.handle(kind, item)
+                handler, item = self.rt.queue.get_nowait()
+                self.host.handle(handler, item)
             self.host.tick()
         while not self.rt.queue.empty():
-            kind, item = self.rt.queue.get_nowait()
-            self.host.handle(kind, item)
+            handler, item = self.rt.queue.get_nowait()
+            self.host.handle(handler, item)
 
     # -- what it said -------------------------------------------------------------------
     def published(self, role: str) -> list[Any]:
