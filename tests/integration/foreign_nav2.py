@@ -161,7 +161,7 @@ class Robot:
         self.action_server = ActionServer(self.node, NavigateToPose, "navigate_to_pose", self.execute,
                                           goal_callback=accept, cancel_callback=cancel,
                                           handle_accepted_callback=self.accepted, callback_group=group)  # fmt: skip
-        self.own_client = ActionClient(self.node, NavigateToPose, "navigate_to_pose", callback_group=group)
+        self.own_client: Any = ActionClient(self.node, NavigateToPose, "navigate_to_pose", callback_group=group)
 
     def send_to_own_action(self, msg: PoseStamped) -> None:
         goal = self.action_type.Goal()

@@ -37,7 +37,7 @@ def test_a_silent_robot_gets_the_hand_off_again_then_the_next_robot_and_its_copy
     config = {"robot": "fl", "name": "user", "robots": ["r1", "r2"], "policy": "random", "seed": 1,
               "submit_timeout_s": 1.0, "submit_attempts": 3}  # fmt: skip
     with MockLayer(FleetPeer, config, now_s=10) as fleet:
-        fleet.layer.reachable = frozenset({"r1", "r2"})  # type: ignore[attr-defined]  (their tokens, seen)
+        fleet.layer.reachable = frozenset({"r1", "r2"})  # type: ignore[attr-defined]  # their tokens, seen
         client = fleet.query("above", Submit(request=COFFEE, request_id="client-1"))
         seen: set[int] = set()
         first = _next_ask(fleet, "srv/user", seen)
@@ -68,7 +68,7 @@ def test_a_silent_robot_gets_the_hand_off_again_then_the_next_robot_and_its_copy
         fleet.expire(snapshot_ask)  # still silent (its tokens up: a frozen layer): read again, later
         fleet.run()
         assert fleet.layer.unsure == {silent}  # type: ignore[attr-defined]
-        fleet.layer.next_read = 0.0  # type: ignore[attr-defined]  (UNSURE_READ_S passed)
+        fleet.layer.next_read = 0.0  # type: ignore[attr-defined]  # UNSURE_READ_S passed
         snapshot_ask = _next_ask(fleet, f"{silent}/srv/tasks", seen)
         made = Task(id="t7-DeliverDrink", request=COFFEE, subtasks=[], request_id=hand.request_id)
         made = msgspec.structs.replace(made, subtasks=fleet.layer.core.tasks["f1-DeliverDrink"].task.subtasks)  # type: ignore[attr-defined]
