@@ -46,6 +46,17 @@ from .world import world_errors
 log = logging.getLogger("opportune.subtask")
 
 
+# its roles, typed by their topics: mypy checks each handler and what it sends against them
+COMMANDS = subscribes(topics.COMMAND)  # above: start or interrupt a subtask
+CHANGES = subscribes(topics.WORLD)  # world: a scenario's changes
+STATE = publishes(topics.STATE)  # up: the generalized robot state
+MOVES = publishes(topics.NAV_GOAL)  # below: goals for the navigation layer
+POSES = subscribes(topics.NAV_POSE)  # below_state: its poses
+NAVIGATION = watches("navigation")  # below_alive: its token
+OPERATIONS = publishes(topics.OP_GOAL)  # below_op: operations the layer below does
+OPERATION_RESULTS = subscribes(topics.OP_RESULT)  # below_op_result: how they ended
+
+
 class SubtaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     start: Name = "Home"  # where the robot is at mission time 0
@@ -57,14 +68,14 @@ class SubtaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # Subtask types whose operation the layer below does (a ROS 2 service each), not timed here.
     operations_below: list[Name] = []
     ROLES = {
-        "above": subscribes(topics.COMMAND),
-        "world": subscribes(topics.WORLD),
-        "up": publishes(topics.STATE),
-        "below": publishes(topics.NAV_GOAL),
-        "below_state": subscribes(topics.NAV_POSE),
-        "below_alive": watches("navigation"),
-        "below_op": publishes(topics.OP_GOAL),
-        "below_op_result": subscribes(topics.OP_RESULT),
+        "above": COMMANDS,
+        "world": CHANGES,
+        "up": STATE,
+        "below": MOVES,
+        "below_state": POSES,
+        "below_alive": NAVIGATION,
+        "below_op": OPERATIONS,
+        "below_op_result": OPERATION_RESULTS,
     }
 
 
@@ -78,13 +89,13 @@ class SubtaskPeer(Layer):
             raise ValueError(f"start location {config.start!r} is not in map {building.name}")
         self.robot = SimRobot(building, config.robot, config.start, held=list(config.held_objects),
                               takeover=config.takeover, operations_below=frozenset(config.operations_below))  # fmt: skip
-        self.up = link.upward("up", config.state_period_s)
+        self.up = link.upward(STATE, config.state_period_s)
         self.navigators: set[str] = set()  # the navigation layers' tokens seen up
-        link.receive("above", self.on_command)
-        link.receive("world", self.on_world)
-        link.receive("below_state", self.on_pose)
-        link.watch("below_alive", self.on_navigation)
-        link.receive("below_op_result", self.on_operation)
+        link.receive(COMMANDS, self.on_command)
+        link.receive(CHANGES, self.on_world)
+        link.receive(POSES, self.on_pose)
+        link.watch(NAVIGATION, self.on_navigation)
+        link.receive(OPERATION_RESULTS, self.on_operation)
 
     # -- from above -------------------------------------------------------------
     def on_command(self, cmd: SubtaskCommand, sample: zenoh.Sample) -> None:
@@ -150,7 +161,10 @@ class SubtaskPeer(Layer):
                 log.info("operation %s: %s of %s, handed to the layer below", cmd.op_id, cmd.operation, cmd.subtask_id)
             else:
                 log.info("operation %s: stop", cmd.op_id)
-            self.link.publish("below" if isinstance(cmd, NavCommand) else "below_op", cmd)
+            if isinstance(cmd, NavCommand):
+                self.link.publish(MOVES, cmd)
+            else:
+                self.link.publish(OPERATIONS, cmd)
         self.up.offer(self.robot.state(now), changed)
 
 

@@ -19,7 +19,7 @@ def test_a_files_keys_are_under_the_robots_namespace_unless_absolute():
     assert resolve("r1", "/data/nav/pose/") == "opportune/r1/data/nav/pose"
     assert resolve("r1", "opportune/{robot}/data/x") == "opportune/r1/data/x"
     assert resolve("r1", "opportune/fleet/data/x") == "opportune/fleet/data/x"
-    keys = layer_keys("r1", {"below": "data/legs/goal"}, SubtaskConfig.ROLES)
+    keys = layer_keys("r1", {"below": "data/legs/goal"}, SubtaskConfig.uses())
     assert keys["below"] == "opportune/r1/data/legs/goal"
     assert keys["up"] == Keys("r1").of(topics.STATE) and keys["below_alive"] == "opportune/r1/alive/navigation"
 
