@@ -59,6 +59,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="tsptw: every priority 1 (total completion time) or drawn 1-10",
     )
     s.add_argument(
+        "--mapping",
+        choices=["service", "relaxed"],
+        default="service",
+        help="tsptw: ready times as windows on the service start (exact), or relaxed into earliest starts"
+        " (for a scheduler without service windows; components/bench/tsptw.py)",
+    )
+    s.add_argument(
         "--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)"
     )
     s.set_defaults(run=_solve)
@@ -192,6 +199,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     b.add_argument("--deployment", default="office", help="the deployment (default: the built-in office)")
     b.add_argument("--seed", type=int, default=1, help="the random seed of the requests")
     b.add_argument("--limits", action="store_true", help="also time the scheduler against its time limit")
+    b.add_argument("--client", help="every request from this one client (its Submit's client): with the "
+                   "task layer's quota_per_client, the burst fills its quota, and one more request from "
+                   "another client after it says whether the others are still served")
     b.add_argument("--out", type=Path, default=results_dir(), help="where to write burst.json")
     b.set_defaults(run=_burst)
     # opportune bench limits: limits_bench.py
@@ -413,7 +423,9 @@ def _solve(args: argparse.Namespace) -> int:
     from .solve_bench import run_bench
 
     kinds = _classes(args.set_name, args.kind)
-    configs = list(CONFIGS) if args.config == "all" else [c.strip() for c in args.config.split(",")]
+    # "all": every configuration but 100 s, which is asked for by name (ten times the 10 s limit)
+    every = [c for c in CONFIGS if c != "100s"]
+    configs = every if args.config == "all" else [c.strip() for c in args.config.split(",")]
     unknown = [c for c in configs if c not in CONFIGS]
     if unknown:
         raise SystemExit(
@@ -434,6 +446,7 @@ def _solve(args: argparse.Namespace) -> int:
         args.per_size,
         sizes=sizes,
         priorities=args.priorities,
+        mapping=args.mapping,
     )
 
 

@@ -33,7 +33,7 @@ import zenoh
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.domain.layout import Layout, layout
-from opportune.components.runtime.timeofday import TimeError, mission_day
+from opportune.components.runtime.timeofday import MissionDay, TimeError, mission_day
 from opportune.components.runtime.wire import SUBMIT_FIELDS, older_peer_refused
 from opportune.layer import Layer, LayerConfig, Link, Use, asks, run_layer, subscribes, watches
 from opportune.schemas import topics
@@ -244,6 +244,10 @@ class Dashboard(Layer):
 
     def form(self) -> Form | None:
         return self._form
+
+    def day(self) -> MissionDay | None:
+        with self.lock:
+            return self.board.clock.day
 
     def now_s(self) -> int:
         return int(self.link.now())

@@ -48,6 +48,7 @@ import zenoh
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.runtime.wire import SUBMIT_FIELDS, older_peer_refused
+from opportune.components.task.quotas import Quotas
 from opportune.components.user.core import Faults
 from opportune.components.user.once import Again, Waits
 from opportune.layer import (
@@ -99,6 +100,7 @@ ROBOT_ROLES: dict[str, Use] = {
     "alive": watches(),
 }
 NEEDED = frozenset({"scheduler", "task", "user"})  # a robot's layers a quote and a submit go to
+UNSURE_READ_S = 5.0  # how often the pool of a robot that did not answer a hand-off is read, until it comes
 
 
 class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
@@ -114,6 +116,10 @@ class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # How often a hand-off to one robot is sent when it gets no answer (the same request id each
     # time: the robot answers a retry as it did the first) before the next robot is offered it.
     submit_attempts: Annotated[int, msgspec.Meta(ge=1, le=10)] = 3
+    # Tasks not over one owner, or one client, may hold in the whole fleet (0: no quota); each
+    # robot's task layer may have its own, per robot.
+    quota_per_owner: Annotated[int, msgspec.Meta(ge=0, le=100_000)] = 0
+    quota_per_client: Annotated[int, msgspec.Meta(ge=0, le=100_000)] = 0
     # the solver options of the quotes; None: each robot's own (its task layer's)
     quote_options: SolveOptions | None = None
     # ... or only their gap: an added cost is the difference of two objectives, and
@@ -171,8 +177,9 @@ class FleetPeer(Layer):
         if config.robot in config.robots:
             raise ValueError(f"the fleet's own namespace {config.robot!r} is not one of its robots (robots)")
         self.rt = link.rt
+        quotas = Quotas(per_owner=config.quota_per_owner, per_client=config.quota_per_client)
         self.core = Fleet(config.robots, find_catalog(config.catalog), find_map(config.map),
-                          config.policy, config.max_moves)  # fmt: skip
+                          config.policy, config.max_moves, quotas)  # fmt: skip
         self.rng = random.Random(config.seed)  # the worker's alone
         self.jobs: queue.Queue[Job | None] = queue.Queue()
         self.present: dict[str, set[str]] = {r: set() for r in config.robots}  # the main loop's
@@ -190,7 +197,8 @@ class FleetPeer(Layer):
             link.watch(f"{robot}.alive", functools.partial(self._alive, robot))
         link.on("placed", self._placed)
         link.on("unsure", self._unsure)
-        self.unsure: set[str] = set()  # robots that did not answer a hand-off: their pools are read when reachable
+        self.unsure: set[str] = set()  # robots that did not answer a hand-off: their pools are read until one comes
+        self.next_read = 0.0  # monotonic time of the next read of their pools
 
     # -- the main loop ------------------------------------------------------------
     def _robot_status(self, robot: str, status: TaskStatus, sample: zenoh.Sample) -> None:
@@ -222,10 +230,20 @@ class FleetPeer(Layer):
             self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
                           functools.partial(self._caught_up, robot))  # fmt: skip
 
+    def tick(self, now: float) -> None:
+        # a robot that did not answer may still hold its tokens (a frozen layer): read its pool
+        # again every few seconds, until it comes, as well as when the robot is reachable again
+        if self.unsure and time.monotonic() >= self.next_read:
+            self.next_read = time.monotonic() + UNSURE_READ_S
+            for robot in sorted(self.unsure):
+                self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
+                              functools.partial(self._caught_up, robot))  # fmt: skip
+
     def _unsure(self, robot: str) -> None:
         """A robot did not answer a hand-off, which went on to the next robot: read its pool
         (now, and again once it is reachable), to cancel there what it took meanwhile."""
         self.unsure.add(robot)
+        self.next_read = time.monotonic() + UNSURE_READ_S
         self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
                       functools.partial(self._caught_up, robot))  # fmt: skip
 

@@ -1,4 +1,4 @@
-"""A launch's processes (components/launcher/processes.py) on fakes: no process is started.
+"""A launch's processes (components/launcher/processes.py) on fakes: no process is started; and a peer's log file bounded over a long run (PeerLog).
 
 The group is given a fake ``popen`` (a process whose output, exit and
 patience the test sets) and a fake ``killpg``, so what is checked is what it
@@ -24,7 +24,7 @@ import pytest
 
 from opportune.components.launcher.deployment import PeerSpec
 from opportune.components.launcher.failures import LaunchError
-from opportune.components.launcher.processes import ProcessGroup
+from opportune.components.launcher.processes import PeerLog, ProcessGroup
 
 
 class FakeProcess:
@@ -141,3 +141,24 @@ def test_a_restart_takes_the_old_ones_place_and_the_first_exit_is_named_with_its
         g.first_exit(when="before it was ready")
     assert "boom: no map" in str(err.value)
     assert g.peer("task") is fresh and g.peer("nobody") is None
+
+
+def test_a_peers_log_turns_at_its_size_and_keeps_the_one_before(tmp_path: Path) -> None:
+    path = tmp_path / "task.log"
+    log = PeerLog(path, max_bytes=10_000)
+    lines = [f"{k:05d} INFO a line of the task layer\n" for k in range(3000)]  # about 100 KB
+    for line in lines:
+        log.write(line)
+    log.close()
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert files == ["task.log", "task.log.1"]  # the file and the one before it, no more
+    assert path.stat().st_size <= 10_000 and (tmp_path / "task.log.1").stat().st_size <= 10_000
+    together = (tmp_path / "task.log.1").read_text() + path.read_text()
+    assert together.endswith(lines[-1]) and lines[-1] in path.read_text()  # the newest lines kept, in order
+    kept = together.splitlines(keepends=True)
+    assert kept == lines[-len(kept):]
+    # appended to across restarts, as before
+    again = PeerLog(path, max_bytes=10_000)
+    again.write("after the restart\n")
+    again.close()
+    assert path.read_text().endswith("after the restart\n")
