@@ -22,7 +22,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import msgspec
 
@@ -31,7 +31,9 @@ from opportune.components.runtime.peer import Runtime
 from opportune.schemas.codec import decode, encode
 from opportune.schemas.version import ATTACHMENT
 
-from .api import Layer, _Host, build_layer
+from .api import Layer, Link, _Host, build_layer
+
+L = TypeVar("L", bound=Layer)
 
 
 class _Payload:
@@ -162,20 +164,21 @@ class FakeSession:
         return _Liveliness(self)
 
 
-class MockLayer:
+class MockLayer(Generic[L]):
     """A layer class built on a :class:`FakeSession`, driven by the test."""
 
-    def __init__(self, layer: type[Layer], config: dict[str, Any], *, now_s: float = 0.0) -> None:
+    def __init__(self, layer: type[L], config: dict[str, Any], *, now_s: float = 0.0) -> None:
         self.session = FakeSession()
         self.config: PeerConfig = decode_config(msgspec.json.encode(config), layer.Config)
         self.rt = Runtime(self.config, self.session, threading.Event())  # type: ignore[arg-type]
         self.now_s = now_s
         self.rt.clock = _Fixed(self)  # type: ignore[assignment]
         link, built = build_layer(self.rt, self.config, layer)
-        self.link, self.layer = link, built
+        self.link: Link = link
+        self.layer: L = built  # the layer's own class: a test reads its state typed
         self.host = _Host(link, built)
 
-    def __enter__(self) -> MockLayer:
+    def __enter__(self) -> MockLayer[L]:
         return self
 
     def __exit__(self, *exc: object) -> None:

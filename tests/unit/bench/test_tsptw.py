@@ -141,6 +141,7 @@ def test_cpsat_solves_the_same_model_with_its_service_windows():
     pool = tsptw.convert(kept("dumas", "n20w20.001")).pool
     run, _ = solve_with_cpsat(pool, 5.0, 0.0)
     assert run.objective is not None and run.violations == []  # the validator checks its schedule
-    assert run.objective <= known_objective(pool)
+    known = known_objective(pool)
+    assert known is not None and run.objective <= known
     relaxed = tsptw.convert(kept("dumas", "n20w20.001"), mapping="relaxed").pool
     assert solve_with_cpsat(relaxed, 5.0, 0.0)[0].violations == []

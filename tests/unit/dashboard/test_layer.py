@@ -77,7 +77,7 @@ def test_a_task_layer_seen_is_asked_for_its_snapshot_which_the_board_takes(board
     board.answer(history, History(rejected=[RejectedRequest(task_id="t2-Transport", t_s=20, request=refused,
                                                             errors=[fault])]))  # fmt: skip
     board.run()
-    row = board.layer.view().tasks[0]  # type: ignore[attr-defined]
+    row = board.layer.view().tasks[0]
     assert (row.id, row.type, row.owner, row.state, row.earliest_start_s, row.latest_end_s, row.params, row.errors) == (
         "t2-Transport", "Transport", "Bob", "rejected", 60, 900, {"object": "Box"}, [fault])
     _token(board, "opportune/r7/alive/task")
@@ -86,7 +86,7 @@ def test_a_task_layer_seen_is_asked_for_its_snapshot_which_the_board_takes(board
     assert asked.key == "opportune/r7/srv/tasks" and decode(asked.payload, GetSnapshot) == GetSnapshot()
     board.answer(asked, _snapshot("r7", "t1-GoTo"))
     board.run()
-    view = board.layer.view()  # type: ignore[attr-defined]
+    view = board.layer.view()
     assert [(t.id, t.state) for t in view.tasks] == [("t2-Transport", "rejected"), ("t1-GoTo", "scheduled")]
     assert view.robots[0].live.location == "Lab" and view.robots[0].live.peers == ["task", "user"]
 
@@ -99,7 +99,7 @@ def test_a_submit_from_a_web_thread_is_asked_on_srv_user_and_answered_through_do
         got.append(reply)
         answered.set()
 
-    web = threading.Thread(target=board.layer.submit, args=(REQUEST, done))  # type: ignore[attr-defined]
+    web = threading.Thread(target=board.layer.submit, args=(REQUEST, done))
     web.start()
     web.join(timeout=5)
     assert not web.is_alive(), "the web thread waited on the ask"
@@ -114,14 +114,14 @@ def test_a_submit_from_a_web_thread_is_asked_on_srv_user_and_answered_through_do
 
 def test_an_ask_nobody_answers_comes_back_as_the_wires_refusal(board: MockLayer) -> None:
     got: list[UserReply] = []
-    board.layer.submit(REQUEST, got.append)  # type: ignore[attr-defined]
+    board.layer.submit(REQUEST, got.append)
     board.expire(board.session.asked[0])
     board.run()
     (reply,) = got
     assert isinstance(reply, Rejected) and reply.errors[0].code == "no_answer"
     assert reply.errors[0].where == "opportune/r7/srv/user"
     # the user layer's own error reply is passed on as it came
-    board.layer.submit(REQUEST, got.append)  # type: ignore[attr-defined]
+    board.layer.submit(REQUEST, got.append)
     board.answer(board.session.asked[1], Error(code="internal_error", detail="a bug", where="srv/user"), error=True)
     board.run()
     assert got[1] == Rejected(errors=[Error(code="internal_error", detail="a bug", where="srv/user")])
@@ -129,7 +129,7 @@ def test_an_ask_nobody_answers_comes_back_as_the_wires_refusal(board: MockLayer)
 
 def test_a_cancel_of_a_task_the_board_never_heard_of_is_refused_without_asking(board: MockLayer) -> None:
     got: list[UserReply] = []
-    board.layer.cancel("t9-GoTo", "no longer", got.append)  # type: ignore[attr-defined]
+    board.layer.cancel("t9-GoTo", "no longer", got.append)
     assert board.session.asked == []
     (reply,) = got
     assert isinstance(reply, Rejected) and reply.errors[0].code == "unknown_task"
@@ -138,7 +138,7 @@ def test_a_cancel_of_a_task_the_board_never_heard_of_is_refused_without_asking(b
     board.run()
     board.answer(board.session.asked[0], _snapshot("r7", "t1-GoTo"))
     board.run()
-    board.layer.cancel("t1-GoTo", "no longer", got.append)  # type: ignore[attr-defined]
+    board.layer.cancel("t1-GoTo", "no longer", got.append)
     asked = board.session.asked[-1]
     assert asked.key == "opportune/r7/srv/user"
     assert decode(asked.payload, Cancel) == Cancel(task_id="t1-GoTo", reason="no longer")
@@ -162,14 +162,14 @@ def test_a_fleet_dashboard_asks_each_robot_on_a_role_of_its_own() -> None:
             "opportune/r2/srv/tasks", "opportune/fleet/srv/tasks", "opportune/fleet/srv/user"]  # and its refused
         fleet.answer(fleet.session.asked[0], _snapshot("r2", "t4-GoTo"))
         fleet.run()
-        view = fleet.layer.view()  # type: ignore[attr-defined]
+        view = fleet.layer.view()
         assert [r.name for r in view.robots] == ["r1", "r2"] and view.robots[1].live.location == "Lab"
         assert view.tasks == []  # a robot's own ids are not the fleet's rows
         # what the pool role hears on a wildcard key is said to be that robot's
         sample = FakeSample("opportune/r1/data/state", msgspec.json.encode(RobotState(robot="r1", location="Home")))
         fleet.session.subscribers["opportune/*/data/state"].callback(sample)  # type: ignore[misc]
         fleet.run()
-        assert fleet.layer.view().robots[0].live.location == "Home"  # type: ignore[attr-defined]
+        assert fleet.layer.view().robots[0].live.location == "Home"
 
 
 def test_the_page_clock_takes_a_stated_start_as_an_iso_time_in_its_zone():

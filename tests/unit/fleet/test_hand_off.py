@@ -37,7 +37,7 @@ def test_a_silent_robot_gets_the_hand_off_again_then_the_next_robot_and_its_copy
     config = {"robot": "fl", "name": "user", "robots": ["r1", "r2"], "policy": "random", "seed": 1,
               "submit_timeout_s": 1.0, "submit_attempts": 3}  # fmt: skip
     with MockLayer(FleetPeer, config, now_s=10) as fleet:
-        fleet.layer.reachable = frozenset({"r1", "r2"})  # type: ignore[attr-defined]  (their tokens, seen)
+        fleet.layer.reachable = frozenset({"r1", "r2"})  # (their tokens, seen)
         client = fleet.query("above", Submit(request=COFFEE, request_id="client-1"))
         seen: set[int] = set()
         first = _next_ask(fleet, "srv/user", seen)
@@ -67,11 +67,11 @@ def test_a_silent_robot_gets_the_hand_off_again_then_the_next_robot_and_its_copy
         assert isinstance(decode(snapshot_ask.payload, TaskLayerRequest), GetSnapshot)
         fleet.expire(snapshot_ask)  # still silent (its tokens up: a frozen layer): read again, later
         fleet.run()
-        assert fleet.layer.unsure == {silent}  # type: ignore[attr-defined]
-        fleet.layer.next_read = 0.0  # type: ignore[attr-defined]  (UNSURE_READ_S passed)
+        assert fleet.layer.unsure == {silent}
+        fleet.layer.next_read = 0.0  # (UNSURE_READ_S passed)
         snapshot_ask = _next_ask(fleet, f"{silent}/srv/tasks", seen)
         made = Task(id="t7-DeliverDrink", request=COFFEE, subtasks=[], request_id=hand.request_id)
-        made = msgspec.structs.replace(made, subtasks=fleet.layer.core.tasks["f1-DeliverDrink"].task.subtasks)  # type: ignore[attr-defined]
+        made = msgspec.structs.replace(made, subtasks=fleet.layer.core.tasks["f1-DeliverDrink"].task.subtasks)
         pool = TaskPool(robot=silent, t_s=20, tasks=[PooledTask(task=made, state="accepted", since_s=12)])
         fleet.answer(snapshot_ask, Snapshot(pool=pool, schedule=Schedule(robot=silent)))
         cancel_ask = _next_ask(fleet, f"{silent}/srv/user", seen)
@@ -79,4 +79,4 @@ def test_a_silent_robot_gets_the_hand_off_again_then_the_next_robot_and_its_copy
         assert isinstance(cancel, Cancel) and cancel.task_id == "t7-DeliverDrink"
         assert f"placed f1-DeliverDrink on {other} after {silent} did not answer" in cancel.reason
         fleet.answer(cancel_ask, Accepted(task_id="t7-DeliverDrink"))
-        assert fleet.layer.unsure == set()  # type: ignore[attr-defined]
+        assert fleet.layer.unsure == set()
