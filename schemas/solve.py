@@ -54,7 +54,7 @@ _FAMILY: dict[str, str] = {
 
 def __getattr__(name: str) -> object:
     if name == "FAMILY":
-        warnings.warn("opportune.schemas.solve.FAMILY is deprecated (removed in 0.3): the reply's type is its "
+        warnings.warn("opportune.schemas.solve.FAMILY is deprecated (removed in 0.4): the reply's type is its "
                       "outcome; match on Scheduled, Suboptimal or NotFound", DeprecationWarning, stacklevel=2)  # fmt: skip
         return _FAMILY
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -186,7 +186,7 @@ def entries_of(reply: SolveReply) -> list[ScheduledSubtask]:
 class FlatSolveReply(Wire, frozen=True, kw_only=True):
     """The reply as 0.1 sent and recorded it: one record whose optional fields depend on
     ``solution_type``.  Still read (a recording of 0.1), with a DeprecationWarning, as the
-    variant it stands for; 0.3 will no longer read it."""
+    variant it stands for; 0.4 will no longer read it (the removal announced for 0.3 is put off: the committed recordings/demo.mcap is still of 0.1)."""
 
     request_id: Name = "solve"
     solution_type: SolutionType
@@ -226,7 +226,7 @@ def _read_flat(data: bytes | bytearray | memoryview | str) -> SolveReply:
         raise DecodeError(Error(code="invalid_field", detail=str(exc)[:500], where="$")) from None
     warnings.warn(
         "a SolveReply in the flat form of 0.1 was read (a recording of 0.1?): it is read as its outcome's type; "
-        "0.3 will refuse it",
+        "0.4 will refuse it",
         DeprecationWarning,
         stacklevel=4,
     )
