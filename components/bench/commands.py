@@ -283,7 +283,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     b.add_argument(
         "--policies",
         default="all",
-        help="comma-separated names, or all: the slides' policy, its baselines and the weighed one (docs/policies.md)",
+        help="comma-separated names, or all: the slides' policy, its baselines, the weighed one and the look-ahead one (docs/policies.md)",
     )
     b.add_argument("--generator", default="uniform",
                    help="the mornings: uniform (mornings.py's morning) or rush (its rush_morning)")  # fmt: skip
