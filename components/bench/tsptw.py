@@ -57,6 +57,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from opportune.components.errors import InputError
+from opportune.components.runtime.datadir import checkout_root
 from opportune.schemas.common import Error, ErrorCode
 from opportune.schemas.map import Edge, Location, Map
 from opportune.schemas.schedule import ScheduledSubtask
@@ -66,7 +67,20 @@ from opportune.schemas.task import Subtask
 from .generate import GeneratedPool
 
 UNIT_S = 60  # the scheduler's default unit: one operation, the grid the pools are drawn on
-DATA = Path(__file__).resolve().parents[2] / "bench" / "tsptw"  # in a clone of the repository
+
+
+def _data() -> Path:
+    """Where the kept instances are: bench/tsptw/ of the clone this module is in (an editable
+    install), else of the clone the working folder is in (an installed package ships no bench/,
+    as CI's is run from its checkout)."""
+    beside = Path(__file__).resolve().parents[2] / "bench" / "tsptw"
+    if beside.is_dir():
+        return beside
+    root = checkout_root()
+    return root / "bench" / "tsptw" if root is not None and (root / "bench" / "tsptw").is_dir() else beside
+
+
+DATA = _data()
 FAMILIES = ("dumas", "gendreau", "ohlmann", "silva")
 MAPPINGS = ("service", "relaxed")
 

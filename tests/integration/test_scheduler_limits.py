@@ -61,6 +61,9 @@ def test_an_overrunning_solve_is_stopped_and_the_deployments_own_task_is_schedul
     assert not answered_first, "the deployment's own task waited for the outsider's solve"
     (solved,) = out
     assert isinstance(solved, SolveReply), solved
-    assert solved.request_id == "outsider" and "stopped at its deadline" in solved.detail
+    # Stopped at its deadline by the worker, or (since the searches read the clock on large pools,
+    # issue 28) ended by the solver itself at its limit: either way the best schedule found, valid.
+    # The worker's stop alone is tests/integration/test_scheduler_worker.py's.
+    assert solved.request_id == "outsider"
     assert isinstance(solved, TimeLimitFeasible) and len(solved.entries) == 400
     assert validate_reply(big.subtasks, find_map("office"), big.state, big.now_s, solved) == []
