@@ -209,7 +209,10 @@ def _loop(rt: Runtime, peer: Handler, tick_s: float, parent: int | None) -> None
             pass
         else:
             _guarded(rt, peer.handle, handler, item)
-            del item  # a query is answered when its last reference goes
+            # a query is answered when its last reference goes: the item, and the handler too (an
+            # ask's answer comes with a handler that holds the query it will answer, so a handler
+            # kept until the next input held a replied query open and its asker timed out)
+            del handler, item
         if time.monotonic() >= next_tick:
             _guarded(rt, peer.tick)
             _publish_log(rt)
