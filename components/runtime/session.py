@@ -30,6 +30,16 @@ from opportune.schemas.common import Error
 
 PLACEHOLDER = re.compile(r"\{(credentials|name|password)\}")
 
+# Zenoh 1.x puts every message over 3 KiB between peers of one machine into a
+# shared-memory pool of 16 MiB that the sender creates on its first such message
+# (/dev/shm/<id>.zenoh), and every receiver maps it.  A receiver keeps a pool
+# mapped after its sender died, so each restart of a peer that sends large
+# messages (a task layer's pool, a scheduler's plan) added up to 16 MiB to the
+# resident memory of every peer that heard it, for good: the steps of the
+# seven-day soak (bench/results/soak-7d-3r-before.md).  Our messages are small
+# enough for loopback TCP, so shared memory is off unless a profile names it.
+SHARED_MEMORY_OFF: dict[str, Any] = {"transport/shared_memory/enabled": False}
+
 
 def config_path(reference: str) -> Path:
     """``peer`` names ``deploy/zenoh/peer.json5`` of the installed package; a path is a path."""
@@ -55,7 +65,8 @@ def zenoh_config(
 
         text = fill_credentials(text, str(path), credentials, identity)
     conf = _parse(text, path)
-    settings: dict[str, Any] = dict(overrides or {})
+    settings: dict[str, Any] = dict(SHARED_MEMORY_OFF) if "shared_memory" not in text else {}
+    settings.update(overrides or {})
     if access_control:  # the deployment's own rules (acl.py), in place of the profile's
         try:
             settings["access_control"] = json.loads(Path(access_control).read_text(encoding="utf-8"))

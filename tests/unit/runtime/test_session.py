@@ -24,3 +24,18 @@ def test_the_shipped_zenoh_configs_load_with_overrides():
     assert conf.get_json("scouting/multicast/enabled") == "false"
     with pytest.raises(InputError):
         zenoh_config("nope.json5")
+
+
+@pytest.mark.parametrize("profile", ["peer", "client", "router", "host"])
+def test_shared_memory_is_off_in_the_shipped_profiles(profile: str):
+    # a peer that restarts leaves its 16 MiB pool mapped in every peer that heard it (the soak's steps)
+    conf = zenoh_config(profile, connect=["tcp/10.0.0.1:7447"])
+    assert conf.get_json("transport/shared_memory/enabled") == "false"
+
+
+def test_a_profile_that_names_shared_memory_keeps_its_own_setting(tmp_path):
+    own = tmp_path / "own.json5"
+    own.write_text('{ mode: "peer", transport: { shared_memory: { enabled: true } } }', encoding="utf-8")
+    assert zenoh_config(str(own)).get_json("transport/shared_memory/enabled") == "true"
+    override = zenoh_config("peer", overrides={"transport/shared_memory/enabled": True})
+    assert override.get_json("transport/shared_memory/enabled") == "true"
