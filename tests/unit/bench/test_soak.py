@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 
 from opportune.components.bench.soak.holders import Holders
-from opportune.components.bench.soak.plan import DAY_S, soak_plan
+from opportune.components.bench.soak.plan import DAY_S, SURE_AT_S, SoakKill, soak_plan
 from opportune.components.bench.soak.probe import parse_status, usage
 from opportune.components.world.scenario import Cancellation, Submission
 from opportune.schemas.fleet import Assignment
@@ -28,10 +28,22 @@ def test_a_soak_is_mornings_one_after_another_the_same_for_a_seed() -> None:
     assert len(names) == plan.scenario.requests  # unique over the days
     cancels = [e for e in plan.scenario.events if isinstance(e, Cancellation)]
     assert all(c.name in names for c in cancels)
-    assert len(plan.kills) == 6 and all(k.peer in ("user", "r1/task") for k in plan.kills)
-    assert [k.at_s // DAY_S for k in plan.kills] == [0, 0, 1, 1, 2, 2]
+    drawn = soak_plan(3, seed=7, victims=["user", "r1/task"], kills_per_day=2, sure=())
+    assert len(drawn.kills) == 6 and all(k.peer in ("user", "r1/task") for k in drawn.kills)
+    assert [k.at_s // DAY_S for k in drawn.kills] == [0, 0, 1, 1, 2, 2]
+    assert sorted(plan.kills, key=str) == sorted([*drawn.kills, SoakKill(at_s=DAY_S + SURE_AT_S, peer="user")], key=str)
+    assert [k.at_s for k in plan.kills] == sorted(k.at_s for k in plan.kills)
     assert plan.full_disk is not None and plan.full_disk[0] // DAY_S == 1  # the middle day
     assert soak_plan(1, seed=7, victims=[], full_disk=False).full_disk is None
+
+
+def test_the_fleet_layer_is_killed_once_whatever_the_draw() -> None:
+    plan = soak_plan(2, seed=3, victims=["user", "r1/task", "r2/task"], kills_per_day=0)
+    assert plan.kills == [SoakKill(at_s=DAY_S + SURE_AT_S, peer="user")]
+    assert soak_plan(1, seed=1, victims=["user"], kills_per_day=0).kills == [SoakKill(at_s=SURE_AT_S, peer="user")]
+    assert soak_plan(2, seed=1, victims=["r1/task"], kills_per_day=0).kills == []  # spared (--spare user)
+    plan = soak_plan(7, seed=12458, victims=["user", "recorder", "r1/task"])
+    assert [k for k in plan.kills if k.peer == "user" and k.at_s == DAY_S + SURE_AT_S]
 
 
 def _pool(robot: str, t: int, *held: tuple[str, str]) -> TaskPool:
