@@ -18,9 +18,22 @@ from .run import SoakResult
 LEVEL_AT_S = 4 * 3600
 
 
+# The level is the median of what the first two mission hours from there say, each column on its own:
+# one sample alone may fall in a restart (a peer killed at that moment: a few MiB, one thread), and
+# the seven-day soak's r2/scheduler then read +650 %.
+LEVEL_FOR_S = 2 * 3600
+
+
 def level_at(result: SoakResult) -> int:
     return DAY_S if result.plan.days >= 2 else LEVEL_AT_S
+
+
 FLAT = 0.10  # within 10 % of that level: flat
+
+
+def _level(after: list[tuple[int, ...]], since: int) -> tuple[int, ...]:
+    window = [x for x in after if x[0] < since + LEVEL_FOR_S] or after[:1]
+    return tuple(int(statistics.median(x[k] for x in window)) for k in range(len(window[0])))
 
 
 def peer_figures(result: SoakResult) -> dict[str, dict[str, Any]]:
@@ -30,7 +43,7 @@ def peer_figures(result: SoakResult) -> dict[str, dict[str, Any]]:
     for label in labels:
         series = [(s.mission_s, *s.peers[label]) for s in result.samples if label in s.peers]
         after = [x for x in series if x[0] >= level_at(result)] or series[-1:]
-        level = after[0]
+        level = _level(after, level_at(result))
         rss_max = max(x[1] for x in after)
         files_max = max(x[2] for x in after)
         threads_max = max(x[3] for x in after)
@@ -43,6 +56,7 @@ def peer_figures(result: SoakResult) -> dict[str, dict[str, Any]]:
             "open_files_max_after": files_max,
             "threads_level": level[3],
             "threads_max_after": threads_max,
+            "threads_last": series[-1][3],
             "samples": len(series),
         }
     return out
@@ -101,16 +115,17 @@ def markdown(result: SoakResult, command: str, load: str, png: str) -> str:
         f"- recordings at most {d['recordings_bytes_max'] / 2**20:.1f} MiB in at most {d['recording_files_max']} files "
         f"(last {d['recordings_bytes_last'] / 2**20:.1f} MiB); journals at most {d['journal_bytes_max'] / 2**10:.0f} KiB "
         f"(last {d['journal_bytes_last'] / 2**10:.0f} KiB)", "",
-        f"Per process, from mission {level_at(result) // 3600} h on (the level; then the highest; "
+        f"Per process, from mission {level_at(result) // 3600} h on (the level: the median of its first "
+        f"{LEVEL_FOR_S // 3600} h; then the highest; "
         f"flat: within {FLAT:.0%}){': grew more: ' + ', '.join(grown) if grown else ': all flat'}.", "",
-        "| process | RSS level | RSS max after | RSS last | growth | open files level / max | threads level / max |",
+        "| process | RSS level | RSS max after | RSS last | growth | open files level / max | threads level / max / last |",
         "|---|---|---|---|---|---|---|",
     ]  # fmt: skip
     for label, f in peers.items():
         growth = f"{100 * f['rss_growth']:+.1f} %" if f["rss_growth"] is not None else "?"
         lines.append(f"| {label} | {f['rss_mib_level']} MiB | {f['rss_mib_max_after']} MiB | {f['rss_mib_last']} MiB | "
                      f"{growth} | {f['open_files_level']} / {f['open_files_max_after']} | "
-                     f"{f['threads_level']} / {f['threads_max_after']} |")  # fmt: skip
+                     f"{f['threads_level']} / {f['threads_max_after']} / {f['threads_last']} |")  # fmt: skip
     lines += ["", f"![RSS, open files, threads per process; recordings and journals]({png})", ""]
     for what in ("refusals", "lost", "held_twice", "contradicted", "not_ended", "two_subtasks_at_once", "robot_tasks_lost",
                  "robot_replies_contradicted"):

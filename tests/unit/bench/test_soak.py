@@ -8,6 +8,8 @@ import os
 from opportune.components.bench.soak.holders import Holders
 from opportune.components.bench.soak.plan import DAY_S, SURE_AT_S, SoakKill, soak_plan
 from opportune.components.bench.soak.probe import parse_status, usage
+from opportune.components.bench.soak.report import FLAT, peer_figures
+from opportune.components.bench.soak.run import Sample, SoakResult
 from opportune.components.world.scenario import Cancellation, Submission
 from opportune.schemas.fleet import Assignment
 from opportune.schemas.pool import PooledTask, TaskPool
@@ -83,3 +85,21 @@ def test_what_proc_says_of_a_process() -> None:
     me = usage(os.getpid())
     assert me is not None and me.rss_kib > 1000 and me.threads >= 1 and me.open_files >= 3
     assert usage(2**22 + 12345) is None  # above pid_max: no such process
+
+
+def test_the_level_is_the_median_of_two_hours_so_a_restart_then_is_no_growth() -> None:
+    plan = soak_plan(2, seed=1, victims=[], full_disk=False)
+    result = SoakResult(plan=plan, robots=1, speed=1200)
+
+    def at(mission_s: int, rss_kib: int, threads: int = 12) -> Sample:
+        return Sample(wall_s=0, mission_s=mission_s, peers={"r1/scheduler": (rss_kib, 60, threads)},
+                      recordings=0, recording_files=0, journal=0, free=0)  # fmt: skip
+
+    levels = [76_000, 9_900, 76_000, 76_500, 76_200]  # the second sample: the peer was killed and starting
+    result.samples = [at(3600, 20_000), *(at(DAY_S + 1200 * k, rss) for k, rss in enumerate(levels))]
+    result.samples.append(at(DAY_S + 5 * 3600, 76_800, threads=36))  # a burst of Zenoh's threads after a reconnect
+    f = peer_figures(result)["r1/scheduler"]
+    assert f["rss_mib_level"] == round(76_000 / 1024, 1) and f["rss_growth"] == round(76_800 / 76_000 - 1, 3)
+    assert (f["threads_level"], f["threads_max_after"], f["threads_last"]) == (12, 36, 36)
+    result.samples.append(at(DAY_S + 6 * 3600, 91_300))  # a step after the level: +20 %
+    assert peer_figures(result)["r1/scheduler"]["rss_growth"] > FLAT
