@@ -40,6 +40,7 @@ from opportune.components.errors import InputError
 from opportune.schemas import topics
 from opportune.schemas.keys import Keys
 
+from . import memory
 from .clock import MissionClock, format_mission
 from .config import PeerConfig, parse_config
 from .session import open_session
@@ -155,6 +156,11 @@ def serve(
     stop = stop_on_signals(lambda name: log.info("got %s, stopping", name))
     holder: list[Runtime] = []
     setup_logging(config, lambda: holder[0].clock if holder else None)
+    try:
+        tracing = memory.start_if_asked(config.name)  # a debug hook, off unless asked (runtime/memory.py)
+    except ValueError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
     parent = os.getppid()
     try:
         with open_session(
@@ -190,6 +196,8 @@ def serve(
             if close is not None:
                 close()  # before the session closes: workers may still reply
             log.info("stopped (%d errors handled, %d inputs rejected)", rt.errors, rt.rejected)
+            if tracing is not None:
+                tracing.set()
     except InputError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
