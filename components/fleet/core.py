@@ -48,6 +48,12 @@ from opportune.schemas.task import Task, TaskRequest
 
 OWNER_CANCEL = "cancelled by its owner"  # the task layer's reason for a cancel without one
 EARLY_KEPT = 1000  # statuses of tasks not yet known to be ours (they arrive before the robot's reply)
+# What the fleet keeps of tasks over, as a robot's task layer does (task/core.py): the newest 500
+# finished ones, with their robots' ids and hand-offs; the rest goes, so a fleet that runs for
+# weeks holds (and publishes in its snapshot) what its pool holds, not its history.
+FINISHED_KEPT = 500
+HANDED_KEPT = 10_000  # hand-off ids (a refused task's too, for Fleet.strays): the newest
+OVER = ("done", "cancelled", "rejected")
 
 
 def price(robot: str, without: SolveReply, with_task: SolveReply, took_s: float = 0.0) -> RobotQuote:
@@ -148,6 +154,7 @@ class Fleet:
         # Each hand-off to a robot's user layer has a request id of its own (hand_off_id),
         # the same on every retry to that robot: hand-off id -> the fleet's task id
         self.handed: dict[str, str] = {}
+        self._over: dict[str, None] = {}  # the tasks over, oldest first
 
     def _active(self) -> list[tuple[str, str | None]]:
         """(owner, client) of each of the fleet's tasks not over."""
@@ -162,6 +169,8 @@ class Fleet:
         ft = self.tasks[task_id]
         hand_off = f"{fleet}.{task_id}.{len(ft.given_up_by)}"
         self.handed[hand_off] = task_id
+        while len(self.handed) > HANDED_KEPT:
+            del self.handed[next(iter(self.handed))]
         return hand_off
 
     def strays(self, robot: str, pooled: Sequence[PooledTask]) -> list[tuple[str, str]]:
@@ -272,8 +281,12 @@ class Fleet:
         move to make when the robot gave the task up."""
         task_id = self.by_robot.get((robot, status.task_id))
         if task_id is None:  # not (yet) known as ours: keep it for when the robot's reply comes
-            if len(self.early) < EARLY_KEPT:
-                self.early.setdefault((robot, status.task_id), []).append(status)
+            # the newest kept: a robot's statuses of tasks never ours (submitted to it directly)
+            # or of ours forgotten must not crowd out those that come just before a reply
+            key = (robot, status.task_id)
+            if key not in self.early and len(self.early) >= EARLY_KEPT:
+                del self.early[next(iter(self.early))]
+            self.early.setdefault(key, []).append(status)
             return [], None
         ft = self.tasks[task_id]
         if ft.robot != robot or ft.robot_task_id != status.task_id:
@@ -301,7 +314,23 @@ class Fleet:
         if before is not None and _same(before, status):
             return []
         ft.status = status
+        if status.state in OVER:
+            self._over[ft.task_id] = None
+            self._forget_old()
+        else:  # moved back into play (accepted again on another robot)
+            self._over.pop(ft.task_id, None)
         return [status]
+
+    def _forget_old(self) -> None:
+        """Past FINISHED_KEPT tasks over, the oldest go, with their robots' ids and hand-offs."""
+        while len(self._over) > FINISHED_KEPT:
+            task_id = next(iter(self._over))
+            del self._over[task_id]
+            self.tasks.pop(task_id, None)
+            for key in [k for k, v in self.by_robot.items() if v == task_id]:
+                del self.by_robot[key]
+            for key in [k for k, v in self.handed.items() if v == task_id]:
+                del self.handed[key]
 
     def snapshot(self, fleet: str, now: int) -> Snapshot:
         """The fleet's tasks as one pool (``opportune status --robot <fleet>``);

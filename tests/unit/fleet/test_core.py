@@ -10,12 +10,22 @@ import pytest
 
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
-from opportune.components.fleet.core import OWNER_CANCEL, Deferred, Fleet, Forward, price, rank
+from opportune.components.fleet.core import (
+    EARLY_KEPT,
+    FINISHED_KEPT,
+    OWNER_CANCEL,
+    Deferred,
+    Fleet,
+    Forward,
+    price,
+    rank,
+)
 from opportune.components.scheduler import solve_request
 from opportune.components.subtask.robot import SimRobot
 from opportune.components.task.core import TaskLayer
 from opportune.components.user.core import Faults
 from opportune.components.verify.validator import validate
+from opportune.schemas.common import Error
 from opportune.schemas.fleet import RobotQuote
 from opportune.schemas.requests import Accepted, Quote
 from opportune.schemas.solve import GapReached, Infeasible, NoSolutionInTime, Optimal
@@ -216,3 +226,40 @@ def test_a_bad_request_is_refused_before_any_robot_sees_it(office, request_, cod
     assert status.request == request_ and [e.code for e in status.errors] == [code]
     kept = fleet.snapshot("fleet", 120).rejected
     assert [(k.task_id, k.request, k.errors, k.t_s) for k in kept] == [(task_id, request_, list(errors), 100)]
+
+
+def test_a_fleet_that_runs_for_weeks_keeps_its_newest_finished_tasks_not_its_history(office):
+    fleet = Fleet(["r1", "r2"], find_catalog(), office)
+    first = None
+    for k in range(FINISHED_KEPT + 300):
+        robot, rid = ("r1", "r2")[k % 2], f"t{k}-GoTo"
+        task_id, task = fleet.new_task(goto("Lab", end=3600 + k), k)
+        assert not isinstance(task, Faults)
+        fleet.hand_off_id("fleet", task_id)
+        fleet.assigned(task_id, robot, rid, [], k)
+        fleet.on_status(robot, TaskStatus(task_id=rid, state="done", t_s=k), k)
+        first = first or task_id
+    open_id, _ = fleet.new_task(goto("Lab"), 900)  # one not over stays whatever comes after it
+    fleet.assigned(open_id, "r1", "t-open", [], 900)
+    for k in range(FINISHED_KEPT, FINISHED_KEPT + 200):  # as many more finished
+        task_id, _ = fleet.new_task(goto("Lab", end=3600 + k), k)
+        fleet.assigned(task_id, "r2", f"u{k}", [], k)
+        fleet.on_status("r2", TaskStatus(task_id=f"u{k}", state="cancelled", t_s=k, reason=OWNER_CANCEL), k)
+    assert len(fleet.tasks) == FINISHED_KEPT + 1 and open_id in fleet.tasks
+    assert len(fleet.by_robot) == FINISHED_KEPT + 1 and len(fleet.handed) <= FINISHED_KEPT
+    assert len(fleet.snapshot("fleet", 1000).pool.tasks) == FINISHED_KEPT + 1
+    assert isinstance(fleet.cancel(first), Error) and first not in fleet.tasks
+    out, _ = fleet.on_status("r1", TaskStatus(task_id="t-open", state="running", t_s=1000), 1000)
+    assert [(s.task_id, s.state) for s in out] == [(open_id, "running")]  # still followed
+
+
+def test_statuses_of_tasks_never_ours_do_not_crowd_out_an_early_one(office):
+    fleet = Fleet(["r1"], find_catalog(), office)
+    for k in range(EARLY_KEPT + 50):  # submitted to the robot directly, never the fleet's
+        fleet.on_status("r1", TaskStatus(task_id=f"direct{k}", state="done", t_s=k), k)
+    assert len(fleet.early) == EARLY_KEPT
+    task_id, task = fleet.new_task(goto("Lab", end=7200), 2000)
+    assert not isinstance(task, Faults)
+    fleet.on_status("r1", status("accepted"), 2000)  # before the robot's reply, as ever
+    _, statuses = fleet.assigned(task_id, "r1", "t1-x", [], 2000)
+    assert [(s.task_id, s.state) for s in statuses] == [(task_id, "accepted")]
