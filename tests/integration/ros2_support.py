@@ -45,6 +45,19 @@ def ros_domain() -> Iterator[int]:
     raise RuntimeError(f"every ROS domain in {DOMAINS} is held by another test")
 
 
+def quick_visits(folder: Path) -> Path:
+    """deploy/catalog.toml with the GoTo's visit 3 s long instead of 60, written into ``folder``.
+
+    A real robot runs at speed 1, so on it the built-in GoTo's minute in the room would be a
+    minute of a test's wall time, and it proves nothing the three seconds do not."""
+    built_in = 'type = "Visit", start = "{room}", end = "{room}", operation_s = 60'
+    text = (ROOT / "deploy" / "catalog.toml").read_text()
+    assert text.count(built_in) == 1, "the built-in GoTo changed: change quick_visits"
+    path = folder / "catalog-quick-visits.toml"
+    path.write_text(text.replace(built_in, built_in.replace("operation_s = 60", "operation_s = 3")))
+    return path
+
+
 def sim_deployment(**configs: dict[str, Any]) -> Deployment:
     """tests/fixtures/ros2-sim.toml with settings laid over some peers' configs (by peer name)."""
     d = load_deployment(SIM)

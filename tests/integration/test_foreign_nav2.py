@@ -27,7 +27,7 @@ from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, until
 
 from .programs import Program, exited_of, up
-from .ros2_support import ros_domain
+from .ros2_support import quick_visits, ros_domain
 
 pytestmark = [
     pytest.mark.ros2,
@@ -36,6 +36,7 @@ pytestmark = [
 ]
 
 ROBOT = Path(__file__).with_name("foreign_nav2.py")
+CATALOG_LINE = 'config = { map = "office", catalog = "default" }'
 BRIDGE_LINE = 'config = { map = "office", poses = "office", namespace = "", discovery_range = "LOCALHOST" }'
 
 
@@ -54,6 +55,10 @@ def pointed_at(tmp_path: Path, namespace: str, domain: int, **more: str) -> Path
     extra = "".join(f", {k} = {v}" for k, v in more.items())
     line = (f'config = {{ map = "office", poses = "office", namespace = "{namespace}", domain_id = {domain}, '
             f'discovery_range = "LOCALHOST"{extra} }}')  # fmt: skip
+    # one change beyond the README's: GoTo visits of 3 s (ros2_support.quick_visits)
+    catalog = quick_visits(tmp_path)
+    assert CATALOG_LINE in text, "deploy/ros2.toml's user config changed: change this test"
+    text = text.replace(CATALOG_LINE, CATALOG_LINE.replace('"default"', json.dumps(str(catalog))))
     path = tmp_path / "my-robot.toml"
     path.write_text(text.replace(BRIDGE_LINE, line))
     return path

@@ -29,7 +29,7 @@ from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, close_and_show, until
 
-from .ros2_support import beyond_loopback, dds_environment, ros_domain, sim_deployment
+from .ros2_support import beyond_loopback, dds_environment, quick_visits, ros_domain, sim_deployment
 
 pytestmark = [
     pytest.mark.ros2,
@@ -371,14 +371,22 @@ def test_the_plan_is_drawn_for_rviz_as_a_marker_array(ros2, domain):
 
 
 
-def test_up_ros2_drives_a_robot_it_did_not_start(domain):
+def test_up_ros2_drives_a_robot_it_did_not_start(domain, tmp_path):
     """The built-in ros2 deployment, as `opportune up ros2` runs it, and a Nav2 robot started on
-    its own (the simulated one, alone: ROS 2 only, on wall time): Opportune's task is done on it."""
+    its own (the simulated one, alone: ROS 2 only, on wall time): Opportune's task is done on it.
+    One change to the deployment: GoTo visits of 3 s (quick_visits; its speed is 1)."""
+    import msgspec
+
     from opportune.components.launcher.deployment import find_deployment
+
+    built_in = find_deployment("ros2")
+    peers = [msgspec.structs.replace(p, config={**p.config, "catalog": str(quick_visits(tmp_path))})
+             if p.name == "user" else p for p in built_in.file.peers]  # fmt: skip
+    deployment = msgspec.structs.replace(built_in, file=msgspec.structs.replace(built_in.file, peers=peers))
 
     robot = subprocess.Popen([sys.executable, "-m", "opportune.components.ros2.simrobot", "--wall-time",
                               "--speed-mps", "15"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)  # fmt: skip
-    launch = Launch(find_deployment("ros2"), robot=f"up-ros2-{domain}", port=0, echo=None)
+    launch = Launch(deployment, robot=f"up-ros2-{domain}", port=0, echo=None)
     try:
         assert robot.stdout is not None and "robot up" in robot.stdout.readline()
         launch.start()
