@@ -28,8 +28,12 @@ ROOT = Path(__file__).resolve().parent.parent
 # checkout write their data in a folder of this run's own too (runtime/datadir.py).
 os.environ["OPPORTUNE_RUNTIME_DIR"] = tempfile.mkdtemp(prefix="opportune-test-runtime-")
 os.environ["XDG_DATA_HOME"] = tempfile.mkdtemp(prefix="opportune-test-data-")
-for _name in ("OPPORTUNE_CONNECT", "OPPORTUNE_ROBOT", "OPPORTUNE_DATA_DIR"):
+for _name in ("OPPORTUNE_CONNECT", "OPPORTUNE_ROBOT"):
     os.environ.pop(_name, None)
+# Inside a checkout the data folder would be the checkout itself: tests would leave
+# recordings, peer logs and journals in it, and a journal left by one run would be
+# read back by the next run's deployment of the same name.  A folder of this run's own.
+os.environ["OPPORTUNE_DATA_DIR"] = tempfile.mkdtemp(prefix="opportune-test-datadir-")
 POOLS = ROOT / "deploy" / "pools"
 T = TypeVar("T")
 

@@ -41,6 +41,7 @@ import msgspec
 import zenoh
 
 from opportune.components.domain.building import find_map
+from opportune.components.runtime.datadir import data_dir
 from opportune.layer import Layer, LayerConfig, Link, answers, asks, publishes, run_layer, subscribes, watches
 from opportune.schemas import topics
 from opportune.schemas.commands import StartSubtask
@@ -65,7 +66,9 @@ class TaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # The journal: a path, or "" for <journal_folder>/<deployment>-<robot>-<name>.sqlite,
     # or "none" for no journal (a restart then starts with an empty pool).
     journal: str = ""
-    journal_folder: str = "journal"
+    # "": the data folder's journal/ (runtime/datadir.py), as for `opportune up`; it was the
+    # working folder's, so a peer started by hand or a test left journals wherever it ran
+    journal_folder: str = ""
     deployment: str = ""  # the deployment file, naming the journal
     # Tasks not over the pool holds at most; more are rejected ("pool_full").
     max_active_tasks: Annotated[int, msgspec.Meta(ge=1, le=10_000)] = MAX_ACTIVE_TASKS
@@ -104,7 +107,8 @@ def journal_path(config: TaskConfig) -> Path | None:
     if config.journal:
         return Path(config.journal)
     stem = Path(config.deployment).stem if config.deployment else "deployment"
-    return Path(config.journal_folder) / f"{stem}-{config.robot}-{config.name}.sqlite"
+    folder = Path(config.journal_folder) if config.journal_folder else data_dir() / "journal"
+    return folder / f"{stem}-{config.robot}-{config.name}.sqlite"
 
 
 class TaskPeer(Layer):
