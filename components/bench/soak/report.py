@@ -104,7 +104,10 @@ def markdown(result: SoakResult, command: str, load: str, png: str) -> str:
         f"- requests asked {d['asked']}, told: " + ", ".join(f"{n} {k}" for k, n in sorted(d["replies"].items())),
         f"- tasks accepted {d['accepted']}, how they ended: "
         + ", ".join(f"{n} {s}" for s, n in sorted(d["outcomes"].items())),
-        f"- **tasks lost {d['tasks_lost']}**, **held twice {d['tasks_held_twice']}**, "
+        f"- **tasks lost {d['tasks_lost']}**"
+        + (f" ({sum('after it had ended' in x for x in d['lost'])} after they had ended, "
+           f"{sum('while under way' in x for x in d['lost'])} while under way)" if d["lost"] else "")
+        + f", **held twice {d['tasks_held_twice']}**, "
         f"**replies contradicted {d['replies_contradicted']}**; not ended with a reason {len(d['not_ended'])}; "
         f"two subtasks at once on a robot {len(d['two_subtasks_at_once'])}; on the robots' own layers: tasks lost "
         f"{len(d['robot_tasks_lost'])}, replies contradicted {len(d['robot_replies_contradicted'])}",
