@@ -31,9 +31,11 @@ def level_at(result: SoakResult) -> int:
 FLAT = 0.10  # within 10 % of that level: flat
 
 
-def _level(after: list[tuple[int, ...]], since: int) -> tuple[int, ...]:
+def _level(after: list[tuple[float, int, int, int]], since: int) -> tuple[float, int, int, int]:
+    """(mission s, RSS, open files, threads): each the median over the level's hours."""
     window = [x for x in after if x[0] < since + LEVEL_FOR_S] or after[:1]
-    return tuple(int(statistics.median(x[k] for x in window)) for k in range(len(window[0])))
+    rss, files, threads = (int(statistics.median(x[k] for x in window)) for k in (1, 2, 3))
+    return window[0][0], rss, files, threads
 
 
 def peer_figures(result: SoakResult) -> dict[str, dict[str, Any]]:
