@@ -13,7 +13,7 @@ from typing import Annotated
 from .common import FEW, SOME, LateCost, Name, PositiveSeconds, Priority, Seconds, Text, Wire
 
 
-class TaskRequest(Wire, frozen=True, kw_only=True):
+class TaskRequest(Wire, frozen=True, kw_only=True, omit_defaults=True):
     """What a person or a program asks for: a catalog type and its parameters.
 
     ``params`` are the catalog type's own parameters (a person, a room, an
@@ -24,6 +24,19 @@ class TaskRequest(Wire, frozen=True, kw_only=True):
     passed, each minute late costing that much per unit of priority (the
     type's own soft window when omitted), up to ``latest_end_hard_s`` if
     given.  A hot drink's cool-down stays hard.
+
+    Service window (optional): ``earliest_service_s`` and ``latest_service_s``
+    bound when the robot begins the operation at the task's serving subtask
+    (the catalog marks it ``serves``; else its last subtask: the hand-over,
+    the drop, the message), "at reception, not before 10:00": the robot may
+    arrive early and waits there.  The task's other subtasks keep the window
+    above only.  They become the serving subtask's ``Subtask`` fields of the
+    same names.
+
+    A field at its default is left out on the wire, so that a request with no
+    service window reads in a 0.2.0 peer, which refuses a field it does not
+    know (tests/integration/test_versions.py); a reader takes a missing field
+    as its default.
     """
 
     type: Name
@@ -35,6 +48,8 @@ class TaskRequest(Wire, frozen=True, kw_only=True):
     note: Text = ""
     late_cost_per_min: LateCost | None = None
     latest_end_hard_s: Seconds | None = None
+    earliest_service_s: Seconds | None = None
+    latest_service_s: Seconds | None = None
 
 
 class Subtask(Wire, frozen=True, kw_only=True, omit_defaults=True):

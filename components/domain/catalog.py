@@ -37,6 +37,9 @@ class SubtaskTemplate(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_
     cooldown_s: PositiveSeconds | None = None
     opportunities: list[str] = []
     failures: list[str] = []
+    # The subtask a request's service window applies to (the person is met or served
+    # there); when no subtask of a type says so, its last one.
+    serves: bool = False
 
 
 class TaskType(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -85,6 +88,15 @@ class Catalog:
                         )
                     )
                 names.add(sub.name)
+                if sub.serves and any(other.serves for other in t.subtasks[:k]):
+                    errors.append(
+                        Error(
+                            code="mismatch",
+                            detail=f"subtask {sub.name!r} serves, and so does an earlier one: a request's "
+                            "service window applies to one subtask",
+                            where=f"{where}.subtasks[{k}].serves",
+                        )
+                    )
                 for text in _template_fields(sub):
                     for m in _FIELD.finditer(text):
                         if m.group(1) not in t.params:
@@ -147,6 +159,7 @@ class Catalog:
                     where=f"{where}.latest_end_hard_s",
                 )
             )
+        window_errors.extend(_service_window(request, where))
         if window_errors:
             raise CatalogError(window_errors)
         priority = request.priority if request.priority is not None else t.priority
@@ -157,7 +170,9 @@ class Catalog:
         if not late_cost:
             hard_end = None
         out: list[Subtask] = []
+        serving = serving_subtask(t)
         for sub in t.subtasks:
+            served = sub is serving
 
             def fill(text: str) -> str:
                 return _fill(text, values, building)
@@ -182,9 +197,35 @@ class Catalog:
                     failures=_unique([fill(x) for x in [*t.failures, *sub.failures]]),
                     late_cost_per_min=late_cost,
                     latest_end_hard_s=hard_end,
+                    earliest_service_s=request.earliest_service_s if served else None,
+                    latest_service_s=request.latest_service_s if served else None,
                 )
             )
         return out
+
+
+def serving_subtask(t: TaskType) -> SubtaskTemplate | None:
+    """The subtask of ``t`` that a request's service window applies to: the one marked
+    ``serves``, else the last (the hand-over, the drop: where the person is served)."""
+    return next((sub for sub in t.subtasks if sub.serves), t.subtasks[-1] if t.subtasks else None)
+
+
+def _service_window(request: TaskRequest, where: str) -> list[Error]:
+    """A request's window on the service start must be a window, and one the robot can
+    reach: it cannot serve before it may set off."""
+    first, last = request.earliest_service_s, request.latest_service_s
+    if last is None:
+        return []
+    if first is not None and last < first:
+        return [Error(code="reversed_service_window",
+                      detail=f"latest service start {last} s is before earliest service start {first} s",
+                      where=f"{where}.latest_service_s")]  # fmt: skip
+    if last < request.earliest_start_s:
+        return [Error(code="service_before_window",
+                      detail=f"latest service start {last} s is before the earliest start "
+                      f"{request.earliest_start_s} s: the robot cannot arrive before it sets off",
+                      where=f"{where}.latest_service_s")]  # fmt: skip
+    return []
 
 
 def _bind(t: TaskType, request: TaskRequest, building: Map, where: str) -> dict[str, str]:

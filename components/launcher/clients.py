@@ -33,6 +33,7 @@ from opportune.components.runtime.timeofday import (
     TimeError,
     annotate,
     read_deadline,
+    read_instant,
     read_window,
     say_span,
     say_time,
@@ -90,6 +91,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     when.add_argument(
         "--by", metavar="TIME", help="from now until TIME: 10:30, tomorrow 09:00, friday 18:00, +15m, +2d, "
         "+900 or 2026-12-15T10:30 (times of day on the building's clock, daylight-saving changes included)"
+    )
+    s.add_argument(
+        "--serve-from",
+        metavar="TIME",
+        help="the service starts no sooner (\"at reception, not before 10:00\"): the robot may arrive early "
+        "and waits; for the type's serving subtask (the meeting, the hand-over); times as for --by",
+    )
+    s.add_argument(
+        "--serve-by",
+        metavar="TIME",
+        help="the robot has arrived to serve by TIME (the latest service start); times as for --by",
     )
     s.add_argument(
         "--priority",
@@ -254,6 +266,14 @@ def request_of(args: argparse.Namespace, now_of: Any, day: Any) -> TaskRequest:
                 where="command line",
             )
         )
+    service: dict[str, int] = {}
+    for option, value, field in (("--serve-from", args.serve_from, "earliest_service_s"),
+                                 ("--serve-by", args.serve_by, "latest_service_s")):  # fmt: skip
+        if value:
+            try:
+                service[field] = max(0, round(read_instant(value, now_of() if _needs_now(value) else 0.0, day)))
+            except TimeError as exc:
+                errors.append(Error(code="bad_window", detail=str(exc), where=option))
     if errors:
         raise InputError(errors)
     data: dict[str, Any] = {
@@ -265,6 +285,7 @@ def request_of(args: argparse.Namespace, now_of: Any, day: Any) -> TaskRequest:
     }
     if args.priority is not None:
         data["priority"] = args.priority
+    data.update(service)
     try:
         return msgspec.convert(data, TaskRequest)
     except msgspec.ValidationError as exc:
@@ -469,6 +490,10 @@ def _status(args: argparse.Namespace) -> int:
 def said_request(r: TaskRequest, day: Any) -> str:
     """A request as asked, in a line: ``Transport for Ann, window 10:01-10:30 (...), priority 4, object=Box``."""
     text = f"{r.type} for {r.owner}, window {say_span(r.earliest_start_s, r.latest_end_s, day)}"
+    if r.earliest_service_s is not None:
+        text += f", served from {say_time(r.earliest_service_s, day)}"
+    if r.latest_service_s is not None:
+        text += f", served by {say_time(r.latest_service_s, day)}"
     if r.priority is not None:
         text += f", priority {r.priority}"
     params = ", ".join(f"{k}={v}" for k, v in r.params.items())

@@ -3,7 +3,10 @@
 It executes one :class:`StartSubtask` at a time the way the MIP counts time:
 travel from where it is to the subtask's start location along the shortest
 open path, do the operation (``operation_s``), then travel to the end location
-(an escort walks the person there).  It moves node by node and chooses the
+(an escort walks the person there).  A subtask with a window on its service
+start (``earliest_service_s``: "at reception, not before 10:00") that arrives
+early waits at its start location until then, as the schedule counts it, before
+the operation begins.  It moves node by node and chooses the
 next hop at each node, so a path blocked meanwhile is routed around; when no
 path is left it stops and reports the subtask as failed.  An interrupt stops
 it at once, at the last location it reached.
@@ -96,7 +99,7 @@ class Job:
     subtask: Subtask
     started_s: float
     expected_end_s: int
-    phase: str = "to_start"  # to_start -> operate (or operate_below) -> to_end
+    phase: str = "to_start"  # to_start -> (wait ->) operate (or operate_below) -> to_end
     hop: tuple[str, float] | None = None  # (next location, arrival time)
     operate_until: float = 0.0
     nav_goal: NavGoal | None = None  # the move handed to the navigation layer, if any
@@ -188,6 +191,11 @@ class SimRobot:
                 self.location, job.hop = node, None
                 changed = True
                 self._step(arrival)
+            elif job.phase == "wait":
+                if job.operate_until > now:
+                    break
+                job.phase = "to_start"  # arrived, and now the service may start
+                self._step(job.operate_until)
             elif job.phase == "operate":
                 if job.operate_until > now:
                     break
@@ -219,6 +227,11 @@ class SimRobot:
                 job.hop = (hop[0], t + hop[1])
             return
         if job.phase == "to_start":
+            ready = sub.earliest_service_s
+            if ready is not None and t < ready:
+                # arrived early: the service starts no sooner (the person is not there yet)
+                job.phase, job.operate_until = "wait", ready
+                return
             if sub.type in self.operations_below and sub.operation_s > 0:
                 if self.navigation:
                     self._operate_below(job, t)

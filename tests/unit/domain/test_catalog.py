@@ -85,3 +85,40 @@ def test_the_catalog_makes_a_type_soft_and_a_request_may_override_it(office):
     with pytest.raises(InputError) as caught:
         catalog.decompose(msgspec.structs.replace(dearer, latest_end_hard_s=600), "p", office)
     assert caught.value.errors[0].code == "hard_end_before_latest_end"
+
+
+def test_a_requests_service_window_goes_to_the_subtask_that_serves(office):
+    """The hand-over of a drink (the type's last subtask) and an escort's meeting (marked
+    ``serves``) get the request's window on the service start; the other subtask keeps none."""
+    drink = TaskRequest(type="DeliverDrink", owner="Alice", latest_end_s=3000, params={"person": "Alice"},
+                        earliest_service_s=1200, latest_service_s=1800)  # fmt: skip
+    make, deliver = find_catalog().decompose(drink, "c", office)
+    assert (make.earliest_service_s, make.latest_service_s) == (None, None)
+    assert (deliver.earliest_service_s, deliver.latest_service_s) == (1200, 1800)
+    visitor = TaskRequest(type="Escort", owner="Heidi", latest_end_s=3000, earliest_service_s=600,
+                          params={"person": "Bob", "from": "Lobby", "to": "Lab"})  # fmt: skip
+    meet, walk = find_catalog().decompose(visitor, "e", office)
+    assert (meet.earliest_service_s, meet.latest_service_s, walk.earliest_service_s) == (600, None, None)
+
+
+@pytest.mark.parametrize(
+    ("window", "code"),
+    [({"earliest_service_s": 900, "latest_service_s": 800}, "reversed_service_window"),
+     ({"earliest_start_s": 500, "latest_service_s": 400}, "service_before_window")],
+)  # fmt: skip
+def test_a_service_window_that_is_none_is_refused_naming_the_field(office, window, code):
+    req = TaskRequest(type="GoTo", owner="Ann", latest_end_s=3000, params={"room": "Lab"}, **window)
+    with pytest.raises(CatalogError) as exc:
+        find_catalog().decompose(req, "g", office)
+    (error,) = exc.value.errors
+    assert (error.code, error.where) == (code, "request.latest_service_s")
+
+
+def test_a_type_with_two_serving_subtasks_is_refused():
+    from opportune.components.domain.catalog import Catalog, SubtaskTemplate, TaskType
+
+    one = SubtaskTemplate(name="a", type="Visit", start="Lab", end="Lab", operation_s=10, serves=True)
+    two = SubtaskTemplate(name="b", type="Visit", start="Lab", end="Lab", operation_s=10, serves=True)
+    with pytest.raises(CatalogError) as exc:
+        Catalog({"Twice": TaskType(description="twice", priority=1, subtasks=[one, two])}, source="test")
+    assert [e.where for e in exc.value.errors] == ["test, Twice.subtasks[1].serves"]

@@ -60,3 +60,25 @@ def test_a_user_layer_of_0_2_0_gets_the_submit_without_a_request_id(capsys):
                                   where="$.request_id")])  # fmt: skip
     client, sent = _client([same])
     assert client.submit(COFFEE, "req-2") == same and len(sent) == 1
+
+
+def test_the_command_lines_service_window_reaches_the_request():
+    """``--serve-from``/``--serve-by`` are the request's window on the service start; a time that
+    does not read is refused naming the option, with the other faults."""
+    import pytest
+
+    from opportune.components.cli import _parser
+    from opportune.components.errors import InputError
+    from opportune.components.launcher.clients import request_of, said_request
+
+    base = ["submit", "Escort", "--owner", "Heidi", "--param", "person=Bob", "--param", "from=Lobby",
+            "--param", "to=Lab", "--window", "0:3600"]  # fmt: skip
+    args = _parser().parse_args([*base, "--serve-from", "+600", "--serve-by", "+900"])
+    request = request_of(args, lambda: 100.0, None)
+    assert (request.earliest_service_s, request.latest_service_s) == (700, 1000)
+    assert "served from" in said_request(request, None) and "served by" in said_request(request, None)
+    plain = request_of(_parser().parse_args(base), lambda: 100.0, None)
+    assert (plain.earliest_service_s, plain.latest_service_s) == (None, None)
+    with pytest.raises(InputError) as exc:
+        request_of(_parser().parse_args([*base, "--serve-from", "soon"]), lambda: 100.0, None)
+    assert [(e.code, e.where) for e in exc.value.errors] == [("bad_window", "--serve-from")]

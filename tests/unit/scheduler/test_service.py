@@ -137,3 +137,42 @@ def test_the_reply_says_when_its_first_schedule_was_found():
     reply = solve_valid(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions(time_limit_s=5))
     assert isinstance(reply, Scheduled) and reply.first_schedule_s is not None
     assert 0 <= reply.first_schedule_s <= reply.build_time_s + reply.solve_time_s + 1e-3
+
+
+def test_a_persons_not_before_in_a_request_is_kept_by_the_schedule_and_the_robot(office, monkeypatch):
+    """A visitor at the lobby, not before 1000 s: the request's service window reaches the
+    escort's meeting, every schedule the task layer is given passes the validator, and the robot,
+    there long before, waits and meets the visitor at 1000 s (the 60 s meeting done at 1060 s)."""
+    from opportune.components.scheduler import solve_request
+    from opportune.components.verify.validator import validate_reply
+    from opportune.schemas.requests import Accepted
+    from opportune.schemas.solve import SolveRequest
+    from opportune.schemas.state import FinishedSubtask
+    from opportune.schemas.task import TaskRequest
+    from tests.unit import cores
+
+    replies = []
+
+    def checked(request: SolveRequest):  # type: ignore[no-untyped-def]
+        reply = solve_request(request)
+        if isinstance(reply, Scheduled) and reply.entries:
+            assert validate_reply(request.subtasks, request.map, request.state, request.now_s, reply,
+                                  completed=request.completed) == []  # fmt: skip
+        replies.append(reply)
+        return reply
+
+    monkeypatch.setattr(cores, "solve_request", checked)
+    world = cores.World(office)
+    visitor = TaskRequest(type="Escort", owner="Heidi", latest_end_s=3000, earliest_service_s=1000,
+                          params={"person": "Bob", "from": "Lobby", "to": "Lab"})  # fmt: skip
+    assert isinstance(world.submit(visitor), Accepted)
+    finished: list[FinishedSubtask] = []
+    while world.now < 2000:
+        world.run(world.now + 1)
+        done = world.robot.finished
+        if done is not None and done not in finished:
+            finished.append(done)
+    assert replies and any(isinstance(r, Scheduled) for r in replies)
+    meet = next(f for f in finished if f.subtask_id.endswith(".meet"))
+    assert (meet.outcome, meet.t_s) == ("done", 1060)
+    assert world.robot.location == "Lab" and any(f.subtask_id.endswith(".walk") and f.outcome == "done" for f in finished)

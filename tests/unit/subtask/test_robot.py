@@ -243,3 +243,50 @@ def test_a_stop_goes_down_for_an_interrupted_move(office):
     (goal,) = robot.take_outbox()
     robot.interrupt(InterruptSubtask(subtask_id="t1.GoTo", t_s=5), 5.0)
     assert robot.take_outbox() == [NavStop(goal_id=goal.goal_id, t_s=5.0)]
+
+
+def test_a_robot_early_for_its_service_window_waits_before_the_operation(office):
+    """"At the lab, not before 1000 s": the robot arrives at 420 s (Home -> Lab is 420 s),
+    waits, and begins the 60 s visit at 1000 s; its state says it is there, running, meanwhile."""
+    sub = msgspec.structs.replace(
+        find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}), "g", office)[0],  # fmt: skip
+        earliest_service_s=1000)
+    robot = SimRobot(office, "r", "Home")
+    robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=1060), 0)
+    for t in range(0, 1059, 10):
+        robot.advance(t)
+    assert robot.finished is None and robot.location == "Lab" and robot.state(1050).running is not None
+    robot.advance(1060)
+    assert robot.finished is not None and (robot.finished.outcome, robot.finished.t_s) == ("done", 1060)
+
+
+def test_a_robot_late_for_its_earliest_service_start_does_not_wait(office):
+    sub = msgspec.structs.replace(
+        find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Lab"}), "g", office)[0],  # fmt: skip
+        earliest_service_s=300)
+    robot = SimRobot(office, "r", "Home")
+    robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=480), 0)
+    for t in range(0, 700, 10):
+        robot.advance(t)
+    assert robot.finished is not None and (robot.finished.outcome, robot.finished.t_s) == ("done", 480)
+
+
+def test_a_robot_waiting_to_serve_stops_at_once_when_interrupted(office):
+    sub = msgspec.structs.replace(VISIT, earliest_service_s=2000)
+    robot = SimRobot(office, "r", "Home")
+    assert robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=2030), 0) == []
+    robot.advance(1500)
+    assert robot.location == "Lab" and robot.interrupt(InterruptSubtask(subtask_id=sub.id, t_s=1500), 1500)
+    assert robot.finished is not None and (robot.finished.outcome, robot.finished.t_s) == ("interrupted", 1500)
+
+
+def test_an_operation_below_is_handed_down_once_the_service_may_start(office):
+    sub = msgspec.structs.replace(VISIT, earliest_service_s=2000)
+    robot = SimRobot(office, "r", "Home", operations_below=frozenset({"Visit"}), navigation=True)
+    robot.location = "Lab"
+    assert robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=2030), 0) == []
+    robot.advance(1999)
+    assert not [c for c in robot.take_outbox() if isinstance(c, StartOperation)]
+    robot.advance(2000)
+    (op,) = [c for c in robot.take_outbox() if isinstance(c, StartOperation)]
+    assert op.t_s == 2000 and op.subtask_id == sub.id

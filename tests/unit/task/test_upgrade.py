@@ -10,6 +10,7 @@ import json
 import shutil
 from pathlib import Path
 
+import msgspec
 import pytest
 
 from opportune.components.domain.building import find_map
@@ -18,10 +19,11 @@ from opportune.components.task.core import TaskLayer
 from opportune.components.task.journal import Journal
 from opportune.components.verify.validator import validate_reply
 from opportune.schemas.clock import ClockStart
-from opportune.schemas.codec import decode
+from opportune.schemas.codec import decode, encode
 from opportune.schemas.pool import Snapshot, TaskPool
 from opportune.schemas.requests import Accepted, Submit, UserReply, UserRequest
 from opportune.schemas.status import TaskStatus
+from opportune.schemas.task import TaskRequest
 from tests.unit.cores import OPTIONS
 
 RELEASE = Path(__file__).resolve().parents[2] / "fixtures" / "release-0.2.0"
@@ -78,3 +80,29 @@ def test_each_message_a_0_2_0_peer_sends_decodes(line):
         assert value.request_id is None  # an older client's submit: no id, handled as before
     if isinstance(value, Accepted):
         assert value.task_id == "t1-DeliverDrink"
+
+
+def _fields_0_2_0(kind: str, *path: str) -> set[str]:
+    """The fields of a struct as 0.2.0 sent it (every field, none left out): the keys of the
+    object at ``path`` in the fixture's message of ``kind``."""
+    for line in (RELEASE / "wire.jsonl").read_text().splitlines():
+        record = json.loads(line)
+        if record["type"] == kind:
+            value = json.loads(record["json"])
+            for key in path:
+                value = value[key]
+            return set(value)
+    raise AssertionError(f"no {kind} in the fixture")
+
+
+def test_a_request_without_a_service_window_is_sent_as_0_2_0_reads_it():
+    """0.2.0 refuses a field it does not know, a null one too: a request of this release with none
+    of the later fields carries only fields 0.2.0 knows, and one with a service window says so."""
+    known = _fields_0_2_0("Submit", "request")
+    assert "earliest_service_s" not in known  # the fixture is 0.2.0's
+    plain = TaskRequest(type="GoTo", owner="Ann", latest_end_s=900, params={"room": "Lab"}, note="", priority=None)
+    sent = json.loads(encode(Submit(request=plain)))["request"]
+    assert set(sent) <= known and None not in sent.values()
+    assert decode(encode(plain), TaskRequest) == plain  # a missing field reads as its default
+    served = msgspec.structs.replace(plain, earliest_service_s=600)
+    assert set(json.loads(encode(served))) - known == {"earliest_service_s"}
