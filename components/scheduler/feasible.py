@@ -25,6 +25,20 @@ its times meet those of the current order again (past the changed places and
 past every dependant whose dependency moved): the rest is then the same, its
 violation and cost already known.  So a move costs what it changes, not the
 pool's size, and a pool of 200 subtasks is mended in well under a second.
+Past the changed places, an order running later than the current one, with
+the same subtasks left, breaks each of their windows at least as much: it is
+given up there.  A subtask is moved earlier only to a few places before the
+one where the current times reach its earliest start (any earlier and it
+waits there, delaying everything it passed).
+
+A cool-down the forward times overshoot counts only by what the waiting
+since its make step cannot absorb: the forward times never delay a make
+step, the earliest times do, by up to the time the robot waited in between
+(for windows to open).  Counted in full, a pool of chains kept the search on
+cool-downs that needed no mending for seconds.  The estimate can be wrong
+(delaying the make step may break a window in between): an order it scores
+zero goes to :func:`.timing.earliest_times`, and if that refuses it the
+search counts cool-downs in full from there on.
 
 The search can be resumed (:meth:`Mender.run` with a later deadline goes on
 where it stopped), which lets the scheduler give it slices in turn with the
@@ -35,6 +49,7 @@ only cool-downs are overshot and delaying the make steps mends them
 
 from __future__ import annotations
 
+import bisect
 import random
 import time
 from collections.abc import Sequence
@@ -52,6 +67,7 @@ _ROOM = 12  # how many places before a violation are tried for "make room"
 _WINDOW = 1 << 32
 _TRIED = 4  # violations tried in turn before the order is shaken
 _NEAR = 6  # how far a shake moves a subtask, and from how far before a violation
+_BEFORE = 3  # how many places before where its window opens a subtask moved earlier may go
 _WIDE = 8  # at a local optimum: shifts and swaps of subtasks this near a violation, this far
 
 
@@ -83,10 +99,16 @@ class Mender:
         self.pos = [0] * n
         self.ends = [0] * n  # by place
         self.end_of = [0] * n  # by subtask
+        # the waiting before each subtask's place, summed from the start (by subtask): a
+        # make step may be delayed by the waiting between it and its delivery at no cost
+        self.idle_of = [0] * n
+        self.cooled = [(j, d) for j, d in enumerate(self.dep) if d is not None and self.cool[j] is not None]
+        self.slack = bool(self.cooled)
         self.viol = [0] * n
         self.costs = [0] * n
         self.suffix_v = [0] * (n + 1)  # sums over the places from r on
         self.suffix_c = [0] * (n + 1)
+        self.suffix_w = [0] * (n + 1)  # of the windows' part alone
         self.order: list[int] = []
         self.score = (0, 0)
         self.stuck = 0
@@ -107,38 +129,46 @@ class Mender:
         for r, k in enumerate(order):
             self.pos[k] = r
         n = self.n
-        ends, viol, costs, end_of = self.ends, self.viol, self.costs, self.end_of
+        ends, viol, costs, end_of, idle_of = self.ends, self.viol, self.costs, self.end_of, self.idle_of
         t = self.p.origin_time - self.gap
         prev = -1
+        idle = 0
         for r, k in enumerate(order):
-            e, v = self._one(k, prev, t, end_of)
-            ends[r], viol[r], end_of[k] = e, v, e
+            e, v, idle = self._one(k, prev, t, end_of, idle, idle_of)
+            ends[r], viol[r], end_of[k], idle_of[k] = e, v, e, idle
             costs[r] = self.p.end_cost(k, e) if self.soft else self.prio[k] * e
             t, prev = e, k
-        sv = sc = 0
+        sv = sc = sw = 0
         for r in range(n - 1, -1, -1):
             sv += viol[r]
             sc += costs[r]
-            self.suffix_v[r], self.suffix_c[r] = sv, sc
-        self.suffix_v[n] = self.suffix_c[n] = 0
+            sw += viol[r] - viol[r] % _WINDOW
+            self.suffix_v[r], self.suffix_c[r], self.suffix_w[r] = sv, sc, sw
+        self.suffix_v[n] = self.suffix_c[n] = self.suffix_w[n] = 0
         self.score = (self.suffix_v[0], self.suffix_c[0])
 
-    def _one(self, k: int, prev: int, t: int, end_of: list[int]) -> tuple[int, int]:
-        """The end and violation of k after a chain ending at t (at ``prev``; -1: the origin);
-        ``end_of``: the ends of the subtasks placed before it."""
+    def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int,
+             idle_of: list[int]) -> tuple[int, int, int]:  # fmt: skip
+        """The end, violation and waiting so far of k after a chain ending at t (at ``prev``;
+        -1: the origin) with ``idle`` waited before; ``end_of`` and ``idle_of``: the ends and
+        waiting of the subtasks placed before it."""
         s = t + self.gap
         if s < self.lo[k]:
             s = self.lo[k]
+        wait = s - t - self.gap  # for its window to open: a delay before it is absorbed here
         d = self.dep[k]
         de = 0
         if d is not None:
             de = end_of[d]
             if de + self.gap > s:
                 s = de + self.gap
+                wait = 0  # for its dependency: a delay of that one is not absorbed
         a = s + (self.from_origin[k] if prev < 0 else self.travel[prev][k])
         e = a + self.work[k]
         if e < self.floor[k]:
+            wait += self.floor[k] - e
             e = self.floor[k]
+        idle += wait
         v = 0
         if e > self.hi[k]:
             v += e - self.hi[k]
@@ -147,14 +177,21 @@ class Mender:
         v *= _WINDOW  # a window broken weighs more than any cool-down overshot
         c = self.cool[k]
         if d is not None and c is not None and e - de > c:
-            v += e - de - c
-        return e, v
+            over = e - de - c
+            if self.slack:
+                # the make step can end later by what was waited since (its window allowing):
+                # the forward times never delay it, the earliest times will (run() checks)
+                over -= max(0, min(idle - idle_of[d], self.hi[d] - de))
+            if over > 0:
+                v += over
+        return e, v, idle
 
     def _try(self, cand: list[int], first: int, last: int, limit: tuple[int, int]) -> tuple[int, int] | None:
         """The score of ``cand``, which differs from the current order only at places
         ``first..last``; None when it cannot beat ``limit`` (it stops once it is sure)."""
         pos, cur, dependents = self.pos, self.ends, self.dependents
         end_of = self.end_of[:]  # by subtask: the current order's, so what comes before ``first`` holds
+        idle_of = self.idle_of[:]
         n = self.n
         # past ``reach``, at equal times, the rest is the current order's: the
         # changed places, and every dependant of a subtask whose end changed
@@ -163,21 +200,31 @@ class Mender:
             for j in dependents[cand[r]]:
                 if pos[j] > reach:
                     reach = pos[j]
+        if self.slack:  # a delivery past the changed places whose make step is before them
+            for j, d in self.cooled:
+                if pos[d] < first and pos[j] > reach:
+                    reach = pos[j]
         v_sum = self.suffix_v[0] - self.suffix_v[first]
         c_sum = self.suffix_c[0] - self.suffix_c[first]
         bound = limit[0]
         t = cur[first - 1] if first else self.p.origin_time - self.gap
         prev = cand[first - 1] if first else -1
-        one, soft, prio, end_cost = self._one, self.soft, self.prio, self.p.end_cost
+        idle = idle_of[cand[first - 1]] if first else 0
+        one, soft, prio, end_cost, suffix_w = self._one, self.soft, self.prio, self.p.end_cost, self.suffix_w
         r = first
         while r < n:
-            if r > reach and r > last + 1 and t == cur[r - 1]:
-                v_sum += self.suffix_v[r]
-                c_sum += self.suffix_c[r]
-                break
+            if r > reach and r > last + 1:
+                if t == cur[r - 1]:
+                    v_sum += self.suffix_v[r]
+                    c_sum += self.suffix_c[r]
+                    break
+                # later than the current order, with the same subtasks left and their
+                # dependencies' ends as they are: every window it breaks is broken as much
+                if t > cur[r - 1] and v_sum + suffix_w[r] > bound:
+                    return None
             k = cand[r]
-            e, v = one(k, prev, t, end_of)
-            end_of[k] = e
+            e, v, idle = one(k, prev, t, end_of, idle, idle_of)
+            end_of[k], idle_of[k] = e, idle
             if r > last and e != cur[r]:
                 for j in dependents[k]:
                     if pos[j] > reach:
@@ -267,6 +314,9 @@ class Mender:
                 if a < 0 or b >= self.n:
                     continue
                 lo, hi = self._span(order, a, b)
+                # earlier than where the current times reach its earliest start, it would only
+                # wait there and delay every subtask it passed: a few places of slack for travel
+                lo = max(lo, bisect.bisect_left(self.ends, self.lo[order[a]], 0, a) - _BEFORE)
                 moves += [(a, b, q) for q in range(lo, min(a, hi + 1))]
         room = sorted(range(max(0, r - 3 * _ROOM), r), key=lambda q: -self.hi[order[q]])[:_ROOM]
         for a in sorted({*range(max(0, r - 4), r), *room}):  # one before it, later: make room
@@ -359,8 +409,14 @@ class Mender:
     def run(self, deadline: float) -> list[int] | None:
         """Search until a schedule or the deadline; resumable."""
         while True:
-            if self.score[0] == 0 or (self._cool_only() and earliest_times(self.p, self.order) is not None):
+            if self.score[0] == 0 and not self.slack:
                 return list(self.order)
+            if self.score[0] == 0 or (not self.slack and self._cool_only()):
+                if earliest_times(self.p, self.order) is not None:
+                    return list(self.order)
+                if self.score[0] == 0:
+                    self._exact_cooldowns()
+                    continue
             if time.perf_counter() >= deadline:
                 return None
             if self._step(deadline) or self._step_wide(deadline):
@@ -369,6 +425,14 @@ class Mender:
                     self.stuck = 0
                 continue
             self._shake()
+
+    def _exact_cooldowns(self) -> None:
+        """The waiting did not mend the cool-downs (delaying a make step broke another window):
+        from here on each is counted as overshot by the forward times, as the search began."""
+        self.slack = False
+        self._adopt(list(self.best[1]))
+        self.best = (self.score, list(self.order))
+        self._adopt(list(self.order))
 
     def _cool_only(self) -> bool:
         """Whether only cool-downs are overshot (delaying a make may mend them)."""

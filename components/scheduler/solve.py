@@ -272,7 +272,7 @@ def _solve_problem(
             best.offer(mender.run(time.perf_counter() + min(slice_s, left())), "feasibility")
             if best.order is not None or left() < 0.02:
                 break
-            if (done := exact(min(slice_s, left()))) is not None:
+            if (done := exact(min(slice_s * (LARGE_EXACT_SLICE if large else 1.0), left()))) is not None:
                 return done
             slice_s *= 2
         if (done := proven()) is not None:
@@ -358,6 +358,11 @@ LONG_SEARCH_SHARE = 0.6
 # search (then of the exact search), as a share of what is left; each next
 # pair of slices is twice as long.
 FEASIBLE_SLICE = 0.05
+# On a large pool the exact search's slice beside it, as a share of the feasibility
+# search's: it seldom proves "none" there, and the feasibility search on pools of
+# 200 needs 0.3-1 s of its own (the second generator's, loaded machine), which
+# alternating slices of equal length made 1.5-2 s.
+LARGE_EXACT_SLICE = 0.25
 
 
 def _mip_can_pay_off(p: Problem) -> bool:
