@@ -68,6 +68,7 @@ _WINDOW = 1 << 32
 _TRIED = 4  # violations tried in turn before the order is shaken
 _NEAR = 6  # how far a shake moves a subtask, and from how far before a violation
 _BEFORE = 3  # how many places before where its window opens a subtask moved earlier may go
+_SHAKES_ON_SLACK = 3  # shakes on cool-downs alone before they are counted in full
 _WIDE = 8  # at a local optimum: shifts and swaps of subtasks this near a violation, this far
 
 
@@ -200,10 +201,6 @@ class Mender:
             for j in dependents[cand[r]]:
                 if pos[j] > reach:
                     reach = pos[j]
-        if self.slack:  # a delivery past the changed places whose make step is before them
-            for j, d in self.cooled:
-                if pos[d] < first and pos[j] > reach:
-                    reach = pos[j]
         v_sum = self.suffix_v[0] - self.suffix_v[first]
         c_sum = self.suffix_c[0] - self.suffix_c[first]
         bound = limit[0]
@@ -217,6 +214,8 @@ class Mender:
                 if t == cur[r - 1]:
                     v_sum += self.suffix_v[r]
                     c_sum += self.suffix_c[r]
+                    if self.slack and idle != self.idle_of[cand[r - 1]]:
+                        v_sum += self._reslacked(r, idle - self.idle_of[cand[r - 1]], idle_of)
                     break
                 # later than the current order, with the same subtasks left and their
                 # dependencies' ends as they are: every window it breaks is broken as much
@@ -238,6 +237,25 @@ class Mender:
         if (v_sum, c_sum) < limit:
             return (v_sum, c_sum)
         return None
+
+    def _reslacked(self, r: int, delta: int, idle_of: list[int]) -> int:
+        """What the cool-downs of the deliveries from place ``r`` on count more (or less) in
+        a candidate whose times from there are the current order's but whose waiting so far
+        differs by ``delta`` (``idle_of``: the candidate's, up to place ``r``)."""
+        pos, ends, end_of, viol, hi, cool = self.pos, self.ends, self.end_of, self.viol, self.hi, self.cool
+        change = 0
+        for j, d in self.cooled:
+            q = pos[j]
+            if q < r or pos[d] >= r:
+                continue  # timed already, or both of the pair after r: their waiting in between is the same
+            de = end_of[d]
+            over = ends[q] - de - cool[j]  # type: ignore[operator]
+            if over <= 0:
+                continue
+            room = min(self.idle_of[j] + delta - idle_of[d], hi[d] - de)
+            now = max(0, over - max(0, room))
+            change += now - viol[q] % _WINDOW
+        return change
 
     def viol_prefix(self, r: int) -> int:
         return self.suffix_v[0] - self.suffix_v[r]
@@ -322,6 +340,13 @@ class Mender:
         for a in sorted({*range(max(0, r - 4), r), *room}):  # one before it, later: make room
             lo, hi = self._span(order, a, a)
             moves += [(a, a, q) for q in range(max(lo, r), min(hi, r + 2) + 1)]
+        k = order[r]
+        d = self.dep[k]
+        if d is not None and self.cool[k] is not None and self.viol[r] % _WINDOW:
+            # a cool-down overshot: its make step later, nearer its delivery
+            a = self.pos[d]
+            lo, hi = self._span(order, a, a)
+            moves += [(a, a, q) for q in range(max(lo, a + 1), min(hi, r - 1) + 1)]
         for count, (a, b, q) in enumerate(moves):
             if count & 31 == 31 and time.perf_counter() > deadline:
                 break
@@ -424,6 +449,15 @@ class Mender:
                     self.best = (self.score, list(self.order))
                     self.stuck = 0
                 continue
+            if self.slack and self.best[0][0] < _WINDOW:
+                # stuck on cool-downs alone: the waiting estimate may be short where the
+                # earliest times are not, or long; they decide, and after a few shakes the
+                # cool-downs are counted in full
+                if earliest_times(self.p, self.best[1]) is not None:
+                    return list(self.best[1])
+                if self.stuck >= _SHAKES_ON_SLACK:
+                    self._exact_cooldowns()
+                    continue
             self._shake()
 
     def _exact_cooldowns(self) -> None:

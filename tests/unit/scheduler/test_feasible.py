@@ -67,3 +67,52 @@ def test_the_scheduler_returns_a_schedule_for_a_pool_no_construction_fits():
     pool = GEN.pool(100, 0, "office")  # planted: a schedule exists; no construction finds one
     reply = solve_valid(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions(time_limit_s=3))
     assert isinstance(reply, Scheduled) and reply.first_schedule_s is not None
+
+
+def _route_problem(kind: str, size: int, seed: int):  # type: ignore[no-untyped-def]
+    from opportune.components.bench.routes import RouteGenerator
+    from opportune.components.scheduler.problem import build_problem
+    from opportune.schemas.solve import SolveOptions
+
+    pool = RouteGenerator().pool(size, seed, kind)  # type: ignore[arg-type]
+    return pool, build_problem(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions())
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("chains", 0), ("chains", 1), ("day", 0)])
+def test_a_move_scored_from_its_changed_places_scores_as_the_whole_order_timed_again(kind, seed):
+    """The incremental score (timed from the first changed place, the rest taken from the
+    current order, cool-downs counted less the waiting since their make step) is the score of
+    the order timed in full, for random shifts of one subtask or two on pools with cool-downs."""
+    _, p = _route_problem(kind, 60, seed)
+    mender = Mender(p, heuristic.closest_orders(p))
+    rng = random.Random(seed)
+    far = (1 << 62, 1 << 62)
+    checked = 0
+    for _ in range(400):
+        a = rng.randrange(p.n)
+        b = min(p.n - 1, a + rng.randint(0, 1))
+        lo, hi = mender._span(mender.order, a, b)
+        if hi < lo:
+            continue
+        q = rng.randint(lo, hi)
+        cand, first, last = mender._moved(mender.order, a, b, q)
+        if cand == mender.order:
+            continue
+        scored = mender._try(cand, first, last, far)
+        current = list(mender.order)
+        mender._adopt(cand)
+        assert scored == mender.score, (a, b, q)
+        checked += 1
+        if rng.random() < 0.5:
+            mender._adopt(current)  # go on from either
+    assert checked > 200
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("chains", 1), ("day", 0)])
+def test_the_second_generators_pools_of_200_are_mended(kind, seed):
+    from opportune.components.scheduler.preprocess import derive
+
+    pool, p = _route_problem(kind, 200, seed)  # the starts the scheduler gives it
+    mended = Mender(p, heuristic.closest_orders(p, derive(p))).run(time.perf_counter() + 60)
+    assert mended is not None
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
