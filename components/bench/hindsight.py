@@ -1,22 +1,43 @@
 """The hindsight bound of a morning: what the robot could have done had it known
-every request from the start (issue 27).
+the whole morning from the start (issue 27).
 
-The same morning (mornings.py, or a scenario file) with every request handed
-to the task layer at mission time 0, each still not to start before its
-arrival (its earliest start is at least the time it arrived), the requests
-their owners cancel never made, the same robot, map and catalog; played
-through the same cores as every policy (play.py), solved with a generous
-limit (:data:`HINDSIGHT_OPTIONS`: 10 s, 1 % gap, against the deployments' 2 s
-and 5 %).  Which requests to take is searched (:func:`bound`): the scheduler
-plans a set over the whole morning, and a request stays in if the set with it
-gets more done.
+The same morning (mornings.py, or a scenario file) played as the world a
+planner knowing it all could have made the most of:
 
-What it does not know in advance: the world's changes (a blocked corridor,
-a stolen coffee, a person met) happen when they happen, since the scheduler
-has no map that changes over time; the repair of the hindsight run meets
-them as every policy does.  So the bound is a schedule the scheduler found
-and the robot ran, not a proof of the optimum: a policy can beat it on a
-morning (a share above 1), which says the bound is loose there.
+- every request handed to the task layer at mission time 0, each still not to
+  start before its arrival (its earliest start is at least the time it
+  arrived), the requests their owners cancel never made;
+- the world's hindrances taken at their best for the robot: a blocked path
+  is open all morning and a hot drink is never stolen.  The scheduler has no
+  map that changes over time, so a path blocked from 10:05 to 10:40 cannot be
+  planned around as such; lifting it is a relaxation: whatever a foreknowing
+  robot could have done in the real morning (routing around the block, waiting
+  for it, keeping no coffee in hand at the theft), it can do here too, as
+  travel only gets shorter and nothing is lost.  So the bound is an upper
+  limit of what any repair could reach, not a schedule of the real morning;
+- a person met somewhere else is not met: each stays where the map says all
+  morning.  Met, a person moves every pending subtask that serves them (the
+  task layer's specific repair), which can leave a plan made from 0 with no
+  room for tasks that, online, arrived only after the meeting and were never
+  moved; what the bound gives up is the shorter trip a policy may find by
+  going where the person was met (where that wins, the policy's run is the
+  bound, below);
+- a VIP arrives and leaves at their own times, as they did (their requests'
+  windows are those times already);
+
+the same robot, map and catalog; played through the same cores as every
+policy (play.py), solved with a generous limit (:data:`HINDSIGHT_OPTIONS`:
+10 s, 1 % gap, against the deployments' 2 s and 5 %).  Which requests to take
+is searched (:func:`bound`): the scheduler plans a set over the whole morning,
+and a request stays in if the set with it gets more done.
+
+What it still does not reach: the search is greedy and each solve stops at
+its limit or gap, so a better set or order may exist (the bound is not a
+proof of the optimum); a delivery done where its person was met is not
+among its schedules.
+Where a policy's own run does better than every hindsight run (it should
+not: its set of done requests is a starting point), that run is the bound
+and :attr:`Bound.done` says so.
 
 :func:`share` is a run's weighted share done over the bound's.
 """
@@ -29,23 +50,30 @@ from dataclasses import dataclass
 import msgspec
 
 from opportune.components.domain.catalog import Catalog, find_catalog
-from opportune.components.world.scenario import Cancellation, Event, Scenario, Submission
+from opportune.components.world.scenario import Cancellation, Change, Event, Scenario, Submission
 from opportune.schemas.solve import SolveOptions
+from opportune.schemas.world import BlockPath, ObjectLost, PersonSeen, UnblockPath
 
 from .play import Measures, Played, play
 
 HINDSIGHT_OPTIONS = SolveOptions(time_limit_s=10.0, gap=0.01)
-HINDSIGHT_POLICY = "weighed"  # meets the world's changes in the hindsight runs
+HINDSIGHT_POLICY = "weighed"  # meets what still happens in the hindsight runs (a VIP, a person met)
+# The world's changes a planner knowing the morning is spared (see the module's docstring).
+HINDRANCES = (BlockPath, UnblockPath, ObjectLost, PersonSeen)
 
 
 def foreknown(scenario: Scenario, only: frozenset[str] | None = None) -> Scenario:
     """``scenario`` with every request known at 0 (none starting before its
-    arrival); ``only``: the requests (by name) asked for, the others never made."""
+    arrival) and no hindrance (a blocked path, a theft, a person met
+    elsewhere); ``only``: the
+    requests (by name) asked for, the others never made."""
     unwanted = {e.name for e in scenario.events if isinstance(e, Cancellation)}
     events: list[Event] = []
     for e in scenario.events:
         if isinstance(e, Cancellation):
             continue
+        if isinstance(e, Change) and isinstance(e.change, HINDRANCES):
+            continue  # known in advance, planned around: lifted (a relaxation, an upper limit)
         if isinstance(e, Submission):
             if e.name in unwanted or (only is not None and e.name not in only):
                 continue  # its owner changes their mind: known, it is never asked for
@@ -83,13 +111,13 @@ def bound(scenario: Scenario, options: SolveOptions = HINDSIGHT_OPTIONS,
     possible, as it was done) are the starting points; from the best, every
     other request is tried in, the highest priority first, and stays if the
     morning's weighted share done grows.  Each try is a whole run of the
-    foreknown morning through the cores (the weighed policy meets the world's
-    changes), so every figure is a schedule the robot ran.
+    foreknown morning through the cores (its hindrances lifted), so every
+    figure is a schedule the robot ran in that morning.
 
     What a policy achieved online (``achieved``: its weighted shares done) is a
-    schedule knowable in hindsight too: the bound is never below the best of
-    them (a foreknown replay, planned tight from the start, can lose more to
-    the world's changes than the policy did)."""
+    schedule the foreknown morning allows too (its set was done with the
+    hindrances): should the search end below it (a solve stopped at its
+    limit), the bound is that run, never below it."""
     plays, cpu = 0, 0.0
     catalog = find_catalog()
     # the share is of every request of the morning (as a policy's is), whichever were asked for

@@ -1,14 +1,16 @@
 """The hindsight bound (components/bench/hindsight.py): every request known from the
-start, none started before its arrival; on a tiny morning whose bound is known."""
+start, none started before its arrival, the world's hindrances lifted; on a tiny
+morning whose bound is known."""
 
 from __future__ import annotations
 
-from opportune.components.bench.hindsight import HINDSIGHT_POLICY, bound, done_names, foreknown, share
+from opportune.components.bench.hindsight import HINDRANCES, HINDSIGHT_POLICY, bound, done_names, foreknown, share
 from opportune.components.bench.mornings import morning
 from opportune.components.bench.play import measure, play
-from opportune.components.world.scenario import Cancellation, Scenario, Submission
+from opportune.components.world.scenario import Cancellation, Change, Scenario, Submission
 from opportune.schemas.solve import SolveOptions
 from opportune.schemas.task import TaskRequest
+from opportune.schemas.world import BlockPath, ObjectLost, PersonSeen, UnblockPath, VipArrives, VipLeaves
 
 # Home -> Reception 240 s, Home -> Office103 300 s, Reception -> Office103 420 s; a visit 60 s.
 # A (priority 1) arrives at 0, to be done by 6:40 at the Reception; B (priority 3) arrives at
@@ -44,7 +46,18 @@ def test_every_request_is_known_at_0_never_starting_before_it_arrived():
     assert all(e.request.earliest_start_s >= arrivals[e.name].at_s for e in subs)
     assert not any(isinstance(e, Cancellation) for e in known.events)
     others = [e for e in m.events if not isinstance(e, Submission | Cancellation)]
-    assert [e for e in known.events if not isinstance(e, Submission)] == others  # the world at its own times
+    kept = [e for e in others if isinstance(e.change, VipArrives | VipLeaves)]
+    assert kept and [e for e in known.events if not isinstance(e, Submission)] == kept  # VIPs at their own times
+
+
+def test_the_hindrances_known_in_advance_are_lifted():
+    # morning 5 has a blocked path, a theft or a person met: none of them is in the
+    # hindsight morning (a relaxation: the bound is an upper limit of the real morning's)
+    m = morning(5)
+    hindrances = [e for e in m.events if isinstance(e, Change) and isinstance(e.change, HINDRANCES)]
+    assert any(isinstance(e.change, BlockPath) for e in hindrances)
+    assert not any(isinstance(e, Change) and isinstance(e.change, HINDRANCES) for e in foreknown(m).events)
+    assert HINDRANCES == (BlockPath, UnblockPath, ObjectLost, PersonSeen)
 
 
 def test_a_policys_share_of_the_bound():
