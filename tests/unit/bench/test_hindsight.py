@@ -4,7 +4,14 @@ morning whose bound is known."""
 
 from __future__ import annotations
 
-from opportune.components.bench.hindsight import HINDRANCES, HINDSIGHT_POLICY, bound, done_names, foreknown, share
+from opportune.components.bench.hindsight import (
+    HINDRANCES,
+    HINDSIGHT_POLICY,
+    bound,
+    done_names,
+    foreknown,
+    share,
+)
 from opportune.components.bench.mornings import morning
 from opportune.components.bench.play import measure, play
 from opportune.components.world.scenario import Cancellation, Change, Scenario, Submission
@@ -57,7 +64,7 @@ def test_the_hindrances_known_in_advance_are_lifted():
     hindrances = [e for e in m.events if isinstance(e, Change) and isinstance(e.change, HINDRANCES)]
     assert any(isinstance(e.change, BlockPath) for e in hindrances)
     assert not any(isinstance(e, Change) and isinstance(e.change, HINDRANCES) for e in foreknown(m).events)
-    assert HINDRANCES == (BlockPath, UnblockPath, ObjectLost, PersonSeen)
+    assert set(HINDRANCES) == {BlockPath, UnblockPath, ObjectLost, PersonSeen}
 
 
 def test_a_policys_share_of_the_bound():
