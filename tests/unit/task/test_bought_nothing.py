@@ -111,3 +111,22 @@ def test_the_core_hands_an_interruptions_tasks_to_the_next_repair_once() -> None
     assert repair._search(pool, [], world.now).protected == ()  # the next repair's only
     pool.seen.interrupted_for, pool.seen.interrupted_at_s = ("t1-DeliverThermos",), 0
     assert repair._search(pool, [], repair.PROTECT_S + 1).protected == ()  # too long ago: its own causes
+
+
+# -- cancelled within 60 s of starting: the recorded case, a trade and not a mistake ----------
+def test_an_errand_started_seconds_before_a_worthier_request_is_cancelled_for_it() -> None:
+    # Uniform morning 7 (`opportune bench policies --seed 7`), at 31:30: the robot leaves the
+    # Kitchen to tell Grace a message in the Lab (priority 2, by 40:51; 8 minutes there);
+    # 10 s later Alice asks for Grace to be escorted from the Lobby to the coffee maker
+    # (priority 4, by 51:40).  Finishing the message first reaches the Lobby too late for
+    # the escort (8 + 10 + 6 minutes), postponing it reaches the Lab after 40:51, and no
+    # other task's place makes room: either the message or the escort.  The message is
+    # cancelled 10 s after it started, the one case of the 12 mornings; turning the escort
+    # away would lose 4 for 2.03, so the figure counts a trade, not a wrong decision.
+    tasks = [view("message", 2), view("other-escort", 4), view("escort", 4)]
+    search = WeighedRepair(kind="opportunity", tasks=tasks, current="message", running=True, redoable=False,
+                           new=("escort",), cause="escort added", situation=Situation(spent_s=10, whole_s=500))  # fmt: skip
+    plans = {("message",): frozenset({"other-escort", "escort"}), ("escort",): frozenset({"message", "other-escort"})}
+    drive(search, lambda t: t.cancel in plans, lambda t: plans.get(t.cancel, frozenset()))
+    assert search.chosen is not None and search.chosen.cancel == ("message",) and search.chosen.interrupt
+    assert search.losses_said() == {"interrupt the current subtask, cancel message": 2.03, "cancel escort": 4.0}
