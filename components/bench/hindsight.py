@@ -65,9 +65,11 @@ HINDRANCES = (BlockPath, UnblockPath, ObjectLost, PersonSeen)
 def foreknown(scenario: Scenario, only: frozenset[str] | None = None) -> Scenario:
     """``scenario`` with every request known at 0 (none starting before its
     arrival) and no hindrance (a blocked path, a theft, a person met
-    elsewhere); ``only``: the
-    requests (by name) asked for, the others never made."""
-    unwanted = {e.name for e in scenario.events if isinstance(e, Cancellation)}
+    elsewhere); ``only``: the requests (by name) asked for, the others never made.
+
+    A request its owner cancels is known with its window ending at the cancel:
+    done before, it counts (as a policy's run counts it), after, it is moot."""
+    cancels = {e.name: e.at_s for e in scenario.events if isinstance(e, Cancellation)}
     events: list[Event] = []
     for e in scenario.events:
         if isinstance(e, Cancellation):
@@ -75,9 +77,13 @@ def foreknown(scenario: Scenario, only: frozenset[str] | None = None) -> Scenari
         if isinstance(e, Change) and isinstance(e.change, HINDRANCES):
             continue  # known in advance, planned around: lifted (a relaxation, an upper limit)
         if isinstance(e, Submission):
-            if e.name in unwanted or (only is not None and e.name not in only):
-                continue  # its owner changes their mind: known, it is never asked for
-            request = msgspec.structs.replace(e.request, earliest_start_s=max(e.request.earliest_start_s, e.at_s))
+            if only is not None and e.name not in only:
+                continue
+            start = max(e.request.earliest_start_s, e.at_s)
+            end = min(e.request.latest_end_s, cancels.get(e.name, e.request.latest_end_s))
+            if end <= start:
+                continue  # cancelled before it could start: never worth asking for
+            request = msgspec.structs.replace(e.request, earliest_start_s=start, latest_end_s=end)
             events.append(msgspec.structs.replace(e, at_s=0, request=request))
         else:
             events.append(e)
@@ -93,6 +99,12 @@ class Bound:
     plays: int  # the hindsight runs it took
     cpu_s: float  # their solves' process CPU time
     searched: float = 0.0  # the best of the hindsight runs alone
+    requests: int = 0  # the morning's requests (refused ones too, not those their owners cancel)
+
+    @property
+    def share_done(self) -> float | None:
+        """Tasks done over the requests in the run that gave the bound (None: a policy's own run)."""
+        return self.done / self.requests if self.done >= 0 and self.requests else None
 
 
 def done_names(p: Played) -> frozenset[str]:
@@ -120,18 +132,24 @@ def bound(scenario: Scenario, options: SolveOptions = HINDSIGHT_OPTIONS,
     limit), the bound is that run, never below it."""
     plays, cpu = 0, 0.0
     catalog = find_catalog()
-    # the share is of every request of the morning (as a policy's is), whichever were asked for
-    total = sum(e.request.priority or _priority(catalog, e.request.type) for e in foreknown(scenario).events
-                if isinstance(e, Submission))  # fmt: skip
+    # The share is of every request of the morning (as a policy's is), whichever were asked
+    # for; one its owner cancels counts only if done before the cancel (as in a policy's run).
+    cancelled = {e.name for e in scenario.events if isinstance(e, Cancellation)}
+    submitted = [e for e in scenario.events if isinstance(e, Submission)]
+    worth = {e.name: e.request.priority or _priority(catalog, e.request.type) for e in submitted}
+    total = sum(p for name, p in worth.items() if name not in cancelled)
+    requests = sum(name not in cancelled for name in worth)
 
-    def run(only: frozenset[str] | None) -> tuple[float, int, frozenset[str]]:
+    def run(only: frozenset[str] | None) -> tuple[float, int, frozenset[str], int]:
         nonlocal plays, cpu
         played = play(foreknown(scenario, only), options, policy=HINDSIGHT_POLICY)
         plays += 1
         cpu += sum(s.cpu_s for s in played.solves)
-        final = played.final()
-        done = [t for t in played.priority if final[t].state == "done"]
-        return sum(played.priority[t] for t in done) / total if total else 1.0, len(done), done_names(played)
+        names = done_names(played)
+        late_mind = [n for n in names if n in cancelled]  # done before their owners' cancels
+        whole = total + sum(worth[n] for n in late_mind)
+        got = sum(worth[n] for n in names)
+        return got / whole if whole else 1.0, len(names), names, requests + len(late_mind)
 
     best = run(None)
     best_only = best[2]
@@ -148,8 +166,8 @@ def bound(scenario: Scenario, options: SolveOptions = HINDSIGHT_OPTIONS,
             best, best_only = tried, only
     online = max(achieved, default=0.0)
     if online > best[0]:
-        return Bound(online, -1, (), plays, cpu, searched=best[0])
-    return Bound(best[0], best[1], tuple(sorted(best_only)), plays, cpu, searched=best[0])
+        return Bound(online, -1, (), plays, cpu, searched=best[0], requests=best[3])
+    return Bound(best[0], best[1], tuple(sorted(best_only)), plays, cpu, searched=best[0], requests=best[3])
 
 
 def _priority(catalog: Catalog, kind: str) -> int:

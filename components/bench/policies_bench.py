@@ -130,6 +130,10 @@ def table(res: Results, missions: int, first_seed: int, generator: str = "unifor
         lines.append("| share of the hindsight bound (weighted share done over it) | " + " | ".join(
             f"{statistics.mean(shares[n]):.3f} (median {statistics.median(shares[n]):.3f})" for n in names) + " |")
         lines.append(f"| hindsight bound: weighted share done (mean) | {hind:.3f} |" + " |" * (len(names) - 1))
+        ran = [b for b in res.bounds if b.share_done is not None]
+        done, asked = sum(b.done for b in ran), sum(b.requests for b in ran)
+        lines.append(f"| hindsight bound: share done (done / requests, where a hindsight run is the bound) | "
+                     f"{done / max(1, asked):.3f} ({done}/{asked}) |" + " |" * (len(names) - 1))
         own = sum(b.done < 0 for b in res.bounds)
         searched = statistics.mean(b.searched for b in res.bounds)
         lines.append(f"| hindsight runs alone (mean); missions where a policy's own run is the bound | "
@@ -152,6 +156,9 @@ def table(res: Results, missions: int, first_seed: int, generator: str = "unifor
         totals.append(f"{sum(m.done for m in ms)} done, {sum(m.cancelled for m in ms)} cancelled, "
                       f"{sum(m.interruptions for m in ms)} interruptions")  # fmt: skip
     lines.append("| totals | " + " | ".join(totals) + " |")
+    lines.append("| share done (done / requests, refused ones too) | " + " | ".join(
+        f"{_share_done(results[n]):.3f} ({sum(m.done for m in results[n])}/"
+        f"{sum(m.accepted + m.refused for m in results[n])})" for n in names) + " |")
     lines.append("| cancelled within 60 s of starting (all missions) | "
                  + " | ".join(str(sum(m.cancelled_soon for m in results[n])) for n in names) + " |")
     lines.append("| suspicious decisions (all missions) | "
@@ -169,6 +176,11 @@ def table(res: Results, missions: int, first_seed: int, generator: str = "unifor
              "each under every policy; solver 2 s / 5 % gap (the hindsight bound 10 s / 1 %); "
              "CPU times are process CPU time")  # fmt: skip
     return intro + "\n\n" + "\n".join(lines)
+
+
+def _share_done(ms: list[Measures]) -> float:
+    """Tasks done over the requests (the refused ones too, not those their owners cancelled)."""
+    return sum(m.done for m in ms) / max(1, sum(m.accepted + m.refused for m in ms))
 
 
 def run(args: argparse.Namespace) -> int:

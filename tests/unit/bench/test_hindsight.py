@@ -49,8 +49,12 @@ def test_every_request_is_known_at_0_never_starting_before_it_arrived():
     arrivals = {e.name: e for e in m.events if isinstance(e, Submission)}
     subs = [e for e in known.events if isinstance(e, Submission)]
     assert subs and all(e.at_s == 0 for e in subs)
-    assert {e.name for e in subs} == set(arrivals) - cancelled
+    assert cancelled and {e.name for e in subs} <= set(arrivals)
     assert all(e.request.earliest_start_s >= arrivals[e.name].at_s for e in subs)
+    cancels = {e.name: e.at_s for e in m.events if isinstance(e, Cancellation)}
+    for e in subs:  # a request its owner cancels: known to end at the cancel, so done before it or never
+        assert e.request.latest_end_s == min(arrivals[e.name].request.latest_end_s, cancels.get(e.name, 10**9))
+    assert set(arrivals) - {e.name for e in subs} <= cancelled
     assert not any(isinstance(e, Cancellation) for e in known.events)
     others = [e for e in m.events if not isinstance(e, Submission | Cancellation)]
     kept = [e for e in others if isinstance(e.change, VipArrives | VipLeaves)]
