@@ -91,6 +91,14 @@ def foreknown(scenario: Scenario, only: frozenset[str] | None = None) -> Scenari
     return msgspec.structs.replace(scenario, source=f"{scenario.source} (hindsight)", events=events)
 
 
+def flattened(scenario: Scenario) -> Scenario:
+    """``scenario`` with every request of priority 1: its bound's weighted share is
+    the share of tasks done (the bound searched for the count, not the priorities)."""
+    events = [msgspec.structs.replace(e, request=msgspec.structs.replace(e.request, priority=1))
+              if isinstance(e, Submission) else e for e in scenario.events]  # fmt: skip
+    return msgspec.structs.replace(scenario, source=f"{scenario.source} (every priority 1)", events=events)
+
+
 @dataclass(frozen=True)
 class Bound:
     weighted_done: float  # the best priority-weighted share done with hindsight

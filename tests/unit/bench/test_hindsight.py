@@ -9,6 +9,7 @@ from opportune.components.bench.hindsight import (
     HINDSIGHT_POLICY,
     bound,
     done_names,
+    flattened,
     foreknown,
     share,
 )
@@ -91,3 +92,11 @@ def test_what_a_policy_achieved_online_is_a_floor_of_the_bound():
     b = bound(TWO_GOTOS, FAST, achieved=[0.9])  # (as if a policy had done more: its run is knowable too)
     assert b.weighted_done == 0.9 and b.searched == 0.75 and b.done == -1
     assert bound(TWO_GOTOS, FAST, achieved=[0.25]).weighted_done == 0.75
+
+
+def test_flattened_the_bound_counts_tasks():
+    # every priority 1: A and B weigh the same, and one of two done is a share of 0.5
+    flat = flattened(TWO_GOTOS)
+    assert all(e.request.priority == 1 for e in flat.events if isinstance(e, Submission))
+    b = bound(flat, FAST)
+    assert b.weighted_done == 0.5 and b.done == 1 and b.share_done == 0.5 and b.requests == 2
