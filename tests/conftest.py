@@ -16,7 +16,14 @@ from opportune.components.domain.building import find_map
 from opportune.components.domain.pool import Pool, load_pool
 from opportune.components.scheduler import plan
 from opportune.schemas.map import Map
-from opportune.schemas.solve import Scheduled, SolveOptions, SolveReply
+from opportune.schemas.solve import (
+    GapReached,
+    Optimal,
+    Scheduled,
+    SolveOptions,
+    SolveReply,
+    TimeLimitFeasible,
+)
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
@@ -86,6 +93,12 @@ def solve_valid(
             subtasks, building, state, now_s, reply, transition_s=options.transition_s, completed=completed
         )
         assert violations == [], f"the validator rejects the solver's schedule: {violations}"
+    return reply
+
+
+def scheduled(reply: SolveReply) -> Optimal | GapReached | TimeLimitFeasible:
+    """The reply, a schedule; fails the test, saying the outcome, when the reply has none."""
+    assert isinstance(reply, Optimal | GapReached | TimeLimitFeasible), f"no schedule: {reply.solution_type} ({reply.detail})"
     return reply
 
 

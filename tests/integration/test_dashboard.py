@@ -30,8 +30,10 @@ import urllib.request
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
+import zenoh
 
 from opportune.components.launcher.client import Client
 from opportune.components.runtime.session import open_session
@@ -71,7 +73,8 @@ class Board:
     process: Program
     url: str
 
-    def api(self, method: str, path: str, body: object = None) -> tuple[int, object]:
+    def api(self, method: str, path: str, body: object = None) -> tuple[int, Any]:
+        """The status and the JSON body, as ``json.loads`` reads it (the test checks its shape)."""
         data = json.dumps(body).encode() if body is not None else None
         request = urllib.request.Request(self.url.rstrip("/") + path, data=data, method=method)
         request.add_header("content-type", "application/json")
@@ -197,7 +200,7 @@ def test_the_office_page_submits_shows_and_cancels_tasks(office: Up, tmp_path: P
     # the pool holds what the page said
     with Client(office.robot, [office.endpoint]) as client:
         snap = client.snapshot()
-    states = {p.task.id: p.state for p in snap.pool.tasks}  # type: ignore[union-attr]
+    states = {p.task.id: p.state for p in snap.pool.tasks}
     assert states[first] == "done" and states[second] == "cancelled"
 
 
@@ -228,7 +231,12 @@ def _readme_curls() -> list[str]:
     return [line.strip() for line in text.splitlines() if line.strip().startswith("curl ")]
 
 
-def _curl(line: str, url: str, task_id: str = "") -> tuple[int, object]:
+def _keep_into(payloads: list[bytes]) -> Callable[[zenoh.Sample], None]:
+    """A subscriber's callback that keeps each payload heard."""
+    return lambda sample: payloads.append(sample.payload.to_bytes())
+
+
+def _curl(line: str, url: str, task_id: str = "") -> tuple[int, Any]:
     line = line.replace("http://127.0.0.1:8470/", url)
     if task_id:
         line = re.sub(r"/api/tasks/t\d+-\w+", f"/api/tasks/{task_id}", line)
@@ -244,48 +252,48 @@ def test_the_readmes_curl_lines_submit_list_and_cancel(office: Up) -> None:
     submit, listing, cancel = _readme_curls()
     assert "-X POST" in submit and "-X DELETE" in cancel and "/api/tasks" in listing
     code, accepted = _curl(submit, office.board.url)
-    assert code == 201 and accepted["type"] == "accepted", accepted  # type: ignore[index]
-    task_id = accepted["task_id"]  # type: ignore[index]
-    office.board.until("the task listed", lambda: any(r["id"] == task_id for r in _curl(listing, office.board.url)[1]))  # type: ignore[index, union-attr]
+    assert code == 201 and accepted["type"] == "accepted", accepted
+    task_id = accepted["task_id"]
+    office.board.until("the task listed", lambda: any(r["id"] == task_id for r in _curl(listing, office.board.url)[1]))
     code, cancelled = _curl(cancel, office.board.url, task_id)
     assert code == 200 and cancelled == {"type": "accepted", "task_id": task_id}
-    office.board.until("the cancel", lambda: office.board.api("GET", f"/api/tasks/{task_id}")[1]["state"] == "cancelled")  # type: ignore[index]
+    office.board.until("the cancel", lambda: office.board.api("GET", f"/api/tasks/{task_id}")[1]["state"] == "cancelled")
 
 
 def test_the_http_api_and_zenoh_share_one_pool_and_one_way_of_refusing(office: Up) -> None:
     board = office.board
     code, openapi = board.api("GET", "/api/schema/openapi.json")
-    assert code == 200 and {"/api/tasks", "/api/tasks/{task_id}", "/api/schedule", "/api/robots"} <= set(openapi["paths"])  # type: ignore[index]
+    assert code == 200 and {"/api/tasks", "/api/tasks/{task_id}", "/api/schedule", "/api/robots"} <= set(openapi["paths"])
     # over HTTP and over Zenoh: one pool, one numbering
     code, over_http = board.api("POST", "/api/tasks?from_now=true", {"type": "GoTo", "owner": "Ann", "latest_end_s": 3600, "params": {"room": "Lab"}})  # fmt: skip
-    assert code == 201 and over_http["type"] == "accepted", over_http  # type: ignore[index]
+    assert code == 201 and over_http["type"] == "accepted", over_http
     with Client(office.robot, [office.endpoint]) as client:
         view = board.api("GET", "/api/view")[1]
-        now = view["robots"][0]["live"]["t_s"]  # type: ignore[index]
+        now = view["robots"][0]["live"]["t_s"]
         request = TaskRequest(type="GoTo", owner="Bob", earliest_start_s=now, latest_end_s=now + 3600, params={"room": "Office201"})  # fmt: skip
         over_zenoh = client.submit(request)
         assert isinstance(over_zenoh, Accepted), over_zenoh
-        pool = {p.task.id: p.task for p in client.snapshot().pool.tasks}  # type: ignore[union-attr]
-    assert {over_http["task_id"], over_zenoh.task_id} <= set(pool)  # type: ignore[index]
-    assert pool[over_http["task_id"]].request.owner == "Ann"  # type: ignore[index]
-    board.until("both listed", lambda: {over_zenoh.task_id, over_http["task_id"]} <= {r["id"] for r in board.api("GET", "/api/tasks")[1]})  # type: ignore[index, union-attr]
-    code, one = board.api("GET", f"/api/tasks/{over_http['task_id']}")  # type: ignore[index]
-    assert code == 200 and one["owner"] == "Ann" and one["robot"] == office.robot  # type: ignore[index]
+        pool = {p.task.id: p.task for p in client.snapshot().pool.tasks}
+    assert {over_http["task_id"], over_zenoh.task_id} <= set(pool)
+    assert pool[over_http["task_id"]].request.owner == "Ann"
+    board.until("both listed", lambda: {over_zenoh.task_id, over_http["task_id"]} <= {r["id"] for r in board.api("GET", "/api/tasks")[1]})
+    code, one = board.api("GET", f"/api/tasks/{over_http['task_id']}")
+    assert code == 200 and one["owner"] == "Ann" and one["robot"] == office.robot
     # the same refusals as the wire: {code, detail, where}
     code, bad = board.api("POST", "/api/tasks", {"type": "GoTo", "owner": "Ann", "latest_end_s": -5})
-    assert code == 400 and bad["errors"] == [{"code": "invalid_field", "detail": "Expected `int` >= 0", "where": "$.latest_end_s"}]  # type: ignore[index]  # fmt: skip
+    assert code == 400 and bad["errors"] == [{"code": "invalid_field", "detail": "Expected `int` >= 0", "where": "$.latest_end_s"}]  # fmt: skip
     code, unknown = board.api("POST", "/api/tasks?from_now=true", {"type": "Fly", "owner": "Ann", "latest_end_s": 60})
-    assert code == 422 and unknown["errors"][0]["code"] == "unknown_task_type", unknown  # type: ignore[index]
+    assert code == 422 and unknown["errors"][0]["code"] == "unknown_task_type", unknown
     code, missing = board.api("DELETE", "/api/tasks/t99-Nothing")
-    assert code == 404 and missing["errors"][0]["code"] == "unknown_task"  # type: ignore[index]
+    assert code == 404 and missing["errors"][0]["code"] == "unknown_task"
     # a task submitted over Zenoh is cancelled over HTTP
     code, cancelled = board.api("DELETE", f"/api/tasks/{over_zenoh.task_id}")
-    assert code == 200 and cancelled["type"] == "accepted", cancelled  # type: ignore[index]
-    board.until("the cancel", lambda: board.api("GET", f"/api/tasks/{over_zenoh.task_id}")[1]["state"] == "cancelled")  # type: ignore[index]
+    assert code == 200 and cancelled["type"] == "accepted", cancelled
+    board.until("the cancel", lambda: board.api("GET", f"/api/tasks/{over_zenoh.task_id}")[1]["state"] == "cancelled")
     code, schedule = board.api("GET", "/api/schedule")
-    assert code == 200 and all(e["task_id"] != over_zenoh.task_id for s in schedule for e in s["entries"])  # type: ignore[union-attr, index]
+    assert code == 200 and all(e["task_id"] != over_zenoh.task_id for s in schedule for e in s["entries"])
     code, robots = board.api("GET", "/api/robots")
-    assert code == 200 and robots[0]["name"] == office.robot and "task" in robots[0]["peers"]  # type: ignore[index]
+    assert code == 200 and robots[0]["name"] == office.robot and "task" in robots[0]["peers"]
 
 
 @pytest.mark.browser
@@ -306,7 +314,7 @@ def test_the_fleet_page_shows_three_robots_and_the_assignments(fleet: Up) -> Non
             assert errors == [], errors
         finally:
             browser.close()
-    robots = {r["name"]: r for r in fleet.board.api("GET", "/api/robots")[1]}  # type: ignore[union-attr]
+    robots = {r["name"]: r for r in fleet.board.api("GET", "/api/robots")[1]}
     assert set(robots) == {"dash-r1", "dash-r2", "dash-r3"}
     assert all("task" in r["peers"] for r in robots.values())
 
@@ -326,7 +334,7 @@ def test_under_the_secure_profile_the_dashboard_sees_asks_and_reads_nothing_more
     up, credentials = secure
     assert up.endpoint.startswith("tls/")
     board = up.board
-    board.until("the robot's state", lambda: [r["location"] for r in board.api("GET", "/api/robots")[1]] == ["Home"])  # type: ignore[index, union-attr]
+    board.until("the robot's state", lambda: [r["location"] for r in board.api("GET", "/api/robots")[1]] == ["Home"])
     keys = Keys(up.robot)
     # what the dashboard may not read, it does not get: the commands to the robot, while the
     # launcher's own session (allowed to) sees them as the task goes on
@@ -334,12 +342,12 @@ def test_under_the_secure_profile_the_dashboard_sees_asks_and_reads_nothing_more
     sessions = [open_session("secure-client", connect=[up.endpoint], credentials=str(credentials), identity=who)
                 for who in commands]  # fmt: skip
     try:
-        subs = [s.declare_subscriber(keys.of(topics.COMMAND), lambda sample, w=who: commands[w].append(sample.payload.to_bytes()))
+        subs = [s.declare_subscriber(keys.of(topics.COMMAND), _keep_into(commands[who]))
                 for s, who in zip(sessions, commands, strict=True)]  # fmt: skip
         code, accepted = board.api("POST", "/api/tasks?from_now=true", {"type": "GoTo", "owner": "Ann", "latest_end_s": 3600, "params": {"room": "Lab"}})  # fmt: skip
-        assert code == 201 and accepted["type"] == "accepted", accepted  # type: ignore[index]
-        task_id = accepted["task_id"]  # type: ignore[index]
-        board.until("the task done", lambda: board.api("GET", f"/api/tasks/{task_id}")[1].get("state") == "done", 60)  # type: ignore[union-attr]
+        assert code == 201 and accepted["type"] == "accepted", accepted
+        task_id = accepted["task_id"]
+        board.until("the task done", lambda: board.api("GET", f"/api/tasks/{task_id}")[1].get("state") == "done", 60)
         assert commands["launcher"], "the control: the launcher saw no command"
         assert commands["dashboard"] == []
         for sub in subs:
@@ -348,11 +356,11 @@ def test_under_the_secure_profile_the_dashboard_sees_asks_and_reads_nothing_more
         for s in sessions:
             s.close()
     view = board.api("GET", "/api/view")[1]
-    (robot,) = view["robots"]  # type: ignore[index]
+    (robot,) = view["robots"]
     assert robot["schedule"] is not None and any(e["task_id"] == task_id for e in robot["executed"])
     # a cancel through it is the user layer's answer: this one is over
     code, over = board.api("DELETE", f"/api/tasks/{task_id}")
-    assert code == 409 and over["errors"][0]["code"] == "task_over", over  # type: ignore[index]
+    assert code == 409 and over["errors"][0]["code"] == "task_over", over
 
 
 def test_the_dashboard_without_its_certificate_says_which_file_is_missing(secure: tuple[Up, Path], tmp_path: Path) -> None:

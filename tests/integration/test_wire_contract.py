@@ -73,7 +73,9 @@ def test_every_message_of_a_recording_fits_its_channels_schema_after_bad_clients
                     replies = list(outsider.get(f"{base}/{service}", payload=payload, timeout=10))
                     assert len(replies) == 1, f"{service}, {what}: {len(replies)} replies"
                     (reply,) = replies
-                    body = reply.ok.payload.to_bytes() if reply.ok is not None else reply.err.payload.to_bytes()
+                    answer = reply.ok if reply.ok is not None else reply.err
+                    assert answer is not None, f"{service}, {what}: a reply with neither a sample nor an error"
+                    body = answer.payload.to_bytes()
                     if reply.ok is not None:  # the user layer says "rejected" in its own reply type
                         assert service == "srv/user" or (service.startswith("schema/") and what == "empty"), what
                         if service == "srv/user":
@@ -89,8 +91,10 @@ def test_every_message_of_a_recording_fits_its_channels_schema_after_bad_clients
                 for payload in (b"{not json", b'{"t_s": 1, "arrivals": "many"}', b"\xff\xfe"):
                     outsider.put(f"{base}/{key}", payload)
             # 3. a valid request through the same plain client: it is recorded as it decoded
-            submit = msgspec.json.encode(Submit(request=TaskRequest(**{**GOOD, "latest_end_s": launch.clock.now_s() + 3600})))
+            request = msgspec.convert({**GOOD, "latest_end_s": launch.clock.now_s() + 3600}, TaskRequest)
+            submit = msgspec.json.encode(Submit(request=request))
             (reply,) = list(outsider.get(f"{base}/srv/user", payload=submit, timeout=10))
+            assert reply.ok is not None, reply.err
             accepted = decode(reply.ok.payload.to_bytes(), Accepted)
         # the robot goes to the Lab through the attached navigation layer, the counter counts it
         with launch.session.declare_subscriber(f"{base}/data/moves") as moves:

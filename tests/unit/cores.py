@@ -16,10 +16,11 @@ from opportune.schemas.commands import StartSubtask
 from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask
 from opportune.schemas.requests import Accepted, Rejected
+from opportune.schemas.schedule import ScheduledSubtask
 from opportune.schemas.solve import SolveOptions
 from opportune.schemas.task import Subtask, TaskRequest
 
-__all__ = ["COFFEE", "NOTE", "OPTIONS", "Played", "World", "orders", "play"]
+__all__ = ["COFFEE", "NOTE", "OPTIONS", "Played", "World", "executed", "orders", "play", "task_layer"]
 
 OPTIONS = SolveOptions(time_limit_s=5.0)
 COFFEE = TaskRequest(
@@ -32,6 +33,17 @@ NOTE = TaskRequest(
 
 def play(scenario: str, until_s: int = 4000) -> Played:
     return play_mission(find_scenario(scenario), SolveOptions(time_limit_s=2.0, gap=0.05), horizon_s=until_s)
+
+
+def task_layer(p: Played) -> TaskLayer:
+    """The task layer the scenario was played through."""
+    assert p.task is not None, f"{p.scenario}: no task layer was played"
+    return p.task
+
+
+def executed(p: Played) -> list[ScheduledSubtask]:
+    """The subtasks the played task layer ran, in order (the pool's executed trace)."""
+    return task_layer(p).pool.kept.executed
 
 
 def orders(p: Played) -> list[list[str]]:

@@ -16,6 +16,7 @@ from opportune.components.subtask.robot import SimRobot
 from opportune.components.task.core import TaskLayer
 from opportune.components.user.core import Faults
 from opportune.components.verify.validator import validate
+from opportune.schemas.common import Error
 from opportune.schemas.fleet import RobotQuote
 from opportune.schemas.requests import Accepted, Quote
 from opportune.schemas.solve import GapReached, Infeasible, NoSolutionInTime, Optimal
@@ -105,8 +106,8 @@ def test_each_request_goes_to_the_cheapest_robot_and_every_chain_is_valid(office
         assert not isinstance(task, Faults), task
         quotes = [quote_on(w, name, task) for name, w in robots.items()]
         order = rank("cost", quotes, list(robots), random.Random(0))
-        best = min((q for q in quotes if q.cost is not None), key=lambda q: q.cost)
-        assert order[0] == best.robot
+        costs = {q.robot: q.cost for q in quotes if q.cost is not None}
+        assert order[0] == min(costs, key=costs.__getitem__)
         answer = robots[order[0]].submit(request)
         assert isinstance(answer, Accepted)
         assignment, _ = fleet.assigned(task_id, order[0], answer.task_id, quotes, 0)
@@ -166,8 +167,10 @@ def test_no_move_after_the_owners_cancel_or_the_window(office):
     fleet = Fleet(["r1", "r2"], find_catalog(), office)
     over = placed_on(fleet, "r1", goto("Lab", end=600))
     _, move = fleet.on_status("r1", status("cancelled", "repair"), 600)  # its window is over
-    assert move is None and fleet.cancel(over).code == "task_over"
-    assert fleet.cancel("f99-GoTo").code == "unknown_task"
+    assert move is None
+    over_refused, unknown_refused = fleet.cancel(over), fleet.cancel("f99-GoTo")
+    assert isinstance(over_refused, Error) and over_refused.code == "task_over"
+    assert isinstance(unknown_refused, Error) and unknown_refused.code == "unknown_task"
     assert mine == "f1-GoTo"
 
 

@@ -11,7 +11,7 @@ from opportune.components.subtask.robot import SimRobot
 from opportune.components.task.core import TaskLayer
 from opportune.schemas.fleet import RobotQuote
 from opportune.schemas.requests import Accepted, Quote
-from opportune.schemas.task import TaskRequest
+from opportune.schemas.task import Task, TaskRequest
 from tests.unit.cores import OPTIONS, World
 
 STARTS = {"r1": "Home", "r2": "Lab", "r3": "MailRoom"}
@@ -48,9 +48,11 @@ def test_greedy_insertion_prices_a_task_into_the_robots_plan_without_a_solve(off
     fleet = Fleet(["r1"], find_catalog(), office)
     for request in (goto("Lab", end=5400, priority=2), goto("MailRoom", end=5400, priority=5)):
         _, task = fleet.new_task(request, w.now)
+        assert isinstance(task, Task), task
         assert isinstance(w.task.add(task, w.now), Accepted)
     w.run(30)  # scheduled: the next quote carries the schedule's order as its hint
     _, note = fleet.new_task(goto("Office101", end=5400, priority=3), w.now)
+    assert isinstance(note, Task), note
     quote = w.task.quote(note, w.now)
     assert isinstance(quote, Quote) and quote.without.hint
     greedy = insertion_quote("r1", quote)
@@ -61,7 +63,9 @@ def test_greedy_insertion_prices_a_task_into_the_robots_plan_without_a_solve(off
               for r in (quote.without, quote.with_task))  # fmt: skip
     kept0 = [next(k for k, s in enumerate(p0.subtasks) if s.id == h) for h in quote.without.hint if
              any(s.id == h for s in p0.subtasks)]  # fmt: skip
-    base = cost(p0, kept0, earliest_times(p0, kept0)[1])
+    times0 = earliest_times(p0, kept0)
+    assert times0 is not None, "the hint's own order is feasible"
+    base = cost(p0, kept0, times0[1])
     ids = [p0.subtasks[k].id for k in kept0]
     kept1 = [next(k for k, s in enumerate(p1.subtasks) if s.id == i) for i in ids]
     new = next(k for k, s in enumerate(p1.subtasks) if s.id not in ids)
@@ -77,6 +81,7 @@ def test_greedy_insertion_says_why_a_task_does_not_fit(office):
     w = robot_world(office, "r1")
     fleet = Fleet(["r1"], find_catalog(), office)
     _, far = fleet.new_task(goto("Lab", end=3600), w.now)
+    assert isinstance(far, Task), far
     quote = w.task.quote(far, w.now)
     assert isinstance(quote, Quote)
     # the window shut before the robot could reach the Lab (the quote's own request, narrowed)

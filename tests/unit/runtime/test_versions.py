@@ -12,7 +12,7 @@ from opportune.components.runtime.wire import Answerer, Asker
 from opportune.schemas import topics
 from opportune.schemas.codec import DecodeError, encode
 from opportune.schemas.common import Error
-from opportune.schemas.requests import Rejected, Submit
+from opportune.schemas.requests import Rejected, Submit, UserReply
 from opportune.schemas.version import ATTACHMENT, EARLIER, VERSION, version_of
 from tests.unit.cores import COFFEE
 
@@ -31,7 +31,7 @@ def test_a_request_of_another_release_that_does_not_decode_names_both_versions()
     future = b'{"type": "submit", "request": ' + encode(COFFEE) + b', "priority_class": "gold"}'
     query = FakeQuery(FakeSession(), "opportune/r/srv/user", future, attachment=b"opportune 0.4.0")
     try:
-        answerer.request(query)
+        answerer.request(query)  # type: ignore[arg-type]  # a fake query, the parts the answerer reads
     except DecodeError as exc:
         assert exc.error.code == "invalid_field" and "priority_class" in exc.error.where
         assert "Opportune 0.4.0" in exc.error.detail and f"this peer {VERSION}" in exc.error.detail
@@ -40,11 +40,12 @@ def test_a_request_of_another_release_that_does_not_decode_names_both_versions()
     # the same fault from a peer of this release says no versions: the field is the news
     same = FakeQuery(FakeSession(), "opportune/r/srv/user", future)
     try:
-        answerer.request(same)
+        answerer.request(same)  # type: ignore[arg-type]
     except DecodeError as exc:
         assert "Opportune" not in exc.error.detail
     # what an older peer sends, with no version attached, reads as before
-    assert answerer.request(FakeQuery(FakeSession(), "k", encode(Submit(request=COFFEE)), attachment=None)).request == COFFEE
+    older = FakeQuery(FakeSession(), "k", encode(Submit(request=COFFEE)), attachment=None)
+    assert answerer.request(older).request == COFFEE  # type: ignore[arg-type]
 
 
 def _reply(value: object, attachment: bytes | None, ok: bool = True) -> SimpleNamespace:
@@ -53,7 +54,7 @@ def _reply(value: object, attachment: bytes | None, ok: bool = True) -> SimpleNa
 
 
 def test_an_older_peer_refusing_a_new_field_is_said_with_both_versions():
-    asker = Asker(FakeSession(), "opportune/r/srv/user", topics.USER_SERVICE)  # type: ignore[arg-type]
+    asker: Asker[UserReply] = Asker(FakeSession(), "opportune/r/srv/user", topics.USER_SERVICE)  # type: ignore[arg-type]
     # what a 0.2.0 user layer answers a submit with a request id: the field is unknown to it
     old = Rejected(errors=[Error(code="invalid_field", detail="Object contains unknown field `request_id`",
                                  where="$.request_id")])  # fmt: skip

@@ -4,17 +4,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from opportune.components.bench.generate import GeneratedPool, PoolGenerator
+from opportune.components.bench.generate import GeneratedPool, PoolClass, PoolGenerator
 from opportune.components.scheduler.problem import Problem, build_problem
 from opportune.components.scheduler.timing import earliest_times
 from opportune.schemas.schedule import ScheduledSubtask
 from opportune.schemas.solve import SolveOptions
 
 GEN = PoolGenerator()
-SMALL = [(size, seed, kind) for kind in ("office", "wide") for size in (4, 5, 6, 7) for seed in range(4)]
+KINDS: tuple[PoolClass, ...] = ("office", "wide")
+SMALL = [(size, seed, kind) for kind in KINDS for size in (4, 5, 6, 7) for seed in range(4)]
 
 
-def problem_of(size: int, seed: int, kind: str) -> tuple[GeneratedPool, Problem]:
+def problem_of(size: int, seed: int, kind: PoolClass) -> tuple[GeneratedPool, Problem]:
     pool = GEN.pool(size, seed, kind)
     return pool, build_problem(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions())
 

@@ -11,7 +11,7 @@ from opportune.components.scheduler import heuristic, neighbourhood
 from opportune.components.scheduler.timing import cost, earliest_times
 from opportune.components.verify.oracle import oracle
 from opportune.schemas.solve import Optimal, SolveOptions
-from tests.conftest import solve_valid
+from tests.conftest import scheduled, solve_valid
 from tests.unit.scheduler.orders import GEN, SMALL, problem_of
 
 CASES = [(size, seed, kind) for kind in ("office", "wide") for size in (8, 10, 12) for seed in range(3)]
@@ -65,7 +65,7 @@ def test_a_previous_schedule_is_a_start_and_changes_no_optimum():
         )
         for s in extra
     ]
-    first = solve_valid(pool.subtasks, pool.map, pool.state, 0)
+    first = scheduled(solve_valid(pool.subtasks, pool.map, pool.state, 0))
     hint = [e.subtask_id for e in first.entries]
     both = pool.subtasks + extra
     for share in (0.0, 0.3):

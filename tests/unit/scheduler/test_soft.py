@@ -8,7 +8,7 @@ import random
 import msgspec
 import pytest
 
-from opportune.components.bench.generate import PoolGenerator
+from opportune.components.bench.generate import PoolClass, PoolGenerator
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.scheduler import plan
@@ -17,7 +17,7 @@ from opportune.components.verify.oracle import oracle
 from opportune.schemas.solve import Infeasible, Optimal, SolveOptions
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask, TaskRequest
-from tests.conftest import solve_valid
+from tests.conftest import scheduled, solve_valid
 
 GEN = PoolGenerator()
 
@@ -50,7 +50,8 @@ def soften(subtasks: list[Subtask], seed: int) -> list[Subtask]:
     return out
 
 
-CASES = [(size, seed, kind) for kind in ("office", "wide") for size in (3, 4, 5, 6, 7) for seed in range(4)]
+KINDS: tuple[PoolClass, ...] = ("office", "wide")
+CASES = [(size, seed, kind) for kind in KINDS for size in (3, 4, 5, 6, 7) for seed in range(4)]
 
 
 def sub(sid, loc, window, op=1, **kw):
@@ -95,7 +96,7 @@ def test_enough_soft_cases_are_late():
     for size, seed, kind in CASES:
         pool = GEN.pool(size, seed, kind)
         subtasks = soften(pool.subtasks, seed)
-        reply = plan(subtasks, pool.map, pool.state, pool.now_s, SolveOptions(time_limit_s=60))
+        reply = scheduled(plan(subtasks, pool.map, pool.state, pool.now_s, SolveOptions(time_limit_s=60)))
         late += any(e.late_s > 0 for e in reply.entries)
     assert late >= len(CASES) // 4, "the comparison should cover pools that end late"
 
@@ -124,7 +125,7 @@ def test_lateness_is_weighed_by_priority_and_cost(office):
     # the dearer lateness goes first, even at a lower priority
     cheap = sub("a.v", "Home", (0, 10), op=10, priority=3, late_cost_per_min=1)
     dear = sub("b.v", "Home", (0, 10), op=10, priority=1, late_cost_per_min=10)
-    reply = solve_valid([cheap, dear], office, HOME, 0)
+    reply = scheduled(solve_valid([cheap, dear], office, HOME, 0))
     assert [e.subtask_id for e in reply.entries] == ["b.v", "a.v"]
 
 
@@ -135,7 +136,7 @@ def test_a_hot_drinks_cool_down_stays_hard_under_a_soft_window(office):
     )
     make, deliver = catalog.decompose(request, "c", office)
     assert deliver.cooldown_s == 360 and deliver.late_cost_per_min == 1
-    reply = solve_valid([make, deliver], office, HOME, 0)
+    reply = scheduled(solve_valid([make, deliver], office, HOME, 0))
     times = {e.subtask_id: e.end_s for e in reply.entries}
     assert times["c.deliver"] - times["c.make"] <= deliver.cooldown_s
     assert any(e.late_s > 0 for e in reply.entries), "8 minutes cannot hold a 5-minute make and the delivery"

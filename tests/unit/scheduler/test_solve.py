@@ -6,6 +6,8 @@ Every schedule solved here goes through the independent validator (``solve_valid
 
 from __future__ import annotations
 
+from typing import TypeGuard
+
 import msgspec
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -36,7 +38,7 @@ from opportune.schemas.solve import (
 )
 from opportune.schemas.state import Path, RobotState, RunningSubtask
 from opportune.schemas.task import Subtask, Task, TaskRequest
-from tests.conftest import POOLS, solve_pool, solve_valid
+from tests.conftest import POOLS, scheduled, solve_pool, solve_valid
 from tests.unit.scheduler.orders import GEN
 
 OFFICE = find_map("office")
@@ -84,7 +86,7 @@ def drink(person: str, start: int = 0, end: int = 3600, priority: int = 9) -> Ta
     return task
 
 
-def feasible(reply: SolveReply) -> bool:
+def feasible(reply: SolveReply) -> TypeGuard[Scheduled]:
     return isinstance(reply, Scheduled)
 
 
@@ -169,7 +171,7 @@ def test_a_drink_that_takes_exactly_its_cooldown_fits_while_its_make_step_runs(p
     state = msgspec.structs.replace(at_maker, running=running(make, t0, planned_end))
     now = t0 + into
     under_way = solve_valid(task.subtasks, OFFICE, state, now)
-    assert feasible(under_way) == feasible(waiting), under_way.detail
+    assert feasible(under_way), under_way.detail  # as the waiting one is
     (entry,) = under_way.entries
     assert (
         entry.subtask_id == deliver.id and entry.start_s == planned_end and entry.end_s == planned_end + 360
@@ -180,7 +182,7 @@ def test_the_grid_follows_the_running_end_and_the_objective_counts_from_it():
     task = drink("Bob")
     make, _ = task.subtasks
     state = RobotState(location="CoffeeMaker", running=running(make, 0, 307))
-    reply = solve_valid(task.subtasks, OFFICE, state, 100)
+    reply = scheduled(solve_valid(task.subtasks, OFFICE, state, 100))
     assert reply.now_s == 307 - 4 * 60  # unit 0, up to one unit before now: 307 s is on the grid
     assert reply.objective == 9 * ((667 - reply.now_s) // 60)
 
@@ -330,7 +332,7 @@ def test_a_transition_time_separates_consecutive_subtasks(office):
 
 
 def test_times_are_counted_from_now(office):
-    r = solve_valid([sub("a", "Home", (0, 600), op=2)], office, HOME, now_s=7200)
+    r = scheduled(solve_valid([sub("a", "Home", (0, 600), op=2)], office, HOME, now_s=7200))
     assert times(r) == {"a": (120, 122)}
     assert r.objective == 2  # ends two units after now
 
@@ -341,8 +343,8 @@ def test_the_time_unit_is_a_setting(office):
         id="a", task_id="a", type="Test", owner="o", start_location="Home", end_location="Home",
         earliest_start_s=0, latest_end_s=600, priority=1, operation_s=90,
     )  # fmt: skip
-    assert solve_valid([s], office, HOME).entries[0].end_s == 120
-    assert solve_valid([s], office, HOME, options=SolveOptions(time_unit_s=30)).entries[0].end_s == 90
+    assert scheduled(solve_valid([s], office, HOME)).entries[0].end_s == 120
+    assert scheduled(solve_valid([s], office, HOME, options=SolveOptions(time_unit_s=30))).entries[0].end_s == 90
 
 
 @pytest.mark.slow

@@ -31,6 +31,7 @@ def relay(robot: SimRobot, nav: Navigator, until_s: float, dt: float = 1.0) -> l
     seen, t = [], robot.now
     while t < until_s and robot.job is not None:
         for cmd in robot.take_outbox():  # a goal is heard at once
+            assert isinstance(cmd, NavGoal | NavStop), f"an operation went down, not a move: {cmd}"
             for p in nav.command(cmd, t):
                 robot.on_pose(p, t)
                 seen.append((p, robot.state(t).location))
@@ -51,6 +52,7 @@ def test_the_robot_routes_around_a_blocked_path(office):
     for t in range(0, 2000, 10):
         robot.advance(t)
     # Home -> Corridor1 (60) -> stairs (360) -> Lab (120), then a 60 s visit
+    assert robot.finished is not None
     assert robot.finished.outcome == "done" and robot.finished.t_s == 600 and robot.location == "Lab"
 
 
@@ -61,6 +63,7 @@ def test_the_robot_fails_when_no_path_is_left(office):
     robot.apply(BlockPath(a="Elevator1", b="Elevator2"), 1)
     robot.apply(BlockPath(a="Corridor1", b="Corridor2"), 1)
     robot.advance(100)
+    assert robot.finished is not None
     assert robot.finished.outcome == "failed" and "no open path" in robot.finished.detail
     assert robot.location == "Corridor1" and robot.job is None
 
@@ -72,14 +75,15 @@ def test_an_interrupted_robot_reports_where_it_is(office):
     assert robot.interrupt(InterruptSubtask(subtask_id=sub.id, t_s=130, reason="VIP"), 130)
     state = robot.state(130)
     assert state.location == "Elevator1" and state.running is None  # Home -> Corridor1 -> Elevator1 at 120
-    assert state.finished.outcome == "interrupted" and state.finished.detail == "VIP"
+    assert state.finished is not None and state.finished.outcome == "interrupted" and state.finished.detail == "VIP"
 
 
 def test_the_running_subtask_reports_progress(office):
     robot = SimRobot(office, "r", "Home")
     sub = find_catalog().decompose(TaskRequest(type="GoTo", owner="A", latest_end_s=9000, params={"room": "Home"}), "g", office)[0]  # fmt: skip
     robot.start(StartSubtask(subtask=sub, t_s=0, expected_end_s=60), 0)
-    assert robot.state(30).running.progress == 0.5
+    running = robot.state(30).running
+    assert running is not None and running.progress == 0.5
     other = msgspec.structs.replace(sub, id="g.other")
     assert robot.start(StartSubtask(subtask=other, t_s=31, expected_end_s=90), 31) != []  # busy
 
@@ -106,7 +110,7 @@ def test_a_move_under_way_is_finished_by_the_simulation_and_the_next_one_handed_
     assert robot.outbox == []  # not in the middle of the hop
     robot.advance(60)  # at Corridor1: the rest of the move goes down
     (sent,) = robot.take_outbox()
-    assert (sent.start, sent.to) == ("Corridor1", "Lab")
+    assert isinstance(sent, NavGoal) and (sent.start, sent.to) == ("Corridor1", "Lab")
 
 
 def test_when_the_navigation_layer_goes_the_simulation_takes_the_move_over(office):
@@ -129,9 +133,10 @@ def test_an_interrupt_stops_the_navigation_layer_and_a_block_reroutes_it(office)
     robot.set_navigation(True, 0)
     start(robot)
     first = robot.take_outbox()[0]
+    assert isinstance(first, NavGoal)
     robot.apply(BlockPath(a="Elevator1", b="Elevator2"), 5)
     (again,) = robot.take_outbox()
-    assert again.goal_id == first.goal_id and again.avoid == [Path(a="Elevator1", b="Elevator2")]
+    assert isinstance(again, NavGoal) and again.goal_id == first.goal_id and again.avoid == [Path(a="Elevator1", b="Elevator2")]
     assert robot.interrupt(InterruptSubtask(subtask_id="t1.visit", t_s=6), 6)
     (stop,) = robot.take_outbox()
     assert isinstance(stop, NavStop) and stop.goal_id == first.goal_id
@@ -145,6 +150,7 @@ def test_a_failed_move_fails_the_subtask(office):
     robot.set_navigation(True, 0)
     start(robot)
     (sent,) = robot.take_outbox()
+    assert isinstance(sent, NavGoal)
     failed = Pose(robot="r", t_s=1, from_location="Home", to_location="Home", goal_id=sent.goal_id,
                   status="failed", detail="no open path from Home to Lab")  # fmt: skip
     assert robot.on_pose(failed, 1)
@@ -180,7 +186,8 @@ def test_with_takeover_off_a_navigation_layer_gone_mid_move_fails_the_move(offic
     assert "last reported at Corridor1" in f.detail and robot.location == "Corridor1"
     # and no move is simulated while none is up
     begin(robot, below_subtask(at="Lab"), 30.0)
-    assert robot.finished.outcome == "failed" and "no navigation layer is up" in robot.finished.detail
+    f = robot.finished
+    assert f is not None and f.outcome == "failed" and "no navigation layer is up" in f.detail
 
 
 def test_with_takeover_on_the_simulation_goes_on_as_before(office):
@@ -212,10 +219,12 @@ def test_an_operation_below_that_fails_fails_the_subtask_and_an_interrupt_stops_
     robot.set_navigation(True, 0.0)
     begin(robot, below_subtask("PickUp"))
     (op,) = robot.take_outbox()
+    assert isinstance(op, StartOperation)
     robot.on_operation(OperationResult(op_id=op.op_id, t_s=5.0, outcome="failed", detail="gripper jammed"), 5.0)
-    assert robot.finished.outcome == "failed" and robot.finished.detail == "PickUp failed: gripper jammed"
+    assert robot.finished is not None and robot.finished.outcome == "failed" and robot.finished.detail == "PickUp failed: gripper jammed"
     begin(robot, below_subtask("PickUp"), 10.0)
     (op,) = robot.take_outbox()
+    assert isinstance(op, StartOperation)
     assert robot.interrupt(InterruptSubtask(subtask_id="t1.PickUp", t_s=12), 12.0)
     assert robot.take_outbox() == [StopOperation(op_id=op.op_id, t_s=12.0)]
 
@@ -225,6 +234,7 @@ def test_the_layer_below_gone_during_an_operation(office):
     strict.set_navigation(True, 0.0)
     begin(strict, below_subtask("PickUp"))
     strict.set_navigation(False, 10.0)
+    assert strict.finished is not None
     assert strict.finished.outcome == "failed" and "went away during the PickUp operation" in strict.finished.detail
     lenient = SimRobot(office, "r", "Kitchen", operations_below=frozenset({"PickUp"}))
     lenient.set_navigation(True, 0.0)
@@ -233,7 +243,8 @@ def test_the_layer_below_gone_during_an_operation(office):
     lenient.advance(59.0)
     assert lenient.finished is None
     lenient.advance(61.0)  # the rest of the operation timed here, from its start
-    assert lenient.finished.outcome == "done" and lenient.finished.t_s == 60
+    f = lenient.finished
+    assert f is not None and f.outcome == "done" and f.t_s == 60
 
 
 def test_a_stop_goes_down_for_an_interrupted_move(office):
@@ -241,5 +252,6 @@ def test_a_stop_goes_down_for_an_interrupted_move(office):
     robot.set_navigation(True, 0.0)
     begin(robot, below_subtask())
     (goal,) = robot.take_outbox()
+    assert isinstance(goal, NavGoal)
     robot.interrupt(InterruptSubtask(subtask_id="t1.GoTo", t_s=5), 5.0)
     assert robot.take_outbox() == [NavStop(goal_id=goal.goal_id, t_s=5.0)]

@@ -14,6 +14,7 @@ the repair policies (scripted outcomes) and as the task core's wiring.
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 
 import pytest
 
@@ -47,9 +48,11 @@ def test_an_interruption_whose_plan_leaves_out_the_new_task_is_not_taken(policy:
     # comes back with a plan that does not hold the escort: taking it would stop the thermos
     # for nothing.  The search goes on, and the escort is turned away without an interruption.
     tasks = [view("thermos", 5), view("escort", 3)]
-    extra = {"situation": Situation(spent_s=30, whole_s=600)} if policy is WeighedRepair else {}
-    search = policy(kind="opportunity", tasks=tasks, current="thermos", running=True, redoable=True,
-                    new=("escort",), cause="escort added", **extra)  # fmt: skip
+    make: Callable[..., Repair] = (
+        partial(WeighedRepair, situation=Situation(spent_s=30, whole_s=600)) if policy is WeighedRepair else policy
+    )
+    search = make(kind="opportunity", tasks=tasks, current="thermos", running=True, redoable=True,
+                  new=("escort",), cause="escort added")  # fmt: skip
     drive(search, lambda t: True, lambda t: frozenset({"thermos"}) - set(t.cancel))
     assert search.chosen is not None
     assert not search.chosen.interrupt and search.chosen.cancel == ("escort",)

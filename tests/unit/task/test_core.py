@@ -30,6 +30,7 @@ from opportune.schemas.requests import Accepted, Quote, Rejected
 from opportune.schemas.solve import NoSolutionInTime, SolveOptions
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Task, TaskRequest
+from tests.conftest import scheduled
 from tests.unit.cores import COFFEE, NOTE, OPTIONS, World
 
 # -- price and rank ---------------------------------------------------------------
@@ -58,6 +59,7 @@ def test_a_quote_prices_the_task_and_changes_nothing(office):
     before = copy.deepcopy(vars(w.task.pool))  # the core's whole state
     fleet = Fleet(["r"], find_catalog(), office)
     _, note = fleet.new_task(NOTE, w.now)
+    assert isinstance(note, Task), note
     quote = w.task.quote(note, w.now)
     assert isinstance(quote, Quote)
     assert vars(w.task.pool) == before
@@ -66,12 +68,13 @@ def test_a_quote_prices_the_task_and_changes_nothing(office):
         s.id for s in note.subtasks
     }
     assert without.state.running is not None and without.state.running == with_task.state.running
-    replies = [solve_request(r) for r in (without, with_task)]
+    replies = [scheduled(solve_request(r)) for r in (without, with_task)]
     for request, reply in zip((without, with_task), replies, strict=True):
         assert validate_reply(request.subtasks, office, request.state, request.now_s, reply,
                               completed=request.completed) == []  # fmt: skip
-    priced = price("r", *replies)
-    assert priced.cost == replies[1].objective - replies[0].objective and priced.cost > 0
+    priced = price("r", replies[0], replies[1])
+    assert priced.cost is not None and priced.cost > 0
+    assert priced.cost == replies[1].objective - replies[0].objective
 
 
 def test_a_quote_changes_nothing_even_when_the_running_subtask_is_late(office):
@@ -88,11 +91,13 @@ def test_a_quote_changes_nothing_even_when_the_running_subtask_is_late(office):
     assert [e.parameter for e in w.task.pool.phase.waiting.causes] == ["timeout"]
     before = copy.deepcopy(vars(w.task.pool))
     _, note = Fleet(["r"], find_catalog(), office).new_task(NOTE, late)
+    assert isinstance(note, Task), note
     quote = w.task.quote(note, late)
     assert isinstance(quote, Quote)
     assert vars(w.task.pool) == before
     # both solves see the running subtask as a sent one would: ending later than planned
     assert quote.without.state.running == quote.with_task.state.running
+    assert quote.without.state.running is not None
     assert quote.without.state.running.expected_end_s > running.expected_end_s
 
 
@@ -100,6 +105,7 @@ def test_a_quote_of_a_task_the_pool_cannot_take_is_rejected(office):
     w = World(office)
     fleet = Fleet(["r"], find_catalog(), office)
     _, coffee = fleet.new_task(COFFEE, 0)
+    assert isinstance(coffee, Task), coffee
     w.task.add(coffee, 0)
     again = w.task.quote(coffee, 0)  # the same ids again
     assert isinstance(again, Rejected) and again.errors[0].code == "duplicate_task"
@@ -206,7 +212,7 @@ def test_a_failed_solve_keeps_the_schedule_and_asks_again(world):
 
     world.submit(COFFEE)
     first = world.task.step(0).solve
-    world.task.on_solve_failed(Error(code="solve_unavailable", detail="no scheduler"))
+    world.task.on_solve_failed(Error(code="unavailable", detail="no scheduler"))
     again = world.task.step(0).solve
     assert first is not None and again is not None and again.request_id != first.request_id
 

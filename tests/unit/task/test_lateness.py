@@ -16,6 +16,7 @@ from opportune.components.task.lateness import (
 from opportune.components.world.scenario import find_scenario
 from opportune.schemas.schedule import ScheduledSubtask
 from opportune.schemas.solve import SolveOptions
+from tests.unit.cores import task_layer
 
 OPTIONS = SolveOptions(time_limit_s=2.0, gap=0.05)
 
@@ -35,7 +36,7 @@ def _entry(task: str, late: int) -> ScheduledSubtask:
 
 def test_lateness_is_weighed_as_a_share_of_what_may_be_late_in_the_task_s_priority():
     p = play(find_scenario("parcel_late"), OPTIONS, horizon_s=10)
-    parcel = p.task.pool.kept.tasks[PARCEL].task
+    parcel = task_layer(p).pool.kept.tasks[PARCEL].task
     assert allowance_s(parcel) == 3600  # the catalog's max_late_s
     assert late_by_task([_entry("a", 0), _entry("b", 60), _entry("b", 360)]) == {"b": 360}
     assert late_loss({PARCEL: 360}, {PARCEL: parcel}) == 0.3  # 3 x 360 / 3600

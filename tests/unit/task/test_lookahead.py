@@ -5,6 +5,8 @@ alternative chosen by the futures' votes, where the weighed policy would choose 
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
+from functools import partial
 
 from opportune.components.domain.building import find_map
 from opportune.components.domain.travel import TravelMap
@@ -58,12 +60,15 @@ def test_the_futures_vote_for_the_plan_that_leaves_room():
     # "cur" and keeps room for them; the weighed policy, which does not look ahead, turns
     # "new" away (it loses 3 rather than 4).
     history = History(tuple(arrival(60 * k) for k in range(60)), days=10)
-    plans = {("new",): [entry("cur", 0, 1800)], ("cur",): [entry("new", 0, 300)]}
+    plans: dict[tuple[str, ...], list[ScheduledSubtask]] = {
+        ("new",): [entry("cur", 0, 1800)],
+        ("cur",): [entry("new", 0, 300)],
+    }
     tasks = [TaskView("cur", 4, 0, 3600), TaskView("new", 3, 0, 3600)]
 
-    def decide(policy: type[WeighedRepair], **extra: object) -> tuple[str, ...]:
+    def decide(policy: Callable[..., WeighedRepair]) -> tuple[str, ...]:
         search = policy(kind="opportunity", tasks=tasks, current="cur", running=False, redoable=False,
-                        new=("new",), cause="new added", swap_margin=0.0, **extra)  # fmt: skip
+                        new=("new",), cause="new added", swap_margin=0.0)  # fmt: skip
         while (trial := search.next()) is not None:
             ok = trial.cancel in plans and not trial.interrupt
             if ok and isinstance(search, LookaheadRepair):
@@ -73,6 +78,6 @@ def test_the_futures_vote_for_the_plan_that_leaves_room():
         return search.chosen.cancel
 
     outlook = Outlook(futures=sample_futures(history, 0, 3), travel=TRAVEL, here="Home", now=0)
-    assert decide(LookaheadRepair, outlook=outlook) == ("cur",)
+    assert decide(partial(LookaheadRepair, outlook=outlook)) == ("cur",)
     assert decide(WeighedRepair) == ("new",)
     assert decide(LookaheadRepair) == ("new",)  # no history: the weighed policy's choice

@@ -56,12 +56,14 @@ def test_failure_tie_break_is_the_smallest_window_that_overlaps_another():
     ]
     r = Repair(kind="failure", tasks=[wide, narrow, alone, other], cause="timeout")
     run(r, default=True)
+    assert r.chosen is not None
     assert r.chosen.cancel == ("narrow",) and "smallest window (500 s) overlapping another" in r.chosen.reason
 
 
 def test_failure_cancelling_the_running_task_interrupts_it():
     r = Repair(kind="failure", tasks=[COFFEE, VIP], current="coffee", running=True, cause="timeout")
     run(r, default=True)
+    assert r.chosen is not None
     assert r.chosen.cancel == ("coffee",) and r.chosen.interrupt
 
 
@@ -70,6 +72,7 @@ def test_opportunity_step_1_redoes_the_current_subtask_later():
         kind="opportunity", tasks=[COFFEE, VIP], current="coffee", running=True, redoable=True, new=("vip",)
     )
     assert run(r, {"opportunity_redo_subtask": True}) == ["opportunity_redo_subtask"]
+    assert r.chosen is not None
     assert r.chosen.interrupt and r.chosen.redo_task is None and r.chosen.cancel == ()
 
 
@@ -79,6 +82,7 @@ def test_opportunity_step_2_redoes_the_whole_task():
     )
     steps = run(r, {"opportunity_redo_task": True})
     assert steps == ["opportunity_redo_subtask", "opportunity_redo_task"]
+    assert r.chosen is not None
     assert r.chosen.redo_task == "coffee" and r.chosen.interrupt
 
 
@@ -97,6 +101,7 @@ def test_opportunity_step_3_keeps_the_larger_gain_cancel_the_current_task():
     steps = run(r, {"opportunity_cancel_current": True, "opportunity_cancel_new": True})
     assert steps[-2:] == ["opportunity_cancel_current:coffee", "opportunity_cancel_new:vip"]
     assert r.gains_said() == {"cancel coffee": 10, "cancel vip": 5}
+    assert r.chosen is not None
     assert r.chosen.cancel == ("coffee",) and r.chosen.interrupt
 
 
@@ -112,6 +117,7 @@ def test_opportunity_step_3_keeps_the_larger_gain_cancel_the_new_task():
     )
     run(r, {"opportunity_cancel_current": True, "opportunity_cancel_new": True})
     assert r.gains_said() == {"cancel coffee": 10, "cancel vip": 20}
+    assert r.chosen is not None
     assert r.chosen.cancel == ("vip",) and not r.chosen.interrupt
 
 
@@ -119,12 +125,14 @@ def test_opportunity_step_3_at_equal_gain_keeps_the_task_under_way():
     even = view("coffee", 10, 0, 900)
     r = Repair(kind="opportunity", tasks=[even, VIP], current="coffee", running=True, new=("vip",))
     run(r, {"opportunity_cancel_current": True, "opportunity_cancel_new": True})
+    assert r.chosen is not None
     assert r.chosen.cancel == ("vip",)
 
 
 def test_opportunity_step_3_only_feasible_alternatives_compete():
     r = Repair(kind="opportunity", tasks=[COFFEE, VIP], current="coffee", running=True, new=("vip",))
     run(r, {"opportunity_cancel_new": True})  # cancelling the coffee alone is no plan
+    assert r.chosen is not None
     assert r.gains_said() == {"cancel vip": 5} and r.chosen.cancel == ("vip",)
 
 
@@ -132,6 +140,7 @@ def test_opportunity_with_nothing_left_falls_back_to_cancelling_as_for_a_failure
     r = Repair(kind="opportunity", tasks=[COFFEE, VIP, MAIL], current="coffee", running=True, new=("vip",))
     steps = run(r, {"failure_cancel_next:mail,coffee": True})
     assert steps[-4:-2] == ["failure_cancel_next:mail", "failure_cancel_next:mail,coffee"]
+    assert r.chosen is not None
     assert r.chosen.cancel == ("mail", "coffee") and r.chosen.interrupt  # the coffee runs: stopped
 
 
@@ -181,4 +190,5 @@ def test_failure_puts_back_each_cancelled_task_highest_priority_first_and_keeps_
 def test_a_single_cancellation_needs_no_putting_back():
     r = Repair(kind="failure", tasks=[COFFEE, VIP, MAIL], cause="timeout")
     assert run(r, {"failure_cancel_next:mail": True}) == ["failure_cancel_next:mail"]
+    assert r.chosen is not None
     assert r.chosen == r.solved and r.chosen.cancel == ("mail",)

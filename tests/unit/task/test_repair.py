@@ -16,6 +16,7 @@ Every schedule solved here goes through the independent validator."""
 from __future__ import annotations
 
 import re
+from typing import TypeGuard
 
 import pytest
 
@@ -33,12 +34,12 @@ from opportune.schemas.solve import Scheduled, SolveOptions, SolveReply
 from opportune.schemas.state import Path, RobotState
 from opportune.schemas.task import Task, TaskRequest
 from tests.conftest import ROOT
-from tests.unit.cores import Played, orders, play
+from tests.unit.cores import Played, executed, orders, play
 
 FIXTURES = ROOT / "tests" / "fixtures"
 
 
-def feasible(reply: SolveReply) -> bool:
+def feasible(reply: SolveReply) -> TypeGuard[Scheduled]:
     return isinstance(reply, Scheduled)
 
 
@@ -66,14 +67,14 @@ def steps(p: Played) -> list[tuple[str, str]]:
 
 def valid_trace(p: Played) -> None:
     assert p.task is not None
-    executed = p.task.pool.kept.executed
-    if not executed:
+    trace = executed(p)
+    if not trace:
         return
     subtasks = {s.id: s for h in p.task.pool.kept.tasks.values() for s in h.task.subtasks}
-    done = {e.subtask_id for e in executed}
+    done = {e.subtask_id for e in trace}
     # a redone task keeps its first run in the trace: check each run against the subtask it was
     ran = [s for s in subtasks.values() if s.id in done]
-    errors = validate(ran, find_map("office"), RobotState(location="Home"), executed[0].start_s, executed)
+    errors = validate(ran, find_map("office"), RobotState(location="Home"), trace[0].start_s, trace)
     assert [e for e in errors if "cool" in e.detail or "window" in e.detail or "overlap" in e.detail] == []
 
 
@@ -136,6 +137,7 @@ def test_an_interruption_then_runs_the_plan_it_was_made_with():
     (run,) = [r for r in p.runs if r.task_id == message]
     request = next(e.request for e in load_scenario(FIXTURES / "message_needs_now.toml").events
                    if isinstance(e, Submission) and e.name == "message")  # fmt: skip
+    assert run.end_s is not None, "the message never ended"
     assert run.start_s == request.earliest_start_s and run.end_s <= request.latest_end_s
     assert p.last("message").state == "done" and p.last("coffee").state == "done"
     assert measure(p).broken == 0
@@ -240,7 +242,7 @@ def test_1_vip_first_then_resume_b():
     p = play("coffee_vip_first")
     assert ("interrupt", "opportunity_redo_subtask") in steps(p)
     assert p.last("coffee").state == "done" and p.last("vip").state == "done"
-    order = [e.subtask_id for e in p.task.pool.kept.executed]
+    order = [e.subtask_id for e in executed(p)]
     assert order == ["t1-DeliverThermos.make", "t2-AttendVIP.greet", "t1-DeliverThermos.deliver"]
     assert any("interrupted and redone later" in s.reason for s in p.statuses if s.task_id == "t1-DeliverThermos")
     valid_trace(p)
@@ -249,7 +251,7 @@ def test_1_vip_first_then_resume_b():
 def test_2_redo_a_and_b():
     p = play("coffee_redo")
     assert ("redo", "opportunity_redo_task") in steps(p)
-    order = [e.subtask_id for e in p.task.pool.kept.executed]
+    order = [e.subtask_id for e in executed(p)]
     assert order == ["t1-DeliverDrink.make", "t2-AttendVIP.greet", "t1-DeliverDrink.make.redo1",
                      "t1-DeliverDrink.deliver.redo1"]  # fmt: skip
     assert p.last("coffee").state == "done" and "redone" in p.last("coffee").reason
@@ -258,7 +260,7 @@ def test_2_redo_a_and_b():
 def test_3_vip_after_b():
     p = play("coffee_vip_after")
     assert all(step == "" for _, step in steps(p))  # a plain reschedule, no repair
-    order = [e.subtask_id for e in p.task.pool.kept.executed]
+    order = [e.subtask_id for e in executed(p)]
     assert order == ["t1-DeliverDrink.make", "t1-DeliverDrink.deliver", "t2-AttendVIP.greet"]
     assert any(e.parameter == "vip" and e.scope == "domain" for e in p.events)
     valid_trace(p)
@@ -286,7 +288,7 @@ def test_5_cancel_the_vip():
 def test_6_a_quick_vip_fitted_in_before_the_coffee_cools():
     p = play("coffee_quick_vip")
     assert ("interrupt", "opportunity_redo_subtask") in steps(p)
-    order = [e.subtask_id for e in p.task.pool.kept.executed]
+    order = [e.subtask_id for e in executed(p)]
     assert order == ["t1-DeliverThermos.make", "t2-QuickVIP.greet", "t1-DeliverThermos.deliver"]
     valid_trace(p)
 
@@ -296,7 +298,7 @@ def test_a_blocked_path_forces_a_new_order():
     assert any(e.parameter == "blocked_path" for e in p.events)
     assert orders(p)[0][1:] == ["t2-GoTo.visit", "t3-DeliverMessage.tell"]
     assert orders(p)[-1][-2:] == ["t3-DeliverMessage.tell", "t2-GoTo.visit"]
-    assert [e.subtask_id for e in p.task.pool.kept.executed] == ["t1-GoTo.visit", "t3-DeliverMessage.tell", "t2-GoTo.visit"]
+    assert [e.subtask_id for e in executed(p)] == ["t1-GoTo.visit", "t3-DeliverMessage.tell", "t2-GoTo.visit"]
     assert "Elevator1-Elevator2 blocked" in p.last("lab").reason or any("blocked" in d.reason for d in p.decisions)
     assert all(p.last(n).state == "done" for n in ("kitchen", "lab", "message"))
 
@@ -315,7 +317,7 @@ def test_a_stolen_coffee_is_made_again():
     (event,) = [e for e in p.events if e.parameter == "object:HotCoffee"]
     assert event.scope == "specific" and event.task_id == "t1-DeliverDrink"
     assert ("redo", "specific_repair") in steps(p)
-    assert [e.subtask_id for e in p.task.pool.kept.executed][-2:] == ["t1-DeliverDrink.make.redo1",
+    assert [e.subtask_id for e in executed(p)][-2:] == ["t1-DeliverDrink.make.redo1",
                                                             "t1-DeliverDrink.deliver.redo1"]  # fmt: skip
     assert p.last("coffee").state == "done"
 
@@ -323,7 +325,7 @@ def test_a_stolen_coffee_is_made_again():
 def test_the_target_person_met_on_the_way_gets_the_coffee_early():
     p = play("met_on_the_way")
     assert ("relocate", "specific_repair") in steps(p)
-    last = p.task.pool.kept.executed[-1]
+    last = executed(p)[-1]
     assert last.end_location == "Kitchen" and last.end_s < 780  # before it would have reached Office101
     assert "Alice seen at Kitchen" in p.last("coffee").reason
 

@@ -53,7 +53,8 @@ def test_a_failed_save_leaves_the_core_and_the_file_as_before(tmp_path, office):
 
     world.task = storage.rolled_back(TaskLayer(office, "r", OPTIONS), world.task, world.now)
     assert _ids(world.task, world.now) == before  # the refused tasks are nowhere
-    assert list(Journal(journal.path, EPOCH).load().tasks) == [t for t, _ in before]
+    kept = Journal(journal.path, EPOCH).load()
+    assert kept is not None and list(kept.tasks) == [t for t, _ in before]
 
     _uncap(journal)  # room again: the next change is saved and the outage is over
     assert isinstance(world.submit(msgspec.structs.replace(NOTE, owner="Cy")), Accepted)

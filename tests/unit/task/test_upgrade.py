@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
+from types import UnionType
 
 import pytest
 
@@ -26,7 +27,7 @@ from tests.unit.cores import OPTIONS
 
 RELEASE = Path(__file__).resolve().parents[2] / "fixtures" / "release-0.2.0"
 EXPECTED = json.loads((RELEASE / "expected.json").read_text())
-KINDS = {"Submit": UserRequest, "Accepted": UserReply, "TaskStatus": TaskStatus, "TaskPool": TaskPool,
+KINDS: dict[str, type | UnionType] = {"Submit": UserRequest, "Accepted": UserReply, "TaskStatus": TaskStatus, "TaskPool": TaskPool,
          "Snapshot": Snapshot, "ClockStart": ClockStart}  # fmt: skip
 
 

@@ -9,10 +9,11 @@ from opportune.components.launcher.deployment import find_deployment
 from opportune.components.task.policy import TaskView
 from opportune.components.task.weighed import Situation, WeighedRepair
 from opportune.components.verify.validator import validate, validate_reply
-from opportune.components.world.scenario import Scenario, Submission, find_scenario
+from opportune.components.world.scenario import Event, Scenario, Submission, find_scenario
 from opportune.schemas.solve import SolveOptions, entries_of
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import TaskRequest
+from tests.unit.cores import executed, task_layer
 
 OPTIONS = SolveOptions(time_limit_s=2.0, gap=0.05)
 
@@ -45,7 +46,7 @@ def hard_solves(p: Played) -> int:
 def _parcel_and_goto(allowed_late_s: int) -> Played:
     """A parcel picked up upstairs (by 18:00), then at 1:00 a GoTo to the lab by 11:40
     (priority 1): both fit only with the parcel 2 minutes late."""
-    events = [
+    events: list[Event] = [
         Submission(at_s=0, name="parcel", request=TaskRequest(
             type="DeliverParcel", owner="Bob", latest_end_s=1080, latest_end_hard_s=1080 + allowed_late_s,
             params={"object": "Parcel", "from": "PrinterRoom", "to": "MailRoom"})),
@@ -99,11 +100,11 @@ def test_the_weighed_policy_does_the_parcel_late_rather_than_cancel_it():
     assert "done 6 min late: loses 0.3" in reason and "cancel t1-DeliverParcel: loses 3.56" in reason
     assert not any(d.action in ("cancel", "reject") for d in p.decisions)
     assert p.last("parcel").state == "done" and p.last("vip").state == "done"
-    executed = p.task.pool.kept.executed
-    assert [e.subtask_id for e in executed] == [f"{PARCEL}.pick", f"{VIP}.greet", f"{PARCEL}.drop"]
-    assert executed[-1].late_s == 360 and executed[-1].end_s == 1080 + 360
-    subtasks = [s for h in p.task.pool.kept.tasks.values() for s in h.task.subtasks]
-    assert validate(subtasks, OFFICE, RobotState(location="Home"), 0, executed) == []
+    trace = executed(p)
+    assert [e.subtask_id for e in trace] == [f"{PARCEL}.pick", f"{VIP}.greet", f"{PARCEL}.drop"]
+    assert trace[-1].late_s == 360 and trace[-1].end_s == 1080 + 360
+    subtasks = [s for h in task_layer(p).pool.kept.tasks.values() for s in h.task.subtasks]
+    assert validate(subtasks, OFFICE, RobotState(location="Home"), 0, trace) == []
     every_plan_valid(p)
 
 
@@ -119,7 +120,7 @@ def test_the_slides_policy_takes_the_late_plan_as_the_scheduler_found_it():
     p = parcel_late("slides")
     assert not any(d.step == "done_late" for d in p.decisions)  # nothing weighed
     assert hard_solves(p) == 0
-    assert p.last("parcel").state == "done" and p.task.pool.kept.executed[-1].late_s == 360
+    assert p.last("parcel").state == "done" and executed(p)[-1].late_s == 360
     assert any(s.expected_late_s == 360 for s in p.statuses if s.task_id == PARCEL)
     every_plan_valid(p)
 
@@ -128,7 +129,7 @@ def test_lateness_cheaper_than_turning_the_goto_away_is_taken():
     p = _parcel_and_goto(600)  # 2 of 10 minutes allowed: 0.6, against the GoTo's 1
     late = next(d for d in p.decisions if d.step == "done_late" and d.task_id == PARCEL)
     assert "done 2 min late: loses 0.6; cancel t2-GoTo: loses 1" in late.reason
-    assert p.last("goto").state == "done" and p.task.pool.kept.executed[-1].late_s == 120
+    assert p.last("goto").state == "done" and executed(p)[-1].late_s == 120
     every_plan_valid(p)
 
 
@@ -137,7 +138,7 @@ def test_lateness_dearer_than_a_cancellation_cancels_and_says_what_it_weighed():
     reject = next(d for d in p.decisions if d.action == "reject")
     assert reject.task_id == "t2-GoTo" and reject.step == "opportunity_cancel_new"
     assert "rather than t1-DeliverParcel done 2 min late, which loses 3" in reject.reason
-    assert p.last("parcel").state == "done" and all(e.late_s == 0 for e in p.task.pool.kept.executed)
+    assert p.last("parcel").state == "done" and all(e.late_s == 0 for e in executed(p))
     assert hard_solves(p) >= 2  # the plan with every window hard, then the search's trials
     every_plan_valid(p)
 
@@ -171,6 +172,7 @@ def test_an_interruption_worth_less_than_the_new_task_is_taken_at_once():
                       cause="vip added", situation=early)  # fmt: skip
     labels = run(r, lambda t: True)
     assert labels == ["interrupt the current subtask"]  # 0.19 < any cancellation: no more solves
+    assert r.chosen is not None
     assert r.chosen.interrupt and r.chosen.cancel == ()
 
 
@@ -191,6 +193,7 @@ def test_a_swap_that_cancels_more_than_it_lets_in_is_not_made():
     a, b, vip = view("a", 2), view("b", 2), view("vip", 10)
     r = WeighedRepair(kind="opportunity", tasks=[a, b, vip], new=("vip",), cause="vip added")
     run(r, lambda t: "vip" in t.cancel or {"a", "b"} <= set(t.cancel))  # the VIP needs both out
+    assert r.chosen is not None
     assert r.chosen.cancel == ("vip",)
 
 
@@ -199,6 +202,7 @@ def test_a_person_seen_elsewhere_is_tried_before_anything_is_cancelled():
     seen = Situation(relocations=(("note", "note.tell", "Kitchen"),))
     r = WeighedRepair(kind="opportunity", tasks=[note, GOTO], new=("goto",), cause="goto added", situation=seen)
     assert run(r, lambda t: t.relocate is not None) == ["relocate note.tell to Kitchen"]
+    assert r.chosen is not None
     assert r.chosen.relocate == ("note.tell", "Kitchen") and r.chosen.step == "opportunity_relocate"
 
 
@@ -208,6 +212,7 @@ def test_an_interruption_whose_plan_drops_its_new_task_is_never_committed():
     while (trial := r.next()) is not None:
         planned = frozenset({"coffee"}) if trial.interrupt else frozenset({"coffee", "goto"})
         r.outcome(trial, True, planned)
+    assert r.chosen is not None
     assert not r.chosen.interrupt and ("interrupt the current subtask", False) in [(t.label(), ok) for t, ok in r.tried]
 
 

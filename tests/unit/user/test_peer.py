@@ -48,7 +48,7 @@ def test_the_user_layer_replies_when_the_task_layer_has_answered_and_statuses_co
 
 def test_a_rejected_submission_names_its_status_and_a_bad_payload_is_refused_by_its_size():
     with MockLayer(UserPeer, {"robot": "r", "name": "user"}, now_s=10) as user:
-        user.layer.synced = True  # type: ignore[attr-defined]  (the pool was read already)
+        user.layer.synced = True  # the pool was read already
         bad = TaskRequest(type="DeliverDrink", owner="Zed", latest_end_s=900, params={"person": "Zed"})
         query = user.query("above", Submit(request=bad))
         user.run()
@@ -71,7 +71,7 @@ def test_a_task_the_task_layer_took_without_answering_is_accepted_never_rejected
     # The task layer saved the task and died before replying (a SIGKILL between the two):
     # the owner must not be told "rejected" and then see the restarted layer run it.
     with MockLayer(UserPeer, {"robot": "r", "name": "user"}, now_s=10) as user:
-        user.layer.synced = True  # type: ignore[attr-defined]
+        user.layer.synced = True
         query = user.query("above", Submit(request=GOTO))
         user.run()
         (add,) = user.session.asked
@@ -89,7 +89,7 @@ def test_a_task_the_task_layer_took_without_answering_is_accepted_never_rejected
 
 def test_a_task_that_never_reached_the_task_layer_is_handed_down_again_then_rejected():
     with MockLayer(UserPeer, {"robot": "r", "name": "user"}, now_s=10) as user:
-        user.layer.synced = True  # type: ignore[attr-defined]
+        user.layer.synced = True
         query = user.query("above", Submit(request=GOTO))
         user.run()
         adds = 0
@@ -116,7 +116,7 @@ def test_a_rejected_request_is_kept_whole_in_its_status_and_told_on_srv_user():
     from opportune.schemas.requests import GetHistory, History
 
     with MockLayer(UserPeer, {"robot": "r", "name": "user"}, now_s=10) as user:
-        user.layer.synced = True  # type: ignore[attr-defined]
+        user.layer.synced = True
         carry = TaskRequest(type="Transport", owner="Ann", earliest_start_s=60, latest_end_s=1800, priority=4,
                             params={"object": "Parcel"})  # fmt: skip
         note = TaskRequest(type="DeliverMessage", owner="Bob", latest_end_s=900, params={})
@@ -138,7 +138,7 @@ def test_a_rejected_request_is_kept_whole_in_its_status_and_told_on_srv_user():
         assert [(e.code, e.where) for e in statuses[2].errors] == [("pool_full", "pool")]
         assert user.replies(full) == [Rejected(errors=statuses[2].errors, task_id="t3-GoTo")]
         recorded = len(user.published("requests"))
-        user.layer.synced = False  # type: ignore[attr-defined]  (a history is answered while unsynced too)
+        user.layer.synced = False  # a history is answered while unsynced too
         asked = user.query("above", GetHistory())
         user.run()
         (history,) = user.replies(asked)
