@@ -34,9 +34,13 @@ from opportune.schemas.task import TaskRequest
 
 def main(fleet: str, endpoint: str) -> int:
     commands: queue.Queue[str] = queue.Queue()
-    threading.Thread(
-        target=lambda: [commands.put(x) for x in sys.stdin] + [commands.put("")], daemon=True
-    ).start()
+
+    def read_commands() -> None:  # each line of stdin, then "" at its end
+        for line in sys.stdin:
+            commands.put(line)
+        commands.put("")
+
+    threading.Thread(target=read_commands, daemon=True).start()
     with Client(fleet, [endpoint], timeout_s=30.0) as client:
         assert client.session is not None
         heard = Collector(client.session, Keys(fleet), (topics.STATUS, topics.ASSIGNMENTS))

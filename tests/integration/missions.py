@@ -85,7 +85,9 @@ def play(name: str, robot: str, policy: str = "slides", speed: float = SPEED) ->
 
             until(f"{name} to end", ended, 60, failed=launch.check, seen=last)
             with Client(robot, [launch.endpoint]) as client:
-                run.snapshot = client.snapshot()
+                snapshot = client.snapshot()
+                assert isinstance(snapshot, Snapshot), f"{name}: the pool's snapshot: {snapshot}"
+                run.snapshot = snapshot
         run.statuses, run.decisions = heard.messages(topics.STATUS), heard.messages(topics.DECISIONS)
         run.events, run.states = heard.messages(topics.EVENTS), heard.messages(topics.STATE)
         run.commands = heard.messages(topics.COMMAND)

@@ -31,23 +31,29 @@ WATCHED = (topics.STATUS, topics.DECISIONS, topics.EVENTS, topics.STATE, topics.
 
 def main(robot: str, endpoint: str) -> int:
     commands: queue.Queue[str] = queue.Queue()
-    threading.Thread(
-        target=lambda: [commands.put(x) for x in sys.stdin] + [commands.put("")], daemon=True
-    ).start()
-    with Client(robot, [endpoint], timeout_s=10.0) as client, Collector(client.session, Keys(robot), WATCHED) as heard:
-        print(json.dumps({"kind": "ready", "wall": time.time()}), flush=True)
-        while True:
-            for h in heard.take():  # one line each, the topic's name as its kind
-                print(f'{{"kind": "{h.topic.name}", "wall": {h.wall!r}, "payload": {h.payload.decode()}}}', flush=True)
-            try:
-                command = commands.get(timeout=0.05)
-            except queue.Empty:
-                continue
-            if not command:
-                break
-            if command.strip() == "snapshot":
-                snap = encode(client.snapshot()).decode()
-                print(f'{{"kind": "snapshot", "wall": {time.time()!r}, "payload": {snap}}}', flush=True)
+
+    def read_commands() -> None:  # each line of stdin, then "" at its end
+        for line in sys.stdin:
+            commands.put(line)
+        commands.put("")
+
+    threading.Thread(target=read_commands, daemon=True).start()
+    with Client(robot, [endpoint], timeout_s=10.0) as client:
+        assert client.session is not None
+        with Collector(client.session, Keys(robot), WATCHED) as heard:
+            print(json.dumps({"kind": "ready", "wall": time.time()}), flush=True)
+            while True:
+                for h in heard.take():  # one line each, the topic's name as its kind
+                    print(f'{{"kind": "{h.topic.name}", "wall": {h.wall!r}, "payload": {h.payload.decode()}}}', flush=True)
+                try:
+                    command = commands.get(timeout=0.05)
+                except queue.Empty:
+                    continue
+                if not command:
+                    break
+                if command.strip() == "snapshot":
+                    snap = encode(client.snapshot()).decode()
+                    print(f'{{"kind": "snapshot", "wall": {time.time()!r}, "payload": {snap}}}', flush=True)
     return 0
 
 

@@ -76,8 +76,10 @@ class Program:
         """The first line matching ``pattern``; the test fails at once when this program
         (or one of ``running``) exits first, or at ``timeout_s``, showing the output."""
         # a line said just before the exit is still a line said: find() is asked first
-        return until(f"{self.name} to say {pattern!r}", lambda: self.find(pattern, since), timeout_s,
-                     failed=exited_of([self, *running]), seen=lambda: "output:\n" + self.text)  # fmt: skip
+        found = until(f"{self.name} to say {pattern!r}", lambda: self.find(pattern, since), timeout_s,
+                      failed=exited_of([self, *running]), seen=lambda: "output:\n" + self.text)  # fmt: skip
+        assert found is not None  # until returns once the line is found
+        return found
 
     def pids(self) -> dict[str, int]:
         """The peers ``opportune up`` said it started, by name."""

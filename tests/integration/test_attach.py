@@ -189,6 +189,7 @@ def test_under_mutual_tls_and_access_control_each_new_layer_has_its_role(tmp_pat
     attach = None
     try:
         launch.start()
+        assert launch.session is not None and launch.clock is not None  # started
         poses: list[Pose] = []
         sub = collect(launch.session, launch.keys.of(topics.NAV_POSE), Pose, poses)
         where = ["--robot", launch.robot, "--connect", launch.endpoint]

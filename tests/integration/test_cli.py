@@ -127,7 +127,9 @@ def test_submit_says_a_cancellation_and_its_reason_in_seconds(tokyo_up, env):
     r = run(env, "submit", "GoTo", "--owner", "Ann", "--param", "room=Lab", "--window", "+0:+120")
     assert r.returncode == 1, r.stdout + r.stderr  # accepted, then cancelled: not what was asked for
     accepted, decided = r.stdout.splitlines()[:2]
-    task = re.match(r"accepted: (t\d+-GoTo) \(GoTo for Ann, window 10:\d\d-10:\d\d", accepted).group(1)
+    told = re.match(r"accepted: (t\d+-GoTo) \(GoTo for Ann, window 10:\d\d-10:\d\d", accepted)
+    assert told is not None, accepted
+    task = told.group(1)
     m = re.fullmatch(rf"cancelled: {task} at 10:\d\d \(mission [\d:]+\): (.+)", decided)
     assert m and "units" not in m.group(1), decided
     # why, in seconds, and its times of day beside the mission times (the walk is what does not fit)

@@ -40,6 +40,7 @@ from opportune.components.runtime.session import open_session
 from opportune.components.security.certs import make_credentials
 from opportune.schemas import topics
 from opportune.schemas.keys import Keys
+from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted
 from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, until
@@ -200,6 +201,7 @@ def test_the_office_page_submits_shows_and_cancels_tasks(office: Up, tmp_path: P
     # the pool holds what the page said
     with Client(office.robot, [office.endpoint]) as client:
         snap = client.snapshot()
+    assert isinstance(snap, Snapshot), snap
     states = {p.task.id: p.state for p in snap.pool.tasks}
     assert states[first] == "done" and states[second] == "cancelled"
 
@@ -273,7 +275,9 @@ def test_the_http_api_and_zenoh_share_one_pool_and_one_way_of_refusing(office: U
         request = TaskRequest(type="GoTo", owner="Bob", earliest_start_s=now, latest_end_s=now + 3600, params={"room": "Office201"})  # fmt: skip
         over_zenoh = client.submit(request)
         assert isinstance(over_zenoh, Accepted), over_zenoh
-        pool = {p.task.id: p.task for p in client.snapshot().pool.tasks}
+        snap = client.snapshot()
+        assert isinstance(snap, Snapshot), snap
+        pool = {p.task.id: p.task for p in snap.pool.tasks}
     assert {over_http["task_id"], over_zenoh.task_id} <= set(pool)
     assert pool[over_http["task_id"]].request.owner == "Ann"
     board.until("both listed", lambda: {over_zenoh.task_id, over_http["task_id"]} <= {r["id"] for r in board.api("GET", "/api/tasks")[1]})

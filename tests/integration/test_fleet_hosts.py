@@ -85,7 +85,11 @@ def submit(driver: Program, heard: Heard, room: str, start: int, end: int, prior
 def test_ten_robots_over_three_hosts_keep_their_tasks_through_a_cut_link(tmp_path):
     deployment = load_deployment(FILE)
     starts = {p.robot: p.config["start"] for p in deployment.file.peers if p.kind == "subtask"}
-    host_of = {p.robot: p.host for p in deployment.file.peers if p.kind == "task"}
+    host_of: dict[str, str | None] = {}
+    for p in deployment.file.peers:
+        if p.kind == "task":
+            assert p.robot is not None, "a task layer is some robot's"
+            host_of[p.robot] = p.host
     cut_off = sorted((r for r, h in host_of.items() if h == "c"), key=lambda r: int(r[1:]))
     assert len(starts) == 10 and cut_off == ["q3", "q6", "q9"]
     programs: list[Program] = []

@@ -162,12 +162,14 @@ def test_a_full_disk_refuses_changes_takes_nothing_back_and_recovers(full_disk):
     replies: list[tuple[str, Accepted | Rejected]] = []  # (phase, reply)
     before = [submit(f"Before{k}") for k in range(3)]
     assert all(isinstance(r, Accepted) for _, r in before), before
+    first = before[0][0]
+    assert first is not None  # accepted: it has an id
     replies += [("before", r) for _, r in before]
 
     print(f"filled: {ns.fill()}")
     full = [submit(f"Full{k}") for k in range(FULL_REQUESTS)]
     replies += [("full", r) for _, r in full]
-    cancel = client.cancel(before[0][0] or "", "while the disk is full")
+    cancel = client.cancel(first, "while the disk is full")
     refused_cancel = isinstance(cancel, Rejected)
     if refused_cancel:
         assert [e.code for e in cancel.errors] == ["storage_unavailable"], cancel
@@ -214,7 +216,7 @@ def test_a_full_disk_refuses_changes_takes_nothing_back_and_recovers(full_disk):
     assert all(isinstance(r, Accepted) for _, r in after), after
     assert contradictions == [] and lost == [] and refused_in_pool == []
     if refused_cancel:
-        assert pool[before[0][0]] != "cancelled"
+        assert pool[first] != "cancelled"
     assert all(pool[t] != "accepted" for t in accepted), pool  # scheduled (or further): it went on
     log = ns.stop()
     task_lines = [line for line in log.splitlines() if line.lstrip().startswith("task |")]

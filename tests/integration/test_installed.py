@@ -76,7 +76,8 @@ def test_the_secure_quick_start_runs_from_an_installed_package(installed, tmp_pa
         output = (tmp_path / "up.log").read_text()
         assert up.poll() is None, f"opportune up office-secure stopped:\n{output}"
         assert "missing_credentials" not in output, output
-        assert submitted is not None and submitted.returncode == 0, f"{submitted.stdout}{submitted.stderr}\n{output}"
+        assert submitted is not None, output
+        assert submitted.returncode == 0, f"{submitted.stdout}{submitted.stderr}\n{output}"
         assert "accepted" in submitted.stdout, submitted.stdout
     finally:
         up.send_signal(signal.SIGTERM)

@@ -55,6 +55,7 @@ def test_every_task_is_scheduled_and_done_in_a_valid_order(layers):
         == []
     )
     coffee = next(p for p in snap.pool.tasks if p.task.id == ids[0])
+    assert coffee.expected_end_s is not None, coffee
     assert coffee.expected_end_s <= coffee.task.request.latest_end_s  # the coffee arrived hot, in its window
 
 
@@ -77,6 +78,7 @@ def test_a_rejected_request_gets_its_reason(layers):
             timeout=5,
         )
     )
+    assert replies[0].ok is not None, replies[0].err
     answer = decode(replies[0].ok.payload.to_bytes(), UserReply)
     assert isinstance(answer, Rejected) and answer.errors[0].where == "$.request.type"
     assert answer.task_id is None  # it had no id: no status was published for it
@@ -114,7 +116,9 @@ def test_the_scheduler_answers_a_bad_payload_with_an_error(layers):
     error = decode(replies[0].err.payload.to_bytes(), Error)
     assert error.code == "malformed_json"
     bad_field = encode({"map": {}, "subtasks": [], "state": {}, "now_s": -1})
-    error = decode(list(session.get(layers.launch.keys.of(topics.SOLVE_SERVICE), payload=bad_field, timeout=5))[0].err.payload.to_bytes(), Error)  # fmt: skip
+    refused = list(session.get(layers.launch.keys.of(topics.SOLVE_SERVICE), payload=bad_field, timeout=5))[0]
+    assert refused.err is not None, refused.ok
+    error = decode(refused.err.payload.to_bytes(), Error)
     assert error.code == "invalid_field" and error.where.startswith("$.")
 
 
@@ -127,7 +131,9 @@ def test_the_documented_plain_zenoh_client_works(layers, tmp_path):
     from tests.conftest import ROOT
 
     doc = (ROOT / "docs" / "architecture.md").read_text()
-    code = re.search(r"### Attaching by key expression.*?```python\n(.*?)```", doc, re.S).group(1)
+    example = re.search(r"### Attaching by key expression.*?```python\n(.*?)```", doc, re.S)
+    assert example is not None, "docs/architecture.md lost its example of attaching by key expression"
+    code = example.group(1)
     code = code.replace("tcp/127.0.0.1:7460", layers.launch.endpoint).replace(
         "opportune/office/", f"opportune/{layers.launch.robot}/"
     )

@@ -237,7 +237,7 @@ def test_the_clocks_owner_hands_its_epoch_to_the_other_host(tmp_path):
         assert [p.name for p in base.peers] == ["scheduler"] and [p.name for p in robot.peers] == ["subtask"]
 
         def robot_state_on_the_base_clock():  # the robot's state, published on the robot's host
-            assert base.session is not None
+            assert base.session is not None and base.clock is not None
             with base.session.declare_subscriber(base.keys.of(topics.STATE)) as states:
                 sample = states.recv()
             return decode(sample.payload.to_bytes(), RobotState).t_s, base.clock.now_s()

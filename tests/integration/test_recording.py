@@ -94,7 +94,7 @@ def started(path: Path) -> list[str]:
 
 
 def outcomes(path: Path) -> dict[str, str]:
-    last = {}
+    last: dict[str, str] = {}
     for m in read_recording(path).messages:
         if "/data/status/" in m.topic:
             s = decode(m.data, TaskStatus)
@@ -148,6 +148,7 @@ def test_a_real_run_reads_back_with_the_official_reader_and_fits_its_schemas(rec
             assert channel.message_encoding == "json"
             jsonschema.validate(json.loads(message.data), json.loads(schema.data))
             n += 1
+        assert summary.statistics is not None
         assert n == summary.statistics.message_count == int(meta["recording"]["written"])
 
 

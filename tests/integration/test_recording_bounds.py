@@ -67,6 +67,7 @@ def test_a_run_split_into_files_reads_back_as_one(tmp_path: Path) -> None:
                 assert schema is not None and schema.encoding == "jsonschema", channel.topic
                 jsonschema.validate(json.loads(message.data), json.loads(schema.data))
                 n += 1
+            assert summary.statistics is not None
             assert n == summary.statistics.message_count
             total += n
     assert clocked[-1] and clocked == sorted(clocked), clocked

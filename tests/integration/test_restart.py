@@ -55,6 +55,7 @@ def test_a_killed_peer_is_restarted_once_then_the_deployment_fails(tmp_path):
             is None
         )
         restart = history[0]
+        assert restart.detected_at is not None and restart.ready_at is not None, restart
         detect_s, recovery_s = restart.detected_at - killed_at, restart.ready_at - killed_at
         print(f"restart: detected {1000 * detect_s:.1f} ms after SIGKILL ({restart.cause}); "
               f"running again {recovery_s:.2f} s after (back-off {restart.backoff_s:.1f} s)")  # fmt: skip

@@ -105,9 +105,9 @@ def ros2(domain: int, request: pytest.FixtureRequest, tmp_path) -> Iterator:  # 
     started: list[Launch] = []
 
     def start(**configs: dict) -> Robot:
-        robot = re.sub(r"[^A-Za-z0-9_-]", "-", request.node.name)[:40]
+        name = re.sub(r"[^A-Za-z0-9_-]", "-", request.node.name)[:40]
         deployment = recording_to(sim_deployment(**configs), str(tmp_path / "run.mcap"))
-        launch = Launch(deployment, robot=robot, port=0, echo=None)
+        launch = Launch(deployment, robot=name, port=0, echo=None)
         started.append(launch)
         launch.start()
         assert launch.session is not None

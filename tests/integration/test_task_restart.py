@@ -28,7 +28,7 @@ from opportune.schemas.codec import decode
 from opportune.schemas.decisions import Decision
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted
-from opportune.schemas.state import RobotState
+from opportune.schemas.state import RobotState, RunningSubtask
 from opportune.schemas.task import TaskRequest
 from tests.conftest import ROOT, close_and_show, until
 
@@ -145,8 +145,14 @@ def test_without_a_scheduler_the_robot_follows_the_schedule_in_force(deployment:
 def test_a_killed_subtask_layer_fails_its_running_subtask_which_is_done_again(deployment: Deployment):
     d = deployment
     coffee = d.submit(COFFEE)
-    d.until("the coffee under way", lambda: d.snapshot().state is not None and d.snapshot().state.running is not None)
-    running = d.snapshot().state.running.subtask_id
+    def under_way() -> RunningSubtask | None:
+        state = d.snapshot().state
+        return state.running if state is not None else None
+
+    d.until("the coffee under way", lambda: under_way() is not None)
+    running_now = under_way()
+    assert running_now is not None  # and it stays so until the subtask layer is killed below
+    running = running_now.subtask_id
     os.kill(d.peer("subtask").process.pid, signal.SIGKILL)
     d.until("the coffee done", lambda: _all_done(d, [coffee]), timeout_s=90)
     redo = [x for x in d.decisions if x.action == "redo" and x.subtask_id == running]

@@ -138,7 +138,7 @@ def _open(browser: Any, url: str, viewport: dict[str, int]) -> Any:
     page.goto(url)
     page.wait_for_selector("#conn:not(.off)", timeout=20_000)  # the live socket is open
     page.wait_for_function("document.querySelectorAll('#tasks tbody tr').length >= 8", timeout=20_000)
-    page.errors = errors  # type: ignore[attr-defined]
+    page.errors = errors
     return page
 
 
@@ -172,7 +172,7 @@ def _the_page(browser: Any, url: str, api: dict[str, dict[str, Any]]) -> None:
     assert levels <= {"WARNING", "ERROR", "CRITICAL"}, levels
     page.select_option("#log-level", "DEBUG")
     assert page.locator("#logs li").count() > page.locator("#logs li[data-level=WARNING]").count()
-    assert page.errors == []  # type: ignore[attr-defined]
+    assert page.errors == []
     page.close()
 
 
@@ -204,7 +204,7 @@ def _the_page_on_a_phone(browser: Any, url: str) -> None:
     # text a person can read (at least 9 CSS pixels tall), bars across most of the chart's width
     assert min(measured["placeText"], measured["rowText"], measured["tickText"]) >= 9, measured
     assert measured["bars"] >= 0.5 * measured["gantt"][2], measured
-    assert page.errors == []  # type: ignore[attr-defined]
+    assert page.errors == []
     page.close()
 
 

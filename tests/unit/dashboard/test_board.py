@@ -21,6 +21,7 @@ from opportune.schemas.state import FinishedSubtask, Path, RobotState, RunningSu
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Subtask, Task, TaskRequest
 from opportune.schemas.world import BlockPath
+from tests.unit.cores import task_layer
 
 CLOCK = Clock(epoch=1_700_000_000.0, speed=60.0, day_start_s=9 * 3600.0)
 
@@ -137,7 +138,7 @@ def test_the_feed_says_events_decisions_and_peers_with_their_causes_and_gains() 
                                        detail="Ann seen in the Lab"))  # fmt: skip
     board.take_event("r1", Failure(parameter="blocked_paths", t_s=41, tasks=["t1-GoTo", "t2-GoTo"]))
     board.take_decision("r1", Decision(t_s=42, action="cancel", task_id="t2-GoTo", reason="it cannot be done in time",
-                                       step="lowest_gain", events=[Failure(parameter="blocked_paths", t_s=41)],
+                                       step="failure_cancel_next", events=[Failure(parameter="blocked_paths", t_s=41)],
                                        invariants=["blocked_paths", "vip_present"],
                                        gains={"cancel t2-GoTo": 40, "cancel t1-GoTo": 25}))  # fmt: skip
     board.take_alive("r1", "task", False, 50)
@@ -147,7 +148,7 @@ def test_the_feed_says_events_decisions_and_peers_with_their_causes_and_gains() 
     assert feed[0].detail == "Ann seen in the Lab" and feed[0].task_id == "t1-GoTo"
     assert feed[1].title == "failure on blocked_paths (domain) for t1-GoTo, t2-GoTo"
     d = feed[2]
-    assert d.title == "cancel t2-GoTo [lowest gain]" and d.detail == "it cannot be done in time"
+    assert d.title == "cancel t2-GoTo [failure cancel next]" and d.detail == "it cannot be done in time"
     assert d.causes == ["failure blocked_paths", "invariant vip_present"]  # blocked_paths said once
     assert d.gains == {"cancel t2-GoTo": 40, "cancel t1-GoTo": 25}
     assert feed[3].title == "r1/task went away" and board.view().robots[0].live.peers == []
@@ -215,7 +216,7 @@ def test_a_snapshot_shows_a_late_page_the_state_at_once() -> None:
 
 def test_the_dashboard_s_task_row_says_how_late():
     p = play(find_scenario("parcel_late"), OPTIONS, policy="weighed", horizon_s=200)
-    parcel = next(t for t in p.task.task_pool(200).tasks if t.task.id == PARCEL)
+    parcel = next(t for t in task_layer(p).task_pool(200).tasks if t.task.id == PARCEL)
     assert row_of(parcel, None).expected_late_s == 360
 
 

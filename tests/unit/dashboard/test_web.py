@@ -28,7 +28,7 @@ from opportune.components.domain.catalog import find_catalog  # noqa: E402
 from opportune.components.domain.layout import Layout, layout  # noqa: E402
 from opportune.components.runtime.timeofday import MissionDay  # noqa: E402
 from opportune.schemas.codec import encode  # noqa: E402
-from opportune.schemas.common import Error  # noqa: E402
+from opportune.schemas.common import Error, ErrorCode  # noqa: E402
 from opportune.schemas.pool import PooledTask, TaskPool  # noqa: E402
 from opportune.schemas.requests import Accepted, Rejected, UserReply  # noqa: E402
 from opportune.schemas.schedule import Schedule, ScheduledSubtask  # noqa: E402
@@ -238,7 +238,8 @@ def test_a_body_that_does_not_decode_gets_the_wires_refusal_and_reaches_no_one(c
 
 
 def test_a_refusal_keeps_its_errors_and_gets_the_status_its_code_says(client: TestClient, desk: Desk) -> None:
-    for code, status in [("unknown_task_type", 422), ("unavailable", 503), ("pool_full", 503), ("task_over", 409)]:
+    refusals: list[tuple[ErrorCode, int]] = [("unknown_task_type", 422), ("unavailable", 503), ("pool_full", 503), ("task_over", 409)]
+    for code, status in refusals:
         desk.answer = Rejected(errors=[Error(code=code, detail="because", where="$.type")])
         r = client.post("/api/tasks", json=GOTO)
         assert r.status_code == status, code
@@ -313,11 +314,12 @@ def test_the_live_socket_sends_the_snapshot_then_each_update(desk: Desk) -> None
 
 
 def test_the_peers_log_lines_are_read_by_peer_and_level(client: TestClient, desk: Desk) -> None:
-    from opportune.schemas.logs import LogLine
+    from opportune.schemas.logs import LogLevel, LogLine
 
-    board = desk.board  # type: ignore[attr-defined]
-    for peer, level, text in [("task", "INFO", "accepted t1-GoTo"), ("subtask", "WARNING", "path blocked"),
-                              ("task", "ERROR", "the scheduler is gone"), ("user", "DEBUG", "tick")]:  # fmt: skip
+    board = desk.board
+    lines: list[tuple[str, LogLevel, str]] = [("task", "INFO", "accepted t1-GoTo"), ("subtask", "WARNING", "path blocked"),
+                              ("task", "ERROR", "the scheduler is gone"), ("user", "DEBUG", "tick")]  # fmt: skip
+    for peer, level, text in lines:
         board.take_log("r7", LogLine(peer=peer, level=level, message=text, t_s=200))
     every = client.get("/api/logs").json()
     assert [(i["n"], i["peer"], i["level"]) for i in every] == [

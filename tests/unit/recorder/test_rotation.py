@@ -8,6 +8,7 @@ import errno
 import os
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 
 from opportune.components.recorder.bounds import MIB, Limits
@@ -149,7 +150,9 @@ def test_below_the_floor_it_stops_once_says_so_and_starts_again_by_itself(tmp_pa
     assert got == [*range(10), *range(20, 25)]
 
 
-def test_a_full_disk_mid_write_stops_the_recorder_and_the_file_still_reads(tmp_path: Path) -> None:
+def test_a_full_disk_mid_write_stops_the_recorder_and_the_file_still_reads(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     w = World()
     rot = w.rotation(tmp_path / "full.mcap", Limits(min_free_mib=0, max_file_minutes=0, keep_days=0))
     for k in range(5):
@@ -161,7 +164,7 @@ def test_a_full_disk_mid_write_stops_the_recorder_and_the_file_still_reads(tmp_p
     def full(_record: Record) -> None:
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    rot.file.add = full  # type: ignore[method-assign]
+    monkeypatch.setattr(rot.file, "add", full)  # the disk fills under the open file
     rot.add(_record(5))
     assert [k for k, _ in w.said] == ["stop"] and "is full" in w.said[0][1]
     del real_add

@@ -48,15 +48,15 @@ def test_the_official_reader_opens_it_and_every_message_fits_its_schema(tmp_path
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
-        assert summary is not None and summary.statistics.message_count == 51
+        assert summary is not None and summary.statistics is not None and summary.statistics.message_count == 51
         assert {c.message_encoding for c in summary.channels.values()} == {"json"}
         for schema in summary.schemas.values():
             assert schema.encoding == "jsonschema"
             assert json.loads(schema.data)["type"] == "object"  # Foxglove wants an object at the top
         assert {m.name for m in reader.iter_metadata()} == {"opportune"}
-        for schema, channel, message in reader.iter_messages():
-            assert schema is not None, channel.topic
-            jsonschema.validate(json.loads(message.data), json.loads(schema.data))
+        for written, channel, message in reader.iter_messages():
+            assert written is not None, channel.topic
+            jsonschema.validate(json.loads(message.data), json.loads(written.data))
             assert message.publish_time == message.log_time  # no Zenoh timestamp: the log time
 
 

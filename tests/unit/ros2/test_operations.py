@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from opportune.components.ros2.operations import CallService, Operations
-from opportune.schemas.operations import StartOperation, StopOperation
+from opportune.schemas.operations import OperationResult, StartOperation, StopOperation
 
 
 def op(kind: str = "PickUp", op_id: str = "o1") -> StartOperation:
@@ -21,7 +21,7 @@ def test_a_mapped_operation_calls_its_service_and_its_answer_ends_it():
 def test_failures_name_the_service_and_why():
     ops = Operations({"PickUp": "/pick_up"}, timeout_s=100.0)
     (unmapped,) = ops.command(op("SayMessage"), 0.0)
-    assert unmapped.outcome == "failed" and "no ROS 2 service does SayMessage" in unmapped.detail
+    assert isinstance(unmapped, OperationResult) and unmapped.outcome == "failed" and "no ROS 2 service does SayMessage" in unmapped.detail
     ops.command(op(), 0.0)
     (refused,) = ops.answered("o1", False, "gripper jammed", 5.0)
     assert refused.detail == "/pick_up said: gripper jammed"

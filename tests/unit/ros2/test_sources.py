@@ -50,7 +50,7 @@ def test_a_robot_standing_still_with_odometry_is_not_lost_however_long_amcl_is_s
 def test_odometry_once_amcl_speaks_moves_nothing_it_only_says_the_robot_is_there(table):
     bridge = moving(table)
     assert bridge.on_pose(100.0, 100.0, 0.0, 5.0, topic="odom") == []  # odom frame, drifting: not the position
-    assert (bridge.pose.x, bridge.pose.y) == (table.of("Home").x, table.of("Home").y)
+    assert bridge.pose is not None and (bridge.pose.x, bridge.pose.y) == (table.of("Home").x, table.of("Home").y)
     assert bridge.sources.heard_s == 5.0
 
 

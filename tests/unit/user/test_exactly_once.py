@@ -94,7 +94,7 @@ def test_every_request_id_is_one_task_held_once_whatever_becomes_of_the_answers(
             user.run()
             _serve(user, side, rng, chaos=round_ < 30)
             user.run(ticks=2)
-        user.layer.next_sync = 0.0  # type: ignore[attr-defined]  (its second's wait between reads, passed)
+        user.layer.next_sync = 0.0  # its second's wait between reads, passed
         for rid, query in queries:
             for answer in user.replies(query):
                 seen[rid].append(answer)
