@@ -15,7 +15,7 @@ A layer imports from here alone (the message types it carries come from
 
 from __future__ import annotations
 
-from opportune.components.layer.api import Layer, LayerConfig, Link, Upward, build_layer, run_layer
+from opportune.components.layer.api import Inbox, Layer, LayerConfig, Link, Upward, build_layer, run_layer
 from opportune.components.layer.roles import (
     Use,
     answers,
@@ -34,7 +34,7 @@ from opportune.schemas.topics import Topic, publication
 
 __all__ = [
     # a layer, its config and its link to the levels around it
-    "Layer", "LayerConfig", "Link", "Upward", "run_layer", "build_layer",
+    "Layer", "LayerConfig", "Link", "Upward", "Inbox", "run_layer", "build_layer",
     # its roles: each a topic and what the layer does there
     "Use", "publishes", "subscribes", "answers", "asks", "watches", "resolve", "layer_keys",
     # the topics: the table's rows, and a layer's own

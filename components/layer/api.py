@@ -347,12 +347,20 @@ class Link:
         return self.asker(role).ask(request, timeout_s)
 
     # -- the main loop -------------------------------------------------------------
+    def inbox(self, handler: Callable[[T], None]) -> Inbox[T]:
+        """Where the layer's own threads hand the main loop items for ``handler`` (a worker's
+        result): ``placed = link.inbox(self.on_placed)``, then ``placed.post(outcome)`` from any
+        thread.  Typed by the handler, so mypy checks each item posted; no kind's name."""
+        return Inbox(self.rt, handler)
+
     def on(self, kind: str, handler: Callable[[Any], None]) -> None:
-        """Handle items that the layer's own threads :meth:`post` (a worker's result)."""
+        """Handle items that the layer's own threads :meth:`post` under ``kind`` (deprecated: :meth:`inbox`)."""
+        _deprecated("Link.on(kind, handler)", "Link.inbox(handler), and post on the Inbox it gives")
         self._handlers[kind] = handler
 
     def post(self, kind: str, item: Any) -> None:
-        """Hand ``item`` to the main loop, from any thread: to the handler :meth:`on` gave ``kind``."""
+        """Hand ``item`` to the main loop, to the handler :meth:`on` gave ``kind`` (deprecated: :meth:`inbox`)."""
+        _deprecated("Link.post(kind, item)", "Inbox.post(item) on the Inbox that Link.inbox(handler) gives")
         self.rt.queue.put((lambda posted: self.dispatch(kind, posted), item))
 
     def pending(self) -> bool:
@@ -468,6 +476,19 @@ class Link:
 def _deprecated(old: str, new: str) -> None:
     warnings.warn(f"{old} is deprecated since 0.3.0 and goes in 0.4.0: use {new} (docs/layers.md)",
                   DeprecationWarning, stacklevel=3)  # fmt: skip
+
+
+class Inbox(Generic[T]):
+    """Items of one type that a layer's own threads hand its main loop, each to one handler
+    (:meth:`Link.inbox`).  ``post`` may be called from any thread; the handler runs on the
+    main loop, as every input does."""
+
+    def __init__(self, rt: Runtime, handler: Callable[[T], None]) -> None:
+        self._rt = rt
+        self._handler = handler
+
+    def post(self, item: T) -> None:
+        self._rt.queue.put((self._handler, item))
 
 
 class Upward(Generic[M]):

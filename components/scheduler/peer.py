@@ -42,11 +42,15 @@ from .limits import SolveLimits, refusals, refused
 log = logging.getLogger("opportune.scheduler")
 
 
+# its one role, typed by its topic: mypy checks the handler and its replies against it
+SOLVE = answers(topics.SOLVE_SERVICE)  # above: solve requests, answered with a schedule or why not
+
+
 class SchedulerConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # solves at once, each in its own worker process (two: one long solve does not hold the next caller)
     workers: Annotated[int, msgspec.Meta(ge=1, le=16)] = 2
     limits: SolveLimits = SolveLimits()
-    ROLES = {"above": answers(topics.SOLVE_SERVICE)}
+    ROLES = {"above": SOLVE}
 
 
 Config = SchedulerConfig
@@ -63,7 +67,7 @@ class SchedulerPeer(Layer):
         self.workers = worker.Workers(worker.context("forkserver"), config.workers, self.limits.max_memory_mb)
         self.workers.warm()  # before the token: the first solve does not wait for an import
         self.pool = ThreadPoolExecutor(max_workers=config.workers, thread_name_prefix="solve")
-        link.answer("above", self.on_request)
+        link.answer(SOLVE, self.on_request)
 
     def on_request(self, request: SolveRequest, query: zenoh.Query) -> SolveReply | None:
         arrived = time.monotonic()  # the deadline counts from here, also while it waits for a worker
@@ -81,7 +85,7 @@ class SchedulerPeer(Layer):
         except Exception as exc:  # the supervision itself failed (no process could start): answered
             log.exception("solve %s failed", request.request_id)
             error = Error(code="solver_crashed", detail=str(exc)[:500], where=request.request_id)
-            self.link.reply_error("above", query, error)
+            self.link.reply_error(SOLVE, query, error)
             return
         log.info(
             "%s: %d subtasks -> %s, %d entries, %.3f s (answered after %.3f s)",
@@ -92,7 +96,7 @@ class SchedulerPeer(Layer):
             reply.solve_time_s + reply.build_time_s,
             time.monotonic() - arrived,
         )
-        self.link.reply("above", query, reply)
+        self.link.reply(SOLVE, query, reply)
 
     def close(self) -> None:
         # Solves under way are answered (each by its deadline); queued ones are dropped.

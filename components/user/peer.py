@@ -69,19 +69,30 @@ from .once import Again, New, Waits
 log = logging.getLogger("opportune.user")
 
 
+# its roles, typed by their topics: mypy checks each handler and what it sends against them
+SERVICE = answers(topics.USER_SERVICE)  # above: submit, cancel, history
+TASKS = asks(topics.TASK_SERVICE)  # below: the task layer's service
+TASK_LAYER = watches("task")  # below_alive: its token
+POOL = subscribes(topics.POOL)  # below_state: its pool
+STATUS = publishes(topics.STATUS)  # up: each task's status
+REQUESTS = publishes(topics.USER_REQUEST)  # requests: each request as decoded, for the recorder
+REPLIES = publishes(topics.USER_REPLY)  # replies: and its reply
+REFUSED = publishes(topics.REFUSED)  # refused: what did not decode (Link.refused publishes it)
+
+
 class UserConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     catalog: str = "default"
     task_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=60)] = 3.0
     ROLES = {
-        "above": answers(topics.USER_SERVICE),
-        "below": asks(topics.TASK_SERVICE),
-        "below_alive": watches("task"),
-        "below_state": subscribes(topics.POOL),
-        "up": publishes(topics.STATUS),
-        "requests": publishes(topics.USER_REQUEST),
-        "replies": publishes(topics.USER_REPLY),
-        "refused": publishes(topics.REFUSED),
+        "above": SERVICE,
+        "below": TASKS,
+        "below_alive": TASK_LAYER,
+        "below_state": POOL,
+        "up": STATUS,
+        "requests": REQUESTS,
+        "replies": REPLIES,
+        "refused": REFUSED,
     }
 
 
@@ -94,9 +105,9 @@ class UserPeer(Layer):
     def __init__(self, link: Link, config: UserConfig) -> None:
         super().__init__(link, config)
         self.core = UserLayer(find_catalog(config.catalog), find_map(config.map))
-        link.answer("above", self._answer, refuse=lambda e: Rejected(errors=[e]), answered=self._record)
-        link.receive("below_state", self.on_pool)
-        link.watch("below_alive", self.on_task_layer)
+        link.answer(SERVICE, self._answer, refuse=lambda e: Rejected(errors=[e]), answered=self._record)
+        link.receive(POOL, self.on_pool)
+        link.watch(TASK_LAYER, self.on_task_layer)
         # A restarted user layer knows nothing of the tasks: until it has read the
         # task layer's pool, a new id could be one in use, and the statuses of the
         # tasks that ended while it was down would wait for the next pool.
@@ -117,24 +128,24 @@ class UserPeer(Layer):
         if present and not self.synced:
             self.next_sync = 0.0  # read its pool now
 
-    def _record(self, request: Any, reply: msgspec.Struct) -> None:
+    def _record(self, request: UserRequest, reply: UserReply) -> None:
         # Queries are not recorded: publish both sides for the recorder (replay --replace world).
-        self.link.publish("requests", request)
-        self.link.publish("replies", reply)
+        self.link.publish(REQUESTS, request)
+        self.link.publish(REPLIES, reply)
 
     def _reply(self, query: zenoh.Query, request: UserRequest, reply: UserReply) -> None:
         if isinstance(request, Submit) and isinstance(reply, Accepted | Rejected):
             # every retry of its request id that waited gets the same answer (once.py)
             for waiting in self.core.once.answered(request.request_id, reply, query):
-                self.link.reply("above", waiting, reply)
+                self.link.reply(SERVICE, waiting, reply)
         else:
-            self.link.reply("above", query, reply)
+            self.link.reply(SERVICE, query, reply)
         self._record(request, reply)
 
     # -- requests, on the main loop ---------------------------------------------------
     def _answer(self, request: UserRequest, query: zenoh.Query) -> None:
         if isinstance(request, GetHistory):  # what is kept here, at once; it changes nothing, so unrecorded
-            self.link.reply("above", query, self.core.history.history())
+            self.link.reply(SERVICE, query, self.core.history.history())
             return None
         if not self.synced:
             self.held.append((request, query))
@@ -145,14 +156,14 @@ class UserPeer(Layer):
                 match self.core.once.arrive(request.request_id, request.request, query):
                     case Again(answer=answer):  # a retry: the first answer, nothing made
                         log.info("submit %s again: answered as before (%s)", request.request_id, type(answer).__name__)
-                        self.link.reply("above", query, answer)
+                        self.link.reply(SERVICE, query, answer)
                         self._record(request, answer)
                     case Waits():
                         log.info("submit %s again while the first is handed down: answered with it", request.request_id)
                     case New():
                         self._submit(request, query)
             case Cancel():
-                self.link.ask("below", request, self.config.task_timeout_s,
+                self.link.ask(TASKS, request, self.config.task_timeout_s,
                               lambda answer: self._cancelled(request, query, answer))  # fmt: skip
         return None  # replied when the task layer has answered
 
@@ -167,7 +178,7 @@ class UserPeer(Layer):
         self._hand_down(submit, task, query, 1)
 
     def _hand_down(self, submit: Submit, task: Task, query: zenoh.Query, attempt: int) -> None:
-        self.link.ask("below", AddTask(task=task), self.config.task_timeout_s,
+        self.link.ask(TASKS, AddTask(task=task), self.config.task_timeout_s,
                       lambda answer: self._added(submit, task, query, answer, attempt))  # fmt: skip
 
     def _added(self, submit: Submit, task: Task, query: zenoh.Query, answer: Any, attempt: int = 1) -> None:
@@ -204,7 +215,7 @@ class UserPeer(Layer):
         if self.syncing:
             return
         self.syncing = True
-        self.link.ask("below", GetSnapshot(), self.config.task_timeout_s, self._synced)
+        self.link.ask(TASKS, GetSnapshot(), self.config.task_timeout_s, self._synced)
 
     def _synced(self, answer: Any) -> None:
         self.syncing = False
@@ -242,13 +253,13 @@ class UserPeer(Layer):
             # odd type can make an id no key or no TaskStatus can carry.  Its reply
             # says why it was rejected; a status nobody could decode is not sent.
             try:
-                self.link.key("up", status.task_id)  # checks the id is a key chunk
+                self.link.key(STATUS, status.task_id)  # checks the id is a key chunk
                 decode(encode(status), TaskStatus)
             except (ValueError, DecodeError) as exc:
                 self.link.rt.reject(f"publishing the status of {status.task_id[:80]!r}", exc)
                 continue
             log.info("status %s: %s%s", status.task_id, status.state, f" ({status.reason})" if status.reason else "")
-            self.link.publish("up", status, status.task_id)
+            self.link.publish(STATUS, status, status.task_id)
             said.add(status.task_id)
         return said
 

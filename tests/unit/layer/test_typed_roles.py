@@ -39,3 +39,40 @@ def test_a_typed_role_is_found_by_its_use_and_runs_as_the_named_one():
         assert layer.link.name(publishes(topics.STATE)) == "up"
         with pytest.raises(KeyError, match="no role of this layer is publish nav_pose: name the role"):
             layer.link.name(publishes(topics.NAV_POSE))
+
+
+class _Counter(Layer):
+    """A worker's results handed to the main loop through a typed inbox."""
+
+    Config = _Config
+
+    def __init__(self, link: Link, config: _Config) -> None:
+        super().__init__(link, config)
+        self.counted: list[int] = []
+        self.counts = link.inbox(self.on_count)
+
+    def on_count(self, n: int) -> None:
+        self.counted.append(n)
+
+
+def test_an_inbox_hands_another_thread_s_items_to_the_main_loop_and_the_kind_strings_warn():
+    import threading
+
+    with MockLayer(_Counter, {"robot": "r", "name": "counter"}) as layer:
+        def work() -> None:
+            for n in (1, 2):
+                layer.layer.counts.post(n)
+
+        worker = threading.Thread(target=work)
+        worker.start()
+        worker.join()
+        assert layer.layer.counted == []  # nothing runs on the worker's thread
+        layer.run()
+        assert layer.layer.counted == [1, 2]
+        # 0.2's kinds by name still work, warned, and say what replaces them
+        with pytest.warns(DeprecationWarning, match=r"Link\.on\(kind, handler\) is deprecated .* Link\.inbox"):
+            layer.link.on("count", layer.layer.on_count)
+        with pytest.warns(DeprecationWarning, match=r"Link\.post\(kind, item\) is deprecated .* Inbox\.post"):
+            layer.link.post("count", 3)
+        layer.run()
+        assert layer.layer.counted == [1, 2, 3]
