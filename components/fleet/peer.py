@@ -68,6 +68,7 @@ from opportune.schemas.common import Error, Name
 from opportune.schemas.fleet import Assignment, Policy, RobotQuote
 from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
+from opportune.schemas.records import Liveliness
 from opportune.schemas.requests import (
     Accepted,
     Cancel,
@@ -91,14 +92,37 @@ from .core import Deferred, Fleet, Forward, Move, price, rank
 
 log = logging.getLogger("opportune.fleet")
 
-# What the fleet does on each robot's namespace: role suffix -> use.
-ROBOT_ROLES: dict[str, Use] = {
-    "user": asks(topics.USER_SERVICE),
-    "tasks": asks(topics.TASK_SERVICE),
-    "solve": asks(topics.SOLVE_SERVICE),
-    "status": subscribes(topics.STATUS),
-    "alive": watches(),
-}
+# its own roles, typed by their topics: mypy checks each handler and what it sends against them
+SERVICE = answers(topics.USER_SERVICE)  # above: submit, cancel, history, for the whole fleet
+SNAPSHOT = answers(topics.TASK_SERVICE)  # snapshot: the fleet's pool
+STATUS = publishes(topics.STATUS)  # up: each fleet task's status
+ASSIGNMENTS = publishes(topics.ASSIGNMENTS)  # assignments: each placement, with its quotes
+REFUSED = publishes(topics.REFUSED)  # refused: what did not decode (Link.refused publishes it)
+
+
+@dataclass(frozen=True)
+class RobotRoles:
+    """What the fleet does in one robot's namespace: roles ``<robot>.user``, ``.tasks``,
+    ``.solve``, ``.status``, ``.alive``.  Each robot's are uses of their own (the link finds
+    a role by its use), typed by their topics like the fleet's own roles."""
+
+    user: Use[UserRequest, UserReply]
+    tasks: Use[TaskLayerRequest, TaskLayerReply]
+    solve: Use[SolveRequest, SolveReply]
+    status: Use[TaskStatus, None]
+    alive: Use[Liveliness, None]
+
+    def named(self, robot: str) -> dict[str, Use]:
+        """The roles by their names on the link."""
+        return {f"{robot}.{suffix}": use for suffix, use in vars(self).items()}
+
+
+@functools.cache
+def robot_roles(robot: str) -> RobotRoles:
+    """``robot``'s roles: the same uses for the config that declares them and the peer that uses them."""
+    return RobotRoles(user=asks(topics.USER_SERVICE), tasks=asks(topics.TASK_SERVICE),
+                      solve=asks(topics.SOLVE_SERVICE), status=subscribes(topics.STATUS), alive=watches())  # fmt: skip
+
 NEEDED = frozenset({"scheduler", "task", "user"})  # a robot's layers a quote and a submit go to
 UNSURE_READ_S = 5.0  # how often the pool of a robot that did not answer a hand-off is read, until it comes
 
@@ -127,11 +151,11 @@ class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # exact quotes ended the ten-robot stream lower, with more done); None: the robots'
     quote_gap: Annotated[float, msgspec.Meta(ge=0, le=1)] | None = 0.0
     ROLES = {
-        "above": answers(topics.USER_SERVICE),
-        "snapshot": answers(topics.TASK_SERVICE),
-        "up": publishes(topics.STATUS),
-        "assignments": publishes(topics.ASSIGNMENTS),
-        "refused": publishes(topics.REFUSED),
+        "above": SERVICE,
+        "snapshot": SNAPSHOT,
+        "up": STATUS,
+        "assignments": ASSIGNMENTS,
+        "refused": REFUSED,
     }
 
     def roles(self) -> dict[str, tuple[Use, str]]:
@@ -139,7 +163,7 @@ class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
         own = super().roles()
         for robot in self.robots:
             keys = Keys(robot)
-            own.update({f"{robot}.{suffix}": (use, use.default(keys)) for suffix, use in ROBOT_ROLES.items()})
+            own.update({name: (use, use.default(keys)) for name, use in robot_roles(robot).named(robot).items()})
         return own
 
 
@@ -185,18 +209,19 @@ class FleetPeer(Layer):
         self.present: dict[str, set[str]] = {r: set() for r in config.robots}  # the main loop's
         self.reachable: frozenset[str] = frozenset()  # replaced whole by the main loop, read by the worker
         self.cancels = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cancel")
-        for robot in config.robots:  # declared here, once: the worker and the main loop both ask
-            for suffix in ("user", "tasks", "solve"):
-                link.asker(f"{robot}.{suffix}")
+        self.robot_roles = {robot: robot_roles(robot) for robot in config.robots}
+        for roles in self.robot_roles.values():  # declared here, once: the worker and the main loop both ask
+            for use in (roles.user, roles.tasks, roles.solve):
+                link.asker(use)
         self.worker = threading.Thread(target=self._work, name="assign", daemon=True)
         self.worker.start()
-        link.answer("above", self._request, refuse=lambda e: Rejected(errors=[e]))
-        link.answer("snapshot", self._snapshot, refuse=lambda e: Rejected(errors=[e]))
-        for robot in config.robots:
-            link.receive(f"{robot}.status", functools.partial(self._robot_status, robot))
-            link.watch(f"{robot}.alive", functools.partial(self._alive, robot))
-        link.on("placed", self._placed)
-        link.on("unsure", self._unsure)
+        link.answer(SERVICE, self._request, refuse=lambda e: Rejected(errors=[e]))
+        link.answer(SNAPSHOT, self._snapshot, refuse=lambda e: Rejected(errors=[e]))
+        for robot, roles in self.robot_roles.items():
+            link.receive(roles.status, functools.partial(self._robot_status, robot))
+            link.watch(roles.alive, functools.partial(self._alive, robot))
+        self.placed = link.inbox(self._placed)  # the worker's outcomes
+        self.unsure_of = link.inbox(self._unsure)  # robots that did not answer a hand-off
         self.unsure: set[str] = set()  # robots that did not answer a hand-off: their pools are read until one comes
         self.next_read = 0.0  # monotonic time of the next read of their pools
 
@@ -227,7 +252,7 @@ class FleetPeer(Layer):
         log.info("%s is %s", robot, "reachable" if reachable else f"not reachable ({peer} gone)")
         if reachable and (robot in self.unsure or any(r == robot for r, _ in self.core.by_robot)):
             # back: what became of our tasks there meanwhile is in its pool
-            self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
+            self.link.ask(self.robot_roles[robot].tasks, GetSnapshot(), self.config.submit_timeout_s,
                           functools.partial(self._caught_up, robot))  # fmt: skip
 
     def tick(self, now: float) -> None:
@@ -236,7 +261,7 @@ class FleetPeer(Layer):
         if self.unsure and time.monotonic() >= self.next_read:
             self.next_read = time.monotonic() + UNSURE_READ_S
             for robot in sorted(self.unsure):
-                self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
+                self.link.ask(self.robot_roles[robot].tasks, GetSnapshot(), self.config.submit_timeout_s,
                               functools.partial(self._caught_up, robot))  # fmt: skip
 
     def _unsure(self, robot: str) -> None:
@@ -244,7 +269,7 @@ class FleetPeer(Layer):
         (now, and again once it is reachable), to cancel there what it took meanwhile."""
         self.unsure.add(robot)
         self.next_read = time.monotonic() + UNSURE_READ_S
-        self.link.ask(f"{robot}.tasks", GetSnapshot(), self.config.submit_timeout_s,
+        self.link.ask(self.robot_roles[robot].tasks, GetSnapshot(), self.config.submit_timeout_s,
                       functools.partial(self._caught_up, robot))  # fmt: skip
 
     def _caught_up(self, robot: str, answer: Any) -> None:
@@ -255,7 +280,7 @@ class FleetPeer(Layer):
         for robot_task_id, why in self.core.strays(robot, answer.pool.tasks):
             # held twice otherwise: the robot took a hand-off it did not answer in time
             log.warning("%s holds %s, which it did not answer for: cancelling it there (%s)", robot, robot_task_id, why)
-            self.cancels.submit(self.link.ask_now, f"{robot}.user",
+            self.cancels.submit(self.link.ask_now, self.robot_roles[robot].user,
                                 Cancel(task_id=robot_task_id, reason=why), self.config.submit_timeout_s)  # fmt: skip
         ours = [p for p in answer.pool.tasks if (robot, p.task.id) in self.core.by_robot]
         log.info("%s is back: %d of our tasks there, their states from its pool (%s)", robot, len(ours),
@@ -269,7 +294,7 @@ class FleetPeer(Layer):
     def _snapshot(self, request: TaskLayerRequest, query: zenoh.Query) -> TaskLayerReply:
         if isinstance(request, GetSnapshot):
             return self.core.snapshot(self.rt.config.robot, self.rt.now_s())
-        return Rejected(errors=[Error(code="not_served", where=self.link.key("snapshot"),
+        return Rejected(errors=[Error(code="not_served", where=self.link.key(SNAPSHOT),
                                       detail="the fleet answers snapshots here; submit on srv/user")])  # fmt: skip
 
     def _request(self, request: UserRequest, query: zenoh.Query) -> UserReply | None:
@@ -292,7 +317,7 @@ class FleetPeer(Layer):
             rejected = Rejected(errors=list(task), task_id=task_id)
             for waiting in self.core.once.answered(request.request_id, rejected, query):
                 if waiting is not query:
-                    self.link.reply("above", waiting, rejected)
+                    self.link.reply(SERVICE, waiting, rejected)
             return rejected
         self.jobs.put(Job(task_id=task_id, task=task, candidates=tuple(self.config.robots), query=query,
                           submit=request, hand_off=self.core.hand_off_id(self.rt.config.robot, task_id)))  # fmt: skip
@@ -311,9 +336,9 @@ class FleetPeer(Layer):
             reply = (Rejected(errors=[answer]) if isinstance(answer, Error)
                      else Accepted(task_id=request.task_id, robot=robot) if isinstance(answer, Accepted)
                      else answer)  # fmt: skip
-            self.link.reply("above", query, reply)
+            self.link.reply(SERVICE, query, reply)
 
-        self.link.ask(f"{robot}.user", Cancel(task_id=robot_task_id, reason=request.reason),
+        self.link.ask(self.robot_roles[robot].user, Cancel(task_id=robot_task_id, reason=request.reason),
                       self.config.submit_timeout_s, answered)  # fmt: skip
         return None  # answered when the robot has
 
@@ -338,11 +363,11 @@ class FleetPeer(Layer):
             )
             rid = job.submit.request_id if job.submit is not None else None
             for waiting in self.core.once.answered(rid, reply, job.query):  # and every retry that waited
-                self.link.reply("above", waiting, reply)
+                self.link.reply(SERVICE, waiting, reply)
             job.query = None  # a query is final once its last reference goes: the caller waits for that
         ft = self.core.tasks.get(job.task_id)
         if robot is not None and ft is not None and ft.owner_cancelled:  # cancelled while it moved
-            self.cancels.submit(self.link.ask_now, f"{robot}.user",
+            self.cancels.submit(self.link.ask_now, self.robot_roles[robot].user,
                                 Cancel(task_id=said, reason="cancelled by its owner"), self.config.submit_timeout_s)  # fmt: skip
 
     # -- outputs ------------------------------------------------------------------
@@ -350,11 +375,11 @@ class FleetPeer(Layer):
         quoted = ", ".join(f"{q.robot}: {q.cost if q.cost is not None else q.detail}" for q in a.quotes)
         log.info("%s %s -> %s (%s)%s", a.action, a.task_id, a.robot or "nobody", a.reason,
                  f"; quotes {quoted}" if quoted else "")  # fmt: skip
-        self.link.publish("assignments", a)
+        self.link.publish(ASSIGNMENTS, a)
 
     def _publish(self, statuses: list[TaskStatus]) -> None:
         for status in statuses:
-            self.link.publish("up", status, status.task_id)
+            self.link.publish(STATUS, status, status.task_id)
 
     # -- the worker: asking the robots ---------------------------------------------
     def _work(self) -> None:
@@ -367,7 +392,7 @@ class FleetPeer(Layer):
             except Exception as exc:  # answered, not swallowed: the caller learns of it
                 log.exception("placing %s failed", job.task_id)
                 outcome = (job, None, f"the fleet failed: {exc}", [])
-            self.link.post("placed", outcome)
+            self.placed.post(outcome)
             del job, outcome  # the main loop holds the query now (see _placed)
 
     def _place(self, job: Job) -> tuple[Job, str | None, str, list[RobotQuote]]:
@@ -406,15 +431,16 @@ class FleetPeer(Layer):
         there what the next robot then holds."""
         answer: Any = None
         for attempt in range(1, self.config.submit_attempts + 1):
-            answer = self.link.ask_now(f"{robot}.user", submit, self.config.submit_timeout_s)
+            answer = self.link.ask_now(self.robot_roles[robot].user, submit, self.config.submit_timeout_s)
             if older_peer_refused(answer, SUBMIT_FIELDS):  # a 0.2.0 robot: it knows no request id
                 log.warning("%s is of Opportune %s: handed %s without a request id", robot, EARLIER, submit.request_id)
-                return self.link.ask_now(f"{robot}.user", Submit(request=submit.request), self.config.submit_timeout_s)
+                return self.link.ask_now(self.robot_roles[robot].user, Submit(request=submit.request),
+                                         self.config.submit_timeout_s)  # fmt: skip
             if not (isinstance(answer, Error) and answer.code == "no_answer"):
                 return answer
             log.warning("%s did not answer the hand-off %s (attempt %d of %d)", robot, submit.request_id,
                         attempt, self.config.submit_attempts)  # fmt: skip
-        self.link.post("unsure", robot)
+        self.unsure_of.post(robot)
         return answer
 
     def _quotes(self, task: Task, robots: tuple[str, ...]) -> list[RobotQuote]:
@@ -428,7 +454,7 @@ class FleetPeer(Layer):
         answers: queue.Queue[tuple[str, str, Any]] = queue.Queue()
         pricing = {r: Pricing(robot=r, started=start) for r in robots}
         for robot in robots:
-            self.link.asker(f"{robot}.tasks").ask_then(
+            self.link.asker(self.robot_roles[robot].tasks).ask_then(
                 GetQuote(task=task), self.config.quote_timeout_s, functools.partial(_hand, answers, robot, "quote"))  # fmt: skip
         left = len(robots)
         while left:
@@ -474,7 +500,7 @@ class FleetPeer(Layer):
                 return RobotQuote(robot=p.robot, detail="no solve: the quote's time ran out", took_s=took)
             for which, request in (("without", answer.without), ("with", answer.with_task)):
                 request = self._quoted(request)
-                self.link.asker(f"{p.robot}.solve").ask_then(
+                self.link.asker(self.robot_roles[p.robot].solve).ask_then(
                     request, left, functools.partial(_hand, answers, p.robot, which))  # fmt: skip
             return None
         if not isinstance(answer, SolveReply):

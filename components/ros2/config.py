@@ -28,6 +28,18 @@ def ros2_missing() -> str | None:
     return None
 
 
+# the bridge's roles, typed by their topics: mypy checks each handler and what it sends against them
+GOALS = subscribes(topics.NAV_GOAL)  # above: the subtask layer's goals and stops
+POSES = publishes(topics.NAV_POSE)  # up: where the robot is, as a location or between two
+OPERATIONS = subscribes(topics.OP_GOAL)  # operations: what the subtask layer hands down
+OPERATION_RESULTS = publishes(topics.OP_RESULT)  # operation_results: how they ended
+SENT = publishes(topics.ROS2_SENT)  # sent: what went to ROS 2, for the recorder
+HEARD = publishes(topics.ROS2_HEARD)  # heard: what ROS 2 said
+ROS_POSES = publishes(topics.ROS2_POSE)  # poses: the poses heard, in the map's frame
+SCHEDULE = subscribes(topics.SCHEDULE)  # schedule: the plan, drawn as markers
+STATE = subscribes(topics.STATE)  # state: the robot's state
+
+
 class Ros2BridgeConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     poses: str = "office"  # the map's pose table: a built-in name (deploy/poses/NAME.toml) or a path
@@ -73,15 +85,15 @@ class Ros2BridgeConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     record_pose_period_s: Annotated[float, msgspec.Meta(ge=0, le=60)] = 0.2  # 0: record every pose
 
     ROLES = {
-        "above": subscribes(topics.NAV_GOAL),
-        "up": publishes(topics.NAV_POSE),
-        "operations": subscribes(topics.OP_GOAL),
-        "operation_results": publishes(topics.OP_RESULT),
-        "sent": publishes(topics.ROS2_SENT),
-        "heard": publishes(topics.ROS2_HEARD),
-        "poses": publishes(topics.ROS2_POSE),
-        "schedule": subscribes(topics.SCHEDULE),
-        "state": subscribes(topics.STATE),
+        "above": GOALS,
+        "up": POSES,
+        "operations": OPERATIONS,
+        "operation_results": OPERATION_RESULTS,
+        "sent": SENT,
+        "heard": HEARD,
+        "poses": ROS_POSES,
+        "schedule": SCHEDULE,
+        "state": STATE,
     }
 
     def __post_init__(self) -> None:

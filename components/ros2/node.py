@@ -3,7 +3,7 @@
 Every import of rclpy and of the ROS message packages is here (and in the
 simulated robot, :mod:`.simrobot`), so nothing else of Opportune loads ROS.
 ROS callbacks run on the executor's thread; each turns the message into plain
-values and hands them to the layer's main loop (``post``), which decides
+values and hands them to the layer's main loop (a typed ``Inbox`` each, ``Posts``), which decides
 (:mod:`.core`) and calls back here to publish or ask.
 
 The interfaces, each with its package (docs/ros2.md):
@@ -32,6 +32,7 @@ import threading
 import time
 import uuid as uuids
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import rclpy
@@ -49,12 +50,29 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
+from opportune.layer import Inbox
+
 from .goals import GoalSeen
 from .markers import MarkerSpec
+from .sources import Topic
 
 log = logging.getLogger("opportune.ros2")
 
-Post = Callable[[str, Any], None]
+
+
+@dataclass(frozen=True)
+class Posts:
+    """Where the ROS side hands the bridge's main loop what it heard, each typed by the
+    handler that takes it (``Link.inbox``); the executor thread only posts."""
+
+    statuses: Inbox[list[GoalSeen]]  # Nav2's goal statuses
+    pose: Inbox[tuple[float, float, float, Topic, float, str]]  # x, y, yaw, source, stamp, frame
+    cancel_reply: Inbox[tuple[str, int | None, list[str]]]  # uuid, return code (None: no answer), canceling
+    call_reply: Inbox[tuple[str, str, bool, str]]  # op id, service, success, message
+    rejected: Inbox[str]  # a goal's uuid, refused by the action server
+    warning: Inbox[str]
+    outcome: Inbox[tuple[str, int, str]]  # uuid, status, what the action's result said
+    failed: Inbox[str]  # the executor stopped
 
 # Nav2's action status and AMCL's pose are latched (transient local, reliable, depth 1):
 # a late subscriber gets the last one.  Odometry is a sensor stream (best effort).
@@ -108,9 +126,9 @@ def stamped(x: float, y: float, yaw: float, frame: str, ros_s: float) -> PoseSta
 class RosSide:
     """The bridge's node and its executor thread."""
 
-    def __init__(self, *, name: str, namespace: str, domain_id: int, config: Any, post: Post,
+    def __init__(self, *, name: str, namespace: str, domain_id: int, config: Any, posts: Posts,
                  ros_time: Callable[[], float]) -> None:  # fmt: skip
-        self.post = post
+        self.posts = posts
         self.ros_time = ros_time
         self.context = rclpy.Context()
         rclpy.init(args=ROS_ARGS, context=self.context, domain_id=domain_id,
@@ -163,26 +181,26 @@ class RosSide:
             if not self.context.ok():
                 return  # stopping: the context went while the executor waited
             log.exception("the ROS 2 executor stopped")
-            self.post("ros:failed", "the ROS 2 executor stopped (see the log)")
+            self.posts.failed.post("the ROS 2 executor stopped (see the log)")
 
     def _qos_warning(self, what: str, event: Any) -> None:
-        self.post("ros:warning", f"incompatible QoS on a {what} (policy {event.last_policy_kind}): "
+        self.posts.warning.post(f"incompatible QoS on a {what} (policy {event.last_policy_kind}): "
                                  "nothing is received there; see docs/ros2.md")  # fmt: skip
 
     def _on_status(self, msg: GoalStatusArray) -> None:
         seen = [GoalSeen(uuid_hex(s.goal_info.goal_id.uuid), int(s.status), seconds_of(s.goal_info.stamp))
                 for s in msg.status_list]  # fmt: skip
-        self.post("ros:statuses", seen)
+        self.posts.statuses.post(seen)
 
     def _on_amcl(self, msg: PoseWithCovarianceStamped) -> None:
         p = msg.pose.pose
-        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), "amcl",
+        self.posts.pose.post((p.position.x, p.position.y, yaw_of(p.orientation), "amcl",
                                seconds_of(msg.header.stamp), msg.header.frame_id))  # fmt: skip
 
     def _on_odom(self, msg: Odometry) -> None:
         # every one, also once AMCL gives the position: the core (.sources) takes it as a sign of life then
         p = msg.pose.pose
-        self.post("ros:pose", (p.position.x, p.position.y, yaw_of(p.orientation), "odom",
+        self.posts.pose.post((p.position.x, p.position.y, yaw_of(p.orientation), "odom",
                                seconds_of(msg.header.stamp), msg.header.frame_id))  # fmt: skip
 
     def _tick_clock(self) -> None:
@@ -208,7 +226,7 @@ class RosSide:
     def _goal_answered(self, future: Any, uuid: str) -> None:
         handle = future.result()
         if handle is None or not handle.accepted:
-            self.post("ros:rejected", uuid)
+            self.posts.rejected.post(uuid)
             return
         handle.get_result_async().add_done_callback(lambda f: self._goal_result(f, uuid))
 
@@ -221,7 +239,7 @@ class RosSide:
         result = answer.result
         code, message = getattr(result, "error_code", None), str(getattr(result, "error_msg", "") or "")
         said = [f"error_code {code}" if code is not None else "", message.strip()]
-        self.post("ros:outcome", (uuid, int(answer.status), ": ".join(x for x in said if x)))
+        self.posts.outcome.post((uuid, int(answer.status), ": ".join(x for x in said if x)))
 
     def wait_for_nav2(self, timeout_s: float) -> list[str]:
         """Wait (at most ``timeout_s``) until DDS has matched Nav2's interfaces; what is still missing.
@@ -259,7 +277,7 @@ class RosSide:
     def cancel(self, uuid: str) -> bool:
         """Ask Nav2 to cancel goal ``uuid``; False when no cancel service is there."""
         if not self.cancel_client.service_is_ready():
-            self.post("ros:cancel_reply", (uuid, None, []))
+            self.posts.cancel_reply.post((uuid, None, []))
             return False
         request = CancelGoal.Request()
         request.goal_info.goal_id.uuid = list(bytes.fromhex(uuid))
@@ -270,10 +288,10 @@ class RosSide:
     def _cancelled(self, future: Any, uuid: str) -> None:
         reply = future.result()
         if reply is None:
-            self.post("ros:cancel_reply", (uuid, None, []))
+            self.posts.cancel_reply.post((uuid, None, []))
             return
         canceling = [uuid_hex(g.goal_id.uuid) for g in reply.goals_canceling]
-        self.post("ros:cancel_reply", (uuid, int(reply.return_code), canceling))
+        self.posts.cancel_reply.post((uuid, int(reply.return_code), canceling))
 
     def call_trigger(self, op_id: str, service: str) -> bool:
         """Call an operation's Trigger service; False when nobody serves it."""
@@ -289,9 +307,9 @@ class RosSide:
     def _triggered(self, future: Any, op_id: str, service: str) -> None:
         reply = future.result()
         if reply is None:
-            self.post("ros:call_reply", (op_id, service, False, "the service gave no answer"))
+            self.posts.call_reply.post((op_id, service, False, "the service gave no answer"))
         else:
-            self.post("ros:call_reply", (op_id, service, bool(reply.success), str(reply.message)))
+            self.posts.call_reply.post((op_id, service, bool(reply.success), str(reply.message)))
 
     def publish_markers(self, specs: list[MarkerSpec], frame: str, ros_s: float) -> None:
         array = MarkerArray()

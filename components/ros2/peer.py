@@ -45,7 +45,20 @@ from opportune.schemas.ros2 import (
 from opportune.schemas.schedule import Schedule
 from opportune.schemas.state import RobotState
 
-from .config import Config, Ros2BridgeConfig, ros2_missing
+from .config import (
+    GOALS,
+    HEARD,
+    OPERATION_RESULTS,
+    OPERATIONS,
+    POSES,
+    ROS_POSES,
+    SCHEDULE,
+    SENT,
+    STATE,
+    Config,
+    Ros2BridgeConfig,
+    ros2_missing,
+)
 from .core import Bridge, CancelGoal, Out, SendGoal, Up
 from .goals import CANCEL_MEANING, STATUS_NAMES, GoalSeen, Heard
 from .markers import plan_markers
@@ -64,7 +77,7 @@ class Ros2Bridge(Layer):
 
     def __init__(self, link: Link, config: Ros2BridgeConfig) -> None:
         super().__init__(link, config)
-        from .node import RosSide, dds_environment  # the ROS side: loaded only to run
+        from .node import Posts, RosSide, dds_environment  # the ROS side: loaded only to run
 
         building = find_map(config.map)
         self.table = find_poses(config.poses, building)
@@ -78,7 +91,7 @@ class Ros2Bridge(Layer):
         # (or /clock reaching the robot late) may differ by two wall seconds, so many ROS seconds
         self.core.book.slack_s = 2.0 * (speed if config.publish_clock else 1.0)
         self.ops = Operations(config.operations, config.operation_timeout_s)
-        self.up = link.upward("up", config.pose_period_s)
+        self.up = link.upward(POSES, config.pose_period_s)
         self.schedule: Schedule | None = None
         self.state: RobotState | None = None
         self.markers_due = True
@@ -89,7 +102,12 @@ class Ros2Bridge(Layer):
         self.frames_warned: set[tuple[str, str]] = set()
         domain, reach = dds_environment(config.domain_id, config.discovery_range)
         self.ros = RosSide(name=f"opportune_{config.name}", namespace=config.namespace, domain_id=domain,
-                           config=config, post=link.post, ros_time=self.ros_now)  # fmt: skip
+                           config=config, posts=Posts(
+                               statuses=link.inbox(self.on_statuses), pose=link.inbox(self.on_ros_pose),
+                               cancel_reply=link.inbox(self.on_cancel_reply), call_reply=link.inbox(self.on_call_reply),
+                               rejected=link.inbox(self.on_rejected), warning=link.inbox(self.on_warning),
+                               outcome=link.inbox(self.on_outcome), failed=link.inbox(self.on_ros_failed)),
+                           ros_time=self.ros_now)  # fmt: skip
         # through the action, an aborted goal's result says why: the failure waits a little for it
         self.core.results, self.core.result_wait_s = self.ros.action is not None, RESULT_WAIT_S * speed
         via = config.action if self.ros.action is not None else f"{self.ros.resolve(config.goal_topic)} (no nav2_msgs here)"
@@ -108,16 +126,10 @@ class Ros2Bridge(Layer):
             goals = self.ros.resolve(config.action if self.ros.action is not None else config.goal_topic)
             log.info("Nav2 seen: %s, %s, %s", goals, self.ros.resolve(config.status_topic),
                      self.ros.resolve(config.cancel_service))  # fmt: skip
-        for kind, handler in (("ros:statuses", self.on_statuses), ("ros:pose", self.on_ros_pose),
-                              ("ros:cancel_reply", self.on_cancel_reply), ("ros:call_reply", self.on_call_reply),
-                              ("ros:rejected", self.on_rejected), ("ros:warning", self.on_warning),
-                              ("ros:outcome", self.on_outcome),
-                              ("ros:failed", self.on_ros_failed)):  # fmt: skip
-            link.on(kind, handler)
-        link.receive("above", self.on_command)
-        link.receive("operations", self.on_operation)
-        link.receive("schedule", self.on_schedule)
-        link.receive("state", self.on_state)
+        link.receive(GOALS, self.on_command)
+        link.receive(OPERATIONS, self.on_operation)
+        link.receive(SCHEDULE, self.on_schedule)
+        link.receive(STATE, self.on_state)
 
     def ros_now(self) -> float:
         """ROS time: the mission clock's (its epoch plus mission time) when the bridge publishes
@@ -142,7 +154,7 @@ class Ros2Bridge(Layer):
                 self._result(out)
                 continue
             log.info("operation %s: %s, calling %s", out.op_id, out.operation, out.service)
-            self.link.publish("sent", Ros2Call(t_s=now, op_id=out.op_id, operation=out.operation, to=out.service))
+            self.link.publish(SENT, Ros2Call(t_s=now, op_id=out.op_id, operation=out.operation, to=out.service))
             if not self.ros.call_trigger(out.op_id, out.service):
                 for result in self.ops.unavailable(out.op_id, out.service, now):
                     self._result(result)
@@ -178,7 +190,7 @@ class Ros2Bridge(Layer):
         place = self.core.place
         if place is not None and wall - self.recorded_pose_at >= self.config.record_pose_period_s:
             self.recorded_pose_at = wall
-            self.link.publish("poses", Ros2Pose(t_s=now, x=_clip(x), y=_clip(y), yaw=_clip(yaw, 10.0),
+            self.link.publish(ROS_POSES, Ros2Pose(t_s=now, x=_clip(x), y=_clip(y), yaw=_clip(yaw, 10.0),
                                                 frame=frame or self.table.frame, source=source, ros_s=max(0.0, stamp_s),
                                                 from_location=place.from_location, to_location=place.to_location,
                                                 fraction=place.fraction))  # fmt: skip
@@ -188,13 +200,13 @@ class Ros2Bridge(Layer):
         meaning = "NO_ANSWER" if code is None else CANCEL_MEANING.get(code, "OTHER")
         if code not in (0, 3):
             log.warning("cancel_goal of %s: %s (the robot may still be moving to the old goal)", uuid[:8], meaning)
-        self.link.publish("heard", Ros2CancelReply(t_s=self.link.now(), uuid=uuid, return_code=code or 0,
+        self.link.publish(HEARD, Ros2CancelReply(t_s=self.link.now(), uuid=uuid, return_code=code or 0,
                                                    meaning=meaning, canceling=canceling[:1000]))  # type: ignore[arg-type]  # fmt: skip
 
     def on_call_reply(self, item: tuple[str, str, bool, str]) -> None:
         op_id, service, success, message = item
         now = self.link.now()
-        self.link.publish("heard", Ros2CallReply(t_s=now, op_id=op_id, to=service, success=success,
+        self.link.publish(HEARD, Ros2CallReply(t_s=now, op_id=op_id, to=service, success=success,
                                                  message=message[:2000]))  # fmt: skip
         for result in self.ops.answered(op_id, success, message, now):
             self._result(result)
@@ -203,7 +215,7 @@ class Ros2Bridge(Layer):
         uuid, status, said = item
         name = STATUS_NAMES.get(status, "OTHER")
         log.info("result of %s: %s %s", uuid[:8], name, said)
-        self.link.publish("heard", Ros2GoalResult(t_s=self.link.now(), uuid=uuid, status=name, said=said[:2000]))  # type: ignore[arg-type]
+        self.link.publish(HEARD, Ros2GoalResult(t_s=self.link.now(), uuid=uuid, status=name, said=said[:2000]))  # type: ignore[arg-type]
         self._do(self.core.outcome(uuid, said, self.link.now()))
 
     def on_rejected(self, uuid: str) -> None:
@@ -255,7 +267,7 @@ class Ros2Bridge(Layer):
             elif isinstance(out, CancelGoal):
                 log.info("cancel_goal %s (goal %s, %s)", out.uuid[:8], out.goal_id, out.why)
                 self.ros.cancel(out.uuid)
-                self.link.publish("sent", Ros2Cancel(t_s=now, goal_id=out.goal_id, send=out.send, uuid=out.uuid,
+                self.link.publish(SENT, Ros2Cancel(t_s=now, goal_id=out.goal_id, send=out.send, uuid=out.uuid,
                                                      why=out.why[:2000], to=self.ros.resolve(self.config.cancel_service)))  # fmt: skip
             elif isinstance(out, Up):
                 if out.changed and out.pose.status in ("arrived", "failed", "stopped"):
@@ -275,19 +287,19 @@ class Ros2Bridge(Layer):
                         self.ros.context.get_domain_id())  # fmt: skip
         log.info("goal %s step %d: %s at (%.2f, %.2f) via %s", out.goal_id, out.send, out.location, out.pose.x,
                  out.pose.y, to)  # fmt: skip
-        self.link.publish("sent", Ros2Goal(t_s=now, goal_id=out.goal_id, send=out.send, location=out.location,
+        self.link.publish(SENT, Ros2Goal(t_s=now, goal_id=out.goal_id, send=out.send, location=out.location,
                                            x=out.pose.x, y=out.pose.y, yaw=out.pose.yaw, frame=out.frame,
                                            to=self.ros.resolve(to), ros_s=max(0.0, ros_s)))  # fmt: skip
 
     def _heard(self, heard: Heard, now: float) -> None:
         name = STATUS_NAMES.get(heard.status, "OTHER")
         goal_id = self.core.goal.goal_id if heard.send is not None and self.core.goal is not None else None
-        self.link.publish("heard", Ros2GoalStatus(t_s=now, uuid=heard.uuid, status=name, code=max(-128, min(127, heard.status)),  # type: ignore[arg-type]
+        self.link.publish(HEARD, Ros2GoalStatus(t_s=now, uuid=heard.uuid, status=name, code=max(-128, min(127, heard.status)),  # type: ignore[arg-type]
                                                   send=heard.send, goal_id=goal_id))  # fmt: skip
 
     def _result(self, result: OperationResult) -> None:
         log.info("operation %s %s %s", result.op_id, result.outcome, result.detail)
-        self.link.publish("operation_results", result)
+        self.link.publish(OPERATION_RESULTS, result)
 
 
 def _pose_sources(config: Ros2BridgeConfig, ros: Any) -> str:
