@@ -35,17 +35,36 @@ from __future__ import annotations
 import logging
 import sys
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal, TypeVar
 
 import msgspec
 import zenoh
 
 from opportune.components.domain.building import find_map
-from opportune.layer import Layer, LayerConfig, Link, answers, asks, publishes, run_layer, subscribes, watches
+from opportune.layer import (
+    Layer,
+    LayerConfig,
+    Link,
+    Upward,
+    answers,
+    asks,
+    publishes,
+    run_layer,
+    subscribes,
+    watches,
+)
 from opportune.schemas import topics
 from opportune.schemas.commands import StartSubtask
 from opportune.schemas.common import Error
-from opportune.schemas.requests import AddTask, Cancel, GetQuote, GetSnapshot, Rejected, TaskLayerRequest
+from opportune.schemas.requests import (
+    AddTask,
+    Cancel,
+    GetQuote,
+    GetSnapshot,
+    Rejected,
+    TaskLayerReply,
+    TaskLayerRequest,
+)
 from opportune.schemas.solve import SolveOptions, SolveReply, SolveRequest
 from opportune.schemas.state import RobotState
 
@@ -55,6 +74,22 @@ from .quotas import Quotas
 from .storage import Storage
 
 log = logging.getLogger("opportune.task")
+M = TypeVar("M")  # what an Upward carries
+
+
+# its roles, typed by their topics: mypy checks each handler and what it sends against them
+SERVICE = answers(topics.TASK_SERVICE)  # above: add, cancel, snapshot, quote
+COMMANDS = publishes(topics.COMMAND)  # below: start or interrupt a subtask
+STATE = subscribes(topics.STATE)  # below_state: the robot's state
+ROBOT = watches("subtask")  # below_alive: the subtask layer's token
+SOLVE = asks(topics.SOLVE_SERVICE)  # solve: the scheduler
+SCHEDULER = watches("scheduler")  # solver_alive: its token
+POOL = publishes(topics.POOL)  # up: the task pool
+SCHEDULE = publishes(topics.SCHEDULE)  # schedule: the plan in force
+EVENTS = publishes(topics.EVENTS)  # events: what the monitor saw
+DECISIONS = publishes(topics.DECISIONS)  # decisions: each repair's, with its reasons
+SOLVE_REQUESTS = publishes(topics.SOLVE_REQUEST)  # solve_requests: each solve asked, for the recorder
+SOLVE_REPLIES = publishes(topics.SOLVE_REPLY)  # solve_replies: and its reply
 
 
 class TaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
@@ -83,18 +118,18 @@ class TaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # weighed one choosing by futures sampled from the pool's own history ("lookahead").
     policy: Literal["slides", "weighed", "lookahead"] = "weighed"
     ROLES = {
-        "above": answers(topics.TASK_SERVICE),
-        "below": publishes(topics.COMMAND),
-        "below_state": subscribes(topics.STATE),
-        "below_alive": watches("subtask"),
-        "solve": asks(topics.SOLVE_SERVICE),
-        "solver_alive": watches("scheduler"),
-        "up": publishes(topics.POOL),
-        "schedule": publishes(topics.SCHEDULE),
-        "events": publishes(topics.EVENTS),
-        "decisions": publishes(topics.DECISIONS),
-        "solve_requests": publishes(topics.SOLVE_REQUEST),
-        "solve_replies": publishes(topics.SOLVE_REPLY),
+        "above": SERVICE,
+        "below": COMMANDS,
+        "below_state": STATE,
+        "below_alive": ROBOT,
+        "solve": SOLVE,
+        "solver_alive": SCHEDULER,
+        "up": POOL,
+        "schedule": SCHEDULE,
+        "events": EVENTS,
+        "decisions": DECISIONS,
+        "solve_requests": SOLVE_REQUESTS,
+        "solve_replies": SOLVE_REPLIES,
     }
 
 
@@ -117,14 +152,14 @@ class TaskPeer(Layer):
         self.core = self._new_core()
         self.storage: Storage | None = None  # the journal, once the mission clock is known
         # requests answered at the next flush, after the save: (query, request, reply)
-        self.answers: list[tuple[zenoh.Query, TaskLayerRequest, msgspec.Struct]] = []
+        self.answers: list[tuple[zenoh.Query, TaskLayerRequest, TaskLayerReply]] = []
         period = config.republish_s or float("inf")
-        self.pool_up = link.upward("up", period)
-        self.schedule_up = link.upward("schedule", period)
-        link.answer("above", self.on_request)
-        link.receive("below_state", self.on_state)
-        link.watch("below_alive", self.on_robot)
-        link.watch("solver_alive", self.on_scheduler)
+        self.pool_up = link.upward(POOL, period)
+        self.schedule_up = link.upward(SCHEDULE, period)
+        link.answer(SERVICE, self.on_request)
+        link.receive(STATE, self.on_state)
+        link.watch(ROBOT, self.on_robot)
+        link.watch(SCHEDULER, self.on_scheduler)
 
     def start(self, now: float) -> None:
         """Once the mission clock is known: open this mission's journal and take
@@ -157,7 +192,7 @@ class TaskPeer(Layer):
         now = self.rt.now_s()
         match request:
             case AddTask(task=task):
-                reply: Any = self.core.add(task, now)
+                reply: TaskLayerReply = self.core.add(task, now)
             case Cancel(task_id=task_id, reason=reason):
                 reply = self.core.cancel(task_id, reason, now)
             case GetSnapshot():
@@ -193,7 +228,7 @@ class TaskPeer(Layer):
     def on_solved(self, result: SolveReply | Error) -> None:
         now = self.rt.now_s()
         if isinstance(result, SolveReply):
-            self.link.publish("solve_replies", result)
+            self.link.publish(SOLVE_REPLIES, result)
             self.core.on_solve_reply(result, now)
         else:
             log.error("solve failed: %s", result.detail)
@@ -221,24 +256,23 @@ class TaskPeer(Layer):
                 f"start {cmd.subtask.id}" if isinstance(cmd, StartSubtask) else f"interrupt {cmd.subtask_id}"
             )
             log.info("command: %s", what)
-            self.link.publish("below", cmd)
+            self.link.publish(COMMANDS, cmd)
         for event in out.events:
             log.info("event: %s %s (%s)", type(event).__name__.lower(), event.parameter, event.detail)
-            self.link.publish("events", event)
+            self.link.publish(EVENTS, event)
         for decision in out.decisions:
-            self.link.publish("decisions", decision)
+            self.link.publish(DECISIONS, decision)
         if out.pool_changed:
             self.pool_up.offer(self.core.task_pool(now), changed=True)
             self.schedule_up.offer(self.core.pool.kept.schedule, changed=True)
         else:  # the last ones again, when republish_s says (they were said, so saved)
-            for up in (self.pool_up, self.schedule_up):
-                if up.last is not None and up.due():
-                    up.offer(up.last)
+            _again(self.pool_up)
+            _again(self.schedule_up)
         if out.solve is not None:
             self._solve(out.solve)
         answers, self.answers = self.answers, []
         for query, _, reply in answers:
-            self.link.reply("above", query, reply)
+            self.link.reply(SERVICE, query, reply)
 
     def _roll_back(self, failed: str, now: int) -> None:
         """A save failed: nothing of it is said, and nothing of it lingers to be
@@ -253,25 +287,31 @@ class TaskPeer(Layer):
         for query, request, _ in answers:
             match request:
                 case GetSnapshot():
-                    reply: msgspec.Struct = self.core.snapshot(now)
+                    reply: TaskLayerReply = self.core.snapshot(now)
                 case GetQuote(task=task):
                     reply = self.core.quote(task, now)
                 case _:
                     reply, changes = refused, changes + 1
-            self.link.reply("above", query, reply)
+            self.link.reply(SERVICE, query, reply)
         self.storage.refused(changes)
 
     # -- the solve client -----------------------------------------------------------
     def _solve(self, request: SolveRequest) -> None:
         # Queries are not recorded: publish both sides for the recorder (replay --check).
-        self.link.publish("solve_requests", request)
+        self.link.publish(SOLVE_REQUESTS, request)
         timeout = request.options.time_limit_s + self.config.solve_slack_s
-        self.link.ask("solve", request, timeout, self.on_solved)
+        self.link.ask(SOLVE, request, timeout, self.on_solved)
 
     def close(self) -> None:
         self._flush(self.rt.now_s())  # answer what is queued: nothing left unanswered
         if self.storage is not None:
             self.storage.journal.close()
+
+
+def _again(up: Upward[M]) -> None:
+    """The last state offered again, when ``republish_s`` says (it was said, so saved)."""
+    if up.last is not None and up.due():
+        up.offer(up.last)
 
 
 def main(argv: list[str] | None = None) -> int:
