@@ -12,6 +12,8 @@ No Zenoh, no clock: the peer (peer.py) asks the robots and calls in here.
   last two are baselines;
 - :meth:`Fleet.assigned` / :meth:`Fleet.unassigned`  record the outcome, as an
   :class:`Assignment` to publish;
+- :meth:`Fleet.take_back`  after a restart: the fleet's tasks in one robot's
+  pool (recovery.py), followed again; ids count on past the highest seen;
 - :meth:`Fleet.cancel`  the owner's cancel: :class:`Forward` to the robot,
   :class:`Deferred` while the task moves, or an :class:`Error`;
 - :meth:`Fleet.on_status`  a robot's status of one of our tasks, turned into
@@ -33,6 +35,7 @@ from typing import Any
 import msgspec
 
 from opportune.components.domain.catalog import Catalog
+from opportune.components.errors import CatalogError
 from opportune.components.task.quotas import NO_QUOTAS, Quotas, over_quota
 from opportune.components.user.core import Faults, checked_task, reason_of
 from opportune.components.user.history import Rejections
@@ -45,6 +48,8 @@ from opportune.schemas.schedule import Schedule
 from opportune.schemas.solve import CheckFailed, Scheduled, SolveReply, SolverError
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import Task, TaskRequest
+
+from .recovery import RESTART_GAP, Placement, current, given_up_by, number_of, placements
 
 OWNER_CANCEL = "cancelled by its owner"  # the task layer's reason for a cancel without one
 EARLY_KEPT = 1000  # statuses of tasks not yet known to be ours (they arrive before the robot's reply)
@@ -155,6 +160,9 @@ class Fleet:
         # the same on every retry to that robot: hand-off id -> the fleet's task id
         self.handed: dict[str, str] = {}
         self._over: dict[str, None] = {}  # the tasks over, oldest first
+        # After a restart: each task taken back from the robots' pools, its copies there
+        self.taken: dict[str, list[Placement]] = {}
+        self.highest = 0  # the highest fleet id number the pools held
 
     def _active(self) -> list[tuple[str, str | None]]:
         """(owner, client) of each of the fleet's tasks not over."""
@@ -188,6 +196,55 @@ class Fleet:
             elif not ft.moving and ft.robot is not None:
                 out.append((p.task.id, f"the fleet placed {task_id} on {ft.robot} after {robot} did not answer its hand-off"))
         return out
+
+    # -- after a restart: what the robots hold ------------------------------------
+    def take_back(self, fleet: str, robot: str, pooled: Sequence[PooledTask], now: int) -> list[TaskStatus]:
+        """A restarted fleet reads ``robot``'s pool: every task there handed off by ``fleet``
+        is followed again (its fleet id, owner, robot and id there, state, request), and new
+        ids count on past the highest seen (``RESTART_GAP``).  The fleet's statuses of them,
+        to publish.  A task the fleet made since it started (not taken back) is left alone:
+        a copy of it here is a stray (:meth:`strays`)."""
+        statuses: list[TaskStatus] = []
+        for placement in placements(fleet, robot, list(pooled)):
+            task_id = placement.task_id
+            self.highest = max(self.highest, number_of(task_id))
+            self.handed.setdefault(placement.hand_off, task_id)
+            if task_id in self.tasks and task_id not in self.taken:
+                continue
+            copies = [c for c in self.taken.get(task_id, []) if c.robot != robot or c.pooled.task.id != placement.pooled.task.id]
+            self.taken[task_id] = copies = [*copies, placement]
+            statuses += self._follow(task_id, copies, now)
+        self.count = max(self.count, self.highest + RESTART_GAP if self.highest else 0)
+        return statuses
+
+    def _follow(self, task_id: str, copies: list[Placement], now: int) -> list[TaskStatus]:
+        """The fleet's task as its copies in the pools say: where, how far, and its status."""
+        now_at = current(copies)
+        p = now_at.pooled
+        ft = self.tasks.get(task_id)
+        if ft is None:
+            try:  # as the fleet decomposed it (the robot's has its own ids)
+                subtasks = self.catalog.decompose(p.task.request, task_id, self.map, where="request")
+                task = Task(id=task_id, request=p.task.request, subtasks=subtasks, accepted_at_s=p.task.accepted_at_s)
+            except CatalogError:  # a catalog changed since: the robot's own, under the fleet's id
+                task = msgspec.structs.replace(p.task, id=task_id, request_id=None)
+            ft = self.tasks[task_id] = FleetTask(task_id=task_id, request=p.task.request, task=task, client=p.task.client)
+        if ft.robot is not None and ft.robot_task_id is not None:
+            self.by_robot.pop((ft.robot, ft.robot_task_id), None)
+        ft.robot, ft.robot_task_id = now_at.robot, p.task.id
+        ft.given_up_by = given_up_by(copies, now_at)
+        if p.state == "cancelled" and p.reason == OWNER_CANCEL:
+            ft.owner_cancelled = True
+        self.by_robot[(now_at.robot, p.task.id)] = task_id
+        status = TaskStatus(task_id=task_id, state=p.state, t_s=p.since_s,
+                            expected_start_s=p.expected_start_s if p.state in ("scheduled", "running") else None,
+                            expected_end_s=p.expected_end_s if p.state != "accepted" else None,
+                            expected_late_s=p.expected_late_s if p.state in ("scheduled", "running") else 0,
+                            reason=p.reason)  # fmt: skip
+        statuses = self._publish(ft, status)
+        for early in self.early.pop((now_at.robot, p.task.id), []):
+            statuses += self.on_status(now_at.robot, early, now)[0]
+        return statuses
 
     # -- a new request ----------------------------------------------------------
     def new_task(self, request: TaskRequest, now: int, client: str | None = None) -> tuple[str, Task | Faults]:
@@ -300,8 +357,8 @@ class Fleet:
 
     def _move(self, ft: FleetTask, status: TaskStatus, now: int) -> Move | None:
         assert ft.robot is not None
-        if ft.moving:
-            return None
+        if ft.moving or (ft.status is not None and ft.status.state in OVER):
+            return None  # being moved already, or over (a cancel said again: a pool read after a restart)
         ft.given_up_by.append(ft.robot)
         left = tuple(r for r in self.robots if r not in ft.given_up_by)
         if len(ft.given_up_by) > self.max_moves or not left or ft.request.latest_end_s <= now:
