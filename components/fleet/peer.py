@@ -20,6 +20,15 @@
   robot gave up is offered to the others the same way;
 - publishes ``opportune/<fleet>/data/assignments``: every :class:`Assignment`.
 
+On start (a restart after a crash, say), before it answers any submit or cancel, the fleet
+reads every robot's pool (its task layer's snapshot) and takes back the tasks its hand-offs
+made there (``Fleet.take_back``): their statuses are published again, and new ids count on
+past the highest seen.  Requests that come meanwhile are held, in order, until every robot is
+read or ``recover_timeout_s`` has passed; a robot not read by then is read when it comes (its
+tokens back, or every few seconds), its tasks taken back then: until then the fleet does not
+know them, keeps what that robot says of them for when it does, and answers a cancel of a task
+it does not know "unavailable" (try again) rather than "unknown".
+
 Assignments are made one at a time, on one worker thread: each quote sees the
 pools as the previous assignment left them.  The core is touched only on the
 main loop; the worker sends the questions (``Asker.ask_then``, the one way to
@@ -150,6 +159,9 @@ class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # a 5 % gap on each is more than the differences between robots (bench fleet:
     # exact quotes ended the ten-robot stream lower, with more done); None: the robots'
     quote_gap: Annotated[float, msgspec.Meta(ge=0, le=1)] | None = 0.0
+    # How long a starting fleet holds submits and cancels while it reads its robots' pools
+    # (it takes back the tasks it handed them); a robot not read by then is read when it comes.
+    recover_timeout_s: Annotated[float, msgspec.Meta(gt=0, le=600)] = 10.0
     ROLES = {
         "above": SERVICE,
         "snapshot": SNAPSHOT,
@@ -224,6 +236,13 @@ class FleetPeer(Layer):
         self.unsure_of = link.inbox(self._unsure)  # robots that did not answer a hand-off
         self.unsure: set[str] = set()  # robots that did not answer a hand-off: their pools are read until one comes
         self.next_read = 0.0  # monotonic time of the next read of their pools
+        # Taking back what the robots hold (a restarted fleet knows nothing of its tasks):
+        self.unread: set[str] = set(config.robots)  # robots whose pools were not read since the start
+        self.reading: set[str] = set()  # robots whose pools are being read
+        self.held: list[tuple[UserRequest, zenoh.Query]] = []  # submits and cancels until they are read
+        self.recovered = False
+        self.recover_until = time.monotonic() + config.recover_timeout_s
+        self.next_recover = 0.0
 
     # -- the main loop ------------------------------------------------------------
     def _robot_status(self, robot: str, status: TaskStatus, sample: zenoh.Sample) -> None:
@@ -250,19 +269,54 @@ class FleetPeer(Layer):
             return
         self.reachable = self.reachable | {robot} if reachable else self.reachable - {robot}
         log.info("%s is %s", robot, "reachable" if reachable else f"not reachable ({peer} gone)")
-        if reachable and (robot in self.unsure or any(r == robot for r, _ in self.core.by_robot)):
+        if reachable and (robot in self.unsure or robot in self.unread or any(r == robot for r, _ in self.core.by_robot)):
             # back: what became of our tasks there meanwhile is in its pool
-            self.link.ask(self.robot_roles[robot].tasks, GetSnapshot(), self.config.submit_timeout_s,
-                          functools.partial(self._caught_up, robot))  # fmt: skip
+            self._read(robot)
+
+    def _read(self, robot: str) -> None:
+        """Ask for ``robot``'s pool (its task layer's snapshot), unless it is being asked already."""
+        if robot in self.reading:
+            return
+        self.reading.add(robot)
+        self.link.ask(self.robot_roles[robot].tasks, GetSnapshot(), self.config.submit_timeout_s,
+                      functools.partial(self._read_back, robot))  # fmt: skip
+
+    def _read_back(self, robot: str, answer: Any) -> None:
+        self.reading.discard(robot)
+        self._caught_up(robot, answer)
+
+    def _recover(self) -> None:
+        """Starting: read every robot's pool, every second, until all are read or the time is up."""
+        if time.monotonic() >= self.next_recover:
+            self.next_recover = time.monotonic() + 1.0
+            for robot in sorted(self.unread):
+                self._read(robot)
+        if time.monotonic() >= self.recover_until:
+            log.warning("%s not read within recover_timeout_s (%.0f s): their tasks are taken back when they come",
+                        ", ".join(sorted(self.unread)), self.config.recover_timeout_s)  # fmt: skip
+            self._recovered()
+
+    def _recovered(self) -> None:
+        """Every robot read (or the time is up): answer what waited, in order."""
+        self.recovered = True
+        log.info("took back %d tasks from the robots' pools; new ids from f%d", len(self.core.taken), self.core.count + 1)
+        held, self.held = self.held, []
+        for request, query in held:
+            reply = self._request(request, query)
+            if reply is not None:
+                self.link.reply(SERVICE, query, reply)
 
     def tick(self, now: float) -> None:
+        if not self.recovered:
+            self._recover()
         # a robot that did not answer may still hold its tokens (a frozen layer): read its pool
         # again every few seconds, until it comes, as well as when the robot is reachable again
-        if self.unsure and time.monotonic() >= self.next_read:
+        # (a robot not read since the start, too: its tasks are taken back when it answers)
+        later = self.unsure | (self.unread if self.recovered else set())
+        if later and time.monotonic() >= self.next_read:
             self.next_read = time.monotonic() + UNSURE_READ_S
-            for robot in sorted(self.unsure):
-                self.link.ask(self.robot_roles[robot].tasks, GetSnapshot(), self.config.submit_timeout_s,
-                              functools.partial(self._caught_up, robot))  # fmt: skip
+            for robot in sorted(later):
+                self._read(robot)
 
     def _unsure(self, robot: str) -> None:
         """A robot did not answer a hand-off, which went on to the next robot: read its pool
@@ -277,6 +331,14 @@ class FleetPeer(Layer):
             log.warning("%s is back, but its pool did not come: %s", robot, answer)
             return
         self.unsure.discard(robot)
+        if robot in self.unread:  # the first read since the start: the fleet's tasks there are taken back
+            self.unread.discard(robot)
+            statuses = self.core.take_back(self.rt.config.robot, robot, answer.pool.tasks, self.rt.now_s())
+            log.info("%s read: %d of its tasks taken back (%d statuses)", robot,
+                     sum(1 for c in self.core.taken.values() for p in c if p.robot == robot), len(statuses))  # fmt: skip
+            self._publish(statuses)
+            if not self.unread and not self.recovered:
+                self._recovered()
         for robot_task_id, why in self.core.strays(robot, answer.pool.tasks):
             # held twice otherwise: the robot took a hand-off it did not answer in time
             log.warning("%s holds %s, which it did not answer for: cancelling it there (%s)", robot, robot_task_id, why)
@@ -299,6 +361,9 @@ class FleetPeer(Layer):
 
     def _request(self, request: UserRequest, query: zenoh.Query) -> UserReply | None:
         now = self.rt.now_s()
+        if not self.recovered and isinstance(request, Submit | Cancel):
+            self.held.append((request, query))  # answered once the robots' pools are read
+            return None
         if isinstance(request, Cancel):
             return self._cancel(request, query)
         if isinstance(request, GetHistory):  # the requests it refused, whole
@@ -325,6 +390,10 @@ class FleetPeer(Layer):
 
     def _cancel(self, request: Cancel, query: zenoh.Query) -> UserReply | None:
         match self.core.cancel(request.task_id):
+            case Error(code="unknown_task") if self.unread:  # it may be on a robot not read since the start
+                return Rejected(errors=[Error(code="unavailable", where="task_id",
+                                              detail=f"the fleet has no task {request.task_id!r} yet: it has not read "
+                                                     f"{', '.join(sorted(self.unread))} since it started; try again")])  # fmt: skip
             case Error() as error:
                 return Rejected(errors=[error])
             case Deferred():

@@ -33,6 +33,17 @@ def _next_ask(fleet: MockLayer, key_end: str, seen: set[int], timeout_s: float =
     raise AssertionError(f"the fleet asked nothing on *{key_end} within {timeout_s} s: {[a.key for a in fleet.session.asked]}")
 
 
+def _read_pools(fleet: MockLayer, pools: dict[str, list[PooledTask]], seen: set[int]) -> None:
+    """Answer the starting fleet's reads of its robots' pools (it holds submits until then)."""
+    for _ in pools:
+        asked = _next_ask(fleet, "srv/tasks", seen)
+        robot = asked.key.split("/")[1]
+        assert isinstance(decode(asked.payload, TaskLayerRequest), GetSnapshot)
+        pool = TaskPool(robot=robot, t_s=10, tasks=pools[robot])
+        fleet.answer(asked, Snapshot(pool=pool, schedule=Schedule(robot=robot)))
+    fleet.run()
+
+
 def test_a_silent_robot_gets_the_hand_off_again_then_the_next_robot_and_its_copy_is_cancelled():
     config = {"robot": "fl", "name": "user", "robots": ["r1", "r2"], "policy": "random", "seed": 1,
               "submit_timeout_s": 1.0, "submit_attempts": 3}  # fmt: skip
@@ -40,6 +51,7 @@ def test_a_silent_robot_gets_the_hand_off_again_then_the_next_robot_and_its_copy
         fleet.layer.reachable = frozenset({"r1", "r2"})  # (their tokens, seen)
         client = fleet.query("above", Submit(request=COFFEE, request_id="client-1"))
         seen: set[int] = set()
+        _read_pools(fleet, {"r1": [], "r2": []}, seen)
         first = _next_ask(fleet, "srv/user", seen)
         silent = first.key.split("/")[1]
         other = "r2" if silent == "r1" else "r1"
@@ -80,3 +92,48 @@ def test_a_silent_robot_gets_the_hand_off_again_then_the_next_robot_and_its_copy
         assert f"placed f1-DeliverDrink on {other} after {silent} did not answer" in cancel.reason
         fleet.answer(cancel_ask, Accepted(task_id="t7-DeliverDrink"))
         assert fleet.layer.unsure == set()
+
+
+def test_a_starting_fleet_holds_requests_until_it_has_taken_back_its_robots_tasks():
+    config = {"robot": "fl", "name": "user", "robots": ["r1", "r2"], "policy": "random", "seed": 1,
+              "submit_timeout_s": 1.0, "recover_timeout_s": 60.0}  # fmt: skip
+    with MockLayer(FleetPeer, config, now_s=10) as fleet:
+        fleet.layer.reachable = frozenset({"r1", "r2"})
+        seen: set[int] = set()
+        cancel = fleet.query("above", Cancel(task_id="f7-DeliverDrink"))
+        submit = fleet.query("above", Submit(request=COFFEE, request_id="client-2"))
+        fleet.run()
+        assert fleet.replies(cancel) == [] and fleet.replies(submit) == []  # held: nothing is known yet
+        assert not any(a.key.endswith("srv/user") for a in fleet.session.asked)
+        on_r2 = Task(id="t3-DeliverDrink", request=COFFEE, subtasks=[], request_id="fl.f7-DeliverDrink.0")
+        _read_pools(fleet, {"r1": [], "r2": [PooledTask(task=on_r2, state="running", since_s=8)]}, seen)
+        # taken back: its status published again, its cancel forwarded to r2 under r2's id
+        assert [(s.task_id, s.state) for s in fleet.published("up")] == [("f7-DeliverDrink", "running")]
+        forwarded = _next_ask(fleet, "r2/srv/user", seen)
+        assert decode(forwarded.payload, UserRequest) == Cancel(task_id="t3-DeliverDrink")
+        # the new request counts on past it, with a hand-off id never used
+        hand = _next_ask(fleet, "srv/user", seen)
+        assert decode(hand.payload, UserRequest).request_id == "fl.f1008-DeliverDrink.0"  # type: ignore[union-attr]
+        fleet.answer(forwarded, Accepted(task_id="t3-DeliverDrink"))
+        fleet.run()
+        assert fleet.replies(cancel) == [Accepted(task_id="f7-DeliverDrink", robot="r2")]
+
+
+def test_a_robot_not_read_in_time_is_read_when_it_comes_and_a_cancel_meanwhile_says_try_again():
+    config = {"robot": "fl", "name": "user", "robots": ["r1", "r2"], "policy": "random", "seed": 1,
+              "submit_timeout_s": 1.0, "recover_timeout_s": 0.2}  # fmt: skip
+    with MockLayer(FleetPeer, config, now_s=10) as fleet:
+        seen: set[int] = set()
+        _read_pools(fleet, {"r1": []}, seen)  # r2 does not answer
+        time.sleep(0.3)
+        fleet.run()
+        assert fleet.layer.recovered and fleet.layer.unread == {"r2"}
+        cancel = fleet.query("above", Cancel(task_id="f4-GoTo"))
+        fleet.run()
+        (refused,) = fleet.replies(cancel)
+        assert refused.errors[0].code == "unavailable" and "r2" in refused.errors[0].detail
+        fleet.layer.next_read = 0.0  # (UNSURE_READ_S passed) r2 is read again, and answers
+        on_r2 = Task(id="t1-DeliverDrink", request=COFFEE, subtasks=[], request_id="fl.f4-DeliverDrink.1")
+        _read_pools(fleet, {"r2": [PooledTask(task=on_r2, state="done", since_s=9)]}, seen)
+        assert fleet.layer.unread == set()
+        assert ("f4-DeliverDrink", "done") in [(s.task_id, s.state) for s in fleet.published("up")]
