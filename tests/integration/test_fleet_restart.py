@@ -98,10 +98,10 @@ def test_a_killed_fleet_layer_takes_its_tasks_back_and_numbers_on_past_them(flee
     for task_id in every:
         assert len(copies.get(task_id, [])) == 1, (task_id, copies.get(task_id))  # one robot, one task there
         (robot, _, state) = copies[task_id][0]
-        assert robot == (placed.get(task_id) or reply.robot) and fleet.last(task_id).state == state  # type: ignore[union-attr]
+        assert robot == (placed.get(task_id) or reply.robot) and fleet.last(task_id).state == state
         ends = [s.state for s in fleet.of(task_id) if s.state in OVER]
         assert len(set(ends)) == 1, (task_id, ends)  # told over one way, never another after
-    assert fleet.last(later).state == "cancelled"  # type: ignore[union-attr]
+    assert fleet.last(later).state == "cancelled"
     assert all(s.state != "rejected" for s in fleet.statuses)
 
 

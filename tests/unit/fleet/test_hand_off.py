@@ -113,7 +113,7 @@ def test_a_starting_fleet_holds_requests_until_it_has_taken_back_its_robots_task
         assert decode(forwarded.payload, UserRequest) == Cancel(task_id="t3-DeliverDrink")
         # the new request counts on past it, with a hand-off id never used
         hand = _next_ask(fleet, "srv/user", seen)
-        assert decode(hand.payload, UserRequest).request_id == "fl.f1008-DeliverDrink.0"  # type: ignore[union-attr]
+        assert decode(hand.payload, UserRequest).request_id == "fl.f1008-DeliverDrink.0"
         fleet.answer(forwarded, Accepted(task_id="t3-DeliverDrink"))
         fleet.run()
         assert fleet.replies(cancel) == [Accepted(task_id="f7-DeliverDrink", robot="r2")]
