@@ -16,11 +16,15 @@ class Submit(Wire, frozen=True, kw_only=True, tag="submit", omit_defaults=True):
     answered gets that first answer again and creates nothing (the id is the client's to make
     unique, a UUID; the same id with another request is refused, ``reused_request_id``).
     ``client`` is who submits (a certificate's common name, the dashboard's caller), for the
-    per-client quota.  Both are left out when None, so an older peer reads a submit without them."""
+    per-client quota.  ``client_request_id``: a fleet's hand-off carries the request id its
+    client gave the fleet, which the robot's task keeps, so a restarted fleet answers a retry
+    of it with the first task.  Each is left out when None, so an older peer reads a submit
+    without them."""
 
     request: TaskRequest
     request_id: Name | None = None
     client: Name | None = None
+    client_request_id: Name | None = None
 
 
 class Cancel(Wire, frozen=True, kw_only=True, tag="cancel"):

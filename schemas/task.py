@@ -105,8 +105,10 @@ class Task(Wire, frozen=True, kw_only=True, omit_defaults=True):
 
     ``request_id`` is the submit's id (the hand-off's, :class:`~.requests.Submit`): the task
     layer's journal keeps it, so a retry of the same id finds this task even after a
-    restart.  ``client`` is who submitted it (the quotas count it).  Both are left out when
-    None (an older peer reads the task as before; a 0.2.0 journal's rows have neither)."""
+    restart.  ``client`` is who submitted it (the quotas count it).  ``client_request_id`` is
+    the request id a fleet was asked with, when the task came from a fleet's hand-off: a
+    restarted fleet reads it back from the pool.  Each is left out when None (an older peer
+    reads the task as before; a 0.2.0 journal's rows have none)."""
 
     id: Name
     request: TaskRequest
@@ -114,3 +116,4 @@ class Task(Wire, frozen=True, kw_only=True, omit_defaults=True):
     accepted_at_s: Seconds = 0
     request_id: Name | None = None
     client: Name | None = None
+    client_request_id: Name | None = None

@@ -44,6 +44,7 @@ from opportune.schemas.common import Error
 from opportune.schemas.fleet import Assignment, AssignmentAction, Policy, RobotQuote
 from opportune.schemas.map import Map
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
+from opportune.schemas.requests import Accepted
 from opportune.schemas.schedule import Schedule
 from opportune.schemas.solve import CheckFailed, Scheduled, SolveReply, SolverError
 from opportune.schemas.status import TaskStatus
@@ -109,6 +110,7 @@ class FleetTask:
     moving: str = ""  # why it is being moved ("" when it is not)
     moved: str = ""  # why it last moved: the reason its statuses carry until the robot gives one
     client: str | None = None  # who submitted it: each robot's per-client quota counts it
+    client_request_id: str | None = None  # the client's request id: each hand-off carries it
 
 
 @dataclass(frozen=True)
@@ -228,7 +230,8 @@ class Fleet:
                 task = Task(id=task_id, request=p.task.request, subtasks=subtasks, accepted_at_s=p.task.accepted_at_s)
             except CatalogError:  # a catalog changed since: the robot's own, under the fleet's id
                 task = msgspec.structs.replace(p.task, id=task_id, request_id=None)
-            ft = self.tasks[task_id] = FleetTask(task_id=task_id, request=p.task.request, task=task, client=p.task.client)
+            ft = self.tasks[task_id] = FleetTask(task_id=task_id, request=p.task.request, task=task, client=p.task.client,
+                                                 client_request_id=p.task.client_request_id)  # fmt: skip
         if ft.robot is not None and ft.robot_task_id is not None:
             self.by_robot.pop((ft.robot, ft.robot_task_id), None)
         ft.robot, ft.robot_task_id = now_at.robot, p.task.id
@@ -236,6 +239,9 @@ class Fleet:
         if p.state == "cancelled" and p.reason == OWNER_CANCEL:
             ft.owner_cancelled = True
         self.by_robot[(now_at.robot, p.task.id)] = task_id
+        if ft.client_request_id is not None:  # a retry of it: the first answer, the robot of its first hand-off
+            first = min(copies, key=lambda c: c.moves)
+            self.once.first(ft.client_request_id, ft.request, Accepted(task_id=task_id, robot=first.robot))
         status = TaskStatus(task_id=task_id, state=p.state, t_s=p.since_s,
                             expected_start_s=p.expected_start_s if p.state in ("scheduled", "running") else None,
                             expected_end_s=p.expected_end_s if p.state != "accepted" else None,
@@ -247,7 +253,8 @@ class Fleet:
         return statuses
 
     # -- a new request ----------------------------------------------------------
-    def new_task(self, request: TaskRequest, now: int, client: str | None = None) -> tuple[str, Task | Faults]:
+    def new_task(self, request: TaskRequest, now: int, client: str | None = None,
+                 request_id: str | None = None) -> tuple[str, Task | Faults]:  # fmt: skip
         """The fleet's id of the request, and the task to price, or every fault
         (the same checks as a robot's user layer: the catalog, the map, the window)."""
         self.count += 1
@@ -258,7 +265,8 @@ class Fleet:
         full = over_quota(self.quotas, request.owner, client, self._active(), "in this fleet")
         if full is not None:
             return task_id, Faults([full])
-        self.tasks[task_id] = FleetTask(task_id=task_id, request=request, task=task, client=client)
+        self.tasks[task_id] = FleetTask(task_id=task_id, request=request, task=task, client=client,
+                                        client_request_id=request_id)  # fmt: skip
         return task_id, task
 
     def priced_task(self, task_id: str, now: int) -> Task:

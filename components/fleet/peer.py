@@ -191,6 +191,7 @@ class Job:
     move: Move | None = None
     submit: Submit | None = None  # the client's submit (its request id: every retry that waits is answered too)
     hand_off: str | None = None  # the request id of the hand-off to the robots (Fleet.hand_off_id)
+    client_request_id: str | None = None  # the client's, carried by the hand-off (a restarted fleet reads it back)
 
 
 @dataclass
@@ -256,7 +257,8 @@ class FleetPeer(Layer):
             log.info("%s: %s; offered to %s", move.task_id, move.reason, ", ".join(move.candidates))
             self.jobs.put(Job(task_id=move.task_id, task=self.core.priced_task(move.task_id, now),
                               candidates=move.candidates, move=move,
-                              hand_off=self.core.hand_off_id(self.rt.config.robot, move.task_id)))  # fmt: skip
+                              hand_off=self.core.hand_off_id(self.rt.config.robot, move.task_id),
+                              client_request_id=self.core.tasks[move.task_id].client_request_id))  # fmt: skip
 
     def _alive(self, robot: str, up: bool, key: str) -> None:
         """A token of one of the robot's layers came or went: is the robot reachable?"""
@@ -374,7 +376,7 @@ class FleetPeer(Layer):
                 return answer
             case Waits():
                 return None  # answered with the first, when it is placed
-        task_id, task = self.core.new_task(request.request, now, request.client)
+        task_id, task = self.core.new_task(request.request, now, request.client, request.request_id)
         if isinstance(task, Faults):
             log.info("rejected %s for %s: %s", request.request.type, request.request.owner,
                      "; ".join(e.detail for e in task))  # fmt: skip
@@ -385,7 +387,8 @@ class FleetPeer(Layer):
                     self.link.reply(SERVICE, waiting, rejected)
             return rejected
         self.jobs.put(Job(task_id=task_id, task=task, candidates=tuple(self.config.robots), query=query,
-                          submit=request, hand_off=self.core.hand_off_id(self.rt.config.robot, task_id)))  # fmt: skip
+                          submit=request, hand_off=self.core.hand_off_id(self.rt.config.robot, task_id),
+                          client_request_id=request.request_id))  # fmt: skip
         return None  # answered when the task is placed
 
     def _cancel(self, request: Cancel, query: zenoh.Query) -> UserReply | None:
@@ -478,7 +481,8 @@ class FleetPeer(Layer):
         quotes = sorted(quotes + away, key=lambda q: job.candidates.index(q.robot))
         refused = [f"{q.robot}: {q.detail}" for q in quotes if q.cost is None]
         ft_client = job.submit.client if job.submit is not None else None
-        submit = Submit(request=job.task.request, request_id=job.hand_off, client=ft_client)
+        submit = Submit(request=job.task.request, request_id=job.hand_off, client=ft_client,
+                        client_request_id=job.client_request_id)  # fmt: skip
         for robot in order:
             answer = self._hand_off(robot, submit)
             if isinstance(answer, Accepted):

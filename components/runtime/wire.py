@@ -324,7 +324,7 @@ _UNREAD = frozenset({"invalid_field", "malformed_json"})
 
 
 # The fields 0.3.0 added to a submit (a 0.2.0 user layer refuses them as unknown)
-SUBMIT_FIELDS = ("request_id", "client")
+SUBMIT_FIELDS = ("request_id", "client", "client_request_id")
 
 
 def older_peer_refused(reply: Any, fields: tuple[str, ...]) -> bool:

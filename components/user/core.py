@@ -150,7 +150,7 @@ class UserLayer:
         self.once: Once[Any] = Once()  # each request id's first answer (once.py)
 
     def new_task(self, request: TaskRequest, now: int, request_id: str | None = None,
-                 client: str | None = None) -> tuple[str, Task | Faults]:  # fmt: skip
+                 client: str | None = None, client_request_id: str | None = None) -> tuple[str, Task | Faults]:  # fmt: skip
         """A new task id, and the task to hand down or every fault of the request.
 
         A rejected request has an id too, so that its status (rejected, and why)
@@ -160,8 +160,9 @@ class UserLayer:
         self.count += 1
         task_id = f"t{self.count}-{request.type}"
         task = checked_task(self.catalog, self.map, request, task_id, now)
-        if isinstance(task, Task) and (request_id is not None or client is not None):
-            task = msgspec.structs.replace(task, request_id=request_id, client=client)
+        if isinstance(task, Task) and (request_id is not None or client is not None or client_request_id is not None):
+            task = msgspec.structs.replace(task, request_id=request_id, client=client,
+                                           client_request_id=client_request_id)  # fmt: skip
         return task_id, task
 
     def accepted(self, task_id: str, now: int) -> list[TaskStatus]:

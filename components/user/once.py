@@ -106,6 +106,11 @@ class Once(Generic[W]):
         if request_id not in self.answers:
             self._keep(request_id, request, Accepted(task_id=task_id))
 
+    def first(self, request_id: str, request: TaskRequest, answer: Answer) -> None:
+        """The first answer of ``request_id``, as read back after a restart (a fleet's, from
+        the hand-off that carried it): it replaces one kept for that id."""
+        self._keep(request_id, request, answer)
+
     def _keep(self, request_id: str, request: TaskRequest, answer: Answer) -> None:
         self.answers[request_id] = (request, answer)
         self.answers.move_to_end(request_id)

@@ -169,7 +169,7 @@ class UserPeer(Layer):
 
     def _submit(self, submit: Submit, query: zenoh.Query) -> None:
         req, now = submit.request, self.link.rt.now_s()
-        task_id, task = self.core.new_task(req, now, submit.request_id, submit.client)
+        task_id, task = self.core.new_task(req, now, submit.request_id, submit.client, submit.client_request_id)
         if isinstance(task, Faults):
             log.info("rejected %s for %s: %s", req.type, req.owner, "; ".join(e.detail for e in task))
             said = self._publish(self.core.rejected(task_id, task, now, req))

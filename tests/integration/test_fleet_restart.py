@@ -57,13 +57,16 @@ def _fleet_copies(fleet: FleetRunning) -> dict[str, list[tuple[str, str, str]]]:
 
 def test_a_killed_fleet_layer_takes_its_tasks_back_and_numbers_on_past_them(fleet):
     placed: dict[str, str] = {}  # fleet id -> robot
+    asked: list[tuple[TaskRequest, Accepted]] = []  # as submitted, and the first answer
     requests = [goto("Lab", "Grace", end=1200), goto("MailRoom", "Bob", end=1200),  # under way soon
                 goto("Office203", "Frank", start=2400, end=6000), goto("Office101", "Alice", start=2400, end=6000),
                 TaskRequest(type="DeliverMessage", owner="Carol", latest_end_s=3000, priority=2, params={"person": "Bob"})]  # fmt: skip
     for k, request in enumerate(requests):
-        reply = fleet.client.submit(_now(fleet, request), request_id=f"before-{k}")
+        shifted = _now(fleet, request)
+        reply = fleet.client.submit(shifted, request_id=f"before-{k}")
         assert isinstance(reply, Accepted) and reply.robot, reply
         placed[reply.task_id] = reply.robot
+        asked.append((shifted, reply))
     fleet.until("a task under way", lambda: any(getattr(fleet.last(t), "state", None) == "running" for t in placed))
     before = {t: fleet.last(t) for t in placed}
     killed = next(p for p in fleet.launch.peers if p.name in ("user", "fleet/user"))
@@ -81,6 +84,10 @@ def test_a_killed_fleet_layer_takes_its_tasks_back_and_numbers_on_past_them(flee
     fleet.until("every task taken back", lambda: set(known()) >= set(placed))
     assert {t: r for t, r in known().items() if t in placed} == placed
     assert any(s.task_id in placed for s in fleet.statuses[heard_before:])  # statuses published again
+    # a client's retry of a request id the dead fleet answered: that answer, no second task
+    for k, (shifted, first) in enumerate(asked):
+        assert fleet.client.submit(shifted, request_id=f"before-{k}") == first
+    assert set(known()) == set(placed)
     # a new request gets an id never used, and its hand-off is taken (no reused request id on a robot)
     reply = fleet.client.submit(_now(fleet, goto("Office102", "Dave", start=2400, end=6000)), request_id="after-0")
     assert isinstance(reply, Accepted) and reply.task_id not in placed, reply

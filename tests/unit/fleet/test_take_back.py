@@ -9,6 +9,8 @@ import msgspec
 
 from opportune.components.fleet.core import Fleet, Forward
 from opportune.components.fleet.recovery import RESTART_GAP, hand_off_of
+from opportune.components.user.core import Faults
+from opportune.components.user.once import Again, New
 from opportune.schemas.requests import Accepted
 from tests.unit.cores import COFFEE, NOTE
 from tests.unit.fleet.test_core import goto, robot_world, status
@@ -89,6 +91,24 @@ def test_a_hand_off_seen_again_is_answered_with_the_first_task(office):
     # reading the same pool again changes nothing and publishes nothing new
     assert fleet.take_back("fl", "r1", r1.task.task_pool(0).tasks, 0) == []
     assert list(fleet.tasks) == [task_id] and fleet.by_robot == {("r1", there): task_id}
+
+
+def test_a_clients_request_id_seen_again_after_the_restart_is_answered_with_the_first_task(office):
+    r1 = robot_world(office, "r1")
+    before = Fleet(["r1"], r1.user.catalog, office)
+    task_id, _ = before.new_task(COFFEE, 0, None, "client-7")
+    assert before.tasks[task_id].client_request_id == "client-7"
+    made, task = r1.user.new_task(COFFEE, 0, before.hand_off_id("fl", task_id), None, "client-7")
+    assert not isinstance(task, Faults) and task.client_request_id == "client-7"  # the robot's task keeps it
+    assert isinstance(r1.task.add(task, 0), Accepted)
+    fleet = Fleet(["r1"], r1.user.catalog, office)
+    fleet.take_back("fl", "r1", r1.task.task_pool(0).tasks, 0)
+    # the client's retry, whose first answer the dead fleet never gave: the first task, nothing made
+    assert fleet.once.arrive("client-7", COFFEE, "retry") == Again(Accepted(task_id=task_id, robot="r1"))
+    reused = fleet.once.arrive("client-7", NOTE, "another")
+    assert isinstance(reused, Again) and reused.answer.errors[0].code == "reused_request_id"  # type: ignore[union-attr]
+    assert fleet.once.arrive("client-8", COFFEE, "new") == New()
+    assert list(fleet.tasks) == [task_id]
 
 
 def test_a_moved_task_is_followed_where_its_latest_hand_off_went(office):
