@@ -24,6 +24,7 @@ from opportune.components.domain.building import find_map
 from opportune.components.domain.layout import layout
 from opportune.components.recorder.channels import Channels, Record, liveliness_record
 from opportune.components.recorder.foxglove_scene import LOG_TOPIC, MAP_TOPIC, SCENE_TOPIC, FoxgloveView
+from opportune.components.recorder.writer import Heard, Token
 from opportune.components.runtime.session import open_session
 from opportune.schemas import topics
 from opportune.schemas.keys import ROOT, Keys, every_robot
@@ -104,28 +105,31 @@ def stream(
     alive: Sequence[str] = (),
     ready: Callable[[Stream], None] = lambda s: None,
 ) -> int:
-    inbox: queue.SimpleQueue[tuple[str, zenoh.Sample, int]] = queue.SimpleQueue()
+    inbox: queue.SimpleQueue[Heard | Token] = queue.SimpleQueue()  # what the callbacks hand the loop
     view = FoxgloveView(layout(find_map(map_name)) if map_name else None, map_every_s=1.0)
     channels = Channels(robot)
     out = Stream(port, host, f"opportune {robot}", channels)
     try:
         with open_session(profile, connect=list(connect), credentials=credentials, identity=identity) as session:
-            subs = [session.declare_subscriber(k, lambda s: inbox.put(("sample", s, time.time_ns())))
+            subs = [session.declare_subscriber(k, lambda s: inbox.put(Heard(str(s.key_expr), str(s.encoding),
+                                                                            s.payload.to_bytes(), time.time_ns(), None)))
                     for k in (keys or [f"{Keys(robot).base}/**"])]  # fmt: skip
-            subs += [session.liveliness().declare_subscriber(k, lambda s: inbox.put(("alive", s, time.time_ns())), history=True)
+            subs += [session.liveliness().declare_subscriber(
+                         k, lambda s: inbox.put(Token(str(s.key_expr), s.kind == zenoh.SampleKind.PUT, time.time_ns())),
+                         history=True)
                      for k in (alive or [Keys(robot).alive()])]  # fmt: skip
             ready(out)
             while not stop.is_set():
                 try:
-                    kind, sample, ns = inbox.get(timeout=0.1)
+                    item = inbox.get(timeout=0.1)
                 except queue.Empty:
                     continue
-                if kind == "sample":  # checked as the recorder checks it: a bad payload goes out as its refusal
-                    record = channels.sample(str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes(), ns, None)
+                if isinstance(item, Heard):  # checked as the recorder checks it: a bad payload goes out as its refusal
+                    record = channels.sample(item.key, item.encoding, item.payload, item.log_ns, None)
                     if record is None:
                         continue  # a layer's own schema, not told to a live stream: it is in the recording
                 else:
-                    record = liveliness_record(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT, ns)
+                    record = liveliness_record(item.key, item.alive, item.log_ns)
                 out.log(record)
                 for extra in view.records(record):
                     out.log(extra)

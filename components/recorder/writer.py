@@ -23,6 +23,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Protocol
 
@@ -126,8 +127,51 @@ class RecordingFile:
             self._stream.close()
 
 
-# What a callback hands over: (kind, key, encoding, payload, log_ns, publish_ns).
-Item = tuple[str, str, str, bytes, int, int | None]
+# What a callback hands the writer thread: one type each, matched on the type, never on a kind's name.
+@dataclass(frozen=True)
+class Heard:
+    """A sample, as it came (its payload checked by the writer thread, channels.py)."""
+
+    key: str
+    encoding: str
+    payload: bytes
+    log_ns: int
+    publish_ns: int | None
+
+
+@dataclass(frozen=True)
+class Token:
+    """A liveliness token appeared (``alive``) or went."""
+
+    key: str
+    alive: bool
+    log_ns: int
+
+
+@dataclass(frozen=True)
+class Told:
+    """A layer's answer on ``schema/<name>``: a :class:`TopicSchema`, to decode."""
+
+    payload: bytes
+    log_ns: int
+
+
+@dataclass(frozen=True)
+class Untold:
+    """No layer answered for schema ``name`` in time."""
+
+    name: str
+
+
+@dataclass(frozen=True)
+class Meta:
+    """A metadata record, written in turn."""
+
+    name: str
+    data: dict[str, str]
+
+
+Item = Heard | Token | Told | Untold | Meta
 
 
 class Sink(Protocol):
@@ -182,32 +226,23 @@ class ThreadedWriter:
     def on_sample(self, sample: Any) -> None:
         stamp = sample.timestamp
         publish_ns = int(stamp.get_time().timestamp() * 1e9) if stamp is not None else None
-        self.offer(
-            (
-                "sample",
-                str(sample.key_expr),
-                str(sample.encoding),
-                sample.payload.to_bytes(),
-                time.time_ns(),
-                publish_ns,
-            )
-        )
+        self.offer(Heard(str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes(), time.time_ns(), publish_ns))
 
     def on_liveliness(self, sample: Any) -> None:
         alive = sample.kind == zenoh.SampleKind.PUT
-        self.offer(("alive" if alive else "gone", str(sample.key_expr), "", b"", time.time_ns(), None))
+        self.offer(Token(str(sample.key_expr), alive, time.time_ns()))
 
     def told(self, payload: bytes) -> None:
         """A layer's answer on ``schema/<name>`` (a :class:`TopicSchema`), from any thread."""
-        self.offer(("schema", "", "", payload, time.time_ns(), None))
+        self.offer(Told(payload, time.time_ns()))
 
     def not_told(self, name: str) -> None:
         """No layer answered for ``name`` in time, from any thread."""
-        self.offer(("untold", name, "", b"", time.time_ns(), None))
+        self.offer(Untold(name))
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         """A metadata record, written in turn by the writer thread (the file is not shared)."""
-        self.queue.put(("meta", name, "", json.dumps(data).encode(), 0, None))
+        self.queue.put(Meta(name, dict(data)))
 
     # -- the writer thread ---------------------------------------------------
     def _drain(self) -> None:
@@ -232,28 +267,29 @@ class ThreadedWriter:
                 self.file.flush()
                 last_flush = time.monotonic()
 
-    def _records(self, item: Item) -> list[Record]:
-        kind, key, encoding, payload, log_ns, publish_ns = item
-        if kind == "sample":
-            record = self.channels.sample(key, encoding, payload, log_ns, publish_ns, self.ask)
-            return [record] if record is not None else []
-        if kind == "schema":
-            try:
-                return self.channels.learn(decode(payload, TopicSchema), log_ns)
-            except DecodeError as exc:
-                log.warning("a layer's schema answer does not decode: %s", exc)
-                return []
-        if kind == "untold":
-            return self.channels.not_told(key)
-        return [liveliness_record(key, kind == "alive", log_ns)]
+    def _records(self, item: Heard | Token | Told | Untold) -> list[Record]:
+        match item:
+            case Heard():
+                record = self.channels.sample(item.key, item.encoding, item.payload, item.log_ns, item.publish_ns,
+                                              self.ask)  # fmt: skip
+                return [record] if record is not None else []
+            case Told():
+                try:
+                    return self.channels.learn(decode(item.payload, TopicSchema), item.log_ns)
+                except DecodeError as exc:
+                    log.warning("a layer's schema answer does not decode: %s", exc)
+                    return []
+            case Untold():
+                return self.channels.not_told(item.name)
+            case Token():
+                return [liveliness_record(item.key, item.alive, item.log_ns)]
 
     def _write(self, item: Item) -> None:
-        kind, key = item[0], item[1]
-        if kind in ("sample", "alive", "gone"):
+        if isinstance(item, Heard | Token):
             self.received += 1
         try:
-            if kind == "meta":
-                self.file.metadata(key, json.loads(item[3]))
+            if isinstance(item, Meta):
+                self.file.metadata(item.name, item.data)
                 return
             for record in self._records(item):
                 self.file.add(record)
@@ -262,7 +298,9 @@ class ThreadedWriter:
                         self.file.add(extra)
         except Exception:
             self.failed += 1
-            log.exception("could not record a message on %s (failure %d)", key, self.failed)
+            where = (item.key if isinstance(item, Heard | Token) else item.name if isinstance(item, Untold | Meta)
+                     else "a schema answer")  # fmt: skip
+            log.exception("could not record a message on %s (failure %d)", where, self.failed)
 
     @property
     def written(self) -> int:

@@ -15,7 +15,7 @@ from opportune.components.recorder.channels import (
     Record,
     liveliness_record,
 )
-from opportune.components.recorder.writer import RecordingFile, ThreadedWriter
+from opportune.components.recorder.writer import Heard, RecordingFile, ThreadedWriter
 from opportune.components.replay.reading import read_recording
 from opportune.schemas.codec import encode
 from opportune.schemas.status import TaskStatus
@@ -66,7 +66,7 @@ def test_the_threaded_writer_loses_nothing_from_many_callback_threads(tmp_path):
 
     def burst(k: int) -> None:
         for i in range(2_000):
-            w.offer(("sample", f"opportune/r/data/status/t{k}", "application/json", payload, i, None))
+            w.offer(Heard(f"opportune/r/data/status/t{k}", "application/json", payload, i, None))
 
     threads = [threading.Thread(target=burst, args=(k,)) for k in range(4)]
     for t in threads:
