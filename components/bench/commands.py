@@ -9,6 +9,7 @@ arguments: a bench's module is imported when it runs, so ``opportune --help``
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 from opportune.components.runtime.datadir import results_dir
@@ -65,10 +66,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="tsptw: ready times as windows on the service start (exact), or relaxed into earliest starts"
         " (for a scheduler without service windows; components/bench/tsptw.py)",
     )
-    s.add_argument(
-        "--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)"
-    )
-    s.set_defaults(run=_solve)
+    _results(s, _solve)
     r = which.add_parser("reschedule", help="one task added to a solved pool: time to the new optimum")
     r.add_argument("--size", type=int, default=15, help="tasks in each solved pool")
     r.add_argument("--pools", type=int, default=24, help="how many pools")
@@ -79,10 +77,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default="both",
         help="pools on the office map, with wide windows, or both",
     )
-    r.add_argument(
-        "--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)"
-    )
-    r.set_defaults(run=_reschedule)
+    _results(r, _reschedule)
     # opportune bench recorder: recorder_bench.py
     r = which.add_parser(
         "recorder", help="the recorder's sustained rate with no loss, beside a bare subscriber"
@@ -152,8 +147,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     s.add_argument("--tmpfs-mib", type=int, default=64, help="the data folder's tmpfs (default 64 MiB)")
     s.add_argument("--no-tmpfs", action="store_true", help="the data folder on the machine's disk (no full disk)")
     s.add_argument("--no-dashboard", action="store_true", help="no dashboard attached")
-    s.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown, PNG)")
-    s.set_defaults(run=_soak)
+    _results(s, _soak, "the folder for the results (JSON, markdown, PNG)")
     # opportune bench chaos: chaos_bench.py
     c = which.add_parser(
         "chaos", help="kill each kind of peer at random moments of a busy mission; check no task is lost"
@@ -202,8 +196,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     b.add_argument("--client", help="every request from this one client (its Submit's client): with the "
                    "task layer's quota_per_client, the burst fills its quota, and one more request from "
                    "another client after it says whether the others are still served")
-    b.add_argument("--out", type=Path, default=results_dir(), help="where to write burst.json")
-    b.set_defaults(run=_burst)
+    _results(b, _burst, "where to write burst.json")
     # opportune bench limits: limits_bench.py
     b = which.add_parser(
         "limits", help="oversized solve requests: reply time against the limit, the next task's wait"
@@ -259,8 +252,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     f.add_argument("--in-flight", type=int, default=4, help="client threads of the burst")
     f.add_argument("--deployment", default="fleet", help="the fleet deployment to run")
-    f.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
-    f.set_defaults(run=_fleet)
+    _results(f, _fleet, "the folder for the results")
     # opportune bench ros2: ros2_bench.py
     r2 = which.add_parser("ros2", help="the ROS 2 bridge (the ros2 extra): goal-to-first-pose latency, per-move "
                           "overhead against the built-in simulation, the bridge's memory")  # fmt: skip
@@ -270,10 +262,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--domain", type=int, default=77, help="the ROS_DOMAIN_ID, unless the environment sets one"
     )
     r2.add_argument("--timeout", type=float, default=120.0, metavar="S", help="wall seconds a task may take")
-    r2.add_argument(
-        "--out", type=Path, default=results_dir(), help="the folder for the results (JSON, markdown)"
-    )
-    r2.set_defaults(run=_ros2)
+    _results(r2, _ros2)
     # opportune bench policies: policies_bench.py
     b = which.add_parser(
         "policies", help="repair policies side by side on seeded random missions (in process)"
@@ -288,8 +277,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     b.add_argument("--generator", default="uniform",
                    help="the mornings: uniform (mornings.py's morning) or rush (its rush_morning)")  # fmt: skip
     b.add_argument("--no-hindsight", action="store_true", help="skip each mission's hindsight bound")
-    b.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
-    b.set_defaults(run=_policies)
+    _results(b, _policies, "the folder for the results")
     # opportune bench dashboard: dashboard_bench.py
     d = which.add_parser(
         "dashboard",
@@ -307,8 +295,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     d.add_argument(
         "--every", type=float, default=4.0, metavar="S", help="a submission every S seconds (default 4)"
     )
-    d.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
-    d.set_defaults(run=_dashboard)
+    _results(d, _dashboard, "the folder for the results")
     # opportune bench cli: cli_bench.py
     c = which.add_parser(
         "cli", help="submit, status and cancel from the command line: latency against 1 and N robots"
@@ -324,8 +311,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="also time the git REF's command line (e.g. main): both installed from wheels, taking turns; "
         "results cli-before-after.json and .md",
     )
-    c.add_argument("--out", type=Path, default=results_dir(), help="the folder for the results")
-    c.set_defaults(run=_cli)
+    _results(c, _cli, "the folder for the results")
     # opportune bench mornings: mornings_bench.py
     m = which.add_parser(
         "mornings", help="seeded random mornings in process, each run twice (issue 19's figures)"
@@ -335,6 +321,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 # -- each bench's run: its module is imported only when it runs ------------------
+def _results(
+    bench: argparse.ArgumentParser,
+    run: Callable[[argparse.Namespace], int],
+    where: str = "the folder for the results (JSON, markdown)",
+) -> None:
+    """A bench's last two settings: ``--out``, where its results go, and what runs it."""
+    bench.add_argument("--out", type=Path, default=results_dir(), help=where)
+    bench.set_defaults(run=run)
+
+
 def _recorder(args: argparse.Namespace) -> int:
     from .recorder_bench import run
 
