@@ -21,6 +21,7 @@ or the board).  The board is shared with the web thread under one lock.
 
 from __future__ import annotations
 
+import functools
 import logging
 import sys
 import threading
@@ -42,7 +43,17 @@ from opportune.schemas.common import Error, Name
 from opportune.schemas.fleet import Assignment
 from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
-from opportune.schemas.requests import Accepted, Cancel, GetHistory, GetSnapshot, History, Rejected, Submit
+from opportune.schemas.requests import (
+    Accepted,
+    Cancel,
+    GetHistory,
+    GetSnapshot,
+    History,
+    Rejected,
+    Submit,
+    TaskLayerReply,
+    TaskLayerRequest,
+)
 from opportune.schemas.task import TaskRequest
 from opportune.schemas.version import EARLIER
 
@@ -69,14 +80,26 @@ ROBOT_ROLES: dict[str, topics.Topic] = {
 }
 
 
+ALIVE = watches()  # alive: every peer's token
+USER = asks(topics.USER_SERVICE)  # user: submit, cancel, history
+TASKS = asks(topics.TASK_SERVICE)  # tasks: a snapshot of the robot (or of the fleet)
+
+
+@functools.cache
+def robot_tasks(robot: str) -> Use[TaskLayerRequest, TaskLayerReply]:
+    """A fleet robot's ``srv/tasks`` (role ``<robot>.tasks``): a use of its own, the same for the
+    config that declares it and the layer that asks it (the link finds a role by its use)."""
+    return asks(topics.TASK_SERVICE)
+
+
 class DashboardConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     ROLES = {
         **{role: subscribes(topic) for role, topic in ROBOT_ROLES.items()},
         "status": subscribes(topics.STATUS),
         "assignments": subscribes(topics.ASSIGNMENTS),
-        "alive": watches(),
-        "user": asks(topics.USER_SERVICE),  # submit, cancel
-        "tasks": asks(topics.TASK_SERVICE),  # a snapshot of the robot (or of the fleet)
+        "alive": ALIVE,
+        "user": USER,
+        "tasks": TASKS,
     }
     robots: list[Name] = []  # a fleet's robots (their srv/tasks are asked for snapshots); [] one robot
     map: str = "office"
@@ -95,7 +118,7 @@ class DashboardConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
         """Its own roles, and for a fleet each robot's ``srv/tasks`` (``<robot>.tasks``): their snapshots."""
         own = super().roles()
         for robot in self.robots:
-            use = asks(topics.TASK_SERVICE)
+            use = robot_tasks(robot)
             own[f"{robot}.tasks"] = (use, use.default(Keys(robot)))
         return own
 
@@ -135,8 +158,10 @@ class Dashboard(Layer):
         self._form: Form = form_of(find_catalog(config.catalog), building)
         self.board = Board(config.robot, list(config.robots), Clock(epoch=0.0, speed=config.speed, day_start_s=0.0), self._layout)
         # whose snapshot to ask on which role: the namespace people address, and a fleet's robots
-        self.snapshot_roles = {config.robot: "tasks", **{r: f"{r}.tasks" for r in config.robots}}
-        for role in ["user", *self.snapshot_roles.values()]:
+        self.snapshot_roles: dict[str, Use[TaskLayerRequest, TaskLayerReply]] = {
+            config.robot: TASKS, **{r: robot_tasks(r) for r in config.robots}}
+        asked: list[Use[Any, Any]] = [USER, *self.snapshot_roles.values()]
+        for role in asked:
             link.asker(role)  # declared now, on this thread: the web threads then only ask
         # each role's values onto the board, typed by its topic (a Use finds its role by its topic)
         b = self.board
@@ -150,7 +175,7 @@ class Dashboard(Layer):
         link.receive(subscribes(topics.LOG), self._taking(b.take_log))
         link.receive(subscribes(topics.STATUS), self._taking(b.take_status))
         link.receive(subscribes(topics.ASSIGNMENTS), self._on_assignment)
-        link.watch("alive", self._on_alive)
+        link.watch(ALIVE, self._on_alive)
         self.hub = Hub()
         self.web = WebServer(make_app(self, self.hub, config.token), config.http_host, config.http_port)
         self.web.start()  # before the token: once the layer is alive, its page is served
@@ -208,9 +233,9 @@ class Dashboard(Layer):
                 with self.lock:
                     self.board.take_history(self.config.robot, list(reply.rejected))
                 return
-            log.warning("no history of refused requests from %s: %s", self.link.key("user"), reply)
+            log.warning("no history of refused requests from %s: %s", self.link.key(USER), reply)
 
-        self.link.ask("user", GetHistory(), self.config.ask_timeout_s, then)
+        self.link.ask(USER, GetHistory(), self.config.ask_timeout_s, then)
 
     # -- the layer's life -----------------------------------------------------------
     def start(self, now: float) -> None:
@@ -276,7 +301,7 @@ class Dashboard(Layer):
             if isinstance(request, Submit) and older_peer_refused(reply, SUBMIT_FIELDS):
                 # a user layer of 0.2.0 or earlier: the submit again without what it does not know
                 log.warning("the user layer is of Opportune %s: submitted without a request id", EARLIER)
-                self.link.ask("user", Submit(request=request.request), self.config.ask_timeout_s, then)
+                self.link.ask(USER, Submit(request=request.request), self.config.ask_timeout_s, then)
                 return
             if isinstance(reply, Accepted | Rejected):
                 done(reply)
@@ -284,9 +309,9 @@ class Dashboard(Layer):
                 done(Rejected(errors=[reply]))
             else:
                 done(Rejected(errors=[Error(code="bad_reply", detail=f"unexpected {type(reply).__name__}",
-                                            where=self.link.key("user"))]))  # fmt: skip
+                                            where=self.link.key(USER))]))  # fmt: skip
 
-        self.link.ask("user", request, self.config.ask_timeout_s, then)
+        self.link.ask(USER, request, self.config.ask_timeout_s, then)
 
 
 def main(argv: list[str] | None = None) -> int:
