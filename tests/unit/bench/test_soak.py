@@ -6,8 +6,10 @@ from __future__ import annotations
 import os
 
 from opportune.components.bench.soak.holders import Holders
-from opportune.components.bench.soak.plan import DAY_S, soak_plan
+from opportune.components.bench.soak.plan import DAY_S, SURE_AT_S, SoakKill, soak_plan
 from opportune.components.bench.soak.probe import parse_status, usage
+from opportune.components.bench.soak.report import FLAT, peer_figures
+from opportune.components.bench.soak.run import Sample, SoakResult
 from opportune.components.world.scenario import Cancellation, Submission
 from opportune.schemas.fleet import Assignment
 from opportune.schemas.pool import PooledTask, TaskPool
@@ -28,10 +30,22 @@ def test_a_soak_is_mornings_one_after_another_the_same_for_a_seed() -> None:
     assert len(names) == plan.scenario.requests  # unique over the days
     cancels = [e for e in plan.scenario.events if isinstance(e, Cancellation)]
     assert all(c.name in names for c in cancels)
-    assert len(plan.kills) == 6 and all(k.peer in ("user", "r1/task") for k in plan.kills)
-    assert [k.at_s // DAY_S for k in plan.kills] == [0, 0, 1, 1, 2, 2]
+    drawn = soak_plan(3, seed=7, victims=["user", "r1/task"], kills_per_day=2, sure=())
+    assert len(drawn.kills) == 6 and all(k.peer in ("user", "r1/task") for k in drawn.kills)
+    assert [k.at_s // DAY_S for k in drawn.kills] == [0, 0, 1, 1, 2, 2]
+    assert sorted(plan.kills, key=str) == sorted([*drawn.kills, SoakKill(at_s=DAY_S + SURE_AT_S, peer="user")], key=str)
+    assert [k.at_s for k in plan.kills] == sorted(k.at_s for k in plan.kills)
     assert plan.full_disk is not None and plan.full_disk[0] // DAY_S == 1  # the middle day
     assert soak_plan(1, seed=7, victims=[], full_disk=False).full_disk is None
+
+
+def test_the_fleet_layer_is_killed_once_whatever_the_draw() -> None:
+    plan = soak_plan(2, seed=3, victims=["user", "r1/task", "r2/task"], kills_per_day=0)
+    assert plan.kills == [SoakKill(at_s=DAY_S + SURE_AT_S, peer="user")]
+    assert soak_plan(1, seed=1, victims=["user"], kills_per_day=0).kills == [SoakKill(at_s=SURE_AT_S, peer="user")]
+    assert soak_plan(2, seed=1, victims=["r1/task"], kills_per_day=0).kills == []  # spared (--spare user)
+    plan = soak_plan(7, seed=12458, victims=["user", "recorder", "r1/task"])
+    assert [k for k in plan.kills if k.peer == "user" and k.at_s == DAY_S + SURE_AT_S]
 
 
 def _pool(robot: str, t: int, *held: tuple[str, str]) -> TaskPool:
@@ -71,3 +85,21 @@ def test_what_proc_says_of_a_process() -> None:
     me = usage(os.getpid())
     assert me is not None and me.rss_kib > 1000 and me.threads >= 1 and me.open_files >= 3
     assert usage(2**22 + 12345) is None  # above pid_max: no such process
+
+
+def test_the_level_is_the_median_of_two_hours_so_a_restart_then_is_no_growth() -> None:
+    plan = soak_plan(2, seed=1, victims=[], full_disk=False)
+    result = SoakResult(plan=plan, robots=1, speed=1200)
+
+    def at(mission_s: int, rss_kib: int, threads: int = 12) -> Sample:
+        return Sample(wall_s=0, mission_s=mission_s, peers={"r1/scheduler": (rss_kib, 60, threads)},
+                      recordings=0, recording_files=0, journal=0, free=0)  # fmt: skip
+
+    levels = [76_000, 9_900, 76_000, 76_500, 76_200]  # the second sample: the peer was killed and starting
+    result.samples = [at(3600, 20_000), *(at(DAY_S + 1200 * k, rss) for k, rss in enumerate(levels))]
+    result.samples.append(at(DAY_S + 5 * 3600, 76_800, threads=36))  # a burst of Zenoh's threads after a reconnect
+    f = peer_figures(result)["r1/scheduler"]
+    assert f["rss_mib_level"] == round(76_000 / 1024, 1) and f["rss_growth"] == round(76_800 / 76_000 - 1, 3)
+    assert (f["threads_level"], f["threads_max_after"], f["threads_last"]) == (12, 36, 36)
+    result.samples.append(at(DAY_S + 6 * 3600, 91_300))  # a step after the level: +20 %
+    assert peer_figures(result)["r1/scheduler"]["rss_growth"] > FLAT
