@@ -329,8 +329,8 @@ class Fleet:
             self.tasks.pop(task_id, None)
             for key in [k for k, v in self.by_robot.items() if v == task_id]:
                 del self.by_robot[key]
-            for key in [k for k, v in self.handed.items() if v == task_id]:
-                del self.handed[key]
+            for hand_off in [k for k, v in self.handed.items() if v == task_id]:
+                del self.handed[hand_off]
 
     def snapshot(self, fleet: str, now: int) -> Snapshot:
         """The fleet's tasks as one pool (``opportune status --robot <fleet>``);

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import statistics
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,7 @@ def level_at(result: SoakResult) -> int:
 FLAT = 0.10  # within 10 % of that level: flat
 
 
-def _level(after: list[tuple[int, ...]], since: int) -> tuple[int, ...]:
+def _level(after: Sequence[tuple[float, ...]], since: int) -> tuple[int, ...]:
     window = [x for x in after if x[0] < since + LEVEL_FOR_S] or after[:1]
     return tuple(int(statistics.median(x[k] for x in window)) for k in range(len(window[0])))
 

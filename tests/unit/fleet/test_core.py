@@ -250,6 +250,7 @@ def test_a_fleet_that_runs_for_weeks_keeps_its_newest_finished_tasks_not_its_his
     assert len(fleet.tasks) == FINISHED_KEPT + 1 and open_id in fleet.tasks
     assert len(fleet.by_robot) == FINISHED_KEPT + 1 and len(fleet.handed) <= FINISHED_KEPT
     assert len(fleet.snapshot("fleet", 1000).pool.tasks) == FINISHED_KEPT + 1
+    assert first is not None
     assert isinstance(fleet.cancel(first), Error) and first not in fleet.tasks
     out, _ = fleet.on_status("r1", TaskStatus(task_id="t-open", state="running", t_s=1000), 1000)
     assert [(s.task_id, s.state) for s in out] == [(open_id, "running")]  # still followed
