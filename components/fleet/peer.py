@@ -40,7 +40,7 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import msgspec
 import zenoh
@@ -124,6 +124,8 @@ def robot_roles(robot: str) -> RobotRoles:
                       solve=asks(topics.SOLVE_SERVICE), status=subscribes(topics.STATUS), alive=watches())  # fmt: skip
 
 NEEDED = frozenset({"scheduler", "task", "user"})  # a robot's layers a quote and a submit go to
+# what a pricing asked: the robot's quote, then its pool solved without the task and with it
+Asked = Literal["quote", "without", "with"]
 UNSURE_READ_S = 5.0  # how often the pool of a robot that did not answer a hand-off is read, until it comes
 
 
@@ -451,7 +453,7 @@ class FleetPeer(Layer):
         waits on another's, and the time is the slowest robot's, not the sum."""
         start = time.monotonic()
         deadline = start + self.config.quote_timeout_s
-        answers: queue.Queue[tuple[str, str, Any]] = queue.Queue()
+        answers: queue.Queue[tuple[str, Asked, Any]] = queue.Queue()
         pricing = {r: Pricing(robot=r, started=start) for r in robots}
         for robot in robots:
             self.link.asker(self.robot_roles[robot].tasks).ask_then(
@@ -480,8 +482,8 @@ class FleetPeer(Layer):
                      asked[len(asked) // 2], asked[-1], whole[len(whole) // 2], whole[-1])  # fmt: skip
         return [pricing[r].result for r in robots]  # type: ignore[misc]
 
-    def _step(self, p: Pricing, what: str, answer: Any, deadline: float,
-              answers: queue.Queue[tuple[str, str, Any]]) -> RobotQuote | None:  # fmt: skip
+    def _step(self, p: Pricing, what: Asked, answer: Any, deadline: float,
+              answers: queue.Queue[tuple[str, Asked, Any]]) -> RobotQuote | None:  # fmt: skip
         """One answer of a robot's quote: its price once it is complete, else None (more to come)."""
         took = time.monotonic() - p.started
         if what == "quote":
@@ -498,7 +500,8 @@ class FleetPeer(Layer):
             left = deadline - time.monotonic()
             if left <= 0:
                 return RobotQuote(robot=p.robot, detail="no solve: the quote's time ran out", took_s=took)
-            for which, request in (("without", answer.without), ("with", answer.with_task)):
+            solves: tuple[tuple[Asked, SolveRequest], ...] = (("without", answer.without), ("with", answer.with_task))
+            for which, request in solves:
                 request = self._quoted(request)
                 self.link.asker(self.robot_roles[p.robot].solve).ask_then(
                     request, left, functools.partial(_hand, answers, p.robot, which))  # fmt: skip
@@ -525,7 +528,7 @@ class FleetPeer(Layer):
         self.cancels.shutdown(wait=False, cancel_futures=True)
 
 
-def _hand(answers: queue.Queue[tuple[str, str, Any]], robot: str, what: str, answer: Any) -> None:
+def _hand(answers: queue.Queue[tuple[str, Asked, Any]], robot: str, what: Asked, answer: Any) -> None:
     """An answer to one of a pricing's questions, onto the worker's queue (a Zenoh thread calls it)."""
     answers.put((robot, what, answer))
 

@@ -43,7 +43,7 @@ from opportune.schemas.records import GetSchema, TopicSchema
 
 from .bounds import Limits
 from .channels import Channels
-from .rotation import Rotation
+from .rotation import Change, Rotation
 from .writer import CHUNK_BYTES, FLUSH_S, ThreadedWriter
 
 log = logging.getLogger("opportune.recorder")
@@ -119,7 +119,7 @@ class RecorderPeer:
         self.wall0 = time.monotonic()
         log.info("recording %s to %s", ", ".join(keys + alive), self.path)
 
-    def _say(self, kind: str, text: str) -> None:
+    def _say(self, kind: Change, text: str) -> None:
         """What the files did (from the writer thread): a stop or start of the recording
         is said once in the log and on data/events; a split or a deletion in the log."""
         if kind in ("split", "deleted"):

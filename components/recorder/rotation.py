@@ -23,7 +23,7 @@ import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from .bounds import Floor, Kept, Limits, expired, name_of, part_path, series_of, split_due
 from .writer import CHUNK_BYTES, RecordingFile
@@ -33,7 +33,8 @@ log = logging.getLogger("opportune.recorder")
 SPACE_EVERY_S = 1.0  # how often the free space is looked at (a statvfs: cheap)
 RETAIN_EVERY_S = 60.0  # how often retention by age is applied between splits
 
-Say = Callable[[str, str], None]  # ("stop" | "start" | "split" | "deleted", what happened)
+Change = Literal["stop", "start", "split", "deleted"]  # what the files did
+Say = Callable[[Change, str], None]  # the change, and what happened
 
 
 def free_bytes(folder: Path) -> int:
