@@ -4,8 +4,8 @@ Two small layers are written to files and mypy is run on them with the
 project's settings, as .ci/typecheck runs it: one whose handlers and values
 fit its roles' topics (no error), and one that receives poses with a handler
 of robot states, publishes a pose where a state goes, answers solves with a
-task layer's reply and offers the wrong state upward.  mypy must name each of
-those lines, and only them."""
+task layer's reply, offers the wrong state upward and posts a string to an inbox
+of counts.  mypy must name each of those lines, and only them."""
 
 from __future__ import annotations
 
@@ -45,8 +45,13 @@ class Fits(Layer):
         link.receive(POSES, self.on_pose)
         link.answer(SOLVE, self.on_solve)
         self.up = link.upward(UP, period_s=1.0)
+        self.counts = link.inbox(self.on_count)
+
+    def on_count(self, n: int) -> None:
+        pass
 
     def on_pose(self, pose: Pose, sample: zenoh.Sample) -> None:
+        self.counts.post(1)
         self.link.publish(UP, RobotState(robot=pose.robot, t_s=int(pose.t_s), location=pose.to_location))
         self.up.offer(RobotState(robot=pose.robot, t_s=int(pose.t_s), location=pose.to_location))
 
@@ -62,9 +67,14 @@ class Mistyped(Layer):
         link.receive(POSES, self.on_state)  # MISTYPED: a handler of states on a role of poses
         link.answer(SOLVE, self.on_solve)  # MISTYPED: a task layer's reply to a solve
         self.up = link.upward(UP, period_s=1.0)
+        self.counts = link.inbox(self.on_count)
+
+    def on_count(self, n: int) -> None:
+        pass
 
     def on_state(self, state: RobotState, sample: zenoh.Sample) -> None:
         pose = Pose(robot="r", t_s=0.0, from_location="A", to_location="B")
+        self.counts.post("one")  # MISTYPED: a string posted to a handler of counts
         self.link.publish(UP, pose)  # MISTYPED: a pose where the robot's state goes
         self.up.offer(pose)  # MISTYPED: the same, upward
 
@@ -97,5 +107,5 @@ def test_mypy_finds_each_handler_and_value_of_the_wrong_type_and_nothing_in_a_la
     assert not [e for e in errors if e.startswith("fits.py")], report
     flagged = {int(m.group(1)) for e in errors if (m := re.match(r"mistyped\.py:(\d+): error", e))}
     meant = {n for n, line in enumerate(MISTYPED.splitlines(), 1) if "# MISTYPED" in line}
-    assert len(meant) == 4 and flagged == meant, report
+    assert len(meant) == 5 and flagged == meant, report
     assert 'incompatible type "Pose"; expected "RobotState"' in report, report
