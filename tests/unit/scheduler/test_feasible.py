@@ -69,7 +69,7 @@ def test_the_scheduler_returns_a_schedule_for_a_pool_no_construction_fits():
     assert isinstance(reply, Scheduled) and reply.first_schedule_s is not None
 
 
-def _route_problem(kind: str, size: int, seed: int):  # type: ignore[no-untyped-def]
+def _route_problem(kind: str, size: int, seed: int):
     from opportune.components.bench.routes import RouteGenerator
     from opportune.components.scheduler.problem import build_problem
     from opportune.schemas.solve import SolveOptions

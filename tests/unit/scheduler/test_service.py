@@ -153,7 +153,7 @@ def test_a_persons_not_before_in_a_request_is_kept_by_the_schedule_and_the_robot
 
     replies = []
 
-    def checked(request: SolveRequest):  # type: ignore[no-untyped-def]
+    def checked(request: SolveRequest):
         reply = solve_request(request)
         if isinstance(reply, Scheduled) and reply.entries:
             assert validate_reply(request.subtasks, request.map, request.state, request.now_s, reply,
