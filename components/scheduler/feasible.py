@@ -12,7 +12,9 @@ move), and then by its cost; the scores compare lexicographically, so the
 objective only decides between orders that break the windows equally.
 
 Moves shift one subtask, or two consecutive ones (a make and its delivery,
-a pick-up and its drop), to another place.  Around a violated place (the
+a pick-up and its drop), to another place; at an overshot cool-down, the
+make step later, and the whole chain put together (each step right after the
+one before) at each place near it.  Around a violated place (the
 first, else the next few): it earlier, or one before it later ("make
 room").  The best move that lowers the score is taken; when none does,
 every shift and swap of the subtasks near a violation is tried; when none
@@ -356,10 +358,40 @@ class Mender:
             score = self._try(cand, first, last, limit)
             if score is not None:
                 found, limit = (score, cand), score
+        if d is not None and self.cool[k] is not None and self.viol[r] % _WINDOW:
+            for cand, first, last in self._compacted(k):
+                score = self._try(cand, first, last, limit)
+                if score is not None:
+                    found, limit = (score, cand), score
         if found is None:
             return False
         self._adopt(found[1])
         return True
+
+    def _compacted(self, k: int) -> list[tuple[list[int], int, int]]:
+        """The chain of ``k`` (what it depends on, back to the first, and what depends on
+        those) put together, one step right after the other, at each place from a few
+        before its first step to where its last one is: a drink made and handed over at
+        once, when the subtasks between them overshoot its cool-down."""
+        root = k
+        while self.dep[root] is not None:
+            root = self.dep[root]  # type: ignore[assignment]
+        chain, todo = [], [root]
+        while todo:
+            x = todo.pop()
+            chain.append(x)
+            todo.extend(self.dependents[x])
+        if len(chain) < 2:
+            return []
+        chain.sort(key=lambda x: self.pos[x])
+        inside = set(chain)
+        rest = [x for x in self.order if x not in inside]
+        a, b = self.pos[chain[0]], self.pos[chain[-1]]
+        out = []
+        for q in range(max(0, a - 2 * _NEAR), min(len(rest), b - len(chain) + 1) + 1):
+            cand = rest[:q] + chain + rest[q:]
+            out.append((cand, min(a, q), max(b, q + len(chain) - 1)))
+        return out
 
     def _step_wide(self, deadline: float) -> bool:
         """At a local optimum of the moves around a violation: every shift of a

@@ -108,6 +108,30 @@ def test_a_move_scored_from_its_changed_places_scores_as_the_whole_order_timed_a
     assert checked > 200
 
 
+def test_a_chain_put_together_keeps_its_order_and_is_scored_as_timed_again():
+    """The move for a cool-down overshot: the drink's chain, one step right after the other, at
+    each place near it; every dependency kept, each scored as the whole order timed again."""
+    _, p = _route_problem("chains", 60, 2)
+    mender = Mender(p, heuristic.closest_orders(p))
+    far = (1 << 62, 1 << 62)
+    cooled = [k for k in range(p.n) if p.cooldown[k] is not None]
+    assert cooled
+    tried = 0
+    for k in cooled:
+        for cand, first, last in mender._compacted(k):
+            assert sorted(cand) == list(range(p.n))
+            where = {x: r for r, x in enumerate(cand)}
+            assert all(p.depends[x] is None or where[p.depends[x]] < where[x] for x in cand)
+            assert cand[:first] == mender.order[:first] and cand[last + 1 :] == mender.order[last + 1 :]
+            scored = mender._try(cand, first, last, far)
+            current = list(mender.order)
+            mender._adopt(cand)
+            assert scored == mender.score
+            mender._adopt(current)
+            tried += 1
+    assert tried > 20
+
+
 @pytest.mark.parametrize(("kind", "seed"), [("chains", 1), ("day", 0)])
 def test_the_second_generators_pools_of_200_are_mended(kind, seed):
     from opportune.components.scheduler.preprocess import derive
