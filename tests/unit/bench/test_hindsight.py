@@ -1,14 +1,24 @@
 """The hindsight bound (components/bench/hindsight.py): every request known from the
-start, none started before its arrival; on a tiny morning whose bound is known."""
+start, none started before its arrival, the world's hindrances lifted; on a tiny
+morning whose bound is known."""
 
 from __future__ import annotations
 
-from opportune.components.bench.hindsight import HINDSIGHT_POLICY, bound, done_names, foreknown, share
+from opportune.components.bench.hindsight import (
+    HINDRANCES,
+    HINDSIGHT_POLICY,
+    bound,
+    done_names,
+    flattened,
+    foreknown,
+    share,
+)
 from opportune.components.bench.mornings import morning
 from opportune.components.bench.play import measure, play
-from opportune.components.world.scenario import Cancellation, Scenario, Submission
+from opportune.components.world.scenario import Cancellation, Change, Scenario, Submission
 from opportune.schemas.solve import SolveOptions
 from opportune.schemas.task import TaskRequest
+from opportune.schemas.world import BlockPath, ObjectLost, PersonSeen, UnblockPath, VipArrives, VipLeaves
 
 # Home -> Reception 240 s, Home -> Office103 300 s, Reception -> Office103 420 s; a visit 60 s.
 # A (priority 1) arrives at 0, to be done by 6:40 at the Reception; B (priority 3) arrives at
@@ -40,11 +50,26 @@ def test_every_request_is_known_at_0_never_starting_before_it_arrived():
     arrivals = {e.name: e for e in m.events if isinstance(e, Submission)}
     subs = [e for e in known.events if isinstance(e, Submission)]
     assert subs and all(e.at_s == 0 for e in subs)
-    assert {e.name for e in subs} == set(arrivals) - cancelled
+    assert cancelled and {e.name for e in subs} <= set(arrivals)
     assert all(e.request.earliest_start_s >= arrivals[e.name].at_s for e in subs)
+    cancels = {e.name: e.at_s for e in m.events if isinstance(e, Cancellation)}
+    for e in subs:  # a request its owner cancels: known to end at the cancel, so done before it or never
+        assert e.request.latest_end_s == min(arrivals[e.name].request.latest_end_s, cancels.get(e.name, 10**9))
+    assert set(arrivals) - {e.name for e in subs} <= cancelled
     assert not any(isinstance(e, Cancellation) for e in known.events)
     others = [e for e in m.events if not isinstance(e, Submission | Cancellation)]
-    assert [e for e in known.events if not isinstance(e, Submission)] == others  # the world at its own times
+    kept = [e for e in others if isinstance(e.change, VipArrives | VipLeaves)]
+    assert kept and [e for e in known.events if not isinstance(e, Submission)] == kept  # VIPs at their own times
+
+
+def test_the_hindrances_known_in_advance_are_lifted():
+    # morning 5 has a blocked path, a theft or a person met: none of them is in the
+    # hindsight morning (a relaxation: the bound is an upper limit of the real morning's)
+    m = morning(5)
+    hindrances = [e for e in m.events if isinstance(e, Change) and isinstance(e.change, HINDRANCES)]
+    assert any(isinstance(e.change, BlockPath) for e in hindrances)
+    assert not any(isinstance(e, Change) and isinstance(e.change, HINDRANCES) for e in foreknown(m).events)
+    assert set(HINDRANCES) == {BlockPath, UnblockPath, ObjectLost, PersonSeen}
 
 
 def test_a_policys_share_of_the_bound():
@@ -67,3 +92,11 @@ def test_what_a_policy_achieved_online_is_a_floor_of_the_bound():
     b = bound(TWO_GOTOS, FAST, achieved=[0.9])  # (as if a policy had done more: its run is knowable too)
     assert b.weighted_done == 0.9 and b.searched == 0.75 and b.done == -1
     assert bound(TWO_GOTOS, FAST, achieved=[0.25]).weighted_done == 0.75
+
+
+def test_flattened_the_bound_counts_tasks():
+    # every priority 1: A and B weigh the same, and one of two done is a share of 0.5
+    flat = flattened(TWO_GOTOS)
+    assert all(e.request.priority == 1 for e in flat.events if isinstance(e, Submission))
+    b = bound(flat, FAST)
+    assert b.weighted_done == 0.5 and b.done == 1 and b.share_done == 0.5 and b.requests == 2
