@@ -158,3 +158,15 @@ def test_a_task_made_since_the_restart_is_not_taken_back_from_a_stale_copy(offic
     stale = msgspec.structs.replace(r1.task.task_pool(0).tasks[0], state="cancelled")
     assert fleet.take_back("fl", "r1", [stale], 0) == []
     assert fleet.tasks[task_id].status is None or fleet.tasks[task_id].status.state != "cancelled"  # type: ignore[union-attr]
+
+
+def test_a_task_its_robot_gave_up_while_the_fleet_was_down_stays_cancelled(office):
+    r1 = robot_world(office, "r1")
+    before = Fleet(["r1", "r2"], r1.user.catalog, office)
+    task_id, there = _placed(before, r1, "r1", COFFEE)
+    r1.task.cancel(there, "the pool changed", 5)  # given up while no fleet heard it
+    fleet = Fleet(["r1", "r2"], r1.user.catalog, office)
+    (said,) = fleet.take_back("fl", "r1", r1.task.task_pool(6).tasks, 6)
+    assert (said.task_id, said.state, said.reason) == (task_id, "cancelled", "the pool changed")
+    # r1 says it again (its pool read once more when it is reachable): no move, nothing new
+    assert fleet.on_status("r1", status("cancelled", "the pool changed", task_id=there, t=5), 7) == ([], None)
