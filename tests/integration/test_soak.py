@@ -1,7 +1,7 @@
 """The soak, shortened for CI: a simulated day of a fleet of two at x1200, peers killed and (where a
 private tmpfs can be mounted) the data folder's disk filled for an hour of the morning
-(components/bench/soak/, ``opportune bench soak``).  The fleet layer itself is spared: it keeps no
-journal yet, so a restart forgets the tasks it placed (the full soak kills it, and reports that).
+(components/bench/soak/, ``opportune bench soak``).  The fleet layer is killed too, once, while it
+holds tasks it handed on: restarted, it takes them back from the robots' pools.
 
 Checked: no task lost, held by two robots or told one thing and then another, on the fleet and on
 each robot; every process measured from start to end; the recorder said its stop and its start
@@ -24,7 +24,7 @@ pytestmark = pytest.mark.slow  # a deployment of eleven processes for a minute
 def test_a_simulated_day_loses_nothing_and_the_recorder_stops_and_starts_once(tmp_path: Path) -> None:
     r = subprocess.run(
         [sys.executable, "-m", "opportune.components.cli", "bench", "soak", "--days", "1", "--robots", "2",
-         "--seed", "3", "--spare", "user", "--out", str(tmp_path), "--limit", "300", "--no-dashboard"],
+         "--seed", "3", "--out", str(tmp_path), "--limit", "300", "--no-dashboard"],
         capture_output=True, text=True, timeout=420,
     )  # fmt: skip
     print(r.stdout[-4000:], r.stderr[-4000:])
@@ -35,7 +35,7 @@ def test_a_simulated_day_loses_nothing_and_the_recorder_stops_and_starts_once(tm
     assert d["not_ended"] == [] and d["two_subtasks_at_once"] == []
     assert d["robot_tasks_lost"] == [] and d["robot_replies_contradicted"] == []
     killed = [k for k in d["kills"] if "skipped" not in k]
-    assert len(killed) == 2 and all(k["peer"] != "user" for k in killed)
+    assert len(killed) == 3 and any(k["peer"] == "user" for k in killed), killed  # the fleet layer among them
     labels = set(d["peers"])
     assert {"user", "recorder"} <= labels and sum(1 for x in labels if x.endswith("/task")) == 2
     assert all(f["samples"] >= 5 for f in d["peers"].values())
