@@ -111,6 +111,9 @@ class FleetTask:
     moved: str = ""  # why it last moved: the reason its statuses carry until the robot gives one
     client: str | None = None  # who submitted it: each robot's per-client quota counts it
     client_request_id: str | None = None  # the client's request id: each hand-off carries it
+    # taken back from a robot read late, after a retry of its client's request id made another
+    # task meanwhile (that one's id, or "being placed"): cancelled there, one task for one request
+    superseded_by: str = ""
 
 
 @dataclass(frozen=True)
@@ -190,9 +193,15 @@ class Fleet:
         out: list[tuple[str, str]] = []
         for p in pooled:
             task_id = self.handed.get(p.task.request_id or "")
-            if task_id is None or (robot, p.task.id) in self.by_robot or p.state not in ("accepted", "scheduled", "running"):
+            if task_id is None or p.state not in ("accepted", "scheduled", "running"):
                 continue
             ft = self.tasks.get(task_id)
+            if ft is not None and ft.superseded_by and self.by_robot.get((robot, p.task.id)) == task_id:
+                out.append((p.task.id, f"a retry of request id {ft.client_request_id} made {ft.superseded_by} "
+                                       f"while the fleet had not read {robot}: one task for one request"))  # fmt: skip
+                continue
+            if (robot, p.task.id) in self.by_robot:
+                continue
             if ft is None:
                 out.append((p.task.id, f"the fleet refused {task_id} after {robot} did not answer its hand-off"))
             elif not ft.moving and ft.robot is not None:
@@ -232,6 +241,8 @@ class Fleet:
                 task = msgspec.structs.replace(p.task, id=task_id, request_id=None)
             ft = self.tasks[task_id] = FleetTask(task_id=task_id, request=p.task.request, task=task, client=p.task.client,
                                                  client_request_id=p.task.client_request_id)  # fmt: skip
+            ft.superseded_by = self._made_since(ft.client_request_id, task_id)
+            ft.owner_cancelled = ft.owner_cancelled or bool(ft.superseded_by)  # its cancel is the fleet's: no move
         if ft.robot is not None and ft.robot_task_id is not None:
             self.by_robot.pop((ft.robot, ft.robot_task_id), None)
         ft.robot, ft.robot_task_id = now_at.robot, p.task.id
@@ -239,7 +250,7 @@ class Fleet:
         if p.state == "cancelled" and p.reason == OWNER_CANCEL:
             ft.owner_cancelled = True
         self.by_robot[(now_at.robot, p.task.id)] = task_id
-        if ft.client_request_id is not None:  # a retry of it: the first answer, the robot of its first hand-off
+        if ft.client_request_id is not None and not ft.superseded_by:  # a retry of it: the first answer, the robot of its first hand-off
             first = min(copies, key=lambda c: c.moves)
             self.once.first(ft.client_request_id, ft.request, Accepted(task_id=task_id, robot=first.robot))
         status = TaskStatus(task_id=task_id, state=p.state, t_s=p.since_s,
@@ -251,6 +262,21 @@ class Fleet:
         for early in self.early.pop((now_at.robot, p.task.id), []):
             statuses += self.on_status(now_at.robot, early, now)[0]
         return statuses
+
+    def skip_ahead(self) -> None:
+        """A robot not read (it did not answer in time): the ids of its tasks are not known, so
+        new ones count past the gap even if the pools read held none of the fleet's."""
+        self.count = max(self.count, self.highest + RESTART_GAP)
+
+    def _made_since(self, request_id: str | None, task_id: str) -> str:
+        """The task a retry of ``request_id`` made since the restart, before this one was read: "" if none."""
+        if request_id is None:
+            return ""
+        if request_id in self.once.in_flight:
+            return "another task (being placed)"
+        kept = self.once.answers.get(request_id)
+        made = kept[1].task_id if kept is not None and isinstance(kept[1], Accepted) else None
+        return made if made is not None and made != task_id and made not in self.taken else ""
 
     # -- a new request ----------------------------------------------------------
     def new_task(self, request: TaskRequest, now: int, client: str | None = None,

@@ -303,6 +303,8 @@ class FleetPeer(Layer):
     def _recovered(self) -> None:
         """Every robot read (or the time is up): answer what waited, in order."""
         self.recovered = True
+        if self.unread:  # their tasks' ids are not known: new ones past the gap
+            self.core.skip_ahead()
         log.info("took back %d tasks from the robots' pools; new ids from f%d", len(self.core.taken), self.core.count + 1)
         held, self.held = self.held, []
         for request, query in held:

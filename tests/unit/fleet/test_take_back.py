@@ -170,3 +170,32 @@ def test_a_task_its_robot_gave_up_while_the_fleet_was_down_stays_cancelled(offic
     assert (said.task_id, said.state, said.reason) == (task_id, "cancelled", "the pool changed")
     # r1 says it again (its pool read once more when it is reachable): no move, nothing new
     assert fleet.on_status("r1", status("cancelled", "the pool changed", task_id=there, t=5), 7) == ([], None)
+
+
+def test_a_retry_answered_while_its_robot_was_not_read_leaves_one_task_for_the_request(office):
+    r1, r2 = robot_world(office, "r1"), robot_world(office, "r2")
+    before = Fleet(["r1", "r2"], r1.user.catalog, office)
+    first, _ = before.new_task(COFFEE, 0, None, "c-9")
+    _, task = r2.user.new_task(COFFEE, 0, before.hand_off_id("fl", first), None, "c-9")
+    assert not isinstance(task, Faults) and isinstance(r2.task.add(task, 0), Accepted)
+    # restarted; r2 does not answer in time; the client's retry of c-9 makes a task on r1
+    fleet = Fleet(["r1", "r2"], r1.user.catalog, office)
+    fleet.take_back("fl", "r1", r1.task.task_pool(1).tasks, 1)
+    fleet.skip_ahead()  # r2 not read in time: its ids are not known, new ones count past the gap
+    assert fleet.once.arrive("c-9", COFFEE, "retry") == New()
+    second, _ = fleet.new_task(COFFEE, 1, None, "c-9")
+    assert second == f"f{RESTART_GAP + 1}-DeliverDrink"
+    _, again = r1.user.new_task(COFFEE, 1, fleet.hand_off_id("fl", second), None, "c-9")
+    assert not isinstance(again, Faults) and isinstance(took := r1.task.add(again, 1), Accepted)
+    fleet.assigned(second, "r1", took.task_id, [], 1)
+    fleet.once.answered("c-9", Accepted(task_id=second, robot="r1"), "retry")
+    # r2 is read at last: its copy of the first is cancelled there, the retry's answer stands
+    fleet.take_back("fl", "r2", r2.task.task_pool(2).tasks, 2)
+    assert fleet.tasks[first].superseded_by == second
+    ((there, why),) = fleet.strays("r2", r2.task.task_pool(2).tasks)
+    assert there == task.id and why.startswith(f"a retry of request id c-9 made {second}")
+    assert fleet.once.arrive("c-9", COFFEE, "later") == Again(Accepted(task_id=second, robot="r1"))
+    r2.task.cancel(there, why, 3)
+    out, move = fleet.on_status("r2", status("cancelled", why, task_id=there, t=3), 3)
+    assert move is None and [(s.task_id, s.state) for s in out] == [(first, "cancelled")]
+    assert fleet.strays("r2", r2.task.task_pool(3).tasks) == [] and fleet.strays("r1", r1.task.task_pool(3).tasks) == []
