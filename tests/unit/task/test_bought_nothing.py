@@ -129,7 +129,10 @@ def test_an_errand_started_seconds_before_a_worthier_request_is_cancelled_for_it
     tasks = [view("message", 2), view("other-escort", 4), view("escort", 4)]
     search = WeighedRepair(kind="opportunity", tasks=tasks, current="message", running=True, redoable=False,
                            new=("escort",), cause="escort added", situation=Situation(spent_s=10, whole_s=500))  # fmt: skip
-    plans = {("message",): frozenset({"other-escort", "escort"}), ("escort",): frozenset({"message", "other-escort"})}
+    plans: dict[tuple[str, ...], frozenset[str]] = {
+        ("message",): frozenset({"other-escort", "escort"}),
+        ("escort",): frozenset({"message", "other-escort"}),
+    }
     drive(search, lambda t: t.cancel in plans, lambda t: plans.get(t.cancel, frozenset()))
     assert search.chosen is not None and search.chosen.cancel == ("message",) and search.chosen.interrupt
     assert search.losses_said() == {"interrupt the current subtask, cancel message": 2.03, "cancel escort": 4.0}
