@@ -20,6 +20,7 @@ from opportune.schemas.map import Map
 from opportune.schemas.task import Subtask, TaskRequest
 
 from .files import convert, is_path, read_toml, resolve
+from .subtasks import service_window_errors
 
 ParamKind = Literal["location", "person", "object"]
 _FIELD = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)(\.office)?\}")
@@ -159,7 +160,7 @@ class Catalog:
                     where=f"{where}.latest_end_hard_s",
                 )
             )
-        window_errors.extend(_service_window(request, where))
+        window_errors.extend(service_window_errors(request, where))
         if window_errors:
             raise CatalogError(window_errors)
         priority = request.priority if request.priority is not None else t.priority
@@ -208,24 +209,6 @@ def serving_subtask(t: TaskType) -> SubtaskTemplate | None:
     """The subtask of ``t`` that a request's service window applies to: the one marked
     ``serves``, else the last (the hand-over, the drop: where the person is served)."""
     return next((sub for sub in t.subtasks if sub.serves), t.subtasks[-1] if t.subtasks else None)
-
-
-def _service_window(request: TaskRequest, where: str) -> list[Error]:
-    """A request's window on the service start must be a window, and one the robot can
-    reach: it cannot serve before it may set off."""
-    first, last = request.earliest_service_s, request.latest_service_s
-    if last is None:
-        return []
-    if first is not None and last < first:
-        return [Error(code="reversed_service_window",
-                      detail=f"latest service start {last} s is before earliest service start {first} s",
-                      where=f"{where}.latest_service_s")]  # fmt: skip
-    if last < request.earliest_start_s:
-        return [Error(code="service_before_window",
-                      detail=f"latest service start {last} s is before the earliest start "
-                      f"{request.earliest_start_s} s: the robot cannot arrive before it sets off",
-                      where=f"{where}.latest_service_s")]  # fmt: skip
-    return []
 
 
 def _bind(t: TaskType, request: TaskRequest, building: Map, where: str) -> dict[str, str]:

@@ -14,7 +14,7 @@ from collections.abc import Collection, Sequence
 
 from opportune.schemas.common import Error
 from opportune.schemas.map import Map
-from opportune.schemas.task import Subtask
+from opportune.schemas.task import Subtask, TaskRequest
 
 
 def check_subtasks(
@@ -65,7 +65,7 @@ def check_subtasks(
                     where=f"{place}.latest_end_hard_s",
                 )
             )
-        errors.extend(_service_window(s, place))
+        errors.extend(service_window_errors(s, place))
         if s.cooldown_s is not None and s.depends_on is None:
             errors.append(
                 Error(
@@ -95,9 +95,10 @@ def check_subtasks(
     return errors
 
 
-def _service_window(s: Subtask, place: str) -> list[Error]:
+def service_window_errors(s: Subtask | TaskRequest, place: str) -> list[Error]:
     """The window on the service start must be a window, and reachable: the robot
-    cannot arrive before it sets off."""
+    cannot arrive before it sets off.  A subtask's, or a request's before the catalog
+    gives it to the serving subtask (catalog.py): the same check, the same words."""
     first, last = s.earliest_service_s, s.latest_service_s
     if last is None:
         return []
