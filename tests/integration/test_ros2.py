@@ -160,7 +160,7 @@ def test_a_lost_localization_fails_the_subtask_and_stops_the_robot(ros2):
 def test_amcl_silent_while_the_robot_drives_on_is_a_lost_localization(ros2):
     # 20 s of ROS time into its first goal AMCL stops; odometry goes on, showing the robot driving
     robot = ros2(rosbot={"lose_pose_at_goal": 1, "lose_after_s": 20.0, "speed_mps": 0.1, "odom_when_lost": True},
-                 navigation={"lost_after_s": 0.5})  # fmt: skip
+                 navigation={"lost_after_s": 2.0})  # fmt: skip
     task = robot.submit("Lab")
     cancelled = robot.ended(task)
     assert cancelled.state == "cancelled" and "the robot's localization is lost" in cancelled.reason, cancelled
