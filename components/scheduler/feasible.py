@@ -57,6 +57,7 @@ import time
 from collections.abc import Sequence
 
 from .problem import Problem
+from .reorder import window_orders
 from .timing import earliest_times
 
 _FAR = 10**7  # travel where there is no path: an order using it is as late as can be
@@ -66,12 +67,22 @@ _ROOM = 12  # how many places before a violation are tried for "make room"
 # still be met (earliest_times decides, once no window is broken); counted
 # alike, the search spent its time on cool-downs that needed no mending (a
 # pool's own planted route scored 26 units "late" so).
-_WINDOW = 1 << 32
+_WINDOW = 1 << 48  # above any cool-down overshot, at any weight
 _TRIED = 4  # violations tried in turn before the order is shaken
 _NEAR = 6  # how far a shake moves a subtask, and from how far before a violation
 _BEFORE = 3  # how many places before where its window opens a subtask moved earlier may go
 _SHAKES_ON_SLACK = 3  # shakes on cool-downs alone before they are counted in full
 _WIDE = 8  # at a local optimum: shifts and swaps of subtasks this near a violation, this far
+_WAITS = 6  # at a local optimum: the places after a violation waited at longest, for a loose one
+# Breakout (the penalty approach's adaptive weights): at a local optimum each
+# subtask still violated weighs one more, up to _HEAVIEST, so that the moves
+# trading its lateness for its lighter neighbours' become descents; after
+# _WEIGHINGS local optima with no new best the weights are reset and the best
+# order is shaken, harder the longer the search has stalled.
+_HEAVIEST = 64
+_INSERTS = 8  # at a local optimum: the subtasks of least detour tried where the robot last waited
+_REORDER = 10  # at a local optimum: the places up to a violation reordered exactly (reorder.py)
+_WEIGHINGS = 8
 
 
 class Mender:
@@ -91,6 +102,7 @@ class Mender:
         self.dep = list(p.depends)
         self.cool = list(p.cooldown)
         self.prio = list(p.priority)
+        self.weight = [1] * n  # each subtask's violation counts this many times (breakout)
         self.soft = bool(p.late_cost)
         self.travel = [[_far(p.travel_in(i, j)) for j in range(n)] for i in range(n)]
         self.from_origin = [_far(p.travel_in(None, j)) for j in range(n)]
@@ -107,14 +119,20 @@ class Mender:
         self.idle_of = [0] * n
         self.cooled = [(j, d) for j, d in enumerate(self.dep) if d is not None and self.cool[j] is not None]
         self.slack = bool(self.cooled)
+        # while the waiting estimate counts, a cool-down overshot weighs less than any
+        # window broken; counted in full, as much: a make step far before its delivery
+        # can only come nearer through places whose windows it breaks for a while
+        self.cool_rank = 1
         self.viol = [0] * n
         self.costs = [0] * n
         self.suffix_v = [0] * (n + 1)  # sums over the places from r on
         self.suffix_c = [0] * (n + 1)
         self.suffix_w = [0] * (n + 1)  # of the windows' part alone
         self.order: list[int] = []
-        self.score = (0, 0)
-        self.stuck = 0
+        self.score = (0, 0)  # (weighted violation, cost): what the moves descend
+        self.raw = (0, 0)  # (violation, cost) unweighted: what the best is judged by
+        self.stuck = 0  # local optima since the last new best
+        self.shakes = 0
         starts = [list(o) for o in orders if len(o) == n and len(set(o)) == n] or [list(range(n))]
         scored = []
         for o in starts:
@@ -122,7 +140,7 @@ class Mender:
             scored.append((self.score, o))
         scored.sort(key=lambda x: x[0])
         self._adopt(scored[0][1])
-        self.best = (self.score, list(self.order))
+        self.best = (self.raw, list(self.order))
 
     # -- timing ---------------------------------------------------------------
 
@@ -141,6 +159,8 @@ class Mender:
             ends[r], viol[r], end_of[k], idle_of[k] = e, v, e, idle
             costs[r] = self.p.end_cost(k, e) if self.soft else self.prio[k] * e
             t, prev = e, k
+        weight = self.weight
+        self.raw = (sum(viol[r] // weight[k] for r, k in enumerate(order)), 0)
         sv = sc = sw = 0
         for r in range(n - 1, -1, -1):
             sv += viol[r]
@@ -149,6 +169,7 @@ class Mender:
             self.suffix_v[r], self.suffix_c[r], self.suffix_w[r] = sv, sc, sw
         self.suffix_v[n] = self.suffix_c[n] = self.suffix_w[n] = 0
         self.score = (self.suffix_v[0], self.suffix_c[0])
+        self.raw = (self.raw[0], self.suffix_c[0])
 
     def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int,
              idle_of: list[int]) -> tuple[int, int, int]:  # fmt: skip
@@ -186,8 +207,8 @@ class Mender:
                 # the forward times never delay it, the earliest times will (run() checks)
                 over -= max(0, min(idle - idle_of[d], self.hi[d] - de))
             if over > 0:
-                v += over
-        return e, v, idle
+                v += over * self.cool_rank
+        return e, v * self.weight[k], idle
 
     def _try(self, cand: list[int], first: int, last: int, limit: tuple[int, int]) -> tuple[int, int] | None:
         """The score of ``cand``, which differs from the current order only at places
@@ -255,7 +276,7 @@ class Mender:
             if over <= 0:
                 continue
             room = min(self.idle_of[j] + delta - idle_of[d], hi[d] - de)
-            now = max(0, over - max(0, room))
+            now = max(0, over - max(0, room)) * self.weight[j]
             change += now - viol[q] % _WINDOW
         return change
 
@@ -344,7 +365,8 @@ class Mender:
             moves += [(a, a, q) for q in range(max(lo, r), min(hi, r + 2) + 1)]
         k = order[r]
         d = self.dep[k]
-        if d is not None and self.cool[k] is not None and self.viol[r] % _WINDOW:
+        overshot = self._overshot(r)
+        if overshot:
             # a cool-down overshot: its make step later, nearer its delivery
             a = self.pos[d]
             lo, hi = self._span(order, a, a)
@@ -358,7 +380,7 @@ class Mender:
             score = self._try(cand, first, last, limit)
             if score is not None:
                 found, limit = (score, cand), score
-        if d is not None and self.cool[k] is not None and self.viol[r] % _WINDOW:
+        if overshot:
             for cand, first, last in self._compacted(k):
                 score = self._try(cand, first, last, limit)
                 if score is not None:
@@ -367,6 +389,15 @@ class Mender:
             return False
         self._adopt(found[1])
         return True
+
+    def _overshot(self, r: int) -> bool:
+        """Whether the subtask at place r overshoots its cool-down: what the waiting since its
+        make step does not absorb while that estimate counts, else by the forward times."""
+        if self.cool_rank == 1:
+            return bool(self.viol[r] % _WINDOW)
+        k = self.order[r]
+        d, c = self.dep[k], self.cool[k]
+        return d is not None and c is not None and self.ends[r] - self.end_of[d] > c
 
     def _compacted(self, k: int) -> list[tuple[list[int], int, int]]:
         """The chain of ``k`` (what it depends on, back to the first, and what depends on
@@ -446,13 +477,152 @@ class Mender:
                     return False
         return True
 
+    def _step_far(self, deadline: float) -> bool:
+        """At a local optimum of the moves near a violation: a loose subtask before it
+        moved past it, to just before one of the places where the robot waits longest
+        (its detour absorbed there) or to the end; and the violated subtask's chain put
+        together near it (:meth:`_compacted`), its make step and delivery as one block."""
+        order, n, ends, hi = self.order, self.n, self.ends, self.hi
+        found: tuple[tuple[int, int], list[int]] | None = None
+        limit = self.score
+        count = 0
+        idle_of = self.idle_of
+        for r in self._violations(2):
+            waits = sorted(range(r + 1, n), key=lambda q: idle_of[order[q - 1]] - idle_of[order[q]])[:_WAITS]
+            loose = sorted(range(max(0, r - 3 * _ROOM), r), key=lambda a: ends[a] - hi[order[a]])[:_ROOM]
+            for a in loose:
+                lo, top = self._span(order, a, a)
+                for q in [*waits, n]:
+                    if not lo <= q - 1 <= top:
+                        continue  # before what depends on it, after what it depends on
+                    count += 1
+                    if count & 15 == 0 and time.perf_counter() > deadline:
+                        return self._take(found)
+                    cand, first, last = self._moved(order, a, a, q - 1)
+                    score = self._try(cand, first, last, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+            k = order[r]
+            if self.dep[k] is not None or self.dependents[k]:
+                for cand, first, last in self._compacted(k):
+                    count += 1
+                    if count & 15 == 0 and time.perf_counter() > deadline:
+                        return self._take(found)
+                    score = self._try(cand, first, last, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+        return self._take(found)
+
+    def _tight_run(self, r: int) -> range:
+        """The places from where the robot last waited before place r (at most ``_WIDE``
+        back) to r: saving time anywhere in them ends r sooner, before them it is waited off."""
+        order, idle_of = self.order, self.idle_of
+        s = r
+        while s > 0 and r - s < _WIDE and idle_of[order[s]] == idle_of[order[s - 1]]:
+            s -= 1
+        return range(s, r + 1)
+
+    def _step_insert(self, deadline: float) -> bool:
+        """At a local optimum of the moves near a violation, an ejection chain of two: a
+        subtask from anywhere in the order put before the place where the robot last
+        waited before the violation, of those the least detour there (the travel to it and
+        its own time, then on to that place's subtask, less the travel it replaces), alone
+        or with one of the few subtasks before it moved up to ``_WIDE`` places (out of its
+        way).  A subtask where the next one starts has the robot there when that one may
+        set off, sparing it its travel; the one it displaces often fits a little earlier
+        (a day pool of 200 stayed 2 units late without it, from every start)."""
+        order, n, p = self.order, self.n, self.p
+        found: tuple[tuple[int, int], list[int]] | None = None
+        limit = self.score
+        dist, sloc, eloc = p.dist, p.start_loc, p.end_loc
+        count = 0
+        for r in self._violations(2):
+            q = self._tight_run(r)[0]
+            nxt = order[q]
+            here = eloc[order[q - 1]] if q else p.origin
+            t = self.ends[q - 1] if q else p.origin_time
+            direct = _far(dist[here][sloc[nxt]])
+            detours = []
+            for x in range(n):
+                if self.pos[x] in (q - 1, q) or self.lo[x] > self.ends[q] or self.hi[x] < t:
+                    continue
+                there = _far(dist[here][sloc[x]]) + self.work[x] + _far(dist[eloc[x]][sloc[nxt]])
+                detours.append((there - direct, x))
+            detours.sort()
+            for _, x in detours[:_INSERTS]:
+                a = self.pos[x]
+                lo, hi = self._span(order, a, a)
+                at = q - 1 if a < q else q
+                if not lo <= at <= hi:
+                    continue
+                one, _, _ = self._moved(order, a, a, at)
+                cands = [one]
+                where = {k: i for i, k in enumerate(one)}
+                for y in order[max(0, q - 3) : q]:
+                    if y == x:
+                        continue
+                    i = where[y]
+                    rest = one[:i] + one[i + 1 :]
+                    low, high = self._room_in(rest, where, i, y)
+                    for j in range(max(low, i - _WIDE), min(high, i + _WIDE) + 1):
+                        if j != i:
+                            cands.append(rest[:j] + [y] + rest[j:])
+                for cand in cands:
+                    count += 1
+                    if count & 15 == 0 and time.perf_counter() > deadline:
+                        return self._take(found)
+                    first, last = _changed(order, cand)
+                    score = self._try(cand, first, last, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+        return self._take(found)
+
+    def _room_in(self, rest: list[int], where: dict[int, int], i: int, y: int) -> tuple[int, int]:
+        """Where ``y`` may go in ``rest`` (an order without it, where it stood at ``i``;
+        ``where``: the places in the order with it): after its dependency, before its dependants."""
+        lo, hi = 0, len(rest)
+        d = self.dep[y]
+        if d is not None:
+            lo = where[d] + 1 if where[d] < i else where[d]
+        for j in self.dependents[y]:
+            hi = min(hi, where[j] if where[j] < i else where[j] - 1)
+        return lo, hi
+
+    def _step_reorder(self, deadline: float) -> bool:
+        """At a local optimum of every shift: the places up to a violation (and two past
+        it) reordered exactly so that none of them breaks anything (:mod:`.reorder`); the
+        best of those orders that lowers the score is taken."""
+        found: tuple[tuple[int, int], list[int]] | None = None
+        limit = self.score
+        for r in self._violations(2):
+            for b in (r, r + 2):
+                b = min(b, self.n - 1)
+                a = max(0, b - _REORDER + 1)
+                if time.perf_counter() > deadline:
+                    return self._take(found)
+                for cand, first, last in window_orders(self, a, b):
+                    score = self._try(cand, first, last, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+        return self._take(found)
+
+    def _weigh(self) -> None:
+        """Breakout: each subtask violated at this local optimum weighs one more, and the
+        order is scored again (the descent goes on from it, not from the best)."""
+        for r, k in enumerate(self.order):
+            if self.viol[r] and self.weight[k] < _HEAVIEST:
+                self.weight[k] += 1
+        self._adopt(self.order)
+
     def _shake(self) -> None:
-        """From the best order, a few short random shifts near its violations (more
-        the longer the search is stuck): far or long shifts make every later
-        subtask late, and the descent would spend its time undoing them."""
-        self.stuck += 1
+        """The weights back to one and, from the best order, a few short random shifts
+        near its violations, one more for each round of weighings that found no new
+        best (up to ten): far or long shifts make every later subtask late, and the
+        descent would spend its time undoing them."""
+        self.shakes += 1
+        self.weight = [1] * self.n
         self._adopt(list(self.best[1]))
-        for _ in range(1 + min(self.stuck, 4)):
+        for _ in range(1 + min(self.stuck // _WEIGHINGS, 9)):
             late = self._violations(_TRIED) or [self.rng.randrange(self.n)]
             r = self.rng.choice(late)
             a = min(self.n - 1, max(0, r + self.rng.randint(-_NEAR, 1)))
@@ -462,6 +632,11 @@ class Mender:
                 continue
             cand, _, _ = self._moved(self.order, a, a, q)
             self._adopt(cand)
+
+    def _keep(self) -> None:
+        if self.raw < self.best[0]:
+            self.best = (self.raw, list(self.order))
+            self.stuck = 0
 
     def run(self, deadline: float) -> list[int] | None:
         """Search until a schedule or the deadline; resumable."""
@@ -476,29 +651,41 @@ class Mender:
                     continue
             if time.perf_counter() >= deadline:
                 return None
-            if self._step(deadline) or self._step_wide(deadline):
-                if self.score < self.best[0]:
-                    self.best = (self.score, list(self.order))
-                    self.stuck = 0
+            if (
+                self._step(deadline)
+                or self._step_wide(deadline)
+                or self._step_far(deadline)
+                or self._step_insert(deadline)
+                or self._step_reorder(deadline)
+            ):
+                self._keep()
                 continue
+            if time.perf_counter() >= deadline:
+                return None  # the moves gave up on the time: not a local optimum
+            self.stuck += 1
             if self.slack and self.best[0][0] < _WINDOW:
                 # stuck on cool-downs alone: the waiting estimate may be short where the
-                # earliest times are not, or long; they decide, and after a few shakes the
-                # cool-downs are counted in full
+                # earliest times are not, or long; they decide, and after a few local
+                # optima the cool-downs are counted in full
                 if earliest_times(self.p, self.best[1]) is not None:
                     return list(self.best[1])
                 if self.stuck >= _SHAKES_ON_SLACK:
                     self._exact_cooldowns()
                     continue
-            self._shake()
+            if self.stuck % _WEIGHINGS == 0:
+                self._shake()
+            else:
+                self._weigh()
 
     def _exact_cooldowns(self) -> None:
         """The waiting did not mend the cool-downs (delaying a make step broke another window):
         from here on each is counted as overshot by the forward times, as the search began."""
         self.slack = False
+        self.cool_rank = _WINDOW
+        self.weight = [1] * self.n
         self._adopt(list(self.best[1]))
-        self.best = (self.score, list(self.order))
-        self._adopt(list(self.order))
+        self.best = (self.raw, list(self.order))
+        self.stuck = 0
 
     def _cool_only(self) -> bool:
         """Whether only cool-downs are overshot (delaying a make may mend them)."""
@@ -507,6 +694,16 @@ class Mender:
             if self.viol[r] and (self.ends[r] > self.hi[k] or self.dep[k] is None or p.cooldown[k] is None):
                 return False
         return True
+
+
+def _changed(order: list[int], cand: list[int]) -> tuple[int, int]:
+    """The first and last places where ``cand`` differs from ``order`` (the same subtasks)."""
+    first, last = 0, len(order) - 1
+    while first < last and order[first] == cand[first]:
+        first += 1
+    while last > first and order[last] == cand[last]:
+        last -= 1
+    return first, last
 
 
 def _far(t: int | None) -> int:

@@ -86,7 +86,7 @@ def test_a_move_scored_from_its_changed_places_scores_as_the_whole_order_timed_a
     _, p = _route_problem(kind, 60, seed)
     mender = Mender(p, heuristic.closest_orders(p))
     rng = random.Random(seed)
-    far = (1 << 62, 1 << 62)
+    far = (1 << 120, 1 << 120)  # above any score
     checked = 0
     for _ in range(400):
         a = rng.randrange(p.n)
@@ -113,7 +113,7 @@ def test_a_chain_put_together_keeps_its_order_and_is_scored_as_timed_again():
     each place near it; every dependency kept, each scored as the whole order timed again."""
     _, p = _route_problem("chains", 60, 2)
     mender = Mender(p, heuristic.closest_orders(p))
-    far = (1 << 62, 1 << 62)
+    far = (1 << 120, 1 << 120)  # above any score
     cooled = [k for k in range(p.n) if p.cooldown[k] is not None]
     assert cooled
     tried = 0
