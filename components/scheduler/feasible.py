@@ -123,6 +123,10 @@ class Mender:
         # window broken; counted in full, as much: a make step far before its delivery
         # can only come nearer through places whose windows it breaks for a while
         self.cool_rank = 1
+        # the deliveries whose estimate proved wrong (their make step, delayed by the
+        # earliest times, broke a window in between): counted in full, at cool_rank
+        self.full = [False] * n
+        self.any_full = False
         self.viol = [0] * n
         self.costs = [0] * n
         self.suffix_v = [0] * (n + 1)  # sums over the places from r on
@@ -202,11 +206,13 @@ class Mender:
         c = self.cool[k]
         if d is not None and c is not None and e - de > c:
             over = e - de - c
-            if self.slack:
+            if self.slack and not self.full[k]:
                 # the make step can end later by what was waited since (its window allowing):
                 # the forward times never delay it, the earliest times will (run() checks)
                 over -= max(0, min(idle - idle_of[d], self.hi[d] - de))
-            if over > 0:
+                if over > 0:
+                    v += over
+            else:
                 v += over * self.cool_rank
         return e, v * self.weight[k], idle
 
@@ -269,7 +275,7 @@ class Mender:
         change = 0
         for j, d in self.cooled:
             q = pos[j]
-            if q < r or pos[d] >= r:
+            if q < r or pos[d] >= r or self.full[j]:
                 continue  # timed already, or both of the pair after r: their waiting in between is the same
             de = end_of[d]
             over = ends[q] - de - cool[j]  # type: ignore[operator]
@@ -393,9 +399,9 @@ class Mender:
     def _overshot(self, r: int) -> bool:
         """Whether the subtask at place r overshoots its cool-down: what the waiting since its
         make step does not absorb while that estimate counts, else by the forward times."""
-        if self.cool_rank == 1:
-            return bool(self.viol[r] % _WINDOW)
         k = self.order[r]
+        if self.slack and not self.full[k]:
+            return bool(self.viol[r] % _WINDOW)
         d, c = self.dep[k], self.cool[k]
         return d is not None and c is not None and self.ends[r] - self.end_of[d] > c
 
@@ -614,15 +620,22 @@ class Mender:
                 self.weight[k] += 1
         self._adopt(self.order)
 
-    def _shake(self) -> None:
-        """The weights back to one and, from the best order, a few short random shifts
-        near its violations, one more for each round of weighings that found no new
-        best (up to ten): far or long shifts make every later subtask late, and the
+    def _shake(self, size: int) -> None:
+        """The weights back to one and, from the best order, ``size`` short random shifts
+        near its violations: far or long shifts make every later subtask late, and the
         descent would spend its time undoing them."""
         self.shakes += 1
         self.weight = [1] * self.n
+        if not self.slack or self.any_full:
+            # the cool-downs' rank alternates, one stall in two: below the windows
+            # the search mends a chain whose overshoot waiting would absorb without
+            # breaking windows for it; beside them it brings a make step far from its
+            # delivery nearer through places it makes late for a while
+            self.cool_rank = 1 if self.cool_rank == _WINDOW else _WINDOW
+            self._adopt(list(self.best[1]))
+            self.best = (self.raw, list(self.order))
         self._adopt(list(self.best[1]))
-        for _ in range(1 + min(self.stuck // _WEIGHINGS, 9)):
+        for _ in range(size):
             late = self._violations(_TRIED) or [self.rng.randrange(self.n)]
             r = self.rng.choice(late)
             a = min(self.n - 1, max(0, r + self.rng.randint(-_NEAR, 1)))
@@ -643,11 +656,11 @@ class Mender:
         while True:
             if self.score[0] == 0 and not self.slack:
                 return list(self.order)
-            if self.score[0] == 0 or (not self.slack and self._cool_only()):
+            if self.score[0] == 0 or ((not self.slack or self.any_full) and self._cool_only()):
                 if earliest_times(self.p, self.order) is not None:
                     return list(self.order)
                 if self.score[0] == 0:
-                    self._exact_cooldowns()
+                    self._refine()
                     continue
             if time.perf_counter() >= deadline:
                 return None
@@ -670,22 +683,69 @@ class Mender:
                 if earliest_times(self.p, self.best[1]) is not None:
                     return list(self.best[1])
                 if self.stuck >= _SHAKES_ON_SLACK:
-                    self._exact_cooldowns()
+                    self._refine()
                     continue
+                self._shake(1 + min(self.stuck, 4))  # the estimate is near: shakes found it so
+                continue
             if self.stuck % _WEIGHINGS == 0:
-                self._shake()
+                self._shake(1 + min(self.stuck // _WEIGHINGS, 9))  # more, the longer the stall
             else:
                 self._weigh()
 
-    def _exact_cooldowns(self) -> None:
-        """The waiting did not mend the cool-downs (delaying a make step broke another window):
-        from here on each is counted as overshot by the forward times, as the search began."""
-        self.slack = False
-        self.cool_rank = _WINDOW
+    def _refine(self) -> None:
+        """The waiting did not mend the cool-downs: the deliveries whose make steps, delayed by
+        the earliest times, broke a window between them are counted in full from here on,
+        as the search began; when none is found new, every cool-down is."""
+        blamed = [j for j in self._blamed(self.best[1]) if not self.full[j]]
+        if self.slack and blamed:
+            for j in blamed:
+                self.full[j] = True
+            self.any_full = True
+        else:
+            self.slack = False
+        self.cool_rank = 1  # below the windows first, as while the estimate counted
         self.weight = [1] * self.n
         self._adopt(list(self.best[1]))
         self.best = (self.raw, list(self.order))
         self.stuck = 0
+
+    def _blamed(self, order: list[int]) -> list[int]:
+        """The deliveries of ``order`` whose make steps the earliest times delay (as
+        :func:`.timing.earliest_times` does) across the first window they then break,
+        or every one delayed if none spans it; none if the order is a schedule."""
+        n = self.n
+        pos = [0] * n
+        for r, k in enumerate(order):
+            pos[k] = r
+        pairs = [(pos[d], pos[j], self.cool[j], j) for j, d in self.cooled]
+        raised, ends = [0] * n, [0] * n
+        lifted: set[int] = set()
+        first = 0
+        for _ in range(2 * n + 2):
+            t = ends[first - 1] if first else self.p.origin_time - self.gap
+            prev = order[first - 1] if first else -1
+            for r in range(first, n):
+                k = order[r]
+                s = max(self.lo[k], t + self.gap)
+                d = self.dep[k]
+                if d is not None:
+                    s = max(s, ends[pos[d]] + self.gap)
+                travel = self.from_origin[k] if prev < 0 else self.travel[prev][k]
+                e = max(s + travel + self.work[k], self.floor[k], raised[r])
+                if e > self.hi[k] or s + travel > self.by[k]:
+                    spans = [j for a, b, _, j in pairs if j in lifted and a <= r <= b]
+                    return spans or sorted(lifted)
+                ends[r] = e
+                t, prev = e, k
+            first = n
+            for a, b, c, j in pairs:
+                if ends[b] - ends[a] > c:  # type: ignore[operator]
+                    raised[a] = ends[b] - c  # type: ignore[operator]
+                    first = min(first, a)
+                    lifted.add(j)
+            if first == n:
+                return []
+        return sorted(lifted)
 
     def _cool_only(self) -> bool:
         """Whether only cool-downs are overshot (delaying a make may mend them)."""
