@@ -61,6 +61,7 @@ from .reorder import window_orders
 from .timing import earliest_times
 
 _FAR = 10**7  # travel where there is no path: an order using it is as late as can be
+_NO_ROOM = 1 << 60  # no bound known on how much later a make step may end
 _ROOM = 12  # how many places before a violation are tried for "make room"
 # Windows and latest service starts first, cool-downs second: the forward times
 # never delay a make step for its drink, so a cool-down they overshoot may
@@ -83,6 +84,7 @@ _HEAVIEST = 64
 _INSERTS = 8  # at a local optimum: the subtasks of least detour tried where the robot last waited
 _REORDER = 10  # at a local optimum: the places up to a violation reordered exactly (reorder.py)
 _WEIGHINGS = 8
+_REFINES = 3  # cool-down estimates refuted pair by pair before all are counted in full
 
 
 class Mender:
@@ -127,7 +129,15 @@ class Mender:
         # earliest times, broke a window in between): counted in full, at cool_rank
         self.full = [False] * n
         self.any_full = False
+        self.refines = 0
         self.viol = [0] * n
+        # by place: how much later the subtask there could end with its window kept, plus
+        # the waiting so far; the least of it from a make step's place on, less the waiting
+        # up to the make step, is how much later the make step can end without any subtask
+        # from it on ending past its window (Savelsbergh's forward time slack)
+        self.room = [0] * n
+        self.rooms = _Table([])
+        self.spanning: list[list[tuple[int, int]]] = []  # by place: the cooled pairs around it
         self.costs = [0] * n
         self.suffix_v = [0] * (n + 1)  # sums over the places from r on
         self.suffix_c = [0] * (n + 1)
@@ -158,11 +168,24 @@ class Mender:
         t = self.p.origin_time - self.gap
         prev = -1
         idle = 0
+        room, cool, dep, hi, pos = self.room, self.cool, self.dep, self.hi, self.pos
+        lows = _Lows()
         for r, k in enumerate(order):
-            e, v, idle = self._one(k, prev, t, end_of, idle, idle_of)
+            d = dep[k]
+            at_most = lows.since(pos[d]) if d is not None and cool[k] is not None else _NO_ROOM
+            e, v, idle = self._one(k, prev, t, end_of, idle, idle_of, at_most)
             ends[r], viol[r], end_of[k], idle_of[k] = e, v, e, idle
             costs[r] = self.p.end_cost(k, e) if self.soft else self.prio[k] * e
+            room[r] = (hi[k] - e if hi[k] > e else 0) + idle
+            lows.push(r, room[r])
             t, prev = e, k
+        if self.cooled:
+            self.rooms = _Table(room)
+            spanning: list[list[tuple[int, int]]] = [[] for _ in range(n + 1)]
+            for j, d in self.cooled:
+                for r in range(pos[d] + 1, pos[j] + 1):
+                    spanning[r].append((j, d))
+            self.spanning = spanning
         weight = self.weight
         self.raw = (sum(viol[r] // weight[k] for r, k in enumerate(order)), 0)
         sv = sc = sw = 0
@@ -176,10 +199,11 @@ class Mender:
         self.raw = (self.raw[0], self.suffix_c[0])
 
     def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int,
-             idle_of: list[int]) -> tuple[int, int, int]:  # fmt: skip
+             idle_of: list[int], at_most: int = _NO_ROOM) -> tuple[int, int, int]:  # fmt: skip
         """The end, violation and waiting so far of k after a chain ending at t (at ``prev``;
         -1: the origin) with ``idle`` waited before; ``end_of`` and ``idle_of``: the ends and
-        waiting of the subtasks placed before it."""
+        waiting of the subtasks placed before it; ``at_most`` (for a delivery with a
+        cool-down): the least room (:attr:`room`) from its make step's place to its own."""
         s = t + self.gap
         if s < self.lo[k]:
             s = self.lo[k]
@@ -209,7 +233,7 @@ class Mender:
             if self.slack and not self.full[k]:
                 # the make step can end later by what was waited since (its window allowing):
                 # the forward times never delay it, the earliest times will (run() checks)
-                over -= max(0, min(idle - idle_of[d], self.hi[d] - de))
+                over -= max(0, min(idle, at_most) - idle_of[d])
                 if over > 0:
                     v += over
             else:
@@ -237,22 +261,36 @@ class Mender:
         prev = cand[first - 1] if first else -1
         idle = idle_of[cand[first - 1]] if first else 0
         one, soft, prio, end_cost, suffix_w = self._one, self.soft, self.prio, self.p.end_cost, self.suffix_w
+        cool, dep, hi, rooms = self.cool, self.dep, self.hi, self.rooms
+        lows = _Lows()
+        placed: dict[int, int] = {}  # where the subtasks timed here stand in ``cand``
         r = first
         while r < n:
             if r > reach and r > last + 1:
                 if t == cur[r - 1]:
                     v_sum += self.suffix_v[r]
                     c_sum += self.suffix_c[r]
-                    if self.slack and idle != self.idle_of[cand[r - 1]]:
-                        v_sum += self._reslacked(r, idle - self.idle_of[cand[r - 1]], idle_of)
+                    if self.slack and self.spanning[r]:
+                        v_sum += self._reslacked(
+                            r, first, idle - self.idle_of[cand[r - 1]], idle_of, lows, placed
+                        )
                     break
                 # later than the current order, with the same subtasks left and their
                 # dependencies' ends as they are: every window it breaks is broken as much
                 if t > cur[r - 1] and v_sum + suffix_w[r] > bound:
                     return None
             k = cand[r]
-            e, v, idle = one(k, prev, t, end_of, idle, idle_of)
+            d = dep[k]
+            at_most = _NO_ROOM
+            if d is not None and cool[k] is not None:
+                q = placed.get(d)
+                at_most = (
+                    lows.since(q) if q is not None else min(rooms.least(pos[d], first - 1), lows.since(first))
+                )
+            e, v, idle = one(k, prev, t, end_of, idle, idle_of, at_most)
             end_of[k], idle_of[k] = e, idle
+            placed[k] = r
+            lows.push(r, (hi[k] - e if hi[k] > e else 0) + idle)
             if r > last and e != cur[r]:
                 for j in dependents[k]:
                     if pos[j] > reach:
@@ -267,21 +305,36 @@ class Mender:
             return (v_sum, c_sum)
         return None
 
-    def _reslacked(self, r: int, delta: int, idle_of: list[int]) -> int:
+    def _reslacked(self, r: int, first: int, delta: int, idle_of: list[int], lows: _Lows,
+                   placed: dict[int, int]) -> int:  # fmt: skip
         """What the cool-downs of the deliveries from place ``r`` on count more (or less) in
-        a candidate whose times from there are the current order's but whose waiting so far
-        differs by ``delta`` (``idle_of``: the candidate's, up to place ``r``)."""
-        pos, ends, end_of, viol, hi, cool = self.pos, self.ends, self.end_of, self.viol, self.hi, self.cool
+        a candidate whose times from there are the current order's, which differs from it
+        from place ``first`` on and whose waiting so far differs by ``delta`` (``idle_of``:
+        the candidate's, up to place ``r``; ``lows`` its rooms from ``first`` to ``r``,
+        ``placed`` where it put what it timed)."""
+        pos, ends, end_of, viol, cool, rooms = (
+            self.pos,
+            self.ends,
+            self.end_of,
+            self.viol,
+            self.cool,
+            self.rooms,
+        )
         change = 0
-        for j, d in self.cooled:
+        for j, d in self.spanning[r]:  # the make step before r, the delivery from it on
             q = pos[j]
-            if q < r or pos[d] >= r or self.full[j]:
-                continue  # timed already, or both of the pair after r: their waiting in between is the same
+            if self.full[j]:
+                continue
             de = end_of[d]
             over = ends[q] - de - cool[j]  # type: ignore[operator]
             if over <= 0:
                 continue
-            room = min(self.idle_of[j] + delta - idle_of[d], hi[d] - de)
+            at = placed.get(d)
+            before = (
+                lows.since(at) if at is not None else min(rooms.least(pos[d], first - 1), lows.since(first))
+            )
+            at_most = min(before, rooms.least(r, q - 1) + delta)
+            room = min(self.idle_of[j] + delta, at_most) - idle_of[d]
             now = max(0, over - max(0, room)) * self.weight[j]
             change += now - viol[q] % _WINDOW
         return change
@@ -623,7 +676,8 @@ class Mender:
     def _shake(self, size: int) -> None:
         """The weights back to one and, from the best order, ``size`` short random shifts
         near its violations: far or long shifts make every later subtask late, and the
-        descent would spend its time undoing them."""
+        descent would spend its time undoing them.  ``turn``: the cool-downs' rank
+        turns too (when any is counted in full)."""
         self.shakes += 1
         self.weight = [1] * self.n
         if not self.slack or self.any_full:
@@ -660,7 +714,7 @@ class Mender:
                 if earliest_times(self.p, self.order) is not None:
                     return list(self.order)
                 if self.score[0] == 0:
-                    self._refine()
+                    self._refine(self.order)
                     continue
             if time.perf_counter() >= deadline:
                 return None
@@ -683,7 +737,7 @@ class Mender:
                 if earliest_times(self.p, self.best[1]) is not None:
                     return list(self.best[1])
                 if self.stuck >= _SHAKES_ON_SLACK:
-                    self._refine()
+                    self._refine(self.best[1])
                     continue
                 self._shake(1 + min(self.stuck, 4))  # the estimate is near: shakes found it so
                 continue
@@ -692,12 +746,14 @@ class Mender:
             else:
                 self._weigh()
 
-    def _refine(self) -> None:
-        """The waiting did not mend the cool-downs: the deliveries whose make steps, delayed by
-        the earliest times, broke a window between them are counted in full from here on,
-        as the search began; when none is found new, every cool-down is."""
-        blamed = [j for j in self._blamed(self.best[1]) if not self.full[j]]
-        if self.slack and blamed:
+    def _refine(self, order: list[int]) -> None:
+        """The waiting did not mend the cool-downs of ``order``: the deliveries whose make
+        steps, delayed by the earliest times, broke a window between them are counted in
+        full from here on, as the search began; when none is found new, or after
+        ``_REFINES`` rounds, every cool-down is."""
+        blamed = [j for j in self._blamed(order) if not self.full[j]]
+        self.refines += 1
+        if self.slack and blamed and self.refines <= _REFINES:
             for j in blamed:
                 self.full[j] = True
             self.any_full = True
@@ -705,7 +761,8 @@ class Mender:
             self.slack = False
         self.cool_rank = 1  # below the windows first, as while the estimate counted
         self.weight = [1] * self.n
-        self._adopt(list(self.best[1]))
+        best = order if self.score[0] == 0 else self.best[1]  # the refuted one, else the best
+        self._adopt(list(best))
         self.best = (self.raw, list(self.order))
         self.stuck = 0
 
@@ -754,6 +811,46 @@ class Mender:
             if self.viol[r] and (self.ends[r] > self.hi[k] or self.dep[k] is None or p.cooldown[k] is None):
                 return False
         return True
+
+
+class _Lows:
+    """The least room from a place on, to the last place pushed: a stack of places with
+    rising rooms (a place behind one with no more room is never the least again)."""
+
+    def __init__(self) -> None:
+        self.at: list[int] = []
+        self.low: list[int] = []
+
+    def push(self, r: int, room: int) -> None:
+        at, low = self.at, self.low
+        while low and low[-1] >= room:
+            at.pop()
+            low.pop()
+        at.append(r)
+        low.append(room)
+
+    def since(self, r: int) -> int:
+        i = bisect.bisect_left(self.at, r)
+        return self.low[i] if i < len(self.low) else _NO_ROOM
+
+
+class _Table:
+    """Least of ``values[a..b]`` in O(1), after O(n log n) (a sparse table)."""
+
+    def __init__(self, values: list[int]) -> None:
+        self.rows = [list(values)]
+        width = 1
+        while 2 * width <= len(values):
+            row = self.rows[-1]
+            self.rows.append([min(row[i], row[i + width]) for i in range(len(values) - 2 * width + 1)])
+            width *= 2
+
+    def least(self, a: int, b: int) -> int:
+        if b < a:
+            return _NO_ROOM
+        level = (b - a + 1).bit_length() - 1
+        row = self.rows[level]
+        return min(row[a], row[b - (1 << level) + 1])
 
 
 def _changed(order: list[int], cand: list[int]) -> tuple[int, int]:
