@@ -137,7 +137,9 @@ class Mender:
         # from it on ending past its window (Savelsbergh's forward time slack)
         self.room = [0] * n
         self.rooms = _Table([])
-        self.spanning: list[list[tuple[int, int]]] = []  # by place: the cooled pairs around it
+        self.spanning: list[
+            int
+        ] = []  # by place: how many cooled pairs have the make before, the delivery there or after
         self.costs = [0] * n
         self.suffix_v = [0] * (n + 1)  # sums over the places from r on
         self.suffix_c = [0] * (n + 1)
@@ -168,23 +170,21 @@ class Mender:
         t = self.p.origin_time - self.gap
         prev = -1
         idle = 0
-        room, cool, dep, hi, pos = self.room, self.cool, self.dep, self.hi, self.pos
-        lows = _Lows()
+        room, hi, pos = self.room, self.hi, self.pos
         for r, k in enumerate(order):
-            d = dep[k]
-            at_most = lows.since(pos[d]) if d is not None and cool[k] is not None else _NO_ROOM
-            e, v, idle = self._one(k, prev, t, end_of, idle, idle_of, at_most)
+            e, v, idle = self._one(k, prev, t, end_of, idle, idle_of, order, r)
             ends[r], viol[r], end_of[k], idle_of[k] = e, v, e, idle
             costs[r] = self.p.end_cost(k, e) if self.soft else self.prio[k] * e
             room[r] = (hi[k] - e if hi[k] > e else 0) + idle
-            lows.push(r, room[r])
             t, prev = e, k
         if self.cooled:
             self.rooms = _Table(room)
-            spanning: list[list[tuple[int, int]]] = [[] for _ in range(n + 1)]
+            spanning = [0] * (n + 2)
             for j, d in self.cooled:
-                for r in range(pos[d] + 1, pos[j] + 1):
-                    spanning[r].append((j, d))
+                spanning[pos[d] + 1] += 1
+                spanning[pos[j] + 1] -= 1
+            for r in range(1, n + 1):
+                spanning[r] += spanning[r - 1]
             self.spanning = spanning
         weight = self.weight
         self.raw = (sum(viol[r] // weight[k] for r, k in enumerate(order)), 0)
@@ -199,11 +199,11 @@ class Mender:
         self.raw = (self.raw[0], self.suffix_c[0])
 
     def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int,
-             idle_of: list[int], at_most: int = _NO_ROOM) -> tuple[int, int, int]:  # fmt: skip
+             idle_of: list[int], seq: list[int] | None = None, r: int = 0) -> tuple[int, int, int]:  # fmt: skip
         """The end, violation and waiting so far of k after a chain ending at t (at ``prev``;
         -1: the origin) with ``idle`` waited before; ``end_of`` and ``idle_of``: the ends and
-        waiting of the subtasks placed before it; ``at_most`` (for a delivery with a
-        cool-down): the least room (:attr:`room`) from its make step's place to its own."""
+        waiting of the subtasks placed before it; ``seq``: the order timed, k at place ``r``
+        (for the room of a cool-down's make step; without, its waiting alone counts)."""
         s = t + self.gap
         if s < self.lo[k]:
             s = self.lo[k]
@@ -233,12 +233,32 @@ class Mender:
             if self.slack and not self.full[k]:
                 # the make step can end later by what was waited since (its window allowing):
                 # the forward times never delay it, the earliest times will (run() checks)
-                over -= max(0, min(idle, at_most) - idle_of[d])
+                room = idle - idle_of[d]
+                if room > 0 and seq is not None:
+                    room = min(room, self._room_back(seq, r, d, end_of, idle_of) - idle_of[d])
+                over -= max(0, room)
                 if over > 0:
                     v += over
             else:
                 v += over * self.cool_rank
         return e, v * self.weight[k], idle
+
+    def _room_back(self, seq: list[int], r: int, d: int, end_of: list[int], idle_of: list[int]) -> int:
+        """The least room (:attr:`room`) over the places of ``seq`` from the make step ``d``
+        to the one before place ``r``: scanned back, as a cool-down is seldom overshot."""
+        hi = self.hi
+        least = _NO_ROOM
+        q = r - 1
+        while q >= 0:
+            x = seq[q]
+            g = hi[x] - end_of[x]
+            g = (g if g > 0 else 0) + idle_of[x]
+            if g < least:
+                least = g
+            if x == d:
+                break
+            q -= 1
+        return least
 
     def _try(self, cand: list[int], first: int, last: int, limit: tuple[int, int]) -> tuple[int, int] | None:
         """The score of ``cand``, which differs from the current order only at places
@@ -261,9 +281,6 @@ class Mender:
         prev = cand[first - 1] if first else -1
         idle = idle_of[cand[first - 1]] if first else 0
         one, soft, prio, end_cost, suffix_w = self._one, self.soft, self.prio, self.p.end_cost, self.suffix_w
-        cool, dep, hi, rooms = self.cool, self.dep, self.hi, self.rooms
-        lows = _Lows()
-        placed: dict[int, int] = {}  # where the subtasks timed here stand in ``cand``
         r = first
         while r < n:
             if r > reach and r > last + 1:
@@ -271,26 +288,15 @@ class Mender:
                     v_sum += self.suffix_v[r]
                     c_sum += self.suffix_c[r]
                     if self.slack and self.spanning[r]:
-                        v_sum += self._reslacked(
-                            r, first, idle - self.idle_of[cand[r - 1]], idle_of, lows, placed
-                        )
+                        v_sum += self._reslacked(cand, r, idle - self.idle_of[cand[r - 1]], end_of, idle_of)
                     break
                 # later than the current order, with the same subtasks left and their
                 # dependencies' ends as they are: every window it breaks is broken as much
                 if t > cur[r - 1] and v_sum + suffix_w[r] > bound:
                     return None
             k = cand[r]
-            d = dep[k]
-            at_most = _NO_ROOM
-            if d is not None and cool[k] is not None:
-                q = placed.get(d)
-                at_most = (
-                    lows.since(q) if q is not None else min(rooms.least(pos[d], first - 1), lows.since(first))
-                )
-            e, v, idle = one(k, prev, t, end_of, idle, idle_of, at_most)
+            e, v, idle = one(k, prev, t, end_of, idle, idle_of, cand, r)
             end_of[k], idle_of[k] = e, idle
-            placed[k] = r
-            lows.push(r, (hi[k] - e if hi[k] > e else 0) + idle)
             if r > last and e != cur[r]:
                 for j in dependents[k]:
                     if pos[j] > reach:
@@ -305,36 +311,25 @@ class Mender:
             return (v_sum, c_sum)
         return None
 
-    def _reslacked(self, r: int, first: int, delta: int, idle_of: list[int], lows: _Lows,
-                   placed: dict[int, int]) -> int:  # fmt: skip
+    def _reslacked(self, cand: list[int], r: int, delta: int, end_of: list[int], idle_of: list[int]) -> int:
         """What the cool-downs of the deliveries from place ``r`` on count more (or less) in
-        a candidate whose times from there are the current order's, which differs from it
-        from place ``first`` on and whose waiting so far differs by ``delta`` (``idle_of``:
-        the candidate's, up to place ``r``; ``lows`` its rooms from ``first`` to ``r``,
-        ``placed`` where it put what it timed)."""
-        pos, ends, end_of, viol, cool, rooms = (
-            self.pos,
-            self.ends,
-            self.end_of,
-            self.viol,
-            self.cool,
-            self.rooms,
-        )
+        ``cand``, whose times from there are the current order's but whose waiting so far
+        differs by ``delta`` (``end_of``, ``idle_of``: the candidate's, up to place ``r``)."""
+        pos, ends, viol, cool, rooms = self.pos, self.ends, self.viol, self.cool, self.rooms
         change = 0
-        for j, d in self.spanning[r]:  # the make step before r, the delivery from it on
+        for j, d in self.cooled:
             q = pos[j]
-            if self.full[j]:
-                continue
-            de = end_of[d]
+            if q < r or pos[d] >= r or self.full[j]:
+                continue  # timed already, or both of the pair after r: their waiting in between is the same
+            de = end_of[d]  # as the current order's: a dependant of a changed end is timed before r
             over = ends[q] - de - cool[j]  # type: ignore[operator]
             if over <= 0:
                 continue
-            at = placed.get(d)
-            before = (
-                lows.since(at) if at is not None else min(rooms.least(pos[d], first - 1), lows.since(first))
-            )
-            at_most = min(before, rooms.least(r, q - 1) + delta)
-            room = min(self.idle_of[j] + delta, at_most) - idle_of[d]
+            room = self.idle_of[j] + delta - idle_of[d]
+            if room > 0:
+                # the rooms from r on are the current order's, each with the waiting's change
+                least = min(self._room_back(cand, r, d, end_of, idle_of), rooms.least(r, q - 1) + delta)
+                room = min(room, least - idle_of[d])
             now = max(0, over - max(0, room)) * self.weight[j]
             change += now - viol[q] % _WINDOW
         return change
@@ -811,27 +806,6 @@ class Mender:
             if self.viol[r] and (self.ends[r] > self.hi[k] or self.dep[k] is None or p.cooldown[k] is None):
                 return False
         return True
-
-
-class _Lows:
-    """The least room from a place on, to the last place pushed: a stack of places with
-    rising rooms (a place behind one with no more room is never the least again)."""
-
-    def __init__(self) -> None:
-        self.at: list[int] = []
-        self.low: list[int] = []
-
-    def push(self, r: int, room: int) -> None:
-        at, low = self.at, self.low
-        while low and low[-1] >= room:
-            at.pop()
-            low.pop()
-        at.append(r)
-        low.append(room)
-
-    def since(self, r: int) -> int:
-        i = bisect.bisect_left(self.at, r)
-        return self.low[i] if i < len(self.low) else _NO_ROOM
 
 
 class _Table:
