@@ -155,7 +155,14 @@ def test_a_task_whose_robot_cannot_reach_it_any_more_moves_to_another(fleet):
 
 
 def test_a_robot_that_does_not_answer_is_skipped(fleet):
-    # r1's task layer frozen (SIGSTOP): its quote cannot come; the others' do
+    # r1's task layer frozen (SIGSTOP): its quote cannot come; the others' do.  Frozen only once
+    # the fleet has read every robot's pool and sees each reachable: frozen before, the fleet holds
+    # the submit while it reads (recover_timeout_s), and a process stopped that long loses its
+    # Zenoh lease, so r1 would count as not reachable rather than as silent
+    fleet_log = next(p for p in fleet.launch.peers if p.spec.kind == "fleet").output
+    fleet.until("the fleet's pools read and every robot reachable", lambda: any(
+        "took back" in line for line in fleet_log) and all(any(f"{r} is reachable" in line for line in fleet_log)
+                                                            for r in STARTS))  # fmt: skip
     frozen = next(p for p in fleet.launch.peers if p.name == "r1/task")
     os.kill(frozen.process.pid, signal.SIGSTOP)
     try:
