@@ -27,6 +27,7 @@ a start.  Tests check it against the MIP and the oracle.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -50,19 +51,49 @@ class SearchResult:
     bound: int | None = None  # a lower bound on every schedule, from the root (with ``root_only``)
 
 
+Start = tuple[list[int], list[int], list[int]]  # a known schedule: order, starts, ends
+
+
 def search(
     p: Problem,
     f: Facts,
     budget_s: float,
-    start: tuple[list[int], list[int], list[int]] | None = None,
+    start: Start | None = None,
     use_entries: bool = False,
     root_only: bool = False,
 ) -> SearchResult:
     """Search for ``budget_s`` at most; ``start`` (order, starts, ends) is a
     known schedule to beat: if nothing better exists, it is the optimum."""
+    return ExactSearch(p, f, use_entries, root_only).run(budget_s, start)
+
+
+class ExactSearch:
+    """The search, resumable: each :meth:`run` goes on from where the last one
+    stopped, with the best schedule known by then.
+
+    A round that stops at its budget keeps its place in the tree and
+    everything it learned (the dominance fronts, its best order): the
+    scheduler gives the search several rounds between other steps, and a
+    search started afresh each round redid the rounds before, so a pool that
+    needs 7 s of search was not proven in 10 s given in three rounds.  A
+    schedule found meanwhile by another step is only a tighter bound: the
+    pruning stays valid (it drops what cannot beat the best), so the
+    resumed search still proves its best optimal when it ends.
+    """
+
+    run: Callable[[float, Start | None], SearchResult]  # (budget s, a schedule to beat) -> where it stands
+
+    def __init__(self, p: Problem, f: Facts, use_entries: bool = False, root_only: bool = False) -> None:
+        self.run = _prepared(p, f, use_entries, root_only)
+
+
+def _prepared(
+    p: Problem, f: Facts, use_entries: bool, root_only: bool
+) -> Callable[[float, Start | None], SearchResult]:
+    """The search's tables and state, and the function that runs it for a budget from a start."""
     n = p.n
     g = p.gap
-    deadline = time.perf_counter() + budget_s
+    deadline = [0.0]  # the current round's
     dur = [p.min_duration(j) for j in range(n)]
     dist, starts_at = p.dist, p.start_loc
     travel = [[row[starts_at[j]] for j in range(n)] for row in (dist[p.end_loc[i]] for i in range(n))]
@@ -82,11 +113,8 @@ def search(
     smith = sorted(range(n), key=lambda j: (dur[j] + least_in[j] + g) / p.priority[j])
     full = (1 << n) - 1
     best: list[Any] = [None, None, [], []]  # cost, order, starts, ends
-    if start is not None:
-        best[:] = [cost(p, start[0], start[2]), list(start[0]), list(start[1]), list(start[2])]
     seen: dict[tuple[int, int], list[tuple[int, int]]] = {}  # (set, end location) -> (end, cost) front
     nodes = 0
-    out_of_time = False
     # how often the clock is read: a node costs O(n^2) (every child's bound), so
     # on a large pool 256 nodes overran a limit by half a second
     every = 255 if n <= 20 else 15 if n <= 60 else 0
@@ -240,13 +268,12 @@ def search(
 
     def visit(
         order: list[int], starts: list[int], ends: list[int], mask: int, so_far: int, open_mask: int
-    ) -> None:
-        nonlocal nodes, out_of_time
+    ) -> Iterator[None]:
+        """The subtree below a chain; it yields (pauses) when the round's time is up."""
+        nonlocal nodes
         nodes += 1
-        if nodes & every == 0 and time.perf_counter() > deadline:
-            out_of_time = True
-        if out_of_time:
-            return
+        if nodes & every == 0 and time.perf_counter() > deadline[0]:
+            yield  # resumed by the next round, right here
         if mask == full:
             if best[0] is None or so_far < best[0]:
                 best[:] = [so_far, order[:], starts[:], ends[:]]
@@ -318,24 +345,43 @@ def search(
             if best[0] is not None and bound >= best[0]:
                 break
             posn[o[-1]] = len(o) - 1
-            visit(o, st, en, mk, c, still_open)
+            yield from visit(o, st, en, mk, c, still_open)
             posn[o[-1]] = -1
 
     if root_only:
-        t_root = p.origin_time - g
-        rest = lower_rest(smith, -1, t_root)
-        if rest is not None:
-            more = with_entries(0, t_root, None, alone_of(0, t_root))
-            rest = None if more is None else max(rest, more)
-        return SearchResult(False, None, [], [], None, 0, bound=rest)
-    visit([], [], [], 0, 0, 0)
-    cost_, order, starts, ends = best
-    found = order is not None
-    return SearchResult(
-        complete=not out_of_time,
-        order=order if found else None,
-        starts=starts,
-        ends=ends,
-        objective=cost_ if found else None,
-        nodes=nodes,
-    )
+
+        def root(budget_s: float, start: Start | None) -> SearchResult:
+            t_root = p.origin_time - g
+            rest = lower_rest(smith, -1, t_root)
+            if rest is not None:
+                more = with_entries(0, t_root, None, alone_of(0, t_root))
+                rest = None if more is None else max(rest, more)
+            return SearchResult(False, None, [], [], None, 0, bound=rest)
+
+        return root
+    tree = visit([], [], [], 0, 0, 0)
+    done = [False]
+
+    def run(budget_s: float, start: Start | None = None) -> SearchResult:
+        deadline[0] = time.perf_counter() + budget_s
+        if start is not None:
+            c = cost(p, start[0], start[2])
+            if best[0] is None or c < best[0]:  # a tighter bound from elsewhere: more is pruned from here on
+                best[:] = [c, list(start[0]), list(start[1]), list(start[2])]
+        if not done[0]:
+            try:
+                next(tree)
+            except StopIteration:
+                done[0] = True
+        cost_, order, starts, ends = best
+        found = order is not None
+        return SearchResult(
+            complete=done[0],
+            order=list(order) if found else None,
+            starts=list(starts),
+            ends=list(ends),
+            objective=cost_ if found else None,
+            nodes=nodes,
+        )
+
+    return run

@@ -41,7 +41,7 @@ from .checks import precheck
 from .mip import ABS_GAP, run_mip
 from .preprocess import Facts, derive
 from .problem import Problem, build_problem
-from .search import search
+from .search import ExactSearch, search
 from .timing import cost, earliest_times
 
 log = logging.getLogger("opportune.scheduler")
@@ -226,11 +226,15 @@ def _solve_problem(
             return None
         return _reply(p, best.order, Optimal, float(floor), best.method, Timing.since(t0))
 
+    tree: list[ExactSearch] = []  # one search for the whole solve: each round goes on where the last stopped
+
     def exact(budget: float) -> SolveReply | None:
-        """A round of the exact search from the best so far; the reply when it settles the pool."""
+        """A round of the exact search, with the best so far to beat; the reply when it settles the pool."""
         t1 = time.perf_counter()
         try:
-            searched = search(p, facts, max(0.0, budget), best.start())
+            if not tree:
+                tree.append(ExactSearch(p, facts))
+            searched = tree[0].run(max(0.0, budget), best.start())
         except Exception as exc:  # a bug in the search is reported, never a crash
             log.exception("exact search failed")
             return grid.solver_error(f"exact search: {type(exc).__name__}: {exc}",

@@ -74,3 +74,33 @@ def test_a_previous_schedule_is_a_start_and_changes_no_optimum():
         fresh = solve_valid(both, pool.map, pool.state, 0, options)
         assert isinstance(hinted, Optimal) and isinstance(fresh, Optimal)
         assert hinted.objective == fresh.objective
+
+
+@pytest.mark.parametrize(("size", "seed", "kind"), [(9, 2, "wide"), (16, 0, "wide"), (21, 2, "office"), (24, 1, "office")])
+def test_a_search_paused_and_resumed_walks_the_same_tree_to_the_same_optimum(size, seed, kind):
+    from opportune.components.scheduler.preprocess import derive
+    from opportune.components.scheduler.search import ExactSearch, search
+
+    _, p = problem_of(size, seed, kind)
+    f = derive(p)
+    whole = search(p, f, 60.0)
+    paused = ExactSearch(p, f)
+    rounds = 0
+    while not (part := paused.run(0.0, None)).complete:  # a round of no time: a few hundred nodes at most
+        rounds += 1
+        assert rounds < 10_000
+    assert whole.complete and part.nodes == whole.nodes and part.objective == whole.objective
+    if p.n <= 9:
+        assert part.objective == oracle(p).cost
+    if whole.nodes > 512:
+        assert rounds > 0  # it was paused, not run through at once
+    # a schedule found elsewhere meanwhile is a bound to beat, never a wrong optimum
+    start = heuristic.initial_order(p, 1.0)
+    helped = ExactSearch(p, f)
+    helped.run(0.0, None)
+    while not (last := helped.run(0.0, start)).complete:
+        pass
+    assert last.objective == whole.objective and last.nodes <= whole.nodes
+    assert last.order is not None
+    times = earliest_times(p, last.order)
+    assert times is not None and cost(p, last.order, times[1]) == last.objective
