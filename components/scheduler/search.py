@@ -83,12 +83,17 @@ class ExactSearch:
 
     run: Callable[[float, Start | None], SearchResult]  # (budget s, a schedule to beat) -> where it stands
 
-    def __init__(self, p: Problem, f: Facts, use_entries: bool = False, root_only: bool = False) -> None:
-        self.run = _prepared(p, f, use_entries, root_only)
+    def __init__(
+        self, p: Problem, f: Facts, use_entries: bool = False, root_only: bool = False, enough: int | None = None
+    ) -> None:
+        """``enough``: a lower bound proven elsewhere (the root's, with the travel
+        the order forces); a schedule that costs no more is optimal, and the
+        search ends there, complete, instead of walking the rest of the tree."""
+        self.run = _prepared(p, f, use_entries, root_only, enough)
 
 
 def _prepared(
-    p: Problem, f: Facts, use_entries: bool, root_only: bool
+    p: Problem, f: Facts, use_entries: bool, root_only: bool, enough: int | None = None
 ) -> Callable[[float, Start | None], SearchResult]:
     """The search's tables and state, and the function that runs it for a budget from a start."""
     n = p.n
@@ -265,6 +270,7 @@ def _prepared(
         return None
 
     posn = [-1] * n  # where each placed subtask stands in the chain being built
+    settled = [False]  # the best costs no more than ``enough``: it is optimal, the walk ends
 
     def visit(
         order: list[int], starts: list[int], ends: list[int], mask: int, so_far: int, open_mask: int
@@ -274,9 +280,12 @@ def _prepared(
         nodes += 1
         if nodes & every == 0 and time.perf_counter() > deadline[0]:
             yield  # resumed by the next round, right here
+        if settled[0]:
+            return
         if mask == full:
             if best[0] is None or so_far < best[0]:
                 best[:] = [so_far, order[:], starts[:], ends[:]]
+                settled[0] = enough is not None and so_far <= enough
             return
         last = order[-1] if order else None
         t = ends[-1] if order else p.origin_time - g
@@ -368,11 +377,13 @@ def _prepared(
             c = cost(p, start[0], start[2])
             if best[0] is None or c < best[0]:  # a tighter bound from elsewhere: more is pruned from here on
                 best[:] = [c, list(start[0]), list(start[1]), list(start[2])]
-        if not done[0]:
+                settled[0] = enough is not None and c <= enough
+        if not done[0] and not settled[0]:
             try:
                 next(tree)
             except StopIteration:
                 done[0] = True
+        done[0] = done[0] or settled[0]
         cost_, order, starts, ends = best
         found = order is not None
         return SearchResult(

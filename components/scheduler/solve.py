@@ -233,7 +233,7 @@ def _solve_problem(
         t1 = time.perf_counter()
         try:
             if not tree:
-                tree.append(ExactSearch(p, facts))
+                tree.append(ExactSearch(p, facts, enough=floor))  # it ends at the root's bound too
             searched = tree[0].run(max(0.0, budget), best.start())
         except Exception as exc:  # a bug in the search is reported, never a crash
             log.exception("exact search failed")
@@ -281,17 +281,24 @@ def _solve_problem(
             slice_s *= 2
         if (done := proven()) is not None:
             return done
-    # 3. the exact search, before any improving heuristic's share: on a large
-    # pool a short round (an easy proof comes at once), on a small one its share
-    if best.order is not None and left() > 0.02 and (done := exact(probe * left())) is not None:
-        return done
-    # 4. the full start: cheapest insertion and moves of one subtask, from the best so far
-    if options.warm_start and large and left() > 0.05:
+    # 3. the exact search, before any improving heuristic's share: on a small
+    # pool its share; on a large one a glimpse from the quick start (a proof
+    # that needs no better bound comes at once), then 4. the full start
+    # (cheapest insertion and moves of one subtask, from the best so far: tens
+    # of milliseconds at 30-50 subtasks), then a short round with that bound,
+    # where an easy proof comes: given its first round with only the quick
+    # start's bound, such pools took a second to prove and more.  The search
+    # goes on where it stopped each time (ExactSearch): a round is never lost.
+    if large and options.warm_start and best.order is not None and left() > 0.05:
+        if (done := exact(GLIMPSE_SHARE * probe * left())) is not None:
+            return done
         found = heuristic.initial_order(p, budget_s=min(1.0, 0.1 * limit, 0.5 * left()), hint=best.order or hinted,
                                         mend=False)  # fmt: skip
         best.offer(found[0] if found else None, "heuristic")
         if (done := proven()) is not None:
             return done
+    if best.order is not None and left() > 0.02 and (done := exact(probe * left())) is not None:
+        return done
     # 5. improve: on a large pool the neighbourhood search to its first local
     # optimum, a long round of the exact search, the neighbourhood search again;
     # on a small one the exact search again with what is left of its share
@@ -352,6 +359,8 @@ MIP_MAX_SUBTASKS = 16
 # local optimum); and, from 2 * LNS_FROM on, where proofs are rare, the long
 # round's share, the rest going to the neighbourhood search with wider windows.
 FIRST_SEARCH_SHARE = 0.1
+# Of that first round, the part given before the full start, from the quick start's bound.
+GLIMPSE_SHARE = 0.1
 # A small pool whose constructions all failed: the exact search takes at most
 # this share of what is left (it proves "no schedule" or finds one at once on
 # most such pools), then the repair search gets the rest.

@@ -104,3 +104,22 @@ def test_a_search_paused_and_resumed_walks_the_same_tree_to_the_same_optimum(siz
     assert last.order is not None
     times = earliest_times(p, last.order)
     assert times is not None and cost(p, last.order, times[1]) == last.objective
+
+
+@pytest.mark.parametrize(("size", "seed", "kind"), [(16, 0, "wide"), (24, 1, "office")])
+def test_a_search_given_a_proven_bound_ends_when_its_best_reaches_it(size, seed, kind):
+    from opportune.components.scheduler.preprocess import derive
+    from opportune.components.scheduler.search import ExactSearch, search
+
+    _, p = problem_of(size, seed, kind)
+    f = derive(p)
+    whole = search(p, f, 60.0)
+    assert whole.complete and whole.objective is not None
+    at_bound = ExactSearch(p, f, enough=whole.objective).run(60.0, None)
+    assert at_bound.complete and at_bound.objective == whole.objective and at_bound.nodes < whole.nodes
+    below = ExactSearch(p, f, enough=whole.objective - 1).run(60.0, None)  # never reached: the whole walk
+    assert below.complete and below.objective == whole.objective and below.nodes == whole.nodes
+    start = heuristic.initial_order(p, 1.0)
+    assert start is not None
+    known = ExactSearch(p, f, enough=cost(p, start[0], start[2])).run(60.0, start)  # a start at the bound: done
+    assert known.complete and known.nodes == 0 and known.order == start[0]
