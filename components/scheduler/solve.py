@@ -284,11 +284,11 @@ def _solve_problem(
     # 3. the exact search, before any improving heuristic's share: on a small
     # pool its share; on a large one a glimpse from the quick start (a proof
     # that needs no better bound comes at once), then 4. the full start
-    # (cheapest insertion and moves of one subtask, from the best so far: tens
-    # of milliseconds at 30-50 subtasks), then a short round with that bound,
-    # where an easy proof comes: given its first round with only the quick
-    # start's bound, such pools took a second to prove and more.  The search
-    # goes on where it stopped each time (ExactSearch): a round is never lost.
+    # (cheapest insertion and moves of one subtask, from the best so far),
+    # then a short round with that bound, where an easy proof comes: given its
+    # first round with only the quick start's bound, such pools took a second
+    # to prove and more.  The search goes on where it stopped each time
+    # (ExactSearch): a round is never lost.
     if large and options.warm_start and best.order is not None and left() > 0.05:
         if (done := exact(GLIMPSE_SHARE * probe * left())) is not None:
             return done
@@ -359,8 +359,12 @@ MIP_MAX_SUBTASKS = 16
 # local optimum); and, from 2 * LNS_FROM on, where proofs are rare, the long
 # round's share, the rest going to the neighbourhood search with wider windows.
 FIRST_SEARCH_SHARE = 0.1
-# Of that first round, the part given before the full start, from the quick start's bound.
-GLIMPSE_SHARE = 0.1
+# Of that first round, the part given before the full start, from the quick
+# start's bound (20 ms at 10 s): a proof that needs no better bound comes in it;
+# a longer glimpse proved no more of the office pools of 30 (most proofs there
+# take 0.1-0.5 s with either bound) and delayed the proofs that come at once
+# from the full start's bound (which takes 0.1-0.5 s of CPU at 30-50 subtasks).
+GLIMPSE_SHARE = 0.02
 # A small pool whose constructions all failed: the exact search takes at most
 # this share of what is left (it proves "no schedule" or finds one at once on
 # most such pools), then the repair search gets the rest.
