@@ -5,7 +5,9 @@
 `time.process_time` is put in the place of `time.perf_counter` for the whole run, so the
 load of the machine does not count.  Each line: the pool, the outcome, when the first schedule
 was found (CPU s), the CPU time, how many violations the independent validator found."""
-import sys, time
+import sys
+import time
+
 from opportune.components.bench.routes import RouteGenerator
 from opportune.components.scheduler import plan
 from opportune.components.verify.validator import validate_reply
