@@ -372,7 +372,7 @@ class Mender:
         k = order[r]
         d = self.dep[k]
         overshot = self._overshot(r)
-        if overshot:
+        if overshot and d is not None:  # overshot: k closes a cool-down, so it has its make step d
             # a cool-down overshot: its make step later, nearer its delivery
             a = self.pos[d]
             lo, hi = self._span(order, a, a)
