@@ -22,10 +22,25 @@ may be: the search's scoring decides.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
-if TYPE_CHECKING:
-    from .feasible import Mender
+from .problem import Problem
+
+
+class Mender(Protocol):
+    """What this reads of the feasibility search's state (:class:`.feasible.Mender`), named here
+    so that the two modules do not import each other."""
+
+    p: Problem
+    gap: int
+    order: list[int]  # by place
+    ends: list[int]  # by place
+    dep: list[int | None]  # by subtask
+    end_of: list[int]  # by subtask
+    idle_of: list[int]  # by subtask
+
+    def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int,
+             idle_of: list[int]) -> tuple[int, int, int]: ...  # fmt: skip
 
 # the partial orders extended at most, per window: a window of 12 tight places
 # takes a few hundred; one of loose places could take 12 * 2^12
