@@ -54,7 +54,7 @@ from __future__ import annotations
 import bisect
 import random
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from .problem import Problem
 from .reorder import window_orders
@@ -577,59 +577,63 @@ class Mender:
         return range(s, r + 1)
 
     def _step_insert(self, deadline: float) -> bool:
-        """At a local optimum of the moves near a violation, an ejection chain of two: a
-        subtask from anywhere in the order put before the place where the robot last
-        waited before the violation, of those the least detour there (the travel to it and
-        its own time, then on to that place's subtask, less the travel it replaces), alone
-        or with one of the few subtasks before it moved up to ``_WIDE`` places (out of its
-        way).  A subtask where the next one starts has the robot there when that one may
-        set off, sparing it its travel; the one it displaces often fits a little earlier
-        (a day pool of 200 stayed 2 units late without it, from every start)."""
-        order, n, p = self.order, self.n, self.p
+        """At a local optimum of the moves near a violation: the best of
+        :meth:`_insertions` at the first two violations that lowers the score."""
         found: tuple[tuple[int, int], list[int]] | None = None
         limit = self.score
-        dist, sloc, eloc = p.dist, p.start_loc, p.end_loc
         count = 0
         for r in self._violations(2):
-            q = self._tight_run(r)[0]
-            nxt = order[q]
-            here = eloc[order[q - 1]] if q else p.origin
-            t = self.ends[q - 1] if q else p.origin_time
-            direct = _far(dist[here][sloc[nxt]])
-            detours = []
-            for x in range(n):
-                if self.pos[x] in (q - 1, q) or self.lo[x] > self.ends[q] or self.hi[x] < t:
-                    continue
-                there = _far(dist[here][sloc[x]]) + self.work[x] + _far(dist[eloc[x]][sloc[nxt]])
-                detours.append((there - direct, x))
-            detours.sort()
-            for _, x in detours[:_INSERTS]:
-                a = self.pos[x]
-                lo, hi = self._span(order, a, a)
-                at = q - 1 if a < q else q
-                if not lo <= at <= hi:
-                    continue
-                one, _, _ = self._moved(order, a, a, at)
-                cands = [one]
-                where = {k: i for i, k in enumerate(one)}
-                for y in order[max(0, q - 3) : q]:
-                    if y == x:
-                        continue
-                    i = where[y]
-                    rest = one[:i] + one[i + 1 :]
-                    low, high = self._room_in(rest, where, i, y)
-                    for j in range(max(low, i - _WIDE), min(high, i + _WIDE) + 1):
-                        if j != i:
-                            cands.append(rest[:j] + [y] + rest[j:])
-                for cand in cands:
-                    count += 1
-                    if count & 15 == 0 and time.perf_counter() > deadline:
-                        return self._take(found)
-                    first, last = _changed(order, cand)
-                    score = self._try(cand, first, last, limit)
-                    if score is not None:
-                        found, limit = (score, cand), score
+            for cand, _ in self._insertions(r):
+                count += 1
+                if count & 15 == 0 and time.perf_counter() > deadline:
+                    return self._take(found)
+                first, last = _changed(self.order, cand)
+                score = self._try(cand, first, last, limit)
+                if score is not None:
+                    found, limit = (score, cand), score
         return self._take(found)
+
+    def _insertions(self, r: int) -> Iterator[tuple[list[int], bool]]:
+        """An ejection chain of two for the violation at place r: a subtask from anywhere in
+        the order put before the place where the robot last waited before it, of those the
+        least detour there (the travel to it and its own time, then on to that place's
+        subtask, less the travel it replaces), alone or with one of the three subtasks
+        before it moved up to ``_WIDE`` places out of its way (then True).  A subtask where
+        the next one starts has the robot there when that one may set off, sparing it its
+        travel; the one it displaces often fits a little earlier (a day pool of 200 stayed
+        2 units late without it, from every start)."""
+        order, n, p = self.order, self.n, self.p
+        dist, sloc, eloc = p.dist, p.start_loc, p.end_loc
+        q = self._tight_run(r)[0]
+        nxt = order[q]
+        here = eloc[order[q - 1]] if q else p.origin
+        t = self.ends[q - 1] if q else p.origin_time
+        direct = _far(dist[here][sloc[nxt]])
+        detours = []
+        for x in range(n):
+            if self.pos[x] in (q - 1, q) or self.lo[x] > self.ends[q] or self.hi[x] < t:
+                continue
+            there = _far(dist[here][sloc[x]]) + self.work[x] + _far(dist[eloc[x]][sloc[nxt]])
+            detours.append((there - direct, x))
+        detours.sort()
+        for _, x in detours[:_INSERTS]:
+            a = self.pos[x]
+            lo, hi = self._span(order, a, a)
+            at = q - 1 if a < q else q
+            if not lo <= at <= hi:
+                continue
+            one, _, _ = self._moved(order, a, a, at)
+            yield one, False
+            where = {k: i for i, k in enumerate(one)}
+            for y in order[max(0, q - 3) : q]:
+                if y == x:
+                    continue
+                i = where[y]
+                rest = one[:i] + one[i + 1 :]
+                low, high = self._room_in(rest, where, i, y)
+                for j in range(max(low, i - _WIDE), min(high, i + _WIDE) + 1):
+                    if j != i:
+                        yield rest[:j] + [y] + rest[j:], True
 
     def _room_in(self, rest: list[int], where: dict[int, int], i: int, y: int) -> tuple[int, int]:
         """Where ``y`` may go in ``rest`` (an order without it, where it stood at ``i``;

@@ -39,8 +39,9 @@ class Mender(Protocol):
     end_of: list[int]  # by subtask
     idle_of: list[int]  # by subtask
 
-    def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int,
-             idle_of: list[int]) -> tuple[int, int, int]: ...  # fmt: skip
+    def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int, idle_of: list[int],
+             seq: list[int] | None = None, r: int = 0) -> tuple[int, int, int]: ...  # fmt: skip
+
 
 # the partial orders extended at most, per window: a window of 12 tight places
 # takes a few hundred; one of loose places could take 12 * 2^12
