@@ -17,10 +17,20 @@ make step later, and the whole chain put together (each step right after the
 one before) at each place near it.  Around a violated place (the
 first, else the next few): it earlier, or one before it later ("make
 room").  The best move that lowers the score is taken; when none does,
-every shift and swap of the subtasks near a violation is tried; when none
-of those helps either, the best order so far is shaken by a few short
-random shifts near its violations, more the longer the search stays
-stuck, and the descent goes on from there.
+every shift and swap of the subtasks near a violation is tried, then the
+moves that reach further: a loose subtask before the violation moved to where
+the robot waits after it, an ejection chain (a subtask of least detour put
+where the robot last waited before the violation, alone or with one of the
+subtasks before it moved out of its way), the violated subtask's chain put
+together, and the places up to it reordered exactly (:mod:`.reorder`).
+
+At a local optimum of all of them the search breaks out as the penalty
+approach does, with adaptive weights: each subtask still violated weighs one
+more and the descent goes on from the same order, so that a move trading its
+lateness for its lighter neighbours' becomes a descent; every
+``_WEIGHINGS``-th local optimum with no new best (judged unweighted) the
+weights go back to one and the best order is shaken by a few short random
+shifts near its violations, more the longer the stall.
 
 Each move is timed from its first changed place only, and stops as soon as
 its times meet those of the current order again (past the changed places and
@@ -33,14 +43,20 @@ given up there.  A subtask is moved earlier only to a few places before the
 one where the current times reach its earliest start (any earlier and it
 waits there, delaying everything it passed).
 
-A cool-down the forward times overshoot counts only by what the waiting
-since its make step cannot absorb: the forward times never delay a make
-step, the earliest times do, by up to the time the robot waited in between
-(for windows to open).  Counted in full, a pool of chains kept the search on
-cool-downs that needed no mending for seconds.  The estimate can be wrong
-(delaying the make step may break a window in between): an order it scores
-zero goes to :func:`.timing.earliest_times`, and if that refuses it the
-search counts cool-downs in full from there on.
+A cool-down the forward times overshoot counts only by what delaying its
+make step cannot mend: the forward times never delay a make step, the
+earliest times do, by up to the time the robot waited in between (for
+windows to open) and no more than the forward time slack of the places from
+the make step on (Savelsbergh's: how much later each could end within its
+window, plus the waiting up to it).  Counted in full, a pool of chains kept
+the search on cool-downs that needed no mending for seconds.  The estimate
+can still be wrong (two make steps delayed at once): an order it scores zero
+goes to :func:`.timing.earliest_times`, and if that refuses it the
+deliveries whose delayed make steps broke a window are counted in full from
+there on, the rest keep the estimate (after ``_REFINES`` rounds, all are
+counted in full).  Counted in full, a cool-down's rank turns with each
+stall between below every window and beside them: a make step far before its
+delivery can only come nearer through places it makes late for a while.
 
 The search can be resumed (:meth:`Mender.run` with a later deadline goes on
 where it stopped), which lets the scheduler give it slices in turn with the

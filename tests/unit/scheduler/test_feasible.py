@@ -9,7 +9,7 @@ import time
 import pytest
 
 from opportune.components.scheduler import heuristic
-from opportune.components.scheduler.feasible import Mender
+from opportune.components.scheduler.feasible import Mender, _changed
 from opportune.components.scheduler.timing import earliest_times
 from opportune.components.verify.oracle import oracle
 from opportune.components.verify.validator import validate
@@ -43,7 +43,9 @@ def test_it_finds_a_schedule_wherever_the_oracle_does(seed):
     _, p = problem_of(7, seed, "office")
     exact = oracle(p)
     worst = list(reversed(heuristic._with_dependencies_first(p, list(range(p.n)))))
-    mended = Mender(p, [heuristic._with_dependencies_first(p, worst)], seed=seed).run(time.perf_counter() + 20)
+    mended = Mender(p, [heuristic._with_dependencies_first(p, worst)], seed=seed).run(
+        time.perf_counter() + 20
+    )
     assert (mended is not None) == (exact.cost is not None)
     if mended is not None:
         assert earliest_times(p, mended) is not None
@@ -140,3 +142,115 @@ def test_the_second_generators_pools_of_200_are_mended(kind, seed):
     mended = Mender(p, heuristic.closest_orders(p, derive(p))).run(time.perf_counter() + 60)
     assert mended is not None
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
+
+
+def _known_order(pool, p):
+    index = {s.id: k for k, s in enumerate(p.subtasks)}
+    return [index[e.subtask_id] for e in sorted(pool.known, key=lambda e: e.start_s)]
+
+
+@pytest.mark.parametrize(("kind", "size", "seed"), [("day", 200, 3), ("chains", 200, 4), ("chains", 100, 5)])
+def test_the_local_optima_the_search_stalled_in_are_left(kind, size, seed):
+    """Each stayed without a schedule at 10 s before (bench/README.md, issue 28): a single
+    window 2 units late among tight neighbours; cool-downs the moves did not mend."""
+    from opportune.components.scheduler.preprocess import derive
+
+    pool, p = _route_problem(kind, size, seed)
+    mended = Mender(p, heuristic.closest_orders(p, derive(p))).run(time.perf_counter() + 60)
+    assert mended is not None
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
+
+
+def test_an_ejection_chain_leaves_what_one_insertion_cannot():
+    """day-200-3's trap, planted: the loose subtask at the next one's start location moved away,
+    and the one that must go before the run of tight windows put after it.  No shift or swap
+    near the late subtask and no single insertion lowers the score; an insertion with the
+    displaced subtask moved out of its way does, and the search goes on to a schedule."""
+    pool, p = _route_problem("day", 200, 3)
+    ids = {s.id: k for k, s in enumerate(p.subtasks)}
+    before, loose, after = ids["j98s0"], ids["j111s0"], ids["j127s0"]
+    order = [k for k in _known_order(pool, p) if k not in (before, loose)]
+    order.insert(order.index(after) + 1, before)
+    order.insert(150, loose)
+    mender = Mender(p, [order])
+    assert mender.score[0] > 0 and mender._violations(2) == [112]
+    single, chained = [], []
+    for cand, chain in mender._insertions(112):
+        first, last = _changed(mender.order, cand)
+        (chained if chain else single).append(mender._try(cand, first, last, mender.score))
+    assert single and all(s is None for s in single), "one insertion alone does not mend it"
+    assert any(s is not None for s in chained), "an insertion with the displaced subtask moved does"
+    assert mender._step_insert(time.perf_counter() + 60)
+    mended = mender.run(time.perf_counter() + 60)
+    assert mended is not None
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
+
+
+def test_the_forward_slack_counts_a_cool_down_the_waiting_alone_would_not_mend():
+    """A drink's make step three places early: the robot waits long enough between it and the
+    delivery, but delaying the make step by that much makes a subtask in between end past its
+    window.  The waiting alone scores the order as a schedule; with the room of the places in
+    between (the forward time slack) it is scored as what it is, and the blamed delivery is that
+    drink's; the search mends it."""
+    pool, p = _route_problem("chains", 20, 2)
+    known = _known_order(pool, p)
+    order = known[:5] + known[6:]
+    order.insert(2, known[5])
+    assert earliest_times(p, order) is None
+    mender = Mender(p, [order])
+    assert mender.score[0] > 0
+    t, prev, idle, waited_only = p.origin_time - p.gap, -1, 0, 0
+    end_of, idle_of = [0] * p.n, [0] * p.n
+    for k in order:  # timed without the order: the waiting alone
+        e, v, idle = mender._one(k, prev, t, end_of, idle, idle_of)
+        end_of[k], idle_of[k], t, prev = e, idle, e, k
+        waited_only += v
+    assert waited_only == 0
+    drink = [j for j in range(p.n) if p.depends[j] == known[5] and p.cooldown[j] is not None]
+    assert mender._blamed(order) == drink and mender._blamed(known) == []
+    mended = mender.run(time.perf_counter() + 30)
+    assert mended is not None
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
+
+
+def test_breakout_weighs_the_violated_subtasks_and_the_best_is_judged_unweighted():
+    _, p = _route_problem("day", 60, 1)
+    shuffled = heuristic._with_dependencies_first(p, random.Random(3).sample(range(p.n), p.n))
+    mender = Mender(p, [shuffled])
+    late = {k for r, k in enumerate(mender.order) if mender.viol[r]}
+    assert late
+    raw = mender.raw
+    mender._weigh()
+    assert all(mender.weight[k] == (2 if k in late else 1) for k in range(p.n))
+    assert mender.raw == raw, "the weights change what the moves descend, not the violation"
+    assert mender.score[0] > raw[0]
+    mender._shake(1)
+    assert mender.weight == [1] * p.n
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_window_reordered_exactly_breaks_nothing_in_it(seed):
+    """reorder.window_orders on a planted route with eight places shuffled: the planted order
+    of those places breaks nothing, so some order is found; each keeps every dependency, the
+    places outside the window, and breaks nothing inside it."""
+    from opportune.components.scheduler.reorder import window_orders
+
+    pool, p = _route_problem("day", 30, seed)
+    known = _known_order(pool, p)
+    a, b = 10, 17
+    rng = random.Random(seed)
+    window, shuffled = known[a : b + 1], []
+    while window:  # a random order of the window that keeps its dependencies
+        ready = [k for k in window if p.depends[k] not in window]
+        shuffled.append(rng.choice(ready))
+        window.remove(shuffled[-1])
+    order = known[:a] + shuffled + known[b + 1 :]
+    found = window_orders(Mender(p, [order]), a, b)
+    assert found or shuffled == known[a : b + 1]
+    for cand, first, last in found:
+        assert (first, last) == (a, b) and cand[:a] == order[:a] and cand[b + 1 :] == order[b + 1 :]
+        assert sorted(cand) == list(range(p.n))
+        where = {k: r for r, k in enumerate(cand)}
+        assert all(p.depends[k] is None or where[p.depends[k]] < where[k] for k in cand)
+        check = Mender(p, [cand])
+        assert all(check.viol[r] == 0 for r in range(a, b + 1))
