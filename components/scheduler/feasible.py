@@ -124,6 +124,10 @@ class Mender:
         self.soft = bool(p.late_cost)
         self.travel = [[_far(p.travel_in(i, j)) for j in range(n)] for i in range(n)]
         self.from_origin = [_far(p.travel_in(None, j)) for j in range(n)]
+        self.spec = [
+            (self.lo[k], self.work[k], self.floor[k], self.hi[k], self.by[k], self.dep[k], self.cool[k])
+            for k in range(n)
+        ]
         self.dependents: list[list[int]] = [[] for _ in range(n)]
         for j in range(n):
             d = self.dep[j]
@@ -220,30 +224,30 @@ class Mender:
         -1: the origin) with ``idle`` waited before; ``end_of`` and ``idle_of``: the ends and
         waiting of the subtasks placed before it; ``seq``: the order timed, k at place ``r``
         (for the room of a cool-down's make step; without, its waiting alone counts)."""
-        s = t + self.gap
-        if s < self.lo[k]:
-            s = self.lo[k]
-        wait = s - t - self.gap  # for its window to open: a delay before it is absorbed here
-        d = self.dep[k]
+        lo, work, floor, hi, by, d, c = self.spec[k]  # one look-up: this runs for every place timed
+        gap = self.gap
+        s = t + gap
+        if s < lo:
+            s = lo
+        wait = s - t - gap  # for its window to open: a delay before it is absorbed here
         de = 0
         if d is not None:
             de = end_of[d]
-            if de + self.gap > s:
-                s = de + self.gap
+            if de + gap > s:
+                s = de + gap
                 wait = 0  # for its dependency: a delay of that one is not absorbed
         a = s + (self.from_origin[k] if prev < 0 else self.travel[prev][k])
-        e = a + self.work[k]
-        if e < self.floor[k]:
-            wait += self.floor[k] - e
-            e = self.floor[k]
+        e = a + work
+        if e < floor:
+            wait += floor - e
+            e = floor
         idle += wait
         v = 0
-        if e > self.hi[k]:
-            v += e - self.hi[k]
-        if a > self.by[k]:
-            v += a - self.by[k]
+        if e > hi:
+            v += e - hi
+        if a > by:
+            v += a - by
         v *= _WINDOW  # a window broken weighs more than any cool-down overshot
-        c = self.cool[k]
         if d is not None and c is not None and e - de > c:
             over = e - de - c
             if self.slack and not self.full[k]:
