@@ -297,23 +297,23 @@ def _prepared(
             tr = from_origin[j] if last is None else travel[last][j]
             if tr is None:
                 continue
-            s = max(f.es[j], t + g)
+            s = es[j] if es[j] > t + g else t + g
             b = by[j]
             if b is not None and s + tr > b:
                 continue  # it would arrive after its latest service start
             e = s + op[j] + tr + inner[j]
-            if e < f.ee[j]:  # a ready time, or a later dependent's cool-down, demands a later end
-                e = f.ee[j]
-            if e > f.le[j]:
+            if e < ee[j]:  # a ready time, or a later dependent's cool-down, demands a later end
+                e = ee[j]
+            if e > le[j]:
                 continue
             i = cooled_by[j]
-            if i >= 0 and e - ends[posn[i]] > p.cooldown[j]:  # type: ignore[operator]
+            if i >= 0 and e - ends[posn[i]] > cool[j]:  # type: ignore[operator]
                 # the drink would be cold: re-time the chain, delaying the make,
                 # unless the make cannot end that late at all
-                if e - p.cooldown[j] > f.le[i]:  # type: ignore[operator]
+                if e - cool[j] > le[i]:  # type: ignore[operator]
                     continue
                 new_order = [*order, j]
-                timed = retime(new_order, [*starts, s], [*ends, e], posn[i], e - p.cooldown[j])  # type: ignore[operator]
+                timed = retime(new_order, [*starts, s], [*ends, e], posn[i], e - cool[j])  # type: ignore[operator]
                 if timed is None:
                     continue
                 new_starts, new_ends = timed
@@ -321,14 +321,14 @@ def _prepared(
                 te = new_ends[-1]
             else:
                 new_order = None  # the lists are made only for the children that survive
-                c = so_far + (p.priority[j] * e if not soft else end_cost(j, e))
+                c = so_far + (prio[j] * e if not soft else end_cost(j, e))
                 te = e
             new_mask = mask | 1 << j
             new_open = (open_mask | opens[j]) & ~(1 << j)
             front = None
             if not new_open:
                 # dominance first: it is cheaper than the bound
-                key = (new_mask, p.end_loc[j])  # the future depends on where the robot is, not on what it did last
+                key = (new_mask, eloc[j])  # the future depends on where the robot is, not on what it did last
                 front = seen.setdefault(key, [])
                 if any(t2 <= te and c2 <= c for t2, c2 in front):
                     continue
