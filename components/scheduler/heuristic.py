@@ -62,6 +62,7 @@ def initial_order(
     repair_s: float | None = None,
     mend: bool = True,
     quick: bool = False,
+    improve: bool = True,
 ) -> Start | None:
     """The best start found within ``budget_s``; ``hint`` is an order to begin
     from (the previous schedule): what it lacks is inserted into it.  When no
@@ -69,7 +70,9 @@ def initial_order(
     ``repair_s`` in all (default: ``budget_s``), unless ``mend`` is false.
     ``quick``: only the constructions that time each order once (the hint,
     the three rules, the dispatcher), no insertion, no repair, no improvement:
-    what the exact search can start from at once."""
+    what the exact search can start from at once.  ``improve=False``: no moves
+    of one subtask at the end (:func:`improve_moves` does them apart: two
+    thirds of the start's time on office pools of 30)."""
     t0 = time.perf_counter()
     deadline = t0 + budget_s
     hard = t0 + max(budget_s, repair_s if repair_s is not None else budget_s)
@@ -121,9 +124,20 @@ def initial_order(
         if mended is None or c is None:
             return None
         best = (c, mended)
+    if not improve:
+        times = earliest_times(p, best[1])
+        return None if times is None else (best[1], times[0], times[1])
     order = _improve(p, best[1], Work(IMPROVE_WORK, max(deadline, time.perf_counter() + 0.1 * budget_s)))
     times = earliest_times(p, order)
     return None if times is None else (order, times[0], times[1])
+
+
+def improve_moves(p: Problem, order: list[int], budget_s: float) -> list[int]:
+    """The start's last step alone: moves of one subtask while they help (the
+    same work budget as in :func:`initial_order`, within ``budget_s``)."""
+    if _cost_of(p, order) is None:
+        return order
+    return _improve(p, list(order), Work(IMPROVE_WORK, time.perf_counter() + budget_s))
 
 
 def closest_orders(p: Problem, facts: Facts | None = None) -> list[list[int]]:

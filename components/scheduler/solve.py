@@ -283,22 +283,28 @@ def _solve_problem(
             return done
     # 3. the exact search, before any improving heuristic's share: on a small
     # pool its share; on a large one a glimpse from the quick start (a proof
-    # that needs no better bound comes at once), then 4. the full start
-    # (cheapest insertion and moves of one subtask, from the best so far),
+    # that needs no better bound comes at once), then 4. the full start's
+    # insertion (cheapest insertion under three orders, from the best so far),
     # then a short round with that bound, where an easy proof comes: given its
     # first round with only the quick start's bound, such pools took a second
-    # to prove and more.  The search goes on where it stopped each time
-    # (ExactSearch): a round is never lost.
-    if large and options.warm_start and best.order is not None and left() > 0.05:
+    # to prove and more.  The start's moves of one subtask (two thirds of its
+    # time) come after that round.  The search goes on where it stopped each
+    # time (ExactSearch): a round is never lost.
+    full_start = large and options.warm_start
+    if full_start and best.order is not None and left() > 0.05:
         if (done := exact(GLIMPSE_SHARE * probe * left())) is not None:
             return done
         found = heuristic.initial_order(p, budget_s=min(1.0, 0.1 * limit, 0.5 * left()), hint=best.order or hinted,
-                                        mend=False)  # fmt: skip
+                                        mend=False, improve=False)  # fmt: skip
         best.offer(found[0] if found else None, "heuristic")
         if (done := proven()) is not None:
             return done
     if best.order is not None and left() > 0.02 and (done := exact(probe * left())) is not None:
         return done
+    if full_start and best.order is not None and left() > 0.05:
+        best.offer(heuristic.improve_moves(p, best.order, min(1.0, 0.1 * limit, 0.5 * left())), "heuristic")
+        if (done := proven()) is not None:
+            return done
     # 5. improve: on a large pool the neighbourhood search to its first local
     # optimum, a long round of the exact search, the neighbourhood search again;
     # on a small one the exact search again with what is left of its share
