@@ -54,13 +54,14 @@ from __future__ import annotations
 import bisect
 import random
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from .problem import Problem
 from .reorder import window_orders
 from .timing import earliest_times
 
 _FAR = 10**7  # travel where there is no path: an order using it is as late as can be
+_NO_ROOM = 1 << 60  # no bound known on how much later a make step may end
 _ROOM = 12  # how many places before a violation are tried for "make room"
 # Windows and latest service starts first, cool-downs second: the forward times
 # never delay a make step for its drink, so a cool-down they overshoot may
@@ -83,6 +84,7 @@ _HEAVIEST = 64
 _INSERTS = 8  # at a local optimum: the subtasks of least detour tried where the robot last waited
 _REORDER = 10  # at a local optimum: the places up to a violation reordered exactly (reorder.py)
 _WEIGHINGS = 8
+_REFINES = 3  # cool-down estimates refuted pair by pair before all are counted in full
 
 
 class Mender:
@@ -127,7 +129,17 @@ class Mender:
         # earliest times, broke a window in between): counted in full, at cool_rank
         self.full = [False] * n
         self.any_full = False
+        self.refines = 0
         self.viol = [0] * n
+        # by place: how much later the subtask there could end with its window kept, plus
+        # the waiting so far; the least of it from a make step's place on, less the waiting
+        # up to the make step, is how much later the make step can end without any subtask
+        # from it on ending past its window (Savelsbergh's forward time slack)
+        self.room = [0] * n
+        self.rooms = _Table([])
+        self.spanning: list[
+            int
+        ] = []  # by place: how many cooled pairs have the make before, the delivery there or after
         self.costs = [0] * n
         self.suffix_v = [0] * (n + 1)  # sums over the places from r on
         self.suffix_c = [0] * (n + 1)
@@ -158,11 +170,22 @@ class Mender:
         t = self.p.origin_time - self.gap
         prev = -1
         idle = 0
+        room, hi, pos = self.room, self.hi, self.pos
         for r, k in enumerate(order):
-            e, v, idle = self._one(k, prev, t, end_of, idle, idle_of)
+            e, v, idle = self._one(k, prev, t, end_of, idle, idle_of, order, r)
             ends[r], viol[r], end_of[k], idle_of[k] = e, v, e, idle
             costs[r] = self.p.end_cost(k, e) if self.soft else self.prio[k] * e
+            room[r] = (hi[k] - e if hi[k] > e else 0) + idle
             t, prev = e, k
+        if self.cooled:
+            self.rooms = _Table(room)
+            spanning = [0] * (n + 2)
+            for j, d in self.cooled:
+                spanning[pos[d] + 1] += 1
+                spanning[pos[j] + 1] -= 1
+            for r in range(1, n + 1):
+                spanning[r] += spanning[r - 1]
+            self.spanning = spanning
         weight = self.weight
         self.raw = (sum(viol[r] // weight[k] for r, k in enumerate(order)), 0)
         sv = sc = sw = 0
@@ -176,10 +199,11 @@ class Mender:
         self.raw = (self.raw[0], self.suffix_c[0])
 
     def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int,
-             idle_of: list[int]) -> tuple[int, int, int]:  # fmt: skip
+             idle_of: list[int], seq: list[int] | None = None, r: int = 0) -> tuple[int, int, int]:  # fmt: skip
         """The end, violation and waiting so far of k after a chain ending at t (at ``prev``;
         -1: the origin) with ``idle`` waited before; ``end_of`` and ``idle_of``: the ends and
-        waiting of the subtasks placed before it."""
+        waiting of the subtasks placed before it; ``seq``: the order timed, k at place ``r``
+        (for the room of a cool-down's make step; without, its waiting alone counts)."""
         s = t + self.gap
         if s < self.lo[k]:
             s = self.lo[k]
@@ -209,12 +233,32 @@ class Mender:
             if self.slack and not self.full[k]:
                 # the make step can end later by what was waited since (its window allowing):
                 # the forward times never delay it, the earliest times will (run() checks)
-                over -= max(0, min(idle - idle_of[d], self.hi[d] - de))
+                room = idle - idle_of[d]
+                if room > 0 and seq is not None:
+                    room = min(room, self._room_back(seq, r, d, end_of, idle_of) - idle_of[d])
+                over -= max(0, room)
                 if over > 0:
                     v += over
             else:
                 v += over * self.cool_rank
         return e, v * self.weight[k], idle
+
+    def _room_back(self, seq: list[int], r: int, d: int, end_of: list[int], idle_of: list[int]) -> int:
+        """The least room (:attr:`room`) over the places of ``seq`` from the make step ``d``
+        to the one before place ``r``: scanned back, as a cool-down is seldom overshot."""
+        hi = self.hi
+        least = _NO_ROOM
+        q = r - 1
+        while q >= 0:
+            x = seq[q]
+            g = hi[x] - end_of[x]
+            g = (g if g > 0 else 0) + idle_of[x]
+            if g < least:
+                least = g
+            if x == d:
+                break
+            q -= 1
+        return least
 
     def _try(self, cand: list[int], first: int, last: int, limit: tuple[int, int]) -> tuple[int, int] | None:
         """The score of ``cand``, which differs from the current order only at places
@@ -243,15 +287,15 @@ class Mender:
                 if t == cur[r - 1]:
                     v_sum += self.suffix_v[r]
                     c_sum += self.suffix_c[r]
-                    if self.slack and idle != self.idle_of[cand[r - 1]]:
-                        v_sum += self._reslacked(r, idle - self.idle_of[cand[r - 1]], idle_of)
+                    if self.slack and self.spanning[r]:
+                        v_sum += self._reslacked(cand, r, idle - self.idle_of[cand[r - 1]], end_of, idle_of)
                     break
                 # later than the current order, with the same subtasks left and their
                 # dependencies' ends as they are: every window it breaks is broken as much
                 if t > cur[r - 1] and v_sum + suffix_w[r] > bound:
                     return None
             k = cand[r]
-            e, v, idle = one(k, prev, t, end_of, idle, idle_of)
+            e, v, idle = one(k, prev, t, end_of, idle, idle_of, cand, r)
             end_of[k], idle_of[k] = e, idle
             if r > last and e != cur[r]:
                 for j in dependents[k]:
@@ -267,21 +311,25 @@ class Mender:
             return (v_sum, c_sum)
         return None
 
-    def _reslacked(self, r: int, delta: int, idle_of: list[int]) -> int:
+    def _reslacked(self, cand: list[int], r: int, delta: int, end_of: list[int], idle_of: list[int]) -> int:
         """What the cool-downs of the deliveries from place ``r`` on count more (or less) in
-        a candidate whose times from there are the current order's but whose waiting so far
-        differs by ``delta`` (``idle_of``: the candidate's, up to place ``r``)."""
-        pos, ends, end_of, viol, hi, cool = self.pos, self.ends, self.end_of, self.viol, self.hi, self.cool
+        ``cand``, whose times from there are the current order's but whose waiting so far
+        differs by ``delta`` (``end_of``, ``idle_of``: the candidate's, up to place ``r``)."""
+        pos, ends, viol, cool, rooms = self.pos, self.ends, self.viol, self.cool, self.rooms
         change = 0
         for j, d in self.cooled:
             q = pos[j]
             if q < r or pos[d] >= r or self.full[j]:
                 continue  # timed already, or both of the pair after r: their waiting in between is the same
-            de = end_of[d]
+            de = end_of[d]  # as the current order's: a dependant of a changed end is timed before r
             over = ends[q] - de - cool[j]  # type: ignore[operator]
             if over <= 0:
                 continue
-            room = min(self.idle_of[j] + delta - idle_of[d], hi[d] - de)
+            room = self.idle_of[j] + delta - idle_of[d]
+            if room > 0:
+                # the rooms from r on are the current order's, each with the waiting's change
+                least = min(self._room_back(cand, r, d, end_of, idle_of), rooms.least(r, q - 1) + delta)
+                room = min(room, least - idle_of[d])
             now = max(0, over - max(0, room)) * self.weight[j]
             change += now - viol[q] % _WINDOW
         return change
@@ -529,59 +577,63 @@ class Mender:
         return range(s, r + 1)
 
     def _step_insert(self, deadline: float) -> bool:
-        """At a local optimum of the moves near a violation, an ejection chain of two: a
-        subtask from anywhere in the order put before the place where the robot last
-        waited before the violation, of those the least detour there (the travel to it and
-        its own time, then on to that place's subtask, less the travel it replaces), alone
-        or with one of the few subtasks before it moved up to ``_WIDE`` places (out of its
-        way).  A subtask where the next one starts has the robot there when that one may
-        set off, sparing it its travel; the one it displaces often fits a little earlier
-        (a day pool of 200 stayed 2 units late without it, from every start)."""
-        order, n, p = self.order, self.n, self.p
+        """At a local optimum of the moves near a violation: the best of
+        :meth:`_insertions` at the first two violations that lowers the score."""
         found: tuple[tuple[int, int], list[int]] | None = None
         limit = self.score
-        dist, sloc, eloc = p.dist, p.start_loc, p.end_loc
         count = 0
         for r in self._violations(2):
-            q = self._tight_run(r)[0]
-            nxt = order[q]
-            here = eloc[order[q - 1]] if q else p.origin
-            t = self.ends[q - 1] if q else p.origin_time
-            direct = _far(dist[here][sloc[nxt]])
-            detours = []
-            for x in range(n):
-                if self.pos[x] in (q - 1, q) or self.lo[x] > self.ends[q] or self.hi[x] < t:
-                    continue
-                there = _far(dist[here][sloc[x]]) + self.work[x] + _far(dist[eloc[x]][sloc[nxt]])
-                detours.append((there - direct, x))
-            detours.sort()
-            for _, x in detours[:_INSERTS]:
-                a = self.pos[x]
-                lo, hi = self._span(order, a, a)
-                at = q - 1 if a < q else q
-                if not lo <= at <= hi:
-                    continue
-                one, _, _ = self._moved(order, a, a, at)
-                cands = [one]
-                where = {k: i for i, k in enumerate(one)}
-                for y in order[max(0, q - 3) : q]:
-                    if y == x:
-                        continue
-                    i = where[y]
-                    rest = one[:i] + one[i + 1 :]
-                    low, high = self._room_in(rest, where, i, y)
-                    for j in range(max(low, i - _WIDE), min(high, i + _WIDE) + 1):
-                        if j != i:
-                            cands.append(rest[:j] + [y] + rest[j:])
-                for cand in cands:
-                    count += 1
-                    if count & 15 == 0 and time.perf_counter() > deadline:
-                        return self._take(found)
-                    first, last = _changed(order, cand)
-                    score = self._try(cand, first, last, limit)
-                    if score is not None:
-                        found, limit = (score, cand), score
+            for cand, _ in self._insertions(r):
+                count += 1
+                if count & 15 == 0 and time.perf_counter() > deadline:
+                    return self._take(found)
+                first, last = _changed(self.order, cand)
+                score = self._try(cand, first, last, limit)
+                if score is not None:
+                    found, limit = (score, cand), score
         return self._take(found)
+
+    def _insertions(self, r: int) -> Iterator[tuple[list[int], bool]]:
+        """An ejection chain of two for the violation at place r: a subtask from anywhere in
+        the order put before the place where the robot last waited before it, of those the
+        least detour there (the travel to it and its own time, then on to that place's
+        subtask, less the travel it replaces), alone or with one of the three subtasks
+        before it moved up to ``_WIDE`` places out of its way (then True).  A subtask where
+        the next one starts has the robot there when that one may set off, sparing it its
+        travel; the one it displaces often fits a little earlier (a day pool of 200 stayed
+        2 units late without it, from every start)."""
+        order, n, p = self.order, self.n, self.p
+        dist, sloc, eloc = p.dist, p.start_loc, p.end_loc
+        q = self._tight_run(r)[0]
+        nxt = order[q]
+        here = eloc[order[q - 1]] if q else p.origin
+        t = self.ends[q - 1] if q else p.origin_time
+        direct = _far(dist[here][sloc[nxt]])
+        detours = []
+        for x in range(n):
+            if self.pos[x] in (q - 1, q) or self.lo[x] > self.ends[q] or self.hi[x] < t:
+                continue
+            there = _far(dist[here][sloc[x]]) + self.work[x] + _far(dist[eloc[x]][sloc[nxt]])
+            detours.append((there - direct, x))
+        detours.sort()
+        for _, x in detours[:_INSERTS]:
+            a = self.pos[x]
+            lo, hi = self._span(order, a, a)
+            at = q - 1 if a < q else q
+            if not lo <= at <= hi:
+                continue
+            one, _, _ = self._moved(order, a, a, at)
+            yield one, False
+            where = {k: i for i, k in enumerate(one)}
+            for y in order[max(0, q - 3) : q]:
+                if y == x:
+                    continue
+                i = where[y]
+                rest = one[:i] + one[i + 1 :]
+                low, high = self._room_in(rest, where, i, y)
+                for j in range(max(low, i - _WIDE), min(high, i + _WIDE) + 1):
+                    if j != i:
+                        yield rest[:j] + [y] + rest[j:], True
 
     def _room_in(self, rest: list[int], where: dict[int, int], i: int, y: int) -> tuple[int, int]:
         """Where ``y`` may go in ``rest`` (an order without it, where it stood at ``i``;
@@ -623,7 +675,8 @@ class Mender:
     def _shake(self, size: int) -> None:
         """The weights back to one and, from the best order, ``size`` short random shifts
         near its violations: far or long shifts make every later subtask late, and the
-        descent would spend its time undoing them."""
+        descent would spend its time undoing them.  ``turn``: the cool-downs' rank
+        turns too (when any is counted in full)."""
         self.shakes += 1
         self.weight = [1] * self.n
         if not self.slack or self.any_full:
@@ -660,7 +713,7 @@ class Mender:
                 if earliest_times(self.p, self.order) is not None:
                     return list(self.order)
                 if self.score[0] == 0:
-                    self._refine()
+                    self._refine(self.order)
                     continue
             if time.perf_counter() >= deadline:
                 return None
@@ -683,7 +736,7 @@ class Mender:
                 if earliest_times(self.p, self.best[1]) is not None:
                     return list(self.best[1])
                 if self.stuck >= _SHAKES_ON_SLACK:
-                    self._refine()
+                    self._refine(self.best[1])
                     continue
                 self._shake(1 + min(self.stuck, 4))  # the estimate is near: shakes found it so
                 continue
@@ -692,12 +745,14 @@ class Mender:
             else:
                 self._weigh()
 
-    def _refine(self) -> None:
-        """The waiting did not mend the cool-downs: the deliveries whose make steps, delayed by
-        the earliest times, broke a window between them are counted in full from here on,
-        as the search began; when none is found new, every cool-down is."""
-        blamed = [j for j in self._blamed(self.best[1]) if not self.full[j]]
-        if self.slack and blamed:
+    def _refine(self, order: list[int]) -> None:
+        """The waiting did not mend the cool-downs of ``order``: the deliveries whose make
+        steps, delayed by the earliest times, broke a window between them are counted in
+        full from here on, as the search began; when none is found new, or after
+        ``_REFINES`` rounds, every cool-down is."""
+        blamed = [j for j in self._blamed(order) if not self.full[j]]
+        self.refines += 1
+        if self.slack and blamed and self.refines <= _REFINES:
             for j in blamed:
                 self.full[j] = True
             self.any_full = True
@@ -705,7 +760,8 @@ class Mender:
             self.slack = False
         self.cool_rank = 1  # below the windows first, as while the estimate counted
         self.weight = [1] * self.n
-        self._adopt(list(self.best[1]))
+        best = order if self.score[0] == 0 else self.best[1]  # the refuted one, else the best
+        self._adopt(list(best))
         self.best = (self.raw, list(self.order))
         self.stuck = 0
 
@@ -754,6 +810,25 @@ class Mender:
             if self.viol[r] and (self.ends[r] > self.hi[k] or self.dep[k] is None or p.cooldown[k] is None):
                 return False
         return True
+
+
+class _Table:
+    """Least of ``values[a..b]`` in O(1), after O(n log n) (a sparse table)."""
+
+    def __init__(self, values: list[int]) -> None:
+        self.rows = [list(values)]
+        width = 1
+        while 2 * width <= len(values):
+            row = self.rows[-1]
+            self.rows.append([min(row[i], row[i + width]) for i in range(len(values) - 2 * width + 1)])
+            width *= 2
+
+    def least(self, a: int, b: int) -> int:
+        if b < a:
+            return _NO_ROOM
+        level = (b - a + 1).bit_length() - 1
+        row = self.rows[level]
+        return min(row[a], row[b - (1 << level) + 1])
 
 
 def _changed(order: list[int], cand: list[int]) -> tuple[int, int]:
