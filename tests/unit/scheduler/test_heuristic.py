@@ -16,9 +16,11 @@ def test_the_start_does_not_depend_on_the_time_it_is_given():
 
 def test_the_start_without_its_moves_then_the_moves_apart_is_the_same_start():
     # the scheduler runs the exact search between the insertion and the moves of one subtask
+    from opportune.components.bench.generate import PoolClass
     from opportune.components.scheduler.timing import cost, earliest_times
 
-    for size, seed, kind in [(30, 0, "office"), (30, 1, "wide")]:
+    pools: list[tuple[int, int, PoolClass]] = [(30, 0, "office"), (30, 1, "wide")]
+    for size, seed, kind in pools:
         _, p = problem_of(size, seed, kind)
         whole = heuristic.initial_order(p, 10.0)
         inserted = heuristic.initial_order(p, 10.0, improve=False)
