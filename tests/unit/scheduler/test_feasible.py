@@ -174,7 +174,8 @@ def test_an_ejection_chain_leaves_what_one_insertion_cannot():
     order.insert(150, loose)
     mender = Mender(p, [order])
     assert mender.score[0] > 0 and mender._violations(2) == [112]
-    single, chained = [], []
+    single: list[tuple[int, int] | None] = []
+    chained: list[tuple[int, int] | None] = []
     for cand, chain in mender._insertions(112):
         first, last = _changed(mender.order, cand)
         (chained if chain else single).append(mender._try(cand, first, last, mender.score))
