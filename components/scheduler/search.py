@@ -33,6 +33,7 @@ from typing import Any
 
 from .preprocess import Facts, least_travel_in
 from .problem import Problem
+from .route_bound import INF, RouteBound
 from .timing import cost
 
 # The forced-entry bound costs about as much as the rest of a node: it is
@@ -61,10 +62,12 @@ def search(
     start: Start | None = None,
     use_entries: bool = False,
     root_only: bool = False,
+    routes: RouteBound | None = None,
 ) -> SearchResult:
     """Search for ``budget_s`` at most; ``start`` (order, starts, ends) is a
-    known schedule to beat: if nothing better exists, it is the optimum."""
-    return ExactSearch(p, f, use_entries, root_only).run(budget_s, start)
+    known schedule to beat: if nothing better exists, it is the optimum.
+    ``routes``: the relaxation that counts the travel between subtasks, asked at every node."""
+    return ExactSearch(p, f, use_entries, root_only, routes=routes).run(budget_s, start)
 
 
 class ExactSearch:
@@ -84,16 +87,27 @@ class ExactSearch:
     run: Callable[[float, Start | None], SearchResult]  # (budget s, a schedule to beat) -> where it stands
 
     def __init__(
-        self, p: Problem, f: Facts, use_entries: bool = False, root_only: bool = False, enough: int | None = None
+        self,
+        p: Problem,
+        f: Facts,
+        use_entries: bool = False,
+        root_only: bool = False,
+        enough: int | None = None,
+        routes: RouteBound | None = None,
     ) -> None:
         """``enough``: a lower bound proven elsewhere (the root's, with the travel
         the order forces); a schedule that costs no more is optimal, and the
-        search ends there, complete, instead of walking the rest of the tree."""
-        self.run = _prepared(p, f, use_entries, root_only, enough)
+        search ends there, complete, instead of walking the rest of the tree.
+        ``routes``: the relaxation that counts the travel between subtasks
+        (:mod:`.route_bound`), asked at every node; its root bound is one more ``enough``."""
+        if routes is not None and routes.root is not None and routes.root < INF:
+            enough = routes.root if enough is None else max(enough, routes.root)
+        self.run = _prepared(p, f, use_entries, root_only, enough, routes)
 
 
 def _prepared(
-    p: Problem, f: Facts, use_entries: bool, root_only: bool, enough: int | None = None
+    p: Problem, f: Facts, use_entries: bool, root_only: bool, enough: int | None = None,
+    routes: RouteBound | None = None,
 ) -> Callable[[float, Start | None], SearchResult]:
     """The search's tables and state, and the function that runs it for a budget from a start."""
     n = p.n
@@ -272,8 +286,11 @@ def _prepared(
     posn = [-1] * n  # where each placed subtask stands in the chain being built
     settled = [False]  # the best costs no more than ``enough``: it is optimal, the walk ends
 
+    lam = routes.lam if routes is not None else [0] * n
+    ask = routes.rest if routes is not None else None
+
     def visit(
-        order: list[int], starts: list[int], ends: list[int], mask: int, so_far: int, open_mask: int
+        order: list[int], starts: list[int], ends: list[int], mask: int, so_far: int, open_mask: int, lam_left: int
     ) -> Iterator[None]:
         """The subtree below a chain; it yields (pauses) when the round's time is up."""
         nonlocal nodes
@@ -332,9 +349,17 @@ def _prepared(
                 front = seen.setdefault(key, [])
                 if any(t2 <= te and c2 <= c for t2, c2 in front):
                     continue
+            routed = 0
+            if ask is not None:  # a table look-up: before the bounds that walk what is left
+                r = ask(n - len(order) - 1, j, te, lam_left - lam[j])
+                if r is None or (best[0] is not None and c + r >= best[0]):
+                    continue
+                routed = r
             rest = lower_rest(rem, j, te, None if best[0] is None else best[0] - c)
             if rest is None:
                 continue
+            if rest < routed:
+                rest = routed
             if best[0] is not None and c + rest >= best[0]:
                 continue
             if use_entries and best[0] is not None and n - len(order) - 1 >= _ENTRIES_FROM:
@@ -348,13 +373,13 @@ def _prepared(
                 front.append((te, c))
             if new_order is None:
                 new_order, new_starts, new_ends = [*order, j], [*starts, s], [*ends, e]
-            children.append((c + rest, new_order, new_starts, new_ends, new_mask, c, new_open))
+            children.append((c + rest, new_order, new_starts, new_ends, new_mask, c, new_open, lam_left - lam[j]))
         children.sort(key=lambda x: x[0])
-        for bound, o, st, en, mk, c, still_open in children:
+        for bound, o, st, en, mk, c, still_open, still_lam in children:
             if best[0] is not None and bound >= best[0]:
                 break
             posn[o[-1]] = len(o) - 1
-            yield from visit(o, st, en, mk, c, still_open)
+            yield from visit(o, st, en, mk, c, still_open, still_lam)
             posn[o[-1]] = -1
 
     if root_only:
@@ -368,7 +393,7 @@ def _prepared(
             return SearchResult(False, None, [], [], None, 0, bound=rest)
 
         return root
-    tree = visit([], [], [], 0, 0, 0)
+    tree = visit([], [], [], 0, 0, 0, sum(lam))
     done = [False]
 
     def run(budget_s: float, start: Start | None = None) -> SearchResult:

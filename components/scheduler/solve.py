@@ -36,7 +36,7 @@ from opportune.schemas.solve import (
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
-from . import feasible, heuristic, neighbourhood
+from . import feasible, heuristic, neighbourhood, route_bound
 from .checks import precheck
 from .mip import ABS_GAP, run_mip
 from .preprocess import Facts, derive
@@ -233,7 +233,8 @@ def _solve_problem(
         t1 = time.perf_counter()
         try:
             if not tree:
-                tree.append(ExactSearch(p, facts, enough=floor))  # it ends at the root's bound too
+                routes = route_bound.for_solve(p, facts, best.objective, left())  # the travel between subtasks
+                tree.append(ExactSearch(p, facts, enough=floor, routes=routes))  # it ends at the root's bound too
             searched = tree[0].run(max(0.0, budget), best.start())
         except Exception as exc:  # a bug in the search is reported, never a crash
             log.exception("exact search failed")

@@ -32,6 +32,7 @@ def entries_of(p: Problem, order: Sequence[int]) -> list[ScheduledSubtask]:
             start_location=p.subtasks[k].start_location,
             end_location=p.subtasks[k].end_location,
             priority=p.priority[k],
+            late_s=max(0, p.to_seconds(e) - p.subtasks[k].latest_end_s),  # a soft window's lateness
         )
         for k, s, e in zip(order, *times, strict=True)
     ]

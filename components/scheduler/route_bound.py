@@ -1,0 +1,233 @@
+"""A bound that counts the travel between subtasks: a state-space relaxation of the chain.
+
+The exact search's own bounds ("each subtask alone after now", Smith's rule)
+see each subtask's least travel in, never the travel the sequence forces
+between rooms.  This one does, at every node, for the price of a table
+look-up.
+
+The relaxation.  A chain that ended subtask ``j`` at ``t`` with ``k``
+subtasks still to do goes on with ``k`` more *visits*: each visit is some
+subtask ``i``, timed exactly as the search times it (set off at
+``max(es_i, t + gap)``, the travel from ``j``'s end room, the work, the
+window's ready time and latest ends, the latest arrival), and costs its end
+cost minus a penalty ``lam_i``.  What is relaxed: which subtasks are visited
+(any, repeatedly, also ones already placed), but never the same one twice in
+a row nor back and forth (``i, j, i``); dependencies and cool-downs (a
+relaxation may ignore constraints).  ``V[k][j, t]`` is the least such cost
+of ``k`` visits, a backward dynamic programme over (visits left, last, end
+time), built once per solve with numpy.
+
+Why it is a lower bound: any completion of the chain visits each subtask
+left exactly once, in windows, with times no earlier than the relaxation's
+(the cool-downs only delay, and the times rise with the start), so its cost
+is at least ``V[k][last, t] + sum(lam_i for i left)``, for any penalties.
+The penalties are tuned at the root by a few subgradient steps (a visit
+counted twice costs more, one never made less), and are integers, so every
+figure is exact.
+
+Too large a table (a long horizon on a large pool) is not built: the search
+keeps the bounds it has.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .preprocess import Facts
+from .problem import Problem
+
+INF = 1 << 29  # infeasible; sums of two stay within int32
+LOWEST = 1 << 26  # no chain of visits may sum below -LOWEST: else a penalty is too large for int32
+# the table's cells (lasts x successors x times) above which it is not built
+MAX_CELLS = 4_000_000
+
+
+class RouteBound:
+    """``V[k][last, t]``: the least cost of ``k`` more visits after ``last``
+    (``n``: the robot's origin) ended at ``t``, with the penalties ``lam``.
+
+    A state is a subtask and an end time within its preprocessed bounds
+    (``ee <= t <= le``: no chain ends it elsewhere), or the origin at the root's
+    time: one row each, the rows of a subtask side by side."""
+
+    def __init__(self, p: Problem, f: Facts, lam: list[int] | None = None) -> None:
+        n = p.n
+        self.n = n
+        # the penalties start at each subtask's least end cost: close to where the steps end
+        self.lam = list(lam) if lam is not None else [p.end_cost(i, f.ee[i]) for i in range(n)]
+        g = p.gap
+        self.t0 = p.origin_time - g  # the root's chain "ends" here
+        self.ee = list(f.ee)
+        width = [max(0, f.le[i] - f.ee[i] + 1) for i in range(n)]
+        self.width = width
+        off = [0] * (n + 1)
+        for i in range(n):
+            off[i + 1] = off[i] + width[i]
+        self.off = off
+        rows = off[n] + 1  # the origin's row last
+        self.rows = rows
+        row_j = np.repeat(np.arange(n + 1), [*width, 1])
+        row_t = np.concatenate([np.arange(f.ee[i], f.le[i] + 1) for i in range(n) if width[i]] + [np.array([self.t0])])
+        row_t = row_t.astype(np.int64)
+        self.row_j, self.row_t = row_j, row_t
+        # travel from each last's end room (the origin last) to each subtask's start
+        rooms = [p.end_loc[j] for j in range(n)] + [p.origin]
+        tr = np.array([[(-1 if (d := p.dist[a][p.start_loc[i]]) is None else d) for i in range(n)] for a in rooms],
+                      dtype=np.int64)[row_j]  # fmt: skip
+        es = np.array(f.es, dtype=np.int64)[None, :]
+        ls = np.array(f.ls, dtype=np.int64)[None, :]
+        ee = np.array(f.ee, dtype=np.int64)[None, :]
+        le = np.array(f.le, dtype=np.int64)[None, :]
+        work = np.array([p.operation[i] + (p.inner(i) or 0) for i in range(n)], dtype=np.int64)[None, :]
+        by = np.array([INF if not p.serve_by or p.serve_by[i] is None else p.serve_by[i] for i in range(n)],
+                      dtype=np.int64)[None, :]  # fmt: skip
+        # (state, successor): when the successor ends, timed as the search times it, and whether it can
+        s = np.maximum(es, row_t[:, None] + g)
+        e = np.maximum(s + work + tr, ee)
+        ok = (tr >= 0) & (s <= ls) & (s + tr <= by) & (e <= le)
+        ok[row_j[:, None] == np.arange(n)[None, :]] = False  # never the same subtask twice in a row
+        sentinel = rows  # a state that is always infeasible
+        base = np.array(off[:n], dtype=np.int64)[None, :]
+        self.flat = np.where(ok, base + e - ee, sentinel).astype(np.int32)
+        cost = np.full(rows + 1, INF, dtype=np.int64)  # the end cost of each state's subtask at its time
+        for i in range(n):
+            cost[off[i]:off[i + 1]] = [p.end_cost(i, int(x)) for x in range(f.ee[i], f.le[i] + 1)]
+        self.cost = np.minimum(cost, INF)
+        self.V: list[list[int]] = []
+        self.visits: np.ndarray | None = None
+        self.root: int | None = None  # the root's bound with the current penalties (None: not built)
+
+    @staticmethod
+    def fits(p: Problem, f: Facts) -> bool:
+        """Whether the table is small enough to build."""
+        states = sum(max(0, f.le[i] - f.ee[i] + 1) for i in range(p.n)) + 1
+        return p.n >= 2 and states * p.n <= MAX_CELLS
+
+    def build(self, trace: bool = False) -> int:
+        """Build the table with the current penalties; returns the root's bound
+        (INF: no chain of every subtask fits even relaxed).  With ``trace``,
+        also counts how often the root's best relaxed chain visits each subtask."""
+        n, rows = self.n, self.rows
+        lam = np.array(self.lam, dtype=np.int64)
+        price = self.cost.copy()
+        price[: rows - 1] -= lam[self.row_j[: rows - 1]]  # the origin is never visited
+        if price.min() < -LOWEST // n:
+            self.root = None  # penalties this large could wrap around the integers: no bound
+            return INF
+        price = np.minimum(price, INF).astype(np.int32)
+        price[-1] = INF
+        flat = self.flat
+        lasts = self.row_j[:, None].astype(np.int32)
+        step = price[flat]  # (state, successor): the visit's own price
+        b1 = np.zeros(rows + 1, dtype=np.int32)
+        b1[-1] = INF
+        b2 = b1.copy()
+        a1 = np.full(rows + 1, -1, dtype=np.int32)
+        self.V = [[0] * rows]
+        levels: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # what each level chose from, for ``trace``
+        every = np.arange(rows)
+        for _ in range(n):
+            levels.append((b1, b2, a1))
+            vals = step + b1[flat]
+            # after the visit to i, its own best next must not lead back to the last:
+            # then its best over the others counts (few cells: each state has one best next)
+            back = np.nonzero(a1[flat] == lasts)
+            vals[back] += (b2 - b1)[flat[back]]
+            first = vals.argmin(axis=1)
+            best = vals[every, first]
+            vals[every, first] = INF
+            second = vals.min(axis=1)
+            best = np.minimum(best, INF)
+            self.V.append(best.tolist())
+            b1 = np.append(best, INF).astype(np.int32)
+            b2 = np.append(np.minimum(second, INF), INF).astype(np.int32)
+            a1 = np.append(first, -1).astype(np.int32)
+        origin = rows - 1
+        root = self.V[n][origin]
+        if trace and root < INF // 2:
+            # the root's best relaxed chain, choice by choice, as the table made them
+            counts = np.zeros(n, dtype=np.int64)
+            state, banned = origin, -1
+            for k in range(n, 0, -1):
+                nb1, nb2, na1 = levels[k - 1]
+                cells = flat[state]
+                v = step[state].astype(np.int64) + np.where(na1[cells] == self.row_j[state], nb2[cells], nb1[cells])
+                if 0 <= banned < n:
+                    v[banned] = INF
+                nxt = int(v.argmin())
+                counts[nxt] += 1
+                banned, state = int(self.row_j[state]), int(cells[nxt])
+            self.visits = counts
+        self.root = root + int(lam.sum()) if root < INF // 2 else INF
+        return self.root
+
+    def rest(self, k: int, last: int, t: int, lam_left: int) -> int | None:
+        """A lower bound on the cost of the ``k`` subtasks left after ``last``
+        ended at ``t`` (``lam_left``: their penalties' sum), or None when none fits."""
+        u = t - self.ee[last]
+        if not 0 <= u < self.width[last]:
+            return -INF  # no chain ends it there: no bound from here (and none needed)
+        v = self.V[k][self.off[last] + u]
+        return None if v >= INF // 2 else v + lam_left
+
+
+def tuned(
+    p: Problem, f: Facts, upper: int | None, budget_s: float, steps: int = 12, start: list[int] | None = None
+) -> RouteBound | None:
+    """The relaxation with penalties from a few subgradient steps at the root
+    (Polyak's step towards ``upper``, the best schedule's cost, when known),
+    kept at the best root bound seen; None when the table is too large or the
+    time is up before the first table is built."""
+    if not RouteBound.fits(p, f):
+        return None
+    t_end = time.perf_counter() + budget_s
+    rb = RouteBound(p, f, start)
+    best_bound = rb.build(trace=True)
+    best_lam = list(rb.lam)
+    if best_bound >= INF:
+        return rb
+    mu = 1.0
+    lam = [float(x) for x in rb.lam]
+    last_s = 0.0
+    for _ in range(steps):
+        t1 = time.perf_counter()
+        if rb.visits is None or t1 + last_s > t_end:
+            break
+        grad = [1 - int(c) for c in rb.visits]
+        norm = sum(x * x for x in grad)
+        if norm == 0:
+            break  # the relaxed chain visits each subtask once: the bound is a chain's cost
+        target = upper if upper is not None else best_bound + max(1, abs(best_bound) // 20)
+        size = mu * max(1, target - best_bound) / norm
+        lam = [x + size * gr for x, gr in zip(lam, grad, strict=True)]
+        rb.lam = [round(x) for x in lam]
+        bound = rb.build(trace=True)
+        last_s = time.perf_counter() - t1
+        if bound > best_bound:
+            best_bound, best_lam = bound, list(rb.lam)
+        else:
+            mu /= 2
+        if upper is not None and best_bound >= upper:
+            break
+    if rb.lam != best_lam:
+        rb.lam = best_lam
+        rb.build()
+    return rb
+
+
+# Off until measured on the bench (bench/README.md); the A/B runs set it.
+ENABLED = False
+# pools smaller than this are proven in milliseconds without it: the table would cost more than it saves
+ROUTES_FROM = 16
+# the share of the solve's time left that the table and its penalties may take
+ROUTES_SHARE = 0.15
+
+
+def for_solve(p: Problem, f: Facts, upper: int | None, left_s: float) -> RouteBound | None:
+    """The relaxation for one solve's exact search, or None where it does not pay."""
+    if not ENABLED or p.n < ROUTES_FROM:
+        return None
+    rb = tuned(p, f, upper, ROUTES_SHARE * left_s)
+    return rb if rb is not None and rb.root is not None else None
