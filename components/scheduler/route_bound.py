@@ -32,6 +32,7 @@ keeps the bounds it has.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -221,13 +222,17 @@ def tuned(
 ENABLED = False
 # pools smaller than this are proven in milliseconds without it: the table would cost more than it saves
 ROUTES_FROM = 16
+# the exact search runs this share of the solve's time left without it first: a pool
+# it proves at once (most office pools) never pays for the table
+ROUTES_AFTER_SHARE = 0.03
 # the share of the solve's time left that the table and its penalties may take
 ROUTES_SHARE = 0.15
 
 
-def for_solve(p: Problem, f: Facts, upper: int | None, left_s: float) -> RouteBound | None:
-    """The relaxation for one solve's exact search, or None where it does not pay."""
-    if not ENABLED or p.n < ROUTES_FROM:
+def later(p: Problem, f: Facts, left: Callable[[], float]) -> tuple[float, Callable[[int | None], RouteBound | None]] | None:
+    """For one solve's exact search (``ExactSearch(later=...)``): after how many
+    seconds of search it is given the relaxation, and what makes it (given the
+    best cost then); None where it does not pay (small pools) or would not fit."""
+    if not ENABLED or p.n < ROUTES_FROM or not RouteBound.fits(p, f):
         return None
-    rb = tuned(p, f, upper, ROUTES_SHARE * left_s)
-    return rb if rb is not None and rb.root is not None else None
+    return ROUTES_AFTER_SHARE * left(), lambda upper: tuned(p, f, upper, ROUTES_SHARE * left())

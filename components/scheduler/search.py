@@ -94,20 +94,31 @@ class ExactSearch:
         root_only: bool = False,
         enough: int | None = None,
         routes: RouteBound | None = None,
+        later: Later | None = None,
     ) -> None:
         """``enough``: a lower bound proven elsewhere (the root's, with the travel
         the order forces); a schedule that costs no more is optimal, and the
         search ends there, complete, instead of walking the rest of the tree.
         ``routes``: the relaxation that counts the travel between subtasks
-        (:mod:`.route_bound`), asked at every node; its root bound is one more ``enough``."""
-        if routes is not None and routes.root is not None and routes.root < INF:
-            enough = routes.root if enough is None else max(enough, routes.root)
-        self.run = _prepared(p, f, use_entries, root_only, enough, routes)
+        (:mod:`.route_bound`), asked at every node; its root bound is one more
+        ``enough``.  ``later``: (seconds, make) -- once the search has run that
+        long without settling the pool, ``make(best cost)`` gives it the
+        relaxation (or None), from then on: a pool proven at once never pays for it."""
+        self.run = _prepared(p, f, use_entries, root_only, enough, routes, later)
+
+
+# (seconds of search, a maker of the relaxation given the best cost so far)
+Later = tuple[float, Callable[[int | None], RouteBound | None]]
 
 
 def _prepared(
-    p: Problem, f: Facts, use_entries: bool, root_only: bool, enough: int | None = None,
+    p: Problem,
+    f: Facts,
+    use_entries: bool,
+    root_only: bool,
+    enough: int | None = None,
     routes: RouteBound | None = None,
+    later: Later | None = None,
 ) -> Callable[[float, Start | None], SearchResult]:
     """The search's tables and state, and the function that runs it for a budget from a start."""
     n = p.n
@@ -285,25 +296,56 @@ def _prepared(
 
     posn = [-1] * n  # where each placed subtask stands in the chain being built
     settled = [False]  # the best costs no more than ``enough``: it is optimal, the walk ends
+    floor = [enough]  # ``enough``, raised by the relaxation's root bound once it is there
+    held: list[RouteBound | None] = [None]  # the relaxation, once there
+    version = [0]  # how often it changed: a node's penalties left are summed afresh when it did
+    spent = [0.0, 0.0]  # seconds searched in the rounds before this one; this round's start
 
-    lam = routes.lam if routes is not None else [0] * n
-    ask = routes.rest if routes is not None else None
+    def attach(rb: RouteBound | None) -> None:
+        if rb is None or rb.root is None:
+            return
+        held[0] = rb
+        version[0] += 1
+        if rb.root < INF and (floor[0] is None or rb.root > floor[0]):
+            floor[0] = rb.root
+            settled[0] = best[0] is not None and best[0] <= rb.root
+
+    attach(routes)
+    pending = [later]
 
     def visit(
-        order: list[int], starts: list[int], ends: list[int], mask: int, so_far: int, open_mask: int, lam_left: int
+        order: list[int],
+        starts: list[int],
+        ends: list[int],
+        mask: int,
+        so_far: int,
+        open_mask: int,
+        lam_left: int,
+        ver: int,
     ) -> Iterator[None]:
         """The subtree below a chain; it yields (pauses) when the round's time is up."""
         nonlocal nodes
         nodes += 1
-        if nodes & every == 0 and time.perf_counter() > deadline[0]:
-            yield  # resumed by the next round, right here
+        if nodes & every == 0:
+            now = time.perf_counter()
+            if pending[0] is not None and spent[0] + now - spent[1] >= pending[0][0]:
+                make = pending[0][1]
+                pending[0] = None
+                attach(make(best[0]))
+            if now > deadline[0]:
+                yield  # resumed by the next round, right here
         if settled[0]:
             return
         if mask == full:
             if best[0] is None or so_far < best[0]:
                 best[:] = [so_far, order[:], starts[:], ends[:]]
-                settled[0] = enough is not None and so_far <= enough
+                settled[0] = floor[0] is not None and so_far <= floor[0]
             return
+        rb = held[0]
+        ask = rb.rest if rb is not None else None
+        lam = rb.lam if rb is not None else zeros
+        if ver != version[0]:  # the relaxation came (or changed) since the parent summed its penalties
+            lam_left, ver = sum(lam[i] for i in range(n) if not mask >> i & 1), version[0]
         last = order[-1] if order else None
         t = ends[-1] if order else p.origin_time - g
         rem = [j for j in smith if not mask >> j & 1]
@@ -379,7 +421,7 @@ def _prepared(
             if best[0] is not None and bound >= best[0]:
                 break
             posn[o[-1]] = len(o) - 1
-            yield from visit(o, st, en, mk, c, still_open, still_lam)
+            yield from visit(o, st, en, mk, c, still_open, still_lam, ver)
             posn[o[-1]] = -1
 
     if root_only:
@@ -393,21 +435,24 @@ def _prepared(
             return SearchResult(False, None, [], [], None, 0, bound=rest)
 
         return root
-    tree = visit([], [], [], 0, 0, 0, sum(lam))
+    zeros = [0] * n
+    tree = visit([], [], [], 0, 0, 0, 0, -1)
     done = [False]
 
     def run(budget_s: float, start: Start | None = None) -> SearchResult:
-        deadline[0] = time.perf_counter() + budget_s
+        spent[1] = time.perf_counter()
+        deadline[0] = spent[1] + budget_s
         if start is not None:
             c = cost(p, start[0], start[2])
             if best[0] is None or c < best[0]:  # a tighter bound from elsewhere: more is pruned from here on
                 best[:] = [c, list(start[0]), list(start[1]), list(start[2])]
-                settled[0] = enough is not None and c <= enough
+                settled[0] = floor[0] is not None and c <= floor[0]
         if not done[0] and not settled[0]:
             try:
                 next(tree)
             except StopIteration:
                 done[0] = True
+        spent[0] += time.perf_counter() - spent[1]
         done[0] = done[0] or settled[0]
         cost_, order, starts, ends = best
         found = order is not None

@@ -233,8 +233,8 @@ def _solve_problem(
         t1 = time.perf_counter()
         try:
             if not tree:
-                routes = route_bound.for_solve(p, facts, best.objective, left())  # the travel between subtasks
-                tree.append(ExactSearch(p, facts, enough=floor, routes=routes))  # it ends at the root's bound too
+                later = route_bound.later(p, facts, left)  # the bound that counts the travel between subtasks
+                tree.append(ExactSearch(p, facts, enough=floor, later=later))  # it ends at the root's bound too
             searched = tree[0].run(max(0.0, budget), best.start())
         except Exception as exc:  # a bug in the search is reported, never a crash
             log.exception("exact search failed")

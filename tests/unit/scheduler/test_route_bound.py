@@ -114,8 +114,38 @@ def test_the_search_with_the_bound_proves_the_oracles_optimum(kind, size, seed, 
 @pytest.mark.parametrize(("kind", "size", "seed"), [(k, n, s) for k in KINDS for n in (6, 8) for s in range(3)])
 def test_a_solve_with_the_bound_returns_the_same_optimum(monkeypatch, kind, size, seed):
     pool = GEN.pool(size, seed, kind)
+    monkeypatch.setattr(route_bound, "ENABLED", True)
     monkeypatch.setattr(route_bound, "ROUTES_FROM", 0)  # the bound on pools this small too
+    monkeypatch.setattr(route_bound, "ROUTES_AFTER_SHARE", 0.0)  # from the search's first clock check
     options = SolveOptions(time_limit_s=30)
     exact = oracle(build_problem(pool.subtasks, pool.map, pool.state, pool.now_s, options))
     reply = solve_valid(pool.subtasks, pool.map, pool.state, pool.now_s, options)
     assert isinstance(reply, Optimal) and reply.objective == exact.cost
+
+
+@pytest.mark.parametrize(("size", "seed", "kind"), [(16, 0, "wide"), (20, 1, "wide"), (24, 1, "office")])
+def test_the_bound_given_to_a_search_under_way_changes_no_optimum(size, seed, kind):
+    from opportune.components.scheduler.search import ExactSearch
+
+    pool = GEN.pool(size, seed, kind)
+    p = build_problem(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions())
+    f = derive(p)
+    whole = search(p, f, 60.0)
+    assert whole.complete and whole.objective is not None
+    asked: list[int | None] = []
+
+    def make(upper: int | None) -> RouteBound | None:
+        asked.append(upper)
+        return tuned(p, f, upper, 2.0)
+
+    paused = ExactSearch(p, f, later=(0.0, make))  # given at its first look at the clock, mid-walk
+    rounds = 0
+    while not (part := paused.run(0.0, None)).complete:
+        rounds += 1
+        assert rounds < 10_000
+    assert part.objective == whole.objective
+    assert part.order is not None
+    entries = entries_of(p, part.order)
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries) == []
+    if whole.nodes > 256:  # the walk looked at the clock: the bound came, and pruned
+        assert len(asked) == 1 and part.nodes < whole.nodes
