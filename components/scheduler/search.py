@@ -49,7 +49,7 @@ class SearchResult:
     ends: list[int]
     objective: int | None
     nodes: int
-    bound: int | None = None  # a lower bound on every schedule, from the root (with ``root_only``)
+    bound: int | None = None  # a lower bound on every schedule: the root's (``root_only``), else the search's floor
 
 
 Start = tuple[list[int], list[int], list[int]]  # a known schedule: order, starts, ends
@@ -463,6 +463,7 @@ def _prepared(
             ends=list(ends),
             objective=cost_ if found else None,
             nodes=nodes,
+            bound=floor[0],
         )
 
     return run

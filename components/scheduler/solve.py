@@ -230,6 +230,7 @@ def _solve_problem(
 
     def exact(budget: float) -> SolveReply | None:
         """A round of the exact search, with the best so far to beat; the reply when it settles the pool."""
+        nonlocal floor  # the search's route bound, once there, raises it
         t1 = time.perf_counter()
         try:
             if not tree:
@@ -241,6 +242,7 @@ def _solve_problem(
             return grid.solver_error(f"exact search: {type(exc).__name__}: {exc}",
                                      [Error(code="solver_error", detail=str(exc)[:500])])  # fmt: skip
         timing = Timing.since(t0, t1)
+        floor = max(floor, searched.bound or 0)
         if searched.complete and searched.order is None and best.order is None:
             return grid.infeasible(f"proven infeasible by exhaustive search ({searched.nodes} nodes)", "search",
                                    timing)  # fmt: skip
