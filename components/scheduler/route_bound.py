@@ -31,6 +31,7 @@ keeps the bounds it has.
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
 
@@ -101,10 +102,13 @@ class RouteBound:
         self.root: int | None = None  # the root's bound with the current penalties (None: not built)
 
     @staticmethod
+    def states(f: Facts) -> int:
+        return sum(max(0, le - ee + 1) for ee, le in zip(f.ee, f.le, strict=True)) + 1
+
+    @staticmethod
     def fits(p: Problem, f: Facts) -> bool:
         """Whether the table is small enough to build."""
-        states = sum(max(0, f.le[i] - f.ee[i] + 1) for i in range(p.n)) + 1
-        return p.n >= 2 and states * p.n <= MAX_CELLS
+        return p.n >= 2 and RouteBound.states(f) * p.n <= MAX_CELLS
 
     def build(self, trace: bool = False) -> int:
         """Build the table with the current penalties; returns the root's bound
@@ -174,48 +178,77 @@ class RouteBound:
         return None if v >= INF // 2 else v + lam_left
 
 
+class Tuner:
+    """The penalties' subgradient steps at the root, one table each, taken one
+    at a time so that the search runs with each better table meanwhile (a pool
+    proven early stops the tuning there).  Polyak's step towards ``upper``,
+    the best schedule's cost when known; the step halves when the bound does
+    not rise.  Each table is a new :class:`RouteBound` (the one the search
+    holds stays whole)."""
+
+    def __init__(self, p: Problem, f: Facts, budget_s: float, steps: int = 20, lam: list[int] | None = None) -> None:
+        self.budget_s = budget_s  # of its own time (tables), however long the solve's other steps run between
+        self.used = 0.0
+        self.last = RouteBound(p, f, lam)
+        self.best: RouteBound | None = None
+        self.steps = steps
+        self.mu = 1.0
+        self.lam = [float(x) for x in self.last.lam]
+        self.took = 0.0  # seconds the last table took
+        self.done = False
+
+    def first(self) -> RouteBound:
+        t1 = time.perf_counter()
+        self.last.build(trace=True)
+        self.took = time.perf_counter() - t1
+        self.used += self.took
+        self.best = self.last
+        self.done = self.last.root is None or self.last.root >= INF
+        return self.last
+
+    def step(self, upper: int | None) -> RouteBound | None:
+        """One step; the new table when it raised the root's bound, else None (see ``done``)."""
+        assert self.best is not None and self.best.root is not None
+        now = time.perf_counter()
+        visits = self.last.visits
+        best = self.best.root
+        if self.steps <= 0 or visits is None or self.used + self.took > self.budget_s or (upper is not None and best >= upper):
+            self.done = True
+            return None
+        self.steps -= 1
+        grad = [1 - int(c) for c in visits]
+        norm = sum(x * x for x in grad)
+        if norm == 0:  # the relaxed chain visits each subtask once: no penalty can raise it
+            self.done = True
+            return None
+        target = upper if upper is not None else best + max(1, abs(best) // 20)
+        size = self.mu * max(1, target - best) / norm
+        self.lam = [x + size * gr for x, gr in zip(self.lam, grad, strict=True)]
+        nxt = copy.copy(self.last)  # the same timing tables, new penalties
+        nxt.lam = [round(x) for x in self.lam]
+        nxt.build(trace=True)
+        self.took = time.perf_counter() - now
+        self.used += self.took
+        self.last = nxt
+        if nxt.root is not None and nxt.root > best:
+            self.best = nxt
+            return nxt
+        self.mu /= 2
+        return None
+
+
 def tuned(
-    p: Problem, f: Facts, upper: int | None, budget_s: float, steps: int = 12, start: list[int] | None = None
+    p: Problem, f: Facts, upper: int | None, budget_s: float, steps: int = 20, start: list[int] | None = None
 ) -> RouteBound | None:
-    """The relaxation with penalties from a few subgradient steps at the root
-    (Polyak's step towards ``upper``, the best schedule's cost, when known),
-    kept at the best root bound seen; None when the table is too large or the
-    time is up before the first table is built."""
+    """The relaxation after all its steps at once (:class:`Tuner`), at the best
+    root bound seen; None when the table is too large."""
     if not RouteBound.fits(p, f):
         return None
-    t_end = time.perf_counter() + budget_s
-    rb = RouteBound(p, f, start)
-    best_bound = rb.build(trace=True)
-    best_lam = list(rb.lam)
-    if best_bound >= INF:
-        return rb
-    mu = 1.0
-    lam = [float(x) for x in rb.lam]
-    last_s = 0.0
-    for _ in range(steps):
-        t1 = time.perf_counter()
-        if rb.visits is None or t1 + last_s > t_end:
-            break
-        grad = [1 - int(c) for c in rb.visits]
-        norm = sum(x * x for x in grad)
-        if norm == 0:
-            break  # the relaxed chain visits each subtask once: the bound is a chain's cost
-        target = upper if upper is not None else best_bound + max(1, abs(best_bound) // 20)
-        size = mu * max(1, target - best_bound) / norm
-        lam = [x + size * gr for x, gr in zip(lam, grad, strict=True)]
-        rb.lam = [round(x) for x in lam]
-        bound = rb.build(trace=True)
-        last_s = time.perf_counter() - t1
-        if bound > best_bound:
-            best_bound, best_lam = bound, list(rb.lam)
-        else:
-            mu /= 2
-        if upper is not None and best_bound >= upper:
-            break
-    if rb.lam != best_lam:
-        rb.lam = best_lam
-        rb.build()
-    return rb
+    tuner = Tuner(p, f, budget_s, steps, start)
+    tuner.first()
+    while not tuner.done:
+        tuner.step(upper)
+    return tuner.best
 
 
 # Off until measured on the bench (bench/README.md); the A/B runs set it.
@@ -225,14 +258,20 @@ ROUTES_FROM = 16
 # the exact search runs this share of the solve's time left without it first: a pool
 # it proves at once (most office pools) never pays for the table
 ROUTES_AFTER_SHARE = 0.03
-# the share of the solve's time left that the table and its penalties may take
+# the share of the solve's time left that the tables may take in all, and the first one alone
 ROUTES_SHARE = 0.15
+FIRST_SHARE = 0.04
+# a table's cells (states x successors) times its levels (the pool's size), per second, on
+# the bench's loaded 2-core machine: 20 M take 0.2-0.3 s
+CELLS_PER_S = 7e7
 
 
-def later(p: Problem, f: Facts, left: Callable[[], float]) -> tuple[float, Callable[[int | None], RouteBound | None]] | None:
+def later(p: Problem, f: Facts, left: Callable[[], float]) -> tuple[float, Callable[[], Tuner]] | None:
     """For one solve's exact search (``ExactSearch(later=...)``): after how many
-    seconds of search it is given the relaxation, and what makes it (given the
-    best cost then); None where it does not pay (small pools) or would not fit."""
+    seconds of search it is given the relaxation, and what tunes it; None where
+    it does not pay (small pools) or its first table would take too long."""
     if not ENABLED or p.n < ROUTES_FROM or not RouteBound.fits(p, f):
         return None
-    return ROUTES_AFTER_SHARE * left(), lambda upper: tuned(p, f, upper, ROUTES_SHARE * left())
+    if RouteBound.states(f) * p.n * p.n > CELLS_PER_S * FIRST_SHARE * left():
+        return None
+    return ROUTES_AFTER_SHARE * left(), lambda: Tuner(p, f, ROUTES_SHARE * left())

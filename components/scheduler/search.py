@@ -33,7 +33,7 @@ from typing import Any
 
 from .preprocess import Facts, least_travel_in
 from .problem import Problem
-from .route_bound import INF, RouteBound
+from .route_bound import INF, RouteBound, Tuner
 from .timing import cost
 
 # The forced-entry bound costs about as much as the rest of a node: it is
@@ -102,13 +102,15 @@ class ExactSearch:
         ``routes``: the relaxation that counts the travel between subtasks
         (:mod:`.route_bound`), asked at every node; its root bound is one more
         ``enough``.  ``later``: (seconds, make) -- once the search has run that
-        long without settling the pool, ``make(best cost)`` gives it the
-        relaxation (or None), from then on: a pool proven at once never pays for it."""
+        long without settling the pool, ``make()`` gives it a :class:`.route_bound.Tuner`,
+        whose tables it takes from then on, a step of the tuning between stretches of
+        search as long: a pool proven at once never pays for them, one proven soon
+        after pays for a few."""
         self.run = _prepared(p, f, use_entries, root_only, enough, routes, later)
 
 
-# (seconds of search, a maker of the relaxation given the best cost so far)
-Later = tuple[float, Callable[[int | None], RouteBound | None]]
+# (seconds of search, a maker of the relaxation's tuning)
+Later = tuple[float, Callable[[], Tuner]]
 
 
 def _prepared(
@@ -312,6 +314,25 @@ def _prepared(
 
     attach(routes)
     pending = [later]
+    tuning: list[Tuner | None] = [None]
+    next_step = [0.0]  # when the tuning's next step is due
+
+    def tune(now: float) -> None:
+        """The relaxation's first table once its time has come, then a step of its tuning when one is due."""
+        if pending[0] is not None and spent[0] + now - spent[1] >= pending[0][0]:
+            tuner = pending[0][1]()
+            pending[0] = None
+            tuning[0] = tuner
+            attach(tuner.first())
+        elif tuning[0] is not None and now >= next_step[0]:
+            tuner = tuning[0]
+            attach(tuner.step(best[0]))
+            if tuner.done:
+                tuning[0] = None
+        else:
+            return
+        # as long again of search before the next step: the tuning takes half the time at most
+        next_step[0] = time.perf_counter() + (tuning[0].took if tuning[0] is not None else 0.0)
 
     def visit(
         order: list[int],
@@ -328,10 +349,8 @@ def _prepared(
         nodes += 1
         if nodes & every == 0:
             now = time.perf_counter()
-            if pending[0] is not None and spent[0] + now - spent[1] >= pending[0][0]:
-                make = pending[0][1]
-                pending[0] = None
-                attach(make(best[0]))
+            if pending[0] is not None or tuning[0] is not None:
+                tune(now)
             if now > deadline[0]:
                 yield  # resumed by the next round, right here
         if settled[0]:

@@ -16,7 +16,7 @@ import pytest
 from opportune.components.scheduler import route_bound
 from opportune.components.scheduler.preprocess import derive
 from opportune.components.scheduler.problem import Problem, build_problem
-from opportune.components.scheduler.route_bound import INF, RouteBound, tuned
+from opportune.components.scheduler.route_bound import INF, RouteBound, Tuner, tuned
 from opportune.components.scheduler.search import search
 from opportune.components.scheduler.timing import cost, earliest_times
 from opportune.components.verify.oracle import oracle
@@ -132,11 +132,11 @@ def test_the_bound_given_to_a_search_under_way_changes_no_optimum(size, seed, ki
     f = derive(p)
     whole = search(p, f, 60.0)
     assert whole.complete and whole.objective is not None
-    asked: list[int | None] = []
+    asked: list[Tuner] = []
 
-    def make(upper: int | None) -> RouteBound | None:
-        asked.append(upper)
-        return tuned(p, f, upper, 2.0)
+    def make() -> Tuner:
+        asked.append(Tuner(p, f, 2.0))
+        return asked[-1]
 
     paused = ExactSearch(p, f, later=(0.0, make))  # given at its first look at the clock, mid-walk
     rounds = 0
@@ -149,3 +149,4 @@ def test_the_bound_given_to_a_search_under_way_changes_no_optimum(size, seed, ki
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries) == []
     if whole.nodes > 256:  # the walk looked at the clock: the bound came, and pruned
         assert len(asked) == 1 and part.nodes < whole.nodes
+        assert asked[0].steps < 20  # and it was tuned meanwhile, a step at a time
