@@ -251,8 +251,9 @@ def tuned(
     return tuner.best
 
 
-# Off until measured on the bench (bench/README.md); the A/B runs set it.
-ENABLED = False
+# On: it proves more pools of 30-50 than the search without it, and loses none
+# (bench/README.md, "The travel between subtasks"); the A/B runs set it.
+ENABLED = True
 # pools smaller than this are proven in milliseconds without it: the table would cost more than it saves
 ROUTES_FROM = 16
 # the exact search runs this share of the solve's time left without it first: a pool
