@@ -14,7 +14,7 @@ import msgspec
 import pytest
 
 from opportune.components.scheduler import route_bound
-from opportune.components.scheduler.preprocess import derive
+from opportune.components.scheduler.preprocess import Facts, derive
 from opportune.components.scheduler.problem import Problem, build_problem
 from opportune.components.scheduler.route_bound import INF, RouteBound, Tuner, tuned
 from opportune.components.scheduler.search import search
@@ -52,7 +52,7 @@ def _problem(kind: str, size: int, seed: int, variant: str) -> Problem:
     return build_problem(subtasks, pool.map, pool.state, pool.now_s, options)
 
 
-def _penalties(p: Problem, f, optimum: int) -> Iterator[list[int]]:  # type: ignore[no-untyped-def]
+def _penalties(p: Problem, f: Facts, optimum: int) -> Iterator[list[int]]:
     """None at all, the default start, tuned towards the optimum, and random ones: the bound holds for any."""
     yield [0] * p.n
     yield RouteBound(p, f).lam
@@ -95,7 +95,7 @@ def test_the_bound_never_exceeds_the_optimum_at_any_prefix_of_an_optimal_order(k
 
 @pytest.mark.parametrize(("kind", "size", "seed", "variant"), CASES, ids=["-".join(map(str, c)) for c in CASES])
 def test_the_search_with_the_bound_proves_the_oracles_optimum(kind, size, seed, variant):
-    pool = GEN.pool(size, seed, kind)  # type: ignore[arg-type]
+    pool = GEN.pool(size, seed, kind)
     subtasks, options = _pool(kind, size, seed, variant)
     p = build_problem(subtasks, pool.map, pool.state, pool.now_s, options)
     f = derive(p)
