@@ -54,7 +54,13 @@ class RouteBound:
     (``ee <= t <= le``: no chain ends it elsewhere), or the origin at the root's
     time: one row each, the rows of a subtask side by side."""
 
-    def __init__(self, p: Problem, f: Facts, lam: list[int] | None = None) -> None:
+    def __init__(
+        self, p: Problem, f: Facts, lam: list[int] | None = None, near: list[list[int]] | None = None
+    ) -> None:
+        """``near``: each subtask's neighbours (as many for each) that a visit
+        remembers (ng-routes): a relaxed chain returns to none of them while it
+        remembers it, a member remembered as long as the visits after it have it
+        among their own neighbours."""
         n = p.n
         self.n = n
         # the penalties start at each subtask's least end cost: close to where the steps end
@@ -68,16 +74,22 @@ class RouteBound:
         for i in range(n):
             off[i + 1] = off[i] + width[i]
         self.off = off
-        rows = off[n] + 1  # the origin's row last
+        near = near if near is not None else [[] for _ in range(n)]
+        self.near = near
+        depth = len(near[0]) if n else 0
+        M = 1 << depth  # memories per state: which of its subtask's neighbours are remembered
+        self.M = M
+        states = off[n] + 1  # the origin's last
+        rows = states * M
         self.rows = rows
-        row_j = np.repeat(np.arange(n + 1), [*width, 1])
-        row_t = np.concatenate([np.arange(f.ee[i], f.le[i] + 1) for i in range(n) if width[i]] + [np.array([self.t0])])
-        row_t = row_t.astype(np.int64)
-        self.row_j, self.row_t = row_j, row_t
+        self.origin_row = (states - 1) * M
+        state_j = np.repeat(np.arange(n + 1), [*width, 1])
+        state_t = np.concatenate([np.arange(f.ee[i], f.le[i] + 1) for i in range(n) if width[i]] + [np.array([self.t0])])
+        state_t = state_t.astype(np.int64)
         # travel from each last's end room (the origin last) to each subtask's start
         rooms = [p.end_loc[j] for j in range(n)] + [p.origin]
         tr = np.array([[(-1 if (d := p.dist[a][p.start_loc[i]]) is None else d) for i in range(n)] for a in rooms],
-                      dtype=np.int64)[row_j]  # fmt: skip
+                      dtype=np.int64)[state_j]  # fmt: skip
         es = np.array(f.es, dtype=np.int64)[None, :]
         ls = np.array(f.ls, dtype=np.int64)[None, :]
         ee = np.array(f.ee, dtype=np.int64)[None, :]
@@ -86,17 +98,33 @@ class RouteBound:
         by = np.array([INF if not p.serve_by or p.serve_by[i] is None else p.serve_by[i] for i in range(n)],
                       dtype=np.int64)[None, :]  # fmt: skip
         # (state, successor): when the successor ends, timed as the search times it, and whether it can
-        s = np.maximum(es, row_t[:, None] + g)
+        s = np.maximum(es, state_t[:, None] + g)
         e = np.maximum(s + work + tr, ee)
         ok = (tr >= 0) & (s <= ls) & (s + tr <= by) & (e <= le)
-        ok[row_j[:, None] == np.arange(n)[None, :]] = False  # never the same subtask twice in a row
-        sentinel = rows  # a state that is always infeasible
+        ok[state_j[:, None] == np.arange(n)[None, :]] = False  # never the same subtask twice in a row
         base = np.array(off[:n], dtype=np.int64)[None, :]
-        self.flat = np.where(ok, base + e - ee, sentinel).astype(np.int32)
-        cost = np.full(rows + 1, INF, dtype=np.int64)  # the end cost of each state's subtask at its time
+        to = base + e - ee  # the successor's state
+        # the memories: from last j remembering m, may i come next, and what does i remember then
+        allowed = np.ones((n + 1, M, n), dtype=bool)
+        after = np.zeros((n + 1, M, n), dtype=np.int64)
+        for j in range(n + 1):
+            held = near[j] if j < n else []
+            for m in range(M):
+                kept = {held[b] for b in range(len(held)) if m >> b & 1}
+                for i in range(n):
+                    if i in kept:
+                        allowed[j, m, i] = False
+                    after[j, m, i] = sum(1 << c for c, y in enumerate(near[i]) if y == j or y in kept)
+        row_j = np.repeat(state_j, M)
+        row_m = np.tile(np.arange(M), states)
+        self.row_j = row_j
+        sentinel = rows  # a state that is always infeasible
+        ok_r = np.repeat(ok, M, axis=0) & allowed[row_j, row_m]
+        self.flat = np.where(ok_r, np.repeat(to, M, axis=0) * M + after[row_j, row_m], sentinel).astype(np.int32)
+        cost = np.full(states, INF, dtype=np.int64)  # the end cost of each state's subtask at its time
         for i in range(n):
             cost[off[i]:off[i + 1]] = [p.end_cost(i, int(x)) for x in range(f.ee[i], f.le[i] + 1)]
-        self.cost = np.minimum(cost, INF)
+        self.cost = np.append(np.repeat(np.minimum(cost, INF), M), INF)
         self.V: list[list[int]] = []
         self.visits: np.ndarray | None = None
         self.root: int | None = None  # the root's bound with the current penalties (None: not built)
@@ -117,7 +145,8 @@ class RouteBound:
         n, rows = self.n, self.rows
         lam = np.array(self.lam, dtype=np.int64)
         price = self.cost.copy()
-        price[: rows - 1] -= lam[self.row_j[: rows - 1]]  # the origin is never visited
+        visited = self.row_j < n  # the origin is never visited
+        price[:-1][visited] -= lam[self.row_j[visited]]
         if price.min() < -LOWEST // n:
             self.root = None  # penalties this large could wrap around the integers: no bound
             return INF
@@ -149,7 +178,7 @@ class RouteBound:
             b1 = np.append(best, INF).astype(np.int32)
             b2 = np.append(np.minimum(second, INF), INF).astype(np.int32)
             a1 = np.append(first, -1).astype(np.int32)
-        origin = rows - 1
+        origin = self.origin_row
         root = self.V[n][origin]
         if trace and root < INF // 2:
             # the root's best relaxed chain, choice by choice, as the table made them
@@ -168,13 +197,19 @@ class RouteBound:
         self.root = root + int(lam.sum()) if root < INF // 2 else INF
         return self.root
 
-    def rest(self, k: int, last: int, t: int, lam_left: int) -> int | None:
+    def rest(self, k: int, last: int, t: int, lam_left: int, placed: int = 0) -> int | None:
         """A lower bound on the cost of the ``k`` subtasks left after ``last``
-        ended at ``t`` (``lam_left``: their penalties' sum), or None when none fits."""
+        ended at ``t`` (``lam_left``: their penalties' sum), or None when none fits.
+        ``placed``: the chain's subtasks (a bit each), of which ``last``'s
+        neighbours are remembered: no completion returns to them."""
         u = t - self.ee[last]
         if not 0 <= u < self.width[last]:
             return -INF  # no chain ends it there: no bound from here (and none needed)
-        v = self.V[k][self.off[last] + u]
+        m = 0
+        for b, y in enumerate(self.near[last]):
+            if placed >> y & 1:
+                m |= 1 << b
+        v = self.V[k][(self.off[last] + u) * self.M + m]
         return None if v >= INF // 2 else v + lam_left
 
 

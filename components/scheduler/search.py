@@ -412,7 +412,7 @@ def _prepared(
                     continue
             routed = 0
             if ask is not None:  # a table look-up: before the bounds that walk what is left
-                r = ask(n - len(order) - 1, j, te, lam_left - lam[j])
+                r = ask(n - len(order) - 1, j, te, lam_left - lam[j], new_mask)
                 if r is None or (best[0] is not None and c + r >= best[0]):
                     continue
                 routed = r
