@@ -213,6 +213,20 @@ class RouteBound:
         return None if v >= INF // 2 else v + lam_left
 
 
+def nearest(p: Problem, f: Facts, depth: int) -> list[list[int]]:
+    """Each subtask's ``depth`` nearest others, for ``RouteBound(near=...)``: the
+    travel there and back, plus how far apart their windows are.  Measured, not
+    used by the scheduler (docs/model.md: 3 neighbours closed 0.3-1 point of a
+    5-7 % gap at 3-7 times the table's time)."""
+
+    def apart(i: int, y: int) -> int:
+        there, back = p.dist[p.end_loc[i]][p.start_loc[y]], p.dist[p.end_loc[y]][p.start_loc[i]]
+        gap = max(0, max(f.ee[i], f.ee[y]) - min(f.le[i], f.le[y]))
+        return (INF if there is None else there) + (INF if back is None else back) + gap
+
+    return [sorted((y for y in range(p.n) if y != i), key=lambda y: apart(i, y))[:depth] for i in range(p.n)]
+
+
 class Tuner:
     """The penalties' subgradient steps at the root, one table each, taken one
     at a time so that the search runs with each better table meanwhile (a pool
@@ -221,10 +235,18 @@ class Tuner:
     not rise.  Each table is a new :class:`RouteBound` (the one the search
     holds stays whole)."""
 
-    def __init__(self, p: Problem, f: Facts, budget_s: float, steps: int = 20, lam: list[int] | None = None) -> None:
+    def __init__(
+        self,
+        p: Problem,
+        f: Facts,
+        budget_s: float,
+        steps: int = 20,
+        lam: list[int] | None = None,
+        near: list[list[int]] | None = None,
+    ) -> None:
         self.budget_s = budget_s  # of its own time (tables), however long the solve's other steps run between
         self.used = 0.0
-        self.last = RouteBound(p, f, lam)
+        self.last = RouteBound(p, f, lam, near)
         self.best: RouteBound | None = None
         self.steps = steps
         self.mu = 1.0
@@ -273,13 +295,19 @@ class Tuner:
 
 
 def tuned(
-    p: Problem, f: Facts, upper: int | None, budget_s: float, steps: int = 20, start: list[int] | None = None
+    p: Problem,
+    f: Facts,
+    upper: int | None,
+    budget_s: float,
+    steps: int = 20,
+    start: list[int] | None = None,
+    near: list[list[int]] | None = None,
 ) -> RouteBound | None:
     """The relaxation after all its steps at once (:class:`Tuner`), at the best
     root bound seen; None when the table is too large."""
     if not RouteBound.fits(p, f):
         return None
-    tuner = Tuner(p, f, budget_s, steps, start)
+    tuner = Tuner(p, f, budget_s, steps, start, near)
     tuner.first()
     while not tuner.done:
         tuner.step(upper)

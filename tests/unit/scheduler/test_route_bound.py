@@ -16,7 +16,7 @@ import pytest
 from opportune.components.scheduler import route_bound
 from opportune.components.scheduler.preprocess import Facts, derive
 from opportune.components.scheduler.problem import Problem, build_problem
-from opportune.components.scheduler.route_bound import INF, RouteBound, Tuner, tuned
+from opportune.components.scheduler.route_bound import INF, RouteBound, Tuner, nearest, tuned
 from opportune.components.scheduler.search import search
 from opportune.components.scheduler.timing import cost, earliest_times
 from opportune.components.verify.oracle import oracle
@@ -77,8 +77,10 @@ def test_the_bound_never_exceeds_the_optimum_at_any_prefix_of_an_optimal_order(k
         assert found.complete and found.order is None
         return
     order = list(exact.order)
-    for lam in _penalties(p, f, exact.cost):
-        rb = RouteBound(p, f, lam)
+    near = nearest(p, f, 2)  # with neighbours remembered (ng-routes) too
+    for lam, remembered in [(lam, None) for lam in _penalties(p, f, exact.cost)] + [(None, near)]:
+        rb = RouteBound(p, f, lam, remembered)
+        lam = rb.lam
         root = rb.build()
         assert root < INF and root <= exact.cost, (lam, root, exact.cost)
         # a node on the optimum's path: the search times its chain forward (no later
@@ -89,7 +91,8 @@ def test_the_bound_never_exceeds_the_optimum_at_any_prefix_of_an_optimal_order(k
             assert times is not None
             so_far = cost(p, prefix, times[1])
             left = sum(lam[i] for i in order[m:])
-            rest = rb.rest(p.n - m, prefix[-1], times[1][-1], left)
+            placed = sum(1 << i for i in prefix)
+            rest = rb.rest(p.n - m, prefix[-1], times[1][-1], left, placed)
             assert rest is not None and so_far + rest <= exact.cost, (m, so_far, rest, exact.cost)
 
 
@@ -102,13 +105,14 @@ def test_the_search_with_the_bound_proves_the_oracles_optimum(kind, size, seed, 
     exact = oracle(p)
     if f.infeasible or not RouteBound.fits(p, f):
         pytest.skip("no table: the preprocessing settles it, or it is too large")
-    rb = tuned(p, f, exact.cost, 5.0)
-    assert rb is not None
-    found = search(p, f, 30.0, routes=rb)
-    assert found.complete and found.objective == exact.cost
-    if found.order is not None:
-        entries = entries_of(p, found.order)
-        assert validate(subtasks, pool.map, pool.state, pool.now_s, entries, transition_s=options.transition_s) == []
+    for near in (None, nearest(p, f, 2)) if variant == "plain" else (None,):
+        rb = tuned(p, f, exact.cost, 5.0, near=near)
+        assert rb is not None
+        found = search(p, f, 30.0, routes=rb)
+        assert found.complete and found.objective == exact.cost
+        if found.order is not None:
+            entries = entries_of(p, found.order)
+            assert validate(subtasks, pool.map, pool.state, pool.now_s, entries, transition_s=options.transition_s) == []
 
 
 @pytest.mark.parametrize(("kind", "size", "seed"), [(k, n, s) for k in KINDS for n in (6, 8) for s in range(3)])
