@@ -6,9 +6,10 @@ origin one subtask at a time, pruning by:
 - the forced orders and bounds of :mod:`.preprocess`;
 - deadlines: every subtask left must still be able to start after the
   chain's current end;
-- a lower bound: the cost so far plus, for what is left, the larger of two
+- a lower bound: the cost so far plus, for what is left, the larger of the
   relaxations (each subtask alone after now; Smith's rule on the least
-  durations);
+  durations; and, once given, the route bound of :mod:`.route_bound`, a
+  table look-up that counts the travel between subtasks);
 - dominance: two chains over the same set of subtasks that end with the
   same one, neither with a drink still cooling (a cool-down whose second
   subtask is not placed yet), are compared by end time and cost; the
