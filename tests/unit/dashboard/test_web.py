@@ -8,6 +8,7 @@ token, and the live socket's snapshot and updates."""
 
 from __future__ import annotations
 
+import queue
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -17,7 +18,7 @@ from zoneinfo import ZoneInfo
 import msgspec
 import pytest
 from litestar.exceptions import WebSocketDisconnect  # noqa: E402
-from litestar.testing import TestClient  # noqa: E402
+from litestar.testing import TestClient, WebSocketTestSession  # noqa: E402
 
 from opportune.components.dashboard import web  # noqa: E402
 from opportune.components.dashboard.board import Board, Clock, View  # noqa: E402
@@ -117,6 +118,20 @@ def desk(office_parts: tuple[Layout, Form]) -> Desk:
                          start_location="Lab", end_location="Lab", priority=5),
     ]))  # fmt: skip
     return Desk(board=board, building=office_parts[0], choices=office_parts[1])
+
+
+# Long enough for a loaded machine, short enough that a socket that never
+# speaks fails this test instead of holding the whole suite (a receive without
+# a timeout waits forever: it did once, in a suite run with two workers)
+SOCKET_WAIT_S = 30.0
+
+
+def _said(ws: WebSocketTestSession) -> str:
+    """The live socket's next text, or the test fails saying it sent nothing."""
+    try:
+        return ws.receive_text(timeout=SOCKET_WAIT_S)
+    except queue.Empty:
+        pytest.fail(f"the live socket sent nothing in {SOCKET_WAIT_S:.0f} s")
 
 
 def _client(desk: Desk, token: str = "") -> TestClient:
@@ -282,9 +297,9 @@ def test_with_a_token_every_request_must_carry_it(desk: Desk) -> None:
         assert c.get("/api/tasks?token=s3cret").status_code == 200
         assert c.post("/api/tasks", json=GOTO).status_code == 401 and desk.asked == []
         with pytest.raises(WebSocketDisconnect, match="token"), c.websocket_connect("/api/live") as ws:
-            ws.receive_text()  # refused at the handshake
+            _said(ws)  # refused at the handshake
         with c.websocket_connect("/api/live?token=s3cret") as ws:
-            assert msgspec.json.decode(ws.receive_text())["kind"] == "snapshot"
+            assert msgspec.json.decode(_said(ws))["kind"] == "snapshot"
     # a browser opens /?token=...: the page keeps it in a cookie its files and socket then carry
     with _client(desk, token="s3cret") as browser:
         assert browser.get("/static/dashboard.js").status_code == 401
@@ -293,13 +308,13 @@ def test_with_a_token_every_request_must_carry_it(desk: Desk) -> None:
         assert "httponly" in opened.headers["set-cookie"].lower()
         assert browser.get("/static/dashboard.js").status_code == 200
         with browser.websocket_connect("/api/live") as ws:
-            assert msgspec.json.decode(ws.receive_text())["kind"] == "snapshot"
+            assert msgspec.json.decode(_said(ws))["kind"] == "snapshot"
 
 
 def test_the_live_socket_sends_the_snapshot_then_each_update(desk: Desk) -> None:
     hub = Hub()
     with TestClient(app=make_app(desk, hub)) as c, c.websocket_connect("/api/live") as ws:
-        first = msgspec.json.decode(ws.receive_text())
+        first = msgspec.json.decode(_said(ws))
         assert first["kind"] == "snapshot"
         assert [r["id"] for r in first["view"]["tasks"]] == ["t1-GoTo"]
         desk.board.update()  # what the snapshot holds is said
@@ -308,7 +323,7 @@ def test_the_live_socket_sends_the_snapshot_then_each_update(desk: Desk) -> None
         assert update is not None
         text = '{"kind":"update","update":' + encode(update).decode() + "}"
         threading.Thread(target=hub.publish, args=(text,)).start()  # from another thread, as the layer's tick
-        got = msgspec.json.decode(ws.receive_text())
+        got = msgspec.json.decode(_said(ws))
         assert got["kind"] == "update" and got["update"]["live"][0]["location"] == "Lab"
         assert hub.sent == 1
 
