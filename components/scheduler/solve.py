@@ -36,7 +36,7 @@ from opportune.schemas.solve import (
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import Subtask
 
-from . import feasible, heuristic, neighbourhood
+from . import feasible, heuristic, neighbourhood, route_bound
 from .checks import precheck
 from .mip import ABS_GAP, run_mip
 from .preprocess import Facts, derive
@@ -230,16 +230,19 @@ def _solve_problem(
 
     def exact(budget: float) -> SolveReply | None:
         """A round of the exact search, with the best so far to beat; the reply when it settles the pool."""
+        nonlocal floor  # the search's route bound, once there, raises it
         t1 = time.perf_counter()
         try:
             if not tree:
-                tree.append(ExactSearch(p, facts, enough=floor))  # it ends at the root's bound too
+                later = route_bound.later(p, facts, left)  # the bound that counts the travel between subtasks
+                tree.append(ExactSearch(p, facts, enough=floor, later=later))  # it ends at the root's bound too
             searched = tree[0].run(max(0.0, budget), best.start())
         except Exception as exc:  # a bug in the search is reported, never a crash
             log.exception("exact search failed")
             return grid.solver_error(f"exact search: {type(exc).__name__}: {exc}",
                                      [Error(code="solver_error", detail=str(exc)[:500])])  # fmt: skip
         timing = Timing.since(t0, t1)
+        floor = max(floor, searched.bound or 0)
         if searched.complete and searched.order is None and best.order is None:
             return grid.infeasible(f"proven infeasible by exhaustive search ({searched.nodes} nodes)", "search",
                                    timing)  # fmt: skip
