@@ -157,6 +157,9 @@ class Mender:
         # from it on ending past its window (Savelsbergh's forward time slack)
         self.room = [0] * n
         self.rooms = _Table([])
+        # scratch of :meth:`_try`: the candidate's rooms by place, and each subtask's place in it
+        self._room_at = [0] * n
+        self._place = [0] * n
         self.spanning: list[
             int
         ] = []  # by place: how many cooled pairs have the make before, the delivery there or after
@@ -282,7 +285,12 @@ class Mender:
 
     def _try(self, cand: list[int], first: int, last: int, limit: tuple[int, int]) -> tuple[int, int] | None:
         """The score of ``cand``, which differs from the current order only at places
-        ``first..last``; None when it cannot beat ``limit`` (it stops once it is sure)."""
+        ``first..last``; None when it cannot beat ``limit`` (it stops once it is sure).
+
+        The hot path of the search (nine tenths of its time): :meth:`timed` is written out
+        here, the same arithmetic, so that a place costs no call; and the room of a cool-down's
+        make step is the least of the current order's rooms before ``first`` (the sparse
+        table) and of the candidate's own from there, kept by place as they are timed."""
         pos, cur, dependents = self.pos, self.ends, self.dependents
         end_of = self.end_of[:]  # by subtask: the current order's, so what comes before ``first`` holds
         idle_of = self.idle_of[:]
@@ -300,23 +308,71 @@ class Mender:
         t = cur[first - 1] if first else self.p.origin_time - self.gap
         prev = cand[first - 1] if first else -1
         idle = idle_of[cand[first - 1]] if first else 0
-        one, soft, prio, end_cost, suffix_w = self._one, self.soft, self.prio, self.p.end_cost, self.suffix_w
+        soft, prio, end_cost, suffix_w = self.soft, self.prio, self.p.end_cost, self.suffix_w
+        spec, gap, travel, from_origin, weight = self.spec, self.gap, self.travel, self.from_origin, self.weight
+        slack, full, cool_rank, rooms = self.slack, self.full, self.cool_rank, self.rooms
+        room_at, place = self._room_at, self._place  # by place from ``first`` on; by subtask, timed here
         r = first
         while r < n:
             if r > reach and r > last + 1:
                 if t == cur[r - 1]:
                     v_sum += self.suffix_v[r]
                     c_sum += self.suffix_c[r]
-                    if self.slack and self.spanning[r]:
-                        v_sum += self._reslacked(cand, r, idle - self.idle_of[cand[r - 1]], end_of, idle_of)
+                    if slack and self.spanning[r]:
+                        v_sum += self._reslacked(first, r, idle - self.idle_of[cand[r - 1]], end_of, idle_of)
                     break
                 # later than the current order, with the same subtasks left and their
                 # dependencies' ends as they are: every window it breaks is broken as much
                 if t > cur[r - 1] and v_sum + suffix_w[r] > bound:
                     return None
             k = cand[r]
-            e, v, idle = one(k, prev, t, end_of, idle, idle_of, cand, r)
+            # -- timed(k, prev, t, end_of, idle, idle_of, cand, r), written out --
+            lo, work, floor, hi, by, d, c = spec[k]
+            s = t + gap
+            if s < lo:
+                s = lo
+            wait = s - t - gap
+            de = 0
+            if d is not None:
+                de = end_of[d]
+                if de + gap > s:
+                    s = de + gap
+                    wait = 0
+            a = s + (from_origin[k] if prev < 0 else travel[prev][k])
+            e = a + work
+            if e < floor:
+                wait += floor - e
+                e = floor
+            idle += wait
+            v = 0
+            if e > hi:
+                v += e - hi
+            if a > by:
+                v += a - by
+            v *= _WINDOW
+            if d is not None and c is not None and e - de > c:
+                over = e - de - c
+                if slack and not full[k]:
+                    room = idle - idle_of[d]
+                    if room > 0:
+                        q = pos[d]
+                        if q < first:
+                            least = rooms.least(q, first - 1)
+                            if r > first:
+                                least = min(least, min(room_at[first:r]))
+                        else:
+                            least = min(room_at[place[d] : r], default=_NO_ROOM)
+                        room = min(room, least - idle_of[d])
+                    over -= max(0, room)
+                    if over > 0:
+                        v += over
+                else:
+                    v += over * cool_rank
+            v *= weight[k]
+            # -- end of timed --
             end_of[k], idle_of[k] = e, idle
+            room_at[r] = (hi - e if hi > e else 0) + idle
+            place[k] = r
             if r > last and e != cur[r]:
                 for j in dependents[k]:
                     if pos[j] > reach:
@@ -331,24 +387,34 @@ class Mender:
             return (v_sum, c_sum)
         return None
 
-    def _reslacked(self, cand: list[int], r: int, delta: int, end_of: list[int], idle_of: list[int]) -> int:
+    def _reslacked(self, first: int, r: int, delta: int, end_of: list[int], idle_of: list[int]) -> int:
         """What the cool-downs of the deliveries from place ``r`` on count more (or less) in
-        ``cand``, whose times from there are the current order's but whose waiting so far
-        differs by ``delta`` (``end_of``, ``idle_of``: the candidate's, up to place ``r``)."""
-        pos, ends, viol, cool, rooms = self.pos, self.ends, self.viol, self.cool, self.rooms
+        the candidate :meth:`_try` timed from place ``first`` to ``r - 1``, whose times from
+        there are the current order's but whose waiting so far differs by ``delta``
+        (``end_of``, ``idle_of``: the candidate's, up to place ``r``)."""
+        pos, ends, viol, cool, rooms, room_at, place = (self.pos, self.ends, self.viol, self.cool, self.rooms,
+                                                        self._room_at, self._place)  # fmt: skip
         change = 0
         for j, d in self.cooled:
             q = pos[j]
             if q < r or pos[d] >= r or self.full[j]:
                 continue  # timed already, or both of the pair after r: their waiting in between is the same
-            de = end_of[d]  # as the current order's: a dependant of a changed end is timed before r
+            # the make step's end as the current order's: a dependant of a changed end is timed before r
+            de = end_of[d]
             over = ends[q] - de - cool[j]  # type: ignore[operator]
             if over <= 0:
                 continue
             room = self.idle_of[j] + delta - idle_of[d]
             if room > 0:
-                # the rooms from r on are the current order's, each with the waiting's change
-                least = min(self._room_back(cand, r, d, end_of, idle_of), rooms.least(r, q - 1) + delta)
+                # the candidate's rooms up to r (the current order's before ``first``), and
+                # from r on the current order's, each with the waiting's change
+                if pos[d] < first:
+                    back = rooms.least(pos[d], first - 1)
+                    if r > first:
+                        back = min(back, min(room_at[first:r]))
+                else:
+                    back = min(room_at[place[d] : r], default=_NO_ROOM)
+                least = min(back, rooms.least(r, q - 1) + delta)
                 room = min(room, least - idle_of[d])
             now = max(0, over - max(0, room)) * self.weight[j]
             change += now - viol[q] % _WINDOW
