@@ -133,6 +133,10 @@ class Mender:
             d = self.dep[j]
             if d is not None:
                 self.dependents[d].append(j)
+        # the dependants whose time depends on their dependency's end: only through a cool-down
+        # (a dependency placed before ends no later than the subtask before, so it never delays
+        # a start: ends do not fall along an order); what a move's timing must reach
+        self.cooling: list[list[int]] = [[j for j in js if self.cool[j] is not None] for js in self.dependents]
         self.pos = [0] * n
         self.ends = [0] * n  # by place
         self.end_of = [0] * n  # by subtask
@@ -213,9 +217,10 @@ class Mender:
         self.raw = (sum(viol[r] // weight[k] for r, k in enumerate(order)), 0)
         sv = sc = sw = 0
         for r in range(n - 1, -1, -1):
-            sv += viol[r]
+            v = viol[r]
+            sv += v
             sc += costs[r]
-            sw += viol[r] - viol[r] % _WINDOW
+            sw += v - v % _WINDOW
             self.suffix_v[r], self.suffix_c[r], self.suffix_w[r] = sv, sc, sw
         self.suffix_v[n] = self.suffix_c[n] = self.suffix_w[n] = 0
         self.score = (self.suffix_v[0], self.suffix_c[0])
@@ -291,30 +296,30 @@ class Mender:
         here, the same arithmetic, so that a place costs no call; and the room of a cool-down's
         make step is the least of the current order's rooms before ``first`` (the sparse
         table) and of the candidate's own from there, kept by place as they are timed."""
-        pos, cur, dependents = self.pos, self.ends, self.dependents
+        pos, cur, dependents = self.pos, self.ends, self.cooling
         end_of = self.end_of[:]  # by subtask: the current order's, so what comes before ``first`` holds
         idle_of = self.idle_of[:]
         n = self.n
-        # past ``reach``, at equal times, the rest is the current order's: the
-        # changed places, and every dependant of a subtask whose end changed
-        reach = last
+        # past ``stop``, at equal times, the rest is the current order's: the changed
+        # places, and every dependant with a cool-down of a subtask whose end changed
+        stop = last + 1
         for r in range(first, last + 1):
             for j in dependents[cand[r]]:
-                if pos[j] > reach:
-                    reach = pos[j]
+                if pos[j] > stop:
+                    stop = pos[j]
         v_sum = self.suffix_v[0] - self.suffix_v[first]
         c_sum = self.suffix_c[0] - self.suffix_c[first]
         bound = limit[0]
         t = cur[first - 1] if first else self.p.origin_time - self.gap
-        prev = cand[first - 1] if first else -1
         idle = idle_of[cand[first - 1]] if first else 0
         soft, prio, end_cost, suffix_w = self.soft, self.prio, self.p.end_cost, self.suffix_w
         spec, gap, travel, from_origin, weight = self.spec, self.gap, self.travel, self.from_origin, self.weight
         slack, full, cool_rank, rooms = self.slack, self.full, self.cool_rank, self.rooms
         room_at, place = self._room_at, self._place  # by place from ``first`` on; by subtask, timed here
+        row = travel[cand[first - 1]] if first else from_origin  # the travel from the subtask before
         r = first
         while r < n:
-            if r > reach and r > last + 1:
+            if r > stop:
                 if t == cur[r - 1]:
                     v_sum += self.suffix_v[r]
                     c_sum += self.suffix_c[r]
@@ -338,7 +343,7 @@ class Mender:
                 if de + gap > s:
                     s = de + gap
                     wait = 0
-            a = s + (from_origin[k] if prev < 0 else travel[prev][k])
+            a = s + row[k]
             e = a + work
             if e < floor:
                 wait += floor - e
@@ -371,17 +376,18 @@ class Mender:
             v *= weight[k]
             # -- end of timed --
             end_of[k], idle_of[k] = e, idle
-            room_at[r] = (hi - e if hi > e else 0) + idle
-            place[k] = r
+            if slack:
+                room_at[r] = (hi - e if hi > e else 0) + idle
+                place[k] = r
             if r > last and e != cur[r]:
                 for j in dependents[k]:
-                    if pos[j] > reach:
-                        reach = pos[j]
+                    if pos[j] > stop:
+                        stop = pos[j]
             v_sum += v
             if v_sum > bound:
                 return None  # worse already: violations only add up
             c_sum += end_cost(k, e) if soft else prio[k] * e
-            t, prev = e, k
+            t, row = e, travel[k]
             r += 1
         if (v_sum, c_sum) < limit:
             return (v_sum, c_sum)

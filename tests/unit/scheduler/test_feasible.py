@@ -255,3 +255,40 @@ def test_a_window_reordered_exactly_breaks_nothing_in_it(seed):
         assert all(p.depends[k] is None or where[p.depends[k]] < where[k] for k in cand)
         check = Mender(p, [cand])
         assert all(check.viol[r] == 0 for r in range(a, b + 1))
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("chains", 0), ("chains", 3), ("day", 0), ("day", 2)])
+def test_a_move_given_up_early_could_not_have_beaten_its_limit(kind, seed):
+    """The bounds that give a candidate up before it is timed to its end (its violation so far,
+    the current order's past its changed places when it runs later or earlier there) never give
+    up one that beats the limit: against limits just above, at and below the order's own score
+    timed in full, _try answers exactly when that score is below the limit, and with it."""
+    _, p = _route_problem(kind, 80, seed)
+    mender = Mender(p, heuristic.closest_orders(p))
+    rng = random.Random(seed)
+    checked = pruned = 0
+    for _ in range(300):
+        if rng.random() < 0.3:  # from a weighted order too, and from one mended a little
+            mender._weigh()
+        a = rng.randrange(p.n)
+        b = min(p.n - 1, a + rng.randint(0, 1))
+        lo, hi = mender._span(mender.order, a, b)
+        if hi < lo:
+            continue
+        q = rng.randint(lo, hi)
+        cand, first, last = mender._moved(mender.order, a, b, q)
+        if cand == mender.order:
+            continue
+        current = list(mender.order)
+        mender._adopt(cand)
+        full = mender.score
+        mender._adopt(current)
+        near = [mender.score, full, (full[0], full[1] + 1), (full[0] + 1, 0), (max(0, full[0] - 1), full[1])]
+        for limit in near:
+            got = mender._try(cand, first, last, limit)
+            assert got == (full if full < limit else None), (a, b, q, limit)
+            pruned += got is None
+            checked += 1
+        if rng.random() < 0.5:
+            mender._adopt(cand)
+    assert checked > 500 and pruned > 100
