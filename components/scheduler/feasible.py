@@ -300,11 +300,15 @@ class Mender:
         end_of = self.end_of[:]  # by subtask: the current order's, so what comes before ``first`` holds
         idle_of = self.idle_of[:]
         n = self.n
-        # past ``stop``, at equal times, the rest is the current order's: the changed
-        # places, and every dependant with a cool-down of a subtask whose end changed
+        # past the changed places, at equal times, the rest is the current order's but for
+        # the cool-downs of the dependants of a subtask whose end changed (``pending``),
+        # counted again there; past ``stop`` (the last of them) it is the current order's
+        # in full, and a candidate that runs later there breaks each window at least as much
+        pending: list[int] = []
         stop = last + 1
         for r in range(first, last + 1):
             for j in dependents[cand[r]]:
+                pending.append(j)
                 if pos[j] > stop:
                     stop = pos[j]
         v_sum = self.suffix_v[0] - self.suffix_v[first]
@@ -319,16 +323,18 @@ class Mender:
         row = travel[cand[first - 1]] if first else from_origin  # the travel from the subtask before
         r = first
         while r < n:
-            if r > stop:
+            if r > last + 1:
                 if t == cur[r - 1]:
                     v_sum += self.suffix_v[r]
                     c_sum += self.suffix_c[r]
                     if slack and self.spanning[r]:
                         v_sum += self._reslacked(first, r, idle - self.idle_of[cand[r - 1]], end_of, idle_of)
+                    if pending and r <= stop:
+                        v_sum += self._recooled(pending, r, end_of)
                     break
                 # later than the current order, with the same subtasks left and their
                 # dependencies' ends as they are: every window it breaks is broken as much
-                if t > cur[r - 1] and v_sum + suffix_w[r] > bound:
+                if r > stop and t > cur[r - 1] and v_sum + suffix_w[r] > bound:
                     return None
             k = cand[r]
             # -- timed(k, prev, t, end_of, idle, idle_of, cand, r), written out --
@@ -381,6 +387,7 @@ class Mender:
                 place[k] = r
             if r > last and e != cur[r]:
                 for j in dependents[k]:
+                    pending.append(j)
                     if pos[j] > stop:
                         stop = pos[j]
             v_sum += v
@@ -392,6 +399,24 @@ class Mender:
         if (v_sum, c_sum) < limit:
             return (v_sum, c_sum)
         return None
+
+    def _recooled(self, pending: list[int], r: int, end_of: list[int]) -> int:
+        """What the cool-downs counted in full of the ``pending`` deliveries from place ``r``
+        on count more (or less) in a candidate whose times from there are the current
+        order's but whose make steps' ends (``end_of``, the candidate's) changed; those
+        counted less the waiting, :meth:`_reslacked` counts again."""
+        pos, ends, dep, cool, full, weight = self.pos, self.ends, self.dep, self.cool, self.full, self.weight
+        old_end, slack = self.end_of, self.slack
+        change = 0
+        for j in pending:
+            q = pos[j]
+            if q < r or (slack and not full[j]):
+                continue
+            d = dep[j]
+            new = ends[q] - end_of[d] - cool[j]  # type: ignore[index, operator]
+            old = ends[q] - old_end[d] - cool[j]  # type: ignore[index, operator]
+            change += weight[j] * self.cool_rank * ((new if new > 0 else 0) - (old if old > 0 else 0))
+        return change
 
     def _reslacked(self, first: int, r: int, delta: int, end_of: list[int], idle_of: list[int]) -> int:
         """What the cool-downs of the deliveries from place ``r`` on count more (or less) in
@@ -409,6 +434,7 @@ class Mender:
             de = end_of[d]
             over = ends[q] - de - cool[j]  # type: ignore[operator]
             if over <= 0:
+                change -= viol[q] % _WINDOW  # its make step's end changed: met now
                 continue
             room = self.idle_of[j] + delta - idle_of[d]
             if room > 0:
