@@ -18,30 +18,32 @@ one before) at each place near it.  Around a violated place (the
 first, else the next few): it earlier, or one before it later ("make
 room").  The best move that lowers the score is taken; when none does,
 every shift and swap of the subtasks near a violation is tried, then the
-moves that reach further: a loose subtask before the violation moved to where
-the robot waits after it, an ejection chain (a subtask of least detour put
-where the robot last waited before the violation, alone or with one of the
-subtasks before it moved out of its way), the violated subtask's chain put
-together, and the places up to it reordered exactly (:mod:`.reorder`).
+moves that reach further, and at a local optimum of all of them the search
+breaks out with adaptive weights, as the penalty approach does: those are
+:mod:`.detours` (a loose subtask moved to a wait, an ejection chain, the
+chain put together, an exact reorder of a few places, the breakout's weights
+and shakes), of which :class:`Mender` is the subclass that scores and times.
+The breakout's cadence is kept here (:meth:`Mender.run`): each local optimum
+weighs the subtasks still violated one more and the descent goes on from the
+same order; every ``_WEIGHINGS``-th one with no new best (judged unweighted)
+the weights go back to one and the best order is shaken, more the longer the
+stall.
 
-At a local optimum of all of them the search breaks out as the penalty
-approach does, with adaptive weights: each subtask still violated weighs one
-more and the descent goes on from the same order, so that a move trading its
-lateness for its lighter neighbours' becomes a descent; every
-``_WEIGHINGS``-th local optimum with no new best (judged unweighted) the
-weights go back to one and the best order is shaken by a few short random
-shifts near its violations, more the longer the stall.
-
-Each move is timed from its first changed place only, and stops as soon as
-its times meet those of the current order again (past the changed places and
-past every dependant whose dependency moved): the rest is then the same, its
-violation and cost already known.  So a move costs what it changes, not the
-pool's size, and a pool of 200 subtasks is mended in well under a second.
-Past the changed places, an order running later than the current one, with
-the same subtasks left, breaks each of their windows at least as much: it is
-given up there.  A subtask is moved earlier only to a few places before the
-one where the current times reach its earliest start (any earlier and it
-waits there, delaying everything it passed).
+Each move is timed from its first changed place only (:meth:`Mender._try`,
+nine tenths of the search's time, with the timing of one place written out in
+it), and stops as soon as its times meet those of the current order again
+past the changed places: the rest is then the same, its violation and cost
+already known, but for the cool-downs of the deliveries whose make step's end
+changed and, while the waiting counts, of those whose waiting since their make
+step did, counted again there.  A dependency never delays a start (it is
+placed before, so it ends no later than the subtask before), so only the
+dependants with a cool-down read their dependency's end.  So a move costs what
+it changes, not the pool's size.  Past the changed places and those dependants,
+an order running later than the current one, with the same subtasks left,
+breaks each of their windows at least as much: it is given up there.  A
+subtask is moved earlier only to a few places before the one where the current
+times reach its earliest start (any earlier and it waits there, delaying
+everything it passed).
 
 A cool-down the forward times overshoot counts only by what delaying its
 make step cannot mend: the forward times never delay a make step, the
@@ -70,40 +72,31 @@ from __future__ import annotations
 import bisect
 import random
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 
+from .detours import FAR, ROOM, TRIED, WIDE, Detours, far
 from .problem import Problem
-from .reorder import window_orders
 from .timing import earliest_times
 
-_FAR = 10**7  # travel where there is no path: an order using it is as late as can be
 _NO_ROOM = 1 << 60  # no bound known on how much later a make step may end
-_ROOM = 12  # how many places before a violation are tried for "make room"
 # Windows and latest service starts first, cool-downs second: the forward times
 # never delay a make step for its drink, so a cool-down they overshoot may
 # still be met (earliest_times decides, once no window is broken); counted
 # alike, the search spent its time on cool-downs that needed no mending (a
 # pool's own planted route scored 26 units "late" so).
 _WINDOW = 1 << 48  # above any cool-down overshot, at any weight
-_TRIED = 4  # violations tried in turn before the order is shaken
-_NEAR = 6  # how far a shake moves a subtask, and from how far before a violation
 _BEFORE = 3  # how many places before where its window opens a subtask moved earlier may go
 _SHAKES_ON_SLACK = 3  # shakes on cool-downs alone before they are counted in full
-_WIDE = 8  # at a local optimum: shifts and swaps of subtasks this near a violation, this far
-_WAITS = 6  # at a local optimum: the places after a violation waited at longest, for a loose one
-# Breakout (the penalty approach's adaptive weights): at a local optimum each
-# subtask still violated weighs one more, up to _HEAVIEST, so that the moves
-# trading its lateness for its lighter neighbours' become descents; after
-# _WEIGHINGS local optima with no new best the weights are reset and the best
-# order is shaken, harder the longer the search has stalled.
-_HEAVIEST = 64
-_INSERTS = 8  # at a local optimum: the subtasks of least detour tried where the robot last waited
-_REORDER = 10  # at a local optimum: the places up to a violation reordered exactly (reorder.py)
+# Breakout (the penalty approach's adaptive weights, detours.py): at a local
+# optimum each subtask still violated weighs one more, so that the moves trading
+# its lateness for its lighter neighbours' become descents; after _WEIGHINGS
+# local optima with no new best the weights are reset and the best order is
+# shaken, harder the longer the search has stalled.
 _WEIGHINGS = 8
 _REFINES = 3  # cool-down estimates refuted pair by pair before all are counted in full
 
 
-class Mender:
+class Mender(Detours):
     """A resumable feasibility search over orders of ``p``, from the least violating of ``orders``."""
 
     def __init__(self, p: Problem, orders: Sequence[list[int]], seed: int = 0) -> None:
@@ -116,14 +109,14 @@ class Mender:
         self.work = [p.operation[k] + (p.inner(k) or 0) for k in range(n)]
         self.floor = [p.earliest_end(k) for k in range(n)]
         self.hi = list(p.wmax)
-        self.by = [_FAR * 4 if by is None else by for by in (p.serve_by or (None,) * n)]
+        self.by = [FAR * 4 if by is None else by for by in (p.serve_by or (None,) * n)]
         self.dep = list(p.depends)
         self.cool = list(p.cooldown)
         self.prio = list(p.priority)
         self.weight = [1] * n  # each subtask's violation counts this many times (breakout)
         self.soft = bool(p.late_cost)
-        self.travel = [[_far(p.travel_in(i, j)) for j in range(n)] for i in range(n)]
-        self.from_origin = [_far(p.travel_in(None, j)) for j in range(n)]
+        self.travel = [[far(p.travel_in(i, j)) for j in range(n)] for i in range(n)]
+        self.from_origin = [far(p.travel_in(None, j)) for j in range(n)]
         self.spec = [
             (self.lo[k], self.work[k], self.floor[k], self.hi[k], self.by[k], self.dep[k], self.cool[k])
             for k in range(n)
@@ -199,7 +192,7 @@ class Mender:
         idle = 0
         room, hi, pos = self.room, self.hi, self.pos
         for r, k in enumerate(order):
-            e, v, idle = self._one(k, prev, t, end_of, idle, idle_of, order, r)
+            e, v, idle = self.timed(k, prev, t, end_of, idle, idle_of, order, r)
             ends[r], viol[r], end_of[k], idle_of[k] = e, v, e, idle
             costs[r] = self.p.end_cost(k, e) if self.soft else self.prio[k] * e
             room[r] = (hi[k] - e if hi[k] > e else 0) + idle
@@ -226,7 +219,7 @@ class Mender:
         self.score = (self.suffix_v[0], self.suffix_c[0])
         self.raw = (self.raw[0], self.suffix_c[0])
 
-    def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int,
+    def timed(self, k: int, prev: int, t: int, end_of: list[int], idle: int,
              idle_of: list[int], seq: list[int] | None = None, r: int = 0) -> tuple[int, int, int]:  # fmt: skip
         """The end, violation and waiting so far of k after a chain ending at t (at ``prev``;
         -1: the origin) with ``idle`` waited before; ``end_of`` and ``idle_of``: the ends and
@@ -508,7 +501,7 @@ class Mender:
     def _step(self, deadline: float) -> bool:
         """Take the best move around a violation that lowers the score, trying the
         first few violations in turn; False if none does."""
-        for r in self._violations(_TRIED):
+        for r in self._violations(TRIED):
             if time.perf_counter() > deadline:
                 return False
             if self._step_at(r, deadline):
@@ -531,7 +524,7 @@ class Mender:
                 # wait there and delay every subtask it passed: a few places of slack for travel
                 lo = max(lo, bisect.bisect_left(self.ends, self.lo[order[a]], 0, a) - _BEFORE)
                 moves += [(a, b, q) for q in range(lo, min(a, hi + 1))]
-        room = sorted(range(max(0, r - 3 * _ROOM), r), key=lambda q: -self.hi[order[q]])[:_ROOM]
+        room = sorted(range(max(0, r - 3 * ROOM), r), key=lambda q: -self.hi[order[q]])[:ROOM]
         for a in sorted({*range(max(0, r - 4), r), *room}):  # one before it, later: make room
             lo, hi = self._span(order, a, a)
             moves += [(a, a, q) for q in range(max(lo, r), min(hi, r + 2) + 1)]
@@ -571,34 +564,9 @@ class Mender:
         d, c = self.dep[k], self.cool[k]
         return d is not None and c is not None and self.ends[r] - self.end_of[d] > c
 
-    def _compacted(self, k: int) -> list[tuple[list[int], int, int]]:
-        """The chain of ``k`` (what it depends on, back to the first, and what depends on
-        those) put together, one step right after the other, at each place from a few
-        before its first step to where its last one is: a drink made and handed over at
-        once, when the subtasks between them overshoot its cool-down."""
-        root = k
-        while self.dep[root] is not None:
-            root = self.dep[root]  # type: ignore[assignment]
-        chain, todo = [], [root]
-        while todo:
-            x = todo.pop()
-            chain.append(x)
-            todo.extend(self.dependents[x])
-        if len(chain) < 2:
-            return []
-        chain.sort(key=lambda x: self.pos[x])
-        inside = set(chain)
-        rest = [x for x in self.order if x not in inside]
-        a, b = self.pos[chain[0]], self.pos[chain[-1]]
-        out = []
-        for q in range(max(0, a - 2 * _NEAR), min(len(rest), b - len(chain) + 1) + 1):
-            cand = rest[:q] + chain + rest[q:]
-            out.append((cand, min(a, q), max(b, q + len(chain) - 1)))
-        return out
-
     def _step_wide(self, deadline: float) -> bool:
         """At a local optimum of the moves around a violation: every shift of a
-        subtask near a violation by up to ``_WIDE`` places, and every swap of two
+        subtask near a violation by up to ``WIDE`` places, and every swap of two
         subtasks there (a swap mends what two shifts cannot do one at a time);
         the best that lowers the score is taken."""
         order, n = self.order, self.n
@@ -606,10 +574,10 @@ class Mender:
         limit = self.score
         count = 0
         for r in self._violations(2):
-            near = range(max(0, r - _WIDE), min(n, r + _WIDE + 1))
+            near = range(max(0, r - WIDE), min(n, r + WIDE + 1))
             for a in near:
                 lo, hi = self._span(order, a, a)
-                for q in range(max(lo, a - _WIDE), min(hi, a + _WIDE) + 1):
+                for q in range(max(lo, a - WIDE), min(hi, a + WIDE) + 1):
                     if q == a:
                         continue
                     count += 1
@@ -619,7 +587,7 @@ class Mender:
                     score = self._try(cand, first, last, limit)
                     if score is not None:
                         found, limit = (score, cand), score
-                for b in range(a + 1, min(n, a + _WIDE + 1)):
+                for b in range(a + 1, min(n, a + WIDE + 1)):
                     cand = list(order)
                     cand[a], cand[b] = cand[b], cand[a]
                     if not self._precedes(cand, a, b):
@@ -649,173 +617,9 @@ class Mender:
                     return False
         return True
 
-    def _step_far(self, deadline: float) -> bool:
-        """At a local optimum of the moves near a violation: a loose subtask before it
-        moved past it, to just before one of the places where the robot waits longest
-        (its detour absorbed there) or to the end; and the violated subtask's chain put
-        together near it (:meth:`_compacted`), its make step and delivery as one block."""
-        order, n, ends, hi = self.order, self.n, self.ends, self.hi
-        found: tuple[tuple[int, int], list[int]] | None = None
-        limit = self.score
-        count = 0
-        idle_of = self.idle_of
-        for r in self._violations(2):
-            waits = sorted(range(r + 1, n), key=lambda q: idle_of[order[q - 1]] - idle_of[order[q]])[:_WAITS]
-            loose = sorted(range(max(0, r - 3 * _ROOM), r), key=lambda a: ends[a] - hi[order[a]])[:_ROOM]
-            for a in loose:
-                lo, top = self._span(order, a, a)
-                for q in [*waits, n]:
-                    if not lo <= q - 1 <= top:
-                        continue  # before what depends on it, after what it depends on
-                    count += 1
-                    if count & 15 == 0 and time.perf_counter() > deadline:
-                        return self._take(found)
-                    cand, first, last = self._moved(order, a, a, q - 1)
-                    score = self._try(cand, first, last, limit)
-                    if score is not None:
-                        found, limit = (score, cand), score
-            k = order[r]
-            if self.dep[k] is not None or self.dependents[k]:
-                for cand, first, last in self._compacted(k):
-                    count += 1
-                    if count & 15 == 0 and time.perf_counter() > deadline:
-                        return self._take(found)
-                    score = self._try(cand, first, last, limit)
-                    if score is not None:
-                        found, limit = (score, cand), score
-        return self._take(found)
-
-    def _tight_run(self, r: int) -> range:
-        """The places from where the robot last waited before place r (at most ``_WIDE``
-        back) to r: saving time anywhere in them ends r sooner, before them it is waited off."""
-        order, idle_of = self.order, self.idle_of
-        s = r
-        while s > 0 and r - s < _WIDE and idle_of[order[s]] == idle_of[order[s - 1]]:
-            s -= 1
-        return range(s, r + 1)
-
-    def _step_insert(self, deadline: float) -> bool:
-        """At a local optimum of the moves near a violation: the best of
-        :meth:`_insertions` at the first two violations that lowers the score."""
-        found: tuple[tuple[int, int], list[int]] | None = None
-        limit = self.score
-        count = 0
-        for r in self._violations(2):
-            for cand, _ in self._insertions(r):
-                count += 1
-                if count & 15 == 0 and time.perf_counter() > deadline:
-                    return self._take(found)
-                first, last = _changed(self.order, cand)
-                score = self._try(cand, first, last, limit)
-                if score is not None:
-                    found, limit = (score, cand), score
-        return self._take(found)
-
-    def _insertions(self, r: int) -> Iterator[tuple[list[int], bool]]:
-        """An ejection chain of two for the violation at place r: a subtask from anywhere in
-        the order put before the place where the robot last waited before it, of those the
-        least detour there (the travel to it and its own time, then on to that place's
-        subtask, less the travel it replaces), alone or with one of the three subtasks
-        before it moved up to ``_WIDE`` places out of its way (then True).  A subtask where
-        the next one starts has the robot there when that one may set off, sparing it its
-        travel; the one it displaces often fits a little earlier (a day pool of 200 stayed
-        2 units late without it, from every start)."""
-        order, n, p = self.order, self.n, self.p
-        dist, sloc, eloc = p.dist, p.start_loc, p.end_loc
-        q = self._tight_run(r)[0]
-        nxt = order[q]
-        here = eloc[order[q - 1]] if q else p.origin
-        t = self.ends[q - 1] if q else p.origin_time
-        direct = _far(dist[here][sloc[nxt]])
-        detours = []
-        for x in range(n):
-            if self.pos[x] in (q - 1, q) or self.lo[x] > self.ends[q] or self.hi[x] < t:
-                continue
-            there = _far(dist[here][sloc[x]]) + self.work[x] + _far(dist[eloc[x]][sloc[nxt]])
-            detours.append((there - direct, x))
-        detours.sort()
-        for _, x in detours[:_INSERTS]:
-            a = self.pos[x]
-            lo, hi = self._span(order, a, a)
-            at = q - 1 if a < q else q
-            if not lo <= at <= hi:
-                continue
-            one, _, _ = self._moved(order, a, a, at)
-            yield one, False
-            where = {k: i for i, k in enumerate(one)}
-            for y in order[max(0, q - 3) : q]:
-                if y == x:
-                    continue
-                i = where[y]
-                rest = one[:i] + one[i + 1 :]
-                low, high = self._room_in(rest, where, i, y)
-                for j in range(max(low, i - _WIDE), min(high, i + _WIDE) + 1):
-                    if j != i:
-                        yield rest[:j] + [y] + rest[j:], True
-
-    def _room_in(self, rest: list[int], where: dict[int, int], i: int, y: int) -> tuple[int, int]:
-        """Where ``y`` may go in ``rest`` (an order without it, where it stood at ``i``;
-        ``where``: the places in the order with it): after its dependency, before its dependants."""
-        lo, hi = 0, len(rest)
-        d = self.dep[y]
-        if d is not None:
-            lo = where[d] + 1 if where[d] < i else where[d]
-        for j in self.dependents[y]:
-            hi = min(hi, where[j] if where[j] < i else where[j] - 1)
-        return lo, hi
-
-    def _step_reorder(self, deadline: float) -> bool:
-        """At a local optimum of every shift: the places up to a violation (and two past
-        it) reordered exactly so that none of them breaks anything (:mod:`.reorder`); the
-        best of those orders that lowers the score is taken."""
-        found: tuple[tuple[int, int], list[int]] | None = None
-        limit = self.score
-        for r in self._violations(2):
-            for b in (r, r + 2):
-                b = min(b, self.n - 1)
-                a = max(0, b - _REORDER + 1)
-                if time.perf_counter() > deadline:
-                    return self._take(found)
-                for cand, first, last in window_orders(self, a, b):
-                    score = self._try(cand, first, last, limit)
-                    if score is not None:
-                        found, limit = (score, cand), score
-        return self._take(found)
-
-    def _weigh(self) -> None:
-        """Breakout: each subtask violated at this local optimum weighs one more, and the
-        order is scored again (the descent goes on from it, not from the best)."""
-        for r, k in enumerate(self.order):
-            if self.viol[r] and self.weight[k] < _HEAVIEST:
-                self.weight[k] += 1
-        self._adopt(self.order)
-
-    def _shake(self, size: int) -> None:
-        """The weights back to one and, from the best order, ``size`` short random shifts
-        near its violations: far or long shifts make every later subtask late, and the
-        descent would spend its time undoing them.  ``turn``: the cool-downs' rank
-        turns too (when any is counted in full)."""
-        self.shakes += 1
-        self.weight = [1] * self.n
-        if not self.slack or self.any_full:
-            # the cool-downs' rank alternates, one stall in two: below the windows
-            # the search mends a chain whose overshoot waiting would absorb without
-            # breaking windows for it; beside them it brings a make step far from its
-            # delivery nearer through places it makes late for a while
-            self.cool_rank = 1 if self.cool_rank == _WINDOW else _WINDOW
-            self._adopt(list(self.best[1]))
-            self.best = (self.raw, list(self.order))
-        self._adopt(list(self.best[1]))
-        for _ in range(size):
-            late = self._violations(_TRIED) or [self.rng.randrange(self.n)]
-            r = self.rng.choice(late)
-            a = min(self.n - 1, max(0, r + self.rng.randint(-_NEAR, 1)))
-            lo, hi = self._span(self.order, a, a)
-            q = min(hi, max(lo, a + self.rng.randint(-_NEAR, _NEAR)))
-            if hi < lo or q == a:
-                continue
-            cand, _, _ = self._moved(self.order, a, a, q)
-            self._adopt(cand)
+    def _turn_cool_rank(self) -> None:
+        """The cool-downs counted in full: below the windows, or beside them (the breakout's turn)."""
+        self.cool_rank = 1 if self.cool_rank == _WINDOW else _WINDOW
 
     def _keep(self) -> None:
         if self.raw < self.best[0]:
@@ -947,17 +751,3 @@ class _Table:
         level = (b - a + 1).bit_length() - 1
         row = self.rows[level]
         return min(row[a], row[b - (1 << level) + 1])
-
-
-def _changed(order: list[int], cand: list[int]) -> tuple[int, int]:
-    """The first and last places where ``cand`` differs from ``order`` (the same subtasks)."""
-    first, last = 0, len(order) - 1
-    while first < last and order[first] == cand[first]:
-        first += 1
-    while last > first and order[last] == cand[last]:
-        last -= 1
-    return first, last
-
-
-def _far(t: int | None) -> int:
-    return _FAR if t is None else t

@@ -29,7 +29,8 @@ from .problem import Problem
 
 class Mender(Protocol):
     """What this reads of the feasibility search's state (:class:`.feasible.Mender`), named here
-    so that the two modules do not import each other."""
+    so that the modules do not import each other: its public timing of one place,
+    :meth:`.feasible.Mender.timed`, and the current order's times."""
 
     p: Problem
     gap: int
@@ -39,7 +40,7 @@ class Mender(Protocol):
     end_of: list[int]  # by subtask
     idle_of: list[int]  # by subtask
 
-    def _one(self, k: int, prev: int, t: int, end_of: list[int], idle: int, idle_of: list[int],
+    def timed(self, k: int, prev: int, t: int, end_of: list[int], idle: int, idle_of: list[int],
              seq: list[int] | None = None, r: int = 0) -> tuple[int, int, int]: ...  # fmt: skip
 
 
@@ -67,7 +68,7 @@ def window_orders(m: Mender, a: int, b: int) -> list[tuple[list[int], int, int]]
     prev0 = order[a - 1] if a else -1
     idle0 = m.idle_of[prev0] if a else 0
     end_of, idle_of = m.end_of[:], m.idle_of[:]  # the window's own set before each timing
-    one = m._one
+    one = m.timed
     # (mask, last) -> (end, waiting so far, the order so far, their ends, their waiting)
     layer: dict[tuple[int, int], tuple[int, int, tuple[int, ...], tuple[int, ...], tuple[int, ...]]]
     layer = {(0, -1): (t0, idle0, (), (), ())}

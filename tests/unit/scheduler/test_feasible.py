@@ -9,7 +9,8 @@ import time
 import pytest
 
 from opportune.components.scheduler import heuristic
-from opportune.components.scheduler.feasible import Mender, _changed
+from opportune.components.scheduler.detours import changed
+from opportune.components.scheduler.feasible import Mender
 from opportune.components.scheduler.timing import earliest_times
 from opportune.components.verify.oracle import oracle
 from opportune.components.verify.validator import validate
@@ -177,7 +178,7 @@ def test_an_ejection_chain_leaves_what_one_insertion_cannot():
     single: list[tuple[int, int] | None] = []
     chained: list[tuple[int, int] | None] = []
     for cand, chain in mender._insertions(112):
-        first, last = _changed(mender.order, cand)
+        first, last = changed(mender.order, cand)
         (chained if chain else single).append(mender._try(cand, first, last, mender.score))
     assert single and all(s is None for s in single), "one insertion alone does not mend it"
     assert any(s is not None for s in chained), "an insertion with the displaced subtask moved does"
@@ -203,7 +204,7 @@ def test_the_forward_slack_counts_a_cool_down_the_waiting_alone_would_not_mend()
     t, prev, idle, waited_only = p.origin_time - p.gap, -1, 0, 0
     end_of, idle_of = [0] * p.n, [0] * p.n
     for k in order:  # timed without the order: the waiting alone
-        e, v, idle = mender._one(k, prev, t, end_of, idle, idle_of)
+        e, v, idle = mender.timed(k, prev, t, end_of, idle, idle_of)
         end_of[k], idle_of[k], t, prev = e, idle, e, k
         waited_only += v
     assert waited_only == 0

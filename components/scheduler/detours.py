@@ -1,0 +1,305 @@
+"""Detours: the moves the feasibility search takes where its descent is stuck.
+
+The feasibility search (:mod:`.feasible`) descends by moves near a violation:
+a subtask earlier, one before it later, a make step nearer its delivery, and,
+at a local optimum of those, every shift and swap near it.  Where none of them
+lowers the score the robot's route needs a detour of a different kind, tried
+here in turn:
+
+- *a loose subtask to a wait*: one before the violation whose window leaves it
+  room, moved past it to just before a place where the robot waits longest
+  (its detour absorbed by the waiting) or to the end;
+- *the chain put together*: a drink's chain (its make step, what depends on it)
+  one step right after the other, at each place near it, when the subtasks
+  between them overshoot its cool-down;
+- *an ejection chain*: a subtask of least detour put where the robot last
+  waited before the violation, alone or with one of the subtasks before it
+  moved out of its way;
+- *the places up to it reordered exactly* (:mod:`.reorder`);
+
+and at a local optimum of all of them the *breakout*: each subtask still
+violated weighs one more (the penalty approach's adaptive weights), or, every
+few stalls, the weights back to one and the best order shaken.
+
+:class:`Detours` is the feasibility search's part that does this; it reads the
+search's state and scores each candidate with the search's own timing, which
+:class:`.feasible.Mender` (its subclass) provides.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+from .problem import Problem
+from .reorder import window_orders
+
+FAR = 10**7  # travel where there is no path: an order using it is as late as can be
+ROOM = 12  # how many places before a violation are tried for "make room", or as loose ones
+TRIED = 4  # violations tried in turn before the order is shaken
+WIDE = 8  # at a local optimum: shifts and swaps of subtasks this near a violation, this far
+_NEAR = 6  # how far a shake moves a subtask, and how far before its first step a chain is put together
+_WAITS = 6  # the places after a violation waited at longest, where a loose subtask is tried
+_INSERTS = 8  # the subtasks of least detour tried where the robot last waited
+_REORDER = 10  # the places up to a violation reordered exactly (reorder.py)
+# Breakout: each subtask still violated weighs one more at a local optimum, up to
+# _HEAVIEST, so that the moves trading its lateness for its lighter neighbours'
+# become descents
+_HEAVIEST = 64
+
+Found = tuple[tuple[int, int], list[int]] | None  # the best candidate so far: (its score, its order)
+
+
+class Detours:
+    """The moves at a local optimum and the breakout, over the state of :class:`.feasible.Mender`."""
+
+    p: Problem
+    n: int
+    rng: random.Random
+    gap: int
+    order: list[int]  # by place
+    ends: list[int]  # by place
+    viol: list[int]  # by place
+    pos: list[int]  # by subtask
+    end_of: list[int]  # by subtask
+    idle_of: list[int]  # by subtask: the waiting before its place, summed from the start
+    dep: list[int | None]
+    dependents: list[list[int]]
+    lo: list[int]
+    hi: list[int]
+    work: list[int]
+    weight: list[int]
+    slack: bool
+    any_full: bool
+    shakes: int
+    score: tuple[int, int]
+    raw: tuple[int, int]
+    best: tuple[tuple[int, int], list[int]]
+
+    if TYPE_CHECKING:  # the search's own, in feasible.Mender
+
+        def timed(self, k: int, prev: int, t: int, end_of: list[int], idle: int, idle_of: list[int],
+                  seq: list[int] | None = None, r: int = 0) -> tuple[int, int, int]: ...  # fmt: skip
+
+        def _adopt(self, order: list[int]) -> None: ...
+
+        def _try(self, cand: list[int], first: int, last: int, limit: tuple[int, int]) -> tuple[int, int] | None: ...
+
+        def _span(self, order: list[int], a: int, b: int) -> tuple[int, int]: ...
+
+        def _moved(self, order: list[int], a: int, b: int, q: int) -> tuple[list[int], int, int]: ...
+
+        def _violations(self, most: int) -> list[int]: ...
+
+        def _take(self, found: Found) -> bool: ...
+
+        def _turn_cool_rank(self) -> None: ...
+
+    def _compacted(self, k: int) -> list[tuple[list[int], int, int]]:
+        """The chain of ``k`` (what it depends on, back to the first, and what depends on
+        those) put together, one step right after the other, at each place from a few
+        before its first step to where its last one is: a drink made and handed over at
+        once, when the subtasks between them overshoot its cool-down."""
+        root = k
+        while self.dep[root] is not None:
+            root = self.dep[root]  # type: ignore[assignment]
+        chain, todo = [], [root]
+        while todo:
+            x = todo.pop()
+            chain.append(x)
+            todo.extend(self.dependents[x])
+        if len(chain) < 2:
+            return []
+        chain.sort(key=lambda x: self.pos[x])
+        inside = set(chain)
+        rest = [x for x in self.order if x not in inside]
+        a, b = self.pos[chain[0]], self.pos[chain[-1]]
+        out = []
+        for q in range(max(0, a - 2 * _NEAR), min(len(rest), b - len(chain) + 1) + 1):
+            cand = rest[:q] + chain + rest[q:]
+            out.append((cand, min(a, q), max(b, q + len(chain) - 1)))
+        return out
+
+    def _step_far(self, deadline: float) -> bool:
+        """At a local optimum of the moves near a violation: a loose subtask before it
+        moved past it, to just before one of the places where the robot waits longest
+        (its detour absorbed there) or to the end; and the violated subtask's chain put
+        together near it (:meth:`_compacted`), its make step and delivery as one block."""
+        order, n, ends, hi = self.order, self.n, self.ends, self.hi
+        found: Found = None
+        limit = self.score
+        count = 0
+        idle_of = self.idle_of
+        for r in self._violations(2):
+            waits = sorted(range(r + 1, n), key=lambda q: idle_of[order[q - 1]] - idle_of[order[q]])[:_WAITS]
+            loose = sorted(range(max(0, r - 3 * ROOM), r), key=lambda a: ends[a] - hi[order[a]])[:ROOM]
+            for a in loose:
+                lo, top = self._span(order, a, a)
+                for q in [*waits, n]:
+                    if not lo <= q - 1 <= top:
+                        continue  # before what depends on it, after what it depends on
+                    count += 1
+                    if count & 15 == 0 and time.perf_counter() > deadline:
+                        return self._take(found)
+                    cand, first, last = self._moved(order, a, a, q - 1)
+                    score = self._try(cand, first, last, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+            k = order[r]
+            if self.dep[k] is not None or self.dependents[k]:
+                for cand, first, last in self._compacted(k):
+                    count += 1
+                    if count & 15 == 0 and time.perf_counter() > deadline:
+                        return self._take(found)
+                    score = self._try(cand, first, last, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+        return self._take(found)
+
+    def _tight_run(self, r: int) -> range:
+        """The places from where the robot last waited before place r (at most ``WIDE``
+        back) to r: saving time anywhere in them ends r sooner, before them it is waited off."""
+        order, idle_of = self.order, self.idle_of
+        s = r
+        while s > 0 and r - s < WIDE and idle_of[order[s]] == idle_of[order[s - 1]]:
+            s -= 1
+        return range(s, r + 1)
+
+    def _step_insert(self, deadline: float) -> bool:
+        """At a local optimum of the moves near a violation: the best of
+        :meth:`_insertions` at the first two violations that lowers the score."""
+        found: Found = None
+        limit = self.score
+        count = 0
+        for r in self._violations(2):
+            for cand, _ in self._insertions(r):
+                count += 1
+                if count & 15 == 0 and time.perf_counter() > deadline:
+                    return self._take(found)
+                first, last = changed(self.order, cand)
+                score = self._try(cand, first, last, limit)
+                if score is not None:
+                    found, limit = (score, cand), score
+        return self._take(found)
+
+    def _insertions(self, r: int) -> Iterator[tuple[list[int], bool]]:
+        """An ejection chain of two for the violation at place r: a subtask from anywhere in
+        the order put before the place where the robot last waited before it, of those the
+        least detour there (the travel to it and its own time, then on to that place's
+        subtask, less the travel it replaces), alone or with one of the three subtasks
+        before it moved up to ``WIDE`` places out of its way (then True).  A subtask where
+        the next one starts has the robot there when that one may set off, sparing it its
+        travel; the one it displaces often fits a little earlier (a day pool of 200 stayed
+        2 units late without it, from every start)."""
+        order, n, p = self.order, self.n, self.p
+        dist, sloc, eloc = p.dist, p.start_loc, p.end_loc
+        q = self._tight_run(r)[0]
+        nxt = order[q]
+        here = eloc[order[q - 1]] if q else p.origin
+        t = self.ends[q - 1] if q else p.origin_time
+        direct = far(dist[here][sloc[nxt]])
+        detours = []
+        for x in range(n):
+            if self.pos[x] in (q - 1, q) or self.lo[x] > self.ends[q] or self.hi[x] < t:
+                continue
+            there = far(dist[here][sloc[x]]) + self.work[x] + far(dist[eloc[x]][sloc[nxt]])
+            detours.append((there - direct, x))
+        detours.sort()
+        for _, x in detours[:_INSERTS]:
+            a = self.pos[x]
+            lo, hi = self._span(order, a, a)
+            at = q - 1 if a < q else q
+            if not lo <= at <= hi:
+                continue
+            one, _, _ = self._moved(order, a, a, at)
+            yield one, False
+            where = {k: i for i, k in enumerate(one)}
+            for y in order[max(0, q - 3) : q]:
+                if y == x:
+                    continue
+                i = where[y]
+                rest = one[:i] + one[i + 1 :]
+                low, high = self._room_in(rest, where, i, y)
+                for j in range(max(low, i - WIDE), min(high, i + WIDE) + 1):
+                    if j != i:
+                        yield rest[:j] + [y] + rest[j:], True
+
+    def _room_in(self, rest: list[int], where: dict[int, int], i: int, y: int) -> tuple[int, int]:
+        """Where ``y`` may go in ``rest`` (an order without it, where it stood at ``i``;
+        ``where``: the places in the order with it): after its dependency, before its dependants."""
+        lo, hi = 0, len(rest)
+        d = self.dep[y]
+        if d is not None:
+            lo = where[d] + 1 if where[d] < i else where[d]
+        for j in self.dependents[y]:
+            hi = min(hi, where[j] if where[j] < i else where[j] - 1)
+        return lo, hi
+
+    def _step_reorder(self, deadline: float) -> bool:
+        """At a local optimum of every shift: the places up to a violation (and two past
+        it) reordered exactly so that none of them breaks anything (:mod:`.reorder`); the
+        best of those orders that lowers the score is taken."""
+        found: Found = None
+        limit = self.score
+        for r in self._violations(2):
+            for b in (r, r + 2):
+                b = min(b, self.n - 1)
+                a = max(0, b - _REORDER + 1)
+                if time.perf_counter() > deadline:
+                    return self._take(found)
+                for cand, first, last in window_orders(self, a, b):
+                    score = self._try(cand, first, last, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+        return self._take(found)
+
+    def _weigh(self) -> None:
+        """Breakout: each subtask violated at this local optimum weighs one more, and the
+        order is scored again (the descent goes on from it, not from the best)."""
+        for r, k in enumerate(self.order):
+            if self.viol[r] and self.weight[k] < _HEAVIEST:
+                self.weight[k] += 1
+        self._adopt(self.order)
+
+    def _shake(self, size: int) -> None:
+        """The weights back to one and, from the best order, ``size`` short random shifts
+        near its violations: far or long shifts make every later subtask late, and the
+        descent would spend its time undoing them.  ``turn``: the cool-downs' rank
+        turns too (when any is counted in full)."""
+        self.shakes += 1
+        self.weight = [1] * self.n
+        if not self.slack or self.any_full:
+            # the cool-downs' rank alternates, one stall in two: below the windows
+            # the search mends a chain whose overshoot waiting would absorb without
+            # breaking windows for it; beside them it brings a make step far from its
+            # delivery nearer through places it makes late for a while
+            self._turn_cool_rank()
+            self._adopt(list(self.best[1]))
+            self.best = (self.raw, list(self.order))
+        self._adopt(list(self.best[1]))
+        for _ in range(size):
+            late = self._violations(TRIED) or [self.rng.randrange(self.n)]
+            r = self.rng.choice(late)
+            a = min(self.n - 1, max(0, r + self.rng.randint(-_NEAR, 1)))
+            lo, hi = self._span(self.order, a, a)
+            q = min(hi, max(lo, a + self.rng.randint(-_NEAR, _NEAR)))
+            if hi < lo or q == a:
+                continue
+            cand, _, _ = self._moved(self.order, a, a, q)
+            self._adopt(cand)
+
+
+def changed(order: list[int], cand: list[int]) -> tuple[int, int]:
+    """The first and last places where ``cand`` differs from ``order`` (the same subtasks)."""
+    first, last = 0, len(order) - 1
+    while first < last and order[first] == cand[first]:
+        first += 1
+    while last > first and order[last] == cand[last]:
+        last -= 1
+    return first, last
+
+
+def far(t: int | None) -> int:
+    return FAR if t is None else t
