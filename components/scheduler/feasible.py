@@ -314,6 +314,7 @@ class Mender(Detours):
         slack, full, cool_rank, rooms = self.slack, self.full, self.cool_rank, self.rooms
         room_at, place = self._room_at, self._place  # by place from ``first`` on; by subtask, timed here
         row = travel[cand[first - 1]] if first else from_origin  # the travel from the subtask before
+        W = _WINDOW  # noqa: N806 (a local: this loop reads it at every place)
         r = first
         while r < n:
             if r > last + 1:
@@ -330,32 +331,22 @@ class Mender(Detours):
                 if r > stop and t > cur[r - 1] and v_sum + suffix_w[r] > bound:
                     return None
             k = cand[r]
-            # -- timed(k, prev, t, end_of, idle, idle_of, cand, r), written out --
+            # -- timed(k, prev, t, end_of, idle, idle_of, cand, r), written out; its
+            # dependency's end is read only for a cool-down (it never delays a start) --
             lo, work, floor, hi, by, d, c = spec[k]
             s = t + gap
             if s < lo:
                 s = lo
             wait = s - t - gap
-            de = 0
-            if d is not None:
-                de = end_of[d]
-                if de + gap > s:
-                    s = de + gap
-                    wait = 0
             a = s + row[k]
             e = a + work
             if e < floor:
                 wait += floor - e
                 e = floor
             idle += wait
-            v = 0
-            if e > hi:
-                v += e - hi
-            if a > by:
-                v += a - by
-            v *= _WINDOW
-            if d is not None and c is not None and e - de > c:
-                over = e - de - c
+            v = ((e - hi if e > hi else 0) + (a - by if a > by else 0)) * W if e > hi or a > by else 0
+            if c is not None and d is not None and e - end_of[d] > c:
+                over = e - end_of[d] - c
                 if slack and not full[k]:
                     room = idle - idle_of[d]
                     if room > 0:
@@ -372,7 +363,8 @@ class Mender(Detours):
                         v += over
                 else:
                     v += over * cool_rank
-            v *= weight[k]
+            if v:
+                v *= weight[k]
             # -- end of timed --
             end_of[k], idle_of[k] = e, idle
             if slack:
