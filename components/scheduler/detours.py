@@ -29,8 +29,7 @@ search's state and scores each candidate with the search's own timing, which
 from __future__ import annotations
 
 import random
-import time
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from typing import TYPE_CHECKING
 
 from .problem import Problem
@@ -50,6 +49,9 @@ _REORDER = 10  # the places up to a violation reordered exactly (reorder.py)
 _HEAVIEST = 64
 
 Found = tuple[tuple[int, int], list[int]] | None  # the best candidate so far: (its score, its order)
+# A step of the search: it yields where it may pause (the caller checks the time there and
+# resumes it later) and returns whether it took a move
+Steps = Generator[None, None, bool]
 
 
 class Detours:
@@ -97,6 +99,7 @@ class Detours:
 
         def _turn_cool_rank(self) -> None: ...
 
+
     def _compacted(self, k: int) -> list[tuple[list[int], int, int]]:
         """The chain of ``k`` (what it depends on, back to the first, and what depends on
         those) put together, one step right after the other, at each place from a few
@@ -122,7 +125,7 @@ class Detours:
             out.append((cand, min(a, q), max(b, q + len(chain) - 1)))
         return out
 
-    def _step_far(self, deadline: float) -> bool:
+    def _step_far(self) -> Steps:
         """At a local optimum of the moves near a violation: a loose subtask before it
         moved past it, to just before one of the places where the robot waits longest
         (its detour absorbed there) or to the end; and the violated subtask's chain put
@@ -141,8 +144,8 @@ class Detours:
                     if not lo <= q - 1 <= top:
                         continue  # before what depends on it, after what it depends on
                     count += 1
-                    if count & 15 == 0 and time.perf_counter() > deadline:
-                        return self._take(found)
+                    if count & 15 == 0:
+                        yield  # where the search may pause (run)
                     cand, first, last = self._moved(order, a, a, q - 1)
                     score = self._try(cand, first, last, limit)
                     if score is not None:
@@ -151,8 +154,8 @@ class Detours:
             if self.dep[k] is not None or self.dependents[k]:
                 for cand, first, last in self._compacted(k):
                     count += 1
-                    if count & 15 == 0 and time.perf_counter() > deadline:
-                        return self._take(found)
+                    if count & 15 == 0:
+                        yield  # where the search may pause (run)
                     score = self._try(cand, first, last, limit)
                     if score is not None:
                         found, limit = (score, cand), score
@@ -167,7 +170,7 @@ class Detours:
             s -= 1
         return range(s, r + 1)
 
-    def _step_insert(self, deadline: float) -> bool:
+    def _step_insert(self) -> Steps:
         """At a local optimum of the moves near a violation: the best of
         :meth:`_insertions` at the first two violations that lowers the score."""
         found: Found = None
@@ -176,8 +179,8 @@ class Detours:
         for r in self._violations(2):
             for cand, _ in self._insertions(r):
                 count += 1
-                if count & 15 == 0 and time.perf_counter() > deadline:
-                    return self._take(found)
+                if count & 15 == 0:
+                    yield  # where the search may pause (run)
                 first, last = changed(self.order, cand)
                 score = self._try(cand, first, last, limit)
                 if score is not None:
@@ -237,7 +240,7 @@ class Detours:
             hi = min(hi, where[j] if where[j] < i else where[j] - 1)
         return lo, hi
 
-    def _step_reorder(self, deadline: float) -> bool:
+    def _step_reorder(self) -> Steps:
         """At a local optimum of every shift: the places up to a violation (and two past
         it) reordered exactly so that none of them breaks anything (:mod:`.reorder`); the
         best of those orders that lowers the score is taken."""
@@ -247,8 +250,7 @@ class Detours:
             for b in (r, r + 2):
                 b = min(b, self.n - 1)
                 a = max(0, b - _REORDER + 1)
-                if time.perf_counter() > deadline:
-                    return self._take(found)
+                yield
                 for cand, first, last in window_orders(self, a, b):
                     score = self._try(cand, first, last, limit)
                     if score is not None:

@@ -74,7 +74,7 @@ import random
 import time
 from collections.abc import Sequence
 
-from .detours import FAR, ROOM, TRIED, WIDE, Detours, far
+from .detours import FAR, ROOM, TRIED, WIDE, Detours, Steps, far
 from .problem import Problem
 from .timing import earliest_times
 
@@ -168,6 +168,7 @@ class Mender(Detours):
         self.score = (0, 0)  # (weighted violation, cost): what the moves descend
         self.raw = (0, 0)  # (violation, cost) unweighted: what the best is judged by
         self.stuck = 0  # local optima since the last new best
+        self.paused: Steps | None = None  # the moves tried in turn, paused at the deadline
         self.shakes = 0
         starts = [list(o) for o in orders if len(o) == n and len(set(o)) == n] or [list(range(n))]
         scored = []
@@ -490,17 +491,16 @@ class Mender(Detours):
                 return out
         return []
 
-    def _step(self, deadline: float) -> bool:
+    def _step(self) -> Steps:
         """Take the best move around a violation that lowers the score, trying the
         first few violations in turn; False if none does."""
         for r in self._violations(TRIED):
-            if time.perf_counter() > deadline:
-                return False
-            if self._step_at(r, deadline):
+            yield
+            if (yield from self._step_at(r)):
                 return True
         return False
 
-    def _step_at(self, r: int, deadline: float) -> bool:
+    def _step_at(self, r: int) -> Steps:
         """Take the best move around the violation at place r that lowers the score; False if none does."""
         order = self.order
         found: tuple[tuple[int, int], list[int]] | None = None
@@ -529,8 +529,8 @@ class Mender(Detours):
             lo, hi = self._span(order, a, a)
             moves += [(a, a, q) for q in range(max(lo, a + 1), min(hi, r - 1) + 1)]
         for count, (a, b, q) in enumerate(moves):
-            if count & 31 == 31 and time.perf_counter() > deadline:
-                break
+            if count & 31 == 31:
+                yield  # where the search may pause (run)
             cand, first, last = self._moved(order, a, b, q)
             if first == last and cand[first] == order[first]:
                 continue
@@ -556,7 +556,7 @@ class Mender(Detours):
         d, c = self.dep[k], self.cool[k]
         return d is not None and c is not None and self.ends[r] - self.end_of[d] > c
 
-    def _step_wide(self, deadline: float) -> bool:
+    def _step_wide(self) -> Steps:
         """At a local optimum of the moves around a violation: every shift of a
         subtask near a violation by up to ``WIDE`` places, and every swap of two
         subtasks there (a swap mends what two shifts cannot do one at a time);
@@ -573,8 +573,8 @@ class Mender(Detours):
                     if q == a:
                         continue
                     count += 1
-                    if count & 31 == 0 and time.perf_counter() > deadline:
-                        return self._take(found)
+                    if count & 31 == 0:
+                        yield  # where the search may pause (run)
                     cand, first, last = self._moved(order, a, a, q)
                     score = self._try(cand, first, last, limit)
                     if score is not None:
@@ -609,6 +609,14 @@ class Mender(Detours):
                     return False
         return True
 
+    def _descend(self) -> Steps:
+        """The moves in turn, from those near a violation to the detours; True once one lowers
+        the score (and is taken), False at a local optimum of all of them."""
+        for step in (self._step, self._step_wide, self._step_far, self._step_insert, self._step_reorder):
+            if (yield from step()):
+                return True
+        return False
+
     def _turn_cool_rank(self) -> None:
         """The cool-downs counted in full: below the windows, or beside them (the breakout's turn)."""
         self.cool_rank = 1 if self.cool_rank == _WINDOW else _WINDOW
@@ -631,17 +639,22 @@ class Mender(Detours):
                     continue
             if time.perf_counter() >= deadline:
                 return None
-            if (
-                self._step(deadline)
-                or self._step_wide(deadline)
-                or self._step_far(deadline)
-                or self._step_insert(deadline)
-                or self._step_reorder(deadline)
-            ):
+            # the moves pause at the deadline and go on from there when resumed, so the
+            # search goes the same way in slices as in one run (a slice's end chose its
+            # moves before: one pool of 200 found its schedule in one run and not in the other)
+            steps = self.paused or self._descend()
+            self.paused = None
+            try:
+                while True:
+                    next(steps)
+                    if time.perf_counter() > deadline:
+                        self.paused = steps
+                        return None
+            except StopIteration as done:
+                moved = done.value
+            if moved:
                 self._keep()
                 continue
-            if time.perf_counter() >= deadline:
-                return None  # the moves gave up on the time: not a local optimum
             self.stuck += 1
             if self.slack and self.best[0][0] < _WINDOW:
                 # stuck on cool-downs alone: the waiting estimate may be short where the

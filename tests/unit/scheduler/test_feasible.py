@@ -145,6 +145,15 @@ def test_the_second_generators_pools_of_200_are_mended(kind, seed):
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
 
 
+def _finished(step):
+    """What a step of the search (a generator that pauses where it may) returns, run to its end."""
+    try:
+        while True:
+            next(step)
+    except StopIteration as done:
+        return done.value
+
+
 def _known_order(pool, p):
     index = {s.id: k for k, s in enumerate(p.subtasks)}
     return [index[e.subtask_id] for e in sorted(pool.known, key=lambda e: e.start_s)]
@@ -182,7 +191,7 @@ def test_an_ejection_chain_leaves_what_one_insertion_cannot():
         (chained if chain else single).append(mender._try(cand, first, last, mender.score))
     assert single and all(s is None for s in single), "one insertion alone does not mend it"
     assert any(s is not None for s in chained), "an insertion with the displaced subtask moved does"
-    assert mender._step_insert(time.perf_counter() + 60)
+    assert _finished(mender._step_insert())
     mended = mender.run(time.perf_counter() + 60)
     assert mended is not None
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
@@ -293,3 +302,28 @@ def test_a_move_given_up_early_could_not_have_beaten_its_limit(kind, seed):
         if rng.random() < 0.5:
             mender._adopt(cand)
     assert checked > 500 and pruned > 100
+
+
+@pytest.mark.parametrize(("kind", "size", "seed"), [("day", 100, 0), ("chains", 100, 1), ("wide", 30, 2)])
+def test_the_search_in_slices_goes_the_way_it_goes_in_one_run(kind, size, seed):
+    """The scheduler gives the search slices in turn with the exact search; a step stopped at a
+    slice's end takes nothing of what it had tried and tries it all again when resumed, so the
+    order found is the one a single run finds (a slice's end chose moves before)."""
+    if kind == "wide":
+        pool, p = problem_of(size, seed, "wide")
+        starts = [heuristic._with_dependencies_first(p, random.Random(seed).sample(range(p.n), p.n))]
+    else:
+        from opportune.components.scheduler.preprocess import derive
+
+        pool, p = _route_problem(kind, size, seed)
+        starts = heuristic.closest_orders(p, derive(p))
+    whole = Mender(p, starts).run(time.perf_counter() + 60)
+    assert whole is not None
+    sliced, slices = Mender(p, starts), 0
+    found = None
+    while found is None and slices < 100_000:
+        found = sliced.run(time.perf_counter() + 0.0005)
+        slices += 1
+    assert slices > 3, "the slices were short enough to stop steps"
+    assert found == whole
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, found)) == []
