@@ -9,7 +9,8 @@ import time
 import pytest
 
 from opportune.components.scheduler import heuristic
-from opportune.components.scheduler.feasible import Mender, _changed
+from opportune.components.scheduler.detours import changed
+from opportune.components.scheduler.feasible import Mender
 from opportune.components.scheduler.timing import earliest_times
 from opportune.components.verify.oracle import oracle
 from opportune.components.verify.validator import validate
@@ -144,6 +145,15 @@ def test_the_second_generators_pools_of_200_are_mended(kind, seed):
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
 
 
+def _finished(step):
+    """What a step of the search (a generator that pauses where it may) returns, run to its end."""
+    try:
+        while True:
+            next(step)
+    except StopIteration as done:
+        return done.value
+
+
 def _known_order(pool, p):
     index = {s.id: k for k, s in enumerate(p.subtasks)}
     return [index[e.subtask_id] for e in sorted(pool.known, key=lambda e: e.start_s)]
@@ -177,11 +187,11 @@ def test_an_ejection_chain_leaves_what_one_insertion_cannot():
     single: list[tuple[int, int] | None] = []
     chained: list[tuple[int, int] | None] = []
     for cand, chain in mender._insertions(112):
-        first, last = _changed(mender.order, cand)
+        first, last = changed(mender.order, cand)
         (chained if chain else single).append(mender._try(cand, first, last, mender.score))
     assert single and all(s is None for s in single), "one insertion alone does not mend it"
     assert any(s is not None for s in chained), "an insertion with the displaced subtask moved does"
-    assert mender._step_insert(time.perf_counter() + 60)
+    assert _finished(mender._step_insert())
     mended = mender.run(time.perf_counter() + 60)
     assert mended is not None
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
@@ -203,7 +213,7 @@ def test_the_forward_slack_counts_a_cool_down_the_waiting_alone_would_not_mend()
     t, prev, idle, waited_only = p.origin_time - p.gap, -1, 0, 0
     end_of, idle_of = [0] * p.n, [0] * p.n
     for k in order:  # timed without the order: the waiting alone
-        e, v, idle = mender._one(k, prev, t, end_of, idle, idle_of)
+        e, v, idle = mender.timed(k, prev, t, end_of, idle, idle_of)
         end_of[k], idle_of[k], t, prev = e, idle, e, k
         waited_only += v
     assert waited_only == 0
@@ -255,3 +265,65 @@ def test_a_window_reordered_exactly_breaks_nothing_in_it(seed):
         assert all(p.depends[k] is None or where[p.depends[k]] < where[k] for k in cand)
         check = Mender(p, [cand])
         assert all(check.viol[r] == 0 for r in range(a, b + 1))
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("chains", 0), ("chains", 3), ("day", 0), ("day", 2)])
+def test_a_move_given_up_early_could_not_have_beaten_its_limit(kind, seed):
+    """The bounds that give a candidate up before it is timed to its end (its violation so far,
+    the current order's past its changed places when it runs later or earlier there) never give
+    up one that beats the limit: against limits just above, at and below the order's own score
+    timed in full, _try answers exactly when that score is below the limit, and with it."""
+    _, p = _route_problem(kind, 80, seed)
+    mender = Mender(p, heuristic.closest_orders(p))
+    rng = random.Random(seed)
+    checked = pruned = 0
+    for _ in range(300):
+        if rng.random() < 0.3:  # from a weighted order too, and from one mended a little
+            mender._weigh()
+        a = rng.randrange(p.n)
+        b = min(p.n - 1, a + rng.randint(0, 1))
+        lo, hi = mender._span(mender.order, a, b)
+        if hi < lo:
+            continue
+        q = rng.randint(lo, hi)
+        cand, first, last = mender._moved(mender.order, a, b, q)
+        if cand == mender.order:
+            continue
+        current = list(mender.order)
+        mender._adopt(cand)
+        full = mender.score
+        mender._adopt(current)
+        near = [mender.score, full, (full[0], full[1] + 1), (full[0] + 1, 0), (max(0, full[0] - 1), full[1])]
+        for limit in near:
+            got = mender._try(cand, first, last, limit)
+            assert got == (full if full < limit else None), (a, b, q, limit)
+            pruned += got is None
+            checked += 1
+        if rng.random() < 0.5:
+            mender._adopt(cand)
+    assert checked > 500 and pruned > 100
+
+
+@pytest.mark.parametrize(("kind", "size", "seed"), [("day", 100, 0), ("chains", 100, 1), ("wide", 30, 2)])
+def test_the_search_in_slices_goes_the_way_it_goes_in_one_run(kind, size, seed):
+    """The scheduler gives the search slices in turn with the exact search; a step stopped at a
+    slice's end takes nothing of what it had tried and tries it all again when resumed, so the
+    order found is the one a single run finds (a slice's end chose moves before)."""
+    if kind == "wide":
+        pool, p = problem_of(size, seed, "wide")
+        starts = [heuristic._with_dependencies_first(p, random.Random(seed).sample(range(p.n), p.n))]
+    else:
+        from opportune.components.scheduler.preprocess import derive
+
+        pool, p = _route_problem(kind, size, seed)
+        starts = heuristic.closest_orders(p, derive(p))
+    whole = Mender(p, starts).run(time.perf_counter() + 60)
+    assert whole is not None
+    sliced, slices = Mender(p, starts), 0
+    found = None
+    while found is None and slices < 100_000:
+        found = sliced.run(time.perf_counter() + 0.0005)
+        slices += 1
+    assert slices > 3, "the slices were short enough to stop steps"
+    assert found == whole
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, found)) == []
