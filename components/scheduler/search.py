@@ -10,6 +10,13 @@ origin one subtask at a time, pruning by:
   relaxations (each subtask alone after now; Smith's rule on the least
   durations; and, once given, the route bound of :mod:`.route_bound`, a
   table look-up that counts the travel between subtasks);
+- cool-downs: a chain that holds a make whose drink can no longer arrive
+  hot is dropped with its subtree.  The chain from the make to the drink
+  is at least its tight length (each subtask's work, travel and the gap,
+  without waits; what is placed, then the drink's least), and delaying the
+  make delays that whole stretch as much, so when that length exceeds the
+  cool-down no timing fixes it; nor when the make would have to end after
+  its latest end;
 - dominance: two chains over the same set of subtasks that end with the
   same one, neither with a drink still cooling (a cool-down whose second
   subtask is not placed yet), are compared by end time and cost; the
@@ -17,8 +24,9 @@ origin one subtask at a time, pruning by:
   cool-down nothing placed later can move what is placed, so the future
   of such a chain depends only on (set, last, end time).
 
-A chain that closes a cool-down is re-timed exactly
-(``retime``, the same fixpoint as :func:`.timing.earliest_times`): the make step may wait.
+A chain that closes a cool-down that binds, and that passes the check
+above, is re-timed exactly (``retime``, the same fixpoint as
+:func:`.timing.earliest_times`): the make step may wait.
 
 It either finishes, proving its best order optimal (or the pool
 infeasible), or stops at its budget and hands its best order to the MIP as
@@ -40,6 +48,11 @@ from .timing import cost
 # The forced-entry bound costs about as much as the rest of a node: it is
 # asked only where a prune saves a large subtree, with this many subtasks left.
 _ENTRIES_FROM = 8
+# Drop a chain once a drink whose make it holds can no longer arrive hot
+# (``cold`` in :func:`_prepared`).  On: the same optimum at a fraction of the
+# nodes on pools with cool-downs (bench/README.md, "The exact search's speed");
+# the tests and the A/B runs set it off to compare.
+COLD_CHECK = True
 
 
 @dataclass(frozen=True)
@@ -335,10 +348,29 @@ def _prepared(
         # as long again of search before the next step: the tuning takes half the time at most
         next_step[0] = time.perf_counter() + (tuning[0].took if tuning[0] is not None else 0.0)
 
+    check_cold = COLD_CHECK
+
+    def cold(still: int, tight: list[int], at: int, e: int, j: int) -> bool:
+        """Whether a drink whose make is placed (``still``: their bits) can no
+        longer arrive hot once ``j`` ends the chain at ``e``, the chain's tight
+        length (its durations, travel and gaps, without waits) then ``at``:
+        every completion puts at least the drink's own least length after it,
+        the chain from the make on cannot shrink, and the make may be delayed
+        to its latest end but no further."""
+        while still:
+            low = still & -still
+            still ^= low
+            k = low.bit_length() - 1
+            i, c, b = cooled_by[k], cool[k], base[k]
+            if e + b - c > le[i] or (at - tight[posn[i]] if i != j else 0) + b > c:  # type: ignore[operator]
+                return True
+        return False
+
     def visit(
         order: list[int],
         starts: list[int],
         ends: list[int],
+        tight: list[int],
         mask: int,
         so_far: int,
         open_mask: int,
@@ -368,6 +400,7 @@ def _prepared(
             lam_left, ver = sum(lam[i] for i in range(n) if not mask >> i & 1), version[0]
         last = order[-1] if order else None
         t = ends[-1] if order else p.origin_time - g
+        at = tight[-1] if order else 0
         rem = [j for j in smith if not mask >> j & 1]
         children = []
         for j in range(n):
@@ -385,11 +418,17 @@ def _prepared(
                 e = ee[j]
             if e > le[j]:
                 continue
+            new_tight = at + g + op[j] + tr + inner[j]  # type: ignore[operator]
+            new_open = (open_mask | opens[j]) & ~(1 << j)
+            if new_open and check_cold and cold(new_open, tight, new_tight, e, j):
+                continue  # a drink still to come can no longer arrive hot
             i = cooled_by[j]
             if i >= 0 and e - ends[posn[i]] > cool[j]:  # type: ignore[operator]
                 # the drink would be cold: re-time the chain, delaying the make,
-                # unless the make cannot end that late at all
-                if e - cool[j] > le[i]:  # type: ignore[operator]
+                # unless the make cannot end that late at all, or the chain from
+                # the make to the drink takes longer than the cool-down however
+                # it is timed (a later make delays the drink as much)
+                if e - cool[j] > le[i] or (check_cold and new_tight - tight[posn[i]] > cool[j]):  # type: ignore[operator]
                     continue
                 new_order = [*order, j]
                 timed = retime(new_order, [*starts, s], [*ends, e], posn[i], e - cool[j])  # type: ignore[operator]
@@ -403,7 +442,6 @@ def _prepared(
                 c = so_far + (prio[j] * e if not soft else end_cost(j, e))
                 te = e
             new_mask = mask | 1 << j
-            new_open = (open_mask | opens[j]) & ~(1 << j)
             front = None
             if not new_open:
                 # dominance first: it is cheaper than the bound
@@ -435,13 +473,14 @@ def _prepared(
                 front.append((te, c))
             if new_order is None:
                 new_order, new_starts, new_ends = [*order, j], [*starts, s], [*ends, e]
-            children.append((c + rest, new_order, new_starts, new_ends, new_mask, c, new_open, lam_left - lam[j]))
+            children.append((c + rest, new_order, new_starts, new_ends, [*tight, new_tight], new_mask, c, new_open,
+                             lam_left - lam[j]))  # fmt: skip
         children.sort(key=lambda x: x[0])
-        for bound, o, st, en, mk, c, still_open, still_lam in children:
+        for bound, o, st, en, ti, mk, c, still_open, still_lam in children:
             if best[0] is not None and bound >= best[0]:
                 break
             posn[o[-1]] = len(o) - 1
-            yield from visit(o, st, en, mk, c, still_open, still_lam, ver)
+            yield from visit(o, st, en, ti, mk, c, still_open, still_lam, ver)
             posn[o[-1]] = -1
 
     if root_only:
@@ -456,7 +495,7 @@ def _prepared(
 
         return root
     zeros = [0] * n
-    tree = visit([], [], [], 0, 0, 0, 0, -1)
+    tree = visit([], [], [], [], 0, 0, 0, 0, -1)
     done = [False]
 
     def run(budget_s: float, start: Start | None = None) -> SearchResult:

@@ -123,3 +123,41 @@ def test_a_search_given_a_proven_bound_ends_when_its_best_reaches_it(size, seed,
     assert start is not None
     known = ExactSearch(p, f, enough=cost(p, start[0], start[2])).run(60.0, start)  # a start at the bound: done
     assert known.complete and known.nodes == 0 and known.order == start[0]
+
+
+# the second generator's chains (many drinks with cool-downs) and the first's pools with drinks
+COLD = [("chains", n, s) for n in (7, 8, 9) for s in range(8)] + [("day", 9, s) for s in range(4)] + [
+    ("wide", n, s) for n in (8, 9) for s in range(3)]  # fmt: skip
+
+
+def test_a_search_that_drops_chains_whose_drink_would_be_cold_proves_the_oracles_optimum(monkeypatch):
+    """A chain that holds a make whose drink can no longer arrive hot (the chain
+    from the make on already takes longer than the cool-down, or the make would
+    have to end after its window) is dropped with its whole subtree: the
+    optimum stays the oracle's, and the check does drop chains (fewer nodes)."""
+    from opportune.components.bench.routes import RouteGenerator
+    from opportune.components.scheduler import search as exact_search
+    from opportune.components.scheduler.preprocess import derive
+    from opportune.components.scheduler.problem import build_problem
+    from opportune.components.verify.validator import validate
+
+    routes = RouteGenerator()
+    nodes = {True: 0, False: 0}
+    for kind, size, seed in COLD:
+        pool = routes.pool(size, seed, kind) if kind != "wide" else GEN.pool(size, seed, kind)  # type: ignore[arg-type]
+        p = build_problem(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions())
+        f = derive(p)
+        exact = oracle(p)
+        for check in (True, False):
+            monkeypatch.setattr(exact_search, "COLD_CHECK", check)
+            found = exact_search.search(p, f, 60.0)
+            assert found.complete and found.objective == exact.cost, (kind, size, seed, check)
+            nodes[check] += found.nodes
+            if found.order is not None:
+                times = earliest_times(p, found.order)
+                assert times is not None and cost(p, found.order, times[1]) == exact.cost
+                from tests.unit.scheduler.orders import entries_of
+
+                entries = entries_of(p, found.order)
+                assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries) == []
+    assert nodes[True] < nodes[False], nodes
