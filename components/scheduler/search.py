@@ -36,6 +36,7 @@ a start.  Tests check it against the MIP and the oracle.
 from __future__ import annotations
 
 import time
+from bisect import bisect_left, bisect_right
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -44,6 +45,8 @@ from .preprocess import Facts, least_travel_in
 from .problem import Problem
 from .route_bound import INF, RouteBound, Tuner
 from .timing import cost
+
+HALF = INF // 2  # a route bound's figure from here on: none fits
 
 # The forced-entry bound costs about as much as the rest of a node: it is
 # asked only where a prune saves a large subtree, with this many subtasks left.
@@ -67,6 +70,29 @@ class SearchResult:
 
 
 Start = tuple[list[int], list[int], list[int]]  # a known schedule: order, starts, ends
+
+# A dominance front: the (end, cost) pairs of the chains over one set that end
+# in one room, none worse than another in both; as two lists, the ends rising
+# and so the costs falling.
+Front = tuple[list[int], list[int]]
+
+
+def dominated(front: Front, t: int, c: int) -> bool:
+    """Whether a chain of the front ends no later than ``t`` and costs no more than ``c``."""
+    x = bisect_right(front[0], t)  # of the chains ending no later, the last costs least
+    return x > 0 and front[1][x - 1] <= c
+
+
+def remember(front: Front, t: int, c: int) -> None:
+    """Add (t, c), which none of the front dominates; those it dominates
+    (ending no earlier and costing no less) go."""
+    ts, cs = front
+    x = bisect_left(ts, t)  # from here on the chains end no earlier
+    y = x
+    while y < len(ts) and cs[y] >= c:
+        y += 1
+    ts[x:y] = [t]
+    cs[x:y] = [c]
 
 
 def search(
@@ -159,7 +185,9 @@ def _prepared(
     smith = sorted(range(n), key=lambda j: (dur[j] + least_in[j] + g) / p.priority[j])
     full = (1 << n) - 1
     best: list[Any] = [None, None, [], []]  # cost, order, starts, ends
-    seen: dict[tuple[int, int], list[tuple[int, int]]] = {}  # (set, end location) -> (end, cost) front
+    # (end location, set) -> the front of (end, cost) pairs none of which is
+    # worse in both: the ends rising, the costs falling (two lists)
+    seen: dict[int, Front] = {}
     nodes = 0
     # how often the clock is read: a node costs O(n^2) (every child's bound), so
     # on a large pool 256 nodes overran a limit by half a second
@@ -225,25 +253,47 @@ def _prepared(
 
     ends_at = [0]
 
-    def lower_rest(rem: list[int], skip: int, t: int, limit: int | None = None) -> int | None:
-        """A lower bound on the cost of what is left (``rem``, in Smith's order,
-        but ``skip``) after a chain ending at t, or None when something left can
-        no longer fit its window.  Stops early, with a partial bound of at
-        least ``limit``, once that is reached: the caller prunes either way."""
+    # each subtask's figures for lower_rest's walk: (subtask, base, least end,
+    # the latest chain end at which it still fits (min(le - base, ls - gap);
+    # below any when its window is empty), priority)
+    fits_to = [min(le[j] - base[j], ls[j] - g) if ee[j] <= le[j] else -INF for j in range(n)]
+    figures = [(j, base[j], ee[j], fits_to[j], prio[j]) for j in range(n)]
+    no_limit = INF * INF
+
+    def lower_rest(left: list[tuple[int, int, int, int, int]], skip: int, t: int, limit: int = no_limit) -> int | None:
+        """A lower bound on the cost of what is left (``left``: its :data:`figures`
+        in Smith's order, but ``skip``) after a chain ending at t, or None when
+        something left can no longer fit its window: the larger of "each alone
+        after t" and Smith's chain from t.  Stops early, with a partial bound of
+        at least ``limit``, once that is reached: the caller prunes either way."""
         alone = chained = 0
         clock = t
-        for j in rem:
+        if soft:  # lateness costs: the end cost is not linear in the end
+            for j, b, e0, fit, pj in left:
+                if j == skip:
+                    continue
+                if t > fit:
+                    return None
+                e = t + b
+                alone += end_cost(j, e if e > e0 else e0)
+                clock += b
+                chained += pj * clock
+                if alone >= limit or chained >= limit:
+                    break
+            return alone if alone > chained else chained
+        for j, b, e0, fit, pj in left:
             if j == skip:
                 continue
-            b = base[j]
-            e = t + b if t + b > ee[j] else ee[j]
-            if e > le[j] or t + g > ls[j]:
+            if t > fit:
                 return None
-            alone += prio[j] * e if not soft else end_cost(j, e)
-            if limit is not None and alone >= limit:
-                return alone
+            e = t + b
+            if e < e0:
+                e = e0
+            alone += pj * e
             clock += b
-            chained += prio[j] * clock
+            chained += pj * clock
+            if alone >= limit or chained >= limit:
+                break
         return alone if alone > chained else chained
 
     def alone_of(mask: int, t: int) -> int:
@@ -371,13 +421,17 @@ def _prepared(
         starts: list[int],
         ends: list[int],
         tight: list[int],
+        free: list[int],
+        left: list[tuple[int, int, int, int, int]],
         mask: int,
         so_far: int,
         open_mask: int,
         lam_left: int,
         ver: int,
     ) -> Iterator[None]:
-        """The subtree below a chain; it yields (pauses) when the round's time is up."""
+        """The subtree below a chain; it yields (pauses) when the round's time is up.
+        ``free``: what is not placed, by index (the children's order among equal
+        bounds); ``left``: the same, as :data:`figures` in Smith's order."""
         nonlocal nodes
         nodes += 1
         if nodes & every == 0:
@@ -401,10 +455,11 @@ def _prepared(
         last = order[-1] if order else None
         t = ends[-1] if order else p.origin_time - g
         at = tight[-1] if order else 0
-        rem = [j for j in smith if not mask >> j & 1]
+        # the route bound's row for the children's visits left, looked up here when no neighbours are remembered
+        row = rb.V[n - len(order) - 1] if rb is not None and rb.M == 1 and ask is not None else None
         children = []
-        for j in range(n):
-            if mask >> j & 1 or need[j] & ~mask:
+        for j in free:
+            if need[j] & ~mask:
                 continue
             tr = from_origin[j] if last is None else travel[last][j]
             if tr is None:
@@ -442,20 +497,31 @@ def _prepared(
                 c = so_far + (prio[j] * e if not soft else end_cost(j, e))
                 te = e
             new_mask = mask | 1 << j
-            front = None
+            key = -1
             if not new_open:
-                # dominance first: it is cheaper than the bound
-                key = (new_mask, eloc[j])  # the future depends on where the robot is, not on what it did last
-                front = seen.setdefault(key, [])
-                if any(t2 <= te and c2 <= c for t2, c2 in front):
+                # dominance first: it is cheaper than the bound.  The future depends on
+                # where the robot is, not on what it did last: the key is (end room, set)
+                key = eloc[j] << n | new_mask
+                front = seen.get(key)
+                if front is not None and dominated(front, te, c):
                     continue
             routed = 0
-            if ask is not None:  # a table look-up: before the bounds that walk what is left
+            if row is not None:  # a table look-up: before the bounds that walk what is left
+                assert rb is not None
+                u = te - rb.ee[j]
+                if 0 <= u < rb.width[j]:
+                    v = row[rb.off[j] + u]
+                    if v >= HALF or (best[0] is not None and c + v + lam_left - lam[j] >= best[0]):
+                        continue
+                    routed = v + lam_left - lam[j]
+                else:
+                    routed = -INF  # no chain ends it there: no bound from here (and none needed)
+            elif ask is not None:
                 r = ask(n - len(order) - 1, j, te, lam_left - lam[j], new_mask)
                 if r is None or (best[0] is not None and c + r >= best[0]):
                     continue
                 routed = r
-            rest = lower_rest(rem, j, te, None if best[0] is None else best[0] - c)
+            rest = lower_rest(left, j, te, no_limit if best[0] is None else best[0] - c)
             if rest is None:
                 continue
             if rest < routed:
@@ -468,9 +534,11 @@ def _prepared(
                 if more is None or c + more >= best[0]:
                     continue
                 rest = max(rest, more)
-            if front is not None:
-                front[:] = [(t2, c2) for t2, c2 in front if not (te <= t2 and c <= c2)]
-                front.append((te, c))
+            if key >= 0:
+                if (front := seen.get(key)) is None:
+                    seen[key] = ([te], [c])
+                else:
+                    remember(front, te, c)
             if new_order is None:
                 new_order, new_starts, new_ends = [*order, j], [*starts, s], [*ends, e]
             children.append((c + rest, new_order, new_starts, new_ends, [*tight, new_tight], new_mask, c, new_open,
@@ -479,15 +547,20 @@ def _prepared(
         for bound, o, st, en, ti, mk, c, still_open, still_lam in children:
             if best[0] is not None and bound >= best[0]:
                 break
-            posn[o[-1]] = len(o) - 1
-            yield from visit(o, st, en, ti, mk, c, still_open, still_lam, ver)
+            j = o[-1]
+            posn[j] = len(o) - 1
+            still_free = free.copy()
+            still_free.remove(j)
+            still_left = left.copy()
+            still_left.remove(figures[j])
+            yield from visit(o, st, en, ti, still_free, still_left, mk, c, still_open, still_lam, ver)
             posn[o[-1]] = -1
 
     if root_only:
 
         def root(budget_s: float, start: Start | None) -> SearchResult:
             t_root = p.origin_time - g
-            rest = lower_rest(smith, -1, t_root)
+            rest = lower_rest([figures[j] for j in smith], -1, t_root)
             if rest is not None:
                 more = with_entries(0, t_root, None, alone_of(0, t_root))
                 rest = None if more is None else max(rest, more)
@@ -495,7 +568,7 @@ def _prepared(
 
         return root
     zeros = [0] * n
-    tree = visit([], [], [], [], 0, 0, 0, 0, -1)
+    tree = visit([], [], [], [], list(range(n)), [figures[j] for j in smith], 0, 0, 0, 0, -1)
     done = [False]
 
     def run(budget_s: float, start: Start | None = None) -> SearchResult:

@@ -26,7 +26,8 @@ if "--components" in args:
 
     c.__path__.insert(0, args[i + 1])
     del args[i:i + 2]
-time.perf_counter = time.process_time  # the load does not count
+if not os.environ.get("WALL"):
+    time.perf_counter = time.process_time  # the load does not count
 
 from opportune.components.bench.generate import PoolGenerator  # noqa: E402
 from opportune.components.bench.routes import RouteGenerator  # noqa: E402

@@ -161,3 +161,25 @@ def test_a_search_that_drops_chains_whose_drink_would_be_cold_proves_the_oracles
                 entries = entries_of(p, found.order)
                 assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries) == []
     assert nodes[True] < nodes[False], nodes
+
+
+def test_a_dominance_front_answers_as_the_list_of_every_chain_kept_would():
+    """The front kept per (room, set): sorted lists and a binary search, the
+    same answers as a plain list of the chains none dominates, whatever comes."""
+    import random
+
+    from opportune.components.scheduler.search import dominated, remember
+
+    rng = random.Random(28)
+    for _ in range(200):
+        front: tuple[list[int], list[int]] = ([], [])
+        plain: list[tuple[int, int]] = []
+        for _ in range(rng.randint(1, 40)):
+            t, c = rng.randint(0, 30), rng.randint(0, 30)
+            expect = any(t2 <= t and c2 <= c for t2, c2 in plain)
+            assert dominated(front, t, c) == expect
+            if not expect:
+                remember(front, t, c)
+                plain = [(t2, c2) for t2, c2 in plain if not (t <= t2 and c <= c2)] + [(t, c)]
+            assert sorted(zip(*front, strict=True)) == sorted(plain)
+            assert front[0] == sorted(front[0]) and front[1] == sorted(front[1], reverse=True)
