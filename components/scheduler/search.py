@@ -473,7 +473,7 @@ def _prepared(
                 e = ee[j]
             if e > le[j]:
                 continue
-            new_tight = at + g + op[j] + tr + inner[j]  # type: ignore[operator]
+            new_tight = at + g + op[j] + tr + inner[j]
             new_open = (open_mask | opens[j]) & ~(1 << j)
             if new_open and check_cold and cold(new_open, tight, new_tight, e, j):
                 continue  # a drink still to come can no longer arrive hot
