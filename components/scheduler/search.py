@@ -39,6 +39,7 @@ import time
 from bisect import bisect_left, bisect_right
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Any
 
 from .preprocess import Facts, least_travel_in
@@ -258,6 +259,7 @@ def _prepared(
     # below any when its window is empty), priority)
     fits_to = [min(le[j] - base[j], ls[j] - g) if ee[j] <= le[j] else -INF for j in range(n)]
     figures = [(j, base[j], ee[j], fits_to[j], prio[j]) for j in range(n)]
+    work = [op[j] + inner[j] for j in range(n)]  # a subtask's own time, but the travel there
     no_limit = INF * INF
 
     def lower_rest(left: list[tuple[int, int, int, int, int]], skip: int, t: int, limit: int = no_limit) -> int | None:
@@ -457,23 +459,31 @@ def _prepared(
         at = tight[-1] if order else 0
         # the route bound's row for the children's visits left, looked up here when no neighbours are remembered
         row = rb.V[n - len(order) - 1] if rb is not None and rb.M == 1 and ask is not None else None
+        if row is not None:
+            assert rb is not None
+            rb_ee, rb_width, rb_off = rb.ee, rb.width, rb.off
+        upper = no_limit if best[0] is None else best[0]  # no leaf is reached while the children are made
+        notyet = full ^ mask
+        tg = t + g
+        trow = from_origin if last is None else travel[last]
         children = []
         for j in free:
-            if need[j] & ~mask:
+            if need[j] & notyet:
                 continue
-            tr = from_origin[j] if last is None else travel[last][j]
+            tr = trow[j]
             if tr is None:
                 continue
-            s = es[j] if es[j] > t + g else t + g
+            s = es[j] if es[j] > tg else tg
             b = by[j]
             if b is not None and s + tr > b:
                 continue  # it would arrive after its latest service start
-            e = s + op[j] + tr + inner[j]
+            w = work[j] + tr
+            e = s + w
             if e < ee[j]:  # a ready time, or a later dependent's cool-down, demands a later end
                 e = ee[j]
             if e > le[j]:
                 continue
-            new_tight = at + g + op[j] + tr + inner[j]
+            new_tight = at + g + w
             new_open = (open_mask | opens[j]) & ~(1 << j)
             if new_open and check_cold and cold(new_open, tight, new_tight, e, j):
                 continue  # a drink still to come can no longer arrive hot
@@ -506,32 +516,32 @@ def _prepared(
                 if front is not None and dominated(front, te, c):
                     continue
             routed = 0
+            lam_rest = lam_left - lam[j]
             if row is not None:  # a table look-up: before the bounds that walk what is left
-                assert rb is not None
-                u = te - rb.ee[j]
-                if 0 <= u < rb.width[j]:
-                    v = row[rb.off[j] + u]
-                    if v >= HALF or (best[0] is not None and c + v + lam_left - lam[j] >= best[0]):
+                u = te - rb_ee[j]
+                if 0 <= u < rb_width[j]:
+                    v = row[rb_off[j] + u]
+                    if v >= HALF or c + v + lam_rest >= upper:
                         continue
-                    routed = v + lam_left - lam[j]
+                    routed = v + lam_rest
                 else:
                     routed = -INF  # no chain ends it there: no bound from here (and none needed)
             elif ask is not None:
-                r = ask(n - len(order) - 1, j, te, lam_left - lam[j], new_mask)
-                if r is None or (best[0] is not None and c + r >= best[0]):
+                r = ask(n - len(order) - 1, j, te, lam_rest, new_mask)
+                if r is None or c + r >= upper:
                     continue
                 routed = r
-            rest = lower_rest(left, j, te, no_limit if best[0] is None else best[0] - c)
+            rest = lower_rest(left, j, te, upper - c)
             if rest is None:
                 continue
             if rest < routed:
                 rest = routed
-            if best[0] is not None and c + rest >= best[0]:
+            if c + rest >= upper:
                 continue
-            if use_entries and best[0] is not None and n - len(order) - 1 >= _ENTRIES_FROM:
+            if use_entries and upper < no_limit and n - len(order) - 1 >= _ENTRIES_FROM:
                 plain = alone_of(new_mask, te)
                 more = with_entries(new_mask, te, j, plain)
-                if more is None or c + more >= best[0]:
+                if more is None or c + more >= upper:
                     continue
                 rest = max(rest, more)
             if key >= 0:
@@ -542,8 +552,8 @@ def _prepared(
             if new_order is None:
                 new_order, new_starts, new_ends = [*order, j], [*starts, s], [*ends, e]
             children.append((c + rest, new_order, new_starts, new_ends, [*tight, new_tight], new_mask, c, new_open,
-                             lam_left - lam[j]))  # fmt: skip
-        children.sort(key=lambda x: x[0])
+                             lam_rest))  # fmt: skip
+        children.sort(key=itemgetter(0))
         for bound, o, st, en, ti, mk, c, still_open, still_lam in children:
             if best[0] is not None and bound >= best[0]:
                 break
