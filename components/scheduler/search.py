@@ -507,17 +507,9 @@ def _prepared(
                 c = so_far + (prio[j] * e if not soft else end_cost(j, e))
                 te = e
             new_mask = mask | 1 << j
-            key = -1
-            if not new_open:
-                # dominance first: it is cheaper than the bound.  The future depends on
-                # where the robot is, not on what it did last: the key is (end room, set)
-                key = eloc[j] << n | new_mask
-                front = seen.get(key)
-                if front is not None and dominated(front, te, c):
-                    continue
             routed = 0
             lam_rest = lam_left - lam[j]
-            if row is not None:  # a table look-up: before the bounds that walk what is left
+            if row is not None:  # a table look-up, first: it prunes most children
                 u = te - rb_ee[j]
                 if 0 <= u < rb_width[j]:
                     v = row[rb_off[j] + u]
@@ -531,6 +523,15 @@ def _prepared(
                 if r is None or c + r >= upper:
                     continue
                 routed = r
+            key = -1
+            if not new_open:
+                # dominance after the route bound (a look-up that prunes most), before the
+                # walk of what is left.  The future depends on where the robot is, not on
+                # what it did last: the key is (end room, set)
+                key = eloc[j] << n | new_mask
+                front = seen.get(key)
+                if front is not None and dominated(front, te, c):
+                    continue
             rest = lower_rest(left, j, te, upper - c)
             if rest is None:
                 continue
