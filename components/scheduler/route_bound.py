@@ -153,22 +153,23 @@ class RouteBound:
         price = np.minimum(price, INF).astype(np.int32)
         price[-1] = INF
         flat = self.flat
-        lasts = self.row_j[:, None].astype(np.int32)
+        lasts = self.row_j[:, None].astype(np.int16)  # subtasks, as a1's (a pool has fewer than 2^15)
         step = price[flat]  # (state, successor): the visit's own price
         b1 = np.zeros(rows + 1, dtype=np.int32)
         b1[-1] = INF
         b2 = b1.copy()
-        a1 = np.full(rows + 1, -1, dtype=np.int32)
+        a1 = np.full(rows + 1, -1, dtype=np.int16)  # each state's best next subtask
         self.V = [[0] * rows]
         levels: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # what each level chose from, for ``trace``
         every = np.arange(rows)
+        cells = flat.ravel()
         for _ in range(n):
             levels.append((b1, b2, a1))
-            vals = step + b1[flat]
+            vals = step + np.take(b1, flat)  # take: faster than indexing, the same figures
             # after the visit to i, its own best next must not lead back to the last:
             # then its best over the others counts (few cells: each state has one best next)
-            back = np.nonzero(a1[flat] == lasts)
-            vals[back] += (b2 - b1)[flat[back]]
+            back = np.flatnonzero(np.take(a1, flat) == lasts)
+            vals.ravel()[back] += np.take(b2 - b1, cells[back])
             first = vals.argmin(axis=1)
             best = vals[every, first]
             vals[every, first] = INF
@@ -177,7 +178,7 @@ class RouteBound:
             self.V.append(best.tolist())
             b1 = np.append(best, INF).astype(np.int32)
             b2 = np.append(np.minimum(second, INF), INF).astype(np.int32)
-            a1 = np.append(first, -1).astype(np.int32)
+            a1 = np.append(first, -1).astype(np.int16)
         origin = self.origin_row
         root = self.V[n][origin]
         if trace and root < INF // 2:
