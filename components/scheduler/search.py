@@ -33,6 +33,7 @@ from typing import Any
 
 from .preprocess import Facts, least_travel_in
 from .problem import Problem
+from .route_bound import INF, RouteBound, Tuner
 from .timing import cost
 
 # The forced-entry bound costs about as much as the rest of a node: it is
@@ -48,7 +49,7 @@ class SearchResult:
     ends: list[int]
     objective: int | None
     nodes: int
-    bound: int | None = None  # a lower bound on every schedule, from the root (with ``root_only``)
+    bound: int | None = None  # a lower bound on every schedule: the root's (``root_only``), else the search's floor
 
 
 Start = tuple[list[int], list[int], list[int]]  # a known schedule: order, starts, ends
@@ -61,10 +62,12 @@ def search(
     start: Start | None = None,
     use_entries: bool = False,
     root_only: bool = False,
+    routes: RouteBound | None = None,
 ) -> SearchResult:
     """Search for ``budget_s`` at most; ``start`` (order, starts, ends) is a
-    known schedule to beat: if nothing better exists, it is the optimum."""
-    return ExactSearch(p, f, use_entries, root_only).run(budget_s, start)
+    known schedule to beat: if nothing better exists, it is the optimum.
+    ``routes``: the relaxation that counts the travel between subtasks, asked at every node."""
+    return ExactSearch(p, f, use_entries, root_only, routes=routes).run(budget_s, start)
 
 
 class ExactSearch:
@@ -84,16 +87,40 @@ class ExactSearch:
     run: Callable[[float, Start | None], SearchResult]  # (budget s, a schedule to beat) -> where it stands
 
     def __init__(
-        self, p: Problem, f: Facts, use_entries: bool = False, root_only: bool = False, enough: int | None = None
+        self,
+        p: Problem,
+        f: Facts,
+        use_entries: bool = False,
+        root_only: bool = False,
+        enough: int | None = None,
+        routes: RouteBound | None = None,
+        later: Later | None = None,
     ) -> None:
         """``enough``: a lower bound proven elsewhere (the root's, with the travel
         the order forces); a schedule that costs no more is optimal, and the
-        search ends there, complete, instead of walking the rest of the tree."""
-        self.run = _prepared(p, f, use_entries, root_only, enough)
+        search ends there, complete, instead of walking the rest of the tree.
+        ``routes``: the relaxation that counts the travel between subtasks
+        (:mod:`.route_bound`), asked at every node; its root bound is one more
+        ``enough``.  ``later``: (seconds, make) -- once the search has run that
+        long without settling the pool, ``make()`` gives it a :class:`.route_bound.Tuner`,
+        whose tables it takes from then on, a step of the tuning between stretches of
+        search as long: a pool proven at once never pays for them, one proven soon
+        after pays for a few."""
+        self.run = _prepared(p, f, use_entries, root_only, enough, routes, later)
+
+
+# (seconds of search, a maker of the relaxation's tuning)
+Later = tuple[float, Callable[[], Tuner]]
 
 
 def _prepared(
-    p: Problem, f: Facts, use_entries: bool, root_only: bool, enough: int | None = None
+    p: Problem,
+    f: Facts,
+    use_entries: bool,
+    root_only: bool,
+    enough: int | None = None,
+    routes: RouteBound | None = None,
+    later: Later | None = None,
 ) -> Callable[[float, Start | None], SearchResult]:
     """The search's tables and state, and the function that runs it for a budget from a start."""
     n = p.n
@@ -271,22 +298,73 @@ def _prepared(
 
     posn = [-1] * n  # where each placed subtask stands in the chain being built
     settled = [False]  # the best costs no more than ``enough``: it is optimal, the walk ends
+    floor = [enough]  # ``enough``, raised by the relaxation's root bound once it is there
+    held: list[RouteBound | None] = [None]  # the relaxation, once there
+    version = [0]  # how often it changed: a node's penalties left are summed afresh when it did
+    spent = [0.0, 0.0]  # seconds searched in the rounds before this one; this round's start
+
+    def attach(rb: RouteBound | None) -> None:
+        if rb is None or rb.root is None:
+            return
+        held[0] = rb
+        version[0] += 1
+        if rb.root < INF and (floor[0] is None or rb.root > floor[0]):
+            floor[0] = rb.root
+            settled[0] = best[0] is not None and best[0] <= rb.root
+
+    attach(routes)
+    pending = [later]
+    tuning: list[Tuner | None] = [None]
+    next_step = [0.0]  # when the tuning's next step is due
+
+    def tune(now: float) -> None:
+        """The relaxation's first table once its time has come, then a step of its tuning when one is due."""
+        if pending[0] is not None and spent[0] + now - spent[1] >= pending[0][0]:
+            tuner = pending[0][1]()
+            pending[0] = None
+            tuning[0] = tuner
+            attach(tuner.first())
+        elif tuning[0] is not None and now >= next_step[0]:
+            tuner = tuning[0]
+            attach(tuner.step(best[0]))
+            if tuner.done:
+                tuning[0] = None
+        else:
+            return
+        # as long again of search before the next step: the tuning takes half the time at most
+        next_step[0] = time.perf_counter() + (tuning[0].took if tuning[0] is not None else 0.0)
 
     def visit(
-        order: list[int], starts: list[int], ends: list[int], mask: int, so_far: int, open_mask: int
+        order: list[int],
+        starts: list[int],
+        ends: list[int],
+        mask: int,
+        so_far: int,
+        open_mask: int,
+        lam_left: int,
+        ver: int,
     ) -> Iterator[None]:
         """The subtree below a chain; it yields (pauses) when the round's time is up."""
         nonlocal nodes
         nodes += 1
-        if nodes & every == 0 and time.perf_counter() > deadline[0]:
-            yield  # resumed by the next round, right here
+        if nodes & every == 0:
+            now = time.perf_counter()
+            if pending[0] is not None or tuning[0] is not None:
+                tune(now)
+            if now > deadline[0]:
+                yield  # resumed by the next round, right here
         if settled[0]:
             return
         if mask == full:
             if best[0] is None or so_far < best[0]:
                 best[:] = [so_far, order[:], starts[:], ends[:]]
-                settled[0] = enough is not None and so_far <= enough
+                settled[0] = floor[0] is not None and so_far <= floor[0]
             return
+        rb = held[0]
+        ask = rb.rest if rb is not None else None
+        lam = rb.lam if rb is not None else zeros
+        if ver != version[0]:  # the relaxation came (or changed) since the parent summed its penalties
+            lam_left, ver = sum(lam[i] for i in range(n) if not mask >> i & 1), version[0]
         last = order[-1] if order else None
         t = ends[-1] if order else p.origin_time - g
         rem = [j for j in smith if not mask >> j & 1]
@@ -332,9 +410,17 @@ def _prepared(
                 front = seen.setdefault(key, [])
                 if any(t2 <= te and c2 <= c for t2, c2 in front):
                     continue
+            routed = 0
+            if ask is not None:  # a table look-up: before the bounds that walk what is left
+                r = ask(n - len(order) - 1, j, te, lam_left - lam[j], new_mask)
+                if r is None or (best[0] is not None and c + r >= best[0]):
+                    continue
+                routed = r
             rest = lower_rest(rem, j, te, None if best[0] is None else best[0] - c)
             if rest is None:
                 continue
+            if rest < routed:
+                rest = routed
             if best[0] is not None and c + rest >= best[0]:
                 continue
             if use_entries and best[0] is not None and n - len(order) - 1 >= _ENTRIES_FROM:
@@ -348,13 +434,13 @@ def _prepared(
                 front.append((te, c))
             if new_order is None:
                 new_order, new_starts, new_ends = [*order, j], [*starts, s], [*ends, e]
-            children.append((c + rest, new_order, new_starts, new_ends, new_mask, c, new_open))
+            children.append((c + rest, new_order, new_starts, new_ends, new_mask, c, new_open, lam_left - lam[j]))
         children.sort(key=lambda x: x[0])
-        for bound, o, st, en, mk, c, still_open in children:
+        for bound, o, st, en, mk, c, still_open, still_lam in children:
             if best[0] is not None and bound >= best[0]:
                 break
             posn[o[-1]] = len(o) - 1
-            yield from visit(o, st, en, mk, c, still_open)
+            yield from visit(o, st, en, mk, c, still_open, still_lam, ver)
             posn[o[-1]] = -1
 
     if root_only:
@@ -368,21 +454,24 @@ def _prepared(
             return SearchResult(False, None, [], [], None, 0, bound=rest)
 
         return root
-    tree = visit([], [], [], 0, 0, 0)
+    zeros = [0] * n
+    tree = visit([], [], [], 0, 0, 0, 0, -1)
     done = [False]
 
     def run(budget_s: float, start: Start | None = None) -> SearchResult:
-        deadline[0] = time.perf_counter() + budget_s
+        spent[1] = time.perf_counter()
+        deadline[0] = spent[1] + budget_s
         if start is not None:
             c = cost(p, start[0], start[2])
             if best[0] is None or c < best[0]:  # a tighter bound from elsewhere: more is pruned from here on
                 best[:] = [c, list(start[0]), list(start[1]), list(start[2])]
-                settled[0] = enough is not None and c <= enough
+                settled[0] = floor[0] is not None and c <= floor[0]
         if not done[0] and not settled[0]:
             try:
                 next(tree)
             except StopIteration:
                 done[0] = True
+        spent[0] += time.perf_counter() - spent[1]
         done[0] = done[0] or settled[0]
         cost_, order, starts, ends = best
         found = order is not None
@@ -393,6 +482,7 @@ def _prepared(
             ends=list(ends),
             objective=cost_ if found else None,
             nodes=nodes,
+            bound=floor[0],
         )
 
     return run
