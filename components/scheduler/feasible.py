@@ -37,8 +37,11 @@ already known, but for the cool-downs of the deliveries whose make step's end
 changed and, while the waiting counts, of those whose waiting since their make
 step did, counted again there.  A dependency never delays a start (it is
 placed before, so it ends no later than the subtask before), so only the
-dependants with a cool-down read their dependency's end.  So a move costs what
-it changes, not the pool's size.  Past the changed places and those dependants,
+dependants with a cool-down read their dependency's end.  Inside the changed
+places, the subtasks that follow one another as in the current order (those a
+shift passed, the middle of a swap) end as there once the first of them does:
+they are taken from it, up to a delivery whose make step comes before them.
+So a move costs what it changes, not the pool's size.  Past the changed places and those dependants,
 an order running later than the current one, with the same subtasks left,
 breaks each of their windows at least as much: it is given up there.  A
 subtask is moved earlier only to a few places before the one where the current
@@ -157,6 +160,9 @@ class Mender(Detours):
         # scratch of :meth:`_try`: the candidate's rooms by place, and each subtask's place in it
         self._room_at = [0] * n
         self._place = [0] * n
+        # by place: where a delivery's make step is (n where none cools); the make steps' places
+        self.make_at = [n] * n
+        self.makes: list[int] = []
         self.spanning: list[
             int
         ] = []  # by place: how many cooled pairs have the make before, the delivery there or after
@@ -207,6 +213,13 @@ class Mender(Detours):
             for r in range(1, n + 1):
                 spanning[r] += spanning[r - 1]
             self.spanning = spanning
+            make_at, makes = self.make_at, []
+            for r in range(n):
+                make_at[r] = n
+            for j, d in self.cooled:
+                make_at[pos[j]] = pos[d]
+                makes.append(pos[d])
+            self.makes = sorted(set(makes))
         weight = self.weight
         self.raw = (sum(viol[r] // weight[k] for r, k in enumerate(order)), 0)
         sv = sc = sw = 0
@@ -315,6 +328,7 @@ class Mender(Detours):
         slack, full, cool_rank, rooms = self.slack, self.full, self.cool_rank, self.rooms
         room_at, place = self._room_at, self._place  # by place from ``first`` on; by subtask, timed here
         row = travel[cand[first - 1]] if first else from_origin  # the travel from the subtask before
+        order, make_at, suffix_v, suffix_c = self.order, self.make_at, self.suffix_v, self.suffix_c
         W = _WINDOW  # noqa: N806 (a local: this loop reads it at every place)
         r = first
         while r < n:
@@ -382,6 +396,30 @@ class Mender(Detours):
             c_sum += end_cost(k, e) if soft else prio[k] * e
             t, row = e, travel[k]
             r += 1
+            if r <= last and e == cur[pos[k]]:
+                # k ends as in the current order, and the subtasks after it there follow it here
+                # too (those a shift passed, the middle of a swap): they end as there, with what
+                # they break and cost, up to the first that follows another, or a delivery whose
+                # make step comes before them (its cool-down counted anew)
+                off = pos[k] + 1 - r
+                base, x, end = r + off, r, min(last + 1, n - off)
+                while x < end and cand[x] == order[x + off] and make_at[x + off] >= base:
+                    x += 1
+                if x > r:
+                    delta = idle - self.idle_of[k]  # the waiting up to them, more than there
+                    if slack:
+                        room_at[r:x] = [g + delta for g in self.room[base : x + off]]
+                        makes = self.makes
+                        for i in range(bisect.bisect_left(makes, base), bisect.bisect_left(makes, x + off)):
+                            d = order[makes[i]]  # for its delivery after them: its waiting and place here
+                            idle_of[d], place[d] = self.idle_of[d] + delta, makes[i] - off
+                    v_sum += suffix_v[base] - suffix_v[x + off]
+                    if v_sum > bound:
+                        return None
+                    c_sum += suffix_c[base] - suffix_c[x + off]
+                    k = order[x - 1 + off]
+                    t, row, idle = cur[x - 1 + off], travel[k], self.idle_of[k] + delta
+                    r = x
         if (v_sum, c_sum) < limit:
             return (v_sum, c_sum)
         return None

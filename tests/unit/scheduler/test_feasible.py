@@ -269,10 +269,12 @@ def test_a_window_reordered_exactly_breaks_nothing_in_it(seed):
 
 @pytest.mark.parametrize(("kind", "seed"), [("chains", 0), ("chains", 3), ("day", 0), ("day", 2)])
 def test_a_move_given_up_early_could_not_have_beaten_its_limit(kind, seed):
-    """The bounds that give a candidate up before it is timed to its end (its violation so far,
-    the current order's past its changed places when it runs later or earlier there) never give
-    up one that beats the limit: against limits just above, at and below the order's own score
-    timed in full, _try answers exactly when that score is below the limit, and with it."""
+    """The shortcuts of a candidate's timing (given up once its violation so far passes the
+    limit, or where it runs later than the current order past its changed places; the places
+    that follow as in the current order and end as there taken from it, in shifts and swaps)
+    never change its score nor give up one that beats the limit: against limits just above, at
+    and below the order's own score timed in full, _try answers exactly when that score is below
+    the limit, and with it."""
     _, p = _route_problem(kind, 80, seed)
     mender = Mender(p, heuristic.closest_orders(p))
     rng = random.Random(seed)
@@ -282,11 +284,19 @@ def test_a_move_given_up_early_could_not_have_beaten_its_limit(kind, seed):
             mender._weigh()
         a = rng.randrange(p.n)
         b = min(p.n - 1, a + rng.randint(0, 1))
-        lo, hi = mender._span(mender.order, a, b)
-        if hi < lo:
-            continue
-        q = rng.randint(lo, hi)
-        cand, first, last = mender._moved(mender.order, a, b, q)
+        if rng.random() < 0.3:  # a swap: its middle follows as in the current order
+            b = min(p.n - 1, a + rng.randint(2, 12))
+            cand = list(mender.order)
+            cand[a], cand[b] = cand[b], cand[a]
+            if a == b or not mender._precedes(cand, a, b):
+                continue
+            first, last = a, b
+        else:
+            lo, hi = mender._span(mender.order, a, b)
+            if hi < lo:
+                continue
+            q = rng.randint(lo, hi)
+            cand, first, last = mender._moved(mender.order, a, b, q)
         if cand == mender.order:
             continue
         current = list(mender.order)
