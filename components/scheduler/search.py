@@ -10,6 +10,13 @@ origin one subtask at a time, pruning by:
   relaxations (each subtask alone after now; Smith's rule on the least
   durations; and, once given, the route bound of :mod:`.route_bound`, a
   table look-up that counts the travel between subtasks);
+- cool-downs: a chain that holds a make whose drink can no longer arrive
+  hot is dropped with its subtree.  The chain from the make to the drink
+  is at least its tight length (each subtask's work, travel and the gap,
+  without waits; what is placed, then the drink's least), and delaying the
+  make delays that whole stretch as much, so when that length exceeds the
+  cool-down no timing fixes it; nor when the make would have to end after
+  its latest end;
 - dominance: two chains over the same set of subtasks that end with the
   same one, neither with a drink still cooling (a cool-down whose second
   subtask is not placed yet), are compared by end time and cost; the
@@ -17,8 +24,9 @@ origin one subtask at a time, pruning by:
   cool-down nothing placed later can move what is placed, so the future
   of such a chain depends only on (set, last, end time).
 
-A chain that closes a cool-down is re-timed exactly
-(``retime``, the same fixpoint as :func:`.timing.earliest_times`): the make step may wait.
+A chain that closes a cool-down that binds, and that passes the check
+above, is re-timed exactly (``retime``, the same fixpoint as
+:func:`.timing.earliest_times`): the make step may wait.
 
 It either finishes, proving its best order optimal (or the pool
 infeasible), or stops at its budget and hands its best order to the MIP as
@@ -28,8 +36,10 @@ a start.  Tests check it against the MIP and the oracle.
 from __future__ import annotations
 
 import time
+from bisect import bisect_left, bisect_right
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Any
 
 from .preprocess import Facts, least_travel_in
@@ -37,9 +47,16 @@ from .problem import Problem
 from .route_bound import INF, RouteBound, Tuner
 from .timing import cost
 
+HALF = INF // 2  # a route bound's figure from here on: none fits
+
 # The forced-entry bound costs about as much as the rest of a node: it is
 # asked only where a prune saves a large subtree, with this many subtasks left.
 _ENTRIES_FROM = 8
+# Drop a chain once a drink whose make it holds can no longer arrive hot
+# (``cold`` in :func:`_prepared`).  On: the same optimum at a fraction of the
+# nodes on pools with cool-downs (bench/README.md, "The exact search's speed");
+# the tests and the A/B runs set it off to compare.
+COLD_CHECK = True
 
 
 @dataclass(frozen=True)
@@ -54,6 +71,29 @@ class SearchResult:
 
 
 Start = tuple[list[int], list[int], list[int]]  # a known schedule: order, starts, ends
+
+# A dominance front: the (end, cost) pairs of the chains over one set that end
+# in one room, none worse than another in both; as two lists, the ends rising
+# and so the costs falling.
+Front = tuple[list[int], list[int]]
+
+
+def dominated(front: Front, t: int, c: int) -> bool:
+    """Whether a chain of the front ends no later than ``t`` and costs no more than ``c``."""
+    x = bisect_right(front[0], t)  # of the chains ending no later, the last costs least
+    return x > 0 and front[1][x - 1] <= c
+
+
+def remember(front: Front, t: int, c: int) -> None:
+    """Add (t, c), which none of the front dominates; those it dominates
+    (ending no earlier and costing no less) go."""
+    ts, cs = front
+    x = bisect_left(ts, t)  # from here on the chains end no earlier
+    y = x
+    while y < len(ts) and cs[y] >= c:
+        y += 1
+    ts[x:y] = [t]
+    cs[x:y] = [c]
 
 
 def search(
@@ -146,7 +186,9 @@ def _prepared(
     smith = sorted(range(n), key=lambda j: (dur[j] + least_in[j] + g) / p.priority[j])
     full = (1 << n) - 1
     best: list[Any] = [None, None, [], []]  # cost, order, starts, ends
-    seen: dict[tuple[int, int], list[tuple[int, int]]] = {}  # (set, end location) -> (end, cost) front
+    # (end location, set) -> the front of (end, cost) pairs none of which is
+    # worse in both: the ends rising, the costs falling (two lists)
+    seen: dict[int, Front] = {}
     nodes = 0
     # how often the clock is read: a node costs O(n^2) (every child's bound), so
     # on a large pool 256 nodes overran a limit by half a second
@@ -212,25 +254,48 @@ def _prepared(
 
     ends_at = [0]
 
-    def lower_rest(rem: list[int], skip: int, t: int, limit: int | None = None) -> int | None:
-        """A lower bound on the cost of what is left (``rem``, in Smith's order,
-        but ``skip``) after a chain ending at t, or None when something left can
-        no longer fit its window.  Stops early, with a partial bound of at
-        least ``limit``, once that is reached: the caller prunes either way."""
+    # each subtask's figures for lower_rest's walk: (subtask, base, least end,
+    # the latest chain end at which it still fits (min(le - base, ls - gap);
+    # below any when its window is empty), priority)
+    fits_to = [min(le[j] - base[j], ls[j] - g) if ee[j] <= le[j] else -INF for j in range(n)]
+    figures = [(j, base[j], ee[j], fits_to[j], prio[j]) for j in range(n)]
+    work = [op[j] + inner[j] for j in range(n)]  # a subtask's own time, but the travel there
+    no_limit = INF * INF
+
+    def lower_rest(left: list[tuple[int, int, int, int, int]], skip: int, t: int, limit: int = no_limit) -> int | None:
+        """A lower bound on the cost of what is left (``left``: its :data:`figures`
+        in Smith's order, but ``skip``) after a chain ending at t, or None when
+        something left can no longer fit its window: the larger of "each alone
+        after t" and Smith's chain from t.  Stops early, with a partial bound of
+        at least ``limit``, once that is reached: the caller prunes either way."""
         alone = chained = 0
         clock = t
-        for j in rem:
+        if soft:  # lateness costs: the end cost is not linear in the end
+            for j, b, e0, fit, pj in left:
+                if j == skip:
+                    continue
+                if t > fit:
+                    return None
+                e = t + b
+                alone += end_cost(j, e if e > e0 else e0)
+                clock += b
+                chained += pj * clock
+                if alone >= limit or chained >= limit:
+                    break
+            return alone if alone > chained else chained
+        for j, b, e0, fit, pj in left:
             if j == skip:
                 continue
-            b = base[j]
-            e = t + b if t + b > ee[j] else ee[j]
-            if e > le[j] or t + g > ls[j]:
+            if t > fit:
                 return None
-            alone += prio[j] * e if not soft else end_cost(j, e)
-            if limit is not None and alone >= limit:
-                return alone
+            e = t + b
+            if e < e0:
+                e = e0
+            alone += pj * e
             clock += b
-            chained += prio[j] * clock
+            chained += pj * clock
+            if alone >= limit or chained >= limit:
+                break
         return alone if alone > chained else chained
 
     def alone_of(mask: int, t: int) -> int:
@@ -335,17 +400,40 @@ def _prepared(
         # as long again of search before the next step: the tuning takes half the time at most
         next_step[0] = time.perf_counter() + (tuning[0].took if tuning[0] is not None else 0.0)
 
+    check_cold = COLD_CHECK
+
+    def cold(still: int, tight: list[int], at: int, e: int, j: int) -> bool:
+        """Whether a drink whose make is placed (``still``: their bits) can no
+        longer arrive hot once ``j`` ends the chain at ``e``, the chain's tight
+        length (its durations, travel and gaps, without waits) then ``at``:
+        every completion puts at least the drink's own least length after it,
+        the chain from the make on cannot shrink, and the make may be delayed
+        to its latest end but no further."""
+        while still:
+            low = still & -still
+            still ^= low
+            k = low.bit_length() - 1
+            i, c, b = cooled_by[k], cool[k], base[k]
+            if e + b - c > le[i] or (at - tight[posn[i]] if i != j else 0) + b > c:  # type: ignore[operator]
+                return True
+        return False
+
     def visit(
         order: list[int],
         starts: list[int],
         ends: list[int],
+        tight: list[int],
+        free: list[int],
+        left: list[tuple[int, int, int, int, int]],
         mask: int,
         so_far: int,
         open_mask: int,
         lam_left: int,
         ver: int,
     ) -> Iterator[None]:
-        """The subtree below a chain; it yields (pauses) when the round's time is up."""
+        """The subtree below a chain; it yields (pauses) when the round's time is up.
+        ``free``: what is not placed, by index (the children's order among equal
+        bounds); ``left``: the same, as :data:`figures` in Smith's order."""
         nonlocal nodes
         nodes += 1
         if nodes & every == 0:
@@ -368,28 +456,44 @@ def _prepared(
             lam_left, ver = sum(lam[i] for i in range(n) if not mask >> i & 1), version[0]
         last = order[-1] if order else None
         t = ends[-1] if order else p.origin_time - g
-        rem = [j for j in smith if not mask >> j & 1]
+        at = tight[-1] if order else 0
+        # the route bound's row for the children's visits left, looked up here when no neighbours are remembered
+        row = rb.V[n - len(order) - 1] if rb is not None and rb.M == 1 and ask is not None else None
+        if row is not None:
+            assert rb is not None
+            rb_ee, rb_width, rb_off = rb.ee, rb.width, rb.off
+        upper = no_limit if best[0] is None else best[0]  # no leaf is reached while the children are made
+        notyet = full ^ mask
+        tg = t + g
+        trow = from_origin if last is None else travel[last]
         children = []
-        for j in range(n):
-            if mask >> j & 1 or need[j] & ~mask:
+        for j in free:
+            if need[j] & notyet:
                 continue
-            tr = from_origin[j] if last is None else travel[last][j]
+            tr = trow[j]
             if tr is None:
                 continue
-            s = es[j] if es[j] > t + g else t + g
+            s = es[j] if es[j] > tg else tg
             b = by[j]
             if b is not None and s + tr > b:
                 continue  # it would arrive after its latest service start
-            e = s + op[j] + tr + inner[j]
+            w = work[j] + tr
+            e = s + w
             if e < ee[j]:  # a ready time, or a later dependent's cool-down, demands a later end
                 e = ee[j]
             if e > le[j]:
                 continue
+            new_tight = at + g + w
+            new_open = (open_mask | opens[j]) & ~(1 << j)
+            if new_open and check_cold and cold(new_open, tight, new_tight, e, j):
+                continue  # a drink still to come can no longer arrive hot
             i = cooled_by[j]
             if i >= 0 and e - ends[posn[i]] > cool[j]:  # type: ignore[operator]
                 # the drink would be cold: re-time the chain, delaying the make,
-                # unless the make cannot end that late at all
-                if e - cool[j] > le[i]:  # type: ignore[operator]
+                # unless the make cannot end that late at all, or the chain from
+                # the make to the drink takes longer than the cool-down however
+                # it is timed (a later make delays the drink as much)
+                if e - cool[j] > le[i] or (check_cold and new_tight - tight[posn[i]] > cool[j]):  # type: ignore[operator]
                     continue
                 new_order = [*order, j]
                 timed = retime(new_order, [*starts, s], [*ends, e], posn[i], e - cool[j])  # type: ignore[operator]
@@ -403,52 +507,71 @@ def _prepared(
                 c = so_far + (prio[j] * e if not soft else end_cost(j, e))
                 te = e
             new_mask = mask | 1 << j
-            new_open = (open_mask | opens[j]) & ~(1 << j)
-            front = None
-            if not new_open:
-                # dominance first: it is cheaper than the bound
-                key = (new_mask, eloc[j])  # the future depends on where the robot is, not on what it did last
-                front = seen.setdefault(key, [])
-                if any(t2 <= te and c2 <= c for t2, c2 in front):
-                    continue
             routed = 0
-            if ask is not None:  # a table look-up: before the bounds that walk what is left
-                r = ask(n - len(order) - 1, j, te, lam_left - lam[j], new_mask)
-                if r is None or (best[0] is not None and c + r >= best[0]):
+            lam_rest = lam_left - lam[j]
+            if row is not None:  # a table look-up, first: it prunes most children
+                u = te - rb_ee[j]
+                if 0 <= u < rb_width[j]:
+                    v = row[rb_off[j] + u]
+                    if v >= HALF or c + v + lam_rest >= upper:
+                        continue
+                    routed = v + lam_rest
+                else:
+                    routed = -INF  # no chain ends it there: no bound from here (and none needed)
+            elif ask is not None:
+                r = ask(n - len(order) - 1, j, te, lam_rest, new_mask)
+                if r is None or c + r >= upper:
                     continue
                 routed = r
-            rest = lower_rest(rem, j, te, None if best[0] is None else best[0] - c)
+            key = -1
+            if not new_open:
+                # dominance after the route bound (a look-up that prunes most), before the
+                # walk of what is left.  The future depends on where the robot is, not on
+                # what it did last: the key is (end room, set)
+                key = eloc[j] << n | new_mask
+                front = seen.get(key)
+                if front is not None and dominated(front, te, c):
+                    continue
+            rest = lower_rest(left, j, te, upper - c)
             if rest is None:
                 continue
             if rest < routed:
                 rest = routed
-            if best[0] is not None and c + rest >= best[0]:
+            if c + rest >= upper:
                 continue
-            if use_entries and best[0] is not None and n - len(order) - 1 >= _ENTRIES_FROM:
+            if use_entries and upper < no_limit and n - len(order) - 1 >= _ENTRIES_FROM:
                 plain = alone_of(new_mask, te)
                 more = with_entries(new_mask, te, j, plain)
-                if more is None or c + more >= best[0]:
+                if more is None or c + more >= upper:
                     continue
                 rest = max(rest, more)
-            if front is not None:
-                front[:] = [(t2, c2) for t2, c2 in front if not (te <= t2 and c <= c2)]
-                front.append((te, c))
+            if key >= 0:
+                if (front := seen.get(key)) is None:
+                    seen[key] = ([te], [c])
+                else:
+                    remember(front, te, c)
             if new_order is None:
                 new_order, new_starts, new_ends = [*order, j], [*starts, s], [*ends, e]
-            children.append((c + rest, new_order, new_starts, new_ends, new_mask, c, new_open, lam_left - lam[j]))
-        children.sort(key=lambda x: x[0])
-        for bound, o, st, en, mk, c, still_open, still_lam in children:
+            children.append((c + rest, new_order, new_starts, new_ends, [*tight, new_tight], new_mask, c, new_open,
+                             lam_rest))  # fmt: skip
+        children.sort(key=itemgetter(0))
+        for bound, o, st, en, ti, mk, c, still_open, still_lam in children:
             if best[0] is not None and bound >= best[0]:
                 break
-            posn[o[-1]] = len(o) - 1
-            yield from visit(o, st, en, mk, c, still_open, still_lam, ver)
+            j = o[-1]
+            posn[j] = len(o) - 1
+            still_free = free.copy()
+            still_free.remove(j)
+            still_left = left.copy()
+            still_left.remove(figures[j])
+            yield from visit(o, st, en, ti, still_free, still_left, mk, c, still_open, still_lam, ver)
             posn[o[-1]] = -1
 
     if root_only:
 
         def root(budget_s: float, start: Start | None) -> SearchResult:
             t_root = p.origin_time - g
-            rest = lower_rest(smith, -1, t_root)
+            rest = lower_rest([figures[j] for j in smith], -1, t_root)
             if rest is not None:
                 more = with_entries(0, t_root, None, alone_of(0, t_root))
                 rest = None if more is None else max(rest, more)
@@ -456,7 +579,7 @@ def _prepared(
 
         return root
     zeros = [0] * n
-    tree = visit([], [], [], 0, 0, 0, 0, -1)
+    tree = visit([], [], [], [], list(range(n)), [figures[j] for j in smith], 0, 0, 0, 0, -1)
     done = [False]
 
     def run(budget_s: float, start: Start | None = None) -> SearchResult:
