@@ -42,6 +42,8 @@ WIDE = 8  # at a local optimum: shifts and swaps of subtasks this near a violati
 _NEAR = 6  # how far a shake moves a subtask, and how far before its first step a chain is put together
 _WAITS = 6  # the places after a violation waited at longest, where a loose subtask is tried
 _INSERTS = 8  # the subtasks of least detour tried where the robot last waited
+_AFTER = 2  # the subtasks from the wait on that an ejection chain may move out of the way too
+_BLOCK = 3  # the most steps of a chain an ejection chain puts in the robot's wait at once
 _REORDER = 10  # the places up to a violation reordered exactly (reorder.py)
 # Breakout: each subtask still violated weighs one more at a local optimum, up to
 # _HEAVIEST, so that the moves trading its lateness for its lighter neighbours'
@@ -207,20 +209,34 @@ class Detours:
         for x in range(n):
             if self.pos[x] in (q - 1, q) or self.lo[x] > self.ends[q] or self.hi[x] < t:
                 continue
-            there = far(dist[here][sloc[x]]) + self.work[x] + far(dist[eloc[x]][sloc[nxt]])
-            detours.append((there - direct, x))
-        detours.sort()
-        for _, x in detours[:_INSERTS]:
-            a = self.pos[x]
-            lo, hi = self._span(order, a, a)
-            at = q - 1 if a < q else q
-            if not lo <= at <= hi:
+            block = self._with_steps_before(x, q)
+            if block is None:
                 continue
-            one, _, _ = self._moved(order, a, a, at)
+            there = far(dist[here][sloc[block[0]]]) + far(dist[eloc[x]][sloc[nxt]])
+            for i, y in enumerate(block):
+                there += self.work[y] + (far(dist[eloc[block[i - 1]]][sloc[y]]) if i else 0)
+            detours.append((self._next_end(block, q), there - direct, x, block))
+        detours.sort(key=lambda d: d[:3])
+        for _, _, x, block in detours[:_INSERTS]:
+            if len(block) > 1:
+                # the steps it depends on that come after the wait go with it, one right after
+                # the other: a small job done in the robot's wait (chains-200-29 waited for a
+                # make and its delivery ending where the next tight window starts)
+                inside = set(block)
+                rest = [y for y in order if y not in inside]
+                at = rest.index(nxt)
+                one = rest[:at] + block + rest[at:]
+            else:
+                a = self.pos[x]
+                lo, hi = self._span(order, a, a)
+                at = q - 1 if a < q else q
+                if not lo <= at <= hi:
+                    continue
+                one, _, _ = self._moved(order, a, a, at)
             yield one, False
             where = {k: i for i, k in enumerate(one)}
-            for y in order[max(0, q - 3) : q]:
-                if y == x:
+            for y in order[max(0, q - 3) : q + _AFTER]:
+                if y in block:
                     continue
                 i = where[y]
                 rest = one[:i] + one[i + 1 :]
@@ -228,6 +244,35 @@ class Detours:
                 for j in range(max(low, i - WIDE), min(high, i + WIDE) + 1):
                     if j != i:
                         yield rest[:j] + [y] + rest[j:], True
+
+    def _next_end(self, block: list[int], q: int) -> int:
+        """When the subtask at place ``q`` would end with ``block`` done just before it
+        (their windows' openings and the travel counted, not their ends): the insertions
+        that end it soonest come first, the robot brought nearer it in its wait before
+        all (the least detour alone kept choosing what leaves the robot where it was)."""
+        order, p, gap = self.order, self.p, self.gap
+        t = self.ends[q - 1] if q else p.origin_time - gap
+        prev = order[q - 1] if q else None
+        for k in (*block, order[q]):
+            s = max(self.lo[k], t + gap)
+            travel = p.travel_in(prev, k)
+            t = max(s + far(travel) + self.work[k], self.floor[k])
+            prev = k
+        return t
+
+    def _with_steps_before(self, x: int, q: int) -> list[int] | None:
+        """``x`` and the steps it depends on that are not placed before place ``q`` (its chain
+        back to a step placed before, first to last): what must move with it to just before
+        ``q``; None when that is more than ``_BLOCK`` steps."""
+        block = [x]
+        d = self.dep[x]
+        while d is not None and self.pos[d] >= q:
+            if len(block) == _BLOCK or self.pos[d] == q:
+                return None
+            block.append(d)
+            d = self.dep[d]
+        block.reverse()
+        return block
 
     def _room_in(self, rest: list[int], where: dict[int, int], i: int, y: int) -> tuple[int, int]:
         """Where ``y`` may go in ``rest`` (an order without it, where it stood at ``i``;
@@ -265,14 +310,14 @@ class Detours:
                 self.weight[k] += 1
         self._adopt(self.order)
 
-    def _shake(self, size: int) -> None:
+    def _shake(self, size: int, turn: bool = True) -> None:
         """The weights back to one and, from the best order, ``size`` short random shifts
         near its violations: far or long shifts make every later subtask late, and the
         descent would spend its time undoing them.  ``turn``: the cool-downs' rank
         turns too (when any is counted in full)."""
         self.shakes += 1
         self.weight = [1] * self.n
-        if not self.slack or self.any_full:
+        if turn and (not self.slack or self.any_full):
             # the cool-downs' rank alternates, one stall in two: below the windows
             # the search mends a chain whose overshoot waiting would absorb without
             # breaking windows for it; beside them it brings a make step far from its
