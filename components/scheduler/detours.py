@@ -310,14 +310,14 @@ class Detours:
                 self.weight[k] += 1
         self._adopt(self.order)
 
-    def _shake(self, size: int, turn: bool = True) -> None:
+    def _shake(self, size: int) -> None:
         """The weights back to one and, from the best order, ``size`` short random shifts
         near its violations: far or long shifts make every later subtask late, and the
-        descent would spend its time undoing them.  ``turn``: the cool-downs' rank
+        descent would spend its time undoing them.  The cool-downs' rank
         turns too (when any is counted in full)."""
         self.shakes += 1
         self.weight = [1] * self.n
-        if turn and (not self.slack or self.any_full):
+        if not self.slack or self.any_full:
             # the cool-downs' rank alternates, one stall in two: below the windows
             # the search mends a chain whose overshoot waiting would absorb without
             # breaking windows for it; beside them it brings a make step far from its

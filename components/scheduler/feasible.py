@@ -703,7 +703,7 @@ class Mender(Detours):
                 if self.stuck >= _SHAKES_ON_SLACK:
                     self._refine(self.best[1])
                     continue
-                self._shake(1 + min(self.stuck, 4), turn=False)  # the estimate is near: shakes found it so
+                self._shake(1 + min(self.stuck, 4))  # the estimate is near: shakes found it so
                 continue
             if self.stuck % _WEIGHINGS == 0:
                 self._shake(1 + min(self.stuck // _WEIGHINGS, 9))  # more, the longer the stall
