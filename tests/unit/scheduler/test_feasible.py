@@ -11,9 +11,14 @@ import pytest
 from opportune.components.scheduler import heuristic
 from opportune.components.scheduler.detours import changed
 from opportune.components.scheduler.feasible import Mender
+from opportune.components.scheduler.problem import build_problem
 from opportune.components.scheduler.timing import earliest_times
 from opportune.components.verify.oracle import oracle
 from opportune.components.verify.validator import validate
+from opportune.schemas.map import Edge, Location, Map
+from opportune.schemas.solve import SolveOptions
+from opportune.schemas.state import RobotState
+from opportune.schemas.task import Subtask
 from tests.unit.scheduler.orders import entries_of, problem_of
 
 
@@ -337,3 +342,49 @@ def test_the_search_in_slices_goes_the_way_it_goes_in_one_run(kind, size, seed):
     assert slices > 3, "the slices were short enough to stop steps"
     assert found == whole
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, found)) == []
+
+
+def test_an_ejection_chain_does_a_small_job_in_the_robots_wait():
+    """chains-200-29's trap, by hand: a tight visit the robot reaches 2 units late from where it
+    waits for it, and a make (in the kitchen) and its delivery (next to the visit) that fit in
+    that wait and leave the robot next door.  The make alone in the wait leaves its drink
+    cooling until the delivery at the end; the delivery cannot go before its make: only the two
+    put in the wait together, one right after the other, mend it."""
+    where = ["Dock", "Kitchen", "Near", "Target", "Other"]
+    building = Map(name="wait", locations=[Location(name=x) for x in where], edges=[
+        Edge(a="Dock", b="Kitchen", travel_s=60), Edge(a="Kitchen", b="Near", travel_s=120),
+        Edge(a="Near", b="Target", travel_s=60), Edge(a="Dock", b="Target", travel_s=180),
+        Edge(a="Target", b="Other", travel_s=180),
+    ])  # fmt: skip
+
+    def job(sid: str, room: str, start: int = 0, end: int = 7200, **kw: object) -> Subtask:
+        return Subtask(id=sid, task_id=f"t-{sid}", type="Visit", owner="Alice", start_location=room,
+                       end_location=room, earliest_start_s=start, latest_end_s=end, priority=1,
+                       operation_s=60, **kw)  # type: ignore[arg-type]  # fmt: skip
+
+    subtasks = [
+        job("first", "Dock", end=120),  # done at once, then the robot waits for "visit" to open
+        job("visit", "Target", start=600, end=720),  # 3 units from the dock, 1 from "Near"
+        *(job(f"other{i}", "Other") for i in range(3)),
+        job("make", "Kitchen"),
+        job("deliver", "Near", depends_on="make", cooldown_s=180),
+    ]
+    state = RobotState(location="Dock")
+    p = build_problem(subtasks, building, state, 0, SolveOptions())
+    ids = [s.id for s in p.subtasks]
+    k = {sid: ids.index(sid) for sid in ids}
+    start = [k[x] for x in ("first", "visit", "other0", "other1", "other2", "make", "deliver")]
+    mender = Mender(p, [start])
+    assert mender.order == start and mender._violations(2) == [1], "the visit is late from the dock"
+    tried = {}
+    for cand, _ in mender._insertions(1):
+        first, last = changed(mender.order, cand)
+        tried[tuple(cand)] = mender._try(cand, first, last, mender.score)
+    together = (k["first"], k["make"], k["deliver"], k["visit"], k["other0"], k["other1"], k["other2"])
+    assert tried.get(together) is not None and tried[together][0] == 0, "the pair in the wait mends it"
+    make_alone = (k["first"], k["make"], k["visit"], k["other0"], k["other1"], k["other2"], k["deliver"])
+    assert tried.get(make_alone) is None, "the make alone in the wait does not lower the score"
+    assert _finished(mender._step_insert()) and mender.order == list(together)
+    mended = mender.run(time.perf_counter() + 10)
+    assert mended is not None
+    assert validate(subtasks, building, state, 0, entries_of(p, mended)) == []
