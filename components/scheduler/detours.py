@@ -179,22 +179,22 @@ class Detours:
         limit = self.score
         count = 0
         for r in self._violations(2):
-            for cand, _ in self._insertions(r):
+            for cand, _, first, last in self._insertions(r):
                 count += 1
                 if count & 15 == 0:
                     yield  # where the search may pause (run)
-                first, last = changed(self.order, cand)
                 score = self._try(cand, first, last, limit)
                 if score is not None:
                     found, limit = (score, cand), score
         return self._take(found)
 
-    def _insertions(self, r: int) -> Iterator[tuple[list[int], bool]]:
+    def _insertions(self, r: int) -> Iterator[tuple[list[int], bool, int, int]]:
         """An ejection chain of two for the violation at place r: a subtask from anywhere in
         the order put before the place where the robot last waited before it, of those the
         least detour there (the travel to it and its own time, then on to that place's
         subtask, less the travel it replaces), alone or with one of the three subtasks
-        before it moved up to ``WIDE`` places out of its way (then True).  A subtask where
+        before it moved up to ``WIDE`` places out of its way (then True), each with the first
+        and last places where it differs from the order.  A subtask where
         the next one starts has the robot there when that one may set off, sparing it its
         travel; the one it displaces often fits a little earlier (a day pool of 200 stayed
         2 units late without it, from every start)."""
@@ -226,14 +226,15 @@ class Detours:
                 rest = [y for y in order if y not in inside]
                 at = rest.index(nxt)
                 one = rest[:at] + block + rest[at:]
+                first, last = at, max(self.pos[y] for y in block)
             else:
                 a = self.pos[x]
                 lo, hi = self._span(order, a, a)
                 at = q - 1 if a < q else q
                 if not lo <= at <= hi:
                     continue
-                one, _, _ = self._moved(order, a, a, at)
-            yield one, False
+                one, first, last = self._moved(order, a, a, at)
+            yield one, False, first, last
             where = {k: i for i, k in enumerate(one)}
             for y in order[max(0, q - 3) : q + _AFTER]:
                 if y in block:
@@ -243,7 +244,7 @@ class Detours:
                 low, high = self._room_in(rest, where, i, y)
                 for j in range(max(low, i - WIDE), min(high, i + WIDE) + 1):
                     if j != i:
-                        yield rest[:j] + [y] + rest[j:], True
+                        yield rest[:j] + [y] + rest[j:], True, min(first, i, j), max(last, i, j)
 
     def _next_end(self, block: list[int], q: int) -> int:
         """When the subtask at place ``q`` would end with ``block`` done just before it
@@ -336,16 +337,6 @@ class Detours:
                 continue
             cand, _, _ = self._moved(self.order, a, a, q)
             self._adopt(cand)
-
-
-def changed(order: list[int], cand: list[int]) -> tuple[int, int]:
-    """The first and last places where ``cand`` differs from ``order`` (the same subtasks)."""
-    first, last = 0, len(order) - 1
-    while first < last and order[first] == cand[first]:
-        first += 1
-    while last > first and order[last] == cand[last]:
-        last -= 1
-    return first, last
 
 
 def far(t: int | None) -> int:

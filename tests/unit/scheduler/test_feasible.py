@@ -9,7 +9,6 @@ import time
 import pytest
 
 from opportune.components.scheduler import heuristic
-from opportune.components.scheduler.detours import changed
 from opportune.components.scheduler.feasible import Mender
 from opportune.components.scheduler.problem import build_problem
 from opportune.components.scheduler.timing import earliest_times
@@ -159,6 +158,11 @@ def _finished(step):
         return done.value
 
 
+def _within(order, cand, first, last):
+    """Whether ``cand`` differs from ``order`` only at places ``first..last`` (what _try is told)."""
+    return sorted(cand) == sorted(order) and cand[:first] == order[:first] and cand[last + 1 :] == order[last + 1 :]
+
+
 def _known_order(pool, p):
     index = {s.id: k for k, s in enumerate(p.subtasks)}
     return [index[e.subtask_id] for e in sorted(pool.known, key=lambda e: e.start_s)]
@@ -191,8 +195,8 @@ def test_an_ejection_chain_leaves_what_one_insertion_cannot():
     assert mender.score[0] > 0 and mender._violations(2) == [112]
     single: list[tuple[int, int] | None] = []
     chained: list[tuple[int, int] | None] = []
-    for cand, chain in mender._insertions(112):
-        first, last = changed(mender.order, cand)
+    for cand, chain, first, last in mender._insertions(112):
+        assert _within(mender.order, cand, first, last)
         (chained if chain else single).append(mender._try(cand, first, last, mender.score))
     assert single and all(s is None for s in single), "one insertion alone does not mend it"
     assert any(s is not None for s in chained), "an insertion with the displaced subtask moved does"
@@ -377,8 +381,8 @@ def test_an_ejection_chain_does_a_small_job_in_the_robots_wait():
     mender = Mender(p, [start])
     assert mender.order == start and mender._violations(2) == [1], "the visit is late from the dock"
     tried = {}
-    for cand, _ in mender._insertions(1):
-        first, last = changed(mender.order, cand)
+    for cand, _, first, last in mender._insertions(1):
+        assert _within(mender.order, cand, first, last)
         tried[tuple(cand)] = mender._try(cand, first, last, mender.score)
     together = (k["first"], k["make"], k["deliver"], k["visit"], k["other0"], k["other1"], k["other2"])
     assert tried.get(together) is not None and tried[together][0] == 0, "the pair in the wait mends it"
