@@ -168,10 +168,14 @@ def _known_order(pool, p):
     return [index[e.subtask_id] for e in sorted(pool.known, key=lambda e: e.start_s)]
 
 
-@pytest.mark.parametrize(("kind", "size", "seed"), [("day", 200, 3), ("chains", 200, 4), ("chains", 100, 5)])
+@pytest.mark.parametrize(
+    ("kind", "size", "seed"), [("day", 200, 3), ("chains", 200, 4), ("chains", 100, 5), ("chains", 200, 29)]
+)
 def test_the_local_optima_the_search_stalled_in_are_left(kind, size, seed):
     """Each stayed without a schedule at 10 s before (bench/README.md, issue 28): a single
-    window 2 units late among tight neighbours; cool-downs the moves did not mend."""
+    window 2 units late among tight neighbours; cool-downs the moves did not mend; and
+    chains-200-29 (none in 30 s), whose tight run needed a make and its delivery done in the
+    robot's wait before it (test_an_ejection_chain_does_a_small_job_in_the_robots_wait)."""
     from opportune.components.scheduler.preprocess import derive
 
     pool, p = _route_problem(kind, size, seed)
