@@ -12,9 +12,11 @@ here in turn:
 - *the chain put together*: a drink's chain (its make step, what depends on it)
   one step right after the other, at each place near it, when the subtasks
   between them overshoot its cool-down;
-- *an ejection chain*: a subtask of least detour put where the robot last
-  waited before the violation, alone or with one of the subtasks before it
-  moved out of its way;
+- *an ejection chain*: a subtask put where the robot last waited before the
+  violation (those that end the subtask after the wait soonest first, then of
+  least detour), with the steps of its chain that come after the wait (a make
+  and its delivery done in the wait), alone or with one of the subtasks near
+  the wait moved out of its way;
 - *the places up to it reordered exactly* (:mod:`.reorder`);
 
 and at a local optimum of all of them the *breakout*: each subtask still
@@ -191,10 +193,13 @@ class Detours:
     def _insertions(self, r: int) -> Iterator[tuple[list[int], bool, int, int]]:
         """An ejection chain of two for the violation at place r: a subtask from anywhere in
         the order put before the place where the robot last waited before it, of those the
-        least detour there (the travel to it and its own time, then on to that place's
-        subtask, less the travel it replaces), alone or with one of the three subtasks
-        before it moved up to ``WIDE`` places out of its way (then True), each with the first
-        and last places where it differs from the order.  A subtask where
+        ``_INSERTS`` that end that place's subtask soonest (:meth:`_next_end`), then of least
+        detour there (the travel to it and its own time, then on to that place's subtask, less
+        the travel it replaces); with the steps it depends on that come after the wait, one
+        right after the other (:meth:`_with_steps_before`); alone or with one of the three
+        subtasks before the wait or the ``_AFTER`` from it on moved up to ``WIDE`` places out
+        of its way (then True), each with the first and last places where it differs from the
+        order.  A subtask where
         the next one starts has the robot there when that one may set off, sparing it its
         travel; the one it displaces often fits a little earlier (a day pool of 200 stayed
         2 units late without it, from every start)."""
