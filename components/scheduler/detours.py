@@ -76,6 +76,7 @@ class Detours:
     lo: list[int]
     hi: list[int]
     work: list[int]
+    floor: list[int]  # by subtask: its least end (its window opening, or its ready time)
     weight: list[int]
     slack: bool
     any_full: bool

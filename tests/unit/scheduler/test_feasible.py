@@ -384,12 +384,13 @@ def test_an_ejection_chain_does_a_small_job_in_the_robots_wait():
     start = [k[x] for x in ("first", "visit", "other0", "other1", "other2", "make", "deliver")]
     mender = Mender(p, [start])
     assert mender.order == start and mender._violations(2) == [1], "the visit is late from the dock"
-    tried = {}
+    tried: dict[tuple[int, ...], tuple[int, int] | None] = {}
     for cand, _, first, last in mender._insertions(1):
         assert _within(mender.order, cand, first, last)
         tried[tuple(cand)] = mender._try(cand, first, last, mender.score)
     together = (k["first"], k["make"], k["deliver"], k["visit"], k["other0"], k["other1"], k["other2"])
-    assert tried.get(together) is not None and tried[together][0] == 0, "the pair in the wait mends it"
+    mends = tried.get(together)
+    assert mends is not None and mends[0] == 0, "the pair in the wait mends it"
     make_alone = (k["first"], k["make"], k["visit"], k["other0"], k["other1"], k["other2"], k["deliver"])
     assert tried.get(make_alone) is None, "the make alone in the wait does not lower the score"
     assert _finished(mender._step_insert()) and mender.order == list(together)
