@@ -228,11 +228,18 @@ def nearest(p: Problem, f: Facts, depth: int) -> list[list[int]]:
     return [sorted((y for y in range(p.n) if y != i), key=lambda y: apart(i, y))[:depth] for i in range(p.n)]
 
 
+# the share of the last step's direction added to the subgradient (0: plain steps).  At 0.5 the
+# root bound after 15-20 steps is 0.2-0.8 points nearer the optimum on wide pools of 30 and 50
+# (bench/results/issue28-wide50/README.md)
+DEFLECT = 0.5
+
+
 class Tuner:
     """The penalties' subgradient steps at the root, one table each, taken one
     at a time so that the search runs with each better table meanwhile (a pool
     proven early stops the tuning there).  Polyak's step towards ``upper``,
-    the best schedule's cost when known; the step halves when the bound does
+    the best schedule's cost when known, along the subgradient deflected by
+    the last direction (:data:`DEFLECT`); the step halves when the bound does
     not rise.  Each table is a new :class:`RouteBound` (the one the search
     holds stays whole)."""
 
@@ -254,6 +261,7 @@ class Tuner:
         self.lam = [float(x) for x in self.last.lam]
         self.took = 0.0  # seconds the last table took
         self.done = False
+        self.way: list[float] = []  # the last step's direction
 
     def first(self) -> RouteBound:
         t1 = time.perf_counter()
@@ -275,13 +283,20 @@ class Tuner:
             return None
         self.steps -= 1
         grad = [1 - int(c) for c in visits]
-        norm = sum(x * x for x in grad)
-        if norm == 0:  # the relaxed chain visits each subtask once: no penalty can raise it
+        if not any(grad):  # the relaxed chain visits each subtask once: no penalty can raise it
             self.done = True
             return None
+        # deflected: the step goes along the subgradient plus a share of the last step's
+        # direction, which damps the zigzag between two relaxed chains (bench/results/issue28-wide50)
+        way = [gr + DEFLECT * d for gr, d in zip(grad, self.way, strict=True)] if self.way else grad
+        norm = sum(x * x for x in way)
+        if norm == 0:
+            self.done = True
+            return None
+        self.way = way
         target = upper if upper is not None else best + max(1, abs(best) // 20)
         size = self.mu * max(1, target - best) / norm
-        self.lam = [x + size * gr for x, gr in zip(self.lam, grad, strict=True)]
+        self.lam = [x + size * gr for x, gr in zip(self.lam, way, strict=True)]
         nxt = copy.copy(self.last)  # the same timing tables, new penalties
         nxt.lam = [round(x) for x in self.lam]
         nxt.build(trace=True)
