@@ -341,9 +341,10 @@ ROUTES_AFTER_SHARE = 0.03
 # the share of the solve's time left that the tables may take in all, and the first one alone
 ROUTES_SHARE = 0.15
 FIRST_SHARE = 0.04
-# a table's cells (states x successors) times its levels (the pool's size), per second, on
-# the bench's loaded 2-core machine: 20 M take 0.2-0.3 s
-CELLS_PER_S = 7e7
+# a table's cells (states x successors) times its levels (the pool's size), per second: on the
+# bench's 2-core machine 160-270 M per CPU second (bench/results/issue28-wide50/cells.py: 20 M take
+# 0.09-0.13 s), taken at about half that for a loaded machine and the wall clock
+CELLS_PER_S = 1.2e8
 
 
 def later(p: Problem, f: Facts, left: Callable[[], float]) -> tuple[float, Callable[[], Tuner]] | None:
