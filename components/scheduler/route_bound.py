@@ -339,7 +339,7 @@ ROUTES_FROM = 16
 # it proves at once (most office pools) never pays for the table
 ROUTES_AFTER_SHARE = 0.03
 # the share of the solve's time left that the tables may take in all, and the first one alone
-ROUTES_SHARE = 0.15
+ROUTES_SHARE = 0.25
 FIRST_SHARE = 0.04
 # a table's cells (states x successors) times its levels (the pool's size), per second: on the
 # bench's 2-core machine 160-270 M per CPU second (bench/results/issue28-wide50/cells.py: 20 M take
