@@ -154,3 +154,27 @@ def test_the_bound_given_to_a_search_under_way_changes_no_optimum(size, seed, ki
     if whole.nodes > 256:  # the walk looked at the clock: the bound came (how far it was tuned depends on time)
         assert len(asked) == 1 and asked[0].best is not None
         assert part.bound is not None and asked[0].best.root is not None and part.bound >= asked[0].best.root
+
+
+@pytest.mark.parametrize("deflect", [0.0, 0.5, 0.9])
+@pytest.mark.parametrize(("kind", "size", "seed"), [(k, n, s) for k in KINDS for n in (6, 8) for s in range(2)])
+def test_the_deflected_steps_keep_every_table_below_the_optimum(monkeypatch, deflect, kind, size, seed):
+    """Each step's table, whatever share of the last direction it adds, is a lower bound, and the
+    best root the tuner keeps only rises."""
+    monkeypatch.setattr(route_bound, "DEFLECT", deflect)
+    p = _problem(kind, size, seed, "plain")
+    f = derive(p)
+    exact = oracle(p)
+    if f.infeasible or exact.cost is None or not RouteBound.fits(p, f):
+        pytest.skip("no table, or no schedule to bound")
+    for upper in (exact.cost, None):
+        tuner = Tuner(p, f, 5.0, steps=12)
+        first = tuner.first()
+        assert first.root is not None and first.root <= exact.cost
+        roots = [first.root]
+        while not tuner.done:
+            tuner.step(upper)
+            assert tuner.last.root is not None and tuner.last.root <= exact.cost, (tuner.last.lam, tuner.last.root)
+            assert tuner.best is not None and tuner.best.root is not None
+            roots.append(tuner.best.root)
+        assert roots == sorted(roots)
