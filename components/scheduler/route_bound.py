@@ -338,8 +338,11 @@ ROUTES_FROM = 16
 # the exact search runs this share of the solve's time left without it first: a pool
 # it proves at once (most office pools) never pays for the table
 ROUTES_AFTER_SHARE = 0.03
-# the share of the solve's time left that the tables may take in all, and the first one alone
-ROUTES_SHARE = 0.25
+# the share of the solve's time left that the tables may take in all, and the first one alone.
+# 0.25 was tried: on wide pools of 50 all 20 steps then fit and the reply's bound is 0.3-2 points
+# nearer, but day-50-0, proven at 7 of 10 s, lost its proof in 2 of 4 runs (the tables' time is the
+# search's; bench/results/issue28-wide50/share25-8375240)
+ROUTES_SHARE = 0.15
 FIRST_SHARE = 0.04
 # a table's cells (states x successors) times its levels (the pool's size), per second: on the
 # bench's 2-core machine 160-270 M per CPU second (bench/results/issue28-wide50/cells.py: 20 M take
