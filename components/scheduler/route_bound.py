@@ -288,7 +288,7 @@ class Tuner:
             return None
         # deflected: the step goes along the subgradient plus a share of the last step's
         # direction, which damps the zigzag between two relaxed chains (bench/results/issue28-wide50)
-        way = [gr + DEFLECT * d for gr, d in zip(grad, self.way, strict=True)] if self.way else grad
+        way = [gr + DEFLECT * d for gr, d in zip(grad, self.way, strict=True)] if self.way else [float(gr) for gr in grad]
         norm = sum(x * x for x in way)
         if norm == 0:
             self.done = True
