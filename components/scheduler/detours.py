@@ -12,9 +12,11 @@ here in turn:
 - *the chain put together*: a drink's chain (its make step, what depends on it)
   one step right after the other, at each place near it, when the subtasks
   between them overshoot its cool-down;
-- *an ejection chain*: a subtask of least detour put where the robot last
-  waited before the violation, alone or with one of the subtasks before it
-  moved out of its way;
+- *an ejection chain*: a subtask put where the robot last waited before the
+  violation (those that end the subtask after the wait soonest first, then of
+  least detour), with the steps of its chain that come after the wait (a make
+  and its delivery done in the wait), alone or with one of the subtasks near
+  the wait moved out of its way;
 - *the places up to it reordered exactly* (:mod:`.reorder`);
 
 and at a local optimum of all of them the *breakout*: each subtask still
@@ -42,6 +44,8 @@ WIDE = 8  # at a local optimum: shifts and swaps of subtasks this near a violati
 _NEAR = 6  # how far a shake moves a subtask, and how far before its first step a chain is put together
 _WAITS = 6  # the places after a violation waited at longest, where a loose subtask is tried
 _INSERTS = 8  # the subtasks of least detour tried where the robot last waited
+_AFTER = 2  # the subtasks from the wait on that an ejection chain may move out of the way too
+_BLOCK = 3  # the most steps of a chain an ejection chain puts in the robot's wait at once
 _REORDER = 10  # the places up to a violation reordered exactly (reorder.py)
 # Breakout: each subtask still violated weighs one more at a local optimum, up to
 # _HEAVIEST, so that the moves trading its lateness for its lighter neighbours'
@@ -72,6 +76,7 @@ class Detours:
     lo: list[int]
     hi: list[int]
     work: list[int]
+    floor: list[int]  # by subtask: its least end (its window opening, or its ready time)
     weight: list[int]
     slack: bool
     any_full: bool
@@ -177,22 +182,25 @@ class Detours:
         limit = self.score
         count = 0
         for r in self._violations(2):
-            for cand, _ in self._insertions(r):
+            for cand, _, first, last in self._insertions(r):
                 count += 1
                 if count & 15 == 0:
                     yield  # where the search may pause (run)
-                first, last = changed(self.order, cand)
                 score = self._try(cand, first, last, limit)
                 if score is not None:
                     found, limit = (score, cand), score
         return self._take(found)
 
-    def _insertions(self, r: int) -> Iterator[tuple[list[int], bool]]:
+    def _insertions(self, r: int) -> Iterator[tuple[list[int], bool, int, int]]:
         """An ejection chain of two for the violation at place r: a subtask from anywhere in
         the order put before the place where the robot last waited before it, of those the
-        least detour there (the travel to it and its own time, then on to that place's
-        subtask, less the travel it replaces), alone or with one of the three subtasks
-        before it moved up to ``WIDE`` places out of its way (then True).  A subtask where
+        ``_INSERTS`` that end that place's subtask soonest (:meth:`_next_end`), then of least
+        detour there (the travel to it and its own time, then on to that place's subtask, less
+        the travel it replaces); with the steps it depends on that come after the wait, one
+        right after the other (:meth:`_with_steps_before`); alone or with one of the three
+        subtasks before the wait or the ``_AFTER`` from it on moved up to ``WIDE`` places out
+        of its way (then True), each with the first and last places where it differs from the
+        order.  A subtask where
         the next one starts has the robot there when that one may set off, sparing it its
         travel; the one it displaces often fits a little earlier (a day pool of 200 stayed
         2 units late without it, from every start)."""
@@ -207,27 +215,71 @@ class Detours:
         for x in range(n):
             if self.pos[x] in (q - 1, q) or self.lo[x] > self.ends[q] or self.hi[x] < t:
                 continue
-            there = far(dist[here][sloc[x]]) + self.work[x] + far(dist[eloc[x]][sloc[nxt]])
-            detours.append((there - direct, x))
-        detours.sort()
-        for _, x in detours[:_INSERTS]:
-            a = self.pos[x]
-            lo, hi = self._span(order, a, a)
-            at = q - 1 if a < q else q
-            if not lo <= at <= hi:
+            block = self._with_steps_before(x, q)
+            if block is None:
                 continue
-            one, _, _ = self._moved(order, a, a, at)
-            yield one, False
+            there = far(dist[here][sloc[block[0]]]) + far(dist[eloc[x]][sloc[nxt]])
+            for i, y in enumerate(block):
+                there += self.work[y] + (far(dist[eloc[block[i - 1]]][sloc[y]]) if i else 0)
+            detours.append((self._next_end(block, q), there - direct, x, block))
+        detours.sort(key=lambda d: d[:3])
+        for _, _, x, block in detours[:_INSERTS]:
+            if len(block) > 1:
+                # the steps it depends on that come after the wait go with it, one right after
+                # the other: a small job done in the robot's wait (chains-200-29 waited for a
+                # make and its delivery ending where the next tight window starts)
+                inside = set(block)
+                rest = [y for y in order if y not in inside]
+                at = rest.index(nxt)
+                one = rest[:at] + block + rest[at:]
+                first, last = at, max(self.pos[y] for y in block)
+            else:
+                a = self.pos[x]
+                lo, hi = self._span(order, a, a)
+                at = q - 1 if a < q else q
+                if not lo <= at <= hi:
+                    continue
+                one, first, last = self._moved(order, a, a, at)
+            yield one, False, first, last
             where = {k: i for i, k in enumerate(one)}
-            for y in order[max(0, q - 3) : q]:
-                if y == x:
+            for y in order[max(0, q - 3) : q + _AFTER]:
+                if y in block:
                     continue
                 i = where[y]
                 rest = one[:i] + one[i + 1 :]
                 low, high = self._room_in(rest, where, i, y)
                 for j in range(max(low, i - WIDE), min(high, i + WIDE) + 1):
                     if j != i:
-                        yield rest[:j] + [y] + rest[j:], True
+                        yield rest[:j] + [y] + rest[j:], True, min(first, i, j), max(last, i, j)
+
+    def _next_end(self, block: list[int], q: int) -> int:
+        """When the subtask at place ``q`` would end with ``block`` done just before it
+        (their windows' openings and the travel counted, not their ends): the insertions
+        that end it soonest come first, the robot brought nearer it in its wait before
+        all (the least detour alone kept choosing what leaves the robot where it was)."""
+        order, p, gap = self.order, self.p, self.gap
+        t = self.ends[q - 1] if q else p.origin_time - gap
+        prev = order[q - 1] if q else None
+        for k in (*block, order[q]):
+            s = max(self.lo[k], t + gap)
+            travel = p.travel_in(prev, k)
+            t = max(s + far(travel) + self.work[k], self.floor[k])
+            prev = k
+        return t
+
+    def _with_steps_before(self, x: int, q: int) -> list[int] | None:
+        """``x`` and the steps it depends on that are not placed before place ``q`` (its chain
+        back to a step placed before, first to last): what must move with it to just before
+        ``q``; None when that is more than ``_BLOCK`` steps."""
+        block = [x]
+        d = self.dep[x]
+        while d is not None and self.pos[d] >= q:
+            if len(block) == _BLOCK or self.pos[d] == q:
+                return None
+            block.append(d)
+            d = self.dep[d]
+        block.reverse()
+        return block
 
     def _room_in(self, rest: list[int], where: dict[int, int], i: int, y: int) -> tuple[int, int]:
         """Where ``y`` may go in ``rest`` (an order without it, where it stood at ``i``;
@@ -268,7 +320,7 @@ class Detours:
     def _shake(self, size: int) -> None:
         """The weights back to one and, from the best order, ``size`` short random shifts
         near its violations: far or long shifts make every later subtask late, and the
-        descent would spend its time undoing them.  ``turn``: the cool-downs' rank
+        descent would spend its time undoing them.  The cool-downs' rank
         turns too (when any is counted in full)."""
         self.shakes += 1
         self.weight = [1] * self.n
@@ -291,16 +343,6 @@ class Detours:
                 continue
             cand, _, _ = self._moved(self.order, a, a, q)
             self._adopt(cand)
-
-
-def changed(order: list[int], cand: list[int]) -> tuple[int, int]:
-    """The first and last places where ``cand`` differs from ``order`` (the same subtasks)."""
-    first, last = 0, len(order) - 1
-    while first < last and order[first] == cand[first]:
-        first += 1
-    while last > first and order[last] == cand[last]:
-        last -= 1
-    return first, last
 
 
 def far(t: int | None) -> int:
