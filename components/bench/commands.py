@@ -66,6 +66,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="tsptw: ready times as windows on the service start (exact), or relaxed into earliest starts"
         " (for a scheduler without service windows; components/bench/tsptw.py)",
     )
+    s.add_argument(
+        "--clock",
+        choices=["wall", "cpu"],
+        default="wall",
+        help="what Opportune's time limit and times count: wall seconds, or (cpu) the CPU seconds of a"
+        " worker process it runs in, for an A/B on a shared machine; HiGHS inside the MIP and CP-SAT"
+        " keep their wall-clock limits (bench/README.md)",
+    )
     _results(s, _solve)
     r = which.add_parser("reschedule", help="one task added to a solved pool: time to the new optimum")
     r.add_argument("--size", type=int, default=15, help="tasks in each solved pool")
@@ -443,6 +451,7 @@ def _solve(args: argparse.Namespace) -> int:
         sizes=sizes,
         priorities=args.priorities,
         mapping=args.mapping,
+        clock=args.clock,
     )
 
 

@@ -10,17 +10,26 @@ median time to a proof (a pool it did not prove counts as never), and its
 median gap to the best schedule any solver found for the pool in the run;
 and, when several time limits ran, every pool where a longer limit ended
 with a worse schedule than a shorter one.  Results go to ``bench/results/``
-as JSON and markdown, with the command that made them.
+as JSON and markdown, with the command that made them, the clock the times
+are on and the machine's load.
+
+The clock (``--clock``): on ``wall`` every solver runs in this process and
+its limit and times are wall seconds; on ``cpu`` Opportune's scheduler
+(``opportune`` and ``paper``) runs in a worker process whose clock is that
+process's CPU time (cpu_clock.py says how, and what it does not cover: HiGHS's
+own limit), for an A/B on a shared machine; CP-SAT stays on the wall clock.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
+import os
 import statistics
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -32,9 +41,14 @@ from opportune.schemas.schedule import ScheduledSubtask
 from opportune.schemas.solve import ModelName, NoSolutionInTime, Scheduled, SolveOptions, entries_of
 
 from . import cpsat, tsptw
+from .cpu_clock import CpuClockScheduler
 from .generate import GeneratedPool, PoolGenerator
 from .routes import RouteGenerator
 from .sets import CONFIGS, FAMILIES, FAMILIES_PER_SIZE, SLIDES, Case, cases
+
+CLOCKS = ("wall", "cpu")
+# The solvers that are Opportune's scheduler (``plan``): the ones ``--clock cpu`` moves to the CPU clock.
+ON_CPU_CLOCK = ("opportune", "paper")
 
 ROWS = [
     ("time_limit_no_solution", "Time out: no solut."),
@@ -62,6 +76,8 @@ class Run:
     violations: list[str] = field(default_factory=list)
     known_objective: int | None = None  # the pool's known schedule (planted, a best tour), same units
     first_schedule_s: float | None = None  # when the reply says its first schedule was found
+    clock: str = "wall"  # what time_s and first_schedule_s count: wall seconds, or the worker's CPU seconds
+    wall_s: float | None = None  # the solve's wall seconds, whichever the clock
 
 
 @dataclass(frozen=True)
@@ -130,13 +146,20 @@ def known_objective(pool: GeneratedPool) -> int | None:
     return sum(e.priority * (e.end_s - pool.now_s) for e in pool.known) // unit
 
 
-def solve_opportune(pool: GeneratedPool, limit: float, gap: float, model: ModelName) -> tuple[Run, list[str]]:
+def solve_opportune(
+    pool: GeneratedPool, limit: float, gap: float, model: ModelName, worker: CpuClockScheduler | None = None
+) -> tuple[Run, list[str]]:
+    """Opportune's scheduler on the pool: here on the wall clock, or in ``worker`` on its CPU clock."""
     options = SolveOptions(
         time_limit_s=limit, gap=gap, model=model, search_share=0.3 if model == "opportune" else 0
     )
-    t0 = time.perf_counter()
-    reply = plan(pool.subtasks, pool.map, pool.state, pool.now_s, options)
-    elapsed = time.perf_counter() - t0
+    if worker is None:
+        t0 = time.perf_counter()
+        reply = plan(pool.subtasks, pool.map, pool.state, pool.now_s, options)
+        elapsed = wall = time.perf_counter() - t0
+    else:
+        solved = worker.plan(pool.subtasks, pool.map, pool.state, pool.now_s, options)
+        reply, elapsed, wall = solved.reply, solved.cpu_s, solved.wall_s
     violations = []
     entries = entries_of(reply)
     if entries:
@@ -158,6 +181,8 @@ def solve_opportune(pool: GeneratedPool, limit: float, gap: float, model: ModelN
         reply.method,
         violations,
         first_schedule_s=getattr(reply, "first_schedule_s", None),
+        clock="wall" if worker is None else "cpu",
+        wall_s=wall,
     )
     return run, [e.subtask_id for e in entries]
 
@@ -168,16 +193,9 @@ def solve_with_cpsat(pool: GeneratedPool, limit: float, gap: float) -> tuple[Run
     from opportune.components.scheduler.checks import precheck
 
     if precheck(problem):
+        took = time.perf_counter() - t0
         return Run(
-            pool.name,
-            len(pool.subtasks),
-            "cpsat",
-            "",
-            "check_failed",
-            None,
-            None,
-            time.perf_counter() - t0,
-            None,
+            pool.name, len(pool.subtasks), "cpsat", "", "check_failed", None, None, took, None, wall_s=took
         ), []
     result = cpsat.solve_cpsat(problem, limit, gap)
     elapsed = time.perf_counter() - t0
@@ -208,6 +226,7 @@ def solve_with_cpsat(pool: GeneratedPool, limit: float, gap: float) -> tuple[Run
         q,
         "cpsat",
         violations,
+        wall_s=elapsed,
     )
     return run, []
 
@@ -260,7 +279,12 @@ def summarize(runs: list[Run]) -> dict[str, object]:
 
 
 def table(
-    title: str, set_name: str, config: str, summaries: dict[str, dict], ratios: dict[str, float]
+    title: str,
+    set_name: str,
+    config: str,
+    summaries: dict[str, dict],
+    ratios: dict[str, float],
+    clocks: dict[str, str] | None = None,
 ) -> str:
     solvers = list(summaries)
     slides = SLIDES.get((set_name, config), {})
@@ -289,9 +313,18 @@ def table(
     )
     if ratios:
         lines.append("")
+        clocks = clocks or {}
+        mixed = clocks.get("opportune", "wall") == "cpu"
         lines.append(
             "Median over pools of Opportune's time / the other solver's time: "
             + ", ".join(f"{s} {r:.2f}" for s, r in ratios.items())
+            + (
+                " (Opportune's in CPU seconds; "
+                + ", ".join(f"{s}'s in {'CPU' if clocks.get(s) == 'cpu' else 'wall'} seconds" for s in ratios)
+                + ")"
+                if mixed
+                else ""
+            )
         )
     return "\n".join(lines) + "\n"
 
@@ -315,91 +348,151 @@ def run_bench(
     sizes: list[int] | None = None,
     priorities: str = "ones",
     mapping: str = "service",
+    clock: str = "wall",
 ) -> int:
+    if clock not in CLOCKS:
+        raise ValueError(f"clock {clock!r}: choose from {', '.join(CLOCKS)}")
     if "cpsat" in solvers and not cpsat.available():
         progress("cpsat: OR-Tools is not installed (pip install '.[bench]'); left out")
         solvers = [s for s in solvers if s != "cpsat"]
-    out.mkdir(parents=True, exist_ok=True)
-    report: list[str] = []
-    records: list[dict] = []
-    mismatches: list[str] = []
-    every: dict[str, list[Run]] = {}  # pool -> its runs under every configuration
-    for group_set, kind, todo in groups(set_name, kinds, per_size, sizes, priorities, mapping):
-        for config in configs:
-            limit, gap = CONFIGS[config]
-            runs: dict[str, list[Run]] = {s: [] for s in solvers}
-            t_start = time.perf_counter()
-            for k, case in enumerate(todo, 1):
-                pool = case.make()
-                known = known_objective(pool)
-                per_pool: list[Run] = []
-                for solver in solvers:
-                    if solver == "cpsat":
-                        run, _ = solve_with_cpsat(pool, limit, gap)
-                    else:
-                        run, _ = solve_opportune(
-                            pool, limit, gap, "paper" if solver == "paper" else "opportune"
-                        )
-                    run.config = config
-                    run.known_objective = known
-                    runs[solver].append(run)
-                    per_pool.append(run)
-                    every.setdefault(case.name, []).append(run)
-                    records.append({"set": group_set, "class": kind, **asdict(run)})
-                problems = cross_check(per_pool)
-                mismatches.extend(f"{case.name} [{config}]: {p}" for p in problems)
-                status = " ".join(f"{r.solver}={r.solution_type}({r.time_s:.2f}s)" for r in per_pool)
-                elapsed = time.perf_counter() - t_start
-                progress(
-                    f"[set {group_set} {kind} {config}] {k}/{len(todo)} {case.name}: {status}  ({elapsed:.0f} s so far){'  MISMATCH' if problems else ''}"
+    clocks = {s: clock if s in ON_CPU_CLOCK else "wall" for s in solvers}
+    load_start = os.getloadavg()
+    with _worker(clocks) as worker:
+        out.mkdir(parents=True, exist_ok=True)
+        report: list[str] = []
+        records: list[dict] = []
+        mismatches: list[str] = []
+        every: dict[str, list[Run]] = {}  # pool -> its runs under every configuration
+        for group_set, kind, todo in groups(set_name, kinds, per_size, sizes, priorities, mapping):
+            for config in configs:
+                limit, gap = CONFIGS[config]
+                runs: dict[str, list[Run]] = {s: [] for s in solvers}
+                t_start = time.perf_counter()
+                for k, case in enumerate(todo, 1):
+                    pool = case.make()
+                    known = known_objective(pool)
+                    per_pool: list[Run] = []
+                    for solver in solvers:
+                        if solver == "cpsat":
+                            run, _ = solve_with_cpsat(pool, limit, gap)
+                        else:
+                            run, _ = solve_opportune(
+                                pool,
+                                limit,
+                                gap,
+                                "paper" if solver == "paper" else "opportune",
+                                worker if clocks[solver] == "cpu" else None,
+                            )
+                        run.config = config
+                        run.known_objective = known
+                        runs[solver].append(run)
+                        per_pool.append(run)
+                        every.setdefault(case.name, []).append(run)
+                        records.append({"set": group_set, "class": kind, **asdict(run)})
+                    problems = cross_check(per_pool)
+                    mismatches.extend(f"{case.name} [{config}]: {p}" for p in problems)
+                    status = " ".join(
+                        f"{r.solver}={r.solution_type}({r.time_s:.2f}{' CPU ' if r.clock == 'cpu' else ''}s)"
+                        for r in per_pool
+                    )
+                    elapsed = time.perf_counter() - t_start
+                    progress(
+                        f"[set {group_set} {kind} {config}] {k}/{len(todo)} {case.name}: {status}  ({elapsed:.0f} s so far){'  MISMATCH' if problems else ''}"
+                    )
+                if not todo:
+                    continue
+                summaries = {s: summarize(rs) for s, rs in runs.items()}
+                ratios = {}
+                if "opportune" in runs:
+                    for other in solvers:
+                        if other != "opportune":
+                            per = [
+                                a.time_s / max(b.time_s, 1e-6)
+                                for a, b in zip(runs["opportune"], runs[other], strict=True)
+                            ]
+                            ratios[other] = statistics.median(per)
+                by_size = _by_size(runs, every)
+                title = f"Set {group_set}, {kind} pools, {config} ({len(todo)} pools)"
+                text = (
+                    table(title, group_set, config, summaries, ratios, clocks)
+                    + "\n"
+                    + by_size
+                    + _missed(runs)
                 )
-            if not todo:
-                continue
-            summaries = {s: summarize(rs) for s, rs in runs.items()}
-            ratios = {}
-            if "opportune" in runs:
-                for other in solvers:
-                    if other != "opportune":
-                        per = [
-                            a.time_s / max(b.time_s, 1e-6)
-                            for a, b in zip(runs["opportune"], runs[other], strict=True)
-                        ]
-                        ratios[other] = statistics.median(per)
-            by_size = _by_size(runs, every)
-            title = f"Set {group_set}, {kind} pools, {config} ({len(todo)} pools)"
-            text = table(title, group_set, config, summaries, ratios) + "\n" + by_size + _missed(runs)
-            print(text, flush=True)
-            report.append(text)
-    for name, pool_runs in every.items():
-        if len({r.config for r in pool_runs}) > 1:
-            mismatches.extend(
-                f"{name} [across configurations]: {p}" for p in cross_check(pool_runs, ignore_violations=True)
-            )
-    worse = _worse_when_longer(every)
-    report.append(worse)
-    print(worse, flush=True)
-    command = (
-        " ".join(["opportune", "bench", "solve", *sys.argv[3:]])
-        if sys.argv[1:3] == ["bench", "solve"]
-        else ""
-    )
-    header = f"Made by `{command}`\n\n" if command else ""
-    stem = f"solve-{set_name}-{'+'.join(kinds)}-{'+'.join(configs)}".replace("%", "pct")
-    if sizes:
-        stem += "-n" + "+".join(map(str, sizes))
-    if priorities != "ones":
-        stem += f"-{priorities}"
-    if mapping != "service":
-        stem += f"-{mapping}"
-    (out / f"{stem}.json").write_text(
-        json.dumps({"records": records, "mismatches": mismatches}, indent=1), encoding="utf-8"
-    )
-    (out / f"{stem}.md").write_text(header + "\n".join(report) + _mismatch_text(mismatches), encoding="utf-8")
-    progress(f"wrote {out / (stem + '.json')} and {out / (stem + '.md')}")
-    if mismatches:
-        print(_mismatch_text(mismatches), file=sys.stderr)
-        return 1
-    return 0
+                print(text, flush=True)
+                report.append(text)
+        for name, pool_runs in every.items():
+            if len({r.config for r in pool_runs}) > 1:
+                mismatches.extend(
+                    f"{name} [across configurations]: {p}"
+                    for p in cross_check(pool_runs, ignore_violations=True)
+                )
+        worse = _worse_when_longer(every)
+        report.append(worse)
+        print(worse, flush=True)
+        command = (
+            " ".join(["opportune", "bench", "solve", *sys.argv[3:]])
+            if sys.argv[1:3] == ["bench", "solve"]
+            else ""
+        )
+        load = {"cores": os.cpu_count(), "start": list(load_start), "end": list(os.getloadavg())}
+        header = (f"Made by `{command}`\n\n" if command else "") + _conditions(clocks, load) + "\n"
+        stem = f"solve-{set_name}-{'+'.join(kinds)}-{'+'.join(configs)}".replace("%", "pct")
+        if sizes:
+            stem += "-n" + "+".join(map(str, sizes))
+        if priorities != "ones":
+            stem += f"-{priorities}"
+        if mapping != "service":
+            stem += f"-{mapping}"
+        if clock != "wall":
+            stem += f"-{clock}"
+        result = {
+            "clock": clock,
+            "clocks": clocks,
+            "load": load,
+            "records": records,
+            "mismatches": mismatches,
+        }
+        (out / f"{stem}.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
+        (out / f"{stem}.md").write_text(
+            header + "\n".join(report) + _mismatch_text(mismatches), encoding="utf-8"
+        )
+        progress(f"wrote {out / (stem + '.json')} and {out / (stem + '.md')}")
+        if mismatches:
+            print(_mismatch_text(mismatches), file=sys.stderr)
+            return 1
+        return 0
+
+
+@contextlib.contextmanager
+def _worker(clocks: dict[str, str]) -> Iterator[CpuClockScheduler | None]:
+    """The CPU-clock worker when a solver is on the CPU clock, else none."""
+    if "cpu" not in clocks.values():
+        yield None
+        return
+    with CpuClockScheduler() as worker:
+        yield worker
+
+
+def _conditions(clocks: dict[str, str], load: dict) -> str:
+    """The report's lines on its clock and the machine's load."""
+    on_cpu = [s for s, c in clocks.items() if c == "cpu"]
+    on_wall = [s for s, c in clocks.items() if c == "wall"]
+    if on_cpu:
+        said = (
+            f"Clock: cpu. {', '.join(on_cpu)} ran in a worker process whose clock is its own CPU time:"
+            f" {'their' if len(on_cpu) > 1 else 'its'} time limits and every time reported for"
+            f" {'them' if len(on_cpu) > 1 else 'it'} (solver time, time to proof, first"
+            " schedule) are CPU seconds of that process (wall seconds in the JSON's wall_s); HiGHS inside"
+            " the MIP still stops on its own wall clock, given what is left of the CPU budget"
+            " (components/bench/cpu_clock.py)."
+        )
+        if on_wall:
+            said += f" {', '.join(on_wall)}: wall clock (its own limit), beside it."
+    else:
+        said = "Clock: wall. Every time limit and every time reported is wall seconds."
+    start, end = (", ".join(f"{x:.2f}" for x in load[k]) for k in ("start", "end"))
+    return f"{said}\n\nMachine: {load['cores']} cores; load average (1, 5, 15 min) {start} at the start, {end} at the end.\n"
 
 
 def _by_size(runs: dict[str, list[Run]], every: dict[str, list[Run]]) -> str:
