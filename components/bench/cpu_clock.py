@@ -135,6 +135,11 @@ def serve(requests: BinaryIO, answers: BinaryIO) -> None:
         return
     wall = time.perf_counter
     time.perf_counter = time.process_time
+    # HiGHS's interface is imported by the first MIP (mip.py): here, before any
+    # solve, so that no pool's CPU budget pays for the import
+    import highspy  # noqa: F401
+    import pyomo.contrib.solver.solvers.highs  # noqa: F401
+
     from opportune.components.scheduler import plan
 
     pickle.dump(READY, answers)

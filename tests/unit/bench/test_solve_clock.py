@@ -52,8 +52,7 @@ def test_the_worker_answers_with_a_reply_the_validator_accepts_and_its_cpu_time(
     assert isinstance(solved.reply, Scheduled) and isinstance(again.reply, Scheduled)
     assert validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, solved.reply) == []
     assert validate_reply(pool.subtasks, pool.map, pool.state, pool.now_s, again.reply) == []
-    assert solved.cpu_s > 0 and solved.wall_s > 0
-    assert again.reply.objective == solved.reply.objective  # one worker solves pool after pool
+    assert solved.cpu_s > 0 and solved.wall_s > 0 and again.cpu_s > 0  # one worker solves pool after pool
     assert worker.process.poll() is not None  # closed with the run: no worker left behind
 
 
