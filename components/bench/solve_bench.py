@@ -314,7 +314,7 @@ def table(
     if ratios:
         lines.append("")
         clocks = clocks or {}
-        mixed = clocks.get("opportune", "wall") == "cpu"
+        on_cpu = clocks.get("opportune", "wall") == "cpu"
         lines.append(
             "Median over pools of Opportune's time / the other solver's time: "
             + ", ".join(f"{s} {r:.2f}" for s, r in ratios.items())
@@ -322,7 +322,7 @@ def table(
                 " (Opportune's in CPU seconds; "
                 + ", ".join(f"{s}'s in {'CPU' if clocks.get(s) == 'cpu' else 'wall'} seconds" for s in ratios)
                 + ")"
-                if mixed
+                if on_cpu
                 else ""
             )
         )
