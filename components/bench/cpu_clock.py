@@ -27,9 +27,10 @@ What the CPU clock does not cover, so it is said in every report
 - A loaded machine still slows the CPU work itself a little (shared caches,
   memory bandwidth, a core's other hyperthread): CPU seconds depend far less
   on the load than wall seconds, not at all is not claimed.
-- Reading the CPU clock is a system call, slower than ``perf_counter``;
-  the scheduler reads its clock every so many steps, so this costs it
-  a little of its budget.
+- Reading the CPU clock costs more than ``perf_counter`` (about 1 µs
+  against 0.05 µs on this machine); the scheduler reads its clock every so
+  many steps, so this costs it a little of its budget (under 1 % on pools
+  of 50 and 200 at 2 s).
 - CP-SAT and the other baselines stay in the bench's process on the wall
   clock (their own limits are wall seconds).
 
