@@ -16,7 +16,10 @@ message, it measures:
   map's travel time, which the built-in simulation takes exactly; and each
   task's mission time on both;
 - **the bridge's memory and CPU**: its process's resident set (now and peak,
-  /proc/<pid>/status) and CPU time (/proc/<pid>/stat) at the start and the end.
+  /proc/<pid>/status) and CPU time (/proc/<pid>/stat) at the start and the end;
+  and the simulated robot's CPU time, a share of one core over the run (a
+  robot that takes most of a core stalls on a busy machine, and at x60 a
+  second of stall is a minute of the mission).
 
 The machine's load (``os.getloadavg``) and its cores are written beside the
 figures; CPU time is the figure to trust on a loaded machine.  Results:
@@ -104,8 +107,12 @@ def _run(name: str, rooms: list[str], args: argparse.Namespace) -> Run:
     with Launch(_deployment(name, args.speed), robot=f"bench-ros2-{name}-{os.getpid()}", port=0, echo=None) as launch:
         assert launch.session is not None and launch.clock is not None
         bridge = next((p for p in launch.peers if p.name == "navigation"), None)
+        robot = next((p for p in launch.peers if p.name == "rosbot"), None)
+        wall0 = time.monotonic()
         if bridge is not None:
             out.process["start"] = _process(bridge.process.pid)
+        if robot is not None:
+            out.process["robot_start"] = _process(robot.process.pid)
         with Collector(launch.session, launch.keys, watched) as heard, Client(launch.robot, [launch.endpoint]) as client:
             for k, room in enumerate(rooms):
                 task = _submit(client, launch.clock.now_s(), room)
@@ -120,6 +127,9 @@ def _run(name: str, rooms: list[str], args: argparse.Namespace) -> Run:
                 print(f"  {name}: task {k + 1}/{len(rooms)} to {room}: {done or 'NOT over in time'}")
         if bridge is not None:
             out.process["end"] = _process(bridge.process.pid)
+        if robot is not None:
+            out.process["robot_end"] = _process(robot.process.pid)
+        out.process["wall_s"] = time.monotonic() - wall0
     return out
 
 
@@ -206,6 +216,7 @@ def _result(ros2: Run, sim: Run, args: argparse.Namespace, load: tuple[float, fl
     per_task = [a - b for a, b in zip(durations["ros2"], durations["sim"], strict=False)]
     after = os.getloadavg()
     start, end = ros2.process.get("start", {}), ros2.process.get("end", {})
+    robot_cpu_s = ros2.process.get("robot_end", {}).get("cpu_s", 0) - ros2.process.get("robot_start", {}).get("cpu_s", 0)
     return {
         "machine": {"cores": os.cpu_count(), "load_before": [round(x, 2) for x in load],
                     "load_after": [round(x, 2) for x in after]},  # fmt: skip
@@ -220,6 +231,8 @@ def _result(ros2: Run, sim: Run, args: argparse.Namespace, load: tuple[float, fl
             "move_overhead_wall_ms": _stats([1000 * x / args.speed for x in overhead]),
             "bridge": {"start": start, "end": end,
                        "cpu_s_per_move": round((end.get("cpu_s", 0) - start.get("cpu_s", 0)) / max(1, len(ros2.moves)), 3)},  # fmt: skip
+            "robot": {"cpu_s": round(robot_cpu_s, 2), "wall_s": round(ros2.process.get("wall_s", 0.0), 2),
+                      "core_share": round(robot_cpu_s / max(1e-9, ros2.process.get("wall_s", 0.0)), 3)},  # fmt: skip
         },
         "task_mission_s": {"ros2": _stats(durations["ros2"]), "sim": _stats(durations["sim"]),
                            "ros2_minus_sim": _stats(per_task)},  # fmt: skip
@@ -236,6 +249,7 @@ def _stats(values: Sequence[float]) -> dict[str, float | None]:
 def _markdown(r: dict[str, Any]) -> str:
     ros2, tasks, m = r["ros2"], r["task_mission_s"], r["machine"]
     b = ros2["bridge"]
+    robot = ros2.get("robot", {"cpu_s": None, "wall_s": None, "core_share": 0.0})
     lines = [
         f"# bench ros2: {r['moves']} GoTo tasks at x{r['speed']:g}",
         "",
@@ -263,6 +277,8 @@ def _markdown(r: dict[str, Any]) -> str:
         f"The bridge's process: {b['start'].get('rss_mib')} MiB resident at the start, {b['end'].get('rss_mib')} "
         f"MiB at the end (peak {b['end'].get('peak_rss_mib')} MiB), {b['end'].get('threads')} threads; "
         f"{b['cpu_s_per_move']} s of CPU per move.",
+        f"The simulated ROS 2 robot's process: {robot['cpu_s']} s of CPU in {robot['wall_s']} s of wall time "
+        f"({100 * robot['core_share']:.0f} % of a core).",
         "",
     ]
     return "\n".join(lines)

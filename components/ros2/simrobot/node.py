@@ -20,6 +20,15 @@ there); odometry goes out on every period.
 Its motion follows ROS time (``/clock`` with ``use_sim_time``, so a sped-up
 mission drives it sped up); it looks at the time and publishes on a steady
 wall-clock timer, as a real robot's drivers publish at their own rates.
+
+Its node spins on a single-threaded executor: rclpy's multi-threaded one
+polls while its workers run, and with a 100 Hz ``/clock``, a 50 Hz tick and
+the poses it took most of a core (95 % against 13 %, measured), enough on a
+busy two-core machine to stall the robot for a second of wall time, a minute
+of a mission at 60x.  The operations' services, which answer only after their
+duration, block a thread each; they are on a second node (``<name>_operations``,
+their names resolved by the robot's node, so ``~/`` names are the robot's) with
+an executor of its own, idle between calls.
 """
 
 from __future__ import annotations
@@ -39,7 +48,7 @@ from nav_msgs.msg import Odometry
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
@@ -75,23 +84,36 @@ class SimRobotNode:
         node.create_service(Trigger, "~/abort_goal", self._on_abort)
         node.create_service(Trigger, "~/lose_localization", self._on_lose)
         node.create_service(Trigger, "~/regain_localization", self._on_regain)
-        for service, behaviour in operations.items():
-            node.create_service(Trigger, service, self._operation(service, behaviour),
-                                callback_group=ReentrantCallbackGroup())  # fmt: skip
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         node.create_timer(TICK_S, self._tick, clock=steady)
         node.create_timer(config.pose_period_s, self._publish_pose, clock=steady)
-        self.executor = MultiThreadedExecutor(num_threads=2 + len(operations), context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(node)
-        self.thread = threading.Thread(target=self._spin, name="simrobot-executor", daemon=True)
+        self.thread = threading.Thread(target=self._spin, args=(self.executor,), name="simrobot-executor", daemon=True)
+        # the operations, each blocking a thread of its own for its duration (the robot goes on meanwhile)
+        self.operations_node: Any = None
+        self.operations_executor: Executor | None = None
+        self.operations_thread: threading.Thread | None = None
+        if operations:
+            self.operations_node = rclpy.create_node(f"{config.node_name}_operations", namespace=namespace or "/",
+                                                     context=self.context)  # fmt: skip
+            for service, behaviour in operations.items():
+                self.operations_node.create_service(Trigger, node.resolve_service_name(service),
+                                                    self._operation(service, behaviour),
+                                                    callback_group=ReentrantCallbackGroup())  # fmt: skip
+            self.operations_executor = MultiThreadedExecutor(num_threads=len(operations), context=self.context)
+            self.operations_executor.add_node(self.operations_node)
+            self.operations_thread = threading.Thread(target=self._spin, args=(self.operations_executor,),
+                                                      name="simrobot-operations", daemon=True)  # fmt: skip
+            self.operations_thread.start()
         self.thread.start()
 
     def ros_s(self) -> float:
         return float(self.node.get_clock().now().nanoseconds) * 1e-9
 
-    def _spin(self) -> None:
+    def _spin(self, executor: Executor) -> None:
         try:
-            self.executor.spin()
+            executor.spin()
         except ExternalShutdownException:
             pass
         except Exception:  # the context went while a thread of the executor waited: stopping anyway
@@ -143,7 +165,8 @@ class SimRobotNode:
 
     def _operation(self, service: str, behaviour: Any) -> Any:
         def serve(request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-            # on a thread of the executor's own (a reentrant group): the robot goes on meanwhile
+            # on a thread of the operations' executor (a reentrant group): the robot goes on meanwhile;
+            # the wait is on the robot's node's clock, ROS time (its /clock under use_sim_time)
             log.info("operation %s: %.0f s, then %s", service, behaviour.duration_s,
                      "success" if behaviour.succeed else "failure")  # fmt: skip
             if behaviour.duration_s > 0:
@@ -194,6 +217,10 @@ class SimRobotNode:
             self.odom_pub.publish(odom)
 
     def close(self) -> None:
+        if self.operations_executor is not None and self.operations_thread is not None:
+            self.operations_executor.shutdown(timeout_sec=5.0)
+            self.operations_thread.join(timeout=5.0)
+            self.operations_node.destroy_node()
         stop_node(self.executor, self.node, self.context, self.thread)
 
 
