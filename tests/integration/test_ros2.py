@@ -319,10 +319,12 @@ def test_the_demo_morning_on_the_ros2_robot_ends_as_on_the_built_in_simulation(d
     demo("ros2", ["--deployment", "ros2"])
     demo("sim", [])
     if runs["ros2"] != runs["sim"]:
-        # At 60x a second of wall time is a minute of the mission: a ROS 2 run whose make step ended
-        # 55 s late (DDS and /clock jitter of under a second) shed a task the plan no longer held
-        # (seen once in about eight runs).  What is checked is that the ROS 2 robot does the
-        # morning as the simulation does, so a differing run is run once more, and must match then.
+        # At 60x a second of wall time is a minute of the mission: a ROS 2 robot that stalls for a
+        # second drives a minute late, and the morning sheds a task the plan no longer holds.  The
+        # simulated robot's multi-threaded executor did that (most of a core; CI failed on it twice
+        # in a row); on a single thread it has not been seen, but a busy machine can still stall a
+        # process, so a differing run is run once more, and must match then.  What is checked is
+        # that the ROS 2 robot does the morning as the simulation does.
         first = summaries["ros2"]
         demo("ros2", ["--deployment", "ros2"], tag="-again")
         assert runs["ros2"] == runs["sim"], (runs, "first ROS 2 run:\n" + first, "again:\n" + summaries["ros2"])
