@@ -23,12 +23,12 @@ wall-clock timer, as a real robot's drivers publish at their own rates.
 
 Its node spins on a single-threaded executor: rclpy's multi-threaded one
 polls while its workers run, and with a 100 Hz ``/clock``, a 50 Hz tick and
-the poses it took most of a core (95 % against 13 %, measured), enough on a
-busy two-core machine to stall the robot for a second of wall time, a minute
-of a mission at 60x.  The operations' services, which answer only after their
-duration, block a thread each; they are on a second node (``<name>_operations``,
-their names resolved by the robot's node, so ``~/`` names are the robot's) with
-an executor of its own, idle between calls.
+the poses it took half a core and more (57 % against 11 % in ``opportune
+bench ros2``); the robot stalled for a second of wall time now and then,
+a minute of the mission at x60.  The operations' services, which answer only
+after their duration, block a thread each; they are on a second node
+(``<name>_operations``, their names resolved by the robot's node, so ``~/``
+names are the robot's) with an executor of its own, idle between calls.
 """
 
 from __future__ import annotations
