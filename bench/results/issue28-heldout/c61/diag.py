@@ -87,7 +87,7 @@ best = m.best[1]
 m.weight = [1] * m.n
 m._adopt(list(best))
 describe(m, "best order at the end")
-same = sum(1 for a, b in zip(best, planted) if a == b)
+same = sum(1 for a, b in zip(best, planted, strict=True) if a == b)
 print("places equal to the planted order:", same, "of", len(best))
 
 if os.environ.get("SIDE"):  # the stalled best and the planted route, place by place, with times
