@@ -44,6 +44,30 @@ os.environ["OPPORTUNE_DATA_DIR"] = tempfile.mkdtemp(prefix="opportune-test-datad
 POOLS = ROOT / "deploy" / "pools"
 T = TypeVar("T")
 
+# The suite runs on two pytest-xdist workers (pyproject.toml's addopts: -n 2 --dist loadgroup).
+# The tests of one group run one after another on one worker, never beside each other: the ROS 2
+# ones (rclpy nodes over Fast DDS; a demo morning at 60x that a second ROS 2 robot beside it
+# would slow), the browser ones (each a Chromium), and those on the installed package (whose
+# fixture, a wheel in a new environment, is then built once rather than once per worker).
+
+
+def worker_group(item: pytest.Item) -> str | None:
+    """The xdist group ``item`` runs in, if any."""
+    if item.get_closest_marker("ros2") is not None:
+        return "ros2"
+    if item.get_closest_marker("browser") is not None:
+        return "browser"
+    if "installed_venv" in getattr(item, "fixturenames", ()):
+        return "installed"
+    return None
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        group = worker_group(item)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+
 
 def until(
     what: str,
