@@ -27,12 +27,17 @@ from opportune.schemas.status import TaskStatus
 from tests.conftest import ROOT, close_and_show, until
 
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
-SPEED = 300  # a mission hour in 12 s; the scenarios' margins are a minute or more
+# A mission hour in 36 s.  The scenarios' margins are a minute or more: 0.6 s of wall time
+# here, time enough for a process another test's processes keep off a core (at 300x, 0.2 s,
+# the parcel_late scenario was cancelled for the lost minute in 2 of 6 runs beside two busy
+# loops; at 100x none of 6 were).
+SPEED = 100
 # The robot's real times lag its plan by the dispatch latency: the task layer
-# commands a subtask on its next 50 ms tick (15 mission seconds at this speed),
+# commands a subtask on its next 50 ms tick (5 mission seconds at this speed),
 # more on a loaded machine. A plan that meets a window's end exactly is executed
-# that much late; the executed trace is judged with this allowance.
-LATENESS_S = int(SPEED * 0.1)
+# that much late; the executed trace is judged with this allowance, in mission
+# seconds (30: what it was when the scenarios ran at 300x).
+LATENESS_S = 30
 TERMINAL = {"done", "cancelled", "rejected"}
 WATCHED = (topics.STATUS, topics.DECISIONS, topics.EVENTS, topics.STATE, topics.COMMAND)
 
