@@ -29,8 +29,8 @@ from tests.conftest import ROOT, close_and_show, until
 LAYERS = ROOT / "tests" / "fixtures" / "layers.toml"
 # A mission hour in 36 s.  The scenarios' margins are a minute or more: 0.6 s of wall time
 # here, time enough for a process another test's processes keep off a core (at 300x, 0.2 s,
-# the parcel_late scenario was cancelled for the lost minute in 2 of 6 runs beside two busy
-# loops; at 100x none of 6 were).
+# the parcel_late scenario was cancelled for the lost minute in 2 of 6 runs beside three busy
+# loops on this 2-core machine; at 100x in none of 6 beside four).
 SPEED = 100
 # The robot's real times lag its plan by the dispatch latency: the task layer
 # commands a subtask on its next 50 ms tick (5 mission seconds at this speed),
