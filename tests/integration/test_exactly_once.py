@@ -72,22 +72,6 @@ def test_retries_are_one_task_quotas_say_whose_and_tomorrow_is_on_the_buildings_
     assert _accepted(again) == first
     # Monday 09:00 CEST is 30 h 5 min after Sunday 01:55 CET (the night lost an hour)
     assert "-Mon 30 Mar 09:00 (mission " in again.stdout and "-30:05:00)" in again.stdout, again.stdout
-    # the building's clock went forward during the run: what status says is Madrid's time for its mission time
-    madrid.wait_for(r"times of day: mission 0:00 is 01:55:00 Europe/Madrid")
-    deadline = time.monotonic() + 60
-    while True:
-        status = run(env, "status")
-        m = re.match(r"robot it-once at (\d\d:\d\d) \(mission (\d+):(\d\d)\)", status.stdout)
-        assert m, status.stdout
-        minutes = int(m.group(2))
-        if minutes >= 7 or time.monotonic() > deadline:
-            break
-        time.sleep(2)
-    zone = ZoneInfo("Europe/Madrid")  # (an aware datetime's + is wall-clock arithmetic: add on the POSIX time)
-    origin = datetime(2026, 3, 29, 1, 55, tzinfo=zone).timestamp()
-    said = datetime.fromtimestamp(origin + minutes * 60 + int(m.group(3)), tz=zone)
-    assert minutes >= 7 and m.group(1) == f"{said:%H:%M}"
-    assert m.group(1).startswith("03:")  # 02:02 does not exist that night: it is 03:02 CEST
     # three command lines at once, one id
     procs = [subprocess.Popen([*OPPORTUNE, "submit", *GOTO, "--window", "20000:40000", "--no-wait", "--request-id", "once-2"],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(3)]  # fmt: skip
@@ -122,3 +106,22 @@ def test_retries_are_one_task_quotas_say_whose_and_tomorrow_is_on_the_buildings_
     assert {rid: held[rid] for rid in ("once-1", "once-2", "once-3", "once-4")} == dict.fromkeys(
         ("once-1", "once-2", "once-3", "once-4"), 1), pool  # fmt: skip
     assert len(pool) == 5  # and Bob's: nothing else was made
+
+    # the building's clock went forward during the run: what status says is Madrid's time for its
+    # mission time (checked last: at 20x the mission is about 7 minutes in by now, so the wait for
+    # it, 15 s of wall time when this came first, is short or none)
+    madrid.wait_for(r"times of day: mission 0:00 is 01:55:00 Europe/Madrid")
+    deadline = time.monotonic() + 60
+    while True:
+        status = run(env, "status")
+        m = re.match(r"robot it-once at (\d\d:\d\d) \(mission (\d+):(\d\d)\)", status.stdout)
+        assert m, status.stdout
+        minutes = int(m.group(2))
+        if minutes >= 7 or time.monotonic() > deadline:
+            break
+        time.sleep(2)
+    zone = ZoneInfo("Europe/Madrid")  # (an aware datetime's + is wall-clock arithmetic: add on the POSIX time)
+    origin = datetime(2026, 3, 29, 1, 55, tzinfo=zone).timestamp()
+    said = datetime.fromtimestamp(origin + minutes * 60 + int(m.group(3)), tz=zone)
+    assert minutes >= 7 and m.group(1) == f"{said:%H:%M}"
+    assert m.group(1).startswith("03:")  # 02:02 does not exist that night: it is 03:02 CEST

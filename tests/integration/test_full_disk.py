@@ -15,7 +15,8 @@ and the task layer's pool:
 - the task layer's log says so once (no traceback, no line per request).
 
 Needs root (``unshare -m`` and ``mount -t tmpfs``): skipped, saying why, where
-that is not possible.  It prints its figures (``pytest -s`` shows them).
+that is not possible.  It prints its figures (``pytest -n 0 -s`` shows them: the test in this
+process, not on a worker).
 """
 
 from __future__ import annotations
