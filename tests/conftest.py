@@ -44,7 +44,37 @@ os.environ["OPPORTUNE_DATA_DIR"] = tempfile.mkdtemp(prefix="opportune-test-datad
 POOLS = ROOT / "deploy" / "pools"
 T = TypeVar("T")
 
-# The suite runs on two pytest-xdist workers (pyproject.toml's addopts: -n 2 --dist loadgroup).
+# The suite runs on two pytest-xdist workers (pyproject.toml's addopts: -n auto --dist loadgroup,
+# and the number here).  The slow tests wait on real processes in real time (alone, the whole
+# suite kept half of one core busy), so two of them at once take about half the time; the fast
+# tier is all computation, which two workers on this 2-core machine did more slowly than one
+# process (117 s against 84 s: two busy processes share what the cores give), so a run that
+# leaves the slow tests out runs here, in this process.
+SLOW_MARKS = ({"slow"}, {"slow", "ros2"}, {"slow", "browser"}, {"slow", "ros2", "browser"})
+
+
+def _selects_slow_tests(markexpr: str) -> bool:
+    """Whether ``-m markexpr`` keeps any test marked slow (an empty one keeps them all)."""
+    if not markexpr.strip():
+        return True
+    try:
+        from _pytest.mark.expression import Expression  # pytest's own reading of -m
+
+        expression = Expression.compile(markexpr)
+        return any(expression.evaluate(lambda name, /, marks=marks, **_: name in marks) for marks in SLOW_MARKS)
+    except Exception:  # an expression this reading does not know: as if it kept them
+        return True
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None  # the person's own number, which pytest-xdist reads
+    if not _selects_slow_tests(config.option.markexpr or ""):
+        return 0
+    return 2 if len(os.sched_getaffinity(0)) >= 2 else 0
+
+
 # The tests of one group run one after another on one worker, never beside each other: the ROS 2
 # ones (rclpy nodes over Fast DDS; a demo morning at 60x that a second ROS 2 robot beside it
 # would slow), the browser ones (each a Chromium), and those on the installed package (whose
