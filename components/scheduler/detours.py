@@ -18,6 +18,10 @@ here in turn:
   and its delivery done in the wait), alone or with one of the subtasks near
   the wait moved out of its way;
 - *the places up to it reordered exactly* (:mod:`.reorder`);
+- last, at a stall of all of those, *a chain put together further back*: the
+  chains of the cool-downs overshot near the violation (beside a broken window,
+  those within ``WIDE`` places of it) also just before the robot's longest
+  waits up to ``3 * ROOM`` places before their first step (:meth:`Detours._step_back`);
 
 and at a local optimum of all of them the *breakout*: each subtask still
 violated weighs one more (the penalty approach's adaptive weights), or, every
@@ -37,6 +41,7 @@ from typing import TYPE_CHECKING
 from .problem import Problem
 from .reorder import window_orders
 
+WINDOW = 1 << 48  # a window unit broken, in the search's scores (feasible._WINDOW)
 FAR = 10**7  # travel where there is no path: an order using it is as late as can be
 ROOM = 12  # how many places before a violation are tried for "make room", or as loose ones
 TRIED = 4  # violations tried in turn before the order is shaken
@@ -104,12 +109,16 @@ class Detours:
 
         def _turn_cool_rank(self) -> None: ...
 
+        def _overshot(self, r: int) -> bool: ...
 
-    def _compacted(self, k: int) -> list[tuple[list[int], int, int]]:
+
+    def _compacted(self, k: int, back: bool = False) -> list[tuple[list[int], int, int]]:
         """The chain of ``k`` (what it depends on, back to the first, and what depends on
         those) put together, one step right after the other, at each place from a few
         before its first step to where its last one is: a drink made and handed over at
-        once, when the subtasks between them overshoot its cool-down."""
+        once, when the subtasks between them overshoot its cool-down; with ``back``, also
+        just before the ``_WAITS`` places further back (up to ``3 * ROOM`` before its first
+        step) where the robot waits longest."""
         root = k
         while self.dep[root] is not None:
             root = self.dep[root]  # type: ignore[assignment]
@@ -124,8 +133,13 @@ class Detours:
         inside = set(chain)
         rest = [x for x in self.order if x not in inside]
         a, b = self.pos[chain[0]], self.pos[chain[-1]]
+        places = set(range(max(0, a - 2 * _NEAR), min(len(rest), b - len(chain) + 1) + 1))
+        if back:
+            order, idle_of = self.order, self.idle_of
+            further = range(max(1, a - 3 * ROOM), max(1, a - 2 * _NEAR))
+            places.update(sorted(further, key=lambda x: idle_of[order[x - 1]] - idle_of[order[x]])[:_WAITS])
         out = []
-        for q in range(max(0, a - 2 * _NEAR), min(len(rest), b - len(chain) + 1) + 1):
+        for q in sorted(places):
             cand = rest[:q] + chain + rest[q:]
             out.append((cand, min(a, q), max(b, q + len(chain) - 1)))
         return out
@@ -158,6 +172,37 @@ class Detours:
             k = order[r]
             if self.dep[k] is not None or self.dependents[k]:
                 for cand, first, last in self._compacted(k):
+                    count += 1
+                    if count & 15 == 0:
+                        yield  # where the search may pause (run)
+                    score = self._try(cand, first, last, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+        return self._take(found)
+
+    def _step_back(self) -> Steps:
+        """At a stall (no other move lowers the score: before the breakout's weights or a
+        shake): the chains of the cool-downs overshot within ``WIDE`` places of a violation
+        (its own, and while a window is broken, those beside it, which the moves near a
+        broken window never look at) put together near them or in one of the robot's long
+        waits further back (:meth:`_compacted` with ``back``).  A chain spread through a
+        tight stretch fits, done at once, in a wait no step reaches (chains-100-61: the wait
+        14 places before its first step).  Offered at every descent, it took steps the near
+        moves would have taken and led other pools' cool-downs into worse basins
+        (bench/results/issue28-heldout/c61/); offered here, it only replaces a breakout."""
+        order, n = self.order, self.n
+        found: Found = None
+        limit = self.score
+        count = 0
+        seen: set[int] = set()
+        for r in self._violations(2):
+            near = range(max(0, r - WIDE), min(n, r + WIDE + 1)) if self.viol[r] >= WINDOW else (r,)
+            for x in near:
+                k = order[x]
+                if k in seen or not self._overshot(x):
+                    continue
+                seen.add(k)
+                for cand, first, last in self._compacted(k, back=True):
                     count += 1
                     if count & 15 == 0:
                         yield  # where the search may pause (run)

@@ -21,8 +21,8 @@ every shift and swap of the subtasks near a violation is tried, then the
 moves that reach further, and at a local optimum of all of them the search
 breaks out with adaptive weights, as the penalty approach does: those are
 :mod:`.detours` (a loose subtask moved to a wait, an ejection chain, the
-chain put together, an exact reorder of a few places, the breakout's weights
-and shakes), of which :class:`Mender` is the subclass that scores and times.
+chain put together, an exact reorder of a few places, last a chain put
+together in a long wait further back, the breakout's weights and shakes), of which :class:`Mender` is the subclass that scores and times.
 The breakout's cadence is kept here (:meth:`Mender.run`): each local optimum
 weighs the subtasks still violated one more and the descent goes on from the
 same order; every ``_WEIGHINGS``-th one with no new best (judged unweighted)
@@ -77,7 +77,7 @@ import random
 import time
 from collections.abc import Sequence
 
-from .detours import FAR, ROOM, TRIED, WIDE, Detours, Steps, far
+from .detours import FAR, ROOM, TRIED, WIDE, WINDOW, Detours, Steps, far
 from .problem import Problem
 from .timing import earliest_times
 
@@ -87,7 +87,7 @@ _NO_ROOM = 1 << 60  # no bound known on how much later a make step may end
 # still be met (earliest_times decides, once no window is broken); counted
 # alike, the search spent its time on cool-downs that needed no mending (a
 # pool's own planted route scored 26 units "late" so).
-_WINDOW = 1 << 48  # above any cool-down overshot, at any weight
+_WINDOW = WINDOW  # above any cool-down overshot, at any weight
 _BEFORE = 3  # how many places before where its window opens a subtask moved earlier may go
 _SHAKES_ON_SLACK = 3  # shakes on cool-downs alone before they are counted in full
 # Breakout (the penalty approach's adaptive weights, detours.py): at a local
@@ -650,7 +650,10 @@ class Mender(Detours):
     def _descend(self) -> Steps:
         """The moves in turn, from those near a violation to the detours; True once one lowers
         the score (and is taken), False at a local optimum of all of them."""
-        for step in (self._step, self._step_wide, self._step_far, self._step_insert, self._step_reorder):
+        # the chain put together further back last: offered at every descent, it took steps
+        # the near moves would have taken (bench/results/issue28-heldout/stuck/at-stall.md)
+        steps = (self._step, self._step_wide, self._step_far, self._step_insert, self._step_reorder, self._step_back)
+        for step in steps:
             if (yield from step()):
                 return True
         return False

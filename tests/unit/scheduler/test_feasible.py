@@ -397,3 +397,52 @@ def test_an_ejection_chain_does_a_small_job_in_the_robots_wait():
     mended = mender.run(time.perf_counter() + 10)
     assert mended is not None
     assert validate(subtasks, building, state, 0, entries_of(p, mended)) == []
+
+
+# chains-100-61's best order where the search stalled for 4 CPU s before (seed 0, at its first shake):
+# one window broken (j31s1, 1 unit late) and the drink-like chain j9 spread through the tight stretch
+_STALLED_100_61 = """
+j20s0 j20s1 j16s0 j20s2 j30s0 j30s1 j16s1 j35s0 j35s1 j35s2 j35s3 j34s0 j28s0 j28s1 j13s0 j25s0
+j13s1 j25s1 j25s2 j8s0 j8s1 j12s0 j12s1 j1s0 j1s1 j4s0 j4s1 j4s2 j18s0 j18s1 j23s0 j23s1 j23s2
+j29s0 j29s1 j15s0 j15s1 j15s2 j15s3 j17s0 j17s1 j33s0 j29s2 j21s0 j21s1 j7s0 j10s0 j36s0 j36s1
+j33s1 j24s0 j5s0 j5s1 j10s1 j32s0 j37s0 j37s1 j19s0 j19s1 j6s0 j10s2 j6s1 j22s0 j22s1 j28s2
+j27s0 j27s1 j27s2 j22s2 j5s2 j24s1 j11s0 j3s0 j11s1 j26s0 j0s0 j3s1 j26s1 j0s1 j9s0 j31s0 j36s2
+j38s0 j31s1 j7s1 j9s1 j7s2 j8s2 j7s3 j14s0 j32s1 j32s2 j14s1 j32s3 j18s2 j14s2 j2s0 j14s3 j0s2
+j9s2
+"""
+
+
+def test_a_chain_spread_through_a_tight_stretch_is_put_together_in_a_wait_further_back_at_a_stall():
+    """chains-100-61 (bench/results/issue28-heldout/chains-100-61.md): while a window is broken
+    the search looks at windows only, and the chain whose Prepare (j9s1) sits in the tight
+    stretch after it, overshooting its cool-down, was never put together; its place is the
+    robot's wait before j27s0, 14 places before the chain's first step, out of the near moves'
+    reach.  At the stall (no other move lowers the score) the search puts it there (the
+    cool-downs' score lowers, the window stays) before any breakout, and goes on to a schedule
+    without a shake."""
+    pool, p = _route_problem("chains", 100, 61)
+    ids = {s.id: k for k, s in enumerate(p.subtasks)}
+    order = [ids[x] for x in _STALLED_100_61.split()]
+    mender = Mender(p, [order])
+    window = 1 << 48
+    late = mender._violations(4)
+    assert [p.subtasks[mender.order[r]].id for r in late] == ["j31s1"] and mender.raw[0] // window == 1
+    chain = [ids["j9s0"], ids["j9s1"], ids["j9s2"]]
+    assert mender.pos[chain[0]] - mender.pos[ids["j27s0"]] > 12, "further back than the near moves go"
+    others = (mender._step, mender._step_wide, mender._step_far, mender._step_insert, mender._step_reorder)
+    for _ in range(20):  # the other moves to their local optimum (a sideways step or two, the cost lower)
+        if not any(_finished(step()) for step in others):
+            break
+    else:
+        raise AssertionError("no stall of the other moves")
+    assert mender.raw[0] // window == 1 and [p.subtasks[mender.order[r]].id for r in mender._violations(4)] == ["j31s1"]
+    assert mender.pos[chain[1]] - mender.pos[chain[0]] > 3, "the chain still spread at the stall"
+    before, weights = mender.raw, list(mender.weight)
+    assert _finished(mender._descend()), "the stall's own move lowers it, before any breakout"
+    assert mender.weight == weights and mender.shakes == 0
+    assert mender.raw < before and mender.raw[0] // window == 1, "the cool-downs lowered, the window kept"
+    at = mender.pos[chain[0]]
+    assert [mender.pos[k] for k in chain] == [at, at + 1, at + 2] and mender.order[at + 3] == ids["j27s0"]
+    mended = mender.run(time.perf_counter() + 30)
+    assert mended is not None and mender.shakes == 0
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
