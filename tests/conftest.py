@@ -46,10 +46,11 @@ T = TypeVar("T")
 
 # The suite runs on two pytest-xdist workers (pyproject.toml's addopts: -n auto --dist loadgroup,
 # and the number here).  The slow tests wait on real processes in real time (alone, the whole
-# suite kept half of one core busy), so two of them at once take about half the time; the fast
-# tier is all computation, which two workers on this 2-core machine did more slowly than one
-# process (117 s against 84 s: two busy processes share what the cores give), so a run that
-# leaves the slow tests out runs here, in this process.
+# suite kept half of one core busy), so two of them at once take about half the time.  The fast
+# tier is all computation, and two workers on this 2-core machine gained it nothing (110, 117
+# and 102 s against 84 and 108 s in one process, each pair back to back beside another
+# engineer's benchmark): a run that leaves the slow tests out runs here, in this process, as
+# before, where -s and a debugger work.
 SLOW_MARKS = ({"slow"}, {"slow", "ros2"}, {"slow", "browser"}, {"slow", "ros2", "browser"})
 
 
