@@ -44,8 +44,8 @@ os.environ["OPPORTUNE_DATA_DIR"] = tempfile.mkdtemp(prefix="opportune-test-datad
 POOLS = ROOT / "deploy" / "pools"
 T = TypeVar("T")
 
-# The suite runs on two pytest-xdist workers (pyproject.toml's addopts: -n auto --dist loadgroup,
-# and the number here).  The slow tests wait on real processes in real time (alone, the whole
+# With `-n auto` the suite runs on two pytest-xdist workers (the number here; pyproject.toml's
+# addopts add --dist loadgroup; one process is the default, README says why).  The slow tests wait on real processes in real time (alone, the whole
 # suite kept half of one core busy), so two of them at once take about half the time.  The fast
 # tier is all computation, and two workers on this 2-core machine gained it nothing (110, 117
 # and 102 s against 84 and 108 s in one process, each pair back to back beside another
