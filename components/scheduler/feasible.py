@@ -25,9 +25,10 @@ chain put together, an exact reorder of a few places, last a chain put
 together in a long wait further back, the breakout's weights and shakes), of which :class:`Mender` is the subclass that scores and times.
 The breakout's cadence is kept here (:meth:`Mender.run`): each local optimum
 weighs the subtasks still violated one more and the descent goes on from the
-same order; every ``_WEIGHINGS``-th one with no new best (judged unweighted)
-the weights go back to one and the best order is shaken, more the longer the
-stall.
+same order; every ``_WEIGHINGS``-th one with no lower violation (judged
+unweighted; a lower cost at the same violation is the new best but the stall
+goes on) the weights go back to one and the best order is shaken, more the
+longer the stall.
 
 Each move is timed from its first changed place only (:meth:`Mender._try`,
 nine tenths of the search's time, with the timing of one place written out in
@@ -173,7 +174,7 @@ class Mender(Detours):
         self.order: list[int] = []
         self.score = (0, 0)  # (weighted violation, cost): what the moves descend
         self.raw = (0, 0)  # (violation, cost) unweighted: what the best is judged by
-        self.stuck = 0  # local optima since the last new best
+        self.stuck = 0  # local optima since the best's violation was last lowered
         self.paused: Steps | None = None  # the moves tried in turn, paused at the deadline
         self.shakes = 0
         starts = [list(o) for o in orders if len(o) == n and len(set(o)) == n] or [list(range(n))]
@@ -663,9 +664,13 @@ class Mender(Detours):
         self.cool_rank = 1 if self.cool_rank == _WINDOW else _WINDOW
 
     def _keep(self) -> None:
+        """A better order is the best; only a lower violation ends the stall: a cost lowered
+        at the same violation set the shakes' size and the weighings' cadence back while the
+        violation stayed where it was (day-200-54: shakes grown to 7 began again at 2)."""
         if self.raw < self.best[0]:
+            if self.raw[0] < self.best[0][0]:
+                self.stuck = 0
             self.best = (self.raw, list(self.order))
-            self.stuck = 0
 
     def run(self, deadline: float) -> list[int] | None:
         """Search until a schedule or the deadline; resumable."""

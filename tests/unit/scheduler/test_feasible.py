@@ -446,3 +446,46 @@ def test_a_chain_spread_through_a_tight_stretch_is_put_together_in_a_wait_furthe
     mended = mender.run(time.perf_counter() + 30)
     assert mended is not None and mender.shakes == 0
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
+
+
+# day-200-54's best order where the search stalls on every seed (at its first shake): j2s0 and
+# j143s0 late (5 window units), j43s0 done inside the tight run, five subtasks with the whole day
+# for a window at the route's start (bench/results/issue28-heldout/day54/day-200-54.md)
+_STALLED_200_54 = """
+j144s0 j65s0 j85s0 j85s1 j115s0 j68s0 j58s0 j21s0 j17s0 j140s0 j54s0 j129s0 j108s0 j43s0 j75s0 j75s1
+j112s0 j2s0 j143s0 j13s0 j134s0 j26s0 j37s0 j123s0 j37s1 j37s2 j142s0 j146s0 j100s0 j34s0 j62s0
+j52s0 j63s0 j27s0 j73s0 j33s0 j148s0 j148s1 j49s0 j117s0 j49s1 j77s0 j77s1 j64s0 j1s0 j70s0 j70s1
+j23s0 j116s0 j136s0 j82s0 j59s0 j25s0 j95s0 j6s0 j41s0 j151s0 j150s0 j7s0 j120s0 j7s1 j11s0 j10s0
+j89s0 j111s0 j111s1 j5s0 j18s0 j107s0 j38s0 j141s0 j22s0 j22s1 j102s0 j102s1 j91s0 j91s1 j31s0 j84s0
+j16s0 j128s0 j147s0 j132s0 j149s0 j35s0 j57s0 j57s1 j125s0 j115s1 j87s0 j113s0 j0s0 j46s0 j51s0
+j138s0 j50s0 j50s1 j80s0 j30s0 j14s0 j19s0 j3s0 j103s0 j97s0 j97s1 j8s0 j121s0 j132s1 j15s0 j71s0
+j133s0 j74s0 j110s0 j127s0 j127s1 j44s0 j139s0 j29s0 j96s0 j96s1 j67s0 j67s1 j83s0 j76s0 j128s1
+j118s0 j118s1 j72s0 j66s0 j124s0 j106s0 j45s0 j42s0 j23s1 j40s0 j109s0 j139s1 j92s0 j81s0 j40s1
+j55s0 j106s1 j80s1 j137s0 j38s1 j78s0 j38s2 j122s0 j56s0 j38s3 j47s0 j105s0 j98s0 j4s0 j79s0 j32s0
+j32s1 j20s0 j12s0 j86s0 j133s1 j36s0 j36s1 j114s0 j114s1 j114s2 j72s1 j88s0 j88s1 j61s0 j61s1 j104s0
+j60s0 j130s0 j145s0 j135s0 j42s1 j131s0 j28s0 j94s0 j28s1 j119s0 j131s1 j68s1 j94s1 j99s0 j24s0
+j53s0 j101s0 j9s0 j48s0 j93s0 j39s0 j69s0 j90s0 j116s1 j82s1 j126s0 j147s1 j45s1
+"""
+
+
+def test_a_lower_cost_at_the_same_violation_is_the_best_but_does_not_end_the_stall():
+    """At day-200-54's stall a shift lowers the cost and keeps the violation (j62s0 one place
+    later): the order is the new best, but the stall goes on (the shakes' size and the
+    weighings' cadence with it), as the violation did not move; a lower violation ends it."""
+    pool, p = _route_problem("day", 200, 54)
+    ids = {s.id: k for k, s in enumerate(p.subtasks)}
+    order = [ids[x] for x in _STALLED_200_54.split()]
+    mender = Mender(p, [order])
+    stalled = mender.raw
+    assert mender.pos[ids["j62s0"]] == 30
+    cheaper, _, _ = mender._moved(order, 30, 30, 31)
+    mender.stuck = 13
+    mender._adopt(cheaper)
+    assert mender.raw[0] == stalled[0] and mender.raw[1] < stalled[1]
+    mender._keep()
+    assert mender.best == (mender.raw, cheaper)
+    assert mender.stuck == 13, "the violation stayed: still the same stall"
+    mender._adopt(_known_order(pool, p))
+    assert mender.raw[0] < stalled[0]
+    mender._keep()
+    assert mender.stuck == 0 and mender.best[1] == _known_order(pool, p)
