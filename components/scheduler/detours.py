@@ -22,6 +22,10 @@ here in turn:
   chains of the cool-downs overshot near the violation (beside a broken window,
   those within ``WIDE`` places of it) also just before the robot's longest
   waits up to ``3 * ROOM`` places before their first step (:meth:`Detours._step_back`);
+- and once per stall of the violation, where a window is truly broken, *an
+  exchange*: a subtask of the run before it put in the place of a loose one
+  further back, that one moved to a long wait after the violation, with the
+  best shift near the violation after it (:meth:`Detours._step_exchange`);
 
 and at a local optimum of all of them the *breakout*: each subtask still
 violated weighs one more (the penalty approach's adaptive weights), or, every
@@ -56,6 +60,7 @@ _REORDER = 10  # the places up to a violation reordered exactly (reorder.py)
 # _HEAVIEST, so that the moves trading its lateness for its lighter neighbours'
 # become descents
 _HEAVIEST = 64
+_EXCHANGES = 6  # the best exchanges followed by a shift (_step_exchange)
 
 Found = tuple[tuple[int, int], list[int]] | None  # the best candidate so far: (its score, its order)
 # A step of the search: it yields where it may pause (the caller checks the time there and
@@ -80,6 +85,9 @@ class Detours:
     dependents: list[list[int]]
     lo: list[int]
     hi: list[int]
+    by: list[int]
+    lowered: int  # how many times the best's violation was lowered (feasible.Mender._keep)
+    exchanged: int  # the value of ``lowered`` when the exchange was last tried
     work: list[int]
     floor: list[int]  # by subtask: its least end (its window opening, or its ready time)
     weight: list[int]
@@ -209,6 +217,84 @@ class Detours:
                     score = self._try(cand, first, last, limit)
                     if score is not None:
                         found, limit = (score, cand), score
+        return self._take(found)
+
+    def _step_exchange(self) -> Steps:
+        """At a stall with a window broken and the weights at one: a subtask of the run before
+        the violation put in the place of a loose subtask further back, that one moved to one of
+        the robot's longest waits after the violation (or the end); the best few of those
+        exchanges, each alone or with the best shift near the violation after it, taken if
+        together they lower the score (day-200-54: neither lowers it alone).  Tried once per
+        stall of the violation (until the best's violation is lowered again): offered at each
+        breakout round's first local optimum, it cost time on pools near their limit where it
+        found nothing (bench/results/issue28-heldout/stall-viol/README.md)."""
+        order, n, ends, hi = self.order, self.n, self.ends, self.hi
+        found: Found = None
+        limit = self.score
+        if max(self.weight) > 1 or self.exchanged == self.lowered:
+            return False
+        self.exchanged = self.lowered  # once per stall of the violation: it costs where it finds nothing
+        idle_of, dep, dependents = self.idle_of, self.dep, self.dependents
+        every = (1 << 62, 1 << 62)
+        count = 0
+        for r in self._violations(1):
+            k = order[r]
+            if not (ends[r] > hi[k] or ends[r] - self.work[k] > self.by[k]):
+                continue
+            waits = sorted(range(r + 1, n), key=lambda q: idle_of[order[q - 1]] - idle_of[order[q]])[:_WAITS]
+            start = max(0, r - 3 * ROOM)
+            loose = sorted(range(start, r), key=lambda a: ends[a] - hi[order[a]])[:ROOM]
+            stage = []
+            for xp in range(max(start, r - WIDE), r):
+                x = order[xp]
+                if dep[x] is not None or dependents[x]:
+                    continue
+                for a in loose:
+                    y = order[a]
+                    if a >= xp or dep[y] is not None or dependents[y] or self.lo[x] > ends[a]:
+                        continue
+                    pair = None
+                    for w in [*waits, n]:
+                        cand = list(order)
+                        cand[a] = x
+                        del cand[xp]
+                        cand.insert(w - 1, y)
+                        last = min(n - 1, w)
+                        count += 1
+                        if count & 15 == 0:
+                            yield  # where the search may pause (run)
+                        score = self._try(cand, a, last, every)
+                        if score is not None and (pair is None or score < pair[0]):
+                            pair = (score, cand, a, last)  # the best wait for y, per exchange
+                    if pair is not None:
+                        stage.append(pair)
+            stage.sort(key=lambda c: c[0])
+            for score0, cand0, f0, l0 in stage[:_EXCHANGES]:
+                if score0 < limit:
+                    found, limit = (score0, cand0), score0
+                where = {z: i for i, z in enumerate(cand0)}
+                for b in range(max(0, r - WIDE), min(n, r + WIDE + 1)):
+                    z = cand0[b]
+                    # z to place q of the order without it: after its dependency, before its dependants
+                    low, high = 0, n - 1
+                    dz = dep[z]
+                    if dz is not None:
+                        i = where[dz]
+                        low = (i if i < b else i - 1) + 1
+                    for j in dependents[z]:
+                        i = where[j]
+                        high = min(high, i if i < b else i - 1)
+                    rest = cand0[:b] + cand0[b + 1 :]
+                    for q in range(max(low, b - WIDE), min(high, b + WIDE) + 1):
+                        if q == b:
+                            continue
+                        c2 = rest[:q] + [z] + rest[q:]
+                        count += 1
+                        if count & 15 == 0:
+                            yield  # where the search may pause (run)
+                        score = self._try(c2, min(f0, b, q), max(l0, b, q), limit)
+                        if score is not None:
+                            found, limit = (score, c2), score
         return self._take(found)
 
     def _tight_run(self, r: int) -> range:

@@ -177,6 +177,8 @@ class Mender(Detours):
         self.stuck = 0  # local optima since the best's violation was last lowered
         self.paused: Steps | None = None  # the moves tried in turn, paused at the deadline
         self.shakes = 0
+        self.lowered = 0
+        self.exchanged = -1
         starts = [list(o) for o in orders if len(o) == n and len(set(o)) == n] or [list(range(n))]
         scored = []
         for o in starts:
@@ -653,7 +655,7 @@ class Mender(Detours):
         the score (and is taken), False at a local optimum of all of them."""
         # the chain put together further back last: offered at every descent, it took steps
         # the near moves would have taken (bench/results/issue28-heldout/stuck/at-stall.md)
-        steps = (self._step, self._step_wide, self._step_far, self._step_insert, self._step_reorder, self._step_back)
+        steps = (self._step, self._step_wide, self._step_far, self._step_insert, self._step_reorder, self._step_back, self._step_exchange)
         for step in steps:
             if (yield from step()):
                 return True
@@ -669,6 +671,7 @@ class Mender(Detours):
         violation stayed where it was (day-200-54: shakes grown to 7 began again at 2)."""
         if self.raw < self.best[0]:
             if self.raw[0] < self.best[0][0]:
+                self.lowered += 1
                 self.stuck = 0
             self.best = (self.raw, list(self.order))
 
@@ -737,6 +740,7 @@ class Mender(Detours):
         self._adopt(list(best))
         self.best = (self.raw, list(self.order))
         self.stuck = 0
+        self.lowered += 1
 
     def _blamed(self, order: list[int]) -> list[int]:
         """The deliveries of ``order`` whose make steps the earliest times delay (as

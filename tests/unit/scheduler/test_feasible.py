@@ -489,3 +489,27 @@ def test_a_lower_cost_at_the_same_violation_is_the_best_but_does_not_end_the_sta
     assert mender.raw[0] < stalled[0]
     mender._keep()
     assert mender.stuck == 0 and mender.best[1] == _known_order(pool, p)
+
+
+def test_a_tight_subtask_takes_a_loose_ones_place_at_the_start_when_the_search_is_stuck():
+    """day-200-54: no single move lowers the stalled order; j43s0 (window [9, 125]) put in the place of
+    j65s0 (the whole day for a window, at place 1), that one in a wait after the violation, makes it
+    later (7 window units), and j112s0 moved back before j75s0 then keeps every window.  The search,
+    stuck, tries the exchange with the best shift after it, and goes on to a schedule with no shake."""
+    pool, p = _route_problem("day", 200, 54)
+    ids = {s.id: k for k, s in enumerate(p.subtasks)}
+    order = [ids[x] for x in _STALLED_200_54.split()]
+    mender = Mender(p, [order])
+    window = 1 << 48
+    assert [p.subtasks[mender.order[r]].id for r in mender._violations(4)] == ["j2s0"]
+    assert mender.raw[0] // window == 5
+    for step in (mender._step, mender._step_wide, mender._step_far, mender._step_insert, mender._step_reorder,
+                 mender._step_back):  # fmt: skip
+        assert not _finished(step()), f"{step.__name__}: a stall, no other move lowers the score"
+    assert mender.order == order
+    assert _finished(mender._descend()), "the exchange and a shift after it lower the score"
+    assert mender.raw[0] < window, "every window kept"
+    assert mender.pos[ids["j43s0"]] == 1 and mender.pos[ids["j65s0"]] > 17
+    mended = mender.run(time.perf_counter() + 30)
+    assert mended is not None and mender.shakes == 0
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []

@@ -1,8 +1,7 @@
 #!/bin/sh
-# The installed tree against main
-# (/tmp/stk-main: git archive main components), interleaved pool by pool, CPU seconds
-# (../../issue28-speed/ab.py), nice.  From the worktree's root:
-#   bench/results/issue28-heldout/stuck/ab.sh OUT PART
+# The installed tree against main (BEFORE, default /tmp/ss-main: git archive main components),
+# interleaved pool by pool, CPU seconds (../../issue28-speed/ab.py), nice.  From the worktree's root:
+#   bench/results/issue28-heldout/stall-viol/ab.sh OUT PART
 #   PART: 100 (second generator, seeds 0-71, 1 s), 200 (seeds 0-71, 2 s), tsptw (2 s),
 #         gen (the first generator's sets as `opportune bench solve` runs them: C and large
 #         at 1 s, wide 20-100 at 1 s and 200 at 2 s)
