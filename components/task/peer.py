@@ -164,6 +164,11 @@ class TaskPeer(Layer):
         link.receive(STATE, self.on_state)
         link.watch(ROBOT, self.on_robot)
         link.watch(SCHEDULER, self.on_scheduler)
+        # Whether this peer has ever heard the scheduler's token: a solve that
+        # nothing serves then says whether the scheduler is unheard here (not
+        # running, or no link between the two peers: docs/zenoh.md) or heard
+        # while its srv/solve is not.
+        self.scheduler_heard = False
 
     def start(self, now: float) -> None:
         """Once the mission clock is known: open this mission's journal and take
@@ -225,6 +230,7 @@ class TaskPeer(Layer):
 
     def on_scheduler(self, present: bool, key: str) -> None:
         now = self.rt.now_s()
+        self.scheduler_heard |= present
         log.info("%s %s", key.rsplit("/", 1)[-1], "is alive" if present else "is gone")
         self.core.on_scheduler(present, now)
         self._flush(now)
@@ -235,9 +241,16 @@ class TaskPeer(Layer):
             self.link.publish(SOLVE_REPLIES, result)
             self.core.on_solve_reply(result, now)
         else:
-            log.error("solve failed: %s", result.detail)
+            log.error("solve failed: %s%s", result.detail, self._unserved(result))
             self.core.on_solve_failed(result)
         self._flush(now)
+
+    def _unserved(self, error: Error) -> str:
+        if error.code != "unavailable":
+            return ""
+        if self.scheduler_heard:
+            return " (the scheduler's token is heard here, its srv/solve is not)"
+        return " (the scheduler's token was never heard here: it is not running, or no link reaches it)"
 
     def tick(self, now: float) -> None:
         if self.storage is not None and not self.storage.retry_due():

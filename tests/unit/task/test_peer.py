@@ -3,10 +3,13 @@
 
 from __future__ import annotations
 
+import logging
+
 from opportune.components.bench.fuzz.payloads import TASK
 from opportune.components.layer.testing import MockLayer
 from opportune.components.task.journal import Journal
 from opportune.components.task.peer import TaskPeer
+from opportune.schemas.common import Error
 from opportune.schemas.pool import TaskPool
 from opportune.schemas.requests import Accepted, AddTask
 from opportune.schemas.state import RobotState
@@ -46,3 +49,20 @@ def test_the_task_layer_asks_its_solve_without_waiting_and_takes_the_answer_on_i
         task.run()
         (pool,) = task.published("up")[-1:]
         assert isinstance(pool, TaskPool) and pool.tasks[0].state == "accepted"
+
+
+def test_a_solve_that_nothing_serves_says_whether_the_scheduler_was_ever_heard(caplog):
+    unserved = Error(code="unavailable", detail="nothing serves it within 7.0 s", where="opportune/r/srv/solve")
+    config = {"robot": "r", "name": "task", "journal": "none"}
+    with MockLayer(TaskPeer, config, now_s=5) as task, caplog.at_level(logging.ERROR, logger="opportune.task"):
+        task.layer.on_solved(unserved)  # no token yet: the scheduler is down, or no link reaches it
+        task.layer.on_scheduler(True, "opportune/r/alive/scheduler")
+        task.layer.on_solved(unserved)  # heard, yet its srv/solve is not
+        task.layer.on_solved(Error(code="no_answer", detail="no answer within 7.0 s", where="x"))
+    failed = [r.getMessage() for r in caplog.records if r.getMessage().startswith("solve failed")]
+    assert failed == [
+        "solve failed: nothing serves it within 7.0 s"
+        " (the scheduler's token was never heard here: it is not running, or no link reaches it)",
+        "solve failed: nothing serves it within 7.0 s (the scheduler's token is heard here, its srv/solve is not)",
+        "solve failed: no answer within 7.0 s",
+    ]
