@@ -353,41 +353,27 @@ def test_the_demo_morning_on_the_ros2_robot_ends_as_on_the_built_in_simulation(d
 
 
 def test_the_plan_is_drawn_for_rviz_as_a_marker_array(ros2, domain):
-    import rclpy
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
-    from visualization_msgs.msg import Marker, MarkerArray
-
+    """A viewer of its own process (plan_viewer.py, as RViz is one) gets the latched plan."""
     robot = ros2()
     task = robot.submit("Lab")
     robot.until("the robot under way", lambda: robot.sent(Ros2Goal))
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    viewer = subprocess.Popen([sys.executable, str(Path(__file__).with_name("plan_viewer.py")), "30"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
-        node = rclpy.create_node("plan_viewer", context=context)
-        got: list[MarkerArray] = []
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        node.create_subscription(MarkerArray, "/opportune/plan", got.append, qos)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-
-        def drawn() -> bool:
-            executor.spin_once(timeout_sec=0.1)
-            return any(any(m.ns == "route" for m in a.markers) for a in got)
-
-        robot.until("a plan with a route", drawn, timeout_s=30)
-        markers = next(a for a in reversed(got) if any(m.ns == "route" for m in a.markers)).markers
-        spheres = [m for m in markers if m.ns == "locations" and m.type == Marker.SPHERE]
-        labels = {m.text for m in markers if m.ns == "labels"}
-        assert len(spheres) == 20 and {"Home", "Lab", "Corridor2"} <= labels
-        assert all(m.header.frame_id == "map" for m in markers[1:])
-        running = [m for m in markers if m.ns == "running" and m.type == Marker.TEXT_VIEW_FACING]
-        assert running and task in running[0].text
-        executor.shutdown()
-        node.destroy_node()
+        out, err = viewer.communicate(timeout=60)
     finally:
-        rclpy.shutdown(context=context)
-
+        if viewer.poll() is None:
+            viewer.kill()
+            viewer.wait()
+    assert viewer.returncode == 0, f"no plan with a route within 30 s (exit {viewer.returncode}): {err[-2000:]}"
+    markers = json.loads(out.strip().splitlines()[-1])
+    spheres = [m for m in markers if m["ns"] == "locations" and m["type"] == "sphere"]
+    labels = {m["text"] for m in markers if m["ns"] == "labels"}
+    assert len(spheres) == 20 and {"Home", "Lab", "Corridor2"} <= labels
+    assert all(m["frame_id"] == "map" for m in markers[1:])
+    running = [m for m in markers if m["ns"] == "running" and m["type"] == "text"]
+    assert running and task in running[0]["text"]
+    assert robot.failure() is None
 
 
 def test_up_ros2_drives_a_robot_it_did_not_start(domain, tmp_path):
