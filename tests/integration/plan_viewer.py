@@ -6,11 +6,13 @@ DDS domain (ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST from the e
 It prints one JSON line, the markers of the first array that holds a route, and exits 0; or
 exits 1 when none came within TIMEOUT_S.
 
-Why a process and not a node in pytest's own: rclpy routes the log lines of its C++ threads
-(Fast DDS's among them) through a handler that takes the GIL and swallows every exception; if
-one logs while the interpreter finalizes, CPython (before 3.14) ends that thread with
-pthread_exit, the handler swallows the forced unwind, and glibc aborts the whole test process
-after every test has passed ("FATAL: exception not rethrown", exit 134)."""
+Why a process and not a node in pytest's own: CPython before 3.14 ends a thread that asks for
+the GIL while the interpreter finalizes with pthread_exit, whose forced unwind glibc turns into
+an abort of the whole process ("FATAL: exception not rethrown", exit 134) when C++ or Rust code
+on that thread's stack catches it. That happened once at the end of a one-process run, after
+every test had passed; which thread did it is not known, but an rclpy node brings Fast DDS's C++
+threads into the process (and they stay after rclpy.shutdown), and pytest's process does not
+need them."""
 
 from __future__ import annotations
 
