@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import logging
 import os
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -98,6 +100,29 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         group = worker_group(item)
         if group is not None:
             item.add_marker(pytest.mark.xdist_group(group))
+
+
+# The end of pytest's own process, once its report is written: without the interpreter's
+# finalization.  CPython before 3.14 ends a thread that asks for the GIL during finalization with
+# pthread_exit; when C++ or Rust code on that thread's stack catches the forced unwind (the
+# process holds Zenoh's, HiGHS's and others' native threads), glibc aborts the process: "FATAL:
+# exception not rethrown", exit 134, once after all 1855 tests had passed.  Nothing is left to do
+# at that point but flush, so the process ends there with the session's own exit status.
+_SESSION: list[pytest.Session] = []
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    _SESSION.append(session)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if sys.version_info >= (3, 14) or hasattr(config, "workerinput") or not _SESSION:
+        return  # a newer interpreter hangs such threads instead; an xdist worker ends as xdist says
+    sys.stdout.flush()
+    sys.stderr.flush()
+    logging.shutdown()
+    os._exit(int(_SESSION[-1].exitstatus))
 
 
 def until(
