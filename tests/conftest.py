@@ -46,8 +46,8 @@ os.environ["OPPORTUNE_DATA_DIR"] = tempfile.mkdtemp(prefix="opportune-test-datad
 POOLS = ROOT / "deploy" / "pools"
 T = TypeVar("T")
 
-# With `-n auto` the suite runs on two pytest-xdist workers (the number here; pyproject.toml's
-# addopts add --dist loadgroup; one process is the default, README says why).  The slow tests wait on real processes in real time (alone, the whole
+# The suite runs on two pytest-xdist workers (`-n auto` in pyproject.toml's addopts, with
+# --dist loadgroup; the number is here; `-n 0` is one process).  The slow tests wait on real processes in real time (alone, the whole
 # suite kept half of one core busy), so two of them at once take about half the time.  The fast
 # tier is all computation, and two workers on this 2-core machine gained it nothing (110, 117
 # and 102 s against 84 and 108 s in one process, each pair back to back beside another
