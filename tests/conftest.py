@@ -73,9 +73,17 @@ def _selects_slow_tests(markexpr: str) -> bool:
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
     if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
         return None  # the person's own number, which pytest-xdist reads
-    if not _selects_slow_tests(config.option.markexpr or ""):
+    if not _selects_slow_tests(config.option.markexpr or "") or _only_unit_tests(config.args):
         return 0
     return 2 if len(os.sched_getaffinity(0)) >= 2 else 0
+
+
+def _only_unit_tests(args: Sequence[str]) -> bool:
+    """Whether the run names only tests/unit's files or folders: pure computation, which two
+    workers do no faster; in this process a file's tests start at once, and -s and --pdb work."""
+    unit = ROOT / "tests" / "unit"
+    paths = [Path(a.split("::")[0]).resolve() for a in args if not a.startswith("-")]
+    return bool(paths) and all(p == unit or unit in p.parents for p in paths)
 
 
 # The tests of one group run one after another on one worker, never beside each other: the ROS 2
