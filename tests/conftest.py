@@ -119,6 +119,16 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 _SESSION: list[pytest.Session] = []
 
 
+def _pytest_is_the_program() -> bool:
+    """Whether this process is pytest's own (`python -m pytest`, `pytest`)."""
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    return (spec is not None and spec.name in ("pytest", "pytest.__main__")) or Path(sys.argv[0]).name in (
+        "pytest",
+        "py.test",
+    )
+
+
 def pytest_sessionstart(session: pytest.Session) -> None:
     _SESSION.append(session)
 
@@ -127,6 +137,8 @@ def pytest_sessionstart(session: pytest.Session) -> None:
 def pytest_unconfigure(config: pytest.Config) -> None:
     if sys.version_info >= (3, 14) or hasattr(config, "workerinput") or not _SESSION:
         return  # a newer interpreter hangs such threads instead; an xdist worker ends as xdist says
+    if not _pytest_is_the_program():
+        return  # pytest.main() inside someone's program: theirs to end
     sys.stdout.flush()
     sys.stderr.flush()
     logging.shutdown()
