@@ -47,12 +47,12 @@ POOLS = ROOT / "deploy" / "pools"
 T = TypeVar("T")
 
 # The suite runs on two pytest-xdist workers (`-n auto` in pyproject.toml's addopts, with
-# --dist loadgroup; the number is here; `-n 0` is one process).  The slow tests wait on real processes in real time (alone, the whole
-# suite kept half of one core busy), so two of them at once take about half the time.  The fast
-# tier is all computation, and two workers on this 2-core machine gained it nothing (110, 117
-# and 102 s against 84 and 108 s in one process, each pair back to back beside another
-# engineer's benchmark): a run that leaves the slow tests out runs here, in this process, as
-# before, where -s and a debugger work.
+# --dist loadgroup; the number is here; `-n 0` is one process).  The slow tests wait on real
+# processes in real time (alone, the whole suite kept half of one core busy), so two of them at
+# once take about half the time.  The fast tier is all computation, and two workers on this
+# 2-core machine gained it nothing (110, 117 and 102 s against 84 and 108 s in one process, each
+# pair back to back beside another engineer's benchmark): a run that leaves the slow tests out,
+# or names only tests/unit's files, runs here, in this process, where -s and a debugger work.
 SLOW_MARKS = ({"slow"}, {"slow", "ros2"}, {"slow", "browser"}, {"slow", "ros2", "browser"})
 
 

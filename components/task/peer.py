@@ -160,15 +160,16 @@ class TaskPeer(Layer):
         period = config.republish_s or float("inf")
         self.pool_up = link.upward(POOL, period)
         self.schedule_up = link.upward(SCHEDULE, period)
+        # Whether this peer has ever heard the scheduler's token (set before the
+        # watch below, whose first call may come at once): a solve that nothing
+        # serves then says whether the scheduler is unheard here (not running, or
+        # no link between the two peers: docs/zenoh.md) or heard while its
+        # srv/solve is not.
+        self.scheduler_heard = False
         link.answer(SERVICE, self.on_request)
         link.receive(STATE, self.on_state)
         link.watch(ROBOT, self.on_robot)
         link.watch(SCHEDULER, self.on_scheduler)
-        # Whether this peer has ever heard the scheduler's token: a solve that
-        # nothing serves then says whether the scheduler is unheard here (not
-        # running, or no link between the two peers: docs/zenoh.md) or heard
-        # while its srv/solve is not.
-        self.scheduler_heard = False
 
     def start(self, now: float) -> None:
         """Once the mission clock is known: open this mission's journal and take
