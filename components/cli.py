@@ -320,17 +320,17 @@ def _options(pool: Pool, args: argparse.Namespace) -> SolveOptions:
     from opportune.schemas.common import Error
     from opportune.schemas.solve import SolveOptions
 
-    changes = {
-        "time_limit_s": args.time_limit,
-        "gap": args.gap,
-        "model": args.model,
-        "time_unit_s": args.time_unit,
-    }
+    option_of = {"time_limit_s": "--time-limit", "gap": "--gap", "model": "--model", "time_unit_s": "--time-unit"}
+    changes = {"time_limit_s": args.time_limit, "gap": args.gap, "model": args.model, "time_unit_s": args.time_unit}
     changes = {k: v for k, v in changes.items() if v is not None}
     try:
         return msgspec.convert({**msgspec.to_builtins(pool.options), **changes}, SolveOptions)
     except msgspec.ValidationError as exc:
-        raise InputError(Error(code="invalid_option", detail=str(exc), where="command line")) from None
+        from opportune.schemas.codec import validation_place
+
+        detail, path = validation_place(exc)  # the pool's own options were checked when it was read
+        where = option_of.get(path.removeprefix("$."), f"command line, {path}")
+        raise InputError(Error(code="invalid_option", detail=detail, where=where)) from None
 
 
 def _json_errors(args: argparse.Namespace, exc: InputError, shape: str) -> int:

@@ -40,7 +40,7 @@ from opportune.components.runtime.timeofday import (
 )
 from opportune.components.task.lateness import minutes_late
 from opportune.schemas import topics
-from opportune.schemas.codec import DecodeError, decode, encode
+from opportune.schemas.codec import DecodeError, decode, encode, validation_place
 from opportune.schemas.common import Error
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted, History, Rejected
@@ -241,14 +241,23 @@ def request_of(args: argparse.Namespace, now_of: Any, day: Any) -> TaskRequest:
             errors.append(Error(code="bad_param", detail=f"--param {item!r} is not K=V", where="--param"))
         params[key] = value
     start, end = 0, 0
+    window_option = "--window" if args.window else "--by"
     if args.window or args.by:
-        option = "--window" if args.window else "--by"
+        option = window_option
         try:
             read = read_window if args.window else read_deadline
             text = args.window or args.by
             now = now_of() if _needs_now(text) else 0.0
             start, end = read(text, now, day)
-            if day is not None and end <= now:
+            if end <= start and args.window:  # +900:+0 is no window, whatever now is
+                errors.append(
+                    Error(
+                        code="reversed_window",
+                        detail=f"{option} {text} ends ({say_time(end, day)}) before it starts ({say_time(start, day)})",
+                        where=option,
+                    )
+                )
+            elif day is not None and end <= now:
                 errors.append(
                     Error(
                         code="window_over",
@@ -289,7 +298,15 @@ def request_of(args: argparse.Namespace, now_of: Any, day: Any) -> TaskRequest:
     try:
         return msgspec.convert(data, TaskRequest)
     except msgspec.ValidationError as exc:
-        raise InputError(Error(code="invalid_field", detail=str(exc), where="command line")) from None
+        detail, path = validation_place(exc)
+        field = path.removeprefix("$.").split(".")[0].split("[")[0]
+        where = {"latest_end_s": window_option, "earliest_start_s": window_option}.get(field, _OPTION_OF.get(field))
+        raise InputError(Error(code="invalid_field", detail=detail, where=where or f"command line, {path}")) from None
+
+
+# the option of each field of a TaskRequest the command line makes: where a refusal points
+_OPTION_OF = {"type": "the task type", "owner": "--owner", "priority": "--priority", "params": "--param",
+              "earliest_service_s": "--serve-from", "latest_service_s": "--serve-by"}  # fmt: skip
 
 
 def request_id_of(args: argparse.Namespace) -> str:

@@ -84,7 +84,7 @@ def test_options_from_the_command_line(tmp_path):
     )
     assert r.returncode == 0 and json.loads(r.stdout)["objective"] == 210
     r = run("solve", str(POOLS / "coffee.toml"), "--gap", "7", cwd=tmp_path)
-    assert r.returncode == 2 and "command line" in r.stderr
+    assert r.returncode == 2 and "error: --gap:" in r.stderr  # the option, not the options' JSON path
 
 
 def test_schema_writes_every_type(tmp_path):

@@ -82,3 +82,19 @@ def test_a_client_command_alone_has_the_same_arguments_and_help(command):
         return sub.choices[command].format_help()
 
     assert help_of(_parser(only_clients=True)) == help_of(_parser())
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--gap", "7"), ("--time-limit", "-1"), ("--time-unit", "0")])
+def test_a_solve_option_out_of_range_is_refused_naming_the_option(flag, value):
+    """What the solve options refuse names the flag it came from, not the options' JSON path
+    (checked before any solve: nothing else happens)."""
+    from opportune.components.cli import _options
+    from opportune.components.domain.pool import load_pool
+    from opportune.components.errors import InputError
+    from opportune.components.listing import pool_path as find_pool
+
+    pool = load_pool(find_pool("coffee"))
+    with pytest.raises(InputError) as exc:
+        _options(pool, _parser().parse_args(["solve", "coffee", flag, value]))
+    [error] = exc.value.errors
+    assert (error.code, error.where) == ("invalid_option", flag) and "$." not in error.detail

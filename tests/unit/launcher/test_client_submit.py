@@ -82,3 +82,25 @@ def test_the_command_lines_service_window_reaches_the_request():
     with pytest.raises(InputError) as exc:
         request_of(_parser().parse_args([*base, "--serve-from", "soon"]), lambda: 100.0, None)
     assert [(e.code, e.where) for e in exc.value.errors] == [("bad_window", "--serve-from")]
+
+
+def test_a_bad_value_is_refused_naming_its_option_not_a_json_path():
+    """A value the request refuses (a priority below 1) names the option it came from, and a
+    reversed window is refused at ``--window`` before it is sent, whatever now is."""
+    import pytest
+
+    from opportune.components.cli import _parser
+    from opportune.components.errors import InputError
+    from opportune.components.launcher.clients import request_of
+
+    base = ["submit", "GoTo", "--owner", "Ann", "--param", "room=Lab"]
+    with pytest.raises(InputError) as exc:
+        request_of(_parser().parse_args([*base, "--window", "0:3600", "--priority", "-3"]), lambda: 100.0, None)
+    [error] = exc.value.errors
+    assert (error.code, error.where) == ("invalid_field", "--priority") and "$." not in error.detail
+    for window in ("+1800:+900", "+900:+0", "2000:1000"):
+        with pytest.raises(InputError) as exc:
+            request_of(_parser().parse_args([*base, "--window", window]), lambda: 100.0, None)
+        [error] = exc.value.errors
+        assert (error.code, error.where) == ("reversed_window", "--window"), window
+        assert "before it starts" in error.detail
