@@ -38,7 +38,7 @@ from opportune.schemas.requests import Rejected, UserReply
 from opportune.schemas.schedule import Schedule
 from opportune.schemas.task import TaskRequest
 
-from .board import LogItem, RobotLive, TaskRow, View, logs_matching
+from .board import LEVEL_RANK, LogItem, RobotLive, TaskRow, View, logs_matching
 from .form import Form
 
 STATIC = Path(__file__).parent / "static"
@@ -139,7 +139,13 @@ def window_of(desk: Desk, by: str | None, window: str | None) -> tuple[int, int]
     try:
         start, end = read_deadline(by, now, day) if by is not None else read_window(window or "", now, day)
     except TimeError as exc:
-        return Error(code="bad_window", detail=str(exc), where=where)
+        hint = ""
+        if " " in (by or window or "") and "+" not in (by or window or ""):  # a + the URL sent as is reads as a space
+            hint = " (a + in a query string is sent as %2B: ?window=%2B0:%2B900)"
+        return Error(code="bad_window", detail=f"{exc}{hint}", where=where)
+    if window is not None and end <= start:
+        return Error(code="reversed_window", where=where,
+                     detail=f"{window} ends ({say_time(end, day)}) before it starts ({say_time(start, day)})")  # fmt: skip
     if end <= now:
         return Error(code="window_over", where=where,
                      detail=f"{by or window} ends at {say_time(end, day)}, before now ({say_time(now, day)})")  # fmt: skip
@@ -176,6 +182,9 @@ def _reply(reply: UserReply, accepted_status: int) -> Response[UserReply]:
     return Response(content=reply, status_code=accepted_status)
 
 
+_UNKNOWN = "Object contains unknown field `"
+
+
 def _validation(_: Request[Any, Any, Any], exc: ValidationException) -> Response[UserReply]:
     """Litestar decoded the body with msgspec, as the wire does: the same error, the same path."""
     extra = exc.extra if isinstance(exc.extra, list) else []
@@ -183,10 +192,16 @@ def _validation(_: Request[Any, Any, Any], exc: ValidationException) -> Response
     for item in extra:
         if isinstance(item, dict):
             key = str(item.get("key", ""))
+            message = str(item.get("message", exc.detail))
+            source = getattr(item.get("source"), "value", item.get("source"))  # Litestar's ParamType, or "body"
+            if source == "query":  # ?from_now=maybe: the query parameter, not a path in the body
+                errors.append(Error(code="invalid_field", detail=message, where=f"?{key}"))
+                continue
             key = "" if key == "data" else key.removeprefix("data.")  # the body itself is Litestar's "data"
-            errors.append(
-                Error(code="invalid_field", detail=str(item.get("message", exc.detail)), where=f"$.{key}" if key else "$")
-            )
+            path = f"$.{key}" if key else "$"
+            if message.startswith(_UNKNOWN):  # named in the path, as on the wire: $.prority
+                path = f"{path}.{message.removeprefix(_UNKNOWN).rstrip('`')}"
+            errors.append(Error(code="invalid_field", detail=message, where=path))
     if not errors:
         code: ErrorCode = "malformed_json" if "malformed" in str(exc.detail).lower() else "invalid_field"
         errors = [Error(code=code, detail=str(exc.detail), where="request body")]
@@ -286,8 +301,11 @@ def make_app(desk: Desk, hub: Hub, token: str = "") -> Litestar:
 
     @get("/api/logs", summary="The peers' last log lines (data/log), oldest first; ?peer=task (or r1/task) and "
          "?level=WARNING keep one peer's, at that level or above")
-    async def logs(peer: FromQuery[str] = "", level: FromQuery[str] = "DEBUG") -> list[LogItem]:
-        return logs_matching(desk.view().logs, peer, level)
+    async def logs(peer: FromQuery[str] = "", level: FromQuery[str] = "DEBUG") -> Response[list[LogItem] | UserReply]:
+        if level.upper() not in LEVEL_RANK:  # a typo would have shown every line, as if no level were asked
+            return rejected([Error(code="invalid_field", where="?level",  # type: ignore[return-value]
+                                   detail=f"{level[:40]!r} is not a log level: {', '.join(LEVEL_RANK)}")])  # fmt: skip
+        return Response(content=logs_matching(desk.view().logs, peer, level))
 
     @get("/api/schedule", summary="Each robot's schedule: the chain still to run, the running subtask first")
     async def schedule() -> list[Schedule]:

@@ -240,7 +240,7 @@ def test_a_window_as_people_say_it_over_days_and_a_daylight_saving_night(client:
 def test_a_body_that_does_not_decode_gets_the_wires_refusal_and_reaches_no_one(client: TestClient, desk: Desk) -> None:
     cases = [
         ({**GOTO, "latest_end_s": -5}, {"code": "invalid_field", "detail": "Expected `int` >= 0", "where": "$.latest_end_s"}),
-        ({**GOTO, "prority": 3}, {"code": "invalid_field", "detail": "Object contains unknown field `prority`", "where": "$"}),
+        ({**GOTO, "prority": 3}, {"code": "invalid_field", "detail": "Object contains unknown field `prority`", "where": "$.prority"}),
         ({"type": "GoTo", "owner": "Ann"}, {"code": "invalid_field", "detail": "Object missing required field `latest_end_s`", "where": "$"}),
     ]  # fmt: skip
     for body, error in cases:
@@ -249,6 +249,22 @@ def test_a_body_that_does_not_decode_gets_the_wires_refusal_and_reaches_no_one(c
         assert r.json() == {"type": "rejected", "errors": [error]}, body
     bad = client.post("/api/tasks", content=b"{not json", headers={"content-type": "application/json"})
     assert bad.status_code == 400 and bad.json()["errors"][0]["code"] == "malformed_json", bad.text
+    # a query parameter that does not read is named as the query parameter, not as a path in the body
+    r = client.post("/api/tasks?from_now=maybe", json=GOTO)
+    assert r.status_code == 400 and [e["where"] for e in r.json()["errors"]] == ["?from_now"], r.text
+    assert desk.asked == []
+
+
+def test_a_window_that_cannot_be_is_refused_before_it_reaches_anyone(client: TestClient, desk: Desk) -> None:
+    """A reversed ?window= is refused at ?window, its ends said; a + sent unencoded (read as a
+    space) is refused with the hint to send it as %2B."""
+    r = client.post("/api/tasks", params={"window": "+1800:+900"}, json=GOTO)
+    assert r.status_code == 422
+    (error,) = r.json()["errors"]
+    assert (error["code"], error["where"]) == ("reversed_window", "?window") and "before it starts" in error["detail"]
+    r = client.post("/api/tasks?window=+0:+900", json=GOTO)  # what curl sends of an unencoded +
+    (error,) = r.json()["errors"]
+    assert (error["code"], error["where"]) == ("bad_window", "?window") and "%2B" in error["detail"], error
     assert desk.asked == []
 
 
@@ -342,4 +358,6 @@ def test_the_peers_log_lines_are_read_by_peer_and_level(client: TestClient, desk
     assert [i["message"] for i in client.get("/api/logs?peer=task").json()] == ["accepted t1-GoTo", "the scheduler is gone"]
     assert [i["peer"] for i in client.get("/api/logs?level=warning").json()] == ["subtask", "task"]
     assert [i["n"] for i in client.get("/api/logs?peer=r7/task&level=ERROR").json()] == [3]
+    r = client.get("/api/logs?level=LOUD")  # not every line, as if no level were asked: refused, naming it
+    assert r.status_code == 400 and r.json()["errors"][0]["where"] == "?level" and "WARNING" in r.text, r.text
     assert [i["n"] for i in client.get("/api/view").json()["logs"]] == [1, 2, 3, 4]  # what the page gets too
