@@ -257,8 +257,31 @@ def load_deployment(path: Path, robots: int | None = None, demo: bool = False) -
     spec = msgspec.structs.replace(spec, peers=peers)
     deployment = Deployment(source=where, file=spec)
     for p, (_, place) in zip(spec.peers, placed, strict=True):
-        peer_config(deployment, p, hub=0, speed=spec.speed, where=f"{place}.config")  # checks it
+        config = peer_config(deployment, p, hub=0, speed=spec.speed, where=f"{place}.config")  # checks it
+        errors += _start_errors(config, f"{place}.config.start")
+    if errors:
+        raise DeploymentError(errors)
     return deployment
+
+
+def _start_errors(config: object, where: str) -> list[Error]:
+    """Where the robot starts (a subtask or navigation layer's ``start``) must be a location of
+    its map: said before anything starts, not by the peer once the others run."""
+    from opportune.components.domain.building import find_map
+    from opportune.components.navigation.peer import NavigationConfig
+    from opportune.components.subtask.peer import SubtaskConfig
+
+    if not isinstance(config, SubtaskConfig | NavigationConfig):  # a layer of one's own means what it says
+        return []
+    start, reference = config.start, config.map
+    if start is None:  # a navigation layer attached under a running robot: the first goal says
+        return []
+
+    building = find_map(reference)  # a path made absolute above; its own errors were said already
+    if start in {loc.name for loc in building.locations}:
+        return []
+    return [Error(code="unknown_location", detail=f"the robot starts at {start!r}, which is not a location of "
+                  f"map {building.name}", where=where)]  # fmt: skip
 
 
 _DATA_FILES = ("map", "catalog")  # the data files a peer's config may name

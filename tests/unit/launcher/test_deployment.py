@@ -170,3 +170,22 @@ def test_the_shipped_secure_deployments_load_with_their_restart_policy():
         assert d.file.zenoh in ("secure", "password") and d.file.client_zenoh.endswith("-client")
         assert d.credentials().endswith("deploy/credentials")
         assert all(d.restart_policy(p) == "on-failure" for p in d.file.peers)
+
+
+@pytest.mark.parametrize(
+    ("peer", "where"),
+    [
+        ('name = "subtask"\nkind = "subtask"\nconfig = { map = "office", start = "Hoem" }', "peers[0].config.start"),
+        ('name = "nav"\nkind = "layer"\nmodule = "opportune.components.navigation.peer"\nconfig = { start = "Hoem" }',
+         "peers[0].config.start"),
+    ],
+)  # fmt: skip
+def test_a_start_that_is_no_location_of_the_map_stops_the_load_with_its_place(tmp_path, peer, where):
+    """Said when the file is read (exit 2, nothing started), not by the peer once the others run."""
+    with pytest.raises(InputError) as exc:
+        load_deployment(_write(tmp_path, peer))
+    [error] = exc.value.errors
+    assert error.code == "unknown_location" and error.where.endswith(where) and "'Hoem'" in error.detail, error
+    # a start of the map, or none (a navigation layer attached under a running robot), loads
+    load_deployment(_write(tmp_path, peer.replace("Hoem", "Lab")))
+    load_deployment(_write(tmp_path, 'name = "nav"\nkind = "layer"\nmodule = "opportune.components.navigation.peer"'))
