@@ -25,6 +25,8 @@ from pathlib import Path
 
 import msgspec
 
+from opportune.components.errors import InputError
+from opportune.components.exits import EXIT_INPUT
 from opportune.components.replay.reading import Recording, read_recording
 from opportune.schemas.decisions import Decision
 from opportune.schemas.schedule import Schedule
@@ -89,9 +91,18 @@ def score(p: Played) -> Score:
 
 
 def main(argv: list[str]) -> int:
+    """Exit 0, or 2 for no file given or a recording that does not read (said as every command says it)."""
+    if not argv:
+        print("usage: python -m opportune.components.bench.recorded FILE.mcap ...", file=sys.stderr)
+        return EXIT_INPUT
     total = [0, 0, 0, 0, 0, 0]
     for name in argv:
-        s = score(played_from(read_recording(Path(name))))
+        try:
+            s = score(played_from(read_recording(Path(name))))
+        except InputError as exc:  # not a traceback: the file and what is wrong with it
+            for e in exc.errors:
+                print(f"error: {e.where}: {e.detail} [{e.code}]", file=sys.stderr)
+            return EXIT_INPUT
         print(f"{name}: {s.done}/{s.requests} done ({s.share_done:.3f}), {s.cancelled} cancelled by the policy, "
               f"{s.refused} refused, {s.cancelled_soon} within 60 s of starting, {len(s.found)} suspicious")  # fmt: skip
         for f in s.found:

@@ -52,3 +52,14 @@ def test_a_recorded_morning_scores_as_the_run_in_process() -> None:
         assert len(s.found) == len(suspicious(p))
         assert played_from(rec).owner_cancelled == p.owner_cancelled
     assert s.cancelled_soon == 1
+
+
+def test_a_recording_that_does_not_read_is_said_with_its_name_not_a_traceback(tmp_path, capsys) -> None:
+    from opportune.components.bench.recorded import main
+
+    assert main([]) == 2 and "usage:" in capsys.readouterr().err
+    assert main([str(tmp_path / "nothere.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "nothere.mcap" in err and "[file_not_found]" in err, err
+    (tmp_path / "junk.mcap").write_bytes(b"not an mcap at all")
+    assert main([str(tmp_path / "junk.mcap")]) == 2 and "junk.mcap" in capsys.readouterr().err
