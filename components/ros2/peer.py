@@ -119,7 +119,7 @@ class Ros2Bridge(Layer):
         missing = self.ros.wait_for_nav2(config.wait_for_nav2_s)
         self.core.sources.amcl_present = self.ros.amcl_publishers() > 0
         if missing:
-            log.warning("Nav2 not seen on ROS domain %d after %.0f s (no %s): ready all the same; a goal sent "
+            log.warning("Nav2 not seen on ROS domain %d after %.0f s (missing: %s): ready all the same; a goal sent "
                         "before it is there is sent again, then fails", domain, config.wait_for_nav2_s,
                         ", ".join(missing))  # fmt: skip
         else:
