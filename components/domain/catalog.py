@@ -260,10 +260,14 @@ def _fill(text: str, values: dict[str, str], building: Map, where: str = "") -> 
         if m.group(2):  # {person.office}
             office = building.people.get(value)
             if office is None:
+                # the place is the parameter left to its default; say which given value it came from, and the way out
+                param = where.rpartition(".")[2] if where else ""
+                given = f" (parameter {m.group(1)!r})"
+                way_out = f": {param!r} defaults to {text}, give it" if param else ""
                 raise CatalogError(
                     Error(
                         code="unknown_person",
-                        detail=f"{value!r} has no known office in map {building.name}",
+                        detail=f"{value!r}{given} has no known office in map {building.name}{way_out}",
                         where=where or "params",
                     )
                 )

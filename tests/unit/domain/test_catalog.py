@@ -64,7 +64,10 @@ def test_a_person_without_an_office_is_named(office):
     req = TaskRequest(type="DeliverMessage", owner="Alice", latest_end_s=900, params={"person": "Zed"})
     with pytest.raises(CatalogError) as info:
         find_catalog().decompose(req, "x", office)
-    assert info.value.errors[0].code == "unknown_person"
+    [error] = info.value.errors
+    assert error.code == "unknown_person" and error.where.endswith("params.to")
+    # the place is the parameter left to its default: the detail says which given one it came from, and the way out
+    assert "'Zed' (parameter 'person')" in error.detail and "'to' defaults to {person.office}, give it" in error.detail
 
 
 def test_the_catalog_makes_a_type_soft_and_a_request_may_override_it(office):
