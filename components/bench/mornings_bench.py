@@ -114,8 +114,14 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from opportune.components.task.repair import POLICIES  # the task layer's: what this tree knows
+
     seeds = _seeds(args.seeds)
-    rows = run_mornings(seeds, args.repeat, getattr(args, "policy", "slides"), not getattr(args, "no_hindsight", False))
+    policy = getattr(args, "policy", "slides")
+    if policy not in POLICIES:  # said before any morning is played, not a KeyError out of the first
+        print(f"error: --policy: unknown policy {policy!r} (known: {', '.join(POLICIES)})", file=sys.stderr)
+        return 2
+    rows = run_mornings(seeds, args.repeat, policy, not getattr(args, "no_hindsight", False))
     print(table(rows, args.label))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

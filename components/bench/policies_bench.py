@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -188,11 +189,11 @@ def run(args: argparse.Namespace) -> int:
     policies = list(POLICIES) if asked == ["all"] else asked
     unknown = [p for p in policies if p not in POLICIES]
     if unknown:
-        print(f"unknown policies: {', '.join(unknown)} (known: {', '.join(POLICIES)})")
+        print(f"error: --policies: unknown policies: {', '.join(unknown)} (known: {', '.join(POLICIES)})", file=sys.stderr)
         return 2
     generator = getattr(args, "generator", "uniform")
     if generator not in GENERATORS:
-        print(f"unknown generator: {generator} (known: {', '.join(GENERATORS)})")
+        print(f"error: --generator: unknown generator: {generator} (known: {', '.join(GENERATORS)})", file=sys.stderr)
         return 2
     hindsight = not getattr(args, "no_hindsight", False)
     results = run_policies(args.missions, args.seed, policies, generator=generator, hindsight=hindsight)
