@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import Any, TypeVar, cast
 
 from . import topics
-from .topics import ALIVE, SCHEMA_SERVICE, Topic
+from .topics import ALIVE, HEARD_SERVICE, SCHEMA_SERVICE, Topic
 
 ROOT = "opportune"
 KeyMethod = TypeVar("KeyMethod", bound=Callable[..., str])
@@ -97,6 +97,10 @@ class Keys:
     def schema(self, name: str = "*") -> str:
         """Where a layer answers the JSON Schema of a topic it brings (``schema/<name>``)."""
         return self.of(SCHEMA_SERVICE) if name == "*" else self.of(SCHEMA_SERVICE, name)
+
+    def heard(self, peer: str = "*") -> str:
+        """Where a peer answers which peers it hears (``srv/heard/<name>``), or every peer's."""
+        return self.of(HEARD_SERVICE) if peer == "*" else self.of(HEARD_SERVICE, chunk(peer, "peer name"))
 
     def rest(self, key: str) -> str | None:
         """The part of ``key`` after this namespace (``data/pool``), or None if it is not in it."""

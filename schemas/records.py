@@ -6,7 +6,11 @@ topics reach a recorder that has never imported the layer.
   error and the payload's size, never its bytes, so every message of a
   recording validates against its channel's schema;
 - :class:`TopicSchema`: a topic a layer brings (docs/layers.md), with its JSON
-  Schema, answered on ``schema/<name>`` and published there when the layer starts.
+  Schema, answered on ``schema/<name>`` and published there when the layer starts;
+- :class:`Heard`: the peers whose liveliness tokens a peer hears, answered on
+  ``srv/heard/<name>``: how a launcher learns that every pair of its peers is
+  linked before the mission clock starts (docs/zenoh.md, "A mesh with a pair
+  missing").
 """
 
 from __future__ import annotations
@@ -51,3 +55,14 @@ class TopicSchema(Wire, frozen=True, kw_only=True, tag="topic"):
     json_schema: SchemaText  # the JSON Schema, as JSON text
     reply_schema: Name | None = None  # a queryable's reply
     reply_json_schema: SchemaText | None = None
+
+
+class GetHeard(Wire, frozen=True, kw_only=True, tag="get_heard"):
+    """A launcher asks a peer which peers it hears (an empty query asks as well)."""
+
+
+class Heard(Wire, frozen=True, kw_only=True, tag="heard"):
+    """The peers of its own robot whose liveliness tokens a peer hears now, itself included."""
+
+    peer: Name  # who answers
+    heard: list[Name] = []  # the names of the tokens it holds under alive/ of its robot, sorted

@@ -44,7 +44,7 @@ from .logs import LogLine
 from .navigation import NavCommand, Pose
 from .operations import OperationCommand, OperationResult
 from .pool import TaskPool
-from .records import GetSchema, Liveliness, Refused, TopicSchema
+from .records import GetHeard, GetSchema, Heard, Liveliness, Refused, TopicSchema
 from .requests import TaskLayerReply, TaskLayerRequest, UserReply, UserRequest
 from .ros2 import Ros2Heard, Ros2Pose, Ros2Sent
 from .schedule import Schedule
@@ -232,13 +232,17 @@ SCHEMA_SERVICE: Topic[GetSchema, TopicSchema] = Topic("schema_service", "schema/
                        PEERS, ("recorder", "launcher", "observer", "dashboard"),
                        "the JSON Schema of a topic a layer brings, by schema name (docs/layers.md)",
                        "opportune.TopicSchema", TopicSchema)  # fmt: skip
+HEARD_SERVICE: Topic[GetHeard, Heard] = Topic("heard_service", "srv/heard/*", "queryable", "opportune.GetHeard", GetHeard, "service",
+                      PEERS, ("launcher",), "the peers whose tokens a peer hears, by its name: a launcher "
+                      "checks that every pair of its peers is linked before the mission clock starts",
+                      "opportune.Heard", Heard)  # fmt: skip
 ALIVE: Topic[Liveliness, None] = Topic("alive", "alive/*", "liveliness", "opportune.Liveliness", Liveliness, "presence", PEERS, EVERYONE,
               "one token per peer, declared last: the peer is ready")  # fmt: skip
 
 TOPICS: tuple[Topic[Any, Any], ...] = (
     STATUS, POOL, SCHEDULE, STATE, EVENTS, DECISIONS, ASSIGNMENTS, LOG, COMMAND, WORLD, NAV_GOAL, NAV_POSE,
     OP_GOAL, OP_RESULT, ROS2_SENT, ROS2_HEARD, ROS2_POSE, SOLVE_REQUEST, SOLVE_REPLY, USER_REQUEST, USER_REPLY, REFUSED,
-    USER_SERVICE, TASK_SERVICE, SOLVE_SERVICE, CLOCK_SERVICE, SCHEMA_SERVICE, ALIVE,
+    USER_SERVICE, TASK_SERVICE, SOLVE_SERVICE, CLOCK_SERVICE, SCHEMA_SERVICE, HEARD_SERVICE, ALIVE,
 )  # fmt: skip
 
 

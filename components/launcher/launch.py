@@ -13,7 +13,10 @@ A :class:`Launch` composes four parts, each its own module:
   written on each peer's stdin, so mission time 0 is when the whole deployment
   is up; over several hosts owned by one launcher and asked for by the others;
 - :mod:`.access` -- under a profile that denies by default, the deployment's
-  own access-control file.
+  own access-control file;
+- :mod:`.mesh` -- before the clock starts, every pair of peers linked: each peer
+  says which peers it hears, one that most pairs miss is restarted once, and
+  pairs still missing are a :class:`LaunchError` that names them.
 
 The launcher's session listens on the deployment's port: peers connect to it
 and find each other by gossip.  Over several hosts (``--host NAME`` with a
@@ -48,6 +51,7 @@ from .access import remove_access_control, write_access_control
 from .clock import ClockService, owns_clock
 from .deployment import Deployment, PeerSpec, peer_config
 from .failures import LaunchError, PeerFailure
+from .mesh import MESH_TIMEOUT_S, Gap, ask_heard, describe, gaps, to_restart
 from .processes import Peer, ProcessGroup
 from .restart import Restarts
 from .supervisor import Supervisor
@@ -81,8 +85,12 @@ class Launch:
         log_level: str | None = None,
         stand_ins: tuple[str, ...] = (),
         answers_clock: bool = True,
+        mesh_timeout_s: float = MESH_TIMEOUT_S,
     ) -> None:
         self.deployment = deployment
+        # how long the peers may take to be all linked once ready (0: not checked; mesh.py)
+        self.mesh_timeout_s = mesh_timeout_s
+        self.heard: dict[str, set[str]] = {}  # what each peer said it hears, at the last asking
         # answers srv/clock once the clock runs (schemas/clock.py); not a launcher that only adds
         # layers to a running deployment (attach), whose file does not say the building's day
         self.answers_clock = answers_clock
@@ -205,6 +213,7 @@ class Launch:
         for spec in self.specs:
             self.group.spawn(spec, self._config(spec))
         self.supervisor.wait_ready(self._interrupted)
+        self._wait_linked()
         self.clock = clock.start()
         self.supervisor.epoch = self.clock.epoch
         self.day = clock.day(self.clock)
@@ -215,6 +224,46 @@ class Launch:
                 self.group.send_epoch(p, self.clock.epoch)
             except OSError as exc:
                 raise LaunchError(f"peer {p.name} stopped before the clock started: {exc}") from None
+
+    def _wait_linked(self) -> None:
+        """Until every peer hears every other of its namespace (mesh.py); one restart halfway."""
+        if self.mesh_timeout_s <= 0 or self.session is None or self._clock_service is None:
+            return
+        namespaces = {p.name: p.spec.robot or self.robot for p in self.group.peers}
+        kinds = {p.name: p.spec.kind for p in self.group.peers}
+        started, restarted = time.monotonic(), False
+        while True:
+            self._interrupted()
+            self.group.first_exit(when="before the mission clock started")
+            self.heard = ask_heard(self.session, self._clock_service.namespaces(), self.robot)
+            found = gaps(namespaces, self.heard)
+            waited = time.monotonic() - started
+            if not found:
+                if restarted:
+                    self.say(f"every pair of peers is linked after {waited:.1f} s")
+                silent = [name for name in namespaces if name not in self.heard]
+                if silent:
+                    self.say(f"peers {', '.join(silent)} did not say which peers they hear (of an older "
+                             "release?): the others hear them, their own links are not checked", err=True)  # fmt: skip
+                return
+            if waited >= self.mesh_timeout_s:
+                raise LaunchError(describe(found, waited, self.deployment.file.zenoh))
+            if not restarted and waited >= self.mesh_timeout_s / 2:
+                restarted = True
+                self._restart_unlinked(to_restart(found, kinds), found)
+            else:
+                time.sleep(0.2)
+
+    def _restart_unlinked(self, name: str | None, found: list[Gap]) -> None:
+        """Start ``name`` afresh (before the clock: it has no state yet) and wait for its token."""
+        p = self.group.peer(name) if name is not None else None
+        if p is None:
+            return
+        said = "; ".join(f"{g.peer} does not hear {', '.join(g.unheard)}" for g in found)
+        self.say(f"peers not all linked ({said}): restarting peer {p.name}", err=True)
+        self.group.kill(p)
+        fresh = self.group.replace(p, self._config(p.spec))
+        self.supervisor.wait_ready(self._interrupted, [fresh])
 
     def _open_session(self) -> zenoh.Session:
         profile, listen = self.deployment.file.zenoh, [self.endpoint]

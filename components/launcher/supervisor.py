@@ -63,10 +63,10 @@ class Supervisor:
         return label_of(alive_key, self.robot)
 
     # -- starting ------------------------------------------------------------------
-    def wait_ready(self, interrupted: Callable[[], None]) -> None:
-        """Until every peer's token is up; a :class:`LaunchError` when one exits first or
-        the time is up (``interrupted`` raises one on a signal)."""
-        waiting = {p.name: p for p in self.group.peers}
+    def wait_ready(self, interrupted: Callable[[], None], peers: list[Peer] | None = None) -> None:
+        """Until every peer's token (or ``peers``') is up; a :class:`LaunchError` when one exits
+        first or the time is up (``interrupted`` raises one on a signal)."""
+        waiting = {p.name: p for p in (self.group.peers if peers is None else peers)}
         deadline = time.monotonic() + self.ready_timeout_s
         while waiting:
             interrupted()

@@ -10,7 +10,9 @@ is the readiness signal.  So a peer here:
    sample or query on the queue with the handler that takes it
    (:meth:`Runtime.enqueue`: the handler itself, typed by what it takes, never a
    kind's name to look up);
-3. declares its liveliness token ``alive/<name>`` last, and says "ready";
+3. declares its liveliness token ``alive/<name>`` last, and says "ready"; from
+   then on it answers which peers it hears (``srv/heard/<name>``,
+   :mod:`.presence`), while it waits for the epoch too;
 4. learns the mission epoch (from its config, or one line on stdin from the
    launcher once every peer is ready), then runs the loop: handle each queued
    item on the main thread, call ``tick`` at a steady rate.
@@ -43,6 +45,7 @@ from opportune.schemas.keys import Keys
 from . import memory
 from .clock import MissionClock, format_mission
 from .config import PeerConfig, parse_config
+from .presence import Presence
 from .session import open_session
 from .signals import stop_on_signals
 from .wire import Outlet
@@ -77,6 +80,7 @@ class Runtime:
         self.clock: MissionClock | None = None
         self.wire_log: WireLog | None = None  # its log lines on data/log, published by the loop
         self.log_outlet: Outlet | None = None
+        self.presence: Presence | None = None  # the peers it hears, answered on srv/heard/<name>
         self.errors = 0  # items whose handling raised
         self.rejected = 0  # inputs refused as malformed or invalid (logged; a query is also answered)
 
@@ -125,6 +129,8 @@ def _epoch_from_stdin(rt: Runtime) -> float | None:
 
     threading.Thread(target=read, name="epoch", daemon=True).start()
     while not rt.stop.is_set():
+        if rt.presence is not None:  # the launcher asks what we hear before it sends the epoch
+            rt.presence.answer()
         try:
             line = box.get(timeout=0.05)
         except queue.Empty:
@@ -180,11 +186,13 @@ def serve(
             except InputError as exc:
                 log.error("cannot start: %s", exc)
                 return 2
+            rt.presence = Presence(session, rt.keys, config.name)
             token = session.liveliness().declare_token(rt.keys.alive(config.name))  # last: readiness
             log.info("ready as %s", rt.keys.alive(config.name))
             epoch = config.epoch if config.epoch is not None else _epoch_from_stdin(rt)
             if epoch is None:
                 token.undeclare()
+                rt.presence.close()
                 return 0 if stop.is_set() else 1
             rt.clock = MissionClock(epoch, config.speed)
             _loop(rt, peer, tick_s, parent if config.watch_parent else None)
@@ -195,6 +203,7 @@ def serve(
             close = getattr(peer, "close", None)
             if close is not None:
                 close()  # before the session closes: workers may still reply
+            rt.presence.close()
             log.info("stopped (%d errors handled, %d inputs rejected)", rt.errors, rt.rejected)
             if tracing is not None:
                 tracing.set()
@@ -221,6 +230,8 @@ def _loop(rt: Runtime, peer: Handler, tick_s: float, parent: int | None) -> None
             # ask's answer comes with a handler that holds the query it will answer, so a handler
             # kept until the next input held a replied query open and its asker timed out)
             del handler, item
+        if rt.presence is not None:
+            rt.presence.answer()
         if time.monotonic() >= next_tick:
             _guarded(rt, peer.tick)
             _publish_log(rt)

@@ -97,6 +97,9 @@ def _deploy(profile: str, credentials: Path, robot: str, tmp: Path) -> Iterator[
     try:
         launch.start()
         assert launch.session is not None
+        # the rules let every peer say what it hears, and the launcher checked the whole mesh
+        peers = {p.name for p in launch.peers}
+        assert set(launch.heard) == peers and all(peers <= heard for heard in launch.heard.values()), launch.heard
         states = Counter()
         sub = launch.session.declare_subscriber(launch.keys.of(topics.STATE), states)
         assert states.wait_more(1), "the launcher (allowed to) sees no state"

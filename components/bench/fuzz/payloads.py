@@ -26,7 +26,7 @@ from opportune.schemas.logs import LogLine
 from opportune.schemas.navigation import NavGoal, NavStop, Pose
 from opportune.schemas.operations import OperationResult, StartOperation, StopOperation
 from opportune.schemas.pool import PooledTask, Snapshot, TaskPool
-from opportune.schemas.records import GetSchema, Liveliness, Refused, TopicSchema
+from opportune.schemas.records import GetHeard, GetSchema, Heard, Liveliness, Refused, TopicSchema
 from opportune.schemas.requests import (
     Accepted,
     AddTask,
@@ -190,6 +190,8 @@ BY_SCHEMA: dict[str, list[Any]] = {
     "opportune.GetSchema": [GetSchema()],
     "opportune.TopicSchema": [TopicSchema(schema="example.Moves", key="opportune/r/data/moves", kind="publication",
                                           json_schema='{"type": "object"}')],  # fmt: skip
+    "opportune.GetHeard": [GetHeard()],
+    "opportune.Heard": [Heard(peer="task", heard=["scheduler", "subtask", "task", "user"]), Heard(peer="user")],
     "opportune.Liveliness": [Liveliness(peer="task", alive=True)],
     "opportune.LogLine": [LogLine(peer="task", level="WARNING", message="the scheduler is gone", t_s=30,
                                   wall=1.5e9, logger="opportune.task", file="peer.py", line=88, dropped=2)],  # fmt: skip
