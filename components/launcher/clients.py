@@ -371,11 +371,15 @@ def mission_now(target: Target, client: Any, known: Known | None = None) -> floa
 
 
 def _submit(args: argparse.Namespace) -> int:
+    # What is wrong with the request itself is said before any deployment is looked for (a broken
+    # --file, a bad --request-id: exit 2 whether or not one runs); a window needs the deployment's clock.
+    request_id = request_id_of(args)
+    from_file = request_of(args, lambda: 0.0, None) if args.file is not None else None
     target = target_of(args)
     with client_of(target, args) as client:
         known = Known(target, client)
         day = known.day
-        request = request_of(args, lambda: mission_now(target, client, known), day)
+        request = from_file or request_of(args, lambda: mission_now(target, client, known), day)
         statuses: queue.Queue[bytes] = queue.Queue()
         # subscribed before asking: the first decision may follow the answer within milliseconds
         sub = (
@@ -385,7 +389,7 @@ def _submit(args: argparse.Namespace) -> int:
                 client.keys.of(topics.STATUS), lambda s: statuses.put(s.payload.to_bytes())
             )
         )
-        reply = client.submit(request, request_id_of(args), attempts=max(1, args.attempts))
+        reply = client.submit(request, request_id, attempts=max(1, args.attempts))
         if args.json:
             print(encode(reply).decode(), flush=True)
         if isinstance(reply, Rejected):

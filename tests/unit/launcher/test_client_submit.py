@@ -104,3 +104,26 @@ def test_a_bad_value_is_refused_naming_its_option_not_a_json_path():
         [error] = exc.value.errors
         assert (error.code, error.where) == ("reversed_window", "--window"), window
         assert "before it starts" in error.detail
+
+
+def test_a_broken_request_is_bad_input_whether_or_not_a_deployment_runs(tmp_path, monkeypatch):
+    """A --file that does not decode, or a bad --request-id, is said (exit 2) before any deployment
+    is looked for: with none running it was "no deployment is running here" (exit 3)."""
+    import pytest
+
+    from opportune.components.cli import _parser
+    from opportune.components.errors import InputError, Unreachable
+    from opportune.components.launcher.clients import _submit
+
+    monkeypatch.setenv("OPPORTUNE_RUNTIME_DIR", str(tmp_path / "run"))  # nothing runs here
+    for var in ("OPPORTUNE_CONNECT", "OPPORTUNE_ROBOT"):
+        monkeypatch.delenv(var, raising=False)
+    broken = tmp_path / "request.json"
+    broken.write_text('{"type": "GoTo", ')
+    for extra in (["--file", str(broken)], ["GoTo", "--owner", "Ann", "--by", "+5m", "--request-id", "a b"]):
+        with pytest.raises(InputError) as exc:
+            _submit(_parser().parse_args(["submit", *extra]))
+        assert not isinstance(exc.value, Unreachable), exc.value.errors
+        assert exc.value.errors[0].where.startswith((str(broken), "--request-id")), exc.value.errors
+    with pytest.raises(Unreachable):  # a good request: then the deployment is looked for
+        _submit(_parser().parse_args(["submit", "GoTo", "--owner", "Ann", "--by", "+5m"]))
