@@ -473,6 +473,10 @@ def _say_rejected(reply: Rejected, args: argparse.Namespace) -> None:
 
 # -- cancel, status -------------------------------------------------------------
 def _cancel(args: argparse.Namespace) -> int:
+    if not re.fullmatch(r"[A-Za-z0-9_.:\-]{1,64}", args.task):  # no task has such an id: bad input, not a refusal
+        raise InputError(Error(code="invalid_field", where="task",
+                               detail=f"{args.task[:80]!r} is not a task id: 1 to 64 letters, digits or _.:- "
+                               "(opportune status lists them)"))  # fmt: skip
     target = target_of(args)
     with client_of(target, args) as client:
         reply = client.cancel(args.task, args.reason)

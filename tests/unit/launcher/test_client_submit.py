@@ -127,3 +127,24 @@ def test_a_broken_request_is_bad_input_whether_or_not_a_deployment_runs(tmp_path
         assert exc.value.errors[0].where.startswith((str(broken), "--request-id")), exc.value.errors
     with pytest.raises(Unreachable):  # a good request: then the deployment is looked for
         _submit(_parser().parse_args(["submit", "GoTo", "--owner", "Ann", "--by", "+5m"]))
+
+
+def test_a_cancel_of_what_cannot_be_a_task_id_is_bad_input_before_any_deployment_is_asked(tmp_path, monkeypatch):
+    """``opportune cancel 'bad id!'`` is exit 2 naming the argument; it went to the user layer, whose
+    refusal (exit 4) said a JSON path and a regular expression."""
+    import pytest
+
+    from opportune.components.cli import _parser
+    from opportune.components.errors import InputError, Unreachable
+    from opportune.components.launcher.clients import _cancel
+
+    monkeypatch.setenv("OPPORTUNE_RUNTIME_DIR", str(tmp_path / "run"))  # nothing runs here
+    for var in ("OPPORTUNE_CONNECT", "OPPORTUNE_ROBOT"):
+        monkeypatch.delenv(var, raising=False)
+    with pytest.raises(InputError) as exc:
+        _cancel(_parser().parse_args(["cancel", "bad id!"]))
+    assert not isinstance(exc.value, Unreachable)
+    [error] = exc.value.errors
+    assert (error.code, error.where) == ("invalid_field", "task") and "is not a task id" in error.detail
+    with pytest.raises(Unreachable):  # an id that may be a task's: then the deployment is asked
+        _cancel(_parser().parse_args(["cancel", "t2-GoTo"]))
