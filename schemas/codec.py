@@ -46,12 +46,20 @@ def _short(text: str) -> str:
     return text if len(text) <= _MAX_TEXT else f"{text[:_MAX_TEXT]}... ({len(text)} characters)"
 
 
+# A name's pattern said in words: msgspec's regular expression means nothing to most readers.
+_NAMES = {
+    "Expected `str` matching regex '^[A-Za-z0-9_.:\\\\-]+$'": "Expected a name: letters, digits or _ . : - (no spaces)",
+    "Expected `str` matching regex '^[A-Za-z0-9_.\\\\-]+$'": "Expected a name: letters, digits or _ . - (no spaces)",
+}
+
+
 def validation_place(exc: msgspec.ValidationError) -> tuple[str, str]:
     """msgspec's message split into what and where, the where a JSON path (``$.request.priority``).
 
     An unknown field is named in the path itself (``$.request.prority``), not only in the text."""
     detail, _, path = str(exc).partition(" - at `")
     path = path.rstrip("`") or "$"
+    detail = _NAMES.get(detail, detail)
     if detail.startswith("Object contains unknown field `"):
         path = f"{path}.{detail.removeprefix('Object contains unknown field `').rstrip('`')}"
     return detail, path

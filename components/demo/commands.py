@@ -15,6 +15,7 @@ import time
 
 from opportune.components.errors import InputError
 from opportune.components.exits import EXIT_FAILED
+from opportune.components.launcher.arguments import positive_seconds
 from opportune.components.launcher.commands import console, launch_options, peer_level
 from opportune.components.launcher.failures import stopped
 from opportune.components.runtime.clock import format_mission as hms
@@ -40,7 +41,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     demo.add_argument(
         "--limit",
-        type=float,
+        type=positive_seconds,
         metavar="S",
         help="give up after S real seconds (default: twice the scenario's length at the speed, "
         "plus a minute, at least 180)",

@@ -34,6 +34,8 @@ from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
 from opportune.schemas.state import RobotState
 
+from .arguments import robot_name
+
 
 def running_clock(
     robot: str,
@@ -111,7 +113,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="the running deployment to attach to (default: the one running here)",
     )
     a.add_argument(
-        "--robot", help="the running deployment's robot namespace (default: $OPPORTUNE_ROBOT, else its own)"
+        "--robot", type=robot_name, help="the running deployment's robot namespace (default: $OPPORTUNE_ROBOT, else its own)"
     )
     a.add_argument(
         "--connect",

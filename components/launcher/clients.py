@@ -47,6 +47,7 @@ from opportune.schemas.requests import Accepted, History, Rejected
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
 
+from .arguments import robot_name
 from .discovery import Target, resolve
 
 DECIDED = {"scheduled", "running", "done", "cancelled", "rejected"}  # a first decision; "accepted" is not one
@@ -172,7 +173,7 @@ def client_options(p: argparse.ArgumentParser, identity: str = "client") -> None
         help="which running deployment (office, demo, or a file); default: the one running here",
     )
     p.add_argument(
-        "--robot", help="the robot namespace (default: $OPPORTUNE_ROBOT, else the running deployment's)"
+        "--robot", type=robot_name, help="the robot namespace (default: $OPPORTUNE_ROBOT, else the running deployment's)"
     )
     p.add_argument(
         "--connect",

@@ -23,6 +23,7 @@ from opportune.components.runtime.datadir import data_dir, prune_old_journals
 from opportune.components.runtime.signals import stop_on_signals
 from opportune.schemas.common import Error
 
+from .arguments import port_number, positive_seconds, robot_name
 from .discovery import ROBOT_ENV, announced
 
 
@@ -67,11 +68,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def launch_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--speed", type=float, help="mission seconds per real second (default: the file's)")
     p.add_argument(
-        "--port", type=int, help="the launcher's loopback port (default: the file's; 0 a free one)"
+        "--speed", type=positive_seconds, help="mission seconds per real second (default: the file's)"
     )
-    p.add_argument("--robot", help="the robot namespace (default: the file's)")
+    p.add_argument(
+        "--port", type=port_number, help="the launcher's loopback port (default: the file's; 0 a free one)"
+    )
+    p.add_argument("--robot", type=robot_name, help="the robot namespace (default: the file's)")
     p.add_argument(
         "--credentials",
         metavar="DIR",

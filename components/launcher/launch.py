@@ -191,6 +191,10 @@ class Launch:
         self._stop = stop
         acl = write_access_control(self.deployment, speed=self.speed, robot=self.robot)
         self.acl = str(acl) if acl else ""
+        # Every config made (and so checked) before a session opens: a bad one is bad input with
+        # nothing to undo (raised later, its traceback kept a Zenoh callback thread alive, and the
+        # process never ended).
+        configs = [self._config(spec) for spec in self.specs]
         self.session = self._open_session()
         clock = self._clock_service = ClockService(
             self.session,
@@ -210,8 +214,8 @@ class Launch:
             for r in clock.namespaces()
         ]
         self._tokens = [self.session.liveliness().declare_token(self.keys.alive(name)) for name in self.stand_ins]
-        for spec in self.specs:
-            self.group.spawn(spec, self._config(spec))
+        for spec, config in zip(self.specs, configs, strict=True):
+            self.group.spawn(spec, config)
         self.supervisor.wait_ready(self._interrupted)
         self._wait_linked()
         self.clock = clock.start()

@@ -23,6 +23,7 @@ from opportune.components.runtime.datadir import recordings_dir
 from opportune.components.runtime.signals import stop_on_signals
 from opportune.schemas.common import Error
 
+from .arguments import robot_name
 from .discovery import Running, Unreachable, resolve
 
 
@@ -46,7 +47,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     g.add_argument(
         "--deployment", metavar="NAME", help="which running deployment (default: the one running here)"
     )
-    g.add_argument("--robot", help="its robot namespace (default: $OPPORTUNE_ROBOT, else the running one's)")
+    g.add_argument("--robot", type=robot_name, help="its robot namespace (default: $OPPORTUNE_ROBOT, else the running one's)")
     g.add_argument(
         "--run",
         dest="run_dir",

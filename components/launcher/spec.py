@@ -12,6 +12,10 @@ from opportune.components.errors import InputError
 from opportune.components.recorder.bounds import Limits
 from opportune.schemas.common import Error, Name, Text
 
+# A peer's name and a robot's are chunks of key expressions (opportune/<robot>/alive/<name>): no ':',
+# which a Name allows (schemas/keys.py, chunk) and which stopped the launch, or the peer, with a traceback.
+KeyName = Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
+
 Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder", "fleet", "layer"]
 
 MODULES: dict[str, str] = {
@@ -33,11 +37,11 @@ Restart = Literal["no", "on-failure"]
 
 
 class PeerSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
-    name: Name
+    name: KeyName
     kind: Kind
     config: dict[str, Any] = {}
     restart: Restart | None = None  # None: the file's policy
-    robot: Name | None = None  # None: the file's robot; else this peer belongs to that robot (a fleet)
+    robot: KeyName | None = None  # None: the file's robot; else this peer belongs to that robot (a fleet)
     host: Name | None = None  # the [hosts.<name>] it runs on; None: a file without hosts
     # kind = "layer": the module to run (python -m MODULE), and for any layer
     # the key expressions it serves by role (components/layer, docs/layers.md).
@@ -65,9 +69,9 @@ class HostSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
 class RobotTemplate(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """``[robots]``: the same peers for each of several robots (a fleet; :mod:`.robots`)."""
 
-    names: list[Name] = []  # the robots' namespaces; or count (and prefix): r1 .. rN
+    names: list[KeyName] = []  # the robots' namespaces; or count (and prefix): r1 .. rN
     count: Annotated[int, msgspec.Meta(ge=0, le=64)] = 0
-    prefix: Name = "r"
+    prefix: KeyName = "r"
     starts: list[Name] = []  # each robot's start (its subtask layer's), in order, cycled if shorter
     hosts: list[Name] = []  # each robot's host (docs/multihost.md), in order, cycled if shorter
     peers: list[PeerSpec] = []  # every robot's peers, as [[peers]] entries without a robot
@@ -84,7 +88,7 @@ class DemoSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
 
 class DeploymentFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     description: Text = ""
-    robot: Name = "robot"
+    robot: KeyName = "robot"
     speed: Annotated[float, msgspec.Meta(gt=0, le=100_000)] = 60.0
     port: Annotated[int, msgspec.Meta(ge=0, le=65535)] = 0
     zenoh: str = "peer"

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from opportune.components.launcher.arguments import robot_name
 from opportune.components.runtime.signals import stop_on_signals
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
@@ -36,7 +37,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="K,K",
         help="key expressions to replay, comma-separated (data/state is relative to the robot; default all)",
     )
-    r.add_argument("--robot", help="publish into this robot's namespace instead of the recorded one")
+    r.add_argument("--robot", type=robot_name, help="publish into this robot's namespace instead of the recorded one")
     r.add_argument(
         "--replace",
         metavar="PEER",

@@ -10,6 +10,7 @@ import io
 import pytest
 
 from opportune.components.cli import _parser, main
+from tests.conftest import ROOT
 
 
 def commands() -> list[tuple[str, argparse.ArgumentParser]]:
@@ -98,3 +99,20 @@ def test_a_solve_option_out_of_range_is_refused_naming_the_option(flag, value):
         _options(pool, _parser().parse_args(["solve", "coffee", flag, value]))
     [error] = exc.value.errors
     assert (error.code, error.where) == ("invalid_option", flag) and "$." not in error.detail
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["up", "office", "--speed", "-5"], ["up", "office", "--speed", "0"], ["up", "office", "--port", "-3"],
+     ["up", "office", "--port", "70000"], ["up", "office", "--robot", "bad/x"], ["demo", "--limit", "-1"],
+     ["status", "--robot", "a:b"], ["observe", "--robot", "bad x"], ["replay", str(ROOT / "recordings" / "demo.mcap"), "--robot", "bad/x"]],
+)  # fmt: skip
+def test_a_launch_or_client_value_that_cannot_work_is_refused_by_the_parser(argv, capsys):
+    """Exit 2 naming the option, before anything starts: a speed of 0 was taken as the file's, a
+    negative one hung the launcher, a bad port failed the launch (exit 1), a robot name that cannot
+    be a key's chunk ended every command in a traceback, and a negative demo limit ran the demo."""
+    with pytest.raises(SystemExit) as exc:
+        _parser(only_clients=argv[0] == "status").parse_args(argv)
+    assert exc.value.code == 2
+    option = next(a for a in argv if a.startswith("--"))
+    assert f"argument {option}:" in capsys.readouterr().err

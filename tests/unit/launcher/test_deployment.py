@@ -189,3 +189,20 @@ def test_a_start_that_is_no_location_of_the_map_stops_the_load_with_its_place(tm
     # a start of the map, or none (a navigation layer attached under a running robot), loads
     load_deployment(_write(tmp_path, peer.replace("Hoem", "Lab")))
     load_deployment(_write(tmp_path, 'name = "nav"\nkind = "layer"\nmodule = "opportune.components.navigation.peer"'))
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [('robot = "a:b"\nrecord = false\n[[peers]]\nname = "user"\nkind = "user"\n', "robot"),
+     ('robot = "r"\nrecord = false\n[[peers]]\nname = "us:er"\nkind = "user"\n', "peers[0].name")],
+)  # fmt: skip
+def test_a_robot_or_peer_name_that_cannot_be_in_a_key_is_refused_naming_it(tmp_path, text, where):
+    """A ':' passes as a Name but not as a chunk of a key (opportune/<robot>/alive/<name>): the
+    launch, or the peer, stopped with a traceback; the file is refused, in words, not a regex."""
+    path = tmp_path / "d.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as exc:
+        load_deployment(path)
+    [error] = exc.value.errors
+    assert error.code == "invalid_field" and error.where.endswith(where), error
+    assert "letters, digits or _ . -" in error.detail and "regex" not in error.detail, error

@@ -38,3 +38,20 @@ def test_a_security_profile_over_hosts_is_refused_saying_why(tmp_path):
     )
     with pytest.raises(InputError, match="plain TCP so far.*'secure' uses tls"):
         Launch(load_deployment(path), host="a", echo=None)
+
+
+def test_a_config_the_launch_cannot_make_is_bad_input_before_any_session_opens(tmp_path, monkeypatch):
+    """Every peer's config is made before the launcher's session opens: raised after it, a bad one
+    (here a speed a program gives, which the command line now refuses) left a Zenoh callback thread
+    alive and the process never ended, SIGTERM included."""
+    path = tmp_path / "one.toml"
+    path.write_text('record = false\n[[peers]]\nname = "scheduler"\nkind = "scheduler"\n')
+    launch = Launch(load_deployment(path), speed=-5.0, echo=None)
+
+    def no_session() -> None:
+        raise AssertionError("a session was opened for a launch whose configs do not check")
+
+    monkeypatch.setattr(launch, "_open_session", no_session)
+    with pytest.raises(InputError) as exc:
+        launch.start()
+    assert exc.value.errors[0].where.endswith("speed") and launch.session is None and not launch.peers

@@ -1,0 +1,35 @@
+"""The command line's checked values (argparse types): a bad one is said by argparse, naming the
+option (exit 2), before anything is looked for or started.  Only argparse and re here: every
+command's parser imports this, the client commands' too (their start-up is their answer's time)."""
+
+from __future__ import annotations
+
+import argparse
+import re
+
+__all__ = ["port_number", "positive_seconds", "robot_name"]
+
+
+def positive_seconds(text: str) -> float:
+    """An option's number that must be above 0 (``--speed``, ``--limit``): argparse says which and why."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0 or value == float("inf"):  # 0 read as "the file's", a negative froze or ran the clock back
+        raise argparse.ArgumentTypeError(f"{text!r}: give a number above 0")
+    return value
+
+
+def port_number(text: str) -> int:
+    """``--port``: 0 (a free one) to 65535."""
+    if not re.fullmatch(r"\d{1,5}", text) or int(text) > 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port: 0 (a free one) to 65535")
+    return int(text)
+
+
+def robot_name(text: str) -> str:
+    """``--robot``: one chunk of every key of the robot (opportune/<robot>/...)."""
+    if not re.fullmatch(r"[A-Za-z0-9_.\-]{1,64}", text):
+        raise argparse.ArgumentTypeError(f"{text[:80]!r} is not a robot name: 1 to 64 letters, digits or _ . -")
+    return text
