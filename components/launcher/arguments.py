@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import argparse
 import re
+from collections.abc import Callable
 
-__all__ = ["port_number", "positive_seconds", "robot_name"]
+__all__ = ["count", "port_number", "positive_seconds", "robot_name"]
 
 
 def positive_seconds(text: str) -> float:
@@ -33,3 +34,15 @@ def robot_name(text: str) -> str:
     if not re.fullmatch(r"[A-Za-z0-9_.\-]{1,64}", text):
         raise argparse.ArgumentTypeError(f"{text[:80]!r} is not a robot name: 1 to 64 letters, digits or _ . -")
     return text
+
+
+def count(least: int) -> Callable[[str], int]:
+    """A whole number of at least ``least`` (``--frames`` 1, ``--lines`` 0, ``--attempts`` 1)."""
+
+    def read(text: str) -> int:
+        if not re.fullmatch(r"\d{1,9}", text.strip()) or int(text) < least:
+            raise argparse.ArgumentTypeError(f"{text!r}: give a whole number of {least} or more")
+        return int(text)
+
+    read.__name__ = f"count_from_{least}"  # argparse names the type in some messages
+    return read

@@ -47,7 +47,7 @@ from opportune.schemas.requests import Accepted, History, Rejected
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
 
-from .arguments import robot_name
+from .arguments import count, positive_seconds, robot_name
 from .discovery import Target, resolve
 
 DECIDED = {"scheduled", "running", "done", "cancelled", "rejected"}  # a first decision; "accepted" is not one
@@ -117,7 +117,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     s.add_argument(
         "--wait",
-        type=float,
+        type=positive_seconds,
         default=60.0,
         metavar="S",
         help="how long to wait for the first decision, in real seconds (default 60)",
@@ -130,7 +130,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     s.add_argument(
         "--attempts",
-        type=int,
+        type=count(1),
         default=3,
         metavar="N",
         help="how often to send the submit, with the same request id, while no answer comes within "
@@ -183,7 +183,7 @@ def client_options(p: argparse.ArgumentParser, identity: str = "client") -> None
         "running here listens)",
     )
     p.add_argument(
-        "--timeout", type=float, default=10.0, metavar="S", help="how long to wait for an answer (default 10)"
+        "--timeout", type=positive_seconds, default=10.0, metavar="S", help="how long to wait for an answer (default 10)"
     )
     p.add_argument("--json", action="store_true", help="print the replies as JSON (one object per line)")
     p.add_argument(

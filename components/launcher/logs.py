@@ -23,7 +23,7 @@ from opportune.components.runtime.datadir import recordings_dir
 from opportune.components.runtime.signals import stop_on_signals
 from opportune.schemas.common import Error
 
-from .arguments import robot_name
+from .arguments import count, robot_name
 from .discovery import Running, Unreachable, resolve
 
 
@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     g.add_argument("peer", nargs="?", help="the peer's name: task, scheduler, user, ... (default: list them)")
     g.add_argument(
-        "-n", "--lines", type=int, default=20, metavar="N", help="the last N lines first (default 20)"
+        "-n", "--lines", type=count(0), default=20, metavar="N", help="the last N lines first (default 20)"
     )
     g.add_argument(
         "--no-follow",

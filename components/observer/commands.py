@@ -6,6 +6,8 @@ import argparse
 import logging
 import sys
 
+from opportune.components.launcher.arguments import count, positive_seconds
+
 log = logging.getLogger("opportune.observe")
 
 
@@ -20,18 +22,18 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     how = o.add_mutually_exclusive_group()
-    how.add_argument("--frames", type=int, metavar="N", help="stop after N frames (default: until Ctrl-C)")
+    how.add_argument("--frames", type=count(1), metavar="N", help="stop after N frames (default: until Ctrl-C)")
     how.add_argument(
         "--once",
         action="store_true",
         help="one frame, once the pool, schedule and state are known (or after --wait)",
     )
     o.add_argument(
-        "--interval", type=float, default=0.5, metavar="S", help="at most one frame every S s (default 0.5)"
+        "--interval", type=positive_seconds, default=0.5, metavar="S", help="at most one frame every S s (default 0.5)"
     )
     o.add_argument(
         "--wait",
-        type=float,
+        type=positive_seconds,
         default=10.0,
         metavar="S",
         help="give up after S s with nothing heard, exit 3 (default 10)",

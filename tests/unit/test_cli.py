@@ -105,14 +105,17 @@ def test_a_solve_option_out_of_range_is_refused_naming_the_option(flag, value):
     "argv",
     [["up", "office", "--speed", "-5"], ["up", "office", "--speed", "0"], ["up", "office", "--port", "-3"],
      ["up", "office", "--port", "70000"], ["up", "office", "--robot", "bad/x"], ["demo", "--limit", "-1"],
-     ["status", "--robot", "a:b"], ["observe", "--robot", "bad x"], ["replay", str(ROOT / "recordings" / "demo.mcap"), "--robot", "bad/x"]],
+     ["status", "--robot", "a:b"], ["observe", "--robot", "bad x"], ["replay", str(ROOT / "recordings" / "demo.mcap"), "--robot", "bad/x"],
+     ["status", "--timeout", "-1"], ["submit", "GoTo", "--attempts", "0"], ["submit", "GoTo", "--wait", "-1"],
+     ["observe", "--frames", "0"], ["observe", "--interval", "-1"], ["logs", "task", "--lines", "-3"]],
 )  # fmt: skip
 def test_a_launch_or_client_value_that_cannot_work_is_refused_by_the_parser(argv, capsys):
     """Exit 2 naming the option, before anything starts: a speed of 0 was taken as the file's, a
     negative one hung the launcher, a bad port failed the launch (exit 1), a robot name that cannot
-    be a key's chunk ended every command in a traceback, and a negative demo limit ran the demo."""
+    be a key's chunk ended every command in a traceback, and a negative demo limit ran the demo;
+    a negative timeout or wait, no frames, no attempts or fewer than no lines meant nothing."""
     with pytest.raises(SystemExit) as exc:
-        _parser(only_clients=argv[0] == "status").parse_args(argv)
+        _parser(only_clients=argv[0] in ("submit", "cancel", "status")).parse_args(argv)
     assert exc.value.code == 2
     option = next(a for a in argv if a.startswith("--"))
-    assert f"argument {option}:" in capsys.readouterr().err
+    assert f"{option}: '" in capsys.readouterr().err  # argument --speed: '-5' ... (-n/--lines: '-3')
