@@ -34,7 +34,7 @@ from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
 from opportune.schemas.state import RobotState
 
-from .arguments import robot_name
+from .arguments import positive_seconds, robot_name
 
 
 def running_clock(
@@ -124,7 +124,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     a.add_argument(
         "--speed",
-        type=float,
+        type=positive_seconds,
         help="the running deployment's clock speed (default: its own, as its state file says, else the file's)",
     )
     a.add_argument(
