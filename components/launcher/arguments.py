@@ -8,7 +8,7 @@ import argparse
 import re
 from collections.abc import Callable
 
-__all__ = ["count", "port_number", "positive_seconds", "robot_name"]
+__all__ = ["count", "host_port", "port_number", "positive_seconds", "robot_name"]
 
 
 def positive_seconds(text: str) -> float:
@@ -46,3 +46,11 @@ def count(least: int) -> Callable[[str], int]:
 
     read.__name__ = f"count_from_{least}"  # argparse names the type in some messages
     return read
+
+
+def host_port(text: str) -> str:
+    """``HOST:PORT`` to listen on (``127.0.0.1:8765``; port 0 a free one)."""
+    host, colon, port = text.rpartition(":")
+    if not colon or not re.fullmatch(r"\d{1,5}", port) or int(port) > 65535:
+        raise argparse.ArgumentTypeError(f"{text[:80]!r} is not HOST:PORT (127.0.0.1:8765; port 0 a free one)")
+    return text
