@@ -40,7 +40,7 @@ from opportune.components.runtime.timeofday import (
 )
 from opportune.components.task.lateness import minutes_late
 from opportune.schemas import topics
-from opportune.schemas.codec import DecodeError, decode, encode
+from opportune.schemas.codec import DecodeError, decode, encode, validation_place
 from opportune.schemas.common import Error
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted, History, Rejected
@@ -241,14 +241,23 @@ def request_of(args: argparse.Namespace, now_of: Any, day: Any) -> TaskRequest:
             errors.append(Error(code="bad_param", detail=f"--param {item!r} is not K=V", where="--param"))
         params[key] = value
     start, end = 0, 0
+    window_option = "--window" if args.window else "--by"
     if args.window or args.by:
-        option = "--window" if args.window else "--by"
+        option = window_option
         try:
             read = read_window if args.window else read_deadline
             text = args.window or args.by
             now = now_of() if _needs_now(text) else 0.0
             start, end = read(text, now, day)
-            if day is not None and end <= now:
+            if end <= start and args.window:  # +900:+0 is no window, whatever now is
+                errors.append(
+                    Error(
+                        code="reversed_window",
+                        detail=f"{option} {text} ends ({say_time(end, day)}) before it starts ({say_time(start, day)})",
+                        where=option,
+                    )
+                )
+            elif day is not None and end <= now:
                 errors.append(
                     Error(
                         code="window_over",
@@ -289,7 +298,15 @@ def request_of(args: argparse.Namespace, now_of: Any, day: Any) -> TaskRequest:
     try:
         return msgspec.convert(data, TaskRequest)
     except msgspec.ValidationError as exc:
-        raise InputError(Error(code="invalid_field", detail=str(exc), where="command line")) from None
+        detail, path = validation_place(exc)
+        field = path.removeprefix("$.").split(".")[0].split("[")[0]
+        where = {"latest_end_s": window_option, "earliest_start_s": window_option}.get(field, _OPTION_OF.get(field))
+        raise InputError(Error(code="invalid_field", detail=detail, where=where or f"command line, {path}")) from None
+
+
+# the option of each field of a TaskRequest the command line makes: where a refusal points
+_OPTION_OF = {"type": "the task type", "owner": "--owner", "priority": "--priority", "params": "--param",
+              "earliest_service_s": "--serve-from", "latest_service_s": "--serve-by"}  # fmt: skip
 
 
 def request_id_of(args: argparse.Namespace) -> str:
@@ -354,11 +371,15 @@ def mission_now(target: Target, client: Any, known: Known | None = None) -> floa
 
 
 def _submit(args: argparse.Namespace) -> int:
+    # What is wrong with the request itself is said before any deployment is looked for (a broken
+    # --file, a bad --request-id: exit 2 whether or not one runs); a window needs the deployment's clock.
+    request_id = request_id_of(args)
+    from_file = request_of(args, lambda: 0.0, None) if args.file is not None else None
     target = target_of(args)
     with client_of(target, args) as client:
         known = Known(target, client)
         day = known.day
-        request = request_of(args, lambda: mission_now(target, client, known), day)
+        request = from_file or request_of(args, lambda: mission_now(target, client, known), day)
         statuses: queue.Queue[bytes] = queue.Queue()
         # subscribed before asking: the first decision may follow the answer within milliseconds
         sub = (
@@ -368,7 +389,7 @@ def _submit(args: argparse.Namespace) -> int:
                 client.keys.of(topics.STATUS), lambda s: statuses.put(s.payload.to_bytes())
             )
         )
-        reply = client.submit(request, request_id_of(args), attempts=max(1, args.attempts))
+        reply = client.submit(request, request_id, attempts=max(1, args.attempts))
         if args.json:
             print(encode(reply).decode(), flush=True)
         if isinstance(reply, Rejected):
@@ -452,6 +473,10 @@ def _say_rejected(reply: Rejected, args: argparse.Namespace) -> None:
 
 # -- cancel, status -------------------------------------------------------------
 def _cancel(args: argparse.Namespace) -> int:
+    if not re.fullmatch(r"[A-Za-z0-9_.:\-]{1,64}", args.task):  # no task has such an id: bad input, not a refusal
+        raise InputError(Error(code="invalid_field", where="task",
+                               detail=f"{args.task[:80]!r} is not a task id: 1 to 64 letters, digits or _.:- "
+                               "(opportune status lists them)"))  # fmt: skip
     target = target_of(args)
     with client_of(target, args) as client:
         reply = client.cancel(args.task, args.reason)
