@@ -29,7 +29,7 @@ def load_map(path: Path) -> Map:
         raise MapError(errors)
     try:
         travel = TravelMap(building)  # validates edges
-    except MapError as exc:  # its places are the map's own ("map office, edge 3"): say which file
+    except MapError as exc:  # its places are the map's own ("map office, edges[2]", numbered as the file's own fields are): say which file
         raise MapError([Error(code=e.code, detail=e.detail, where=f"{path}, {e.where}") for e in exc.errors]) from None
     home = building.locations[0].name if building.locations else None
     unreachable = [n for n in travel.names if home is not None and travel.d(home, n) is None]

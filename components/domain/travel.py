@@ -31,8 +31,8 @@ class TravelMap:
                 errors.append(
                     Error(
                         code="duplicate_location",
-                        detail=f"location {name!r} is defined twice",
-                        where=f"map {building.name}",
+                        detail=f"location {name!r} is defined twice (first as locations[{self.index[name]}])",
+                        where=f"map {building.name}, locations[{i}]",
                     )
                 )
             self.index[name] = i
@@ -45,7 +45,7 @@ class TravelMap:
                         Error(
                             code="unknown_location",
                             detail=f"edge {edge.a} - {edge.b} names unknown location {end!r}",
-                            where=f"map {building.name}, edge {k + 1}",
+                            where=f"map {building.name}, edges[{k}]",
                         )
                     )
             if edge.a == edge.b:
@@ -53,7 +53,7 @@ class TravelMap:
                     Error(
                         code="self_edge",
                         detail=f"edge from {edge.a!r} to itself",
-                        where=f"map {building.name}, edge {k + 1}",
+                        where=f"map {building.name}, edges[{k}]",
                     )
                 )
             if errors or (self.blocked and frozenset((edge.a, edge.b)) in self.blocked):
