@@ -84,6 +84,9 @@ def rows(kind: str) -> list[dict[str, str]]:
         except Exception:  # a broken built-in still lists, saying so
             data = {"description": "(unreadable)"}
         text = " ".join(str(data.get("description", "")).split())
+        if kind == "maps" and not text:  # a map has no description field (it is a wire type): say its size
+            locations, edges = data.get("locations", []), data.get("edges", [])
+            text = f"{len(locations)} locations, {len(edges)} edges, {len(data.get('people', {}))} people"
         row = {"name": name, "description": text}
         if name in running:
             row["running"] = running[name]

@@ -121,3 +121,10 @@ def test_a_launch_or_client_value_that_cannot_work_is_refused_by_the_parser(argv
     assert exc.value.code == 2
     option = next(a for a in argv if a.startswith("--"))
     assert f"{option}: '" in capsys.readouterr().err  # argument --speed: '-5' ... (-n/--lines: '-3')
+
+
+def test_list_maps_says_something_of_each_map(capsys):
+    """A map file has no description (the map is a wire type): the list said the name alone."""
+    assert main(["list", "maps"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("office"))
+    assert "20 locations" in line and "edges" in line, line
