@@ -52,7 +52,9 @@ launcher calls it ``<robot>/<name>``.  ``--robot`` renames the file's own
 namespace (the fleet's), not the robots'.
 
 Each peer's config is checked before anything starts: a typo stops the launch
-with the file and the field.
+with the file and the field; so do a robot's start that is no location of its
+map and a world's scenario that does not load or names a location its robot's
+map lacks.
 
 A crashed peer is noticed within milliseconds (its liveliness token's DELETE,
 or its exit); a frozen one only when its token's lease runs out, about 10 s
@@ -256,12 +258,54 @@ def load_deployment(path: Path, robots: int | None = None, demo: bool = False) -
         peers.append(msgspec.structs.replace(p, config=cfg))  # every field kept (a peer's restart too)
     spec = msgspec.structs.replace(spec, peers=peers)
     deployment = Deployment(source=where, file=spec)
+    configs = []
     for p, (_, place) in zip(spec.peers, placed, strict=True):
         config = peer_config(deployment, p, hub=0, speed=spec.speed, where=f"{place}.config")  # checks it
         errors += _start_errors(config, f"{place}.config.start")
+        configs.append((config, place))
+    errors += _scenario_errors(configs)
     if errors:
         raise DeploymentError(errors)
     return deployment
+
+
+def _scenario_errors(configs: list[tuple[PeerConfig, str]]) -> list[Error]:
+    """A world's scenario must load, and its world changes name locations of its robot's map (the
+    subtask layer's): said when the file is read, not by the world peer once the others run, nor by
+    the subtask layer, which drops such a change mid-mission."""
+    from opportune.components.domain.building import find_map
+    from opportune.components.subtask.peer import SubtaskConfig
+    from opportune.components.world.peer import WorldConfig
+    from opportune.components.world.scenario import Change, find_scenario
+
+    maps = {c.robot: c.map for c, _ in configs if isinstance(c, SubtaskConfig)}
+    errors: list[Error] = []
+    for config, place in configs:
+        if not isinstance(config, WorldConfig):
+            continue
+        try:
+            scenario = find_scenario(config.scenario)
+        except InputError as exc:
+            errors += [Error(code=e.code, detail=e.detail, where=f"{place}.config.scenario: {e.where}") for e in exc.errors]
+            continue
+        if config.robot not in maps:
+            continue  # no simulated robot of this file: the layer below says what it knows
+        building = find_map(maps[config.robot])
+        known = {loc.name for loc in building.locations}
+        for k, event in enumerate(scenario.events):  # one event a file entry, in order, once it loaded
+            if not isinstance(event, Change):
+                continue
+            change = event.change
+            for field in ("a", "b", "at", "location"):
+                value = getattr(change, field, None)
+                if isinstance(value, str) and value not in known:
+                    errors.append(Error(
+                        code="unknown_location",
+                        detail=f"a {type(change).__name__} at mission {event.at_s} s names {value!r}, "
+                        f"which is not a location of map {building.name}",
+                        where=f"{place}.config.scenario: {scenario.source}, events[{k}].{field}",
+                    ))  # fmt: skip
+    return errors
 
 
 def _start_errors(config: object, where: str) -> list[Error]:

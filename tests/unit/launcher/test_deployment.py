@@ -206,3 +206,26 @@ def test_a_robot_or_peer_name_that_cannot_be_in_a_key_is_refused_naming_it(tmp_p
     [error] = exc.value.errors
     assert error.code == "invalid_field" and error.where.endswith(where), error
     assert "letters, digits or _ . -" in error.detail and "regex" not in error.detail, error
+
+
+def test_a_worlds_scenario_is_checked_when_the_file_is_read(tmp_path):
+    """A scenario that does not load, or whose world change names a location the robot's map lacks,
+    is refused with the file, the peer and the event (exit 2, nothing started): the world peer failed
+    the launch once the others ran, and the subtask layer dropped such a change mid-mission."""
+    (tmp_path / "broken.toml").write_text('[[events]]\nat_s = "soon"\nvip = { person = "Ivan", at = "Lobby" }\n')
+    (tmp_path / "typo.toml").write_text(
+        '[[events]]\nat_s = 60\nvip = { person = "Ivan", at = "Lobby" }\n'
+        '[[events]]\nat_s = 300\nvip = { person = "Ivan", at = "Lobyb" }\n'
+    )
+    peers = ('[[peers]]\nname = "subtask"\nkind = "subtask"\nconfig = { map = "office" }\n'
+             '[[peers]]\nname = "world"\nkind = "world"\nconfig = { scenario = "SCENARIO" }\n')  # fmt: skip
+    for scenario, code, where in (("broken.toml", "invalid_field", "events[0].at_s"),
+                                  ("typo.toml", "unknown_location", "events[1].at")):  # fmt: skip
+        path = tmp_path / "d.toml"
+        path.write_text('robot = "r"\nrecord = false\n' + peers.replace("SCENARIO", scenario))
+        with pytest.raises(InputError) as exc:
+            load_deployment(path)
+        [error] = exc.value.errors
+        assert error.code == code and "peers[1].config.scenario" in error.where and error.where.endswith(where), error
+    assert "'Lobyb'" in error.detail and "map office" in error.detail
+    load_deployment(_write(tmp_path, 'name = "world"\nkind = "world"\nconfig = { scenario = "demo" }'))  # a good one
