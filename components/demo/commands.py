@@ -56,7 +56,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from opportune.components.launcher.deployment import find_deployment
+    from opportune.components.launcher.deployment import check_scenarios, find_deployment
     from opportune.components.launcher.discovery import ROBOT_ENV, announced
     from opportune.components.launcher.launch import Launch, LaunchError
     from opportune.components.replay.commands import plot_after_demo
@@ -87,6 +87,7 @@ def _demo(args: argparse.Namespace) -> int:
             deployment, file=msgspec.structs.replace(deployment.file, peers=peers)
         )
         worlds = [p for p in peers if p.kind == "world"]
+        check_scenarios(deployment, "--scenario")  # as the file's own scenario was when it was read
     scenario = find_scenario(str(worlds[0].config["scenario"]))
     if args.recording:
         deployment = recording_to(deployment, args.recording)

@@ -262,14 +262,23 @@ def load_deployment(path: Path, robots: int | None = None, demo: bool = False) -
     for p, (_, place) in zip(spec.peers, placed, strict=True):
         config = peer_config(deployment, p, hub=0, speed=spec.speed, where=f"{place}.config")  # checks it
         errors += _start_errors(config, f"{place}.config.start")
-        configs.append((config, place))
+        configs.append((config, f"{place}.config.scenario"))
     errors += _scenario_errors(configs)
     if errors:
         raise DeploymentError(errors)
     return deployment
 
 
-def _scenario_errors(configs: list[tuple[PeerConfig, str]]) -> list[Error]:
+def check_scenarios(deployment: Deployment, where: str) -> None:
+    """:func:`_scenario_errors` for a deployment changed after it was read (``demo --scenario``):
+    ``where`` names what changed it."""
+    configs = [(peer_config(deployment, p, hub=0, speed=deployment.file.speed), where) for p in deployment.file.peers]
+    errors = _scenario_errors(configs)
+    if errors:
+        raise DeploymentError(errors)
+
+
+def _scenario_errors(configs: list[tuple[PeerConfig, str]]) -> list[Error]:  # (a config, where its scenario is named)
     """A world's scenario must load, and its world changes name locations of its robot's map (the
     subtask layer's): said when the file is read, not by the world peer once the others run, nor by
     the subtask layer, which drops such a change mid-mission."""
@@ -286,7 +295,7 @@ def _scenario_errors(configs: list[tuple[PeerConfig, str]]) -> list[Error]:
         try:
             scenario = find_scenario(config.scenario)
         except InputError as exc:
-            errors += [Error(code=e.code, detail=e.detail, where=f"{place}.config.scenario: {e.where}") for e in exc.errors]
+            errors += [Error(code=e.code, detail=e.detail, where=f"{place}: {e.where}") for e in exc.errors]
             continue
         if config.robot not in maps:
             continue  # no simulated robot of this file: the layer below says what it knows
@@ -303,7 +312,7 @@ def _scenario_errors(configs: list[tuple[PeerConfig, str]]) -> list[Error]:
                         code="unknown_location",
                         detail=f"a {type(change).__name__} at mission {event.at_s} s names {value!r}, "
                         f"which is not a location of map {building.name}",
-                        where=f"{place}.config.scenario: {scenario.source}, events[{k}].{field}",
+                        where=f"{place}: {scenario.source}, events[{k}].{field}",
                     ))  # fmt: skip
     return errors
 

@@ -229,3 +229,20 @@ def test_a_worlds_scenario_is_checked_when_the_file_is_read(tmp_path):
         assert error.code == code and "peers[1].config.scenario" in error.where and error.where.endswith(where), error
     assert "'Lobyb'" in error.detail and "map office" in error.detail
     load_deployment(_write(tmp_path, 'name = "world"\nkind = "world"\nconfig = { scenario = "demo" }'))  # a good one
+
+
+def test_demo_scenario_given_on_the_command_line_is_checked_as_the_files_own(tmp_path):
+    """``opportune demo --scenario FILE`` replaces the world's scenario after the file was read."""
+    import msgspec
+
+    from opportune.components.launcher.deployment import check_scenarios
+
+    (tmp_path / "typo.toml").write_text('[[events]]\nat_s = 300\nseen = { person = "Bob", location = "Kitchn" }\n')
+    d = find_deployment("demo", demo=True)
+    peers = [msgspec.structs.replace(p, config={**p.config, "scenario": str(tmp_path / "typo.toml")})
+             if p.kind == "world" else p for p in d.file.peers]  # fmt: skip
+    with pytest.raises(InputError) as exc:
+        check_scenarios(msgspec.structs.replace(d, file=msgspec.structs.replace(d.file, peers=peers)), "--scenario")
+    [error] = exc.value.errors
+    assert error.code == "unknown_location" and error.where.startswith("--scenario: ") and "'Kitchn'" in error.detail
+    check_scenarios(d, "--scenario")  # the demo's own: fine
