@@ -68,8 +68,8 @@ from .sources import Topic
 
 log = logging.getLogger("opportune.ros2")
 GONE_CHECK_S = 0.5  # wall seconds between two looks at whether Nav2's status topic still has a publisher
-MARKERS_AT_MOST_S = 0.5
-RESULT_WAIT_S = 2.0  # wall seconds an aborted goal's failure waits for the action's result, which says why  # a new plan is drawn at once, but not more often than this
+MARKERS_AT_MOST_S = 0.5  # a new plan is drawn at once, but not more often than this
+RESULT_WAIT_S = 2.0  # wall seconds an aborted goal's failure waits for the action's result, which says why
 
 
 class Ros2Bridge(Layer):
