@@ -86,6 +86,12 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `opportune inspect --json | head`: the reader has had enough
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+    except OSError as exc:
+        # A place the command was told to write that cannot be (`schema --out /proc/x`, `plot -o`,
+        # `certs DIR`, `demo --recording`): the file and why, not a traceback; the readers of files
+        # say their own faults (InputError, above) before this.
+        print(f"error: {exc.filename or 'a file'}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_INPUT
 
 
 def _command_of(argv: list[str]) -> str | None:

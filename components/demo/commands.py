@@ -12,6 +12,7 @@ import argparse
 import os
 import sys
 import time
+from pathlib import Path
 
 from opportune.components.errors import InputError
 from opportune.components.exits import EXIT_FAILED
@@ -91,6 +92,9 @@ def _demo(args: argparse.Namespace) -> int:
     scenario = find_scenario(str(worlds[0].config["scenario"]))
     if args.recording:
         deployment = recording_to(deployment, args.recording)
+        # its folder made here (the recorder would): one that cannot be is said before anything starts
+        folder = Path(args.recording) if not args.recording.endswith(".mcap") else Path(args.recording).parent
+        folder.mkdir(parents=True, exist_ok=True)
     stop = stop_on_signals()
     wall0 = time.monotonic()
     data = data_dir()

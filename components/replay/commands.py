@@ -168,6 +168,15 @@ def _plot(args: argparse.Namespace) -> int:
     if recording.problem:
         print(f"warning: {args.recording}: {recording.problem}", file=sys.stderr)
     out = args.out or recording.path.with_suffix(".png")  # beside its first file
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    from opportune.components.errors import InputError
+    from opportune.schemas.common import Error
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if out.suffix.lstrip(".").lower() not in formats:  # matplotlib's ValueError was a traceback, after the reading
+        raise InputError(Error(code="invalid_field", where="-o", detail=f"{str(out)[:200]!r}: a chart is written "
+                               f"as {', '.join(sorted(formats))} (the file's suffix says which)"))  # fmt: skip
     plot_recording(recording, out, title=args.title)
     print(f"wrote {out}")
     return EXIT_OK

@@ -128,3 +128,19 @@ def test_list_maps_says_something_of_each_map(capsys):
     assert main(["list", "maps"]) == 0
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("office"))
     assert "20 locations" in line and "edges" in line, line
+
+
+def test_a_place_a_command_cannot_write_is_said_not_a_traceback(tmp_path, capsys):
+    """``schema --out``, ``certs DIR``, ``plot -o`` into a folder that cannot be made: the file and why,
+    exit 2; a chart's suffix no format has is refused naming -o, before anything is drawn."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    for argv in (["schema", "--out", str(blocker / "json")], ["certs", str(blocker / "creds")],
+                 ["plot", str(ROOT / "recordings" / "demo.mcap"), "-o", str(blocker / "x.png")]):  # fmt: skip
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and str(blocker) in err and "Traceback" not in err, err
+    out = tmp_path / "chart.txt"
+    assert main(["plot", str(ROOT / "recordings" / "demo.mcap"), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "error: -o:" in err and "png" in err and not out.exists(), err
