@@ -143,7 +143,7 @@ def window_of(desk: Desk, by: str | None, window: str | None) -> tuple[int, int]
         if " " in (by or window or "") and "+" not in (by or window or ""):  # a + the URL sent as is reads as a space
             hint = " (a + in a query string is sent as %2B: ?window=%2B0:%2B900)"
         return Error(code="bad_window", detail=f"{exc}{hint}", where=where)
-    if window is not None and end <= start:
+    if window is not None and end <= start and start > 0:  # a start clamped to 0: a window over, below
         return Error(code="reversed_window", where=where,
                      detail=f"{window} ends ({say_time(end, day)}) before it starts ({say_time(start, day)})")  # fmt: skip
     if end <= now:

@@ -250,7 +250,9 @@ def request_of(args: argparse.Namespace, now_of: Any, day: Any) -> TaskRequest:
             text = args.window or args.by
             now = now_of() if _needs_now(text) else 0.0
             start, end = read(text, now, day)
-            if end <= start and args.window:  # +900:+0 is no window, whatever now is
+            # +900:+0 is no window, whatever now is; a start clamped to mission time 0 (08:00-09:00
+            # when mission time 0 is 10:00) is a window over, said below
+            if end <= start and start > 0 and args.window:
                 errors.append(
                     Error(
                         code="reversed_window",

@@ -3,6 +3,7 @@ while no answer comes, and sent without it to a user layer of 0.2.0, which knows
 
 from __future__ import annotations
 
+from datetime import UTC
 from typing import Any
 
 from opportune.components.launcher.client import Client
@@ -104,6 +105,15 @@ def test_a_bad_value_is_refused_naming_its_option_not_a_json_path():
         [error] = exc.value.errors
         assert (error.code, error.where) == ("reversed_window", "--window"), window
         assert "before it starts" in error.detail
+    # a window wholly before mission time 0 (whose start is clamped to 0) is over, not reversed
+    from datetime import datetime
+
+    from opportune.components.runtime.timeofday import MissionDay
+
+    day = MissionDay(origin=datetime(2026, 12, 24, 10, 0, tzinfo=UTC).timestamp(), timezone="UTC")
+    with pytest.raises(InputError) as exc:
+        request_of(_parser().parse_args([*base, "--window", "08:00-09:00"]), lambda: 0.0, day)
+    assert [(e.code, e.where) for e in exc.value.errors] == [("window_over", "--window")]
 
 
 def test_a_broken_request_is_bad_input_whether_or_not_a_deployment_runs(tmp_path, monkeypatch):
