@@ -167,14 +167,18 @@ def builtin_names(folder: str) -> list[str]:
 def builtin_named(folder: str, name: str) -> Path:
     """The built-in file ``name`` of ``folder``; an unknown name lists the valid ones."""
     path = builtin(f"{folder}/{name}.toml" if folder else f"{name}.toml")
-    if not path.is_file():
+    try:
+        found = path.is_file()
+    except OSError:  # a name too long for a file name (ENAMETOOLONG): no built-in has it
+        found = False
+    if not found:
         what = WHAT.get(folder, folder)
         raise InputError(
             Error(
                 code="unknown_builtin",
-                detail=f"no built-in {what} {name!r}: the built-in {what}s are "
+                detail=f"no built-in {what} {name[:80]!r}: the built-in {what}s are "
                 f"{', '.join(builtin_names(folder))} (or give the path of a .toml file)",
-                where=name,
+                where=name[:80],
             )
         )
     return path

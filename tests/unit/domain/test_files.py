@@ -24,3 +24,14 @@ def test_unknown_built_in_names_list_the_valid_ones():
             error.code == "unknown_builtin" and listed in error.detail and "site-packages" not in error.detail
         )
     assert pool_path("coffee").name == "coffee.toml"  # solve finds built-in pools as up finds deployments
+
+
+def test_a_name_too_long_for_a_file_is_no_built_in_not_an_oserror():
+    """``map = "xxx...x"`` (300 characters): the built-in's path is too long for a file name
+    (ENAMETOOLONG), which came out of the loader as an OSError (``bench fuzz --files`` found it)."""
+    from opportune.components.domain.building import find_map
+
+    with pytest.raises(InputError) as info:
+        find_map("x" * 300)
+    [error] = info.value.errors
+    assert error.code == "unknown_builtin" and "office" in error.detail and len(error.where) <= 80
