@@ -38,7 +38,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--class",
         dest="kind",
         help="office, wide or both (the first generator's sets); day, chains or both (routes);"
-        " dumas, gendreau, ohlmann, silva, comma-separated, or all (tsptw)",
+        " dumas, gendreau, ohlmann, silva, comma-separated, or all (tsptw: a few instances per size of"
+        " each); dumas-full, gendreau-full (every instance of those sets)",
     )
     s.add_argument(
         "--config",
@@ -463,12 +464,14 @@ def _classes(set_name: str, kind: str | None) -> list[str]:
         return ["all"]
     if set_name == "tsptw":
         from .tsptw import FAMILIES as TSPTW
+        from .tsptw import FULL
 
         asked = [k.strip() for k in (kind or "all").split(",")]
-        bad = [k for k in asked if k not in (*TSPTW, "all")]
+        bad = [k for k in asked if k not in (*TSPTW, *FULL, "all")]
         if bad:
             raise SystemExit(
-                f"opportune bench solve: --class {bad} is no TSPTW family; choose from {', '.join(TSPTW)} or all"
+                f"opportune bench solve: --class {bad} is no TSPTW family; choose from "
+                f"{', '.join((*TSPTW, *FULL))} or all (the kept few of the first four)"
             )
         return asked
     choices = ROUTE_CLASSES if set_name == "routes" else GENERATED

@@ -12,7 +12,8 @@
   class ``day`` or ``chains``
 - ``tsptw``: the public TSPTW instances kept in bench/tsptw/ (tsptw.py), every
   one of the sizes asked, of the families asked (``--class``: dumas,
-  gendreau, ohlmann, silva; default all)
+  gendreau, ohlmann, silva; default all, the few kept of each; or
+  dumas-full, gendreau-full: every instance of those two sets)
 - ``families``: the three families in one run: the first generator's wide
   pools (sizes 20, 30, 50), the second's of both classes (sizes 20, 30, 50,
   100, 200) and the TSPTW instances; 3 pools per size unless ``--per-size``

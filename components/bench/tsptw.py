@@ -81,7 +81,9 @@ def _data() -> Path:
 
 
 DATA = _data()
-FAMILIES = ("dumas", "gendreau", "ohlmann", "silva")
+FAMILIES = ("dumas", "gendreau", "ohlmann", "silva")  # the instances kept: a few per size (``all``)
+# Every instance of the two sets issue 28 names (Dumas n 20-200, Gendreau n 20-100): asked by name only
+FULL = ("dumas-full", "gendreau-full")
 MAPPINGS = ("service", "relaxed")
 
 
@@ -95,7 +97,7 @@ class TsptwError(InputError):
 
 @dataclass(frozen=True)
 class Instance:
-    family: str  # dumas, gendreau, ohlmann, silva
+    family: str  # dumas, gendreau, ohlmann, silva; dumas-full, gendreau-full
     name: str  # n20w20.001
     travel: tuple[tuple[int, ...], ...]  # node 0 is the depot
     windows: tuple[tuple[int, int], ...]  # (ready time a_i, deadline b_i), node 0 the depot's
@@ -232,20 +234,21 @@ def load(path: Path) -> Instance:
 def instances(
     families: list[str] | None = None, sizes: list[int] | None = None, root: Path = DATA
 ) -> list[Instance]:
-    """The instances kept in ``root``, smallest first."""
+    """The instances of ``families`` (default: the kept ones, :data:`FAMILIES`), smallest first."""
     if not root.is_dir():
         raise TsptwError(
             f"{root}: no TSPTW instances here (they live in a clone of the repository, bench/tsptw/)"
         )
     out = []
     for family in families or list(FAMILIES):
-        if family not in FAMILIES:
-            raise TsptwError(f"unknown TSPTW family {family!r}; choose from {', '.join(FAMILIES)}", "invalid_field")
+        if family not in FAMILIES + FULL:
+            known = ", ".join(FAMILIES + FULL)
+            raise TsptwError(f"unknown TSPTW family {family!r}; choose from {known}", "invalid_field")
         for path in sorted((root / family).glob("*.tsptw.gz")):
             inst = load(path)
             if sizes is None or inst.customers in sizes:
                 out.append(inst)
-    return sorted(out, key=lambda i: (i.customers, FAMILIES.index(i.family), i.name))
+    return sorted(out, key=lambda i: (i.customers, (FAMILIES + FULL).index(i.family), i.name))
 
 
 def convert(inst: Instance, priorities: str = "ones", seed: int = 0, mapping: str = "service") -> Conversion:

@@ -48,6 +48,33 @@ def test_every_kept_instance_loads_with_its_best_tour_and_a_tour_length_as_the_f
         assert row["best_tour_length"] in ("", row["lkh3_tour_length"])
 
 
+@pytest.mark.slow
+def test_the_full_sets_hold_every_dumas_and_gendreau_instance_each_with_its_tour():
+    sizes = {"dumas-full": {20: 25, 40: 25, 60: 25, 80: 20, 100: 15, 150: 15, 200: 10},
+             "gendreau-full": {20: 25, 40: 25, 60: 25, 80: 30, 100: 35}}  # fmt: skip
+    for family, want in sizes.items():
+        found = tsptw.instances([family])
+        assert {n: sum(1 for i in found if i.customers == n) for n in want} == want
+        for inst in found:
+            length = sum(inst.travel[a][b] for a, b in zip((0, *inst.tour), (*inst.tour, 0), strict=True))
+            assert length == inst.best_known, inst.name
+            assert sorted(inst.tour) == list(range(1, inst.customers + 1)), inst.name
+    # the kept instances are the full sets' own files, byte for byte
+    for inst in tsptw.instances(["dumas", "gendreau"]):
+        kept_file = tsptw.DATA / inst.family / f"{inst.name}.tsptw.gz"
+        assert kept_file.read_bytes() == (tsptw.DATA / f"{inst.family}-full" / kept_file.name).read_bytes()
+    # `all` stays the kept few
+    assert {i.family for i in tsptw.instances()} == set(tsptw.FAMILIES)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("family", tsptw.FULL)
+def test_every_converted_instance_of_the_full_sets_accepts_its_tour_in_the_validator(family):
+    for inst in tsptw.instances([family]):
+        pool = tsptw.convert(inst).pool
+        assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, list(pool.known)) == [], inst.name
+
+
 @pytest.mark.parametrize("mapping", tsptw.MAPPINGS)
 @pytest.mark.parametrize(
     "family,name",
