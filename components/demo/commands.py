@@ -9,7 +9,6 @@ Gantt chart) when matplotlib is there.  Exit codes: components/exits.py.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -58,7 +57,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def _demo(args: argparse.Namespace) -> int:
     from opportune.components.launcher.deployment import check_scenarios, find_deployment
-    from opportune.components.launcher.discovery import ROBOT_ENV, announced
+    from opportune.components.launcher.discovery import announced, robot_from_env
     from opportune.components.launcher.launch import Launch, LaunchError
     from opportune.components.replay.commands import plot_after_demo
     from opportune.components.world.scenario import find_scenario
@@ -103,7 +102,7 @@ def _demo(args: argparse.Namespace) -> int:
         deployment,
         speed=args.speed,
         port=args.port,
-        robot=args.robot or os.environ.get(ROBOT_ENV) or None,
+        robot=args.robot or robot_from_env(),
         echo=console(args) if args.logs else None,
         credentials=args.credentials,
         data=data,

@@ -17,7 +17,6 @@ default the file's): at most one mission second late, the resolution of ``t_s``.
 from __future__ import annotations
 
 import argparse
-import os
 import queue
 import sys
 import time
@@ -144,7 +143,7 @@ def _attach(args: argparse.Namespace) -> int:
     from opportune.components.runtime.signals import stop_on_signals
 
     from .deployment import find_deployment
-    from .discovery import ROBOT_ENV, resolve
+    from .discovery import resolve, robot_from_env
     from .failures import stopped
     from .launch import Launch, LaunchError
 
@@ -154,7 +153,7 @@ def _attach(args: argparse.Namespace) -> int:
         deployment=args.deployment, robot=args.robot, connect=args.connect, profile="", credentials=""
     )
     connect, running = target.connect, target.running
-    robot = target.robot if running is not None or args.robot or os.environ.get(ROBOT_ENV) else deployment.robot
+    robot = target.robot if running is not None or args.robot or robot_from_env() else deployment.robot
     speed = args.speed or (running.speed if running else deployment.file.speed)
     stop = stop_on_signals()
     credentials = deployment.credentials(args.credentials)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import re
 import sys
 from typing import Any
@@ -24,7 +23,7 @@ from opportune.components.runtime.signals import stop_on_signals
 from opportune.schemas.common import Error
 
 from .arguments import port_number, positive_seconds, robot_name
-from .discovery import ROBOT_ENV, announced
+from .discovery import announced, robot_from_env
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -90,7 +89,7 @@ def _up(args: argparse.Namespace) -> int:
     from .launch import Launch, LaunchError
 
     deployment = find_deployment(args.deployment)
-    robot = args.robot or os.environ.get(ROBOT_ENV) or deployment.robot
+    robot = args.robot or robot_from_env() or deployment.robot
     if args.host is None and (other := already_running(deployment.name, robot)) is not None:
         raise InputError(
             Error(

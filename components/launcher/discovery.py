@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -40,6 +41,19 @@ if TYPE_CHECKING:
 
 CONNECT_ENV = "OPPORTUNE_CONNECT"
 ROBOT_ENV = "OPPORTUNE_ROBOT"
+
+
+def robot_from_env() -> str | None:
+    """``$OPPORTUNE_ROBOT``, checked as ``--robot`` is: a value no key can hold is bad input naming
+    the variable (it was a ValueError traceback out of the key builder)."""
+    value = os.environ.get(ROBOT_ENV) or None
+    if value is not None and not _ROBOT_NAME.fullmatch(value):
+        raise InputError(Error(code="invalid_field", where=f"${ROBOT_ENV}",
+                               detail=f"{value[:80]!r} is not a robot name: 1 to 64 letters, digits or _ . -"))  # fmt: skip
+    return value
+
+
+_ROBOT_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,64}")
 
 
 class Running(msgspec.Struct, kw_only=True):
@@ -231,7 +245,7 @@ def resolve(
     folder: Path | None = None,
 ) -> Target:
     """Which deployment a client means (see the module's docstring for the order)."""
-    robot = robot or os.environ.get(ROBOT_ENV) or None
+    robot = robot or robot_from_env()
     connect = list(connect or _endpoints(os.environ.get(CONNECT_ENV, "")))
     candidates = [
         r

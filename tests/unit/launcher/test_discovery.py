@@ -89,3 +89,21 @@ def test_a_state_file_whose_launcher_is_gone_is_ignored_and_removed(folder):
     dead = int(Path("/proc/sys/kernel/pid_max").read_text()) + 1
     path = write_state(state("office", "unit-gone", 41009, pid=dead), folder)
     assert running(folder) == [] and not path.exists()
+
+
+def test_a_robot_name_no_key_can_hold_in_the_environment_is_bad_input_naming_it(monkeypatch, tmp_path):
+    """``OPPORTUNE_ROBOT=a:b``: checked as ``--robot`` is (``up`` and ``demo`` ended in a ValueError
+    traceback out of the key builder)."""
+    import pytest
+
+    from opportune.components.errors import InputError
+    from opportune.components.launcher.discovery import resolve, robot_from_env
+
+    monkeypatch.setenv("OPPORTUNE_ROBOT", "a:b")
+    for call in (robot_from_env, lambda: resolve(folder=tmp_path)):
+        with pytest.raises(InputError) as exc:
+            call()
+        [error] = exc.value.errors
+        assert error.where == "$OPPORTUNE_ROBOT" and "'a:b'" in error.detail
+    monkeypatch.setenv("OPPORTUNE_ROBOT", "r7")
+    assert robot_from_env() == "r7"
