@@ -144,7 +144,8 @@ def closest_orders(p: Problem, facts: Facts | None = None) -> list[list[int]]:
     """The constructions' orders whether or not they fit: where a repair starts.
     With the preprocessing's bounds, also by latest start and by the middle of
     the start's bounds (on pools with many chains they break the windows 1.5-3
-    times less than the raw windows' rules)."""
+    times less than the raw windows' rules); with windows on the service start,
+    also by latest service start and by ready time."""
     rules = [
         lambda k: (p.wmax[k], p.wmin[k], k),
         lambda k: (p.wmax[k] - p.min_duration(k), k),
@@ -152,9 +153,23 @@ def closest_orders(p: Problem, facts: Facts | None = None) -> list[list[int]]:
     ]
     if facts is not None:
         rules += [lambda k: (facts.ls[k], facts.es[k], k), lambda k: (facts.es[k] + facts.ls[k], k)]
+    # Windows on the service start (a TSPTW's ready times and deadlines) tell an order the subtasks'
+    # own windows do not: by ready time, and by latest service start (as the TSPTW's heuristics
+    # start; mostly what the latest ends say already). On gendreau n60w140.002 the order by ready
+    # time is the least violating start, and a schedule is found in 0.22 CPU s instead of 3.96.
+    if p.serve_by and any(b is not None for b in p.serve_by):
+        rules.append(lambda k: (_served_by(p, k), p.ready[k] if p.ready else 0, k))
+    if p.ready and any(p.ready):
+        rules.append(lambda k: (p.ready[k], _served_by(p, k), k))
     orders = [_with_dependencies_first(p, sorted(range(p.n), key=rule)) for rule in rules]
     urgent = dispatch(p)
     return orders if urgent is None else [*orders, urgent]
+
+
+def _served_by(p: Problem, k: int) -> int:
+    """``k``'s latest service start, or past every window when it has none."""
+    by = p.serve_by[k] if p.serve_by else None
+    return p.wmax[k] if by is None else by
 
 
 def dispatch(p: Problem) -> list[int] | None:

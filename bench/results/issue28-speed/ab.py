@@ -7,8 +7,8 @@ BEFORE_COMPONENTS is a copy of another commit's components/ (``git archive COMMI
 (never two at once); each line: the pool, the side, the outcome, when the first schedule was
 found (CPU s), the CPU seconds, how many violations the independent validator found, the
 method.  ``uptime`` is printed at the start, every 12 pools and at the end.  A pool name is
-``day-200-3`` (the second generator, `--set routes`), ``tsptw:dumas-n20w20.001`` (a kept TSPTW
-instance, as the bench names it), or ``gen:wide-50-2`` (the first generator, `--set wide` and
+``day-200-3`` (the second generator, `--set routes`), ``tsptw:dumas-n20w20.001`` (a TSPTW
+instance, as the bench names it: ``tsptw:dumas-full-n20w20.002`` one of the full sets), or ``gen:wide-50-2`` (the first generator, `--set wide` and
 `--set large`)."""
 
 from __future__ import annotations
@@ -47,7 +47,8 @@ def _pool(gen, name: str):  # type: ignore[no-untyped-def]
     if name.startswith("tsptw:"):  # tsptw:FAMILY-NAME, as the bench names it
         from opportune.components.bench import tsptw
 
-        for inst in tsptw.instances():
+        family = name[6:].split("-n", 1)[0]  # dumas, or dumas-full (every instance of the set)
+        for inst in tsptw.instances([family]):
             if f"{inst.family}-{inst.name}" == name[6:]:
                 return tsptw.convert(inst).pool
         raise SystemExit(f"{name}: no such instance kept")

@@ -176,3 +176,18 @@ def test_a_persons_not_before_in_a_request_is_kept_by_the_schedule_and_the_robot
     meet = next(f for f in finished if f.subtask_id.endswith(".meet"))
     assert (meet.outcome, meet.t_s) == ("done", 1060)
     assert world.robot.location == "Lab" and any(f.subtask_id.endswith(".walk") and f.outcome == "done" for f in finished)
+
+
+def test_the_repair_starts_from_the_ready_times_too():
+    # every window on the subtask the same: the service windows alone tell an order, and the ready times
+    # another than the latest service starts (which the latest ends already follow)
+    places = ["Lab", "Office101", "Reception", "Kitchen", "Office102"]
+    ready = [1200, 0, 2400, 600, 1800]
+    subs = [visit(f"v{i}", where, earliest_service_s=r, latest_service_s=6000 - 300 * i)
+            for i, (where, r) in enumerate(zip(places, ready, strict=True))]  # fmt: skip
+    p = build_problem(subs, OFFICE, HOME, 0, SolveOptions())
+    starts = heuristic.closest_orders(p)
+    by_ready = sorted(range(p.n), key=lambda k: p.ready[k])
+    assert by_ready == [1, 3, 0, 4, 2]
+    assert by_ready in starts
+    assert sorted(range(p.n), key=lambda k: p.serve_by[k] or 0) in starts
