@@ -78,7 +78,7 @@ import random
 import time
 from collections.abc import Sequence
 
-from .detours import FAR, ROOM, TRIED, WIDE, WINDOW, Detours, Steps, far
+from .detours import FAR, ROOM, TRIED, WIDE, WINDOW, Detours, Steps
 from .problem import Problem
 from .timing import earliest_times
 
@@ -119,8 +119,11 @@ class Mender(Detours):
         self.prio = list(p.priority)
         self.weight = [1] * n  # each subtask's violation counts this many times (breakout)
         self.soft = bool(p.late_cost)
-        self.travel = [[far(p.travel_in(i, j)) for j in range(n)] for i in range(n)]
-        self.from_origin = [far(p.travel_in(None, j)) for j in range(n)]
+        # by subtask: the travel from the end of one to the start of another (p.travel_in,
+        # read from the rows of the distances at once: 40 000 calls at 200 subtasks)
+        self.travel = [[FAR if (d := row[s]) is None else d for s in p.start_loc] for row in
+                       (p.dist[e] for e in p.end_loc)]  # fmt: skip
+        self.from_origin = [FAR if (d := p.dist[p.origin][s]) is None else d for s in p.start_loc]
         self.spec = [
             (self.lo[k], self.work[k], self.floor[k], self.hi[k], self.by[k], self.dep[k], self.cool[k])
             for k in range(n)
@@ -161,6 +164,9 @@ class Mender(Detours):
         # scratch of :meth:`_try`: the candidate's rooms by place, and each subtask's place in it
         self._room_at = [0] * n
         self._place = [0] * n
+        # by the places where a candidate differs from the current order: its score (True), or
+        # a limit it did not beat (False); emptied whenever the current order is adopted
+        self._known: dict[tuple[int, ...], tuple[bool, tuple[int, int]]] = {}
         # by place: where a delivery's make step is (n where none cools); the make steps' places
         self.make_at = [n] * n
         self.makes: list[int] = []
@@ -193,6 +199,7 @@ class Mender(Detours):
     def _adopt(self, order: list[int]) -> None:
         """Make ``order`` the current one, timed in full."""
         self.order = order
+        self._known = {}  # what _try knows of candidates, for this order and these weights only
         for r, k in enumerate(order):
             self.pos[k] = r
         n = self.n
@@ -300,6 +307,35 @@ class Mender(Detours):
 
     def _try(self, cand: list[int], first: int, last: int, limit: tuple[int, int]) -> tuple[int, int] | None:
         """The score of ``cand``, which differs from the current order only at places
+        ``first..last``; None when it cannot beat ``limit``.
+
+        A candidate is timed once per current order (:meth:`_timed_from`): the moves offer
+        the same order again and again (a shift near a violation is also one of the wide
+        shifts, a swap of neighbours a shift by one; on pools of 200 one candidate in six or
+        seven), so its score, or the limit it did not beat, is kept, by the places where it
+        differs from the current order, until another order is adopted (:meth:`_adopt`).
+        Kept or timed, the answer is the same."""
+        order = self.order
+        f, g = first, last
+        while f < g and cand[f] == order[f]:
+            f += 1
+        while g > f and cand[g] == order[g]:
+            g -= 1
+        key = (f, *cand[f : g + 1])
+        known = self._known.get(key)
+        if known is not None:
+            exact, score = known
+            if exact:
+                return score if score < limit else None
+            if limit <= score:
+                return None  # it did not beat a higher limit
+        got = self._timed_from(cand, first, last, limit)
+        self._known[key] = (True, got) if got is not None else (False, limit)
+        return got
+
+    def _timed_from(self, cand: list[int], first: int, last: int,
+                    limit: tuple[int, int]) -> tuple[int, int] | None:  # fmt: skip
+        """The score of ``cand``, which differs from the current order only at places
         ``first..last``; None when it cannot beat ``limit`` (it stops once it is sure).
 
         The hot path of the search (nine tenths of its time): :meth:`timed` is written out
@@ -314,10 +350,13 @@ class Mender(Detours):
         # the cool-downs of the dependants of a subtask whose end changed (``pending``),
         # counted again there; past ``stop`` (the last of them) it is the current order's
         # in full, and a candidate that runs later there breaks each window at least as much
+        # (the changed places hold the subtasks they held, in another order: their make steps
+        # are found among the current order's, not by reading every changed place)
         pending: list[int] = []
         stop = last + 1
-        for r in range(first, last + 1):
-            for j in dependents[cand[r]]:
+        makes, order = self.makes, self.order
+        for i in range(bisect.bisect_left(makes, first), bisect.bisect_right(makes, last)):
+            for j in dependents[order[makes[i]]]:
                 pending.append(j)
                 if pos[j] > stop:
                     stop = pos[j]
@@ -331,7 +370,7 @@ class Mender(Detours):
         slack, full, cool_rank, rooms = self.slack, self.full, self.cool_rank, self.rooms
         room_at, place = self._room_at, self._place  # by place from ``first`` on; by subtask, timed here
         row = travel[cand[first - 1]] if first else from_origin  # the travel from the subtask before
-        order, make_at, suffix_v, suffix_c = self.order, self.make_at, self.suffix_v, self.suffix_c
+        make_at, suffix_v, suffix_c = self.make_at, self.suffix_v, self.suffix_c
         W = _WINDOW  # noqa: N806 (a local: this loop reads it at every place)
         r = first
         while r < n:
@@ -507,10 +546,13 @@ class Mender(Detours):
     def _moved(self, order: list[int], a: int, b: int, q: int) -> tuple[list[int], int, int]:
         """``order`` with the block at ``a..b`` moved to start at ``q`` (in the order
         without it), and the first and last changed places."""
-        block = order[a : b + 1]
-        rest = order[:a] + order[b + 1 :]
-        cand = rest[:q] + block + rest[q:]
-        return cand, min(a, q), max(b, q + len(block) - 1)
+        cand = order[:]  # one copy: only the places between the block's two places change
+        size = b - a + 1
+        if q < a:
+            cand[q : b + 1] = order[a : b + 1] + order[q:a]
+        elif q > a:
+            cand[a : q + size] = order[b + 1 : q + size] + order[a : b + 1]
+        return cand, min(a, q), max(b, q + size - 1)
 
     def _first_violation(self) -> int:
         for r in range(self.n):

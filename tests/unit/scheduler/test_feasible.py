@@ -327,6 +327,61 @@ def test_a_move_given_up_early_could_not_have_beaten_its_limit(kind, seed):
     assert checked > 500 and pruned > 100
 
 
+@pytest.mark.parametrize(("kind", "seed"), [("chains", 0), ("day", 1)])
+def test_a_candidate_offered_again_at_the_same_order_is_answered_without_timing_it_again(kind, seed):
+    """The moves offer one order many times at one current order (a shift near a violation is one
+    of the wide shifts too); _try times it once and answers again from its score, or from a limit
+    it did not beat, as timing it again would; a higher limit than that is timed again, and once
+    another order is adopted (or the weights change) nothing kept is used."""
+    _, p = _route_problem(kind, 80, seed)
+    mender = Mender(p, heuristic.closest_orders(p))
+    timed: list[tuple[int, int]] = []
+    real = mender._timed_from
+
+    def counted(cand, first, last, limit):  # type: ignore[no-untyped-def]
+        timed.append(limit)
+        return real(cand, first, last, limit)
+
+    mender._timed_from = counted  # type: ignore[method-assign]
+    rng = random.Random(seed)
+    far = (1 << 120, 1 << 120)  # above any score
+    checked = 0
+    for _ in range(150):
+        if rng.random() < 0.2:
+            mender._weigh()  # other weights: what was kept no longer holds
+        a = rng.randrange(p.n)
+        lo, hi = mender._span(mender.order, a, a)
+        if hi < lo:
+            continue
+        cand, first, last = mender._moved(mender.order, a, a, rng.randint(lo, hi))
+        if cand == mender.order:
+            continue
+        current = list(mender.order)
+        mender._adopt(cand)
+        full = mender.score  # timed in full
+        mender._adopt(current)
+        below = (max(0, full[0] - 1), full[1])
+        timed.clear()
+        assert mender._try(cand, first, last, below) is None
+        assert mender._try(cand, first, last, (below[0], below[1] - 1)) is None  # kept: no higher
+        assert len(timed) == 1
+        got = mender._try(cand, first, last, far)  # a higher limit: timed again, its score kept
+        assert got == full and len(timed) == 2
+        # offered again with other first and last places around the same change: the same answers
+        for limit in (far, full, (full[0], full[1] + 1), mender.score, below):
+            assert mender._try(cand, max(0, first - 1), last, limit) == (full if full < limit else None)
+        assert len(timed) == 2
+        mender._weigh()  # adopted again: the candidate is timed again, with the new weights
+        reweighed = mender._try(cand, first, last, far)
+        assert len(timed) == 3
+        current = list(mender.order)
+        mender._adopt(cand)
+        assert reweighed == mender.score
+        mender._adopt(current)
+        checked += 1
+    assert checked > 50
+
+
 @pytest.mark.parametrize(("kind", "size", "seed"), [("day", 100, 0), ("chains", 100, 1), ("wide", 30, 2)])
 def test_the_search_in_slices_goes_the_way_it_goes_in_one_run(kind, size, seed):
     """The scheduler gives the search slices in turn with the exact search; a step stopped at a
