@@ -351,15 +351,12 @@ class Mender(Detours):
         # counted again there; past ``stop`` (the last of them) it is the current order's
         # in full, and a candidate that runs later there breaks each window at least as much
         # (the changed places hold the subtasks they held, in another order: their make steps
-        # are found among the current order's, not by reading every changed place)
+        # are found among the current order's, and only once the timing gets past them, as
+        # most candidates are given up before)
         pending: list[int] = []
         stop = last + 1
         makes, order = self.makes, self.order
-        for i in range(bisect.bisect_left(makes, first), bisect.bisect_right(makes, last)):
-            for j in dependents[order[makes[i]]]:
-                pending.append(j)
-                if pos[j] > stop:
-                    stop = pos[j]
+        counted = False  # whether ``pending`` holds the changed places' dependants yet
         v_sum = self.suffix_v[0] - self.suffix_v[first]
         c_sum = self.suffix_c[0] - self.suffix_c[first]
         bound = limit[0]
@@ -375,6 +372,13 @@ class Mender(Detours):
         r = first
         while r < n:
             if r > last + 1:
+                if not counted:
+                    counted = True
+                    for i in range(bisect.bisect_left(makes, first), bisect.bisect_right(makes, last)):
+                        for j in dependents[order[makes[i]]]:
+                            pending.append(j)
+                            if pos[j] > stop:
+                                stop = pos[j]
                 if t == cur[r - 1]:
                     v_sum += self.suffix_v[r]
                     c_sum += self.suffix_c[r]
