@@ -30,10 +30,11 @@ unweighted; a lower cost at the same violation is the new best but the stall
 goes on) the weights go back to one and the best order is shaken, more the
 longer the stall.
 
-Each move is timed from its first changed place only (:meth:`Mender._try`,
+Each move is timed from its first changed place only (:meth:`Mender._timed_from`,
 nine tenths of the search's time, with the timing of one place written out in
-it), and stops as soon as its times meet those of the current order again
-past the changed places: the rest is then the same, its violation and cost
+it; :meth:`Mender._try` times a candidate once per current order), and stops
+as soon as its times meet those of the current order again past the changed
+places: the rest is then the same, its violation and cost
 already known, but for the cool-downs of the deliveries whose make step's end
 changed and, while the waiting counts, of those whose waiting since their make
 step did, counted again there.  A dependency never delays a start (it is
