@@ -9,12 +9,13 @@ Gantt chart) when matplotlib is there.  Exit codes: components/exits.py.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
+from pathlib import Path
 
 from opportune.components.errors import InputError
 from opportune.components.exits import EXIT_FAILED
+from opportune.components.launcher.arguments import positive_seconds
 from opportune.components.launcher.commands import console, launch_options, peer_level
 from opportune.components.launcher.failures import stopped
 from opportune.components.runtime.clock import format_mission as hms
@@ -40,7 +41,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     demo.add_argument(
         "--limit",
-        type=float,
+        type=positive_seconds,
         metavar="S",
         help="give up after S real seconds (default: twice the scenario's length at the speed, "
         "plus a minute, at least 180)",
@@ -55,8 +56,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from opportune.components.launcher.deployment import find_deployment
-    from opportune.components.launcher.discovery import ROBOT_ENV, announced
+    from opportune.components.launcher.deployment import check_scenarios, find_deployment
+    from opportune.components.launcher.discovery import announced, robot_from_env
     from opportune.components.launcher.launch import Launch, LaunchError
     from opportune.components.replay.commands import plot_after_demo
     from opportune.components.world.scenario import find_scenario
@@ -86,9 +87,13 @@ def _demo(args: argparse.Namespace) -> int:
             deployment, file=msgspec.structs.replace(deployment.file, peers=peers)
         )
         worlds = [p for p in peers if p.kind == "world"]
+        check_scenarios(deployment, "--scenario")  # as the file's own scenario was when it was read
     scenario = find_scenario(str(worlds[0].config["scenario"]))
     if args.recording:
         deployment = recording_to(deployment, args.recording)
+        # its folder made here (the recorder would): one that cannot be is said before anything starts
+        folder = Path(args.recording) if not args.recording.endswith(".mcap") else Path(args.recording).parent
+        folder.mkdir(parents=True, exist_ok=True)
     stop = stop_on_signals()
     wall0 = time.monotonic()
     data = data_dir()
@@ -97,7 +102,7 @@ def _demo(args: argparse.Namespace) -> int:
         deployment,
         speed=args.speed,
         port=args.port,
-        robot=args.robot or os.environ.get(ROBOT_ENV) or None,
+        robot=args.robot or robot_from_env(),
         echo=console(args) if args.logs else None,
         credentials=args.credentials,
         data=data,

@@ -17,7 +17,6 @@ default the file's): at most one mission second late, the resolution of ``t_s``.
 from __future__ import annotations
 
 import argparse
-import os
 import queue
 import sys
 import time
@@ -33,6 +32,8 @@ from opportune.schemas.codec import DecodeError, decode
 from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
 from opportune.schemas.state import RobotState
+
+from .arguments import positive_seconds, robot_name
 
 
 def running_clock(
@@ -111,7 +112,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="the running deployment to attach to (default: the one running here)",
     )
     a.add_argument(
-        "--robot", help="the running deployment's robot namespace (default: $OPPORTUNE_ROBOT, else its own)"
+        "--robot", type=robot_name, help="the running deployment's robot namespace (default: $OPPORTUNE_ROBOT, else its own)"
     )
     a.add_argument(
         "--connect",
@@ -122,7 +123,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     a.add_argument(
         "--speed",
-        type=float,
+        type=positive_seconds,
         help="the running deployment's clock speed (default: its own, as its state file says, else the file's)",
     )
     a.add_argument(
@@ -142,7 +143,7 @@ def _attach(args: argparse.Namespace) -> int:
     from opportune.components.runtime.signals import stop_on_signals
 
     from .deployment import find_deployment
-    from .discovery import ROBOT_ENV, resolve
+    from .discovery import resolve, robot_from_env
     from .failures import stopped
     from .launch import Launch, LaunchError
 
@@ -152,7 +153,7 @@ def _attach(args: argparse.Namespace) -> int:
         deployment=args.deployment, robot=args.robot, connect=args.connect, profile="", credentials=""
     )
     connect, running = target.connect, target.running
-    robot = target.robot if running is not None or args.robot or os.environ.get(ROBOT_ENV) else deployment.robot
+    robot = target.robot if running is not None or args.robot or robot_from_env() else deployment.robot
     speed = args.speed or (running.speed if running else deployment.file.speed)
     stop = stop_on_signals()
     credentials = deployment.credentials(args.credentials)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import re
 import sys
 from typing import Any
@@ -23,7 +22,8 @@ from opportune.components.runtime.datadir import data_dir, prune_old_journals
 from opportune.components.runtime.signals import stop_on_signals
 from opportune.schemas.common import Error
 
-from .discovery import ROBOT_ENV, announced
+from .arguments import port_number, positive_seconds, robot_name
+from .discovery import announced, robot_from_env
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -67,11 +67,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def launch_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--speed", type=float, help="mission seconds per real second (default: the file's)")
     p.add_argument(
-        "--port", type=int, help="the launcher's loopback port (default: the file's; 0 a free one)"
+        "--speed", type=positive_seconds, help="mission seconds per real second (default: the file's)"
     )
-    p.add_argument("--robot", help="the robot namespace (default: the file's)")
+    p.add_argument(
+        "--port", type=port_number, help="the launcher's loopback port (default: the file's; 0 a free one)"
+    )
+    p.add_argument("--robot", type=robot_name, help="the robot namespace (default: the file's)")
     p.add_argument(
         "--credentials",
         metavar="DIR",
@@ -87,7 +89,7 @@ def _up(args: argparse.Namespace) -> int:
     from .launch import Launch, LaunchError
 
     deployment = find_deployment(args.deployment)
-    robot = args.robot or os.environ.get(ROBOT_ENV) or deployment.robot
+    robot = args.robot or robot_from_env() or deployment.robot
     if args.host is None and (other := already_running(deployment.name, robot)) is not None:
         raise InputError(
             Error(

@@ -52,7 +52,9 @@ launcher calls it ``<robot>/<name>``.  ``--robot`` renames the file's own
 namespace (the fleet's), not the robots'.
 
 Each peer's config is checked before anything starts: a typo stops the launch
-with the file and the field.
+with the file and the field; so do a robot's start that is no location of its
+map and a world's scenario that does not load or names a location its robot's
+map lacks.
 
 A crashed peer is noticed within milliseconds (its liveliness token's DELETE,
 or its exit); a frozen one only when its token's lease runs out, about 10 s
@@ -256,9 +258,83 @@ def load_deployment(path: Path, robots: int | None = None, demo: bool = False) -
         peers.append(msgspec.structs.replace(p, config=cfg))  # every field kept (a peer's restart too)
     spec = msgspec.structs.replace(spec, peers=peers)
     deployment = Deployment(source=where, file=spec)
+    configs = []
     for p, (_, place) in zip(spec.peers, placed, strict=True):
-        peer_config(deployment, p, hub=0, speed=spec.speed, where=f"{place}.config")  # checks it
+        config = peer_config(deployment, p, hub=0, speed=spec.speed, where=f"{place}.config")  # checks it
+        errors += _start_errors(config, f"{place}.config.start")
+        configs.append((config, f"{place}.config.scenario"))
+    errors += _scenario_errors(configs)
+    if errors:
+        raise DeploymentError(errors)
     return deployment
+
+
+def check_scenarios(deployment: Deployment, where: str) -> None:
+    """:func:`_scenario_errors` for a deployment changed after it was read (``demo --scenario``):
+    ``where`` names what changed it."""
+    configs = [(peer_config(deployment, p, hub=0, speed=deployment.file.speed), where) for p in deployment.file.peers]
+    errors = _scenario_errors(configs)
+    if errors:
+        raise DeploymentError(errors)
+
+
+def _scenario_errors(configs: list[tuple[PeerConfig, str]]) -> list[Error]:  # (a config, where its scenario is named)
+    """A world's scenario must load, and its world changes name locations of its robot's map (the
+    subtask layer's): said when the file is read, not by the world peer once the others run, nor by
+    the subtask layer, which drops such a change mid-mission."""
+    from opportune.components.domain.building import find_map
+    from opportune.components.subtask.peer import SubtaskConfig
+    from opportune.components.world.peer import WorldConfig
+    from opportune.components.world.scenario import Change, find_scenario
+
+    maps = {c.robot: c.map for c, _ in configs if isinstance(c, SubtaskConfig)}
+    errors: list[Error] = []
+    for config, place in configs:
+        if not isinstance(config, WorldConfig):
+            continue
+        try:
+            scenario = find_scenario(config.scenario)
+        except InputError as exc:
+            errors += [Error(code=e.code, detail=e.detail, where=f"{place}: {e.where}") for e in exc.errors]
+            continue
+        if config.robot not in maps:
+            continue  # no simulated robot of this file: the layer below says what it knows
+        building = find_map(maps[config.robot])
+        known = {loc.name for loc in building.locations}
+        for k, event in enumerate(scenario.events):  # one event a file entry, in order, once it loaded
+            if not isinstance(event, Change):
+                continue
+            change = event.change
+            for field in ("a", "b", "at", "location"):
+                value = getattr(change, field, None)
+                if isinstance(value, str) and value not in known:
+                    errors.append(Error(
+                        code="unknown_location",
+                        detail=f"a {type(change).__name__} at mission {event.at_s} s names {value!r}, "
+                        f"which is not a location of map {building.name}",
+                        where=f"{place}: {scenario.source}, events[{k}].{field}",
+                    ))  # fmt: skip
+    return errors
+
+
+def _start_errors(config: object, where: str) -> list[Error]:
+    """Where the robot starts (a subtask or navigation layer's ``start``) must be a location of
+    its map: said before anything starts, not by the peer once the others run."""
+    from opportune.components.domain.building import find_map
+    from opportune.components.navigation.peer import NavigationConfig
+    from opportune.components.subtask.peer import SubtaskConfig
+
+    if not isinstance(config, SubtaskConfig | NavigationConfig):  # a layer of one's own means what it says
+        return []
+    start, reference = config.start, config.map
+    if start is None:  # a navigation layer attached under a running robot: the first goal says
+        return []
+
+    building = find_map(reference)  # a path made absolute above; its own errors were said already
+    if start in {loc.name for loc in building.locations}:
+        return []
+    return [Error(code="unknown_location", detail=f"the robot starts at {start!r}, which is not a location of "
+                  f"map {building.name}", where=where)]  # fmt: skip
 
 
 _DATA_FILES = ("map", "catalog")  # the data files a peer's config may name

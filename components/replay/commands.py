@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from opportune.components.launcher.arguments import robot_name
 from opportune.components.runtime.signals import stop_on_signals
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
@@ -36,7 +37,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="K,K",
         help="key expressions to replay, comma-separated (data/state is relative to the robot; default all)",
     )
-    r.add_argument("--robot", help="publish into this robot's namespace instead of the recorded one")
+    r.add_argument("--robot", type=robot_name, help="publish into this robot's namespace instead of the recorded one")
     r.add_argument(
         "--replace",
         metavar="PEER",
@@ -167,6 +168,15 @@ def _plot(args: argparse.Namespace) -> int:
     if recording.problem:
         print(f"warning: {args.recording}: {recording.problem}", file=sys.stderr)
     out = args.out or recording.path.with_suffix(".png")  # beside its first file
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    from opportune.components.errors import InputError
+    from opportune.schemas.common import Error
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if out.suffix.lstrip(".").lower() not in formats:  # matplotlib's ValueError was a traceback, after the reading
+        raise InputError(Error(code="invalid_field", where="-o", detail=f"{str(out)[:200]!r}: a chart is written "
+                               f"as {', '.join(sorted(formats))} (the file's suffix says which)"))  # fmt: skip
     plot_recording(recording, out, title=args.title)
     print(f"wrote {out}")
     return EXIT_OK

@@ -68,8 +68,8 @@ from .sources import Topic
 
 log = logging.getLogger("opportune.ros2")
 GONE_CHECK_S = 0.5  # wall seconds between two looks at whether Nav2's status topic still has a publisher
-MARKERS_AT_MOST_S = 0.5
-RESULT_WAIT_S = 2.0  # wall seconds an aborted goal's failure waits for the action's result, which says why  # a new plan is drawn at once, but not more often than this
+MARKERS_AT_MOST_S = 0.5  # a new plan is drawn at once, but not more often than this
+RESULT_WAIT_S = 2.0  # wall seconds an aborted goal's failure waits for the action's result, which says why
 
 
 class Ros2Bridge(Layer):
@@ -119,7 +119,7 @@ class Ros2Bridge(Layer):
         missing = self.ros.wait_for_nav2(config.wait_for_nav2_s)
         self.core.sources.amcl_present = self.ros.amcl_publishers() > 0
         if missing:
-            log.warning("Nav2 not seen on ROS domain %d after %.0f s (no %s): ready all the same; a goal sent "
+            log.warning("Nav2 not seen on ROS domain %d after %.0f s (missing: %s): ready all the same; a goal sent "
                         "before it is there is sent again, then fails", domain, config.wait_for_nav2_s,
                         ", ".join(missing))  # fmt: skip
         else:

@@ -10,6 +10,7 @@ import io
 import pytest
 
 from opportune.components.cli import _parser, main
+from tests.conftest import ROOT
 
 
 def commands() -> list[tuple[str, argparse.ArgumentParser]]:
@@ -82,3 +83,64 @@ def test_a_client_command_alone_has_the_same_arguments_and_help(command):
         return sub.choices[command].format_help()
 
     assert help_of(_parser(only_clients=True)) == help_of(_parser())
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--gap", "7"), ("--time-limit", "-1"), ("--time-unit", "0")])
+def test_a_solve_option_out_of_range_is_refused_naming_the_option(flag, value):
+    """What the solve options refuse names the flag it came from, not the options' JSON path
+    (checked before any solve: nothing else happens)."""
+    from opportune.components.cli import _options
+    from opportune.components.domain.pool import load_pool
+    from opportune.components.errors import InputError
+    from opportune.components.listing import pool_path as find_pool
+
+    pool = load_pool(find_pool("coffee"))
+    with pytest.raises(InputError) as exc:
+        _options(pool, _parser().parse_args(["solve", "coffee", flag, value]))
+    [error] = exc.value.errors
+    assert (error.code, error.where) == ("invalid_option", flag) and "$." not in error.detail
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["up", "office", "--speed", "-5"], ["up", "office", "--speed", "0"], ["up", "office", "--port", "-3"],
+     ["up", "office", "--port", "70000"], ["up", "office", "--robot", "bad/x"], ["demo", "--limit", "-1"],
+     ["status", "--robot", "a:b"], ["observe", "--robot", "bad x"], ["replay", str(ROOT / "recordings" / "demo.mcap"), "--robot", "bad/x"],
+     ["status", "--timeout", "-1"], ["submit", "GoTo", "--attempts", "0"], ["submit", "GoTo", "--wait", "-1"],
+     ["observe", "--frames", "0"], ["observe", "--interval", "-1"], ["logs", "task", "--lines", "-3"],
+     ["attach", "navigation", "--speed", "-3"], ["dashboard", "--speed", "0"], ["foxglove", "--listen", "nonsense"],
+     ["foxglove", "--listen", "127.0.0.1:99999"]],
+)  # fmt: skip
+def test_a_launch_or_client_value_that_cannot_work_is_refused_by_the_parser(argv, capsys):
+    """Exit 2 naming the option, before anything starts: a speed of 0 was taken as the file's, a
+    negative one hung the launcher, a bad port failed the launch (exit 1), a robot name that cannot
+    be a key's chunk ended every command in a traceback, and a negative demo limit ran the demo;
+    a negative timeout or wait, no frames, no attempts or fewer than no lines meant nothing."""
+    with pytest.raises(SystemExit) as exc:
+        _parser(only_clients=argv[0] in ("submit", "cancel", "status")).parse_args(argv)
+    assert exc.value.code == 2
+    option = next(a for a in argv if a.startswith("--"))
+    assert f"{option}: '" in capsys.readouterr().err  # argument --speed: '-5' ... (-n/--lines: '-3')
+
+
+def test_list_maps_says_something_of_each_map(capsys):
+    """A map file has no description (the map is a wire type): the list said the name alone."""
+    assert main(["list", "maps"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("office"))
+    assert "20 locations" in line and "edges" in line, line
+
+
+def test_a_place_a_command_cannot_write_is_said_not_a_traceback(tmp_path, capsys):
+    """``schema --out``, ``certs DIR``, ``plot -o`` into a folder that cannot be made: the file and why,
+    exit 2; a chart's suffix no format has is refused naming -o, before anything is drawn."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    for argv in (["schema", "--out", str(blocker / "json")], ["certs", str(blocker / "creds")],
+                 ["plot", str(ROOT / "recordings" / "demo.mcap"), "-o", str(blocker / "x.png")]):  # fmt: skip
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and str(blocker) in err and "Traceback" not in err, err
+    out = tmp_path / "chart.txt"
+    assert main(["plot", str(ROOT / "recordings" / "demo.mcap"), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "error: -o:" in err and "png" in err and not out.exists(), err

@@ -3,6 +3,7 @@ while no answer comes, and sent without it to a user layer of 0.2.0, which knows
 
 from __future__ import annotations
 
+from datetime import UTC
 from typing import Any
 
 from opportune.components.launcher.client import Client
@@ -82,3 +83,78 @@ def test_the_command_lines_service_window_reaches_the_request():
     with pytest.raises(InputError) as exc:
         request_of(_parser().parse_args([*base, "--serve-from", "soon"]), lambda: 100.0, None)
     assert [(e.code, e.where) for e in exc.value.errors] == [("bad_window", "--serve-from")]
+
+
+def test_a_bad_value_is_refused_naming_its_option_not_a_json_path():
+    """A value the request refuses (a priority below 1) names the option it came from, and a
+    reversed window is refused at ``--window`` before it is sent, whatever now is."""
+    import pytest
+
+    from opportune.components.cli import _parser
+    from opportune.components.errors import InputError
+    from opportune.components.launcher.clients import request_of
+
+    base = ["submit", "GoTo", "--owner", "Ann", "--param", "room=Lab"]
+    with pytest.raises(InputError) as exc:
+        request_of(_parser().parse_args([*base, "--window", "0:3600", "--priority", "-3"]), lambda: 100.0, None)
+    [error] = exc.value.errors
+    assert (error.code, error.where) == ("invalid_field", "--priority") and "$." not in error.detail
+    for window in ("+1800:+900", "+900:+0", "2000:1000"):
+        with pytest.raises(InputError) as exc:
+            request_of(_parser().parse_args([*base, "--window", window]), lambda: 100.0, None)
+        [error] = exc.value.errors
+        assert (error.code, error.where) == ("reversed_window", "--window"), window
+        assert "before it starts" in error.detail
+    # a window wholly before mission time 0 (whose start is clamped to 0) is over, not reversed
+    from datetime import datetime
+
+    from opportune.components.runtime.timeofday import MissionDay
+
+    day = MissionDay(origin=datetime(2026, 12, 24, 10, 0, tzinfo=UTC).timestamp(), timezone="UTC")
+    with pytest.raises(InputError) as exc:
+        request_of(_parser().parse_args([*base, "--window", "08:00-09:00"]), lambda: 0.0, day)
+    assert [(e.code, e.where) for e in exc.value.errors] == [("window_over", "--window")]
+
+
+def test_a_broken_request_is_bad_input_whether_or_not_a_deployment_runs(tmp_path, monkeypatch):
+    """A --file that does not decode, or a bad --request-id, is said (exit 2) before any deployment
+    is looked for: with none running it was "no deployment is running here" (exit 3)."""
+    import pytest
+
+    from opportune.components.cli import _parser
+    from opportune.components.errors import InputError, Unreachable
+    from opportune.components.launcher.clients import _submit
+
+    monkeypatch.setenv("OPPORTUNE_RUNTIME_DIR", str(tmp_path / "run"))  # nothing runs here
+    for var in ("OPPORTUNE_CONNECT", "OPPORTUNE_ROBOT"):
+        monkeypatch.delenv(var, raising=False)
+    broken = tmp_path / "request.json"
+    broken.write_text('{"type": "GoTo", ')
+    for extra in (["--file", str(broken)], ["GoTo", "--owner", "Ann", "--by", "+5m", "--request-id", "a b"]):
+        with pytest.raises(InputError) as exc:
+            _submit(_parser().parse_args(["submit", *extra]))
+        assert not isinstance(exc.value, Unreachable), exc.value.errors
+        assert exc.value.errors[0].where.startswith((str(broken), "--request-id")), exc.value.errors
+    with pytest.raises(Unreachable):  # a good request: then the deployment is looked for
+        _submit(_parser().parse_args(["submit", "GoTo", "--owner", "Ann", "--by", "+5m"]))
+
+
+def test_a_cancel_of_what_cannot_be_a_task_id_is_bad_input_before_any_deployment_is_asked(tmp_path, monkeypatch):
+    """``opportune cancel 'bad id!'`` is exit 2 naming the argument; it went to the user layer, whose
+    refusal (exit 4) said a JSON path and a regular expression."""
+    import pytest
+
+    from opportune.components.cli import _parser
+    from opportune.components.errors import InputError, Unreachable
+    from opportune.components.launcher.clients import _cancel
+
+    monkeypatch.setenv("OPPORTUNE_RUNTIME_DIR", str(tmp_path / "run"))  # nothing runs here
+    for var in ("OPPORTUNE_CONNECT", "OPPORTUNE_ROBOT"):
+        monkeypatch.delenv(var, raising=False)
+    with pytest.raises(InputError) as exc:
+        _cancel(_parser().parse_args(["cancel", "bad id!"]))
+    assert not isinstance(exc.value, Unreachable)
+    [error] = exc.value.errors
+    assert (error.code, error.where) == ("invalid_field", "task") and "is not a task id" in error.detail
+    with pytest.raises(Unreachable):  # an id that may be a task's: then the deployment is asked
+        _cancel(_parser().parse_args(["cancel", "t2-GoTo"]))

@@ -170,3 +170,79 @@ def test_the_shipped_secure_deployments_load_with_their_restart_policy():
         assert d.file.zenoh in ("secure", "password") and d.file.client_zenoh.endswith("-client")
         assert d.credentials().endswith("deploy/credentials")
         assert all(d.restart_policy(p) == "on-failure" for p in d.file.peers)
+
+
+@pytest.mark.parametrize(
+    ("peer", "where"),
+    [
+        ('name = "subtask"\nkind = "subtask"\nconfig = { map = "office", start = "Hoem" }', "peers[0].config.start"),
+        ('name = "nav"\nkind = "layer"\nmodule = "opportune.components.navigation.peer"\nconfig = { start = "Hoem" }',
+         "peers[0].config.start"),
+    ],
+)  # fmt: skip
+def test_a_start_that_is_no_location_of_the_map_stops_the_load_with_its_place(tmp_path, peer, where):
+    """Said when the file is read (exit 2, nothing started), not by the peer once the others run."""
+    with pytest.raises(InputError) as exc:
+        load_deployment(_write(tmp_path, peer))
+    [error] = exc.value.errors
+    assert error.code == "unknown_location" and error.where.endswith(where) and "'Hoem'" in error.detail, error
+    # a start of the map, or none (a navigation layer attached under a running robot), loads
+    load_deployment(_write(tmp_path, peer.replace("Hoem", "Lab")))
+    load_deployment(_write(tmp_path, 'name = "nav"\nkind = "layer"\nmodule = "opportune.components.navigation.peer"'))
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [('robot = "a:b"\nrecord = false\n[[peers]]\nname = "user"\nkind = "user"\n', "robot"),
+     ('robot = "r"\nrecord = false\n[[peers]]\nname = "us:er"\nkind = "user"\n', "peers[0].name")],
+)  # fmt: skip
+def test_a_robot_or_peer_name_that_cannot_be_in_a_key_is_refused_naming_it(tmp_path, text, where):
+    """A ':' passes as a Name but not as a chunk of a key (opportune/<robot>/alive/<name>): the
+    launch, or the peer, stopped with a traceback; the file is refused, in words, not a regex."""
+    path = tmp_path / "d.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as exc:
+        load_deployment(path)
+    [error] = exc.value.errors
+    assert error.code == "invalid_field" and error.where.endswith(where), error
+    assert "letters, digits or _ . -" in error.detail and "regex" not in error.detail, error
+
+
+def test_a_worlds_scenario_is_checked_when_the_file_is_read(tmp_path):
+    """A scenario that does not load, or whose world change names a location the robot's map lacks,
+    is refused with the file, the peer and the event (exit 2, nothing started): the world peer failed
+    the launch once the others ran, and the subtask layer dropped such a change mid-mission."""
+    (tmp_path / "broken.toml").write_text('[[events]]\nat_s = "soon"\nvip = { person = "Ivan", at = "Lobby" }\n')
+    (tmp_path / "typo.toml").write_text(
+        '[[events]]\nat_s = 60\nvip = { person = "Ivan", at = "Lobby" }\n'
+        '[[events]]\nat_s = 300\nvip = { person = "Ivan", at = "Lobyb" }\n'
+    )
+    peers = ('[[peers]]\nname = "subtask"\nkind = "subtask"\nconfig = { map = "office" }\n'
+             '[[peers]]\nname = "world"\nkind = "world"\nconfig = { scenario = "SCENARIO" }\n')  # fmt: skip
+    for scenario, code, where in (("broken.toml", "invalid_field", "events[0].at_s"),
+                                  ("typo.toml", "unknown_location", "events[1].at")):  # fmt: skip
+        path = tmp_path / "d.toml"
+        path.write_text('robot = "r"\nrecord = false\n' + peers.replace("SCENARIO", scenario))
+        with pytest.raises(InputError) as exc:
+            load_deployment(path)
+        [error] = exc.value.errors
+        assert error.code == code and "peers[1].config.scenario" in error.where and error.where.endswith(where), error
+    assert "'Lobyb'" in error.detail and "map office" in error.detail
+    load_deployment(_write(tmp_path, 'name = "world"\nkind = "world"\nconfig = { scenario = "demo" }'))  # a good one
+
+
+def test_demo_scenario_given_on_the_command_line_is_checked_as_the_files_own(tmp_path):
+    """``opportune demo --scenario FILE`` replaces the world's scenario after the file was read."""
+    import msgspec
+
+    from opportune.components.launcher.deployment import check_scenarios
+
+    (tmp_path / "typo.toml").write_text('[[events]]\nat_s = 300\nseen = { person = "Bob", location = "Kitchn" }\n')
+    d = find_deployment("demo", demo=True)
+    peers = [msgspec.structs.replace(p, config={**p.config, "scenario": str(tmp_path / "typo.toml")})
+             if p.kind == "world" else p for p in d.file.peers]  # fmt: skip
+    with pytest.raises(InputError) as exc:
+        check_scenarios(msgspec.structs.replace(d, file=msgspec.structs.replace(d.file, peers=peers)), "--scenario")
+    [error] = exc.value.errors
+    assert error.code == "unknown_location" and error.where.startswith("--scenario: ") and "'Kitchn'" in error.detail
+    check_scenarios(d, "--scenario")  # the demo's own: fine
