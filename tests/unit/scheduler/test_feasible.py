@@ -338,7 +338,7 @@ def test_a_candidate_offered_again_at_the_same_order_is_answered_without_timing_
     timed: list[tuple[int, int]] = []
     real = mender._timed_from
 
-    def counted(cand, first, last, limit):  # type: ignore[no-untyped-def]
+    def counted(cand, first, last, limit):
         timed.append(limit)
         return real(cand, first, last, limit)
 
