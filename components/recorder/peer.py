@@ -31,12 +31,14 @@ from typing import Annotated, Any
 import msgspec
 
 from opportune.components import __version__
+from opportune.components.errors import InputError
 from opportune.components.runtime.config import PeerConfig
 from opportune.components.runtime.peer import Runtime, serve
 from opportune.components.runtime.timeofday import mission_day
 from opportune.components.runtime.wire import Asker, Outlet
 from opportune.schemas import topics
 from opportune.schemas.codec import encode
+from opportune.schemas.common import Error
 from opportune.schemas.events import Failure, Opportunity
 from opportune.schemas.keys import Keys
 from opportune.schemas.records import GetSchema, TopicSchema
@@ -100,9 +102,16 @@ class RecorderPeer:
         self.hold_s = config.hold_s
         self.askers: list[Asker[TopicSchema]] = []
         self.events = Outlet(rt.session, f"{rt.keys.base}/{topics.EVENTS.pattern}", topics.EVENTS)
-        self.files = Rotation(
-            self.path, metadata, config.limits, chunk_bytes=config.chunk_bytes, say=self._say
-        )
+        try:
+            self.files = Rotation(
+                self.path, metadata, config.limits, chunk_bytes=config.chunk_bytes, say=self._say
+            )
+        except OSError as exc:  # its folder cannot be made (a path under a file, no permission)
+            why = "a file is there, not a folder" if isinstance(exc, FileExistsError) else exc.strerror or str(exc)
+            raise InputError(
+                Error(code="storage_unavailable", where=str(self.path),
+                      detail=f"cannot record there: {exc.filename or self.path.parent}: {why}")
+            ) from None  # fmt: skip
         self.writer = ThreadedWriter(
             self.files,
             flush_s=config.flush_s,

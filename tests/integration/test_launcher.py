@@ -63,16 +63,21 @@ def test_peers_stop_by_themselves_when_the_launcher_is_killed():
 
 
 def test_a_peer_that_fails_to_start_fails_the_launch(tmp_path):
+    # a recorder whose folder cannot be made: the file reads, the peer itself finds out (a start
+    # not on the map, which this test used once, is now refused when the file is read)
+    (tmp_path / "plain").write_text("a file, not a folder")
     bad = tmp_path / "bad.toml"
-    bad.write_text(LAYERS.read_text().replace('start = "Home"', 'start = "Nowhere"'))
+    bad.write_text(LAYERS.read_text() + f'\n[[peers]]\nname = "recorder"\nkind = "recorder"\n'
+                   f'config = {{ file = "{tmp_path / "plain" / "run.mcap"}" }}\n')  # fmt: skip
     launched = up(bad, "bad")
     try:
         code = launched.process.wait(timeout=60)
         launched.reader.join(timeout=5)
         text = "\n".join(launched.lines)
         assert code == 1, text
-        assert "launch failed: peer subtask (subtask) exited with code 2" in text
-        assert "'Nowhere' is not in map office" in text
+        assert "launch failed: peer recorder (recorder) exited with code 2" in text
+        assert f"cannot record there: {tmp_path / 'plain'}: a file is there, not a folder" in text
+        assert "Traceback" not in text
     finally:
         launched.kill()
 
