@@ -146,6 +146,11 @@ def denies_by_default(reference: str = "peer") -> bool:
     return bool(enabled) and json.loads(conf.get_json("access_control/default_permission") or '""') == "deny"
 
 
+def uses_credentials(reference: str = "peer") -> bool:
+    """The profile reads a credentials folder (``{credentials}`` in it: ``secure``, ``password``)."""
+    return "{credentials}" in _text(reference)
+
+
 def check_profile(reference: str) -> Error | None:
     """What is wrong with a profile (a deployment file names it), None if it parses.
 

@@ -55,3 +55,16 @@ def test_a_config_the_launch_cannot_make_is_bad_input_before_any_session_opens(t
     with pytest.raises(InputError) as exc:
         launch.start()
     assert exc.value.errors[0].where.endswith("speed") and launch.session is None and not launch.peers
+
+
+def test_credentials_a_profile_does_not_read_are_said_not_used(tmp_path, capsys):
+    plain = tmp_path / "plain.toml"
+    plain.write_text('record = false\n[[peers]]\nname = "user"\nkind = "user"\n')
+    Launch(load_deployment(plain), credentials=str(tmp_path), echo=None)
+    said = capsys.readouterr().err
+    assert f"--credentials {tmp_path} is not used" in said and "'peer'" in said and str(plain) in said
+    Launch(load_deployment(plain), echo=None)  # none asked for: nothing to say
+    secure = tmp_path / "secure.toml"
+    secure.write_text('record = false\nzenoh = "secure"\n[[peers]]\nname = "user"\nkind = "user"\n')
+    Launch(load_deployment(secure), credentials=str(tmp_path), echo=None)  # read by the profile
+    assert capsys.readouterr().err == ""
