@@ -28,13 +28,19 @@ from .topics import ALIVE, HEARD_SERVICE, SCHEMA_SERVICE, Topic
 
 ROOT = "opportune"
 KeyMethod = TypeVar("KeyMethod", bound=Callable[..., str])
-_CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
+# What one chunk of a key may hold: no '/', '*', '$', '?', '#' (Zenoh's), no ':' (which a
+# schemas.common.Name allows); a deployment file's names (launcher/spec.py, KeyName) are the same.
+CHUNK = r"^[A-Za-z0-9_.\-]+$"
+_CHUNK = re.compile(CHUNK)
 
 
 def chunk(value: str, what: str) -> str:
-    """``value`` if it can stand as one chunk of a key, else a ValueError naming ``what``."""
+    """``value`` if it can stand as one chunk of a key, else a ValueError naming ``what``
+    and the first character a key cannot hold."""
     if not _CHUNK.match(value):
-        raise ValueError(f"{what} {value!r} is not a valid key chunk (letters, digits, _ . -)")
+        bad = next((c for c in value if not _CHUNK.match(c)), None)
+        why = f": {bad!r} cannot be in a key" if bad is not None else ""
+        raise ValueError(f"{what} {value!r} is not a valid key chunk{why} (letters, digits, _ . -)")
     return value
 
 

@@ -73,9 +73,9 @@ from opportune.layer import (
     watches,
 )
 from opportune.schemas import topics
-from opportune.schemas.common import Error, Name
+from opportune.schemas.common import Error
 from opportune.schemas.fleet import Assignment, Policy, RobotQuote
-from opportune.schemas.keys import Keys
+from opportune.schemas.keys import Keys, chunk
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.records import Liveliness
 from opportune.schemas.requests import (
@@ -139,7 +139,9 @@ UNSURE_READ_S = 5.0  # how often the pool of a robot that did not answer a hand-
 
 
 class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
-    robots: Annotated[list[Name], msgspec.Meta(min_length=1, max_length=64)]  # their namespaces
+    # their namespaces: each a chunk of its keys (no ':', which a Name allows), checked below
+    robots: Annotated[list[Annotated[str, msgspec.Meta(min_length=1, max_length=64)]],
+                      msgspec.Meta(min_length=1, max_length=64)]  # fmt: skip
     map: str = "office"
     catalog: str = "default"
     policy: Policy = "cost"
@@ -171,6 +173,11 @@ class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
         "assignments": ASSIGNMENTS,
         "refused": REFUSED,
     }
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for k, robot in enumerate(self.robots):  # the rule of every key (and of a deployment file's names)
+            chunk(robot, f"robots[{k}]: robot")  # a ValueError: msgspec says it as the config's
 
     def roles(self) -> dict[str, tuple[Use, str]]:
         """The fleet's own roles, and each robot's: ``<robot>.user``, ``.tasks``, ``.solve``, ``.status``, ``.alive``."""

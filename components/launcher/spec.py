@@ -11,10 +11,11 @@ import msgspec
 from opportune.components.errors import InputError
 from opportune.components.recorder.bounds import Limits
 from opportune.schemas.common import Error, Name, Text
+from opportune.schemas.keys import CHUNK
 
 # A peer's name and a robot's are chunks of key expressions (opportune/<robot>/alive/<name>): no ':',
 # which a Name allows (schemas/keys.py, chunk) and which stopped the launch, or the peer, with a traceback.
-KeyName = Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
+KeyName = Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=CHUNK)]
 
 Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder", "fleet", "layer"]
 

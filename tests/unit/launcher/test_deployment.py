@@ -5,11 +5,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import msgspec
 import pytest
 
 from opportune.components.errors import InputError
+from opportune.components.fleet.peer import FleetConfig
 from opportune.components.launcher.deployment import find_deployment, load_deployment, peer_config
 from opportune.components.navigation.peer import NavigationConfig
+from opportune.components.runtime.config import decode_config
 from opportune.components.subtask.peer import SubtaskConfig
 from tests.conftest import ROOT
 
@@ -246,3 +249,21 @@ def test_demo_scenario_given_on_the_command_line_is_checked_as_the_files_own(tmp
     [error] = exc.value.errors
     assert error.code == "unknown_location" and error.where.startswith("--scenario: ") and "'Kitchn'" in error.detail
     check_scenarios(d, "--scenario")  # the demo's own: fine
+
+
+@pytest.mark.parametrize("bad", [":", "/", "*", "$", "?", "#"])
+def test_a_fleet_robot_that_cannot_be_in_a_key_is_refused_naming_it_and_the_character(tmp_path, bad):
+    """A fleet's ``robots`` were Names (':' passes): the file loaded and the fleet peer stopped
+    with a ValueError traceback when it made the robot's keys; now the file, and the peer's own
+    config, are refused by the rule of every key (schemas/keys.py, chunk), naming robot and character."""
+    name = f"r{bad}2"
+    path = tmp_path / "d.toml"
+    path.write_text(f'robot = "fleet"\nrecord = false\n[[peers]]\nname = "user"\nkind = "fleet"\n'
+                    f"config = {{ robots = ['r1', '{name}'] }}\n")  # fmt: skip
+    with pytest.raises(InputError) as exc:
+        load_deployment(path)
+    [error] = exc.value.errors
+    assert error.code == "invalid_field" and error.where.endswith("peers[0].config"), error
+    assert f"robots[1]: robot {name!r}" in error.detail and f"{bad!r} cannot be in a key" in error.detail, error
+    with pytest.raises(InputError, match=r"robots\[1\]: robot .* cannot be in a key"):
+        decode_config(msgspec.json.encode({"robot": "fleet", "name": "user", "robots": ["r1", name]}), FleetConfig)
