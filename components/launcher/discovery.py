@@ -244,7 +244,31 @@ def resolve(
     ask: Callable[[list[Running]], Running | None] | None = ask_on_terminal,
     folder: Path | None = None,
 ) -> Target:
-    """Which deployment a client means (see the module's docstring for the order)."""
+    """Which deployment a client means (see the module's docstring for the order); ``credentials``
+    given under a client profile that reads none are said in a warning, as ``opportune up`` says them."""
+    target = _resolve(deployment, robot, connect, profile, credentials, ask, folder)
+    if credentials:
+        from opportune.components.runtime.session import warn_unused_credentials
+
+        if profile:
+            of = "(--zenoh)"
+        elif target.running is not None:
+            of = f"(client_zenoh of {target.running.source})"
+        else:
+            of = f"(client_zenoh of deployment {deployment or 'office'})"
+        warn_unused_credentials(credentials, target.profile, of)
+    return target
+
+
+def _resolve(
+    deployment: str | None,
+    robot: str | None,
+    connect: list[str] | None,
+    profile: str | None,
+    credentials: str | None,
+    ask: Callable[[list[Running]], Running | None] | None,
+    folder: Path | None,
+) -> Target:
     robot = robot or robot_from_env()
     connect = list(connect or _endpoints(os.environ.get(CONNECT_ENV, "")))
     candidates = [

@@ -31,7 +31,6 @@ stops by itself if the launcher disappears.
 from __future__ import annotations
 
 import socket
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -42,7 +41,7 @@ import zenoh
 
 from opportune.components.errors import InputError
 from opportune.components.runtime.clock import MissionClock
-from opportune.components.runtime.session import open_session, uses_credentials
+from opportune.components.runtime.session import open_session, warn_unused_credentials
 from opportune.components.runtime.session import scheme as profile_scheme
 from opportune.components.runtime.timeofday import MissionDay
 from opportune.schemas.common import Error
@@ -126,11 +125,8 @@ class Launch:
                 )
             )
         self.credentials = deployment.credentials(credentials)
-        if credentials and not uses_credentials(deployment.file.zenoh):
-            # asked for, and not used: a deployment the user may think secured runs in the open
-            print(f"warning: --credentials {credentials} is not used: Zenoh profile {deployment.file.zenoh!r} "
-                  f"of {deployment.source} reads no credentials (a secure deployment names a security "
-                  "profile: docs/security.md)", file=sys.stderr, flush=True)  # fmt: skip
+        # asked for, and not used: a deployment the user may think secured runs in the open
+        warn_unused_credentials(credentials or "", deployment.file.zenoh, f"of {deployment.source}")
         self.speed = speed or deployment.file.speed
         self.robot = robot or deployment.robot
         self.keys = Keys(self.robot)

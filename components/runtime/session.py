@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -149,6 +150,16 @@ def denies_by_default(reference: str = "peer") -> bool:
 def uses_credentials(reference: str = "peer") -> bool:
     """The profile reads a credentials folder (``{credentials}`` in it: ``secure``, ``password``)."""
     return "{credentials}" in _text(reference)
+
+
+def warn_unused_credentials(credentials: str, reference: str, of: str) -> None:
+    """``--credentials`` given under a profile that reads none, said on stderr (and nothing else
+    done): whoever gave them may think the deployment, or the client's link to it, secured.
+    ``opportune up`` and the clients alike; ``of`` says whose profile it is."""
+    if credentials and not uses_credentials(reference):
+        print(f"warning: --credentials {credentials} is not used: Zenoh profile {reference!r} {of} reads no "
+              "credentials (a secure deployment names a security profile: docs/security.md)",
+              file=sys.stderr, flush=True)  # fmt: skip
 
 
 def check_profile(reference: str) -> Error | None:

@@ -144,3 +144,19 @@ def test_a_place_a_command_cannot_write_is_said_not_a_traceback(tmp_path, capsys
     assert main(["plot", str(ROOT / "recordings" / "demo.mcap"), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert "error: -o:" in err and "png" in err and not out.exists(), err
+
+
+def test_a_client_given_credentials_its_profile_does_not_read_warns_as_up_does(tmp_path, capsys, monkeypatch):
+    """``opportune status --credentials DIR`` with the plain ``client`` profile: said, as ``up`` says it,
+    then the client goes on (nothing listens here: unreachable, exit 3)."""
+    import socket
+
+    monkeypatch.setenv("OPPORTUNE_RUNTIME_DIR", str(tmp_path))
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    argv = ["status", "--connect", f"tcp/127.0.0.1:{port}", "--credentials", str(tmp_path), "--timeout", "0.2"]
+    assert main(argv) == 3
+    err = capsys.readouterr().err
+    assert f"warning: --credentials {tmp_path} is not used: Zenoh profile 'client'" in err, err
+    assert "Traceback" not in err

@@ -107,3 +107,23 @@ def test_a_robot_name_no_key_can_hold_in_the_environment_is_bad_input_naming_it(
         assert error.where == "$OPPORTUNE_ROBOT" and "'a:b'" in error.detail
     monkeypatch.setenv("OPPORTUNE_ROBOT", "r7")
     assert robot_from_env() == "r7"
+
+
+def test_client_credentials_a_profile_does_not_read_are_said_not_used(folder, capsys):
+    """``submit``, ``status``, ``observe``, ``dashboard``, ``foxglove`` ``--credentials DIR`` under a client
+    profile that reads none (the running deployment's ``client``, or ``--zenoh client``) were taken
+    silently, as ``up --credentials`` was: said now in the same warning, and the client goes on."""
+    write_state(state("office", "unit-r1", 41001), folder)
+    resolve(folder=folder, ask=None, credentials=str(folder))
+    said = capsys.readouterr().err
+    assert f"warning: --credentials {folder} is not used" in said and "'client'" in said, said
+    assert "office.toml" in said, said  # whose profile: the running deployment's client_zenoh
+    resolve(folder=folder, ask=None, profile="client", credentials=str(folder))
+    assert "'client' (--zenoh) reads no credentials" in capsys.readouterr().err
+    resolve(connect=["tcp/127.0.0.1:41002"], folder=folder, ask=None, deployment="office", credentials="x")
+    assert "--credentials x is not used" in capsys.readouterr().err  # no state file: the file's profile
+    resolve(folder=folder, ask=None)  # none given: nothing to say
+    resolve(folder=folder, ask=None, profile="secure-client", credentials=str(folder))  # read by the profile
+    write_state(state("office-secure", "unit-r3", 41003, client_zenoh="secure-client"), folder)
+    resolve(robot="unit-r3", folder=folder, ask=None, credentials=str(folder))
+    assert capsys.readouterr().err == ""
