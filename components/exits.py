@@ -6,8 +6,9 @@ code    meaning
 0       success: a schedule (``solve``), a clean stop (``up``), a task
         scheduled (``submit``), accepted (``submit --no-wait``, ``cancel``)
 1       it did not work out: no schedule found (``solve``), a peer failed
-        (``up``), the submitted task was cancelled as its first decision or
-        none came in time (``submit``), a replayed decision came out
+        (``up``), an endpoint it cannot listen on, a port taken (``up``,
+        ``router``), the submitted task was cancelled as its first decision
+        or none came in time (``submit``), a replayed decision came out
         differently (``replay --check``)
 2       bad input: the error names what and where; nothing happened
 3       the deployment could not be reached: none is running here, or the

@@ -41,7 +41,7 @@ import zenoh
 
 from opportune.components.errors import InputError
 from opportune.components.runtime.clock import MissionClock
-from opportune.components.runtime.session import open_session, warn_unused_credentials
+from opportune.components.runtime.session import open_session, warn_unused_credentials, zenoh_reason
 from opportune.components.runtime.session import scheme as profile_scheme
 from opportune.components.runtime.timeofday import MissionDay
 from opportune.schemas.common import Error
@@ -287,7 +287,8 @@ class Launch:
             )
         except zenoh.ZError as exc:
             raise LaunchError(
-                f"cannot listen on {', '.join(listen)}: {exc} (is another deployment using the port? try --port 0)"
+                f"cannot listen on {', '.join(listen)}: {zenoh_reason(exc)} "
+                "(is another deployment using the port? try --port 0)"
             ) from None
 
     def _config(self, spec: PeerSpec) -> msgspec.Struct:

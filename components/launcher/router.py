@@ -18,7 +18,8 @@ from collections.abc import Callable
 
 import zenoh
 
-from opportune.components.runtime.session import open_session, zenoh_config
+from opportune.components.exits import EXIT_FAILED
+from opportune.components.runtime.session import open_session, zenoh_config, zenoh_reason
 from opportune.schemas import topics
 from opportune.schemas.keys import every_robot
 
@@ -31,15 +32,14 @@ def run_router(
     stop: threading.Event,
     out: Callable[[str], None] = print,
 ) -> int:
-    """Route until ``stop`` is set; 0 on a clean stop, 1 if it cannot listen."""
+    """Route until ``stop`` is set; 0 on a clean stop, 1 if it cannot listen (a port taken, an
+    address not this machine's), as ``opportune up`` on a port taken (components/exits.py)."""
     try:
         session = open_session(profile, listen=listen)
     except zenoh.ZError as exc:
-        print(
-            f"error: the router cannot listen on {', '.join(listen) or 'its endpoints'}: {exc}",
-            file=sys.stderr,
-        )
-        return 1
+        named = ", ".join(listen) or f"the endpoints of profile {profile!r}"
+        print(f"error: the router cannot listen on {named}: {zenoh_reason(exc)}", file=sys.stderr)
+        return EXIT_FAILED
     with session:
         where = listen or _endpoints(profile)
         out(f"router {session.zid()} listening on {', '.join(where)}; Ctrl-C stops it")

@@ -30,6 +30,10 @@ from opportune.components.errors import InputError, Unreachable
 from opportune.schemas.common import Error
 
 PLACEHOLDER = re.compile(r"\{(credentials|name|password)\}")
+# Where in Zenoh's Rust source an error was made ("... at /root/.cargo/.../tcp.rs:61."), and
+# the operating system's reason inside one ("Address already in use (os error 98)").
+_RUST_PLACE = re.compile(r"\s+at \S+\.rs:\d+\.?")
+_OS_ERROR = re.compile(r"[^:\[\]]+ \(os error \d+\)")
 
 # Zenoh 1.x puts every message over 3 KiB between peers of one machine into a
 # shared-memory pool of 16 MiB that the sender creates on its first such message
@@ -145,6 +149,15 @@ def denies_by_default(reference: str = "peer") -> bool:
     conf = _parse(PLACEHOLDER.sub("x", _text(reference)), config_path(reference))
     enabled = json.loads(conf.get_json("access_control/enabled") or "false")
     return bool(enabled) and json.loads(conf.get_json("access_control/default_permission") or '""') == "deny"
+
+
+def zenoh_reason(exc: BaseException) -> str:
+    """What a Zenoh error says, for people: without the places in Zenoh's Rust source it carries,
+    and only the operating system's reason when it gives one (a port taken, an address not this
+    machine's: "Address already in use (os error 98)")."""
+    text = _RUST_PLACE.sub("", str(exc)).strip()
+    said = _OS_ERROR.search(text)
+    return said.group(0).strip() if said else text
 
 
 def uses_credentials(reference: str = "peer") -> bool:
