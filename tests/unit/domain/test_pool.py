@@ -3,6 +3,7 @@ place, and nothing else happens; soft windows carried."""
 
 from __future__ import annotations
 
+import re
 import textwrap
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import pytest
 
 from opportune.components.domain.pool import load_pool
 from opportune.components.errors import PoolError
-from tests.conftest import POOLS
+from tests.conftest import POOLS, ROOT
 
 HEADER = """
 map = "office"
@@ -72,6 +73,15 @@ def test_every_shipped_pool_loads():
     assert len(pools) >= 5
     for path in pools:
         assert load_pool(path).subtasks
+
+
+def test_the_all_fields_example_of_the_docs_loads(tmp_path):
+    """docs/pool-format.md's example, every field given: its subtask depended on ``survey.x``, a subtask
+    the example does not have, so the very file the docs show was refused (``unknown_dependency``)."""
+    [example] = re.findall(r"```toml\n(.*?)```", (ROOT / "docs" / "pool-format.md").read_text(), re.S)
+    pool = load_pool(write(tmp_path, example))  # no PoolError: every field, every reference, checks
+    by_id = {s.id: s for s in pool.subtasks}
+    assert {"survey.mail", "survey.lab"} <= set(by_id) and by_id["survey.lab"].depends_on in by_id
 
 
 def test_malformed_toml(tmp_path):
