@@ -89,8 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         # A place the command was told to write that cannot be (`schema --out /proc/x`, `plot -o`,
         # `certs DIR`, `demo --recording`): the file and why, not a traceback; the readers of files
-        # say their own faults (InputError, above) before this.
-        print(f"error: {exc.filename or 'a file'}: {exc.strerror or exc}", file=sys.stderr)
+        # say their own faults (InputError, above) before this, and so do the listeners that cannot
+        # bind (errors.cannot_listen). One without a file name is said as it is, not as a file's.
+        print(f"error: {exc.filename}: {exc.strerror or exc}" if exc.filename else f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
 
 

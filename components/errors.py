@@ -26,9 +26,13 @@ wrong, and where.
 
 from __future__ import annotations
 
+import os
+
 from opportune.schemas.common import Error, OpportuneError
 
-__all__ = ["CatalogError", "Error", "InputError", "MapError", "OpportuneError", "PoolError", "Unreachable"]
+__all__ = [
+    "CatalogError", "Error", "InputError", "MapError", "OpportuneError", "PoolError", "Unreachable", "cannot_listen",
+]  # fmt: skip
 
 
 class InputError(OpportuneError):
@@ -56,3 +60,13 @@ class Unreachable(InputError):
 
 def _line(e: Error) -> str:
     return f"{e.where}: {e.detail} [{e.code}]" if e.where else f"{e.detail} [{e.code}]"
+
+
+def cannot_listen(where: str, host: str, port: int, exc: OSError) -> InputError:
+    """A listener that cannot bind (``dashboard --http``, ``foxglove --listen``: a port taken, an
+    address not this machine's), said in one line with the address and the system's reason:
+    ``--http: cannot listen on 127.0.0.1:8470: Address already in use [http_port]`` (exit 2).
+    Not the OSError's own text, which says the address again in the form of whoever bound it."""
+    address = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+    reason = os.strerror(exc.errno) if isinstance(exc.errno, int) and exc.errno > 0 else exc.strerror or str(exc)
+    return InputError(Error(code="http_port", detail=f"cannot listen on {address}: {reason}", where=where))

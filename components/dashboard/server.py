@@ -16,7 +16,7 @@ import time
 import uvicorn
 from litestar import Litestar
 
-from opportune.components.errors import InputError
+from opportune.components.errors import InputError, cannot_listen
 from opportune.schemas.common import Error
 
 log = logging.getLogger("opportune.dashboard")
@@ -27,9 +27,7 @@ class WebServer:
         try:
             self.socket = socket.create_server((host, port), family=socket.AF_INET6 if ":" in host else socket.AF_INET)
         except OSError as exc:
-            raise InputError(
-                Error(code="http_port", detail=f"cannot listen on {host}:{port}: {exc.strerror}", where="--http")
-            ) from None
+            raise cannot_listen("--http", host, port, exc) from None
         self.host = host
         self.port = int(self.socket.getsockname()[1])
         config = uvicorn.Config(app, log_level="warning", lifespan="on", ws="websockets-sansio", ws_ping_interval=20)

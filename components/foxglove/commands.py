@@ -112,13 +112,14 @@ def _foxglove(args: argparse.Namespace) -> int:
     d = find_deployment(target.running.source if target.running is not None else args.deployment or "office")
     robot, connect = target.robot, target.connect
     host, _, port = args.listen.rpartition(":")
+    host = host.strip("[]") or "127.0.0.1"  # [::1]:8765 listens on ::1, as dashboard --http
     fleet = robot == d.robot and any(p.kind == "fleet" for p in d.file.peers)
     keys = FLEET_KEYS if fleet else []  # a fleet: every robot's namespace
     alive = FLEET_ALIVE if fleet else []
     return stream(
-        robot, connect, stop_on_signals(), port=int(port), host=host or "127.0.0.1", map_name=args.map,
+        robot, connect, stop_on_signals(), port=int(port), host=host, map_name=args.map,
         profile=target.profile or d.file.client_zenoh, credentials=target.credentials or d.credentials(args.credentials),
         identity=args.identity,
         keys=keys, alive=alive,
-        ready=lambda s: print(f"foxglove: ws://{host or '127.0.0.1'}:{s.port} (open it in Foxglove: Open connection, Foxglove WebSocket)", flush=True),
+        ready=lambda s: print(f"foxglove: ws://{f'[{host}]' if ':' in host else host}:{s.port} (open it in Foxglove: Open connection, Foxglove WebSocket)", flush=True),
     )  # fmt: skip
