@@ -110,6 +110,7 @@ class LayerConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     ROLES: ClassVar[Mapping[str, Use | OldRole]] = {}
 
     def __post_init__(self) -> None:
+        super().__post_init__()  # the robot and the name, chunks of its keys
         problems = key_problems(self.keys, self.uses())
         if problems:  # msgspec reports it as a validation error of the config
             raise ValueError("; ".join(problems))

@@ -14,14 +14,18 @@ import msgspec
 
 from opportune.components.errors import InputError
 from opportune.schemas.codec import validation_place
-from opportune.schemas.common import Error, Name
+from opportune.schemas.common import Error
+from opportune.schemas.keys import chunk
 
 C = TypeVar("C", bound="PeerConfig")
+# The robot and the peer's name are chunks of its keys (opportune/<robot>/alive/<name>): no ':', which
+# a schemas.common.Name allows, nor '/ * $ ? #'; checked in __post_init__ by the rule of every key.
+_KeyChunk = Annotated[str, msgspec.Meta(min_length=1, max_length=64)]
 
 
 class PeerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    robot: Name  # the namespace: opportune/<robot>/...
-    name: Name  # the peer's name: its liveliness token is alive/<name>
+    robot: _KeyChunk  # the namespace: opportune/<robot>/...
+    name: _KeyChunk  # the peer's name: its liveliness token is alive/<name>
     zenoh: str = "peer"  # a JSON5 file: a built-in name in deploy/zenoh/ or a path
     listen: list[str] = []  # overrides listen/endpoints
     connect: list[str] = []  # overrides connect/endpoints
@@ -47,6 +51,13 @@ class PeerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     # many a second at most (a burst of four times that at once); "off": none.
     wire_log: Literal["DEBUG", "INFO", "WARNING", "ERROR", "off"] = "INFO"
     wire_log_rate: Annotated[float, msgspec.Meta(gt=0, le=1000)] = 5.0
+
+    def __post_init__(self) -> None:
+        # the rule of every key (schemas/keys.py, as a deployment file's names and a fleet's robots): a
+        # ValueError, said by msgspec as the config's, naming the field, the value and the character;
+        # a subclass's own __post_init__ calls this one first
+        chunk(self.robot, "robot: robot")
+        chunk(self.name, "name: peer name")
 
 
 def parse_config(argv: list[str] | None, kind: type[C], prog: str) -> C:

@@ -68,6 +68,7 @@ class SimRobotConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     operations: dict[RosName, SimOperation] = {}  # service name -> what it does
 
     def __post_init__(self) -> None:
+        super().__post_init__()  # the robot and the name, chunks of its keys
         missing = ros2_missing()
         if missing is not None:
             raise ValueError(missing)
