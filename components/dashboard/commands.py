@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from opportune.components.launcher.arguments import positive_seconds, robot_name
+from opportune.components.launcher.arguments import positive_seconds, robot_name, zenoh_endpoint
 from opportune.schemas import topics
 from opportune.schemas.keys import every_robot
 
@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     d.add_argument("--deployment", metavar="NAME", help="which running deployment (office, fleet, or a file); default: the one running here")
     d.add_argument("--robot", type=robot_name, help="the namespace people address: a robot, or a fleet (default: the running deployment's)")
-    d.add_argument("--connect", action="append", metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7460 (default: where the deployment running here listens)")
+    d.add_argument("--connect", action="append", type=zenoh_endpoint, metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7460 (default: where the deployment running here listens)")
     d.add_argument("--speed", type=positive_seconds, help="the deployment's clock speed (default: its own, as its state file says, else the file's)")
     d.add_argument("--http", default="127.0.0.1:8470", metavar="HOST:PORT", help="where to serve (default 127.0.0.1:8470; port 0 a free one)")
     d.add_argument("--token", default="", help="every HTTP request must carry it (Bearer or ?token=); needed beyond loopback")

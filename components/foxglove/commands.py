@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from opportune.components.launcher.arguments import host_port, robot_name
+from opportune.components.launcher.arguments import host_port, robot_name, zenoh_endpoint
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     f.add_argument("--deployment", metavar="NAME", help="which running deployment (office, fleet, or a file); default: the one running here")
     f.add_argument("--robot", type=robot_name, help="the robot namespace (default: the running deployment's)")
-    f.add_argument("--connect", action="append", metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7460 (default: where the deployment running here listens)")
+    f.add_argument("--connect", action="append", type=zenoh_endpoint, metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7460 (default: where the deployment running here listens)")
     f.add_argument("--listen", type=host_port, default="127.0.0.1:8765", metavar="HOST:PORT", help="Foxglove connects here (default 127.0.0.1:8765; port 0 a free one)")
     f.add_argument("--map", default="office", help="the building the 3D scene draws (default office)")
     f.add_argument("--zenoh", help="the Zenoh profile (default: the deployment's client_zenoh)")

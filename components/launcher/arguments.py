@@ -8,7 +8,7 @@ import argparse
 import re
 from collections.abc import Callable
 
-__all__ = ["count", "host_port", "port_number", "positive_seconds", "robot_name"]
+__all__ = ["count", "host_port", "port_number", "positive_seconds", "robot_name", "zenoh_endpoint"]
 
 
 def positive_seconds(text: str) -> float:
@@ -53,4 +53,33 @@ def host_port(text: str) -> str:
     host, colon, port = text.rpartition(":")
     if not colon or not re.fullmatch(r"\d{1,5}", port) or int(port) > 65535:
         raise argparse.ArgumentTypeError(f"{text[:80]!r} is not HOST:PORT (127.0.0.1:8765; port 0 a free one)")
+    return text
+
+
+# The link protocols this build of Zenoh listens and connects on (unixpipe, serial and vsock are
+# not in zenoh-python's wheel: "Unicast not supported"); unixsock-stream's address is a path.
+ZENOH_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream")
+
+
+def zenoh_endpoint(text: str) -> str:
+    """``--listen``, ``--connect``: a Zenoh endpoint, ``PROTOCOL/ADDRESS[?METADATA][#CONFIG]`` (Zenoh's
+    form: the address ends at the first ``?`` or ``#``), the address ``HOST:PORT`` with a port of 1 to
+    65535 (``tcp/127.0.0.1:7447``, ``tcp/[::1]:7447``, ``tcp/localhost:7447#iface=lo``), or a path
+    for ``unixsock-stream``. The endpoint as given: Zenoh reads it."""
+    shown = repr(text[:80])
+    protocol, slash, rest = text.partition("/")
+    if not slash:
+        raise argparse.ArgumentTypeError(f"{shown} is not a Zenoh endpoint: PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447")
+    if protocol not in ZENOH_PROTOCOLS:
+        raise argparse.ArgumentTypeError(f"{shown}: protocol {protocol[:20]!r} is not one of {', '.join(ZENOH_PROTOCOLS)}")
+    address = re.split(r"[?#]", rest, maxsplit=1)[0]
+    if protocol == "unixsock-stream":
+        if not address:
+            raise argparse.ArgumentTypeError(f"{shown}: give the socket's path, unixsock-stream/PATH")
+        return text
+    host, colon, port = address.rpartition(":")
+    if not colon or not host or host == "[]" or (host.startswith("[") and not host.endswith("]")):  # tcp/[::1]
+        raise argparse.ArgumentTypeError(f"{shown}: give HOST:PORT after {protocol}/, e.g. {protocol}/127.0.0.1:7447")
+    if not re.fullmatch(r"\d{1,9}", port) or not 1 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"{shown}: port {port[:20]!r} is not 1 to 65535")
     return text

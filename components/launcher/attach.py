@@ -33,7 +33,7 @@ from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
 from opportune.schemas.state import RobotState
 
-from .arguments import positive_seconds, robot_name
+from .arguments import positive_seconds, robot_name, zenoh_endpoint
 
 
 def running_clock(
@@ -117,6 +117,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     a.add_argument(
         "--connect",
         action="append",
+        type=zenoh_endpoint,
         metavar="ENDPOINT",
         help="the running deployment's endpoint (default: $OPPORTUNE_CONNECT, else where the one running "
         "here listens)",

@@ -47,7 +47,7 @@ from opportune.schemas.requests import Accepted, History, Rejected
 from opportune.schemas.status import TaskStatus
 from opportune.schemas.task import TaskRequest
 
-from .arguments import count, positive_seconds, robot_name
+from .arguments import count, positive_seconds, robot_name, zenoh_endpoint
 from .discovery import Target, resolve
 
 DECIDED = {"scheduled", "running", "done", "cancelled", "rejected"}  # a first decision; "accepted" is not one
@@ -178,6 +178,7 @@ def client_options(p: argparse.ArgumentParser, identity: str = "client") -> None
     p.add_argument(
         "--connect",
         action="append",
+        type=zenoh_endpoint,
         metavar="ENDPOINT",
         help="e.g. tcp/127.0.0.1:7460 (repeat; default: $OPPORTUNE_CONNECT, else where the deployment "
         "running here listens)",

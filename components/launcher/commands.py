@@ -22,7 +22,7 @@ from opportune.components.runtime.datadir import data_dir, prune_old_journals
 from opportune.components.runtime.signals import stop_on_signals
 from opportune.schemas.common import Error
 
-from .arguments import port_number, positive_seconds, robot_name
+from .arguments import port_number, positive_seconds, robot_name, zenoh_endpoint
 from .discovery import announced, robot_from_env
 
 
@@ -40,6 +40,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     up.add_argument(
         "--connect",
         action="append",
+        type=zenoh_endpoint,
         metavar="ENDPOINT",
         help="with --host: the router to connect to, instead of the file's (repeat)",
     )
@@ -52,7 +53,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     up.set_defaults(run=_up)
 
     r = sub.add_parser("router", help="run the Zenoh router that a deployment's hosts connect to")
-    r.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="e.g. tcp/10.0.0.1:7447")
+    r.add_argument("--listen", action="append", default=[], type=zenoh_endpoint, metavar="ENDPOINT", help="e.g. tcp/10.0.0.1:7447")
     r.add_argument("--zenoh", default="router", help="its profile (default deploy/zenoh/router.json5)")
     r.set_defaults(run=_router)
 

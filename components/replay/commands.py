@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from opportune.components.launcher.arguments import robot_name
+from opportune.components.launcher.arguments import robot_name, zenoh_endpoint
 from opportune.components.runtime.signals import stop_on_signals
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
@@ -52,6 +52,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--connect",
         action="append",
         default=[],
+        type=zenoh_endpoint,
         metavar="ENDPOINT",
         help="where to publish; with --replace: what the live run's launcher connects to, e.g. a "
         "deployment or a dashboard listening there (repeat)",

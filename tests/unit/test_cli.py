@@ -123,6 +123,47 @@ def test_a_launch_or_client_value_that_cannot_work_is_refused_by_the_parser(argv
     assert f"{option}: '" in capsys.readouterr().err  # argument --speed: '-5' ... (-n/--lines: '-3')
 
 
+@pytest.mark.parametrize(
+    ("argv", "said"),
+    [(["router", "--listen", "tcp/127.0.0.1:99999"], "'tcp/127.0.0.1:99999': port '99999' is not 1 to 65535"),
+     (["router", "--listen", "nonsense"], "'nonsense' is not a Zenoh endpoint: PROTOCOL/ADDRESS"),
+     (["router", "--listen", "tcp/127.0.0.1"], "'tcp/127.0.0.1': give HOST:PORT after tcp/"),
+     (["router", "--listen", "tcp/[::1]"], "'tcp/[::1]': give HOST:PORT after tcp/"),
+     (["router", "--listen", "tcp/:7447"], "'tcp/:7447': give HOST:PORT after tcp/"),
+     (["router", "--listen", "http/127.0.0.1:80"], "protocol 'http' is not one of tcp, udp, tls, quic, ws, unixsock-stream"),
+     (["router", "--listen", "tcp/127.0.0.1:0"], "port '0' is not 1 to 65535"),
+     (["router", "--listen", "unixsock-stream/"], "give the socket's path"),
+     (["up", "office", "--host", "a", "--connect", "tcp/10.0.0.1:74470"], "port '74470' is not 1 to 65535"),
+     (["status", "--connect", "tcp/10.0.0.1"], "give HOST:PORT"), (["submit", "GoTo", "--connect", "x"], "not a Zenoh endpoint"),
+     (["observe", "--connect", "tcp/h:x"], "port 'x'"), (["attach", "navigation", "--connect", "udp/h:0"], "port '0'"),
+     (["dashboard", "--connect", "nonsense"], "not a Zenoh endpoint"), (["foxglove", "--connect", "nonsense"], "not a Zenoh endpoint"),
+     (["replay", str(ROOT / "recordings" / "demo.mcap"), "--connect", "tcp/h:99999"], "port '99999'")],
+)  # fmt: skip
+def test_a_zenoh_endpoint_that_cannot_be_one_is_refused_by_the_parser_naming_the_option(argv, said, capsys):
+    """``router --listen tcp/127.0.0.1:99999`` exited 1 as a port taken (Zenoh's "invalid port value"),
+    ``--listen nonsense`` 2 with Zenoh's whole error and its Rust source places; a --connect like them
+    failed in Zenoh, or (a client's) waited for a deployment it could never reach."""
+    with pytest.raises(SystemExit) as exc:
+        _parser(only_clients=argv[0] in ("submit", "cancel", "status")).parse_args(argv)
+    assert exc.value.code == 2
+    option = "--listen" if "--listen" in argv else "--connect"
+    err = capsys.readouterr().err
+    assert f"error: argument {option}: " in err and said in err, err
+
+
+@pytest.mark.parametrize(
+    "endpoint",
+    ["tcp/127.0.0.1:7447", "tcp/[::1]:7447", "tcp/::1:7447", "tcp/localhost:7447", "tcp/0.0.0.0:65535",
+     "tcp/127.0.0.1:7447#iface=lo", "tcp/127.0.0.1:7447?prio=1-7#iface=lo", "udp/224.0.0.224:7447#iface=lo",
+     "tls/router.example:7447", "quic/10.0.0.1:7447", "ws/127.0.0.1:8000", "unixsock-stream//tmp/zenoh.sock",
+     "tcp/[fe80::1%eth0]:7447"],
+)  # fmt: skip
+def test_a_zenoh_endpoint_of_every_form_zenoh_takes_passes_as_given(endpoint):
+    """Zenoh's form, PROTOCOL/ADDRESS[?METADATA][#CONFIG]: the address ends at the first ? or #."""
+    assert _parser().parse_args(["router", "--listen", endpoint]).listen == [endpoint]
+    assert _parser(only_clients=True).parse_args(["status", "--connect", endpoint]).connect == [endpoint]
+
+
 def test_list_maps_says_something_of_each_map(capsys):
     """A map file has no description (the map is a wire type): the list said the name alone."""
     assert main(["list", "maps"]) == 0
