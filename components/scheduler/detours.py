@@ -17,6 +17,12 @@ here in turn:
   least detour), with the steps of its chain that come after the wait (a make
   and its delivery done in the wait), alone or with one of the subtasks near
   the wait moved out of its way;
+- *a run turned round*: up to ``_REVERSE`` places before the violation (ending at
+  most two past it) visited the other way round.  Where travel is symmetric, as
+  in the public TSPTW sets, a run of the right places in the wrong direction
+  costs the same travel as the right one, and no shift or swap turns it round
+  one place at a time without breaking more on the way (Dumas n150w60.003
+  stalled 13 CPU s on two such runs; bench/results/issue28-tsptw-full/reverse);
 - *the places up to it reordered exactly* (:mod:`.reorder`);
 - last, at a stall of all of those, *a chain put together further back*: the
   chains of the cool-downs overshot near the violation (beside a broken window,
@@ -61,6 +67,7 @@ _REORDER = 10  # the places up to a violation reordered exactly (reorder.py)
 # become descents
 _HEAVIEST = 64
 _EXCHANGES = 6  # the best exchanges followed by a shift (_step_exchange)
+_REVERSE = 12  # the longest run of places a reversal turns round (_step_reverse)
 
 Found = tuple[tuple[int, int], list[int]] | None  # the best candidate so far: (its score, its order)
 # A step of the search: it yields where it may pause (the caller checks the time there and
@@ -118,6 +125,8 @@ class Detours:
         def _turn_cool_rank(self) -> None: ...
 
         def _overshot(self, r: int) -> bool: ...
+
+        def _precedes(self, cand: list[int], first: int, last: int) -> bool: ...
 
 
     def _compacted(self, k: int, back: bool = False) -> list[tuple[list[int], int, int]]:
@@ -422,6 +431,28 @@ class Detours:
         for j in self.dependents[y]:
             hi = min(hi, where[j] if where[j] < i else where[j] - 1)
         return lo, hi
+
+    def _step_reverse(self) -> Steps:
+        """At a local optimum of every shift: a run of places before a violation (ending up
+        to two past it) done the other way round, each of up to ``_REVERSE`` places that
+        keeps its chains' order; the best that lowers the score is taken."""
+        order, n = self.order, self.n
+        found: Found = None
+        limit = self.score
+        count = 0
+        for r in self._violations(2):
+            for a in range(max(0, r - 2 * _REVERSE), r + 1):
+                for b in range(a + 2, min(n, a + _REVERSE, r + 3)):
+                    cand = order[:a] + order[b : a - 1 if a else None : -1] + order[b + 1 :]
+                    if not self._precedes(cand, a, b):
+                        continue
+                    count += 1
+                    if count & 15 == 0:
+                        yield  # where the search may pause (run)
+                    score = self._try(cand, a, b, limit)
+                    if score is not None:
+                        found, limit = (score, cand), score
+        return self._take(found)
 
     def _step_reorder(self) -> Steps:
         """At a local optimum of every shift: the places up to a violation (and two past

@@ -21,7 +21,7 @@ every shift and swap of the subtasks near a violation is tried, then the
 moves that reach further, and at a local optimum of all of them the search
 breaks out with adaptive weights, as the penalty approach does: those are
 :mod:`.detours` (a loose subtask moved to a wait, an ejection chain, the
-chain put together, an exact reorder of a few places, last a chain put
+chain put together, a run of places turned round, an exact reorder of a few places, last a chain put
 together in a long wait further back, the breakout's weights and shakes), of which :class:`Mender` is the subclass that scores and times.
 The breakout's cadence is kept here (:meth:`Mender.run`): each local optimum
 weighs the subtasks still violated one more and the descent goes on from the
@@ -702,7 +702,7 @@ class Mender(Detours):
         the score (and is taken), False at a local optimum of all of them."""
         # the chain put together further back last: offered at every descent, it took steps
         # the near moves would have taken (bench/results/issue28-heldout/stuck/at-stall.md)
-        steps = (self._step, self._step_wide, self._step_far, self._step_insert, self._step_reorder, self._step_back, self._step_exchange)
+        steps = (self._step, self._step_wide, self._step_far, self._step_insert, self._step_reverse, self._step_reorder, self._step_back, self._step_exchange)
         for step in steps:
             if (yield from step()):
                 return True

@@ -9,6 +9,7 @@ import time
 import pytest
 
 from opportune.components.scheduler import heuristic
+from opportune.components.scheduler.detours import WINDOW
 from opportune.components.scheduler.feasible import Mender
 from opportune.components.scheduler.problem import build_problem
 from opportune.components.scheduler.timing import earliest_times
@@ -565,6 +566,54 @@ def test_a_tight_subtask_takes_a_loose_ones_place_at_the_start_when_the_search_i
     assert _finished(mender._descend()), "the exchange and a shift after it lower the score"
     assert mender.raw[0] < window, "every window kept"
     assert mender.pos[ids["j43s0"]] == 1 and mender.pos[ids["j65s0"]] > 17
+    mended = mender.run(time.perf_counter() + 30)
+    assert mended is not None and mender.shakes == 0
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
+
+
+# the feasibility search's order on Dumas n150w60.003 after four descents from the closest
+# orders: 130 window units late.  Before reversals were offered the exact reorder took it to
+# 104 units, where the search stayed for 13 CPU s and 15 shakes (main at 467a091)
+_AT_130_N150W60_003 = """
+c90 c86 c127 c10 c94 c113 c88 c49 c96 c143 c27 c24 c74 c123 c126 c104 c137 c67 c38 c44 c30 c19
+c36 c65 c63 c142 c72 c129 c148 c66 c40 c21 c37 c31 c83 c73 c46 c107 c125 c120 c147 c131 c59 c135
+c145 c115 c102 c71 c16 c110 c17 c57 c138 c111 c48 c109 c132 c81 c61 c78 c34 c2 c99 c87 c45 c25
+c136 c47 c55 c4 c29 c128 c85 c50 c133 c6 c101 c97 c130 c121 c134 c13 c52 c82 c18 c53 c108 c42
+c22 c56 c141 c33 c64 c75 c146 c12 c5 c117 c92 c14 c80 c26 c28 c41 c54 c69 c8 c23 c11 c60 c35
+c106 c76 c144 c32 c58 c116 c79 c9 c70 c3 c15 c51 c98 c118 c122 c95 c68 c149 c100 c124 c114 c93
+c105 c112 c39 c20 c7 c84 c140 c91 c119 c89 c103 c62 c1 c77 c139 c150 c43
+"""
+
+
+def test_a_run_of_places_the_wrong_way_round_is_reversed_when_no_shift_mends_it():
+    """Dumas n150w60.003 (a TSPTW instance, symmetric travel): at this order no shift, wide or
+    far shift, insertion, chain moved back or exchange lowers the score; the exact reorder
+    of ten places does, less than one run of places turned round, after which the search
+    goes on to a schedule with no shake."""
+    from opportune.components.bench import tsptw
+
+    inst = tsptw.load(tsptw.DATA / "dumas-full" / "n150w60.003.tsptw.gz")
+    pool = tsptw.convert(inst).pool
+    p = build_problem(pool.subtasks, pool.map, pool.state, pool.now_s, SolveOptions(time_limit_s=10))
+    ids = {s.id: k for k, s in enumerate(p.subtasks)}
+    order = [ids[x] for x in _AT_130_N150W60_003.split()]
+
+    def late(mender: Mender) -> int:  # the window units broken (the score's high part)
+        return mender.raw[0] // WINDOW
+
+    for name in ("_step", "_step_wide", "_step_far", "_step_insert", "_step_back", "_step_exchange"):
+        mender = Mender(p, [order])
+        assert late(mender) == 130
+        assert not _finished(getattr(mender, name)()), f"{name}: no such move lowers the score here"
+        assert mender.order == order
+    reordered = Mender(p, [order])
+    assert _finished(reordered._step_reorder())
+    mender = Mender(p, [order])
+    assert _finished(mender._step_reverse()), "a run reversed lowers the score"
+    assert late(mender) < late(reordered) < 130
+    changed = [r for r in range(p.n) if mender.order[r] != order[r]]
+    first, last = changed[0], changed[-1]
+    assert mender.order[first : last + 1] == order[first : last + 1][::-1], "one run, the other way round"
     mended = mender.run(time.perf_counter() + 30)
     assert mended is not None and mender.shakes == 0
     assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(p, mended)) == []
