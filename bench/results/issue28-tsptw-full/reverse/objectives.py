@@ -3,20 +3,37 @@
     python objectives.py BEFORE.json AFTER.json
 """
 
-import json, statistics, sys
-a = {r["case"]: r for r in json.load(open(sys.argv[1]))["records"]}
-b = {r["case"]: r for r in json.load(open(sys.argv[2]))["records"]}
-worse, better, same, rel = [], [], 0, []
-for c in a:
-    oa, ob = a[c]["objective"], b[c]["objective"]
-    if oa is None or ob is None:
-        print("only one has a schedule:", c, oa, ob); continue
-    d = (ob - oa) / oa * 100
-    rel.append(d)
-    if ob > oa: worse.append((d, c))
-    elif ob < oa: better.append((d, c))
-    else: same += 1
-print(f"{len(rel)} with both; same {same}, lower after {len(better)}, higher after {len(worse)}")
-print("median change %.3f %%, mean %.3f %%" % (statistics.median(rel), statistics.mean(rel)))
-print("worst after:", sorted(worse)[-5:])
-print("best after:", sorted(better)[:5])
+import json
+import statistics
+import sys
+
+
+def objectives(path: str) -> dict[str, int | None]:
+    with open(path) as f:
+        return {r["case"]: r["objective"] for r in json.load(f)["records"]}
+
+
+def main() -> None:
+    before, after = objectives(sys.argv[1]), objectives(sys.argv[2])
+    lower, higher, same, change = [], [], 0, []
+    for case, old in before.items():
+        new = after.get(case)
+        if old is None or new is None:
+            print(f"a schedule on one side only: {case} before {old} after {new}")
+            continue
+        d = (new - old) / old * 100
+        change.append(d)
+        if new > old:
+            higher.append((d, case))
+        elif new < old:
+            lower.append((d, case))
+        else:
+            same += 1
+    print(f"{len(change)} with a schedule on both sides: the same {same}, lower after {len(lower)}, higher after {len(higher)}")
+    print(f"median change {statistics.median(change):.3f} %, mean {statistics.mean(change):.3f} %")
+    print("most higher after:", sorted(higher)[-5:])
+    print("most lower after:", sorted(lower)[:5])
+
+
+if __name__ == "__main__":
+    main()
