@@ -84,6 +84,21 @@ def test_the_all_fields_example_of_the_docs_loads(tmp_path):
     assert {"survey.mail", "survey.lab"} <= set(by_id) and by_id["survey.lab"].depends_on in by_id
 
 
+def test_the_all_fields_example_of_the_docs_has_a_schedule(tmp_path):
+    """Copied as shown it is solved: its lab visit's cool-down of 600 s was shorter than the way
+    from the mail room by the stairs (the example closes the lift) and the visit, and its service
+    start by 20:00 left no order that reaches the lab in time."""
+    from opportune.components.scheduler import plan
+    from opportune.components.verify.validator import validate
+    from opportune.schemas.solve import Optimal, entries_of
+
+    [example] = re.findall(r"```toml\n(.*?)```", (ROOT / "docs" / "pool-format.md").read_text(), re.S)
+    pool = load_pool(write(tmp_path, example))
+    reply = plan(pool.subtasks, pool.map, pool.state, pool.now_s, pool.options)
+    assert isinstance(reply, Optimal), reply
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, entries_of(reply)) == []
+
+
 def test_malformed_toml(tmp_path):
     path = write(tmp_path, HEADER + "[[tasks]\n")
     [(code, where)] = errors_of(path)
