@@ -143,6 +143,29 @@ def _cannot_fit(p: Problem, f: Facts, j: int, dur: int, tmin: int) -> str:
     )
 
 
+def _both_first(p: Problem, f: Facts, first: int, then: int) -> str:
+    """Why ``first``, which must come before ``then``, cannot (people read it as the reason
+    their task was refused): its earliest end against the latest ``then`` may set off, in
+    mission times, with what put it first."""
+    u = p.time_unit_s
+    a, b = p.subtasks[first].id, p.subtasks[then].id
+
+    def at(t: int) -> str:
+        return f"mission {format_mission(max(0, p.to_seconds(t)))}"
+
+    cool = p.cooldown[then]
+    if p.depends[then] == first:
+        why = f"{b} depends on it"
+        if cool is not None:
+            why += f", within a cool-down of {cool * u} s that bounds both windows"
+    else:
+        why = "the windows and the travel put it first"
+    return (
+        f"{a} must come before {b} ({why}), but cannot end before {b} must set off: {a} ends at "
+        f"{at(f.ee[first])} at the earliest, {b} sets off by {at(f.ls[then])} at the latest"
+    )
+
+
 def _force_orders(p: Problem, f: Facts) -> bool:
     changed = False
     g = p.gap
@@ -151,9 +174,7 @@ def _force_orders(p: Problem, f: Facts) -> bool:
             # j before i is impossible when j cannot end before i must set off
             if i != j and j not in f.before[i] and f.ee[j] + g > f.ls[i]:
                 if i in f.before[j]:
-                    f.infeasible = (
-                        f"{p.subtasks[i].id} and {p.subtasks[j].id} cannot both fit: each must come first"
-                    )
+                    f.infeasible = _both_first(p, f, j, i)
                     return False
                 f.before[i].add(j)
                 changed = True

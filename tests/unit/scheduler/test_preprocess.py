@@ -32,3 +32,25 @@ def test_rooms_that_must_be_entered_exclude_the_robots_room_and_escort_ends():
         if p.start_loc[j] != p.end_loc[j]:
             assert p.end_loc[j] not in rooms
     assert rooms, "a pool of 20 visits rooms the robot is not in"
+
+
+def test_a_delivery_whose_cool_down_is_shorter_than_the_way_says_which_comes_first_and_why(office):
+    """The make step must come first (the delivery depends on it); the cool-down bounds the
+    make's end by the delivery's, and the delivery's start by the make's: the reason names
+    both, what put the make first and the two mission times that cannot meet (it said
+    "cannot both fit: each must come first")."""
+    from opportune.components.scheduler import plan
+    from opportune.schemas.solve import Infeasible
+    from opportune.schemas.state import RobotState
+    from opportune.schemas.task import Subtask
+
+    def visit(sid: str, at: str, **kw: object) -> Subtask:
+        return Subtask(id=sid, task_id="tea", type="Test", owner="tester", start_location=at, end_location=at,
+                       earliest_start_s=0, latest_end_s=3600, priority=1, operation_s=120, **kw)  # type: ignore[arg-type]  # fmt: skip
+
+    make = visit("tea.make", "CoffeeMaker")
+    give = visit("tea.give", "Lab", depends_on="tea.make", cooldown_s=180)  # the way up is longer than 3 min
+    reply = plan([make, give], office, RobotState(location="Home"), 0)
+    assert isinstance(reply, Infeasible)
+    assert "tea.make must come before tea.give (tea.give depends on it, within a cool-down of 180 s" in reply.detail
+    assert "tea.make ends at mission" in reply.detail and "tea.give sets off by mission" in reply.detail
