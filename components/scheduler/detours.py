@@ -45,7 +45,7 @@ search's state and scores each candidate with the search's own timing, which
 from __future__ import annotations
 
 import random
-from collections.abc import Generator, Iterator
+from collections.abc import Generator, Iterable, Iterator
 from typing import TYPE_CHECKING
 
 from .problem import Problem
@@ -166,35 +166,34 @@ class Detours:
         moved past it, to just before one of the places where the robot waits longest
         (its detour absorbed there) or to the end; and the violated subtask's chain put
         together near it (:meth:`_compacted`), its make step and delivery as one block."""
-        order, n, ends, hi = self.order, self.n, self.ends, self.hi
-        found: Found = None
-        limit = self.score
-        count = 0
-        idle_of = self.idle_of
+        return (yield from self._best_of(self._far_moves()))
+
+    def _far_moves(self) -> Iterator[tuple[list[int], int, int]]:
+        """:meth:`_step_far`'s candidates, at each of the first two violations."""
+        order, n, ends, hi, idle_of = self.order, self.n, self.ends, self.hi, self.idle_of
         for r in self._violations(2):
             waits = sorted(range(r + 1, n), key=lambda q: idle_of[order[q - 1]] - idle_of[order[q]])[:_WAITS]
             loose = sorted(range(max(0, r - 3 * ROOM), r), key=lambda a: ends[a] - hi[order[a]])[:ROOM]
             for a in loose:
                 lo, top = self._span(order, a, a)
                 for q in [*waits, n]:
-                    if not lo <= q - 1 <= top:
-                        continue  # before what depends on it, after what it depends on
-                    count += 1
-                    if count & 15 == 0:
-                        yield  # where the search may pause (run)
-                    cand, first, last = self._moved(order, a, a, q - 1)
-                    score = self._try(cand, first, last, limit)
-                    if score is not None:
-                        found, limit = (score, cand), score
+                    if lo <= q - 1 <= top:  # before what depends on it, after what it depends on
+                        yield self._moved(order, a, a, q - 1)
             k = order[r]
             if self.dep[k] is not None or self.dependents[k]:
-                for cand, first, last in self._compacted(k):
-                    count += 1
-                    if count & 15 == 0:
-                        yield  # where the search may pause (run)
-                    score = self._try(cand, first, last, limit)
-                    if score is not None:
-                        found, limit = (score, cand), score
+                yield from self._compacted(k)
+
+    def _best_of(self, candidates: Iterable[tuple[list[int], int, int]]) -> Steps:
+        """The best of ``candidates`` (each an order and its first and last changed places)
+        that lowers the score, taken; a pause every 16 candidates (what every move does)."""
+        found: Found = None
+        limit = self.score
+        for count, (cand, first, last) in enumerate(candidates, 1):
+            if count & 15 == 0:
+                yield  # where the search may pause (run)
+            score = self._try(cand, first, last, limit)
+            if score is not None:
+                found, limit = (score, cand), score
         return self._take(found)
 
     def _step_back(self) -> Steps:
@@ -207,10 +206,11 @@ class Detours:
         14 places before its first step).  Offered at every descent, it took steps the near
         moves would have taken and led other pools' cool-downs into worse basins
         (bench/results/issue28-heldout/c61/); offered here, it only replaces a breakout."""
+        return (yield from self._best_of(self._chains_back()))
+
+    def _chains_back(self) -> Iterator[tuple[list[int], int, int]]:
+        """:meth:`_step_back`'s candidates: each overshot chain near a violation, once."""
         order, n = self.order, self.n
-        found: Found = None
-        limit = self.score
-        count = 0
         seen: set[int] = set()
         for r in self._violations(2):
             near = range(max(0, r - WIDE), min(n, r + WIDE + 1)) if self.viol[r] >= WINDOW else (r,)
@@ -219,14 +219,7 @@ class Detours:
                 if k in seen or not self._overshot(x):
                     continue
                 seen.add(k)
-                for cand, first, last in self._compacted(k, back=True):
-                    count += 1
-                    if count & 15 == 0:
-                        yield  # where the search may pause (run)
-                    score = self._try(cand, first, last, limit)
-                    if score is not None:
-                        found, limit = (score, cand), score
-        return self._take(found)
+                yield from self._compacted(k, back=True)
 
     def _step_exchange(self) -> Steps:
         """At a stall with a window broken and the weights at one: a subtask of the run before
@@ -318,18 +311,8 @@ class Detours:
     def _step_insert(self) -> Steps:
         """At a local optimum of the moves near a violation: the best of
         :meth:`_insertions` at the first two violations that lowers the score."""
-        found: Found = None
-        limit = self.score
-        count = 0
-        for r in self._violations(2):
-            for cand, _, first, last in self._insertions(r):
-                count += 1
-                if count & 15 == 0:
-                    yield  # where the search may pause (run)
-                score = self._try(cand, first, last, limit)
-                if score is not None:
-                    found, limit = (score, cand), score
-        return self._take(found)
+        insertions = ((cand, first, last) for r in self._violations(2) for cand, _, first, last in self._insertions(r))
+        return (yield from self._best_of(insertions))
 
     def _insertions(self, r: int) -> Iterator[tuple[list[int], bool, int, int]]:
         """An ejection chain of two for the violation at place r: a subtask from anywhere in
@@ -436,23 +419,17 @@ class Detours:
         """At a local optimum of every shift: a run of places before a violation (ending up
         to two past it) done the other way round, each of up to ``_REVERSE`` places that
         keeps its chains' order; the best that lowers the score is taken."""
+        return (yield from self._best_of(self._reversals()))
+
+    def _reversals(self) -> Iterator[tuple[list[int], int, int]]:
+        """:meth:`_step_reverse`'s candidates, each run turned round at places ``a..b``."""
         order, n = self.order, self.n
-        found: Found = None
-        limit = self.score
-        count = 0
         for r in self._violations(2):
             for a in range(max(0, r - 2 * _REVERSE), r + 1):
                 for b in range(a + 2, min(n, a + _REVERSE, r + 3)):
                     cand = order[:a] + order[b : a - 1 if a else None : -1] + order[b + 1 :]
-                    if not self._precedes(cand, a, b):
-                        continue
-                    count += 1
-                    if count & 15 == 0:
-                        yield  # where the search may pause (run)
-                    score = self._try(cand, a, b, limit)
-                    if score is not None:
-                        found, limit = (score, cand), score
-        return self._take(found)
+                    if self._precedes(cand, a, b):
+                        yield cand, a, b
 
     def _step_reorder(self) -> Steps:
         """At a local optimum of every shift: the places up to a violation (and two past
