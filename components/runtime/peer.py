@@ -27,7 +27,6 @@ published by the loop at each tick, a few a second at most).
 
 from __future__ import annotations
 
-import faulthandler
 import logging
 import os
 import queue
@@ -160,7 +159,7 @@ def serve(
     except InputError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
-    stop = stop_on_signals(_stopping)
+    stop = stop_on_signals(lambda name: log.info("got %s, stopping", name))
     holder: list[Runtime] = []
     setup_logging(config, lambda: holder[0].clock if holder else None)
     try:
@@ -206,7 +205,6 @@ def serve(
                 close()  # before the session closes: workers may still reply
             rt.presence.close()
             log.info("stopped (%d errors handled, %d inputs rejected)", rt.errors, rt.rejected)
-            faulthandler.cancel_dump_traceback_later()
             if tracing is not None:
                 tracing.set()
     except InputError as exc:
@@ -253,17 +251,6 @@ def _wire_log(rt: Runtime) -> WireLog | None:
     rt.log_outlet = Outlet(rt.session, rt.keys.of(topics.LOG), topics.LOG)
     logging.getLogger().addHandler(handler)
     return handler
-
-
-# A peer stopping this long after its signal prints every thread's stack on stderr (its log),
-# before the launcher's grace (launcher/processes.py STOP_GRACE_S, 5 s) ends in a SIGKILL: a peer
-# was seen, rarely and under load, to hang somewhere between its signal and its "stopped" line.
-STUCK_STOPPING_S = 3.0
-
-
-def _stopping(name: str) -> None:
-    log.info("got %s, stopping", name)
-    faulthandler.dump_traceback_later(STUCK_STOPPING_S, exit=False)
 
 
 def _publish_log(rt: Runtime) -> None:
