@@ -19,7 +19,6 @@ so a test can check what came before what.  Asks are answered by the test
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
@@ -28,6 +27,7 @@ import msgspec
 
 from opportune.components.runtime.config import PeerConfig, decode_config
 from opportune.components.runtime.peer import Runtime
+from opportune.components.runtime.signals import StopFlag
 from opportune.schemas.codec import decode, encode
 from opportune.schemas.version import ATTACHMENT
 
@@ -170,7 +170,7 @@ class MockLayer(Generic[L]):
     def __init__(self, layer: type[L], config: dict[str, Any], *, now_s: float = 0.0) -> None:
         self.session = FakeSession()
         self.config: PeerConfig = decode_config(msgspec.json.encode(config), layer.Config)
-        self.rt = Runtime(self.config, self.session, threading.Event())  # type: ignore[arg-type]
+        self.rt = Runtime(self.config, self.session, StopFlag())  # type: ignore[arg-type]
         self.now_s = now_s
         self.rt.clock = _Fixed(self)  # type: ignore[assignment]
         link, built = build_layer(self.rt, self.config, layer)

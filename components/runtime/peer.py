@@ -47,7 +47,7 @@ from .clock import MissionClock, format_mission
 from .config import PeerConfig, parse_config
 from .presence import Presence
 from .session import open_session
-from .signals import stop_on_signals
+from .signals import StopFlag, stop_on_signals
 from .wire import Outlet
 from .wirelog import WireLog
 
@@ -71,7 +71,7 @@ class Handler(Protocol):
 class Runtime:
     """What a peer's Zenoh module gets: its session, keys, clock and queue."""
 
-    def __init__(self, config: PeerConfig, session: zenoh.Session, stop: threading.Event) -> None:
+    def __init__(self, config: PeerConfig, session: zenoh.Session, stop: StopFlag) -> None:
         self.config = config
         self.session = session
         self.keys = Keys(config.robot)
@@ -159,7 +159,7 @@ def serve(
     except InputError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
-    stop = stop_on_signals(lambda name: log.info("got %s, stopping", name))
+    stop = stop_on_signals()  # its handler logs nothing (signals.py says why); the loop says it
     holder: list[Runtime] = []
     setup_logging(config, lambda: holder[0].clock if holder else None)
     try:
@@ -191,11 +191,13 @@ def serve(
             log.info("ready as %s", rt.keys.alive(config.name))
             epoch = config.epoch if config.epoch is not None else _epoch_from_stdin(rt)
             if epoch is None:
+                _say_stopping(stop)
                 token.undeclare()
                 rt.presence.close()
                 return 0 if stop.is_set() else 1
             rt.clock = MissionClock(epoch, config.speed)
             _loop(rt, peer, tick_s, parent if config.watch_parent else None)
+            _say_stopping(stop)
             token.undeclare()
             _publish_log(rt)  # what it said while stopping
             if rt.wire_log is not None:
@@ -214,6 +216,11 @@ def serve(
         print(f"{prog}: Zenoh: {exc}", file=sys.stderr)
         return 1
     return 0
+
+
+def _say_stopping(stop: StopFlag) -> None:
+    if stop.heard is not None:
+        log.info("got %s, stopping", stop.heard)
 
 
 def _loop(rt: Runtime, peer: Handler, tick_s: float, parent: int | None) -> None:

@@ -1,30 +1,64 @@
-"""SIGINT and SIGTERM as an event a command's main loop can wait on.
+"""SIGINT and SIGTERM as a flag a command's main loop can wait on.
 
-Commands that run until stopped (``opportune up``, ``demo``, ``replay``) wait
-on this event instead of dying mid-way, so their sessions and child processes
+Commands that run until stopped (``opportune up``, ``demo``, ``replay``, every peer)
+wait on this flag instead of dying mid-way, so their sessions and child processes
 are always closed (see docs/zenoh.md: a session not closed can hang the exit).
+
+Why the handler only stores the signal's number: Python runs a signal handler on the
+main thread between two of its steps, wherever that thread is, so the handler must
+not take a lock the main thread may be holding.  Two that did hung processes for
+good at their stop: ``threading.Event.set`` takes the event's own lock, held for a
+moment by every ``wait`` on the main thread (a launcher waits in 50 ms slices, so a
+SIGTERM now and then found it held); and logging "got SIGTERM" from the handler took
+the wire log's lock, held by the peer's loop while it takes its lines
+(docs/zenoh.md, "Stopping").  So the handler writes one attribute; :class:`StopFlag`
+reads it in ``is_set`` and ``wait``, and the peer logs the signal from its loop.
 """
 
 from __future__ import annotations
 
 import signal
 import threading
-from collections.abc import Callable
+import time
 from typing import Any
 
+POLL_S = 0.05  # how soon a waiter sees a signal: wait() looks at the flag this often
 
-def stop_on_signals(heard: Callable[[str], None] | None = None) -> threading.Event:
-    """An event set by the first SIGINT or SIGTERM; call from the main thread.
 
-    The handler only sets the flag (and tells ``heard`` the signal's name, a
-    peer's log line): the loop polls the flag, so nothing runs in the handler
-    that the interrupted main thread might be in the middle of."""
-    stop = threading.Event()
+class StopFlag(threading.Event):
+    """An event that a SIGINT or SIGTERM sets without a lock (``heard`` names the first).
+
+    Any thread may still ``set`` it the usual way (a peer whose launcher is gone)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.signum: int | None = None  # written by the handler alone
+
+    @property
+    def heard(self) -> str | None:
+        """The name of the signal that set it (SIGTERM, SIGINT); None if none did."""
+        return None if self.signum is None else signal.Signals(self.signum).name
+
+    def is_set(self) -> bool:
+        return self.signum is not None or super().is_set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self.is_set():
+            left = POLL_S if deadline is None else min(POLL_S, deadline - time.monotonic())
+            if left <= 0:
+                return False
+            super().wait(left)
+        return True
+
+
+def stop_on_signals() -> StopFlag:
+    """A flag set by the first SIGINT or SIGTERM; call from the main thread."""
+    stop = StopFlag()
 
     def handler(signum: int, _frame: Any) -> None:
-        if heard is not None:
-            heard(signal.Signals(signum).name)
-        stop.set()
+        if stop.signum is None:  # no lock, no logging, no I/O: see the module's docstring
+            stop.signum = signum
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
