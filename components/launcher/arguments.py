@@ -8,7 +8,8 @@ import argparse
 import re
 from collections.abc import Callable
 
-__all__ = ["count", "host_port", "port_number", "positive_seconds", "robot_name", "zenoh_endpoint"]
+__all__ = ["count", "host_port", "port_number", "positive_seconds", "robot_name", "zenoh_endpoint",
+           "zenoh_listen_endpoint"]
 
 
 def positive_seconds(text: str) -> float:
@@ -66,6 +67,17 @@ def zenoh_endpoint(text: str) -> str:
     form: the address ends at the first ``?`` or ``#``), the address ``HOST:PORT`` with a port of 1 to
     65535 (``tcp/127.0.0.1:7447``, ``tcp/[::1]:7447``, ``tcp/localhost:7447#iface=lo``), or a path
     for ``unixsock-stream``. The endpoint as given: Zenoh reads it."""
+    return _endpoint(text, lowest_port=1)
+
+
+def zenoh_listen_endpoint(text: str) -> str:
+    """A ``--listen`` whose port may be 0, a free one (``replay --listen``: whoever connects is told
+    where; a router's port must be known beforehand, so ``router --listen`` takes
+    :func:`zenoh_endpoint`)."""
+    return _endpoint(text, lowest_port=0)
+
+
+def _endpoint(text: str, lowest_port: int) -> str:
     shown = repr(text[:80])
     protocol, slash, rest = text.partition("/")
     if not slash:
@@ -80,6 +92,7 @@ def zenoh_endpoint(text: str) -> str:
     host, colon, port = address.rpartition(":")
     if not colon or not host or host == "[]" or (host.startswith("[") and not host.endswith("]")):  # tcp/[::1]
         raise argparse.ArgumentTypeError(f"{shown}: give HOST:PORT after {protocol}/, e.g. {protocol}/127.0.0.1:7447")
-    if not re.fullmatch(r"\d{1,9}", port) or not 1 <= int(port) <= 65535:
-        raise argparse.ArgumentTypeError(f"{shown}: port {port[:20]!r} is not 1 to 65535")
+    if not re.fullmatch(r"\d{1,9}", port) or not lowest_port <= int(port) <= 65535:
+        free = " (0 a free one)" if lowest_port == 0 else ""
+        raise argparse.ArgumentTypeError(f"{shown}: port {port[:20]!r} is not {lowest_port} to 65535{free}")
     return text

@@ -18,9 +18,9 @@ with both named.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
-import re
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -35,6 +35,8 @@ from opportune.components.runtime.datadir import runtime_dir
 from opportune.components.runtime.timeofday import MissionDay
 from opportune.schemas.common import Error
 
+from .arguments import robot_name, zenoh_endpoint
+
 if TYPE_CHECKING:
     from .deployment import Deployment
     from .launch import Launch
@@ -47,13 +49,18 @@ def robot_from_env() -> str | None:
     """``$OPPORTUNE_ROBOT``, checked as ``--robot`` is: a value no key can hold is bad input naming
     the variable (it was a ValueError traceback out of the key builder)."""
     value = os.environ.get(ROBOT_ENV) or None
-    if value is not None and not _ROBOT_NAME.fullmatch(value):
-        raise InputError(Error(code="invalid_field", where=f"${ROBOT_ENV}",
-                               detail=f"{value[:80]!r} is not a robot name: 1 to 64 letters, digits or _ . -"))  # fmt: skip
+    if value is not None:
+        _checked(robot_name, value, ROBOT_ENV)
     return value
 
 
-_ROBOT_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,64}")
+def _checked(check: Callable[[str], str], value: str, variable: str) -> None:
+    """An environment variable's value checked as its option's is (:mod:`.arguments`), said as bad
+    input naming the variable."""
+    try:
+        check(value)
+    except argparse.ArgumentTypeError as exc:
+        raise InputError(Error(code="invalid_field", where=f"${variable}", detail=str(exc))) from None
 
 
 class Running(msgspec.Struct, kw_only=True):
@@ -196,7 +203,12 @@ def _stem(reference: str) -> str:
 
 
 def _endpoints(text: str) -> list[str]:
-    return [e for e in text.replace(",", " ").split() if e]
+    """``$OPPORTUNE_CONNECT``'s endpoints (spaces or commas between), each checked as ``--connect``
+    is: one that cannot be an endpoint is bad input naming the variable, not Zenoh's error."""
+    endpoints = [e for e in text.replace(",", " ").split() if e]
+    for endpoint in endpoints:
+        _checked(zenoh_endpoint, endpoint, CONNECT_ENV)
+    return endpoints
 
 
 def choose(

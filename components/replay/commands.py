@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from opportune.components.launcher.arguments import robot_name, zenoh_endpoint
+from opportune.components.launcher.arguments import robot_name, zenoh_endpoint, zenoh_listen_endpoint
 from opportune.components.runtime.signals import stop_on_signals
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
@@ -61,8 +61,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--listen",
         action="append",
         default=[],
+        type=zenoh_listen_endpoint,
         metavar="ENDPOINT",
-        help="without --replace: default tcp/127.0.0.1:7470",
+        help="without --replace: default tcp/127.0.0.1:7470 (port 0: a free one)",
     )
     r.add_argument(
         "--linger",

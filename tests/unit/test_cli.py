@@ -137,7 +137,10 @@ def test_a_launch_or_client_value_that_cannot_work_is_refused_by_the_parser(argv
      (["status", "--connect", "tcp/10.0.0.1"], "give HOST:PORT"), (["submit", "GoTo", "--connect", "x"], "not a Zenoh endpoint"),
      (["observe", "--connect", "tcp/h:x"], "port 'x'"), (["attach", "navigation", "--connect", "udp/h:0"], "port '0'"),
      (["dashboard", "--connect", "nonsense"], "not a Zenoh endpoint"), (["foxglove", "--connect", "nonsense"], "not a Zenoh endpoint"),
-     (["replay", str(ROOT / "recordings" / "demo.mcap"), "--connect", "tcp/h:99999"], "port '99999'")],
+     (["replay", str(ROOT / "recordings" / "demo.mcap"), "--connect", "tcp/h:99999"], "port '99999'"),
+     (["replay", str(ROOT / "recordings" / "demo.mcap"), "--listen", "nonsense"], "not a Zenoh endpoint"),
+     (["replay", str(ROOT / "recordings" / "demo.mcap"), "--listen", "tcp/127.0.0.1:70000"],
+      "port '70000' is not 0 to 65535 (0 a free one)")],
 )  # fmt: skip
 def test_a_zenoh_endpoint_that_cannot_be_one_is_refused_by_the_parser_naming_the_option(argv, said, capsys):
     """``router --listen tcp/127.0.0.1:99999`` exited 1 as a port taken (Zenoh's "invalid port value"),
@@ -162,6 +165,13 @@ def test_a_zenoh_endpoint_of_every_form_zenoh_takes_passes_as_given(endpoint):
     """Zenoh's form, PROTOCOL/ADDRESS[?METADATA][#CONFIG]: the address ends at the first ? or #."""
     assert _parser().parse_args(["router", "--listen", endpoint]).listen == [endpoint]
     assert _parser(only_clients=True).parse_args(["status", "--connect", endpoint]).connect == [endpoint]
+
+
+def test_replay_listens_on_a_free_port_when_given_port_0():
+    """``replay --listen tcp/127.0.0.1:0`` (a test's, or anyone's without a port to spare) passes; a
+    router's port 0 does not (above)."""
+    recording = str(ROOT / "recordings" / "demo.mcap")
+    assert _parser().parse_args(["replay", recording, "--listen", "tcp/127.0.0.1:0"]).listen == ["tcp/127.0.0.1:0"]
 
 
 def test_list_maps_says_something_of_each_map(capsys):

@@ -109,6 +109,24 @@ def test_a_robot_name_no_key_can_hold_in_the_environment_is_bad_input_naming_it(
     assert robot_from_env() == "r7"
 
 
+@pytest.mark.parametrize(
+    ("value", "said"),
+    [("nonsense", "'nonsense' is not a Zenoh endpoint"), ("tcp/127.0.0.1:99999", "port '99999' is not 1 to 65535"),
+     ("tcp/127.0.0.1:7447, tcp/10.0.0.1", "'tcp/10.0.0.1': give HOST:PORT")],
+)  # fmt: skip
+def test_an_endpoint_that_cannot_be_one_in_the_environment_is_bad_input_naming_it(value, said, monkeypatch, folder):
+    """``OPPORTUNE_CONNECT=nonsense``: checked as ``--connect`` is (it went to Zenoh unchecked)."""
+    from opportune.components.errors import InputError
+
+    monkeypatch.setenv("OPPORTUNE_CONNECT", value)
+    with pytest.raises(InputError) as exc:
+        resolve(folder=folder, ask=None)
+    [error] = exc.value.errors
+    assert error.where == "$OPPORTUNE_CONNECT" and said in error.detail, error.detail
+    monkeypatch.setenv("OPPORTUNE_CONNECT", "tcp/127.0.0.1:41001,tcp/[::1]:41002")
+    assert resolve(folder=folder, ask=None).connect == ["tcp/127.0.0.1:41001", "tcp/[::1]:41002"]
+
+
 def test_client_credentials_a_profile_does_not_read_are_said_not_used(folder, capsys):
     """``submit``, ``status``, ``observe``, ``dashboard``, ``foxglove`` ``--credentials DIR`` under a client
     profile that reads none (the running deployment's ``client``, or ``--zenoh client``) were taken
