@@ -267,13 +267,14 @@ def main() -> int:
     parser.add_argument("--action", action="store_true", help="serve nav2_msgs' NavigateToPose action")
     args = parser.parse_args()
     robot = Robot(args)
-    stop = threading.Event()
+    heard: list[int] = []  # the handler only appends: an Event.set there could wait on the lock wait() holds
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, lambda signum, _frame: heard.append(signum))
     spinner = threading.Thread(target=robot.executor.spin, daemon=True)
     spinner.start()
     say(f"robot up in {robot.node.get_namespace()}: {'action' if args.action else 'goal_pose'}")
-    stop.wait()
+    while not heard:
+        time.sleep(0.05)
     with contextlib.suppress(ExternalShutdownException):
         robot.executor.shutdown(timeout_sec=5)
     robot.node.destroy_node()
