@@ -3,7 +3,8 @@
 Every peer is a fresh ``python -m <module> --config JSON`` process (never a
 fork: docs/zenoh.md), in its own process group so that a Ctrl-C reaches only
 the launcher, which then stops the peers in order: SIGTERM to each (the last
-started first), a grace, then SIGKILL for stragglers.  A reader thread per
+started first), a grace, then for a straggler SIGUSR1 (a peer writes its threads'
+stacks to its log: where it was stuck) and SIGKILL.  A reader thread per
 peer keeps its last lines (for a failure's message), appends each line to the
 peer's log file and echoes it prefixed with the peer's name; the launcher's
 own lines go through the same lock, so no line is cut by another.
@@ -26,10 +27,13 @@ from typing import IO, TextIO
 
 import msgspec
 
+from opportune.components.runtime.signals import STACKS_SIGNAL
+
 from .deployment import PeerSpec
 from .failures import LaunchError, tail
 
 STOP_GRACE_S = 5.0
+STACKS_WAIT_S = 0.5  # for a peer that did not stop to write its threads' stacks before it is killed
 
 
 @dataclass
@@ -124,11 +128,21 @@ class ProcessGroup:
             try:
                 codes[p.name] = p.process.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                self.say(f"peer {p.name} did not stop within {grace_s:.0f} s; killing it", err=True)
+                self.say(f"peer {p.name} did not stop within {grace_s:.0f} s; its threads' stacks go to its log; "
+                         "killing it", err=True)  # fmt: skip
+                self._ask_stacks(p)
                 self.kill(p)
                 codes[p.name] = p.process.wait()
             self.close_streams(p)
         return codes
+
+    def _ask_stacks(self, p: Peer) -> None:
+        """Ask a peer that did not stop where it is (runtime/signals.py: its threads' stacks on its
+        stderr, read into its log like any line) and give it a moment to write them."""
+        with contextlib.suppress(ProcessLookupError):
+            p.process.send_signal(STACKS_SIGNAL)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.process.wait(timeout=STACKS_WAIT_S)  # it does not exit (it is stuck): the time to write
 
     def close_streams(self, p: Peer) -> None:
         """``p``'s pipes and log file, once its reader has read what is left."""

@@ -47,7 +47,7 @@ from .clock import MissionClock, format_mission
 from .config import PeerConfig, parse_config
 from .presence import Presence
 from .session import open_session
-from .signals import StopFlag, stop_on_signals
+from .signals import StopFlag, stacks_on_request, stop_on_signals
 from .wire import Outlet
 from .wirelog import WireLog
 
@@ -160,6 +160,7 @@ def serve(
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
     stop = stop_on_signals()  # its handler logs nothing (signals.py says why); the loop says it
+    stacks_on_request()  # a launcher that gives up on our stop asks where we are before it kills us
     holder: list[Runtime] = []
     setup_logging(config, lambda: holder[0].clock if holder else None)
     try:

@@ -17,12 +17,16 @@ reads it in ``is_set`` and ``wait``, and the peer logs the signal from its loop.
 
 from __future__ import annotations
 
+import faulthandler
 import signal
 import threading
 import time
 from typing import Any
 
 POLL_S = 0.05  # how soon a waiter sees a signal: wait() looks at the flag this often
+# The signal a launcher sends a peer that did not stop in time, just before it kills it: the
+# peer writes every thread's stack to its stderr, so its log says where it was stuck.
+STACKS_SIGNAL = signal.SIGUSR1
 
 
 class StopFlag(threading.Event):
@@ -63,3 +67,11 @@ def stop_on_signals() -> StopFlag:
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
     return stop
+
+
+def stacks_on_request() -> None:
+    """On :data:`STACKS_SIGNAL`, write every thread's Python stack to stderr.
+
+    ``faulthandler`` writes from its C handler, with no Python lock and without waiting for the
+    main thread, so it answers even when the interpreter's threads are all stuck."""
+    faulthandler.register(STACKS_SIGNAL, all_threads=True)

@@ -118,12 +118,50 @@ def test_stop_terms_the_last_started_first_and_kills_the_group_of_one_that_does_
     task = g.spawn(PeerSpec(name="task", kind="task"), Named(name="task"))
     user = g.spawn(PeerSpec(name="user", kind="user"), Named(name="user"))
     codes = g.stop(grace_s=0.0)
-    assert [sig for process, _ in world.started for sig in process.signals] == [signal.SIGTERM, signal.SIGTERM]
-    assert world.killed == [(user.process.pid, signal.SIGKILL)]  # the stubborn one, by its process group
+    assert task.process.signals == [signal.SIGTERM]  # type: ignore[attr-defined]
+    # the stubborn one is asked for its threads' stacks, then killed by its process group
+    assert user.process.signals == [signal.SIGTERM, signal.SIGUSR1]  # type: ignore[attr-defined]
+    assert world.killed == [(user.process.pid, signal.SIGKILL)]
     assert codes == {"user": -signal.SIGKILL, "task": -signal.SIGTERM}
     assert list(codes) == ["user", "task"]  # the last started first
-    assert "peer user did not stop within 0 s; killing it" in capsys.readouterr().err
+    assert "peer user did not stop within 0 s; its threads' stacks go to its log; killing it" in capsys.readouterr().err
     assert task.process.poll() is not None
+
+
+# A peer stuck at its stop, as a real process: the peer's own stack dump on request
+# (runtime/signals.py), SIGTERM ignored, the main thread waiting where it cannot be woken.
+STUCK = """
+import signal, threading
+from opportune.components.runtime.signals import stacks_on_request
+stacks_on_request()
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+def stuck_in_close():
+    threading.Event().wait()
+print("ready", flush=True)
+stuck_in_close()
+"""
+
+
+def test_a_real_peer_that_does_not_stop_writes_where_it_is_stuck_to_its_log_before_it_is_killed(tmp_path):
+    """A peer that hung at its stop was killed with nothing in its log to say where: now its
+    threads' stacks are there, read like its other lines."""
+    import os
+    import time
+
+    def popen(argv: list[str], **options: Any) -> subprocess.Popen[str]:
+        return subprocess.Popen([sys.executable, "-c", STUCK], **options)
+
+    g = ProcessGroup(["world"], None, tmp_path, popen=cast(Callable[..., "subprocess.Popen[str]"], popen),
+                     killpg=os.killpg)  # fmt: skip
+    p = g.spawn(PeerSpec(name="world", kind="world"), Named(name="world"))
+    deadline = time.monotonic() + 30
+    while "ready" not in p.output and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert "ready" in p.output
+    codes = g.stop(grace_s=0.2)
+    assert codes == {"world": -signal.SIGKILL}
+    log = (tmp_path / "world.log").read_text()
+    assert "most recent call first" in log and "in stuck_in_close" in log, log
 
 
 def test_a_restart_takes_the_old_ones_place_and_the_first_exit_is_named_with_its_lines():
