@@ -130,14 +130,14 @@ class ProcessGroup:
             except subprocess.TimeoutExpired:
                 self.say(f"peer {p.name} did not stop within {grace_s:.0f} s; its threads' stacks go to its log; "
                          "killing it", err=True)  # fmt: skip
-                self._ask_stacks(p)
+                self.ask_stacks(p)
                 self.kill(p)
                 codes[p.name] = p.process.wait()
             self.close_streams(p)
         return codes
 
-    def _ask_stacks(self, p: Peer) -> None:
-        """Ask a peer that did not stop where it is (runtime/signals.py: its threads' stacks on its
+    def ask_stacks(self, p: Peer) -> None:
+        """Ask a peer that did not stop, or froze, where it is (runtime/signals.py: its threads' stacks on its
         stderr, read into its log like any line) and give it a moment to write them."""
         with contextlib.suppress(ProcessLookupError):
             p.process.send_signal(STACKS_SIGNAL)

@@ -128,11 +128,14 @@ class Supervisor:
                 not_restarted=self.restarts.why_not(p.spec),
                 output=tuple(p.output) if code is not None else (),
             )
-        if p.process.poll() is None:  # its token dropped but it runs: frozen, so stop it for good
+        frozen = p.process.poll() is None  # its token dropped but it runs: stop it for good
+        if frozen:
+            self.group.ask_stacks(p)  # where it froze, in its log
             self.group.kill(p)
         self.group.say(
             f"peer {p.name} (pid {p.process.pid}) {what}; restart {restart.attempt} of "
-            f"{self.restarts.max_restarts} in {restart.backoff_s:.2f} s",
+            f"{self.restarts.max_restarts} in {restart.backoff_s:.2f} s"
+            + ("; it still ran: its threads' stacks are in its log, and it was killed" if frozen else ""),
             err=True,
         )
         return None

@@ -52,6 +52,9 @@ class FakeGroup:
             if p.process.poll() is not None:
                 raise LaunchError(f"peer {p.name} exited {when}")
 
+    def ask_stacks(self, p: Peer) -> None:
+        self.done.append(("stacks", p.name))
+
     def kill(self, p: Peer) -> None:
         self.done.append(("kill", p.name))
         cast(FakeProcess, p.process).code = -9
@@ -149,14 +152,15 @@ def test_with_on_failure_a_peer_is_started_again_after_its_backoff_and_gets_the_
     assert group.said[-1].startswith("peer task is back") and sup.restarts.history[0].ready_at is not None
 
 
-def test_a_frozen_peer_whose_token_dropped_is_killed_before_it_is_started_again():
+def test_a_frozen_peer_whose_token_dropped_says_where_it_froze_and_is_killed_before_it_is_started_again():
     sup, group = supervised(restart="on-failure", backoff_s=0.0)
     running(sup, group)
     token(sup, "user", False)  # it still runs: frozen
     assert sup.check() is None
-    assert group.done[0] == ("kill", "user")
+    assert group.done[:2] == [("stacks", "user"), ("kill", "user")]  # where it froze, then killed
+    assert "it still ran: its threads' stacks are in its log, and it was killed" in group.said[-1]
     failure = sup.check()  # the back-off (0 s) is over: started again
-    assert failure is None and group.done[1] == ("start", "user")
+    assert failure is None and group.done[2] == ("start", "user")
 
 
 def test_past_max_restarts_or_not_back_in_time_the_deployment_fails():
