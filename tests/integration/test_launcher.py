@@ -39,10 +39,19 @@ def test_up_starts_every_peer_and_stops_them_all_cleanly(sig):
         pids = launched.pids()
         assert {"scheduler", "subtask", "task", "user"} <= set(pids)  # (a recorder may join)
         assert all(alive(p) for p in pids.values()), "\n".join(launched.lines)
+        # asked where it is (what the launcher asks a peer that does not stop): every thread's
+        # stack in its log, and it goes on
+        os.kill(pids["task"], signal.SIGUSR1)
+        until("the task layer's stacks", lambda: any(re.match(r"\s*task \| .*most recent call first", line)
+                                                     for line in launched.lines), 10)  # fmt: skip
+        assert alive(pids["task"]), "\n".join(launched.lines)
         launched.process.send_signal(sig)  # what Ctrl-C or a service manager does
         assert launched.process.wait(timeout=20) == 0, "\n".join(launched.lines)
         launched.reader.join(timeout=5)
         assert any(f"stopped {len(pids)} peers cleanly" in line for line in launched.lines), "\n".join(launched.lines)
+        # the launcher's SIGTERM, said by the peer's loop once it has left it (its handler says nothing)
+        assert any(re.match(r"\s*task \| .*got SIGTERM, stopping", line) for line in launched.lines), \
+            "\n".join(launched.lines)  # fmt: skip
         assert gone(list(pids.values()), timeout_s=5.0) == [], "\n".join(launched.lines)
         # every peer's log was streamed with its name
         assert any(line.strip().startswith("task |") for line in launched.lines), "\n".join(launched.lines)
