@@ -43,6 +43,7 @@ from opportune.components.errors import InputError
 from opportune.components.runtime.clock import MissionClock
 from opportune.components.runtime.session import open_session, warn_unused_credentials, zenoh_reason
 from opportune.components.runtime.session import scheme as profile_scheme
+from opportune.components.runtime.signals import StopFlag
 from opportune.components.runtime.timeofday import MissionDay
 from opportune.schemas.common import Error
 from opportune.schemas.keys import Keys
@@ -358,8 +359,10 @@ class Launch:
 
     # -- stopping -------------------------------------------------------------
     def close(self) -> dict[str, int]:
-        """Stop every peer (SIGTERM, wait, SIGKILL stragglers); their exit codes (-9: killed)."""
-        codes = self.group.stop()
+        """Stop every peer (SIGTERM, wait, SIGKILL stragglers, all those left on a second
+        signal); their exit codes (-9: killed)."""
+        # a signal during the stop hurries it: the second Ctrl-C, or the first when the run ended on its own
+        codes = self.group.stop(hurry=self._stop.hurry() if isinstance(self._stop, StopFlag) else None)
         if self.session is not None:
             self._liveliness = None
             self._tokens = []  # they go with the session

@@ -4,7 +4,8 @@ Every peer is a fresh ``python -m <module> --config JSON`` process (never a
 fork: docs/zenoh.md), in its own process group so that a Ctrl-C reaches only
 the launcher, which then stops the peers in order: SIGTERM to each (the last
 started first), a grace, then for a straggler SIGUSR1 (a peer writes its threads'
-stacks to its log: where it was stuck) and SIGKILL.  A reader thread per
+stacks to its log: where it was stuck) and SIGKILL; a second Ctrl-C while they
+stop kills those left at once.  A reader thread per
 peer keeps its last lines (for a failure's message), appends each line to the
 peer's log file and echoes it prefixed with the peer's name; the launcher's
 own lines go through the same lock, so no line is cut by another.
@@ -34,6 +35,7 @@ from .failures import LaunchError, tail
 
 STOP_GRACE_S = 5.0
 STACKS_WAIT_S = 0.5  # for a peer that did not stop to write its threads' stacks before it is killed
+HURRY_POLL_S = 0.1  # how soon a second Ctrl-C during the stop is acted on
 
 
 @dataclass
@@ -116,25 +118,48 @@ class ProcessGroup:
             self.killpg(p.process.pid, signal.SIGKILL)
         p.process.wait()
 
-    def stop(self, grace_s: float = STOP_GRACE_S) -> dict[str, int]:
-        """SIGTERM every peer (the last started first), wait, SIGKILL stragglers; their exit codes."""
+    def stop(self, grace_s: float = STOP_GRACE_S, hurry: Callable[[], bool] | None = None) -> dict[str, int]:
+        """SIGTERM every peer (the last started first), wait, SIGKILL stragglers; their exit codes.
+
+        ``hurry`` is asked while waiting: once it is true (Ctrl-C pressed again), the peers still
+        stopping are killed at once, without the grace or their stacks."""
         for p in reversed(self.peers):
             if p.process.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
                     p.process.send_signal(signal.SIGTERM)
         deadline = time.monotonic() + grace_s
         codes: dict[str, int] = {}
+        hurried = False
         for p in reversed(self.peers):
-            try:
-                codes[p.name] = p.process.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                self.say(f"peer {p.name} did not stop within {grace_s:.0f} s; its threads' stacks go to its log; "
-                         "killing it", err=True)  # fmt: skip
-                self.ask_stacks(p)
+            code = p.process.poll() if hurried else self._stopped(p, deadline, hurry)
+            if code is None and not hurried and hurry is not None and hurry():
+                hurried = True
+                left = [q.name for q in reversed(self.peers) if q.name not in codes and q.process.poll() is None]
+                self.say(f"asked to stop again: killing {', '.join(left)} without waiting "
+                         "(a recording killed keeps what it wrote up to its last chunk)", err=True)  # fmt: skip
+            if code is None:
+                if not hurried:
+                    self.say(f"peer {p.name} did not stop within {grace_s:.0f} s; its threads' stacks go to its log; "
+                             "killing it", err=True)  # fmt: skip
+                    self.ask_stacks(p)
                 self.kill(p)
-                codes[p.name] = p.process.wait()
+                code = p.process.wait()
+            codes[p.name] = code
             self.close_streams(p)
         return codes
+
+    def _stopped(self, p: Peer, deadline: float, hurry: Callable[[], bool] | None) -> int | None:
+        """``p``'s exit code once it exits, waiting until ``deadline`` (a tenth of a second at least);
+        None if it still runs then, or as soon as ``hurry()`` is true."""
+        end = max(deadline, time.monotonic() + 0.1)
+        while True:
+            if hurry is not None and hurry():
+                return p.process.poll()
+            try:
+                return p.process.wait(timeout=max(0.0, min(HURRY_POLL_S, end - time.monotonic())))
+            except subprocess.TimeoutExpired:
+                if time.monotonic() >= end:
+                    return None
 
     def ask_stacks(self, p: Peer) -> None:
         """Ask a peer that did not stop, or froze, where it is (runtime/signals.py: its threads' stacks on its

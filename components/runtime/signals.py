@@ -21,6 +21,7 @@ import faulthandler
 import signal
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 POLL_S = 0.05  # how soon a waiter sees a signal: wait() looks at the flag this often
@@ -37,11 +38,23 @@ class StopFlag(threading.Event):
     def __init__(self) -> None:
         super().__init__()
         self.signum: int | None = None  # written by the handler alone
+        self.count = 0  # how many SIGINTs and SIGTERMs came: a second one asks to hurry (``again``)
 
     @property
     def heard(self) -> str | None:
         """The name of the signal that set it (SIGTERM, SIGINT); None if none did."""
         return None if self.signum is None else signal.Signals(self.signum).name
+
+    @property
+    def again(self) -> bool:
+        """Whether a second signal came (Ctrl-C pressed twice): the stop is to hurry."""
+        return self.count >= 2
+
+    def hurry(self) -> Callable[[], bool]:
+        """What a stop that begins now asks while it waits: true once a signal comes after now
+        (the first, when the run ended on its own), or a second one has come (``again``)."""
+        before = self.count
+        return lambda: self.again or self.count > before
 
     def is_set(self) -> bool:
         return self.signum is not None or super().is_set()
@@ -57,11 +70,13 @@ class StopFlag(threading.Event):
 
 
 def stop_on_signals() -> StopFlag:
-    """A flag set by the first SIGINT or SIGTERM; call from the main thread."""
+    """A flag set by the first SIGINT or SIGTERM, and counting them (``again``); call from the main thread."""
     stop = StopFlag()
 
     def handler(signum: int, _frame: Any) -> None:
-        if stop.signum is None:  # no lock, no logging, no I/O: see the module's docstring
+        # no lock, no logging, no I/O: see the module's docstring
+        stop.count += 1  # handlers run one at a time, on the main thread: no count is lost
+        if stop.signum is None:
             stop.signum = signum
 
     signal.signal(signal.SIGINT, handler)

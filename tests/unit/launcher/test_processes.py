@@ -128,6 +128,33 @@ def test_stop_terms_the_last_started_first_and_kills_the_group_of_one_that_does_
     assert task.process.poll() is not None
 
 
+def test_asked_to_stop_again_the_group_kills_the_peers_left_at_once_without_their_stacks(capsys):
+    world = World(stubborn={"user", "task"})
+    g = group(world)
+    task = g.spawn(PeerSpec(name="task", kind="task"), Named(name="task"))
+    user = g.spawn(PeerSpec(name="user", kind="user"), Named(name="user"))
+    asked = iter([False, False, False])  # the second Ctrl-C comes while the group waits for user
+    codes = g.stop(grace_s=600.0, hurry=lambda: next(asked, True))
+    # no grace left to wait out, no stacks asked: both killed by their process groups
+    assert user.process.signals == [signal.SIGTERM]  # type: ignore[attr-defined]
+    assert task.process.signals == [signal.SIGTERM]  # type: ignore[attr-defined]
+    assert world.killed == [(user.process.pid, signal.SIGKILL), (task.process.pid, signal.SIGKILL)]
+    assert codes == {"user": -signal.SIGKILL, "task": -signal.SIGKILL}
+    err = capsys.readouterr().err
+    assert "asked to stop again: killing user, task without waiting" in err
+    assert "did not stop within" not in err
+
+
+def test_a_peer_that_stopped_before_the_second_ctrl_c_keeps_its_own_exit_code(capsys):
+    world = World(stubborn={"task"})
+    g = group(world)
+    g.spawn(PeerSpec(name="task", kind="task"), Named(name="task"))
+    g.spawn(PeerSpec(name="user", kind="user"), Named(name="user"))
+    codes = g.stop(grace_s=600.0, hurry=lambda: True)
+    assert codes == {"user": -signal.SIGTERM, "task": -signal.SIGKILL}  # user had stopped at its SIGTERM
+    assert "asked to stop again: killing task without waiting" in capsys.readouterr().err
+
+
 # A peer stuck at its stop, as a real process: the peer's own stack dump on request
 # (runtime/signals.py), SIGTERM ignored, the main thread waiting where it cannot be woken.
 STUCK = """
@@ -162,6 +189,28 @@ def test_a_real_peer_that_does_not_stop_writes_where_it_is_stuck_to_its_log_befo
     assert codes == {"world": -signal.SIGKILL}
     log = (tmp_path / "world.log").read_text()
     assert "most recent call first" in log and "in stuck_in_close" in log, log
+
+
+def test_a_real_peer_stuck_at_its_stop_is_killed_at_once_when_asked_again(tmp_path):
+    """Ctrl-C pressed again while a peer does not stop: no waiting out the grace."""
+    import os
+    import threading
+    import time
+
+    def popen(argv: list[str], **options: Any) -> subprocess.Popen[str]:
+        return subprocess.Popen([sys.executable, "-c", STUCK], **options)
+
+    g = ProcessGroup(["world"], None, tmp_path, popen=cast(Callable[..., "subprocess.Popen[str]"], popen),
+                     killpg=os.killpg)  # fmt: skip
+    p = g.spawn(PeerSpec(name="world", kind="world"), Named(name="world"))
+    deadline = time.monotonic() + 30
+    while "ready" not in p.output and time.monotonic() < deadline:
+        time.sleep(0.02)
+    again = threading.Event()
+    threading.Timer(0.3, again.set).start()
+    codes = g.stop(grace_s=600.0, hurry=again.is_set)  # without the hurry: ten minutes, then its stacks
+    assert codes == {"world": -signal.SIGKILL}
+    assert "most recent call first" not in (tmp_path / "world.log").read_text()  # killed, not asked
 
 
 def test_a_restart_takes_the_old_ones_place_and_the_first_exit_is_named_with_its_lines():

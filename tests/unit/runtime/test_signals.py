@@ -101,3 +101,42 @@ def test_a_flag_set_by_a_signal_number_is_seen_by_is_set_and_wait_without_its_lo
     flag.signum = signal.SIGTERM  # what the handler writes, and all it writes
     assert flag.is_set() and flag.wait(0) is True and flag.heard == "SIGTERM"
     assert not super(StopFlag, flag).is_set()  # the event's own flag untouched: no lock was taken
+
+
+# Ctrl-C twice: the second asks the stop to hurry (the launcher kills the peers left).
+TWICE = textwrap.dedent("""
+    import os, signal
+    from opportune.components.runtime.signals import stop_on_signals
+    stop = stop_on_signals()
+    os.kill(os.getpid(), signal.SIGINT)
+    stop.wait(5)
+    first = (stop.count, stop.again)
+    os.kill(os.getpid(), signal.SIGTERM)
+    for _ in range(1000):  # the handler runs between two of these steps
+        pass
+    print(first, (stop.count, stop.again), stop.heard, flush=True)
+""")
+
+
+def test_a_second_signal_is_counted_and_asks_to_hurry_while_the_first_names_the_stop() -> None:
+    child = _child(TWICE)
+    out, err = child.communicate(timeout=20)
+    assert child.returncode == 0, err
+    assert out.strip() == "(1, False) (2, True) SIGINT"
+
+
+def test_a_stop_hurries_on_a_signal_after_it_began_or_on_a_second_one() -> None:
+    ended_on_its_own = StopFlag()  # the demo's morning over, or a peer failed: no signal yet
+    hurry = ended_on_its_own.hurry()
+    assert not hurry()
+    ended_on_its_own.count = 1  # Ctrl-C while the peers stop
+    assert hurry()
+    by_ctrl_c = StopFlag()
+    by_ctrl_c.count, by_ctrl_c.signum = 1, signal.SIGINT  # the stop began with the first Ctrl-C
+    hurry = by_ctrl_c.hurry()
+    assert not hurry()
+    by_ctrl_c.count = 2
+    assert hurry()
+    twice_already = StopFlag()
+    twice_already.count = 2  # both came before the stop began
+    assert twice_already.hurry()()
