@@ -174,7 +174,7 @@ def _attach(args: argparse.Namespace) -> int:
         answers_clock=False,  # the running deployment's launcher tells its clock and day
     )
     try:
-        launch.start()
+        launch.start(stop)  # a Ctrl-C ends the wait for the peers, and a second one hurries their stop
     except LaunchError as exc:
         print(f"error: attach failed: {exc}", file=sys.stderr)
         launch.close()

@@ -59,6 +59,26 @@ def test_up_starts_every_peer_and_stops_them_all_cleanly(sig):
         launched.kill()
 
 
+def test_ctrl_c_again_kills_a_peer_that_does_not_stop_without_waiting_out_the_grace():
+    launched = up(LAYERS, "twice")
+    try:
+        launched.wait_for(r"deployment .* up: robot twice")
+        pids = launched.pids()
+        os.kill(pids["task"], signal.SIGSTOP)  # a peer that will not stop: it cannot see its SIGTERM
+        launched.process.send_signal(signal.SIGINT)
+        launched.wait_for(r"user \| .*got SIGTERM, stopping", timeout_s=20)  # the stop has begun
+        launched.process.send_signal(signal.SIGINT)  # Ctrl-C again
+        assert launched.process.wait(timeout=20) == 1, "\n".join(launched.lines)  # not a clean stop: one was killed
+        launched.reader.join(timeout=5)
+        text = "\n".join(launched.lines)
+        assert re.search(r"asked to stop again: killing [a-z, ]*\btask\b[a-z, ]* without waiting", text), text
+        assert "did not stop within" not in text, text  # no grace waited out, no stacks asked
+        assert re.search(r"stopped, but .*task exited -9", text), text
+        assert gone(list(pids.values()), timeout_s=5.0) == [], text
+    finally:
+        launched.kill()
+
+
 def test_peers_stop_by_themselves_when_the_launcher_is_killed():
     launched = up(LAYERS, "orphans")
     try:
