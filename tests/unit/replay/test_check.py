@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from opportune.components.cli import main
 from opportune.components.replay.check import check, compare
 from opportune.components.replay.reading import read_recording
@@ -12,6 +14,10 @@ from opportune.schemas.solve import Optimal, TimeLimitFeasible
 from tests.conftest import ROOT
 
 DEMO = ROOT / "recordings" / "demo.mcap"
+
+# The committed demo is a recording of 0.1, whose flat solve replies are read with a warning until
+# 0.4 (tests/unit/schemas/test_solve.py checks that warning): expected here, sixty times a run.
+pytestmark = pytest.mark.filterwarnings("ignore:a SolveReply in the flat form of 0.1:DeprecationWarning")
 
 
 def test_replay_check_json_is_one_object_per_decision_then_a_summary(capsys):
