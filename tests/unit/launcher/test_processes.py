@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import signal
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
@@ -169,23 +172,26 @@ stuck_in_close()
 """
 
 
-def test_a_real_peer_that_does_not_stop_writes_where_it_is_stuck_to_its_log_before_it_is_killed(tmp_path):
-    """A peer that hung at its stop was killed with nothing in its log to say where: now its
-    threads' stacks are there, read like its other lines."""
-    import os
-    import time
+def stuck_peer(logs: Path) -> ProcessGroup:
+    """A group of one real peer (``STUCK``), once it has said it is ready."""
 
     def popen(argv: list[str], **options: Any) -> subprocess.Popen[str]:
         return subprocess.Popen([sys.executable, "-c", STUCK], **options)
 
-    g = ProcessGroup(["world"], None, tmp_path, popen=cast(Callable[..., "subprocess.Popen[str]"], popen),
+    g = ProcessGroup(["world"], None, logs, popen=cast(Callable[..., "subprocess.Popen[str]"], popen),
                      killpg=os.killpg)  # fmt: skip
     p = g.spawn(PeerSpec(name="world", kind="world"), Named(name="world"))
     deadline = time.monotonic() + 30
     while "ready" not in p.output and time.monotonic() < deadline:
         time.sleep(0.02)
     assert "ready" in p.output
-    codes = g.stop(grace_s=0.2)
+    return g
+
+
+def test_a_real_peer_that_does_not_stop_writes_where_it_is_stuck_to_its_log_before_it_is_killed(tmp_path):
+    """A peer that hung at its stop was killed with nothing in its log to say where: now its
+    threads' stacks are there, read like its other lines."""
+    codes = stuck_peer(tmp_path).stop(grace_s=0.2)
     assert codes == {"world": -signal.SIGKILL}
     log = (tmp_path / "world.log").read_text()
     assert "most recent call first" in log and "in stuck_in_close" in log, log
@@ -193,19 +199,7 @@ def test_a_real_peer_that_does_not_stop_writes_where_it_is_stuck_to_its_log_befo
 
 def test_a_real_peer_stuck_at_its_stop_is_killed_at_once_when_asked_again(tmp_path):
     """Ctrl-C pressed again while a peer does not stop: no waiting out the grace."""
-    import os
-    import threading
-    import time
-
-    def popen(argv: list[str], **options: Any) -> subprocess.Popen[str]:
-        return subprocess.Popen([sys.executable, "-c", STUCK], **options)
-
-    g = ProcessGroup(["world"], None, tmp_path, popen=cast(Callable[..., "subprocess.Popen[str]"], popen),
-                     killpg=os.killpg)  # fmt: skip
-    p = g.spawn(PeerSpec(name="world", kind="world"), Named(name="world"))
-    deadline = time.monotonic() + 30
-    while "ready" not in p.output and time.monotonic() < deadline:
-        time.sleep(0.02)
+    g = stuck_peer(tmp_path)
     again = threading.Event()
     threading.Timer(0.3, again.set).start()
     codes = g.stop(grace_s=600.0, hurry=again.is_set)  # without the hurry: ten minutes, then its stacks
