@@ -322,13 +322,23 @@ def _solve_problem(
             best.offer(neighbourhood.improve(p, best.order, deadline - 0.02, enough=int(floor)), "neighbourhood")
             if (done := proven()) is not None:
                 return done
+            if left() > EARLY_END_S:
+                # it ended before the limit: no move of one window, at any width, betters the
+                # schedule.  Giving the rest back to the exact search proved nothing more on the
+                # pools where this happens (bench/results/issue28-long), so the reply comes now,
+                # and says why it is early (its type is still "time limit": the wire has no other)
+                ended = (f"the searches ended at {time.perf_counter() - t0:.1f} s of the {limit:g} s limit: "
+                         "no reordering of a window betters the schedule; ")  # fmt: skip
+                return _mip_or_best(p, options, facts, best, t0, deadline, floor, ended)
     return _mip_or_best(p, options, facts, best, t0, deadline, floor)
 
 
 def _mip_or_best(
-    p: Problem, options: SolveOptions, facts: Facts, best: _Best, t0: float, deadline: float, floor: int = 0
+    p: Problem, options: SolveOptions, facts: Facts, best: _Best, t0: float, deadline: float, floor: int = 0,
+    ended: str = "",
 ) -> SolveReply:
-    """The MIP for what is left open where it can pay off and be set up in time; else the best so far."""
+    """The MIP for what is left open where it can pay off and be set up in time; else the best so far
+    (``ended``: why that comes before the limit, the start of its detail)."""
     mip_pays = _mip_can_pay_off(p) or options.search_share == 0  # 0: the MIP alone, asked for
     if mip_pays and deadline - time.perf_counter() >= MIP_SETUP_S_PER_PAIR * p.n * p.n:
         return _solve_mip(p, options, facts, best, t0, deadline)
@@ -346,7 +356,7 @@ def _mip_or_best(
     if best.order is None:
         return _grid(p).no_schedule(detail, "heuristic", timing)
     reply = _reply(p, best.order, TimeLimitFeasible, float(floor) if floor else None, best.method, timing)
-    return msgspec.structs.replace(reply, detail=detail)
+    return msgspec.structs.replace(reply, detail=ended + detail)
 
 
 # Seconds to build the Pyomo model and load it into HiGHS, per ordered pair of
@@ -379,6 +389,8 @@ GLIMPSE_SHARE = 0.02
 # most such pools), then the repair search gets the rest.
 NO_START_SEARCH_SHARE = 0.5
 LNS_SHARE = 0.3
+# more time left than this after the last neighbourhood search: the solve ended early, and says so
+EARLY_END_S = 0.5
 LONG_SEARCH_SHARE = 0.6
 # With no schedule from the quick start: the first slice of the feasibility
 # search (then of the exact search), as a share of what is left; each next

@@ -17,7 +17,7 @@ from opportune.components.bench.generate import PoolGenerator
 from opportune.components.domain.building import find_map
 from opportune.components.domain.catalog import find_catalog
 from opportune.components.domain.pool import load_pool
-from opportune.components.scheduler import heuristic, mip, plan, solve, solve_request
+from opportune.components.scheduler import heuristic, mip, neighbourhood, plan, solve, solve_request
 from opportune.components.scheduler import solve as solve_module
 from opportune.components.user.core import checked_task
 from opportune.components.verify.validator import validate
@@ -507,4 +507,25 @@ def test_an_ordinary_pool_still_goes_to_the_mip(pool):
     options = SolveOptions(time_limit_s=5.0, search_share=0.0)
     reply = plan(pool.subtasks, pool.map, pool.state, 0, options)
     assert reply.method == "mip" and isinstance(reply, Optimal | GapReached)
+    assert validate(pool.subtasks, pool.map, pool.state, 0, reply.entries) == []
+
+
+@pytest.mark.slow  # it waits for most of its time limit
+def test_a_solve_whose_searches_end_before_the_limit_says_so(monkeypatch):
+    # the neighbourhood search at a local optimum of every window (as it comes, on some large
+    # pools, at long limits): the reply comes early, and its detail says why, not "time limit" alone
+    calls: list[int] = []
+
+    def at_a_local_optimum(p, order, deadline, **kwargs):
+        calls.append(len(order))
+        return list(order)
+
+    monkeypatch.setattr(neighbourhood, "improve", at_a_local_optimum)
+    pool = PoolGenerator().pool(50, 1, "wide", feasible=True)
+    reply = plan(pool.subtasks, pool.map, pool.state, 0, SolveOptions(time_limit_s=4.0))
+    assert len(calls) == 2  # the first local optimum, then the wider windows
+    assert isinstance(reply, TimeLimitFeasible), reply
+    assert reply.detail.startswith("the searches ended at "), reply.detail
+    assert "of the 4 s limit: no reordering of a window betters the schedule; the MIP is skipped" in reply.detail
+    assert reply.build_time_s + reply.solve_time_s < 4.0 - solve_module.EARLY_END_S
     assert validate(pool.subtasks, pool.map, pool.state, 0, reply.entries) == []
