@@ -145,7 +145,7 @@ def stand_in(recording: Recording, args: argparse.Namespace, keys: list[str], st
         flush=True,
     )
     try:
-        launch.start()
+        launch.start(stop)  # a Ctrl-C ends the wait for the live peers, and a second one hurries their stop
     except LaunchError as exc:
         print(f"error: launch failed: {exc}", file=sys.stderr)
         launch.close()
