@@ -8,6 +8,7 @@ token, and the live socket's snapshot and updates."""
 
 from __future__ import annotations
 
+import faulthandler
 import queue
 import threading
 from collections.abc import Iterator
@@ -131,7 +132,11 @@ def _said(ws: WebSocketTestSession) -> str:
     try:
         return ws.receive_text(timeout=SOCKET_WAIT_S)
     except queue.Empty:
-        pytest.fail(f"the live socket sent nothing in {SOCKET_WAIT_S:.0f} s")
+        # seen twice in suite runs on a loaded machine, never alone (200 connections in a row
+        # gave every snapshot): every thread's stack, the app's event loop among them, goes to
+        # the test's captured stderr, to say where the snapshot was held
+        faulthandler.dump_traceback(all_threads=True)
+        pytest.fail(f"the live socket sent nothing in {SOCKET_WAIT_S:.0f} s; every thread's stack is in stderr")
 
 
 def _client(desk: Desk, token: str = "") -> TestClient:
