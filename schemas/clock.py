@@ -27,7 +27,7 @@ import msgspec
 from .common import Name, Wire
 
 # An IANA time zone's name (Europe/Madrid, America/Argentina/Buenos_Aires, Etc/GMT+3, UTC)
-Zone = Annotated[str, msgspec.Meta(max_length=64, pattern=r"^[A-Za-z0-9_+\-/]*$")]
+Zone = Annotated[str, msgspec.Meta(max_length=64, pattern=r"^[A-Za-z0-9_+\-/]*$(?!\n)")]
 
 
 class ClockStart(Wire, frozen=True, kw_only=True, omit_defaults=True):

@@ -17,6 +17,7 @@ from typing import Any, TypeVar, overload
 import msgspec
 
 from .common import Error, OpportuneError
+from .names import CHUNK_PATTERN, NAME_PATTERN
 
 T = TypeVar("T")
 _encoder = msgspec.json.Encoder()
@@ -48,8 +49,8 @@ def _short(text: str) -> str:
 
 # A name's pattern said in words: msgspec's regular expression means nothing to most readers.
 _NAMES = {
-    "Expected `str` matching regex '^[A-Za-z0-9_.:\\\\-]+$'": "Expected a name: letters, digits or _ . : - (no spaces)",
-    "Expected `str` matching regex '^[A-Za-z0-9_.\\\\-]+$'": "Expected a name: letters, digits or _ . - (no spaces)",
+    f"Expected `str` matching regex {NAME_PATTERN!r}": "Expected a name: letters, digits or _ . : - (no spaces)",
+    f"Expected `str` matching regex {CHUNK_PATTERN!r}": "Expected a name: letters, digits or _ . - (no spaces)",
 }
 
 

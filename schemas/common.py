@@ -7,9 +7,11 @@ from typing import Annotated, Literal, get_args
 
 import msgspec
 
+from .names import NAME_MAX, NAME_PATTERN
+
 # A name of a thing in the robot's world: a location, a person, an object, a
 # task type.  Bounded so that a hostile payload cannot make us hold megabytes.
-Name = Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.:\-]+$")]
+Name = Annotated[str, msgspec.Meta(min_length=1, max_length=NAME_MAX, pattern=NAME_PATTERN)]
 # Free text shown to people (reasons, descriptions).
 Text = Annotated[str, msgspec.Meta(max_length=2000)]
 # Mission time or a duration, in whole seconds.  Ten years is far beyond any

@@ -24,13 +24,14 @@ from dataclasses import dataclass
 from typing import Any, TypeVar, cast
 
 from . import topics
+from .names import CHUNK_PATTERN
 from .topics import ALIVE, HEARD_SERVICE, SCHEMA_SERVICE, Topic
 
 ROOT = "opportune"
 KeyMethod = TypeVar("KeyMethod", bound=Callable[..., str])
-# What one chunk of a key may hold: no '/', '*', '$', '?', '#' (Zenoh's), no ':' (which a
-# schemas.common.Name allows); a deployment file's names (launcher/spec.py, KeyName) are the same.
-CHUNK = r"^[A-Za-z0-9_.\-]+$"
+# What one chunk of a key may hold (schemas/names.py): no '/', '*', '$', '?', '#' (Zenoh's), no ':'
+# (which a schemas.common.Name allows); a deployment file's names (launcher/spec.py, KeyName) are the same.
+CHUNK = CHUNK_PATTERN
 _CHUNK = re.compile(CHUNK)
 
 

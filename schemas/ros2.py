@@ -22,7 +22,7 @@ from .navigation import Fraction, MissionTime
 Metres = Annotated[float, msgspec.Meta(ge=-1e6, le=1e6)]
 Radians = Annotated[float, msgspec.Meta(ge=-10, le=10)]
 RosTime = Annotated[float, msgspec.Meta(ge=0)]
-Uuid = Annotated[str, msgspec.Meta(pattern=r"^[0-9a-f]{32}$")]  # a ROS action goal id, 16 bytes as hex
+Uuid = Annotated[str, msgspec.Meta(pattern=r"^[0-9a-f]{32}$(?!\n)")]  # a ROS action goal id, 16 bytes as hex
 RosName = Annotated[str, msgspec.Meta(min_length=1, max_length=256)]  # a topic or service name
 
 

@@ -34,6 +34,7 @@ from opportune.components.domain.layout import Layout
 from opportune.components.runtime.timeofday import MissionDay, TimeError, read_deadline, read_window, say_time
 from opportune.schemas import topics
 from opportune.schemas.common import Error, ErrorCode
+from opportune.schemas.names import NAME_WHOLE
 from opportune.schemas.requests import Rejected, UserReply
 from opportune.schemas.schedule import Schedule
 from opportune.schemas.task import TaskRequest
@@ -127,7 +128,7 @@ class Hub:
 
 
 # An Idempotency-Key is the submit's request id on the wire: a Name
-IDEMPOTENCY_KEY = re.compile(r"[A-Za-z0-9_.:\-]{1,64}")
+IDEMPOTENCY_KEY = re.compile(NAME_WHOLE)
 
 
 def window_of(desk: Desk, by: str | None, window: str | None) -> tuple[int, int] | Error:

@@ -1,12 +1,15 @@
 """The command line's checked values (argparse types): a bad one is said by argparse, naming the
-option (exit 2), before anything is looked for or started.  Only argparse and re here: every
-command's parser imports this, the client commands' too (their start-up is their answer's time)."""
+option (exit 2), before anything is looked for or started.  Only argparse, re and the name rule
+(schemas/names.py, which imports nothing) here: every command's parser imports this, the client
+commands' too (their start-up is their answer's time)."""
 
 from __future__ import annotations
 
 import argparse
 import re
 from collections.abc import Callable
+
+from opportune.schemas.names import CHUNK_WHOLE
 
 __all__ = ["count", "host_port", "port_number", "positive_seconds", "robot_name", "zenoh_endpoint",
            "zenoh_listen_endpoint"]
@@ -32,7 +35,7 @@ def port_number(text: str) -> int:
 
 def robot_name(text: str) -> str:
     """``--robot``: one chunk of every key of the robot (opportune/<robot>/...)."""
-    if not re.fullmatch(r"[A-Za-z0-9_.\-]{1,64}", text):
+    if not re.fullmatch(CHUNK_WHOLE, text):
         raise argparse.ArgumentTypeError(f"{text[:80]!r} is not a robot name: 1 to 64 letters, digits or _ . -")
     return text
 

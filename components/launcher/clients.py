@@ -42,6 +42,7 @@ from opportune.components.task.lateness import minutes_late
 from opportune.schemas import topics
 from opportune.schemas.codec import DecodeError, decode, encode, validation_place
 from opportune.schemas.common import Error
+from opportune.schemas.names import NAME_WHOLE
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted, History, Rejected
 from opportune.schemas.status import TaskStatus
@@ -317,7 +318,7 @@ def request_id_of(args: argparse.Namespace) -> str:
     """``--request-id``, checked as the wire checks it, or a new random one."""
     if args.request_id is None:
         return uuid.uuid4().hex
-    if not re.fullmatch(r"[A-Za-z0-9_.:\-]{1,64}", args.request_id):
+    if not re.fullmatch(NAME_WHOLE, args.request_id):
         raise InputError(Error(code="invalid_field", where="--request-id",
                                detail=f"{args.request_id[:80]!r} is not a request id: 1 to 64 letters, digits or _.:-"))  # fmt: skip
     return str(args.request_id)
@@ -477,7 +478,7 @@ def _say_rejected(reply: Rejected, args: argparse.Namespace) -> None:
 
 # -- cancel, status -------------------------------------------------------------
 def _cancel(args: argparse.Namespace) -> int:
-    if not re.fullmatch(r"[A-Za-z0-9_.:\-]{1,64}", args.task):  # no task has such an id: bad input, not a refusal
+    if not re.fullmatch(NAME_WHOLE, args.task):  # no task has such an id: bad input, not a refusal
         raise InputError(Error(code="invalid_field", where="task",
                                detail=f"{args.task[:80]!r} is not a task id: 1 to 64 letters, digits or _.:- "
                                "(opportune status lists them)"))  # fmt: skip

@@ -17,7 +17,7 @@ from opportune.schemas import topics
 from opportune.schemas.common import Name
 
 Seconds = Annotated[float, msgspec.Meta(gt=0, le=86_400)]
-RosName = Annotated[str, msgspec.Meta(min_length=1, max_length=256, pattern=r"^[/~A-Za-z_][A-Za-z0-9_/~{}]*$")]
+RosName = Annotated[str, msgspec.Meta(min_length=1, max_length=256, pattern=r"^[/~A-Za-z_][A-Za-z0-9_/~{}]*$(?!\n)")]
 DiscoveryRange = Literal["LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF"]
 
 
@@ -44,7 +44,7 @@ class Ros2BridgeConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     map: str = "office"
     poses: str = "office"  # the map's pose table: a built-in name (deploy/poses/NAME.toml) or a path
     # -- the ROS side -----------------------------------------------------------
-    namespace: Annotated[str, msgspec.Meta(max_length=256, pattern=r"^(/[A-Za-z_][A-Za-z0-9_]*)*/?$")] = ""
+    namespace: Annotated[str, msgspec.Meta(max_length=256, pattern=r"^(/[A-Za-z_][A-Za-z0-9_]*)*/?$(?!\n)")] = ""
     domain_id: Annotated[int, msgspec.Meta(ge=0, le=232)] | None = None  # None: $ROS_DOMAIN_ID, else 0
     # None: $ROS_AUTOMATIC_DISCOVERY_RANGE, else LOCALHOST (DDS stays on this host)
     discovery_range: DiscoveryRange | None = None

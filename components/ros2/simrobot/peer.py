@@ -40,8 +40,8 @@ class SimRobotConfig(PeerConfig, kw_only=True, forbid_unknown_fields=True):
     poses: str = "office"
     start: Name = "Home"  # where it stands at first
     speed_mps: Annotated[float, msgspec.Meta(gt=0, le=100)] = 0.5
-    node_name: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")] = "simrobot"
-    namespace: Annotated[str, msgspec.Meta(max_length=256, pattern=r"^(/[A-Za-z_][A-Za-z0-9_]*)*/?$")] = ""
+    node_name: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z_][A-Za-z0-9_]*$(?!\n)")] = "simrobot"
+    namespace: Annotated[str, msgspec.Meta(max_length=256, pattern=r"^(/[A-Za-z_][A-Za-z0-9_]*)*/?$(?!\n)")] = ""
     domain_id: Annotated[int, msgspec.Meta(ge=0, le=232)] | None = None
     discovery_range: DiscoveryRange | None = None
     use_sim_time: bool = True  # follow /clock
