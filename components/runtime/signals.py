@@ -11,8 +11,9 @@ good at their stop: ``threading.Event.set`` takes the event's own lock, held for
 moment by every ``wait`` on the main thread (a launcher waits in 50 ms slices, so a
 SIGTERM now and then found it held); and logging "got SIGTERM" from the handler took
 the wire log's lock, held by the peer's loop while it takes its lines
-(docs/zenoh.md, "Stopping").  So the handler writes one attribute; :class:`StopFlag`
-reads it in ``is_set`` and ``wait``, and the peer logs the signal from its loop.
+(docs/zenoh.md, "Stopping").  So the handler only writes the flag's attributes (the
+signal, how many came, when the last counted one did); :class:`StopFlag` reads them in
+``is_set``, ``wait`` and ``hurry``, and the peer logs the signal from its loop.
 """
 
 from __future__ import annotations
@@ -25,6 +26,10 @@ from collections.abc import Callable
 from typing import Any
 
 POLL_S = 0.05  # how soon a waiter sees a signal: wait() looks at the flag this often
+# A signal this soon after the last one counted is that one again, not a second Ctrl-C: some
+# wrappers (a shell script that traps INT and passes it on, a task runner) deliver one key press
+# as two SIGINTs within milliseconds, and a second press comes a good deal later than this.
+SAME_PRESS_S = 0.3
 # The signal a launcher sends a peer that did not stop in time, just before it kills it: the
 # peer writes every thread's stack to its stderr, so its log says where it was stuck.
 STACKS_SIGNAL = signal.SIGUSR1
@@ -38,7 +43,8 @@ class StopFlag(threading.Event):
     def __init__(self) -> None:
         super().__init__()
         self.signum: int | None = None  # written by the handler alone
-        self.count = 0  # how many SIGINTs and SIGTERMs came: a second one asks to hurry (``again``)
+        self.count = 0  # how many SIGINTs and SIGTERMs came (SAME_PRESS_S apart): a second asks to hurry
+        self.last: float | None = None  # when the last one counted came (time.monotonic)
 
     @property
     def heard(self) -> str | None:
@@ -74,8 +80,11 @@ def stop_on_signals() -> StopFlag:
     stop = StopFlag()
 
     def handler(signum: int, _frame: Any) -> None:
-        # no lock, no logging, no I/O: see the module's docstring
-        stop.count += 1  # handlers run one at a time, on the main thread: no count is lost
+        # attributes written, nothing else: no lock, no logging, no I/O (the module's docstring)
+        now = time.monotonic()  # a C call that takes no lock
+        if stop.last is None or now - stop.last >= SAME_PRESS_S:
+            stop.count += 1
+            stop.last = now
         if stop.signum is None:
             stop.signum = signum
 

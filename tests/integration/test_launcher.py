@@ -6,9 +6,11 @@ import os
 import re
 import signal
 import subprocess
+import time
 
 import pytest
 
+from opportune.components.runtime.signals import SAME_PRESS_S
 from tests.conftest import ROOT, until
 from tests.integration.programs import OPPORTUNE, up
 
@@ -66,8 +68,10 @@ def test_ctrl_c_again_kills_a_peer_that_does_not_stop_without_waiting_out_the_gr
         pids = launched.pids()
         os.kill(pids["task"], signal.SIGSTOP)  # a peer that will not stop: it cannot see its SIGTERM
         launched.process.send_signal(signal.SIGINT)
-        launched.wait_for(r"user \| .*got SIGTERM, stopping", timeout_s=20)  # the stop has begun
-        launched.process.send_signal(signal.SIGINT)  # Ctrl-C again
+        # Ctrl-C again, a moment later (a second press, not the first passed on twice): whether the
+        # stop has begun by then or not, it is hurried, long before the task layer's 5 s grace is out
+        time.sleep(SAME_PRESS_S + 0.3)
+        launched.process.send_signal(signal.SIGINT)
         assert launched.process.wait(timeout=20) == 1, "\n".join(launched.lines)  # not a clean stop: one was killed
         launched.reader.join(timeout=5)
         text = "\n".join(launched.lines)

@@ -98,27 +98,32 @@ def test_the_flag_set_by_a_thread_wakes_a_waiter_and_names_no_signal() -> None:
 
 def test_a_flag_set_by_a_signal_number_is_seen_by_is_set_and_wait_without_its_lock() -> None:
     flag = StopFlag()
-    flag.signum = signal.SIGTERM  # what the handler writes, and all it writes
+    flag.signum = signal.SIGTERM  # what the handler writes for the stop itself
     assert flag.is_set() and flag.wait(0) is True and flag.heard == "SIGTERM"
     assert not super(StopFlag, flag).is_set()  # the event's own flag untouched: no lock was taken
 
 
-# Ctrl-C twice: the second asks the stop to hurry (the launcher kills the peers left).
+# Ctrl-C twice: the second asks the stop to hurry (the launcher kills the peers left); one press
+# delivered twice within milliseconds (a wrapper passing the terminal's SIGINT on) is one.
 TWICE = textwrap.dedent("""
-    import os, signal
-    from opportune.components.runtime.signals import stop_on_signals
+    import os, signal, time
+    from opportune.components.runtime.signals import SAME_PRESS_S, stop_on_signals
     stop = stop_on_signals()
     os.kill(os.getpid(), signal.SIGINT)
     stop.wait(5)
-    first = (stop.count, stop.again)
-    os.kill(os.getpid(), signal.SIGTERM)
+    os.kill(os.getpid(), signal.SIGINT)  # the same press, passed on
     for _ in range(1000):  # the handler runs between two of these steps
+        pass
+    first = (stop.count, stop.again)
+    time.sleep(SAME_PRESS_S + 0.05)
+    os.kill(os.getpid(), signal.SIGTERM)
+    for _ in range(1000):
         pass
     print(first, (stop.count, stop.again), stop.heard, flush=True)
 """)
 
 
-def test_a_second_signal_is_counted_and_asks_to_hurry_while_the_first_names_the_stop() -> None:
+def test_a_second_signal_asks_to_hurry_but_the_same_one_delivered_twice_does_not() -> None:
     child = _child(TWICE)
     out, err = child.communicate(timeout=20)
     assert child.returncode == 0, err
