@@ -323,12 +323,13 @@ def _solve_problem(
             if (done := proven()) is not None:
                 return done
             if left() > EARLY_END_S:
-                # it ended before the limit: no move of one window, at any width, betters the
-                # schedule.  Giving the rest back to the exact search proved nothing more on the
-                # pools where this happens (bench/results/issue28-long), so the reply comes now,
-                # and says why it is early (its type is still "time limit": the wire has no other)
+                # it ended before the limit: no window it tries (its widths, its starts) has a
+                # better order.  The exact search is cut at its share, not finished, but giving it
+                # the rest proved nothing more on three pools where this happens
+                # (bench/results/issue28-long), so the reply comes now and says why it is early
+                # (its type is still "time limit": the wire has no other)
                 ended = (f"the searches ended at {time.perf_counter() - t0:.1f} s of the {limit:g} s limit: "
-                         "no reordering of a window betters the schedule; ")  # fmt: skip
+                         "the neighbourhood search found no better order of any window it tries; ")  # fmt: skip
                 return _mip_or_best(p, options, facts, best, t0, deadline, floor, ended)
     return _mip_or_best(p, options, facts, best, t0, deadline, floor)
 

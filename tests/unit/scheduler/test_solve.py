@@ -526,6 +526,7 @@ def test_a_solve_whose_searches_end_before_the_limit_says_so(monkeypatch):
     assert len(calls) == 2  # the first local optimum, then the wider windows
     assert isinstance(reply, TimeLimitFeasible), reply
     assert reply.detail.startswith("the searches ended at "), reply.detail
-    assert "of the 4 s limit: no reordering of a window betters the schedule; the MIP is skipped" in reply.detail
+    assert ("of the 4 s limit: the neighbourhood search found no better order of any window it tries; "
+            "the MIP is skipped") in reply.detail
     assert reply.build_time_s + reply.solve_time_s < 4.0 - solve_module.EARLY_END_S
     assert validate(pool.subtasks, pool.map, pool.state, 0, reply.entries) == []
