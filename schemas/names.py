@@ -19,3 +19,6 @@ CHUNK_PATTERN = rf"^[{CHUNK_CHARS}]+$(?!\n)"
 # The same, whole (re.fullmatch), with the length: what a parser checks a string with.
 NAME_WHOLE = rf"[{NAME_CHARS}]{{1,{NAME_MAX}}}"
 CHUNK_WHOLE = rf"[{CHUNK_CHARS}]{{1,{NAME_MAX}}}"
+# The rules in words, for messages: "1 to 64 letters, digits or _.:-".
+NAME_WORDS = f"1 to {NAME_MAX} letters, digits or _.:-"
+CHUNK_WORDS = f"1 to {NAME_MAX} letters, digits or _ . -"

@@ -122,8 +122,10 @@ class Topic(Generic[M, R]):
 
 @cache
 def _regex(pattern: str) -> re.Pattern[str]:
-    parts = [("[^/]+" if p == "*" else ".*" if p == "**" else re.escape(p)) for p in pattern.split("/")]
-    return re.compile("^" + "/".join(parts) + "$")
+    # no newline anywhere (a key's chunks hold none: schemas/names.py), and "\Z", not "$", which
+    # also matches before a last newline: "data/schedule\n" is no schedule's key
+    parts = [("[^/\n]+" if p == "*" else "[^\n]*" if p == "**" else re.escape(p)) for p in pattern.split("/")]
+    return re.compile("^" + "/".join(parts) + r"\Z")
 
 
 def _pub(name: str, pattern: str, message: Any, schema: str, direction: Direction,

@@ -34,7 +34,7 @@ from opportune.components.domain.layout import Layout
 from opportune.components.runtime.timeofday import MissionDay, TimeError, read_deadline, read_window, say_time
 from opportune.schemas import topics
 from opportune.schemas.common import Error, ErrorCode
-from opportune.schemas.names import NAME_WHOLE
+from opportune.schemas.names import NAME_WHOLE, NAME_WORDS
 from opportune.schemas.requests import Rejected, UserReply
 from opportune.schemas.schedule import Schedule
 from opportune.schemas.task import TaskRequest
@@ -277,7 +277,7 @@ def make_app(desk: Desk, hub: Hub, token: str = "") -> Litestar:
         key = request.headers.get("idempotency-key")
         if key is not None and not IDEMPOTENCY_KEY.fullmatch(key):
             return rejected([Error(code="invalid_field", where="Idempotency-Key header",
-                                   detail=f"{key[:80]!r} is not a request id: 1 to 64 letters, digits or _.:- "
+                                   detail=f"{key[:80]!r} is not a request id: {NAME_WORDS} "
                                    "(a UUID will do)")])  # fmt: skip
         if from_now:
             now = desk.now_s()

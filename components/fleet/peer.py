@@ -76,6 +76,7 @@ from opportune.schemas import topics
 from opportune.schemas.common import Error
 from opportune.schemas.fleet import Assignment, Policy, RobotQuote
 from opportune.schemas.keys import Keys, chunk
+from opportune.schemas.names import NAME_MAX
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.records import Liveliness
 from opportune.schemas.requests import (
@@ -140,7 +141,7 @@ UNSURE_READ_S = 5.0  # how often the pool of a robot that did not answer a hand-
 
 class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     # their namespaces: each a chunk of its keys (no ':', which a Name allows), checked below
-    robots: Annotated[list[Annotated[str, msgspec.Meta(min_length=1, max_length=64)]],
+    robots: Annotated[list[Annotated[str, msgspec.Meta(min_length=1, max_length=NAME_MAX)]],
                       msgspec.Meta(min_length=1, max_length=64)]  # fmt: skip
     map: str = "office"
     catalog: str = "default"

@@ -9,7 +9,7 @@ import argparse
 import re
 from collections.abc import Callable
 
-from opportune.schemas.names import CHUNK_WHOLE
+from opportune.schemas.names import CHUNK_WHOLE, CHUNK_WORDS
 
 __all__ = ["count", "host_port", "port_number", "positive_seconds", "robot_name", "zenoh_endpoint",
            "zenoh_listen_endpoint"]
@@ -36,7 +36,7 @@ def port_number(text: str) -> int:
 def robot_name(text: str) -> str:
     """``--robot``: one chunk of every key of the robot (opportune/<robot>/...)."""
     if not re.fullmatch(CHUNK_WHOLE, text):
-        raise argparse.ArgumentTypeError(f"{text[:80]!r} is not a robot name: 1 to 64 letters, digits or _ . -")
+        raise argparse.ArgumentTypeError(f"{text[:80]!r} is not a robot name: {CHUNK_WORDS}")
     return text
 
 

@@ -42,7 +42,7 @@ from opportune.components.task.lateness import minutes_late
 from opportune.schemas import topics
 from opportune.schemas.codec import DecodeError, decode, encode, validation_place
 from opportune.schemas.common import Error
-from opportune.schemas.names import NAME_WHOLE
+from opportune.schemas.names import NAME_WHOLE, NAME_WORDS
 from opportune.schemas.pool import Snapshot
 from opportune.schemas.requests import Accepted, History, Rejected
 from opportune.schemas.status import TaskStatus
@@ -320,7 +320,7 @@ def request_id_of(args: argparse.Namespace) -> str:
         return uuid.uuid4().hex
     if not re.fullmatch(NAME_WHOLE, args.request_id):
         raise InputError(Error(code="invalid_field", where="--request-id",
-                               detail=f"{args.request_id[:80]!r} is not a request id: 1 to 64 letters, digits or _.:-"))  # fmt: skip
+                               detail=f"{args.request_id[:80]!r} is not a request id: {NAME_WORDS}"))  # fmt: skip
     return str(args.request_id)
 
 
@@ -480,7 +480,7 @@ def _say_rejected(reply: Rejected, args: argparse.Namespace) -> None:
 def _cancel(args: argparse.Namespace) -> int:
     if not re.fullmatch(NAME_WHOLE, args.task):  # no task has such an id: bad input, not a refusal
         raise InputError(Error(code="invalid_field", where="task",
-                               detail=f"{args.task[:80]!r} is not a task id: 1 to 64 letters, digits or _.:- "
+                               detail=f"{args.task[:80]!r} is not a task id: {NAME_WORDS} "
                                "(opportune status lists them)"))  # fmt: skip
     target = target_of(args)
     with client_of(target, args) as client:

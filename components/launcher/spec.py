@@ -12,10 +12,11 @@ from opportune.components.errors import InputError
 from opportune.components.recorder.bounds import Limits
 from opportune.schemas.common import Error, Name, Text
 from opportune.schemas.keys import CHUNK
+from opportune.schemas.names import NAME_MAX
 
 # A peer's name and a robot's are chunks of key expressions (opportune/<robot>/alive/<name>): no ':',
 # which a Name allows (schemas/keys.py, chunk) and which stopped the launch, or the peer, with a traceback.
-KeyName = Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=CHUNK)]
+KeyName = Annotated[str, msgspec.Meta(min_length=1, max_length=NAME_MAX, pattern=CHUNK)]
 
 Kind = Literal["scheduler", "task", "subtask", "user", "world", "recorder", "fleet", "layer"]
 

@@ -16,11 +16,12 @@ from opportune.components.errors import InputError
 from opportune.schemas.codec import validation_place
 from opportune.schemas.common import Error
 from opportune.schemas.keys import chunk
+from opportune.schemas.names import NAME_MAX
 
 C = TypeVar("C", bound="PeerConfig")
 # The robot and the peer's name are chunks of its keys (opportune/<robot>/alive/<name>): no ':', which
 # a schemas.common.Name allows, nor '/ * $ ? #'; checked in __post_init__ by the rule of every key.
-_KeyChunk = Annotated[str, msgspec.Meta(min_length=1, max_length=64)]
+_KeyChunk = Annotated[str, msgspec.Meta(min_length=1, max_length=NAME_MAX)]
 
 
 class PeerConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):

@@ -26,3 +26,12 @@ def test_the_key_table_in_the_architecture_doc_is_the_topic_tables():
     begin, end = "<!-- topics: begin (made by opportune schema) -->\n", "<!-- topics: end -->"
     assert begin in text and end in text
     assert text.split(begin, 1)[1].split(end, 1)[0] == topics.markdown(), "run `opportune schema`"
+
+
+def test_a_key_with_a_newline_in_it_is_no_topics_key():
+    # "$" alone matched before a last newline: "data/schedule\n" was taken for the schedule's key
+    assert topics.topic_of("data/schedule") is topics.SCHEDULE
+    assert topics.topic_of("data/schedule\n") is None
+    assert topics.topic_of("data/status/t1") is topics.STATUS
+    assert topics.topic_of("data/status/t\n1") is None and topics.topic_of("data/status/t1\n") is None
+    assert topics.key_matches("data/**", "data/a/b") and not topics.key_matches("data/**", "data/a\n/b")
