@@ -5,17 +5,20 @@ restarting anything: the navigation layer under the subtask layer
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import subprocess
 import sys
 import threading
+import time
 
 import msgspec
 import pytest
 import zenoh
 
 from opportune.components.runtime.session import wait_alive
+from opportune.components.runtime.signals import SAME_PRESS_S
 from opportune.components.subtask.generalize import location_of
 from opportune.schemas import topics
 from opportune.schemas.codec import decode
@@ -111,6 +114,29 @@ def test_a_navigation_layer_attached_to_a_running_robot_moves_it(layers, tmp_pat
         attach.stop(signal.SIGTERM, 20)
         for s in subs:
             s.undeclare()
+
+
+def test_ctrl_c_twice_kills_an_attached_layer_that_does_not_stop(layers):
+    """attach's start is given the stop flag, so a second Ctrl-C hurries its stop as under ``up``."""
+    launch = layers.launch
+    attach = Program.opportune("attach", str(NAVIGATION), "--robot", launch.robot, "--connect", launch.endpoint,
+                               "--speed", str(launch.speed))  # fmt: skip
+    try:
+        said = attach.wait_for(r"attached navigation \(pid (\d+)\)", timeout_s=60)
+        navigation = int(said.group(1))
+        os.kill(navigation, signal.SIGSTOP)  # it cannot see its SIGTERM
+        attach.process.send_signal(signal.SIGINT)
+        time.sleep(SAME_PRESS_S + 0.3)  # a second press, not the first passed on twice
+        attach.process.send_signal(signal.SIGINT)
+        assert attach.process.wait(timeout=20) == 1, attach.text  # a peer was killed: not a clean stop
+        attach.reader.join(timeout=5)
+        assert "asked to stop again: killing navigation without waiting" in attach.text, attach.text
+        assert "did not stop within" not in attach.text, attach.text
+        until("the navigation layer gone", lambda: not os.path.exists(f"/proc/{navigation}"), 10)
+        # the deployment it was attached to goes on: nothing of it restarted or stopped
+        assert all(p.process.poll() is None for p in launch.peers)
+    finally:
+        attach.stop(signal.SIGTERM, 20)
 
 
 def test_the_observer_shows_a_running_deployment(layers):

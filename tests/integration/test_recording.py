@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -32,11 +33,13 @@ from opportune.components.launcher.launch import Launch, free_port
 from opportune.components.replay.play import select
 from opportune.components.replay.reading import read_recording
 from opportune.components.runtime.session import open_session, wait_alive
+from opportune.components.runtime.signals import SAME_PRESS_S
 from opportune.schemas import topics
 from opportune.schemas.codec import decode, encode
 from opportune.schemas.commands import StartSubtask, SubtaskCommand
 from opportune.schemas.status import TaskStatus
 from tests.conftest import ROOT, until
+from tests.integration.programs import Program
 
 pytestmark = pytest.mark.slow  # every test here starts processes
 
@@ -171,6 +174,43 @@ def test_replace_a_peer_with_its_recording_and_get_the_same_decisions(recorded, 
     assert outcomes(replayed) == outcomes(path)
     rec = read_recording(replayed)
     assert f"opportune/it-replaced-{peer}/alive/{peer}" in rec.channels  # the recording held the peer's token
+
+
+def _peer_pid(robot: str, module: str) -> int | None:
+    """The process of ``module`` started for ``robot`` (its config names the robot), if any."""
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                argv = (entry / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if module.encode() in argv and any(f'"robot":"{robot}"'.encode() in a for a in argv):
+                return int(entry.name)
+    return None
+
+
+def test_ctrl_c_twice_during_a_stand_in_kills_the_live_peer_that_does_not_stop(recorded):
+    """replay --replace's start is given the stop flag, so a second Ctrl-C hurries its stop."""
+    path, _ = recorded
+    robot = f"it-twice-{os.getpid()}"
+    replay = Program("opportune replay", [*OPPORTUNE, "replay", str(path), "--replace", "subtask", "--deployment",
+                                          str(FIXTURE), "--robot", robot, "--speed", "0.05"])  # fmt: skip
+    try:
+        replay.wait_for("subtask is the recording", timeout_s=60)
+        task = _peer_pid(robot, "opportune.components.task.peer")
+        assert task is not None, replay.text
+        os.kill(task, signal.SIGSTOP)  # a live peer that cannot see its SIGTERM
+        replay.process.send_signal(signal.SIGINT)
+        time.sleep(SAME_PRESS_S + 0.3)  # a second press, not the first passed on twice
+        replay.process.send_signal(signal.SIGINT)
+        replay.process.wait(timeout=20)
+        replay.reader.join(timeout=5)
+        assert re.search(r"asked to stop again: killing [a-z, ]*\btask\b[a-z, ]* without waiting", replay.text), \
+            replay.text  # fmt: skip
+        assert "did not stop within" not in replay.text, replay.text
+        until("the task layer gone", lambda: not os.path.exists(f"/proc/{task}"), 10)
+    finally:
+        replay.stop(signal.SIGTERM, 20)
 
 
 def test_a_plain_replay_reaches_a_subscriber_at_its_pace(recorded):
