@@ -18,7 +18,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, cast
 
@@ -172,37 +172,46 @@ stuck_in_close()
 """
 
 
-def stuck_peer(logs: Path) -> ProcessGroup:
-    """A group of one real peer (``STUCK``), once it has said it is ready."""
+@pytest.fixture
+def stuck_peer(tmp_path: Path) -> Iterator[ProcessGroup]:
+    """A group of one real peer (``STUCK``, its log in ``tmp_path``), once it has said it is ready;
+    killed afterwards if the test left it running (it ignores SIGTERM and would wait for ever)."""
 
     def popen(argv: list[str], **options: Any) -> subprocess.Popen[str]:
         return subprocess.Popen([sys.executable, "-c", STUCK], **options)
 
-    g = ProcessGroup(["world"], None, logs, popen=cast(Callable[..., "subprocess.Popen[str]"], popen),
+    g = ProcessGroup(["world"], None, tmp_path, popen=cast(Callable[..., "subprocess.Popen[str]"], popen),
                      killpg=os.killpg)  # fmt: skip
     p = g.spawn(PeerSpec(name="world", kind="world"), Named(name="world"))
-    deadline = time.monotonic() + 30
-    while "ready" not in p.output and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert "ready" in p.output
-    return g
+    try:
+        deadline = time.monotonic() + 30
+        while "ready" not in p.output and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert "ready" in p.output
+        yield g
+    finally:
+        if p.process.poll() is None:
+            g.kill(p)
 
 
-def test_a_real_peer_that_does_not_stop_writes_where_it_is_stuck_to_its_log_before_it_is_killed(tmp_path):
+def test_a_real_peer_that_does_not_stop_writes_where_it_is_stuck_to_its_log_before_it_is_killed(
+    stuck_peer: ProcessGroup, tmp_path: Path
+) -> None:
     """A peer that hung at its stop was killed with nothing in its log to say where: now its
     threads' stacks are there, read like its other lines."""
-    codes = stuck_peer(tmp_path).stop(grace_s=0.2)
+    codes = stuck_peer.stop(grace_s=0.2)
     assert codes == {"world": -signal.SIGKILL}
     log = (tmp_path / "world.log").read_text()
     assert "most recent call first" in log and "in stuck_in_close" in log, log
 
 
-def test_a_real_peer_stuck_at_its_stop_is_killed_at_once_when_asked_again(tmp_path):
+def test_a_real_peer_stuck_at_its_stop_is_killed_at_once_when_asked_again(
+    stuck_peer: ProcessGroup, tmp_path: Path
+) -> None:
     """Ctrl-C pressed again while a peer does not stop: no waiting out the grace."""
-    g = stuck_peer(tmp_path)
     again = threading.Event()
     threading.Timer(0.3, again.set).start()
-    codes = g.stop(grace_s=600.0, hurry=again.is_set)  # without the hurry: ten minutes, then its stacks
+    codes = stuck_peer.stop(grace_s=600.0, hurry=again.is_set)  # without the hurry: ten minutes, then its stacks
     assert codes == {"world": -signal.SIGKILL}
     assert "most recent call first" not in (tmp_path / "world.log").read_text()  # killed, not asked
 
