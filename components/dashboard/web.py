@@ -22,9 +22,9 @@ from typing import Any, Protocol
 
 import msgspec
 from litestar import Litestar, MediaType, Request, Response, delete, get, post
-from litestar.connection import ASGIConnection
+from litestar.connection import ASGIConnection, WebSocket
 from litestar.exceptions import HTTPException, NotAuthorizedException, ValidationException
-from litestar.handlers import BaseRouteHandler, websocket_stream
+from litestar.handlers import BaseRouteHandler, send_websocket_stream, websocket
 from litestar.openapi import OpenAPIConfig
 from litestar.params import FromPath, FromQuery, JSONBody
 from litestar.static_files import create_static_files_router
@@ -320,8 +320,7 @@ def make_app(desk: Desk, hub: Hub, token: str = "") -> Litestar:
     async def catalog() -> Form | None:
         return desk.form()
 
-    @websocket_stream("/api/live")
-    async def live() -> AsyncGenerator[str, None]:
+    async def updates() -> AsyncGenerator[str, None]:
         # join first, then the snapshot: nothing said after it is lost, and an
         # update said before it and delivered after changes nothing (the page
         # replaces robots and rows, and numbers reschedules and feed items)
@@ -335,6 +334,16 @@ def make_app(desk: Desk, hub: Hub, token: str = "") -> Litestar:
                 yield text
         finally:
             hub.leave(q)
+
+    @websocket("/api/live")
+    async def live(socket: WebSocket[Any, Any, Any]) -> None:
+        # Accepted here, before the stream and its listener for the page's
+        # leaving start side by side: left to the stream, both would accept,
+        # and when the connect event came late (a server still handing it
+        # over) the one that lost the race waited in its accept for a message
+        # the page never sends, and the snapshot was never sent.
+        await socket.accept()
+        await send_websocket_stream(socket, updates(), listen_for_disconnect=True)
 
     def started() -> None:
         hub.loop = asyncio.get_running_loop()

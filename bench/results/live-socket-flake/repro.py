@@ -5,12 +5,15 @@ snapshot never come?  (tests/unit/dashboard/test_web.py fails so, rarely, on a l
 
 Run it beside load (two ``yes > /dev/null`` on the 2-core machine) to see it.  For each connection
 without a snapshot within 3 s it prints what the server had sent by then (the test client's send
-queue, spied on), then waits 30 s more."""
+queue, spied on), waits 30 s more, then prints every task of the app's event loop with the chain
+of what it awaits (what found the cause: README.md), and stops."""
 
 from __future__ import annotations
 
+import asyncio
 import queue
 import sys
+import threading
 import time
 from typing import Any
 
@@ -48,11 +51,38 @@ def desk() -> web.Desk:
     return web.Desk(board=board, building=parts[0], choices=parts[1])
 
 
+def awaiting(task: asyncio.Task[Any]) -> list[str]:
+    """What ``task`` awaits, outermost first (its stack shows the outermost frame only)."""
+    chain, c = [], task.get_coro()
+    while c is not None:
+        frame = getattr(c, "cr_frame", None) or getattr(c, "ag_frame", None) or getattr(c, "gi_frame", None)
+        where = f"{frame.f_code.co_filename.split('site-packages/')[-1]}:{frame.f_lineno}" if frame else ""
+        chain.append(f"{getattr(c, '__qualname__', type(c).__name__)} {where}")
+        c = getattr(c, "cr_await", None) or getattr(c, "ag_await", None) or getattr(c, "gi_yieldfrom", None)
+    return chain
+
+
+def dump(hub: Hub) -> None:
+    """Every task of the app's loop, from inside the loop (it runs: the client spins on it)."""
+    loop, done = hub.loop, threading.Event()
+    assert loop is not None
+
+    def inside() -> None:
+        for task in asyncio.all_tasks(loop):
+            print(f"task {task.get_name()}:\n    " + "\n    ".join(awaiting(task)), flush=True)
+        done.set()
+
+    loop.call_soon_threadsafe(inside)
+    if not done.wait(5):
+        print("the loop did not run the dump within 5 s", flush=True)
+
+
 n, lost = int(sys.argv[1]), 0
 for i in range(n):
     sent.clear()
     t0 = time.monotonic()
-    with TestClient(app=make_app(desk(), Hub())) as client, client.websocket_connect("/api/live") as ws:
+    hub = Hub()
+    with TestClient(app=make_app(desk(), hub)) as client, client.websocket_connect("/api/live") as ws:
         try:
             ws.receive_text(timeout=3)
         except queue.Empty:
@@ -63,4 +93,6 @@ for i in range(n):
                 print(f"  it came at {time.monotonic() - t0:.1f} s", flush=True)
             except queue.Empty:
                 print("  never (33 s)", flush=True)
+            dump(hub)
+            break
 print(f"{lost} of {n} connections without a snapshot")

@@ -8,6 +8,7 @@ token, and the live socket's snapshot and updates."""
 
 from __future__ import annotations
 
+import asyncio
 import faulthandler
 import queue
 import threading
@@ -132,9 +133,9 @@ def _said(ws: WebSocketTestSession) -> str:
     try:
         return ws.receive_text(timeout=SOCKET_WAIT_S)
     except queue.Empty:
-        # seen twice in suite runs on a loaded machine, never alone (200 connections in a row
-        # gave every snapshot): every thread's stack, the app's event loop among them, goes to
-        # the test's captured stderr, to say where the snapshot was held
+        # every thread's stack, the app's event loop among them, goes to the test's captured
+        # stderr, to say where the snapshot was held (a lost snapshot had that cause once:
+        # test_the_live_socket_sends_its_snapshot_when_the_connect_comes_late)
         faulthandler.dump_traceback(all_threads=True)
         pytest.fail(f"the live socket sent nothing in {SOCKET_WAIT_S:.0f} s; every thread's stack is in stderr")
 
@@ -347,6 +348,58 @@ def test_the_live_socket_sends_the_snapshot_then_each_update(desk: Desk) -> None
         got = msgspec.json.decode(_said(ws))
         assert got["kind"] == "update" and got["update"]["live"][0]["location"] == "Lab"
         assert hub.sent == 1
+
+
+def test_the_live_socket_sends_its_snapshot_when_the_connect_comes_late(desk: Desk) -> None:
+    """A server may hand the app its connect event after the app began to wait for it, and may
+    give a message to whichever of two waiting receives it likes.  The socket's accept must come
+    before its stream and its listener for the page's leaving start side by side: left to them,
+    both accepted, the one that lost the connect waited in its accept for a message no page
+    sends, and the snapshot never came (seen, rarely, under the test client on a loaded
+    machine).  Raw ASGI, the connect held back, each message to the receive that asked last."""
+    scope = {"type": "websocket", "asgi": {"version": "3.0"}, "scheme": "ws", "http_version": "1.1",
+             "path": "/api/live", "raw_path": b"/api/live", "root_path": "", "query_string": b"",
+             "headers": [(b"host", b"testserver")], "client": ("127.0.0.1", 50000),
+             "server": ("testserver", 80), "subprotocols": []}  # fmt: skip
+
+    async def run() -> tuple[list[str], int]:
+        waiting: list[asyncio.Future[dict[str, object]]] = []
+        most = 0  # receives waiting at once
+        sent: list[str] = []
+
+        async def receive() -> dict[str, object]:
+            nonlocal most
+            waiting.append(asyncio.get_running_loop().create_future())
+            most = max(most, len(waiting))
+            return await waiting[-1]
+
+        async def send(message: dict[str, object]) -> None:
+            sent.append(str(message.get("text") or message["type"]))
+
+        async def deliver(message: dict[str, object]) -> None:
+            for _ in range(500):
+                if waiting:
+                    waiting.pop().set_result(message)
+                    return
+                await asyncio.sleep(0.001)
+            raise AssertionError(f"nobody received {message}")
+
+        call = asyncio.ensure_future(make_app(desk, Hub())(scope, receive, send))  # type: ignore[arg-type]
+        for _ in range(50):  # the app starts, and waits for its connect
+            await asyncio.sleep(0)
+        await deliver({"type": "websocket.connect"})
+        for _ in range(500):  # 5 s
+            if any(text.startswith('{"kind":"snapshot"') for text in sent):
+                break
+            await asyncio.sleep(0.01)
+        await deliver({"type": "websocket.disconnect", "code": 1000})
+        await asyncio.wait_for(call, 5)
+        return sent, most
+
+    sent, most = asyncio.run(run())
+    assert sent[0] == "websocket.accept"
+    assert len(sent) > 1 and msgspec.json.decode(sent[1])["kind"] == "snapshot", sent
+    assert most == 1, f"{most} receives waited at once"
 
 
 def test_the_peers_log_lines_are_read_by_peer_and_level(client: TestClient, desk: Desk) -> None:
