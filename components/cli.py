@@ -16,8 +16,15 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from opportune.components.errors import InputError, Unreachable
-from opportune.components.exits import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_NONE, EXIT_OK, EXIT_UNREACHABLE
+from opportune.components.errors import InputError, ListenError, Unreachable
+from opportune.components.exits import (
+    EXIT_FAILED,
+    EXIT_INPUT,
+    EXIT_INTERRUPTED,
+    EXIT_NONE,
+    EXIT_OK,
+    EXIT_UNREACHABLE,
+)
 from opportune.components.runtime.datadir import DATA_ENV, data_dir
 
 if TYPE_CHECKING:
@@ -81,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         _print_errors(exc.errors)
         return EXIT_INPUT
+    except ListenError as exc:  # a port taken: the input may be right (as `up` and `router` say it)
+        _print_errors(exc.errors)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # `opportune inspect --json | head`: the reader has had enough

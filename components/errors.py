@@ -16,6 +16,7 @@
     +-- JournalError        a task journal that cannot be used (task/journal.py)
     |   +-- JournalWriteError  a save that did not reach the disk
     +-- LaunchError         a deployment that cannot start (launcher/failures.py)
+    +-- ListenError         a listener that cannot listen (dashboard --http, foxglove --listen; exit code 1)
 
 (A solver that cannot run is a reply, ``SolverError`` in schemas/solve.py, never
 raised.)  Exceptions private to a module (``_Damaged`` in replay/reading.py, say)
@@ -31,7 +32,8 @@ import os
 from opportune.schemas.common import Error, OpportuneError
 
 __all__ = [
-    "CatalogError", "Error", "InputError", "MapError", "OpportuneError", "PoolError", "Unreachable", "cannot_listen",
+    "CatalogError", "Error", "InputError", "ListenError", "MapError", "OpportuneError", "PoolError", "Unreachable",
+    "cannot_listen",
 ]  # fmt: skip
 
 
@@ -58,15 +60,25 @@ class Unreachable(InputError):
     answered (exit code 3, not 2: the input may be right and the deployment down)."""
 
 
+class ListenError(OpportuneError):
+    """A listener that cannot listen (its address taken, or not this machine's) or whose server did
+    not start: exit code 1, as for a Zenoh endpoint that cannot be listened on (``opportune up``,
+    ``router``), not 2: the address may be right and the port someone else's for now."""
+
+    def __init__(self, error: Error) -> None:
+        self.errors = [error]
+        super().__init__(_line(error))
+
+
 def _line(e: Error) -> str:
     return f"{e.where}: {e.detail} [{e.code}]" if e.where else f"{e.detail} [{e.code}]"
 
 
-def cannot_listen(where: str, host: str, port: int, exc: OSError) -> InputError:
+def cannot_listen(where: str, host: str, port: int, exc: OSError) -> ListenError:
     """A listener that cannot bind (``dashboard --http``, ``foxglove --listen``: a port taken, an
     address not this machine's), said in one line with the address and the system's reason:
-    ``--http: cannot listen on 127.0.0.1:8470: Address already in use [http_port]`` (exit 2).
+    ``--http: cannot listen on 127.0.0.1:8470: Address already in use [http_port]`` (exit 1).
     Not the OSError's own text, which says the address again in the form of whoever bound it."""
     address = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
     reason = os.strerror(exc.errno) if isinstance(exc.errno, int) and exc.errno > 0 else exc.strerror or str(exc)
-    return InputError(Error(code="http_port", detail=f"cannot listen on {address}: {reason}", where=where))
+    return ListenError(Error(code="http_port", detail=f"cannot listen on {address}: {reason}", where=where))

@@ -7,7 +7,7 @@ code    meaning
         scheduled (``submit``), accepted (``submit --no-wait``, ``cancel``)
 1       it did not work out: no schedule found (``solve``), a peer failed
         (``up``), an endpoint it cannot listen on, a port taken (``up``,
-        ``router``), the submitted task was cancelled as its first decision
+        ``router``, ``dashboard --http``, ``foxglove --listen``), the submitted task was cancelled as its first decision
         or none came in time (``submit``), a replayed decision came out
         differently (``replay --check``)
 2       bad input: the error names what and where; nothing happened

@@ -16,7 +16,7 @@ import time
 import uvicorn
 from litestar import Litestar
 
-from opportune.components.errors import InputError, cannot_listen
+from opportune.components.errors import ListenError, cannot_listen
 from opportune.schemas.common import Error
 
 log = logging.getLogger("opportune.dashboard")
@@ -51,7 +51,7 @@ class WebServer:
         deadline = time.monotonic() + timeout_s
         while not self.server.started:
             if not self.thread.is_alive() or time.monotonic() > deadline:
-                raise InputError(Error(code="http_failed", detail="the web server did not start", where=self.url))
+                raise ListenError(Error(code="http_failed", detail="the web server did not start", where=self.url))
             time.sleep(0.02)
 
     def stop(self) -> None:

@@ -45,7 +45,7 @@ class Front:
     def start(self) -> None:
         self._thread.start()
         self._ready.wait(10)
-        if isinstance(self._failure, OSError):  # a port taken, an address not this machine's: one line, exit 2
+        if isinstance(self._failure, OSError):  # a port taken, an address not this machine's: one line, exit 1
             from opportune.components.errors import cannot_listen
 
             raise cannot_listen("--listen", self.host, self.requested, self._failure) from None

@@ -38,7 +38,7 @@ from typing import Any, Protocol, TypeVar
 
 import zenoh
 
-from opportune.components.errors import InputError
+from opportune.components.errors import InputError, ListenError
 from opportune.schemas import topics
 from opportune.schemas.keys import Keys
 
@@ -187,6 +187,9 @@ def serve(
             except InputError as exc:
                 log.error("cannot start: %s", exc)
                 return 2
+            except ListenError as exc:  # the dashboard's --http port taken: as a Zenoh port (below)
+                log.error("cannot start: %s", exc)
+                return 1
             rt.presence = Presence(session, rt.keys, config.name)
             token = session.liveliness().declare_token(rt.keys.alive(config.name))  # last: readiness
             log.info("ready as %s", rt.keys.alive(config.name))

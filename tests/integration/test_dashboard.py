@@ -376,3 +376,15 @@ def test_the_dashboard_without_its_certificate_says_which_file_is_missing(secure
                         "--http", "127.0.0.1:0"], capture_output=True, text=True, timeout=60)  # fmt: skip
     assert r.returncode == 2, r.stdout + r.stderr
     assert "missing_credentials" in r.stderr and "dashboard" in r.stderr, r.stderr
+
+
+def test_a_second_dashboard_on_the_first_ones_port_says_so_and_exits_1(office: Up) -> None:
+    """A port taken is no bad input (exit 2, as it was): the address may be right and the port
+    someone else's for now; exit 1, as ``opportune up`` and ``router`` say an endpoint taken."""
+    address = office.board.url.removeprefix("http://").rstrip("/")
+    r = subprocess.run([*OPPORTUNE, "dashboard", "--deployment", str(office.file), "--http", address],
+                       capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert r.returncode == 1, r.stdout + r.stderr
+    said = [line for line in r.stderr.splitlines() if "cannot listen" in line]
+    assert len(said) == 1 and f"--http: cannot listen on {address}: Address already in use [http_port]" in said[0], r.stderr
+    assert office.board.api("GET", "/api/tasks")[0] == 200  # the first one goes on

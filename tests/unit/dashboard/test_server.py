@@ -7,7 +7,7 @@ import socket
 
 import pytest
 
-from opportune.components.errors import InputError
+from opportune.components.errors import ListenError
 
 pytest.importorskip("litestar", reason="pip install 'opportune[dashboard]'")
 
@@ -23,7 +23,7 @@ def test_a_port_taken_says_the_address_once_and_the_reason():
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        with pytest.raises(InputError) as refused:
+        with pytest.raises(ListenError) as refused:
             WebServer(Litestar([]), "127.0.0.1", port)
     (error,) = refused.value.errors
     assert (error.code, error.where) == ("http_port", "--http")

@@ -8,7 +8,7 @@ import socket
 import pytest
 
 from opportune.components.cli import main
-from opportune.components.exits import EXIT_INPUT
+from opportune.components.exits import EXIT_FAILED
 
 pytest.importorskip("foxglove", reason="foxglove-sdk: pip install 'opportune[dashboard]'")
 pytest.importorskip("websockets", reason="pip install 'opportune[dashboard]'")
@@ -22,7 +22,7 @@ def test_foxglove_on_a_port_taken_says_the_address_and_why_in_one_line(capsys):
         taken.listen()
         port = taken.getsockname()[1]
         # nothing to connect to is needed: the front listens before the session opens
-        assert main(["foxglove", "--listen", f"127.0.0.1:{port}", "--connect", "tcp/127.0.0.1:1"]) == EXIT_INPUT
+        assert main(["foxglove", "--listen", f"127.0.0.1:{port}", "--connect", "tcp/127.0.0.1:1"]) == EXIT_FAILED
     err = [line for line in capsys.readouterr().err.splitlines() if not line.startswith("INFO ")]
     assert err == [f"error: --listen: cannot listen on 127.0.0.1:{port}: Address already in use [http_port]"], err
 
@@ -39,6 +39,6 @@ def test_foxglove_listens_on_an_ipv6_address_in_brackets(capsys):
             pytest.skip("no ::1 here")
         taken.listen()
         port = taken.getsockname()[1]
-        assert main(["foxglove", "--listen", f"[::1]:{port}", "--connect", "tcp/127.0.0.1:1"]) == EXIT_INPUT
+        assert main(["foxglove", "--listen", f"[::1]:{port}", "--connect", "tcp/127.0.0.1:1"]) == EXIT_FAILED
     err = [line for line in capsys.readouterr().err.splitlines() if not line.startswith("INFO ")]
     assert err == [f"error: --listen: cannot listen on [::1]:{port}: Address already in use [http_port]"], err
