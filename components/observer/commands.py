@@ -52,15 +52,25 @@ def _observe(args: argparse.Namespace) -> int:
     from opportune.components.exits import EXIT_UNREACHABLE
     from opportune.components.launcher.clients import Known, client_of, target_of
     from opportune.components.runtime.signals import stop_on_signals
+    from opportune.schemas import topics
     from opportune.schemas.pool import Snapshot
 
     from .watch import observe
 
     target = target_of(args)
     first, day = None, target.day
-    if not args.no_snapshot or day is None:
+    # Under a security profile (it reads --credentials) an identity the topic table does not let
+    # ask srv/tasks is refused by the peers' rules, which answer nothing: it waited the whole
+    # query timeout (10 s) for a snapshot and then said "nothing serves it: is the deployment
+    # running?". The observer role may not ask it (the same queryable adds and cancels tasks).
+    snapshot = not args.no_snapshot
+    if snapshot and target.credentials and args.identity not in topics.TASK_SERVICE.readers:
+        log.info("no snapshot: under a security profile the %s identity may not ask the task layer (%s); "
+                 "starting from what is published", args.identity, topics.TASK_SERVICE.pattern)  # fmt: skip
+        snapshot = False
+    if snapshot or day is None:
         with client_of(target, args) as client:
-            if not args.no_snapshot:  # what there is now, so an idle deployment shows its pool at once
+            if snapshot:  # what there is now, so an idle deployment shows its pool at once
                 snap = client.snapshot()
                 if isinstance(snap, Snapshot):
                     first = snap

@@ -388,3 +388,21 @@ def test_a_second_dashboard_on_the_first_ones_port_says_so_and_exits_1(office: U
     said = [line for line in r.stderr.splitlines() if "cannot listen" in line]
     assert len(said) == 1 and f"--http: cannot listen on {address}: Address already in use [http_port]" in said[0], r.stderr
     assert office.board.api("GET", "/api/tasks")[0] == 200  # the first one goes on
+
+
+def test_under_the_secure_profile_observe_does_not_wait_for_a_snapshot_it_may_not_ask(
+    secure: tuple[Up, Path],
+) -> None:
+    """The observer's identity may not ask srv/tasks (the queryable that also adds and cancels):
+    the peers' rules answered its snapshot with silence, and it waited 10 s to say "nothing
+    serves it: is the deployment running?". It no longer asks; an identity that may, asks."""
+    up, credentials = secure
+    base = [*OPPORTUNE, "observe", "--robot", up.robot, "--connect", up.endpoint, "--credentials", str(credentials),
+            "--zenoh", "secure-client", "--once", "--wait", "2", "-v"]  # fmt: skip
+    watched = subprocess.run(base, capture_output=True, text=True, timeout=60)
+    assert watched.returncode == 0, watched.stdout + watched.stderr
+    assert "the observer identity may not ask the task layer (srv/tasks)" in watched.stderr, watched.stderr
+    assert "nothing serves it" not in watched.stderr and "robot " + up.robot in watched.stdout, watched.stderr
+    asked = subprocess.run([*base, "--identity", "dashboard"], capture_output=True, text=True, timeout=60)
+    assert asked.returncode == 0 and "may not ask" not in asked.stderr, asked.stderr
+    assert "pool: none heard yet" not in asked.stdout, asked.stdout  # the snapshot's pool
