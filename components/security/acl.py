@@ -34,8 +34,9 @@ statuses, never the robot's state.  A subject is a certificate's common name
 (``secure``) or a user name.  The ``password`` profile cannot use these (see
 :func:`client_denials`).
 
-    python -m opportune.components.security.acl            # the secure profile's block
-    python -m opportune.components.security.acl password   # the password profile's
+    python -m opportune.components.security.acl            # re-render the shipped profiles' blocks
+                                                           # and docs/security.md's table of roles
+    python -m opportune.components.security.acl --print    # only print the two blocks
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ import json
 import sys
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 from opportune.schemas.keys import ROOT
@@ -242,6 +244,31 @@ def client_denials(user: str = "client") -> dict[str, Any]:
     }
 
 
+TABLE_BEGIN = "<!-- roles: begin (made by python -m opportune.components.security.acl) -->\n"
+TABLE_END = "<!-- roles: end -->"
+
+
+def roles_table() -> str:
+    """The table's grants as a Markdown table, a row per identity, keys without ``opportune/*/``."""
+
+    def keys(of: list[str]) -> str:
+        return ", ".join(f"`{k.removeprefix(ROBOTS) if k != ANY else k}`" for k in of)
+
+    rows = ["| role | publishes | subscribes | serves | asks | token |", "|---|---|---|---|---|---|"]
+    for role, g in table_grants().items():
+        cells = [keys(g.publishes), keys(g.subscribes), keys(g.serves), keys(g.asks), "yes" if g.token else ""]
+        rows.append(f"| `{role}` | " + " | ".join(cells) + " |")
+    return "\n".join(rows) + "\n"
+
+
+def with_roles_table(doc: str) -> str:
+    """A doc's text with the table between its markers made anew from the grants."""
+    if TABLE_BEGIN not in doc or TABLE_END not in doc:
+        raise ValueError(f"the doc has no {TABLE_BEGIN.strip()} ... {TABLE_END} markers")
+    head, rest = doc.split(TABLE_BEGIN, 1)
+    return head + TABLE_BEGIN + roles_table() + TABLE_END + rest.split(TABLE_END, 1)[1]
+
+
 def rendered(text: str, block: dict[str, Any]) -> str:
     """A profile's text with its ``access_control: {...}`` block replaced by ``block``, one rule a line."""
     start = text.index("  access_control: {")
@@ -265,3 +292,7 @@ if __name__ == "__main__":  # re-render the shipped profiles' blocks (--print: o
         path = builtin(f"zenoh/{profile}.json5")
         path.write_text(rendered(path.read_text(encoding="utf-8"), block), encoding="utf-8")
         print(f"rendered {path}")
+    doc = Path(__file__).resolve().parents[2] / "docs" / "security.md"  # in a checkout only
+    if "--print" not in sys.argv and doc.is_file():
+        doc.write_text(with_roles_table(doc.read_text(encoding="utf-8")), encoding="utf-8")
+        print(f"rendered the table of roles in {doc}")

@@ -8,7 +8,8 @@ import json
 import zenoh
 
 from opportune.components.runtime.session import config_path
-from opportune.components.security.acl import access_control, client_denials, table_grants
+from opportune.components.security.acl import access_control, client_denials, table_grants, with_roles_table
+from tests.conftest import ROOT
 
 
 def _acl(profile: str) -> dict:
@@ -33,6 +34,14 @@ def test_the_profiles_hold_the_rules_acl_py_renders():
     from opportune.components.launcher.deployment import MODULES
 
     assert set(MODULES) <= set(table_grants())
+
+
+def test_docs_security_md_shows_the_roles_as_the_rules_grant_them():
+    """The page's table was written by hand once and fell behind the topic table (no data/log, no
+    schema/*, an observer said to read less than it may): it is made from the grants now."""
+    doc = (ROOT / "docs" / "security.md").read_text(encoding="utf-8")
+    assert with_roles_table(doc) == doc, "run: python -m opportune.components.security.acl"
+    assert "| `observer` |  | `data/status/*`, `data/pool`" in doc  # the rows are there, not an empty table
 
 
 def test_the_grants_say_who_may_do_the_three_guarded_things():
