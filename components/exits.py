@@ -37,12 +37,8 @@ EXIT_INTERRUPTED = 130
 UNREACHABLE = frozenset(
     {
         "not_running",
-        "peer_not_found",
         "no_answer",
         "unavailable",
-        "task_layer_unavailable",
-        "user_unavailable",
-        "solve_unavailable",
     }
 )
 

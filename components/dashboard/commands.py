@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     d.add_argument("--day-start", default="", metavar="HH:MM", help="the building's time of day at mission time 0 (default: the deployment's)")
     d.add_argument("--zenoh", metavar="PROFILE", help="the Zenoh profile (default: the deployment's client_zenoh)")
     d.add_argument("--credentials", metavar="DIR", help="under a security profile: the folder with dashboard.pem")
-    d.add_argument("--timeout", type=float, default=10.0, metavar="S", help="how long to wait for the robot's state, without a state file")
+    d.add_argument("--timeout", type=positive_seconds, default=10.0, metavar="S", help="how long to wait for the robot's state, without a state file")
     d.set_defaults(run=_dashboard)
 
 

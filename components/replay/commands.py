@@ -15,7 +15,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from opportune.components.launcher.arguments import robot_name, zenoh_endpoint, zenoh_listen_endpoint
+from opportune.components.launcher.arguments import (
+    positive_seconds,
+    robot_name,
+    zenoh_endpoint,
+    zenoh_listen_endpoint,
+)
 from opportune.components.runtime.signals import stop_on_signals
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
@@ -29,7 +34,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="an MCAP file (a split recording: any of its files), its folder, or a deployment's name for its newest recording in the data folder (demo)",
     )
     r.add_argument(
-        "--speed", type=float, default=1.0, metavar="X", help="X times faster than recorded (default 1)"
+        "--speed", type=positive_seconds, default=1.0, metavar="X", help="X times faster than recorded (default 1)"
     )
     r.add_argument(
         "--keys",
@@ -185,13 +190,9 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from opportune.components.errors import InputError
-    from opportune.schemas.common import Error
 
     from .reading import read_recording
 
-    if args.speed <= 0:
-        raise InputError(Error(code="bad_speed", detail="--speed must be positive", where="--speed"))
     recording = read_recording(args.recording)
     if recording.problem:
         print(f"warning: {args.recording}: {recording.problem}", file=sys.stderr)

@@ -109,7 +109,8 @@ def test_a_solve_option_out_of_range_is_refused_naming_the_option(flag, value):
      ["status", "--timeout", "-1"], ["submit", "GoTo", "--attempts", "0"], ["submit", "GoTo", "--wait", "-1"],
      ["observe", "--frames", "0"], ["observe", "--interval", "-1"], ["logs", "task", "--lines", "-3"],
      ["attach", "navigation", "--speed", "-3"], ["dashboard", "--speed", "0"], ["foxglove", "--listen", "nonsense"],
-     ["foxglove", "--listen", "127.0.0.1:99999"]],
+     ["foxglove", "--listen", "127.0.0.1:99999"], ["attach", "navigation", "--timeout", "-1"],
+     ["dashboard", "--timeout", "0"], ["replay", str(ROOT / "recordings" / "demo.mcap"), "--speed", "0"]],
 )  # fmt: skip
 def test_a_launch_or_client_value_that_cannot_work_is_refused_by_the_parser(argv, capsys):
     """Exit 2 naming the option, before anything starts: a speed of 0 was taken as the file's, a
