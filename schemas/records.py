@@ -62,7 +62,12 @@ class GetHeard(Wire, frozen=True, kw_only=True, tag="get_heard"):
 
 
 class Heard(Wire, frozen=True, kw_only=True, tag="heard"):
-    """The peers of its own robot whose liveliness tokens a peer hears now, itself included."""
+    """The peers of its own robot whose liveliness tokens a peer hears now, itself included; and,
+    from a peer whose work spans every robot (a fleet layer, a recorder of every namespace), the
+    peers it hears in each other robot's namespace."""
 
     peer: Name  # who answers
     heard: list[Name] = []  # the names of the tokens it holds under alive/ of its robot, sorted
+    # None: it watches its own robot's tokens only; else robot -> the names it holds under that
+    # robot's alive/, sorted (its own robot not among them)
+    others: dict[Name, list[Name]] | None = None

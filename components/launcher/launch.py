@@ -242,8 +242,8 @@ class Launch:
         while True:
             self._interrupted()
             self.group.first_exit(when="before the mission clock started")
-            self.heard = ask_heard(self.session, self._clock_service.namespaces(), self.robot)
-            found = gaps(namespaces, self.heard)
+            self.heard, spanning = ask_heard(self.session, self._clock_service.namespaces(), self.robot)
+            found = gaps(namespaces, self.heard, spanning)
             waited = time.monotonic() - started
             if not found:
                 if restarted:

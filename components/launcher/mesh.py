@@ -9,7 +9,11 @@ launcher asks each peer which peers of its robot it hears
 (``srv/heard/<name>``, components/runtime/presence.py) until every peer hears
 every other of its namespace, restarts the peer that most pairs miss once
 halfway through the wait (a fresh process gossips and links again), and
-then fails with the pairs that are still missing.  A peer that never
+then fails with the pairs that are still missing.  A peer whose work spans
+every robot (a fleet layer, a recorder of every namespace: it says so by
+answering whom it hears in the other namespaces too) must hear every peer of
+the launch, whatever its namespace: without the link a fleet's quotes from
+that robot's layers, or that robot's data in the recording, are lost.  A peer that never
 answers (a process of an older release) is not judged, but the others must
 hear it.
 
@@ -44,14 +48,19 @@ class Gap:
     unheard: tuple[str, ...]
 
 
-def gaps(namespaces: Mapping[str, str], heard: Mapping[str, Collection[str]]) -> list[Gap]:
+def gaps(
+    namespaces: Mapping[str, str], heard: Mapping[str, Collection[str]], spanning: Collection[str] = ()
+) -> list[Gap]:
     """For each peer that answered (``heard``: label -> the labels it hears), the peers of its
-    namespace (``namespaces``: label -> robot) it does not hear, in the launch's order."""
+    namespace (``namespaces``: label -> robot) it does not hear, in the launch's order; for a
+    peer of ``spanning`` (it watches every robot's tokens), the peers of every namespace."""
     found = []
     for label, robot in namespaces.items():
         if label not in heard:
             continue  # no answer: nothing known of what it hears
-        unheard = tuple(o for o, r in namespaces.items() if o != label and r == robot and o not in heard[label])
+        every = label in spanning
+        unheard = tuple(o for o, r in namespaces.items()
+                        if o != label and (every or r == robot) and o not in heard[label])  # fmt: skip
         if unheard:
             found.append(Gap(label, unheard))
     return found
@@ -82,10 +91,12 @@ def describe(found: list[Gap], after_s: float, profile: str) -> str:
     )
 
 
-def ask_heard(session: zenoh.Session, robots: Collection[str], own: str) -> dict[str, set[str]]:
+def ask_heard(session: zenoh.Session, robots: Collection[str], own: str) -> tuple[dict[str, set[str]], set[str]]:
     """Ask every peer of ``robots``' namespaces what it hears: label -> the labels it hears
-    (labels as the supervisor's: ``<name>`` in ``own``'s namespace, ``<robot>/<name>`` in another)."""
+    (labels as the supervisor's: ``<name>`` in ``own``'s namespace, ``<robot>/<name>`` in another),
+    and the labels of those that watch every robot's tokens (they said whom they hear in the others)."""
     heard: dict[str, set[str]] = {}
+    spanning: set[str] = set()
     for robot in robots:
         replies = session.get(
             Keys(robot).heard(),
@@ -101,5 +112,9 @@ def ask_heard(session: zenoh.Session, robots: Collection[str], own: str) -> dict
             except DecodeError:
                 continue  # not ours to judge: a peer that answers nonsense is heard or not by the others
             keys = Keys(robot)
-            heard[label_of(keys.alive(answer.peer), own)] = {label_of(keys.alive(n), own) for n in answer.heard}
-    return heard
+            label = label_of(keys.alive(answer.peer), own)
+            heard[label] = {label_of(keys.alive(n), own) for n in answer.heard}
+            if answer.others is not None:
+                spanning.add(label)
+                heard[label] |= {label_of(Keys(r).alive(n), own) for r, names in answer.others.items() for n in names}
+    return heard, spanning

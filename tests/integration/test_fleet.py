@@ -17,10 +17,11 @@ from opportune.components.launcher.launch import Launch
 from opportune.components.runtime.collect import Collector
 from opportune.components.verify.validator import validate
 from opportune.schemas import topics
-from opportune.schemas.codec import encode
+from opportune.schemas.codec import decode, encode
 from opportune.schemas.fleet import Assignment
 from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
+from opportune.schemas.records import Heard
 from opportune.schemas.requests import Accepted
 from opportune.schemas.state import RobotState
 from opportune.schemas.task import TaskRequest
@@ -176,3 +177,21 @@ def test_a_robot_that_does_not_answer_is_skipped(fleet):
     assert silent.cost is None and silent.detail.startswith("no quote") and silent.took_s >= 4.5
     assert all(q.cost is not None for q in a.quotes if q.robot != "r1")
     fleet.until("the task done", lambda: done(fleet, [reply.task_id]), timeout_s=60)
+
+
+def test_the_fleet_layer_says_whom_it_hears_in_every_robot_s_namespace(fleet: FleetRunning) -> None:
+    """The launch's mesh check holds the fleet layer to every robot's peers (launcher/mesh.py):
+    its presence watches every robot's tokens and says whom it hears in each; a robot's own
+    layer watches its own and says nothing of the others."""
+    launch = fleet.launch
+    assert launch.session is not None
+    every = {f"{r}/{p}" for r in ("r1", "r2") for p in ("scheduler", "subtask", "task", "user")}
+    assert launch.heard["user"] >= every, sorted(launch.heard["user"])  # the fleet peer, named user
+    replies = list(launch.session.get(Keys("fleet").heard("user"), timeout=5.0))
+    answer = decode(replies[0].ok.payload.to_bytes(), Heard) if replies and replies[0].ok else None
+    assert answer is not None and answer.others is not None, replies
+    for r in ("r1", "r2"):
+        assert set(answer.others.get(r, [])) >= {"scheduler", "subtask", "task", "user"}, answer.others
+    robot = list(launch.session.get(Keys("r1").heard("task"), timeout=5.0))
+    assert robot and robot[0].ok is not None
+    assert decode(robot[0].ok.payload.to_bytes(), Heard).others is None

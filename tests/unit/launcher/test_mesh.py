@@ -35,6 +35,19 @@ def test_only_a_namespace_s_own_peers_are_expected():
     assert gaps(fleet, heard) == [Gap("r1/scheduler", ("r1/task",))]
 
 
+def test_a_peer_whose_work_spans_every_robot_must_hear_every_peer_of_the_launch():
+    """The fleet layer asks each robot's layers, a recorder of every namespace records them: alone
+    in their namespace they were checked against nobody, and a fleet deaf to one robot lost its
+    quotes for good. Those that said whom they hear in the other namespaces are held to all."""
+    fleet = {"recorder": "f", "user": "f", "r1/task": "r1", "r1/user": "r1", "r2/task": "r2", "r2/user": "r2"}
+    robots = {"r1/task": {"r1/task", "r1/user"}, "r1/user": {"r1/task", "r1/user"},
+              "r2/task": {"r2/task", "r2/user"}, "r2/user": {"r2/task", "r2/user"}}  # fmt: skip
+    heard = {**robots, "user": {"user", "recorder", "r1/task", "r1/user", "r2/user"},
+             "recorder": {"user", "recorder", "r1/task", "r1/user", "r2/task", "r2/user"}}  # fmt: skip
+    assert gaps(fleet, heard, spanning={"user", "recorder"}) == [Gap("user", ("r2/task",))]
+    assert gaps(fleet, heard) == []  # a peer that did not say so is held to its own namespace only
+
+
 def test_the_restart_goes_to_the_peer_most_pairs_miss():
     found = [Gap("task", ("scheduler", "user")), Gap("scheduler", ("task",)), Gap("user", ("task",))]
     kinds = {"scheduler": "scheduler", "task": "task", "user": "user"}
