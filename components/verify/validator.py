@@ -108,11 +108,12 @@ def validate(
 
     # Subtasks that are over or under way end at a known time and are not scheduled.
     done_end: dict[str, int] = dict(completed or {})
-    origin_loc, origin_t = state.location, now_s
+    origin_loc, origin_t, free_t = state.location, now_s, now_s
     if state.running is not None:
         origin_loc = state.running.end_location
         origin_t = max(now_s, state.running.expected_end_s)
         done_end[state.running.subtask_id] = origin_t
+        free_t = origin_t + transition_s  # the next subtask starts a transition after it, as after any
     pool: dict[str, Subtask] = {}
     for given in subtasks:
         pool.setdefault(given.id, given)
@@ -139,8 +140,9 @@ def validate(
         ls = sub.start_location if sub else entry.start_location
         le = sub.end_location if sub else entry.end_location
         op = sub.operation_s if sub else 0
-        if s < origin_t:
-            bad("origin", sid, f"starts at {s} s, before the robot is free at {origin_t} s")
+        if s < free_t:
+            after = f" (the running subtask's end {origin_t} s + transition {transition_s} s)" if free_t != origin_t else ""
+            bad("origin", sid, f"starts at {s} s, before the robot is free at {free_t} s{after}")
         if prev_end is not None and s < prev_end + transition_s:
             bad(
                 "order",
@@ -199,7 +201,8 @@ def validate(
             (pool[x.subtask_id].priority if x.subtask_id in pool else x.priority) * (x.end_s - zero)
             for x in entries
         )
-        late = sum(_late_units(pool[x.subtask_id], x.end_s, now_s, time_unit_s) for x in entries if x.subtask_id in pool)
+        # on the reply's grid too: its due units are its latest ends rounded down from ``zero``
+        late = sum(_late_units(pool[x.subtask_id], x.end_s, zero, time_unit_s) for x in entries if x.subtask_id in pool)
         if total % time_unit_s != 0:
             bad("objective", "", f"sum p*(e - now) = {total} s is not a multiple of the unit {time_unit_s} s")
         elif total // time_unit_s + late != objective:
@@ -212,12 +215,12 @@ def validate(
     return out
 
 
-def _late_units(sub: Subtask, end_s: int, now_s: int, unit: int) -> int:
-    """The objective's lateness term of a soft window, in units."""
+def _late_units(sub: Subtask, end_s: int, zero_s: int, unit: int) -> int:
+    """The objective's lateness term of a soft window, in units of the grid whose unit 0 is ``zero_s``."""
     if not sub.late_cost_per_min:
         return 0
     per_unit = -(-sub.late_cost_per_min * unit // 60)
-    late = (end_s - now_s) // unit - (sub.latest_end_s - now_s) // unit
+    late = (end_s - zero_s) // unit - (sub.latest_end_s - zero_s) // unit
     return sub.priority * per_unit * late if late > 0 else 0
 
 

@@ -140,3 +140,20 @@ def test_a_hot_drinks_cool_down_stays_hard_under_a_soft_window(office):
     times = {e.subtask_id: e.end_s for e in reply.entries}
     assert times["c.deliver"] - times["c.make"] <= deliver.cooldown_s
     assert any(e.late_s > 0 for e in reply.entries), "8 minutes cannot hold a 5-minute make and the delivery"
+
+
+def test_a_soft_window_passed_while_a_subtask_runs_is_counted_on_the_reply_s_grid(office):
+    """While a subtask runs the reply's unit 0 is its end less whole units (here 70 s for a
+    solve at 100 s, the running subtask ending at 130 s), and the lateness is counted on that
+    grid. The validator counted it from the moment of solving instead: one unit short, and it
+    refused a right reply ("objective 5 != ... = 3 + lateness 1")."""
+    from opportune.schemas.state import RunningSubtask
+
+    state = RobotState(location="Home", running=RunningSubtask(
+        subtask_id="r.v", started_at_s=40, expected_end_s=130, end_location="Home"))  # fmt: skip
+    late = Subtask(id="b.v", task_id="b", type="Visit", owner="Alice", start_location="Home", end_location="Home",
+                   earliest_start_s=0, latest_end_s=170, priority=1, operation_s=120, late_cost_per_min=1)  # fmt: skip
+    reply = solve_valid([late], office, state, 100)
+    assert isinstance(reply, Optimal) and reply.now_s == 70, reply
+    (entry,) = reply.entries
+    assert entry.end_s == 250 and entry.late_s == 80  # 130 + 120, after its latest end 170

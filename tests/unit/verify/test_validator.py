@@ -216,14 +216,26 @@ def test_running_subtask_moves_the_origin(pool: Pool) -> None:
     assert check(pool, late, state=state) == []
 
 
+def test_after_a_running_subtask_the_next_starts_a_transition_later(pool: Pool) -> None:
+    """The scheduler's origin is the running subtask's end plus the transition (docs/model.md);
+    the validator checked the end alone, so a schedule that started at once passed."""
+    s = by_id(pool)
+    state = running_state(pool, "other.visit", 120, "Kitchen")
+    at_once = [entry(s[MAKE], 120, 480), entry(s[DELIVER], 540, 840)]
+    found = check(pool, at_once, state=state, transition_s=60)
+    assert codes(found) == {"origin"} and found[0].subtask_id == MAKE
+    assert "the running subtask's end 120 s + transition 60 s" in found[0].detail
+    later = [entry(s[MAKE], 180, 540), entry(s[DELIVER], 600, 900)]
+    assert check(pool, later, state=state, transition_s=60) == []
+
+
 def test_running_dependency_and_its_cooldown(pool: Pool) -> None:
     s = by_id(pool)
     state = running_state(pool, MAKE, 480, "CoffeeMaker")
     assert check(pool, [entry(s[DELIVER], 480, 780)], state=state) == []
     assert codes(check(pool, [entry(s[DELIVER], 600, 900)], state=state)) == {"cooldown"}
-    # a transition after the running subtask is owed to its dependent (this is
-    # the first entry, so only the dependency rule can report it)
-    assert codes(check(pool, [entry(s[DELIVER], 480, 780)], state=state, transition_s=60)) == {"dependency"}
+    # a transition after the running subtask is owed to its dependent, and to any next subtask
+    assert codes(check(pool, [entry(s[DELIVER], 480, 780)], state=state, transition_s=60)) == {"dependency", "origin"}
     # the running subtask is not scheduled again
     assert "duplicate" in codes(check(pool, optimal(pool), state=state))
 
