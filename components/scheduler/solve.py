@@ -342,7 +342,7 @@ def _mip_or_best(
     (``ended``: why that comes before the limit, the start of its detail)."""
     mip_pays = _mip_can_pay_off(p) or options.search_share == 0  # 0: the MIP alone, asked for
     if mip_pays and deadline - time.perf_counter() >= MIP_SETUP_S_PER_PAIR * p.n * p.n:
-        return _solve_mip(p, options, facts, best, t0, deadline)
+        return _solve_mip(p, options, facts, best, t0, deadline, floor)
     # Building the MIP and handing it to HiGHS alone would overrun the time
     # limit (the limit is the caller's promise, a reply within it), or the
     # pool is too large for it to improve on the rest: the best so far is the answer.
@@ -451,11 +451,13 @@ def _root_bound(p: Problem, facts: Facts) -> int:
 
 
 def _solve_mip(
-    p: Problem, options: SolveOptions, facts: Facts | None, best: _Best, t0: float, deadline: float
+    p: Problem, options: SolveOptions, facts: Facts | None, best: _Best, t0: float, deadline: float, floor: int = 0
 ) -> SolveReply:
+    """The MIP from the best order so far; ``floor``: a bound proven before it (the search's, its
+    route bound's), given to HiGHS as a cut and kept as the reply's bound when HiGHS ends lower."""
     grid = _grid(p)
     try:
-        cut = _root_bound(p, facts) if facts is not None else None
+        cut = max(_root_bound(p, facts), floor) if facts is not None else (floor or None)
         outcome = run_mip(
             p,
             options.model,
@@ -476,13 +478,19 @@ def _solve_mip(
     if outcome.status.startswith("error") and best.order is None:
         return grid.solver_error(outcome.status, [Error(code="solver_status", detail=outcome.status)], timing)
     best.offer(outcome.order, "mip")
+    # HiGHS's bound can end below the cut it was given (a pool it hardly searched): the cut holds
+    known = [b for b in (outcome.bound, float(cut) if cut else None) if b is not None]
+    bound = max(known) if known else None
     if best.order is None:
         detail = f"no schedule found in {options.time_limit_s} s"
-        return grid.no_schedule(detail, timing=timing, bound=outcome.bound)
+        return grid.no_schedule(detail, timing=timing, bound=bound)
     kind = GapReached if outcome.status == "optimal" else TimeLimitFeasible
-    reply = _reply(p, best.order, kind, outcome.bound, best.method, timing)
-    if isinstance(reply, Optimal):  # the MIP's bound settled it, whoever found the schedule
+    reply = _reply(p, best.order, kind, bound, best.method, timing)
+    if isinstance(reply, Optimal) and bound == outcome.bound:  # the MIP's bound settled it, whoever found the schedule
         return msgspec.structs.replace(reply, method="mip")
+    if outcome.status.startswith("error"):  # not the limit: the solver gave up; the searches' schedule stands
+        return msgspec.structs.replace(reply, detail=f"the MIP stopped after {outcome.solve_time_s:.1f} s ({outcome.status}): "
+                                                     "the best schedule the searches found")  # fmt: skip
     if best.method != "mip":
         reply = msgspec.structs.replace(reply, detail=f"the MIP found nothing better in {options.time_limit_s} s")
     return reply

@@ -6,6 +6,7 @@ Every schedule solved here goes through the independent validator (``solve_valid
 
 from __future__ import annotations
 
+import time
 from typing import TypeGuard
 
 import msgspec
@@ -530,3 +531,44 @@ def test_a_solve_whose_searches_end_before_the_limit_says_so(monkeypatch):
             "the MIP is skipped") in reply.detail
     assert reply.build_time_s + reply.solve_time_s < 4.0 - solve_module.EARLY_END_S
     assert validate(pool.subtasks, pool.map, pool.state, 0, reply.entries) == []
+
+
+def test_the_mip_keeps_a_bound_proven_before_it_when_its_own_would_end_lower():
+    """At 16 subtasks both the route bound (from 16) and the MIP (to 16) run: the search's floor,
+    raised by the route bound, was dropped when the MIP ran, and a reply out of time carried
+    HiGHS's own bound, lower. The floor is now HiGHS's cut and the reply's bound."""
+    from opportune.components.scheduler.preprocess import derive
+    from opportune.components.scheduler.problem import build_problem
+    from opportune.components.scheduler.route_bound import tuned
+
+    pool = PoolGenerator().pool(16, 0, "wide", feasible=True)
+    options = SolveOptions(time_limit_s=1.0)
+    p = build_problem(pool.subtasks, pool.map, pool.state, pool.now_s, options)
+    facts = derive(p)
+    routes = tuned(p, facts, None, 1e9)
+    assert routes is not None and routes.root is not None
+    floor = int(routes.root)
+    assert floor > solve_module._root_bound(p, facts)  # the travel between rooms raises it
+    start = solve_module._Best(p)
+    start.offer(heuristic.dispatch(p), "heuristic")
+    t0 = time.perf_counter()
+    reply = solve_module._solve_mip(p, options, facts, start, t0, t0 + 1.0, floor)
+    assert isinstance(reply, Scheduled | NoSolutionInTime), reply
+    assert reply.bound is not None and reply.bound >= floor - 1e-6, (floor, reply)
+    if isinstance(reply, Scheduled) and reply.entries:
+        assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, reply.entries) == []
+        assert reply.objective >= floor
+
+
+def test_a_mip_that_stops_with_an_error_is_said_as_such_beside_the_searches_schedule(monkeypatch):
+    """HiGHS ending with an unexpected status while a schedule is known: the reply kept the
+    schedule (right) and said "the MIP found nothing better in 10 s", as if the limit had come."""
+    pool = load_pool(POOLS / "coffee.toml")
+    failed = mip.MipOutcome(status="error: HiGHS ended with kSolveError", order=None, bound=None,
+                            build_time_s=0.01, solve_time_s=0.2)  # fmt: skip
+    monkeypatch.setattr(solve_module, "run_mip", lambda *args, **kwargs: failed)
+    monkeypatch.setattr(solve_module, "_mip_can_pay_off", lambda p: True)
+    options = SolveOptions(time_limit_s=2.0, search_share=0.0)  # the MIP alone, after the start's heuristics
+    reply = solve_valid(pool.subtasks, pool.map, pool.state, pool.now_s, options)
+    assert isinstance(reply, TimeLimitFeasible), reply
+    assert reply.detail.startswith("the MIP stopped after 0.2 s (error: HiGHS ended with kSolveError)"), reply.detail
