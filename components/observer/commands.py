@@ -51,6 +51,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _observe(args: argparse.Namespace) -> int:
     from opportune.components.exits import EXIT_UNREACHABLE
     from opportune.components.launcher.clients import Known, client_of, target_of
+    from opportune.components.runtime.session import known_by_certificate
     from opportune.components.runtime.signals import stop_on_signals
     from opportune.schemas import topics
     from opportune.schemas.pool import Snapshot
@@ -59,12 +60,13 @@ def _observe(args: argparse.Namespace) -> int:
 
     target = target_of(args)
     first, day = None, target.day
-    # Under a security profile (it reads --credentials) an identity the topic table does not let
-    # ask srv/tasks is refused by the peers' rules, which answer nothing: it waited the whole
-    # query timeout (10 s) for a snapshot and then said "nothing serves it: is the deployment
-    # running?". The observer role may not ask it (the same queryable adds and cancels tasks).
+    # Under the secure profile (the peers know us by our certificate) an identity the topic table
+    # does not let ask srv/tasks is refused by the peers' rules, which answer nothing: it waited
+    # the whole query timeout (10 s) for a snapshot and then said "nothing serves it: is the
+    # deployment running?". The observer role may not ask it (the same queryable adds and cancels).
     snapshot = not args.no_snapshot
-    if snapshot and target.credentials and args.identity not in topics.TASK_SERVICE.readers:
+    if (snapshot and target.profile and known_by_certificate(target.profile)
+            and args.identity not in topics.TASK_SERVICE.readers):  # fmt: skip
         log.info("no snapshot: under a security profile the %s identity may not ask the task layer (%s); "
                  "starting from what is published", args.identity, topics.TASK_SERVICE.pattern)  # fmt: skip
         snapshot = False

@@ -151,6 +151,14 @@ def denies_by_default(reference: str = "peer") -> bool:
     return bool(enabled) and json.loads(conf.get_json("access_control/default_permission") or '""') == "deny"
 
 
+def known_by_certificate(reference: str) -> bool:
+    """A client profile whose peers know it by its certificate's name (mutual TLS, ``secure-client``):
+    the secure profile's rules then hold that name to what the topic table lets its role do, and
+    deny the rest. (Under ``password-client`` every name but ``client`` may do anything.)"""
+    conf = _parse(PLACEHOLDER.sub("x", _text(reference)), config_path(reference))
+    return bool(json.loads(conf.get_json("transport/link/tls/enable_mtls") or "false"))
+
+
 def zenoh_reason(exc: BaseException) -> str:
     """What a Zenoh error says, for people: without the places in Zenoh's Rust source it carries,
     and only the operating system's reason when it gives one (a port taken, an address not this

@@ -39,3 +39,14 @@ def test_a_profile_that_names_shared_memory_keeps_its_own_setting(tmp_path):
     assert zenoh_config(str(own)).get_json("transport/shared_memory/enabled") == "true"
     override = zenoh_config("peer", overrides={"transport/shared_memory/enabled": True})
     assert override.get_json("transport/shared_memory/enabled") == "true"
+
+
+def test_only_the_secure_client_profile_is_known_to_the_peers_by_its_certificate():
+    """``opportune observe`` skips the snapshot its role may not ask for only where the peers hold
+    it to its role: under mutual TLS (``secure-client``). Under ``password-client`` any name but
+    ``client`` may ask anything, and it asked, and got its snapshot."""
+    from opportune.components.runtime.session import known_by_certificate
+
+    assert known_by_certificate("secure-client")
+    assert not known_by_certificate("password-client")
+    assert not known_by_certificate("client")
