@@ -63,7 +63,7 @@ class GetHeard(Wire, frozen=True, kw_only=True, tag="get_heard"):
 
 class Heard(Wire, frozen=True, kw_only=True, tag="heard"):
     """The peers of its own robot whose liveliness tokens a peer hears now, itself included; and,
-    from a peer whose work spans every robot (a fleet layer, a recorder of every namespace), the
+    from a peer that reads other robots' keys (a fleet layer, a recorder of other namespaces), the
     peers it hears in each other robot's namespace."""
 
     peer: Name  # who answers

@@ -9,9 +9,10 @@ launcher asks each peer which peers of its robot it hears
 (``srv/heard/<name>``, components/runtime/presence.py) until every peer hears
 every other of its namespace, restarts the peer that most pairs miss once
 halfway through the wait (a fresh process gossips and links again), and
-then fails with the pairs that are still missing.  A peer whose work spans
-every robot (a fleet layer, a recorder of every namespace: it says so by
-answering whom it hears in the other namespaces too) must hear every peer of
+then fails with the pairs that are still missing.  A peer that reads keys
+outside its own robot's namespace (a fleet layer, a recorder of other
+namespaces: it says so by answering whom it hears in the other namespaces
+too) must hear every peer of
 the launch, whatever its namespace: without the link a fleet's quotes from
 that robot's layers, or that robot's data in the recording, are lost.  A peer that never
 answers (a process of an older release) is not judged, but the others must
@@ -53,7 +54,7 @@ def gaps(
 ) -> list[Gap]:
     """For each peer that answered (``heard``: label -> the labels it hears), the peers of its
     namespace (``namespaces``: label -> robot) it does not hear, in the launch's order; for a
-    peer of ``spanning`` (it watches every robot's tokens), the peers of every namespace."""
+    peer of ``spanning`` (it reads other robots' keys), the peers of every namespace."""
     found = []
     for label, robot in namespaces.items():
         if label not in heard:
@@ -91,6 +92,15 @@ def describe(found: list[Gap], after_s: float, profile: str) -> str:
     )
 
 
+def _label(robot: str, name: str, own: str) -> str | None:
+    """The label of ``robot``'s peer ``name``, or None for names no key's chunk can be (a token of
+    someone else's on the network: a Heard's names may hold a ``:``, a key's chunk may not)."""
+    try:
+        return label_of(Keys(robot).alive(name), own)
+    except ValueError:
+        return None
+
+
 def ask_heard(session: zenoh.Session, robots: Collection[str], own: str) -> tuple[dict[str, set[str]], set[str]]:
     """Ask every peer of ``robots``' namespaces what it hears: label -> the labels it hears
     (labels as the supervisor's: ``<name>`` in ``own``'s namespace, ``<robot>/<name>`` in another),
@@ -111,10 +121,11 @@ def ask_heard(session: zenoh.Session, robots: Collection[str], own: str) -> tupl
                 answer = decode(reply.ok.payload.to_bytes(), Heard)
             except DecodeError:
                 continue  # not ours to judge: a peer that answers nonsense is heard or not by the others
-            keys = Keys(robot)
-            label = label_of(keys.alive(answer.peer), own)
-            heard[label] = {label_of(keys.alive(n), own) for n in answer.heard}
+            label = _label(robot, answer.peer, own)
+            if label is None:
+                continue
+            pairs = [(robot, n) for n in answer.heard] + [(r, n) for r, ns in (answer.others or {}).items() for n in ns]
+            heard[label] = {found for r, n in pairs if (found := _label(r, n, own)) is not None}
             if answer.others is not None:
                 spanning.add(label)
-                heard[label] |= {label_of(Keys(r).alive(n), own) for r, names in answer.others.items() for n in names}
     return heard, spanning

@@ -318,7 +318,7 @@ class Link:
         self.entities.append(
             self.rt.session.liveliness().declare_subscriber(self.key(role), self.rt.enqueue(on_token), history=True)
         )
-        self.rt.watched_tokens.append(self.key(role))
+        self.rt.reads.append(self.key(role))
 
     # -- asking -----------------------------------------------------------------
     def asker(self, role: RoleOf) -> Asker[Any]:

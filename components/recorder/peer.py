@@ -124,7 +124,7 @@ class RecorderPeer:
         self.entities += [
             s.liveliness().declare_subscriber(k, self.writer.on_liveliness, history=True) for k in alive
         ]
-        rt.watched_tokens += alive
+        rt.reads += keys + alive
         self.clock_written = False
         self.wall0 = time.monotonic()
         log.info("recording %s to %s", ", ".join(keys + alive), self.path)

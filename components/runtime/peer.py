@@ -81,9 +81,10 @@ class Runtime:
         self.wire_log: WireLog | None = None  # its log lines on data/log, published by the loop
         self.log_outlet: Outlet | None = None
         self.presence: Presence | None = None  # the peers it hears, answered on srv/heard/<name>
-        # the liveliness keys it watches (Link.watch, a recorder's): one outside its own robot's
-        # namespace makes its presence say whom it hears in every robot's (presence.py)
-        self.watched_tokens: list[str] = []
+        # key expressions it reads that may lie outside its own robot's namespace (Link.watch's
+        # tokens, a recorder's keys and tokens): one that does makes it a peer whose work spans
+        # the robots, whose presence says whom it hears in every robot's namespace (presence.py)
+        self.reads: list[str] = []
         self.errors = 0  # items whose handling raised
         self.rejected = 0  # inputs refused as malformed or invalid (logged; a query is also answered)
 
@@ -193,7 +194,7 @@ def serve(
             except ListenError as exc:  # the dashboard's --http port taken: as a Zenoh port (below)
                 log.error("cannot start: %s", exc)
                 return 1
-            spans = any(not key.startswith(f"{rt.keys.base}/") for key in rt.watched_tokens)
+            spans = any(not key.startswith(f"{rt.keys.base}/") for key in rt.reads)
             rt.presence = Presence(session, rt.keys, config.name, every_robot=spans)
             token = session.liveliness().declare_token(rt.keys.alive(config.name))  # last: readiness
             log.info("ready as %s", rt.keys.alive(config.name))

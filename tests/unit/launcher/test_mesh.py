@@ -67,3 +67,13 @@ def test_the_error_names_every_pair_the_profile_and_why():
     assert "after 10 s" in text and "'password'" in text
     assert "peer task does not hear scheduler" in text and "peer scheduler does not hear task" in text
     assert "relay nothing" in text
+
+
+def test_a_heard_name_no_key_can_hold_is_left_out_not_a_crash():
+    """A spanning peer answers the names of every token it holds, a foreign one's too; a ``Name``
+    may hold a ``:``, a key's chunk may not, and the launch died on it (``Keys('a:b')``)."""
+    from opportune.components.launcher.mesh import _label
+
+    assert _label("r1", "task", "fleet") == "r1/task"
+    assert _label("fleet", "user", "fleet") == "user"
+    assert _label("a:b", "task", "fleet") is None and _label("r1", "x:y", "fleet") is None
