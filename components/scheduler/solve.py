@@ -486,11 +486,13 @@ def _solve_mip(
         return grid.no_schedule(detail, timing=timing, bound=bound)
     kind = GapReached if outcome.status == "optimal" else TimeLimitFeasible
     reply = _reply(p, best.order, kind, bound, best.method, timing)
-    if isinstance(reply, Optimal) and bound == outcome.bound:  # the MIP's bound settled it, whoever found the schedule
-        return msgspec.structs.replace(reply, method="mip")
-    if outcome.status.startswith("error"):  # not the limit: the solver gave up; the searches' schedule stands
-        return msgspec.structs.replace(reply, detail=f"the MIP stopped after {outcome.solve_time_s:.1f} s ({outcome.status}): "
-                                                     "the best schedule the searches found")  # fmt: skip
+    if isinstance(reply, Optimal):  # a bound settled it, whoever found the schedule: the MIP's, or the cut
+        return msgspec.structs.replace(reply, method="mip") if bound == outcome.bound else reply
+    if outcome.status.startswith("error"):  # not the limit: the solver gave up; the best schedule stands
+        found = "its own" if best.method == "mip" else f"the best found before it ({best.method})"
+        return msgspec.structs.replace(
+            reply, detail=f"the MIP stopped after {outcome.solve_time_s:.1f} s ({outcome.status}): {found}"
+        )
     if best.method != "mip":
         reply = msgspec.structs.replace(reply, detail=f"the MIP found nothing better in {options.time_limit_s} s")
     return reply

@@ -8,7 +8,8 @@ discretization or timing shows up as a violation instead of being repeated.
 
 The rules (one robot, one chain, in list order, from the robot's origin):
 
-- ``s_j >= w_min_j``, ``s_j >= origin time``, ``e_j <= w_max_j``
+- ``s_j >= w_min_j``, ``s_j >= origin time`` (now; a running subtask's expected end plus the
+  transition), ``e_j <= w_max_j``
 - ``s_j <= w_max_j - o_j - d(ls_j, le_j)``, ``e_j >= w_min_j + o_j + d(ls_j, le_j)``
 - ``s_j >= e_prev + transition`` (not for the first, which follows the origin)
 - ``e_j >= s_j + o_j + d(le_prev, ls_j) + d(ls_j, le_j)``: travel is inside j

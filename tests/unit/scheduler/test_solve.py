@@ -533,10 +533,11 @@ def test_a_solve_whose_searches_end_before_the_limit_says_so(monkeypatch):
     assert validate(pool.subtasks, pool.map, pool.state, 0, reply.entries) == []
 
 
-def test_the_mip_keeps_a_bound_proven_before_it_when_its_own_would_end_lower():
+def test_the_mip_keeps_a_bound_proven_before_it_when_its_own_would_end_lower(monkeypatch):
     """At 16 subtasks both the route bound (from 16) and the MIP (to 16) run: the search's floor,
     raised by the route bound, was dropped when the MIP ran, and a reply out of time carried
-    HiGHS's own bound, lower. The floor is now HiGHS's cut and the reply's bound."""
+    HiGHS's own bound, lower (6 849 against 7 311 here, 1 s). The floor is now HiGHS's cut and
+    the reply's bound; HiGHS stands in here, ending at once with a bound below it."""
     from opportune.components.scheduler.preprocess import derive
     from opportune.components.scheduler.problem import build_problem
     from opportune.components.scheduler.route_bound import tuned
@@ -549,15 +550,21 @@ def test_the_mip_keeps_a_bound_proven_before_it_when_its_own_would_end_lower():
     assert routes is not None and routes.root is not None
     floor = int(routes.root)
     assert floor > solve_module._root_bound(p, facts)  # the travel between rooms raises it
+    cuts: list[int | None] = []
+
+    def highs(*args: object, lower_bound: int | None = None, **kwargs: object) -> mip.MipOutcome:
+        cuts.append(lower_bound)
+        return mip.MipOutcome(status="time_limit", order=None, bound=floor - 500.0, build_time_s=0.0, solve_time_s=0.5)
+
+    monkeypatch.setattr(solve_module, "run_mip", highs)
     start = solve_module._Best(p)
     start.offer(heuristic.dispatch(p), "heuristic")
     t0 = time.perf_counter()
     reply = solve_module._solve_mip(p, options, facts, start, t0, t0 + 1.0, floor)
-    assert isinstance(reply, Scheduled | NoSolutionInTime), reply
-    assert reply.bound is not None and reply.bound >= floor - 1e-6, (floor, reply)
-    if isinstance(reply, Scheduled) and reply.entries:
-        assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, reply.entries) == []
-        assert reply.objective >= floor
+    assert cuts == [floor]  # HiGHS is given it
+    assert isinstance(reply, TimeLimitFeasible) and reply.bound == floor, reply
+    assert validate(pool.subtasks, pool.map, pool.state, pool.now_s, reply.entries) == []
+    assert reply.objective >= floor
 
 
 def test_a_mip_that_stops_with_an_error_is_said_as_such_beside_the_searches_schedule(monkeypatch):
@@ -571,4 +578,5 @@ def test_a_mip_that_stops_with_an_error_is_said_as_such_beside_the_searches_sche
     options = SolveOptions(time_limit_s=2.0, search_share=0.0)  # the MIP alone, after the start's heuristics
     reply = solve_valid(pool.subtasks, pool.map, pool.state, pool.now_s, options)
     assert isinstance(reply, TimeLimitFeasible), reply
-    assert reply.detail.startswith("the MIP stopped after 0.2 s (error: HiGHS ended with kSolveError)"), reply.detail
+    said = "the MIP stopped after 0.2 s (error: HiGHS ended with kSolveError): the best found before it"
+    assert reply.detail.startswith(said), reply.detail
