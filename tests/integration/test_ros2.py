@@ -134,11 +134,20 @@ def test_a_goal_nav2_aborts_fails_the_subtask_with_nav2s_outcome_and_the_repair_
     cancelled = robot.ended(kitchen)
     assert cancelled.state == "cancelled"
     assert "Nav2 aborted the goal to Kitchen" in cancelled.reason and "ABORTED" in cancelled.reason, cancelled
-    # the failure went up as the subtask's, and the task layer repaired around it
-    finished = [s.finished for s in robot.heard.messages(topics.STATE) if s.finished is not None]
-    assert any(f.outcome == "failed" and "Nav2 aborted" in f.detail for f in finished)
-    decisions: list[Decision] = robot.heard.messages(topics.DECISIONS)
-    assert any(d.task_id == kitchen and d.action == "cancel" and "Nav2 aborted" in d.reason for d in decisions)
+    # the failure went up as the subtask's, and the task layer repaired around it; waited for, not
+    # read at once: the state comes from the subtask layer and the status from the user layer, on
+    # links of their own, so the status can reach this test first (it did, once, in a loaded CI run)
+    def failed() -> bool:
+        finished = [s.finished for s in robot.heard.messages(topics.STATE) if s.finished is not None]
+        return any(f.outcome == "failed" and "Nav2 aborted" in f.detail for f in finished)
+
+    until("the subtask's failure, with Nav2's outcome, in the robot's state", failed, 10.0)
+
+    def decided() -> bool:
+        decisions: list[Decision] = robot.heard.messages(topics.DECISIONS)
+        return any(d.task_id == kitchen and d.action == "cancel" and "Nav2 aborted" in d.reason for d in decisions)
+
+    until("the task layer's decision to cancel the task, with Nav2's outcome", decided, 10.0)
     assert robot.ended(office).state == "done"  # the rest of the plan goes on
     aborted = [h for h in robot.heard_of(Ros2GoalStatus) if h.status == "ABORTED" and h.send is not None]
     assert aborted, "Nav2's ABORTED was heard, on the recording's channel"
