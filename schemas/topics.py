@@ -43,9 +43,9 @@ from .fleet import Assignment
 from .logs import LogLine
 from .navigation import NavCommand, Pose
 from .operations import OperationCommand, OperationResult
-from .pool import TaskPool
+from .pool import Snapshot, TaskPool
 from .records import GetHeard, GetSchema, Heard, Liveliness, Refused, TopicSchema
-from .requests import TaskLayerReply, TaskLayerRequest, UserReply, UserRequest
+from .requests import GetSnapshot, TaskLayerReply, TaskLayerRequest, UserReply, UserRequest
 from .ros2 import Ros2Heard, Ros2Pose, Ros2Sent
 from .schedule import Schedule
 from .solve import SolveReply, SolveRequest
@@ -218,9 +218,13 @@ USER_SERVICE: Topic[UserRequest, UserReply] = Topic("user_service", "srv/user", 
                      "the requests it rejected, whole (no pool holds them)",
                      "opportune.UserReply", UserReply)  # fmt: skip
 TASK_SERVICE: Topic[TaskLayerRequest, TaskLayerReply] = Topic("task_service", "srv/tasks", "queryable", "opportune.TaskLayerRequest", TaskLayerRequest,
-                     "service", ("task", "fleet"), ("user", "fleet", "launcher", "dashboard"),
+                     "service", ("task", "fleet"), ("user", "fleet", "launcher"),
                      "add, cancel, snapshot, quote: the task layer's pool (a snapshot for clients, a quote "
                      "for a fleet's price)", "opportune.TaskLayerReply", TaskLayerReply)  # fmt: skip
+POOL_SERVICE: Topic[GetSnapshot, Snapshot] = Topic("pool_service", "srv/pool", "queryable", "opportune.GetSnapshot", GetSnapshot,
+                     "service", ("task", "fleet"), ("launcher", "observer", "dashboard"),
+                     "the pool, its schedule and the robot, read-only: a snapshot for those who may see the pool "
+                     "but not change it (srv/tasks also adds and cancels)", "opportune.Snapshot", Snapshot)  # fmt: skip
 SOLVE_SERVICE: Topic[SolveRequest, SolveReply] = Topic("solve_service", "srv/solve", "queryable", "opportune.SolveRequest", SolveRequest,
                       "service", ("scheduler",), ("task", "fleet"), "solve a pool: the schedule and its "
                       "solution type", "opportune.SolveReply", SolveReply)  # fmt: skip
@@ -244,7 +248,7 @@ ALIVE: Topic[Liveliness, None] = Topic("alive", "alive/*", "liveliness", "opport
 TOPICS: tuple[Topic[Any, Any], ...] = (
     STATUS, POOL, SCHEDULE, STATE, EVENTS, DECISIONS, ASSIGNMENTS, LOG, COMMAND, WORLD, NAV_GOAL, NAV_POSE,
     OP_GOAL, OP_RESULT, ROS2_SENT, ROS2_HEARD, ROS2_POSE, SOLVE_REQUEST, SOLVE_REPLY, USER_REQUEST, USER_REPLY, REFUSED,
-    USER_SERVICE, TASK_SERVICE, SOLVE_SERVICE, CLOCK_SERVICE, SCHEMA_SERVICE, HEARD_SERVICE, ALIVE,
+    USER_SERVICE, TASK_SERVICE, POOL_SERVICE, SOLVE_SERVICE, CLOCK_SERVICE, SCHEMA_SERVICE, HEARD_SERVICE, ALIVE,
 )  # fmt: skip
 
 

@@ -51,8 +51,6 @@ from opportune.schemas.requests import (
     History,
     Rejected,
     Submit,
-    TaskLayerReply,
-    TaskLayerRequest,
 )
 from opportune.schemas.task import TaskRequest
 from opportune.schemas.version import EARLIER
@@ -82,14 +80,16 @@ ROBOT_ROLES: dict[str, topics.Topic] = {
 
 ALIVE = watches()  # alive: every peer's token
 USER = asks(topics.USER_SERVICE)  # user: submit, cancel, history
-TASKS = asks(topics.TASK_SERVICE)  # tasks: a snapshot of the robot (or of the fleet)
+# snapshot: the robot's (or the fleet's) pool on srv/pool, which only reads: the dashboard may
+# not ask srv/tasks, whose add and cancel would bypass the user layer (docs/security.md)
+SNAPSHOT = asks(topics.POOL_SERVICE)
 
 
 @functools.cache
-def robot_tasks(robot: str) -> Use[TaskLayerRequest, TaskLayerReply]:
-    """A fleet robot's ``srv/tasks`` (role ``<robot>.tasks``): a use of its own, the same for the
+def robot_snapshot(robot: str) -> Use[GetSnapshot, Snapshot]:
+    """A fleet robot's ``srv/pool`` (role ``<robot>.snapshot``): a use of its own, the same for the
     config that declares it and the layer that asks it (the link finds a role by its use)."""
-    return asks(topics.TASK_SERVICE)
+    return asks(topics.POOL_SERVICE)
 
 
 class DashboardConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
@@ -99,9 +99,9 @@ class DashboardConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
         "assignments": subscribes(topics.ASSIGNMENTS),
         "alive": ALIVE,
         "user": USER,
-        "tasks": TASKS,
+        "snapshot": SNAPSHOT,
     }
-    robots: list[Name] = []  # a fleet's robots (their srv/tasks are asked for snapshots); [] one robot
+    robots: list[Name] = []  # a fleet's robots (their srv/pool is asked for snapshots); [] one robot
     map: str = "office"
     catalog: str = "default"
     http_host: str = "127.0.0.1"  # loopback unless told otherwise (docs/dashboard.md)
@@ -115,11 +115,11 @@ class DashboardConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     announce: bool = True
 
     def roles(self) -> dict[str, tuple[Use, str]]:
-        """Its own roles, and for a fleet each robot's ``srv/tasks`` (``<robot>.tasks``): their snapshots."""
+        """Its own roles, and for a fleet each robot's ``srv/pool`` (``<robot>.snapshot``): their snapshots."""
         own = super().roles()
         for robot in self.robots:
-            use = robot_tasks(robot)
-            own[f"{robot}.tasks"] = (use, use.default(Keys(robot)))
+            use = robot_snapshot(robot)
+            own[f"{robot}.snapshot"] = (use, use.default(Keys(robot)))
         return own
 
 
@@ -158,8 +158,8 @@ class Dashboard(Layer):
         self._form: Form = form_of(find_catalog(config.catalog), building)
         self.board = Board(config.robot, list(config.robots), Clock(epoch=0.0, speed=config.speed, day_start_s=0.0), self._layout)
         # whose snapshot to ask on which role: the namespace people address, and a fleet's robots
-        self.snapshot_roles: dict[str, Use[TaskLayerRequest, TaskLayerReply]] = {
-            config.robot: TASKS, **{r: robot_tasks(r) for r in config.robots}}
+        self.snapshot_roles: dict[str, Use[GetSnapshot, Snapshot]] = {
+            config.robot: SNAPSHOT, **{r: robot_snapshot(r) for r in config.robots}}
         asked: list[Use[Any, Any]] = [USER, *self.snapshot_roles.values()]
         for role in asked:
             link.asker(role)  # declared now, on this thread: the web threads then only ask

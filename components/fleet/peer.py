@@ -105,6 +105,7 @@ log = logging.getLogger("opportune.fleet")
 # its own roles, typed by their topics: mypy checks each handler and what it sends against them
 SERVICE = answers(topics.USER_SERVICE)  # above: submit, cancel, history, for the whole fleet
 SNAPSHOT = answers(topics.TASK_SERVICE)  # snapshot: the fleet's pool
+POOL_SNAPSHOT = answers(topics.POOL_SERVICE)  # pool: the same, for those who may only read
 STATUS = publishes(topics.STATUS)  # up: each fleet task's status
 ASSIGNMENTS = publishes(topics.ASSIGNMENTS)  # assignments: each placement, with its quotes
 REFUSED = publishes(topics.REFUSED)  # refused: what did not decode (Link.refused publishes it)
@@ -170,6 +171,7 @@ class FleetConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     ROLES = {
         "above": SERVICE,
         "snapshot": SNAPSHOT,
+        "pool": POOL_SNAPSHOT,
         "up": STATUS,
         "assignments": ASSIGNMENTS,
         "refused": REFUSED,
@@ -240,6 +242,7 @@ class FleetPeer(Layer):
         self.worker.start()
         link.answer(SERVICE, self._request, refuse=lambda e: Rejected(errors=[e]))
         link.answer(SNAPSHOT, self._snapshot, refuse=lambda e: Rejected(errors=[e]))
+        link.answer(POOL_SNAPSHOT, lambda request, query: self.core.snapshot(self.rt.config.robot, self.rt.now_s()))
         for robot, roles in self.robot_roles.items():
             link.receive(roles.status, functools.partial(self._robot_status, robot))
             link.watch(roles.alive, functools.partial(self._alive, robot))

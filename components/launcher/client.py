@@ -100,22 +100,26 @@ class Client:
         assert self.session is not None, "use the client in a with block"
         return wait_alive(self.session, self.keys.alive(peer), self.timeout_s)
 
-    def _ask(self, topic: topics.Topic, request: Any, timeout_s: float | None = None) -> Any:
+    def _asker(self, topic: topics.Topic) -> Asker[Any]:
         assert self.session is not None, "use the client in a with block"
         asker = self._askers.get(topic.name)
         if asker is None:
             asker = self._askers[topic.name] = Asker(self.session, self.keys.of(topic), topic)
-        answer = asker.ask(request, self.timeout_s if timeout_s is None else timeout_s)
-        if isinstance(answer, Error):
-            if answer.code in UNREACHED:
-                answer = Error(
-                    code=answer.code,
-                    detail=f"{answer.detail}: is the deployment running (robot {self.keys.robot!r}, "
-                    f"--connect {' '.join(self.connect)})?",
-                    where=answer.where,
-                )
-            return Rejected(errors=[answer])
-        return answer
+        return asker
+
+    def _ask(self, topic: topics.Topic, request: Any, timeout_s: float | None = None) -> Any:
+        answer = self._asker(topic).ask(request, self.timeout_s if timeout_s is None else timeout_s)
+        return self._refused(answer) if isinstance(answer, Error) else answer
+
+    def _refused(self, error: Error) -> Rejected:
+        if error.code in UNREACHED:
+            error = Error(
+                code=error.code,
+                detail=f"{error.detail}: is the deployment running (robot {self.keys.robot!r}, "
+                f"--connect {' '.join(self.connect)})?",
+                where=error.where,
+            )
+        return Rejected(errors=[error])
 
     @property
     def client_name(self) -> str | None:
@@ -167,11 +171,33 @@ class Client:
                                       where=self.keys.of(topics.USER_SERVICE))])  # fmt: skip
 
     def snapshot(self) -> Snapshot | Rejected:
-        reply = self._ask(topics.TASK_SERVICE, GetSnapshot())
+        """The pool, its schedule and the robot, from ``srv/pool`` (read-only: under the secure
+        profile the ``observer`` and ``dashboard`` identities may ask it, not ``srv/tasks``); from
+        ``srv/tasks`` where ``srv/tasks`` is served and ``srv/pool`` not (a deployment of 0.2.0 or
+        earlier; a task layer of this release declares both at once)."""
+        pool, tasks = self._asker(topics.POOL_SERVICE), self._asker(topics.TASK_SERVICE)
+        started = time.monotonic()
+        deadline = started + self.timeout_s
+        while not (pool.available() or tasks.available()):
+            if time.monotonic() >= deadline:  # (or the peers' rules let us see neither)
+                waited = f"nothing serves it within {time.monotonic() - started:.1f} s"
+                return self._refused(pool.error("unavailable", waited))
+            time.sleep(0.02)  # what the session knows of the queryables comes just after it opens
+        grace = time.monotonic() + SERVED_TOGETHER_S
+        while not pool.available() and tasks.available() and time.monotonic() < grace:
+            time.sleep(0.02)
+        older = tasks.available() and not pool.available()
+        topic: topics.Topic[Any, Any] = topics.TASK_SERVICE if older else topics.POOL_SERVICE
+        reply = self._ask(topic, GetSnapshot(), max(0.1, deadline - time.monotonic()))
         if isinstance(reply, Snapshot | Rejected):
             return reply
         return Rejected(errors=[Error(code="bad_reply", detail=f"unexpected {type(reply).__name__}",
-                                      where=self.keys.of(topics.TASK_SERVICE))])  # fmt: skip
+                                      where=self.keys.of(topic))])  # fmt: skip
+
+
+# how long after a deployment's srv/tasks is seen its srv/pool may still be on its way (both are
+# declared by the same peer at its start): past it, the peer is of a release without srv/pool
+SERVED_TOGETHER_S = 0.5
 
 
 def connect_within(timeout_s: float) -> dict[str, Any]:

@@ -61,14 +61,14 @@ def _observe(args: argparse.Namespace) -> int:
     target = target_of(args)
     first, day = None, target.day
     # Under the secure profile (the peers know us by our certificate) an identity the topic table
-    # does not let ask srv/tasks is refused by the peers' rules, which answer nothing: it waited
-    # the whole query timeout (10 s) for a snapshot and then said "nothing serves it: is the
-    # deployment running?". The observer role may not ask it (the same queryable adds and cancels).
+    # does not let ask srv/pool (the observer may; a plain client may not) is refused by the
+    # peers' rules, which answer nothing: it would wait the whole query timeout (10 s) for a
+    # snapshot and then say "nothing serves it: is the deployment running?".
     snapshot = not args.no_snapshot
     if (snapshot and target.profile and known_by_certificate(target.profile)
-            and args.identity not in topics.TASK_SERVICE.readers):  # fmt: skip
-        log.info("no snapshot: under a security profile the %s identity may not ask the task layer (%s); "
-                 "starting from what is published", args.identity, topics.TASK_SERVICE.pattern)  # fmt: skip
+            and args.identity not in topics.POOL_SERVICE.readers):  # fmt: skip
+        log.info("no snapshot: under a security profile the %s identity may not ask for the pool (%s); "
+                 "starting from what is published", args.identity, topics.POOL_SERVICE.pattern)  # fmt: skip
         snapshot = False
     if snapshot or day is None:
         with client_of(target, args) as client:

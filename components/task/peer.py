@@ -80,6 +80,7 @@ M = TypeVar("M")  # what an Upward carries
 
 # its roles, typed by their topics: mypy checks each handler and what it sends against them
 SERVICE = answers(topics.TASK_SERVICE)  # above: add, cancel, snapshot, quote
+POOL_SNAPSHOT = answers(topics.POOL_SERVICE)  # pool: the snapshot alone, for those who may only read
 COMMANDS = publishes(topics.COMMAND)  # below: start or interrupt a subtask
 STATE = subscribes(topics.STATE)  # below_state: the robot's state
 ROBOT = watches("subtask")  # below_alive: the subtask layer's token
@@ -122,6 +123,7 @@ class TaskConfig(LayerConfig, kw_only=True, forbid_unknown_fields=True):
     policy: Literal["slides", "weighed", "lookahead"] = "weighed"
     ROLES = {
         "above": SERVICE,
+        "pool": POOL_SNAPSHOT,
         "below": COMMANDS,
         "below_state": STATE,
         "below_alive": ROBOT,
@@ -157,6 +159,7 @@ class TaskPeer(Layer):
         self.storage: Storage | None = None  # the journal, once the mission clock is known
         # requests answered at the next flush, after the save: (query, request, reply)
         self.answers: list[tuple[zenoh.Query, TaskLayerRequest, TaskLayerReply]] = []
+        self.pool_asked: list[zenoh.Query] = []  # srv/pool: answered at the flush, from what is saved
         period = config.republish_s or float("inf")
         self.pool_up = link.upward(POOL, period)
         self.schedule_up = link.upward(SCHEDULE, period)
@@ -167,6 +170,7 @@ class TaskPeer(Layer):
         # srv/solve is not.
         self.scheduler_heard = False
         link.answer(SERVICE, self.on_request)
+        link.answer(POOL_SNAPSHOT, self.on_pool)
         link.receive(STATE, self.on_state)
         link.watch(ROBOT, self.on_robot)
         link.watch(SCHEDULER, self.on_scheduler)
@@ -217,6 +221,16 @@ class TaskPeer(Layer):
         if len(self.answers) < self.config.batch and self.link.pending():
             return  # more are queued: answer them together, after one save
         self._flush(now)
+
+    def on_pool(self, request: GetSnapshot, query: zenoh.Query) -> None:
+        """srv/pool: a snapshot, as srv/tasks gives one, for those who may not change the pool."""
+        self.pool_asked.append(query)
+        self._flush(self.rt.now_s())
+
+    def _answer_pool(self, now: int) -> None:
+        asked, self.pool_asked = self.pool_asked, []
+        for query in asked:
+            self.link.reply(POOL_SNAPSHOT, query, self.core.snapshot(now))
 
     def on_state(self, state: RobotState, sample: zenoh.Sample) -> None:
         now = self.rt.now_s()
@@ -291,6 +305,7 @@ class TaskPeer(Layer):
         answers, self.answers = self.answers, []
         for query, _, reply in answers:
             self.link.reply(SERVICE, query, reply)
+        self._answer_pool(now)
 
     def _roll_back(self, failed: str, now: int) -> None:
         """A save failed: nothing of it is said, and nothing of it lingers to be
@@ -311,6 +326,7 @@ class TaskPeer(Layer):
                 case _:
                     reply, changes = refused, changes + 1
             self.link.reply(SERVICE, query, reply)
+        self._answer_pool(now)
         self.storage.refused(changes)
 
     # -- the solve client -----------------------------------------------------------

@@ -35,14 +35,18 @@ from typing import Any
 import pytest
 import zenoh
 
+from opportune.components.domain.building import find_map
+from opportune.components.domain.catalog import find_catalog
 from opportune.components.launcher.client import Client
 from opportune.components.runtime.session import open_session
 from opportune.components.security.certs import make_credentials
+from opportune.components.user.core import checked_task
 from opportune.schemas import topics
+from opportune.schemas.codec import decode, encode
 from opportune.schemas.keys import Keys
 from opportune.schemas.pool import Snapshot
-from opportune.schemas.requests import Accepted
-from opportune.schemas.task import TaskRequest
+from opportune.schemas.requests import Accepted, AddTask, GetSnapshot
+from opportune.schemas.task import Task, TaskRequest
 from tests.conftest import ROOT, until
 from tests.integration.programs import OPPORTUNE, Program
 
@@ -390,19 +394,38 @@ def test_a_second_dashboard_on_the_first_ones_port_says_so_and_exits_1(office: U
     assert office.board.api("GET", "/api/tasks")[0] == 200  # the first one goes on
 
 
-def test_under_the_secure_profile_observe_does_not_wait_for_a_snapshot_it_may_not_ask(
-    secure: tuple[Up, Path],
-) -> None:
-    """The observer's identity may not ask srv/tasks (the queryable that also adds and cancels):
-    the peers' rules answered its snapshot with silence, and it waited 10 s to say "nothing
-    serves it: is the deployment running?". It no longer asks; an identity that may, asks."""
+def test_under_the_secure_profile_observe_reads_the_pool_and_may_not_change_it(secure: tuple[Up, Path]) -> None:
+    """The observer's identity may not ask srv/tasks (it also adds and cancels): the peers' rules
+    answered its snapshot with silence, and it waited 10 s to say "nothing serves it: is the
+    deployment running?". It asks srv/pool, which only reads, and gets the pool at once; an
+    identity that may not ask that either (a plain client) does not wait for it."""
     up, credentials = secure
     base = [*OPPORTUNE, "observe", "--robot", up.robot, "--connect", up.endpoint, "--credentials", str(credentials),
             "--zenoh", "secure-client", "--once", "--wait", "2", "-v"]  # fmt: skip
     watched = subprocess.run(base, capture_output=True, text=True, timeout=60)
     assert watched.returncode == 0, watched.stdout + watched.stderr
-    assert "the observer identity may not ask the task layer (srv/tasks)" in watched.stderr, watched.stderr
-    assert "nothing serves it" not in watched.stderr and "robot " + up.robot in watched.stdout, watched.stderr
-    asked = subprocess.run([*base, "--identity", "dashboard"], capture_output=True, text=True, timeout=60)
-    assert asked.returncode == 0 and "may not ask" not in asked.stderr, asked.stderr
-    assert "pool: none heard yet" not in asked.stdout, asked.stdout  # the snapshot's pool
+    assert "nothing serves it" not in watched.stderr and "no snapshot" not in watched.stderr, watched.stderr
+    assert "pool: none heard yet" not in watched.stdout, watched.stdout  # the snapshot's pool
+    plain = subprocess.run([*base, "--identity", "client"], capture_output=True, text=True, timeout=60)
+    assert "the client identity may not ask for the pool (srv/pool)" in plain.stderr, plain.stderr
+    assert "nothing serves it" not in plain.stderr, plain.stderr
+
+
+def test_under_the_secure_profile_the_dashboard_identity_cannot_add_a_task_past_the_user_layer(
+    secure: tuple[Up, Path],
+) -> None:
+    """The dashboard asked srv/tasks for its snapshots, so its certificate could also add a task
+    there, past the user layer's checks and quotas. It asks srv/pool now, and srv/tasks is not
+    its: an add from it gets no answer, and the pool holds no such task."""
+    up, credentials = secure
+    made = checked_task(find_catalog("default"), find_map("office"),
+                        TaskRequest(type="GoTo", owner="Mallory", latest_end_s=3600, params={"room": "Lab"}), "t99-GoTo", 0)  # fmt: skip
+    assert isinstance(made, Task), made
+    keys = Keys(up.robot)
+    with open_session("secure-client", connect=[up.endpoint], credentials=str(credentials), identity="dashboard") as session:
+        sneaked = list(session.get(keys.of(topics.TASK_SERVICE), payload=encode(AddTask(task=made)), timeout=3.0))
+        assert sneaked == [], sneaked  # dropped by the peers' rules: no answer at all
+        asked = list(session.get(keys.of(topics.POOL_SERVICE), payload=encode(GetSnapshot()), timeout=10.0))
+        assert asked and asked[0].ok is not None, asked
+        snap = decode(asked[0].ok.payload.to_bytes(), Snapshot)
+        assert all(p.task.id != "t99-GoTo" for p in snap.pool.tasks)

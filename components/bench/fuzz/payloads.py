@@ -190,6 +190,8 @@ BY_SCHEMA: dict[str, list[Any]] = {
     "opportune.GetSchema": [GetSchema()],
     "opportune.TopicSchema": [TopicSchema(schema="example.Moves", key="opportune/r/data/moves", kind="publication",
                                           json_schema='{"type": "object"}')],  # fmt: skip
+    "opportune.GetSnapshot": [GetSnapshot()],
+    "opportune.Snapshot": [Snapshot(pool=EXAMPLES["TaskPool"][1], schedule=Schedule(), state=STATE)],
     "opportune.GetHeard": [GetHeard()],
     "opportune.Heard": [Heard(peer="task", heard=["scheduler", "subtask", "task", "user"]), Heard(peer="user")],
     "opportune.Liveliness": [Liveliness(peer="task", alive=True)],

@@ -83,7 +83,7 @@ def test_a_task_layer_seen_is_asked_for_its_snapshot_which_the_board_takes(board
     _token(board, "opportune/r7/alive/task")
     board.run()
     asked = board.session.asked[-1]
-    assert asked.key == "opportune/r7/srv/tasks" and decode(asked.payload, GetSnapshot) == GetSnapshot()
+    assert asked.key == "opportune/r7/srv/pool" and decode(asked.payload, GetSnapshot) == GetSnapshot()
     board.answer(asked, _snapshot("r7", "t1-GoTo"))
     board.run()
     view = board.layer.view()
@@ -151,15 +151,16 @@ def test_a_fleet_dashboard_asks_each_robot_on_a_role_of_its_own() -> None:
     config = _config(robot="fleet", robots=["r1", "r2"], keys={**keys, "alive": "opportune/*/alive/*"})
     with MockLayer(Dashboard, config, now_s=30) as fleet:
         roles = fleet.config.roles()  # type: ignore[attr-defined]
-        assert {r: k for r, (_, k) in roles.items() if r.endswith("tasks")} == {
-            "tasks": "opportune/fleet/srv/tasks", "r1.tasks": "opportune/r1/srv/tasks", "r2.tasks": "opportune/r2/srv/tasks",
+        assert {r: k for r, (_, k) in roles.items() if r.endswith("snapshot")} == {
+            "snapshot": "opportune/fleet/srv/pool", "r1.snapshot": "opportune/r1/srv/pool", "r2.snapshot": "opportune/r2/srv/pool",
         }  # fmt: skip
+        assert not any(k.endswith("srv/tasks") for _, k in roles.values())  # it may only read pools
         fleet.run()
         _token(fleet, "opportune/r2/alive/task")
         _token(fleet, "opportune/fleet/alive/user")  # the fleet layer: its own snapshot
         fleet.run()
         assert [a.key for a in fleet.session.asked] == [
-            "opportune/r2/srv/tasks", "opportune/fleet/srv/tasks", "opportune/fleet/srv/user"]  # and its refused
+            "opportune/r2/srv/pool", "opportune/fleet/srv/pool", "opportune/fleet/srv/user"]  # and its refused
         fleet.answer(fleet.session.asked[0], _snapshot("r2", "t4-GoTo"))
         fleet.run()
         view = fleet.layer.view()
