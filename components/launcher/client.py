@@ -21,7 +21,7 @@ from typing import Any
 import zenoh
 
 from opportune.components.runtime.clock import MissionClock
-from opportune.components.runtime.session import open_session, wait_alive
+from opportune.components.runtime.session import known_by_certificate, open_session, wait_alive
 from opportune.components.runtime.timeofday import MissionDay, TimeError, zone
 from opportune.components.runtime.wire import SUBMIT_FIELDS, Asker, older_peer_refused
 from opportune.schemas import topics
@@ -162,6 +162,12 @@ class Client:
         return Rejected(errors=[Error(code="bad_reply", detail=f"unexpected {type(reply).__name__}",
                                       where=self.keys.of(topics.CLOCK_SERVICE))])  # fmt: skip
 
+    def may_ask(self, topic: topics.Topic[Any, Any]) -> bool:
+        """Whether the peers let this client ask ``topic``, as far as it can know: under mutual TLS
+        (``secure-client``) they hold its name to what the topic table lets that role do, and a
+        query beyond it gets no answer at all, after the whole timeout; elsewhere, yes."""
+        return not known_by_certificate(self.profile) or self.identity in topic.readers
+
     def history(self) -> History | Rejected:
         """The requests the user layer (or the fleet) refused, whole (``srv/user``)."""
         reply = self._ask(topics.USER_SERVICE, GetHistory())
@@ -175,6 +181,10 @@ class Client:
         profile the ``observer`` and ``dashboard`` identities may ask it, not ``srv/tasks``); from
         ``srv/tasks`` where ``srv/tasks`` is served and ``srv/pool`` not (a deployment of 0.2.0 or
         earlier; a task layer of this release declares both at once)."""
+        if not (self.may_ask(topics.POOL_SERVICE) or self.may_ask(topics.TASK_SERVICE)):
+            return Rejected(errors=[Error(code="unauthorized", where=self.keys.of(topics.POOL_SERVICE),
+                                          detail=f"under the secure profile the {self.identity} identity may not "
+                                          "read the pool: --identity observer may")])  # fmt: skip
         pool, tasks = self._asker(topics.POOL_SERVICE), self._asker(topics.TASK_SERVICE)
         started = time.monotonic()
         deadline = started + self.timeout_s

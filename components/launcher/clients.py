@@ -500,9 +500,13 @@ def _status(args: argparse.Namespace) -> int:
     with client_of(target, args) as client:
         snap = client.snapshot()
         if isinstance(snap, Snapshot) and not snap.rejected:  # a robot's: its user layer keeps the refused
-            history = client.history()
-            if isinstance(history, History):
-                snap = msgspec.structs.replace(snap, rejected=history.rejected)
+            if client.may_ask(topics.USER_SERVICE):
+                history = client.history()
+                if isinstance(history, History):
+                    snap = msgspec.structs.replace(snap, rejected=history.rejected)
+            elif not args.json:  # (the observer identity reads the pool; srv/user takes submits)
+                print(f"(the requests refused before the pool held them are the user layer's, which the "
+                      f"{client.identity} identity may not ask)", file=sys.stderr)  # fmt: skip
         day = Known(target, client).day if not isinstance(snap, Rejected) and not args.json else None
     if isinstance(snap, Rejected):
         if args.json:

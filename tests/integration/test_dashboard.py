@@ -429,3 +429,20 @@ def test_under_the_secure_profile_the_dashboard_identity_cannot_add_a_task_past_
         assert asked and asked[0].ok is not None, asked
         snap = decode(asked[0].ok.payload.to_bytes(), Snapshot)
         assert all(p.task.id != "t99-GoTo" for p in snap.pool.tasks)
+
+
+def test_under_the_secure_profile_status_reads_the_pool_as_the_observer_and_says_why_not_as_a_client(
+    secure: tuple[Up, Path],
+) -> None:
+    """`opportune status` as the observer reads the pool on srv/pool at once (the launcher's
+    identity was needed); as a plain client, which may not read it, it says so at once (it waited
+    10 s for an answer the peers' rules never give, then asked whether the deployment runs)."""
+    up, credentials = secure
+    base = [*OPPORTUNE, "status", "--robot", up.robot, "--connect", up.endpoint, "--credentials", str(credentials),
+            "--zenoh", "secure-client"]  # fmt: skip
+    seen = subprocess.run([*base, "--identity", "observer"], capture_output=True, text=True, timeout=60)
+    assert seen.returncode == 0 and "pool:" in seen.stdout, seen.stdout + seen.stderr
+    assert "which the observer identity may not ask" in seen.stderr, seen.stderr
+    refused = subprocess.run([*base, "--identity", "client"], capture_output=True, text=True, timeout=60)
+    assert refused.returncode == 4, refused.stdout + refused.stderr
+    assert "the client identity may not read the pool: --identity observer may [unauthorized]" in refused.stderr, refused.stderr
