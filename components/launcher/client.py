@@ -163,10 +163,7 @@ class Client:
                                       where=self.keys.of(topics.CLOCK_SERVICE))])  # fmt: skip
 
     def may_ask(self, topic: topics.Topic[Any, Any]) -> bool:
-        """Whether the peers let this client ask ``topic``, as far as it can know: under mutual TLS
-        (``secure-client``) they hold its name to what the topic table lets that role do, and a
-        query beyond it gets no answer at all, after the whole timeout; elsewhere, yes."""
-        return not known_by_certificate(self.profile) or self.identity in topic.readers
+        return may_ask(self.profile, self.identity, topic)
 
     def history(self) -> History | Rejected:
         """The requests the user layer (or the fleet) refused, whole (``srv/user``)."""
@@ -203,6 +200,14 @@ class Client:
             return reply
         return Rejected(errors=[Error(code="bad_reply", detail=f"unexpected {type(reply).__name__}",
                                       where=self.keys.of(topic))])  # fmt: skip
+
+
+def may_ask(profile: str | None, identity: str, topic: topics.Topic[Any, Any]) -> bool:
+    """Whether the peers let a client of ``profile`` named ``identity`` ask ``topic``, as far as it
+    can know: under mutual TLS (``secure-client``) they hold its name to what the topic table lets
+    that role do, and a query beyond it gets no answer at all, after the whole timeout; elsewhere,
+    yes."""
+    return not (profile and known_by_certificate(profile)) or identity in topic.readers
 
 
 # how long after a deployment's srv/tasks is seen its srv/pool may still be on its way (both are

@@ -12,11 +12,10 @@ halfway through the wait (a fresh process gossips and links again), and
 then fails with the pairs that are still missing.  A peer that reads keys
 outside its own robot's namespace (a fleet layer, a recorder of other
 namespaces: it says so by answering whom it hears in the other namespaces
-too) must hear every peer of
-the launch, whatever its namespace: without the link a fleet's quotes from
-that robot's layers, or that robot's data in the recording, are lost.  A peer that never
-answers (a process of an older release) is not judged, but the others must
-hear it.
+too) must hear every peer of the launch, whatever its namespace: without the
+link a fleet's quotes from that robot's layers, or that robot's data in the
+recording, are lost.  A peer that never answers (a process of an older
+release) is not judged, but the others must hear it.
 
 The pure part (:func:`gaps`, :func:`to_restart`, :func:`describe`) is
 unit-tested without Zenoh; :func:`ask_heard` is the one Zenoh call.

@@ -50,8 +50,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def _observe(args: argparse.Namespace) -> int:
     from opportune.components.exits import EXIT_UNREACHABLE
+    from opportune.components.launcher.client import may_ask
     from opportune.components.launcher.clients import Known, client_of, target_of
-    from opportune.components.runtime.session import known_by_certificate
     from opportune.components.runtime.signals import stop_on_signals
     from opportune.schemas import topics
     from opportune.schemas.pool import Snapshot
@@ -65,8 +65,7 @@ def _observe(args: argparse.Namespace) -> int:
     # peers' rules, which answer nothing: it would wait the whole query timeout (10 s) for a
     # snapshot and then say "nothing serves it: is the deployment running?".
     snapshot = not args.no_snapshot
-    if (snapshot and target.profile and known_by_certificate(target.profile)
-            and args.identity not in topics.POOL_SERVICE.readers):  # fmt: skip
+    if snapshot and not may_ask(target.profile, args.identity, topics.POOL_SERVICE):
         log.info("no snapshot: under a security profile the %s identity may not ask for the pool (%s); "
                  "starting from what is published", args.identity, topics.POOL_SERVICE.pattern)  # fmt: skip
         snapshot = False

@@ -9,8 +9,8 @@ holds under ``alive/`` of its robot (a watch with history, kept as a set by
 the callback) and answers ``srv/heard/<name>`` with their names
 (:class:`~opportune.schemas.records.Heard`).  A peer that reads keys outside
 its own robot's namespace (a fleet layer asks each robot's layers; a recorder
-of other namespaces records them) watches every robot's tokens instead and says, besides, whom it
-hears in each other namespace: a link it lacks there loses a quote, or a
+of other namespaces records them) watches every robot's tokens instead and
+says, besides, whom it hears in each other namespace: a link it lacks there loses a quote, or a
 robot's data in the recording.  The launcher asks once every token is up and
 before the mission clock starts (components/launcher/mesh.py).
 
